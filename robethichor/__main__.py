@@ -1,0 +1,5 @@
+"""``python -m robethichor`` runs the command line."""
+
+from robethichor.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,58 @@
+"""The ``robethichor`` command line.
+
+Each group of commands lives in its own module with a ``register(app)``
+function; this module assembles them and turns every ``RobEthiChorError`` into
+its message on stderr and its documented exit code (see ``robethichor._errors``),
+so a user's mistake never ends in a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import typer
+
+from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
+
+from . import _agent_cmds, _negotiation_cmds, _ontology_cmds
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="robethichor",
+    help="Context-aware, ethics-based negotiation between autonomous robots.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
+    _module.register(app)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return (and, as a script, exit with) the exit code."""
+    import click
+
+    try:
+        app(args=argv, standalone_mode=False)
+    except RobEthiChorError as error:
+        typer.echo(f"error: {error.message}", err=True)
+        return _exit(error.exit_code)
+    except click.exceptions.Exit as done:
+        return _exit(done.exit_code)
+    except click.ClickException as error:
+        error.show()
+        return _exit(EXIT_UNREADABLE if error.exit_code == 2 else error.exit_code)
+    except click.exceptions.Abort:
+        typer.echo("aborted", err=True)
+        return _exit(130)
+    except KeyboardInterrupt:
+        return _exit(130)
+    return _exit(0)
+
+
+def _exit(code: int) -> int:
+    if __name__ == "__main__" or sys.argv and sys.argv[0].endswith("robethichor"):
+        raise SystemExit(code)
+    return code

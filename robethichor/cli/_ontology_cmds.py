@@ -1,0 +1,11 @@
+"""Placeholder: the commands of this group are registered here."""
+
+from __future__ import annotations
+
+import typer
+
+__all__ = ["register"]
+
+
+def register(app: typer.Typer) -> None:
+    """Add this module's commands to ``app``."""
