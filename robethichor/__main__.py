@@ -1,5 +1,5 @@
 """``python -m robethichor`` runs the command line."""
 
-from robethichor.cli import main
+from robethichor.cli import run
 
-raise SystemExit(main())
+run()

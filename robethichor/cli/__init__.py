@@ -16,7 +16,7 @@ from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
 
 from . import _agent_cmds, _negotiation_cmds, _ontology_cmds
 
-__all__ = ["app", "main"]
+__all__ = ["app", "main", "run"]
 
 app = typer.Typer(
     name="robethichor",
@@ -31,28 +31,25 @@ for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; return (and, as a script, exit with) the exit code."""
+    """Run the command line on ``argv`` and return its exit code (never raises for user errors)."""
     import click
 
     try:
-        app(args=argv, standalone_mode=False)
+        app(args=argv, standalone_mode=False, prog_name="robethichor")
     except RobEthiChorError as error:
         typer.echo(f"error: {error.message}", err=True)
-        return _exit(error.exit_code)
+        return error.exit_code
     except click.exceptions.Exit as done:
-        return _exit(done.exit_code)
+        return done.exit_code
     except click.ClickException as error:
         error.show()
-        return _exit(EXIT_UNREADABLE if error.exit_code == 2 else error.exit_code)
-    except click.exceptions.Abort:
+        return EXIT_UNREADABLE if error.exit_code == 2 else error.exit_code
+    except (click.exceptions.Abort, KeyboardInterrupt):
         typer.echo("aborted", err=True)
-        return _exit(130)
-    except KeyboardInterrupt:
-        return _exit(130)
-    return _exit(0)
+        return 130
+    return 0
 
 
-def _exit(code: int) -> int:
-    if __name__ == "__main__" or sys.argv and sys.argv[0].endswith("robethichor"):
-        raise SystemExit(code)
-    return code
+def run() -> None:
+    """Console-script entry point: exit with ``main()``'s code."""
+    sys.exit(main())

@@ -13,12 +13,12 @@ Conditions are ontology terms (IRIs).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 __all__ = ["Kind", "Message", "Outcome", "Role"]
 
 
-class Kind(str, Enum):
+class Kind(StrEnum):
     """The four kinds of protocol message."""
 
     OFFER = "offer"
@@ -27,7 +27,7 @@ class Kind(str, Enum):
     ACCEPT = "accept"
 
 
-class Outcome(str, Enum):
+class Outcome(StrEnum):
     """How a negotiation ended for one party."""
 
     WINNER = "winner"
@@ -35,7 +35,7 @@ class Outcome(str, Enum):
     NO_AGREEMENT = "no-agreement"
 
 
-class Role(str, Enum):
+class Role(StrEnum):
     """Whose turn it is: the sender sends an offer, the receiver decides with N."""
 
     SENDER = "sender"
