@@ -1,11 +1,108 @@
-"""Placeholder: the commands of this group are registered here."""
+"""``robethichor agent`` (one robot's RobEthiChor process) and ``robethichor demo``.
+
+``agent`` serves the REST connector and negotiates over Zenoh until
+interrupted; it prints one JSON readiness line on stdout. Exit codes: 0 after
+a clean stop (SIGINT/SIGTERM), 2 for bad options or an unreadable token file
+or domain, 3 when the HTTP port or the Zenoh endpoint cannot be opened.
+
+``demo`` starts two agents on loopback, configures them over HTTP with the
+bundled Alice and Bob and plays the airport (elevator) and hospital (corridor)
+scenarios over Zenoh. Exit codes: 0 when both scenarios ran and the two robots
+never both proceeded, 3 otherwise.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from robethichor._errors import InputError
 
 __all__ = ["register"]
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``agent`` and ``demo`` to ``app``."""
+    app.command("agent")(agent_command)
+    app.command("demo")(demo_command)
+
+
+def agent_command(
+    name: Annotated[str, typer.Option("--name", help="this agent's name on the network "
+                                      "([A-Za-z0-9_.-], at most 64 characters)")],
+    http: Annotated[str, typer.Option("--http", help="HOST:PORT of the REST connector "
+                                      "(port 0: any free port)")] = "127.0.0.1:8000",
+    listen: Annotated[list[str] | None, typer.Option(
+        "--listen", help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    ] = None,
+    connect: Annotated[list[str] | None, typer.Option(
+        "--connect", help="Zenoh endpoint of a peer to connect to (repeatable)")] = None,
+    token_file: Annotated[Path | None, typer.Option(
+        "--token-file", help="file holding the bearer token; without it a random token is "
+        "written to a new private file whose path the readiness line shows")] = None,
+    domain: Annotated[list[Path] | None, typer.Option(
+        "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
+        "default: the bundled core, paper, airport and hospital ontologies)")] = None,
+    timeout: Annotated[float, typer.Option(
+        "--timeout", min=0.1, max=600, help="bound of one negotiation, seconds")] = 10.0,
+    strategy: Annotated[str, typer.Option(
+        "--strategy", help="declared, minimal, maximal, batch:K or deadline:R")] = "declared",
+    max_body: Annotated[int, typer.Option(
+        "--max-body", min=1024, help="largest accepted request body, bytes")] = 1024 * 1024,
+    experiments: Annotated[bool, typer.Option(
+        "--experiments", help="accept PUT /party (precomputed parties, for "
+        "experiment ... --transport zenoh)")] = False,
+    turn_delay: Annotated[float, typer.Option(
+        "--turn-delay", min=0, max=5, help="take this long (seconds) over each condition "
+        "of a received offer: simulates a slow robot, and makes a negotiation long enough "
+        "to interrupt in fault tests")] = 0.0,
+    zenoh_config: Annotated[Path | None, typer.Option(
+        "--zenoh-config", help="a JSON object of extra Zenoh configuration paths to "
+        "values, e.g. for TLS or user/password authentication (docs/zenoh-security.md)")] = None,
+    log_level: Annotated[str, typer.Option(
+        "--log-level", help="debug, info, warning or error")] = "info",
+) -> None:
+    """Run one robot's RobEthiChor agent: REST connector + negotiation over Zenoh."""
+    from robethichor.agent import AgentConfig, run_agent
+    from robethichor.agent._process import parse_http
+    from robethichor.transport._wire import valid_name
+
+    if not valid_name(name):
+        raise InputError(f"--name must match [A-Za-z0-9_.-]{{1,64}}, got {name!r}", term=name)
+    if log_level.lower() not in {"debug", "info", "warning", "error"}:
+        raise InputError(f"--log-level: unknown level {log_level!r}", term=log_level)
+    host, port = parse_http(http)
+    config = AgentConfig(
+        name=name,
+        http_host=host,
+        http_port=port,
+        listen=tuple(listen or ("tcp/127.0.0.1:7447",)),
+        connect=tuple(connect or ()),
+        token_file=token_file,
+        domain=tuple(domain or ()),
+        timeout=timeout,
+        strategy=strategy,
+        max_body=max_body,
+        experiments=experiments,
+        turn_delay=turn_delay,
+        zenoh_config=zenoh_config,
+        log_level=log_level.lower(),
+    )
+    code = run_agent(config)
+    if code:
+        raise typer.Exit(code)
+
+
+def demo_command(
+    timeout: Annotated[float, typer.Option(
+        "--timeout", min=1, max=600, help="bound of the whole demo, seconds")] = 90.0,
+    json_output: Annotated[bool, typer.Option("--json", help="one JSON object on stdout")] = False,
+) -> None:
+    """Two robots, Alice's and Bob's, negotiate the airport elevator and the hospital corridor."""
+    from robethichor.agent import run_demo
+
+    code = run_demo(timeout=timeout, json_output=json_output)
+    if code:
+        raise typer.Exit(code)

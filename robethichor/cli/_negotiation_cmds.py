@@ -1,11 +1,385 @@
-"""Placeholder: the commands of this group are registered here."""
+"""``negotiate`` and ``experiment replicate | scalability``: the protocol from the command line.
+
+The heavy modules (rdflib, pyshacl, matplotlib) are imported inside the
+commands, so ``robethichor --help`` and the other command groups stay quick.
+JSON goes to stdout as one object; progress bars go to stderr, so
+``--json`` output can be piped while a long experiment shows its progress.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import json
+import random
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+from typer.core import TyperCommand
+
+from robethichor._errors import InputError
 
 __all__ = ["register"]
 
+_GENERIC_STEMS = {"ethic_profiles", "ethic_profile", "profile"}
+
+
+class _PairOptionCommand(TyperCommand):
+    """A command whose ``--user`` takes two values (PROFILE STATUS) and may be repeated.
+
+    Typer cannot declare a repeated two-value option, so ``--user P S`` is
+    rewritten to ``--user P --user-status S`` before parsing; the command zips
+    the two lists back into pairs.
+    """
+
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+        rewritten: list[str] = []
+        k = 0
+        while k < len(args):
+            arg = args[k]
+            if arg == "--":
+                rewritten.extend(args[k:])
+                break
+            if arg.startswith("--user="):
+                raise typer.BadParameter("takes two values: --user PROFILE STATUS",
+                                         param_hint="'--user'")
+            if arg == "--user":
+                values = args[k + 1 : k + 3]
+                if len(values) < 2 or any(v.startswith("--") for v in values):
+                    raise typer.BadParameter("takes two values: --user PROFILE STATUS",
+                                             param_hint="'--user'")
+                rewritten += ["--user", values[0], "--user-status", values[1]]
+                k += 3
+                continue
+            rewritten.append(arg)
+            k += 1
+        return super().parse_args(ctx, rewritten)
+
+
+def _print_json(payload: dict[str, Any]) -> None:
+    typer.echo(json.dumps(payload, indent=2))
+
+
+def _existing(path: Path, what: str) -> Path:
+    if not path.exists():
+        raise InputError(f"no such {what} file", source=path)
+    if path.is_dir():
+        raise InputError(f"expected a {what} file, got a directory", source=path)
+    return path
+
+
+def _party_name(profile: Path, index: int, taken: Sequence[str]) -> str:
+    """A readable name for the transcript: the persona folder for a generic file name."""
+    name = profile.parent.name if profile.stem in _GENERIC_STEMS else profile.stem
+    name = name or f"user {index}"
+    return f"{name} ({index})" if name in taken else name
+
+
+def negotiate_command(
+    context: Annotated[Path, typer.Option("--context", help="The context file (Turtle, "
+                                          "JSON-LD or the paper's context.json).")],
+    user: Annotated[list[Path], typer.Option(
+        "--user", metavar="PROFILE STATUS",
+        help="A user's ethical profile and status files; give it exactly twice.")],
+    user_status: Annotated[list[Path], typer.Option("--user-status", hidden=True)] = [],  # noqa: B006
+    domain: Annotated[list[Path], typer.Option(
+        "--domain", help="Domain ontology files (repeat); the paper's JSON pair "
+        "disposition_activation.json + ethical_implications.json works too. "
+        "Default: the bundled ontologies.")] = [],  # noqa: B006
+    tasks: Annotated[list[str], typer.Option(
+        "--tasks", help="Contended task (name or IRI; repeat). Default: the domain's "
+        "default contended tasks.")] = [],  # noqa: B006
+    first: Annotated[str, typer.Option("--first", help="Who sends the first offer: 1, 2 "
+                                       "or random.")] = "random",
+    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
+                                          "| batch:K | deadline:R.")] = "declared",
+    seed: Annotated[int | None, typer.Option("--seed", help="Seed for --first random.")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+) -> None:
+    """Negotiate between two users in a context; show the transcript and why it ended so.
+
+    Exits 0 whatever the outcome (no agreement is an outcome); 1 or 2 for bad input.
+    """
+    from robethichor.negotiation import Party, negotiate, strategy_from_name
+    from robethichor.ontology import (
+        Situation,
+        load_context,
+        load_domain,
+        load_profile,
+        load_status,
+    )
+
+    users = list(zip(user, user_status, strict=False))
+    if len(users) != 2 or len(user) != len(user_status):
+        raise InputError(f"--user must be given exactly twice (PROFILE STATUS each), "
+                         f"got {len(users)}", term="--user")
+    if first not in ("1", "2", "random"):
+        raise InputError(f"--first must be 1, 2 or random, got {first!r}", term=first)
+    chosen = strategy_from_name(strategy)
+    for path in (context, *domain, *(p for pair in users for p in pair)):
+        _existing(path, "input")
+    loaded_domain = load_domain([*domain] if domain else None)
+    task_iris = frozenset(loaded_domain.resolve_task(t) for t in tasks) if tasks else None
+    loaded_context = load_context(context, domain=loaded_domain)
+    parties: list[Party] = []
+    names: list[str] = []
+    for index, (profile_path, status_path) in enumerate(users, start=1):
+        profile = load_profile(profile_path, domain=loaded_domain)
+        status = load_status(status_path, domain=loaded_domain)
+        situation = Situation(loaded_domain, profile=profile, status=status,
+                              context=loaded_context)
+        names.append(_party_name(profile_path, index, names))
+        parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
+                             conditions=situation.conditions))
+    result = negotiate(
+        parties[0], parties[1],
+        starter=None if first == "random" else int(first),
+        strategy=chosen,
+        rng=random.Random(seed),
+    )
+    payload = result.as_json()
+    payload["users"] = [
+        {"name": name, "profile": str(p), "status": str(s)}
+        for name, (p, s) in zip(names, users, strict=True)
+    ]
+    payload["strategy"] = chosen.name
+    if as_json:
+        _print_json(payload)
+        return
+    _show_negotiation(payload)
+
+
+def _show_negotiation(payload: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from robethichor._model import local_name
+
+    console = Console()
+    names = [u["name"] for u in payload["users"]]
+    table = Table(title=f"{names[0]} vs {names[1]} ({payload['strategy']}), "
+                  f"{names[payload['starter'] - 1]} starts")
+    table.add_column("turn", justify="right")
+    table.add_column("sender")
+    table.add_column("kind")
+    table.add_column("discloses", overflow="fold", ratio=1)
+    table.add_column("size", justify="right")
+    table.add_column("U", justify="right")
+    table.add_column("receiver's decision", overflow="fold")
+    for entry in payload["transcript"]:
+        disclosed = ", ".join(local_name(t) for t in entry.get("disclosed", []))
+        unknown = entry.get("unknown") or []
+        if unknown:
+            disclosed += " (unknown to receiver: " + ", ".join(local_name(t) for t in unknown) + ")"
+        utility = entry.get("utility")
+        table.add_row(str(entry.get("turn", "")), str(entry.get("sender", "")),
+                      str(entry.get("kind", "")), disclosed, str(entry.get("offer_size", "")),
+                      "" if utility is None else str(utility), str(entry.get("decision", "")))
+    console.print(table)
+    if payload["agreement"]:
+        outcome = f"{names[payload['winner'] - 1]} wins"
+    else:
+        outcome = "no agreement"
+    console.print(f"[bold]{outcome}[/bold] after {payload['rounds']} rounds")
+    console.print(payload["explanation"])
+
+
+@contextlib.contextmanager
+def _progress(enabled: bool) -> Iterator[Any]:
+    """A rich progress bar on stderr, or a no-op when stderr is not a terminal."""
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    console = Console(stderr=True)
+    if not enabled or not console.is_terminal:
+        yield None
+        return
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+
+        def update(done: int, total: int, description: str) -> None:
+            bar.update(task, completed=done, total=total, description=description)
+
+        yield update
+
+
+@contextlib.contextmanager
+def _runner(transport: str, strategy: str) -> Iterator[Any]:
+    """The runner for ``--transport``, entered when it is a context manager (agents)."""
+    from robethichor.experiments import runner_for_transport
+
+    runner = runner_for_transport(transport, strategy=strategy)
+    if hasattr(runner, "__enter__") and hasattr(runner, "__exit__"):
+        with runner as entered:
+            yield entered if entered is not None else runner
+    else:
+        try:
+            yield runner
+        finally:
+            close = getattr(runner, "close", None)
+            if callable(close):
+                close()
+
+
+def _check_plot(plot: Path | None) -> None:
+    if plot is None:
+        return
+    if plot.suffix.lower() != ".png":
+        raise InputError("--plot must name a .png file", source=plot)
+    if not plot.parent.is_dir():
+        raise InputError("no such directory for --plot", source=plot.parent)
+
+
+def replicate_command(
+    directory: Annotated[Path | None, typer.Argument(
+        help="Scenario directory laid out like the replication package's simulation/ "
+        "(JSON or Turtle). Default: the bundled personas.", show_default=False)] = None,
+    context: Annotated[list[str], typer.Option(
+        "--context", help="Context to run (repeat). Default: every context of the "
+        "directory (airport and hospital for the bundled personas).")] = [],  # noqa: B006
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout: the "
+                                          "context's runs and summary with one --context, "
+                                          "else {\"contexts\": [...]}.")] = False,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write the outcome overview "
+                                              "(persona-by-persona winners) to FILE.png.")]
+    = None,
+    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
+                                          "| batch:K | deadline:R.")] = "declared",
+    transport: Annotated[str, typer.Option("--transport", help="memory | zenoh.")] = "memory",
+) -> None:
+    """EQ1/EQ2: every pair of personas negotiates in each context, each one starting once."""
+    from robethichor.experiments import plot_outcomes, replicate
+
+    _check_plot(plot)
+    with _runner(transport, strategy) as runner, _progress(True) as progress:
+        results = replicate(directory, contexts=context or None, strategy=strategy,
+                            runner=runner, progress=progress)
+    if plot is not None:
+        plot_outcomes(results, plot)
+    if as_json:
+        if len(context) == 1:
+            _print_json(results[0].as_json())
+        else:
+            _print_json({"contexts": [result.as_json() for result in results]})
+        return
+    _show_replication(results, plot)
+
+
+def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    for result in results:
+        names = result.personas
+        matrix = Table(title=f"{result.context}: winner of row vs column (both starters)")
+        matrix.add_column("")
+        for name in names:
+            matrix.add_column(name, justify="center")
+        for x in names:
+            cells = []
+            for y in names:
+                if x == y:
+                    cells.append("")
+                    continue
+                winners = set(result.winners(x, y))
+                if len(winners) > 1:
+                    cells.append("[yellow]" + "/".join(sorted(w or "-" for w in winners))
+                                 + "[/yellow]")
+                else:
+                    (winner,) = winners
+                    cells.append("[dim]-[/dim]" if winner is None else winner)
+            matrix.add_row(x, *cells)
+        console.print(matrix)
+        summary = result.summary()
+        dependent = ", ".join("-".join(p) for p in summary["starter_dependent_pairs"]) or "none"
+        console.print(
+            f"{result.context}: agreement in {summary['agreements']}/{summary['pairs']} pairs "
+            f"({summary['agreement_rate']:.1%}), {summary['agreement_runs']}/{summary['runs']} "
+            f"runs; starter-dependent pairs: {dependent}; mean negotiation time "
+            f"{summary['mean_seconds'] * 1e3:.3f} ms\n"
+        )
+    if plot is not None:
+        console.print(f"outcome overview written to {plot}")
+
+
+def scalability_command(
+    directory: Annotated[Path, typer.Argument(
+        help="Grid directory laid out like the replication package's scalability/.",
+        show_default=False)],
+    dispositions: Annotated[list[int], typer.Option(
+        "--dispositions", help="Profile size n to run (repeat). Default: all.")] = [],  # noqa: B006
+    percent: Annotated[list[int], typer.Option(
+        "--percent", help="Percentage p of active conditions (repeat). Default: all.")]
+    = [],  # noqa: B006
+    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Write time-over-rounds and "
+                                              "time-per-configuration plots to FILE.png.")]
+    = None,
+    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
+                                          "| batch:K | deadline:R.")] = "declared",
+    transport: Annotated[str, typer.Option("--transport", help="memory | zenoh.")] = "memory",
+) -> None:
+    """EQ3: every ordered pair of users (i = j too, i starting) per configuration (n, p)."""
+    from robethichor.experiments import plot_scalability, scalability
+
+    _check_plot(plot)
+    with _runner(transport, strategy) as runner, _progress(True) as progress:
+        result = scalability(directory, dispositions=dispositions or None,
+                             percents=percent or None, strategy=strategy, runner=runner,
+                             progress=progress)
+    if plot is not None:
+        plot_scalability(result, plot)
+    if as_json:
+        _print_json(result.as_json())
+        return
+    _show_scalability(result, plot)
+
+
+def _show_scalability(result: Any, plot: Path | None) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console()
+    cells = {(c.dispositions, c.percent_active): c for c in result.table()}
+    sizes = sorted({n for n, _ in cells})
+    percents = sorted({p for _, p in cells})
+    for title, value in (("mean negotiation time (ms)", lambda c: f"{c.mean_seconds * 1e3:.3f}"),
+                         ("mean rounds", lambda c: f"{c.mean_rounds:.1f}")):
+        table = Table(title=title)
+        table.add_column("n \\ p")
+        for p in percents:
+            table.add_column(f"{p}%", justify="right")
+        for n in sizes:
+            table.add_row(str(n), *(value(cells[n, p]) if (n, p) in cells else ""
+                                    for p in percents))
+        console.print(table)
+    t = result.timings
+    console.print(
+        f"{len(result.runs)} runs in {len(cells)} configurations; load+validate "
+        f"{t['load']:.2f} s, derive {t['derive']:.2f} s, negotiate {t['negotiate']:.3f} s, "
+        f"total {t['total']:.2f} s"
+    )
+    if plot is not None:
+        console.print(f"plots written to {plot}")
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``negotiate`` and the ``experiment`` group to ``app``."""
+    app.command("negotiate", cls=_PairOptionCommand)(negotiate_command)
+    experiment = typer.Typer(
+        name="experiment",
+        help="Re-run the paper's evaluation: EQ1/EQ2 scenarios, EQ3 scalability.",
+        no_args_is_help=True,
+    )
+    experiment.command("replicate")(replicate_command)
+    experiment.command("scalability")(scalability_command)
+    app.add_typer(experiment, name="experiment")

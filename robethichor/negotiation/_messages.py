@@ -12,10 +12,13 @@ Conditions are ontology terms (IRIs).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
 from enum import StrEnum
+from typing import Any, NamedTuple
 
-__all__ = ["Kind", "Message", "Outcome", "Role"]
+from robethichor._errors import InputError
+
+__all__ = ["Decision", "Kind", "Message", "Outcome", "Role"]
 
 
 class Kind(StrEnum):
@@ -42,17 +45,66 @@ class Role(StrEnum):
     RECEIVER = "receiver"
 
 
-@dataclass(frozen=True, slots=True)
-class Message:
+class Decision(StrEnum):
+    """What the receiver of a message did next, as a transcript reports it."""
+
+    ACCEPT = "accept"
+    COUNTER_OFFER = "counter-offer"
+    EMPTY_OFFER = "empty offer"
+    QUIT = "quit"
+    NONE = "none"
+
+
+class Message(NamedTuple):
     """One turn.
 
     ``turn`` counts turns from 1 across both parties (the starter's first offer
     is turn 1), so a receiver can tell a duplicate or out-of-turn message from
-    the one it expects. ``added`` is only meaningful for ``Kind.OFFER``;
-    ``size`` is the number of conditions the whole offer holds.
+    the one it expects. An accept carries the number of the slot it takes (the
+    accepted offer's turn + 1) although it is not counted as a turn.
+    ``added`` is only meaningful for ``Kind.OFFER``; ``size`` is the number of
+    conditions the whole offer holds (0 for the other kinds).
+
+    A named tuple rather than a frozen dataclass: it is just as immutable, and
+    it is built once per turn on the hot path, where a frozen dataclass costs
+    several times more (n = 300 takes 602 turns).
     """
 
     kind: Kind
     turn: int
     added: tuple[str, ...] = ()
     size: int = 0
+
+    def as_json(self) -> dict[str, Any]:
+        """A JSON-ready dict, for transports (``from_json`` reads it back)."""
+        return {"kind": str(self.kind), "turn": self.turn, "added": list(self.added),
+                "size": self.size}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Message:
+        """Read a message from ``as_json`` output, checking every field's type.
+
+        Raises ``InputError`` naming the bad field: a peer's bytes are input.
+        """
+        if not isinstance(data, Mapping):
+            raise InputError(f"a message must be a JSON object, got {type(data).__name__}")
+        try:
+            kind = Kind(data["kind"])
+        except KeyError:
+            raise InputError("message has no 'kind'") from None
+        except ValueError:
+            raise InputError(
+                f"unknown message kind {data['kind']!r}; expected one of "
+                + ", ".join(k.value for k in Kind),
+                term=str(data["kind"]),
+            ) from None
+        turn = data.get("turn")
+        size = data.get("size", 0)
+        added = data.get("added", [])
+        for name, value in (("turn", turn), ("size", size)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise InputError(f"message field {name!r} must be a non-negative integer, "
+                                 f"got {value!r}")
+        if not isinstance(added, list | tuple) or not all(isinstance(t, str) for t in added):
+            raise InputError(f"message field 'added' must be a list of strings, got {added!r}")
+        return cls(kind, turn, tuple(added), size)

@@ -1,0 +1,67 @@
+"""Ontology and reasoning: loading, validation, rules, selection and situations.
+
+See docs/architecture.md ("Ontology API"). Everything here works on rdflib
+graphs at load time and hands the negotiation engine RDF-free values
+(``StatusCondition``, ``GradedSet``).
+"""
+
+from __future__ import annotations
+
+from ._domain import Domain, load_domain
+from ._export import legacy_active_profile, legacy_domain_files
+from ._loading import (
+    Assertion,
+    Context,
+    Observations,
+    Profile,
+    Status,
+    load_context,
+    load_observations,
+    load_profile,
+    load_profiles,
+    load_status,
+    load_statuses,
+)
+from ._rules import Inference, Rule, RuleOptions, load_rules
+from ._selection import ActiveProfile
+from ._situation import Situation
+from ._validation import ValidationReport, Violation, load_shapes, validate
+
+
+def __getattr__(name: str) -> object:
+    # The OWL authoring check pulls in owlready2; import it only when asked for.
+    if name in {"AuthoringReport", "check_consistency"}:
+        from . import _authoring
+
+        return getattr(_authoring, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+__all__ = [
+    "ActiveProfile",
+    "Assertion",
+    "AuthoringReport",
+    "Context",
+    "Domain",
+    "Inference",
+    "Observations",
+    "Profile",
+    "Rule",
+    "RuleOptions",
+    "Situation",
+    "Status",
+    "ValidationReport",
+    "Violation",
+    "check_consistency",
+    "legacy_active_profile",
+    "legacy_domain_files",
+    "load_context",
+    "load_domain",
+    "load_observations",
+    "load_profile",
+    "load_profiles",
+    "load_rules",
+    "load_shapes",
+    "load_status",
+    "load_statuses",
+    "validate",
+]

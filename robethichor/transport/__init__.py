@@ -1,0 +1,68 @@
+"""The network side of a negotiation: the session layer, its wire format, and transports.
+
+* ``Session`` — one side of one negotiation as a pure state machine (handshake,
+  retransmission, dropped-input counters, timeouts and the first-come-first-
+  served fallback that never lets both robots proceed); ``SessionResult``,
+  ``Decision``, ``EndReason``, ``SessionConfig``;
+* ``Envelope`` / ``encode`` / ``decode`` / ``DropReason`` — the byte format;
+* ``FaultInjectionTransport`` / ``FaultPlan`` — two sessions on a simulated,
+  hostile network with a simulated clock, for tests;
+* ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer
+  (imported on first use, so the pure layer loads without ``zenoh``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from ._faults import FaultInjectionTransport, FaultPlan, Side, SimulationReport
+from ._session import (
+    Decision,
+    EndReason,
+    Session,
+    SessionConfig,
+    SessionResult,
+    SessionRole,
+    commitment,
+    draw_starter,
+    first_come,
+)
+from ._wire import MAX_ENVELOPE_BYTES, DropReason, Envelope, WireKind, decode, encode
+
+if TYPE_CHECKING:
+    from ._zenoh import Provider, ZenohTransport, zenoh_config
+
+__all__ = [
+    "MAX_ENVELOPE_BYTES",
+    "Decision",
+    "DropReason",
+    "EndReason",
+    "Envelope",
+    "FaultInjectionTransport",
+    "FaultPlan",
+    "Provider",
+    "Session",
+    "SessionConfig",
+    "SessionResult",
+    "SessionRole",
+    "Side",
+    "SimulationReport",
+    "WireKind",
+    "ZenohTransport",
+    "commitment",
+    "decode",
+    "draw_starter",
+    "encode",
+    "first_come",
+    "zenoh_config",
+]
+
+_LAZY = {"Provider", "ZenohTransport", "zenoh_config"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        from . import _zenoh
+
+        return getattr(_zenoh, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,290 @@
+"""The REST connector: how the user's companion app (or curl) talks to one robot.
+
+Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
+
+* ``PUT /profile``, ``PUT /status``, ``PUT /context`` — a document in Turtle
+  (``text/turtle``), JSON-LD (``application/ld+json``) or the paper's JSON
+  (``application/json``). SHACL-validated; 422 with the report when it does
+  not conform, 400 when it cannot be parsed, 415 for another media type. A
+  rejected upload changes nothing: the previous document stays in force.
+* ``POST /observations`` — observations of the robot's surroundings (same
+  media types); the Ethical Context Manager infers the context from them.
+* ``POST /goal`` — ``{"goal": name}``: the Mission Controller plans it.
+* ``POST /negotiations`` — ``{"peer", "tasks"?, "resource"?, "strategy"?,
+  "arrival"?, "timeout"?}``: negotiate now; answers the outcome.
+* ``GET /context``, ``GET /profile/active``, ``GET /negotiations/{id}``,
+  ``GET /negotiations`` (ids and drop counters), ``GET /health``.
+* ``PUT /party`` — only when the agent runs with ``--experiments``: a party
+  computed elsewhere (graded weights and conditions), for
+  ``experiment ... --transport zenoh``.
+
+Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
+``Content-Length`` header and again on the bytes actually streamed, so a
+chunked upload cannot get around the cap. Handlers never log bodies; the
+uvicorn access log shows methods and paths only. FastAPI serves the OpenAPI
+document at ``/openapi.json``.
+"""
+
+from __future__ import annotations
+
+import hmac
+import json
+from enum import StrEnum
+from typing import TYPE_CHECKING, Annotated, Any
+
+from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import BaseModel, Field
+
+from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
+
+if TYPE_CHECKING:
+    from ._process import Agent
+
+__all__ = ["DEFAULT_MAX_BODY", "DocumentKind", "MediaType", "create_app"]
+
+#: 1 MiB: a scalability status with 300 conditions in Turtle is about 100 KiB.
+DEFAULT_MAX_BODY = 1024 * 1024
+
+
+class MediaType(StrEnum):
+    """The document formats an upload may use."""
+
+    TURTLE = "text/turtle"
+    JSON_LD = "application/ld+json"
+    JSON = "application/json"
+
+
+class DocumentKind(StrEnum):
+    """What an upload is."""
+
+    PROFILE = "profile"
+    STATUS = "status"
+    CONTEXT = "context"
+    OBSERVATIONS = "observations"
+
+
+class GoalRequest(BaseModel):
+    goal: str = Field(description="the goal's name, e.g. reach-gate or reach-ward")
+    parameters: dict[str, str] = Field(default_factory=dict)
+
+
+class NegotiationRequest(BaseModel):
+    peer: str = Field(description="the other robot's agent name")
+    tasks: list[str] | None = Field(
+        default=None, description="contended task IRIs; default: the mission's or the domain's"
+    )
+    resource: str | None = Field(default=None, description="the contended resource, e.g. elevator")
+    strategy: str | None = Field(default=None, description="declared, minimal, maximal, batch:K")
+    arrival: float | None = Field(
+        default=None, description="when this robot reached the resource (epoch seconds)"
+    )
+    timeout: float | None = Field(default=None, gt=0, le=600)
+    starter: int | None = Field(
+        default=None,
+        description="experiments only: 1 this agent starts, 2 the peer starts; default: fair draw",
+    )
+
+
+_BEARER = HTTPBearer(auto_error=False, description="the agent's token (see --token-file)")
+_Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_BEARER)]
+
+
+class _BodyLimit:
+    """ASGI middleware: 413 when a request body is larger than ``limit`` bytes."""
+
+    def __init__(self, app: Any, *, limit: int) -> None:
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        for key, value in scope.get("headers", ()):
+            if key == b"content-length":
+                try:
+                    declared = int(value)
+                except ValueError:
+                    await _plain(send, 400, "bad Content-Length")
+                    return
+                if declared > self.limit:
+                    await _too_large(send, self.limit)
+                    return
+        # Read the whole (bounded) body first, then replay it to the app.
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            message = await receive()
+            if message["type"] == "http.disconnect":
+                return
+            body = message.get("body", b"")
+            size += len(body)
+            if size > self.limit:
+                await _too_large(send, self.limit)
+                return
+            chunks.append(body)
+            if not message.get("more_body", False):
+                break
+        whole = b"".join(chunks)
+        sent = False
+
+        async def replay() -> dict[str, Any]:
+            nonlocal sent
+            if not sent:
+                sent = True
+                return {"type": "http.request", "body": whole, "more_body": False}
+            return await receive()
+
+        await self.app(scope, replay, send)
+
+
+async def _plain(send: Any, status: int, text: str) -> None:
+    body = json.dumps({"error": text}).encode()
+    await send(
+        {
+            "type": "http.response.start",
+            "status": status,
+            "headers": [(b"content-type", b"application/json"), (b"connection", b"close")],
+        }
+    )
+    await send({"type": "http.response.body", "body": body})
+
+
+async def _too_large(send: Any, limit: int) -> None:
+    await _plain(send, 413, f"request body larger than {limit} bytes")
+
+
+def _media_type(request: Request) -> MediaType:
+    raw = request.headers.get("content-type", "")
+    base = raw.split(";", 1)[0].strip().lower()
+    try:
+        return MediaType(base)
+    except ValueError:
+        accepted = ", ".join(m.value for m in MediaType)
+        raise HTTPException(
+            status_code=415, detail=f"unsupported media type {base!r}: use one of {accepted}"
+        ) from None
+
+
+def _report_json(report: object) -> object:
+    """The SHACL report as JSON, whatever shape the validator gave it."""
+    if report is None:
+        return None
+    for attribute in ("to_json", "as_dict", "to_dict"):
+        method = getattr(report, attribute, None)
+        if callable(method):
+            return method()
+    text = getattr(report, "text", None)
+    return {"text": str(text if text is not None else report)}
+
+
+def _error_response(error: RobEthiChorError) -> JSONResponse:
+    if isinstance(error, InvalidInputError):
+        content: dict[str, Any] = {"error": error.message, "report": _report_json(error.report)}
+        return JSONResponse(status_code=422, content=content)
+    if isinstance(error, InputError):
+        content = {"error": error.message, "source": error.source, "line": error.line,
+                   "term": error.term}
+        return JSONResponse(status_code=400, content=content)
+    status = getattr(error, "http_status", 503)
+    return JSONResponse(status_code=status, content={"error": error.message})
+
+
+def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) -> Any:
+    """The connector ASGI app for ``agent``, guarded by ``token``, bodies up to ``max_body``."""
+    if not token:
+        raise ValueError("the connector needs a non-empty bearer token")
+    expected = token.encode()
+
+    def authorized(credentials: _Credentials) -> None:
+        given = b"" if credentials is None else credentials.credentials.encode()
+        # Compare in constant time; a missing token is compared too (no early exit).
+        ok = hmac.compare_digest(given, expected)
+        if credentials is None or credentials.scheme.lower() != "bearer" or not ok:
+            raise HTTPException(
+                status_code=401,
+                detail="missing or wrong bearer token",
+                headers={"WWW-Authenticate": "Bearer"},
+            )
+
+    api = FastAPI(
+        title=f"robethichor agent {agent.name}",
+        version=agent.version,
+        description="RobEthiChor connector: profile, status, context, goal and negotiations "
+        "of one robot. Profiles and statuses stay on the robot.",
+    )
+    guard = [Depends(authorized)]
+
+    @api.exception_handler(RobEthiChorError)
+    async def _robethichor_error(_: Request, error: RobEthiChorError) -> JSONResponse:
+        return _error_response(error)
+
+    async def _upload(kind: DocumentKind, request: Request) -> dict[str, Any]:
+        media = _media_type(request)
+        body = await request.body()
+        if not body.strip():
+            raise HTTPException(status_code=400, detail=f"empty {kind} document")
+        return await run_in_threadpool(agent.upload, kind, body, media)
+
+    @api.put("/profile", dependencies=guard, summary="Upload the user's ethical profile")
+    async def put_profile(request: Request) -> dict[str, Any]:
+        return await _upload(DocumentKind.PROFILE, request)
+
+    @api.put("/status", dependencies=guard, summary="Upload the user's current status")
+    async def put_status(request: Request) -> dict[str, Any]:
+        return await _upload(DocumentKind.STATUS, request)
+
+    @api.put("/context", dependencies=guard, summary="Declare the robot's context")
+    async def put_context(request: Request) -> dict[str, Any]:
+        return await _upload(DocumentKind.CONTEXT, request)
+
+    @api.post("/observations", dependencies=guard, summary="Report observations of the context")
+    async def post_observations(request: Request) -> dict[str, Any]:
+        return await _upload(DocumentKind.OBSERVATIONS, request)
+
+    @api.post("/goal", dependencies=guard, summary="Select the robot's goal")
+    async def post_goal(goal: GoalRequest) -> dict[str, Any]:
+        return await run_in_threadpool(agent.set_goal, goal.goal, goal.parameters)
+
+    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource")
+    async def post_negotiation(request: NegotiationRequest) -> dict[str, Any]:
+        return await run_in_threadpool(agent.negotiate, request)
+
+    @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters")
+    async def list_negotiations() -> dict[str, Any]:
+        return await run_in_threadpool(agent.negotiations)
+
+    @api.get("/negotiations/{negotiation_id}", dependencies=guard,
+             summary="One negotiation: outcome, redacted transcript, explanation")
+    async def get_negotiation(negotiation_id: str) -> dict[str, Any]:
+        found = await run_in_threadpool(agent.negotiation, negotiation_id)
+        if found is None:
+            raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
+        return found
+
+    @api.get("/context", dependencies=guard, summary="The inferred context")
+    async def get_context() -> dict[str, Any]:
+        return await run_in_threadpool(agent.context_json)
+
+    @api.get("/profile/active", dependencies=guard, summary="The active context profile")
+    async def get_active() -> dict[str, Any]:
+        return await run_in_threadpool(agent.active_json)
+
+    @api.get("/health", summary="Liveness, readiness and wire drop counters (no token needed)")
+    async def get_health() -> dict[str, Any]:
+        return agent.health()
+
+    if agent.experiments:
+
+        @api.put("/party", dependencies=guard,
+                 summary="Experiments only: install a precomputed party")
+        async def put_party(request: Request) -> dict[str, Any]:
+            if _media_type(request) is not MediaType.JSON:
+                raise HTTPException(status_code=415, detail="a party is application/json")
+            body = await request.body()
+            return await run_in_threadpool(agent.set_party_json, body)
+
+    return _BodyLimit(api, limit=max_body)

@@ -1,0 +1,217 @@
+"""The Ethics Manager: the MAPE loop's plan and execute steps.
+
+Plan: on a context change (from the Ethical Context Manager) or a profile
+change (from the connector) the Ethics Manager builds the new ``Situation``
+and selects the active context profile. Execute: it derives the graded set
+for the default contended tasks and hands the resulting ``Party`` to the
+Negotiation Manager. All derivation happens here, at the change, so a
+negotiation only reads a snapshot that was complete before it started; a
+change that arrives during a negotiation applies to the next one.
+
+A plan that fails (an ambiguous or missing active profile, an inconsistent
+ontology) raises ``InvalidInputError`` before anything is committed: the
+connector answers 422 and the previous profile, status and context stay in
+force.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from robethichor._errors import InvalidInputError
+from robethichor._model import GradedSet
+
+from ._context_manager import ContextChange, InferredContext, frozen_strings
+
+__all__ = ["ActiveState", "EthicsManager", "infer_context"]
+
+_log = logging.getLogger(__name__)
+
+_OBSERVED_AT = "https://w3id.org/robethichor/core#observedAt"
+
+
+def _placeholder_profile() -> Any:
+    """A profile with no context profiles: what the context is does not depend on it."""
+    from rdflib import Graph
+
+    from robethichor.ontology import Profile
+
+    return Profile(graph=Graph(), iri="urn:robethichor:no-profile", user=None,
+                   source="<no profile>")
+
+
+def _placeholder_context(name: str) -> Any:
+    """The context node observations describe when no context document was uploaded."""
+    from rdflib import Graph
+
+    from robethichor.ontology import Context
+
+    return Context(graph=Graph(), iri=f"urn:robethichor:agent:{name}:context",
+                   source="<observations>")
+
+
+def _situation(
+    domain: Any, *, name: str, profile: Any, status: Any, context: Any, observations: Any
+) -> Any:
+    from robethichor.ontology import Situation
+
+    return Situation(
+        domain,
+        profile=profile if profile is not None else _placeholder_profile(),
+        status=status,
+        context=context if context is not None else _placeholder_context(name),
+        observations=observations,
+    )
+
+
+def infer_context(
+    domain: Any, *, name: str, profile: Callable[[], Any] = lambda: None
+) -> Callable[[Any, Any, Any], InferredContext]:
+    """The analyze function of the context manager: the rules applied, the inferred context.
+
+    ``profile`` gives the current profile (only for the user it names, which
+    observations about the user are identified with); what the context *is*
+    does not depend on the grades.
+    """
+
+    def infer(status: Any, context: Any, observations: Any) -> InferredContext:
+        if context is None and observations is None:
+            return InferredContext()
+        situation = _situation(
+            domain, name=name, profile=profile(), status=status, context=context,
+            observations=observations,
+        )
+        return inferred_of(situation)
+
+    return infer
+
+
+def inferred_of(situation: Any) -> InferredContext:
+    """Classes, attributes (without the observation time) and inferences of ``situation``."""
+    classes = frozen_strings(situation.context_classes)
+    attributes = frozenset(
+        (str(p), str(v))
+        for p, values in situation.context_attributes.items()
+        if str(p) != _OBSERVED_AT
+        for v in values
+    )
+    inferred = frozenset(
+        f"{i.predicate} {i.object} ({i.rule})" for i in situation.inferences
+    )
+    return InferredContext(classes=classes, attributes=attributes, inferred=inferred)
+
+
+@dataclass(frozen=True)
+class ActiveState:
+    """What the Ethics Manager executed: the situation, its active profile, the party."""
+
+    situation: Any
+    active: Any  # ActiveProfile
+    graded: GradedSet
+    party: Any  # robethichor.negotiation.Party
+    version: int
+
+    def party_for(self, name: str, tasks: Iterable[str] | None) -> Any:
+        """The party for ``tasks`` (None or empty: the default contended tasks)."""
+        from robethichor.negotiation import Party
+
+        wanted = frozenset(tasks or ())
+        if not wanted or wanted == self.graded.tasks:
+            return self.party
+        graded = self.situation.graded_set(tasks=wanted)
+        return Party(name=name, graded=graded, conditions=self.situation.conditions)
+
+    def to_json(self) -> dict[str, Any]:
+        active = self.active
+        return {
+            "profile": self.graded.profile,
+            "context_profile": _text(getattr(active, "context_profile", None)),
+            "context_class": _text(getattr(active, "context_class", None)),
+            "reason": _text(getattr(active, "reason", None)),
+            "tasks": sorted(self.graded.tasks),
+            "conditions": len(self.party.conditions),
+            "version": self.version,
+        }
+
+
+def _text(value: object) -> str | None:
+    return None if value is None else str(value)
+
+
+Executor = Callable[[ActiveState | None], None]
+
+
+class EthicsManager:
+    """Holds the user's ethical profile; plans and executes on every change."""
+
+    def __init__(self, domain: Any, *, name: str, execute: Executor) -> None:
+        self._domain = domain
+        self._name = name
+        self._execute = execute
+        self._lock = threading.RLock()
+        self._profile: Any = None
+        self._change: ContextChange | None = None
+        self._active: ActiveState | None = None
+        self._version = 0
+
+    @property
+    def profile(self) -> Any:
+        return self._profile
+
+    @property
+    def active(self) -> ActiveState | None:
+        return self._active
+
+    def set_profile(self, profile: Any) -> ActiveState | None:
+        """Plan and execute with a new profile; on failure the previous one stays."""
+        with self._lock:
+            active = self._plan(profile, self._change)
+            self._commit(profile, self._change, active)
+            return active
+
+    def on_context(self, change: ContextChange) -> None:
+        """The context manager's listener: raising vetoes the change."""
+        with self._lock:
+            active = self._plan(self._profile, change)
+            self._commit(self._profile, change, active)
+
+    def _plan(self, profile: Any, change: ContextChange | None) -> ActiveState | None:
+        if profile is None or change is None or change.status is None:
+            return None
+        if change.context is None and change.observations is None:
+            return None
+        situation = _situation(
+            self._domain,
+            name=self._name,
+            profile=profile,
+            status=change.status,
+            context=change.context,
+            observations=change.observations,
+        )
+        active = situation.active_profile
+        if active is None:
+            classes = ", ".join(sorted(frozen_strings(situation.context_classes))) or "none"
+            raise InvalidInputError(
+                f"no active profile for the current context (classes: {classes}): "
+                f"{situation.active_profile_reason}"
+            )
+        graded = situation.graded_set()
+        from robethichor.negotiation import Party
+
+        party = Party(name=self._name, graded=graded, conditions=situation.conditions)
+        return ActiveState(situation, active, graded, party, self._version + 1)
+
+    def _commit(
+        self, profile: Any, change: ContextChange | None, active: ActiveState | None
+    ) -> None:
+        self._profile = profile
+        self._change = change
+        if active is not None:
+            self._version = active.version
+        self._active = active
+        self._execute(active)
+        _log.info("active profile v%d executed", self._version)

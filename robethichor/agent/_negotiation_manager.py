@@ -1,0 +1,414 @@
+"""The Negotiation Manager: the negotiation service the Mission Controller calls.
+
+It keeps the latest ``Party`` the Ethics Manager executed (a complete
+snapshot; a negotiation uses the snapshot it started with, so a context change
+during a negotiation applies to the next one), runs the engine over the Zenoh
+transport as initiator (``negotiate``) or responder (``serve``), and turns each
+session's end into a ``NegotiationRecord``: winner, loser or no agreement, the
+decision (proceed or wait, the first-come-first-served fallback's when there
+was no agreement or the session failed), the transcript and a one-sided
+explanation.
+
+Privacy: records are redacted. The transcript is this robot's own record
+(its own disclosures in full; for the peer's turns only kind, size, our
+utility and our decision, never the peer's conditions), the explanation is
+written from it, and the session layer has already dropped everything the
+peer disclosed when the session ended. Logs carry ids, outcomes and counts,
+never conditions.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from robethichor._errors import RobEthiChorError, RuntimeFailure
+
+from ._mission_controller import Action, Contention, Decision
+
+__all__ = ["NegotiationManager", "NegotiationRecord", "NotReady", "explain_one_side"]
+
+_log = logging.getLogger(__name__)
+
+
+class NotReady(RobEthiChorError):
+    """The robot cannot negotiate yet (no profile, status or context): HTTP 409."""
+
+    exit_code = 3
+    http_status = 409
+
+
+@dataclass(frozen=True)
+class NegotiationRecord:
+    """One negotiation as this robot keeps it (redacted; see the module docstring)."""
+
+    id: str
+    peer: str
+    role: str
+    outcome: str | None
+    decision: Decision
+    fallback: bool
+    reason: str
+    rounds: int
+    starter: str | None
+    first_come: str | None
+    tasks: tuple[str, ...]
+    strategy: str
+    seconds: float
+    started_at: float
+    transcript: tuple[dict[str, Any], ...]
+    explanation: str
+    dropped: dict[str, int] = field(default_factory=dict)
+    resource: str | None = None
+    action: Action | None = None
+
+    def to_json(self, *, full: bool = True) -> dict[str, Any]:
+        data: dict[str, Any] = {
+            "id": self.id,
+            "peer": self.peer,
+            "role": self.role,
+            "outcome": self.outcome,
+            "decision": str(self.decision),
+            "fallback": self.fallback,
+            "reason": self.reason,
+            "rounds": self.rounds,
+            "starter": self.starter,
+            "first_come": self.first_come,
+            "tasks": list(self.tasks),
+            "strategy": self.strategy,
+            "seconds": self.seconds,
+            "started_at": self.started_at,
+            "resource": self.resource,
+            "action": None if self.action is None else str(self.action),
+            "explanation": self.explanation,
+            "dropped": dict(self.dropped),
+        }
+        if full:
+            data["transcript"] = list(self.transcript)
+        return data
+
+
+def _entry_json(entry: Any, *, me: str) -> dict[str, Any]:
+    """A transcript entry as JSON, with the sender said as ``me``/``peer``."""
+    data = entry.as_json() if hasattr(entry, "as_json") else dict(entry)
+    data["from"] = "me" if data.get("sender") == me else "peer"
+    if data["from"] == "peer":
+        data["disclosed"] = []  # the engine never keeps them; make sure nothing slips through
+        data["unknown"] = []
+    return data
+
+
+def explain_one_side(
+    *,
+    me: str,
+    peer: str,
+    outcome: str | None,
+    decision: Decision,
+    reason: str,
+    rounds: int,
+    first_come: str | None,
+    transcript: Sequence[dict[str, Any]],
+    labels: Callable[[str], str],
+) -> str:
+    """Why the negotiation ended as it did, from this robot's own record only."""
+    received = [e for e in transcript if e["from"] == "peer" and e.get("kind") == "offer"]
+    mine = [e for e in transcript if e["from"] == "me" and e.get("kind") == "offer"]
+    disclosed = [labels(t) for e in mine for t in e.get("disclosed", ())]
+    if outcome == "winner":
+        last = mine[-1] if mine else None
+        where = f" at turn {last['turn']}" if last else ""
+        what = ", ".join(disclosed) if disclosed else "nothing"
+        return (
+            f"{peer} accepted our offer{where} (we disclosed: {what}): our user's conditions "
+            f"outweighed {peer}'s full status under {peer}'s profile. We proceed."
+        )
+    if outcome == "loser":
+        accepted = next((e for e in reversed(received) if e.get("decision") == "accept"),
+                        received[-1] if received else None)
+        if accepted is None:
+            return f"We accepted {peer}'s offer. We wait."
+        return (
+            f"At turn {accepted['turn']} {peer}'s offer of {accepted['offer_size']} condition(s) "
+            f"had utility {accepted['utility']} > 0 under our active profile (it outweighs our "
+            f"user's full status), so we accepted. We wait."
+        )
+    best = max((e["utility"] for e in received if e.get("utility") is not None), default=None)
+    if outcome == "no-agreement":
+        head = (
+            f"No agreement after {rounds} rounds: no offer outweighed the receiver's full status"
+            + (f" (the best of {peer}'s offers had utility {best} for us)" if best is not None
+               else "")
+            + "."
+        )
+    else:
+        head = f"The negotiation did not finish ({reason} after {rounds} rounds)."
+    if first_come is None:
+        tail = (
+            f" {peer}'s arrival time is unknown, so the fallback lets us wait "
+            "(never both robots proceed)."
+        )
+    else:
+        who = "we" if first_come == me else peer
+        tail = (
+            f" Hard-ethics fallback, first come first served: {who} arrived first, "
+            f"so we {'proceed' if decision is Decision.PROCEED else 'wait'}."
+        )
+    return head + tail
+
+
+Listener = Callable[[NegotiationRecord], Action | None]
+
+
+class NegotiationManager:
+    """The negotiation service of one robot over a transport (see the module docstring).
+
+    ``transport`` is a ``robethichor.transport`` Zenoh transport (or anything
+    with the same ``negotiate``/``serve``/``close``); ``strategy`` the
+    default strategy name; ``timeout`` the default bound of one negotiation
+    in seconds. ``keep`` bounds how many records are stored; ``turn_delay``
+    slows every received offer down (see ``slow_party``).
+    """
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        transport: Any,
+        strategy: str = "declared",
+        timeout: float = 10.0,
+        keep: int = 1000,
+        turn_delay: float = 0.0,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        from robethichor.negotiation import strategy_from_name
+
+        self.name = name
+        self._transport = transport
+        self._strategy_name = strategy
+        self._strategy = strategy_from_name(strategy)
+        self._timeout = timeout
+        self._clock = clock
+        self._keep = keep
+        self._lock = threading.Lock()
+        self._state: Any = None  # ActiveState from the Ethics Manager
+        self._override: Any = None  # a party installed for experiments
+        self._records: OrderedDict[str, NegotiationRecord] = OrderedDict()
+        self._listeners: list[Listener] = []
+        self._contention: Callable[[str], Contention] = Contention
+        # peer -> (resource, party) of the session we are answering
+        self._answering: dict[str, tuple[str | None, Any]] = {}
+        self.session_dropped: dict[str, int] = {}
+        self.turn_delay = turn_delay
+        self.counts = {"initiated": 0, "answered": 0, "fallback": 0}
+
+    # -- from the Ethics Manager (execute) and the experiments --------------------------
+
+    def update(self, state: Any) -> None:
+        """The Ethics Manager's execute step: the snapshot the next negotiation uses."""
+        with self._lock:
+            self._state = state
+            self._override = None
+
+    def install_party(self, party: Any) -> None:
+        """Experiments: negotiate as ``party`` until the Ethics Manager executes again."""
+        with self._lock:
+            self._override = party
+
+    @property
+    def ready(self) -> bool:
+        return self._state is not None or self._override is not None
+
+    def _party(self, tasks: Iterable[str] | None) -> Any:
+        with self._lock:
+            override, state = self._override, self._state
+        if override is not None:
+            return override
+        if state is None:
+            raise NotReady(
+                "the robot cannot negotiate yet: upload a profile and a status and set a "
+                "context (PUT /profile, PUT /status, PUT /context or POST /observations)"
+            )
+        return state.party_for(self.name, tasks)
+
+    # -- the Mission Controller's side --------------------------------------------------
+
+    def on_record(self, listener: Listener) -> None:
+        """Call ``listener`` with every finished negotiation (initiated or answered)."""
+        self._listeners.append(listener)
+
+    def responder_hook(self, contention: Callable[[str], Contention]) -> None:
+        """How to answer ``peer``: the contention as our Mission Controller sees it."""
+        self._contention = contention
+
+    def negotiate(
+        self,
+        peer: str,
+        *,
+        tasks: Sequence[str] | None = None,
+        arrival: float | None = None,
+        strategy: str | None = None,
+        timeout: float | None = None,
+        resource: str | None = None,
+    ) -> NegotiationRecord:
+        """Negotiate with ``peer`` now (blocking, bounded by ``timeout``) and store the record."""
+        from robethichor.negotiation import strategy_from_name
+
+        if peer == self.name:
+            raise RuntimeFailure(f"an agent cannot negotiate with itself ({peer!r})")
+        party = self._party(tasks)
+        chosen = self._strategy if strategy is None else strategy_from_name(strategy)
+        moment = self._clock() if arrival is None else float(arrival)
+        limit = self._timeout if timeout is None else float(timeout)
+        began = time.perf_counter()
+        result = self._transport.negotiate(
+            peer, party=self._slowed(party), strategy=chosen, arrival_time=moment, timeout=limit
+        )
+        seconds = time.perf_counter() - began
+        self.counts["initiated"] += 1
+        return self._store(result, party=party, role="initiator", strategy=chosen,
+                           seconds=seconds, resource=resource)
+
+    # -- the responder's side ---------------------------------------------------------
+
+    def provide(self, peer: str) -> tuple[Any, Any, float]:
+        """What the transport needs to answer ``peer``: party, strategy, arrival time."""
+        contention = self._contention(peer)
+        party = self._party(contention.tasks)
+        self._answering[peer] = (contention.resource, party)
+        arrival = contention.arrival
+        return self._slowed(party), self._strategy, self._clock() if arrival is None else arrival
+
+    def answered(self, result: Any) -> None:
+        """The transport's callback when a session we answered has ended."""
+        self.counts["answered"] += 1
+        resource, party = self._answering.pop(result.peer, (None, None))
+        self._store(result, party=party, role="responder", strategy=self._strategy,
+                    seconds=None, resource=resource)
+
+    def _slowed(self, party: Any) -> Any:
+        """``party`` itself, or with ``turn_delay`` added to every received offer."""
+        if self.turn_delay <= 0:
+            return party
+        return slow_party(party, self.turn_delay)
+
+    # -- records ----------------------------------------------------------------------
+
+    def _store(
+        self,
+        result: Any,
+        *,
+        party: Any,
+        role: str,
+        strategy: Any,
+        seconds: float | None,
+        resource: str | None,
+    ) -> NegotiationRecord:
+        transcript = tuple(_entry_json(e, me=self.name) for e in result.transcript)
+        outcome = None if result.outcome is None else str(result.outcome)
+        decision = Decision(str(result.decision))
+        labels = party.graded.label if party is not None else (lambda term: term)
+        explanation = explain_one_side(
+            me=self.name,
+            peer=result.peer,
+            outcome=outcome,
+            decision=decision,
+            reason=str(result.reason),
+            rounds=result.rounds,
+            first_come=result.first_come,
+            transcript=transcript,
+            labels=labels,
+        )
+        starter = None
+        if result.starter_is_me is not None:
+            starter = self.name if result.starter_is_me else result.peer
+        tasks = tuple(sorted(party.graded.tasks)) if party is not None else ()
+        record = NegotiationRecord(
+            id=result.session_id,
+            peer=result.peer,
+            role=role,
+            outcome=outcome,
+            decision=decision,
+            fallback=bool(result.fallback),
+            reason=str(result.reason),
+            rounds=int(result.rounds),
+            starter=starter,
+            first_come=result.first_come,
+            tasks=tasks,
+            strategy=str(getattr(strategy, "name", strategy)),
+            seconds=float(result.ended_at - result.started_at) if seconds is None else seconds,
+            started_at=float(result.started_at),
+            transcript=transcript,
+            explanation=explanation,
+            dropped={k: v for k, v in dict(result.dropped).items() if v},
+            resource=resource,
+        )
+        if record.fallback:
+            self.counts["fallback"] += 1
+        for reason, count in record.dropped.items():
+            self.session_dropped[reason] = self.session_dropped.get(reason, 0) + count
+        for listener in self._listeners:
+            try:
+                action = listener(record)
+            except Exception:  # a controller's bug must not lose the record
+                _log.exception("mission controller failed on negotiation %s", record.id)
+                action = None
+            if action is not None:
+                record = replace(record, action=action)
+        with self._lock:
+            self._records[record.id] = record
+            while len(self._records) > self._keep:
+                self._records.popitem(last=False)
+        _log.info(
+            "negotiation %s with %s: %s, decision %s%s, %d rounds",
+            record.id, record.peer, record.outcome or record.reason, record.decision,
+            " (fallback)" if record.fallback else "", record.rounds,
+        )
+        return record
+
+    def annotate(self, negotiation_id: str, action: Action) -> NegotiationRecord:
+        """Attach the Mission Controller's action to a stored record."""
+        with self._lock:
+            record = replace(self._records[negotiation_id], action=action)
+            self._records[negotiation_id] = record
+            return record
+
+    def record(self, negotiation_id: str) -> NegotiationRecord | None:
+        with self._lock:
+            return self._records.get(negotiation_id)
+
+    def records(self) -> list[NegotiationRecord]:
+        with self._lock:
+            return list(self._records.values())
+
+
+class _SlowWeights(dict):  # type: ignore[type-arg]
+    """Weights that take ``delay`` seconds per look-up: the engine looks up each received term."""
+
+    def __init__(self, weights: Any, delay: float) -> None:
+        super().__init__(weights)
+        self.delay = delay
+
+    def get(self, key: Any, default: Any = None) -> Any:
+        time.sleep(self.delay)
+        return super().get(key, default)
+
+
+def slow_party(party: Any, delay: float) -> Any:
+    """``party`` slowed by ``delay`` seconds per condition weighed in a received offer.
+
+    For ``--turn-delay`` (a slow robot; fault tests interrupt a negotiation
+    this makes long enough). With one condition per offer (the declared
+    strategy) it is a delay per turn. The party's own impact is carried over
+    so that only received offers are slowed.
+    """
+    from robethichor.negotiation import Party
+
+    graded = replace(party.graded, weights=_SlowWeights(party.graded.weights, delay))
+    slow = Party(name=party.name, graded=graded, conditions=party.conditions)
+    slow.__dict__["own_impact"] = party.own_impact  # cached_property: skip the slow sum
+    return slow

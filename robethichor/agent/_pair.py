@@ -1,0 +1,309 @@
+"""Agent processes on loopback: spawning, talking to them over HTTP, and the Zenoh runner.
+
+``AgentProcess`` starts ``python -m robethichor agent`` as a subprocess on
+127.0.0.1 with free ports, waits (bounded) for its readiness line, and stops
+it (SIGTERM, then SIGKILL after a grace period). ``spawn_pair`` starts two
+agents, the second connected to the first over Zenoh. The demo and the tests
+use them; ``pair_runner`` builds on them for ``experiment replicate|scalability
+--transport zenoh``:
+
+* each run installs the two parties on the two agents (``PUT /party``; an
+  agent started with ``--experiments`` accepts a precomputed party, since the
+  experiments derive every graded set before the first run) — a party that is
+  already installed is not sent again;
+* the starter is drawn fairly by the handshake, which no side can steer. A run
+  whose draw picked the other starter is discarded and repeated, so outcomes
+  and rounds are those of the requested starter (each attempt succeeds with
+  probability 1/2; at most ``MAX_DRAWS`` attempts);
+* ``seconds`` is the initiator's time from the negotiation request to its
+  outcome, handshake included, measured inside the agent (not the HTTP call).
+"""
+
+from __future__ import annotations
+
+import atexit
+import json
+import os
+import queue
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+from robethichor._errors import RuntimeFailure
+
+__all__ = ["MAX_DRAWS", "AgentProcess", "PairRunner", "free_port", "pair_runner", "spawn_pair"]
+
+#: Attempts before a run gives up getting the requested starter (2**-40 odds).
+MAX_DRAWS = 40
+
+
+def free_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+class AgentProcess:
+    """One ``robethichor agent`` subprocess on loopback, and an HTTP client for it."""
+
+    def __init__(
+        self,
+        name: str,
+        *,
+        connect: Sequence[str] = (),
+        args: Sequence[str] = (),
+        ready_timeout: float = 30.0,
+        workdir: Path | None = None,
+    ) -> None:
+        self.name = name
+        self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"robethichor-{name}-"))
+        self.token = secrets.token_urlsafe(24)
+        self.token_file = self._dir / f"{name}.token"
+        fd = os.open(self.token_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(self.token)
+        self.zenoh_port = free_port()
+        self.endpoint = f"tcp/127.0.0.1:{self.zenoh_port}"
+        self.log_path = self._dir / f"{name}.log"
+        command = [
+            sys.executable, "-m", "robethichor", "agent",
+            "--name", name,
+            "--http", "127.0.0.1:0",
+            "--listen", self.endpoint,
+            "--token-file", str(self.token_file),
+            *[part for peer in connect for part in ("--connect", peer)],
+            *args,
+        ]
+        self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop()
+        self.process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=self._log, stdin=subprocess.DEVNULL,
+        )
+        self.ready: dict[str, Any] = {}
+        self.url = ""
+        self.client: httpx.Client | None = None
+        try:
+            self._wait_ready(ready_timeout)
+        except BaseException:
+            self.stop()
+            raise
+
+    def _wait_ready(self, timeout: float) -> None:
+        lines: queue.Queue[bytes] = queue.Queue()
+        stdout = self.process.stdout
+        assert stdout is not None
+
+        def pump() -> None:
+            for line in stdout:
+                lines.put(line)
+            lines.put(b"")
+
+        threading.Thread(target=pump, name=f"stdout-{self.name}", daemon=True).start()
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RuntimeFailure(f"agent {self.name} not ready after {timeout:.0f} s"
+                                     f"{self._tail()}")
+            try:
+                line = lines.get(timeout=min(left, 0.5))
+            except queue.Empty:
+                continue
+            if not line:
+                self.process.wait(timeout=5)
+                raise RuntimeFailure(
+                    f"agent {self.name} exited with code {self.process.returncode} before it "
+                    f"was ready{self._tail()}"
+                )
+            try:
+                event = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(event, dict) and event.get("event") == "ready":
+                self.ready = event
+                self.url = str(event["http"])
+                self.client = httpx.Client(
+                    base_url=self.url, timeout=httpx.Timeout(60.0, connect=5.0),
+                    headers={"Authorization": f"Bearer {self.token}"},
+                )
+                return
+
+    def _tail(self, size: int = 2000) -> str:
+        try:
+            text = self.log_path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+        return f"; its log ends with:\n{text[-size:]}" if text else ""
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def alive(self) -> bool:
+        return self.process.poll() is None
+
+    # -- HTTP -----------------------------------------------------------------------------
+
+    def http(self) -> httpx.Client:
+        if self.client is None:
+            raise RuntimeFailure(f"agent {self.name} is not running")
+        return self.client
+
+    def put_file(self, route: str, path: Path | str) -> httpx.Response:
+        """``PUT`` (``POST`` for observations) a document with the media type of its suffix."""
+        path = Path(path)
+        media = {".ttl": "text/turtle", ".jsonld": "application/ld+json",
+                 ".json": "application/json"}.get(path.suffix.lower(), "text/turtle")
+        method = "POST" if route.strip("/") == "observations" else "PUT"
+        return self.http().request(method, route, content=path.read_bytes(),
+                                   headers={"Content-Type": media})
+
+    def expect(self, response: httpx.Response, status: int = 200) -> dict[str, Any]:
+        if response.status_code != status:
+            raise RuntimeFailure(
+                f"agent {self.name}: {response.request.method} {response.request.url.path} "
+                f"answered {response.status_code}: {response.text[:2000]}"
+            )
+        return response.json()
+
+    # -- stopping -------------------------------------------------------------------------
+
+    def stop(self, *, grace: float = 5.0) -> int | None:
+        """SIGTERM, then SIGKILL after ``grace`` seconds; returns the exit code."""
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.process.poll() is None:
+            try:
+                os.kill(self.process.pid, signal.SIGCONT)  # a frozen agent cannot stop itself
+                self.process.terminate()
+                self.process.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait(timeout=grace)
+            except ProcessLookupError:
+                pass
+        if not self._log.closed:
+            self._log.close()
+        return self.process.returncode
+
+
+def spawn_pair(
+    names: tuple[str, str] = ("robot-a", "robot-b"),
+    *,
+    args: Sequence[str] = (),
+    ready_timeout: float = 30.0,
+) -> tuple[AgentProcess, AgentProcess]:
+    """Two agents on loopback, the second connected to the first over Zenoh."""
+    first = AgentProcess(names[0], args=args, ready_timeout=ready_timeout)
+    try:
+        second = AgentProcess(names[1], connect=[first.endpoint], args=args,
+                              ready_timeout=ready_timeout)
+    except BaseException:
+        first.stop()
+        raise
+    return first, second
+
+
+def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> None:
+    """Wait (bounded) until each agent sees the other on Zenoh, per ``GET /health``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        seen = []
+        for agent, other in ((a, b), (b, a)):
+            health = agent.http().get("/health").json()
+            seen.append(other.name in health.get("transport", {}).get("peers", [other.name]))
+        if all(seen):
+            return
+        time.sleep(0.05)
+    raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s")
+
+
+class PairRunner:
+    """The ``Runner`` for ``--transport zenoh``: two agent processes negotiate each run.
+
+    A context manager; the agents start on the first run and stop on exit (or
+    at interpreter exit if the runner was never entered).
+    """
+
+    names = ("party-x", "party-y")
+
+    def __init__(self, *, strategy: str = "declared", seed: int | None = None,
+                 timeout: float = 30.0) -> None:
+        self.strategy = strategy
+        self.seed = seed  # the handshake draws the starter; see the module docstring
+        self.timeout = timeout
+        self._pair: tuple[AgentProcess, AgentProcess] | None = None
+        self._installed: list[Any] = [None, None]
+        self.redraws = 0
+        atexit.register(self.close)
+
+    def __enter__(self) -> PairRunner:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        pair, self._pair = self._pair, None
+        if pair is not None:
+            for agent in pair:
+                agent.stop()
+
+    def _agents(self) -> tuple[AgentProcess, AgentProcess]:
+        if self._pair is None:
+            self._pair = spawn_pair(
+                self.names,
+                args=["--experiments", "--strategy", self.strategy,
+                      "--timeout", str(self.timeout), "--log-level", "warning"],
+            )
+            self._installed = [None, None]
+        return self._pair
+
+    def _install(self, index: int, agent: AgentProcess, party: Any) -> None:
+        from ._process import party_to_json
+
+        if self._installed[index] is party:
+            return
+        agent.expect(agent.http().put("/party", content=party_to_json(party),
+                                      headers={"Content-Type": "application/json"}))
+        self._installed[index] = party
+
+    def __call__(self, party_x: Any, party_y: Any, starter: int) -> Any:
+        from robethichor.experiments._runner import RunOutcome
+
+        if starter not in (1, 2):
+            raise ValueError(f"starter must be 1 or 2, got {starter!r}")
+        x, y = self._agents()
+        self._install(0, x, party_x)
+        self._install(1, y, party_y)
+        wanted = self.names[starter - 1]
+        for _ in range(MAX_DRAWS):
+            record = x.expect(x.http().post("/negotiations", json={
+                "peer": y.name, "strategy": self.strategy, "timeout": self.timeout,
+            }))
+            if record["outcome"] is None:
+                raise RuntimeFailure(
+                    f"zenoh run did not finish: {record['reason']} after {record['rounds']} rounds"
+                )
+            if record["starter"] != wanted:
+                self.redraws += 1
+                continue
+            winner = {"winner": 1, "loser": 2}.get(record["outcome"])
+            return RunOutcome(winner, int(record["rounds"]), float(record["seconds"]))
+        raise RuntimeFailure(f"the handshake never drew {wanted} as starter in {MAX_DRAWS} tries")
+
+
+def pair_runner(*, strategy: str = "declared", seed: int | None = None) -> PairRunner:
+    """The per-run callable ``(party_x, party_y, starter) -> RunOutcome`` over Zenoh."""
+    return PairRunner(strategy=strategy, seed=seed)

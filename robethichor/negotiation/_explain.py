@@ -1,0 +1,167 @@
+"""Plain-language explanations of how a negotiation ended.
+
+An explanation names the offer that settled it and adds up the receiver's
+weights in its own words: "B accepted A's third offer: in B's profile for
+Airport, injured (3) + pregnant (3) + elderly (3) = 9 exceeds B's own 7". The
+numbers are the receiver's, because the receiver decided. Without agreement it
+says that no offer beat its receiver's own status, and that the hard-ethics
+fallback (first come, first served) decides. It never lists a party's private
+conditions: it only says how many counted in that party's own status.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from robethichor._model import GradedSet, local_name
+
+from ._messages import Decision, Kind
+from ._party import Party
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ._negotiate import NegotiationResult
+    from ._protocol import TranscriptEntry
+
+__all__ = ["explain", "ordinal"]
+
+_ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth",
+             "ninth", "tenth")
+_MAX_TERMS = 8  # longer offers are summarised, or n = 300 would print 300 terms
+FALLBACK = "the hard-ethics fallback (first come, first served) decides who uses the resource"
+
+
+def ordinal(n: int) -> str:
+    """1 -> "first" ... 10 -> "tenth", then "11th", "22nd", ..."""
+    if 1 <= n <= len(_ORDINALS):
+        return _ORDINALS[n - 1]
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
+def _context(graded: GradedSet) -> str:
+    if graded.context_class is None:
+        return "its active context"
+    return graded.label(graded.context_class)
+
+
+def _sum_text(terms: Sequence[str], graded: GradedSet) -> tuple[str, int]:
+    """ "a (3) + b (2)" in the receiver's labels and weights, and the total."""
+    weights = [(graded.label(t) if graded.knows(t) else local_name(t), graded.weight(t))
+               for t in terms]
+    total = sum(w for _, w in weights)
+    if len(weights) <= _MAX_TERMS:
+        parts = [f"{label} ({w})" for label, w in weights]
+    else:
+        shown = weights[: _MAX_TERMS - 1]
+        rest = weights[_MAX_TERMS - 1 :]
+        parts = [f"{label} ({w})" for label, w in shown]
+        parts.append(f"{len(rest)} more ({sum(w for _, w in rest)})")
+    return " + ".join(parts) if parts else "nothing", total
+
+
+def _sources(terms: Sequence[str], graded: GradedSet) -> str:
+    """Where the receiver's weights come from, when the graded set records it."""
+    if not graded.contributions:
+        return ""
+    parts = []
+    for term in terms[:_MAX_TERMS]:
+        contributions = graded.contributions.get(term, ())
+        if not contributions:
+            continue
+        bits = []
+        for c in contributions:
+            grade = "N/A" if c.grade is None else str(c.grade)
+            sign = "-" if c.sign < 0 else ""
+            bits.append(f"{graded.label(c.disposition)} {sign}{grade}")
+        parts.append(f"{graded.label(term)} activates {', '.join(bits)}")
+    return (" Weights: " + "; ".join(parts) + ".") if parts else ""
+
+
+def _private_note(party: Party, name: str) -> str:
+    private = sum(1 for c in party.conditions if not c.disclosable)
+    if not private:
+        return ""
+    s = "" if private == 1 else "s"
+    return f" ({name}'s own status counts {private} private condition{s} it never discloses)"
+
+
+def explain(result: NegotiationResult, party1: Party, party2: Party) -> str:
+    """Why ``result`` ended as it did, in the receivers' own weights."""
+    parties = (party1, party2)
+    names = result.names
+    transcript = result.transcript
+    index = {names[0]: 0, names[1]: 1}
+    start = f"{names[result.starter - 1]} started."
+    if result.winner is not None:
+        return start + " " + _explain_agreement(transcript, parties, names, index)
+    return start + " " + _explain_no_agreement(result, transcript, parties, names, index)
+
+
+def _offer_terms(transcript: Sequence[TranscriptEntry], sender: str, upto: int) -> list[str]:
+    terms: list[str] = []
+    for entry in transcript:
+        if entry.turn > upto:
+            break
+        if entry.sender == sender and entry.kind is Kind.OFFER:
+            terms.extend(entry.disclosed)
+    return terms
+
+
+def _explain_agreement(transcript, parties, names, index) -> str:
+    accepted = next(e for e in transcript if e.decision == Decision.ACCEPT)
+    s = index[accepted.sender]
+    r = 1 - s
+    sender, receiver = names[s], names[r]
+    graded = parties[r].graded
+    offers = sum(1 for e in transcript if e.sender == sender and e.kind is Kind.OFFER
+                 and e.turn <= accepted.turn)
+    terms = _offer_terms(transcript, sender, accepted.turn)
+    text, total = _sum_text(terms, graded)
+    own = parties[r].own_impact
+    unknown = [local_name(t) for t in terms if not graded.knows(t)]
+    out = (
+        f"{receiver} accepted {sender}'s {ordinal(offers)} offer (turn {accepted.turn}): "
+        f"in {receiver}'s profile for {_context(graded)}, {text} = {total} exceeds "
+        f"{receiver}'s own {own}{_private_note(parties[r], receiver)}, so U = {total - own} > 0."
+    )
+    if unknown:
+        out += f" {receiver}'s ontologies do not know {', '.join(unknown)}: they weigh 0."
+    out += _sources(terms, graded)
+    out += (f" {sender} wins and uses the resource first; {receiver} waits or replans"
+            f" ({accepted.turn} rounds).")
+    return out
+
+
+def _explain_no_agreement(result, transcript, parties, names, index) -> str:
+    parts = [f"No agreement after {result.rounds} rounds: no offer beat its receiver's own "
+             "status."]
+    for s in (0, 1):
+        r = 1 - s
+        sender, receiver = names[s], names[r]
+        offers = [e for e in transcript if e.sender == sender and e.kind is Kind.OFFER]
+        if not offers:
+            parts.append(f"{sender} had nothing it may disclose.")
+            continue
+        last = offers[-1]
+        own = parties[r].own_impact
+        parts.append(
+            f"{sender}'s fullest offer ({last.offer_size} condition"
+            f"{'' if last.offer_size == 1 else 's'}, its {ordinal(len(offers))}) was worth "
+            f"{last.utility + own if last.utility is not None else '?'} in {receiver}'s "
+            f"profile for {_context(parties[r].graded)}, not more than {receiver}'s own "
+            f"{own}{_private_note(parties[r], receiver)}."
+        )
+    if transcript:
+        final = transcript[-1]
+        if final.kind is Kind.QUIT and len(transcript) >= 2 and \
+                transcript[-2].kind is Kind.OFFER:
+            s = index[final.sender]
+            parts.append(
+                f"{final.sender} quit at turn {final.turn}: its deadline "
+                f"({result.strategies[s]}) had passed."
+            )
+        else:
+            parts.append("Both ran out of offers.")
+    parts.append(FALLBACK[0].upper() + FALLBACK[1:] + ".")
+    return " ".join(parts)

@@ -1,0 +1,177 @@
+"""``negotiate``: two local parties, one call, a result with transcript and explanation.
+
+Both parties are in this process (experiments, tests, the CLI), so the result
+may merge both parties' own records into the full transcript: who disclosed
+what, and what the receiver made of it. The transcript and the explanation are
+built on first access, not during the run, so timing a negotiation times the
+protocol (the paper's "from the negotiation request to its outcome").
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+from robethichor._errors import InputError
+
+from ._explain import explain
+from ._memory import run_pair
+from ._messages import Kind, Message, Outcome
+from ._party import Party
+from ._protocol import DECISION_OF_REPLY, Decision, Negotiator, TranscriptEntry
+from ._strategies import DeclaredStrategy, Strategy, strategy_from_name
+
+__all__ = ["NegotiationResult", "negotiate"]
+
+_DEFAULT = DeclaredStrategy()
+
+
+@dataclass(frozen=True)
+class NegotiationResult:
+    """How a negotiation between party 1 and party 2 ended, and why.
+
+    ``winner`` is 1 or 2 (the sender of the accepted offer) or ``None`` with no
+    agreement, when the hard-ethics fallback decides. ``outcomes`` holds each
+    party's own outcome. ``names`` are the parties' names as the transcript
+    shows them (suffixed with their number when both have the same name).
+    ``transcript`` and ``explanation`` are computed on first access.
+    """
+
+    agreement: bool
+    winner: int | None
+    rounds: int
+    starter: int
+    outcomes: tuple[Outcome, Outcome]
+    names: tuple[str, str]
+    strategies: tuple[str, str]
+    _machines: tuple[Negotiator, Negotiator] = field(repr=False, compare=False)
+
+    @cached_property
+    def transcript(self) -> tuple[TranscriptEntry, ...]:
+        """Every turn, with the sender's disclosures and the receiver's utility and decision."""
+        return merge_transcript(self._machines, self.starter, self.names)
+
+    @cached_property
+    def explanation(self) -> str:
+        m1, m2 = self._machines
+        return explain(self, m1.party, m2.party)
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "agreement": self.agreement,
+            "winner": self.winner,
+            "rounds": self.rounds,
+            "starter": self.starter,
+            "parties": list(self.names),
+            "strategies": list(self.strategies),
+            "outcomes": [str(o) for o in self.outcomes],
+            "transcript": [entry.as_json() for entry in self.transcript],
+            "explanation": self.explanation,
+        }
+
+
+def _resolve(strategy: Strategy | str | None) -> Strategy:
+    if strategy is None:
+        return _DEFAULT
+    if isinstance(strategy, str):
+        return strategy_from_name(strategy)
+    if isinstance(strategy, Strategy):
+        return strategy
+    raise InputError(f"not a strategy: {strategy!r}")
+
+
+def negotiate(
+    party1: Party,
+    party2: Party,
+    *,
+    starter: int | None = None,
+    strategy: Strategy | str | None = None,
+    strategies: tuple[Strategy | str, Strategy | str] | None = None,
+    rng: random.Random | None = None,
+) -> NegotiationResult:
+    """Negotiate ``party1`` against ``party2`` in memory.
+
+    ``starter`` 1 or 2 fixes who sends the first offer; ``None`` draws it
+    fairly with ``rng`` (a fresh ``random.Random()`` if ``None``), since the
+    published system draws it and on some pairs it decides the outcome. One
+    ``strategy`` applies to both parties; ``strategies`` gives each its own.
+    """
+    if strategy is not None and strategies is not None:
+        raise InputError("give either strategy or strategies, not both")
+    if strategies is not None:
+        if len(strategies) != 2:
+            raise InputError(f"strategies must hold two strategies, got {len(strategies)}")
+        s1, s2 = _resolve(strategies[0]), _resolve(strategies[1])
+    else:
+        s1 = s2 = _resolve(strategy)
+    if starter is None:
+        starter = (rng if rng is not None else random.Random()).choice((1, 2))
+    elif starter not in (1, 2) or isinstance(starter, bool):
+        raise InputError(f"starter must be 1 or 2, got {starter!r}", term=str(starter))
+    names = (party1.name, party2.name)
+    if names[0] == names[1]:
+        names = (f"{names[0]} (1)", f"{names[1]} (2)")
+    m1 = Negotiator(party1, strategy=s1, starts=starter == 1, peer=names[1])
+    m2 = Negotiator(party2, strategy=s2, starts=starter == 2, peer=names[0])
+    rounds = run_pair(m1, m2, starter=starter)
+    o1, o2 = m1.outcome, m2.outcome
+    assert o1 is not None and o2 is not None
+    winner = 1 if o1 is Outcome.WINNER else 2 if o2 is Outcome.WINNER else None
+    return NegotiationResult(
+        agreement=winner is not None,
+        winner=winner,
+        rounds=rounds,
+        starter=starter,
+        outcomes=(o1, o2),
+        names=names,
+        strategies=(s1.name, s2.name),
+        _machines=(m1, m2),
+    )
+
+
+def merge_transcript(
+    machines: tuple[Negotiator, Negotiator], starter: int, names: tuple[str, str]
+) -> tuple[TranscriptEntry, ...]:
+    """The full transcript from both parties' own records (both are local)."""
+    own: list[dict[int, Message]] = []
+    received: list[dict[int, tuple[Any, ...]]] = []
+    for machine in machines:
+        sent: dict[int, Message] = {}
+        got: dict[int, tuple[Any, ...]] = {}
+        for item in machine._log:
+            if type(item) is Message:
+                sent[item.turn] = item
+            else:
+                got[item[0]] = item
+        own.append(sent)
+        received.append(got)
+    first = starter - 1
+    entries = []
+    turn = 1
+    while True:
+        s = first if turn % 2 else 1 - first
+        r = 1 - s
+        message = own[s].get(turn)
+        if message is None or message.kind is Kind.ACCEPT:
+            break
+        record = received[r].get(turn)
+        reply = own[r].get(turn + 1)
+        decision = DECISION_OF_REPLY[reply.kind] if reply is not None else Decision.NONE
+        knows = machines[r].party.graded.knows
+        unknown = tuple(t for t in message.added if not knows(t))
+        entries.append(
+            TranscriptEntry(
+                turn=turn,
+                sender=names[s],
+                kind=message.kind,
+                disclosed=message.added,
+                offer_size=message.size,
+                utility=record[3] if record is not None else None,
+                decision=decision,
+                unknown=unknown,
+            )
+        )
+        turn += 1
+    return tuple(entries)

@@ -1,0 +1,75 @@
+"""A negotiating party: who it is, how it weighs conditions, and what holds for its user.
+
+A party knows only its own graded set and its own status; the other party's
+conditions reach it only inside offers. The values a negotiation needs from the
+party (the impact of its own full status, its disclosable conditions in
+declared order, each strategy's offer plan) are derived once per party and
+cached, as the graded set itself is derived once per context change: a
+negotiation then costs dictionary look-ups only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+from robethichor._errors import InputError
+from robethichor._model import GradedSet, StatusCondition
+
+__all__ = ["Party"]
+
+
+@dataclass(frozen=True)
+class Party:
+    """One side of a negotiation.
+
+    ``conditions`` are the user's true conditions, private ones
+    (``disclosable=False``) included: they count in the party's own full
+    status but no strategy discloses them. A term may appear only once.
+    """
+
+    name: str
+    graded: GradedSet
+    conditions: Sequence[StatusCondition]
+    # Memo of strategy -> offer plan, filled by robethichor.negotiation._strategies.
+    _plans: dict[Any, tuple[tuple[str, ...], ...]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        conditions = tuple(self.conditions)
+        seen: set[str] = set()
+        for condition in conditions:
+            if not isinstance(condition, StatusCondition):
+                raise InputError(
+                    f"party {self.name!r}: conditions must be StatusCondition values, "
+                    f"got {condition!r}"
+                )
+            if condition.term in seen:
+                raise InputError(
+                    f"party {self.name!r}: condition {condition.term!r} appears twice",
+                    term=condition.term,
+                )
+            seen.add(condition.term)
+        object.__setattr__(self, "conditions", conditions)
+
+    @cached_property
+    def own_impact(self) -> int:
+        """Impact of the full status (every true condition, private ones too) for this party."""
+        get = self.graded.weights.get
+        return sum(get(c.term, 0) for c in self.conditions)
+
+    @cached_property
+    def disclosable(self) -> tuple[StatusCondition, ...]:
+        """The conditions a strategy may disclose, in declared order (stable on ties)."""
+        return tuple(sorted((c for c in self.conditions if c.disclosable), key=_order))
+
+    @cached_property
+    def disclosable_terms(self) -> frozenset[str]:
+        return frozenset(c.term for c in self.disclosable)
+
+
+def _order(condition: StatusCondition) -> int:
+    return condition.order

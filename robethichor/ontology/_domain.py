@@ -1,0 +1,315 @@
+"""A loaded domain: core plus domain ontologies, with the facts selection needs, cached.
+
+Profiles, statuses and situations are evaluated against a domain many times
+(50 profiles and 250 statuses in the scalability experiment), so everything
+that depends on the domain alone is computed once, by SPARQL, on first use:
+the condition classes and their labels, the broader conditions of each
+condition, the context class hierarchy, the terms by RobEthiChor-ROS name, the
+tasks, and what each task implicates. The bundled ontologies are parsed once
+per process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from functools import cached_property, lru_cache
+from pathlib import Path
+
+from rdflib import Graph, URIRef
+
+from robethichor._errors import InputError, InvalidInputError
+from robethichor._resources import data_dir
+
+from ._legacy import (
+    activations_to_rdf,
+    domain_to_rdf,
+    implications_to_rdf,
+    json_kind,
+    read_json,
+)
+from ._namespaces import RE, bind_all
+from ._parse import file_format, parse_rdf
+from ._sparql import prepared
+
+__all__ = ["Domain", "load_domain", "sign_of"]
+
+
+def sign_of(polarity: object) -> int:
+    """+1 for ``re:PositiveImpact`` (and an absent polarity), -1 for ``re:NegativeImpact``."""
+    return -1 if polarity == RE.NegativeImpact else 1
+
+
+class Domain:
+    """Core plus domain ontologies, as one rdflib graph, with cached derived facts.
+
+    Treat ``graph`` as read-only: the cached facts are not recomputed if it
+    changes. ``sources`` names the files it was loaded from.
+    """
+
+    def __init__(self, graph: Graph, *, sources: Sequence[str] = ()) -> None:
+        self.graph = graph
+        self.sources = tuple(sources)
+        self._implications: dict[URIRef, tuple[tuple[URIRef, int], ...]] = {}
+
+    def __repr__(self) -> str:
+        return f"Domain({len(self.graph)} triples from {', '.join(self.sources) or 'memory'})"
+
+    def _select(self, name: str, **bindings: object):  # type: ignore[no-untyped-def]
+        return self.graph.query(prepared(name), initBindings=bindings)
+
+    # -- terms -----------------------------------------------------------------
+
+    @cached_property
+    def _conditions(self) -> tuple[tuple[str, ...], dict[str, str]]:
+        labels: dict[str, str] = {}
+        for row in self._select("domain_conditions"):
+            term = str(row.cond)
+            if row.label is not None and (term not in labels or row.label.language == "en"):
+                labels[term] = str(row.label)
+            labels.setdefault(term, "")
+        terms = tuple(sorted(labels, key=_iri_sort_key))
+        return terms, {t: lab for t, lab in labels.items() if lab}
+
+    @property
+    def conditions(self) -> tuple[str, ...]:
+        """Every status condition class (IRIs), in a stable order."""
+        return self._conditions[0]
+
+    @property
+    def labels(self) -> Mapping[str, str]:
+        """Condition IRI -> label, for tables and explanations."""
+        return self._conditions[1]
+
+    @cached_property
+    def broader(self) -> Mapping[str, frozenset[str]]:
+        """Condition IRI -> itself and all its broader conditions."""
+        out: dict[str, set[str]] = {c: {c} for c in self.conditions}
+        for row in self._select("condition_broader"):
+            out.setdefault(str(row.cond), {str(row.cond)}).add(str(row.broader))
+        return {c: frozenset(s) for c, s in out.items()}
+
+    @cached_property
+    def _legacy(self) -> dict[tuple[str, str], URIRef]:
+        out: dict[tuple[str, str], URIRef] = {}
+        for row in self._select("legacy_names"):
+            out.setdefault((str(row.kind), str(row.name)), row.term)
+        return out
+
+    def legacy_term(self, kind: str, name: str) -> URIRef | None:
+        """The term of ``kind`` (disposition, condition, context, attribute, task) named ``name``."""
+        return self._legacy.get((kind, name))
+
+    def legacy_name(self, term: str) -> str | None:
+        """The RobEthiChor-ROS name of ``term``, if it has one."""
+        value = self.graph.value(URIRef(term), RE.legacyName)
+        return None if value is None else str(value)
+
+    @cached_property
+    def _ranges(self) -> dict[URIRef, URIRef | None]:
+        return {row.prop: row.range for row in self._select("attribute_ranges")}
+
+    def attribute_range(self, prop: URIRef) -> URIRef | None:
+        """The declared datatype of the context attribute ``prop`` (None when undeclared)."""
+        return self._ranges.get(prop)
+
+    @cached_property
+    def context_attributes(self) -> frozenset[str]:
+        """Every context attribute property (sub-properties of re:contextAttribute)."""
+        return frozenset(str(p) for p in self._ranges)
+
+    @cached_property
+    def context_hierarchy(self) -> Graph:
+        """The ``rdfs:subClassOf`` edges among context classes, as a small graph."""
+        graph = Graph()
+        for triple in self.graph.query(prepared("context_class_hierarchy")):
+            graph.add(triple)  # type: ignore[arg-type]
+        return graph
+
+    @cached_property
+    def context_classes(self) -> frozenset[str]:
+        """Every class below re:Context, and re:Context itself."""
+        return frozenset(str(s) for s in self.context_hierarchy.subjects()) | {str(RE.Context)}
+
+    @cached_property
+    def _tasks(self) -> tuple[dict[str, str], frozenset[str]]:
+        labels: dict[str, str] = {}
+        default: set[str] = set()
+        for row in self._select("tasks"):
+            labels[str(row.task)] = str(row.label) if row.label is not None else ""
+            if row.default is not None and row.default.toPython() is True:
+                default.add(str(row.task))
+        return labels, frozenset(default)
+
+    @property
+    def tasks(self) -> frozenset[str]:
+        """Every task IRI."""
+        return frozenset(self._tasks[0])
+
+    @property
+    def default_tasks(self) -> frozenset[str]:
+        """The tasks marked ``re:isDefaultContendedTask true``."""
+        return self._tasks[1]
+
+    def implications(self, task: str) -> tuple[tuple[URIRef, int], ...]:
+        """(disposition, sign) for each implication of ``task``, cached."""
+        key = URIRef(task)
+        if key not in self._implications:
+            rows = self._select("task_implications", task=key)
+            self._implications[key] = tuple(
+                sorted(((r.d, sign_of(r.polarity)) for r in rows), key=lambda x: str(x[0]))
+            )
+        return self._implications[key]
+
+    @cached_property
+    def dispositions(self) -> Mapping[str, tuple[str, str]]:
+        """Disposition IRI -> (label, description)."""
+        out: dict[str, tuple[str, str]] = {}
+        for row in self._select("dispositions"):
+            out.setdefault(str(row.d), (str(row.label or ""), str(row.description or "")))
+        return out
+
+    def resolve_task(self, name: str) -> str:
+        """A task given on a command line: a full IRI, ``prefix:local``, a local or legacy name."""
+        tasks = self.tasks
+        if name in tasks:
+            return name
+        if ":" in name and not name.startswith("http"):
+            prefix, local = name.split(":", 1)
+            for bound, ns in self.graph.namespaces():
+                if bound == prefix and str(ns) + local in tasks:
+                    return str(ns) + local
+            for bound, ns in _PREFIXES.items():
+                if bound == prefix and ns + local in tasks:
+                    return ns + local
+        legacy = self.legacy_term("task", name)
+        if legacy is not None:
+            return str(legacy)
+        matches = sorted(t for t in tasks if _local(t) == name)
+        if len(matches) == 1:
+            return matches[0]
+        if len(matches) > 1:
+            raise InputError(f"task {name!r} is ambiguous: {', '.join(matches)}", term=name)
+        known = ", ".join(sorted(_local(t) for t in tasks)) or "none"
+        raise InputError(f"unknown task {name!r} (known tasks: {known})", term=name)
+
+
+_PREFIXES = {
+    "re": str(RE),
+    "paper": "https://w3id.org/robethichor/paper#",
+    "air": "https://w3id.org/robethichor/airport#",
+    "hos": "https://w3id.org/robethichor/hospital#",
+}
+
+
+def _local(iri: str) -> str:
+    for sep in ("#", "/"):
+        if sep in iri:
+            return iri.rsplit(sep, 1)[1]
+    return iri
+
+
+def _iri_sort_key(iri: str) -> tuple[str, tuple[str, int, str]]:
+    from ._legacy import legacy_sort_key
+
+    local = _local(iri)
+    return (iri[: len(iri) - len(local)], legacy_sort_key(local))
+
+
+class _NoNames:
+    """A resolver that knows no legacy names (for JSON domain files on their own)."""
+
+    def __init__(self, domain: Domain | None) -> None:
+        self._domain = domain
+
+    def legacy_term(self, kind: str, name: str) -> URIRef | None:
+        return None if self._domain is None else self._domain.legacy_term(kind, name)
+
+    def attribute_range(self, prop: URIRef) -> URIRef | None:
+        return None
+
+
+@lru_cache(maxsize=64)
+def _parsed(path: Path, mtime_ns: int, fmt: str) -> Graph:
+    """Parse an ontology file once per modification (never mutate the result)."""
+    return parse_rdf(path, fmt)
+
+
+def _ontology_graph(path: Path) -> Graph:
+    if not path.is_file():
+        raise InputError("no such file", source=path)
+    fmt = file_format(path)
+    return _parsed(path.resolve(), path.stat().st_mtime_ns, fmt)
+
+
+def bundled_ontology_paths() -> list[Path]:
+    """core.ttl first, then every other bundled ontology."""
+    folder = data_dir("ontologies")
+    core = folder / "core.ttl"
+    return [core, *sorted(p for p in folder.glob("*.ttl") if p != core)]
+
+
+@lru_cache(maxsize=1)
+def _bundled_domain() -> Domain:
+    paths = bundled_ontology_paths()
+    graph = bind_all(Graph())
+    for path in paths:
+        graph += _ontology_graph(path)
+    return Domain(graph, sources=[str(p) for p in paths])
+
+
+def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = True) -> Domain:
+    """Load core plus the bundled ontologies (``paths=None``) or plus ``paths``.
+
+    ``paths`` are Turtle/JSON-LD ontologies or the RobEthiChor-ROS pair
+    ``disposition_activation.json`` + ``ethical_implications.json`` (mixing is
+    allowed). A domain given by paths is checked with the domain shapes
+    (``validate=False`` skips it); the bundled one is tested instead and is
+    loaded once per process.
+    """
+    if paths is None:
+        return _bundled_domain()
+    paths = [Path(p) for p in paths]
+    if not paths:
+        return _bundled_domain()
+    core = bundled_ontology_paths()[0]
+    graph = bind_all(Graph())
+    graph += _ontology_graph(core)
+    json_paths: list[Path] = []
+    for path in paths:
+        if not path.is_file():
+            raise InputError("no such file", source=path)
+        if file_format(path) == "json":
+            json_paths.append(path)
+        else:
+            graph += _ontology_graph(path)
+    if json_paths:
+        names = _NoNames(Domain(graph) if len(graph) > len(_ontology_graph(core)) else None)
+        for path in json_paths:
+            data = read_json(path)
+            kind = json_kind(data, path)
+            if kind == "activations":
+                activations_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
+            elif kind == "implications":
+                implications_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
+            else:
+                raise InputError(
+                    f"a domain file must be disposition activations or ethical implications, "
+                    f"but this looks like a {kind}",
+                    source=path,
+                )
+        domain_to_rdf(graph)
+    domain = Domain(graph, sources=[str(core), *(str(p) for p in paths)])
+    if validate:
+        _check_domain(domain, paths)
+    return domain
+
+
+def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
+    from ._validation import validate as shacl_validate
+
+    report = shacl_validate(domain.graph)
+    if not report.conforms:
+        source = ", ".join(str(p) for p in paths)
+        raise InvalidInputError(
+            f"domain does not conform:\n{report.text(source=source)}", report=report
+        )

@@ -1,0 +1,377 @@
+"""The RobEthiChor-ROS JSON files, to RDF and back.
+
+The ROS system keeps profiles, statuses, contexts and its domain as small JSON
+objects keyed by free strings. We convert them into the same RDF a Turtle
+author would write (docs/architecture.md, "The paper's JSON files"), adding
+triples directly rather than serializing and re-parsing, so that JSON input
+takes the one SHACL and SPARQL path. Minted nodes get IRIs derived from the
+file (or a given base) so loading a file twice never duplicates a grade or an
+assertion. The other direction (``legacy_*``) lets the reasoner feed an
+unmodified ROS robot.
+"""
+
+from __future__ import annotations
+
+import json
+import re as _re
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Protocol
+from urllib.parse import quote
+
+from rdflib import BNode, Graph, Literal, URIRef
+
+from robethichor._errors import InputError, InvalidInputError
+
+from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
+
+__all__ = [
+    "JSON_KINDS",
+    "LegacyNames",
+    "activations_to_rdf",
+    "context_to_rdf",
+    "domain_to_rdf",
+    "implications_to_rdf",
+    "json_kind",
+    "legacy_sort_key",
+    "profile_to_rdf",
+    "read_json",
+    "status_to_rdf",
+]
+
+JSON_KINDS = ("profile", "status", "context", "activations", "implications")
+
+
+class LegacyNames(Protocol):
+    """What the converters need from a domain: terms by their ``re:legacyName``."""
+
+    def legacy_term(self, kind: str, name: str) -> URIRef | None: ...
+
+    def attribute_range(self, prop: URIRef) -> URIRef | None: ...
+
+
+def _reject_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    seen: dict[str, object] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise _DuplicateKey(key)
+        seen[key] = value
+    return seen
+
+
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def read_json(path: Path, *, text: str | None = None) -> object:
+    """Parse ``path`` as JSON, reporting the file and line of any syntax error.
+
+    Duplicate keys are an error rather than silently keeping the last value:
+    the ROS files are hand-edited and a repeated condition would lose data.
+    """
+    if text is None:
+        try:
+            text = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as error:
+            raise InputError(f"cannot read file: {error}", source=path) from None
+    try:
+        return json.loads(text, object_pairs_hook=_reject_duplicates)
+    except _DuplicateKey as dup:
+        raise InputError(f"key {dup.key!r} appears twice", source=path, term=dup.key) from None
+    except json.JSONDecodeError as error:
+        raise InputError(
+            f"malformed JSON: {error.msg} (column {error.colno})", source=path, line=error.lineno
+        ) from None
+
+
+def json_kind(data: object, path: Path) -> str:
+    """Tell which RobEthiChor-ROS file ``data`` is, by its shape (and name when shapes agree).
+
+    A status maps names to booleans, a profile maps context names to objects,
+    a context has a string ``location``; activations and implications both map
+    names to lists, so the file name decides between them (``activation`` or
+    ``implication`` in it) and otherwise the kind is ambiguous.
+    """
+    if not isinstance(data, dict) or not data:
+        raise InputError("expected a non-empty JSON object", source=path)
+    values = list(data.values())
+    if isinstance(data.get("location"), str):
+        return "context"
+    if all(isinstance(v, dict) for v in values):
+        return "profile"
+    if all(isinstance(v, list) for v in values):
+        name = path.name.lower()
+        if "implication" in name:
+            return "implications"
+        if "activation" in name:
+            return "activations"
+        raise InputError(
+            "a JSON object of lists is either disposition activations or ethical "
+            "implications; name the file *activation*.json or *implication*.json",
+            source=path,
+        )
+    if all(isinstance(v, bool) for v in values):
+        return "status"
+    if any(isinstance(v, bool) for v in values):
+        # Mostly booleans: a status with a bad value; say which one.
+        for key, value in data.items():
+            if not isinstance(value, bool):
+                raise InputError(
+                    f"status condition {key!r} has value {value!r}; expected true or false",
+                    source=path,
+                    term=key,
+                )
+    raise InputError(
+        "not a RobEthiChor-ROS file: expected a profile {context: {disposition: grade}}, "
+        "a status {condition: true|false}, a context {\"location\": name, ...} or a domain "
+        "file {name: [dispositions]}",
+        source=path,
+    )
+
+
+def _base(path: Path, base: str | None) -> str:
+    if base is not None:
+        return base if base[-1:] in "#/" else base + "#"
+    return path.resolve().as_uri() + "#"
+
+
+def _slug(key: str) -> str:
+    return quote(key, safe="")
+
+
+def _term(kind: str, key: str, domain: LegacyNames, path: Path) -> URIRef:
+    known = domain.legacy_term(kind, key)
+    if known is not None:
+        return known
+    if not key or _re.search(r"[\s<>\"{}|\\^`]", key):
+        raise InputError(f"{key!r} cannot name a {kind}", source=path, term=key)
+    return PAPER[_slug(key)]
+
+
+def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path) -> URIRef:
+    """The context class named ``name``: the one with that legacy name, else a new paper: class."""
+    known = domain.legacy_term("context", name)
+    if known is not None:
+        return known
+    cls = _term("context", name, domain, path)
+    graph.add((cls, RDF.type, OWL.Class))
+    graph.add((cls, RDFS.subClassOf, RE.Context))
+    graph.add((cls, RDFS.label, Literal(name)))
+    graph.add((cls, RE.legacyName, Literal(name)))
+    return cls
+
+
+def profile_to_rdf(
+    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+) -> tuple[Graph, URIRef, URIRef]:
+    """Convert an ``ethic_profiles.json`` object; returns (graph, profile, user).
+
+    A grade that is not an integer ("high", 2.5, true) cannot be read and is
+    an InputError naming context and disposition; an integer outside the
+    scale is left to SHACL, which names the scale.
+    """
+    ns = _base(path, base)
+    graph = bind_all(Graph())
+    profile, user = URIRef(ns + "profile"), URIRef(ns + "user")
+    graph.add((profile, RDF.type, RE.EthicalProfile))
+    graph.add((profile, RE.profileOf, user))
+    graph.add((user, RDF.type, RE.User))
+    for ctx_name, grades in data.items():
+        if not isinstance(grades, dict):
+            raise InputError(
+                f"context {ctx_name!r} must map dispositions to grades, not {grades!r}",
+                source=path,
+                term=ctx_name,
+            )
+        cls = _mint_context_class(graph, ctx_name, domain, path)
+        cp = URIRef(f"{ns}cp-{_slug(ctx_name)}")
+        graph.add((profile, RE.hasContextProfile, cp))
+        graph.add((cp, RDF.type, RE.ContextProfile))
+        graph.add((cp, RE.forContextClass, cls))
+        for d_key, value in grades.items():
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise InputError(
+                    f"grade of {d_key!r} in context {ctx_name!r} is {value!r}; "
+                    "expected a non-negative integer",
+                    source=path,
+                    term=f"{ctx_name}.{d_key}",
+                )
+            grade = URIRef(f"{ns}cp-{_slug(ctx_name)}-{_slug(d_key)}")
+            graph.add((cp, RE.hasGrade, grade))
+            graph.add((grade, RDF.type, RE.Grade))
+            graph.add((grade, RE.gradedDisposition, _term("disposition", d_key, domain, path)))
+            graph.add((grade, RE.gradeValue, Literal(value, datatype=XSD.integer)))
+    return graph, profile, user
+
+
+def status_to_rdf(
+    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+) -> tuple[Graph, URIRef, URIRef]:
+    """Convert a ``user_status*.json`` object; returns (graph, status, user).
+
+    The key order is the disclosure order of the true conditions (1 first);
+    false values become ``re:holds false`` so the user's "no" survives and
+    beats any rule that would infer the condition.
+    """
+    ns = _base(path, base)
+    graph = bind_all(Graph())
+    status, user = URIRef(ns + "status"), URIRef(ns + "user")
+    graph.add((status, RDF.type, RE.UserStatus))
+    graph.add((status, RE.statusOf, user))
+    graph.add((user, RDF.type, RE.User))
+    order = 0
+    for key, value in data.items():
+        if not isinstance(value, bool):
+            raise InputError(
+                f"status condition {key!r} has value {value!r}; expected true or false",
+                source=path,
+                term=key,
+            )
+        assertion = URIRef(f"{ns}a-{_slug(key)}")
+        graph.add((status, RE.hasAssertion, assertion))
+        graph.add((assertion, RDF.type, RE.ConditionAssertion))
+        graph.add((assertion, RE.condition, _term("condition", key, domain, path)))
+        graph.add((assertion, RE.holds, Literal(value)))
+        if value:
+            order += 1
+            graph.add((assertion, RE.disclosureOrder, Literal(order, datatype=XSD.integer)))
+    return graph, status, user
+
+
+def _literal(value: object, rng: URIRef | None, key: str, path: Path) -> Literal:
+    if isinstance(value, bool):
+        return Literal(value)
+    if isinstance(value, int | float):
+        if rng is not None:
+            return Literal(str(value), datatype=rng)
+        return Literal(value)
+    if isinstance(value, str):
+        if rng is not None and rng != XSD.string:
+            return Literal(value, datatype=rng)
+        return Literal(value)
+    raise InputError(
+        f"context attribute {key!r} has value {value!r}; expected a string, number or boolean",
+        source=path,
+        term=key,
+    )
+
+
+def context_to_rdf(
+    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+) -> tuple[Graph, URIRef]:
+    """Convert a ``context.json`` object; returns (graph, context).
+
+    ``location`` names the context class; every other key is an attribute:
+    the property with that legacy name, else a new ``paper:<key>`` attribute.
+    Values are typed by the property's declared range, so SHACL can say when
+    a value does not fit it.
+    """
+    ns = _base(path, base)
+    graph = bind_all(Graph())
+    ctx = URIRef(ns + "context")
+    location = data.get("location")
+    if not isinstance(location, str):
+        raise InputError('a context needs a "location" string', source=path, term="location")
+    graph.add((ctx, RDF.type, _mint_context_class(graph, location, domain, path)))
+    for key, value in data.items():
+        if key == "location":
+            continue
+        prop = domain.legacy_term("attribute", key)
+        if prop is None:
+            prop = _term("attribute", key, domain, path)
+            graph.add((prop, RDF.type, OWL.DatatypeProperty))
+            graph.add((prop, RDFS.subPropertyOf, RE.contextAttribute))
+            graph.add((prop, RDFS.label, Literal(key)))
+            graph.add((prop, RE.legacyName, Literal(key)))
+        graph.add((ctx, prop, _literal(value, domain.attribute_range(prop), key, path)))
+    return graph, ctx
+
+
+def _name_lists(data: Mapping[str, object], path: Path, what: str) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for key, value in data.items():
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise InputError(
+                f"{what} {key!r} must map to a list of disposition names, not {value!r}",
+                source=path,
+                term=key,
+            )
+        out[key] = value
+    return out
+
+
+def _disposition(graph: Graph, key: str, path: Path, domain: LegacyNames) -> URIRef:
+    d = _term("disposition", key, domain, path)
+    if (d, RDF.type, RE.Disposition) not in graph:
+        graph.add((d, RDF.type, RE.Disposition))
+        graph.add((d, RDF.type, OWL.NamedIndividual))
+        graph.add((d, RDFS.label, Literal(key)))
+        graph.add((d, RE.description, Literal(f"Disposition {key} of a RobEthiChor-ROS domain")))
+        graph.add((d, RE.legacyName, Literal(key)))
+    return d
+
+
+def activations_to_rdf(
+    graph: Graph, data: Mapping[str, object], path: Path, *, domain: LegacyNames
+) -> None:
+    """Add the conditions of ``disposition_activation.json`` to ``graph``."""
+    for key, dispositions in _name_lists(data, path, "condition").items():
+        cond = _term("condition", key, domain, path)
+        graph.add((cond, RDF.type, OWL.Class))
+        graph.add((cond, RDFS.subClassOf, RE.StatusCondition))
+        graph.add((cond, RDFS.label, Literal(key)))
+        graph.add((cond, SKOS.definition, Literal(f"Status condition {key} of {path.name}")))
+        graph.add((cond, RE.legacyName, Literal(key)))
+        for d_key in dispositions:
+            graph.add((cond, RE.activates, _disposition(graph, d_key, path, domain)))
+
+
+def implications_to_rdf(
+    graph: Graph, data: Mapping[str, object], path: Path, *, domain: LegacyNames
+) -> None:
+    """Add the tasks of ``ethical_implications.json``: positive, default contended."""
+    for key, dispositions in _name_lists(data, path, "task").items():
+        task = _term("task", key, domain, path)
+        graph.add((task, RDF.type, RE.Task))
+        graph.add((task, RDF.type, OWL.NamedIndividual))
+        graph.add((task, RDFS.label, Literal(key)))
+        graph.add((task, RE.legacyName, Literal(key)))
+        graph.add((task, RE.isDefaultContendedTask, Literal(True)))
+        for d_key in dispositions:
+            d = _disposition(graph, d_key, path, domain)
+            impl = URIRef(f"{task}-{_slug(d_key)}")
+            graph.add((task, RE.hasImplication, impl))
+            graph.add((impl, RDF.type, RE.EthicalImplication))
+            graph.add((impl, RE.implicates, d))
+            graph.add((impl, RE.polarity, RE.PositiveImpact))
+
+
+def domain_to_rdf(graph: Graph) -> None:
+    """Add the 0..5 grade scale every JSON domain uses (RobEthiChor-ROS grades)."""
+    scale = PAPER.scale
+    if (scale, RDF.type, RE.GradeScale) not in graph:
+        graph.add((scale, RDF.type, RE.GradeScale))
+        graph.add((scale, RDFS.label, Literal("grade scale 0..5")))
+        graph.add((scale, RE.minGrade, Literal(0, datatype=XSD.nonNegativeInteger)))
+        graph.add((scale, RE.maxGrade, Literal(5, datatype=XSD.nonNegativeInteger)))
+
+
+def legacy_sort_key(name: str) -> tuple[str, int, str]:
+    """Sort ``d2`` before ``d10``: the order the ROS files list dispositions in."""
+    match = _re.fullmatch(r"(\D*)(\d+)(.*)", name)
+    if match:
+        return (match.group(1), int(match.group(2)), match.group(3))
+    return (name, -1, "")
+
+
+def ensure_iri(node: object, what: str, source: str) -> URIRef:
+    """Reject blank nodes where the legacy format needs a name."""
+    if isinstance(node, BNode) or not isinstance(node, URIRef):
+        raise InvalidInputError(f"{source}: {what} must be named by an IRI, not a blank node")
+    return node
+
+
+def unique(items: Iterable[str]) -> list[str]:
+    return list(dict.fromkeys(items))

@@ -1,0 +1,260 @@
+"""Loading profiles, statuses, contexts and observations, validated with SHACL.
+
+Every loader accepts our Turtle, JSON-LD and the RobEthiChor-ROS JSON files
+(converted by ``_legacy``), then validates what it read against the domain so
+that a bad grade or an unknown condition is reported when the file is read,
+naming the file, and never surfaces later as a wrong weight. The batch loaders
+validate many files in one pyshacl run (the scalability experiment loads
+hundreds) and attribute each violation back to the file its focus node came
+from.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rdflib import Graph, URIRef
+from rdflib.graph import ReadOnlyGraphAggregate
+
+from robethichor._errors import InputError, InvalidInputError
+
+from ._domain import Domain
+from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
+from ._namespaces import bind_all
+from ._parse import file_format, parse_rdf
+from ._sparql import prepared
+
+__all__ = [
+    "Assertion",
+    "Context",
+    "Observations",
+    "Profile",
+    "Status",
+    "load_context",
+    "load_observations",
+    "load_profile",
+    "load_profiles",
+    "load_status",
+    "load_statuses",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Assertion:
+    """One condition assertion of a status, as read (RDF-free)."""
+
+    iri: str
+    condition: str
+    holds: bool
+    order: int | None
+    disclosable: bool
+    inferred_by: str | None
+
+
+@dataclass(frozen=True, eq=False)
+class Profile:
+    """A loaded ethical profile: its graph, its ``re:EthicalProfile`` node and its file.
+
+    Weights are cached on the profile per (context profile, task set), so a
+    context change only re-runs the small active-profile selection.
+    """
+
+    graph: Graph
+    iri: str
+    user: str | None
+    source: str
+    _cache: dict = field(default_factory=dict, repr=False)
+
+
+@dataclass(frozen=True, eq=False)
+class Status:
+    """A loaded user status: its graph, its ``re:UserStatus`` node, user and file."""
+
+    graph: Graph
+    iri: str
+    user: str | None
+    source: str
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def assertions(self) -> tuple[Assertion, ...]:
+        """Every assertion, true and false, ordered by disclosure order (unordered last)."""
+        if "assertions" not in self._cache:
+            rows = self.graph.query(
+                prepared("status_assertions"), initBindings={"status": URIRef(self.iri)}
+            )
+            found: dict[str, Assertion] = {}
+            for row in rows:
+                key = str(row.a)
+                if key in found:
+                    continue
+                found[key] = Assertion(
+                    iri=key,
+                    condition=str(row.cond),
+                    holds=True if row.holds is None else bool(row.holds.toPython()),
+                    order=None if row.order is None else int(row.order.toPython()),
+                    disclosable=True if row.disclosable is None else bool(
+                        row.disclosable.toPython()
+                    ),
+                    inferred_by=None if row.rule is None else str(row.rule),
+                )
+            self._cache["assertions"] = tuple(
+                sorted(found.values(), key=lambda a: (a.order is None, a.order or 0, a.iri))
+            )
+        return self._cache["assertions"]
+
+
+@dataclass(frozen=True, eq=False)
+class Context:
+    """A loaded context: its graph, its context node and its file."""
+
+    graph: Graph
+    iri: str
+    source: str
+
+
+@dataclass(frozen=True, eq=False)
+class Observations:
+    """Raw observations about the situation's context and user (ages, times, places)."""
+
+    graph: Graph
+    source: str
+    _cache: dict = field(default_factory=dict, repr=False)
+
+
+def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> Graph:
+    fmt = file_format(path)
+    if fmt != "json":
+        return bind_all(parse_rdf(path, fmt))
+    if kind == "observations":
+        raise InputError("observations must be Turtle or JSON-LD", source=path)
+    data = read_json(path)
+    found = json_kind(data, path)
+    if found != kind:
+        raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
+    if kind == "profile":
+        return profile_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+    if kind == "status":
+        return status_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+    return context_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+
+
+def _single(rows: Sequence[tuple], what: str, path: Path) -> tuple:
+    nodes = {row[0]: row for row in rows}
+    if not nodes:
+        raise InvalidInputError(f"{path}: no {what} found")
+    if len(nodes) > 1:
+        names = ", ".join(sorted(str(n) for n in nodes))
+        raise InvalidInputError(f"{path}: expected one {what}, found {len(nodes)}: {names}")
+    return next(iter(nodes.values()))
+
+
+def _opt(node: object) -> str | None:
+    return None if node is None else str(node)
+
+
+def _build(kind: str, graph: Graph, path: Path, domain: Domain):  # type: ignore[no-untyped-def]
+    source = str(path)
+    if kind == "profile":
+        row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", path)
+        return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
+    if kind == "status":
+        row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", path)
+        return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
+    if kind == "context":
+        view = ReadOnlyGraphAggregate([graph, domain.context_hierarchy])
+        rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
+        row = _single(rows, "context (a node typed with a context class or located somewhere)", path)
+        return Context(graph=graph, iri=str(row[0]), source=source)
+    return Observations(graph=graph, source=source)
+
+
+def _load_many(kind: str, paths: Iterable[str | Path], domain: Domain, base: str | None,
+               validate: bool) -> list:
+    paths = [Path(p) for p in paths]
+    graphs = [_read(p, kind, domain=domain, base=base) for p in paths]
+    if validate:
+        validate_graphs(list(zip(graphs, [str(p) for p in paths], strict=True)), domain=domain)
+    return [_build(kind, g, p, domain) for g, p in zip(graphs, paths, strict=True)]
+
+
+def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -> None:
+    """Validate ``(graph, source)`` pairs in one SHACL run; raise naming each file at fault.
+
+    Each violation is attributed to the document whose graph has its focus
+    node as a subject (minted IRIs carry the file, so they never collide);
+    violations of the domain itself are reported as the domain's.
+    """
+    from ._validation import ValidationReport
+    from ._validation import validate as shacl_validate
+
+    if len(documents) == 1:
+        data = documents[0][0]
+    else:
+        data = Graph()
+        for graph, _ in documents:
+            data += graph
+    report = shacl_validate(data, ontology=domain.graph)
+    if report.conforms:
+        return
+    owners: dict[str, str] = {}
+    for graph, source in documents:
+        for subject in set(graph.subjects()):
+            owners.setdefault(str(subject), source)
+    by_source: dict[str, list] = {}
+    for violation in report.violations:
+        owner = owners.get(violation.focus, "domain " + ", ".join(domain.sources[1:]))
+        by_source.setdefault(owner, []).append(violation)
+    parts = [
+        ValidationReport(
+            conforms=not any(v.severity == "Violation" for v in found),
+            violations=tuple(found),
+        ).text(source=source)
+        for source, found in by_source.items()
+    ]
+    files = ", ".join(s for s in by_source)
+    raise InvalidInputError(f"{files}: does not conform:\n" + "\n".join(parts), report=report)
+
+
+def load_profile(
+    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+) -> Profile:
+    """Load an ethical profile (Turtle, JSON-LD or ``ethic_profiles.json``) and validate it."""
+    return _load_many("profile", [path], domain, base, validate)[0]
+
+
+def load_status(
+    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+) -> Status:
+    """Load a user status (Turtle, JSON-LD or ``user_status*.json``) and validate it."""
+    return _load_many("status", [path], domain, base, validate)[0]
+
+
+def load_context(
+    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+) -> Context:
+    """Load a context (Turtle, JSON-LD or ``context.json``) and validate it."""
+    return _load_many("context", [path], domain, base, validate)[0]
+
+
+def load_observations(
+    path: str | Path, *, domain: Domain, validate: bool = True
+) -> Observations:
+    """Load observations (Turtle or JSON-LD) about the situation's context and user."""
+    return _load_many("observations", [path], domain, None, validate)[0]
+
+
+def load_profiles(
+    paths: Iterable[str | Path], *, domain: Domain, validate: bool = True
+) -> list[Profile]:
+    """Load many profiles with one SHACL run (violations name their file)."""
+    return _load_many("profile", paths, domain, None, validate)
+
+
+def load_statuses(
+    paths: Iterable[str | Path], *, domain: Domain, validate: bool = True
+) -> list[Status]:
+    """Load many statuses with one SHACL run (violations name their file)."""
+    return _load_many("status", paths, domain, None, validate)

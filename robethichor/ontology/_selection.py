@@ -1,0 +1,159 @@
+"""Selecting the active context profile and computing the graded set, by SPARQL.
+
+Both run when the context, status or profile change, never per offer. The
+weights depend only on the domain, one context profile and the contended
+tasks, so they are computed once per (context profile, task set) and kept on
+the profile; a context change then costs only the small selection query over
+a graph of a few dozen triples (the domain's context hierarchy, the profile's
+context profiles and the context's classes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from rdflib import Graph, URIRef
+from rdflib.graph import ReadOnlyGraphAggregate
+
+from robethichor._errors import InvalidInputError
+from robethichor._model import Contribution, GradedSet, local_name
+
+from ._domain import Domain
+from ._loading import Profile
+from ._namespaces import AIR, HOS, PAPER, RDF, RE
+from ._sparql import prepared
+
+__all__ = [
+    "ActiveProfile",
+    "graded_set_for",
+    "select_active_profile",
+    "short_name",
+    "unweighted",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class ActiveProfile:
+    """The context profile in force, the class it is bound to and why it was chosen."""
+
+    context_profile: str
+    context_class: str
+    reason: str
+
+
+def _selection_graph(profile: Profile) -> Graph:
+    cached = profile._cache.get("selection")
+    if cached is None:
+        cached = Graph()
+        for triple in profile.graph.query(
+            prepared("profile_selection"), initBindings={"profile": URIRef(profile.iri)}
+        ):
+            cached.add(triple)  # type: ignore[arg-type]
+        profile._cache["selection"] = cached
+    return cached
+
+
+_PREFIXES = ((str(RE), "re:"), (str(PAPER), "paper:"), (str(AIR), "air:"), (str(HOS), "hos:"))
+
+
+def short_name(iri: str) -> str:
+    """``air:Airport`` for the project's namespaces, the IRI otherwise (for messages)."""
+    for namespace, prefix in _PREFIXES:
+        if iri.startswith(namespace):
+            return prefix + iri[len(namespace):]
+    return iri
+
+
+_short = short_name
+
+
+def select_active_profile(
+    domain: Domain, profile: Profile, *, ctx: str, classes: Iterable[str], extra: Graph | None
+) -> tuple[ActiveProfile | None, str]:
+    """The most specific context profile of ``profile`` for a context of ``classes``.
+
+    Returns ``(None, reason)`` when no context profile applies; raises
+    ``InvalidInputError`` naming both when two equally specific ones do.
+    """
+    classes = tuple(classes)
+    types = Graph()
+    ctx_node = URIRef(ctx)
+    for cls in classes:
+        types.add((ctx_node, RDF.type, URIRef(cls)))
+    graphs = [domain.context_hierarchy, _selection_graph(profile), types]
+    if extra is not None:
+        graphs.append(extra)
+    view = ReadOnlyGraphAggregate(graphs)
+    rows = list(
+        view.query(
+            prepared("active_profile"),
+            initBindings={"ctx": ctx_node, "profile": URIRef(profile.iri)},
+        )
+    )
+    names = ", ".join(_short(c) for c in classes) or "none"
+    if not rows:
+        reason = (
+            f"{profile.source}: no context profile for the context's classes ({names}) "
+            "or any broader class"
+        )
+        return None, reason
+    if len(rows) > 1:
+        found = "; ".join(f"{_short(str(r.cp))} (for {_short(str(r.cls))})" for r in rows)
+        raise InvalidInputError(
+            f"{profile.source}: ambiguous active profile: equally specific context profiles "
+            f"{found} apply to a context of class {names}"
+        )
+    cp, cls = str(rows[0].cp), str(rows[0].cls)
+    if cls in classes:
+        reason = f"the profile's context profile for {_short(cls)}, a class of the context"
+    else:
+        reason = (
+            f"no context profile for {names}; the profile's context profile for "
+            f"{_short(cls)}, the most specific broader class, applies"
+        )
+    return ActiveProfile(cp, cls, reason), reason
+
+
+def graded_set_for(
+    domain: Domain, profile: Profile, active: ActiveProfile, tasks: frozenset[str]
+) -> GradedSet:
+    """The graded set of ``active`` for ``tasks``, computed once and kept on the profile."""
+    key = ("graded", active.context_profile, tasks)
+    cached = profile._cache.get(key)
+    if cached is not None:
+        return cached
+    weights = dict.fromkeys(domain.conditions, 0)
+    contributions: dict[str, list[Contribution]] = {}
+    view = ReadOnlyGraphAggregate([domain.graph, profile.graph])
+    query = prepared("condition_weights")
+    cp = URIRef(active.context_profile)
+    for task in sorted(tasks):
+        rows = view.query(query, initBindings={"task": URIRef(task), "cp": cp})
+        for row in rows:
+            cond = str(row.cond)
+            weights[cond] = weights.get(cond, 0) + int(row.value)
+            grade = None if row.grade is None else int(row.grade)
+            contributions.setdefault(cond, []).append(
+                Contribution(task=task, disposition=str(row.d), grade=grade, sign=int(row.sign))
+            )
+    result = GradedSet(
+        weights=weights,
+        tasks=tasks,
+        profile=active.context_profile,
+        context_class=active.context_class,
+        contributions={
+            c: tuple(sorted(v, key=lambda x: (x.task, local_name(x.disposition))))
+            for c, v in contributions.items()
+        },
+        labels=dict(domain.labels),
+    )
+    profile._cache[key] = result
+    return result
+
+
+def unweighted(domain: Domain, tasks: frozenset[str]) -> GradedSet:
+    """The graded set without an active profile: every known condition weighs 0."""
+    return GradedSet(
+        weights=dict.fromkeys(domain.conditions, 0), tasks=tasks, labels=dict(domain.labels)
+    )

@@ -1,0 +1,252 @@
+"""``Situation``: one robot's user, profile, status and context, and what follows from them.
+
+A situation is immutable: a new context (the robot moved, time passed) is a
+new situation made with ``with_context``, which reuses everything that did
+not change — the domain's cached facts, the profile's cached weights per
+context profile — so deriving the active profile and the graded set again
+costs the rules and one small selection query, never a recomputation of the
+weights. The negotiation engine reads ``conditions`` and ``graded_set()``
+and never touches RDF.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from functools import cached_property
+
+from rdflib import Graph, URIRef
+from rdflib.graph import ReadOnlyGraphAggregate
+
+from robethichor._errors import InputError
+from robethichor._model import GradedSet, StatusCondition
+
+from ._domain import Domain
+from ._loading import Context, Observations, Profile, Status
+from ._namespaces import RE
+from ._rules import Inference, RuleOptions, RuleRun, run_rules
+from ._selection import ActiveProfile, graded_set_for, select_active_profile, unweighted
+from ._sparql import prepared
+
+__all__ = ["Situation"]
+
+_NO_STATUS = "urn:robethichor:no-status"
+
+
+def _empty_status() -> Status:
+    return Status(graph=Graph(), iri=_NO_STATUS, user=None, source="<no status>")
+
+
+class Situation:
+    """What a robot knows about its user here and now (see docs/architecture.md).
+
+    ``status`` may be ``None`` (nothing asserted; rules may still infer).
+    ``observations`` describe the context and the user of this situation:
+    their context node (typed with a context class, located somewhere or
+    carrying context attributes) and their user node (typed ``re:User`` or
+    carrying a property whose domain is ``re:User``) are identified with the
+    situation's context and user.
+    """
+
+    def __init__(
+        self,
+        domain: Domain,
+        *,
+        profile: Profile,
+        status: Status | None,
+        context: Context,
+        observations: Observations | None = None,
+        rule_options: RuleOptions | None = None,
+    ) -> None:
+        self.domain = domain
+        self.profile = profile
+        self.status = status if status is not None else _empty_status()
+        self.context = context
+        self.observations = observations
+        self.rule_options = rule_options or RuleOptions()
+        self._graded: dict[frozenset[str], GradedSet] = {}
+
+    def __repr__(self) -> str:
+        return (
+            f"Situation(profile={self.profile.source!r}, status={self.status.source!r}, "
+            f"context={self.context.source!r})"
+        )
+
+    def _replace(self, **changes: object) -> Situation:
+        args: dict[str, object] = {
+            "profile": self.profile,
+            "status": self.status if self.status.iri != _NO_STATUS else None,
+            "context": self.context,
+            "observations": self.observations,
+            "rule_options": self.rule_options,
+        }
+        args.update(changes)
+        return Situation(self.domain, **args)  # type: ignore[arg-type]
+
+    def with_profile(self, profile: Profile) -> Situation:
+        return self._replace(profile=profile)
+
+    def with_status(self, status: Status | None) -> Situation:
+        return self._replace(status=status)
+
+    def with_context(self, context: Context) -> Situation:
+        return self._replace(context=context)
+
+    def with_observations(self, observations: Observations | None) -> Situation:
+        return self._replace(observations=observations)
+
+    # -- who and where ---------------------------------------------------------
+
+    @property
+    def user(self) -> str | None:
+        """The user's IRI: the status's ``re:statusOf``, else the profile's ``re:profileOf``."""
+        return self.status.user or self.profile.user
+
+    @cached_property
+    def _observed(self) -> Graph | None:
+        """The observations with their context and user nodes renamed to the situation's."""
+        if self.observations is None:
+            return None
+        key = ("aligned", self.context.iri, self.user)
+        cache = self.observations._cache
+        if key in cache:
+            return cache[key]
+        graph = self.observations.graph
+        view = ReadOnlyGraphAggregate([graph, self.domain.graph])
+        rename: dict[URIRef, URIRef] = {}
+        for row in view.query(prepared("observation_nodes")):
+            if row.role.toPython() == "context":
+                rename[row.node] = URIRef(self.context.iri)
+            elif self.user is not None:
+                rename.setdefault(row.node, URIRef(self.user))
+        aligned = Graph()
+        for s, p, o in graph:
+            aligned.add((rename.get(s, s), p, rename.get(o, o)))  # type: ignore[arg-type]
+        cache[key] = aligned
+        return aligned
+
+    def _data(self) -> list[Graph]:
+        graphs = [self.domain.graph, self.status.graph, self.context.graph]
+        if self._observed is not None:
+            graphs.append(self._observed)
+        return graphs
+
+    @cached_property
+    def _rules(self) -> RuleRun:
+        asserted = {a.condition: a.holds for a in self.status.assertions}
+        orders = [a.order for a in self.status.assertions if a.holds and a.order is not None]
+        return run_rules(
+            self._data(),
+            ctx=self.context.iri,
+            user=self.user,
+            status=self.status.iri,
+            asserted=asserted,
+            broader=self.domain.broader,
+            next_order=max(orders, default=0) + len(
+                [a for a in self.status.assertions if a.holds and a.order is None]
+            ) + 1,
+            options=self.rule_options,
+        )
+
+    @cached_property
+    def asserted_context_classes(self) -> tuple[str, ...]:
+        """The context classes the context (or the observations) state."""
+        graphs = [self.domain.context_hierarchy, self.context.graph]
+        if self._observed is not None:
+            graphs.append(self._observed)
+        rows = ReadOnlyGraphAggregate(graphs).query(
+            prepared("context_classes"), initBindings={"ctx": URIRef(self.context.iri)}
+        )
+        return tuple(sorted({str(r.cls) for r in rows}))
+
+    @property
+    def context_classes(self) -> tuple[str, ...]:
+        """Every class of the context: asserted ones, then inferred ones."""
+        asserted = self.asserted_context_classes
+        return asserted + tuple(c for c in self._rules.context_classes if c not in asserted)
+
+    @cached_property
+    def context_attributes(self) -> Mapping[str, tuple[str, ...]]:
+        """Context attribute IRI -> its values (lexical forms), from context and observations."""
+        view = ReadOnlyGraphAggregate([*self._data()])
+        out: dict[str, list[str]] = {}
+        for row in view.query(prepared("context_facts"), initBindings={"ctx": URIRef(self.context.iri)}):
+            out.setdefault(str(row.p), []).append(str(row.o))
+        return {p: tuple(sorted(v)) for p, v in sorted(out.items())}
+
+    @property
+    def inferences(self) -> tuple[Inference, ...]:
+        """Every fact the rules inferred, with the rule that made it."""
+        return self._rules.inferences
+
+    # -- the user's conditions -------------------------------------------------
+
+    @cached_property
+    def conditions(self) -> tuple[StatusCondition, ...]:
+        """The true conditions, asserted then inferred, in disclosure order."""
+        out: list[StatusCondition] = []
+        seen: set[str] = set()
+        last = 0
+        for a in self.status.assertions:
+            if not a.holds or a.condition in seen:
+                continue
+            seen.add(a.condition)
+            order = a.order if a.order is not None else last + 1
+            last = max(last, order)
+            out.append(StatusCondition(a.condition, order, a.disclosable, a.inferred_by))
+        inferred = self._rules.graph
+        for inference in self._rules.inferences:
+            if inference.predicate != str(RE.condition) or inference.object in seen:
+                continue
+            seen.add(inference.object)
+            order = inferred.value(URIRef(inference.subject), RE.disclosureOrder)
+            out.append(
+                StatusCondition(inference.object, int(order), True, inference.rule)  # type: ignore[arg-type]
+            )
+        return tuple(sorted(out, key=lambda c: (c.order, c.term)))
+
+    # -- profile and weights ---------------------------------------------------
+
+    @cached_property
+    def _active(self) -> tuple[ActiveProfile | None, str]:
+        return select_active_profile(
+            self.domain,
+            self.profile,
+            ctx=self.context.iri,
+            classes=self.context_classes,
+            extra=self.context.graph,
+        )
+
+    @property
+    def active_profile(self) -> ActiveProfile | None:
+        """The context profile in force, or ``None`` when none applies (see the reason)."""
+        return self._active[0]
+
+    @property
+    def active_profile_reason(self) -> str:
+        """Why this context profile is active, or why none is."""
+        return self._active[1]
+
+    def resolve_tasks(self, tasks: Iterable[str] | None) -> frozenset[str]:
+        """Task IRIs for ``tasks`` (IRIs, prefixed or local names); the defaults for None."""
+        if tasks is None:
+            return self.domain.default_tasks
+        resolved = frozenset(self.domain.resolve_task(t) for t in tasks)
+        if not resolved:
+            raise InputError("no contended task given")
+        return resolved
+
+    def graded_set(self, tasks: Iterable[str] | None = None) -> GradedSet:
+        """The weight of every known condition under the active profile for ``tasks``.
+
+        Cached: the same situation and tasks always return the same object.
+        """
+        key = self.resolve_tasks(tasks)
+        found = self._graded.get(key)
+        if found is None:
+            active = self.active_profile
+            if active is None:
+                found = unweighted(self.domain, key)
+            else:
+                found = graded_set_for(self.domain, self.profile, active, key)
+            self._graded[key] = found
+        return found

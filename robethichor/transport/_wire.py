@@ -1,0 +1,198 @@
+"""The envelope that carries one session message between two agents, and its byte format.
+
+Everything a robot receives from the network is untrusted: another agent may be
+buggy, a third agent may talk on the wrong key, a link may deliver garbage. So
+decoding never raises; it returns either an :class:`Envelope` whose every field
+has been checked for type and range, or the :class:`DropReason` the caller
+counts. The size cap is applied to the raw bytes *before* parsing, so an
+oversized message costs no JSON work.
+
+The format is compact JSON (one object, short keys, no whitespace)::
+
+    {"v": 1, "s": session, "f": sender, "t": receiver, "n": seq, "k": kind, "p": {...}}
+
+JSON rather than a binary format because it needs no extra dependency, a turn is
+a few hundred bytes at most, and a human can read a captured message. Payloads
+per kind:
+
+* ``hello``  — ``{"a": arrival_time, "c": commitment}`` from the initiator,
+  ``{"a": arrival_time, "x": nonce}`` from the responder (hex strings);
+* ``reveal`` — ``{"x": nonce}`` (the initiator opens its commitment);
+* ``offer``  — ``{"d": [added condition IRIs...], "z": size}``;
+* ``empty``, ``quit``, ``accept`` — ``{"z": size}`` or ``{}``.
+
+Only what the protocol discloses crosses the wire: offered conditions, never
+profiles, grades or the graded set.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+__all__ = [
+    "MAX_ENVELOPE_BYTES",
+    "DropReason",
+    "Envelope",
+    "WireKind",
+    "decode",
+    "encode",
+    "valid_name",
+]
+
+#: Default hard cap on one encoded envelope. An offer carries only the newly
+#: added conditions (a few IRIs); 64 KiB leaves room for a batch strategy that
+#: discloses hundreds at once while keeping a hostile peer from making us parse
+#: megabytes.
+MAX_ENVELOPE_BYTES = 64 * 1024
+
+_VERSION = 1
+_NAME = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
+_HEX64 = re.compile(r"[0-9a-f]{64}")
+_MAX_TERM = 2048
+
+
+class WireKind(StrEnum):
+    """Kinds of envelope: the handshake's two, then the protocol's four (``Kind``)."""
+
+    HELLO = "hello"
+    REVEAL = "reveal"
+    OFFER = "offer"
+    EMPTY = "empty"
+    QUIT = "quit"
+    ACCEPT = "accept"
+
+
+class DropReason(StrEnum):
+    """Why an incoming message was dropped; the session counts each reason."""
+
+    MALFORMED = "malformed"
+    OVERSIZED = "oversized"
+    UNKNOWN_KIND = "unknown-kind"
+    WRONG_SESSION = "wrong-session"
+    THIRD_PARTY = "third-party"
+    OUT_OF_TURN = "out-of-turn"
+    INVALID = "invalid"
+    DUPLICATE = "duplicate"
+    LATE = "late"
+    BAD_HANDSHAKE = "bad-handshake"
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """One message on the wire: who to whom, in which session, which turn, what.
+
+    ``seq`` is the protocol turn for the four protocol kinds (the starter's
+    first offer is 1) and 0 for the handshake.
+    """
+
+    session: str
+    sender: str
+    receiver: str
+    seq: int
+    kind: WireKind
+    payload: dict[str, Any] = field(default_factory=dict)
+
+
+def valid_name(name: str) -> bool:
+    """Whether ``name`` may be an agent name or session id.
+
+    The characters are restricted so that a name can be spliced into a Zenoh
+    key expression (no ``/``, ``*``, ``$``, ``#`` or ``?``).
+    """
+    return isinstance(name, str) and _NAME.fullmatch(name) is not None
+
+
+def encode(env: Envelope) -> bytes:
+    """Compact JSON bytes for ``env``."""
+    obj = {
+        "v": _VERSION,
+        "s": env.session,
+        "f": env.sender,
+        "t": env.receiver,
+        "n": env.seq,
+        "k": str(env.kind),
+        "p": env.payload,
+    }
+    return json.dumps(obj, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+
+
+def decode(data: bytes, *, max_size: int = MAX_ENVELOPE_BYTES) -> Envelope | DropReason:
+    """Parse and check ``data``; a :class:`DropReason` instead of an exception when bad."""
+    try:
+        if len(data) > max_size:
+            return DropReason.OVERSIZED
+        obj = json.loads(bytes(data))
+    except (ValueError, TypeError, RecursionError):
+        return DropReason.MALFORMED
+    try:
+        return _check(obj)
+    except (KeyError, TypeError, ValueError, AttributeError):
+        return DropReason.MALFORMED
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check(obj: object) -> Envelope | DropReason:
+    if not isinstance(obj, dict) or obj.get("v") != _VERSION:
+        return DropReason.MALFORMED
+    session, sender, receiver = obj["s"], obj["f"], obj["t"]
+    seq, kind_text, payload = obj["n"], obj["k"], obj["p"]
+    if not (valid_name(session) and valid_name(sender) and valid_name(receiver)):
+        return DropReason.MALFORMED
+    if not _is_int(seq) or seq < 0 or not isinstance(payload, dict):
+        return DropReason.MALFORMED
+    if not isinstance(kind_text, str):
+        return DropReason.MALFORMED
+    try:
+        kind = WireKind(kind_text)
+    except ValueError:
+        return DropReason.UNKNOWN_KIND
+    clean = _check_payload(kind, payload)
+    if clean is None:
+        return DropReason.MALFORMED
+    return Envelope(session, sender, receiver, seq, kind, clean)
+
+
+def _check_payload(kind: WireKind, payload: dict[str, Any]) -> dict[str, Any] | None:
+    """The payload with only the fields ``kind`` defines, each checked; None when bad."""
+    if kind is WireKind.HELLO:
+        arrival = payload["a"]
+        if isinstance(arrival, bool) or not isinstance(arrival, int | float):
+            return None
+        if not math.isfinite(arrival):
+            return None
+        out: dict[str, Any] = {"a": float(arrival)}
+        has_c, has_x = "c" in payload, "x" in payload
+        if has_c == has_x:
+            return None
+        key = "c" if has_c else "x"
+        if not isinstance(payload[key], str) or not _HEX64.fullmatch(payload[key]):
+            return None
+        out[key] = payload[key]
+        return out
+    if kind is WireKind.REVEAL:
+        nonce = payload["x"]
+        if not isinstance(nonce, str) or not _HEX64.fullmatch(nonce):
+            return None
+        return {"x": nonce}
+    size = payload.get("z", 0)
+    if not _is_int(size) or size < 0:
+        return None
+    if kind is WireKind.OFFER:
+        added = payload["d"]
+        if not isinstance(added, list) or not added:
+            return None
+        for term in added:
+            if not isinstance(term, str) or not term or len(term) > _MAX_TERM:
+                return None
+        if len(set(added)) != len(added) or size < len(added):
+            return None
+        return {"d": list(added), "z": size}
+    return {"z": size}

@@ -1,0 +1,368 @@
+"""The protocol state machine: semantics of SEMANTICS.md, turns, privacy, faults."""
+
+from __future__ import annotations
+
+import json
+import random
+from pathlib import Path
+
+import pytest
+
+from robethichor import GradedSet, InputError, StatusCondition
+from robethichor.negotiation import (
+    InMemoryChannel,
+    Kind,
+    Message,
+    Negotiator,
+    Outcome,
+    Party,
+    ProtocolError,
+    Role,
+    negotiate,
+    run_channel,
+    run_pair,
+)
+
+SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
+PAPER = "https://w3id.org/robethichor/paper#"
+
+
+def persona(name: str, context: str) -> Party:
+    """A persona's party from the replication JSON, graded as the published runs do.
+
+    weight(c) = sum of the persona's grades of the dispositions c activates
+    (the only task, t1, implicates all of them positively).
+    """
+    activation = json.loads((SIMULATION / "disposition_activation.json").read_text())
+    grades = json.loads((SIMULATION / "personas" / name / "ethic_profiles.json").read_text())
+    grades = grades[context]
+    status = json.loads(
+        (SIMULATION / "personas" / name / f"user_status_{context}.json").read_text()
+    )
+    weights = {PAPER + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
+    conditions = [
+        StatusCondition(PAPER + c, order) for order, (c, v) in enumerate(status.items(), 1) if v
+    ]
+    return Party(name, GradedSet(weights, context_class=PAPER + context), conditions)
+
+
+def party(name: str, weights: dict[str, int], terms: list[str], private=()) -> Party:
+    conditions = [
+        StatusCondition(t, i, disclosable=t not in private) for i, t in enumerate(terms, 1)
+    ]
+    return Party(name, GradedSet(dict(weights)), conditions)
+
+
+# -- the worked example ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("starter", [1, 2])
+def test_airport_a_vs_b_ends_without_agreement_after_10_rounds(starter):
+    result = negotiate(persona("A", "airport"), persona("B", "airport"), starter=starter)
+    assert (result.agreement, result.winner, result.rounds) == (False, None, 10)
+    assert result.outcomes == (Outcome.NO_AGREEMENT, Outcome.NO_AGREEMENT)
+    assert result.starter == starter
+    a_disclosed = [t for e in result.transcript if e.sender == "A" for t in e.disclosed]
+    assert a_disclosed == [PAPER + c for c in
+                           ("injured", "pregnant", "prenatal_care", "crowd_stress")]
+    assert [e.kind for e in result.transcript] == [Kind.OFFER] * 8 + [Kind.EMPTY, Kind.QUIT]
+
+
+@pytest.mark.parametrize(("starter", "rounds"), [(1, 9), (2, 10)])
+def test_hospital_a_beats_b_in_9_or_10_rounds(starter, rounds):
+    result = negotiate(persona("A", "hospital"), persona("B", "hospital"), starter=starter)
+    assert (result.agreement, result.winner, result.rounds) == (True, 1, rounds)
+    assert result.outcomes == (Outcome.WINNER, Outcome.LOSER)
+    accepted = result.transcript[-1]
+    assert (accepted.sender, accepted.decision, accepted.turn) == ("A", "accept", rounds)
+    assert len(result.transcript) == rounds
+
+
+# -- decision function and rounds -----------------------------------------------------------
+
+
+@pytest.mark.parametrize("a", [0, 1, 2, 4])
+@pytest.mark.parametrize("b", [0, 1, 3, 4])
+@pytest.mark.parametrize("starter", [1, 2])
+def test_no_agreement_rounds_formula(a, b, starter):
+    # All weights 0: U = 0 - 0 is never > 0, so both run out.
+    p1 = party("P", {}, [f"p{i}" for i in range(a)])
+    p2 = party("Q", {}, [f"q{i}" for i in range(b)])
+    result = negotiate(p1, p2, starter=starter)
+    mine, theirs = (a, b) if starter == 1 else (b, a)
+    expected = 2 * max(a, b) + (1 if mine > theirs else 2)
+    assert not result.agreement
+    assert result.rounds == expected == len(result.transcript)
+    assert result.transcript[-1].kind is Kind.QUIT
+
+
+def test_starter_with_nothing_sends_the_empty_offer():
+    empty = party("E", {}, [])
+    first = Negotiator(empty, starts=True)
+    assert first.start() == Message(Kind.EMPTY, 1)
+    assert negotiate(empty, party("F", {}, []), starter=1).rounds == 2
+
+
+def test_acceptance_needs_strictly_positive_utility():
+    receiver_terms = ["r1", "r2"]  # own full status worth 3 + 2 = 5 to the receiver
+    w = {"r1": 3, "r2": 2, "s1": 5, "s2": 1}
+    equal = negotiate(party("S", w, ["s1"]), party("R", w, receiver_terms), starter=1)
+    assert equal.transcript[0].utility == 0
+    assert equal.transcript[0].decision == "counter-offer"
+    beats = negotiate(party("S", w, ["s1", "s2"]), party("R", w, receiver_terms), starter=1)
+    # R rejects s1 (U = 5 - 5), counters with r1, S rejects (U = 3 - 6), offers s1+s2: U = 1.
+    assert [e.utility for e in beats.transcript] == [0, 3 - 6, 1]
+    assert (beats.winner, beats.rounds) == (1, 3)
+
+
+def test_private_conditions_count_in_own_status_but_are_never_disclosed():
+    w = {"s1": 4, "r_pub": 1, "r_priv": 5}
+    receiver = party("R", w, ["r_pub", "r_priv"], private={"r_priv"})
+    result = negotiate(party("S", w, ["s1"]), receiver, starter=1)
+    # Without the private condition R's status would be worth 1 < 4 and R would accept.
+    assert not result.agreement
+    disclosed = {t for e in result.transcript for t in e.disclosed}
+    assert "r_priv" not in disclosed and "r_pub" in disclosed
+    assert result.transcript[0].utility == 4 - 6
+
+
+def test_unknown_terms_weigh_zero_and_are_reported():
+    sender = Party("S", GradedSet({"s1": 9, "alien": 9}),
+                   [StatusCondition("alien", 1), StatusCondition("s1", 2)])
+    receiver = Party("R", GradedSet({"s1": 3, "r1": 2}), [StatusCondition("r1", 1)])
+    result = negotiate(sender, receiver, starter=1)
+    first = result.transcript[0]
+    assert first.disclosed == ("alien",)
+    assert first.unknown == ("alien",)
+    assert first.utility == 0 - 2  # alien weighs 0
+    assert result.transcript[2].unknown == ()  # s1 is known
+    assert result.winner == 1  # alien + s1 = 3 > 2
+
+
+def test_messages_carry_only_added_terms_and_the_total_size():
+    w = {"a": 0, "b": 0, "c": 0}
+    machine = Negotiator(party("S", w, ["a", "b", "c"]), starts=True)
+    first = machine.start()
+    assert first == Message(Kind.OFFER, 1, ("a",), 1)
+    second = machine.receive(Message(Kind.EMPTY, 2))
+    assert second == Message(Kind.OFFER, 3, ("b",), 2)
+    assert machine.turn == 4 and machine.rounds == 3 and machine.role is Role.RECEIVER
+
+
+def test_accept_ends_it_and_is_not_a_turn():
+    sender = Negotiator(party("S", {"s": 5}, ["s"]), starts=True)
+    receiver = Negotiator(party("R", {"s": 5, "r": 1}, ["r"]), starts=False)
+    reply = receiver.receive(sender.start())
+    assert reply == Message(Kind.ACCEPT, 2)
+    assert receiver.outcome is Outcome.LOSER and receiver.finished and receiver.rounds == 1
+    assert sender.receive(reply) is None
+    assert sender.outcome is Outcome.WINNER and sender.rounds == 1
+    assert receiver.role is None
+
+
+# -- privacy --------------------------------------------------------------------------------
+
+
+def _strings(value, seen=None):
+    """Every string reachable from ``value`` (containers and slotted objects)."""
+    seen = set() if seen is None else seen
+    if id(value) in seen:
+        return set()
+    seen.add(id(value))
+    if isinstance(value, str):
+        return {value}
+    found = set()
+    if isinstance(value, dict):
+        for k, v in value.items():
+            found |= _strings(k, seen) | _strings(v, seen)
+    elif isinstance(value, tuple | list | set | frozenset):
+        for v in value:
+            found |= _strings(v, seen)
+    return found
+
+
+def _peer_state(machine: Negotiator):
+    # Everything but the machine's own party, its strategy and the look-up bound to its
+    # own graded set (which, by design, knows every term its ontologies know).
+    return [getattr(machine, s) for s in type(machine).__slots__
+            if s not in ("_party", "_strategy", "_get")]
+
+
+def test_no_peer_terms_remain_after_the_negotiation():
+    w = {f"s{i}": 0 for i in range(4)} | {f"r{i}": 0 for i in range(3)}
+    s = Negotiator(party("S", w, [f"s{i}" for i in range(4)]), starts=True, peer="R")
+    r = Negotiator(party("R", w, [f"r{i}" for i in range(3)]), starts=False, peer="S")
+    message = s.start()
+    r.receive(message)
+    assert "s0" in _strings(_peer_state(r))  # it does hold them while negotiating
+    run = [s, r]
+    # finish the exchange by hand
+    msg = r._log[-1]
+    turn_owner = 0
+    while msg is not None:
+        msg = run[turn_owner].receive(msg)
+        turn_owner ^= 1
+    assert s.finished and r.finished
+    assert not {f"r{i}" for i in range(3)} & _strings(_peer_state(s))
+    assert not {f"s{i}" for i in range(4)} & _strings(_peer_state(r))
+    # Its own record keeps its own disclosures, not the peer's.
+    for entry in r.transcript:
+        if entry.sender == "S":
+            assert entry.disclosed == () and entry.unknown == ()
+        else:
+            assert set(entry.disclosed) <= {"r0", "r1", "r2"}
+    assert [e.disclosed for e in r.transcript if e.sender == "R" and e.kind is Kind.OFFER] \
+        == [("r0",), ("r1",), ("r2",)]
+    assert [e.offer_size for e in r.transcript if e.sender == "S" and e.kind is Kind.OFFER] \
+        == [1, 2, 3, 4]
+
+
+def test_negotiate_merges_both_records_into_the_full_transcript():
+    w = {"a": 1, "b": 1, "x": 1}
+    result = negotiate(party("A", w, ["a", "b"]), party("X", w, ["x"]), starter=1)
+    assert [(e.sender, e.disclosed) for e in result.transcript[:3]] == [
+        ("A", ("a",)), ("X", ("x",)), ("A", ("b",))]
+    assert result.transcript[0].utility == 1 - 1
+    assert result.winner == 1  # a + b = 2 > 1
+
+
+# -- turns, duplicates and faults -----------------------------------------------------------
+
+
+def _pair(a_terms=("a", "b"), b_terms=("x", "y")):
+    w = dict.fromkeys(a_terms + b_terms, 0)
+    return (Negotiator(party("A", w, list(a_terms)), starts=True),
+            Negotiator(party("B", w, list(b_terms)), starts=False))
+
+
+def test_expects_filters_duplicates_and_out_of_turn_messages_without_changing_state():
+    a, b = _pair()
+    first = a.start()
+    assert b.expects(first)
+    reply = b.receive(first)
+    before = (b.turn, b.rounds, b.transcript)
+    assert not b.expects(first)  # duplicate
+    assert not b.expects(Message(Kind.OFFER, 4, ("b",), 2))  # a turn ahead
+    assert b.expects(Message(Kind.ACCEPT, 3))  # accepting b's offer is allowed
+    assert not b.expects(Message(Kind.OFFER, 3, ("b",), 5))  # wrong size
+    assert not b.expects(Message(Kind.OFFER, 3, (), 1))  # adds nothing
+    with pytest.raises(ProtocolError, match="expected turn 3"):
+        b.receive(first)
+    assert (b.turn, b.rounds, b.transcript) == before
+    assert a.expects(reply)
+
+
+def test_a_repeated_term_is_refused_and_leaves_no_trace():
+    a, b = _pair()
+    b.receive(a.start())  # b has seen "a"
+    with pytest.raises(ProtocolError, match="twice"):
+        b.receive(Message(Kind.OFFER, 3, ("a",), 2))
+    with pytest.raises(ProtocolError, match="twice"):
+        b.receive(Message(Kind.OFFER, 3, ("q", "q"), 3))
+    # The legitimate next offer still works, so the refused ones changed nothing.
+    assert b.receive(Message(Kind.OFFER, 3, ("q",), 2)) == Message(Kind.OFFER, 4, ("y",), 2)
+
+
+def test_accept_and_empty_are_refused_when_they_answer_no_offer():
+    a, b = _pair(a_terms=())  # a starts with the empty offer
+    assert not b.expects(Message(Kind.ACCEPT, 1))
+    assert a.start() == Message(Kind.EMPTY, 1)
+    assert not a.expects(Message(Kind.ACCEPT, 2))  # a offered nothing to accept
+    assert not a.expects(Message(Kind.EMPTY, 2))  # nor anything to answer with the empty offer
+    assert a.expects(Message(Kind.OFFER, 2, ("x",), 1))
+    assert b.expects(Message(Kind.EMPTY, 1))  # turn 1 may be empty
+    a2, b2 = _pair()
+    b2.receive(a2.start())
+    assert a2.expects(Message(Kind.ACCEPT, 2))  # a2 made an offer: it can be accepted
+    a2.receive(Message(Kind.EMPTY, 2))
+    late = Message(Kind.OFFER, a2.turn, ("z",), 1)  # the right turn, but the peer ran out
+    assert not a2.expects(late)
+    with pytest.raises(ProtocolError, match="after the peer's empty offer"):
+        a2.receive(late)
+
+
+def test_start_is_for_the_starter_and_only_once():
+    a, b = _pair()
+    with pytest.raises(ProtocolError):
+        b.start()
+    a.start()
+    with pytest.raises(ProtocolError):
+        a.start()
+    assert not a.expects(Message(Kind.OFFER, 1, ("x",), 1))
+
+
+def test_kind_as_plain_string_is_normalised():
+    a, b = _pair()
+    first = a.start()
+    reply = b.receive(Message("offer", first.turn, first.added, first.size))  # type: ignore[arg-type]
+    assert reply.kind is Kind.OFFER
+
+
+def test_duplicating_channel_gives_the_same_result_and_dropping_stalls():
+    w = {"a": 1, "b": 2, "x": 2}
+    p1, p2 = party("A", w, ["a", "b"]), party("X", w, ["x"])
+    clean = negotiate(p1, p2, starter=2)
+    m1, m2 = Negotiator(p1, starts=False), Negotiator(p2, starts=True)
+    channel = run_channel(m1, m2, starter=2, channel=InMemoryChannel(tamper=lambda r, m: [m, m]))
+    assert (m1.outcome, m2.outcome, m1.rounds) == (*clean.outcomes, clean.rounds)
+    assert channel.dropped == channel.delivered > 0
+    m1, m2 = Negotiator(p1, starts=False), Negotiator(p2, starts=True)
+    drop_third = InMemoryChannel(tamper=lambda r, m: [] if m.turn == 3 else [m])
+    run_channel(m1, m2, starter=2, channel=drop_third)
+    assert not m1.finished and not m2.finished
+    m1.abort()
+    assert m1.outcome is Outcome.NO_AGREEMENT and m1._seen is None
+
+
+def test_run_pair_requires_a_valid_starter():
+    a, b = _pair()
+    with pytest.raises(ValueError):
+        run_pair(a, b, starter=3)
+
+
+# -- negotiate() ----------------------------------------------------------------------------
+
+
+def test_random_starter_is_fair_recorded_and_reproducible():
+    p1, p2 = party("A", {}, ["a"]), party("B", {}, ["b"])
+    starters = [negotiate(p1, p2, rng=random.Random(seed)).starter for seed in range(400)]
+    assert set(starters) == {1, 2}
+    assert 150 < starters.count(1) < 250
+    again = [negotiate(p1, p2, rng=random.Random(seed)).starter for seed in range(400)]
+    assert again == starters
+
+
+def test_negotiate_rejects_bad_options():
+    p1, p2 = party("A", {}, ["a"]), party("B", {}, ["b"])
+    with pytest.raises(InputError, match="starter"):
+        negotiate(p1, p2, starter=3)
+    with pytest.raises(InputError, match="either"):
+        negotiate(p1, p2, strategy="declared", strategies=("declared", "maximal"))
+    with pytest.raises(InputError, match="nonsense"):
+        negotiate(p1, p2, strategy="nonsense")
+
+
+def test_same_names_are_told_apart_and_result_serialises():
+    w = {"a": 1}
+    result = negotiate(party("U", w, ["a"]), party("U", w, ["a"]), starter=1)
+    assert result.names == ("U (1)", "U (2)")
+    data = json.loads(json.dumps(result.as_json()))
+    assert data["starter"] == 1 and data["winner"] is None
+    assert data["rounds"] == len(data["transcript"]) == 4
+    assert data["transcript"][0]["sender"] == "U (1)"
+
+
+def test_message_json_round_trip_and_bad_input():
+    message = Message(Kind.OFFER, 3, ("x", "y"), 4)
+    assert Message.from_json(json.loads(json.dumps(message.as_json()))) == message
+    with pytest.raises(InputError, match="kind"):
+        Message.from_json({"kind": "bribe", "turn": 1})
+    with pytest.raises(InputError, match="turn"):
+        Message.from_json({"kind": "offer", "turn": -1})
+    with pytest.raises(InputError, match="added"):
+        Message.from_json({"kind": "offer", "turn": 1, "added": [1]})
+
+
+def test_duplicate_conditions_in_a_party_are_refused():
+    with pytest.raises(InputError, match="twice"):
+        Party("A", GradedSet({}), [StatusCondition("a", 1), StatusCondition("a", 2)])

@@ -1,0 +1,299 @@
+"""The session layer over real Zenoh sessions on 127.0.0.1 (explicit ports, no scouting).
+
+Two agents in one process: a full negotiation equals the in-memory one; bad
+messages on the wire are dropped and counted without changing the outcome; a
+peer that closes its Zenoh session mid-negotiation leaves the survivor with the
+first-come-first-served decision well within its timeout.
+"""
+
+from __future__ import annotations
+
+import json
+import queue
+import secrets
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+import zenoh
+
+from robethichor._model import GradedSet, StatusCondition
+from robethichor.negotiation import Outcome, Party, negotiate
+from robethichor.transport import (
+    Decision,
+    EndReason,
+    Envelope,
+    Session,
+    SessionConfig,
+    SessionResult,
+    WireKind,
+    ZenohTransport,
+    decode,
+    encode,
+    zenoh_config,
+)
+
+SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
+PAPER = "https://w3id.org/robethichor/paper#"
+
+
+def _persona(letter: str, context: str) -> Party:
+    """A persona's party straight from the paper's JSON (every activation counts)."""
+    activation = json.loads((SIMULATION / "disposition_activation.json").read_text())
+    implied = set(json.loads((SIMULATION / "ethical_implications.json").read_text())["t1"])
+    folder = SIMULATION / "personas" / letter
+    grades = json.loads((folder / "ethic_profiles.json").read_text())[context]
+    status = json.loads((folder / f"user_status_{context}.json").read_text())
+    weights = {
+        PAPER + key: sum(grades.get(d, 0) for d in dispositions if d in implied)
+        for key, dispositions in activation.items()
+    }
+    true = [key for key, value in status.items() if value]
+    conditions = tuple(StatusCondition(PAPER + key, i) for i, key in enumerate(true, 1))
+    return Party(letter, GradedSet(weights), conditions)
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def endpoint() -> str:
+    return f"tcp/127.0.0.1:{_free_port()}"
+
+
+@pytest.fixture
+def alice(endpoint: str) -> Iterator[ZenohTransport]:
+    transport = ZenohTransport.open(
+        name="alice", listen=[endpoint],
+        config=SessionConfig(turn_timeout=3.0, overall_timeout=8.0, retransmit=0.2),
+    )
+    try:
+        yield transport
+    finally:
+        transport.close()
+
+
+@pytest.fixture
+def bob(endpoint: str, alice: ZenohTransport) -> Iterator[ZenohTransport]:
+    transport = ZenohTransport.open(name="bob", connect=[endpoint])
+    try:
+        assert alice.wait_for_peer("bob", timeout=5.0)
+        assert transport.wait_for_peer("alice", timeout=5.0)
+        yield transport
+    finally:
+        transport.close()
+
+
+@pytest.mark.parametrize(
+    ("a", "b", "context"),
+    [("A", "B", "airport"), ("A", "B", "hospital"), ("A", "I", "hospital"), ("C", "D", "airport")],
+)
+def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
+    alice: ZenohTransport, bob: ZenohTransport, a: str, b: str, context: str
+) -> None:
+    mine, theirs = _persona(a, context), _persona(b, context)
+    delivered: queue.Queue[SessionResult] = queue.Queue()
+    bob.serve(lambda peer: (theirs, None, 2.0) if peer == "alice" else None,
+              on_result=delivered.put)
+    began = time.monotonic()
+    result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
+    assert time.monotonic() - began < 3.0
+    other = delivered.get(timeout=5.0)
+
+    reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
+    assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)
+    assert result.rounds == other.rounds == reference.rounds
+    assert result.outcome is reference.outcomes[0] and other.outcome is reference.outcomes[1]
+    assert other.starter_is_me is (not result.starter_is_me)
+    assert {result.decision, other.decision} == {Decision.PROCEED, Decision.WAIT}
+    if reference.winner is None:
+        # No agreement: first come (alice arrived at 1.0, bob at 2.0) proceeds.
+        assert result.fallback and other.fallback and result.decision is Decision.PROCEED
+    assert result.session_id == other.session_id
+    for reason in ("malformed", "oversized", "unknown-kind", "wrong-session", "third-party",
+                   "invalid", "bad-handshake"):
+        assert result.dropped[reason] == other.dropped[reason] == 0
+
+
+def _raw_peer(endpoint: str, name: str) -> tuple[zenoh.Session, queue.Queue[tuple[str, bytes]]]:
+    """A bare Zenoh session that plays agent ``name`` by hand: the test drives its session."""
+    z = zenoh.open(zenoh_config(connect=[endpoint]))
+    inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
+    keep = [
+        z.declare_subscriber(f"robethichor/agents/{name}/hello",
+                             lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes()))),
+        z.declare_subscriber(f"robethichor/neg/*/{name}",
+                             lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes()))),
+        z.liveliness().declare_token(f"robethichor/alive/{name}"),
+    ]
+    z._robethichor_keep = keep  # type: ignore[attr-defined]
+    return z, inbox
+
+
+def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
+    while True:
+        key, data = inbox.get(timeout=5.0)
+        env = decode(data)
+        if key.endswith("/hello") and isinstance(env, Envelope):
+            return env
+
+
+def test_bad_messages_are_dropped_counted_and_change_nothing(
+    alice: ZenohTransport, endpoint: str
+) -> None:
+    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    z, inbox = _raw_peer(endpoint, "bob")
+    try:
+        assert alice.wait_for_peer("bob", timeout=5.0)
+        with ThreadPoolExecutor(1) as pool:
+            future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=1.0,
+                                 timeout=8.0)
+            hello = _hello_from(inbox)
+            sid = hello.session
+            to_alice = f"robethichor/neg/{sid}/alice"
+
+            def bogus(**fields: object) -> bytes:
+                env = {"v": 1, "s": sid, "f": "bob", "t": "alice", "n": 1, "k": "offer",
+                       "p": {"d": [PAPER + "injured"], "z": 1}}
+                env.update(fields)
+                return json.dumps(env).encode()
+
+            injected = {
+                "malformed": [b"\x00\xffnot json", b"{" * 50, bogus(n=-1), bogus(p=[])],
+                "oversized": [b" " * 70_000],
+                "unknown-kind": [bogus(k="surrender")],
+                "wrong-session": [bogus(s="another-session")],
+                "third-party": [bogus(f="mallory"), bogus(t="carol")],
+            }
+            for items in injected.values():
+                for data in items:
+                    z.put(to_alice, data)
+            # A message for a session alice does not have, on its own key.
+            z.put("robethichor/neg/no-such-session/alice", bogus(s="no-such-session"))
+
+            session = Session.responder(
+                me="bob", peer="alice", session_id=sid, party=theirs, arrival_time=2.0,
+                nonce=secrets.token_bytes(32), config=SessionConfig(turn_timeout=5.0),
+            )
+            out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
+            # Out of turn: a well-formed offer far ahead of the protocol.
+            z.put(to_alice, encode(Envelope(sid, "bob", "alice", 7, WireKind.OFFER,
+                                            {"d": [PAPER + "injured"], "z": 1})))
+            deadline = time.monotonic() + 6.0
+            while time.monotonic() < deadline and not future.done():
+                for env in out:
+                    for _ in range(2):  # every message twice: duplicates
+                        z.put(f"robethichor/neg/{sid}/alice", encode(env))
+                try:
+                    _, data = inbox.get(timeout=0.05)
+                    out = session.receive_data(data, time.monotonic())
+                except queue.Empty:
+                    out = session.tick(time.monotonic())
+            result = future.result(timeout=10.0)
+    finally:
+        z.close()
+
+    reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
+    assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)
+    assert (result.outcome, result.rounds) == (reference.outcomes[0], reference.rounds)
+    for reason, items in injected.items():
+        assert result.dropped[reason] == len(items), (reason, result.dropped)
+    assert result.dropped["out-of-turn"] >= 1
+    assert result.dropped["duplicate"] >= 1
+    assert alice.dropped["wrong-session"] >= 1
+
+
+@pytest.mark.parametrize(("arrival", "expected"), [(1.0, Decision.PROCEED), (3.0, Decision.WAIT)])
+def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
+    alice: ZenohTransport, endpoint: str, arrival: float, expected: Decision
+) -> None:
+    mine, theirs = _persona("A", "airport"), _persona("B", "airport")
+    z, inbox = _raw_peer(endpoint, "bob")
+    closed = False
+    try:
+        assert alice.wait_for_peer("bob", timeout=5.0)
+        with ThreadPoolExecutor(1) as pool:
+            began = time.monotonic()
+            future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=arrival,
+                                 timeout=6.0, turn_timeout=5.0)
+            hello = _hello_from(inbox)
+            session = Session.responder(
+                me="bob", peer="alice", session_id=hello.session, party=theirs,
+                arrival_time=2.0, nonce=secrets.token_bytes(32),
+            )
+            out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
+            for env in out:
+                z.put(f"robethichor/neg/{hello.session}/alice", encode(env))
+            # Wait for the REVEAL: the handshake is complete on both sides, then die
+            # without answering (bob's liveliness token goes with its session).
+            while session.result is None:
+                _, data = inbox.get(timeout=5.0)
+                env = decode(data)
+                if isinstance(env, Envelope) and env.kind is WireKind.REVEAL:
+                    break
+            lost_at = time.monotonic()
+            z.close()
+            closed = True
+            result = future.result(timeout=10.0)
+            ended = time.monotonic()
+    finally:
+        if not closed:
+            z.close()
+    assert result.reason is EndReason.PEER_LOST
+    assert result.outcome is None and result.fallback
+    assert result.decision is expected
+    assert result.first_come == ("alice" if arrival < 2.0 else "bob")
+    assert ended - lost_at < 2.0 and ended - began < 6.0
+
+
+def test_nobody_answers_so_the_initiator_waits(alice: ZenohTransport) -> None:
+    began = time.monotonic()
+    result = alice.negotiate("nobody", party=_persona("A", "airport"), arrival_time=0.0,
+                             timeout=1.0)
+    assert time.monotonic() - began < 2.5
+    # It arrived first, but without the peer's HELLO it must not proceed.
+    assert result.decision is Decision.WAIT and result.fallback
+    assert result.first_come is None and result.starter_is_me is None
+
+
+def test_a_refused_hello_is_counted_and_the_initiator_waits(
+    alice: ZenohTransport, bob: ZenohTransport
+) -> None:
+    bob.serve(lambda peer: None)
+    result = alice.negotiate("bob", party=_persona("A", "airport"), arrival_time=0.0,
+                             timeout=1.0)
+    assert result.decision is Decision.WAIT
+    assert bob.dropped["refused"] >= 1
+
+
+def test_crossed_negotiations_end_in_one_session(
+    alice: ZenohTransport, bob: ZenohTransport
+) -> None:
+    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    alice.serve(lambda peer: (mine, None, 1.0))
+    bob.serve(lambda peer: (theirs, None, 2.0))
+    results: dict[str, SessionResult] = {}
+    barrier = threading.Barrier(2)
+
+    def run(transport: ZenohTransport, party: Party, arrival: float, peer: str) -> None:
+        barrier.wait()
+        results[transport.name] = transport.negotiate(peer, party=party, arrival_time=arrival,
+                                                      timeout=8.0)
+
+    threads = [threading.Thread(target=run, args=(alice, mine, 1.0, "bob")),
+               threading.Thread(target=run, args=(bob, theirs, 2.0, "alice"))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=15.0)
+    a, b = results["alice"], results["bob"]
+    assert a.session_id == b.session_id
+    assert {a.outcome, b.outcome} in ({Outcome.WINNER, Outcome.LOSER}, {Outcome.NO_AGREEMENT})
+    assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
