@@ -9,7 +9,8 @@ receiver's full status and the negotiation ends with no agreement after
 robot they are derived at the context change (weight of s_i = user's grade of
 d_i: the only task implicates every disposition positively).
 
-Figures (median and p95 over ``--runs`` runs, in milliseconds):
+Figures (min, median and p95 over ``--runs`` runs, in milliseconds; the
+machine is shared, so the min shows the cost without interference):
 
 * ``warm``: ``negotiate()`` on the same two parties, offer plans cached on them
   (an experiment that negotiates the same users repeatedly);
@@ -25,7 +26,10 @@ The target is under 1 ms for n = 300 on the project's 2-core machine.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
+import os
+import platform
 import statistics
 import time
 from collections.abc import Callable
@@ -49,9 +53,10 @@ def _load(data: Path, n: int, user: int, percent: int) -> tuple[GradedSet, list[
     return GradedSet(weights, context_class=IRI + "sim"), conditions
 
 
-def _time(fn: Callable[[], object], runs: int) -> tuple[float, float]:
+def _time(fn: Callable[[], object], runs: int) -> tuple[float, float, float]:
     for _ in range(min(50, runs)):
         fn()
+    gc.collect()
     samples = []
     clock = time.perf_counter_ns
     for _ in range(runs):
@@ -59,7 +64,8 @@ def _time(fn: Callable[[], object], runs: int) -> tuple[float, float]:
         fn()
         samples.append(clock() - t0)
     samples.sort()
-    return statistics.median(samples) / 1e6, samples[int(0.95 * (len(samples) - 1))] / 1e6
+    return (samples[0] / 1e6, statistics.median(samples) / 1e6,
+            samples[int(0.95 * (len(samples) - 1))] / 1e6)
 
 
 def main() -> None:
@@ -67,7 +73,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=1000)
     parser.add_argument("--data", type=Path, default=DATA)
     args = parser.parse_args()
-    print(f"{'n':>4} {'turns':>6}  {'case':<12} {'median ms':>10} {'p95 ms':>8}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"python {platform.python_version()}, {os.cpu_count()} cpus, load {load:.2f}, "
+          f"{args.runs} runs per case")
+    print(f"{'n':>4} {'turns':>6}  {'case':<12} {'min ms':>8} {'median ms':>10} {'p95 ms':>8}"
+          f" {'us/turn':>8}")
     for n in (25, 100, 300):
         g1, c1 = _load(args.data, n, 1, 100)
         g2, c2 = _load(args.data, n, 2, 100)
@@ -92,8 +102,9 @@ def main() -> None:
             ("+transcript", full),
         ]
         for name, fn in cases:
-            median, p95 = _time(fn, args.runs)
-            print(f"{n:>4} {turns:>6}  {name:<12} {median:>10.3f} {p95:>8.3f}")
+            low, median, p95 = _time(fn, args.runs)
+            print(f"{n:>4} {turns:>6}  {name:<12} {low:>8.3f} {median:>10.3f} {p95:>8.3f}"
+                  f" {median * 1000 / turns:>8.2f}")
 
 
 if __name__ == "__main__":

@@ -14,8 +14,8 @@ from robethichor._resources import data_dir
 from robethichor.cli import main
 from robethichor.experiments import (
     MemoryRunner,
-    RunOutcome,
     Runner,
+    RunOutcome,
     find_scalability,
     find_simulation,
     plot_outcomes,

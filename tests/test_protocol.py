@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import functools
 import json
 import random
 from pathlib import Path
@@ -18,12 +20,15 @@ from robethichor.negotiation import (
     Party,
     ProtocolError,
     Role,
+    TranscriptEntry,
     negotiate,
     run_channel,
     run_pair,
 )
 
-SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
+REPLICATION = Path(__file__).parent / "data" / "replication"
+SIMULATION = REPLICATION / "simulation"
+SCALABILITY = REPLICATION / "scalability"
 PAPER = "https://w3id.org/robethichor/paper#"
 
 
@@ -76,6 +81,56 @@ def test_hospital_a_beats_b_in_9_or_10_rounds(starter, rounds):
     accepted = result.transcript[-1]
     assert (accepted.sender, accepted.decision, accepted.turn) == ("A", "accept", rounds)
     assert len(result.transcript) == rounds
+
+
+def _view(result, me: int = 1) -> str:
+    if not result.agreement:
+        return "no-agreement"
+    return "winner" if result.winner == me else "loser"
+
+
+def test_engine_reproduces_every_published_scenario_row():
+    cached = functools.cache(persona)
+    runs: dict[tuple[str, str, str], list[tuple[str, int]]] = {}
+    rows = list(csv.DictReader((REPLICATION / "published" / "simulation_published.csv").open()))
+    assert len(rows) == 720
+    for row in rows:
+        key = (row["context"], row["user"], row["opponent"])
+        if key not in runs:
+            me, other = cached(row["user"], row["context"]), cached(row["opponent"], row["context"])
+            runs[key] = [(_view(r), r.rounds) for r in
+                         (negotiate(me, other, starter=s) for s in (1, 2))]
+        assert (row["result"], int(row["rounds"])) in runs[key], row
+
+
+def test_engine_reproduces_every_published_scalability_row_up_to_300():
+    activation = json.loads((SCALABILITY / "disposition_activation.json").read_text())
+
+    @functools.cache
+    def user(n: int, percent: int, who: int) -> Party:
+        base = SCALABILITY / str(n)
+        grades = json.loads((base / "profiles" / f"ethic_profiles_{n}-{who}.json")
+                            .read_text())["sim"]
+        status = json.loads((base / "statuses" / str(percent)
+                             / f"user_status_{n}_{percent}-{who}.json").read_text())
+        weights = {c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
+        conditions = [StatusCondition(c, i) for i, (c, v) in enumerate(status.items(), 1) if v]
+        return Party(str(who), GradedSet(weights), conditions)
+
+    runs: dict[tuple[int, int, str, str], list[tuple[str, int]]] = {}
+    checked = 0
+    for row in csv.DictReader((REPLICATION / "published" / "scalability_published.csv").open()):
+        n = int(row["dispositions"])
+        if n > 300 or row["setting"] != "offrobot":
+            continue
+        key = (n, int(row["percent_active"]), row["user"], row["opponent"])
+        if key not in runs:
+            me, other = user(n, key[1], int(key[2])), user(n, key[1], int(key[3]))
+            runs[key] = [(_view(r), r.rounds) for r in
+                         (negotiate(me, other, starter=s) for s in (1, 2))]
+        assert (row["result"], int(row["rounds"])) in runs[key], row
+        checked += 1
+    assert checked == 5000
 
 
 # -- decision function and rounds -----------------------------------------------------------
@@ -222,7 +277,10 @@ def test_negotiate_merges_both_records_into_the_full_transcript():
     result = negotiate(party("A", w, ["a", "b"]), party("X", w, ["x"]), starter=1)
     assert [(e.sender, e.disclosed) for e in result.transcript[:3]] == [
         ("A", ("a",)), ("X", ("x",)), ("A", ("b",))]
-    assert result.transcript[0].utility == 1 - 1
+    assert result.transcript[0] == TranscriptEntry(1, "A", Kind.OFFER, ("a",), 1, 1 - 1,
+                                                   "counter-offer", ())
+    assert result.transcript[-1] == TranscriptEntry(3, "A", Kind.OFFER, ("b",), 2, 2 - 1,
+                                                    "accept", ())
     assert result.winner == 1  # a + b = 2 > 1
 
 
@@ -366,3 +424,15 @@ def test_message_json_round_trip_and_bad_input():
 def test_duplicate_conditions_in_a_party_are_refused():
     with pytest.raises(InputError, match="twice"):
         Party("A", GradedSet({}), [StatusCondition("a", 1), StatusCondition("a", 2)])
+
+
+def test_garbage_terms_are_refused_with_a_protocol_error():
+    a, b = _pair()
+    b.receive(a.start())
+    bad = Message(Kind.OFFER, 3, (["not", "hashable"],), 2)  # type: ignore[arg-type]
+    assert not b.expects(bad)
+    with pytest.raises(ProtocolError, match="not a string"):
+        b.receive(bad)
+    with pytest.raises(ProtocolError, match="not a protocol message"):
+        b.receive("offer")  # type: ignore[arg-type]
+    assert b.receive(Message(Kind.OFFER, 3, ("q",), 2)).turn == 4

@@ -97,7 +97,7 @@ CASES = [
         profile_with(grade("ex:g1", value="-1")),
         "SPARQLConstraintComponent",
         "-1",
-        focus="g1",
+        focus="cp",
     ),
     Case(
         "grade 9 is above the scale 0..5",
@@ -105,7 +105,7 @@ CASES = [
         profile_with(grade("ex:g1", value="9")),
         "SPARQLConstraintComponent",
         "9",
-        focus="g1",
+        focus="cp",
     ),
     Case(
         "grade names an unknown disposition",
@@ -572,14 +572,16 @@ def test_negative_grade_without_any_scale() -> None:
     assert not report.conforms
     (v,) = report.violations
     assert v.constraint == "SPARQLConstraintComponent"
-    assert "-3" in v.message and "non-negative" in v.message and v.focus.endswith("g1")
+    assert "-3" in v.message and "non-negative" in v.message and "test#g1" in v.message
+    assert v.focus.endswith("#cp")
 
 
 def test_message_names_grade_and_scale_bounds(ontology: Graph) -> None:
     report = validate(parse(profile_with(grade("ex:g1", value="9"))), ontology=ontology)
     (v,) = report.violations
-    assert v.focus == "http://example.org/test#g1"
+    assert v.focus == "http://example.org/test#cp"
     assert v.value == "9"
+    assert "http://example.org/test#g1" in v.message
     assert "from 0 to 5" in v.message and "paper:scale" in v.message
 
 
@@ -624,11 +626,13 @@ def test_report_is_sorted_and_renders_text_and_json(ontology: Graph) -> None:
     )
     lines = first.text(source="p.ttl").splitlines()
     assert len(lines) == len(first.violations) == 3
-    assert lines[0].startswith("p.ttl: http://example.org/test#g0 — ClassConstraintComponent — ")
-    assert "[warning]" in lines[2]
+    assert lines[0].startswith("p.ttl: http://example.org/test#cp — SPARQLConstraintComponent — ")
+    assert lines[1].startswith("p.ttl: http://example.org/test#g0 — ClassConstraintComponent — ")
+    assert "paper:d99" in lines[1]
+    assert lines[2].startswith("p.ttl: [warning] http://example.org/test#ctx — ")
     as_json = first.as_json()
     assert as_json["conforms"] is False
-    assert as_json["violations"][1]["value"] == "9"
+    assert as_json["violations"][0]["value"] == "9"
     assert set(as_json["violations"][0]) == {
         "focus", "path", "value", "constraint", "message", "shape", "severity",
     }
@@ -680,6 +684,6 @@ def test_batch_of_many_profiles_stays_fast(ontology: Graph) -> None:
     elapsed = time.perf_counter() - start
     assert {(v.focus.rsplit("#", 1)[1], v.constraint) for v in report.violations} == {
         ("g7-3", "MaxCountConstraintComponent"),
-        ("g7-3", "SPARQLConstraintComponent"),
+        ("cp7", "SPARQLConstraintComponent"),
     }
     assert elapsed < 15, elapsed

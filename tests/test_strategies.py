@@ -185,3 +185,31 @@ def test_per_party_strategies():
     result = negotiate(p1, p2, starter=1, strategies=("maximal", DeclaredStrategy()))
     assert result.strategies == ("maximal", "declared")
     assert [e.offer_size for e in result.transcript if e.kind is Kind.OFFER] == [2, 1, 2]
+
+
+class EveryOther(Strategy):
+    """A custom, unhashable strategy (a plain class with a list attribute)."""
+
+    def __init__(self):
+        self.seen = []
+
+    __hash__ = None  # type: ignore[assignment]
+
+    @property
+    def name(self):
+        return "every-other"
+
+    def increments(self, party):
+        self.seen.append(party.name)
+        terms = [c.term for c in party.disclosable]
+        return tuple(tuple(terms[i : i + 2]) for i in range(0, len(terms), 2))
+
+
+def test_custom_unhashable_strategies_work_uncached():
+    strategy = EveryOther()
+    assert strategy_from_name(strategy) is strategy
+    assert plan_for(strategy, P) == (("a", "b"), ("c", "d"), ("e",))
+    plan_for(strategy, P)
+    assert strategy.seen == ["P", "P"]  # derived each time, never cached
+    result = negotiate(P, make_party({}, [("z", 1)], name="Z"), starter=1, strategy=strategy)
+    assert [e.offer_size for e in result.transcript if e.sender == "P"][:3] == [2, 4, 5]

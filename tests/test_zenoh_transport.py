@@ -122,8 +122,14 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
         assert result.dropped[reason] == other.dropped[reason] == 0
 
 
+_KEEP: list[object] = []
+
+
 def _raw_peer(endpoint: str, name: str) -> tuple[zenoh.Session, queue.Queue[tuple[str, bytes]]]:
-    """A bare Zenoh session that plays agent ``name`` by hand: the test drives its session."""
+    """A bare Zenoh session that plays agent ``name`` by hand: the test drives its session.
+
+    Its subscribers and token end with the session (``close``).
+    """
     z = zenoh.open(zenoh_config(connect=[endpoint]))
     inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
     keep = [
@@ -133,7 +139,7 @@ def _raw_peer(endpoint: str, name: str) -> tuple[zenoh.Session, queue.Queue[tupl
                              lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes()))),
         z.liveliness().declare_token(f"robethichor/alive/{name}"),
     ]
-    z._robethichor_keep = keep  # type: ignore[attr-defined]
+    _KEEP[:] = keep
     return z, inbox
 
 

@@ -13,7 +13,8 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 * ``POST /negotiations`` — ``{"peer", "tasks"?, "resource"?, "strategy"?,
   "arrival"?, "timeout"?}``: negotiate now; answers the outcome.
 * ``GET /context``, ``GET /profile/active``, ``GET /negotiations/{id}``,
-  ``GET /negotiations`` (ids and drop counters), ``GET /health``.
+  ``GET /negotiations`` (ids and drop counters), ``GET /health``,
+  ``GET /openapi.json`` (the OpenAPI document, behind the token too).
 * ``PUT /party`` — only when the agent runs with ``--experiments``: a party
   computed elsewhere (graded weights and conditions), for
   ``experiment ... --transport zenoh``.
@@ -21,8 +22,7 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
 ``Content-Length`` header and again on the bytes actually streamed, so a
 chunked upload cannot get around the cap. Handlers never log bodies; the
-uvicorn access log shows methods and paths only. FastAPI serves the OpenAPI
-document at ``/openapi.json``.
+uvicorn access log shows methods and paths only.
 """
 
 from __future__ import annotations
@@ -173,7 +173,7 @@ def _report_json(report: object) -> object:
     """The SHACL report as JSON, whatever shape the validator gave it."""
     if report is None:
         return None
-    for attribute in ("to_json", "as_dict", "to_dict"):
+    for attribute in ("as_json", "to_json", "as_dict"):
         method = getattr(report, attribute, None)
         if callable(method):
             return method()
@@ -215,8 +215,17 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
         version=agent.version,
         description="RobEthiChor connector: profile, status, context, goal and negotiations "
         "of one robot. Profiles and statuses stay on the robot.",
+        # Served below behind the token like every route but /health; no browser UI,
+        # which could not send the token when it fetches the document.
+        openapi_url=None,
+        docs_url=None,
+        redoc_url=None,
     )
     guard = [Depends(authorized)]
+
+    @api.get("/openapi.json", dependencies=guard, include_in_schema=False)
+    async def openapi_document() -> dict[str, Any]:
+        return api.openapi()
 
     @api.exception_handler(RobEthiChorError)
     async def _robethichor_error(_: Request, error: RobEthiChorError) -> JSONResponse:

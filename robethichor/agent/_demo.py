@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,7 @@ from robethichor._resources import data_dir
 
 from ._pair import AgentProcess, spawn_pair
 
-__all__ = ["SCENARIOS", "play_demo", "run_demo"]
+__all__ = ["SCENARIOS", "play_demo", "print_human", "run_demo"]
 
 USERS = {"robot-a": ("Alice", "A"), "robot-b": ("Bob", "B")}
 
@@ -62,10 +63,13 @@ def play_demo(agents: dict[str, AgentProcess], *, deadline: float) -> list[dict[
         folder = _replication() / "personas" / USERS[name][1]
         agent.expect(agent.put_file("/profile", folder / "ethic_profiles.ttl"))
     for scenario, context, goal, resource, initiator in SCENARIOS:
-        for name, agent in agents.items():
-            if time.monotonic() > deadline:
-                raise RuntimeFailure("the demo ran out of time")
-            _configure(agent, USERS[name][1], context, goal)
+        if time.monotonic() > deadline:
+            raise RuntimeFailure("the demo ran out of time")
+        # Both phones talk to their robots at the same time.
+        with ThreadPoolExecutor(max_workers=len(agents)) as pool:
+            for done in [pool.submit(_configure, agent, USERS[name][1], context, goal)
+                         for name, agent in agents.items()]:
+                done.result(timeout=max(1.0, deadline - time.monotonic()))
         responder = next(n for n in agents if n != initiator)
         left = max(1.0, min(20.0, deadline - time.monotonic()))
         mine = agents[initiator].expect(agents[initiator].http().post(
@@ -109,7 +113,7 @@ def _peer_record(agent: AgentProcess, negotiation_id: str, deadline: float) -> d
         time.sleep(0.05)
 
 
-def _print_human(reports: list[dict[str, Any]]) -> None:
+def print_human(reports: list[dict[str, Any]]) -> None:
     from rich.console import Console
     from rich.table import Table
 
@@ -144,5 +148,5 @@ def run_demo(*, timeout: float = 90.0, json_output: bool = False) -> int:
     if json_output:
         print(json.dumps({"scenarios": reports}))
     else:
-        _print_human(reports)
+        print_human(reports)
     return 0 if all(r["safe"] for r in reports) else 3

@@ -27,7 +27,8 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from robethichor._errors import RobEthiChorError, RuntimeFailure
+from robethichor._errors import InputError, RobEthiChorError
+from robethichor.transport._wire import valid_name
 
 from ._mission_controller import Action, Contention, Decision
 
@@ -60,7 +61,7 @@ class NegotiationRecord:
     tasks: tuple[str, ...]
     strategy: str
     seconds: float
-    started_at: float
+    recorded_at: float
     transcript: tuple[dict[str, Any], ...]
     explanation: str
     dropped: dict[str, int] = field(default_factory=dict)
@@ -82,7 +83,7 @@ class NegotiationRecord:
             "tasks": list(self.tasks),
             "strategy": self.strategy,
             "seconds": self.seconds,
-            "started_at": self.started_at,
+            "recorded_at": self.recorded_at,
             "resource": self.resource,
             "action": None if self.action is None else str(self.action),
             "explanation": self.explanation,
@@ -125,17 +126,17 @@ def explain_one_side(
         what = ", ".join(disclosed) if disclosed else "nothing"
         return (
             f"{peer} accepted our offer{where} (we disclosed: {what}): our user's conditions "
-            f"outweighed {peer}'s full status under {peer}'s profile. We proceed."
+            f"outweighed {peer}'s full status under {peer}'s profile. We go first."
         )
     if outcome == "loser":
         accepted = next((e for e in reversed(received) if e.get("decision") == "accept"),
                         received[-1] if received else None)
         if accepted is None:
-            return f"We accepted {peer}'s offer. We wait."
+            return f"We accepted {peer}'s offer: {peer} goes first."
         return (
             f"At turn {accepted['turn']} {peer}'s offer of {accepted['offer_size']} condition(s) "
             f"had utility {accepted['utility']} > 0 under our active profile (it outweighs our "
-            f"user's full status), so we accepted. We wait."
+            f"user's full status), so we accepted: {peer} goes first."
         )
     best = max((e["utility"] for e in received if e.get("utility") is not None), default=None)
     if outcome == "no-agreement":
@@ -258,8 +259,8 @@ class NegotiationManager:
         """Negotiate with ``peer`` now (blocking, bounded by ``timeout``) and store the record."""
         from robethichor.negotiation import strategy_from_name
 
-        if peer == self.name:
-            raise RuntimeFailure(f"an agent cannot negotiate with itself ({peer!r})")
+        if peer == self.name or not valid_name(peer):
+            raise InputError(f"not a peer this agent can negotiate with: {peer!r}", term=peer)
         party = self._party(tasks)
         chosen = self._strategy if strategy is None else strategy_from_name(strategy)
         moment = self._clock() if arrival is None else float(arrival)
@@ -341,7 +342,7 @@ class NegotiationManager:
             tasks=tasks,
             strategy=str(getattr(strategy, "name", strategy)),
             seconds=float(result.ended_at - result.started_at) if seconds is None else seconds,
-            started_at=float(result.started_at),
+            recorded_at=self._clock(),
             transcript=transcript,
             explanation=explanation,
             dropped={k: v for k, v in dict(result.dropped).items() if v},

@@ -26,6 +26,7 @@ import json
 import os
 import queue
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
@@ -63,10 +64,13 @@ class AgentProcess:
         *,
         connect: Sequence[str] = (),
         args: Sequence[str] = (),
-        ready_timeout: float = 30.0,
+        ready_timeout: float | None = 30.0,
         workdir: Path | None = None,
+        keep_files: bool = False,
     ) -> None:
+        """Start the agent; wait for it unless ``ready_timeout`` is None (then ``wait_ready``)."""
         self.name = name
+        self._keep = keep_files or workdir is not None
         self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"robethichor-{name}-"))
         self.token = secrets.token_urlsafe(24)
         self.token_file = self._dir / f"{name}.token"
@@ -92,8 +96,13 @@ class AgentProcess:
         self.ready: dict[str, Any] = {}
         self.url = ""
         self.client: httpx.Client | None = None
+        if ready_timeout is not None:
+            self.wait_ready(ready_timeout)
+
+    def wait_ready(self, timeout: float) -> None:
+        """Wait (bounded) for the readiness line; stop the agent and raise if it does not come."""
         try:
-            self._wait_ready(ready_timeout)
+            self._wait_ready(timeout)
         except BaseException:
             self.stop()
             raise
@@ -168,11 +177,20 @@ class AgentProcess:
         return self.http().request(method, route, content=path.read_bytes(),
                                    headers={"Content-Type": media})
 
+    def log_text(self) -> str:
+        """The agent's stderr so far (its log)."""
+        try:
+            return self.log_path.read_text(encoding="utf-8", errors="replace")
+        except OSError:
+            return ""
+
     def expect(self, response: httpx.Response, status: int = 200) -> dict[str, Any]:
+        """The JSON body of ``response``; ``RuntimeFailure`` when its status is not ``status``."""
         if response.status_code != status:
+            tail = self._tail() if response.status_code >= 500 else ""
             raise RuntimeFailure(
                 f"agent {self.name}: {response.request.method} {response.request.url.path} "
-                f"answered {response.status_code}: {response.text[:2000]}"
+                f"answered {response.status_code}: {response.text[:2000]}{tail}"
             )
         return response.json()
 
@@ -195,6 +213,8 @@ class AgentProcess:
                 pass
         if not self._log.closed:
             self._log.close()
+        if not self._keep:
+            shutil.rmtree(self._dir, ignore_errors=True)
         return self.process.returncode
 
 
@@ -204,13 +224,23 @@ def spawn_pair(
     args: Sequence[str] = (),
     ready_timeout: float = 30.0,
 ) -> tuple[AgentProcess, AgentProcess]:
-    """Two agents on loopback, the second connected to the first over Zenoh."""
-    first = AgentProcess(names[0], args=args, ready_timeout=ready_timeout)
+    """Two agents on loopback, the second connected to the first over Zenoh.
+
+    Both start at once (the first one's endpoint is chosen before it starts);
+    returns when both are ready and see each other's liveliness.
+    """
+    first = AgentProcess(names[0], args=args, ready_timeout=None)
+    second: AgentProcess | None = None
     try:
         second = AgentProcess(names[1], connect=[first.endpoint], args=args,
-                              ready_timeout=ready_timeout)
+                              ready_timeout=None)
+        first.wait_ready(ready_timeout)
+        second.wait_ready(ready_timeout)
+        wait_peers(first, second, timeout=ready_timeout)
     except BaseException:
         first.stop()
+        if second is not None:
+            second.stop()
         raise
     return first, second
 
@@ -219,11 +249,10 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
     """Wait (bounded) until each agent sees the other on Zenoh, per ``GET /health``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        seen = []
-        for agent, other in ((a, b), (b, a)):
-            health = agent.http().get("/health").json()
-            seen.append(other.name in health.get("transport", {}).get("peers", [other.name]))
-        if all(seen):
+        if all(
+            other.name in agent.http().get("/health").json().get("peers", [])
+            for agent, other in ((a, b), (b, a))
+        ):
             return
         time.sleep(0.05)
     raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s")

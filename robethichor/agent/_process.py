@@ -264,7 +264,7 @@ class Agent:
     def negotiate(self, request: Any) -> dict[str, Any]:
         """``POST /negotiations``: the Mission Controller resolves the contention."""
         service = _BoundService(
-            self.negotiation, strategy=request.strategy, timeout=request.timeout
+            self.negotiation_manager, strategy=request.strategy, timeout=request.timeout
         )
         contention = Contention(
             peer=request.peer,

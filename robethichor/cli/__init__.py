@@ -35,7 +35,9 @@ def main(argv: list[str] | None = None) -> int:
     import click
 
     try:
-        app(args=argv, standalone_mode=False, prog_name="robethichor")
+        # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
+        # for Ctrl-C) instead of raising it.
+        code = app(args=argv, standalone_mode=False, prog_name="robethichor")
     except RobEthiChorError as error:
         typer.echo(f"error: {error.message}", err=True)
         return error.exit_code
@@ -47,6 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     except (click.exceptions.Abort, KeyboardInterrupt):
         typer.echo("aborted", err=True)
         return 130
+    if isinstance(code, int) and not isinstance(code, bool):
+        if code == 130:
+            typer.echo("aborted", err=True)
+        return code
     return 0
 
 

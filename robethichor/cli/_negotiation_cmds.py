@@ -30,7 +30,8 @@ class _PairOptionCommand(TyperCommand):
 
     Typer cannot declare a repeated two-value option, so ``--user P S`` is
     rewritten to ``--user P --user-status S`` before parsing; the command zips
-    the two lists back into pairs.
+    the two lists back into pairs. A malformed ``--user`` raises ``InputError``
+    (exit 2) like every other bad input.
     """
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
@@ -42,13 +43,12 @@ class _PairOptionCommand(TyperCommand):
                 rewritten.extend(args[k:])
                 break
             if arg.startswith("--user="):
-                raise typer.BadParameter("takes two values: --user PROFILE STATUS",
-                                         param_hint="'--user'")
+                raise InputError("--user takes two values: --user PROFILE STATUS", term=arg)
             if arg == "--user":
                 values = args[k + 1 : k + 3]
                 if len(values) < 2 or any(v.startswith("--") for v in values):
-                    raise typer.BadParameter("takes two values: --user PROFILE STATUS",
-                                             param_hint="'--user'")
+                    raise InputError("--user takes two values: --user PROFILE STATUS",
+                                     term="--user")
                 rewritten += ["--user", values[0], "--user-status", values[1]]
                 k += 3
                 continue

@@ -1,11 +1,470 @@
-"""Placeholder: the commands of this group are registered here."""
+"""``validate``, ``explain``, ``import`` and ``export legacy``: the ontology layer on the command line.
+
+The heavy modules (rdflib, pyshacl, owlready2) are imported inside the
+commands, so ``robethichor --help`` stays quick. Every user mistake is a
+``RobEthiChorError`` that the shell in ``robethichor.cli`` turns into its
+message and exit code: 1 when a file does not conform, 2 when it cannot be
+read (with file and line) or a term on the command line is unknown.
+
+``validate --domain F`` also runs the OWL authoring check (HermiT through
+owlready2, needs Java) on the given domain; ``--no-reasoner`` skips it.
+Without ``--domain`` the bundled ontologies are checked with SHACL only (they
+are checked with HermiT by their own tests).
+"""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
 import typer
+
+from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
 __all__ = ["register"]
 
+_Files = Annotated[list[Path] | None, typer.Option(show_default=False)]
+
+
+def _echo_json(payload: dict[str, Any]) -> None:
+    typer.echo(json.dumps(payload, indent=2, ensure_ascii=False))
+
+
+def _console():  # type: ignore[no-untyped-def]
+    from rich.console import Console
+
+    return Console(soft_wrap=True)
+
+
+def _short(iri: str | None) -> str:
+    from robethichor.ontology._selection import short_name
+
+    return "" if iri is None else short_name(iri)
+
+
+# -- validate -------------------------------------------------------------------
+
+
+def _validate(
+    domain_files: list[Path] | None,
+    profiles: list[Path] | None,
+    statuses: list[Path] | None,
+    contexts: list[Path] | None,
+    observations: list[Path] | None,
+    as_json: bool,
+    reasoner: bool,
+) -> None:
+    from robethichor.ontology import load_domain, validate
+    from robethichor.ontology._loading import _read, validate_graphs
+
+    domain = load_domain(domain_files or None, validate=False)
+    domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
+    domain_report = validate(domain.graph)
+    documents = []
+    for kind, paths in (
+        ("profile", profiles),
+        ("status", statuses),
+        ("context", contexts),
+        ("observations", observations),
+    ):
+        for path in paths or []:
+            graph, _ = _read(path, kind, domain=domain, base=None)
+            documents.append((graph, str(path)))
+    violations: list[dict[str, Any]] = []
+    for v in domain_report.violations:
+        violations.append({"file": domain_label, **_violation(v)})
+    if documents and domain_report.conforms:
+        try:
+            validate_graphs(documents, domain=domain)
+        except InvalidInputError as error:
+            owners = _owners(documents)
+            for v in error.report.violations:  # type: ignore[union-attr]
+                violations.append({"file": owners.get(v.focus, domain_label), **_violation(v)})
+    authoring = None
+    if domain_files and reasoner:
+        from robethichor.ontology import check_consistency
+
+        rdf_files = [p for p in domain_files if p.suffix.lower() != ".json"]
+        report = check_consistency(rdf_files if rdf_files else domain.graph)
+        authoring = {
+            "consistent": report.consistent,
+            "unsatisfiable": list(report.unsatisfiable),
+            "message": report.message,
+        }
+    errors = [v for v in violations if v["severity"] == "Violation"]
+    conforms = not errors and (authoring is None or (
+        authoring["consistent"] and not authoring["unsatisfiable"]
+    ))
+    files = [domain_label, *(source for _, source in documents)]
+    if as_json:
+        _echo_json(
+            {"conforms": conforms, "files": files, "violations": violations,
+             "authoring": authoring}
+        )
+    else:
+        _print_validation(files, violations, authoring, conforms)
+    if not conforms:
+        raise typer.Exit(EXIT_INVALID)
+
+
+def _owners(documents: list) -> dict[str, str]:
+    owners: dict[str, str] = {}
+    for graph, source in documents:
+        for subject in set(graph.subjects()):
+            owners.setdefault(str(subject), source)
+    return owners
+
+
+def _violation(v: Any) -> dict[str, Any]:
+    return {
+        "focus": v.focus,
+        "path": v.path,
+        "value": v.value,
+        "constraint": v.constraint,
+        "message": v.message,
+        "severity": v.severity,
+    }
+
+
+def _print_validation(
+    files: list[str], violations: list[dict[str, Any]], authoring: dict | None, conforms: bool
+) -> None:
+    from rich.table import Table
+
+    console = _console()
+    if violations:
+        table = Table(title="SHACL violations", show_lines=False)
+        for column in ("file", "term", "constraint", "message"):
+            table.add_column(column, overflow="fold")
+        for v in violations:
+            marker = "" if v["severity"] == "Violation" else f"[{v['severity'].lower()}] "
+            table.add_row(v["file"], _short(v["focus"]), v["constraint"], marker + v["message"])
+        console.print(table)
+    if authoring is not None:
+        console.print(f"OWL authoring check: {authoring['message']}", markup=False)
+    verdict = "conforms" if conforms else "does not conform"
+    console.print(f"{verdict}: {', '.join(files)}", markup=False)
+
+
+# -- explain --------------------------------------------------------------------
+
+
+def _situation(
+    domain_files: list[Path] | None,
+    profile: Path,
+    status: Path | None,
+    context: Path,
+    observations: Path | None,
+):  # type: ignore[no-untyped-def]
+    from robethichor.ontology import (
+        Situation,
+        load_context,
+        load_domain,
+        load_observations,
+        load_profile,
+        load_status,
+    )
+
+    domain = load_domain(domain_files or None)
+    return Situation(
+        domain,
+        profile=load_profile(profile, domain=domain),
+        status=None if status is None else load_status(status, domain=domain),
+        context=load_context(context, domain=domain),
+        observations=None if observations is None else load_observations(
+            observations, domain=domain
+        ),
+    )
+
+
+def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
+    graded = situation.graded_set(tasks or None)
+    inferred_classes = {
+        i.object: i.rule for i in situation.inferences if i.predicate.endswith("#type")
+    }
+    own = {c.term for c in situation.conditions}
+    active = situation.active_profile
+    return {
+        "context": {
+            "iri": situation.context.iri,
+            "classes": [
+                {"class": c, "inferred_by": inferred_classes.get(c)}
+                for c in situation.context_classes
+            ],
+            "attributes": {p: list(v) for p, v in situation.context_attributes.items()},
+        },
+        "user": situation.user,
+        "conditions": [
+            {
+                "condition": c.term,
+                "label": graded.label(c.term),
+                "order": c.order,
+                "inferred_by": c.inferred_by,
+                "disclosable": c.disclosable,
+                "weight": graded.weight(c.term),
+            }
+            for c in situation.conditions
+        ],
+        "inferences": [
+            {"subject": i.subject, "predicate": i.predicate, "object": i.object, "rule": i.rule}
+            for i in situation.inferences
+        ],
+        "active_profile": None if active is None else {
+            "context_profile": active.context_profile,
+            "context_class": active.context_class,
+        },
+        "active_profile_reason": situation.active_profile_reason,
+        "tasks": sorted(graded.tasks),
+        "graded_set": [
+            {
+                "condition": term,
+                "label": graded.label(term),
+                "weight": weight,
+                "yours": term in own,
+                "contributions": [
+                    {"task": k.task, "disposition": k.disposition, "grade": k.grade,
+                     "sign": k.sign}
+                    for k in graded.contributions.get(term, ())
+                ],
+            }
+            for term, weight in sorted(
+                graded.weights.items(),
+                key=lambda kv: (kv[0] not in own, graded.label(kv[0]).lower()),
+            )
+        ],
+    }
+
+
+def _print_explanation(data: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    console = _console()
+    ctx = data["context"]
+    console.print(f"[bold]Context[/bold] {_short(ctx['iri'])}")
+    for c in ctx["classes"]:
+        how = f"inferred by {_short(c['inferred_by'])}" if c["inferred_by"] else "asserted"
+        console.print(f"  class {_short(c['class'])} ({how})", markup=False)
+    for prop, values in ctx["attributes"].items():
+        console.print(f"  {_short(prop)} = {', '.join(values)}", markup=False)
+    table = Table(title=f"Conditions of {_short(data['user'])}")
+    for column in ("#", "condition", "source", "disclosure", "weight"):
+        table.add_column(column)
+    for c in data["conditions"]:
+        source = f"inferred by {_short(c['inferred_by'])}" if c["inferred_by"] else "asserted"
+        table.add_row(str(c["order"]), c["label"], source,
+                      "disclosable" if c["disclosable"] else "private", str(c["weight"]))
+    console.print(table)
+    active = data["active_profile"]
+    if active is None:
+        console.print("[bold]Active profile[/bold]: none", highlight=False)
+    else:
+        console.print(
+            f"[bold]Active profile[/bold]: {_short(active['context_profile'])} "
+            f"for {_short(active['context_class'])}", highlight=False
+        )
+    console.print(f"  why: {data['active_profile_reason']}", markup=False)
+    graded = Table(title="Graded set (tasks: " + ", ".join(_short(t) for t in data["tasks"]) + ")")
+    for column in ("condition", "weight", "activations (disposition: sign x grade)", "yours"):
+        graded.add_column(column, overflow="fold")
+    for row in data["graded_set"]:
+        parts = [
+            f"{_short(k['disposition'])}: {'+' if k['sign'] > 0 else '-'}"
+            f"{'N/A' if k['grade'] is None else k['grade']}"
+            for k in row["contributions"]
+        ]
+        graded.add_row(row["label"], str(row["weight"]), ", ".join(parts) or "-",
+                       "yes" if row["yours"] else "")
+    console.print(graded)
+
+
+# -- import ---------------------------------------------------------------------
+
+
+def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
+            domain_files: list[Path] | None, base: str | None) -> None:
+    from rdflib import Graph
+
+    from robethichor.ontology import load_domain, validate
+    from robethichor.ontology._legacy import (
+        activations_to_rdf,
+        context_to_rdf,
+        domain_to_rdf,
+        implications_to_rdf,
+        json_kind,
+        profile_to_rdf,
+        read_json,
+        status_to_rdf,
+    )
+    from robethichor.ontology._loading import validate_graphs
+    from robethichor.ontology._namespaces import bind_all
+
+    if out_dir is not None and out_file is not None:
+        raise InputError("give either --out DIR or -o FILE, not both", term="--out")
+    if out_dir is None and out_file is None and len(files) > 1:
+        raise InputError("several files need --out DIR (or -o FILE to merge them)", term="--out")
+    domain = load_domain(domain_files or None)
+    outputs: list[tuple[Path, Graph]] = []
+    for path in files:
+        if path.suffix.lower() != ".json":
+            raise InputError("import reads RobEthiChor-ROS .json files", source=path)
+        data = read_json(path)
+        kind = json_kind(data, path)
+        file_base = None if base is None else f"{base.rstrip('#/')}/{path.stem}#"
+        if kind == "profile":
+            graph = profile_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
+        elif kind == "status":
+            graph = status_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
+        elif kind == "context":
+            graph = context_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
+        else:
+            graph = bind_all(Graph())
+            convert = activations_to_rdf if kind == "activations" else implications_to_rdf
+            convert(graph, data, path, domain=domain)  # type: ignore[arg-type]
+            domain_to_rdf(graph)
+            report = validate(graph) if kind == "activations" else None
+            if report is not None and not report.conforms:
+                raise InvalidInputError(f"{path}: does not conform:\n{report.text(source=str(path))}",
+                                        report=report)
+            outputs.append((path, graph))
+            continue
+        validate_graphs([(graph, str(path))], domain=domain)
+        outputs.append((path, graph))
+    if out_file is not None:
+        merged = bind_all(Graph())
+        for _, graph in outputs:
+            merged += graph
+        _write(out_file, merged)
+    elif out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for path, graph in outputs:
+            _write(out_dir / (path.stem + ".ttl"), graph)
+    else:
+        typer.echo(outputs[0][1].serialize(format="turtle"))
+
+
+def _write(target: Path, graph: Any) -> None:
+    try:
+        target.write_text(graph.serialize(format="turtle"), encoding="utf-8")
+    except OSError as error:
+        raise InputError(f"cannot write: {error}", source=target) from None
+
+
+# -- export legacy --------------------------------------------------------------
+
+
+def _export_legacy(domain_files: list[Path] | None, profile: Path | None, status: Path | None,
+                   context: Path | None, observations: Path | None, out_file: Path | None,
+                   out_dir: Path | None, tasks: list[str] | None) -> None:
+    from robethichor.ontology import legacy_active_profile, legacy_domain_files, load_domain
+
+    if profile is None and out_dir is None:
+        raise InputError(
+            "say what to export: --profile/--context for the active profile, "
+            "--out DIR for the domain's two files",
+            term="export legacy",
+        )
+    if profile is not None:
+        if context is None:
+            raise InputError("the active profile needs --context", term="--context")
+        situation = _situation(domain_files, profile, status, context, observations)
+        text = json.dumps(legacy_active_profile(situation), indent=2)
+        if out_file is None:
+            typer.echo(text)
+        else:
+            _write_text(out_file, text + "\n")
+    if out_dir is not None:
+        domain = load_domain(domain_files or None)
+        resolved = None if not tasks else [domain.resolve_task(t) for t in tasks]
+        activations, implications = legacy_domain_files(domain, tasks=resolved)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        _write_text(out_dir / "disposition_activation.json", json.dumps(activations, indent=4) + "\n")
+        _write_text(out_dir / "ethical_implications.json", json.dumps(implications, indent=4) + "\n")
+
+
+def _write_text(target: Path, text: str) -> None:
+    try:
+        target.write_text(text, encoding="utf-8")
+    except OSError as error:
+        raise InputError(f"cannot write: {error}", source=target) from None
+
+
+# -- registration ---------------------------------------------------------------
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to ``app``."""
+    """Add ``validate``, ``explain``, ``import`` and ``export legacy`` to ``app``."""
+
+    @app.command("validate")
+    def validate_cmd(
+        domain: _Files = None,
+        profile: _Files = None,
+        status: _Files = None,
+        context: _Files = None,
+        observations: _Files = None,
+        as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+        reasoner: Annotated[
+            bool, typer.Option(help="With --domain, also run the OWL reasoner (HermiT, Java).")
+        ] = True,
+    ) -> None:
+        """Check ontologies, profiles, statuses, contexts and observations (SHACL; OWL for --domain).
+
+        Exit 0 when everything conforms, 1 with a report (file, term,
+        constraint, message) when not, 2 when a file cannot be read.
+        """
+        _validate(domain, profile, status, context, observations, as_json, reasoner)
+
+    @app.command("explain")
+    def explain_cmd(
+        profile: Annotated[Path, typer.Option(help="Ethical profile (.ttl, .jsonld, .json).")],
+        context: Annotated[Path, typer.Option(help="Context (.ttl, .jsonld, context.json).")],
+        status: Annotated[Path | None, typer.Option(help="User status.")] = None,
+        observations: Annotated[Path | None, typer.Option(help="Observations (.ttl).")] = None,
+        tasks: Annotated[
+            list[str] | None,
+            typer.Option("--tasks", "--task", help="Contended task (IRI, prefix:name or name)."),
+        ] = None,
+        domain: _Files = None,
+        as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    ) -> None:
+        """Show what the robot infers: context, conditions, active profile and graded set."""
+        situation = _situation(domain, profile, status, context, observations)
+        data = _explanation(situation, tasks)
+        if as_json:
+            _echo_json(data)
+        else:
+            _print_explanation(data)
+
+    @app.command("import")
+    def import_cmd(
+        files: Annotated[list[Path], typer.Argument(help="RobEthiChor-ROS JSON files.")],
+        out: Annotated[Path | None, typer.Option("--out", help="Write <stem>.ttl here.")] = None,
+        output: Annotated[Path | None, typer.Option("-o", "--output", help="One Turtle file.")] = None,
+        domain: _Files = None,
+        base: Annotated[str | None, typer.Option(help="Base IRI for minted nodes.")] = None,
+    ) -> None:
+        """Convert RobEthiChor-ROS JSON files to validated Turtle."""
+        _import(files, out, output, domain, base)
+
+    export = typer.Typer(help="Export to other formats.", no_args_is_help=True)
+    app.add_typer(export, name="export")
+
+    @export.command("legacy")
+    def export_legacy_cmd(
+        domain: _Files = None,
+        profile: Annotated[Path | None, typer.Option(help="Profile for the active profile.")] = None,
+        status: Annotated[Path | None, typer.Option(help="User status.")] = None,
+        context: Annotated[Path | None, typer.Option(help="Context.")] = None,
+        observations: Annotated[Path | None, typer.Option(help="Observations.")] = None,
+        output: Annotated[
+            Path | None, typer.Option("-o", "--output", help="Active profile JSON file.")
+        ] = None,
+        out: Annotated[
+            Path | None, typer.Option("--out", help="Folder for the domain's two JSON files.")
+        ] = None,
+        tasks: Annotated[
+            list[str] | None, typer.Option("--tasks", "--task", help="Tasks to export.")
+        ] = None,
+    ) -> None:
+        """The RobEthiChor-ROS JSON: the active profile ({"d1": 2, ...}) and/or the domain files."""
+        _export_legacy(domain, profile, status, context, observations, output, out, tasks)

@@ -40,7 +40,7 @@ def _save(figure: Figure, path: Path | str) -> Path:
     if not path.parent.is_dir():
         raise InputError("no such directory for the plot", source=path.parent)
     FigureCanvasAgg(figure)
-    figure.savefig(path, format="png", dpi=120)
+    figure.savefig(path, format="png", dpi=120, bbox_inches="tight")
     return path
 
 
@@ -67,7 +67,7 @@ def plot_outcomes(results: Sequence[ReplicationResult], path: Path | str) -> Pat
                 if len(winners) > 1:
                     category, text = _DEPENDS, "/".join(sorted(w or "-" for w in winners))
                 else:
-                    (winner,) = winners or {None}
+                    (winner,) = winners
                     category = _NONE if winner is None else (_ROW if winner == x else _COLUMN)
                     text = winner or "-"
                 matrix[r][c] = category

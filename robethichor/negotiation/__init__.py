@@ -4,14 +4,18 @@
 * ``Strategy`` / ``strategy_from_name`` — how offers are built (declared,
   minimal, maximal, batch:K, deadline:R);
 * ``Negotiator`` — one party's state machine: ``start``, ``receive``,
-  ``expects``; no I/O, threads, clock or randomness inside;
+  ``expects``, ``abort``; no I/O, threads, clock or randomness inside; it
+  raises ``ProtocolError`` for a message it does not expect;
+* ``Message`` / ``Kind`` / ``Outcome`` / ``Decision`` — what crosses the wire
+  and how it ends; ``TranscriptEntry`` — one turn of a record;
 * ``negotiate`` — two local parties in one call, with an in-memory transport,
-  returning a ``NegotiationResult`` with transcript and explanation;
+  returning a ``NegotiationResult`` with transcript and explanation
+  (``explain``); ``explain_own`` explains from one party's own record;
 * ``run_pair`` / ``InMemoryChannel`` / ``run_channel`` — the in-memory
   transport itself, reusable by fault-injection tests.
 """
 
-from ._explain import explain, ordinal
+from ._explain import explain, explain_own, ordinal
 from ._memory import InMemoryChannel, Tamper, run_channel, run_pair
 from ._messages import Decision, Kind, Message, Outcome, Role
 from ._negotiate import NegotiationResult, negotiate
@@ -50,6 +54,7 @@ __all__ = [
     "Tamper",
     "TranscriptEntry",
     "explain",
+    "explain_own",
     "negotiate",
     "ordinal",
     "plan_for",

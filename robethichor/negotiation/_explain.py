@@ -16,14 +16,14 @@ from typing import TYPE_CHECKING
 
 from robethichor._model import GradedSet, local_name
 
-from ._messages import Decision, Kind
+from ._messages import Decision, Kind, Outcome
 from ._party import Party
 
 if TYPE_CHECKING:  # pragma: no cover
     from ._negotiate import NegotiationResult
-    from ._protocol import TranscriptEntry
+    from ._protocol import Negotiator, TranscriptEntry
 
-__all__ = ["explain", "ordinal"]
+__all__ = ["explain", "explain_own", "ordinal"]
 
 _ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth",
              "ninth", "tenth")
@@ -37,6 +37,10 @@ def ordinal(n: int) -> str:
         return _ORDINALS[n - 1]
     suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
     return f"{n}{suffix}"
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
 
 
 def _context(graded: GradedSet) -> str:
@@ -71,11 +75,15 @@ def _sources(terms: Sequence[str], graded: GradedSet) -> str:
             continue
         bits = []
         for c in contributions:
-            grade = "N/A" if c.grade is None else str(c.grade)
-            sign = "-" if c.sign < 0 else ""
-            bits.append(f"{graded.label(c.disposition)} {sign}{grade}")
+            disposition = graded.label(c.disposition)
+            if c.grade is None:
+                bits.append(f"{disposition} (not graded: 0)")
+            elif c.sign < 0:
+                bits.append(f"{disposition} (grade {c.grade}, negative impact: {c.value})")
+            else:
+                bits.append(f"{disposition} (grade {c.grade})")
         parts.append(f"{graded.label(term)} activates {', '.join(bits)}")
-    return (" Weights: " + "; ".join(parts) + ".") if parts else ""
+    return (" Where the weights come from: " + "; ".join(parts) + ".") if parts else ""
 
 
 def _private_note(party: Party, name: str) -> str:
@@ -108,7 +116,12 @@ def _offer_terms(transcript: Sequence[TranscriptEntry], sender: str, upto: int) 
     return terms
 
 
-def _explain_agreement(transcript, parties, names, index) -> str:
+def _explain_agreement(
+    transcript: Sequence[TranscriptEntry],
+    parties: tuple[Party, Party],
+    names: tuple[str, str],
+    index: dict[str, int],
+) -> str:
     accepted = next(e for e in transcript if e.decision == Decision.ACCEPT)
     s = index[accepted.sender]
     r = 1 - s
@@ -129,13 +142,19 @@ def _explain_agreement(transcript, parties, names, index) -> str:
         out += f" {receiver}'s ontologies do not know {', '.join(unknown)}: they weigh 0."
     out += _sources(terms, graded)
     out += (f" {sender} wins and uses the resource first; {receiver} waits or replans"
-            f" ({accepted.turn} rounds).")
+            f" ({_count(accepted.turn, 'round')}).")
     return out
 
 
-def _explain_no_agreement(result, transcript, parties, names, index) -> str:
-    parts = [f"No agreement after {result.rounds} rounds: no offer beat its receiver's own "
-             "status."]
+def _explain_no_agreement(
+    result: NegotiationResult,
+    transcript: Sequence[TranscriptEntry],
+    parties: tuple[Party, Party],
+    names: tuple[str, str],
+    index: dict[str, int],
+) -> str:
+    parts = [f"No agreement after {_count(result.rounds, 'round')}: no offer beat its "
+             "receiver's own status."]
     for s in (0, 1):
         r = 1 - s
         sender, receiver = names[s], names[r]
@@ -146,8 +165,8 @@ def _explain_no_agreement(result, transcript, parties, names, index) -> str:
         last = offers[-1]
         own = parties[r].own_impact
         parts.append(
-            f"{sender}'s fullest offer ({last.offer_size} condition"
-            f"{'' if last.offer_size == 1 else 's'}, its {ordinal(len(offers))}) was worth "
+            f"{sender}'s fullest offer ({_count(last.offer_size, 'condition')}, its "
+            f"{ordinal(len(offers))}) was worth "
             f"{last.utility + own if last.utility is not None else '?'} in {receiver}'s "
             f"profile for {_context(parties[r].graded)}, not more than {receiver}'s own "
             f"{own}{_private_note(parties[r], receiver)}."
@@ -165,3 +184,50 @@ def _explain_no_agreement(result, transcript, parties, names, index) -> str:
             parts.append("Both ran out of offers.")
     parts.append(FALLBACK[0].upper() + FALLBACK[1:] + ".")
     return " ".join(parts)
+
+
+def explain_own(machine: Negotiator) -> str:
+    """One party's explanation from its own record only (a robot over the network).
+
+    It knows its own disclosures, and of the peer's offers only their size and
+    what they were worth to it, so it never names a peer's condition.
+    """
+    party = machine.party
+    name = party.name
+    peer = machine._peer
+    own = party.own_impact
+    entries = machine.transcript
+    received = [e for e in entries if e.sender != name and e.kind is Kind.OFFER]
+    mine = [e for e in entries if e.sender == name and e.kind is Kind.OFFER]
+    where = f"in {name}'s profile for {_context(party.graded)}"
+    outcome = machine.outcome
+    if outcome is None:
+        return f"{name}: negotiation with {peer} in progress (turn {machine.turn})."
+    if outcome is Outcome.LOSER:
+        last = received[-1]
+        worth = last.utility + own if last.utility is not None else own
+        return (
+            f"{name} accepted {peer}'s {ordinal(len(received))} offer (turn {last.turn}, "
+            f"{_count(last.offer_size, 'condition')}): {where} it "
+            f"is worth {worth}, more than {name}'s own {own}{_private_note(party, name)}, "
+            f"so U = {worth - own} > 0. {peer} uses the resource first; {name} waits or "
+            "replans."
+        )
+    if outcome is Outcome.WINNER:
+        last = mine[-1]
+        terms = [t for e in mine for t in e.disclosed]
+        labels = ", ".join(party.graded.label(t) for t in terms[:_MAX_TERMS])
+        if len(terms) > _MAX_TERMS:
+            labels += f" and {len(terms) - _MAX_TERMS} more"
+        return (
+            f"{peer} accepted {name}'s {ordinal(len(mine))} offer (turn {last.turn}: "
+            f"{labels}). {name} uses the resource first."
+        )
+    text = f"No agreement after {_count(machine.rounds, 'round')}"
+    if not entries or entries[-1].kind is not Kind.QUIT:
+        text += " (the negotiation was abandoned)"
+    if received and received[-1].utility is not None:
+        last = received[-1]
+        text += (f": {peer}'s fullest offer ({_count(last.offer_size, 'condition')}) was worth "
+                 f"{last.utility + own} {where}, not more than {name}'s own {own}")
+    return text + ". " + FALLBACK[0].upper() + FALLBACK[1:] + "."

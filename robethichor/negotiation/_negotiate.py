@@ -20,7 +20,14 @@ from ._explain import explain
 from ._memory import run_pair
 from ._messages import Kind, Message, Outcome
 from ._party import Party
-from ._protocol import DECISION_OF_REPLY, Decision, Negotiator, TranscriptEntry
+from ._protocol import (
+    DECISION_OF_REPLY,
+    Decision,
+    Negotiator,
+    TranscriptEntry,
+    item_kind,
+    make_entry,
+)
 from ._strategies import DeclaredStrategy, Strategy, strategy_from_name
 
 __all__ = ["NegotiationResult", "negotiate"]
@@ -48,10 +55,14 @@ class NegotiationResult:
     strategies: tuple[str, str]
     _machines: tuple[Negotiator, Negotiator] = field(repr=False, compare=False)
 
+    @property
+    def parties(self) -> tuple[Party, Party]:
+        return (self._machines[0].party, self._machines[1].party)
+
     @cached_property
     def transcript(self) -> tuple[TranscriptEntry, ...]:
         """Every turn, with the sender's disclosures and the receiver's utility and decision."""
-        return merge_transcript(self._machines, self.starter, self.names)
+        return merge_transcript(self._machines, self.names)
 
     @cached_property
     def explanation(self) -> str:
@@ -132,46 +143,31 @@ def negotiate(
 
 
 def merge_transcript(
-    machines: tuple[Negotiator, Negotiator], starter: int, names: tuple[str, str]
+    machines: tuple[Negotiator, Negotiator], names: tuple[str, str]
 ) -> tuple[TranscriptEntry, ...]:
-    """The full transcript from both parties' own records (both are local)."""
-    own: list[dict[int, Message]] = []
-    received: list[dict[int, tuple[Any, ...]]] = []
-    for machine in machines:
-        sent: dict[int, Message] = {}
-        got: dict[int, tuple[Any, ...]] = {}
-        for item in machine._log:
-            if type(item) is Message:
-                sent[item.turn] = item
-            else:
-                got[item[0]] = item
-        own.append(sent)
-        received.append(got)
-    first = starter - 1
+    """The full transcript from both parties' own records (both are local).
+
+    Both logs hold one item per message in turn order (the sender's own
+    ``Message``, the receiver's stripped record), so they line up index by
+    index.
+    """
+    log1, log2 = machines[0]._log, machines[1]._log
+    known = (machines[1].party.graded.weights, machines[0].party.graded.weights)
+    last = min(len(log1), len(log2)) - 1
     entries = []
-    turn = 1
-    while True:
-        s = first if turn % 2 else 1 - first
-        r = 1 - s
-        message = own[s].get(turn)
-        if message is None or message.kind is Kind.ACCEPT:
+    for i in range(last + 1):
+        item1 = log1[i]
+        if type(item1) is Message:
+            s, message, record = 0, item1, log2[i]
+        else:
+            s, message, record = 1, log2[i], item1
+        kind = message.kind
+        if kind is Kind.ACCEPT:
             break
-        record = received[r].get(turn)
-        reply = own[r].get(turn + 1)
-        decision = DECISION_OF_REPLY[reply.kind] if reply is not None else Decision.NONE
-        knows = machines[r].party.graded.knows
-        unknown = tuple(t for t in message.added if not knows(t))
-        entries.append(
-            TranscriptEntry(
-                turn=turn,
-                sender=names[s],
-                kind=message.kind,
-                disclosed=message.added,
-                offer_size=message.size,
-                utility=record[3] if record is not None else None,
-                decision=decision,
-                unknown=unknown,
-            )
-        )
-        turn += 1
+        decision = (DECISION_OF_REPLY[item_kind(log1[i + 1])] if i < last else Decision.NONE)
+        added = message.added
+        weights = known[s]
+        unknown = added if not added else tuple([t for t in added if t not in weights])
+        entries.append(make_entry(message.turn, names[s], kind, added, message.size, record[3],
+                              decision, unknown))
     return tuple(entries)

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from operator import attrgetter
 from typing import Any
 
 from robethichor._errors import InputError
@@ -34,42 +35,44 @@ class Party:
     graded: GradedSet
     conditions: Sequence[StatusCondition]
     # Memo of strategy -> offer plan, filled by robethichor.negotiation._strategies.
-    _plans: dict[Any, tuple[tuple[str, ...], ...]] = field(
+    _plans: dict[Any, tuple[tuple[tuple[str, ...], ...], tuple[int, ...]]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 
     def __post_init__(self) -> None:
         conditions = tuple(self.conditions)
-        seen: set[str] = set()
-        for condition in conditions:
-            if not isinstance(condition, StatusCondition):
-                raise InputError(
-                    f"party {self.name!r}: conditions must be StatusCondition values, "
-                    f"got {condition!r}"
-                )
-            if condition.term in seen:
-                raise InputError(
-                    f"party {self.name!r}: condition {condition.term!r} appears twice",
-                    term=condition.term,
-                )
-            seen.add(condition.term)
+        try:
+            distinct = len({c.term for c in conditions})
+        except AttributeError:
+            bad = next(c for c in conditions if not isinstance(c, StatusCondition))
+            raise InputError(
+                f"party {self.name!r}: conditions must be StatusCondition values, got {bad!r}"
+            ) from None
+        if distinct != len(conditions):
+            seen: set[str] = set()
+            for condition in conditions:
+                if condition.term in seen:
+                    raise InputError(
+                        f"party {self.name!r}: condition {condition.term!r} appears twice",
+                        term=condition.term,
+                    )
+                seen.add(condition.term)
         object.__setattr__(self, "conditions", conditions)
 
     @cached_property
     def own_impact(self) -> int:
         """Impact of the full status (every true condition, private ones too) for this party."""
-        get = self.graded.weights.get
-        return sum(get(c.term, 0) for c in self.conditions)
+        weights = self.graded.weights
+        return sum(weights.get(c.term, 0) for c in self.conditions)
 
     @cached_property
     def disclosable(self) -> tuple[StatusCondition, ...]:
         """The conditions a strategy may disclose, in declared order (stable on ties)."""
-        return tuple(sorted((c for c in self.conditions if c.disclosable), key=_order))
+        return tuple(sorted([c for c in self.conditions if c.disclosable], key=_ORDER))
 
     @cached_property
     def disclosable_terms(self) -> frozenset[str]:
         return frozenset(c.term for c in self.disclosable)
 
 
-def _order(condition: StatusCondition) -> int:
-    return condition.order
+_ORDER = attrgetter("order")

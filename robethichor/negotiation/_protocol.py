@@ -43,7 +43,7 @@ from robethichor._errors import RuntimeFailure
 
 from ._messages import Decision, Kind, Message, Outcome, Role
 from ._party import Party
-from ._strategies import DeclaredStrategy, Strategy, plan_for
+from ._strategies import DeclaredStrategy, Strategy, planned, strategy_from_name
 
 __all__ = ["Negotiator", "ProtocolError", "TranscriptEntry"]
 
@@ -107,6 +107,36 @@ class TranscriptEntry:
         }
 
 
+_new_object = object.__new__
+
+
+def make_entry(
+    turn: int,
+    sender: str,
+    kind: Kind,
+    disclosed: tuple[str, ...],
+    size: int,
+    utility: int | None,
+    decision: str,
+    unknown: tuple[str, ...],
+) -> TranscriptEntry:
+    """A ``TranscriptEntry`` without the frozen-dataclass ``__init__`` (three times faster).
+
+    Transcripts are built lazily, but experiments serialise thousands of them.
+    """
+    entry = _new_object(TranscriptEntry)
+    d = entry.__dict__
+    d["turn"] = turn
+    d["sender"] = sender
+    d["kind"] = kind
+    d["disclosed"] = disclosed
+    d["offer_size"] = size
+    d["utility"] = utility
+    d["decision"] = decision
+    d["unknown"] = unknown
+    return entry
+
+
 class Negotiator:
     """One party's pure state machine for the alternating protocol.
 
@@ -115,16 +145,17 @@ class Negotiator:
     ``receive()`` returns ``None`` (it received accept or quit) or the message
     it returned was accept or quit (``finished`` is then true).
 
+    ``strategy`` may be a ``Strategy`` or its name (default ``declared``);
     ``peer`` only names the other side in the transcript.
     """
 
     __slots__ = (
         "_deadline",
+        "_emptied",
         "_expect",
         "_fast",
         "_get",
         "_impact",
-        "_emptied",
         "_last_turn",
         "_log",
         "_own",
@@ -145,23 +176,20 @@ class Negotiator:
         self,
         party: Party,
         *,
-        strategy: Strategy | None = None,
+        strategy: Strategy | str | None = None,
         starts: bool,
         peer: str = "peer",
     ) -> None:
-        strategy = _DEFAULT_STRATEGY if strategy is None else strategy
+        if strategy is None:
+            strategy = _DEFAULT_STRATEGY
+        elif isinstance(strategy, str):
+            strategy = strategy_from_name(strategy)
         self._party = party
         self._strategy = strategy
         self._peer = peer
         self._starts = bool(starts)
-        plan = plan_for(strategy, party)
+        plan, self._sizes = planned(strategy, party)
         self._plan = plan
-        sizes = []
-        total = 0
-        for increment in plan:
-            total += len(increment)
-            sizes.append(total)
-        self._sizes = tuple(sizes)
         self._deadline = strategy.deadline
         # Offers below this index go out on the fast path; a deadline needs the
         # turn-dependent rule of _send for every offer.
@@ -175,7 +203,7 @@ class Negotiator:
         self._peer_size = 0
         self._seen: set[str] | None = set()
         self._sent = 0
-        # Turn expected from the peer; 0 while none is (before start(), after the end).
+        # Turn expected from the peer; None while none is (before start(), after the end).
         self._expect: int | None = None if self._starts else 1
         self._emptied = False  # it sent the empty offer: its last message is no offer
         self._last_turn = 0
@@ -254,15 +282,13 @@ class Negotiator:
             if type(item) is Message:
                 if item.kind is _ACCEPT:
                     continue
-                entries.append(
-                    TranscriptEntry(item.turn, own, item.kind, item.added, item.size, None,
-                                    decision)
-                )
+                entries.append(make_entry(item.turn, own, item.kind, item.added, item.size,
+                                          None, decision, ()))
             else:
                 turn, kind, size, utility = item
                 if kind is _ACCEPT:
                     continue
-                entries.append(TranscriptEntry(turn, peer, kind, (), size, utility, decision))
+                entries.append(make_entry(turn, peer, kind, (), size, utility, decision, ()))
         return tuple(entries)
 
     # -- protocol -------------------------------------------------------------------------
@@ -305,13 +331,19 @@ class Negotiator:
             seen = self._seen
             if len(added) == 1:  # the common case, kept lean
                 term = added[0]
-                if term in seen:
-                    raise ProtocolError(self._repeat(turn))
+                try:
+                    if term in seen:
+                        raise ProtocolError(self._repeat(turn))
+                except TypeError:  # an unhashable "term" from the wire; nothing changed
+                    raise ProtocolError(self._problem(message) or "bad term") from None
                 seen.add(term)
                 impact = self._impact + self._get(term, 0)
             else:
-                if not seen.isdisjoint(added):
-                    raise ProtocolError(self._repeat(turn))
+                try:
+                    if not seen.isdisjoint(added):
+                        raise ProtocolError(self._repeat(turn))
+                except TypeError:
+                    raise ProtocolError(self._problem(message) or "bad term") from None
                 seen.update(added)
                 if len(seen) != size:  # a term listed twice in this very offer
                     seen.difference_update(added)  # none was there before: exact roll-back
@@ -344,7 +376,7 @@ class Negotiator:
             log.append((turn, _ACCEPT, 0, None))
             self._finish(Outcome.WINNER, turn - 1, turn)
             return None
-        elif type(kind) is not Kind and kind in _KIND_VALUES:
+        elif type(kind) is not Kind and isinstance(kind, str) and kind in _KIND_VALUES:
             # A transport that decoded the kind as a plain string: normalise once.
             return self.receive(message._replace(kind=Kind(kind)))
         else:
@@ -443,6 +475,8 @@ class Negotiator:
                 return f"{who}: offer at turn {turn} after the peer's empty offer"
             if not added:
                 return f"{who}: offer at turn {turn} adds no condition"
+            if not all(isinstance(term, str) for term in added):
+                return f"{who}: offer at turn {turn} holds a term that is not a string"
             if size != self._peer_size + len(added):
                 return (f"{who}: offer at turn {turn} states size {size}, "
                         f"expected {self._peer_size + len(added)}")

@@ -4,7 +4,8 @@ A strategy turns a party into its offer set O = {o_1, ..., o_n}, written as the
 conditions each offer *adds* to the previous one (so o_i is the union of the
 first i increments and o_i is a strict subset of o_(i+1)). Every strategy draws
 only on the party's true, disclosable conditions; ``plan_for`` checks that, so
-a custom strategy cannot leak a private or a false condition. Plans are cached
+a custom strategy cannot leak a private or a false condition (the built-in ones
+are correct by construction and property-tested). Plans are cached
 on the party: they change only when its status does.
 
 Names (``strategy_from_name``):
@@ -39,6 +40,7 @@ __all__ = [
     "STRATEGY_NAMES",
     "Strategy",
     "plan_for",
+    "planned",
     "strategy_from_name",
 ]
 
@@ -52,8 +54,8 @@ class Strategy(ABC):
 
     Subclasses implement ``increments``. ``deadline`` is ``None`` unless the
     strategy is time-dependent; the negotiator then applies the deadline rule
-    described in ``DeadlineStrategy``. Strategies must be hashable values
-    (frozen dataclasses): plans are cached per strategy.
+    described in ``DeadlineStrategy``. Make strategies hashable values
+    (frozen dataclasses): plans are then cached per strategy and party.
     """
 
     deadline: int | None = None
@@ -80,7 +82,7 @@ class DeclaredStrategy(Strategy):
         return "declared"
 
     def increments(self, party: Party) -> Plan:
-        return tuple((c.term,) for c in party.disclosable)
+        return tuple([(c.term,) for c in party.disclosable])
 
 
 @dataclass(frozen=True)
@@ -173,8 +175,11 @@ class DeadlineStrategy(Strategy):
         return f"deadline:{self.rounds}"
 
     def increments(self, party: Party) -> Plan:
-        return tuple((c.term,) for c in party.disclosable)
+        return tuple([(c.term,) for c in party.disclosable])
 
+
+_BUILT_IN = frozenset({DeclaredStrategy, MinimalStrategy, MaximalStrategy, BatchStrategy,
+                       DeadlineStrategy})
 
 _SIMPLE: dict[str, Strategy] = {
     "declared": DeclaredStrategy(),
@@ -186,8 +191,11 @@ _SIMPLE: dict[str, Strategy] = {
 def strategy_from_name(name: str) -> Strategy:
     """The strategy called ``name``: declared | minimal | maximal | batch:K | deadline:R.
 
-    Raises ``InputError`` naming the value and the valid choices.
+    Case and surrounding spaces do not matter; a ``Strategy`` is returned as it
+    is. Raises ``InputError`` naming the value and the valid choices.
     """
+    if isinstance(name, Strategy):
+        return name
     if not isinstance(name, str):
         raise InputError(f"strategy name must be a string, got {name!r}")
     key = name.strip().lower()
@@ -219,13 +227,43 @@ def plan_for(strategy: Strategy, party: Party) -> Plan:
     The check is what guarantees the privacy and superset properties for every
     strategy, custom ones included: each increment is non-empty, holds only
     true disclosable conditions of the party, and no condition is disclosed
-    twice.
+    twice. Raises ``ValueError`` naming the strategy and the term at fault.
     """
-    plans = party._plans
-    plan = plans.get(strategy)
-    if plan is not None:
-        return plan
-    plan = tuple(tuple(increment) for increment in strategy.increments(party))
+    return planned(strategy, party)[0]
+
+
+def planned(strategy: Strategy, party: Party) -> tuple[Plan, tuple[int, ...]]:
+    """The checked plan and the cumulative offer sizes, cached on the party."""
+    try:
+        cached = party._plans.get(strategy)
+    except TypeError:  # an unhashable custom strategy: derive each time, do not cache
+        cached, cacheable = None, False
+    else:
+        cacheable = True
+    if cached is not None:
+        return cached
+    if type(strategy) in _BUILT_IN:
+        # Built from party.disclosable, each condition once, by construction (and
+        # property-tested): the check would only cost time on a robot's status change.
+        plan = strategy.increments(party)
+    else:
+        plan = tuple([i if type(i) is tuple else tuple(i) for i in strategy.increments(party)])
+        flat = [term for increment in plan for term in increment]
+        allowed = party.disclosable_terms
+        if not all(plan) or not allowed.issuperset(flat) or len(set(flat)) != len(flat):
+            _explain_bad_plan(strategy, party, plan)
+    sizes = []
+    total = 0
+    for increment in plan:
+        total += len(increment)
+        sizes.append(total)
+    cached = (plan, tuple(sizes))
+    if cacheable:
+        party._plans[strategy] = cached
+    return cached
+
+
+def _explain_bad_plan(strategy: Strategy, party: Party, plan: Plan) -> None:
     allowed = party.disclosable_terms
     seen: set[str] = set()
     for increment in plan:
@@ -240,5 +278,3 @@ def plan_for(strategy: Strategy, party: Party) -> Plan:
             if term in seen:
                 raise ValueError(f"strategy {strategy.name!r} discloses {term!r} twice")
             seen.add(term)
-    plans[strategy] = plan
-    return plan

@@ -83,9 +83,11 @@ class Domain:
     @cached_property
     def broader(self) -> Mapping[str, frozenset[str]]:
         """Condition IRI -> itself and all its broader conditions."""
-        out: dict[str, set[str]] = {c: {c} for c in self.conditions}
+        known = set(self.conditions)
+        out: dict[str, set[str]] = {c: {c} for c in known}
         for row in self._select("condition_broader"):
-            out.setdefault(str(row.cond), {str(row.cond)}).add(str(row.broader))
+            if str(row.broader) in known:
+                out.setdefault(str(row.cond), {str(row.cond)}).add(str(row.broader))
         return {c: frozenset(s) for c, s in out.items()}
 
     @cached_property
@@ -159,6 +161,20 @@ class Domain:
                 sorted(((r.d, sign_of(r.polarity)) for r in rows), key=lambda x: str(x[0]))
             )
         return self._implications[key]
+
+    @cached_property
+    def activation_paths(self) -> Mapping[str, tuple[tuple[str, str, str, int], ...]]:
+        """Task IRI -> (condition, implication, disposition, sign) for every activation.
+
+        The domain half of every graded set, computed once per domain
+        (``activation_paths.rq``).
+        """
+        out: dict[str, set[tuple[str, str, str, int]]] = {}
+        for row in self._select("activation_paths"):
+            out.setdefault(str(row.task), set()).add(
+                (str(row.cond), str(row.impl), str(row.d), int(row.sign))
+            )
+        return {task: tuple(sorted(rows)) for task, rows in out.items()}
 
     @cached_property
     def dispositions(self) -> Mapping[str, tuple[str, str]]:

@@ -208,8 +208,11 @@ def profile_to_rdf(
 
 def status_to_rdf(
     data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
-) -> tuple[Graph, URIRef, URIRef]:
-    """Convert a ``user_status*.json`` object; returns (graph, status, user).
+) -> tuple[Graph, URIRef, URIRef, list[tuple[str, str, bool, int | None]]]:
+    """Convert a ``user_status*.json`` object; returns (graph, status, user, assertions).
+
+    ``assertions`` lists (assertion IRI, condition IRI, holds, order) as
+    converted, so the loader need not query them back.
 
     The key order is the disclosure order of the true conditions (1 first);
     false values become ``re:holds false`` so the user's "no" survives and
@@ -222,6 +225,7 @@ def status_to_rdf(
     graph.add((status, RE.statusOf, user))
     graph.add((user, RDF.type, RE.User))
     order = 0
+    assertions: list[tuple[str, str, bool, int | None]] = []
     for key, value in data.items():
         if not isinstance(value, bool):
             raise InputError(
@@ -232,12 +236,14 @@ def status_to_rdf(
         assertion = URIRef(f"{ns}a-{_slug(key)}")
         graph.add((status, RE.hasAssertion, assertion))
         graph.add((assertion, RDF.type, RE.ConditionAssertion))
-        graph.add((assertion, RE.condition, _term("condition", key, domain, path)))
+        cond = _term("condition", key, domain, path)
+        graph.add((assertion, RE.condition, cond))
         graph.add((assertion, RE.holds, Literal(value)))
         if value:
             order += 1
             graph.add((assertion, RE.disclosureOrder, Literal(order, datatype=XSD.integer)))
-    return graph, status, user
+        assertions.append((str(assertion), str(cond), value, order if value else None))
+    return graph, status, user, assertions
 
 
 def _literal(value: object, rng: URIRef | None, key: str, path: Path) -> Literal:
@@ -354,8 +360,8 @@ def domain_to_rdf(graph: Graph) -> None:
     if (scale, RDF.type, RE.GradeScale) not in graph:
         graph.add((scale, RDF.type, RE.GradeScale))
         graph.add((scale, RDFS.label, Literal("grade scale 0..5")))
-        graph.add((scale, RE.minGrade, Literal(0, datatype=XSD.nonNegativeInteger)))
-        graph.add((scale, RE.maxGrade, Literal(5, datatype=XSD.nonNegativeInteger)))
+        graph.add((scale, RE.minGrade, Literal(0, datatype=XSD.integer)))
+        graph.add((scale, RE.maxGrade, Literal(5, datatype=XSD.integer)))
 
 
 def legacy_sort_key(name: str) -> tuple[str, int, str]:

@@ -22,7 +22,7 @@ from robethichor._errors import InputError, InvalidInputError
 
 from ._domain import Domain
 from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
-from ._namespaces import bind_all
+from ._namespaces import RE, bind_all
 from ._parse import file_format, parse_rdf
 from ._sparql import prepared
 
@@ -39,6 +39,27 @@ __all__ = [
     "load_status",
     "load_statuses",
 ]
+
+
+_COND, _HOLDS, _ORDER = str(RE.condition), str(RE.holds), str(RE.disclosureOrder)
+_DISCLOSABLE, _RULE = str(RE.disclosable), str(RE.inferredBy)
+
+
+def _flag(node: object) -> bool:
+    """A boolean that defaults to true when absent (re:holds, re:disclosable)."""
+    if node is None:
+        return True
+    value = node.toPython() if hasattr(node, "toPython") else node
+    return value is not False and str(value).lower() not in {"false", "0"}
+
+
+def _int(node: object) -> int | None:
+    if node is None:
+        return None
+    try:
+        return int(str(node))
+    except ValueError:
+        return None
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,24 +106,24 @@ class Status:
             rows = self.graph.query(
                 prepared("status_assertions"), initBindings={"status": URIRef(self.iri)}
             )
-            found: dict[str, Assertion] = {}
-            for row in rows:
-                key = str(row.a)
-                if key in found:
-                    continue
-                found[key] = Assertion(
-                    iri=key,
-                    condition=str(row.cond),
-                    holds=True if row.holds is None else bool(row.holds.toPython()),
-                    order=None if row.order is None else int(row.order.toPython()),
-                    disclosable=True if row.disclosable is None else bool(
-                        row.disclosable.toPython()
-                    ),
-                    inferred_by=None if row.rule is None else str(row.rule),
+            facts: dict[str, dict[str, object]] = {}
+            for a, p, o in rows:
+                facts.setdefault(str(a), {}).setdefault(str(p), o)
+            found = []
+            for key, f in facts.items():
+                if _COND not in f:
+                    continue  # SHACL reports an assertion without a condition
+                found.append(
+                    Assertion(
+                        iri=key,
+                        condition=str(f[_COND]),
+                        holds=_flag(f.get(_HOLDS)),
+                        order=_int(f.get(_ORDER)),
+                        disclosable=_flag(f.get(_DISCLOSABLE)),
+                        inferred_by=None if f.get(_RULE) is None else str(f[_RULE]),
+                    )
                 )
-            self._cache["assertions"] = tuple(
-                sorted(found.values(), key=lambda a: (a.order is None, a.order or 0, a.iri))
-            )
+            self._cache["assertions"] = _sorted(found)
         return self._cache["assertions"]
 
 
@@ -124,10 +145,11 @@ class Observations:
     _cache: dict = field(default_factory=dict, repr=False)
 
 
-def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> Graph:
+def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> tuple[Graph, dict]:
+    """Parse or convert ``path``; returns the graph and what is already known of it."""
     fmt = file_format(path)
     if fmt != "json":
-        return bind_all(parse_rdf(path, fmt))
+        return bind_all(parse_rdf(path, fmt)), {}
     if kind == "observations":
         raise InputError("observations must be Turtle or JSON-LD", source=path)
     data = read_json(path)
@@ -135,10 +157,16 @@ def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> Graph:
     if found != kind:
         raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
     if kind == "profile":
-        return profile_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+        return profile_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
     if kind == "status":
-        return status_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
-    return context_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+        graph, _, _, rows = status_to_rdf(data, path, domain=domain, base=base)  # type: ignore[arg-type]
+        known = tuple(Assertion(iri, cond, holds, order, True, None) for iri, cond, holds, order in rows)
+        return graph, {"assertions": _sorted(known)}
+    return context_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
+
+
+def _sorted(assertions: Iterable[Assertion]) -> tuple[Assertion, ...]:
+    return tuple(sorted(assertions, key=lambda a: (a.order is None, a.order or 0, a.iri)))
 
 
 def _single(rows: Sequence[tuple], what: str, path: Path) -> tuple:
@@ -155,14 +183,14 @@ def _opt(node: object) -> str | None:
     return None if node is None else str(node)
 
 
-def _build(kind: str, graph: Graph, path: Path, domain: Domain):  # type: ignore[no-untyped-def]
+def _build(kind: str, graph: Graph, path: Path, domain: Domain, known: dict):  # type: ignore[no-untyped-def]
     source = str(path)
     if kind == "profile":
         row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", path)
         return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
     if kind == "status":
         row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", path)
-        return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
+        return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source, _cache=known)
     if kind == "context":
         view = ReadOnlyGraphAggregate([graph, domain.context_hierarchy])
         rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
@@ -174,10 +202,11 @@ def _build(kind: str, graph: Graph, path: Path, domain: Domain):  # type: ignore
 def _load_many(kind: str, paths: Iterable[str | Path], domain: Domain, base: str | None,
                validate: bool) -> list:
     paths = [Path(p) for p in paths]
-    graphs = [_read(p, kind, domain=domain, base=base) for p in paths]
+    read = [_read(p, kind, domain=domain, base=base) for p in paths]
     if validate:
-        validate_graphs(list(zip(graphs, [str(p) for p in paths], strict=True)), domain=domain)
-    return [_build(kind, g, p, domain) for g, p in zip(graphs, paths, strict=True)]
+        documents = [(g, str(p)) for (g, _), p in zip(read, paths, strict=True)]
+        validate_graphs(documents, domain=domain)
+    return [_build(kind, g, p, domain, k) for (g, k), p in zip(read, paths, strict=True)]
 
 
 def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -> None:

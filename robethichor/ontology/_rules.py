@@ -19,7 +19,7 @@ false), or whose broader condition it asserts false, is never inferred.
 from __future__ import annotations
 
 import re as _re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import timedelta
 from decimal import Decimal
@@ -153,15 +153,16 @@ def run_rules(
     user: str | None,
     status: str,
     asserted: Mapping[str, bool],
-    broader: Mapping[str, frozenset[str]],
+    broader: Callable[[str], frozenset[str]],
     next_order: int,
     options: RuleOptions | None = None,
 ) -> RuleRun:
     """Run every rule over ``data`` (domain, status, context, observations) to a fixpoint.
 
     ``asserted`` maps each condition the user asserted to its truth value and
-    ``broader`` each condition to itself and its broader ones: together they
-    decide what the user has already said, which no rule overrides.
+    ``broader`` gives a condition with its broader ones (called only when a
+    rule infers a condition): together they decide what the user has already
+    said, which no rule overrides.
     """
     options = options or RuleOptions()
     rules = load_rules(options)
@@ -193,7 +194,7 @@ def run_rules(
                     added = True
                 elif p == RE.condition:
                     cond = str(o)
-                    if cond in known_conditions or denied & broader.get(cond, frozenset({cond})):
+                    if cond in known_conditions or denied & broader(cond):
                         continue
                     known_conditions.add(cond)
                     node = URIRef(f"{status}-inferred-{_local(cond)}")

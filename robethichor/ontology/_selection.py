@@ -30,6 +30,7 @@ __all__ = [
     "select_active_profile",
     "short_name",
     "unweighted",
+    "weights_by_single_query",
 ]
 
 
@@ -54,7 +55,13 @@ def _selection_graph(profile: Profile) -> Graph:
     return cached
 
 
-_PREFIXES = ((str(RE), "re:"), (str(PAPER), "paper:"), (str(AIR), "air:"), (str(HOS), "hos:"))
+_PREFIXES = (
+    (str(RE), "re:"),
+    (str(PAPER), "paper:"),
+    (str(AIR), "air:"),
+    (str(HOS), "hos:"),
+    ("https://w3id.org/robethichor/rules#", "rules:"),
+)
 
 
 def short_name(iri: str) -> str:
@@ -115,27 +122,45 @@ def select_active_profile(
     return ActiveProfile(cp, cls, reason), reason
 
 
+def _grades(profile: Profile, cp: str) -> dict[str, int]:
+    key = ("grades", cp)
+    cached = profile._cache.get(key)
+    if cached is None:
+        rows = profile.graph.query(
+            prepared("context_profile_grades"), initBindings={"cp": URIRef(cp)}
+        )
+        cached = {str(r.d): int(r.value) for r in rows}
+        profile._cache[key] = cached
+    return cached
+
+
 def graded_set_for(
     domain: Domain, profile: Profile, active: ActiveProfile, tasks: frozenset[str]
 ) -> GradedSet:
-    """The graded set of ``active`` for ``tasks``, computed once and kept on the profile."""
+    """The graded set of ``active`` for ``tasks``, computed once and kept on the profile.
+
+    The weight of a condition c is the sum, over the contended tasks t and
+    every disposition d that c (or a broader condition) activates and t
+    implicates, of sign(polarity) * grade(d), an ungraded d counting 0
+    (SEMANTICS.md). Both halves come from SPARQL: the activation paths once
+    per domain, the grades once per context profile; joining them here costs
+    a dictionary look-up per activation, where one rdflib query joining both
+    graphs took 0.7 s per profile at n = 300 (see condition_weights.rq, the
+    single-query form, which the tests check this against).
+    """
     key = ("graded", active.context_profile, tasks)
     cached = profile._cache.get(key)
     if cached is not None:
         return cached
+    grades = _grades(profile, active.context_profile)
     weights = dict.fromkeys(domain.conditions, 0)
     contributions: dict[str, list[Contribution]] = {}
-    view = ReadOnlyGraphAggregate([domain.graph, profile.graph])
-    query = prepared("condition_weights")
-    cp = URIRef(active.context_profile)
     for task in sorted(tasks):
-        rows = view.query(query, initBindings={"task": URIRef(task), "cp": cp})
-        for row in rows:
-            cond = str(row.cond)
-            weights[cond] = weights.get(cond, 0) + int(row.value)
-            grade = None if row.grade is None else int(row.grade)
+        for cond, _impl, disposition, sign in domain.activation_paths.get(task, ()):
+            grade = grades.get(disposition)
+            weights[cond] = weights.get(cond, 0) + (0 if grade is None else sign * grade)
             contributions.setdefault(cond, []).append(
-                Contribution(task=task, disposition=str(row.d), grade=grade, sign=int(row.sign))
+                Contribution(task=task, disposition=disposition, grade=grade, sign=sign)
             )
     result = GradedSet(
         weights=weights,
@@ -150,6 +175,20 @@ def graded_set_for(
     )
     profile._cache[key] = result
     return result
+
+
+def weights_by_single_query(
+    domain: Domain, profile: Profile, context_profile: str, tasks: frozenset[str]
+) -> dict[str, int]:
+    """The same weights from one SPARQL query over domain and profile (for checking)."""
+    weights = dict.fromkeys(domain.conditions, 0)
+    view = ReadOnlyGraphAggregate([domain.graph, profile.graph])
+    for row in view.query(
+        prepared("condition_weights"), initBindings={"cp": URIRef(context_profile)}
+    ):
+        if str(row.task) in tasks:
+            weights[str(row.cond)] = weights.get(str(row.cond), 0) + int(row.value)
+    return weights
 
 
 def unweighted(domain: Domain, tasks: frozenset[str]) -> GradedSet:

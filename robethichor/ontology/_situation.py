@@ -140,7 +140,7 @@ class Situation:
             user=self.user,
             status=self.status.iri,
             asserted=asserted,
-            broader=self.domain.broader,
+            broader=lambda c: self.domain.broader.get(c, frozenset({c})),
             next_order=max(orders, default=0) + len(
                 [a for a in self.status.assertions if a.holds and a.order is None]
             ) + 1,

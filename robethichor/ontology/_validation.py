@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import pyshacl
-from rdflib import Graph, Literal, URIRef
+from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import RDF, SH
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.term import Node
@@ -25,6 +25,9 @@ from robethichor._resources import data_dir
 from robethichor.ontology._namespaces import AIR, HOS, PAPER, RDFS, RE, XSD
 
 __all__ = ["ValidationReport", "Violation", "load_shapes", "validate"]
+
+RSH = Namespace("https://w3id.org/robethichor/shapes#")
+_TRUE = Literal(True)
 
 _SEVERITY_ORDER = {"Violation": 0, "Warning": 1, "Info": 2}
 
@@ -146,9 +149,13 @@ def validate(
     ``ontology`` holds the loaded core and domain ontologies: the shapes ask
     whether a disposition, condition or context class is *known*, which they
     answer from the ontology, so it is merged with ``data`` for the run (into
-    a new graph: ``data`` is never modified). ``shapes`` defaults to the
-    bundled shapes. Results are sorted by severity, focus term, constraint,
-    path, value and message, so two runs print the same report.
+    a new graph: ``data`` is never modified). The ontology is background
+    knowledge, validated when it was loaded: the domain shapes check only the
+    terms ``data`` itself describes (its subjects), because re-validating a
+    300-condition domain on every profile load would cost seconds. To
+    validate a domain, pass it as ``data``. ``shapes`` defaults to the bundled
+    shapes. Results are sorted by severity, focus term, constraint, path,
+    value and message, so two runs print the same report.
     """
     combined = _PreparedQueryGraph()
     for prefix, namespace in data.namespaces():
@@ -156,6 +163,11 @@ def validate(
     combined += data
     if ontology is not None:
         combined += ontology
+        described = set(data.subjects())
+        combined.addN(
+            (node, RSH.background, _TRUE, combined)
+            for node in set(ontology.subjects()) - described
+        )
     shapes_graph = load_shapes() if shapes is None else shapes
     _conforms, results, _text = pyshacl.validate(
         combined,

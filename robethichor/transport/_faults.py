@@ -160,9 +160,12 @@ class FaultInjectionTransport:
         crashed: set[Side] = set()
         frozen_backlog: list[tuple[int, Side, bytes | None]] = []
 
+        in_flight = 0
+
         def push(at: float, what: int, side: Side, data: bytes | None = None) -> None:
-            nonlocal counter
+            nonlocal counter, in_flight
             counter += 1
+            in_flight += what == _DELIVER
             heapq.heappush(heap, (at, counter, what, side, data))
 
         def other(side: Side) -> Side:
@@ -189,12 +192,17 @@ class FaultInjectionTransport:
                         at += rng.uniform(0, plan.reorder_delay)
                     push(at, _DELIVER, other(sender), payload)
 
+        tick_at: dict[Side, float] = {}
+
         def schedule_tick(side: Side) -> None:
+            # One pending timer per side is enough: when it fires the side is
+            # ticked and re-scheduled, so a later deadline needs no event yet.
             session = sessions[side]
             if session is None:
                 return
             deadline = session.next_deadline()
-            if deadline is not None:
+            if deadline is not None and deadline < tick_at.get(side, float("inf")):
+                tick_at[side] = deadline
                 push(deadline, _TICK, side)
 
         def frozen(side: Side, at: float) -> bool:
@@ -217,10 +225,13 @@ class FaultInjectionTransport:
         now = 0.0
         while heap:
             at, _, what, side, data = heapq.heappop(heap)
+            in_flight -= what == _DELIVER
             if at > horizon:
                 break
             now = at
             report.events += 1
+            if what == _TICK and tick_at.get(side) == at:
+                del tick_at[side]
             if side in crashed:
                 continue
             if frozen(side, now):
@@ -263,9 +274,9 @@ class FaultInjectionTransport:
                     else:
                         transmit(session.peer_lost(now), side_, now)
                 schedule_tick(side_)
-            if all(
+            if not in_flight and all(
                 s is None or s.finished or k in crashed for k, s in sessions.items()
-            ) and not any(w == _DELIVER for _, _, w, _, _ in heap):
+            ):
                 break
         report.end_time = now
         return report

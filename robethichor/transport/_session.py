@@ -107,6 +107,8 @@ __all__ = [
     "first_come",
 ]
 
+_TO_KIND = {WireKind(kind.value): kind for kind in Kind}
+_TO_WIRE = {kind: wire for wire, kind in _TO_KIND.items()}
 _PROTOCOL_KINDS = frozenset({WireKind.OFFER, WireKind.EMPTY, WireKind.QUIT, WireKind.ACCEPT})
 _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
 
@@ -465,7 +467,7 @@ class Session:
             self._drop(DropReason.DUPLICATE)
             return []
         msg = Message(
-            kind=Kind(env.kind.value),
+            kind=_TO_KIND[env.kind],
             turn=env.seq,
             added=tuple(env.payload.get("d", ())),
             size=env.payload.get("z", 0),
@@ -511,7 +513,7 @@ class Session:
         return Envelope(self._sid, self._me, self._peer, seq, kind, payload)
 
     def _wrap(self, msg: Message) -> Envelope:
-        kind = WireKind(Kind(msg.kind).value)
+        kind = _TO_WIRE[Kind(msg.kind)]
         payload: dict[str, Any] = {"z": msg.size}
         if kind is WireKind.OFFER:
             payload["d"] = list(msg.added)

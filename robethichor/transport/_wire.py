@@ -27,6 +27,7 @@ profiles, grades or the graded set.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import re
@@ -54,6 +55,9 @@ _VERSION = 1
 _NAME = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 _MAX_TERM = 2048
+
+
+_ENCODER = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False)
 
 
 class WireKind(StrEnum):
@@ -98,13 +102,21 @@ class Envelope:
     payload: dict[str, Any] = field(default_factory=dict)
 
 
+@functools.lru_cache(maxsize=4096)
+def _valid_text(name: str) -> bool:
+    return _NAME.fullmatch(name) is not None
+
+
+_KINDS = {kind.value: kind for kind in WireKind}
+
+
 def valid_name(name: str) -> bool:
     """Whether ``name`` may be an agent name or session id.
 
     The characters are restricted so that a name can be spliced into a Zenoh
     key expression (no ``/``, ``*``, ``$``, ``#`` or ``?``).
     """
-    return isinstance(name, str) and _NAME.fullmatch(name) is not None
+    return isinstance(name, str) and len(name) <= 64 and _valid_text(name)
 
 
 def encode(env: Envelope) -> bytes:
@@ -118,7 +130,7 @@ def encode(env: Envelope) -> bytes:
         "k": str(env.kind),
         "p": env.payload,
     }
-    return json.dumps(obj, separators=(",", ":"), ensure_ascii=False, allow_nan=False).encode()
+    return _ENCODER.encode(obj).encode()
 
 
 def decode(data: bytes, *, max_size: int = MAX_ENVELOPE_BYTES) -> Envelope | DropReason:
@@ -150,9 +162,8 @@ def _check(obj: object) -> Envelope | DropReason:
         return DropReason.MALFORMED
     if not isinstance(kind_text, str):
         return DropReason.MALFORMED
-    try:
-        kind = WireKind(kind_text)
-    except ValueError:
+    kind = _KINDS.get(kind_text)
+    if kind is None:
         return DropReason.UNKNOWN_KIND
     clean = _check_payload(kind, payload)
     if clean is None:

@@ -1,13 +1,14 @@
 """A thin Eclipse Zenoh adapter that runs :class:`Session` state machines peer to peer.
 
 Everything that decides anything lives in the pure session layer; this module
-only moves bytes and time. One driver thread owns every session: Zenoh
-callbacks (messages, liveliness changes) and API calls are put on a queue, the
-driver feeds them to the sessions with ``time.monotonic()`` as ``now``, wakes up
-at the earliest :meth:`Session.next_deadline`, and publishes what the sessions
-return. Results reach blocked :meth:`ZenohTransport.negotiate` callers through
-events and :meth:`ZenohTransport.serve` callbacks through a second thread, so a
-slow callback never delays a negotiation.
+only moves bytes and time. Every session is touched under one lock: a Zenoh
+callback (a message, a liveliness change) feeds its event to the session right
+away, with ``time.monotonic()`` as ``now``, and publishes what the session
+returns, so a turn costs no thread hand-over; a timer thread sleeps until the
+earliest :meth:`Session.next_deadline` and ticks. Results reach blocked
+:meth:`ZenohTransport.negotiate` callers through events and
+:meth:`ZenohTransport.serve` callbacks through a second thread, so a slow
+callback never delays a negotiation.
 
 Key expressions (``<name>`` and ``<session>`` are restricted to
 ``[A-Za-z0-9_.-]``, see ``valid_name``):
@@ -70,6 +71,8 @@ _PREFIX = "robethichor"
 _CLOSED_MEMORY = 10_000
 #: How long an ended session keeps answering repeats (a few peer retransmissions).
 _LINGER = 2.0
+#: HELLOs (distinct sessions) kept per peer while a session with it is still running.
+_MAX_DEFERRED = 4
 
 
 def hello_key(agent: str) -> str:
@@ -139,11 +142,13 @@ class ZenohTransport:
         self._z = session
         self._config = config
         self._responder_config = config
-        self._queue: queue.Queue[tuple[Any, ...]] = queue.Queue()
+        self._cond = threading.Condition(threading.RLock())
         self._sessions: dict[str, Session] = {}
         self._linger: dict[str, float] = {}
         self._closed: OrderedDict[str, None] = OrderedDict()
         self._waiters: dict[str, list[_Waiter]] = {}
+        self._deferred: dict[str, list[Envelope]] = {}
+        self._timer_at: float | None = None
         self._alive: set[str] = set()
         self._alive_cond = threading.Condition()
         self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
@@ -155,7 +160,7 @@ class ZenohTransport:
         self._stopping = False
         self._subscribers: list[Any] = []
         self._token: Any = None
-        self._driver = threading.Thread(target=self._run, name=f"robethichor-zenoh-{name}",
+        self._driver = threading.Thread(target=self._run, name=f"robethichor-timer-{name}",
                                         daemon=True)
         self._notifier = threading.Thread(target=self._notify_results,
                                           name=f"robethichor-results-{name}", daemon=True)
@@ -195,7 +200,7 @@ class ZenohTransport:
     def _start(self) -> None:
         z = self._z
         me = self._name
-        put = self._queue.put
+        put = self._event
         # Subscribers before the liveliness token: a peer that sees our token can
         # rely on our subscriptions being declared (they travel in that order).
         self._subscribers.append(z.declare_subscriber(
@@ -263,7 +268,7 @@ class ZenohTransport:
             retransmit=min(cfg.retransmit, turn / 4), max_envelope_bytes=cfg.max_envelope_bytes,
         )
         waiter = _Waiter(peer, party, strategy, float(arrival_time), config, threading.Event())
-        self._queue.put(("negotiate", waiter))
+        self._event(("negotiate", waiter))
         if not waiter.done.wait(timeout + 5.0):
             raise RuntimeFailure(f"the negotiation with {peer!r} did not end in time")
         assert waiter.result is not None
@@ -292,8 +297,9 @@ class ZenohTransport:
         """Stop the threads and close the Zenoh session (running sessions are abandoned)."""
         if self._stopping:
             return
-        self._stopping = True
-        self._queue.put(("stop",))
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
         self._driver.join(timeout=5.0)
         self._results.put(None)
         self._notifier.join(timeout=5.0)
@@ -328,33 +334,46 @@ class ZenohTransport:
                 self._alive.discard(agent)
             self._alive_cond.notify_all()
         if not alive:
-            self._queue.put(("lost", agent))
+            self._event(("lost", agent))
 
     # -- driver thread ----------------------------------------------------------------
 
-    def _run(self) -> None:
-        while True:
-            timeout = self._wait_time()
+    def _event(self, item: tuple[Any, ...]) -> None:
+        """Feed one event to the sessions now (on the caller's thread), then re-arm the timer."""
+        with self._cond:
+            if self._stopping:
+                return
             try:
-                item = self._queue.get(timeout=timeout)
-            except queue.Empty:
-                item = None
-            now = time.monotonic()
-            if item is not None:
-                if item[0] == "stop":
+                self._handle(item, time.monotonic())
+            except Exception:  # never let one bad event stop every negotiation
+                _log.exception("robethichor transport %s: event failed", self._name)
+            # Wake the timer only if it now has to wake earlier than planned: most
+            # turns push deadlines later, and a needless wake-up costs a context
+            # switch and the GIL on every message.
+            earliest = self._earliest()
+            if earliest is not None and (self._timer_at is None or earliest < self._timer_at):
+                self._cond.notify()
+
+    def _run(self) -> None:
+        """The timer thread: sleep until the earliest deadline, tick, repeat."""
+        with self._cond:
+            while not self._stopping:
+                self._timer_at = self._earliest()
+                wait = None if self._timer_at is None else max(
+                    0.0, self._timer_at - time.monotonic())
+                self._cond.wait(wait)
+                if self._stopping:
                     return
                 try:
-                    self._handle(item, now)
-                except Exception:  # never let one bad event stop every negotiation
-                    _log.exception("robethichor transport %s: event failed", self._name)
-            self._tick_all(time.monotonic())
+                    self._tick_all(time.monotonic())
+                except Exception:
+                    _log.exception("robethichor transport %s: tick failed", self._name)
 
-    def _wait_time(self) -> float | None:
+    def _earliest(self) -> float | None:
+        """The earliest moment a session (or a lingering one) needs a tick."""
         deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
         deadlines.extend(self._linger.values())
-        if not deadlines:
-            return None
-        return max(0.0, min(deadlines) - time.monotonic())
+        return min(deadlines) if deadlines else None
 
     def _handle(self, item: tuple[Any, ...], now: float) -> None:
         kind = item[0]
@@ -403,6 +422,9 @@ class ZenohTransport:
             self._count(DropReason.THIRD_PARTY.value if env.receiver != self._name
                         else DropReason.OUT_OF_TURN.value)
             return
+        self._on_hello_env(env, now)
+
+    def _on_hello_env(self, env: Envelope, now: float) -> None:
         session = self._sessions.get(env.session)
         if session is not None:
             self._emit(session, session.receive(env, now), now)
@@ -413,7 +435,7 @@ class ZenohTransport:
         if env.sender == self._name or "c" not in env.payload:
             self._count(DropReason.BAD_HANDSHAKE.value)
             return
-        inputs = self._replace_crossed(env.sender)
+        inputs = self._replace_crossed(env)
         if inputs is None:
             return
         party, strategy, arrival, config, waiters = inputs
@@ -426,19 +448,35 @@ class ZenohTransport:
         out = session.start(now) + session.receive(env, now)
         self._emit(session, out, now)
 
-    def _replace_crossed(self, peer: str) -> tuple[Any, Any, float, SessionConfig, list] | None:
-        """Our side for a new responder session with ``peer``, or None to ignore its HELLO.
+    def _replace_crossed(
+        self, hello: Envelope
+    ) -> tuple[Any, Any, float, SessionConfig, list] | None:
+        """Our side for a new responder session with the HELLO's sender, or None for now.
 
-        With a session already running with ``peer`` the HELLO is ignored,
-        except when both sides initiated at once (our HELLO is unanswered) and
-        ``peer`` has the smaller name: then its session is the one both keep,
-        ours is forgotten and its callers join the new one.
+        With a session already running with that peer:
+
+        * both sides initiated at once (ours is an unanswered HELLO): the session
+          the smaller name initiated is the one both keep. If that is the
+          peer's, ours is forgotten and its callers join the new one; if it is
+          ours, the peer's HELLO is ignored (the peer drops its session).
+        * otherwise the peer has ended its side of the running session (its
+          transport runs one session per peer) and its last message is still on
+          the way, e.g. the QUIT behind this HELLO: the HELLO is kept and
+          answered as soon as the running session ends.
         """
+        peer = hello.sender
         running = self._running_with(peer)
         if running is not None:
-            if running.handshake_complete or running.role is not SessionRole.INITIATOR or not (
-                peer < self._name
-            ):
+            crossed = running.role is SessionRole.INITIATOR and not running.handshake_complete
+            if not crossed:
+                waiting = self._deferred.setdefault(peer, [])
+                if len(waiting) < _MAX_DEFERRED and all(h.session != hello.session
+                                                        for h in waiting):
+                    waiting.append(hello)
+                else:
+                    self._count("busy")
+                return None
+            if not peer < self._name:
                 self._count("busy")
                 return None
             sid = running.session_id
@@ -502,8 +540,11 @@ class ZenohTransport:
                 else session_key(env.session, env.receiver)
             )
             try:
+                # BLOCK, not the default DROP: with DROP a put that finds the
+                # priority's one-batch queue still busy (the previous turn not yet
+                # flushed) is silently dropped, which costs a retransmission.
                 self._z.put(key, encode(env), priority=zenoh.Priority.INTERACTIVE_HIGH,
-                            express=True)
+                            congestion_control=zenoh.CongestionControl.BLOCK, express=True)
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
         result = session.result
@@ -516,6 +557,8 @@ class ZenohTransport:
                 waiter.done.set()
             if session.role is SessionRole.RESPONDER:
                 self._results.put(result)
+            for hello in self._deferred.pop(session.peer, []):
+                self._on_hello_env(hello, now)
             _log.debug("robethichor session %s with %s ended: %s/%s", sid, result.peer,
                        result.reason, result.decision)
 

@@ -1,0 +1,293 @@
+"""Per-negotiation latency over Zenoh between two processes, beside Zenoh's own latency.
+
+    python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--json]
+
+A responder process (``python -m robethichor.transport._bench_peer``) listens
+on a free loopback port; this process connects, and for each scenario runs one
+``ZenohTransport.negotiate`` (handshake, every turn, the end), timed from the
+call to its return. Scenarios:
+
+* ``EQ1 airport`` / ``EQ1 hospital``: the paper's ten personas, all 45 pairs,
+  each ``--repeat`` times (the handshake draws the starter);
+* ``n=100 p=100%``: the scalability users at n = 100 with every condition true
+  (no agreement after 2n + 2 = 202 turns), all 100 ordered pairs.
+
+Graded sets come from the test data through ``robethichor.ontology`` (the
+paper's JSON, SHACL and SPARQL), derived before the clock starts, as a robot
+does at a context change; the responder gets them as JSON. Every result is
+checked against the in-memory ``negotiate()`` with the starter the handshake
+drew (outcome and rounds).
+
+Printed per scenario: median and p99 latency; the one-way hops on the
+critical path (3 handshake messages, the turns, the accept) and latency per
+hop; and, measured in the same run between the same two processes, Zenoh's
+own one-way latency (ping-pong round trip / 2). The paper measured 6.25 s for
+n = 100, p = 100 % off-robot; the target here is under 50 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from robethichor.negotiation import Party, negotiate
+from robethichor.transport import ZenohTransport
+from robethichor.transport._bench_peer import PING, PONG, party_to_json
+
+DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "replication"
+ARRIVAL_ME, ARRIVAL_PEER = 1.0, 2.0
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _eq1() -> dict[str, dict[str, Party]]:
+    from robethichor.experiments import find_simulation
+    from robethichor.experiments._replicate import _context_parties, load_many
+    from robethichor.ontology import load_domain
+
+    layout = find_simulation(DATA / "simulation")
+    domain = load_domain(list(layout.domain) if layout.domain is not None else None)
+    profiles = dict(zip(layout.persona_names(),
+                        load_many("profile", [p.profile for p in layout.personas], domain=domain),
+                        strict=True))
+    return {name: _context_parties(layout, name, domain, profiles)[0]
+            for name in sorted(layout.contexts)}
+
+
+def _scalability(n: int, p: int) -> dict[int, Party]:
+    from robethichor.experiments import find_scalability
+    from robethichor.experiments._replicate import load_many
+    from robethichor.ontology import Situation, load_context, load_domain
+
+    layout = find_scalability(DATA / "scalability", dispositions=[n], percents=[p])
+    (config,) = layout.configs
+    domain = load_domain(list(layout.domain) if layout.domain is not None else None)
+    context = load_context(layout.context, domain=domain)
+    users = sorted(config.users)
+    profiles = load_many("profile", [config.profiles[i] for i in users], domain=domain)
+    statuses = load_many("status", [config.statuses[i] for i in users], domain=domain)
+    parties = {}
+    for i, profile, status in zip(users, profiles, statuses, strict=True):
+        situation = Situation(domain, profile=profile, status=status, context=context)
+        parties[i] = Party(str(i), situation.graded_set(), situation.conditions)
+    return parties
+
+
+def _json_party(root: Path, name: str, profile: Path, status: Path, context: str,
+                prefix: str) -> Party:
+    """The fallback when the ontology path is unavailable: the paper's JSON, read directly.
+
+    Same semantics (every activation counts, all tasks implicate positively,
+    N/A weighs 0, declared order), without RDF.
+    """
+    from robethichor._model import GradedSet, StatusCondition
+
+    activation = json.loads((root / "disposition_activation.json").read_text())
+    implied = {d for ds in json.loads((root / "ethical_implications.json").read_text()).values()
+               for d in ds}
+    grades = json.loads(profile.read_text())[context]
+    weights = {prefix + key: sum(grades.get(d, 0) for d in ds if d in implied)
+               for key, ds in activation.items()}
+    true = [key for key, value in json.loads(status.read_text()).items() if value]
+    return Party(name, GradedSet(weights),
+                 tuple(StatusCondition(prefix + k, i) for i, k in enumerate(true, 1)))
+
+
+def _eq1_json() -> dict[str, dict[str, Party]]:
+    root = DATA / "simulation"
+    out: dict[str, dict[str, Party]] = {}
+    for context in ("airport", "hospital"):
+        out[context] = {
+            folder.name: _json_party(root, folder.name, folder / "ethic_profiles.json",
+                                     folder / f"user_status_{context}.json", context,
+                                     "https://w3id.org/robethichor/paper#")
+            for folder in sorted((root / "personas").iterdir())
+        }
+    return out
+
+
+def _scalability_json(n: int, p: int) -> dict[int, Party]:
+    root = DATA / "scalability"
+    parties = {}
+    for i in range(1, 11):
+        parties[i] = _json_party(
+            root, str(i), root / str(n) / "profiles" / f"ethic_profiles_{n}-{i}.json",
+            root / str(n) / "statuses" / str(p) / f"user_status_{n}_{p}-{i}.json", "sim",
+            "https://w3id.org/robethichor/scalability#",
+        )
+    return parties
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    index = min(len(ordered) - 1, max(0, round(q * (len(ordered) - 1))))
+    return ordered[index]
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1000:8.2f}"
+
+
+def _pingpong(z: zenoh.Session, count: int) -> list[float]:
+    """One-way latency samples (round trip / 2) between this process and the peer."""
+    got = threading.Event()
+    sub = z.declare_subscriber(PONG, lambda s: got.set())
+    pub = z.declare_publisher(PING, priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+    samples = []
+    try:
+        for i in range(count + 20):
+            got.clear()
+            began = time.perf_counter()
+            pub.put(b"x" * 64)
+            if not got.wait(2.0):
+                raise RuntimeError("no pong from the responder")
+            if i >= 20:  # warm-up
+                samples.append((time.perf_counter() - began) / 2)
+    finally:
+        pub.undeclare()
+        sub.undeclare()
+    return samples
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=2, help="runs per EQ1 pair")
+    parser.add_argument("--pings", type=int, default=500)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+
+    began = time.perf_counter()
+    try:
+        eq1, big = _eq1(), _scalability(100, 100)
+        source = "robethichor.ontology (SHACL, SPARQL)"
+    except Exception as error:  # the ontology path is optional for this benchmark
+        eq1, big = _eq1_json(), _scalability_json(100, 100)
+        source = f"local JSON reader (ontology path failed: {type(error).__name__})"
+    loaded = time.perf_counter() - began
+
+    runs: list[tuple[str, Party, Party]] = []
+    warm_x, warm_y = next(iter(eq1.values()))["A"], next(iter(eq1.values()))["B"]
+    runs += [("warm-up", warm_x, warm_y)] * 10
+    for context, parties in eq1.items():
+        for x, y in combinations(sorted(parties), 2):
+            runs += [(f"EQ1 {context}", parties[x], parties[y])] * args.repeat
+    for i in sorted(big):
+        for j in sorted(big):
+            runs.append(("n=100 p=100%", big[i], big[j]))
+
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    with tempfile.TemporaryDirectory() as tmp:
+        spec = Path(tmp) / "scenarios.json"
+        spec.write_text(json.dumps({"scenarios": [
+            {"party": party_to_json(y), "arrival": ARRIVAL_PEER} for _, _, y in runs
+        ]}))
+        child = subprocess.Popen(
+            [sys.executable, "-m", "robethichor.transport._bench_peer", "--name", "bench-peer",
+             "--listen", endpoint, "--scenarios", str(spec)],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        )
+        try:
+            assert child.stdout is not None
+            if child.stdout.readline().strip() != "ready":
+                raise RuntimeError("the responder did not start")
+            transport = ZenohTransport.open(name="bench-me", connect=[endpoint])
+            try:
+                if not transport.wait_for_peer("bench-peer", timeout=10.0):
+                    raise RuntimeError("the responder is not reachable")
+                figures = _measure(transport, runs)
+                pings = _pingpong(transport._z, args.pings)
+            finally:
+                transport.close()
+        finally:
+            if child.stdin is not None:
+                child.stdin.close()
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+
+    one_way = statistics.median(pings)
+    report: dict[str, Any] = {
+        "setup_seconds": round(loaded, 2),
+        "graded_sets_from": source,
+        "zenoh_one_way_ms": {"median": one_way * 1000, "p99": _percentile(pings, 0.99) * 1000,
+                             "samples": len(pings)},
+        "scenarios": {},
+    }
+    for name, rows in figures.items():
+        latencies = [r["seconds"] for r in rows]
+        per_hop = [r["seconds"] / r["hops"] for r in rows]
+        report["scenarios"][name] = {
+            "runs": len(rows),
+            "median_ms": statistics.median(latencies) * 1000,
+            "p99_ms": _percentile(latencies, 0.99) * 1000,
+            "max_ms": max(latencies) * 1000,
+            "median_rounds": statistics.median(r["rounds"] for r in rows),
+            "median_hops": statistics.median(r["hops"] for r in rows),
+            "per_hop_median_ms": statistics.median(per_hop) * 1000,
+            "mismatches": sum(not r["matches"] for r in rows),
+        }
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"graded sets from {source} in {loaded:.1f} s; "
+          f"responder in a separate process on {endpoint}")
+    print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples): "
+          f"median {one_way * 1000:.3f} ms, p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
+    print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
+          f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'hop/zenoh':>9} {'mismatch':>8}")
+    for name, s in report["scenarios"].items():
+        print(f"{name:16} {s['runs']:5d} {s['median_ms']:9.2f} {s['p99_ms']:8.2f} "
+              f"{s['max_ms']:8.2f} {s['median_rounds']:6.0f} {s['median_hops']:5.0f} "
+              f"{s['per_hop_median_ms']:7.3f} {s['per_hop_median_ms'] / (one_way * 1000):9.1f} "
+              f"{s['mismatches']:8d}")
+    target = report["scenarios"].get("n=100 p=100%", {}).get("median_ms")
+    if target is not None:
+        print(f"n=100 p=100%: median {target:.1f} ms (target < 50 ms; the paper: 6250 ms)")
+    return 0 if all(s["mismatches"] == 0 for s in report["scenarios"].values()) else 1
+
+
+def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) -> dict[str, list]:
+    figures: dict[str, list[dict[str, Any]]] = {}
+    for name, x, y in runs:
+        began = time.perf_counter()
+        result = transport.negotiate("bench-peer", party=x, arrival_time=ARRIVAL_ME, timeout=10.0)
+        seconds = time.perf_counter() - began
+        if result.starter_is_me is None:
+            raise RuntimeError(f"{name}: the handshake did not complete ({result.reason})")
+        reference = negotiate(x, y, starter=1 if result.starter_is_me else 2)
+        matches = (result.outcome is reference.outcomes[0]
+                   and result.rounds == reference.rounds)
+        # Critical path: HELLO, HELLO, REVEAL (carrying the first offer when we
+        # start), the turns, and the accept when there is one.
+        hops = 2 + reference.rounds + (0 if result.starter_is_me else 1) + (
+            1 if reference.winner is not None else 0)
+        if name != "warm-up":
+            figures.setdefault(name, []).append(
+                {"seconds": seconds, "rounds": result.rounds, "hops": hops, "matches": matches}
+            )
+    return figures
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

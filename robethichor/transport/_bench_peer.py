@@ -1,0 +1,88 @@
+"""The responder process of ``benchmarks/bench_zenoh.py`` (not a public interface).
+
+``python -m robethichor.transport._bench_peer --name bob --listen tcp/127.0.0.1:PORT
+--scenarios FILE`` opens a :class:`ZenohTransport`, answers one HELLO per
+scenario in the file's order (each scenario is a party as JSON: weights and
+conditions, so this process loads no ontology), echoes
+``robethichor/bench/ping`` on ``robethichor/bench/pong`` so the benchmark can
+measure Zenoh's own latency between the same two processes, prints ``ready``
+and runs until stdin closes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from robethichor._model import GradedSet, StatusCondition
+
+PING = "robethichor/bench/ping"
+PONG = "robethichor/bench/pong"
+
+
+def party_to_json(party: Any) -> dict[str, Any]:
+    """The parts of a party a negotiation uses, as JSON (the benchmark writes these)."""
+    return {
+        "name": party.name,
+        "weights": dict(party.graded.weights),
+        "conditions": [[c.term, c.order, c.disclosable] for c in party.conditions],
+    }
+
+
+def party_from_json(data: dict[str, Any]) -> Any:
+    from robethichor.negotiation import Party
+
+    conditions = tuple(StatusCondition(t, o, disclosable=d) for t, o, d in data["conditions"])
+    return Party(data["name"], GradedSet(data["weights"]), conditions)
+
+
+def main(argv: list[str] | None = None) -> int:
+    from robethichor.transport._zenoh import ZenohTransport
+
+    parser = argparse.ArgumentParser(prog="robethichor.transport._bench_peer")
+    parser.add_argument("--name", required=True)
+    parser.add_argument("--listen", action="append", default=[])
+    parser.add_argument("--connect", action="append", default=[])
+    parser.add_argument("--scenarios", required=True, type=Path)
+    parser.add_argument("--strategy", default="declared")
+    args = parser.parse_args(argv)
+
+    from robethichor.negotiation import strategy_from_name
+
+    strategy = strategy_from_name(args.strategy)
+    spec = json.loads(args.scenarios.read_text())
+    parties = [(party_from_json(s["party"]), float(s["arrival"])) for s in spec["scenarios"]]
+    lock = threading.Lock()
+    position = [0]
+
+    def provide(peer: str) -> tuple[Any, Any, float] | None:
+        with lock:
+            if position[0] >= len(parties):
+                return None
+            party, arrival = parties[position[0]]
+            position[0] += 1
+        return party, strategy, arrival
+
+    transport = ZenohTransport.open(name=args.name, listen=args.listen, connect=args.connect)
+    try:
+        transport.serve(provide)
+        z = transport._z
+        pong = z.declare_publisher(PONG, priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
+        ping = z.declare_subscriber(PING, lambda s: pong.put(s.payload))
+        print("ready", flush=True)
+        sys.stdin.read()  # the parent closes our stdin to stop us
+        ping.undeclare()
+        pong.undeclare()
+    finally:
+        transport.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,123 @@
+"""Helpers for the agent tests: real agent subprocesses on 127.0.0.1, and what to upload.
+
+Every agent is a ``python -m robethichor agent`` subprocess with free ports
+(picked by the kernel), waited for with a bound, and stopped in ``finally``
+(SIGCONT, SIGTERM, SIGKILL after a grace period), so a failing test never
+leaves one running.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+from robethichor._model import GradedSet, StatusCondition
+from robethichor._resources import data_dir
+from robethichor.agent import AgentProcess, party_to_json, spawn_pair
+from robethichor.negotiation import Party
+
+REPLICATION = data_dir("examples") / "replication"
+PERSONAS = REPLICATION / "personas"
+PAPER = "https://w3id.org/robethichor/paper#"
+
+OBSERVED_AT_GATE = b"""
+@prefix re:  <https://w3id.org/robethichor/core#> .
+@prefix air: <https://w3id.org/robethichor/airport#> .
+<urn:test:here> re:locatedAt <urn:test:gate-b12> .
+<urn:test:gate-b12> a air:Gate .
+"""
+
+OBSERVED_IN_WARD = b"""
+@prefix re:  <https://w3id.org/robethichor/core#> .
+@prefix hos: <https://w3id.org/robethichor/hospital#> .
+<urn:test:here> re:locatedAt <urn:test:ward-7> .
+<urn:test:ward-7> a hos:Ward .
+"""
+
+
+def persona_file(persona: str, name: str) -> Path:
+    return PERSONAS / persona / name
+
+
+@contextlib.contextmanager
+def agent_pair(
+    names: tuple[str, str] = ("robot-a", "robot-b"), *, args: tuple[str, ...] = ()
+) -> Iterator[tuple[AgentProcess, AgentProcess]]:
+    """Two connected agents for the duration of the ``with`` block."""
+    first, second = spawn_pair(names, args=["--log-level", "warning", *args], ready_timeout=40)
+    try:
+        yield first, second
+    finally:
+        first.stop()
+        second.stop()
+
+
+@contextlib.contextmanager
+def single_agent(name: str = "solo", *, args: tuple[str, ...] = ()) -> Iterator[AgentProcess]:
+    agent = AgentProcess(name, args=["--log-level", "warning", *args], ready_timeout=40)
+    try:
+        yield agent
+    finally:
+        agent.stop()
+
+
+def configure(agent: AgentProcess, persona: str, context: str) -> None:
+    """Upload a bundled persona's profile and status and a bundled context over HTTP."""
+    agent.expect(agent.put_file("/profile", persona_file(persona, "ethic_profiles.ttl")))
+    agent.expect(agent.put_file("/status", persona_file(persona, f"user_status_{context}.ttl")))
+    agent.expect(agent.put_file("/context", REPLICATION / context / "context.ttl"))
+
+
+def post_observations(agent: AgentProcess, body: bytes) -> Any:
+    return agent.http().post("/observations", content=body,
+                             headers={"Content-Type": "text/turtle"})
+
+
+def wait_for(predicate: Callable[[], Any], *, timeout: float, what: str) -> Any:
+    """Poll ``predicate`` until it is truthy; fail after ``timeout`` seconds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.05)
+
+
+def peer_record(agent: AgentProcess, negotiation_id: str, *, timeout: float = 15) -> dict:
+    """The record ``agent`` keeps of ``negotiation_id`` (it appears when its session ends)."""
+
+    def found() -> dict | None:
+        response = agent.http().get(f"/negotiations/{negotiation_id}")
+        return response.json() if response.status_code == 200 else None
+
+    return wait_for(found, timeout=timeout, what=f"{agent.name}'s record of {negotiation_id}")
+
+
+def synthetic_party(prefix: str, count: int, *, weight: int = 0) -> Party:
+    """A party with ``count`` conditions of equal weight, for long negotiations.
+
+    With weight 0 no offer is ever accepted, so the negotiation runs
+    ``2 * count + 2`` turns or so before ending without agreement: long enough
+    to interrupt with ``--turn-delay``.
+    """
+    terms = [f"{PAPER}{prefix}-c{i}" for i in range(count)]
+    graded = GradedSet(weights={t: weight for t in terms})
+    conditions = [StatusCondition(term=t, order=i + 1) for i, t in enumerate(terms)]
+    return Party(name=prefix, graded=graded, conditions=conditions)
+
+
+def install_party(agent: AgentProcess, party: Party) -> None:
+    agent.expect(agent.http().put("/party", content=party_to_json(party),
+                                  headers={"Content-Type": "application/json"}))
+
+
+def record_terms(record: dict) -> set[str]:
+    """Every string in a record that looks like a condition term (for redaction checks)."""
+    text = json.dumps(record)
+    return {word.strip('",') for word in text.split() if PAPER in word}

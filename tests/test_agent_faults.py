@@ -1,0 +1,184 @@
+"""Faults between two real agent processes: a peer killed or frozen mid-negotiation, intruders.
+
+The agents run with ``--experiments`` (a party installed over ``PUT /party``)
+and ``--turn-delay`` so that a negotiation between two parties of 100
+conditions (no offer is ever accepted: every weight is 0) lasts a few
+seconds, long enough to interrupt. A raw Zenoh session, connected to both
+agents, watches the session's messages to interrupt it at a known turn, and
+plays the intruder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from typing import Any
+
+import pytest
+import zenoh
+from agent_support import agent_pair, install_party, peer_record, synthetic_party, wait_for
+
+from robethichor.transport import zenoh_config
+
+CONDITIONS = 100
+TIMEOUT = 20.0
+ARGS = ("--experiments", "--turn-delay", "0.02", "--timeout", str(TIMEOUT))
+
+
+class Watcher:
+    """A raw Zenoh peer that sees every session message between the two agents."""
+
+    def __init__(self, endpoints: list[str]) -> None:
+        self.session = zenoh.open(zenoh_config(connect=endpoints))
+        self.seen: list[tuple[str, dict[str, Any]]] = []
+        self._lock = threading.Lock()
+        self._sub = self.session.declare_subscriber("robethichor/neg/*/*", self._on)
+
+    def _on(self, sample: Any) -> None:
+        try:
+            body = json.loads(bytes(sample.payload.to_bytes()))
+        except ValueError:
+            return
+        with self._lock:
+            self.seen.append((str(sample.key_expr), body))
+
+    def max_turn(self) -> int:
+        with self._lock:
+            return max((b.get("n", 0) for _, b in self.seen if isinstance(b, dict)), default=0)
+
+    def session_id(self) -> str | None:
+        with self._lock:
+            for key, _ in self.seen:
+                return key.split("/")[2]
+        return None
+
+    def last_to(self, agent: str) -> tuple[str, dict[str, Any]] | None:
+        with self._lock:
+            for key, body in reversed(self.seen):
+                if key.endswith("/" + agent) and body.get("n", 0) > 0:
+                    return key, body
+        return None
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        self.session.close()
+
+
+@pytest.fixture()
+def slow_pair():
+    with agent_pair(("robot-a", "robot-b"), args=ARGS) as (a, b):
+        watcher = Watcher([a.endpoint, b.endpoint])
+        try:
+            yield a, b, watcher
+        finally:
+            watcher.close()
+
+
+def _install(a, b) -> None:
+    install_party(a, synthetic_party("alpha", CONDITIONS))
+    install_party(b, synthetic_party("beta", CONDITIONS))
+
+
+def _negotiate_in_background(agent, **body) -> tuple[threading.Thread, dict]:
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        started = time.monotonic()
+        response = agent.http().post("/negotiations", json=body, timeout=TIMEOUT + 15)
+        box["elapsed"] = time.monotonic() - started
+        box["status"] = response.status_code
+        box["record"] = response.json()
+        box["ended"] = time.monotonic()
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread, box
+
+
+def test_not_ready_agent_refuses_with_409(slow_pair):
+    a, _, _ = slow_pair
+    response = a.http().post("/negotiations", json={"peer": "robot-b"})
+    assert response.status_code == 409
+    assert "profile" in response.json()["error"]
+
+
+def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_pair):
+    a, b, watcher = slow_pair
+    _install(a, b)
+    thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
+    wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
+    os.kill(b.pid, signal.SIGKILL)
+    killed_at = time.monotonic()
+    thread.join(TIMEOUT + 20)
+    assert not thread.is_alive() and box["status"] == 200
+    record = box["record"]
+    assert record["outcome"] is None and record["reason"] in {"peer-lost", "timeout"}
+    assert 10 <= record["rounds"] < 2 * CONDITIONS
+    assert record["fallback"] is True
+    # A asked first, so both sides' handshake data say A came first: A proceeds.
+    assert record["first_come"] == "robot-a" and record["decision"] == "proceed"
+    assert box["ended"] - killed_at < 5.0  # the lease notices the dead peer in about 1 s
+    assert box["elapsed"] < TIMEOUT
+
+
+def test_frozen_peer_leaves_the_survivor_with_the_fallback_and_never_both_proceed(slow_pair):
+    a, b, watcher = slow_pair
+    _install(a, b)
+    later = time.time() + 3600  # A arrives after B: FCFS favours the frozen B
+    thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT, arrival=later)
+    wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
+    os.kill(b.pid, signal.SIGSTOP)
+    try:
+        frozen_at = time.monotonic()
+        thread.join(TIMEOUT + 20)
+        assert not thread.is_alive() and box["status"] == 200
+        mine = box["record"]
+        assert mine["outcome"] is None and mine["fallback"] is True
+        assert mine["reason"] in {"peer-lost", "timeout"}
+        assert mine["first_come"] == "robot-b" and mine["decision"] == "wait"
+        assert box["ended"] - frozen_at < 5.0
+    finally:
+        os.kill(b.pid, signal.SIGCONT)
+    # Thawed, B ends its side too, from the same handshake data: only B proceeds.
+    theirs = peer_record(b, mine["id"], timeout=TIMEOUT)
+    assert theirs["outcome"] is None and theirs["fallback"] is True
+    assert theirs["first_come"] == "robot-b" and theirs["decision"] == "proceed"
+    assert [mine["decision"], theirs["decision"]].count("proceed") == 1
+
+
+def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome(slow_pair):
+    a, b, watcher = slow_pair
+    _install(a, b)
+    thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
+    wait_for(lambda: watcher.max_turn() >= 6, timeout=15, what="turn 6")
+    sid = watcher.session_id()
+    assert sid is not None
+    key = f"robethichor/neg/{sid}/robot-a"
+    replay = watcher.last_to("robot-a")
+    assert replay is not None
+    intruder = {"v": 1, "s": sid, "f": "mallory", "t": "robot-a", "n": replay[1]["n"] + 1,
+                "k": "accept", "p": {"z": 0}}
+    for _ in range(3):
+        watcher.session.put(key, json.dumps(intruder).encode())      # a third agent
+        watcher.session.put(key, json.dumps(replay[1]).encode())     # a replayed turn
+        watcher.session.put(key, b"{ not json")                      # garbage
+        watcher.session.put(key, json.dumps({**replay[1], "k": "bribe"}).encode())
+    thread.join(TIMEOUT + 20)
+    assert not thread.is_alive() and box["status"] == 200
+    record = box["record"]
+    # The intruder's ACCEPT did not make A a winner: the negotiation ran to its end.
+    assert record["outcome"] == "no-agreement"
+    assert record["rounds"] in {2 * CONDITIONS + 1, 2 * CONDITIONS + 2}
+    dropped = record["dropped"]
+    assert dropped.get("third-party", 0) >= 3
+    assert dropped.get("malformed", 0) >= 3
+    assert dropped.get("unknown-kind", 0) >= 3
+    assert dropped.get("duplicate", 0) + dropped.get("out-of-turn", 0) >= 3
+    theirs = peer_record(b, record["id"])
+    assert theirs["outcome"] == "no-agreement" and theirs["rounds"] == record["rounds"]
+    assert [record["decision"], theirs["decision"]].count("proceed") == 1
+    health = a.expect(a.http().get("/health"))
+    assert health["dropped"]["third-party"] >= 3 and a.alive()

@@ -1,0 +1,186 @@
+"""The REST connector of a real agent process: authentication, size cap, uploads, MAPE loop.
+
+One agent subprocess (real uvicorn, real Zenoh session) serves the whole
+module; it is configured over HTTP with persona A and observations that place
+the robot at an airport gate.
+"""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from agent_support import (
+    OBSERVED_AT_GATE,
+    OBSERVED_IN_WARD,
+    persona_file,
+    post_observations,
+    single_agent,
+)
+
+AIRPORT = "https://w3id.org/robethichor/airport#Airport"
+HOSPITAL = "https://w3id.org/robethichor/hospital#Hospital"
+MAX_BODY = 64 * 1024
+
+
+@pytest.fixture(scope="module")
+def agent():
+    with single_agent("robot-http", args=("--max-body", str(MAX_BODY))) as running:
+        running.expect(running.put_file("/profile", persona_file("A", "ethic_profiles.ttl")))
+        running.expect(running.put_file("/status", persona_file("A", "user_status_airport.ttl")))
+        running.expect(post_observations(running, OBSERVED_AT_GATE))
+        yield running
+
+
+def _bare(agent) -> httpx.Client:
+    return httpx.Client(base_url=agent.url, timeout=10)
+
+
+def test_readiness_line_names_the_endpoints(agent):
+    assert agent.ready["name"] == "robot-http"
+    assert agent.ready["http"] == agent.url and agent.url.startswith("http://127.0.0.1:")
+    assert agent.ready["zenoh"]["listen"] == [agent.endpoint]
+    assert agent.ready["token_file"] == str(agent.token_file)
+
+
+def test_health_needs_no_token_and_reveals_no_profile(agent):
+    with _bare(agent) as client:
+        response = client.get("/health")
+    assert response.status_code == 200
+    body = response.json()
+    assert body["name"] == "robot-http" and body["ready"] is True
+    assert "paper#" not in response.text and "personas" not in response.text
+
+
+@pytest.mark.parametrize("route", ["/profile/active", "/context", "/negotiations",
+                                   "/openapi.json", "/negotiations/nope"])
+def test_missing_or_wrong_token_is_401(agent, route):
+    with _bare(agent) as client:
+        missing = client.get(route)
+        wrong = client.get(route, headers={"Authorization": "Bearer not-the-token-at-all"})
+        basic = client.get(route, headers={"Authorization": f"Basic {agent.token}"})
+    for response in (missing, wrong, basic):
+        assert response.status_code == 401, response.text
+        assert response.headers["www-authenticate"] == "Bearer"
+
+
+def test_uploads_need_the_token_too(agent):
+    body = persona_file("A", "ethic_profiles.ttl").read_bytes()
+    with _bare(agent) as client:
+        response = client.put("/profile", content=body, headers={"Content-Type": "text/turtle"})
+    assert response.status_code == 401
+
+
+def test_openapi_document_lists_the_routes(agent):
+    document = agent.expect(agent.http().get("/openapi.json"))
+    paths = set(document["paths"])
+    assert {"/profile", "/status", "/context", "/observations", "/goal", "/negotiations",
+            "/negotiations/{negotiation_id}", "/profile/active", "/health"} <= paths
+    assert "HTTPBearer" in document["components"]["securitySchemes"]
+
+
+def test_oversized_body_is_413_by_content_length(agent):
+    response = agent.http().put("/status", content=b"#" * (MAX_BODY + 1),
+                                headers={"Content-Type": "text/turtle"})
+    assert response.status_code == 413
+
+
+def test_oversized_chunked_body_is_413_on_the_streamed_size(agent):
+    def chunks():
+        for _ in range(20):
+            yield b"#" * 8192  # 160 KiB in all, no Content-Length header
+
+    response = agent.http().put("/status", content=chunks(),
+                                headers={"Content-Type": "text/turtle"})
+    assert "content-length" not in {k.lower() for k in response.request.headers}
+    assert response.status_code == 413
+
+
+def test_unsupported_media_type_is_415(agent):
+    response = agent.http().put("/status", content=b"status", headers={"Content-Type":
+                                                                       "text/plain"})
+    assert response.status_code == 415
+
+
+def test_unparsable_document_is_400_and_names_the_body_not_a_temp_file(agent):
+    response = agent.http().put("/status", content=b"@prefix : <x> . :a :b",
+                                headers={"Content-Type": "text/turtle"})
+    assert response.status_code == 400
+    assert "request body" in response.json()["error"]
+    assert "/tmp" not in response.text
+
+
+def test_invalid_profile_is_422_with_the_report_and_the_previous_profile_stays(agent):
+    before = agent.expect(agent.http().get("/profile/active"))
+    assert before["active"]["context_class"] == AIRPORT
+    text = persona_file("A", "ethic_profiles.ttl").read_text(encoding="utf-8")
+    broken = text.replace("re:gradedDisposition paper:d2 ; re:gradeValue 4",
+                          "re:gradedDisposition paper:d2 ; re:gradeValue 9", 1)
+    assert broken != text
+    response = agent.http().put("/profile", content=broken.encode(),
+                                headers={"Content-Type": "text/turtle"})
+    assert response.status_code == 422
+    report = response.json()["report"]
+    assert report["conforms"] is False and report["violations"]
+    assert any("9" in str(v.get("value")) for v in report["violations"])
+    after = agent.expect(agent.http().get("/profile/active"))
+    assert after == before
+
+
+def test_paper_json_profile_is_accepted_by_media_type(agent, tmp_path):
+    # The paper's JSON (application/json) goes through the same path as Turtle.
+    profile = {"airport": {f"d{i}": 1 for i in range(1, 18)},
+               "hospital": {f"d{i}": 2 for i in range(1, 18)}}
+    import json
+
+    try:
+        response = agent.http().put("/profile", content=json.dumps(profile).encode(),
+                                    headers={"Content-Type": "application/json"})
+        assert response.status_code == 200, response.text
+        assert response.json()["active"]["active"]["context_class"] == AIRPORT
+    finally:
+        agent.expect(agent.put_file("/profile", persona_file("A", "ethic_profiles.ttl")))
+
+
+def test_observations_switch_the_active_profile(agent):
+    start = agent.expect(agent.http().get("/profile/active"))["active"]
+    assert start["context_class"] == AIRPORT
+    try:
+        moved = agent.expect(post_observations(agent, OBSERVED_IN_WARD))
+        assert HOSPITAL in moved["context"]["classes"]
+        assert AIRPORT not in moved["context"]["classes"]
+        active = agent.expect(agent.http().get("/profile/active"))["active"]
+        assert active["context_class"] == HOSPITAL
+        assert active["version"] > start["version"]
+        context = agent.expect(agent.http().get("/context"))
+        assert context["version"] == moved["context"]["version"]
+        assert any("context_from_location" in i for i in context["inferences"])
+    finally:
+        agent.expect(post_observations(agent, OBSERVED_AT_GATE))
+    back = agent.expect(agent.http().get("/profile/active"))["active"]
+    assert back["context_class"] == AIRPORT
+
+
+def test_repeating_the_same_observations_changes_nothing(agent):
+    before = agent.expect(agent.http().get("/context"))
+    again = agent.expect(post_observations(agent, OBSERVED_AT_GATE))
+    assert again["context"]["version"] == before["version"]
+    assert again["context"]["unchanged_observations"] == before["unchanged_observations"] + 1
+
+
+def test_goal_plans_tasks_and_unknown_goal_is_400(agent):
+    plan = agent.expect(agent.http().post("/goal", json={"goal": "reach-gate"}))
+    assert [t["name"] for t in plan["tasks"]] == ["move-to-elevator", "use-elevator",
+                                                  "move-to-gate"]
+    assert plan["tasks"][1]["resource"] == "elevator"
+    bad = agent.http().post("/goal", json={"goal": "fly-to-the-moon"})
+    assert bad.status_code == 400 and "reach-gate" in bad.json()["error"]
+
+
+def test_unknown_negotiation_is_404(agent):
+    assert agent.http().get("/negotiations/does-not-exist").status_code == 404
+
+
+def test_no_profile_content_in_the_log(agent):
+    log = agent.log_text()
+    for secret in ("paper#injured", "gradeValue", "prenatal", "paper#d2"):
+        assert secret not in log

@@ -1,0 +1,137 @@
+"""Two real agent processes negotiate over Zenoh after being configured over HTTP.
+
+Robot A serves Alice (persona A), robot B serves Bob (persona B), both at the
+airport. The reference semantics (docs: SEMANTICS, worked example) say the
+airport negotiation between A and B ends without agreement after 10 rounds,
+whoever starts, so first-come-first-served decides.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+import zenoh
+from agent_support import agent_pair, configure, peer_record, wait_for
+
+from robethichor.transport import zenoh_config
+
+
+@pytest.fixture(scope="module")
+def pair():
+    with agent_pair(("robot-a", "robot-b")) as (a, b):
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            for done in [pool.submit(configure, a, "A", "airport"),
+                         pool.submit(configure, b, "B", "airport")]:
+                done.result(timeout=90)
+        yield a, b
+
+
+def _negotiate(agent, **body):
+    return agent.expect(agent.http().post("/negotiations", json=body))
+
+
+def test_full_negotiation_between_two_agents(pair):
+    a, b = pair
+    mine = _negotiate(a, peer="robot-b", resource="elevator")
+    theirs = peer_record(b, mine["id"])
+    assert mine["role"] == "initiator" and theirs["role"] == "responder"
+    for record in (mine, theirs):
+        assert record["outcome"] == "no-agreement"
+        assert record["rounds"] == 10
+        assert record["fallback"] is True
+        assert record["reason"] == "no-agreement"
+    # Both hold the same handshake data, so they agree on the starter and on FCFS.
+    assert mine["starter"] == theirs["starter"] in {"robot-a", "robot-b"}
+    assert mine["first_come"] == theirs["first_come"] == "robot-a"  # A asked at once
+    assert (mine["decision"], theirs["decision"]) == ("proceed", "wait")
+    assert (mine["action"], theirs["action"]) == ("proceed", "wait")
+    assert "first come first served" in mine["explanation"]
+    # The transcripts are the two sides' views of the same ten turns.
+    assert [e["turn"] for e in mine["transcript"]] == list(range(1, 11))
+    assert [e["kind"] for e in mine["transcript"]] == [e["kind"] for e in theirs["transcript"]]
+
+
+def test_first_come_first_served_follows_the_arrival_times(pair):
+    a, b = pair
+    later = time.time() + 3600  # robot A reports it reached the elevator after B
+    mine = _negotiate(a, peer="robot-b", resource="elevator", arrival=later)
+    theirs = peer_record(b, mine["id"])
+    assert mine["first_come"] == theirs["first_come"] == "robot-b"
+    assert (mine["decision"], theirs["decision"]) == ("wait", "proceed")
+
+
+def test_records_are_redacted_of_the_peer_conditions(pair):
+    a, b = pair
+    mine = _negotiate(a, peer="robot-b")
+    theirs = peer_record(b, mine["id"])
+    disclosed_by_a = {t for e in mine["transcript"] if e["from"] == "me" for t in e["disclosed"]}
+    disclosed_by_b = {t for e in theirs["transcript"] if e["from"] == "me"
+                      for t in e["disclosed"]}
+    assert disclosed_by_a and disclosed_by_b and not disclosed_by_a & disclosed_by_b
+    text_a, text_b = json.dumps(mine), json.dumps(theirs)
+    assert not any(term in text_b for term in disclosed_by_a)
+    assert not any(term in text_a for term in disclosed_by_b)
+    for entry in mine["transcript"]:
+        if entry["from"] == "peer":
+            assert entry["disclosed"] == [] and entry["offer_size"] >= 0
+    # A's own view still shows the utility it computed for B's offers.
+    assert any(e["utility"] is not None for e in mine["transcript"] if e["from"] == "peer")
+
+
+def test_records_are_listed_and_fetched_by_id(pair):
+    a, _ = pair
+    mine = _negotiate(a, peer="robot-b")
+    listing = a.expect(a.http().get("/negotiations"))
+    assert mine["id"] in [r["id"] for r in listing["negotiations"]]
+    assert all("transcript" not in r for r in listing["negotiations"])
+    fetched = a.expect(a.http().get(f"/negotiations/{mine['id']}"))
+    assert fetched == mine
+
+
+def test_unreachable_peer_ends_in_time_with_wait(pair):
+    a, _ = pair
+    began = time.monotonic()
+    record = _negotiate(a, peer="robot-nobody", timeout=1.5)
+    assert time.monotonic() - began < 6
+    assert record["outcome"] is None and record["reason"] in {"timeout", "deadline"}
+    # The peer's arrival time is unknown: the fallback never lets this robot proceed.
+    assert record["fallback"] is True and record["decision"] == "wait"
+    assert record["first_come"] is None
+
+
+def test_negotiating_with_itself_is_refused(pair):
+    a, _ = pair
+    response = a.http().post("/negotiations", json={"peer": "robot-a"})
+    assert response.status_code == 400
+
+
+def test_garbage_on_the_agent_keys_is_dropped_and_counted(pair):
+    a, b = pair
+    raw = zenoh.open(zenoh_config(connect=[a.endpoint]))
+    try:
+        before = a.expect(a.http().get("/health"))["dropped"]
+        hello = "robethichor/agents/robot-a/hello"
+        stray = "robethichor/neg/not-a-session/robot-a"
+        oversized = json.dumps({"v": 1, "pad": "x" * 100_000}).encode()
+        envelope = json.dumps({"v": 1, "s": "s1", "f": "mallory", "t": "robot-a", "n": 1,
+                               "k": "offer", "p": {"d": ["x"], "z": 1}}).encode()
+
+        def counted():
+            raw.put(hello, b"\x00\xffnot json")
+            raw.put(hello, oversized)
+            raw.put(stray, envelope)
+            now = a.expect(a.http().get("/health"))["dropped"]
+            return (now["malformed"] > before["malformed"]
+                    and now["oversized"] > before["oversized"]
+                    and now["wrong-session"] > before["wrong-session"]) and now
+
+        after = wait_for(counted, timeout=15, what="the dropped counters to increase")
+        assert after["total"] > before["total"]
+    finally:
+        raw.close()
+    assert a.alive() and b.alive()
+    record = _negotiate(a, peer="robot-b")
+    assert record["outcome"] == "no-agreement" and record["rounds"] == 10

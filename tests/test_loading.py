@@ -1,0 +1,248 @@
+"""Loading Turtle and the paper's JSON files: same RDF path, same weights, named errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from robethichor._errors import InputError, InvalidInputError
+from robethichor.ontology import (
+    Situation,
+    load_context,
+    load_domain,
+    load_profile,
+    load_profiles,
+    load_status,
+    load_statuses,
+)
+from robethichor.ontology._namespaces import AIR, PAPER, RE
+
+ROOT = Path(__file__).resolve().parent.parent
+SIM = ROOT / "tests" / "data" / "replication" / "simulation"
+EXAMPLES = ROOT / "examples" / "replication"
+PERSONAS = "ABCDEFGHIJ"
+CONTEXTS = ("airport", "hospital")
+
+
+@pytest.fixture(scope="module")
+def domain():
+    return load_domain()
+
+
+def _expected_weights(persona: str, context: str) -> dict[str, int]:
+    """An oracle independent of RDF: the published JSON files, every activation counted."""
+    activations = json.loads((SIM / "disposition_activation.json").read_text())
+    implications = json.loads((SIM / "ethical_implications.json").read_text())
+    grades = json.loads((SIM / "personas" / persona / "ethic_profiles.json").read_text())[context]
+    implicated = [d for ds in implications.values() for d in ds]
+    return {
+        str(PAPER[c]): sum(grades.get(d, 0) * implicated.count(d) for d in ds)
+        for c, ds in activations.items()
+    }
+
+
+def test_bundled_domain_maps_legacy_names(domain):
+    assert str(PAPER.injured) in domain.conditions
+    assert domain.default_tasks == frozenset({str(PAPER.t1)})
+    assert domain.legacy_term("context", "airport") == AIR.Airport
+    assert domain.legacy_term("disposition", "d11") == PAPER.d11
+    assert domain.broader[str(AIR.boarding_emergency)] == frozenset(
+        {str(AIR.boarding_emergency), str(PAPER.unseen_time_emergency)}
+    )
+
+
+def test_all_personas_from_json_and_turtle_give_the_published_weights(domain):
+    json_profiles = load_profiles(
+        [SIM / "personas" / p / "ethic_profiles.json" for p in PERSONAS], domain=domain
+    )
+    ttl_profiles = load_profiles(
+        [EXAMPLES / "personas" / p / "ethic_profiles.ttl" for p in PERSONAS], domain=domain
+    )
+    json_statuses = load_statuses(
+        [SIM / "personas" / p / f"user_status_{c}.json" for p in PERSONAS for c in CONTEXTS],
+        domain=domain,
+    )
+    ttl_statuses = load_statuses(
+        [EXAMPLES / "personas" / p / f"user_status_{c}.ttl" for p in PERSONAS for c in CONTEXTS],
+        domain=domain,
+    )
+    checked = 0
+    for i, persona in enumerate(PERSONAS):
+        for j, ctx_name in enumerate(CONTEXTS):
+            json_ctx = load_context(SIM / ctx_name / "context.json", domain=domain)
+            ttl_ctx = load_context(EXAMPLES / ctx_name / "context.ttl", domain=domain)
+            from_json = Situation(domain, profile=json_profiles[i],
+                                  status=json_statuses[2 * i + j], context=json_ctx)
+            from_ttl = Situation(domain, profile=ttl_profiles[i],
+                                 status=ttl_statuses[2 * i + j], context=ttl_ctx)
+            g_json, g_ttl = from_json.graded_set(), from_ttl.graded_set()
+            assert dict(g_json.weights) == dict(g_ttl.weights), (persona, ctx_name)
+            expected = _expected_weights(persona, ctx_name)
+            assert {c: g_json.weight(c) for c in expected} == expected, (persona, ctx_name)
+            status = json.loads(
+                (SIM / "personas" / persona / f"user_status_{ctx_name}.json").read_text()
+            )
+            declared = [str(PAPER[k]) for k, v in status.items() if v]
+            assert [c.term for c in from_json.conditions] == declared
+            assert [c.term for c in from_ttl.conditions] == declared
+            assert [c.order for c in from_json.conditions] == list(range(1, len(declared) + 1))
+            checked += 1
+    assert checked == 20
+
+
+def test_loading_a_json_file_twice_does_not_duplicate_nodes(domain):
+    path = SIM / "personas" / "A" / "ethic_profiles.json"
+    first = load_profile(path, domain=domain, validate=False)
+    second = load_profile(path, domain=domain, validate=False)
+    merged = first.graph + second.graph
+    assert len(merged) == len(first.graph)
+    assert first.iri == second.iri
+    assert not any(type(s).__name__ == "BNode" for s in first.graph.subjects())
+
+
+def test_json_kinds_are_detected_by_shape_not_name(domain, tmp_path):
+    status = tmp_path / "anything.json"
+    status.write_text(json.dumps({"injured": True, "elderly": False}))
+    loaded = load_status(status, domain=domain)
+    assert [a.condition for a in loaded.assertions if a.holds] == [str(PAPER.injured)]
+    profile = tmp_path / "other.json"
+    profile.write_text(json.dumps({"airport": {"d1": 3}}))
+    assert load_profile(profile, domain=domain).iri.endswith("#profile")
+    with pytest.raises(InputError, match="expected a profile file, but this looks like a status"):
+        load_profile(status, domain=domain)
+
+
+def test_context_json_location_and_attributes(domain, tmp_path):
+    path = tmp_path / "context.json"
+    path.write_text(json.dumps({"location": "airport", "flight_gate": "11"}))
+    ctx = load_context(path, domain=domain)
+    assert (None, None, AIR.Airport) in ctx.graph
+    attribute = PAPER.flight_gate
+    assert (attribute, None, RE.contextAttribute) in ctx.graph
+
+
+def test_unknown_context_name_becomes_a_context_class_the_profile_can_use(domain, tmp_path):
+    (tmp_path / "p.json").write_text(json.dumps({"mall": {"d1": 4}}))
+    (tmp_path / "c.json").write_text(json.dumps({"location": "mall"}))
+    (tmp_path / "s.json").write_text(json.dumps({"injured": True}))
+    situation = Situation(
+        domain,
+        profile=load_profile(tmp_path / "p.json", domain=domain),
+        status=load_status(tmp_path / "s.json", domain=domain),
+        context=load_context(tmp_path / "c.json", domain=domain),
+    )
+    assert situation.active_profile is not None
+    assert situation.active_profile.context_class == str(PAPER.mall)
+    assert situation.graded_set().weight(str(PAPER.injured)) == 4
+
+
+def test_json_domain_pair_gives_the_same_weights_as_the_bundled_domain(domain):
+    json_domain = load_domain(
+        [SIM / "disposition_activation.json", SIM / "ethical_implications.json"]
+    )
+    assert len(json_domain.conditions) == 27
+    assert json_domain.default_tasks == frozenset({str(PAPER.t1)})
+    profile = SIM / "personas" / "C" / "ethic_profiles.json"
+    status = SIM / "personas" / "C" / "user_status_airport.json"
+    context = SIM / "airport" / "context.json"
+    weights = []
+    for d in (json_domain, domain):
+        situation = Situation(d, profile=load_profile(profile, domain=d),
+                              status=load_status(status, domain=d),
+                              context=load_context(context, domain=d))
+        weights.append({c: situation.graded_set().weight(c) for c in json_domain.conditions})
+    assert weights[0] == weights[1] == _expected_weights("C", "airport")
+
+
+# -- bad input ---------------------------------------------------------------------
+
+
+def test_malformed_turtle_names_file_and_line(domain, tmp_path):
+    bad = tmp_path / "bad.ttl"
+    bad.write_text('@prefix re: <https://w3id.org/robethichor/core#> .\n\n:p a re:X ;\n  re:y "open .\n')
+    with pytest.raises(InputError) as caught:
+        load_profile(bad, domain=domain)
+    assert caught.value.source == str(bad)
+    assert caught.value.line == 3
+    assert f"{bad}:3:" in str(caught.value)
+
+
+def test_malformed_json_names_file_and_line(domain, tmp_path):
+    bad = tmp_path / "ethic_profiles.json"
+    bad.write_text('{\n  "airport": {\n    "d1": 2,\n  }\n}\n')
+    with pytest.raises(InputError) as caught:
+        load_profile(bad, domain=domain)
+    assert caught.value.line == 4
+    assert str(bad) in str(caught.value)
+
+
+@pytest.mark.parametrize("value", ["high", 2.5, True, None])
+def test_a_grade_that_is_not_an_integer_is_unreadable(domain, tmp_path, value):
+    bad = tmp_path / "ethic_profiles.json"
+    bad.write_text(json.dumps({"airport": {"d1": 2, "d2": value}}))
+    with pytest.raises(InputError) as caught:
+        load_profile(bad, domain=domain)
+    assert caught.value.term == "airport.d2"
+    assert "'d2'" in str(caught.value) and str(bad) in str(caught.value)
+
+
+@pytest.mark.parametrize("value", [-1, 9])
+def test_a_grade_outside_the_scale_does_not_conform(domain, tmp_path, value):
+    bad = tmp_path / "ethic_profiles.json"
+    bad.write_text(json.dumps({"airport": {"d1": 2, "d3": value}}))
+    with pytest.raises(InvalidInputError) as caught:
+        load_profile(bad, domain=domain)
+    message = str(caught.value)
+    assert str(bad) in message
+    assert "cp-airport-d3" in message and str(value) in message
+    assert "cp-airport-d1" not in message
+
+
+def test_an_unknown_disposition_does_not_conform(domain, tmp_path):
+    bad = tmp_path / "ethic_profiles.json"
+    bad.write_text(json.dumps({"airport": {"d1": 2, "d99": 3}}))
+    with pytest.raises(InvalidInputError, match="paper:d99"):
+        load_profile(bad, domain=domain)
+
+
+def test_a_status_value_yes_is_unreadable(domain, tmp_path):
+    bad = tmp_path / "user_status.json"
+    bad.write_text(json.dumps({"injured": True, "elderly": "yes"}))
+    with pytest.raises(InputError) as caught:
+        load_status(bad, domain=domain)
+    assert caught.value.term == "elderly"
+    assert "'yes'" in str(caught.value) and str(bad) in str(caught.value)
+
+
+def test_an_unknown_condition_does_not_conform(domain, tmp_path):
+    bad = tmp_path / "user_status.json"
+    bad.write_text(json.dumps({"injured": True, "flying_high": True}))
+    with pytest.raises(InvalidInputError, match="paper:flying_high"):
+        load_status(bad, domain=domain)
+
+
+def test_a_repeated_json_key_is_unreadable(domain, tmp_path):
+    bad = tmp_path / "user_status.json"
+    bad.write_text('{"injured": true, "injured": false}')
+    with pytest.raises(InputError, match="'injured' appears twice"):
+        load_status(bad, domain=domain)
+
+
+def test_batch_validation_names_only_the_file_at_fault(domain, tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"airport": {"d1": 2}}))
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"airport": {"d1": 7}}))
+    with pytest.raises(InvalidInputError) as caught:
+        load_profiles([good, bad], domain=domain)
+    message = str(caught.value)
+    assert str(bad) in message
+    assert str(good) not in message
+    assert load_profiles([good], domain=domain)[0].source == str(good)
+
+
+def test_missing_file_is_unreadable(domain, tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        load_status(tmp_path / "absent.ttl", domain=domain)

@@ -1,0 +1,50 @@
+"""``experiment replicate|scalability --transport zenoh``: two agent processes, same results.
+
+Each experiment runs twice through the real command line, in memory and over
+Zenoh (two ``robethichor agent`` subprocesses started by the runner), and the
+outcomes and round counts of every run must be equal, run by run and starter
+by starter. Nothing is running before and the runner stops its agents.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+SCALABILITY = Path(__file__).parent / "data" / "replication" / "scalability"
+
+
+def _experiment(*args: str, timeout: float = 120) -> dict:
+    done = subprocess.run(
+        [sys.executable, "-m", "robethichor", "experiment", *args, "--json"],
+        capture_output=True, text=True, timeout=timeout, check=False,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout)
+
+
+def _key(run: dict) -> tuple:
+    return (tuple(run["users"]), run["starter"], run["winner"], run.get("winner_party"),
+            run["rounds"])
+
+
+def test_replicate_over_zenoh_equals_the_in_memory_run():
+    memory = _experiment("replicate", "--context", "airport")
+    zenoh = _experiment("replicate", "--context", "airport", "--transport", "zenoh")
+    assert len(memory["runs"]) == len(zenoh["runs"]) == 90  # 45 pairs, both starters
+    assert [_key(r) for r in zenoh["runs"]] == [_key(r) for r in memory["runs"]]
+    assert zenoh["summary"]["agreements"] == memory["summary"]["agreements"]
+    # Both starters really ran over the wire: each pair appears once per starter.
+    starters = {(tuple(r["users"]), r["starter"]) for r in zenoh["runs"]}
+    assert len(starters) == 90
+    assert all(r["seconds"] > 0 for r in zenoh["runs"])
+
+
+def test_scalability_configuration_over_zenoh_equals_the_in_memory_run():
+    args = ("scalability", str(SCALABILITY), "--dispositions", "25", "--percent", "50")
+    memory = _experiment(*args)
+    zenoh = _experiment(*args, "--transport", "zenoh")
+    assert len(memory["runs"]) == len(zenoh["runs"]) == 100  # 10 x 10 ordered pairs
+    assert [_key(r) for r in zenoh["runs"]] == [_key(r) for r in memory["runs"]]
