@@ -7,6 +7,14 @@ the robot at an airport gate.
 
 from __future__ import annotations
 
+import json
+import shutil
+import stat
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
 import httpx
 import pytest
 from agent_support import (
@@ -16,6 +24,8 @@ from agent_support import (
     post_observations,
     single_agent,
 )
+
+from robethichor.agent import free_port
 
 AIRPORT = "https://w3id.org/robethichor/airport#Airport"
 HOSPITAL = "https://w3id.org/robethichor/hospital#Hospital"
@@ -130,8 +140,6 @@ def test_paper_json_profile_is_accepted_by_media_type(agent, tmp_path):
     # The paper's JSON (application/json) goes through the same path as Turtle.
     profile = {"airport": {f"d{i}": 1 for i in range(1, 18)},
                "hospital": {f"d{i}": 2 for i in range(1, 18)}}
-    import json
-
     try:
         response = agent.http().put("/profile", content=json.dumps(profile).encode(),
                                     headers={"Content-Type": "application/json"})
@@ -184,3 +192,106 @@ def test_no_profile_content_in_the_log(agent):
     log = agent.log_text()
     for secret in ("paper#injured", "gradeValue", "prenatal", "paper#d2"):
         assert secret not in log
+
+
+def _agent_cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "robethichor", "agent", *args],
+                          capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def test_bad_name_and_missing_token_file_exit_2(tmp_path):
+    bad_name = _agent_cli("--name", "robot/a", "--http", "127.0.0.1:0")
+    assert bad_name.returncode == 2 and "--name" in bad_name.stderr
+    missing = _agent_cli("--name", "robot-x", "--http", "127.0.0.1:0",
+                         "--token-file", str(tmp_path / "absent.token"))
+    assert missing.returncode == 2 and "absent.token" in missing.stderr
+
+
+def test_busy_http_port_exits_3(agent):
+    port = agent.url.rsplit(":", 1)[1]
+    busy = _agent_cli("--name", "robot-busy", "--http", f"127.0.0.1:{port}",
+                      "--listen", f"tcp/127.0.0.1:{free_port()}",
+                      "--token-file", str(agent.token_file))
+    assert busy.returncode == 3, (busy.returncode, busy.stderr[-2000:])
+
+
+def test_without_a_token_file_a_private_random_token_is_generated():
+    process = subprocess.Popen(
+        [sys.executable, "-m", "robethichor", "agent", "--name", "robot-gen",
+         "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{free_port()}"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+    )
+    try:
+        line = _first_line(process, timeout=40)
+        ready = json.loads(line)
+        token_file = Path(ready["token_file"])
+        assert stat.S_IMODE(token_file.stat().st_mode) == 0o600
+        token = token_file.read_text().strip()
+        assert len(token) >= 32 and token not in line
+        with httpx.Client(base_url=ready["http"], timeout=10) as client:
+            assert client.get("/context").status_code == 401
+            ok = client.get("/context", headers={"Authorization": f"Bearer {token}"})
+            assert ok.status_code == 200
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(timeout=10)
+    assert process.returncode == 0  # SIGTERM is a clean stop
+    shutil.rmtree(token_file.parent, ignore_errors=True)
+
+
+def _first_line(process: subprocess.Popen, *, timeout: float) -> str:
+    box: list[str] = []
+    reader = threading.Thread(target=lambda: box.append(process.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout)
+    assert box and box[0], "the agent printed no readiness line"
+    return box[0]
+
+
+class _ListSource:
+    """A pluggable sensor source that publishes a fixed list of observation sets."""
+
+    name = "list"
+
+    def __init__(self, items) -> None:
+        self.items = items
+        self.done = threading.Event()
+
+    def run(self, publish, stop) -> None:
+        for item in self.items:
+            if stop.is_set():
+                return
+            publish(item)
+        self.done.set()
+
+
+def test_a_sensor_source_feeds_the_context_manager_which_publishes_only_changes():
+    # In process: the monitor and analyze steps with a pluggable source and a fake reasoner.
+    from robethichor.agent import EthicalContextManager, InferredContext
+
+    def infer(status, context, observations):
+        return InferredContext(classes=frozenset({observations}) if observations else frozenset())
+
+    manager = EthicalContextManager(infer=infer)
+    seen = []
+
+    class Listener:
+        def on_context(self, change) -> None:
+            if change.observations == "veto":
+                raise ValueError("vetoed")
+            seen.append(sorted(change.inferred.classes))
+
+    manager.subscribe(Listener())
+    source = _ListSource(["gate", "gate", "ward", "veto", "ward"])
+    manager.attach(source)
+    assert source.done.wait(5)
+    manager.stop()
+    # gate (published), gate (same: not), ward (published), veto (raised: not committed),
+    # ward (same as the committed one: not published).
+    assert seen == [["gate"], ["ward"]]
+    assert manager.inferred.classes == {"ward"} and manager.version == 2
+    assert manager.unchanged == 2

@@ -68,11 +68,12 @@ def test_all_personas_from_json_and_turtle_give_the_published_weights(domain):
         [EXAMPLES / "personas" / p / f"user_status_{c}.ttl" for p in PERSONAS for c in CONTEXTS],
         domain=domain,
     )
+    json_contexts = {c: load_context(SIM / c / "context.json", domain=domain) for c in CONTEXTS}
+    ttl_contexts = {c: load_context(EXAMPLES / c / "context.ttl", domain=domain) for c in CONTEXTS}
     checked = 0
     for i, persona in enumerate(PERSONAS):
         for j, ctx_name in enumerate(CONTEXTS):
-            json_ctx = load_context(SIM / ctx_name / "context.json", domain=domain)
-            ttl_ctx = load_context(EXAMPLES / ctx_name / "context.ttl", domain=domain)
+            json_ctx, ttl_ctx = json_contexts[ctx_name], ttl_contexts[ctx_name]
             from_json = Situation(domain, profile=json_profiles[i],
                                   status=json_statuses[2 * i + j], context=json_ctx)
             from_ttl = Situation(domain, profile=ttl_profiles[i],
@@ -161,7 +162,9 @@ def test_json_domain_pair_gives_the_same_weights_as_the_bundled_domain(domain):
 
 def test_malformed_turtle_names_file_and_line(domain, tmp_path):
     bad = tmp_path / "bad.ttl"
-    bad.write_text('@prefix re: <https://w3id.org/robethichor/core#> .\n\n:p a re:X ;\n  re:y "open .\n')
+    bad.write_text(
+        '@prefix re: <https://w3id.org/robethichor/core#> .\n\n:p a re:X ;\n  re:y "open .\n'
+    )
     with pytest.raises(InputError) as caught:
         load_profile(bad, domain=domain)
     assert caught.value.source == str(bad)

@@ -14,7 +14,7 @@ import dataclasses
 import time
 
 import pytest
-from rdflib import Graph
+from rdflib import Graph, URIRef
 
 from robethichor._resources import data_dir
 from robethichor.ontology._validation import (
@@ -247,7 +247,7 @@ CASES = [
         assertion("re:condition paper:levitating"),
         "SPARQLConstraintComponent",
         "levitating",
-        focus="a",
+        focus="s",
     ),
     Case(
         "condition that is a disposition, not a condition",
@@ -255,7 +255,7 @@ CASES = [
         assertion("re:condition paper:d1"),
         "SPARQLConstraintComponent",
         "d1",
-        focus="a",
+        focus="s",
     ),
     Case(
         "assertion without condition",
@@ -303,7 +303,7 @@ CASES = [
         assertion("re:condition paper:injured ; re:disclosureOrder 0"),
         "SPARQLConstraintComponent",
         "0",
-        focus="a",
+        focus="s",
     ),
     Case(
         "two disclosure orders",
@@ -687,3 +687,36 @@ def test_batch_of_many_profiles_stays_fast(ontology: Graph) -> None:
         ("cp7", "SPARQLConstraintComponent"),
     }
     assert elapsed < 15, elapsed
+
+
+def test_background_ontology_is_not_revalidated(ontology: Graph) -> None:
+    """Domain checks apply to what ``data`` describes; the ontology is background knowledge."""
+    broken_domain = Graph()
+    broken_domain += ontology
+    broken_domain += parse("ex:c a owl:Class ; rdfs:subClassOf re:StatusCondition .")
+    # validated as data, the broken condition is reported ...
+    as_data = validate(broken_domain)
+    assert [v.focus for v in as_data.violations] == ["http://example.org/test#c"]
+    # ... as background of a profile it is not, while the profile itself still is checked
+    profile = parse(profile_with(grade("ex:g1", value="9")))
+    report = validate(profile, ontology=broken_domain)
+    assert [v.focus for v in report.violations] == ["http://example.org/test#cp"]
+    # a term the data describes is checked even when the ontology also describes it
+    touched = validate(parse('ex:c rdfs:label "c" .'), ontology=broken_domain)
+    assert [v.focus for v in touched.violations] == ["http://example.org/test#c"]
+    fixed = validate(parse("ex:c re:activates paper:d1 ."), ontology=broken_domain)
+    assert fixed.conforms, fixed.text()
+
+
+def test_bundled_shapes_work_with_plain_pyshacl() -> None:
+    """Outside robethichor (no foreground marks) the shapes check every node."""
+    import pyshacl
+
+    data = Graph().parse(data_dir("ontologies") / "core.ttl", format="turtle")
+    data += parse("ex:c a owl:Class ; rdfs:subClassOf re:StatusCondition .")
+    conforms, results, _ = pyshacl.validate(
+        data, shacl_graph=load_shapes(), inference="none", advanced=True
+    )
+    assert not conforms
+    focus = set(results.objects(None, URIRef("http://www.w3.org/ns/shacl#focusNode")))
+    assert focus == {URIRef("http://example.org/test#c")}

@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from robethichor.experiments import MemoryRunner, runner_for_transport, scalability
+
 SCALABILITY = Path(__file__).parent / "data" / "replication" / "scalability"
 
 
@@ -42,9 +44,29 @@ def test_replicate_over_zenoh_equals_the_in_memory_run():
     assert all(r["seconds"] > 0 for r in zenoh["runs"])
 
 
+class _Both:
+    """Runs every experiment run in memory and over Zenoh, on the very same parties."""
+
+    def __init__(self, zenoh_runner) -> None:
+        self.memory = MemoryRunner()
+        self.zenoh = zenoh_runner
+        self.pairs: list[tuple] = []
+
+    def __call__(self, party_x, party_y, starter):
+        memory = self.memory(party_x, party_y, starter)
+        zenoh = self.zenoh(party_x, party_y, starter)
+        self.pairs.append((memory, zenoh))
+        return zenoh
+
+
 def test_scalability_configuration_over_zenoh_equals_the_in_memory_run():
-    args = ("scalability", str(SCALABILITY), "--dispositions", "25", "--percent", "50")
-    memory = _experiment(*args)
-    zenoh = _experiment(*args, "--transport", "zenoh")
-    assert len(memory["runs"]) == len(zenoh["runs"]) == 100  # 10 x 10 ordered pairs
-    assert [_key(r) for r in zenoh["runs"]] == [_key(r) for r in memory["runs"]]
+    # The same runner ``experiment scalability --transport zenoh`` uses, driven through
+    # the experiment itself, so the grid's files are loaded once for both transports.
+    with runner_for_transport("zenoh") as zenoh_runner:
+        both = _Both(zenoh_runner)
+        result = scalability(SCALABILITY, dispositions=[25], percents=[50], runner=both)
+    assert len(both.pairs) == len(result.runs) == 100  # 10 x 10 ordered pairs
+    for memory, zenoh in both.pairs:
+        assert (zenoh.winner, zenoh.rounds) == (memory.winner, memory.rounds)
+    assert {run.rounds for run in result.runs} != {0}
+    assert all(run.seconds > 0 for run in result.runs)

@@ -303,3 +303,24 @@ def test_crossed_negotiations_end_in_one_session(
     assert a.session_id == b.session_id
     assert {a.outcome, b.outcome} in ({Outcome.WINNER, Outcome.LOSER}, {Outcome.NO_AGREEMENT})
     assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
+
+
+def test_back_to_back_negotiations_need_no_retransmission(
+    alice: ZenohTransport, bob: ZenohTransport
+) -> None:
+    """A new HELLO can overtake the previous session's last message; it must wait, not be lost."""
+    mine, theirs = _persona("A", "airport"), _persona("B", "airport")
+    bob.serve(lambda peer: (theirs, None, 2.0))
+    times = []
+    ids = set()
+    for _ in range(200):
+        began = time.monotonic()
+        result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
+        times.append(time.monotonic() - began)
+        assert result.reason is EndReason.NO_AGREEMENT  # A vs B at the airport: 10 rounds
+        assert result.rounds == 10
+        ids.add(result.session_id)
+    assert len(ids) == 200
+    # Without the wait, bob drops such a HELLO as busy and alice re-sends it 0.2 s later.
+    assert bob.dropped["busy"] == 0
+    assert sorted(times)[len(times) // 2] < 0.1

@@ -132,9 +132,17 @@ class EthicalContextManager:
     def attach(self, source: SensorSource) -> None:
         """Start monitoring ``source`` on a daemon thread until ``stop()``."""
 
+        def publish(observations: object) -> ContextChange | None:
+            try:
+                return self.observe(observations)
+            except Exception as error:  # a rejected observation must not stop monitoring
+                _log.warning("sensor source %s: observations rejected (%s)", source.name,
+                             type(error).__name__)
+                return None
+
         def loop() -> None:
             try:
-                source.run(self.observe, self._stop)
+                source.run(publish, self._stop)
             except Exception:  # a broken sensor must not take the robot down
                 _log.exception("sensor source %s failed", source.name)
 

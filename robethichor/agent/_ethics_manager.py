@@ -19,7 +19,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from robethichor._errors import InvalidInputError
@@ -114,16 +114,27 @@ class ActiveState:
     graded: GradedSet
     party: Any  # robethichor.negotiation.Party
     version: int
+    prepared: dict[frozenset[str], Any] = field(default_factory=dict)
 
     def party_for(self, name: str, tasks: Iterable[str] | None) -> Any:
-        """The party for ``tasks`` (None or empty: the default contended tasks)."""
-        from robethichor.negotiation import Party
+        """The party for ``tasks`` (None or empty: the default contended tasks).
 
+        Parties for the mission's task sets were derived at the change
+        (``prepare``); another set is derived here, before its negotiation
+        starts, and kept.
+        """
         wanted = frozenset(tasks or ())
         if not wanted or wanted == self.graded.tasks:
             return self.party
-        graded = self.situation.graded_set(tasks=wanted)
-        return Party(name=name, graded=graded, conditions=self.situation.conditions)
+        found = self.prepared.get(wanted)
+        if found is None:
+            found = self.prepared[wanted] = _party(name, self.situation, wanted)
+        return found
+
+    def prepare(self, name: str, task_sets: Iterable[Iterable[str]]) -> None:
+        """Derive the parties for ``task_sets`` now (the execute step, not a negotiation)."""
+        for tasks in task_sets:
+            self.party_for(name, tasks)
 
     def to_json(self) -> dict[str, Any]:
         active = self.active
@@ -138,6 +149,13 @@ class ActiveState:
         }
 
 
+def _party(name: str, situation: Any, tasks: frozenset[str] | None) -> Any:
+    from robethichor.negotiation import Party
+
+    graded = situation.graded_set(tasks=tasks)
+    return Party(name=name, graded=graded, conditions=situation.conditions)
+
+
 def _text(value: object) -> str | None:
     return None if value is None else str(value)
 
@@ -146,12 +164,24 @@ Executor = Callable[[ActiveState | None], None]
 
 
 class EthicsManager:
-    """Holds the user's ethical profile; plans and executes on every change."""
+    """Holds the user's ethical profile; plans and executes on every change.
 
-    def __init__(self, domain: Any, *, name: str, execute: Executor) -> None:
+    ``task_sets`` names the contended task sets the mission may negotiate
+    about, so their parties are derived at the change too.
+    """
+
+    def __init__(
+        self,
+        domain: Any,
+        *,
+        name: str,
+        execute: Executor,
+        task_sets: Callable[[], Iterable[Iterable[str]]] = lambda: (),
+    ) -> None:
         self._domain = domain
         self._name = name
         self._execute = execute
+        self._task_sets = task_sets
         self._lock = threading.RLock()
         self._profile: Any = None
         self._change: ContextChange | None = None
@@ -199,11 +229,16 @@ class EthicsManager:
                 f"no active profile for the current context (classes: {classes}): "
                 f"{situation.active_profile_reason}"
             )
-        graded = situation.graded_set()
-        from robethichor.negotiation import Party
+        party = _party(self._name, situation, None)
+        state = ActiveState(situation, active, party.graded, party, self._version + 1)
+        state.prepare(self._name, self._task_sets())
+        return state
 
-        party = Party(name=self._name, graded=graded, conditions=situation.conditions)
-        return ActiveState(situation, active, graded, party, self._version + 1)
+    def prepare(self) -> None:
+        """The mission changed: derive the parties for its task sets now."""
+        with self._lock:
+            if self._active is not None:
+                self._active.prepare(self._name, self._task_sets())
 
     def _commit(
         self, profile: Any, change: ContextChange | None, active: ActiveState | None

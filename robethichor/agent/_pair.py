@@ -261,8 +261,10 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
 class PairRunner:
     """The ``Runner`` for ``--transport zenoh``: two agent processes negotiate each run.
 
-    A context manager; the agents start on the first run and stop on exit (or
-    at interpreter exit if the runner was never entered).
+    A context manager: entering starts the two agent processes (so they boot
+    while the experiment loads its files) and the first run waits for them;
+    leaving stops them. Not entered, the agents start on the first run and stop
+    at ``close()`` or at interpreter exit.
     """
 
     names = ("party-x", "party-y")
@@ -273,17 +275,30 @@ class PairRunner:
         self.seed = seed  # the handshake draws the starter; see the module docstring
         self.timeout = timeout
         self._pair: tuple[AgentProcess, AgentProcess] | None = None
+        self._booting: threading.Thread | None = None
+        self._boot_error: BaseException | None = None
         self._installed: list[Any] = [None, None]
         self.redraws = 0
         atexit.register(self.close)
 
     def __enter__(self) -> PairRunner:
+        def boot() -> None:
+            try:
+                self._agents()
+            except BaseException as error:  # re-raised by the first run
+                self._boot_error = error
+
+        self._booting = threading.Thread(target=boot, name="pair-runner-boot", daemon=True)
+        self._booting.start()
         return self
 
     def __exit__(self, *_: object) -> None:
         self.close()
 
     def close(self) -> None:
+        if self._booting is not None:
+            self._booting.join(60)
+            self._booting = None
         pair, self._pair = self._pair, None
         if pair is not None:
             for agent in pair:
@@ -313,6 +328,11 @@ class PairRunner:
 
         if starter not in (1, 2):
             raise ValueError(f"starter must be 1 or 2, got {starter!r}")
+        if self._booting is not None:
+            self._booting.join(60)
+            self._booting = None
+            if self._boot_error is not None:
+                raise self._boot_error
         x, y = self._agents()
         self._install(0, x, party_x)
         self._install(1, y, party_y)

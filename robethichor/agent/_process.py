@@ -21,6 +21,7 @@ the paper's JSON stable from one upload to the next.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
@@ -32,7 +33,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -140,7 +141,8 @@ class Agent:
             turn_delay=turn_delay,
         )
         self.ethics_manager = EthicsManager(
-            domain, name=name, execute=self.negotiation_manager.update
+            domain, name=name, execute=self.negotiation_manager.update,
+            task_sets=self._mission_task_sets,
         )
         self.context_manager = EthicalContextManager(
             infer=infer_context(domain, name=name, profile=lambda: self.ethics_manager.profile)
@@ -151,6 +153,10 @@ class Agent:
         self._scratch = Path(tempfile.mkdtemp(prefix="robethichor-agent-"))
         self._upload_lock = threading.Lock()
         self.started_at = time.time()
+
+    def _mission_task_sets(self) -> list[tuple[str, ...]]:
+        tasks = getattr(self.mission, "tasks", ())
+        return [t.ethical_tasks for t in tasks if getattr(t, "ethical_tasks", ())]
 
     def close(self) -> None:
         self.context_manager.stop()
@@ -252,6 +258,7 @@ class Agent:
 
     def set_goal(self, goal: str, parameters: dict[str, str]) -> dict[str, Any]:
         tasks = self.mission.plan(Goal(goal, dict(parameters)))
+        self.ethics_manager.prepare()
         return {
             "goal": goal,
             "tasks": [
@@ -398,6 +405,32 @@ def _open_transport(config: AgentConfig) -> Any:
     )
 
 
+def _server_class() -> type:
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        """uvicorn's server, except that a SIGINT/SIGTERM is a clean stop (exit 0).
+
+        uvicorn re-raises the signal once it has shut down, which would kill the
+        process before the transport is closed and the scratch folder removed.
+        """
+
+        @contextlib.contextmanager
+        def capture_signals(self) -> Iterator[None]:
+            if threading.current_thread() is not threading.main_thread():
+                yield
+                return
+            handled = (signal.SIGINT, signal.SIGTERM)
+            original = {sig: signal.signal(sig, self.handle_exit) for sig in handled}
+            try:
+                yield
+            finally:
+                for sig, handler in original.items():
+                    signal.signal(sig, handler)
+
+    return Server
+
+
 def run_agent(
     config: AgentConfig,
     *,
@@ -412,29 +445,38 @@ def run_agent(
 
     from robethichor.ontology import load_domain
 
+    _Server = _server_class()
+
     logging.basicConfig(
         level=getattr(logging, config.log_level.upper(), logging.INFO),
         stream=sys.stderr,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
     emit = out or (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
+    from robethichor.negotiation import strategy_from_name
+
+    strategy_from_name(config.strategy)  # a bad name fails before anything opens
     token, token_file = read_token(config.token_file, name=config.name)
     domain = load_domain(list(config.domain) or None)
     transport = _open_transport(config)
-    agent = Agent(
-        name=config.name,
-        domain=domain,
-        transport=transport,
-        strategy=config.strategy,
-        timeout=config.timeout,
-        experiments=config.experiments,
-        turn_delay=config.turn_delay,
-    )
+    try:
+        agent = Agent(
+            name=config.name,
+            domain=domain,
+            transport=transport,
+            strategy=config.strategy,
+            timeout=config.timeout,
+            experiments=config.experiments,
+            turn_delay=config.turn_delay,
+        )
+    except BaseException:
+        transport.close()
+        raise
     try:
         manager = agent.negotiation_manager
         transport.serve(manager.provide, on_result=manager.answered)
         app = create_app(agent, token=token, max_body=config.max_body)
-        server = uvicorn.Server(
+        server = _Server(
             uvicorn.Config(
                 app,
                 host=config.http_host,
@@ -464,7 +506,10 @@ def run_agent(
             }))
 
         threading.Thread(target=announce, name="announce", daemon=True).start()
-        server.run()
+        try:
+            server.run()
+        except SystemExit:  # uvicorn exits when it cannot bind the HTTP port
+            return 3
         return 0 if server.started else 3
     except RobEthiChorError:
         raise

@@ -1,4 +1,4 @@
-"""``validate``, ``explain``, ``import`` and ``export legacy``: the ontology layer on the command line.
+"""``validate``, ``explain``, ``import``, ``export legacy``: the ontology layer on the command line.
 
 The heavy modules (rdflib, pyshacl, owlready2) are imported inside the
 commands, so ``robethichor --help`` stays quick. Every user mistake is a
@@ -130,21 +130,19 @@ def _violation(v: Any) -> dict[str, Any]:
 def _print_validation(
     files: list[str], violations: list[dict[str, Any]], authoring: dict | None, conforms: bool
 ) -> None:
-    from rich.table import Table
-
+    # One line per violation (file: term - constraint - message), not a table:
+    # long file names and IRIs stay whole, so they can be copied and grepped.
     console = _console()
-    if violations:
-        table = Table(title="SHACL violations", show_lines=False)
-        for column in ("file", "term", "constraint", "message"):
-            table.add_column(column, overflow="fold")
-        for v in violations:
-            marker = "" if v["severity"] == "Violation" else f"[{v['severity'].lower()}] "
-            table.add_row(v["file"], _short(v["focus"]), v["constraint"], marker + v["message"])
-        console.print(table)
+    for v in violations:
+        marker = "" if v["severity"] == "Violation" else f"[{v['severity'].lower()}] "
+        console.print(
+            f"{v['file']}: {marker}{_short(v['focus'])} — {v['constraint']} — {v['message']}",
+            markup=False, highlight=False,
+        )
     if authoring is not None:
         console.print(f"OWL authoring check: {authoring['message']}", markup=False)
     verdict = "conforms" if conforms else "does not conform"
-    console.print(f"{verdict}: {', '.join(files)}", markup=False)
+    console.print(f"{verdict}: {', '.join(files)}", markup=False, highlight=False)
 
 
 # -- explain --------------------------------------------------------------------
@@ -324,8 +322,8 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
             domain_to_rdf(graph)
             report = validate(graph) if kind == "activations" else None
             if report is not None and not report.conforms:
-                raise InvalidInputError(f"{path}: does not conform:\n{report.text(source=str(path))}",
-                                        report=report)
+                text = report.text(source=str(path))
+                raise InvalidInputError(f"{path}: does not conform:\n{text}", report=report)
             outputs.append((path, graph))
             continue
         validate_graphs([(graph, str(path))], domain=domain)
@@ -378,8 +376,9 @@ def _export_legacy(domain_files: list[Path] | None, profile: Path | None, status
         resolved = None if not tasks else [domain.resolve_task(t) for t in tasks]
         activations, implications = legacy_domain_files(domain, tasks=resolved)
         out_dir.mkdir(parents=True, exist_ok=True)
-        _write_text(out_dir / "disposition_activation.json", json.dumps(activations, indent=4) + "\n")
-        _write_text(out_dir / "ethical_implications.json", json.dumps(implications, indent=4) + "\n")
+        for name, payload in (("disposition_activation.json", activations),
+                              ("ethical_implications.json", implications)):
+            _write_text(out_dir / name, json.dumps(payload, indent=4) + "\n")
 
 
 def _write_text(target: Path, text: str) -> None:
@@ -407,7 +406,7 @@ def register(app: typer.Typer) -> None:
             bool, typer.Option(help="With --domain, also run the OWL reasoner (HermiT, Java).")
         ] = True,
     ) -> None:
-        """Check ontologies, profiles, statuses, contexts and observations (SHACL; OWL for --domain).
+        """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
 
         Exit 0 when everything conforms, 1 with a report (file, term,
         constraint, message) when not, 2 when a file cannot be read.
@@ -439,7 +438,9 @@ def register(app: typer.Typer) -> None:
     def import_cmd(
         files: Annotated[list[Path], typer.Argument(help="RobEthiChor-ROS JSON files.")],
         out: Annotated[Path | None, typer.Option("--out", help="Write <stem>.ttl here.")] = None,
-        output: Annotated[Path | None, typer.Option("-o", "--output", help="One Turtle file.")] = None,
+        output: Annotated[
+            Path | None, typer.Option("-o", "--output", help="One Turtle file.")
+        ] = None,
         domain: _Files = None,
         base: Annotated[str | None, typer.Option(help="Base IRI for minted nodes.")] = None,
     ) -> None:
@@ -452,7 +453,7 @@ def register(app: typer.Typer) -> None:
     @export.command("legacy")
     def export_legacy_cmd(
         domain: _Files = None,
-        profile: Annotated[Path | None, typer.Option(help="Profile for the active profile.")] = None,
+        profile: Annotated[Path | None, typer.Option(help="Profile to export.")] = None,
         status: Annotated[Path | None, typer.Option(help="User status.")] = None,
         context: Annotated[Path | None, typer.Option(help="Context.")] = None,
         observations: Annotated[Path | None, typer.Option(help="Observations.")] = None,

@@ -29,7 +29,7 @@ from ._legacy import (
 )
 from ._namespaces import RE, bind_all
 from ._parse import file_format, parse_rdf
-from ._sparql import prepared
+from ._sparql import prepared, scratch
 
 __all__ = ["Domain", "load_domain", "sign_of"]
 
@@ -98,7 +98,9 @@ class Domain:
         return out
 
     def legacy_term(self, kind: str, name: str) -> URIRef | None:
-        """The term of ``kind`` (disposition, condition, context, attribute, task) named ``name``."""
+        """The term of ``kind`` (disposition, condition, context, attribute, task) called ``name``.
+
+        ``name`` is the term's ``re:legacyName``."""
         return self._legacy.get((kind, name))
 
     def legacy_name(self, term: str) -> str | None:
@@ -122,7 +124,7 @@ class Domain:
     @cached_property
     def context_hierarchy(self) -> Graph:
         """The ``rdfs:subClassOf`` edges among context classes, as a small graph."""
-        graph = Graph()
+        graph = scratch()
         for triple in self.graph.query(prepared("context_class_hierarchy")):
             graph.add(triple)  # type: ignore[arg-type]
         return graph
@@ -267,7 +269,7 @@ def bundled_ontology_paths() -> list[Path]:
 @lru_cache(maxsize=1)
 def _bundled_domain() -> Domain:
     paths = bundled_ontology_paths()
-    graph = bind_all(Graph())
+    graph = bind_all(scratch())
     for path in paths:
         graph += _ontology_graph(path)
     return Domain(graph, sources=[str(p) for p in paths])
@@ -288,7 +290,7 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
     if not paths:
         return _bundled_domain()
     core = bundled_ontology_paths()[0]
-    graph = bind_all(Graph())
+    graph = bind_all(scratch())
     graph += _ontology_graph(core)
     json_paths: list[Path] = []
     for path in paths:

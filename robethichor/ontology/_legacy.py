@@ -14,14 +14,14 @@ from __future__ import annotations
 
 import json
 import re as _re
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Protocol
 from urllib.parse import quote
 
-from rdflib import BNode, Graph, Literal, URIRef
+from rdflib import Graph, Literal, URIRef
 
-from robethichor._errors import InputError, InvalidInputError
+from robethichor._errors import InputError
 
 from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 
@@ -371,13 +371,3 @@ def legacy_sort_key(name: str) -> tuple[str, int, str]:
         return (match.group(1), int(match.group(2)), match.group(3))
     return (name, -1, "")
 
-
-def ensure_iri(node: object, what: str, source: str) -> URIRef:
-    """Reject blank nodes where the legacy format needs a name."""
-    if isinstance(node, BNode) or not isinstance(node, URIRef):
-        raise InvalidInputError(f"{source}: {what} must be named by an IRI, not a blank node")
-    return node
-
-
-def unique(items: Iterable[str]) -> list[str]:
-    return list(dict.fromkeys(items))

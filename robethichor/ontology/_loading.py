@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rdflib import Graph, URIRef
-from rdflib.graph import ReadOnlyGraphAggregate
 
 from robethichor._errors import InputError, InvalidInputError
 
@@ -24,7 +23,7 @@ from ._domain import Domain
 from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
 from ._namespaces import RE, bind_all
 from ._parse import file_format, parse_rdf
-from ._sparql import prepared
+from ._sparql import prepared, scratch, union
 
 __all__ = [
     "Assertion",
@@ -153,14 +152,22 @@ def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> tuple[G
     if kind == "observations":
         raise InputError("observations must be Turtle or JSON-LD", source=path)
     data = read_json(path)
-    found = json_kind(data, path)
+    try:
+        found = json_kind(data, path)
+    except InputError:
+        if not isinstance(data, dict) or not data:
+            raise
+        # The shape fits no kind well (e.g. a status whose only value is
+        # "yes"): convert it as what the caller expects, so the error names
+        # the key at fault rather than the file as a whole.
+        found = kind
     if found != kind:
         raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
     if kind == "profile":
         return profile_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
     if kind == "status":
         graph, _, _, rows = status_to_rdf(data, path, domain=domain, base=base)  # type: ignore[arg-type]
-        known = tuple(Assertion(iri, cond, holds, order, True, None) for iri, cond, holds, order in rows)
+        known = tuple(Assertion(iri, c, holds, order, True, None) for iri, c, holds, order in rows)
         return graph, {"assertions": _sorted(known)}
     return context_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
 
@@ -192,9 +199,10 @@ def _build(kind: str, graph: Graph, path: Path, domain: Domain, known: dict):  #
         row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", path)
         return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source, _cache=known)
     if kind == "context":
-        view = ReadOnlyGraphAggregate([graph, domain.context_hierarchy])
+        view = union([graph, domain.context_hierarchy])
         rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
-        row = _single(rows, "context (a node typed with a context class or located somewhere)", path)
+        what = "context (a node typed with a context class or located somewhere)"
+        row = _single(rows, what, path)
         return Context(graph=graph, iri=str(row[0]), source=source)
     return Observations(graph=graph, source=source)
 
@@ -222,7 +230,7 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
     if len(documents) == 1:
         data = documents[0][0]
     else:
-        data = Graph()
+        data = scratch()
         for graph, _ in documents:
             data += graph
     report = shacl_validate(data, ontology=domain.graph)

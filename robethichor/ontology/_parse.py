@@ -54,7 +54,8 @@ def parse_rdf(path: Path, fmt: str, *, into: Graph | None = None) -> Graph:
             f"malformed {fmt}: {why}", source=path, line=None if line is None else line + 1
         ) from None
     except json.JSONDecodeError as error:
-        raise InputError(f"malformed JSON-LD: {error.msg}", source=path, line=error.lineno) from None
+        message = f"malformed JSON-LD: {error.msg}"
+        raise InputError(message, source=path, line=error.lineno) from None
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(f"cannot read file: {error}", source=path) from None
     except Exception as error:  # rdflib raises many types for bad documents

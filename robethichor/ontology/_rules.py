@@ -27,14 +27,13 @@ from functools import lru_cache
 from pathlib import Path
 
 from rdflib import Graph, Literal, URIRef
-from rdflib.graph import ReadOnlyGraphAggregate
 from rdflib.plugins.sparql.sparql import Query
 
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
 
 from ._namespaces import RDF, RE, XSD
-from ._sparql import prepared_file
+from ._sparql import prepared_file, scratch, union
 
 __all__ = ["RULES_NS", "Inference", "Rule", "RuleOptions", "RuleRun", "load_rules", "run_rules"]
 
@@ -166,8 +165,8 @@ def run_rules(
     """
     options = options or RuleOptions()
     rules = load_rules(options)
-    inferred = Graph()
-    view = ReadOnlyGraphAggregate([*data, inferred])
+    inferred = scratch()
+    view = union([*data, inferred])
     ctx_node, status_node = URIRef(ctx), URIRef(status)
     base: dict[str, object] = {"ctx": ctx_node, "status": status_node}
     # Without a known user, bind a node that matches nothing rather than

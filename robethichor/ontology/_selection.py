@@ -14,15 +14,14 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from rdflib import Graph, URIRef
-from rdflib.graph import ReadOnlyGraphAggregate
 
 from robethichor._errors import InvalidInputError
 from robethichor._model import Contribution, GradedSet, local_name
 
 from ._domain import Domain
 from ._loading import Profile
-from ._namespaces import AIR, HOS, PAPER, RDF, RE
-from ._sparql import prepared
+from ._namespaces import AIR, HOS, PAPER, RDF, RDFS, RE
+from ._sparql import prepared, scratch, union
 
 __all__ = [
     "ActiveProfile",
@@ -46,7 +45,7 @@ class ActiveProfile:
 def _selection_graph(profile: Profile) -> Graph:
     cached = profile._cache.get("selection")
     if cached is None:
-        cached = Graph()
+        cached = scratch()
         for triple in profile.graph.query(
             prepared("profile_selection"), initBindings={"profile": URIRef(profile.iri)}
         ):
@@ -84,14 +83,17 @@ def select_active_profile(
     ``InvalidInputError`` naming both when two equally specific ones do.
     """
     classes = tuple(classes)
-    types = Graph()
     ctx_node = URIRef(ctx)
+    # One small plain graph (a few dozen triples): a view over the domain and
+    # the profile would make every triple pattern ask four graphs.
+    view = scratch()
+    view += domain.context_hierarchy
+    view += _selection_graph(profile)
     for cls in classes:
-        types.add((ctx_node, RDF.type, URIRef(cls)))
-    graphs = [domain.context_hierarchy, _selection_graph(profile), types]
+        view.add((ctx_node, RDF.type, URIRef(cls)))
     if extra is not None:
-        graphs.append(extra)
-    view = ReadOnlyGraphAggregate(graphs)
+        for triple in extra.triples((None, RDFS.subClassOf, None)):
+            view.add(triple)
     rows = list(
         view.query(
             prepared("active_profile"),
@@ -182,7 +184,7 @@ def weights_by_single_query(
 ) -> dict[str, int]:
     """The same weights from one SPARQL query over domain and profile (for checking)."""
     weights = dict.fromkeys(domain.conditions, 0)
-    view = ReadOnlyGraphAggregate([domain.graph, profile.graph])
+    view = union([domain.graph, profile.graph])
     for row in view.query(
         prepared("condition_weights"), initBindings={"cp": URIRef(context_profile)}
     ):

@@ -15,17 +15,16 @@ from collections.abc import Iterable, Mapping
 from functools import cached_property
 
 from rdflib import Graph, URIRef
-from rdflib.graph import ReadOnlyGraphAggregate
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
 
 from ._domain import Domain
 from ._loading import Context, Observations, Profile, Status
-from ._namespaces import RE
+from ._namespaces import RDF, RDFS, RE
 from ._rules import Inference, RuleOptions, RuleRun, run_rules
 from ._selection import ActiveProfile, graded_set_for, select_active_profile, unweighted
-from ._sparql import prepared
+from ._sparql import prepared, scratch, union
 
 __all__ = ["Situation"]
 
@@ -33,7 +32,7 @@ _NO_STATUS = "urn:robethichor:no-status"
 
 
 def _empty_status() -> Status:
-    return Status(graph=Graph(), iri=_NO_STATUS, user=None, source="<no status>")
+    return Status(graph=scratch(), iri=_NO_STATUS, user=None, source="<no status>")
 
 
 class Situation:
@@ -111,14 +110,14 @@ class Situation:
         if key in cache:
             return cache[key]
         graph = self.observations.graph
-        view = ReadOnlyGraphAggregate([graph, self.domain.graph])
+        view = union([graph, self.domain.graph])
         rename: dict[URIRef, URIRef] = {}
         for row in view.query(prepared("observation_nodes")):
             if row.role.toPython() == "context":
                 rename[row.node] = URIRef(self.context.iri)
             elif self.user is not None:
                 rename.setdefault(row.node, URIRef(self.user))
-        aligned = Graph()
+        aligned = scratch()
         for s, p, o in graph:
             aligned.add((rename.get(s, s), p, rename.get(o, o)))  # type: ignore[arg-type]
         cache[key] = aligned
@@ -150,12 +149,14 @@ class Situation:
     @cached_property
     def asserted_context_classes(self) -> tuple[str, ...]:
         """The context classes the context (or the observations) state."""
-        graphs = [self.domain.context_hierarchy, self.context.graph]
-        if self._observed is not None:
-            graphs.append(self._observed)
-        rows = ReadOnlyGraphAggregate(graphs).query(
-            prepared("context_classes"), initBindings={"ctx": URIRef(self.context.iri)}
-        )
+        ctx = URIRef(self.context.iri)
+        view = scratch()  # a handful of triples: cheaper than a view over several graphs
+        view += self.domain.context_hierarchy
+        for source in (self.context.graph, self._observed):
+            if source is not None:
+                view += source.triples((ctx, RDF.type, None))
+                view += source.triples((None, RDFS.subClassOf, None))
+        rows = view.query(prepared("context_classes"), initBindings={"ctx": ctx})
         return tuple(sorted({str(r.cls) for r in rows}))
 
     @property
@@ -167,9 +168,10 @@ class Situation:
     @cached_property
     def context_attributes(self) -> Mapping[str, tuple[str, ...]]:
         """Context attribute IRI -> its values (lexical forms), from context and observations."""
-        view = ReadOnlyGraphAggregate([*self._data()])
+        view = union([*self._data()])
         out: dict[str, list[str]] = {}
-        for row in view.query(prepared("context_facts"), initBindings={"ctx": URIRef(self.context.iri)}):
+        ctx = URIRef(self.context.iri)
+        for row in view.query(prepared("context_facts"), initBindings={"ctx": ctx}):
             out.setdefault(str(row.p), []).append(str(row.o))
         return {p: tuple(sorted(v)) for p, v in sorted(out.items())}
 

@@ -45,6 +45,10 @@ _COMPACT = sorted(
     ),
     key=lambda pair: -len(pair[0]),
 )
+_COUNT_WORDS = {
+    "MaxCountConstraintComponent": "more than one value",
+    "MinCountConstraintComponent": "no value",
+}
 _PLACEHOLDER = re.compile(r"\{[?$](this|value|path)\}")
 
 
@@ -163,11 +167,9 @@ def validate(
     combined += data
     if ontology is not None:
         combined += ontology
-        described = set(data.subjects())
-        combined.addN(
-            (node, RSH.background, _TRUE, combined)
-            for node in set(ontology.subjects()) - described
-        )
+        # Mark what ``data`` describes: the domain shapes then check only
+        # those nodes (see shapes/domain.ttl), not the whole background domain.
+        combined.addN((node, RSH.foreground, _TRUE, combined) for node in set(data.subjects()))
     shapes_graph = load_shapes() if shapes is None else shapes
     _conforms, results, _text = pyshacl.validate(
         combined,
@@ -197,14 +199,17 @@ def _violations(results: Graph) -> list[Violation]:
         focus_text = _term(focus) or ""
         path_text = _term(path) if isinstance(path, URIRef) else None
         value_text = _term(value)
+        constraint = _local(component) if component is not None else ""
         message = "; ".join(messages) or f"{focus_text} does not conform to {_term(shape)}"
-        message = _fill(message, this=focus_text, value=value_text, path=path_text)
+        message = _fill(
+            message, this=focus_text, value=value, path=path_text, constraint=constraint
+        )
         found.add(
             Violation(
                 focus=focus_text,
                 path=path_text,
                 value=value_text,
-                constraint=_local(component) if component is not None else "",
+                constraint=constraint,
                 message=message,
                 shape=str(shape) if isinstance(shape, URIRef) else None,
                 severity=_local(severity) if severity is not None else "Violation",
@@ -213,9 +218,21 @@ def _violations(results: Graph) -> list[Violation]:
     return list(found)
 
 
-def _fill(message: str, *, this: str, value: str | None, path: str | None) -> str:
-    """Substitute ``{$this}``/``{$value}``/``{$path}`` (pyshacl does so only for SPARQL results)."""
-    values = {"this": this, "value": "none" if value is None else value, "path": path or ""}
+def _fill(
+    message: str, *, this: str, value: Node | None, path: str | None, constraint: str
+) -> str:
+    """Substitute ``{$this}``/``{$value}``/``{$path}`` (pyshacl does so only for SPARQL results).
+
+    A literal value is shown quoted, as the user wrote it; a count constraint
+    has no value node, so ``{$value}`` says what was counted instead.
+    """
+    if value is None:
+        shown = _COUNT_WORDS.get(constraint, "no value")
+    elif isinstance(value, Literal):
+        shown = f'"{value}"'
+    else:
+        shown = str(value)
+    values = {"this": this, "value": shown, "path": path or ""}
     filled = _PLACEHOLDER.sub(lambda m: values[m.group(1)], message)
     return _compact(filled)
 
@@ -227,11 +244,8 @@ def _compact(text: str) -> str:
 
 
 def _term(node: Node | None) -> str | None:
-    if node is None:
-        return None
-    if isinstance(node, Literal):
-        return str(node)
-    return str(node)
+    """An IRI as written, a literal by its lexical form (what a user typed)."""
+    return None if node is None else str(node)
 
 
 def _local(node: Node) -> str:

@@ -21,11 +21,11 @@ from __future__ import annotations
 import heapq
 import random
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
 from robethichor.transport._session import Session
-from robethichor.transport._wire import Envelope, WireKind, encode
+from robethichor.transport._wire import Envelope, WireKind, decode, encode
 
 __all__ = ["FaultInjectionTransport", "FaultPlan", "Side", "SimulationReport"]
 
@@ -130,7 +130,6 @@ class SimulationReport:
     crashed_at: float | None = None
     end_time: float = 0.0
     events: int = 0
-    log: list[str] = field(default_factory=list)
 
 
 _DELIVER, _TICK, _LOST = 0, 1, 2
@@ -284,8 +283,6 @@ class FaultInjectionTransport:
 
 def _looks_like_hello(data: bytes | None, initiator: Session) -> bool:
     """Whether ``data`` is the initiator's HELLO (what makes an adapter create a responder)."""
-    from robethichor.transport._wire import decode
-
     if data is None:
         return False
     env = decode(data)

@@ -30,10 +30,12 @@ else once ended.
 Dropped input
 -------------
 Undecodable bytes, oversized messages, unknown kinds, another session's
-messages, a third agent's messages, duplicates, out-of-turn messages, late
-messages after the end and handshake messages that contradict earlier ones are
-dropped and counted per :class:`~robethichor.transport._wire.DropReason`;
-nothing is raised and the negotiation state does not change.
+messages, a third agent's messages, duplicates, out-of-turn messages, offers
+the engine rejects (a condition disclosed twice), late messages after the end
+and handshake messages that contradict earlier ones are dropped and counted per
+:class:`~robethichor.transport._wire.DropReason`; nothing is raised, the
+negotiation state does not change, and none of them counts as progress (junk
+cannot keep a dead negotiation alive past its timeout).
 
 Safety: at most one party proceeds
 ----------------------------------

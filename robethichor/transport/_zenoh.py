@@ -71,6 +71,8 @@ _PREFIX = "robethichor"
 _CLOSED_MEMORY = 10_000
 #: How long an ended session keeps answering repeats (a few peer retransmissions).
 _LINGER = 2.0
+#: Largest message Zenoh reassembles for us (a memory bound against a hostile peer).
+_MAX_ZENOH_MESSAGE = 1 << 20
 #: HELLOs (distinct sessions) kept per peer while a session with it is still running.
 _MAX_DEFERRED = 4
 
@@ -102,8 +104,11 @@ def zenoh_config(
     the endpoints they are given, not by broadcasting on every network they
     join. ``lease_ms`` is the link lease (``transport/link/tx/lease``) and
     ``keep_alive`` the keep-alives per lease: a peer that stops answering is
-    declared gone after one lease. ``zenoh_options`` maps more configuration
-    paths (e.g. ``"transport/link/tls/root_ca_certificate"``) to JSON values.
+    declared gone after one lease. Zenoh's reassembly limit
+    (``transport/link/rx/max_message_size``) is lowered to 1 MiB.
+    ``zenoh_options`` maps more configuration paths (e.g.
+    ``"transport/link/tls/root_ca_certificate"``) to JSON values; they are
+    applied last, so they can override any of the above.
     """
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps("peer"))
@@ -112,6 +117,9 @@ def zenoh_config(
     config.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast_scouting)))
     config.insert_json5("transport/link/tx/lease", json.dumps(int(lease_ms)))
     config.insert_json5("transport/link/tx/keep_alive", json.dumps(int(keep_alive)))
+    # Zenoh would reassemble messages of up to 1 GiB before we see them; no
+    # session message comes near 1 MiB (the session layer caps them at 64 KiB).
+    config.insert_json5("transport/link/rx/max_message_size", json.dumps(_MAX_ZENOH_MESSAGE))
     for path, value in (zenoh_options or {}).items():
         config.insert_json5(path, json.dumps(value))
     return config
@@ -143,8 +151,10 @@ class ZenohTransport:
         self._config = config
         self._responder_config = config
         self._cond = threading.Condition(threading.RLock())
+        # Running sessions, and ended ones still answering repeats (in end order,
+        # so the first one is the next to forget).
         self._sessions: dict[str, Session] = {}
-        self._linger: dict[str, float] = {}
+        self._ended: OrderedDict[str, tuple[Session, float]] = OrderedDict()
         self._closed: OrderedDict[str, None] = OrderedDict()
         self._waiters: dict[str, list[_Waiter]] = {}
         self._deferred: dict[str, list[Envelope]] = {}
@@ -271,7 +281,8 @@ class ZenohTransport:
         self._event(("negotiate", waiter))
         if not waiter.done.wait(timeout + 5.0):
             raise RuntimeFailure(f"the negotiation with {peer!r} did not end in time")
-        assert waiter.result is not None
+        if waiter.result is None:
+            raise RuntimeFailure(f"the transport closed during the negotiation with {peer!r}")
         return waiter.result
 
     def serve(
@@ -300,6 +311,10 @@ class ZenohTransport:
         with self._cond:
             self._stopping = True
             self._cond.notify_all()
+            for waiters in self._waiters.values():
+                for waiter in waiters:
+                    waiter.done.set()  # no result: negotiate() raises RuntimeFailure
+            self._waiters.clear()
         self._driver.join(timeout=5.0)
         self._results.put(None)
         self._notifier.join(timeout=5.0)
@@ -342,6 +357,8 @@ class ZenohTransport:
         """Feed one event to the sessions now (on the caller's thread), then re-arm the timer."""
         with self._cond:
             if self._stopping:
+                if item[0] == "negotiate":
+                    item[1].done.set()  # no result: negotiate() raises RuntimeFailure
                 return
             try:
                 self._handle(item, time.monotonic())
@@ -372,7 +389,8 @@ class ZenohTransport:
     def _earliest(self) -> float | None:
         """The earliest moment a session (or a lingering one) needs a tick."""
         deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
-        deadlines.extend(self._linger.values())
+        if self._ended:
+            deadlines.append(next(iter(self._ended.values()))[1])
         return min(deadlines) if deadlines else None
 
     def _handle(self, item: tuple[Any, ...], now: float) -> None:
@@ -425,7 +443,7 @@ class ZenohTransport:
         self._on_hello_env(env, now)
 
     def _on_hello_env(self, env: Envelope, now: float) -> None:
-        session = self._sessions.get(env.session)
+        session = self._lookup(env.session)
         if session is not None:
             self._emit(session, session.receive(env, now), now)
             return
@@ -503,7 +521,7 @@ class ZenohTransport:
     def _on_data(self, key: str, data: bytes, now: float) -> None:
         parts = key.split("/")
         sid = parts[2] if len(parts) == 4 else ""
-        session = self._sessions.get(sid)
+        session = self._lookup(sid)
         if session is None:
             self._count(
                 DropReason.LATE.value if sid in self._closed else DropReason.WRONG_SESSION.value
@@ -517,15 +535,19 @@ class ZenohTransport:
         self._emit(session, session.receive_data(data, now), now)
 
     def _tick_all(self, now: float) -> None:
-        for sid, session in list(self._sessions.items()):
-            if not session.finished:
-                deadline = session.next_deadline()
-                if deadline is not None and deadline <= now:
-                    self._emit(session, session.tick(now), now)
-            elif self._linger.get(sid, now) <= now:
-                del self._sessions[sid]
-                self._linger.pop(sid, None)
-                self._remember_closed(sid)
+        for session in list(self._sessions.values()):
+            deadline = session.next_deadline()
+            if deadline is not None and deadline <= now:
+                self._emit(session, session.tick(now), now)
+        while self._ended and next(iter(self._ended.values()))[1] <= now:
+            sid, _ = self._ended.popitem(last=False)
+            self._remember_closed(sid)
+
+    def _lookup(self, sid: str) -> Session | None:
+        session = self._sessions.get(sid)
+        if session is None and sid in self._ended:
+            session = self._ended[sid][0]
+        return session
 
     def _remember_closed(self, sid: str) -> None:
         self._closed[sid] = None
@@ -540,18 +562,20 @@ class ZenohTransport:
                 else session_key(env.session, env.receiver)
             )
             try:
-                # BLOCK, not the default DROP: with DROP a put that finds the
-                # priority's one-batch queue still busy (the previous turn not yet
-                # flushed) is silently dropped, which costs a retransmission.
+                # BLOCK rather than the default DROP: a turn is worth a short wait
+                # for queue space rather than a silent drop and a re-send a
+                # retransmission period later. The queue only stays full on a dead
+                # link, which the lease closes within about a second.
                 self._z.put(key, encode(env), priority=zenoh.Priority.INTERACTIVE_HIGH,
                             congestion_control=zenoh.CongestionControl.BLOCK, express=True)
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
         result = session.result
         sid = session.session_id
-        if result is not None and sid not in self._linger:
+        if result is not None and self._sessions.get(sid) is session:
             # Stay reachable for a while to re-send our ACCEPT or QUIT if it was lost.
-            self._linger[sid] = now + _LINGER
+            del self._sessions[sid]
+            self._ended[sid] = (session, now + _LINGER)
             for waiter in self._waiters.pop(sid, []):
                 waiter.result = result
                 waiter.done.set()

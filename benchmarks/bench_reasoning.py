@@ -1,0 +1,129 @@
+"""Benchmark: loading + validating profiles, and re-deriving after a context change.
+
+For n = 25, 100 and 300 dispositions and conditions (the replication's
+scalability cases: a domain of n conditions each activating one of n
+dispositions, one task implicating all of them, profiles grading the n
+dispositions, statuses over the n conditions) this prints:
+
+* load+validate: reading one ``ethic_profiles.json`` or its Turtle form and
+  validating it with SHACL (median of 5 runs);
+* batch of 10: the ten profiles of that n validated in one SHACL run;
+* first graded set: active profile + weights for a new profile (cold cache);
+* re-derive: a new context (``Situation.with_context``), then the active
+  profile, the conditions and the graded set — the path a robot takes when
+  it moves (median and p95 of 200 runs; target < 10 ms at n = 300).
+
+Run: ``python benchmarks/bench_reasoning.py`` (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCALABILITY = ROOT / "tests" / "data" / "replication" / "scalability"
+
+
+def _timed(fn: Callable[[], object], runs: int) -> list[float]:
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1000)
+    return times
+
+
+def _p95(times: list[float]) -> float:
+    return sorted(times)[max(0, int(len(times) * 0.95) - 1)]
+
+
+def _domain_files(n: int, folder: Path) -> list[Path]:
+    """The scalability domain cut to n conditions and dispositions."""
+    activations = json.loads((SCALABILITY / "disposition_activation.json").read_text())
+    implications = json.loads((SCALABILITY / "ethical_implications.json").read_text())
+    keep = {f"d{i}" for i in range(1, n + 1)}
+    cut_a = {k: v for k, v in activations.items() if set(v) <= keep}
+    cut_i = {t: [d for d in ds if d in keep] for t, ds in implications.items()}
+    a, i = folder / "disposition_activation.json", folder / "ethical_implications.json"
+    a.write_text(json.dumps(cut_a))
+    i.write_text(json.dumps(cut_i))
+    return [a, i]
+
+
+def _bench(n: int) -> str | None:
+    """Measure one n; returns the table row (None when the import step fails)."""
+    from robethichor.cli import main as cli
+    from robethichor.ontology import (
+        Situation,
+        load_context,
+        load_domain,
+        load_profile,
+        load_profiles,
+        load_status,
+    )
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        files = _domain_files(n, folder)
+        domain = load_domain(files)
+        profiles = sorted((SCALABILITY / str(n) / "profiles").glob("*.json"))
+        statuses = sorted((SCALABILITY / str(n) / "statuses" / str(min(n, 100))).glob("*.json"))
+        turtle = folder / "profile.ttl"
+        if cli(["import", str(profiles[0]), "-o", str(turtle),
+                "--domain", str(files[0]), "--domain", str(files[1])]) != 0:
+            return None
+        load_profile(profiles[0], domain=domain)  # warm the query and shape caches
+        json_times = _timed(lambda: load_profile(profiles[0], domain=domain), 5)
+        ttl_times = _timed(lambda: load_profile(turtle, domain=domain), 5)
+        batch = _timed(lambda: load_profiles(profiles, domain=domain), 1)
+        loaded = load_profiles(profiles, domain=domain, validate=False)
+        status = load_status(statuses[0], domain=domain)
+        contexts = [
+            load_context(SCALABILITY / "context.json", domain=domain, base=f"urn:bench:c{k}#")
+            for k in range(2)
+        ]
+        situation = Situation(domain, profile=loaded[1], status=status, context=contexts[0])
+        situation.conditions  # noqa: B018 - rules and queries prepared
+        first = _timed(lambda: Situation(
+            domain, profile=loaded[2], status=status, context=contexts[0]).graded_set(), 1)
+        situation.graded_set()
+        state = {"s": situation, "k": 0}
+
+        def rederive() -> None:
+            state["k"] ^= 1
+            moved = state["s"].with_context(contexts[state["k"]])
+            moved.active_profile  # noqa: B018
+            moved.conditions  # noqa: B018
+            moved.graded_set()
+            state["s"] = moved
+
+        times = _timed(rederive, 200)
+        return (
+            f"{n:>4} {len(domain.graph) + len(loaded[0].graph):>8} "
+            f"{statistics.median(json_times):>16.0f} ms "
+            f"{statistics.median(ttl_times):>15.0f} ms "
+            f"{batch[0]:>9.0f} ms {first[0]:>10.0f} ms {statistics.median(times):>14.2f} ms "
+            f"{_p95(times):>5.2f} ms"
+        )
+
+
+def main() -> int:
+    print(f"{'n':>4} {'triples':>8} {'load+validate json':>19} {'load+validate ttl':>18} "
+          f"{'batch of 10':>12} {'first graded':>13} {'re-derive median':>17} {'p95':>8}")
+    for n in (25, 100, 300):
+        row = _bench(n)
+        if row is None:
+            print(f"n = {n}: importing a profile failed", file=sys.stderr)
+            return 1
+        print(row, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
