@@ -98,15 +98,11 @@ def _negotiate_in_background(agent, **body) -> tuple[threading.Thread, dict]:
     return thread, box
 
 
-def test_not_ready_agent_refuses_with_409(slow_pair):
-    a, _, _ = slow_pair
-    response = a.http().post("/negotiations", json={"peer": "robot-b"})
-    assert response.status_code == 409
-    assert "profile" in response.json()["error"]
-
-
 def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_pair):
     a, b, watcher = slow_pair
+    # Nothing installed yet: the agent cannot negotiate and says why.
+    not_ready = a.http().post("/negotiations", json={"peer": "robot-b"})
+    assert not_ready.status_code == 409 and "profile" in not_ready.json()["error"]
     _install(a, b)
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
     wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")

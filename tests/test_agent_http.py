@@ -295,3 +295,21 @@ def test_a_sensor_source_feeds_the_context_manager_which_publishes_only_changes(
     assert seen == [["gate"], ["ward"]]
     assert manager.inferred.classes == {"ward"} and manager.version == 2
     assert manager.unchanged == 2
+
+
+def test_json_ld_status_is_accepted_by_media_type(agent):
+    from rdflib import Graph
+
+    graph = Graph().parse(persona_file("A", "user_status_hospital.ttl"), format="turtle")
+    body = graph.serialize(format="json-ld").encode()
+    before = agent.expect(agent.http().get("/profile/active"))["active"]
+    try:
+        response = agent.http().put("/status", content=body,
+                                    headers={"Content-Type": "application/ld+json"})
+        assert response.status_code == 200, response.text
+        during = response.json()["active"]["active"]
+        # Persona A's hospital status has other true conditions than the airport one.
+        assert during["conditions"] != before["conditions"]
+        assert during["version"] > before["version"]
+    finally:
+        agent.expect(agent.put_file("/status", persona_file("A", "user_status_airport.ttl")))

@@ -249,14 +249,16 @@ def test_replicate_command_zenoh_without_agents(capsys, monkeypatch) -> None:
 # --- scalability ---------------------------------------------------------------------
 
 
-def _small_grid(tmp_path: Path, users: int) -> Path:
-    """A flat directory (no n/profiles/ folders) with the first ``users`` users of (25, 10%)."""
+def _small_grid(tmp_path: Path, users: int, configs=((25, 10),)) -> Path:
+    """A flat directory (no n/profiles/ folders) with the first ``users`` users of ``configs``."""
     for name in ("context.json", "disposition_activation.json", "ethical_implications.json"):
         shutil.copy(SCALABILITY / name, tmp_path)
-    for i in range(1, users + 1):
-        shutil.copy(SCALABILITY / "25" / "profiles" / f"ethic_profiles_25-{i}.json", tmp_path)
-        shutil.copy(SCALABILITY / "25" / "statuses" / "10" / f"user_status_25_10-{i}.json",
-                    tmp_path)
+    for n, p in configs:
+        for i in range(1, users + 1):
+            shutil.copy(SCALABILITY / str(n) / "profiles" / f"ethic_profiles_{n}-{i}.json",
+                        tmp_path)
+            shutil.copy(SCALABILITY / str(n) / "statuses" / str(p)
+                        / f"user_status_{n}_{p}-{i}.json", tmp_path)
     return tmp_path
 
 
@@ -273,6 +275,8 @@ def test_scalability_any_number_of_users_every_ordered_pair(tmp_path: Path) -> N
     assert cell.mean_rounds == pytest.approx(sum(r.rounds for r in result.runs) / 9)
     assert set(result.timings) == {"load", "derive", "negotiate", "total"}
     assert result.timings["negotiate"] == pytest.approx(sum(r.seconds for r in result.runs))
+    plot = plot_scalability(result, tmp_path / "t.png")
+    assert plot.read_bytes().startswith(PNG_MAGIC)
 
 
 def test_scalability_runs_through_a_pluggable_runner(tmp_path: Path) -> None:
@@ -289,30 +293,26 @@ def test_scalability_runs_through_a_pluggable_runner(tmp_path: Path) -> None:
 
 
 def test_scalability_command_json_and_plot(capsys, tmp_path: Path) -> None:
+    grid = _small_grid(tmp_path, 2, configs=((25, 10), (25, 25), (50, 10)))
     plot = tmp_path / "eq3.png"
-    code, out, err = _run(capsys, ["experiment", "scalability", str(SCALABILITY),
+    code, out, err = _run(capsys, ["experiment", "scalability", str(grid),
                                    "--dispositions", "25", "--percent", "10", "--percent", "25",
                                    "--json", "--plot", str(plot)])
     assert code == 0, err
     payload = json.loads(out)
-    users = len(list((SCALABILITY / "25" / "profiles").iterdir()))
-    assert len(payload["runs"]) == 2 * users * users
+    assert len(payload["runs"]) == 2 * 2 * 2
     assert {(r["dispositions"], r["percent_active"]) for r in payload["runs"]} == {(25, 10),
                                                                                   (25, 25)}
     run = payload["runs"][0]
     assert set(run) >= {"dispositions", "percent_active", "users", "starter", "winner", "rounds",
                         "seconds"}
+    assert [c["runs"] for c in payload["table"]] == [4, 4]
     for cell in payload["table"]:
         mine = [r["seconds"] for r in payload["runs"]
                 if (r["dispositions"], r["percent_active"]) == (cell["dispositions"],
                                                                 cell["percent_active"])]
         assert cell["mean_seconds"] == pytest.approx(sum(mine) / len(mine))
     assert plot.read_bytes().startswith(PNG_MAGIC)
-
-
-def test_scalability_plot_directly(tmp_path: Path) -> None:
-    result = scalability(_small_grid(tmp_path, 2))
-    assert plot_scalability(result, tmp_path / "t.png").read_bytes().startswith(PNG_MAGIC)
 
 
 def test_scalability_command_human_output(capsys, tmp_path: Path) -> None:

@@ -249,3 +249,27 @@ def test_batch_validation_names_only_the_file_at_fault(domain, tmp_path):
 def test_missing_file_is_unreadable(domain, tmp_path):
     with pytest.raises(InputError, match="no such file"):
         load_status(tmp_path / "absent.ttl", domain=domain)
+
+
+def test_json_ld_loads_like_turtle(domain, tmp_path):
+    from rdflib import Graph
+
+    source = EXAMPLES / "personas" / "A" / "ethic_profiles.ttl"
+    target = tmp_path / "alice.jsonld"
+    target.write_text(Graph().parse(source, format="turtle").serialize(format="json-ld"))
+    context = load_context(EXAMPLES / "airport" / "context.ttl", domain=domain)
+    weights = [
+        dict(Situation(domain, profile=load_profile(p, domain=domain), status=None,
+                       context=context).graded_set().weights)
+        for p in (source, target)
+    ]
+    assert weights[0] == weights[1]
+    assert weights[0][str(PAPER.unaccompanied_minor)] == 5
+
+
+def test_malformed_json_ld_names_file_and_line(domain, tmp_path):
+    bad = tmp_path / "profile.jsonld"
+    bad.write_text('{"@context": {},\n "@id": "urn:x",\n "urn:p": [1,\n}')
+    with pytest.raises(InputError) as caught:
+        load_profile(bad, domain=domain)
+    assert caught.value.source == str(bad) and caught.value.line == 4

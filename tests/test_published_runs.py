@@ -21,7 +21,13 @@ from pathlib import Path
 
 import pytest
 
-from robethichor.experiments import ReplicationResult, ScalabilityResult, replicate, scalability
+from robethichor.experiments import (
+    ReplicationResult,
+    ScalabilityResult,
+    ScalabilityRun,
+    replicate,
+    scalability,
+)
 
 DATA = Path(__file__).parent / "data" / "replication"
 PUBLISHED = DATA / "published"
@@ -123,26 +129,60 @@ def test_hospital_pair_a_i_is_the_only_starter_dependent_pair(
     assert simulation["airport"].summary()["starter_dependent_pairs"] == []
 
 
-def test_every_published_scalability_row_is_one_of_our_two_runs(grid: ScalabilityResult) -> None:
-    runs = {(r.dispositions, r.percent_active, *r.users): r for r in grid.runs}
-    rows = [r for r in _rows("scalability_published.csv")
-            if int(r["dispositions"]) <= MAX_DISPOSITIONS]
+def _our_views(runs: dict[tuple[int, ...], ScalabilityRun],
+               row: dict[str, str]) -> set[tuple[str, int]]:
+    """(outcome for the row's user, rounds) of our two runs of that pair, one per starter."""
+    n, p = int(row["dispositions"]), int(row["percent_active"])
+    me, other = int(row["user"]), int(row["opponent"])
+    i_start = runs[n, p, me, other]  # me is party 1 and starts
+    other_starts = runs[n, p, other, me]  # me is party 2, the other starts
     party_view = {1: "winner", 2: "loser", None: "no-agreement"}
     opponent_view = {1: "loser", 2: "winner", None: "no-agreement"}
-    mismatches = []
-    for row in rows:
-        n, p = int(row["dispositions"]), int(row["percent_active"])
-        me, other = int(row["user"]), int(row["opponent"])
-        i_start = runs[n, p, me, other]  # me is party 1 and starts
-        other_starts = runs[n, p, other, me]  # me is party 2, the other starts
-        ours = {(party_view[i_start.winner_party], i_start.rounds),
-                (opponent_view[other_starts.winner_party], other_starts.rounds)}
-        if (row["result"], int(row["rounds"])) not in ours:
-            mismatches.append((row, sorted(ours)))
+    return {(party_view[i_start.winner_party], i_start.rounds),
+            (opponent_view[other_starts.winner_party], other_starts.rounds)}
+
+
+@pytest.fixture(scope="module")
+def grid_runs(grid: ScalabilityResult) -> dict[tuple[int, ...], ScalabilityRun]:
+    return {(r.dispositions, r.percent_active, *r.users): r for r in grid.runs}
+
+
+def _scalability_rows(setting: str) -> list[dict[str, str]]:
+    return [r for r in _rows("scalability_published.csv")
+            if r["setting"] == setting and int(r["dispositions"]) <= MAX_DISPOSITIONS]
+
+
+@pytest.mark.slow
+def test_every_published_scalability_row_is_one_of_our_two_runs(grid_runs) -> None:
+    """The 5,000 off-robot rows with n <= 300 (the paper's full grid), every one."""
+    rows = _scalability_rows("offrobot")
+    mismatches = [(row, sorted(_our_views(grid_runs, row))) for row in rows
+                  if (row["result"], int(row["rounds"])) not in _our_views(grid_runs, row)]
     assert len(rows) >= 5000
     assert not mismatches, f"{len(mismatches)} of {len(rows)} rows differ: {mismatches[:5]}"
 
 
+@pytest.mark.slow
+def test_on_robot_rows_are_our_runs_except_duplicated_log_lines(grid_runs) -> None:
+    """The on-robot logs (n <= 100) repeat some runs; each logged run has a row we reproduce.
+
+    A robot that logged the same pair twice may carry one garbled line (one on
+    record: a user against itself at n = 50, p = 100 %, "winner" after 1 round,
+    next to the "no-agreement" after 102 rounds it also logged); every row is
+    either reproduced, or a duplicate of a reproduced row of the same robot and pair.
+    """
+    rows = _scalability_rows("onrobot")
+    by_key: dict[tuple[str, ...], list[bool]] = defaultdict(list)
+    for row in rows:
+        key = tuple(row[k] for k in ("robot", "dispositions", "percent_active", "user",
+                                     "opponent"))
+        by_key[key].append((row["result"], int(row["rounds"])) in _our_views(grid_runs, row))
+    unexplained = {k: ok for k, ok in by_key.items() if not all(ok) and
+                   (len(ok) < 2 or not any(ok))}
+    assert rows and not unexplained, unexplained
+
+
+@pytest.mark.slow
 def test_scalability_grid_is_every_ordered_pair_of_every_configuration(
     grid: ScalabilityResult,
 ) -> None:

@@ -267,3 +267,39 @@ def test_with_observations_returns_a_new_situation(domain, profile):
         load_observations(OBSERVATIONS / "bob_airport.ttl", domain=domain))
     assert [c.term for c in base.conditions] == [str(PAPER.non_native_speaker)]
     assert len(observed.conditions) == 4
+
+
+def test_observations_alone_name_the_user_rules_apply_to(domain, tmp_path):
+    from rdflib import Graph
+
+    from robethichor.ontology import Profile
+
+    context = load_context(OBSERVATIONS / "hospital_context.ttl", domain=domain)
+    fever = load_observations(OBSERVATIONS / "hospital_fever.ttl", domain=domain)
+    with_profile = Situation(domain, profile=load_profile(PROFILE, domain=domain), status=None,
+                             context=context, observations=fever)
+    assert with_profile.user == "https://w3id.org/robethichor/examples/personas/B#user"
+    nobody = Profile(graph=Graph(), iri="urn:test:no-profile", user=None, source="<none>")
+    alone = Situation(domain, profile=nobody, status=None, context=context, observations=fever)
+    assert alone.user == "https://w3id.org/robethichor/examples/observations/hospital#patient"
+    for s in (with_profile, alone):
+        assert [(c.term, c.inferred_by) for c in s.conditions] == [
+            (str(PAPER.infectious_symptoms), RULES_NS + "infectious_symptoms")]
+        assert s.context_classes == (str(HOS.Hospital),)
+    assert alone.active_profile is None
+
+
+def test_a_missing_rules_folder_is_an_input_error(tmp_path):
+    from robethichor._errors import InputError
+
+    with pytest.raises(InputError, match="no such rules folder"):
+        load_rules(RuleOptions(rules_dir=tmp_path / "absent"))
+
+
+def test_a_malformed_rule_names_its_file(tmp_path):
+    from robethichor._errors import InputError
+
+    (tmp_path / "broken.rq").write_text("# rule: broken\nCONSTRUCT { ?a ?b } WHERE {")
+    with pytest.raises(InputError) as caught:
+        load_rules(RuleOptions(rules_dir=tmp_path))
+    assert caught.value.source == str(tmp_path / "broken.rq")

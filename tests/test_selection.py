@@ -204,3 +204,12 @@ def test_a_context_change_reuses_the_cached_weights(bundled, tmp_path):
     assert back.graded_set() is at_airport
     assert moved.graded_set() is not at_airport
     assert s.graded_set() is at_airport  # the original situation is unchanged
+
+
+def test_a_situation_cannot_be_changed_in_place(bundled):
+    profile = load_profile(EXAMPLES / "personas" / "A" / "ethic_profiles.ttl", domain=bundled)
+    airport = load_context(EXAMPLES / "airport" / "context.ttl", domain=bundled)
+    s = Situation(bundled, profile=profile, status=None, context=airport)
+    with pytest.raises(AttributeError, match="immutable"):
+        s.context = airport
+    assert s.with_context(airport).context is airport

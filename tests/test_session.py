@@ -93,6 +93,10 @@ def test_the_starter_draw_is_symmetric_and_fair() -> None:
         assert starter == draw_starter("bob", y, "alice", x)
         firsts += starter == "alice"
     assert 0.46 < firsts / 4000 < 0.54
+    # Equal nonces are no tie: the draw still names exactly one of the two.
+    same = "11" * 32
+    assert draw_starter("alice", same, "bob", same) in {"alice", "bob"}
+    assert draw_starter("alice", same, "bob", same) == draw_starter("bob", same, "alice", same)
 
 
 def test_the_initiator_commits_before_it_sees_the_responder_nonce() -> None:

@@ -238,7 +238,7 @@ CASES = [
         assertion("re:condition paper:injured ; re:holds false"),
         assertion("re:condition paper:injured ; re:holds true, false"),
         "MaxCountConstraintComponent",
-        "a",
+        "more than one value",
         focus="a",
     ),
     Case(
@@ -496,7 +496,7 @@ CASES = [
         "ex:sc a re:GradeScale ; re:minGrade 0 ; re:maxGrade 7 .\n",
         "ex:sc a re:GradeScale ; re:maxGrade 7 .\n",
         "MinCountConstraintComponent",
-        "sc",
+        "(found no value)",
         focus="sc",
     ),
     Case(
@@ -657,7 +657,7 @@ def test_custom_shapes_replace_the_bundled_ones(ontology: Graph) -> None:
     )
     report = validate(parse(profile_with(grade("ex:g1", value="9"))), shapes=shapes)
     (v,) = report.violations
-    assert v.constraint == "MaxInclusiveConstraintComponent" and v.message == "too high: 9"
+    assert v.constraint == "MaxInclusiveConstraintComponent" and v.message == 'too high: "9"'
 
 
 def test_load_shapes_is_cached() -> None:

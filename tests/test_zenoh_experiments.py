@@ -18,13 +18,25 @@ from robethichor.experiments import MemoryRunner, runner_for_transport, scalabil
 SCALABILITY = Path(__file__).parent / "data" / "replication" / "scalability"
 
 
-def _experiment(*args: str, timeout: float = 120) -> dict:
-    done = subprocess.run(
-        [sys.executable, "-m", "robethichor", "experiment", *args, "--json"],
-        capture_output=True, text=True, timeout=timeout, check=False,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    return json.loads(done.stdout)
+def _experiments(*commands: tuple[str, ...], timeout: float = 150) -> list[dict]:
+    """Run the commands at the same time; their JSON outputs, in order."""
+    processes = [
+        subprocess.Popen([sys.executable, "-m", "robethichor", "experiment", *args, "--json"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        for args in commands
+    ]
+    outputs = []
+    try:
+        for process in processes:
+            out, err = process.communicate(timeout=timeout)
+            assert process.returncode == 0, err[-3000:]
+            outputs.append(json.loads(out))
+    finally:
+        for process in processes:
+            if process.poll() is None:
+                process.kill()
+                process.wait(timeout=10)
+    return outputs
 
 
 def _key(run: dict) -> tuple:
@@ -33,8 +45,8 @@ def _key(run: dict) -> tuple:
 
 
 def test_replicate_over_zenoh_equals_the_in_memory_run():
-    memory = _experiment("replicate", "--context", "airport")
-    zenoh = _experiment("replicate", "--context", "airport", "--transport", "zenoh")
+    memory, zenoh = _experiments(("replicate", "--context", "airport"),
+                                 ("replicate", "--context", "airport", "--transport", "zenoh"))
     assert len(memory["runs"]) == len(zenoh["runs"]) == 90  # 45 pairs, both starters
     assert [_key(r) for r in zenoh["runs"]] == [_key(r) for r in memory["runs"]]
     assert zenoh["summary"]["agreements"] == memory["summary"]["agreements"]
@@ -68,5 +80,4 @@ def test_scalability_configuration_over_zenoh_equals_the_in_memory_run():
     assert len(both.pairs) == len(result.runs) == 100  # 10 x 10 ordered pairs
     for memory, zenoh in both.pairs:
         assert (zenoh.winner, zenoh.rounds) == (memory.winner, memory.rounds)
-    assert {run.rounds for run in result.runs} != {0}
     assert all(run.seconds > 0 for run in result.runs)

@@ -324,3 +324,39 @@ def test_back_to_back_negotiations_need_no_retransmission(
     # Without the wait, bob drops such a HELLO as busy and alice re-sends it 0.2 s later.
     assert bob.dropped["busy"] == 0
     assert sorted(times)[len(times) // 2] < 0.1
+
+
+def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpoint: str) -> None:
+    """The raw peer ignores the first HELLO, as if the network had lost it."""
+    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    z, inbox = _raw_peer(endpoint, "bob")
+    try:
+        assert alice.wait_for_peer("bob", timeout=5.0)
+        with ThreadPoolExecutor(1) as pool:
+            future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=1.0,
+                                 timeout=8.0)
+            first = _hello_from(inbox)
+            lost_at = time.monotonic()
+            again = _hello_from(inbox)
+            resent_after = time.monotonic() - lost_at
+            assert again == first
+            session = Session.responder(
+                me="bob", peer="alice", session_id=first.session, party=theirs,
+                arrival_time=2.0, nonce=secrets.token_bytes(32),
+            )
+            out = session.start(time.monotonic()) + session.receive(again, time.monotonic())
+            while not future.done():
+                for env in out:
+                    z.put(f"robethichor/neg/{first.session}/alice", encode(env))
+                try:
+                    _, data = inbox.get(timeout=0.05)
+                    out = session.receive_data(data, time.monotonic())
+                except queue.Empty:
+                    out = session.tick(time.monotonic())
+            result = future.result(timeout=10.0)
+    finally:
+        z.close()
+    # alice's transport re-sends every retransmit period (0.2 s in this fixture).
+    assert 0.1 < resent_after < 1.0
+    reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
+    assert (result.outcome, result.rounds) == (reference.outcomes[0], reference.rounds)

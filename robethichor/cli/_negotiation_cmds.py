@@ -280,7 +280,7 @@ def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
     console = Console()
     for result in results:
         names = result.personas
-        matrix = Table(title=f"{result.context}: winner of row vs column (both starters)")
+        matrix = Table(title=f"{result.context}: winner, row vs column")
         matrix.add_column("")
         for name in names:
             matrix.add_column(name, justify="center")
@@ -354,7 +354,7 @@ def _show_scalability(result: Any, plot: Path | None) -> None:
     percents = sorted({p for _, p in cells})
     for title, value in (("mean negotiation time (ms)", lambda c: f"{c.mean_seconds * 1e3:.3f}"),
                          ("mean rounds", lambda c: f"{c.mean_rounds:.1f}")):
-        table = Table(title=title)
+        table = Table(title=title, min_width=len(title) + 4)
         table.add_column("n \\ p")
         for p in percents:
             table.add_column(f"{p}%", justify="right")
@@ -364,7 +364,7 @@ def _show_scalability(result: Any, plot: Path | None) -> None:
         console.print(table)
     t = result.timings
     console.print(
-        f"{len(result.runs)} runs in {len(cells)} configurations; load+validate "
+        f"{len(result.runs)} runs in {len(cells)} configuration(s); load+validate "
         f"{t['load']:.2f} s, derive {t['derive']:.2f} s, negotiate {t['negotiate']:.3f} s, "
         f"total {t['total']:.2f} s"
     )

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 from rdflib import Graph, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
+from robethichor._resources import data_dir
 
 from ._domain import Domain
 from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
@@ -217,6 +219,27 @@ def _load_many(kind: str, paths: Iterable[str | Path], domain: Domain, base: str
     return [_build(kind, g, p, domain, k) for (g, k), p in zip(read, paths, strict=True)]
 
 
+@lru_cache(maxsize=1)
+def document_shapes() -> Graph:
+    """The bundled shapes without those of domain ontologies (``shapes/domain.ttl``).
+
+    A loaded domain was checked when it was loaded (the bundled one by its
+    tests), so checking every disposition and implication again with each
+    profile or status would only cost time: 40% of a profile's validation
+    at n = 300.
+    """
+    from ._validation import load_shapes
+
+    folder = data_dir("shapes")
+    files = sorted(p for p in folder.glob("*.ttl") if p.name != "domain.ttl")
+    if len(files) == len(list(folder.glob("*.ttl"))):
+        return load_shapes()
+    graph = Graph()
+    for path in files:
+        graph.parse(path, format="turtle")
+    return graph
+
+
 def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -> None:
     """Validate ``(graph, source)`` pairs in one SHACL run; raise naming each file at fault.
 
@@ -233,7 +256,7 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
         data = scratch()
         for graph, _ in documents:
             data += graph
-    report = shacl_validate(data, ontology=domain.graph)
+    report = shacl_validate(data, ontology=domain.graph, shapes=document_shapes())
     if report.conforms:
         return
     owners: dict[str, str] = {}

@@ -137,8 +137,10 @@ def _load_rules(folder: Path) -> tuple[Rule, ...]:
 
 def load_rules(options: RuleOptions | None = None) -> tuple[Rule, ...]:
     """The rules of ``options.rules_dir`` (default: the bundled ``rules/``), prepared once."""
-    folder = (options.rules_dir if options and options.rules_dir else data_dir("rules"))
-    return _load_rules(Path(folder).resolve())
+    folder = Path(options.rules_dir if options and options.rules_dir else data_dir("rules"))
+    if not folder.is_dir():
+        raise InputError("no such rules folder", source=folder)
+    return _load_rules(folder.resolve())
 
 
 def _local(iri: str) -> str:

@@ -63,6 +63,14 @@ class Situation:
         self.observations = observations
         self.rule_options = rule_options or RuleOptions()
         self._graded: dict[frozenset[str], GradedSet] = {}
+        self._frozen = True
+
+    def __setattr__(self, name: str, value: object) -> None:
+        # Immutable once built: callers make a new situation with with_*(),
+        # which is what keeps every cached derivation valid.
+        if getattr(self, "_frozen", False):
+            raise AttributeError(f"Situation is immutable; use with_{name}() instead")
+        object.__setattr__(self, name, value)
 
     def __repr__(self) -> str:
         return (
@@ -97,28 +105,48 @@ class Situation:
 
     @property
     def user(self) -> str | None:
-        """The user's IRI: the status's ``re:statusOf``, else the profile's ``re:profileOf``."""
-        return self.status.user or self.profile.user
+        """The user's IRI: the status's ``re:statusOf``, else the profile's ``re:profileOf``.
+
+        When neither names one, the user the observations describe (so that
+        rules about the user still apply to observations alone).
+        """
+        return self.status.user or self.profile.user or self._observed_user
+
+    @cached_property
+    def _observation_roles(self) -> tuple[tuple[URIRef, str], ...]:
+        """(node, "context" | "user") for the observations' nodes, cached per observations."""
+        if self.observations is None:
+            return ()
+        cache = self.observations._cache
+        if "roles" not in cache:
+            view = union([self.observations.graph, self.domain.graph])
+            rows = view.query(prepared("observation_nodes"))
+            cache["roles"] = tuple(sorted((r.node, str(r.role)) for r in rows))
+        return cache["roles"]
+
+    @property
+    def _observed_user(self) -> str | None:
+        users = [str(node) for node, role in self._observation_roles if role == "user"]
+        return users[0] if users else None
 
     @cached_property
     def _observed(self) -> Graph | None:
         """The observations with their context and user nodes renamed to the situation's."""
         if self.observations is None:
             return None
-        key = ("aligned", self.context.iri, self.user)
+        user = self.user
+        key = ("aligned", self.context.iri, user)
         cache = self.observations._cache
         if key in cache:
             return cache[key]
-        graph = self.observations.graph
-        view = union([graph, self.domain.graph])
         rename: dict[URIRef, URIRef] = {}
-        for row in view.query(prepared("observation_nodes")):
-            if row.role.toPython() == "context":
-                rename[row.node] = URIRef(self.context.iri)
-            elif self.user is not None:
-                rename.setdefault(row.node, URIRef(self.user))
+        for node, role in self._observation_roles:
+            if role == "context":
+                rename[node] = URIRef(self.context.iri)
+            elif user is not None:
+                rename.setdefault(node, URIRef(user))
         aligned = scratch()
-        for s, p, o in graph:
+        for s, p, o in self.observations.graph:
             aligned.add((rename.get(s, s), p, rename.get(o, o)))  # type: ignore[arg-type]
         cache[key] = aligned
         return aligned

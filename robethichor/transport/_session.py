@@ -72,9 +72,11 @@ at the latest ``overall_timeout`` after ``start`` (and ``turn_timeout`` after
 the last progress), whatever the peer does, as long as the caller keeps
 calling ``tick`` at :meth:`Session.next_deadline`.
 
-Privacy: when the session ends it drops the engine and every received offer;
-what stays is the :class:`SessionResult` handed to the caller, its own last
-message, and the number of the peer's last turn.
+Privacy: when the session ends it drops the engine (with every condition the
+peer disclosed) and its own party; what stays is the :class:`SessionResult`
+handed to the caller (whose transcript, from the engine, records received
+offers by size only), its own last message, the number of the peer's last
+turn and the handshake data.
 """
 
 from __future__ import annotations
@@ -275,14 +277,24 @@ class Session:
         self._result: SessionResult | None = None
 
     @classmethod
-    def initiator(cls, **options: Any) -> Session:
+    def initiator(
+        cls, *, me: str, peer: str, session_id: str, party: Any, strategy: Any = None,
+        arrival_time: float, nonce: bytes, config: SessionConfig | None = None,
+    ) -> Session:
         """The side that asks for the negotiation (sends the first HELLO)."""
-        return cls(role=SessionRole.INITIATOR, **options)
+        return cls(role=SessionRole.INITIATOR, me=me, peer=peer, session_id=session_id,
+                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
+                   config=config)
 
     @classmethod
-    def responder(cls, **options: Any) -> Session:
-        """The side that answers a HELLO."""
-        return cls(role=SessionRole.RESPONDER, **options)
+    def responder(
+        cls, *, me: str, peer: str, session_id: str, party: Any, strategy: Any = None,
+        arrival_time: float, nonce: bytes, config: SessionConfig | None = None,
+    ) -> Session:
+        """The side that answers a HELLO (create it when the HELLO arrives, then ``start``)."""
+        return cls(role=SessionRole.RESPONDER, me=me, peer=peer, session_id=session_id,
+                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
+                   config=config)
 
     # -- read-only state --------------------------------------------------------------
 
@@ -369,11 +381,19 @@ class Session:
             return out
         if self._result is not None:
             return out + self._after_end(env)
-        if env.kind is WireKind.HELLO:
-            return out + self._on_hello(env, now)
-        if env.kind is WireKind.REVEAL:
-            return out + self._on_reveal(env, now)
-        return out + self._on_protocol(env, now)
+        try:
+            if env.kind is WireKind.HELLO:
+                return out + self._on_hello(env, now)
+            if env.kind is WireKind.REVEAL:
+                return out + self._on_reveal(env, now)
+            if env.kind in _PROTOCOL_KINDS:
+                return out + self._on_protocol(env, now)
+        except (KeyError, TypeError, ValueError):
+            # A hand-built envelope that ``decode`` would have refused; the
+            # handlers check before they change anything.
+            pass
+        self._drop(DropReason.MALFORMED)
+        return out
 
     def tick(self, now: float) -> list[Envelope]:
         """Let time pass: ends the session on a timeout, re-sends an unanswered batch."""

@@ -159,6 +159,7 @@ class ZenohTransport:
         self._waiters: dict[str, list[_Waiter]] = {}
         self._deferred: dict[str, list[Envelope]] = {}
         self._timer_at: float | None = None
+        self._rearm = False
         self._alive: set[str] = set()
         self._alive_cond = threading.Condition()
         self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
@@ -364,17 +365,19 @@ class ZenohTransport:
                 self._handle(item, time.monotonic())
             except Exception:  # never let one bad event stop every negotiation
                 _log.exception("robethichor transport %s: event failed", self._name)
-            # Wake the timer only if it now has to wake earlier than planned: most
-            # turns push deadlines later, and a needless wake-up costs a context
-            # switch and the GIL on every message.
-            earliest = self._earliest()
-            if earliest is not None and (self._timer_at is None or earliest < self._timer_at):
+            # Wake the timer only if a session it handled now needs a tick
+            # earlier than the timer planned (``_emit`` checks): most turns push
+            # deadlines later, and a needless wake-up costs a context switch and
+            # the GIL on every message.
+            if self._rearm:
+                self._rearm = False
                 self._cond.notify()
 
     def _run(self) -> None:
         """The timer thread: sleep until the earliest deadline, tick, repeat."""
         with self._cond:
             while not self._stopping:
+                self._rearm = False
                 self._timer_at = self._earliest()
                 wait = None if self._timer_at is None else max(
                     0.0, self._timer_at - time.monotonic())
@@ -570,12 +573,14 @@ class ZenohTransport:
                             congestion_control=zenoh.CongestionControl.BLOCK, express=True)
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
+        self._wake_by(session.next_deadline())
         result = session.result
         sid = session.session_id
         if result is not None and self._sessions.get(sid) is session:
             # Stay reachable for a while to re-send our ACCEPT or QUIT if it was lost.
             del self._sessions[sid]
             self._ended[sid] = (session, now + _LINGER)
+            self._wake_by(now + _LINGER)
             for waiter in self._waiters.pop(sid, []):
                 waiter.result = result
                 waiter.done.set()
@@ -585,6 +590,11 @@ class ZenohTransport:
                 self._on_hello_env(hello, now)
             _log.debug("robethichor session %s with %s ended: %s/%s", sid, result.peer,
                        result.reason, result.decision)
+
+    def _wake_by(self, deadline: float | None) -> None:
+        """Note that the timer must wake at ``deadline`` if it planned to sleep longer."""
+        if deadline is not None and (self._timer_at is None or deadline < self._timer_at):
+            self._rearm = True
 
     def _notify_results(self) -> None:
         while True:
