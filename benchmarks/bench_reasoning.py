@@ -8,7 +8,8 @@ dispositions, statuses over the n conditions) this prints:
 * load+validate: reading one ``ethic_profiles.json`` or its Turtle form and
   validating it with SHACL (median of 5 runs);
 * batch of 10: the ten profiles of that n validated in one SHACL run;
-* first graded set: active profile + weights for a new profile (cold cache);
+* first graded set: active profile + weights for another profile (its cache
+  cold, the domain's activation paths already computed);
 * re-derive: a new context (``Situation.with_context``), then the active
   profile, the conditions and the graded set — the path a robot takes when
   it moves (median and p95 of 200 runs; target < 10 ms at n = 300).
@@ -90,9 +91,9 @@ def _bench(n: int) -> str | None:
         ]
         situation = Situation(domain, profile=loaded[1], status=status, context=contexts[0])
         situation.conditions  # noqa: B018 - rules and queries prepared
+        situation.graded_set()  # the domain's activation paths, once per domain
         first = _timed(lambda: Situation(
             domain, profile=loaded[2], status=status, context=contexts[0]).graded_set(), 1)
-        situation.graded_set()
         state = {"s": situation, "k": 0}
 
         def rederive() -> None:

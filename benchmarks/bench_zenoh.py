@@ -20,8 +20,10 @@ drew (outcome and rounds).
 
 Printed per scenario: median and p99 latency; the one-way hops on the
 critical path (3 handshake messages, the turns, the accept) and latency per
-hop; and, measured in the same run between the same two processes, Zenoh's
-own one-way latency (ping-pong round trip / 2). The paper measured 6.25 s for
+hop; the CPU time this (initiator) process spent per negotiation, all threads
+(a figure that other load on the machine disturbs less than wall time); and,
+measured in the same run between the same two processes, Zenoh's own one-way
+latency (ping-pong round trip / 2). The paper measured 6.25 s for
 n = 100, p = 100 % off-robot; the target here is under 50 ms.
 """
 
@@ -245,6 +247,7 @@ def main() -> int:
             "median_rounds": statistics.median(r["rounds"] for r in rows),
             "median_hops": statistics.median(r["hops"] for r in rows),
             "per_hop_median_ms": statistics.median(per_hop) * 1000,
+            "initiator_cpu_median_ms": statistics.median(r["cpu"] for r in rows) * 1000,
             "mismatches": sum(not r["matches"] for r in rows),
         }
     if args.json:
@@ -255,12 +258,13 @@ def main() -> int:
     print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples): "
           f"median {one_way * 1000:.3f} ms, p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
     print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
-          f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'hop/zenoh':>9} {'mismatch':>8}")
+          f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'hop/zenoh':>9} {'cpu ms':>6} "
+          f"{'mismatch':>8}")
     for name, s in report["scenarios"].items():
         print(f"{name:16} {s['runs']:5d} {s['median_ms']:9.2f} {s['p99_ms']:8.2f} "
               f"{s['max_ms']:8.2f} {s['median_rounds']:6.0f} {s['median_hops']:5.0f} "
               f"{s['per_hop_median_ms']:7.3f} {s['per_hop_median_ms'] / (one_way * 1000):9.1f} "
-              f"{s['mismatches']:8d}")
+              f"{s['initiator_cpu_median_ms']:6.2f} {s['mismatches']:8d}")
     target = report["scenarios"].get("n=100 p=100%", {}).get("median_ms")
     if target is not None:
         print(f"n=100 p=100%: median {target:.1f} ms (target < 50 ms; the paper: 6250 ms)")
@@ -270,9 +274,9 @@ def main() -> int:
 def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) -> dict[str, list]:
     figures: dict[str, list[dict[str, Any]]] = {}
     for name, x, y in runs:
-        began = time.perf_counter()
+        began, cpu = time.perf_counter(), time.process_time()
         result = transport.negotiate("bench-peer", party=x, arrival_time=ARRIVAL_ME, timeout=10.0)
-        seconds = time.perf_counter() - began
+        seconds, cpu = time.perf_counter() - began, time.process_time() - cpu
         if result.starter_is_me is None:
             raise RuntimeError(f"{name}: the handshake did not complete ({result.reason})")
         reference = negotiate(x, y, starter=1 if result.starter_is_me else 2)
@@ -284,7 +288,8 @@ def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) ->
             1 if reference.winner is not None else 0)
         if name != "warm-up":
             figures.setdefault(name, []).append(
-                {"seconds": seconds, "rounds": result.rounds, "hops": hops, "matches": matches}
+                {"seconds": seconds, "cpu": cpu, "rounds": result.rounds, "hops": hops,
+                 "matches": matches}
             )
     return figures
 

@@ -103,6 +103,12 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
     # Nothing installed yet: the agent cannot negotiate and says why.
     not_ready = a.http().post("/negotiations", json={"peer": "robot-b"})
     assert not_ready.status_code == 409 and "profile" in not_ready.json()["error"]
+    # A ready, B not: B refuses the HELLO, A ends without B's arrival time and waits.
+    install_party(a, synthetic_party("alpha", CONDITIONS))
+    refused = a.expect(a.http().post("/negotiations", json={"peer": "robot-b", "timeout": 1}))
+    assert refused["outcome"] is None and refused["decision"] == "wait"
+    assert refused["first_come"] is None
+    assert b.expect(b.http().get("/health"))["dropped"]["refused"] >= 1
     _install(a, b)
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
     wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")

@@ -250,9 +250,20 @@ def test_replicate_command_zenoh_without_agents(capsys, monkeypatch) -> None:
 
 
 def _small_grid(tmp_path: Path, users: int, configs=((25, 10),)) -> Path:
-    """A flat directory (no n/profiles/ folders) with the first ``users`` users of ``configs``."""
-    for name in ("context.json", "disposition_activation.json", "ethical_implications.json"):
-        shutil.copy(SCALABILITY / name, tmp_path)
+    """A flat directory (no n/profiles/ folders) with the first ``users`` users of ``configs``.
+
+    The domain keeps only the conditions and dispositions those users can use
+    (s1..sN, d1..dN for the largest n), so that loading it stays cheap.
+    """
+    shutil.copy(SCALABILITY / "context.json", tmp_path)
+    size = max(n for n, _ in configs)
+    keep = {f"d{k}" for k in range(1, size + 1)}
+    activation = json.loads((SCALABILITY / "disposition_activation.json").read_text())
+    (tmp_path / "disposition_activation.json").write_text(json.dumps(
+        {c: ds for c, ds in activation.items() if set(ds) <= keep}))
+    implications = json.loads((SCALABILITY / "ethical_implications.json").read_text())
+    (tmp_path / "ethical_implications.json").write_text(json.dumps(
+        {t: [d for d in ds if d in keep] for t, ds in implications.items()}))
     for n, p in configs:
         for i in range(1, users + 1):
             shutil.copy(SCALABILITY / str(n) / "profiles" / f"ethic_profiles_{n}-{i}.json",

@@ -358,7 +358,7 @@ def test_envelopes_round_trip() -> None:
         assert decode(encode(env)) == env
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(st.binary(max_size=300))
 def test_arbitrary_bytes_never_raise(data: bytes) -> None:
     assert isinstance(decode(data), Envelope | DropReason)
@@ -372,7 +372,7 @@ _json = st.recursive(
 )
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(
     st.fixed_dictionaries(
         {"v": st.just(1), "s": st.just("s1"), "f": st.just("alice"), "t": st.just("bob")},

@@ -81,11 +81,8 @@ class NegotiationRequest(BaseModel):
     arrival: float | None = Field(
         default=None, description="when this robot reached the resource (epoch seconds)"
     )
-    timeout: float | None = Field(default=None, gt=0, le=600)
-    starter: int | None = Field(
-        default=None,
-        description="experiments only: 1 this agent starts, 2 the peer starts; default: fair draw",
-    )
+    timeout: float | None = Field(default=None, gt=0, le=600,
+                                  description="bound of this negotiation, seconds")
 
 
 _BEARER = HTTPBearer(auto_error=False, description="the agent's token (see --token-file)")

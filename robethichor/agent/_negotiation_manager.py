@@ -276,10 +276,18 @@ class NegotiationManager:
 
     # -- the responder's side ---------------------------------------------------------
 
-    def provide(self, peer: str) -> tuple[Any, Any, float]:
-        """What the transport needs to answer ``peer``: party, strategy, arrival time."""
+    def provide(self, peer: str) -> tuple[Any, Any, float] | None:
+        """What the transport needs to answer ``peer``: party, strategy, arrival time.
+
+        ``None`` (the transport refuses the HELLO) while this robot is not ready:
+        the initiator then ends with the fallback, and never proceeds on it.
+        """
         contention = self._contention(peer)
-        party = self._party(contention.tasks)
+        try:
+            party = self._party(contention.tasks)
+        except RobEthiChorError as error:
+            _log.info("refused to negotiate with %s: %s", peer, type(error).__name__)
+            return None
         self._answering[peer] = (contention.resource, party)
         arrival = contention.arrival
         return self._slowed(party), self._strategy, self._clock() if arrival is None else arrival

@@ -69,6 +69,15 @@ def _existing(path: Path, what: str) -> Path:
     return path
 
 
+_Strategy = Annotated[str, typer.Option(
+    "--strategy", metavar="NAME", help="declared | minimal | maximal | batch:K | deadline:R.")]
+_Transport = Annotated[str, typer.Option(
+    "--transport", metavar="memory|zenoh",
+    help="Run each negotiation in this process (memory) or between two agents over Zenoh.")]
+_Json = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
+
+
+
 def _party_name(profile: Path, index: int, taken: Sequence[str]) -> str:
     """A readable name for the transcript: the persona folder for a generic file name."""
     name = profile.parent.name if profile.stem in _GENERIC_STEMS else profile.stem
@@ -77,25 +86,27 @@ def _party_name(profile: Path, index: int, taken: Sequence[str]) -> str:
 
 
 def negotiate_command(
-    context: Annotated[Path, typer.Option("--context", help="The context file (Turtle, "
-                                          "JSON-LD or the paper's context.json).")],
+    context: Annotated[Path, typer.Option(
+        "--context", metavar="FILE",
+        help="The context file (Turtle, JSON-LD or the paper's context.json).")],
     user: Annotated[list[Path], typer.Option(
         "--user", metavar="PROFILE STATUS",
         help="A user's ethical profile and status files; give it exactly twice.")],
     user_status: Annotated[list[Path], typer.Option("--user-status", hidden=True)] = [],  # noqa: B006
     domain: Annotated[list[Path], typer.Option(
-        "--domain", help="Domain ontology files (repeat); the paper's JSON pair "
-        "disposition_activation.json + ethical_implications.json works too. "
-        "Default: the bundled ontologies.")] = [],  # noqa: B006
+        "--domain", metavar="FILE",
+        help="Domain ontology file (repeat); the paper's JSON pair disposition_activation.json "
+        "+ ethical_implications.json works too. Default: the bundled ontologies.")] = [],  # noqa: B006
     tasks: Annotated[list[str], typer.Option(
-        "--tasks", help="Contended task (name or IRI; repeat). Default: the domain's "
-        "default contended tasks.")] = [],  # noqa: B006
-    first: Annotated[str, typer.Option("--first", help="Who sends the first offer: 1, 2 "
-                                       "or random.")] = "random",
-    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
-                                          "| batch:K | deadline:R.")] = "declared",
-    seed: Annotated[int | None, typer.Option("--seed", help="Seed for --first random.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+        "--tasks", metavar="TASK",
+        help="Contended task, a name or an IRI (repeat). Default: the domain's default "
+        "contended tasks.")] = [],  # noqa: B006
+    first: Annotated[str, typer.Option(
+        "--first", metavar="1|2|random", help="Who sends the first offer.")] = "random",
+    strategy: _Strategy = "declared",
+    seed: Annotated[int | None, typer.Option(
+        "--seed", metavar="N", help="Seed for --first random.")] = None,
+    as_json: _Json = False,
 ) -> None:
     """Negotiate between two users in a context; show the transcript and why it ended so.
 
@@ -240,20 +251,21 @@ def _check_plot(plot: Path | None) -> None:
 
 def replicate_command(
     directory: Annotated[Path | None, typer.Argument(
-        help="Scenario directory laid out like the replication package's simulation/ "
-        "(JSON or Turtle). Default: the bundled personas.", show_default=False)] = None,
+        metavar="DIR", show_default=False,
+        help="Scenario directory laid out like the replication package's simulation/ (JSON "
+        "or Turtle). Default: the bundled personas.")] = None,
     context: Annotated[list[str], typer.Option(
-        "--context", help="Context to run (repeat). Default: every context of the "
-        "directory (airport and hospital for the bundled personas).")] = [],  # noqa: B006
-    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout: the "
-                                          "context's runs and summary with one --context, "
-                                          "else {\"contexts\": [...]}.")] = False,
-    plot: Annotated[Path | None, typer.Option("--plot", help="Write the outcome overview "
-                                              "(persona-by-persona winners) to FILE.png.")]
-    = None,
-    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
-                                          "| batch:K | deadline:R.")] = "declared",
-    transport: Annotated[str, typer.Option("--transport", help="memory | zenoh.")] = "memory",
+        "--context", metavar="NAME",
+        help="Context to run (repeat). Default: every context of the directory (airport and "
+        "hospital for the bundled personas).")] = [],  # noqa: B006
+    as_json: Annotated[bool, typer.Option(
+        "--json", help="One JSON object on stdout: that context's runs and summary with one "
+        "--context, else {\"contexts\": [...]}, one such object per context.")] = False,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", metavar="FILE.png",
+        help="Write the outcome overview (persona-by-persona winners) to FILE.png.")] = None,
+    strategy: _Strategy = "declared",
+    transport: _Transport = "memory",
 ) -> None:
     """EQ1/EQ2: every pair of personas negotiates in each context, each one starting once."""
     from robethichor.experiments import plot_outcomes, replicate
@@ -313,20 +325,20 @@ def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
 
 def scalability_command(
     directory: Annotated[Path, typer.Argument(
-        help="Grid directory laid out like the replication package's scalability/.",
-        show_default=False)],
+        metavar="DIR", show_default=False,
+        help="Grid directory laid out like the replication package's scalability/.")],
     dispositions: Annotated[list[int], typer.Option(
-        "--dispositions", help="Profile size n to run (repeat). Default: all.")] = [],  # noqa: B006
+        "--dispositions", metavar="N",
+        help="Profile size n to run (repeat). Default: all.")] = [],  # noqa: B006
     percent: Annotated[list[int], typer.Option(
-        "--percent", help="Percentage p of active conditions (repeat). Default: all.")]
-    = [],  # noqa: B006
-    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
-    plot: Annotated[Path | None, typer.Option("--plot", help="Write time-over-rounds and "
-                                              "time-per-configuration plots to FILE.png.")]
-    = None,
-    strategy: Annotated[str, typer.Option("--strategy", help="declared | minimal | maximal "
-                                          "| batch:K | deadline:R.")] = "declared",
-    transport: Annotated[str, typer.Option("--transport", help="memory | zenoh.")] = "memory",
+        "--percent", metavar="P",
+        help="Percentage p of active conditions to run (repeat). Default: all.")] = [],  # noqa: B006
+    as_json: _Json = False,
+    plot: Annotated[Path | None, typer.Option(
+        "--plot", metavar="FILE.png",
+        help="Write time over rounds and time per configuration to FILE.png.")] = None,
+    strategy: _Strategy = "declared",
+    transport: _Transport = "memory",
 ) -> None:
     """EQ3: every ordered pair of users (i = j too, i starting) per configuration (n, p)."""
     from robethichor.experiments import plot_scalability, scalability

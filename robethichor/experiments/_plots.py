@@ -2,23 +2,24 @@
 
 Figures are drawn on a ``matplotlib.figure.Figure`` with the Agg canvas
 directly, never through ``pyplot``: the library must not pick a backend or
-keep global figure state for the program that imports it.
+keep global figure state for the program that imports it. matplotlib is
+imported on the first plot, so running experiments without plots never pays
+for it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.colors import ListedColormap
-from matplotlib.figure import Figure
-from matplotlib.patches import Patch
+from typing import TYPE_CHECKING
 
 from robethichor._errors import InputError
 
 from ._replicate import ReplicationResult
 from ._scalability import ScalabilityResult
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["plot_outcomes", "plot_scalability"]
 
@@ -33,12 +34,18 @@ _LEGEND = {
 }
 
 
-def _save(figure: Figure, path: Path | str) -> Path:
+def _check_path(path: Path | str) -> Path:
     path = Path(path)
     if path.suffix.lower() != ".png":
         raise InputError("the plot must be a .png file", source=path)
     if not path.parent.is_dir():
         raise InputError("no such directory for the plot", source=path.parent)
+    return path
+
+
+def _save(figure: Figure, path: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
     FigureCanvasAgg(figure)
     figure.savefig(path, format="png", dpi=120, bbox_inches="tight")
     return path
@@ -51,6 +58,11 @@ def plot_outcomes(results: Sequence[ReplicationResult], path: Path | str) -> Pat
     the winner's name, ``-`` for no agreement, both outcomes when the starter
     decided (e.g. ``A/I``).
     """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    path = _check_path(path)
     if not results:
         raise ValueError("nothing to plot")
     figure = Figure(figsize=(5.2 * len(results), 5.4), layout="constrained")
@@ -94,6 +106,9 @@ def plot_outcomes(results: Sequence[ReplicationResult], path: Path | str) -> Pat
 
 def plot_scalability(result: ScalabilityResult, path: Path | str) -> Path:
     """Negotiation time against rounds (one colour per n), and mean time per configuration."""
+    from matplotlib.figure import Figure
+
+    path = _check_path(path)
     if not result.runs:
         raise ValueError("nothing to plot")
     figure = Figure(figsize=(11, 4.5), layout="constrained")

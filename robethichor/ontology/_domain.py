@@ -27,7 +27,7 @@ from ._legacy import (
     json_kind,
     read_json,
 )
-from ._namespaces import RE, bind_all
+from ._namespaces import OWL, RDFS, RE, SKOS, bind_all
 from ._parse import file_format, parse_rdf
 from ._sparql import prepared, scratch
 
@@ -165,6 +165,19 @@ class Domain:
         return self._implications[key]
 
     @cached_property
+    def validation_graph(self) -> Graph:
+        """The domain without its prose (labels, definitions, descriptions, legacy names).
+
+        Validating a profile or status merges the domain into the data graph
+        so the shapes can tell known terms from unknown ones; they never read
+        the prose, which is 40% of a domain's triples and as much of the time
+        pyshacl spends on a status at n = 300.
+        """
+        graph = scratch()
+        graph += ((s, p, o) for s, p, o in self.graph if p not in _PROSE)
+        return graph
+
+    @cached_property
     def activation_paths(self) -> Mapping[str, tuple[tuple[str, str, str, int], ...]]:
         """Task IRI -> (condition, implication, disposition, sign) for every activation.
 
@@ -210,6 +223,12 @@ class Domain:
         known = ", ".join(sorted(_local(t) for t in tasks)) or "none"
         raise InputError(f"unknown task {name!r} (known tasks: {known})", term=name)
 
+
+_PROSE = frozenset({
+    RDFS.label, RDFS.comment, SKOS.definition, RE.description, RE.legacyName,
+    OWL.versionInfo, URIRef("http://purl.org/dc/terms/license"),
+    URIRef("http://purl.org/dc/terms/source"),
+})
 
 _PREFIXES = {
     "re": str(RE),

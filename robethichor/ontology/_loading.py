@@ -256,7 +256,7 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
         data = scratch()
         for graph, _ in documents:
             data += graph
-    report = shacl_validate(data, ontology=domain.graph, shapes=document_shapes())
+    report = shacl_validate(data, ontology=domain.validation_graph, shapes=document_shapes())
     if report.conforms:
         return
     owners: dict[str, str] = {}

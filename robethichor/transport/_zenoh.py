@@ -73,6 +73,15 @@ _CLOSED_MEMORY = 10_000
 _LINGER = 2.0
 #: Largest message Zenoh reassembles for us (a memory bound against a hostile peer).
 _MAX_ZENOH_MESSAGE = 1 << 20
+#: How every message is sent. BLOCK rather than the default DROP: a turn is worth
+#: a short wait for queue space rather than a silent drop and a re-send one
+#: retransmission period later; the queue only stays full on a dead link, which
+#: the lease closes within about a second. Express: no batching delay.
+_PUT_OPTIONS: dict[str, Any] = {
+    "priority": zenoh.Priority.INTERACTIVE_HIGH,
+    "congestion_control": zenoh.CongestionControl.BLOCK,
+    "express": True,
+}
 #: HELLOs (distinct sessions) kept per peer while a session with it is still running.
 _MAX_DEFERRED = 4
 
@@ -158,6 +167,7 @@ class ZenohTransport:
         self._closed: OrderedDict[str, None] = OrderedDict()
         self._waiters: dict[str, list[_Waiter]] = {}
         self._deferred: dict[str, list[Envelope]] = {}
+        self._publishers: dict[str, Any] = {}
         self._timer_at: float | None = None
         self._rearm = False
         self._alive: set[str] = set()
@@ -322,10 +332,11 @@ class ZenohTransport:
         try:
             if self._token is not None:
                 self._token.undeclare()
-            for sub in self._subscribers:
-                sub.undeclare()
+            for entity in [*self._subscribers, *self._publishers.values()]:
+                entity.undeclare()
         except zenoh.ZError:
             pass
+        self._publishers.clear()
         self._z.close()
 
     def __enter__(self) -> ZenohTransport:
@@ -503,7 +514,7 @@ class ZenohTransport:
             sid = running.session_id
             waiters = self._waiters.pop(sid, [])
             del self._sessions[sid]
-            self._remember_closed(sid)
+            self._forget(sid, peer)
             first = waiters[0]
             return first.party, first.strategy, first.arrival, first.config, waiters
         provider = self._provider
@@ -531,11 +542,12 @@ class ZenohTransport:
             )
             return
         env = decode(data, max_size=self._config.max_envelope_bytes)
-        if isinstance(env, Envelope) and env.session != sid:
-            # The key says one session, the body another: trust neither.
-            self._emit(session, session.receive(env, now), now)  # counted: wrong-session
-            return
-        self._emit(session, session.receive_data(data, now), now)
+        if isinstance(env, DropReason):
+            out = session.receive_data(data, now)  # counts the reason in the session
+        else:
+            # A body naming another session than its key is counted as such there.
+            out = session.receive(env, now)
+        self._emit(session, out, now)
 
     def _tick_all(self, now: float) -> None:
         for session in list(self._sessions.values()):
@@ -543,14 +555,24 @@ class ZenohTransport:
             if deadline is not None and deadline <= now:
                 self._emit(session, session.tick(now), now)
         while self._ended and next(iter(self._ended.values()))[1] <= now:
-            sid, _ = self._ended.popitem(last=False)
-            self._remember_closed(sid)
+            sid, (session, _) = self._ended.popitem(last=False)
+            self._forget(sid, session.peer)
 
     def _lookup(self, sid: str) -> Session | None:
         session = self._sessions.get(sid)
         if session is None and sid in self._ended:
             session = self._ended[sid][0]
         return session
+
+    def _forget(self, sid: str, peer: str) -> None:
+        """Drop a session for good: its publisher goes, its id is remembered as closed."""
+        publisher = self._publishers.pop(session_key(sid, peer), None)
+        if publisher is not None:
+            try:
+                publisher.undeclare()
+            except zenoh.ZError:
+                pass
+        self._remember_closed(sid)
 
     def _remember_closed(self, sid: str) -> None:
         self._closed[sid] = None
@@ -559,18 +581,18 @@ class ZenohTransport:
 
     def _emit(self, session: Session, out: list[Envelope], now: float) -> None:
         for env in out:
-            key = (
-                hello_key(env.receiver)
-                if env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR
-                else session_key(env.session, env.receiver)
-            )
             try:
-                # BLOCK rather than the default DROP: a turn is worth a short wait
-                # for queue space rather than a silent drop and a re-send a
-                # retransmission period later. The queue only stays full on a dead
-                # link, which the lease closes within about a second.
-                self._z.put(key, encode(env), priority=zenoh.Priority.INTERACTIVE_HIGH,
-                            congestion_control=zenoh.CongestionControl.BLOCK, express=True)
+                if env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR:
+                    self._z.put(hello_key(env.receiver), encode(env), **_PUT_OPTIONS)
+                    continue
+                key = session_key(env.session, env.receiver)
+                publisher = self._publishers.get(key)
+                if publisher is None:
+                    # One declared publisher per session: a put through it costs
+                    # about half of a put by key, on every turn.
+                    publisher = self._publishers[key] = self._z.declare_publisher(
+                        key, **_PUT_OPTIONS)
+                publisher.put(encode(env))
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
         self._wake_by(session.next_deadline())
