@@ -90,8 +90,11 @@ class AgentProcess:
             *args,
         ]
         self._log = open(self.log_path, "wb")  # noqa: SIM115 - closed in stop()
+        # The agent's own temporary files go to our folder, which stop() removes even
+        # when the agent could not clean up (killed).
+        env = {**os.environ, "TMPDIR": str(self._dir)}
         self.process = subprocess.Popen(
-            command, stdout=subprocess.PIPE, stderr=self._log, stdin=subprocess.DEVNULL,
+            command, stdout=subprocess.PIPE, stderr=self._log, stdin=subprocess.DEVNULL, env=env,
         )
         self.ready: dict[str, Any] = {}
         self.url = ""
