@@ -1,0 +1,134 @@
+"""Benchmark: SHACL validation of statuses and profiles on load.
+
+For n = 25, 100 and 300 conditions and dispositions (the replication's
+scalability cases, the domain cut to n) this prints, median of 7 runs after
+one warm-up load:
+
+* status / profile load+validate: ``load_status`` / ``load_profile`` of one
+  RobEthiChor-ROS JSON file (conversion plus SHACL);
+* of which validate: the same file loaded with ``validate=False`` subtracted;
+* batch of 10 at n = 300: ``load_statuses`` / ``load_profiles`` of ten files
+  in one SHACL run (median of 3), and a batch of ten files when one of them is
+  invalid (the failure path, which attributes violations to files).
+
+Targets at n = 300: status < 80 ms, profile < 120 ms, a batch of ten no more
+than ten single loads.
+
+Run: ``python benchmarks/bench_validation.py`` (under a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SCALABILITY = ROOT / "tests" / "data" / "replication" / "scalability"
+
+
+def _median_ms(fn: Callable[[], object], runs: int) -> float:
+    times = []
+    for _ in range(runs):
+        start = time.perf_counter()
+        fn()
+        times.append((time.perf_counter() - start) * 1000)
+    return statistics.median(times)
+
+
+def _domain_files(n: int, folder: Path) -> list[Path]:
+    """The scalability domain cut to n conditions and dispositions."""
+    activations = json.loads((SCALABILITY / "disposition_activation.json").read_text())
+    implications = json.loads((SCALABILITY / "ethical_implications.json").read_text())
+    keep = {f"d{i}" for i in range(1, n + 1)}
+    cut_a = {k: v for k, v in activations.items() if set(v) <= keep}
+    cut_i = {t: [d for d in ds if d in keep] for t, ds in implications.items()}
+    a, i = folder / "disposition_activation.json", folder / "ethical_implications.json"
+    a.write_text(json.dumps(cut_a))
+    i.write_text(json.dumps(cut_i))
+    return [a, i]
+
+
+def _statuses(n: int) -> list[Path]:
+    return sorted((SCALABILITY / str(n) / "statuses" / str(min(n, 100))).glob("*.json"))
+
+
+def _profiles(n: int) -> list[Path]:
+    return sorted((SCALABILITY / str(n) / "profiles").glob("*.json"))
+
+
+def _single(n: int, runs: int = 7) -> str:
+    from robethichor.ontology import load_domain, load_profile, load_status
+
+    with tempfile.TemporaryDirectory() as tmp:
+        domain = load_domain(_domain_files(n, Path(tmp)))
+        status, profile = _statuses(n)[0], _profiles(n)[0]
+        load_status(status, domain=domain)  # warm the shape, query and domain caches
+        load_profile(profile, domain=domain)
+        s_all = _median_ms(lambda: load_status(status, domain=domain), runs)
+        s_read = _median_ms(lambda: load_status(status, domain=domain, validate=False), runs)
+        p_all = _median_ms(lambda: load_profile(profile, domain=domain), runs)
+        p_read = _median_ms(lambda: load_profile(profile, domain=domain, validate=False), runs)
+    return (
+        f"{n:>4} {s_all:>14.0f} ms {s_all - s_read:>11.0f} ms "
+        f"{p_all:>15.0f} ms {p_all - p_read:>11.0f} ms"
+    )
+
+
+def _batch(n: int = 300, runs: int = 3) -> list[str]:
+    from robethichor import InvalidInputError
+    from robethichor.ontology import load_domain, load_profiles, load_statuses
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        domain = load_domain(_domain_files(n, folder))
+        statuses, profiles = _statuses(n)[:10], _profiles(n)[:10]
+        load_statuses(statuses[:1], domain=domain)
+        load_profiles(profiles[:1], domain=domain)
+        for what, files, loader in (
+            ("statuses", statuses, load_statuses),
+            ("profiles", profiles, load_profiles),
+        ):
+            full = _median_ms(lambda f=files, ld=loader: ld(f, domain=domain), runs)
+            read = _median_ms(
+                lambda f=files, ld=loader: ld(f, domain=domain, validate=False), runs
+            )
+            rows.append(
+                f"batch of {len(files)} {what} at n = {n}: {full:.0f} ms "
+                f"(validate {full - read:.0f} ms)"
+            )
+        bad = folder / "bad_status.json"
+        data = json.loads(statuses[0].read_text())
+        data["no_such_condition"] = True
+        bad.write_text(json.dumps(data))
+
+        def failing() -> None:
+            try:
+                load_statuses([*statuses[:9], bad], domain=domain)
+            except InvalidInputError:
+                return
+            raise AssertionError("the bad status was accepted")
+
+        rows.append(
+            f"batch of 10 statuses, one invalid, at n = {n}: {_median_ms(failing, runs):.0f} ms"
+        )
+    return rows
+
+
+def main() -> int:
+    print(f"{'n':>4} {'status load':>17} {'of which SHACL':>14} "
+          f"{'profile load':>18} {'of which SHACL':>14}")
+    for n in (25, 100, 300):
+        print(_single(n), flush=True)
+    for row in _batch():
+        print(row, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
