@@ -8,6 +8,7 @@ so a user's mistake never ends in a traceback.
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import typer
@@ -30,10 +31,29 @@ for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
 
 
+def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
+    """The exception classes typer may raise: ``(exits, usage errors, aborts)``.
+
+    Recent typer releases ship their own copy of click (``typer._click``) while older
+    ones use click itself; a usage error must become exit 2 with either.
+    """
+    exits: list[type[BaseException]] = [typer.Exit]
+    errors: list[type[BaseException]] = []
+    aborts: list[type[BaseException]] = [typer.Abort]
+    for name in ("typer._click.exceptions", "click.exceptions"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        errors.append(module.ClickException)
+        exits.extend(getattr(module, cls) for cls in ("Exit",) if hasattr(module, cls))
+        aborts.extend(getattr(module, cls) for cls in ("Abort",) if hasattr(module, cls))
+    return tuple(exits), tuple(errors), tuple(aborts)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv`` and return its exit code (never raises for user errors)."""
-    import click
-
+    exit_types, click_errors, abort_types = _click_exceptions()
     try:
         # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
         # for Ctrl-C) instead of raising it.
@@ -41,12 +61,13 @@ def main(argv: list[str] | None = None) -> int:
     except RobEthiChorError as error:
         typer.echo(f"error: {error.message}", err=True)
         return error.exit_code
-    except click.exceptions.Exit as done:
-        return done.exit_code
-    except click.ClickException as error:
-        error.show()
-        return EXIT_UNREADABLE if error.exit_code == 2 else error.exit_code
-    except (click.exceptions.Abort, KeyboardInterrupt):
+    except exit_types as done:
+        return done.exit_code  # type: ignore[attr-defined]
+    except click_errors as error:
+        error.show()  # type: ignore[attr-defined]
+        code = error.exit_code  # type: ignore[attr-defined]
+        return EXIT_UNREADABLE if code == 2 else code
+    except (*abort_types, KeyboardInterrupt):
         typer.echo("aborted", err=True)
         return 130
     if isinstance(code, int) and not isinstance(code, bool):
