@@ -9,7 +9,8 @@ one warm-up load:
 * of which validate: the same file loaded with ``validate=False`` subtracted;
 * batch of 10 at n = 300: ``load_statuses`` / ``load_profiles`` of ten files
   in one SHACL run (median of 3), and a batch of ten files when one of them is
-  invalid (the failure path, which attributes violations to files).
+  invalid, and that invalid file alone (the failure path: pyshacl builds the
+  report, naming each file at fault).
 
 Targets at n = 300: status < 80 ms, profile < 120 ms, a batch of ten no more
 than ten single loads.
@@ -81,7 +82,7 @@ def _single(n: int, runs: int = 7) -> str:
 
 def _batch(n: int = 300, runs: int = 3) -> list[str]:
     from robethichor import InvalidInputError
-    from robethichor.ontology import load_domain, load_profiles, load_statuses
+    from robethichor.ontology import load_domain, load_profiles, load_status, load_statuses
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -114,9 +115,17 @@ def _batch(n: int = 300, runs: int = 3) -> list[str]:
                 return
             raise AssertionError("the bad status was accepted")
 
+        def failing_alone() -> None:
+            try:
+                load_status(bad, domain=domain)
+            except InvalidInputError:
+                return
+            raise AssertionError("the bad status was accepted")
+
         rows.append(
             f"batch of 10 statuses, one invalid, at n = {n}: {_median_ms(failing, runs):.0f} ms"
         )
+        rows.append(f"one invalid status at n = {n}: {_median_ms(failing_alone, runs):.0f} ms")
     return rows
 
 

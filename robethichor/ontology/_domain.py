@@ -27,7 +27,7 @@ from ._legacy import (
     json_kind,
     read_json,
 )
-from ._namespaces import OWL, RDFS, RE, SKOS, bind_all
+from ._namespaces import OWL, RDF, RDFS, RE, SKOS, bind_all
 from ._parse import file_format, parse_rdf
 from ._sparql import prepared, scratch
 
@@ -178,6 +178,27 @@ class Domain:
         return graph
 
     @cached_property
+    def document_validation_graph(self) -> Graph:
+        """What the profile, status and context shapes can see of the domain.
+
+        Those shapes read only types, the class and property hierarchies,
+        attribute ranges, location classes, grade scales and the document
+        predicates themselves (see ``_DOCUMENT_SHAPE_PREDICATES``); the
+        activations and implications (half of a JSON domain's triples) can
+        change none of their results, so they are left out of the graph that
+        ``validate_graphs`` merges with each document (and that the screen in
+        ``_validation`` reads). Context attributes are kept whatever their name.
+        """
+        attributes = {row.prop for row in self._select("attribute_ranges")}
+        graph = scratch()
+        graph += (
+            (s, p, o)
+            for s, p, o in self.graph
+            if p in _DOCUMENT_SHAPE_PREDICATES or p in attributes
+        )
+        return graph
+
+    @cached_property
     def activation_paths(self) -> Mapping[str, tuple[tuple[str, str, str, int], ...]]:
         """Task IRI -> (condition, implication, disposition, sign) for every activation.
 
@@ -228,6 +249,16 @@ _PROSE = frozenset({
     RDFS.label, RDFS.comment, SKOS.definition, RE.description, RE.legacyName,
     OWL.versionInfo, URIRef("http://purl.org/dc/terms/license"),
     URIRef("http://purl.org/dc/terms/source"),
+})
+
+# Every predicate shapes/context.ttl, profile.ttl and status.ttl match on
+# (paths, SPARQL patterns, sh:class via rdf:type/rdfs:subClassOf*).
+_DOCUMENT_SHAPE_PREDICATES = frozenset({
+    RDF.type, RDFS.subClassOf, RDFS.subPropertyOf, RDFS.range,
+    RE.impliesContextClass, RE.locatedAt, RE.minGrade, RE.maxGrade, RE.contextAttribute,
+    RE.statusOf, RE.hasAssertion, RE.condition, RE.holds, RE.disclosable, RE.disclosureOrder,
+    RE.profileOf, RE.hasContextProfile, RE.forContextClass, RE.hasGrade,
+    RE.gradedDisposition, RE.gradeValue,
 })
 
 _PREFIXES = {

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
-from rdflib import Graph, URIRef
+from rdflib import Graph, Literal, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._resources import data_dir
@@ -241,22 +241,36 @@ def document_shapes() -> Graph:
 
 
 def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -> None:
-    """Validate ``(graph, source)`` pairs in one SHACL run; raise naming each file at fault.
+    """Validate ``(graph, source)`` pairs as one graph; raise naming each file at fault.
 
-    Each violation is attributed to the document whose graph has its focus
-    node as a subject (minted IRIs carry the file, so they never collide);
-    violations of the domain itself are reported as the domain's.
+    The documents are screened first (``_validation.screen_state``), in one
+    pass without copying them: a clean batch never reaches pyshacl. Otherwise
+    pyshacl validates the documents that need it -- those the screen found
+    an offender in, and every document sharing a node with them -- or all of
+    them when the screen cannot model the batch; a document left out is
+    clean and independent of the others, so the report is the one a run over
+    the whole batch gives. Each violation is attributed to the document whose
+    graph has its focus node as a subject (minted IRIs carry the file, so they
+    never collide); violations of the domain itself are reported as the
+    domain's.
     """
-    from ._validation import ValidationReport
+    from ._validation import CLEAN, UNKNOWN, ValidationReport, screen_state
     from ._validation import validate as shacl_validate
 
-    if len(documents) == 1:
-        data = documents[0][0]
+    ontology = domain.document_validation_graph
+    graphs = [graph for graph, _ in documents]
+    state, _ = screen_state(graphs, ontology=ontology)
+    if state == CLEAN:
+        return
+    if state != UNKNOWN and len(graphs) > 1:
+        graphs = _needing_validation(graphs, ontology)
+    if len(graphs) == 1:
+        data = graphs[0]
     else:
         data = scratch()
-        for graph, _ in documents:
+        for graph in graphs:
             data += graph
-    report = shacl_validate(data, ontology=domain.validation_graph, shapes=document_shapes())
+    report = shacl_validate(data, ontology=ontology, shapes=document_shapes())
     if report.conforms:
         return
     owners: dict[str, str] = {}
@@ -276,6 +290,48 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
     ]
     files = ", ".join(s for s in by_source)
     raise InvalidInputError(f"{files}: does not conform:\n" + "\n".join(parts), report=report)
+
+
+def _needing_validation(graphs: list[Graph], ontology: Graph) -> list[Graph]:
+    """The documents of a screened batch that pyshacl must see (see ``validate_graphs``).
+
+    A document is left out when the screen finds it clean on its own and it
+    touches no other document: no node it mentions is one another document
+    says something about, unless both say exactly the same about it (every
+    JSON profile declares the same new context class). Any doubt keeps all.
+    """
+    from ._validation import CLEAN, UNKNOWN, screen_state
+
+    indexes = []
+    keep = []
+    for graph in graphs:
+        state, index = screen_state(graph, ontology=ontology)
+        if state == UNKNOWN:
+            return graphs
+        indexes.append(index)
+        keep.append(state != CLEAN)
+    if all(keep):
+        return graphs
+    mentioned = []
+    for index in indexes:
+        nodes = set(index)
+        for props in index.values():
+            for objects in props.values():
+                nodes.update(o for o in objects if not isinstance(o, Literal))
+        mentioned.append(nodes)
+    said: dict[object, list[int]] = {}
+    for i, index in enumerate(indexes):
+        for subject in index:
+            said.setdefault(subject, []).append(i)
+
+    for i in range(len(graphs)):
+        for node in mentioned[i]:
+            for j in said.get(node, ()):
+                if j != i and indexes[i].get(node) != indexes[j][node]:
+                    keep[i] = keep[j] = True
+    if not any(keep):
+        return graphs
+    return [graph for graph, k in zip(graphs, keep, strict=True) if k]
 
 
 def load_profile(
