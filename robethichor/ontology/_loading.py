@@ -254,8 +254,7 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
     never collide); violations of the domain itself are reported as the
     domain's.
     """
-    from ._validation import CLEAN, UNKNOWN, ValidationReport, screen_state
-    from ._validation import validate as shacl_validate
+    from ._validation import CLEAN, UNKNOWN, ValidationReport, _run_pyshacl, screen_state
 
     ontology = domain.document_validation_graph
     graphs = [graph for graph, _ in documents]
@@ -270,7 +269,7 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
         data = scratch()
         for graph in graphs:
             data += graph
-    report = shacl_validate(data, ontology=ontology, shapes=document_shapes())
+    report = _run_pyshacl(data, ontology=ontology, shapes=document_shapes())  # screened above
     if report.conforms:
         return
     owners: dict[str, str] = {}

@@ -176,6 +176,13 @@ def validate(
     validate a domain, pass it as ``data``. ``shapes`` defaults to the bundled
     shapes. Results are sorted by severity, focus term, constraint, path,
     value and message, so two runs print the same report.
+
+    With the bundled shapes, ``screen`` looks at the data first: when it can
+    vouch that pyshacl would report nothing (a clean profile or status), the
+    empty report is returned without running pyshacl; anything else, and any
+    data at fault, goes to pyshacl, which writes every report. The screen
+    caches what it knows of ``ontology`` by graph identity (and size): treat
+    a graph passed as ``ontology`` as read-only.
     """
     shapes_graph = load_shapes() if shapes is None else shapes
     # (empty data against an ontology: the domain shapes would see no foreground
