@@ -1,6 +1,6 @@
 """The validation screen: it may vouch for clean data only, and never hides a result.
 
-``_validation.screen`` lets a clean profile or status skip pyshacl. It is only
+``_screen.screen`` lets a clean profile or status skip pyshacl. It is only
 correct if, whenever it says "clean", pyshacl on the same data and ontology
 reports nothing at all. These tests compare it with pyshacl on every example
 of ``test_shapes`` and on hundreds of mutations of real scalability files,
@@ -29,17 +29,15 @@ from robethichor.ontology import (
 )
 from robethichor.ontology._loading import document_shapes
 from robethichor.ontology._namespaces import PAPER, RDF, RDFS, RE, XSD
-from robethichor.ontology._validation import (
+from robethichor.ontology._screen import (
     CLEAN,
     OFFENDER,
     UNKNOWN,
-    _run_pyshacl,
     _screen_enabled,
-    load_shapes,
     screen,
     screen_state,
-    validate,
 )
+from robethichor.ontology._validation import _run_pyshacl, load_shapes, validate
 
 ROOT = Path(__file__).resolve().parent.parent
 SCALABILITY = ROOT / "tests" / "data" / "replication" / "scalability"
@@ -222,3 +220,42 @@ def test_batch_sees_conflicts_between_files_that_are_clean_alone(domain25, tmp_p
         assert screen(graph, ontology=domain25.document_validation_graph), path
     with pytest.raises(InvalidInputError, match="MaxCountConstraintComponent"):
         load_profiles([one, two, tmp_path / "p1.json"], domain=domain25)
+
+
+def _replication_batches():
+    """Every profile and status of the replication package, one batch per domain size."""
+    simulation = ROOT / "tests" / "data" / "replication" / "simulation"
+    personas = sorted((simulation / "personas").iterdir())
+    yield (
+        None,
+        [p / "ethic_profiles.json" for p in personas],
+        [s for p in personas for s in sorted(p.glob("user_status_*.json"))],
+    )
+    for n in (25, 50, 100, 200, 300):
+        root = SCALABILITY / str(n)
+        yield (
+            [SCALABILITY / name for name in ("disposition_activation.json",
+                                             "ethical_implications.json")],
+            sorted((root / "profiles").glob("*.json")),
+            sorted((root / "statuses").glob("*/*.json")),
+        )
+
+
+def test_pyshacl_accepts_every_replication_file_the_screen_vouches_for() -> None:
+    """The experiments and the published-run tests load these files through the screen;
+    here pyshacl itself validates every one of them (50 profiles and 250 statuses of the
+    scalability cases, the ten personas), so the published results rest on real SHACL."""
+    checked = 0
+    for domain_files, profiles, statuses in _replication_batches():
+        domain = load_domain(domain_files)
+        graphs = [p.graph for p in load_profiles(profiles, domain=domain, validate=False)]
+        graphs += [s.graph for s in load_statuses(statuses, domain=domain, validate=False)]
+        ontology = domain.document_validation_graph
+        assert screen_state(graphs, ontology=ontology)[0] == CLEAN
+        batch = Graph()
+        for graph in graphs:
+            batch += graph
+        report = _run_pyshacl(batch, ontology=ontology, shapes=document_shapes())
+        assert report.conforms, report.text()
+        checked += len(graphs)
+    assert checked == 10 + 20 + 5 * (10 + 50)

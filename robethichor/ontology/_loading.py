@@ -254,7 +254,8 @@ def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -
     never collide); violations of the domain itself are reported as the
     domain's.
     """
-    from ._validation import CLEAN, UNKNOWN, ValidationReport, _run_pyshacl, screen_state
+    from ._screen import CLEAN, UNKNOWN, screen_state
+    from ._validation import ValidationReport, _run_pyshacl
 
     ontology = domain.document_validation_graph
     graphs = [graph for graph, _ in documents]
@@ -299,7 +300,7 @@ def _needing_validation(graphs: list[Graph], ontology: Graph) -> list[Graph]:
     says something about, unless both say exactly the same about it (every
     JSON profile declares the same new context class). Any doubt keeps all.
     """
-    from ._validation import CLEAN, UNKNOWN, screen_state
+    from ._screen import CLEAN, UNKNOWN, screen_state
 
     indexes = []
     keep = []
