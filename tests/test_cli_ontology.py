@@ -185,3 +185,13 @@ def test_export_legacy_active_profile_and_domain(capsys, tmp_path):
 def test_export_legacy_needs_something_to_export(capsys):
     code, _, err = _run(capsys, "export", "legacy")
     assert code == 2 and "--profile" in err
+
+
+def test_validate_without_options_checks_the_bundled_ontologies_and_examples(capsys) -> None:
+    assert main(["validate", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["conforms"] is True
+    names = [Path(f).name for f in report["files"][1:]]
+    assert names.count("ethic_profiles.ttl") == 10
+    assert names.count("context.ttl") == 2
+    assert sum(name.startswith("user_status_") for name in names) == 20

@@ -60,6 +60,9 @@ def _validate(
 
     domain = load_domain(domain_files or None, validate=False)
     domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
+    if not (domain_files or profiles or statuses or contexts or observations):
+        # Nothing named: check what ships -- the bundled ontologies and examples.
+        profiles, statuses, contexts = _bundled_examples()
     domain_report = validate(domain.graph)
     documents = []
     for kind, paths in (
@@ -108,6 +111,18 @@ def _validate(
         raise typer.Exit(EXIT_INVALID)
 
 
+def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
+    """The bundled replication personas and contexts (``examples/replication``)."""
+    from robethichor._resources import data_dir
+
+    root = data_dir("examples") / "replication"
+    return (
+        sorted(root.glob("personas/*/ethic_profiles.ttl")),
+        sorted(root.glob("personas/*/user_status_*.ttl")),
+        sorted(root.glob("*/context.ttl")),
+    )
+
+
 def _owners(documents: list) -> dict[str, str]:
     owners: dict[str, str] = {}
     for graph, source in documents:
@@ -142,7 +157,12 @@ def _print_validation(
     if authoring is not None:
         console.print(f"OWL authoring check: {authoring['message']}", markup=False)
     verdict = "conforms" if conforms else "does not conform"
-    console.print(f"{verdict}: {', '.join(files)}", markup=False, highlight=False)
+    if len(files) > 6:  # the bundled examples: one line per file
+        console.print(f"{verdict}: {files[0]} and {len(files) - 1} files:", markup=False)
+        for name in files[1:]:
+            console.print(f"  {name}", markup=False, highlight=False)
+    else:
+        console.print(f"{verdict}: {', '.join(files)}", markup=False, highlight=False)
 
 
 # -- explain --------------------------------------------------------------------
@@ -407,6 +427,9 @@ def register(app: typer.Typer) -> None:
         ] = True,
     ) -> None:
         """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
+
+        With no option at all, checks the bundled ontologies and the bundled
+        examples (the ten replication personas and their contexts).
 
         Exit 0 when everything conforms, 1 with a report (file, term,
         constraint, message) when not, 2 when a file cannot be read.
