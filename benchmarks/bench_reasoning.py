@@ -19,7 +19,6 @@ Run: ``python benchmarks/bench_reasoning.py`` (about a minute on 2 cores).
 
 from __future__ import annotations
 
-import json
 import statistics
 import sys
 import tempfile
@@ -27,8 +26,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SCALABILITY = ROOT / "tests" / "data" / "replication" / "scalability"
+from _scalability_data import SCALABILITY, trimmed_domain_files
 
 
 def _timed(fn: Callable[[], object], runs: int) -> list[float]:
@@ -42,19 +40,6 @@ def _timed(fn: Callable[[], object], runs: int) -> list[float]:
 
 def _p95(times: list[float]) -> float:
     return sorted(times)[max(0, int(len(times) * 0.95) - 1)]
-
-
-def _domain_files(n: int, folder: Path) -> list[Path]:
-    """The scalability domain cut to n conditions and dispositions."""
-    activations = json.loads((SCALABILITY / "disposition_activation.json").read_text())
-    implications = json.loads((SCALABILITY / "ethical_implications.json").read_text())
-    keep = {f"d{i}" for i in range(1, n + 1)}
-    cut_a = {k: v for k, v in activations.items() if set(v) <= keep}
-    cut_i = {t: [d for d in ds if d in keep] for t, ds in implications.items()}
-    a, i = folder / "disposition_activation.json", folder / "ethical_implications.json"
-    a.write_text(json.dumps(cut_a))
-    i.write_text(json.dumps(cut_i))
-    return [a, i]
 
 
 def _bench(n: int) -> str | None:
@@ -71,7 +56,7 @@ def _bench(n: int) -> str | None:
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        files = _domain_files(n, folder)
+        files = trimmed_domain_files(n, folder)
         domain = load_domain(files)
         profiles = sorted((SCALABILITY / str(n) / "profiles").glob("*.json"))
         statuses = sorted((SCALABILITY / str(n) / "statuses" / str(min(n, 100))).glob("*.json"))

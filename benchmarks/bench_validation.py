@@ -28,8 +28,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-SCALABILITY = ROOT / "tests" / "data" / "replication" / "scalability"
+from _scalability_data import SCALABILITY, trimmed_domain_files
 
 
 def _median_ms(fn: Callable[[], object], runs: int) -> float:
@@ -39,19 +38,6 @@ def _median_ms(fn: Callable[[], object], runs: int) -> float:
         fn()
         times.append((time.perf_counter() - start) * 1000)
     return statistics.median(times)
-
-
-def _domain_files(n: int, folder: Path) -> list[Path]:
-    """The scalability domain cut to n conditions and dispositions."""
-    activations = json.loads((SCALABILITY / "disposition_activation.json").read_text())
-    implications = json.loads((SCALABILITY / "ethical_implications.json").read_text())
-    keep = {f"d{i}" for i in range(1, n + 1)}
-    cut_a = {k: v for k, v in activations.items() if set(v) <= keep}
-    cut_i = {t: [d for d in ds if d in keep] for t, ds in implications.items()}
-    a, i = folder / "disposition_activation.json", folder / "ethical_implications.json"
-    a.write_text(json.dumps(cut_a))
-    i.write_text(json.dumps(cut_i))
-    return [a, i]
 
 
 def _statuses(n: int) -> list[Path]:
@@ -66,7 +52,7 @@ def _single(n: int, runs: int = 7) -> str:
     from robethichor.ontology import load_domain, load_profile, load_status
 
     with tempfile.TemporaryDirectory() as tmp:
-        domain = load_domain(_domain_files(n, Path(tmp)))
+        domain = load_domain(trimmed_domain_files(n, Path(tmp)))
         status, profile = _statuses(n)[0], _profiles(n)[0]
         load_status(status, domain=domain)  # warm the shape, query and domain caches
         load_profile(profile, domain=domain)
@@ -87,7 +73,7 @@ def _batch(n: int = 300, runs: int = 3) -> list[str]:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        domain = load_domain(_domain_files(n, folder))
+        domain = load_domain(trimmed_domain_files(n, folder))
         statuses, profiles = _statuses(n)[:10], _profiles(n)[:10]
         load_statuses(statuses[:1], domain=domain)
         load_profiles(profiles[:1], domain=domain)
