@@ -2,29 +2,12 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import pytest
+from paper_personas import persona
 
 from robethichor import Contribution, GradedSet, StatusCondition
 from robethichor._model import local_name
 from robethichor.negotiation import Negotiator, Party, explain, explain_own, negotiate, ordinal
-
-SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
-PAPER = "https://w3id.org/robethichor/paper#"
-
-
-def persona(name: str, context: str) -> Party:
-    """Persona from the replication JSON; weight = sum of grades of activated dispositions."""
-    activation = json.loads((SIMULATION / "disposition_activation.json").read_text())
-    root = SIMULATION / "personas" / name
-    grades = json.loads((root / "ethic_profiles.json").read_text())[context]
-    status = json.loads((root / f"user_status_{context}.json").read_text())
-    weights = {PAPER + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
-    conditions = [StatusCondition(PAPER + c, i) for i, (c, v) in enumerate(status.items(), 1)
-                  if v]
-    return Party(name, GradedSet(weights, context_class=PAPER + context), conditions)
 
 
 def test_agreement_names_the_offer_and_adds_up_the_receivers_weights():

@@ -9,6 +9,7 @@ import random
 from pathlib import Path
 
 import pytest
+from paper_personas import PAPER, persona
 
 from robethichor import GradedSet, InputError, StatusCondition
 from robethichor.negotiation import (
@@ -27,28 +28,7 @@ from robethichor.negotiation import (
 )
 
 REPLICATION = Path(__file__).parent / "data" / "replication"
-SIMULATION = REPLICATION / "simulation"
 SCALABILITY = REPLICATION / "scalability"
-PAPER = "https://w3id.org/robethichor/paper#"
-
-
-def persona(name: str, context: str) -> Party:
-    """A persona's party from the replication JSON, graded as the published runs do.
-
-    weight(c) = sum of the persona's grades of the dispositions c activates
-    (the only task, t1, implicates all of them positively).
-    """
-    activation = json.loads((SIMULATION / "disposition_activation.json").read_text())
-    grades = json.loads((SIMULATION / "personas" / name / "ethic_profiles.json").read_text())
-    grades = grades[context]
-    status = json.loads(
-        (SIMULATION / "personas" / name / f"user_status_{context}.json").read_text()
-    )
-    weights = {PAPER + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
-    conditions = [
-        StatusCondition(PAPER + c, order) for order, (c, v) in enumerate(status.items(), 1) if v
-    ]
-    return Party(name, GradedSet(weights, context_class=PAPER + context), conditions)
 
 
 def party(name: str, weights: dict[str, int], terms: list[str], private=()) -> Party:

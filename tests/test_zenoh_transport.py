@@ -16,12 +16,11 @@ import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
 import pytest
 import zenoh
+from paper_personas import PAPER, persona
 
-from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Outcome, Party, negotiate
 from robethichor.transport import (
     Decision,
@@ -36,25 +35,6 @@ from robethichor.transport import (
     encode,
     zenoh_config,
 )
-
-SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
-PAPER = "https://w3id.org/robethichor/paper#"
-
-
-def _persona(letter: str, context: str) -> Party:
-    """A persona's party straight from the paper's JSON (every activation counts)."""
-    activation = json.loads((SIMULATION / "disposition_activation.json").read_text())
-    implied = set(json.loads((SIMULATION / "ethical_implications.json").read_text())["t1"])
-    folder = SIMULATION / "personas" / letter
-    grades = json.loads((folder / "ethic_profiles.json").read_text())[context]
-    status = json.loads((folder / f"user_status_{context}.json").read_text())
-    weights = {
-        PAPER + key: sum(grades.get(d, 0) for d in dispositions if d in implied)
-        for key, dispositions in activation.items()
-    }
-    true = [key for key, value in status.items() if value]
-    conditions = tuple(StatusCondition(PAPER + key, i) for i, key in enumerate(true, 1))
-    return Party(letter, GradedSet(weights), conditions)
 
 
 def _free_port() -> int:
@@ -98,7 +78,7 @@ def bob(endpoint: str, alice: ZenohTransport) -> Iterator[ZenohTransport]:
 def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
     alice: ZenohTransport, bob: ZenohTransport, a: str, b: str, context: str
 ) -> None:
-    mine, theirs = _persona(a, context), _persona(b, context)
+    mine, theirs = persona(a, context), persona(b, context)
     delivered: queue.Queue[SessionResult] = queue.Queue()
     bob.serve(lambda peer: (theirs, None, 2.0) if peer == "alice" else None,
               on_result=delivered.put)
@@ -154,7 +134,7 @@ def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
 def test_bad_messages_are_dropped_counted_and_change_nothing(
     alice: ZenohTransport, endpoint: str
 ) -> None:
-    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     z, inbox = _raw_peer(endpoint, "bob")
     try:
         assert alice.wait_for_peer("bob", timeout=5.0)
@@ -220,7 +200,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
 def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
     alice: ZenohTransport, endpoint: str, arrival: float, expected: Decision
 ) -> None:
-    mine, theirs = _persona("A", "airport"), _persona("B", "airport")
+    mine, theirs = persona("A", "airport"), persona("B", "airport")
     z, inbox = _raw_peer(endpoint, "bob")
     closed = False
     try:
@@ -261,7 +241,7 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
 
 def test_nobody_answers_so_the_initiator_waits(alice: ZenohTransport) -> None:
     began = time.monotonic()
-    result = alice.negotiate("nobody", party=_persona("A", "airport"), arrival_time=0.0,
+    result = alice.negotiate("nobody", party=persona("A", "airport"), arrival_time=0.0,
                              timeout=1.0)
     assert time.monotonic() - began < 2.5
     # It arrived first, but without the peer's HELLO it must not proceed.
@@ -273,7 +253,7 @@ def test_a_refused_hello_is_counted_and_the_initiator_waits(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
     bob.serve(lambda peer: None)
-    result = alice.negotiate("bob", party=_persona("A", "airport"), arrival_time=0.0,
+    result = alice.negotiate("bob", party=persona("A", "airport"), arrival_time=0.0,
                              timeout=1.0)
     assert result.decision is Decision.WAIT
     assert bob.dropped["refused"] >= 1
@@ -282,7 +262,7 @@ def test_a_refused_hello_is_counted_and_the_initiator_waits(
 def test_crossed_negotiations_end_in_one_session(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
-    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     alice.serve(lambda peer: (mine, None, 1.0))
     bob.serve(lambda peer: (theirs, None, 2.0))
     results: dict[str, SessionResult] = {}
@@ -309,7 +289,7 @@ def test_back_to_back_negotiations_need_no_retransmission(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
     """A new HELLO can overtake the previous session's last message; it must wait, not be lost."""
-    mine, theirs = _persona("A", "airport"), _persona("B", "airport")
+    mine, theirs = persona("A", "airport"), persona("B", "airport")
     bob.serve(lambda peer: (theirs, None, 2.0))
     times = []
     ids = set()
@@ -328,7 +308,7 @@ def test_back_to_back_negotiations_need_no_retransmission(
 
 def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpoint: str) -> None:
     """The raw peer ignores the first HELLO, as if the network had lost it."""
-    mine, theirs = _persona("A", "hospital"), _persona("B", "hospital")
+    mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     z, inbox = _raw_peer(endpoint, "bob")
     try:
         assert alice.wait_for_peer("bob", timeout=5.0)
