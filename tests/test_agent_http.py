@@ -8,6 +8,7 @@ the robot at an airport gate.
 from __future__ import annotations
 
 import json
+import secrets
 import shutil
 import stat
 import subprocess
@@ -117,6 +118,27 @@ def test_unparsable_document_is_400_and_names_the_body_not_a_temp_file(agent):
     assert response.status_code == 400
     assert "request body" in response.json()["error"]
     assert "/tmp" not in response.text
+
+
+def test_uploads_are_loaded_in_memory_and_leave_nothing_in_the_temp_dir(agent):
+    # The agent runs with TMPDIR set to the folder holding its token and log
+    # (AgentProcess): whatever it writes to a temporary file lands there.
+    tmp = agent.token_file.parent
+    marker = f"marker-{secrets.token_hex(8)}"
+    profile = persona_file("A", "ethic_profiles.ttl").read_bytes() + f"\n# {marker}\n".encode()
+    status = persona_file("A", "user_status_airport.ttl").read_bytes() + f"# {marker}\n".encode()
+    agent.expect(agent.http().put("/profile", content=profile,
+                                  headers={"Content-Type": "text/turtle"}))
+    agent.expect(agent.http().put("/status", content=status,
+                                  headers={"Content-Type": "text/turtle"}))
+    bad = agent.http().put("/status", content=f"# {marker}\n:a :b".encode(),
+                           headers={"Content-Type": "text/turtle"})
+    assert bad.status_code == 400
+    entries = sorted(tmp.rglob("*"))
+    assert [e.name for e in entries if e.is_dir()] == []  # no scratch folder at all
+    assert {e.name for e in entries} == {agent.token_file.name, agent.log_path.name}
+    for entry in entries:
+        assert marker.encode() not in entry.read_bytes(), entry
 
 
 def test_invalid_profile_is_422_with_the_report_and_the_previous_profile_stays(agent):

@@ -9,9 +9,11 @@ import pytest
 
 from robethichor._errors import InputError, InvalidInputError
 from robethichor.ontology import (
+    Document,
     Situation,
     load_context,
     load_domain,
+    load_observations,
     load_profile,
     load_profiles,
     load_status,
@@ -273,3 +275,133 @@ def test_malformed_json_ld_names_file_and_line(domain, tmp_path):
     with pytest.raises(InputError) as caught:
         load_profile(bad, domain=domain)
     assert caught.value.source == str(bad) and caught.value.line == 4
+
+
+# -- in-memory documents -----------------------------------------------------------
+
+
+def _weights(domain, profile, status, context) -> dict[str, int]:
+    situation = Situation(domain, profile=profile, status=status, context=context)
+    return dict(situation.graded_set().weights)
+
+
+@pytest.mark.parametrize("fmt", ["turtle", "json-ld", "json"])
+def test_in_memory_documents_load_like_the_same_files(domain, tmp_path, fmt):
+    from rdflib import Graph
+
+    if fmt == "json":
+        files = [SIM / "personas" / "B" / "ethic_profiles.json",
+                 SIM / "personas" / "B" / "user_status_airport.json",
+                 SIM / "airport" / "context.json"]
+    else:
+        files = [EXAMPLES / "personas" / "B" / "ethic_profiles.ttl",
+                 EXAMPLES / "personas" / "B" / "user_status_airport.ttl",
+                 EXAMPLES / "airport" / "context.ttl"]
+        if fmt == "json-ld":
+            converted = []
+            for path in files:
+                target = tmp_path / (path.stem + ".jsonld")
+                target.write_text(Graph().parse(path, format="turtle").serialize(format="json-ld"))
+                converted.append(target)
+            files = converted
+    loaders = (load_profile, load_status, load_context)
+    from_files = [load(path, domain=domain) for load, path in zip(loaders, files, strict=True)]
+    # bytes for two of them and str for the third: both are accepted.
+    bodies = [files[0].read_bytes(), files[1].read_text(encoding="utf-8"), files[2].read_bytes()]
+    from_memory = [
+        load(Document(body, format=fmt, source=f"uploaded {load.__name__}"), domain=domain)
+        for load, body in zip(loaders, bodies, strict=True)
+    ]
+    expected = _weights(domain, *from_files)
+    assert expected and any(expected.values())
+    assert _weights(domain, *from_memory) == expected
+    assert [c.term for c in Situation(domain, profile=from_memory[0], status=from_memory[1],
+                                      context=from_memory[2]).conditions] == [
+        c.term for c in Situation(domain, profile=from_files[0], status=from_files[1],
+                                  context=from_files[2]).conditions
+    ]
+    assert [d.source for d in from_memory] == [
+        "uploaded load_profile", "uploaded load_status", "uploaded load_context"
+    ]
+
+
+def test_in_memory_json_mints_iris_from_the_base_or_the_source(domain):
+    body = (SIM / "personas" / "A" / "ethic_profiles.json").read_bytes()
+    with_base = [
+        load_profile(Document(body, format="json", source=source), domain=domain,
+                     base="urn:robethichor:agent:robot:profile")
+        for source in ("request body", "another body")
+    ]
+    # A fixed base gives the same IRIs on every upload (as the agent needs) ...
+    assert {p.iri for p in with_base} == {"urn:robethichor:agent:robot:profile#profile"}
+    assert set(with_base[0].graph) == set(with_base[1].graph)
+    # ... without one the source decides: deterministic, and distinct per source.
+    first, again, other = (
+        load_profile(Document(body, format="json", source=source), domain=domain)
+        for source in ("upload 1", "upload 1", "upload 2")
+    )
+    assert first.iri == again.iri != other.iri
+    assert not any(type(s).__name__ == "BNode" for s in first.graph.subjects())
+    assert {s for s in first.graph.subjects() if str(s).startswith("urn:robethichor:document:")}
+    assert not {s for s in first.graph.subjects()} & {s for s in other.graph.subjects()
+                                                      if "document" in str(s)}
+
+
+def test_in_memory_relative_iris_resolve_deterministically(domain):
+    body = (
+        "@prefix re: <https://w3id.org/robethichor/core#> .\n"
+        "@prefix air: <https://w3id.org/robethichor/airport#> .\n"
+        "<here> re:locatedAt <gate-b12> .\n<gate-b12> a air:Gate .\n"
+    )
+    loaded = [
+        load_observations(Document(body, format="turtle", source="request body"),
+                          domain=domain, base=base)
+        for base in ("urn:robethichor:agent:a:observations",) * 2 + ("urn:other",)
+    ]
+    subjects = [{str(s) for s in o.graph.subjects() if str(s).endswith("/here")}
+                for o in loaded]
+    assert subjects[0] == subjects[1] and subjects[0] != subjects[2]
+    assert not any(s.startswith("file:") for s in subjects[0])
+
+
+def test_malformed_in_memory_turtle_names_the_source_and_line(domain):
+    body = b'@prefix re: <https://w3id.org/robethichor/core#> .\n\n:p a re:X ;\n  re:y "open .\n'
+    with pytest.raises(InputError) as caught:
+        load_profile(Document(body, format="turtle", source="request body"), domain=domain)
+    assert caught.value.source == "request body" and caught.value.line == 3
+    assert str(caught.value).startswith("request body:3: malformed turtle")
+
+
+@pytest.mark.parametrize(
+    ("fmt", "body", "line"),
+    [
+        ("json", '{\n  "airport": {\n    "d1": 2,\n  }\n}\n', 4),
+        ("json-ld", '{"@context": {},\n "@id": "urn:x",\n "urn:p": [1,\n}', 4),
+    ],
+)
+def test_malformed_in_memory_json_names_the_source_and_line(domain, fmt, body, line):
+    with pytest.raises(InputError) as caught:
+        load_profile(Document(body, format=fmt, source="request body"), domain=domain)
+    assert caught.value.source == "request body" and caught.value.line == line
+    assert str(caught.value).startswith(f"request body:{line}: malformed JSON")
+
+
+def test_in_memory_errors_without_a_line_name_the_source(domain):
+    with pytest.raises(InputError, match=r"^request body: cannot read document"):
+        load_status(Document(b"\xff\xfe{}", format="json", source="request body"),
+                    domain=domain)
+    with pytest.raises(InputError, match=r"^request body: status condition 'injured'"):
+        load_status(Document('{"injured": "yes"}', format="json", source="request body"),
+                    domain=domain)
+    with pytest.raises(InvalidInputError, match=r"^request body: does not conform"):
+        load_status(Document('{"no_such_condition": true}', format="json",
+                             source="request body"), domain=domain)
+    with pytest.raises(InputError, match="observations must be Turtle or JSON-LD"):
+        load_observations(Document("{}", format="json", source="request body"), domain=domain)
+
+
+def test_a_document_needs_a_known_format_and_hides_its_body():
+    with pytest.raises(ValueError, match="unknown document format"):
+        Document(b"", format="yaml", source="x")
+    secret = Document(b"@prefix : <urn:secret#> .", format="turtle", source="request body")
+    assert "secret" not in repr(secret) and "request body" in repr(secret)

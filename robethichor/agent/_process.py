@@ -13,10 +13,10 @@ The readiness line is one JSON object, so scripts and tests can wait for it::
      "zenoh": {"listen": ["tcp/127.0.0.1:7447"], "connect": []},
      "token_file": "/tmp/robethichor-xyz/alice.token", "pid": 1234}
 
-Documents uploaded over HTTP are written to a private temporary folder
-(mode 0700) under a fixed name per kind, loaded and deleted, because the
-ontology loaders read files; the fixed name keeps the IRIs minted for
-the paper's JSON stable from one upload to the next.
+Documents uploaded over HTTP are loaded from memory (``ontology.Document``):
+a user's profile or status is never written to disk. Each kind of document
+is loaded with a fixed base per agent, which keeps the IRIs minted for the
+paper's JSON stable from one upload to the next.
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ import json
 import logging
 import os
 import secrets
-import shutil
 import signal
 import sys
 import tempfile
@@ -38,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
+from robethichor._errors import InputError, RobEthiChorError
 
 from ._connector import DEFAULT_MAX_BODY, DocumentKind, MediaType, create_app
 from ._context_manager import EthicalContextManager
@@ -56,7 +55,7 @@ __all__ = ["Agent", "AgentConfig", "parse_http", "read_token", "run_agent"]
 
 _log = logging.getLogger(__name__)
 
-_SUFFIX = {MediaType.TURTLE: ".ttl", MediaType.JSON_LD: ".jsonld", MediaType.JSON: ".json"}
+_FORMAT = {MediaType.TURTLE: "turtle", MediaType.JSON_LD: "json-ld", MediaType.JSON: "json"}
 
 
 @dataclass(frozen=True)
@@ -150,7 +149,6 @@ class Agent:
         self.context_manager.subscribe(self.ethics_manager)
         self.negotiation_manager.responder_hook(self.mission.contention_with)
         self.negotiation_manager.on_record(self._on_answered)
-        self._scratch = Path(tempfile.mkdtemp(prefix="robethichor-agent-"))
         self._upload_lock = threading.Lock()
         self.started_at = time.time()
 
@@ -160,35 +158,26 @@ class Agent:
 
     def close(self) -> None:
         self.context_manager.stop()
-        shutil.rmtree(self._scratch, ignore_errors=True)
 
     # -- uploads ----------------------------------------------------------------------
 
     def _load(self, kind: DocumentKind, body: bytes, media: MediaType) -> Any:
         from robethichor import ontology
 
-        file = self._scratch / f"{kind}{_SUFFIX[media]}"
+        # In memory: the body never reaches the disk. Errors name "request body".
+        upload = ontology.Document(body, format=_FORMAT[media], source="request body")
+        # One base per agent and kind: the same IRIs for the paper's JSON on every upload.
         base = f"urn:robethichor:agent:{self.name}:{kind}"
-        try:
-            file.write_bytes(body)
-            if kind is DocumentKind.PROFILE:
-                document = ontology.load_profile(file, domain=self.domain, base=base)
-            elif kind is DocumentKind.STATUS:
-                document = ontology.load_status(file, domain=self.domain, base=base)
-            elif kind is DocumentKind.CONTEXT:
-                document = ontology.load_context(file, domain=self.domain, base=base)
-            else:
-                document = ontology.load_observations(file, domain=self.domain)
-            # Later messages (an ambiguous active profile, say) name the upload, not the file.
-            return dataclasses.replace(document, source=f"the uploaded {kind}")
-        except InvalidInputError as error:
-            raise InvalidInputError(_renamed(error.message, file), report=error.report) from None
-        except InputError as error:
-            raise InputError(
-                _renamed(error.message, file), source=None, line=error.line, term=error.term
-            ) from None
-        finally:
-            file.unlink(missing_ok=True)
+        if kind is DocumentKind.PROFILE:
+            document = ontology.load_profile(upload, domain=self.domain, base=base)
+        elif kind is DocumentKind.STATUS:
+            document = ontology.load_status(upload, domain=self.domain, base=base)
+        elif kind is DocumentKind.CONTEXT:
+            document = ontology.load_context(upload, domain=self.domain, base=base)
+        else:
+            document = ontology.load_observations(upload, domain=self.domain, base=base)
+        # Later messages (an ambiguous active profile, say) name the upload.
+        return dataclasses.replace(document, source=f"the uploaded {kind}")
 
     def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> dict[str, Any]:
         """Load, validate and apply one document; on any error nothing changes."""
@@ -317,10 +306,6 @@ class _BoundService:
                                        strategy=self._strategy, timeout=self._timeout)
 
 
-def _renamed(message: str, file: Path) -> str:
-    return message.replace(str(file), "request body")
-
-
 def _transport_stats(transport: Any) -> dict[str, Any]:
     """Transport-level drop counters and the peers whose liveliness is seen."""
     dropped = getattr(transport, "dropped", None)
@@ -412,7 +397,7 @@ def _server_class() -> type:
         """uvicorn's server, except that a SIGINT/SIGTERM is a clean stop (exit 0).
 
         uvicorn re-raises the signal once it has shut down, which would kill the
-        process before the transport is closed and the scratch folder removed.
+        process before the transport is closed.
         """
 
         @contextlib.contextmanager

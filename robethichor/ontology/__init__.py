@@ -12,6 +12,7 @@ from ._export import legacy_active_profile, legacy_domain_files
 from ._loading import (
     Assertion,
     Context,
+    Document,
     Observations,
     Profile,
     Status,
@@ -41,6 +42,7 @@ __all__ = [
     "Assertion",
     "AuthoringReport",
     "Context",
+    "Document",
     "Domain",
     "Inference",
     "Observations",

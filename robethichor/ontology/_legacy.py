@@ -6,8 +6,9 @@ author would write (docs/architecture.md, "The paper's JSON files"), adding
 triples directly rather than serializing and re-parsing, so that JSON input
 takes the one SHACL and SPARQL path. Minted nodes get IRIs derived from the
 file (or a given base) so loading a file twice never duplicates a grade or an
-assertion. The other direction (``legacy_*``) lets the reasoner feed an
-unmodified ROS robot.
+assertion; an in-memory document (``path`` a name, not a ``Path``) gets them
+from its name or the given base. The other direction (``legacy_*``) lets the
+reasoner feed an unmodified ROS robot.
 """
 
 from __future__ import annotations
@@ -65,15 +66,15 @@ class _DuplicateKey(ValueError):
         self.key = key
 
 
-def read_json(path: Path, *, text: str | None = None) -> object:
-    """Parse ``path`` as JSON, reporting the file and line of any syntax error.
+def read_json(path: Path | str, *, text: str | None = None) -> object:
+    """Parse ``path`` (or ``text``, named ``path``) as JSON, reporting file and line of errors.
 
     Duplicate keys are an error rather than silently keeping the last value:
     the ROS files are hand-edited and a repeated condition would lose data.
     """
     if text is None:
         try:
-            text = path.read_text(encoding="utf-8")
+            text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as error:
             raise InputError(f"cannot read file: {error}", source=path) from None
     try:
@@ -86,7 +87,7 @@ def read_json(path: Path, *, text: str | None = None) -> object:
         ) from None
 
 
-def json_kind(data: object, path: Path) -> str:
+def json_kind(data: object, path: Path | str) -> str:
     """Tell which RobEthiChor-ROS file ``data`` is, by its shape (and name when shapes agree).
 
     A status maps names to booleans, a profile maps context names to objects,
@@ -102,7 +103,7 @@ def json_kind(data: object, path: Path) -> str:
     if all(isinstance(v, dict) for v in values):
         return "profile"
     if all(isinstance(v, list) for v in values):
-        name = path.name.lower()
+        name = (path.name if isinstance(path, Path) else path).lower()
         if "implication" in name:
             return "implications"
         if "activation" in name:
@@ -131,9 +132,12 @@ def json_kind(data: object, path: Path) -> str:
     )
 
 
-def _base(path: Path, base: str | None) -> str:
+def _base(path: Path | str, base: str | None) -> str:
+    """The namespace of minted nodes: ``base``, else the file's URI or the document's name."""
     if base is not None:
         return base if base[-1:] in "#/" else base + "#"
+    if isinstance(path, str):  # an in-memory document's source
+        return f"urn:robethichor:document:{quote(path, safe='')}#"
     return path.resolve().as_uri() + "#"
 
 
@@ -141,7 +145,7 @@ def _slug(key: str) -> str:
     return quote(key, safe="")
 
 
-def _term(kind: str, key: str, domain: LegacyNames, path: Path) -> URIRef:
+def _term(kind: str, key: str, domain: LegacyNames, path: Path | str) -> URIRef:
     known = domain.legacy_term(kind, key)
     if known is not None:
         return known
@@ -150,7 +154,7 @@ def _term(kind: str, key: str, domain: LegacyNames, path: Path) -> URIRef:
     return PAPER[_slug(key)]
 
 
-def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path) -> URIRef:
+def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path | str) -> URIRef:
     """The context class named ``name``: the one with that legacy name, else a new paper: class."""
     known = domain.legacy_term("context", name)
     if known is not None:
@@ -164,7 +168,7 @@ def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path
 
 
 def profile_to_rdf(
-    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+    data: Mapping[str, object], path: Path | str, *, domain: LegacyNames, base: str | None = None
 ) -> tuple[Graph, URIRef, URIRef]:
     """Convert an ``ethic_profiles.json`` object; returns (graph, profile, user).
 
@@ -207,7 +211,7 @@ def profile_to_rdf(
 
 
 def status_to_rdf(
-    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+    data: Mapping[str, object], path: Path | str, *, domain: LegacyNames, base: str | None = None
 ) -> tuple[Graph, URIRef, URIRef, list[tuple[str, str, bool, int | None]]]:
     """Convert a ``user_status*.json`` object; returns (graph, status, user, assertions).
 
@@ -246,7 +250,7 @@ def status_to_rdf(
     return graph, status, user, assertions
 
 
-def _literal(value: object, rng: URIRef | None, key: str, path: Path) -> Literal:
+def _literal(value: object, rng: URIRef | None, key: str, path: Path | str) -> Literal:
     if isinstance(value, bool):
         return Literal(value)
     if isinstance(value, int | float):
@@ -265,7 +269,7 @@ def _literal(value: object, rng: URIRef | None, key: str, path: Path) -> Literal
 
 
 def context_to_rdf(
-    data: Mapping[str, object], path: Path, *, domain: LegacyNames, base: str | None = None
+    data: Mapping[str, object], path: Path | str, *, domain: LegacyNames, base: str | None = None
 ) -> tuple[Graph, URIRef]:
     """Convert a ``context.json`` object; returns (graph, context).
 

@@ -1,9 +1,11 @@
 """Loading profiles, statuses, contexts and observations, validated with SHACL.
 
 Every loader accepts our Turtle, JSON-LD and the RobEthiChor-ROS JSON files
-(converted by ``_legacy``), then validates what it read against the domain so
-that a bad grade or an unknown condition is reported when the file is read,
-naming the file, and never surfaces later as a wrong weight. The batch loaders
+(converted by ``_legacy``), as a path or as an in-memory ``Document`` (an
+upload, which then never touches the disk), then validates what it read
+against the domain so that a bad grade or an unknown condition is reported
+when the file is read, naming the file (or the document's ``source``), and
+never surfaces later as a wrong weight. The batch loaders
 validate many files in one pyshacl run (the scalability experiment loads
 hundreds) and attribute each violation back to the file its focus node came
 from.
@@ -24,12 +26,13 @@ from robethichor._resources import data_dir
 from ._domain import Domain
 from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
 from ._namespaces import RE, bind_all
-from ._parse import file_format, parse_rdf
+from ._parse import Document, document_text, file_format, parse_document, parse_rdf
 from ._sparql import prepared, scratch, union
 
 __all__ = [
     "Assertion",
     "Context",
+    "Document",
     "Observations",
     "Profile",
     "Status",
@@ -146,14 +149,38 @@ class Observations:
     _cache: dict = field(default_factory=dict, repr=False)
 
 
-def _read(path: Path, kind: str, *, domain: Domain, base: str | None) -> tuple[Graph, dict]:
-    """Parse or convert ``path``; returns the graph and what is already known of it."""
-    fmt = file_format(path)
+#: What a loader reads: a file (by path) or an in-memory document.
+Input = str | Path | Document
+
+
+def _input(item: Input) -> Path | Document:
+    return item if isinstance(item, Document) else Path(item)
+
+
+def _source(item: Path | Document) -> str:
+    """The name messages give ``item``: the file, or the document's ``source``."""
+    return item.source if isinstance(item, Document) else str(item)
+
+
+def _read(
+    item: Path | Document, kind: str, *, domain: Domain, base: str | None
+) -> tuple[Graph, dict]:
+    """Parse or convert ``item``; returns the graph and what is already known of it.
+
+    An in-memory document is named by its ``source`` in errors and in the
+    IRIs minted for the paper's JSON (unless ``base`` is given), so two
+    documents with different sources never share a node.
+    """
+    memory = isinstance(item, Document)
+    fmt = item.format if memory else file_format(item)
     if fmt != "json":
-        return bind_all(parse_rdf(path, fmt)), {}
+        if memory:
+            return bind_all(parse_document(item, base=base)), {}
+        return bind_all(parse_rdf(item, fmt)), {}
+    path: Path | str = item.source if memory else item
     if kind == "observations":
         raise InputError("observations must be Turtle or JSON-LD", source=path)
-    data = read_json(path)
+    data = read_json(path, text=document_text(item) if memory else None)
     try:
         found = json_kind(data, path)
     except InputError:
@@ -178,13 +205,13 @@ def _sorted(assertions: Iterable[Assertion]) -> tuple[Assertion, ...]:
     return tuple(sorted(assertions, key=lambda a: (a.order is None, a.order or 0, a.iri)))
 
 
-def _single(rows: Sequence[tuple], what: str, path: Path) -> tuple:
+def _single(rows: Sequence[tuple], what: str, source: str) -> tuple:
     nodes = {row[0]: row for row in rows}
     if not nodes:
-        raise InvalidInputError(f"{path}: no {what} found")
+        raise InvalidInputError(f"{source}: no {what} found")
     if len(nodes) > 1:
         names = ", ".join(sorted(str(n) for n in nodes))
-        raise InvalidInputError(f"{path}: expected one {what}, found {len(nodes)}: {names}")
+        raise InvalidInputError(f"{source}: expected one {what}, found {len(nodes)}: {names}")
     return next(iter(nodes.values()))
 
 
@@ -192,31 +219,31 @@ def _opt(node: object) -> str | None:
     return None if node is None else str(node)
 
 
-def _build(kind: str, graph: Graph, path: Path, domain: Domain, known: dict):  # type: ignore[no-untyped-def]
-    source = str(path)
+def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict):  # type: ignore[no-untyped-def]
     if kind == "profile":
-        row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", path)
+        row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", source)
         return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
     if kind == "status":
-        row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", path)
+        row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", source)
         return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source, _cache=known)
     if kind == "context":
         view = union([graph, domain.context_hierarchy])
         rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
         what = "context (a node typed with a context class or located somewhere)"
-        row = _single(rows, what, path)
+        row = _single(rows, what, source)
         return Context(graph=graph, iri=str(row[0]), source=source)
     return Observations(graph=graph, source=source)
 
 
-def _load_many(kind: str, paths: Iterable[str | Path], domain: Domain, base: str | None,
+def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | None,
                validate: bool) -> list:
-    paths = [Path(p) for p in paths]
-    read = [_read(p, kind, domain=domain, base=base) for p in paths]
+    items = [_input(p) for p in paths]
+    read = [_read(p, kind, domain=domain, base=base) for p in items]
+    sources = [_source(p) for p in items]
     if validate:
-        documents = [(g, str(p)) for (g, _), p in zip(read, paths, strict=True)]
+        documents = [(g, s) for (g, _), s in zip(read, sources, strict=True)]
         validate_graphs(documents, domain=domain)
-    return [_build(kind, g, p, domain, k) for (g, k), p in zip(read, paths, strict=True)]
+    return [_build(kind, g, s, domain, k) for (g, k), s in zip(read, sources, strict=True)]
 
 
 @lru_cache(maxsize=1)
@@ -335,42 +362,58 @@ def _needing_validation(graphs: list[Graph], ontology: Graph) -> list[Graph]:
 
 
 def load_profile(
-    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+    path: Input, *, domain: Domain, base: str | None = None, validate: bool = True
 ) -> Profile:
-    """Load an ethical profile (Turtle, JSON-LD or ``ethic_profiles.json``) and validate it."""
+    """Load an ethical profile (Turtle, JSON-LD or ``ethic_profiles.json``) and validate it.
+
+    ``path`` is a file or an in-memory ``Document``; ``base`` is the namespace
+    of the nodes minted for the paper's JSON (and, for a document, the base of
+    its relative IRIs). Without it they derive from the file or the
+    document's ``source``.
+    """
     return _load_many("profile", [path], domain, base, validate)[0]
 
 
 def load_status(
-    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+    path: Input, *, domain: Domain, base: str | None = None, validate: bool = True
 ) -> Status:
-    """Load a user status (Turtle, JSON-LD or ``user_status*.json``) and validate it."""
+    """Load a user status (Turtle, JSON-LD or ``user_status*.json``) and validate it.
+
+    ``path`` and ``base`` as for ``load_profile``.
+    """
     return _load_many("status", [path], domain, base, validate)[0]
 
 
 def load_context(
-    path: str | Path, *, domain: Domain, base: str | None = None, validate: bool = True
+    path: Input, *, domain: Domain, base: str | None = None, validate: bool = True
 ) -> Context:
-    """Load a context (Turtle, JSON-LD or ``context.json``) and validate it."""
+    """Load a context (Turtle, JSON-LD or ``context.json``) and validate it.
+
+    ``path`` and ``base`` as for ``load_profile``.
+    """
     return _load_many("context", [path], domain, base, validate)[0]
 
 
 def load_observations(
-    path: str | Path, *, domain: Domain, validate: bool = True
+    path: Input, *, domain: Domain, base: str | None = None, validate: bool = True
 ) -> Observations:
-    """Load observations (Turtle or JSON-LD) about the situation's context and user."""
-    return _load_many("observations", [path], domain, None, validate)[0]
+    """Load observations (Turtle or JSON-LD) about the situation's context and user.
+
+    ``path`` is a file or an in-memory ``Document``; for a document, ``base``
+    (else its ``source``) decides what its relative IRIs resolve to.
+    """
+    return _load_many("observations", [path], domain, base, validate)[0]
 
 
 def load_profiles(
-    paths: Iterable[str | Path], *, domain: Domain, validate: bool = True
+    paths: Iterable[Input], *, domain: Domain, validate: bool = True
 ) -> list[Profile]:
-    """Load many profiles with one SHACL run (violations name their file)."""
+    """Load many profiles with one SHACL run (violations name their file or source)."""
     return _load_many("profile", paths, domain, None, validate)
 
 
 def load_statuses(
-    paths: Iterable[str | Path], *, domain: Domain, validate: bool = True
+    paths: Iterable[Input], *, domain: Domain, validate: bool = True
 ) -> list[Status]:
-    """Load many statuses with one SHACL run (violations name their file)."""
+    """Load many statuses with one SHACL run (violations name their file or source)."""
     return _load_many("status", paths, domain, None, validate)
