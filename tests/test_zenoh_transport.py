@@ -123,6 +123,12 @@ def _raw_peer(endpoint: str, name: str) -> tuple[zenoh.Session, queue.Queue[tupl
     return z, inbox
 
 
+def _put(z: zenoh.Session, key: str, data: bytes) -> None:
+    """Publish as the agents do (congestion control BLOCK), so a burst is never dropped
+    by Zenoh itself: every drop the tests count must be the session's."""
+    z.put(key, data, congestion_control=zenoh.CongestionControl.BLOCK)
+
+
 def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
     while True:
         key, data = inbox.get(timeout=5.0)
@@ -160,9 +166,9 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
             }
             for items in injected.values():
                 for data in items:
-                    z.put(to_alice, data)
+                    _put(z, to_alice, data)
             # A message for a session alice does not have, on its own key.
-            z.put("robethichor/neg/no-such-session/alice", bogus(s="no-such-session"))
+            _put(z, "robethichor/neg/no-such-session/alice", bogus(s="no-such-session"))
 
             session = Session.responder(
                 me="bob", peer="alice", session_id=sid, party=theirs, arrival_time=2.0,
@@ -170,13 +176,13 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
             )
             out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
             # Out of turn: a well-formed offer far ahead of the protocol.
-            z.put(to_alice, encode(Envelope(sid, "bob", "alice", 7, WireKind.OFFER,
+            _put(z, to_alice, encode(Envelope(sid, "bob", "alice", 7, WireKind.OFFER,
                                             {"d": [PAPER + "injured"], "z": 1})))
             deadline = time.monotonic() + 6.0
             while time.monotonic() < deadline and not future.done():
                 for env in out:
                     for _ in range(2):  # every message twice: duplicates
-                        z.put(f"robethichor/neg/{sid}/alice", encode(env))
+                        _put(z, f"robethichor/neg/{sid}/alice", encode(env))
                 try:
                     _, data = inbox.get(timeout=0.05)
                     out = session.receive_data(data, time.monotonic())
@@ -216,7 +222,7 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
             )
             out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
             for env in out:
-                z.put(f"robethichor/neg/{hello.session}/alice", encode(env))
+                _put(z, f"robethichor/neg/{hello.session}/alice", encode(env))
             # Wait for the REVEAL: the handshake is complete on both sides, then die
             # without answering (bob's liveliness token goes with its session).
             while session.result is None:
@@ -327,7 +333,7 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
             out = session.start(time.monotonic()) + session.receive(again, time.monotonic())
             while not future.done():
                 for env in out:
-                    z.put(f"robethichor/neg/{first.session}/alice", encode(env))
+                    _put(z, f"robethichor/neg/{first.session}/alice", encode(env))
                 try:
                     _, data = inbox.get(timeout=0.05)
                     out = session.receive_data(data, time.monotonic())
