@@ -163,11 +163,17 @@ def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome
     assert replay is not None
     intruder = {"v": 1, "s": sid, "f": "mallory", "t": "robot-a", "n": replay[1]["n"] + 1,
                 "k": "accept", "p": {"z": 0}}
+    # Published as the agents publish (congestion control BLOCK): Zenoh itself never
+    # drops one of these, so every drop counted below is the agent's.
+    block = zenoh.CongestionControl.BLOCK
     for _ in range(3):
-        watcher.session.put(key, json.dumps(intruder).encode())      # a third agent
-        watcher.session.put(key, json.dumps(replay[1]).encode())     # a replayed turn
-        watcher.session.put(key, b"{ not json")                      # garbage
-        watcher.session.put(key, json.dumps({**replay[1], "k": "bribe"}).encode())
+        for data in (
+            json.dumps(intruder).encode(),                  # a third agent
+            json.dumps(replay[1]).encode(),                 # a replayed turn
+            b"{ not json",                                  # garbage
+            json.dumps({**replay[1], "k": "bribe"}).encode(),
+        ):
+            watcher.session.put(key, data, congestion_control=block)
     thread.join(TIMEOUT + 20)
     assert not thread.is_alive() and box["status"] == 200
     record = box["record"]
