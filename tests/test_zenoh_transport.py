@@ -15,7 +15,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 import zenoh
@@ -129,6 +129,25 @@ def _put(z: zenoh.Session, key: str, data: bytes) -> None:
     z.put(key, data, congestion_control=zenoh.CongestionControl.BLOCK)
 
 
+def _play_responder(
+    z: zenoh.Session, session: Session, out: list[Envelope],
+    inbox: queue.Queue[tuple[str, bytes]], future: Future, *,
+    key: str, copies: int = 1, within: float = 10.0,
+) -> None:
+    """Play bob's side by hand: publish what the pure session returns (``copies`` times
+    each), feed it what arrives, until alice's negotiation ends or ``within`` seconds."""
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline and not future.done():
+        for env in out:
+            for _ in range(copies):
+                _put(z, key, encode(env))
+        try:
+            _, data = inbox.get(timeout=0.05)
+            out = session.receive_data(data, time.monotonic())
+        except queue.Empty:
+            out = session.tick(time.monotonic())
+
+
 def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
     while True:
         key, data = inbox.get(timeout=5.0)
@@ -178,16 +197,8 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
             # Out of turn: a well-formed offer far ahead of the protocol.
             _put(z, to_alice, encode(Envelope(sid, "bob", "alice", 7, WireKind.OFFER,
                                             {"d": [PAPER + "injured"], "z": 1})))
-            deadline = time.monotonic() + 6.0
-            while time.monotonic() < deadline and not future.done():
-                for env in out:
-                    for _ in range(2):  # every message twice: duplicates
-                        _put(z, f"robethichor/neg/{sid}/alice", encode(env))
-                try:
-                    _, data = inbox.get(timeout=0.05)
-                    out = session.receive_data(data, time.monotonic())
-                except queue.Empty:
-                    out = session.tick(time.monotonic())
+            # every message twice: duplicates
+            _play_responder(z, session, out, inbox, future, key=to_alice, copies=2, within=6.0)
             result = future.result(timeout=10.0)
     finally:
         z.close()
@@ -331,14 +342,8 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
                 arrival_time=2.0, nonce=secrets.token_bytes(32),
             )
             out = session.start(time.monotonic()) + session.receive(again, time.monotonic())
-            while not future.done():
-                for env in out:
-                    _put(z, f"robethichor/neg/{first.session}/alice", encode(env))
-                try:
-                    _, data = inbox.get(timeout=0.05)
-                    out = session.receive_data(data, time.monotonic())
-                except queue.Empty:
-                    out = session.tick(time.monotonic())
+            _play_responder(z, session, out, inbox, future,
+                            key=f"robethichor/neg/{first.session}/alice")
             result = future.result(timeout=10.0)
     finally:
         z.close()
