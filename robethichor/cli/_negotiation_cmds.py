@@ -91,7 +91,8 @@ def negotiate_command(
         help="The context file (Turtle, JSON-LD or the paper's context.json).")],
     user: Annotated[list[Path], typer.Option(
         "--user", metavar="PROFILE STATUS",
-        help="A user's ethical profile and status files; give it exactly twice.")],
+        help="A user's ethical profile and status files; give it twice, or three or more "
+        "times for a k-party order (arrival = the order given).")],
     user_status: Annotated[list[Path], typer.Option("--user-status", hidden=True)] = [],  # noqa: B006
     domain: Annotated[list[Path], typer.Option(
         "--domain", metavar="FILE",
@@ -102,7 +103,9 @@ def negotiate_command(
         help="Contended task, a name or an IRI (repeat). Default: the domain's default "
         "contended tasks.")] = [],  # noqa: B006
     first: Annotated[str, typer.Option(
-        "--first", metavar="1|2|random", help="Who sends the first offer.")] = "random",
+        "--first", metavar="1|2|random",
+        help="Who sends the first offer; with three or more users first|last|random "
+        "(per pair: the earlier arrival, the later, a draw).")] = "random",
     strategy: _Strategy = "declared",
     seed: Annotated[int | None, typer.Option(
         "--seed", metavar="N", help="Seed for --first random.")] = None,
@@ -122,10 +125,10 @@ def negotiate_command(
     )
 
     users = list(zip(user, user_status, strict=False))
-    if len(users) != 2 or len(user) != len(user_status):
-        raise InputError(f"--user must be given exactly twice (PROFILE STATUS each), "
+    if len(users) < 2 or len(user) != len(user_status):
+        raise InputError(f"--user must be given at least twice (PROFILE STATUS each), "
                          f"got {len(users)}", term="--user")
-    if first not in ("1", "2", "random"):
+    if len(users) == 2 and first not in ("1", "2", "random"):
         raise InputError(f"--first must be 1, 2 or random, got {first!r}", term=first)
     chosen = strategy_from_name(strategy)
     for path in (context, *domain, *(p for pair in users for p in pair)):
@@ -143,6 +146,12 @@ def negotiate_command(
         names.append(_party_name(profile_path, index, names))
         parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
                              conditions=situation.conditions))
+    if len(parties) > 2:
+        from ._multilateral_cmds import show_multilateral
+
+        show_multilateral(parties, users, first=first, strategy=chosen, seed=seed,
+                          as_json=as_json)
+        return
     result = negotiate(
         parties[0], parties[1],
         starter=None if first == "random" else int(first),
@@ -394,4 +403,7 @@ def register(app: typer.Typer) -> None:
     )
     experiment.command("replicate")(replicate_command)
     experiment.command("scalability")(scalability_command)
+    from ._multilateral_cmds import register_experiment
+
+    register_experiment(experiment)
     app.add_typer(experiment, name="experiment")

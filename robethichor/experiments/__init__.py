@@ -16,6 +16,12 @@ from ._layout import (
     find_scalability,
     find_simulation,
 )
+from ._multilateral import (
+    MultilateralResultSet,
+    MultilateralRun,
+    multilateral,
+    plot_multilateral,
+)
 from ._plots import plot_outcomes, plot_scalability
 from ._replicate import (
     Progress,
@@ -32,6 +38,8 @@ __all__ = [
     "TRANSPORTS",
     "ConfigSummary",
     "MemoryRunner",
+    "MultilateralResultSet",
+    "MultilateralRun",
     "PersonaFiles",
     "Progress",
     "ReplicationResult",
@@ -46,6 +54,8 @@ __all__ = [
     "default_replication_dir",
     "find_scalability",
     "find_simulation",
+    "multilateral",
+    "plot_multilateral",
     "plot_outcomes",
     "plot_scalability",
     "replicate",

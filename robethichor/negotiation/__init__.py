@@ -11,6 +11,9 @@
 * ``negotiate`` — two local parties in one call, with an in-memory transport,
   returning a ``NegotiationResult`` with transcript and explanation
   (``explain``); ``explain_own`` explains from one party's own record;
+* ``negotiate_multilateral`` — k >= 2 local parties: every pair runs the
+  bilateral protocol and tiered ranked pairs (``rank``) combines the outcomes
+  into one order of access (docs/multilateral.md);
 * ``run_pair`` / ``InMemoryChannel`` / ``run_channel`` — the in-memory
   transport itself, reusable by fault-injection tests.
 """
@@ -18,6 +21,16 @@
 from ._explain import explain, explain_own, ordinal
 from ._memory import InMemoryChannel, Tamper, run_channel, run_pair
 from ._messages import Decision, Kind, Message, Outcome, Role
+from ._multilateral import (
+    STARTER_RULES,
+    Basis,
+    MultilateralResult,
+    PairOutcome,
+    Place,
+    negotiate_multilateral,
+    pair_bound,
+    rank,
+)
 from ._negotiate import NegotiationResult, negotiate
 from ._party import Party
 from ._protocol import Negotiator, ProtocolError, TranscriptEntry
@@ -34,7 +47,9 @@ from ._strategies import (
 )
 
 __all__ = [
+    "STARTER_RULES",
     "STRATEGY_NAMES",
+    "Basis",
     "BatchStrategy",
     "DeadlineStrategy",
     "DeclaredStrategy",
@@ -43,11 +58,14 @@ __all__ = [
     "Kind",
     "MaximalStrategy",
     "Message",
+    "MultilateralResult",
     "MinimalStrategy",
     "NegotiationResult",
     "Negotiator",
     "Outcome",
+    "PairOutcome",
     "Party",
+    "Place",
     "ProtocolError",
     "Role",
     "Strategy",
@@ -56,8 +74,11 @@ __all__ = [
     "explain",
     "explain_own",
     "negotiate",
+    "negotiate_multilateral",
     "ordinal",
+    "pair_bound",
     "plan_for",
+    "rank",
     "run_channel",
     "run_pair",
     "strategy_from_name",
