@@ -20,7 +20,7 @@ from robethichor.ontology._validation import validate
 
 REPLICATION = Path(__file__).parent / "data" / "replication" / "simulation"
 EXAMPLES = data_dir("examples") / "replication"
-ONTOLOGY_FILES = ("core", "paper", "airport", "hospital")
+ONTOLOGY_FILES = ("core", "paper", "replication", "airport", "hospital")
 PERSONAS = sorted(p.name for p in (REPLICATION / "personas").iterdir())
 CONTEXT_CLASS = {"airport": AIR.Airport, "hospital": HOS.Hospital}
 OUR_NAMESPACES = (str(RE), str(PAPER), str(AIR), str(HOS))
@@ -120,7 +120,8 @@ def test_every_declared_term_has_label_and_definition(name: str) -> None:
 
 @pytest.mark.parametrize(
     ("name", "imports"),
-    [("core", set()), ("paper", {"core"}), ("airport", {"paper"}), ("hospital", {"paper"})],
+    [("core", set()), ("paper", {"core"}), ("replication", {"paper"}), ("airport", {"paper"}),
+     ("hospital", {"paper"})],
 )
 def test_each_file_is_a_versioned_ontology_with_its_imports(name: str, imports: set[str]) -> None:
     graph = Graph().parse(data_dir("ontologies") / f"{name}.ttl", format="turtle")

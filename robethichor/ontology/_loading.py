@@ -242,6 +242,10 @@ def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | No
     sources = [_source(p) for p in items]
     if validate:
         documents = [(g, s) for (g, _), s in zip(read, sources, strict=True)]
+        if kind == "observations":  # the context's class may come from the context
+            from ._observations import as_validated
+
+            documents = [(as_validated(g, domain.graph), s) for g, s in documents]
         validate_graphs(documents, domain=domain)
     return [_build(kind, g, s, domain, k) for (g, k), s in zip(read, sources, strict=True)]
 

@@ -14,28 +14,63 @@ rule may produce two kinds of fact:
 
 The user's own assertions win: a condition the status asserts (true or
 false), or whose broader condition it asserts false, is never inferred.
+
+Rules belong to domains. Three kinds of rule run:
+
+* the bundled rules (``rules/``), each only when the loaded ontologies know
+  every term it concludes (read from the rule's CONSTRUCT template): with only
+  a campus domain loaded, the ``elderly`` rule, which concludes
+  ``paper:elderly``, stays silent instead of producing a term of a module
+  that was never loaded;
+* the rules a domain ontology declares with ``re:rules <folder/>`` or
+  ``re:rules <file.rq>`` (relative IRIs resolve against the ontology file, so
+  a domain and its rules travel together, also into an agent);
+* the rules added with ``RuleOptions(extra_rules=...)`` or, on the command
+  line, ``--rules DIR`` (which ``domain_with_rules`` turns into a
+  ``re:rules`` declaration on the domain, so every consumer of the domain --
+  explain, negotiate, an agent's Ethics Manager -- runs them).
+
+A rule its author chose (declared or given) must conclude known terms: a
+condition or context class the ontologies do not know is an error naming the
+rule and the term, never a silent no-op, since it is almost always a typo.
+Rules are read from local files only; a ``re:rules`` value that is not a
+``file:`` IRI is refused, never fetched.
 """
 
 from __future__ import annotations
 
 import re as _re
-from collections.abc import Callable, Mapping, Sequence
+import weakref
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import timedelta
 from decimal import Decimal
 from functools import lru_cache
 from pathlib import Path
+from urllib.parse import unquote, urlparse
+from urllib.request import url2pathname
 
 from rdflib import Graph, Literal, URIRef
 from rdflib.plugins.sparql.sparql import Query
 
-from robethichor._errors import InputError
+from robethichor._errors import InputError, InvalidInputError
 from robethichor._resources import data_dir
 
-from ._namespaces import RDF, RE, XSD
+from ._namespaces import RDF, RDFS, RE, XSD
 from ._sparql import prepared_file, scratch, union
 
-__all__ = ["RULES_NS", "Inference", "Rule", "RuleOptions", "RuleRun", "load_rules", "run_rules"]
+__all__ = [
+    "RULES_NS",
+    "Inference",
+    "Rule",
+    "RuleOptions",
+    "RuleRun",
+    "declared_rule_paths",
+    "domain_with_rules",
+    "load_rules",
+    "rules_for",
+    "run_rules",
+]
 
 RULES_NS = "https://w3id.org/robethichor/rules#"
 _MAX_ROUNDS = 20
@@ -45,7 +80,8 @@ _MAX_ROUNDS = 20
 class RuleOptions:
     """The parameters of the bundled rules (bound into the rules as variables).
 
-    ``rules_dir`` replaces the bundled ``rules/`` folder by another one.
+    ``rules_dir`` replaces the bundled ``rules/`` folder by another one;
+    ``extra_rules`` adds rule folders or files to it (a domain's own rules).
     """
 
     rushing_margin: timedelta = timedelta(minutes=45)
@@ -53,6 +89,7 @@ class RuleOptions:
     elderly_age: int = 65
     fever_celsius: Decimal = Decimal("38.0")
     rules_dir: Path | None = None
+    extra_rules: tuple[Path, ...] = ()
 
     def literal(self, name: str) -> Literal:
         """The option ``name`` as the RDF literal a rule compares against."""
@@ -74,6 +111,7 @@ class Rule:
     path: Path
     description: str
     parameters: Mapping[str, str] = field(default_factory=dict)  # variable -> RuleOptions field
+    defaults: Mapping[str, Literal] = field(default_factory=dict)  # variable -> literal
 
     @property
     def name(self) -> str:
@@ -82,6 +120,21 @@ class Rule:
     @property
     def query(self) -> Query:
         return prepared_file(self.path)
+
+    @property
+    def concludes(self) -> tuple[tuple[str, str], ...]:
+        """The terms the rule's CONSTRUCT template names: ``("condition" | "class", IRI)``.
+
+        A template with a variable in that place (``?ctx a ?contextClass``)
+        names nothing, and such a rule always runs.
+        """
+        out = []
+        for _s, p, o in self.query.algebra.template or ():
+            if isinstance(o, URIRef) and p == RE.condition:
+                out.append(("condition", str(o)))
+            elif isinstance(o, URIRef) and p == RDF.type:
+                out.append(("class", str(o)))
+        return tuple(sorted(set(out)))
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,43 +157,191 @@ class RuleRun:
 
 
 _PARAM = _re.compile(r"^#\s*parameters?:\s*\?(\w+)\s+\S+\s+RuleOptions\.(\w+)")
+# A domain rule's own parameter with its value: "# parameters: ?margin xsd:dayTimeDuration = PT15M"
+_DEFAULT = _re.compile(r"^#\s*parameters?:\s*\?(\w+)\s+xsd:(\w+)\s*=\s*(\S+)\s*$")
 
 
-def _header(text: str) -> tuple[str, dict[str, str]]:
+def _header(text: str, path: Path) -> tuple[str, dict[str, str], dict[str, Literal]]:
     lines: list[str] = []
     params: dict[str, str] = {}
-    for line in text.splitlines():
+    defaults: dict[str, Literal] = {}
+    for number, line in enumerate(text.splitlines(), start=1):
         if not line.startswith("#"):
             break
         lines.append(line.lstrip("# ").rstrip())
         match = _PARAM.match(line)
         if match:
             params[match.group(1)] = match.group(2)
-    return "\n".join(lines), params
+            continue
+        match = _DEFAULT.match(line)
+        if match:
+            var, datatype, lexical = match.groups()
+            value = Literal(lexical, datatype=XSD[datatype])
+            if value.ill_typed:
+                raise InputError(f"rule parameter ?{var}: {lexical!r} is not a valid "
+                                 f"xsd:{datatype}", source=path, line=number)
+            defaults[var] = value
+    return "\n".join(lines), params, defaults
 
 
-@lru_cache(maxsize=8)
+def _read_rule(path: Path) -> Rule:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"cannot read rule: {error}", source=path) from None
+    description, params, defaults = _header(text, path)
+    for option in params.values():
+        if option not in RuleOptions.__dataclass_fields__:
+            raise InputError(f"rule parameter names unknown option {option!r}", source=path)
+    rule = Rule(RULES_NS + path.stem, path, description, params, defaults)
+    try:
+        rule.query  # noqa: B018 - prepare now so a bad rule fails at load
+    except Exception as error:
+        raise InputError(f"malformed rule: {error}", source=path) from None
+    if not rule.query.algebra.name == "ConstructQuery":
+        raise InputError("a rule must be a SPARQL CONSTRUCT query", source=path)
+    return rule
+
+
+@lru_cache(maxsize=32)
 def _load_rules(folder: Path) -> tuple[Rule, ...]:
-    rules = []
-    for path in sorted(folder.glob("*.rq")):
-        description, params = _header(path.read_text(encoding="utf-8"))
-        for option in params.values():
-            if option not in RuleOptions.__dataclass_fields__:
-                raise InputError(f"rule parameter names unknown option {option!r}", source=path)
-        rules.append(Rule(RULES_NS + path.stem, path, description, params))
-        try:
-            rules[-1].query  # noqa: B018 - prepare now so a bad rule fails at load
-        except Exception as error:
-            raise InputError(f"malformed rule: {error}", source=path) from None
-    return tuple(rules)
+    if folder.is_file():
+        return (_read_rule(folder),)
+    return tuple(_read_rule(path) for path in sorted(folder.glob("*.rq")))
+
+
+def _rule_folder(path: Path, what: str) -> Path:
+    if not path.exists():
+        raise InputError(f"no such {what}", source=path)
+    if path.is_file() and path.suffix != ".rq":
+        raise InputError(f"a rule file must end in .rq ({what})", source=path)
+    return path.resolve()
 
 
 def load_rules(options: RuleOptions | None = None) -> tuple[Rule, ...]:
-    """The rules of ``options.rules_dir`` (default: the bundled ``rules/``), prepared once."""
+    """The rules of ``options.rules_dir`` (default: the bundled ``rules/``), prepared once.
+
+    With ``options.extra_rules``, the rules of those folders (or files) follow.
+    """
     folder = Path(options.rules_dir if options and options.rules_dir else data_dir("rules"))
     if not folder.is_dir():
         raise InputError("no such rules folder", source=folder)
-    return _load_rules(folder.resolve())
+    rules = _load_rules(folder.resolve())
+    extra = options.extra_rules if options else ()
+    return _merge(rules, [_load_rules(_rule_folder(Path(p), "rules folder")) for p in extra])
+
+
+def _merge(first: tuple[Rule, ...], more: Iterable[tuple[Rule, ...]]) -> tuple[Rule, ...]:
+    """``first`` then ``more``, each rule once; two different files with one name are an error.
+
+    A rule is named by its file stem (its IRI is ``rules:<stem>``), so two
+    rules of one name would be indistinguishable in an explanation.
+    """
+    by_name = {rule.name: rule for rule in first}
+    out = list(first)
+    for rules in more:
+        for rule in rules:
+            known = by_name.get(rule.name)
+            if known is not None:
+                if known.path != rule.path:
+                    raise InputError(
+                        f"two rules are named {rule.name!r} ({known.path} and {rule.path}); "
+                        "rename one", source=rule.path)
+                continue
+            by_name[rule.name] = rule
+            out.append(rule)
+    return tuple(out)
+
+
+def declared_rule_paths(domain_graph: Graph) -> tuple[Path, ...]:
+    """The rule folders and files the ontologies of ``domain_graph`` declare (``re:rules``).
+
+    Only ``file:`` IRIs are accepted: a rule is code the robot runs, so it is
+    never fetched from the network.
+    """
+    out = []
+    for value in sorted(set(domain_graph.objects(None, RE.rules)), key=str):
+        parsed = urlparse(str(value))
+        if not isinstance(value, URIRef) or parsed.scheme != "file":
+            raise InputError(
+                f"re:rules {value}: expected a local rules folder or .rq file (a relative IRI "
+                "in the ontology file); rules are never fetched", term=str(value))
+        out.append(_rule_folder(Path(url2pathname(unquote(parsed.path))), "rules folder"))
+    return tuple(out)
+
+
+def domain_with_rules(domain, folders: Iterable[str | Path]):  # type: ignore[no-untyped-def]
+    """``domain`` plus a ``re:rules`` declaration for each of ``folders`` (``--rules DIR``).
+
+    The rules then travel with the domain to every situation made from it
+    (explain, negotiate, an agent's Ethics Manager). Returns ``domain``
+    itself when ``folders`` is empty; otherwise a new ``Domain`` over a copy
+    of its graph (the bundled domain is shared and never changed).
+    """
+    from ._domain import Domain
+
+    paths = [_rule_folder(Path(p), "rules folder") for p in folders]
+    if not paths:
+        return domain
+    graph = Graph(bind_namespaces="none")
+    for prefix, namespace in domain.graph.namespaces():
+        graph.bind(prefix, namespace, override=True)
+    graph += domain.graph
+    node = URIRef("urn:robethichor:command-line")
+    for path in paths:
+        graph.add((node, RE.rules, URIRef(path.as_uri())))
+    checked = Domain(graph, sources=domain.sources)
+    rules_for(checked, None)  # a malformed rule or an unknown conclusion fails now
+    return checked
+
+
+def _known(domain_graph: Graph, kind: str, term: str) -> bool:
+    top = RE.StatusCondition if kind == "condition" else RE.Context
+    node = URIRef(term)
+    return node == top or top in domain_graph.transitive_objects(node, RDFS.subClassOf)
+
+
+_PLANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def rules_for(domain, options: RuleOptions | None) -> tuple[Rule, ...]:  # type: ignore[no-untyped-def]
+    """The rules that run for ``domain`` (a ``Domain`` or its graph) with ``options``.
+
+    The bundled rules whose conclusions the domain knows, then the rules
+    the domain declares and the ``extra_rules`` of ``options``; cached per
+    domain graph and options.
+    """
+    graph = getattr(domain, "graph", domain)
+    key = options or RuleOptions()
+    try:
+        plans = _PLANS.setdefault(graph, {})
+    except TypeError:  # a graph that cannot be weakly referenced: no cache
+        plans = {}
+    if key in plans:
+        return plans[key]
+    folder = Path(key.rules_dir if key.rules_dir else data_dir("rules"))
+    if not folder.is_dir():
+        raise InputError("no such rules folder", source=folder)
+    bundled = tuple(
+        rule for rule in _load_rules(folder.resolve())
+        if all(_known(graph, kind, term) for kind, term in rule.concludes)
+    )
+    chosen = [
+        _load_rules(p)
+        for p in (*declared_rule_paths(graph),
+                  *(_rule_folder(Path(p), "rules folder") for p in key.extra_rules))
+    ]
+    for rules in chosen:
+        for rule in rules:
+            for kind, term in rule.concludes:
+                if not _known(graph, kind, term):
+                    what = "status condition" if kind == "condition" else "context class"
+                    raise InvalidInputError(
+                        f"{rule.path}: rule {rule.name} concludes {term}, which is not a "
+                        f"{what} of the loaded ontologies")
+    plan = _merge(bundled, chosen)
+    plans[key] = plan
+    return plan
 
 
 def _local(iri: str) -> str:
@@ -158,7 +359,9 @@ def run_rules(
     next_order: int,
     options: RuleOptions | None = None,
 ) -> RuleRun:
-    """Run every rule over ``data`` (domain, status, context, observations) to a fixpoint.
+    """Run the rules over ``data`` (domain, status, context, observations) to a fixpoint.
+
+    ``data[0]`` is the domain: it decides which rules run (``rules_for``).
 
     ``asserted`` maps each condition the user asserted to its truth value and
     ``broader`` gives a condition with its broader ones (called only when a
@@ -166,7 +369,7 @@ def run_rules(
     said, which no rule overrides.
     """
     options = options or RuleOptions()
-    rules = load_rules(options)
+    rules = rules_for(data[0], options) if data else load_rules(options)
     inferred = scratch()
     view = union([*data, inferred])
     ctx_node, status_node = URIRef(ctx), URIRef(status)
@@ -183,6 +386,7 @@ def run_rules(
         added = False
         for rule in rules:
             bindings = dict(base)
+            bindings.update(rule.defaults)
             for var, option in rule.parameters.items():
                 bindings[var] = options.literal(option)
             for s, p, o in view.query(rule.query, initBindings=bindings):
