@@ -23,6 +23,7 @@ from ._loading import (
     load_status,
     load_statuses,
 )
+from ._namespaces import RE  # the core namespace, for code that reads the documents' graphs
 from ._rules import Inference, Rule, RuleOptions, load_rules
 from ._selection import ActiveProfile
 from ._situation import Situation
@@ -47,6 +48,7 @@ __all__ = [
     "Inference",
     "Observations",
     "Profile",
+    "RE",
     "Rule",
     "RuleOptions",
     "Situation",
