@@ -208,6 +208,18 @@ class EthicalContextManager:
             _log.info("context v%d published after a %s change", change.version, kind)
             return change
 
+    def forget_user(self) -> None:
+        """Drop the user's status and observations ("delete everything" in the app).
+
+        The robot's own context (where it is) stays: it describes the robot,
+        not the user. Listeners are not asked: the Ethics Manager forgets too.
+        """
+        with self._lock:
+            old = self._state
+            self._state = _State(context=old.context,
+                                 inferred=self._infer(None, old.context, None),
+                                 version=old.version + 1)
+
     # -- views ------------------------------------------------------------------
 
     @property

@@ -234,6 +234,11 @@ class EthicsManager:
         state.prepare(self._name, self._task_sets())
         return state
 
+    def forget(self) -> None:
+        """Drop the profile and the executed state: the robot cannot negotiate until told again."""
+        with self._lock:
+            self._commit(None, None, None)
+
     def prepare(self) -> None:
         """The mission changed: derive the parties for its task sets now."""
         with self._lock:

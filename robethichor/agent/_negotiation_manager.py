@@ -394,6 +394,11 @@ class NegotiationManager:
         with self._lock:
             return list(self._records.values())
 
+    def forget_records(self) -> None:
+        """Drop every stored negotiation ("delete everything"); the counters stay."""
+        with self._lock:
+            self._records.clear()
+
 
 class _SlowWeights(dict):  # type: ignore[type-arg]
     """Weights that take ``delay`` seconds per look-up: the engine looks up each received term."""
