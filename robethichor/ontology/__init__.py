@@ -3,10 +3,26 @@
 See docs/architecture.md ("Ontology API"). Everything here works on rdflib
 graphs at load time and hands the negotiation engine RDF-free values
 (``StatusCondition``, ``GradedSet``).
+
+Offline catalog (``owl:imports`` and JSON-LD contexts, never fetched):
+``load_domain`` follows imports through it; ``bundled_catalog()`` maps the
+bundled ontology IRIs (``https://w3id.org/robethichor/paper``, ``…/core``,
+...) to their files, ``read_catalog(path)`` reads a Protégé
+``catalog-v001.xml``, ``catalog_beside(file)`` gives the catalog a file's
+imports resolve with, and ``resolve_imports(files, parse=...)`` lists what
+they import.
 """
 
 from __future__ import annotations
 
+from ._catalog import (
+    CATALOG_FILE,
+    Catalog,
+    bundled_catalog,
+    catalog_beside,
+    read_catalog,
+    resolve_imports,
+)
 from ._domain import Domain, load_domain
 from ._export import legacy_active_profile, legacy_domain_files
 from ._loading import (
@@ -39,9 +55,11 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
+    "CATALOG_FILE",
     "ActiveProfile",
     "Assertion",
     "AuthoringReport",
+    "Catalog",
     "Context",
     "Document",
     "Domain",
@@ -55,6 +73,8 @@ __all__ = [
     "Status",
     "ValidationReport",
     "Violation",
+    "bundled_catalog",
+    "catalog_beside",
     "check_consistency",
     "legacy_active_profile",
     "legacy_domain_files",
@@ -67,5 +87,7 @@ __all__ = [
     "load_shapes",
     "load_status",
     "load_statuses",
+    "read_catalog",
+    "resolve_imports",
     "validate",
 ]

@@ -20,6 +20,7 @@ from rdflib import Graph, URIRef
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._resources import data_dir
 
+from ._catalog import resolve_imports
 from ._legacy import (
     activations_to_rdf,
     domain_to_rdf,
@@ -330,7 +331,13 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
 
     ``paths`` are Turtle/JSON-LD ontologies or the RobEthiChor-ROS pair
     ``disposition_activation.json`` + ``ethical_implications.json`` (mixing is
-    allowed). A domain given by paths is checked with the domain shapes
+    allowed). Their ``owl:imports`` are followed, transitively and offline,
+    through the catalog (``_catalog``): a bundled IRI such as
+    ``https://w3id.org/robethichor/paper`` loads the bundled file, an entry of
+    a ``catalog-v001.xml`` beside the importing file loads what it names, and
+    a relative import loads the file beside it; anything else is an
+    ``InputError`` naming the import. A domain given by paths is checked
+    with the domain shapes
     (``validate=False`` skips it); the bundled one is tested instead and is
     loaded once per process.
     """
@@ -343,13 +350,19 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
     graph = bind_all(scratch())
     graph += _ontology_graph(core)
     json_paths: list[Path] = []
+    rdf_paths: list[Path] = []
     for path in paths:
         if not path.is_file():
             raise InputError("no such file", source=path)
         if file_format(path) == "json":
             json_paths.append(path)
         else:
+            rdf_paths.append(path)
             graph += _ontology_graph(path)
+    # owl:imports, through the offline catalog (bundled IRIs, catalog-v001.xml, local files)
+    imported = [p for p in resolve_imports(rdf_paths, parse=_ontology_graph) if p != core.resolve()]
+    for path in imported:
+        graph += _ontology_graph(path)
     if json_paths:
         names = _NoNames(Domain(graph) if len(graph) > len(_ontology_graph(core)) else None)
         for path in json_paths:
@@ -366,7 +379,8 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
                     source=path,
                 )
         domain_to_rdf(graph)
-    domain = Domain(graph, sources=[str(core), *(str(p) for p in paths)])
+    domain = Domain(graph, sources=[str(core), *(str(p) for p in paths),
+                                    *(str(p) for p in imported)])
     if validate:
         _check_domain(domain, paths)
     return domain

@@ -13,7 +13,6 @@ reasoner feed an unmodified ROS robot.
 
 from __future__ import annotations
 
-import json
 import re as _re
 from collections.abc import Mapping
 from pathlib import Path
@@ -25,6 +24,7 @@ from rdflib import Graph, Literal, URIRef
 from robethichor._errors import InputError
 
 from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
+from ._parse import load_json, read_bounded
 
 __all__ = [
     "JSON_KINDS",
@@ -51,40 +51,24 @@ class LegacyNames(Protocol):
     def attribute_range(self, prop: URIRef) -> URIRef | None: ...
 
 
-def _reject_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
-    seen: dict[str, object] = {}
-    for key, value in pairs:
-        if key in seen:
-            raise _DuplicateKey(key)
-        seen[key] = value
-    return seen
-
-
-class _DuplicateKey(ValueError):
-    def __init__(self, key: str) -> None:
-        super().__init__(key)
-        self.key = key
-
-
 def read_json(path: Path | str, *, text: str | None = None) -> object:
     """Parse ``path`` (or ``text``, named ``path``) as JSON, reporting file and line of errors.
 
-    Duplicate keys are an error rather than silently keeping the last value:
-    the ROS files are hand-edited and a repeated condition would lose data.
+    The file is read with the loaders' size limit; duplicate keys, integers
+    beyond 4,300 digits and nesting deeper than ``MAX_DEPTH`` are errors
+    (``_parse.load_json``): the ROS files are hand-edited and a repeated
+    condition would lose data.
     """
     if text is None:
+        raw = read_bounded(Path(path))
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as error:
-            raise InputError(f"cannot read file: {error}", source=path) from None
-    try:
-        return json.loads(text, object_pairs_hook=_reject_duplicates)
-    except _DuplicateKey as dup:
-        raise InputError(f"key {dup.key!r} appears twice", source=path, term=dup.key) from None
-    except json.JSONDecodeError as error:
-        raise InputError(
-            f"malformed JSON: {error.msg} (column {error.colno})", source=path, line=error.lineno
-        ) from None
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as error:
+            raise InputError(f"cannot read file: not UTF-8 ({error.reason})",
+                             source=path) from None
+    elif not text.strip():
+        raise InputError("the document is empty", source=path)
+    return load_json(text, path)
 
 
 def json_kind(data: object, path: Path | str) -> str:

@@ -1,8 +1,27 @@
-"""Reading RDF files and in-memory documents with errors that name the source and line.
+"""Reading RDF files and in-memory documents: offline, bounded, errors naming source and line.
 
-rdflib's Turtle parser raises ``BadSyntax`` with a 0-based line; JSON-LD
-raises ``JSONDecodeError`` with a 1-based one. Both become ``InputError``
-(exit 2) so a user sees ``file:line: what is wrong`` and never a traceback.
+Whatever the format, a loader reads the named input and nothing else:
+
+* **Size.** At most ``MAX_INPUT_BYTES`` are read from a file (``/dev/zero`` or
+  an endless pipe ends in an error, not a ``MemoryError``); a ``Document``
+  is held to the same limit.
+* **No network, no other file.** A JSON-LD ``@context`` or ``@import`` that
+  names a document (a URL, ``file:``, or a relative reference) is replaced by
+  the bundled copy when the offline catalog has it (``_catalog``), and
+  refused otherwise; rdflib's JSON-LD parser, which would fetch it, only ever
+  sees inline contexts. RDF/XML with a DTD is refused before rdflib sees it
+  (``defusedxml``): no entity expansion ("billion laughs"), no external
+  entity. Turtle and N-Triples have no way to include anything.
+* **Depth and numbers.** JSON nested deeper than ``MAX_DEPTH`` levels and
+  integers longer than Python's 4,300-digit conversion limit are refused by
+  name; a parser that still runs out of stack is reported as too deeply
+  nested. Time is bounded by these: with no I/O beyond the bounded read and
+  no expansion, parsing is linear in the input.
+
+rdflib's Turtle parser raises ``BadSyntax`` with a 0-based line; JSON raises
+``JSONDecodeError`` with a 1-based one; expat gives a line too. All become
+``InputError`` (exit 2, HTTP 400/422) so a user sees ``file:line: what is
+wrong`` and never a traceback.
 
 A ``Document`` is a body held in memory (an upload, say): the loaders read it
 exactly as they read a file, so nothing sensitive has to be written to disk
@@ -12,7 +31,9 @@ to be loaded.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
+import stat
 from collections.abc import Iterator
 from dataclasses import KW_ONLY, dataclass, field
 from pathlib import Path
@@ -25,18 +46,32 @@ from robethichor._errors import InputError
 
 __all__ = [
     "DOCUMENT_FORMATS",
+    "MAX_DEPTH",
+    "MAX_INPUT_BYTES",
     "RDF_FORMATS",
     "Document",
     "document_text",
     "file_format",
+    "load_json",
     "parse_document",
     "parse_rdf",
+    "read_bounded",
 ]
 
 RDF_FORMATS = {".ttl": "turtle", ".jsonld": "json-ld", ".nt": "nt", ".rdf": "xml", ".owl": "xml"}
 
 #: What ``Document.format`` may be: the RDF formats and the paper's JSON.
 DOCUMENT_FORMATS = frozenset(RDF_FORMATS.values()) | {"json"}
+
+#: The most bytes any loader reads from one input (16 MiB: the largest
+#: bundled scalability domain is a few hundred KiB, a profile a few dozen).
+MAX_INPUT_BYTES = 16 * 1024 * 1024
+
+#: The deepest nesting of a JSON or JSON-LD document (a profile needs 3).
+MAX_DEPTH = 64
+
+#: Python refuses to convert longer digit strings to int (sys.int_info).
+_MAX_DIGITS = 4300
 
 #: Relative IRIs of an in-memory document resolve under this (rdflib needs a
 #: hierarchical base; without one it would use the working directory).
@@ -67,14 +102,57 @@ class Document:
             raise TypeError(f"document data must be bytes or str, not {type(self.data).__name__}")
 
 
+def read_bounded(path: Path, *, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of ``path``, reading at most ``limit`` + 1; an ``InputError`` beyond.
+
+    A directory, a missing file or an unreadable one is an ``InputError``
+    naming it. Devices and pipes are read like files, so ``/dev/zero`` ends
+    in "larger than" rather than in a ``MemoryError``.
+    """
+    path = Path(path)
+    try:
+        info = path.stat()
+    except FileNotFoundError:
+        raise InputError("no such file", source=path) from None
+    except OSError as error:
+        raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError("expected a file, got a directory", source=path)
+    try:
+        with path.open("rb") as stream:
+            data = stream.read(limit + 1)
+    except OSError as error:
+        raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
+    if len(data) > limit:
+        raise InputError(f"larger than {limit} bytes, the limit for one input", source=path)
+    if not data.strip():
+        raise InputError("the file is empty", source=path)
+    return data
+
+
+def _text(data: bytes | str, source: str | Path, what: str) -> str:
+    if isinstance(data, str):
+        return data
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise InputError(f"cannot read {what}: not UTF-8 ({error.reason} at byte "
+                         f"{error.start})", source=source) from None
+
+
 def document_text(document: Document) -> str:
     """The body as text (UTF-8), or an ``InputError`` naming the document."""
-    if isinstance(document.data, str):
-        return document.data
-    try:
-        return document.data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        raise InputError(f"cannot read document: {error}", source=document.source) from None
+    _check_size(document.data, document.source)
+    return _text(document.data, document.source, "document")
+
+
+def _check_size(data: bytes | str, source: str) -> None:
+    size = len(data) if isinstance(data, bytes) else len(data.encode("utf-8", "replace"))
+    if size > MAX_INPUT_BYTES:
+        raise InputError(f"larger than {MAX_INPUT_BYTES} bytes, the limit for one input",
+                         source=source)
+    if not (data.strip() if isinstance(data, bytes) else data.strip()):
+        raise InputError("the document is empty", source=source)
 
 
 def file_format(path: Path) -> str:
@@ -88,22 +166,185 @@ def file_format(path: Path) -> str:
         return "json"
     if suffix in RDF_FORMATS:
         return RDF_FORMATS[suffix]
-    try:
-        head = path.read_text(encoding="utf-8")[:4096].lstrip()
-    except (OSError, UnicodeDecodeError) as error:
-        raise InputError(f"cannot read file: {error}", source=path) from None
+    head = read_bounded(path)[:4096].decode("utf-8", "replace").lstrip()
     if head[:1] in "{[":
         return "json-ld" if '"@context"' in head or '"@id"' in head else "json"
+    if head.startswith("<?xml") or head.startswith("<rdf:RDF"):
+        return "xml"
     return "turtle"
 
 
+# -- JSON ---------------------------------------------------------------------------
+
+
+class _DuplicateKey(ValueError):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+class _HugeInteger(ValueError):
+    def __init__(self, digits: int) -> None:
+        super().__init__(digits)
+        self.digits = digits
+
+
+def _no_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    seen: dict[str, object] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise _DuplicateKey(key)
+        seen[key] = value
+    return seen
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > _MAX_DIGITS:
+        raise _HugeInteger(len(text.lstrip("-")))
+    return int(text)
+
+
+def _depth(value: object, source: str | Path) -> None:
+    """Refuse nesting deeper than ``MAX_DEPTH`` (iteratively: no recursion to exhaust)."""
+    stack = [(value, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise InputError(f"nested deeper than {MAX_DEPTH} levels", source=source)
+        if isinstance(node, dict):
+            stack.extend((v, depth + 1) for v in node.values())
+        elif isinstance(node, list):
+            stack.extend((v, depth + 1) for v in node)
+
+
+def load_json(text: str, source: str | Path) -> object:
+    """Parse JSON ``text`` named ``source``: duplicate keys, huge integers and deep nesting refused.
+
+    Duplicate keys are an error rather than silently keeping the last value:
+    the ROS files are hand-edited and a repeated condition would lose data.
+    """
+    try:
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_bounded_int)
+    except _DuplicateKey as dup:
+        raise InputError(f"key {dup.key!r} appears twice", source=source, term=dup.key) from None
+    except _HugeInteger as huge:
+        raise InputError(f"an integer of {huge.digits} digits (at most {_MAX_DIGITS})",
+                         source=source) from None
+    except json.JSONDecodeError as error:
+        raise InputError(
+            f"malformed JSON: {error.msg} (column {error.colno})", source=source,
+            line=error.lineno,
+        ) from None
+    except RecursionError:
+        raise InputError(f"nested deeper than {MAX_DEPTH} levels", source=source) from None
+    _depth(data, source)
+    return data
+
+
+def _offline_jsonld(text: str, source: str | Path) -> str:
+    """The JSON-LD ``text`` with every referenced context inlined from the offline catalog.
+
+    A ``@context`` (or a context's ``@import``) given as a string names a
+    document: it is replaced by the bundled copy when ``bundled_catalog``
+    has it, and refused otherwise, whether it is a URL, a ``file:`` IRI or a
+    relative reference, so rdflib never fetches or reads anything.
+    """
+    data = load_json(text, source)
+    stack: list[object] = [data]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, list):
+            stack.extend(node)
+            continue
+        if not isinstance(node, dict):
+            continue
+        if "@context" in node:
+            node["@context"] = _inline_context(node["@context"], source)
+        stack.extend(node.values())
+    return json.dumps(data)
+
+
+def _inline_context(value: object, source: str | Path) -> object:
+    if isinstance(value, str):
+        return _bundled_context(value, source)
+    if isinstance(value, list):
+        return [_inline_context(v, source) for v in value]
+    if isinstance(value, dict) and "@import" in value:
+        imported = value["@import"]
+        if not isinstance(imported, str):
+            raise InputError("JSON-LD @import must name a context", source=source)
+        merged = _bundled_context(imported, source)
+        if not isinstance(merged, dict):
+            raise InputError(f"JSON-LD @import {imported!r} is not a single context",
+                             source=source, term=imported)
+        rest = {k: v for k, v in value.items() if k != "@import"}
+        return {**merged, **rest}
+    return value
+
+
+def _bundled_context(iri: str, source: str | Path) -> object:
+    from ._catalog import bundled_catalog
+
+    path = bundled_catalog().resolve_context(iri)
+    if path is None:
+        known = ", ".join(sorted(bundled_catalog().contexts)) or "none"
+        raise InputError(
+            f"JSON-LD context {iri!r} is not in the offline catalog (bundled contexts: "
+            f"{known}); robethichor never fetches a context from the network or reads it "
+            "from another file: put the context inline in the document",
+            source=source,
+            term=iri,
+        )
+    bundled = json.loads(path.read_text(encoding="utf-8"))
+    return bundled.get("@context", bundled) if isinstance(bundled, dict) else bundled
+
+
+# -- RDF/XML ------------------------------------------------------------------------
+
+
+def _refuse_dtd(data: bytes, source: str | Path) -> None:
+    """Refuse RDF/XML with a DTD, entities or external references before rdflib reads it."""
+    import xml.sax
+    from xml.sax.handler import ContentHandler
+
+    import defusedxml
+    from defusedxml.expatreader import create_parser
+
+    parser = create_parser(forbid_dtd=True, forbid_entities=True, forbid_external=True)
+    parser.setContentHandler(ContentHandler())
+    try:
+        parser.parse(io.BytesIO(data))
+    except defusedxml.DefusedXmlException as error:
+        raise InputError(
+            f"RDF/XML with a DTD or entity declarations is refused ({type(error).__name__}): "
+            "entities could expand without bound or read other files",
+            source=source,
+        ) from None
+    except xml.sax.SAXParseException as error:
+        raise InputError(f"malformed RDF/XML: {error.getMessage()}", source=source,
+                         line=error.getLineNumber()) from None
+
+
+# -- parsing ------------------------------------------------------------------------
+
+
+def _parse_into(graph: Graph, data: bytes | str, fmt: str, *, source: str | Path,
+                public: str, what: str) -> None:
+    if fmt == "xml":
+        _refuse_dtd(data.encode("utf-8") if isinstance(data, str) else data, source)
+    text = _text(data, source, what)
+    if fmt == "json-ld":
+        text = _offline_jsonld(text, source)
+    with _errors_named(source, fmt, what=what):
+        graph.parse(data=text, format=fmt, publicID=public)
+
+
 def parse_rdf(path: Path, fmt: str, *, into: Graph | None = None) -> Graph:
-    """Parse ``path`` (Turtle, JSON-LD, ...) into ``into`` or a new graph."""
+    """Parse ``path`` (Turtle, JSON-LD, ...) into ``into`` or a new graph (offline, bounded)."""
     graph = Graph() if into is None else into
-    if not path.is_file():
-        raise InputError("no such file", source=path)
-    with _errors_named(path, fmt, what="file"):
-        graph.parse(path, format=fmt)
+    data = read_bounded(path)
+    _parse_into(graph, data, fmt, source=path, public=Path(path).resolve().as_uri(),
+                what="file")
     return graph
 
 
@@ -116,10 +357,10 @@ def parse_document(document: Document, *, base: str | None = None,
     working directory rdflib would otherwise use.
     """
     graph = Graph() if into is None else into
-    text = document_text(document)
+    _check_size(document.data, document.source)
     public = _DOCUMENT_BASE + quote(base if base is not None else document.source, safe="") + "/"
-    with _errors_named(document.source, document.format, what="document"):
-        graph.parse(data=text, format=document.format, publicID=public)
+    _parse_into(graph, document.data, document.format, source=document.source, public=public,
+                what="document")
     return graph
 
 
@@ -128,6 +369,10 @@ def _errors_named(source: str | Path, fmt: str, *, what: str) -> Iterator[None]:
     """Turn what rdflib raises for a bad document into an ``InputError`` naming ``source``."""
     try:
         yield
+    except InputError:
+        raise
+    except RecursionError:
+        raise InputError(f"malformed {fmt}: nested too deeply to read", source=source) from None
     except Exception as error:  # rdflib raises many types for bad documents
         raise _input_error(error, source, fmt, what) from None
 
@@ -143,4 +388,7 @@ def _input_error(error: Exception, source: str | Path, fmt: str, what: str) -> I
         return InputError(f"malformed JSON-LD: {error.msg}", source=source, line=error.lineno)
     if isinstance(error, OSError | UnicodeDecodeError):
         return InputError(f"cannot read {what}: {error}", source=source)
-    return InputError(f"malformed {fmt}: {error}", source=source)
+    text = str(error)
+    if len(text) > 300:
+        text = text[:300] + "..."
+    return InputError(f"malformed {fmt}: {text}", source=source)
