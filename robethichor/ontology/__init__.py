@@ -25,6 +25,7 @@ from ._catalog import (
 )
 from ._domain import Domain, load_domain
 from ._export import legacy_active_profile, legacy_domain_files
+from ._legacy import read_json  # strict JSON (duplicate keys are errors), for the ROS bridge
 from ._loading import (
     Assertion,
     Context,
@@ -88,6 +89,7 @@ __all__ = [
     "load_status",
     "load_statuses",
     "read_catalog",
+    "read_json",
     "resolve_imports",
     "validate",
 ]
