@@ -209,6 +209,10 @@ def plot_multilateral(result: MultilateralResultSet, path: Path | str) -> Path:
         runs = [r for r in result.runs if r.context == context]
         timing.scatter([len(r.members) for r in runs], [r.seconds * 1e3 for r in runs], s=8,
                        alpha=0.5, label=context)
+    from matplotlib.ticker import MaxNLocator
+
+    for axes in (rates, disclosed, timing):
+        axes.xaxis.set_major_locator(MaxNLocator(integer=True))
     rates.set_xlabel("robots k")
     rates.set_ylabel("share of subsets")
     rates.set_ylim(-0.05, 1.05)

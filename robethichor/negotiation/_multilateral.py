@@ -281,6 +281,10 @@ def _starter_of(rule: str | Mapping[tuple[int, int], int], i: int, j: int,
     return rng.choice((i, j))
 
 
+def _rounds(n: int) -> str:
+    return "1 round" if n == 1 else f"{n} rounds"
+
+
 def places_for(
     order: Sequence[str], outcomes: Iterable[PairOutcome],
     overruled: Sequence[tuple[PairOutcome, tuple[str, ...]]],
@@ -293,7 +297,7 @@ def places_for(
         bits: list[str] = []
         for basis, how in ((Basis.AGREEMENT, "by agreement"),
                            (Basis.FIRST_COME, "by first come (no agreement)")):
-            beaten = [f"{e.second} ({e.rounds} rounds)" for e in outcomes
+            beaten = [f"{e.second} ({_rounds(e.rounds)})" for e in outcomes
                       if e.first == name and e.basis is basis and (e.first, e.second) not in lost]
             if beaten:
                 bits.append(f"precedes {', '.join(beaten)} {how}")
