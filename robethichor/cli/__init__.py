@@ -4,18 +4,25 @@ Each group of commands lives in its own module with a ``register(app)``
 function; this module assembles them and turns every ``RobEthiChorError`` into
 its message on stderr and its documented exit code (see ``robethichor._errors``),
 so a user's mistake never ends in a traceback.
+
+The shell also owns what every command shares (``_common``): ``--version``,
+shell completion as typer provides it (``--install-completion``,
+``--show-completion``), help and metavars on every option, and output that
+does not wrap in the middle of a value when piped.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+from functools import cache
+from typing import Annotated, Any
 
 import typer
 
 from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
 
-from . import _agent_cmds, _negotiation_cmds, _ontology_cmds
+from . import _agent_cmds, _author_cmds, _negotiation_cmds, _ontology_cmds
 
 __all__ = ["app", "main", "run"]
 
@@ -23,12 +30,30 @@ app = typer.Typer(
     name="robethichor",
     help="Context-aware, ethics-based negotiation between autonomous robots.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 
+
+def _version(value: bool) -> None:
+    if value:
+        from robethichor import __version__
+
+        typer.echo(f"robethichor {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="Print the robethichor version and exit.")] = False,
+) -> None:
+    """Context-aware, ethics-based negotiation between autonomous robots."""
+
 for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
+_author_cmds.register(app)
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
@@ -51,13 +76,21 @@ def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
     return tuple(exits), tuple(errors), tuple(aborts)
 
 
+@cache
+def _command() -> Any:
+    """The click command of ``app`` with the shared help and metavars filled in."""
+    from ._common import polish
+
+    return polish(typer.main.get_command(app))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv`` and return its exit code (never raises for user errors)."""
     exit_types, click_errors, abort_types = _click_exceptions()
     try:
         # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
         # for Ctrl-C) instead of raising it.
-        code = app(args=argv, standalone_mode=False, prog_name="robethichor")
+        code = _command().main(args=argv, standalone_mode=False, prog_name="robethichor")
     except RobEthiChorError as error:
         typer.echo(f"error: {error.message}", err=True)
         return error.exit_code

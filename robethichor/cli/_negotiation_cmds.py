@@ -20,6 +20,8 @@ from typer.core import TyperCommand
 
 from robethichor._errors import InputError
 
+from ._common import RulesOption, contended, domain_for
+
 __all__ = ["register"]
 
 _GENERIC_STEMS = {"ethic_profiles", "ethic_profile", "profile"}
@@ -62,10 +64,11 @@ def _print_json(payload: dict[str, Any]) -> None:
 
 
 def _existing(path: Path, what: str) -> Path:
+    # One wording for every command: "no such file" (as the loaders say).
     if not path.exists():
-        raise InputError(f"no such {what} file", source=path)
+        raise InputError("no such file", source=path)
     if path.is_dir():
-        raise InputError(f"expected a {what} file, got a directory", source=path)
+        raise InputError("expected a file, got a directory", source=path)
     return path
 
 
@@ -78,9 +81,9 @@ _Json = Annotated[bool, typer.Option("--json", help="One JSON object on stdout."
 
 
 
-def _party_name(profile: Path, index: int, taken: Sequence[str]) -> str:
-    """A readable name for the transcript: the persona folder for a generic file name."""
-    name = profile.parent.name if profile.stem in _GENERIC_STEMS else profile.stem
+def _party_name(profile: Path, index: int, taken: Sequence[str], label: str | None = None) -> str:
+    """A readable name: the user's rdfs:label, else the file (its folder for a generic name)."""
+    name = label or (profile.parent.name if profile.stem in _GENERIC_STEMS else profile.stem)
     name = name or f"user {index}"
     return f"{name} ({index})" if name in taken else name
 
@@ -110,6 +113,7 @@ def negotiate_command(
     seed: Annotated[int | None, typer.Option(
         "--seed", metavar="N", help="Seed for --first random.")] = None,
     as_json: _Json = False,
+    rules: RulesOption = [],  # noqa: B006
 ) -> None:
     """Negotiate between two users in a context; show the transcript and why it ended so.
 
@@ -119,10 +123,10 @@ def negotiate_command(
     from robethichor.ontology import (
         Situation,
         load_context,
-        load_domain,
         load_profile,
         load_status,
     )
+    from robethichor.ontology._names import names_of, party_label
 
     users = list(zip(user, user_status, strict=False))
     if len(users) < 2 or len(user) != len(user_status):
@@ -133,8 +137,8 @@ def negotiate_command(
     chosen = strategy_from_name(strategy)
     for path in (context, *domain, *(p for pair in users for p in pair)):
         _existing(path, "input")
-    loaded_domain = load_domain([*domain] if domain else None)
-    task_iris = frozenset(loaded_domain.resolve_task(t) for t in tasks) if tasks else None
+    loaded_domain = domain_for(domain, rules)
+    task_iris, task_listing = contended(loaded_domain, tasks)
     loaded_context = load_context(context, domain=loaded_domain)
     parties: list[Party] = []
     names: list[str] = []
@@ -143,7 +147,8 @@ def negotiate_command(
         status = load_status(status_path, domain=loaded_domain)
         situation = Situation(loaded_domain, profile=profile, status=status,
                               context=loaded_context)
-        names.append(_party_name(profile_path, index, names))
+        names.append(_party_name(profile_path, index, names, label=party_label(
+            situation.user, [status.graph, profile.graph])))
         parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
                              conditions=situation.conditions))
     if len(parties) > 2:
@@ -164,19 +169,26 @@ def negotiate_command(
         for name, (p, s) in zip(names, users, strict=True)
     ]
     payload["strategy"] = chosen.name
+    payload["contended_tasks"] = task_listing
     if as_json:
         _print_json(payload)
         return
-    _show_negotiation(payload)
+    _show_negotiation(payload, names_of(loaded_domain))
 
 
-def _show_negotiation(payload: dict[str, Any]) -> None:
-    from rich.console import Console
+def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
     from rich.table import Table
 
     from robethichor._model import local_name
 
-    console = Console()
+    from ._common import console as _console
+    from ._common import task_lines
+
+    console = _console()
+    if names is not None:
+        local_name = names.short  # noqa: F811 - the prefixes of the loaded files
+        for line in task_lines(payload.get("contended_tasks", []), names):
+            console.print(line, markup=False, highlight=False)
     names = [u["name"] for u in payload["users"]]
     table = Table(title=f"{names[0]} vs {names[1]} ({payload['strategy']}), "
                   f"{names[payload['starter'] - 1]} starts")

@@ -22,6 +22,8 @@ import typer
 
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
+from ._common import RulesOption
+
 __all__ = ["register"]
 
 _Files = Annotated[list[Path] | None, typer.Option(show_default=False)]
@@ -32,9 +34,9 @@ def _echo_json(payload: dict[str, Any]) -> None:
 
 
 def _console():  # type: ignore[no-untyped-def]
-    from rich.console import Console
+    from ._common import console
 
-    return Console(soft_wrap=True)
+    return console()
 
 
 def _short(iri: str | None) -> str:
@@ -73,6 +75,10 @@ def _validate(
     ):
         for path in paths or []:
             graph, _ = _read(path, kind, domain=domain, base=None)
+            if kind == "observations":  # the context's class may come from the context
+                from robethichor.ontology._observations import as_validated
+
+                graph = as_validated(graph, domain.graph)
             documents.append((graph, str(path)))
     violations: list[dict[str, Any]] = []
     for v in domain_report.violations:
@@ -174,17 +180,19 @@ def _situation(
     status: Path | None,
     context: Path,
     observations: Path | None,
+    rules: list[Path] | None = None,
 ):  # type: ignore[no-untyped-def]
     from robethichor.ontology import (
         Situation,
         load_context,
-        load_domain,
         load_observations,
         load_profile,
         load_status,
     )
 
-    domain = load_domain(domain_files or None)
+    from ._common import domain_for
+
+    domain = domain_for(domain_files, rules)
     return Situation(
         domain,
         profile=load_profile(profile, domain=domain),
@@ -197,7 +205,12 @@ def _situation(
 
 
 def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
-    graded = situation.graded_set(tasks or None)
+    from robethichor.ontology._names import names_of
+
+    from ._common import contended
+
+    task_iris, task_listing = contended(situation.domain, tasks)
+    graded = situation.graded_set(task_iris)
     inferred_classes = {
         i.object: i.rule for i in situation.inferences if i.predicate.endswith("#type")
     }
@@ -234,6 +247,8 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
         },
         "active_profile_reason": situation.active_profile_reason,
         "tasks": sorted(graded.tasks),
+        "contended_tasks": task_listing,
+        "prefixes": dict(names_of(situation.domain).prefixes),
         "graded_set": [
             {
                 "condition": term,
@@ -257,6 +272,12 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
 def _print_explanation(data: dict[str, Any]) -> None:
     from rich.table import Table
 
+    from robethichor.ontology._names import Names
+
+    from ._common import task_lines
+
+    names = Names(data["prefixes"].items())
+    _short = names.short  # the prefixes of the loaded files, the author's included
     console = _console()
     ctx = data["context"]
     console.print(f"[bold]Context[/bold] {_short(ctx['iri'])}")
@@ -281,7 +302,9 @@ def _print_explanation(data: dict[str, Any]) -> None:
             f"[bold]Active profile[/bold]: {_short(active['context_profile'])} "
             f"for {_short(active['context_class'])}", highlight=False
         )
-    console.print(f"  why: {data['active_profile_reason']}", markup=False)
+    console.print(f"  why: {names.text(data['active_profile_reason'])}", markup=False)
+    for line in task_lines(data["contended_tasks"], names):
+        console.print(line, markup=False, highlight=False)
     graded = Table(title="Graded set (tasks: " + ", ".join(_short(t) for t in data["tasks"]) + ")")
     for column in ("condition", "weight", "activations (disposition: sign x grade)", "yours"):
         graded.add_column(column, overflow="fold")
@@ -448,9 +471,10 @@ def register(app: typer.Typer) -> None:
         ] = None,
         domain: _Files = None,
         as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+        rules: RulesOption = [],  # noqa: B006
     ) -> None:
         """Show what the robot infers: context, conditions, active profile and graded set."""
-        situation = _situation(domain, profile, status, context, observations)
+        situation = _situation(domain, profile, status, context, observations, rules)
         data = _explanation(situation, tasks)
         if as_json:
             _echo_json(data)

@@ -1,0 +1,199 @@
+"""What every command shares: the console, help and metavar policy, domains with rules.
+
+* ``console()``: rich output that never wraps in the middle of a value when
+  piped. A terminal keeps its width; a pipe or file gets a width no table
+  reaches, so an IRI or a file name stays whole and can be grepped.
+* ``polish(command)``: the help every option shows. Options keep the help
+  and metavar their command declares; where one declares none, the shell
+  fills in the project's wording for the common options (``--domain``,
+  ``--json``, ...) and a metavar from the option's kind (``FILE``, ``DIR``,
+  ``N``) instead of typer's ``<list[Path]>`` or ``<bool>``. One home, so
+  ``--domain`` reads the same in every command.
+* ``domain_for(files, rules)``: the domain a command reasons with, with the
+  rules of ``--rules DIR`` attached (they then reach every situation made
+  from it), and ``contended(domain, tasks)``: the contended tasks with where
+  each comes from, for ``explain`` and ``negotiate``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+__all__ = [
+    "RulesOption",
+    "console",
+    "contended",
+    "domain_for",
+    "polish",
+    "task_lines",
+]
+
+#: ``--rules DIR`` (repeatable), for every command that reasons.
+RulesOption = Annotated[list[Path], typer.Option(
+    "--rules", metavar="DIR",
+    help="A folder of the domain's own rules (.rq files; repeat). They run with the bundled "
+    "rules, which run only when the terms they conclude are loaded. A domain ontology can "
+    "also declare its rules itself (re:rules <rules/>).")]
+
+_WIDE = 100_000
+
+
+def console(*, stderr: bool = False) -> Any:
+    """A rich console: the terminal's width, or no wrapping at all when piped."""
+    from rich.console import Console
+
+    out = Console(soft_wrap=True, stderr=stderr)
+    if not out.is_terminal:
+        out.width = _WIDE
+    return out
+
+
+# -- help and metavars --------------------------------------------------------------
+
+_COMMON_HELP = {
+    "domain": "Domain ontology file (.ttl, .jsonld; repeat), or the paper's JSON pair "
+              "disposition_activation.json + ethical_implications.json. owl:imports of the "
+              "bundled modules are followed offline. Default: the bundled ontologies.",
+    "profile": "Ethical profile file (.ttl, .jsonld or the paper's ethic_profiles.json).",
+    "status": "User status file (.ttl, .jsonld or the paper's user_status*.json).",
+    "context": "Context file (.ttl, .jsonld or the paper's context.json).",
+    "observations": "Observations file (.ttl, .jsonld): observation time, context "
+                    "attributes, the user's measurements; the location may be left to the "
+                    "context.",
+    "json": "Print one JSON object on stdout instead of tables.",
+    "help": "Show this message and exit.",
+}
+
+_METAVARS = {
+    "out": "DIR", "rules": "DIR", "directory": "DIR", "dir": "DIR",
+    "http": "HOST:PORT", "listen": "ENDPOINT", "connect": "ENDPOINT",
+    "tasks": "TASK", "as_task": "TASK", "base": "IRI", "name": "NAME", "namespace": "IRI",
+    "strategy": "NAME", "log_level": "LEVEL", "timeout": "SECONDS", "turn_delay": "SECONDS",
+    "max_body": "BYTES", "files": "FILE",
+}
+
+
+def _metavar(param: Any) -> str | None:
+    if getattr(param, "is_flag", False) or getattr(param, "count", False):
+        return ""
+    name = param.name or ""
+    if name in _METAVARS:
+        return _METAVARS[name]
+    bare = getattr(param, "bare_type", None)
+    kind = bare() if callable(bare) else getattr(getattr(param, "type", None), "name", "")
+    kind = kind.removeprefix("list[").removesuffix("]").lower()
+    if kind in ("path", "file") or name.endswith("file"):
+        return "FILE"
+    if kind in ("int", "integer"):
+        return "N"
+    if kind == "float":
+        return "NUMBER"
+    if kind == "bool":
+        return ""
+    return "TEXT"
+
+
+def polish(command: Any) -> Any:
+    """Fill in missing help and metavars on ``command`` and its subcommands, in place."""
+    for param in getattr(command, "params", ()):
+        if getattr(param, "hidden", False):
+            continue
+        if param.param_type_name == "option" and not getattr(param, "help", None):
+            text = _COMMON_HELP.get(param.name or "")
+            if text:
+                param.help = text
+        if param.metavar is None:
+            metavar = _metavar(param)
+            if metavar is not None:
+                param.metavar = metavar
+        if param.param_type_name == "argument":
+            _plain_argument(param)
+    original = command.get_help_option
+
+    def help_option(ctx: Any) -> Any:  # --help is a flag: no "<bool>" beside it
+        option = original(ctx)
+        if option is not None:
+            option.metavar = ""
+        return option
+
+    command.get_help_option = help_option
+    for sub in getattr(command, "commands", {}).values():
+        polish(sub)
+    return command
+
+
+def _plain_argument(param: Any) -> None:
+    """``FILE...`` for a repeated argument: not typer's ``{FILE}...`` and ``<list[Path]>``."""
+    shown = (param.metavar or param.name or "").upper() + ("..." if param.nargs != 1 else "")
+    shown = shown if param.required else f"[{shown}]"
+    param.display_type_rich = lambda ctx: None
+    if hasattr(param, "_usage_display_name"):
+        param._usage_display_name = lambda: shown
+
+
+# -- domains, rules and tasks -------------------------------------------------------
+
+
+def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None) -> Any:
+    """The domain of ``--domain`` files (None or empty: the bundled one) with ``--rules``."""
+    from robethichor.ontology import load_domain
+    from robethichor.ontology._rules import domain_with_rules
+
+    domain = load_domain(list(files) if files else None)
+    return domain_with_rules(domain, rules or ())
+
+
+def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] | None,
+                                                                   list[dict[str, str]]]:
+    """``(task IRIs or None for the defaults, one line per contended task)``.
+
+    Each line says the task, its label, the file it comes from and why it is
+    contended: named on the command line, or a default contended task of
+    that file. Prefixed names use the prefixes of the loaded files.
+    """
+    from robethichor.ontology._names import resolve_task, task_origins
+
+    names = list(tasks or ())
+    iris = frozenset(resolve_task(domain, t) for t in names) if names else None
+    origins = task_origins(domain)
+    chosen = sorted(iris if iris is not None else domain.default_tasks)
+    why = "named with --tasks" if iris is not None else "default contended task"
+    lines = []
+    for task in chosen:
+        label = domain.graph.value(_ref(task), _ref(_LABEL))
+        lines.append({"task": task, "label": "" if label is None else str(label),
+                      "from": _display_path(origins.get(task, "domain")), "why": why})
+    return iris, lines
+
+
+def task_lines(lines: list[dict[str, str]], names: Any) -> list[str]:
+    """Human lines for ``contended``'s listing."""
+    if not lines:
+        return ["contended tasks: none (every condition weighs 0)"]
+    out = ["contended tasks:"]
+    for line in lines:
+        out.append(f"  {names.short(line['task'])} ({line['why']}, from {line['from']})")
+    return out
+
+
+def _display_path(path: str) -> str:
+    from robethichor._resources import data_dir
+
+    try:
+        relative = Path(path).resolve().relative_to(data_dir("ontologies").resolve())
+    except (ValueError, OSError):
+        return path
+    return f"the bundled {relative}"
+
+
+def _ref(iri: str) -> Any:
+    from rdflib import URIRef
+
+    return URIRef(iri)
+
+
+_LABEL = "http://www.w3.org/2000/01/rdf-schema#label"
