@@ -293,4 +293,9 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
             body = await request.body()
             return await run_in_threadpool(agent.set_party_json, body)
 
+    # RobEthiApp, the companion web app, on the same origin: /app and GET /pairing.
+    from robethichor.app import include_app
+
+    include_app(api, agent, guard=guard)
+
     return _BodyLimit(api, limit=max_body)

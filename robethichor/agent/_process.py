@@ -489,6 +489,12 @@ def run_agent(
                 "token_file": str(token_file),
                 "pid": os.getpid(),
             }))
+            # RobEthiApp: a single-use pairing URL and its QR code, for the user's phone
+            # (stderr: stdout carries the one readiness line scripts parse).
+            from robethichor.app import announce_pairing
+
+            sys.stderr.write(announce_pairing(agent, f"http://{shown}:{port}") + "\n")
+            sys.stderr.flush()
 
         threading.Thread(target=announce, name="announce", daemon=True).start()
         try:

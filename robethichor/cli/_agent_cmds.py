@@ -99,10 +99,17 @@ def demo_command(
     timeout: Annotated[float, typer.Option(
         "--timeout", min=1, max=600, help="bound of the whole demo, seconds")] = 90.0,
     json_output: Annotated[bool, typer.Option("--json", help="one JSON object on stdout")] = False,
+    app: Annotated[bool, typer.Option(
+        "--app", help="start both robots with their apps, print two pairing URLs and serve "
+        "until Ctrl-C (a person plays Alice and Bob in two browsers)")] = False,
 ) -> None:
     """Two robots, Alice's and Bob's, negotiate the airport elevator and the hospital corridor."""
     from robethichor.agent import run_demo
 
+    if app:
+        from robethichor.app import run_app_demo
+
+        raise typer.Exit(run_app_demo())
     code = run_demo(timeout=timeout, json_output=json_output)
     if code:
         raise typer.Exit(code)

@@ -1,0 +1,56 @@
+"""``robethichor demo --app``: two robots with their apps, for a person to play Alice and Bob.
+
+Two agents start on loopback as in ``robethichor demo``; each robot is told
+its context (the airport: what its own sensors would say), and nothing else:
+profiles, statuses and Bob's trip are for the people at the browsers to
+enter. The demo prints one pairing URL per robot (and its QR code on
+stderr) and serves until Ctrl-C, or for ``hold`` seconds when given.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from typing import Any
+
+from robethichor._resources import data_dir
+
+__all__ = ["run_app_demo"]
+
+USERS = {"robot-a": "Alice", "robot-b": "Bob"}
+
+
+def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
+                 out: Callable[[str], None] = print) -> int:
+    """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
+    from robethichor.agent import spawn_pair
+
+    from ._pairing import qr_terminal
+
+    context = data_dir("examples") / "replication" / "airport" / "context.ttl"
+    print("starting two agents with their apps on 127.0.0.1 ...", file=sys.stderr)
+    agents = spawn_pair(tuple(USERS), args=["--log-level", "warning", "--timeout", "10"],
+                        ready_timeout=ready_timeout)
+    stop = threading.Event()
+    previous: dict[int, Any] = {}
+    try:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if threading.current_thread() is threading.main_thread():
+                previous[sig] = signal.signal(sig, lambda *_: stop.set())
+        for agent in agents:
+            agent.expect(agent.put_file("/context", context))
+            pairing = agent.expect(agent.http().get("/pairing"))
+            user = USERS[agent.name]
+            out(f"{user} ({agent.name}): {pairing['url']}")
+            print(qr_terminal(pairing["url"]), file=sys.stderr)
+        out("each link works once, within "
+            f"{round(pairing['expires_in'] / 60)} minutes; Ctrl-C stops both robots")
+        stop.wait(hold)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for agent in agents:
+            agent.stop()
+    return 0
