@@ -69,6 +69,7 @@ class AgentConfig:
     connect: tuple[str, ...] = ()
     token_file: Path | None = None
     domain: tuple[Path, ...] = ()
+    rules: tuple[Path, ...] = ()  # --rules DIR: the domain's own rule folders
     timeout: float = 10.0
     strategy: str = "declared"
     max_body: int = DEFAULT_MAX_BODY
@@ -443,6 +444,10 @@ def run_agent(
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
     token, token_file = read_token(config.token_file, name=config.name)
     domain = load_domain(list(config.domain) or None)
+    if config.rules:
+        from robethichor.ontology._rules import domain_with_rules
+
+        domain = domain_with_rules(domain, config.rules)
     transport = _open_transport(config)
     try:
         agent = Agent(

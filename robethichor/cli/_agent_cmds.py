@@ -45,6 +45,9 @@ def agent_command(
     domain: Annotated[list[Path] | None, typer.Option(
         "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
         "default: the bundled core, paper, airport and hospital ontologies)")] = None,
+    rules: Annotated[list[Path] | None, typer.Option(
+        "--rules", metavar="DIR", help="a folder of the domain's own rules (.rq files; "
+        "repeatable), run with the bundled ones and those the domain declares")] = None,
     timeout: Annotated[float, typer.Option(
         "--timeout", min=0.1, max=600, help="bound of one negotiation, seconds")] = 10.0,
     strategy: Annotated[str, typer.Option(
@@ -82,6 +85,7 @@ def agent_command(
         connect=tuple(connect or ()),
         token_file=token_file,
         domain=tuple(domain or ()),
+        rules=tuple(rules or ()),
         timeout=timeout,
         strategy=strategy,
         max_body=max_body,
