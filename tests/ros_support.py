@@ -1,0 +1,106 @@
+"""Helpers for the ROS bridge tests: a real Zenoh router, and the ROS side played by zenoh-ros2-sdk.
+
+The router is eclipse-zenoh itself in router mode, in a subprocess of its
+own, listening on 127.0.0.1 at a kernel-chosen free port (``zenohd`` is not
+needed). zenoh-ros2-sdk is an independent implementation of rmw_zenoh's
+conventions; it cannot download message definitions here, so every endpoint
+is given its definition explicitly, and it computes the type hashes from them
+itself. Its session is a process-wide singleton bound to one router, so the
+tests of a module share one router.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from robethichor.agent import free_port
+
+ROUTER_SCRIPT = """
+import sys, zenoh
+config = zenoh.Config()
+config.insert_json5("mode", '"router"')
+config.insert_json5("listen/endpoints", '["tcp/127.0.0.1:%d"]')
+config.insert_json5("scouting/multicast/enabled", "false")
+session = zenoh.open(config)
+print("ready", flush=True)
+sys.stdin.read()
+session.close()
+"""
+
+STRING_DEFINITION = "string data"
+#: rosidl gives an empty request its one placeholder member; the SDK wants it spelt out.
+EMPTY_REQUEST = "uint8 structure_needs_at_least_one_member"
+USER_STATUS_RESPONSE = "string data"
+USER_STATUS_SERVICE = "robethichor_interfaces/srv/UserStatusService"
+
+
+@contextlib.contextmanager
+def zenoh_router(timeout: float = 20.0) -> Iterator[int]:
+    """A Zenoh router on 127.0.0.1 for the ``with`` block; yields its port."""
+    port = free_port()
+    process = subprocess.Popen(
+        [sys.executable, "-c", ROUTER_SCRIPT % port],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        env={**os.environ, "RUST_LOG": "error"},
+    )
+    try:
+        ready = threading.Event()
+        threading.Thread(target=lambda: (process.stdout.readline(), ready.set()),
+                         daemon=True).start()
+        if not ready.wait(timeout):
+            raise RuntimeError("the Zenoh router did not start")
+        yield port
+    finally:
+        with contextlib.suppress(Exception):
+            process.stdin.close()
+        try:
+            process.wait(5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
+
+
+class Inbox:
+    """Messages received on one topic, with a bounded wait for one that satisfies a test."""
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+        self._cond = threading.Condition()
+
+    def __call__(self, message: Any) -> None:
+        with self._cond:
+            self.messages.append(message.data)
+            self._cond.notify_all()
+
+    @property
+    def last(self) -> str | None:
+        with self._cond:
+            return self.messages[-1] if self.messages else None
+
+    def wait(self, predicate: Callable[[list[str]], bool], *, timeout: float, what: str) -> None:
+        end = time.monotonic() + timeout
+        with self._cond:
+            while not predicate(self.messages):
+                left = end - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"timed out waiting for {what}; got {self.messages[-3:]}")
+                self._cond.wait(left)
+
+
+def wait_until(predicate: Callable[[], Any], *, timeout: float, what: str,
+               every: float = 0.05) -> Any:
+    end = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > end:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(every)
