@@ -22,7 +22,7 @@ import typer
 
 from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
 
-from . import _agent_cmds, _author_cmds, _negotiation_cmds, _ontology_cmds
+from . import _agent_cmds, _author_cmds, _negotiation_cmds, _ontology_cmds, _ros_cmds
 
 __all__ = ["app", "main", "run"]
 
@@ -54,6 +54,7 @@ def _root(
 for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
 _author_cmds.register(app)
+_ros_cmds.register(app)
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:

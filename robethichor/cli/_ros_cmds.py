@@ -1,0 +1,95 @@
+"""``robethichor ros-bridge``: the reasoner in a RobEthiChor-ROS robot's ROS 2 graph.
+
+Joins the graph through the robot's Zenoh router as one node that takes the
+place of the Ethical Context Manager and the Ethics Manager (docs/ros.md),
+prints one JSON readiness line on stdout and runs until SIGINT or SIGTERM.
+Exit codes: 0 after a clean stop, 2 for bad options or an unreadable domain,
+1 for a domain that does not conform, 3 when the Zenoh session cannot be opened.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import signal
+import threading
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from robethichor._errors import InputError
+
+__all__ = ["register"]
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``ros-bridge`` to ``app``."""
+    app.command("ros-bridge")(ros_bridge_command)
+
+
+def _domain_id(value: int | None) -> int:
+    if value is not None:
+        return value
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if not text:
+        return 0
+    try:
+        return int(text)
+    except ValueError:
+        raise InputError(f"ROS_DOMAIN_ID is {text!r}; expected a number", term=text) from None
+
+
+def ros_bridge_command(
+    router: Annotated[list[str], typer.Option(
+        "--router", help="Zenoh endpoint of the robot's router, e.g. tcp/192.0.2.7:7447 "
+        "(repeatable)")],
+    namespace: Annotated[str, typer.Option(
+        "--namespace", metavar="NAMESPACE",
+        help="the robot's ROS namespace (the RobEthiChor launch file's ns)")
+    ] = "/robassistant",
+    domain_id: Annotated[int | None, typer.Option(
+        "--domain-id", min=0, max=232, help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ] = None,
+    ros_distro: Annotated[str, typer.Option(
+        "--ros-distro", help="humble (type hash placeholder) or jazzy (RIHS01 type hashes)")
+    ] = "humble",
+    node_name: Annotated[str, typer.Option(
+        "--node-name", help="the bridge's ROS node name")] = "robethichor_reasoner",
+    listen: Annotated[list[str] | None, typer.Option(
+        "--listen", help="Zenoh endpoint to listen on for direct peer links (repeatable; "
+        "default: none, everything goes through the router)")] = None,
+    domain: Annotated[list[Path] | None, typer.Option(
+        "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
+        "default: the bundled ontologies); the ROS names of context attributes are added")
+    ] = None,
+    log_level: Annotated[str, typer.Option(
+        "--log-level", help="debug, info, warning or error")] = "info",
+) -> None:
+    """Take the place of a RobEthiChor-ROS robot's context and ethics managers, over rmw_zenoh."""
+    from robethichor.ros import BridgeConfig, RosBridge, RosDistro, RosReasoner, load_bridge_domain
+
+    if log_level.lower() not in {"debug", "info", "warning", "error"}:
+        raise InputError(f"--log-level: unknown level {log_level!r}", term=log_level)
+    if ros_distro not in {d.value for d in RosDistro}:
+        raise InputError(f"--ros-distro must be humble or jazzy, got {ros_distro!r}",
+                         term=ros_distro)
+    logging.basicConfig(level=log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
+    config = BridgeConfig(
+        router=tuple(router), namespace=namespace, node_name=node_name,
+        domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
+        listen=tuple(listen or ()),
+    )
+    reasoner = RosReasoner(load_bridge_domain(domain or ()), name=config.namespace)
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    with RosBridge(reasoner, config) as bridge:
+        node = ("" if config.namespace == "/" else config.namespace) + "/" + config.node_name
+        typer.echo(json.dumps({
+            "ready": True, "node": node, "domain_id": config.domain_id,
+            "ros_distro": config.distro.value, "router": list(config.router),
+            "active_profile": bridge.key("active_profile"),
+        }))
+        stop.wait()
