@@ -394,34 +394,8 @@ def _write(target: Path, graph: Any) -> None:
 # -- export legacy --------------------------------------------------------------
 
 
-def _export_legacy(domain_files: list[Path] | None, profile: Path | None, status: Path | None,
-                   context: Path | None, observations: Path | None, out_file: Path | None,
-                   out_dir: Path | None, tasks: list[str] | None) -> None:
-    from robethichor.ontology import legacy_active_profile, legacy_domain_files, load_domain
-
-    if profile is None and out_dir is None:
-        raise InputError(
-            "say what to export: --profile/--context for the active profile, "
-            "--out DIR for the domain's two files",
-            term="export legacy",
-        )
-    if profile is not None:
-        if context is None:
-            raise InputError("the active profile needs --context", term="--context")
-        situation = _situation(domain_files, profile, status, context, observations)
-        text = json.dumps(legacy_active_profile(situation), indent=2)
-        if out_file is None:
-            typer.echo(text)
-        else:
-            _write_text(out_file, text + "\n")
-    if out_dir is not None:
-        domain = load_domain(domain_files or None)
-        resolved = None if not tasks else [domain.resolve_task(t) for t in tasks]
-        activations, implications = legacy_domain_files(domain, tasks=resolved)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name, payload in (("disposition_activation.json", activations),
-                              ("ethical_implications.json", implications)):
-            _write_text(out_dir / name, json.dumps(payload, indent=4) + "\n")
+# (export legacy lives in _export_cmds: the active profile, the domain files, the
+# profile and status as the ROS connector takes them, --as-task.)
 
 
 def _write_text(target: Path, text: str) -> None:
@@ -513,6 +487,20 @@ def register(app: typer.Typer) -> None:
         tasks: Annotated[
             list[str] | None, typer.Option("--tasks", "--task", help="Tasks to export.")
         ] = None,
+        as_task: Annotated[str | None, typer.Option(
+            "--as-task", help="Export the contended tasks under this one name: t1 for an "
+            "unmodified RobEthiChor-ROS robot, whose mission controller asks only for t1.")
+        ] = None,
+        rules: RulesOption = [],  # noqa: B006
     ) -> None:
-        """The RobEthiChor-ROS JSON: the active profile ({"d1": 2, ...}) and/or the domain files."""
-        _export_legacy(domain, profile, status, context, observations, output, out, tasks)
+        """The RobEthiChor-ROS JSON: active profile, domain files, profile and status uploads.
+
+        With --out DIR: disposition_activation.json, ethical_implications.json,
+        and with --profile ethic_profiles.json (the ROS connector's POST /profile
+        body), with --status user_status.json (its POST /status body).
+        """
+        from ._export_cmds import export_legacy
+
+        export_legacy(domain_files=domain, profile=profile, status=status, context=context,
+                      observations=observations, out_file=output, out_dir=out, tasks=tasks,
+                      as_task=as_task, rules=rules)
