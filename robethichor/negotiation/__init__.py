@@ -14,6 +14,10 @@
 * ``negotiate_multilateral`` — k >= 2 local parties: every pair runs the
   bilateral protocol and tiered ranked pairs (``rank``) combines the outcomes
   into one order of access (docs/multilateral.md);
+* ``QueueMember`` — one robot's pure state machine for a k-party round over
+  an unreliable network (pairwise negotiations, reports, hand-over with
+  release messages and liveliness); ``simulate_queue`` / ``QueueFaultPlan``
+  run k of them on a hostile simulated network;
 * ``run_pair`` / ``InMemoryChannel`` / ``run_channel`` — the in-memory
   transport itself, reusable by fault-injection tests.
 """
@@ -34,6 +38,8 @@ from ._multilateral import (
 from ._negotiate import NegotiationResult, negotiate
 from ._party import Party
 from ._protocol import Negotiator, ProtocolError, TranscriptEntry
+from ._queue import BROADCAST, QueueConfig, QueueKind, QueueMember, QueueMessage
+from ._queue_faults import QueueFaultPlan, QueueRunReport, simulate_queue
 from ._strategies import (
     STRATEGY_NAMES,
     BatchStrategy,
@@ -47,6 +53,7 @@ from ._strategies import (
 )
 
 __all__ = [
+    "BROADCAST",
     "STARTER_RULES",
     "STRATEGY_NAMES",
     "Basis",
@@ -66,6 +73,12 @@ __all__ = [
     "PairOutcome",
     "Party",
     "Place",
+    "QueueConfig",
+    "QueueFaultPlan",
+    "QueueKind",
+    "QueueMember",
+    "QueueMessage",
+    "QueueRunReport",
     "ProtocolError",
     "Role",
     "Strategy",
@@ -81,5 +94,6 @@ __all__ = [
     "rank",
     "run_channel",
     "run_pair",
+    "simulate_queue",
     "strategy_from_name",
 ]

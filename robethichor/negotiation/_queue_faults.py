@@ -1,0 +1,261 @@
+"""k robots, one resource, one hostile simulated network: the queue's claims under faults.
+
+The k-party queue (``QueueMember``) claims that no fault on the wire lets two
+robots hold the resource at once, and that every live robot ends with the
+same order (or the same first-come fallback). Like the bilateral
+fault-injection transport, this module checks those claims on a
+discrete-event clock with a seeded RNG, so every run is reproducible from
+its seed: messages are dropped, duplicated, delayed and reordered; robots
+crash (liveliness tells the others after a lease, with a jitter per
+observer); an adversary replays recorded messages (also from an earlier
+round), sends as an intruder and sends malformed messages. Robots that
+arrive late join a second round, which starts when the first has served
+every live member.
+
+Not simulated: a forged message *from a member* (the authenticated sessions
+refuse those) and a frozen robot that wakes up after its lease (liveliness
+cannot tell it from a dead one; a holder must stop when its own lease
+lapses, see docs/fleet.md).
+"""
+
+from __future__ import annotations
+
+import heapq
+import random
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from ._party import Party
+from ._queue import BROADCAST, QueueConfig, QueueKind, QueueMember, QueueMessage
+
+__all__ = ["QueueFaultPlan", "QueueRunReport", "simulate_queue"]
+
+
+@dataclass(frozen=True, slots=True)
+class QueueFaultPlan:
+    """The faults of one run (probabilities per message and recipient)."""
+
+    drop: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    delay: tuple[float, float] = (0.001, 0.01)
+    reorder_delay: float = 0.1
+    crashes: int = 0
+    crash_window: float = 1.0
+    lease: float = 0.3
+    replays: int = 0
+    intruders: int = 0
+    malformed: int = 0
+    late: int = 0
+    hold: float = 0.02
+
+    @classmethod
+    def random(cls, rng: random.Random, k: int) -> QueueFaultPlan:
+        """A random hostile plan for k robots (at least one survives)."""
+        return cls(
+            drop=rng.choice((0.0, 0.05, 0.2, 0.4)),
+            duplicate=rng.choice((0.0, 0.1, 0.3)),
+            reorder=rng.choice((0.0, 0.2, 0.5)),
+            crashes=rng.choice((0, 0, 1, rng.randint(0, k - 1))),
+            crash_window=rng.choice((0.05, 0.3, 1.0)),
+            replays=rng.choice((0, 5, 30)),
+            intruders=rng.choice((0, 3, 10)),
+            malformed=rng.choice((0, 3, 10)),
+            late=rng.choice((0, 0, 1, 2)),
+        )
+
+
+@dataclass
+class QueueRunReport:
+    """What one simulated run showed."""
+
+    rounds: list[dict[str, Any]] = field(default_factory=list)
+    max_holders: int = 0
+    stalled: bool = False
+    messages: int = 0
+    dropped: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def same_order(self) -> bool:
+        return all(r["same_order"] for r in self.rounds)
+
+
+_DELIVER, _TICK, _CRASH, _LOST, _RELEASE, _INJECT = range(6)
+
+
+def simulate_queue(
+    parties: Sequence[Party],
+    plan: QueueFaultPlan,
+    rng: random.Random,
+    *,
+    config: QueueConfig | None = None,
+    strategy: Any = None,
+    max_time: float = 60.0,
+) -> QueueRunReport:
+    """Run the round(s) for ``parties`` under ``plan``; names must be distinct."""
+    cfg = config or QueueConfig(retransmit=0.05, pair_timeout=1.0)
+    names = [p.name for p in parties]
+    if len(set(names)) != len(names):
+        raise ValueError("party names must be distinct")
+    late = min(plan.late, max(0, len(parties) - 2))
+    groups = [list(parties[: len(parties) - late])]
+    if late >= 2:
+        groups.append(list(parties[len(parties) - late:]))
+    report = QueueRunReport()
+    recorded: list[QueueMessage] = []
+    now = 0.0
+    for index, group in enumerate(groups):
+        now = _run_round(group, f"round-{index + 1}", plan, rng, cfg, strategy, now,
+                         max_time, report, recorded)
+        if report.stalled:
+            break
+    return report
+
+
+def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
+               rng: random.Random, cfg: QueueConfig, strategy: Any, start: float,
+               max_time: float, report: QueueRunReport,
+               recorded: list[QueueMessage]) -> float:
+    roster = {p.name: start + rng.random() for p in group}
+    members = {p.name: QueueMember(p, me=p.name, roster=roster, round_id=round_id,
+                                   strategy=strategy, config=cfg) for p in group}
+    crashed: set[str] = set()
+    holders: set[str] = set()
+    served_order: list[str] = []
+    heap: list[tuple[float, int, int, str, Any]] = []
+    seq = 0
+
+    def push(at: float, what: int, target: str, payload: Any = None) -> None:
+        nonlocal seq
+        seq += 1
+        heapq.heappush(heap, (at, seq, what, target, payload))
+
+    def send(out: list[QueueMessage], sender: str, at: float) -> None:
+        for msg in out:
+            report.messages += 1
+            if len(recorded) < 5000:
+                recorded.append(msg)
+            targets = [n for n in members if n != sender] if msg.receiver == BROADCAST \
+                else [msg.receiver]
+            for target in targets:
+                if rng.random() < plan.drop:
+                    continue
+                copies = 2 if rng.random() < plan.duplicate else 1
+                for _ in range(copies):
+                    delay = rng.uniform(*plan.delay)
+                    if rng.random() < plan.reorder:
+                        delay += rng.uniform(0, plan.reorder_delay)
+                    push(at + delay, _DELIVER, target, msg)
+
+    def after(name: str, at: float) -> None:
+        member = members[name]
+        if name not in crashed and member.holding and name not in holders:
+            holders.add(name)
+            report.max_holders = max(report.max_holders, len(holders))
+            served_order.append(name)
+            push(at + plan.hold, _RELEASE, name)
+
+    order = list(members)
+    victims = rng.sample(order, min(plan.crashes, len(order) - 1))
+    for victim in victims:
+        push(start + rng.uniform(0, plan.crash_window), _CRASH, victim)
+    horizon = start + 1.0
+    for _ in range(plan.replays + plan.intruders + plan.malformed):
+        push(start + rng.uniform(0, horizon - start), _INJECT, rng.choice(order))
+    injections = (["replay"] * plan.replays + ["intruder"] * plan.intruders
+                  + ["malformed"] * plan.malformed)
+    rng.shuffle(injections)
+    for name in order:
+        send(members[name].start(start), name, start)
+        after(name, start)
+        push(start + cfg.retransmit * rng.random(), _TICK, name)
+    pending_lost = 0
+    now = start
+    while heap:
+        now, _, what, target, payload = heapq.heappop(heap)
+        if now > start + max_time:
+            report.stalled = True
+            break
+        if what == _LOST:
+            pending_lost -= 1
+        if target in crashed:
+            continue
+        member = members[target]
+        if what == _DELIVER:
+            send(member.receive(payload, now), target, now)
+        elif what == _TICK:
+            send(member.tick(now), target, now)
+            live = [n for n in members if n not in crashed]
+            if all(members[n].served for n in live) and pending_lost == 0:
+                break
+            push(now + cfg.retransmit, _TICK, target)
+        elif what == _CRASH:
+            crashed.add(target)
+            holders.discard(target)
+            for observer in members:
+                if observer != target and observer not in crashed:
+                    pending_lost += 1
+                    push(now + plan.lease + rng.uniform(0, plan.lease / 2), _LOST, observer,
+                         target)
+        elif what == _LOST:
+            send(member.peer_lost(payload, now), target, now)
+        elif what == _RELEASE:
+            if member.holding:
+                holders.discard(target)
+                send(member.release(now), target, now)
+        else:
+            kind = injections.pop() if injections else "replay"
+            send_one = _injection(kind, rng, recorded, target, round_id, order)
+            if send_one is not None:
+                push(now + rng.uniform(*plan.delay), _DELIVER, target, send_one)
+        after(target, now)
+    live = [n for n in members if n not in crashed]
+    views = {members[n].view for n in live}
+    for member in members.values():
+        for reason, count in member.dropped.items():
+            report.dropped[reason] = report.dropped.get(reason, 0) + count
+    report.rounds.append({
+        "round": round_id,
+        "members": list(members),
+        "arrivals": dict(roster),
+        "crashed": sorted(crashed),
+        "served": served_order,
+        "views": views,
+        "same_order": len(views) == 1 and None not in views,
+        "fallback": bool(crashed),
+        "all_served": all(members[n].served for n in live),
+    })
+    if not all(members[n].served for n in live):
+        report.stalled = True
+    return now
+
+
+def _injection(kind: str, rng: random.Random, recorded: list[QueueMessage], target: str,
+               round_id: str, names: list[str]) -> Any:
+    """One adversarial message towards ``target``."""
+    if kind == "replay":
+        if not recorded:
+            return None
+        # Verbatim, from this or an earlier round, possibly to a robot it was not for;
+        # never altered (a member's messages are authenticated, fields included).
+        return rng.choice(recorded)
+    if kind == "intruder":
+        qkind = rng.choice(list(QueueKind))
+        body: tuple[Any, ...] = ()
+        if qkind is QueueKind.PAIR:
+            body = ("accept", rng.randint(1, 5), (), 0)
+        elif qkind is QueueKind.REPORT:
+            body = tuple((n, "mallory", "agreement", 1, "mallory") for n in names)
+        return QueueMessage(qkind, round_id, "mallory", rng.choice([target, BROADCAST]), body)
+    sender = rng.choice(names)
+    return rng.choice([
+        None,
+        ("grant", round_id, sender, target),
+        QueueMessage("grant", round_id, sender, target, ()),  # type: ignore[arg-type]
+        QueueMessage(QueueKind.GRANT, round_id, sender, target, ("extra",)),
+        QueueMessage(QueueKind.PAIR, round_id, sender, target, ("offer", "1", ["x"], 1)),
+        QueueMessage(QueueKind.PAIR, round_id, sender, target, ("bogus", 1, (), 0)),
+        QueueMessage(QueueKind.REPORT, round_id, sender, target, ((sender, 1, 2),)),
+        QueueMessage(QueueKind.REPORT, round_id, sender, target, "nope"),  # type: ignore[arg-type]
+    ])

@@ -1,0 +1,159 @@
+"""The k-party queue over a hostile network: one holder at most, one order for all live robots.
+
+``QueueMember`` is pure, so k of them run on ``simulate_queue``'s simulated
+network: drops, duplicates, reordering, crashes with liveliness after a lease,
+late arrivals in a second round, and an adversary that replays recorded
+messages (also from the earlier round), sends as an intruder and sends
+malformed messages.
+"""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robethichor import GradedSet, StatusCondition
+from robethichor.negotiation import (
+    BROADCAST,
+    Party,
+    QueueFaultPlan,
+    QueueKind,
+    QueueMember,
+    QueueMessage,
+    negotiate_multilateral,
+    simulate_queue,
+)
+
+POOL = [f"urn:cond:q{i}" for i in range(8)]
+
+
+def _party(rng: random.Random, name: str) -> Party:
+    weights = {t: rng.randint(-2, 5) for t in POOL}
+    terms = rng.sample(POOL, rng.randint(0, 4))
+    return Party(name, GradedSet(weights),
+                 [StatusCondition(t, i, disclosable=rng.random() > 0.2)
+                  for i, t in enumerate(terms, start=1)])
+
+
+def _in_memory_order(parties: list[Party], arrivals: dict[str, float]) -> tuple[str, ...]:
+    group = [p for p in parties if p.name in arrivals]
+    return negotiate_multilateral(group, arrivals=[arrivals[p.name] for p in group],
+                                  starters="first").order
+
+
+@pytest.mark.slow
+def test_ten_thousand_hostile_runs_never_two_holders_and_one_order_for_the_living() -> None:
+    runs = crashes = fallbacks = late_rounds = compared = 0
+    for seed in range(10_000):
+        rng = random.Random(seed)
+        k = rng.randint(3, 6)
+        parties = [_party(rng, f"R{i}") for i in range(k)]
+        plan = QueueFaultPlan.random(rng, k)
+        report = simulate_queue(parties, plan, rng)
+        runs += 1
+        assert report.max_holders <= 1, f"two holders at once (seed {seed}, {plan})"
+        assert not report.stalled, f"the round did not end (seed {seed}, {plan})"
+        for round_ in report.rounds:
+            assert round_["same_order"], f"live robots disagree (seed {seed}): {round_}"
+            (view,) = round_["views"]
+            live = [n for n in round_["members"] if n not in round_["crashed"]]
+            assert sorted(view) == sorted(live), "crashed robots are dropped, the rest go on"
+            late_rounds += round_["round"] == "round-2"
+            if round_["crashed"]:
+                crashes += 1
+                fallbacks += 1
+                # the fallback every robot computes the same way: first come first served
+                arrivals = round_["arrivals"]
+                assert list(view) == sorted(live, key=lambda n: (arrivals[n], n))
+            else:
+                # no crash: robots held in exactly the agreed order ...
+                assert tuple(round_["served"]) == view
+                # ... which is the in-memory k-party order (no pair timed out here)
+                if plan.drop == 0.0:
+                    compared += 1
+                    assert view == _in_memory_order(parties, round_["arrivals"])
+    assert runs == 10_000 and crashes > 1000 and late_rounds > 1000 and compared > 1000
+    assert fallbacks == crashes
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 6), st.integers(0, 10**6))
+def test_fault_free_every_robot_computes_the_in_memory_order(k, seed) -> None:
+    rng = random.Random(seed)
+    parties = [_party(rng, f"R{i}") for i in range(k)]
+    report = simulate_queue(parties, QueueFaultPlan(), rng)
+    ((round_),) = report.rounds
+    (view,) = round_["views"]
+    assert view == _in_memory_order(parties, round_["arrivals"])
+    assert tuple(round_["served"]) == view and report.max_holders == 1
+    # re-sent messages may arrive twice; nothing else is ever dropped on a clean network
+    assert set(report.dropped) <= {"duplicate", "out-of-turn"}
+
+
+def _member(name: str = "A", round_id: str = "r1") -> QueueMember:
+    rng = random.Random(1)
+    roster = {"A": 0.0, "B": 1.0, "C": 2.0}
+    return QueueMember(_party(rng, name), me=name, roster=roster, round_id=round_id)
+
+
+def test_intruders_other_rounds_and_malformed_messages_are_dropped_and_counted() -> None:
+    member = _member("B")
+    member.start(0.0)
+    before = (member.grants_from.copy(), dict(member.reports), member.holding)
+    junk = [
+        QueueMessage(QueueKind.GRANT, "r1", "mallory", "B"),       # not in the roster
+        QueueMessage(QueueKind.GRANT, "r0", "A", "B"),             # an earlier round
+        QueueMessage(QueueKind.GRANT, "r1", "A", "C"),             # someone else's grant
+        QueueMessage(QueueKind.GRANT, "r1", "A", BROADCAST),       # a grant is addressed
+        QueueMessage(QueueKind.GRANT, "r1", "A", "B", ("x",)),     # unexpected body
+        QueueMessage(QueueKind.PAIR, "r1", "A", "B", ("offer", "1", ("t",), 1)),
+        QueueMessage(QueueKind.REPORT, "r1", "A", "B", (("C", "Z", "agreement", 1, "A"),)),
+        ("grant", "r1", "A", "B"),
+        None,
+    ]
+    for message in junk:
+        assert member.receive(message, 0.1) == []
+    assert (member.grants_from, member.reports, member.holding) == before
+    assert member.dropped == {"third-party": 3, "wrong-round": 1, "malformed": 5}
+
+
+def test_reports_carry_outcome_bits_only_and_the_negotiators_are_dropped() -> None:
+    rng = random.Random(3)
+    parties = [_party(rng, n) for n in "ABC"]
+    seen: list[QueueMessage] = []
+    import robethichor.negotiation._queue as queue
+
+    original = queue.QueueMember._report_message
+
+    def spy(self, receiver=BROADCAST):
+        message = original(self, receiver)
+        seen.append(message)
+        return message
+
+    queue.QueueMember._report_message = spy  # type: ignore[method-assign]
+    try:
+        report = simulate_queue(parties, QueueFaultPlan(), rng)
+    finally:
+        queue.QueueMember._report_message = original  # type: ignore[method-assign]
+    assert report.rounds[0]["same_order"] and seen
+    for message in seen:
+        assert not any(term in repr(message.body) for term in POOL)
+
+
+def test_a_member_forgets_its_party_and_peers_terms_once_it_has_reported() -> None:
+    rng = random.Random(5)
+    roster = {"A": 0.0, "B": 1.0}
+    a = QueueMember(_party(rng, "A"), me="A", roster=roster, round_id="r")
+    b = QueueMember(_party(rng, "B"), me="B", roster=roster, round_id="r")
+    inbox = [(b, m) for m in a.start(0.0)] + [(a, m) for m in b.start(0.0)]
+    while inbox:
+        target, message = inbox.pop(0)
+        other = a if target is b else b
+        inbox += [(other, m) for m in target.receive(message, 0.0)]
+    for member in (a, b):
+        assert member.report is not None and member._party is None
+        assert all(pair.machine is None for pair in member._pairs.values())
+    assert a.view == b.view and (a.holding or b.holding) and not (a.holding and b.holding)
