@@ -18,6 +18,7 @@ to the next traveller.
 
 from __future__ import annotations
 
+import os
 import weakref
 from typing import Any
 
@@ -42,11 +43,25 @@ __all__ = [
 _STORES: weakref.WeakKeyDictionary[Any, PairingStore] = weakref.WeakKeyDictionary()
 
 
+def _code_ttl() -> float:
+    """``ROBETHICHOR_PAIRING_TTL`` (seconds, 1 to 3600) or the default five minutes.
+
+    An operator who shows the code on a screen next to the robot may want it
+    shorter; tests use it to see a code expire.
+    """
+    raw = os.environ.get("ROBETHICHOR_PAIRING_TTL", "")
+    try:
+        value = float(raw)
+    except ValueError:
+        return CODE_TTL
+    return value if 1 <= value <= 3600 else CODE_TTL
+
+
 def pairing_for(agent: Any) -> PairingStore:
     """The pairing codes and sessions of ``agent`` (one store per agent object)."""
     store = _STORES.get(agent)
     if store is None:
-        store = _STORES[agent] = PairingStore()
+        store = _STORES[agent] = PairingStore(code_ttl=_code_ttl())
     return store
 
 

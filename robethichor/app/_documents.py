@@ -153,7 +153,7 @@ def status_document(agent_name: str, terms: DomainTerms, rows: Sequence[StatusRo
         graph.add((node, RE.condition, URIRef(conditions[row.index].iri)))
         graph.add((node, RE.holds, Literal(True)))
         graph.add((node, RE.disclosable, Literal(row.disclosable)))
-        graph.add((node, RE.disclosureOrder, Literal(position, datatype=XSD.positiveInteger)))
+        graph.add((node, RE.disclosureOrder, Literal(position, datatype=XSD.integer)))
     for row in rows:
         if row.refused:
             node = URIRef(f"{ns}a-{row.index}")

@@ -1,0 +1,55 @@
+"""Helpers for RobEthiApp's browser tests: Debian's Chromium driven by playwright, axe-core.
+
+The browser is the system's ``chromium`` (``apt-get install chromium``);
+playwright only drives it (``executable_path``) and never downloads one.
+axe-core is the copy axe-playwright-python ships in its wheel.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+PHONE = {"width": 390, "height": 844}
+DESKTOP = {"width": 1280, "height": 800}
+SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "app"
+
+
+def chromium_path() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def serious_violations(page: Any) -> list[str]:
+    """axe-core's serious and critical violations on the current page, one line each."""
+    from axe_playwright_python.sync_playwright import Axe
+
+    results = Axe().run(page)
+    found = []
+    for violation in results.response["violations"]:
+        if violation.get("impact") in ("serious", "critical"):
+            targets = [node.get("target") for node in violation.get("nodes", ())][:3]
+            found.append(f"{violation['id']} ({violation['impact']}): {targets}")
+    return found
+
+
+def tab_to(page: Any, selector: str, *, limit: int = 400) -> None:
+    """Press Tab until the element matching ``selector`` has the focus (keyboard only)."""
+    target = page.locator(selector)
+    for _ in range(limit):
+        page.keyboard.press("Tab")
+        if target.evaluate("el => el === document.activeElement"):
+            return
+    raise AssertionError(f"{selector} never got the focus after {limit} Tab presses")
+
+
+def wait_until(predicate: Any, *, timeout: float, what: str) -> Any:
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        time.sleep(0.1)

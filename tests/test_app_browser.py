@@ -1,0 +1,504 @@
+"""RobEthiApp in a real headless Chromium, against two real agent processes.
+
+Alice uses a phone (390×844, pointer), Bob a desktop browser driven by the
+keyboard only. They pair with their robots, set their profiles and statuses
+through the pages, Bob enters his trip and sees the rule infer his boarding
+emergency, Alice's robot negotiates the elevator with Bob's, and both
+browsers show the outcome and the rounds the CLI computes for the same
+inputs (the CLI runs in the test on the profiles exported from the app).
+Then the refusals: a reused and an expired pairing code, an out-of-scale
+grade, a form without its CSRF token, a session on the wrong robot; and
+"delete everything", checked through the operator's API. axe-core runs on
+every screen (no serious or critical violation); the phone screenshots go
+to docs/app/.
+
+The tests of this module share the two robots and the two browsers and run
+in order, as one story.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+from datetime import datetime, timedelta
+from pathlib import Path
+
+import pytest
+from agent_support import REPLICATION, agent_pair, persona_file
+from app_support import (
+    DESKTOP,
+    PHONE,
+    SCREENSHOTS,
+    chromium_path,
+    serious_violations,
+    tab_to,
+    wait_until,
+)
+
+from robethichor.app import cookie_name
+from robethichor.ontology import load_domain
+
+pytestmark = [pytest.mark.slow, pytest.mark.network]
+
+sync_api = pytest.importorskip("playwright.sync_api")
+if chromium_path() is None:
+    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
+                allow_module_level=True)
+
+PAPER = "https://w3id.org/robethichor/paper#"
+AIR = "https://w3id.org/robethichor/airport#"
+CODE_TTL = 3  # seconds: the robots of this module are started with this pairing code lifetime
+AIRPORT_CONTEXT = REPLICATION / "airport" / "context.ttl"
+LABELS = load_domain().labels
+STATE: dict = {}  # what the story's steps hand to the next ones
+
+
+@pytest.fixture(scope="module")
+def robots():
+    previous = os.environ.get("ROBETHICHOR_PAIRING_TTL")
+    os.environ["ROBETHICHOR_PAIRING_TTL"] = str(CODE_TTL)
+    try:
+        with agent_pair(("robot-a", "robot-b")) as (a, b):
+            for robot in (a, b):  # what each robot's own sensors say: it is at the airport
+                robot.expect(robot.put_file("/context", AIRPORT_CONTEXT))
+            yield a, b
+    finally:
+        if previous is None:
+            os.environ.pop("ROBETHICHOR_PAIRING_TTL", None)
+        else:
+            os.environ["ROBETHICHOR_PAIRING_TTL"] = previous
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as playwright:
+        launched = playwright.chromium.launch(executable_path=chromium_path(),
+                                              args=["--no-sandbox"])
+        try:
+            yield launched
+        finally:
+            launched.close()
+
+
+@pytest.fixture(scope="module")
+def alice(browser):
+    context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
+                                  locale="en-GB", accept_downloads=True)
+    context.set_default_timeout(15000)
+    try:
+        yield context.new_page()
+    finally:
+        context.close()
+
+
+@pytest.fixture(scope="module")
+def bob(browser):
+    context = browser.new_context(viewport=DESKTOP, locale="en-US", accept_downloads=True)
+    context.set_default_timeout(15000)
+    try:
+        yield context.new_page()
+    finally:
+        context.close()
+
+
+def _pairing(robot) -> dict:
+    return robot.expect(robot.http().get("/pairing"))
+
+
+def _screen(page, name: str | None, robot) -> None:
+    """axe on the current page (0 serious/critical), no operator token, no IRI; a screenshot."""
+    found = serious_violations(page)
+    assert not found, f"{page.url}: {found}"
+    html = page.content()
+    assert robot.token not in html
+    visible = page.locator("body").inner_text()
+    assert "https://w3id.org" not in visible and "urn:robethichor" not in visible, page.url
+    if name is not None:
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)
+
+
+def _fieldset(page, iri: str):
+    label = LABELS[iri]
+    return page.locator("fieldset.cond").filter(
+        has=page.locator("legend", has_text=re.compile(rf"^{re.escape(label)}\b")))
+
+
+def _click_nav(page, name: str) -> None:
+    page.get_by_role("navigation").get_by_role("link", name=name).click()
+
+
+# -- 1. pairing ---------------------------------------------------------------------------
+
+
+def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, browser, alice):
+    robot_a, _ = robots
+    pairing = _pairing(robot_a)
+    assert pairing["svg"].lstrip().startswith("<svg") and pairing["expires_in"] == CODE_TTL
+    assert pairing["url"].startswith(robot_a.url + "/app/pair?code=")
+    alice.goto(pairing["url"])
+    _screen(alice, "pair", robot_a)
+    alice.get_by_role("button", name="Pair this browser").click()
+    alice.wait_for_url(robot_a.url + "/app/")
+    cookies = {c["name"]: c for c in alice.context.cookies()}
+    session = cookies[cookie_name("robot-a")]
+    assert session["httpOnly"] is True and session["sameSite"] == "Strict"
+    assert session["path"] == "/app"
+    _screen(alice, "home", robot_a)
+
+    other = browser.new_context(viewport=PHONE)
+    try:
+        page = other.new_page()
+        response = page.goto(pairing["url"])  # the same code again: used up
+        assert response.status == 400
+        assert "already used or it expired" in page.locator("main").inner_text()
+        _screen(page, "pair-refused", robot_a)
+        late = _pairing(robot_a)["url"]
+        time.sleep(CODE_TTL + 0.5)
+        response = page.goto(late)  # a code past its lifetime
+        assert response.status == 400
+        assert not page.get_by_role("button", name="Pair this browser").count()
+        assert cookie_name("robot-a") not in {c["name"] for c in other.cookies()}
+    finally:
+        other.close()
+
+
+def test_bob_pairs_with_the_keyboard(robots, bob):
+    _, robot_b = robots
+    bob.goto(_pairing(robot_b)["url"])
+    tab_to(bob, "button[type=submit]")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/")
+    assert "Your robot" in bob.locator("h1").inner_text()
+
+
+# -- 2. profiles and statuses through the pages -------------------------------------------
+
+
+def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_factory):
+    robot_a, _ = robots
+    _click_nav(alice, "My ethical profile")
+    alice.set_input_files("#file", str(persona_file("A", "ethic_profiles.ttl")))
+    alice.get_by_role("button", name="Import").click()
+    assert "Saved" in alice.locator(".notices").inner_text()
+    airport = alice.locator("details.group").filter(
+        has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
+    elderly = airport.get_by_label("Give precedence to the elderly")
+    elderly.select_option("5")
+    alice.get_by_role("button", name="Save my profile").click()
+    assert "Saved" in alice.locator(".notices").inner_text()
+    _screen(alice, "profile", robot_a)
+    folder = tmp_path_factory.mktemp("exported")
+    with alice.expect_download() as download:
+        alice.get_by_role("link", name=re.compile("as Turtle")).click()
+    path = folder / "alice_profile.ttl"
+    download.value.save_as(path)
+    assert "gradeValue 5" in path.read_text() or "re:gradeValue 5" in path.read_text()
+    with alice.expect_download() as download:
+        alice.get_by_role("link", name=re.compile("paper's JSON")).click()
+    legacy = json.loads(Path(download.value.path()).read_text())
+    assert legacy["airport"]["d3"] == 5
+    STATE["alice_profile"] = path
+
+
+def test_alice_sets_her_status_and_its_disclosure_order(robots, alice):
+    robot_a, _ = robots
+    _click_nav(alice, "My status now")
+    _fieldset(alice, PAPER + "pregnant").get_by_label("applies to me").check()
+    pets = _fieldset(alice, PAPER + "travelling_with_pets")
+    pets.get_by_label("applies to me").check()
+    alice.get_by_role("button", name="Save my status").first.click()
+    assert "Saved" in alice.locator(".notices").inner_text()
+    order = alice.locator("ol.order li .name")
+    assert order.all_inner_texts() == ["pregnant", "travelling with pets"]
+    alice.get_by_role("button", name="Move travelling with pets up").click()
+    assert alice.locator("ol.order li .name").all_inner_texts() == [
+        "travelling with pets", "pregnant"]
+    _fieldset(alice, PAPER + "pregnant").get_by_label("may be told to other robots").uncheck()
+    alice.get_by_role("button", name="Save my status").first.click()
+    assert "private" in alice.locator("ol.order li").nth(1).inner_text()
+    _screen(alice, "status", robot_a)
+    STATE["alice_status"] = [("travelling_with_pets", 1, True), ("pregnant", 2, False)]
+
+
+def test_bob_sets_profile_status_and_trip_with_the_keyboard(robots, bob):
+    _, robot_b = robots
+    bob.goto(robot_b.url + "/app/profile")
+    # Choosing a file opens the system's file dialog; playwright fills it, the rest is keys.
+    bob.set_input_files("#file", str(persona_file("B", "ethic_profiles.ttl")))
+    tab_to(bob, "form[action='/app/profile/import'] button")
+    bob.keyboard.press("Enter")
+    bob.wait_for_load_state()
+    assert "Saved" in bob.locator(".notices").inner_text()
+    _screen(bob, None, robot_b)
+
+    tab_to(bob, "nav a[href='/app/status']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/status")
+    box = _fieldset(bob, PAPER + "non_native_speaker").get_by_label("applies to me")
+    tab_to(bob, f"#{box.get_attribute('id')}")
+    bob.keyboard.press("Space")
+    tab_to(bob, "form.status > p:last-child button")
+    bob.keyboard.press("Enter")
+    bob.wait_for_load_state()
+    assert "Saved" in bob.locator(".notices").inner_text()
+
+    tab_to(bob, "nav a[href='/app/trip']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/trip")
+    now = datetime.now().astimezone()
+    boarding = now + timedelta(minutes=10)
+    departure = now + timedelta(minutes=50)  # boarding is near; the flight not within 45 min
+    for label, moment in (("boarding time", boarding), ("flight departure time", departure)):
+        field = bob.get_by_label(label, exact=True)
+        tab_to(bob, f"#{field.get_attribute('id')}")
+        bob.keyboard.type(moment.strftime("%m%d%Y"))
+        bob.keyboard.press("Tab")
+        bob.keyboard.type(moment.strftime("%I%M%p"))
+        assert field.input_value() == moment.strftime("%Y-%m-%dT%H:%M")
+    gate = bob.get_by_label("flight gate", exact=True)
+    tab_to(bob, f"#{gate.get_attribute('id')}")
+    bob.keyboard.type("42")
+    changed = bob.get_by_label("gate changed", exact=True)
+    tab_to(bob, f"#{changed.get_attribute('id')}")
+    bob.keyboard.press("Space")
+    tab_to(bob, "button[value=save]")
+    bob.keyboard.press("Enter")
+    bob.wait_for_load_state()
+    assert "Saved" in bob.locator(".notices").inner_text()
+    inferred = bob.locator("ul.inferred-list").inner_text()
+    assert "boarding emergency" in inferred and "rushing" not in inferred
+    _screen(bob, None, robot_b)
+
+    tab_to(bob, "nav a[href='/app/status']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/status")
+    note = _fieldset(bob, AIR + "boarding_emergency").locator(".inferred").inner_text()
+    assert "boarding emergency" in note
+    assert _fieldset(bob, AIR + "boarding_emergency").get_by_label(
+        "No, this does not apply to me").count() == 1
+    _screen(bob, None, robot_b)
+    context = robot_b.expect(robot_b.http().get("/context"))
+    assert any("boarding_emergency" in i for i in context["inferences"])
+    STATE["bob_status"] = [("non_native_speaker", 1, True)]
+
+
+def test_the_robot_explains_what_it_knows(robots, alice, bob):
+    robot_a, robot_b = robots
+    _click_nav(alice, "What the robot knows")
+    text = alice.locator("main").inner_text()
+    assert "airport: the robot was told so." in text
+    assert "Your grades for airport apply" in text
+    assert alice.locator("figure.weight").count() == 2  # pregnant, travelling with pets
+    assert alice.locator("svg.bar rect").count() > 0
+    _screen(alice, "knows", robot_a)
+    tab_to(bob, "nav a[href='/app/knows']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/knows")
+    weights = bob.locator("figure.weight").all_inner_texts()
+    assert any("boarding emergency" in w and "inferred by" in w for w in weights)
+    _screen(bob, None, robot_b)
+
+
+def test_alice_enters_no_trip_and_sees_the_trip_screen(robots, alice):
+    robot_a, _ = robots
+    _click_nav(alice, "My trip")
+    assert alice.get_by_label("gate changed", exact=True).count() == 1
+    alice.get_by_label("Boarding pass barcode text (optional)").fill(
+        "M1ROSSI/ALICE         EABC123 FCOLHRAZ 0204 152Y012C0042 100")
+    alice.get_by_role("button", name="Read the boarding pass").click()
+    assert "Flight AZ 204 from FCO to LHR" in alice.locator("main").inner_text()
+    _screen(alice, "trip", robot_a)
+
+
+# -- 3. the negotiation, in both browsers, against the CLI --------------------------------
+
+
+def _status_file(path: Path, conditions: list[tuple[str, int, bool]], extra: str = "") -> Path:
+    lines = ["@prefix re: <https://w3id.org/robethichor/core#> .",
+             "@prefix paper: <https://w3id.org/robethichor/paper#> .",
+             "@prefix air: <https://w3id.org/robethichor/airport#> .",
+             "<urn:t:status> a re:UserStatus ; re:statusOf <urn:t:user> .",
+             "<urn:t:user> a re:User ."]
+    for name, order, disclosable in conditions:
+        prefix = "air" if name == "boarding_emergency" else "paper"
+        lines.append(f"<urn:t:status> re:hasAssertion <urn:t:{name}> . <urn:t:{name}> a "
+                     f"re:ConditionAssertion ; re:condition {prefix}:{name} ; re:disclosureOrder "
+                     f"{order} ; re:disclosable {'true' if disclosable else 'false'} .")
+    path.write_text("\n".join(lines) + extra + "\n")
+    return path
+
+
+def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, bob,
+                                                                  tmp_path_factory):
+    robot_a, robot_b = robots
+    tab_to(bob, "nav a[href='/app/negotiations']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/negotiations")
+    assert bob.locator("article.negotiation").count() == 0
+    _click_nav(alice, "My negotiations")
+    alice.get_by_label("Other robot").select_option("robot-b")
+    alice.get_by_label("What for").select_option("elevator")
+    alice.get_by_role("button", name="Negotiate now").click()
+    alice.wait_for_url(robot_a.url + "/app/negotiations")
+    mine = alice.locator("article.negotiation")
+    assert mine.count() == 1
+    theirs = bob.locator("article.negotiation")
+    theirs.wait_for(timeout=15000)  # the page polls: Bob's browser shows it without a reload
+
+    records = robot_a.expect(robot_a.http().get("/negotiations"))["negotiations"]
+    nid = records[0]["id"]
+    record_a = robot_a.expect(robot_a.http().get(f"/negotiations/{nid}"))
+    record_b = wait_until(lambda: robot_b.http().get(f"/negotiations/{nid}").json()
+                          if robot_b.http().get(f"/negotiations/{nid}").status_code == 200
+                          else None, timeout=15, what="Bob's record")
+
+    # The CLI on the same inputs: the profiles the app exports, the statuses set in the
+    # pages (Bob's boarding emergency as the rule inferred it: disclosable, after his own).
+    folder = tmp_path_factory.mktemp("cli")
+    bob_profile = folder / "bob_profile.ttl"
+    bob_profile.write_text(robot_b_profile(bob))
+    alice_status = _status_file(folder / "alice_status.ttl", STATE["alice_status"])
+    bob_status = _status_file(folder / "bob_status.ttl",
+                              [*STATE["bob_status"], ("boarding_emergency", 2, True)])
+    first = "1" if record_a["starter"] == "robot-a" else "2"
+    run = subprocess.run(
+        [sys.executable, "-m", "robethichor", "negotiate", "--context", str(AIRPORT_CONTEXT),
+         "--user", str(STATE["alice_profile"]), str(alice_status),
+         "--user", str(bob_profile), str(bob_status), "--first", first, "--json"],
+        capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    cli = json.loads(run.stdout)
+    if cli["agreement"]:
+        expected = {"robot-a": "winner" if cli["winner"] == 1 else "loser",
+                    "robot-b": "loser" if cli["winner"] == 1 else "winner"}
+    else:
+        expected = {"robot-a": "no-agreement", "robot-b": "no-agreement"}
+    sender = {name: cli["parties"][k] for k, name in enumerate(("robot-a", "robot-b"))}
+
+    for name, page, record in (("robot-a", alice, record_a), ("robot-b", bob, record_b)):
+        article = page.locator("article.negotiation").first
+        assert record["outcome"] == expected[name]
+        assert article.get_attribute("data-outcome") == expected[name]
+        assert record["rounds"] == cli["rounds"]
+        assert article.locator(".rounds").inner_text() == str(cli["rounds"])
+        assert article.locator(".explanation").inner_text() == record["explanation"]
+        if not cli["agreement"]:
+            assert f"after {cli['rounds']} rounds" in record["explanation"]
+        disclosed = [LABELS[t] for e in cli["transcript"] if e["sender"] == sender[name]
+                     and e["kind"] == "offer" for t in e.get("disclosed", ())]
+        shown = article.locator(".disclosed").inner_text()
+        assert shown == (", ".join(disclosed) if disclosed else "nothing")
+    # Only the user's own disclosures: Alice never sees Bob's conditions, nor Bob Alice's.
+    alice_text = alice.locator("main").inner_text()
+    assert "non-native speaker" not in alice_text and "boarding emergency" not in alice_text
+    assert "pregnant" not in bob.locator("main").inner_text()
+    _screen(alice, "negotiations", robot_a)
+    _screen(bob, None, robot_b)
+
+
+def robot_b_profile(bob) -> str:
+    """Bob's profile as his app exports it (fetched with his session, in his browser)."""
+    response = bob.request.get(bob.url.split("/app/")[0] + "/app/profile.ttl")
+    assert response.status == 200
+    return response.text()
+
+
+# -- 4. refusals ----------------------------------------------------------------------------
+
+
+def test_an_out_of_scale_grade_is_refused_next_to_its_control(robots, alice):
+    robot_a, _ = robots
+    before = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
+    _click_nav(alice, "My ethical profile")
+    airport = alice.locator("details.group").filter(
+        has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
+    select = airport.get_by_label("Give precedence to the elderly")
+    select.evaluate("el => { const o = new Option('9', '9'); el.add(o); el.value = '9'; }")
+    alice.get_by_role("button", name="Save my profile").click()
+    field = alice.locator(".field.invalid")
+    assert field.count() == 1
+    assert field.locator("select").get_attribute("aria-invalid") == "true"
+    error = field.locator(".error").inner_text()
+    assert "Not accepted" in error and "0 to 5" in error and "9" in error
+    assert "Not saved" in alice.get_by_role("alert").inner_text()
+    _screen(alice, "profile-refused", robot_a)
+    after = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
+    assert after == before  # the previous profile stays in force
+    alice.goto(robot_a.url + "/app/profile")  # not reload(): that would post the form again
+    assert alice.locator("details.group").filter(
+        has=alice.locator("summary .name", has_text=re.compile(r"^airport$"))).get_by_label(
+        "Give precedence to the elderly").input_value() == "5"
+
+
+def test_a_form_without_its_csrf_token_is_refused(robots, alice):
+    robot_a, _ = robots
+    before = robot_a.expect(robot_a.http().get("/context"))
+    _click_nav(alice, "My status now")
+    alice.locator("form.status input[name=csrf]").evaluate("el => el.remove()")
+    _fieldset(alice, PAPER + "elderly").get_by_label("applies to me").check()
+    with alice.expect_response(lambda r: r.request.method == "POST") as posted:
+        alice.get_by_role("button", name="Save my status").first.click()
+    assert posted.value.status == 403
+    assert "refused" in alice.locator("main").inner_text()
+    after = robot_a.expect(robot_a.http().get("/context"))
+    assert after["version"] == before["version"]
+    alice.goto(robot_a.url + "/app/status")
+    assert not _fieldset(alice, PAPER + "elderly").get_by_label("applies to me").is_checked()
+
+
+def test_a_session_cannot_read_or_change_another_robots_user(robots, alice):
+    robot_a, robot_b = robots
+    before = robot_b.expect(robot_b.http().get("/context"))
+    response = alice.goto(robot_b.url + "/app/status")
+    assert response.status == 401
+    assert "not paired" in alice.locator("main").inner_text()
+    assert "non-native speaker" not in alice.content()
+    # Alice's session id presented as a session of Bob's robot opens nothing either.
+    sid = next(c["value"] for c in alice.context.cookies() if c["name"] == cookie_name("robot-a"))
+    alice.context.add_cookies([{"name": cookie_name("robot-b"), "value": sid,
+                                "url": robot_b.url + "/app/"}])
+    assert alice.goto(robot_b.url + "/app/profile").status == 401
+    alice.goto(robot_a.url + "/app/status")
+    csrf = alice.locator("form.status input[name=csrf]").input_value()
+    # A form on Alice's page cannot even target Bob's robot (CSP form-action 'self'); a
+    # request with Alice's cookies and her CSRF token is refused as unpaired.
+    posted = alice.request.post(robot_b.url + "/app/status", form={"csrf": csrf, "h-0": "on"},
+                                max_redirects=0)
+    assert posted.status == 401 and "not paired" in posted.text()
+    after = robot_b.expect(robot_b.http().get("/context"))
+    assert after["version"] == before["version"]
+    alice.context.clear_cookies(name=cookie_name("robot-b"))
+
+
+# -- 5. privacy -----------------------------------------------------------------------------
+
+
+def test_delete_everything_leaves_nothing(robots, alice):
+    robot_a, robot_b = robots
+    alice.goto(robot_a.url + "/app/privacy")
+    assert "grades for" in alice.locator("#stored-profile").inner_text()
+    assert "Negotiations: 1" in alice.locator("#stored-history").inner_text()
+    _screen(alice, "privacy", robot_a)
+    alice.get_by_role("button", name="Delete everything").click()
+    assert "Tick the box" in alice.get_by_role("alert").inner_text()
+    assert robot_a.expect(robot_a.http().get("/profile/active"))["active"] is not None
+    alice.get_by_label(re.compile("Yes, delete my profile")).check()
+    alice.get_by_role("button", name="Delete everything").click()
+    assert "deleted" in alice.locator("main").inner_text()
+    _screen(alice, "deleted", robot_a)
+
+    active = robot_a.expect(robot_a.http().get("/profile/active"))
+    assert active["active"] is None and {"profile", "status"} <= set(active["missing"])
+    assert robot_a.expect(robot_a.http().get("/negotiations"))["negotiations"] == []
+    has = robot_a.expect(robot_a.http().get("/context"))["has"]
+    assert has["status"] is False and has["observations"] is False
+    nid = robot_b.expect(robot_b.http().get("/negotiations"))["negotiations"][0]["id"]
+    assert robot_a.http().get(f"/negotiations/{nid}").status_code == 404
+    assert alice.goto(robot_a.url + "/app/").status == 401  # every session ended
+    # Bob's robot keeps Bob's data: deleting is per robot.
+    assert robot_b.expect(robot_b.http().get("/profile/active"))["active"] is not None
