@@ -255,9 +255,14 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
     async def post_goal(goal: GoalRequest) -> dict[str, Any]:
         return await run_in_threadpool(agent.set_goal, goal.goal, goal.parameters)
 
-    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource")
-    async def post_negotiation(request: NegotiationRequest) -> dict[str, Any]:
-        return await run_in_threadpool(agent.negotiate, request)
+    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource",
+              responses={504: {"description": "the peer never answered: the record, with "
+                               "\"reason\": \"peer-unreachable\" (the robot waits)"}})
+    async def post_negotiation(request: NegotiationRequest) -> Any:
+        record = await run_in_threadpool(agent.negotiate, request)
+        if record.get("reason") == "peer-unreachable":  # no negotiation took place
+            return JSONResponse(status_code=504, content=record)
+        return record
 
     @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters")
     async def list_negotiations() -> dict[str, Any]:

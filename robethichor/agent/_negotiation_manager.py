@@ -44,6 +44,25 @@ class NotReady(RobEthiChorError):
     http_status = 409
 
 
+#: The reason of a negotiation whose peer never answered (the connector answers 504).
+PEER_UNREACHABLE = "peer-unreachable"
+
+
+def reported_reason(result: Any) -> str:
+    """The session's end reason, or ``peer-unreachable`` when the peer never answered.
+
+    A session that timed out, hit its deadline or lost the peer before the handshake fixed a
+    starter, with no round played, never heard from the peer: a robot that
+    does not exist, is off or is out of reach. Saying so, rather than a
+    plain ``timeout``, tells a caller that no negotiation took place.
+    """
+    reason = str(result.reason)
+    if (reason in ("timeout", "deadline", "peer-lost") and result.starter_is_me is None
+            and not result.rounds):
+        return PEER_UNREACHABLE
+    return reason
+
+
 @dataclass(frozen=True)
 class NegotiationRecord:
     """One negotiation as this robot keeps it (redacted; see the module docstring)."""
@@ -321,12 +340,13 @@ class NegotiationManager:
         outcome = None if result.outcome is None else str(result.outcome)
         decision = Decision(str(result.decision))
         labels = party.graded.label if party is not None else (lambda term: term)
+        reason = reported_reason(result)
         explanation = explain_one_side(
             me=self.name,
             peer=result.peer,
             outcome=outcome,
             decision=decision,
-            reason=str(result.reason),
+            reason=reason,
             rounds=result.rounds,
             first_come=result.first_come,
             transcript=transcript,
@@ -343,7 +363,7 @@ class NegotiationManager:
             outcome=outcome,
             decision=decision,
             fallback=bool(result.fallback),
-            reason=str(result.reason),
+            reason=reason,
             rounds=int(result.rounds),
             starter=starter,
             first_come=result.first_come,

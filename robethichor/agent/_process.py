@@ -417,6 +417,23 @@ def _server_class() -> type:
     return Server
 
 
+def _uvicorn_logging() -> dict[str, Any]:
+    """uvicorn's logging, with its access log on stderr too.
+
+    stdout carries only the readiness line (and ``--json`` output), which
+    scripts read; uvicorn would print every request there.
+    """
+    import copy
+
+    import uvicorn.config
+
+    settings = copy.deepcopy(uvicorn.config.LOGGING_CONFIG)
+    for handler in settings.get("handlers", {}).values():
+        if handler.get("stream") == "ext://sys.stdout":
+            handler["stream"] = "ext://sys.stderr"
+    return settings
+
+
 def run_agent(
     config: AgentConfig,
     *,
@@ -473,6 +490,7 @@ def run_agent(
                 port=config.http_port,
                 log_level=config.log_level,
                 access_log=True,
+                log_config=_uvicorn_logging(),
                 lifespan="off",
                 timeout_graceful_shutdown=3,
             )

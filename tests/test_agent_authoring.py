@@ -1,0 +1,78 @@
+"""An agent as a domain author meets it: unreachable peers, stdout, the domain's own rules.
+
+One real agent process on 127.0.0.1 with kernel-chosen ports, bounded in time
+and stopped in ``finally``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import httpx
+import pytest
+
+from robethichor._resources import data_dir
+
+CAMPUS = data_dir("examples") / "campus"
+
+pytestmark = [pytest.mark.network, pytest.mark.slow]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def test_unreachable_peer_and_clean_stdout(tmp_path: Path) -> None:
+    token = secrets.token_urlsafe(24)
+    token_file = tmp_path / "a.token"
+    token_file.write_text(token)
+    token_file.chmod(0o600)
+    process = subprocess.Popen(
+        [sys.executable, "-m", "robethichor", "agent", "--name", "robot-dana",
+         "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{_free_port()}",
+         "--token-file", str(token_file), "--domain", str(CAMPUS / "campus.ttl"),
+         "--timeout", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+        env={**os.environ, "TMPDIR": str(tmp_path)},
+    )
+    try:
+        ready = json.loads(process.stdout.readline())  # the agent prints it within seconds
+        assert ready["event"] == "ready"
+        headers = {"Authorization": f"Bearer {token}"}
+        with httpx.Client(base_url=ready["http"], headers=headers, timeout=30) as client:
+            users = CAMPUS / "users"
+            for route, path in (("/profile", users / "dana_profile.ttl"),
+                                ("/status", users / "dana_status.ttl"),
+                                ("/context", CAMPUS / "context.ttl")):
+                response = client.put(route, content=path.read_bytes(),
+                                      headers={"Content-Type": "text/turtle"})
+                assert response.status_code == 200, response.text
+            # The domain's own rule (declared by campus.ttl) runs in the agent.
+            response = client.post("/observations",
+                                   content=(CAMPUS / "observations.ttl").read_bytes(),
+                                   headers={"Content-Type": "text/turtle"})
+            assert any("late_for_exam" in i for i in response.json()["context"]["inferences"])
+            response = client.post("/negotiations", json={"peer": "robot-nobody"})
+            assert response.status_code == 504, response.text
+            record = response.json()
+            assert record["reason"] == "peer-unreachable"
+            assert record["decision"] == "wait" and record["rounds"] == 0
+    finally:
+        process.send_signal(signal.SIGTERM)
+        try:
+            out, err = process.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            out, err = process.communicate(timeout=10)
+    # stdout carried the ready line only: uvicorn's access log went to stderr.
+    assert out.strip() == b""
+    assert b"POST /negotiations" in err
