@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import socket
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
-
-from robethichor.agent import free_port
 
 ROUTER_SCRIPT = """
 import sys, zenoh
@@ -39,6 +38,13 @@ STRING_DEFINITION = "string data"
 EMPTY_REQUEST = "uint8 structure_needs_at_least_one_member"
 USER_STATUS_RESPONSE = "string data"
 USER_STATUS_SERVICE = "robethichor_interfaces/srv/UserStatusService"
+
+
+def free_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
 
 
 @contextlib.contextmanager

@@ -29,8 +29,10 @@ What the ROS nodes do, and what this does instead:
   ``{disposition: grade}`` in the key order of the uploaded profile, which is
   exactly the text the ROS Ethics Manager publishes when the location names a
   context of the profile. ``observed_at`` (the time the rules compare with) is
-  the message's own when it has one, else the time the bridge received it;
-  it is not part of what makes a context "changed".
+  the message's own when it has one (then it is part of the context, and
+  validated with it), else the time the bridge received it, handed to the
+  rules as an observation of the bridge's own clock (so it never makes a
+  context "changed", and a context seen before is not validated again).
 
 An upload that cannot be read, does not conform, or leaves no active profile
 changes nothing: it is answered with a ``Report`` and the previous profile,
@@ -42,20 +44,23 @@ Manager waits for the next location change).
 from __future__ import annotations
 
 import json
+from collections import OrderedDict
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from rdflib import Graph
+from rdflib import XSD, Graph, Literal, URIRef
 
 from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
 from robethichor._model import local_name
 from robethichor._resources import data_dir
 from robethichor.ontology import (
+    RE,
     Document,
     Domain,
+    Observations,
     Profile,
     RuleOptions,
     Situation,
@@ -162,6 +167,13 @@ class RosReasoner:
         self._base = f"urn:robethichor:ros:{name.strip('/').replace('/', '.') or 'robot'}"
         self._options = rule_options
         self._state = _State()
+        # Validated contexts by their JSON text (the same text is the same graph and
+        # the same report), and the active_profile text per context profile of the
+        # profile in force (grades change only with the profile).
+        self._contexts: OrderedDict[str, Any] = OrderedDict()
+        self._texts: dict[str, str] = {}
+        self._texts_of: Profile | None = None
+        self._now: datetime | None = None
 
     # -- views --------------------------------------------------------------------
 
@@ -245,26 +257,46 @@ class RosReasoner:
         old = self._state
         merged = {**(old.context_raw or {}), **data}
         if OBSERVED_AT not in data:
-            merged[OBSERVED_AT] = now.isoformat()
-        changed = _without_time(merged) != _without_time(old.context_raw or {})
+            merged.pop(OBSERVED_AT, None)  # an earlier message's time is not this one's
+        changed = merged != (old.context_raw or {})
+        clock = None if OBSERVED_AT in merged else now
         if "location" not in merged:
             # Nothing to reason on yet (the ROS Ethics Manager would fail on it):
             # keep the properties until a location arrives.
-            new = _State(old.profile_raw, old.profile, old.status_raw, old.status, merged, None)
-            self._state = new
+            self._state = _State(old.profile_raw, old.profile, old.status_raw, old.status,
+                                 merged, None)
             return Outcome()
-        context = load_context(
-            Document(_dumps(merged), format="json", source=f"{MONITORED_PROPERTIES} message"),
-            domain=self._domain, base=f"{self._base}:context",
-        )
+        context = self._context(_dumps(merged))
         new = _State(old.profile_raw, old.profile, old.status_raw, old.status, merged, context)
-        return self._commit(new, refresh=False, context_changed=changed or old.context is None)
+        return self._commit(new, refresh=False, context_changed=changed or old.context is None,
+                            now=clock)
+
+    def _context(self, text: str) -> Any:
+        found = self._contexts.get(text)
+        if found is None:
+            found = load_context(
+                Document(text, format="json", source=f"{MONITORED_PROPERTIES} message"),
+                domain=self._domain, base=f"{self._base}:context",
+            )
+            self._contexts[text] = found
+            if len(self._contexts) > 64:
+                self._contexts.popitem(last=False)
+        else:
+            self._contexts.move_to_end(text)
+        return found
 
     # -- plan and commit ------------------------------------------------------------
 
-    def _commit(self, new: _State, *, refresh: bool, context_changed: bool = False) -> Outcome:
-        """Reason on ``new``; make it the state only if that succeeds (else raise)."""
-        situation, active = self._plan(new)
+    def _commit(self, new: _State, *, refresh: bool, context_changed: bool = False,
+                now: datetime | None = None) -> Outcome:
+        """Reason on ``new``; make it the state only if that succeeds (else raise).
+
+        ``now`` is the bridge's clock for a context without ``observed_at``
+        (None: keep the time of the last such message).
+        """
+        clock = now if now is not None or context_changed else self._now
+        situation, active = self._plan(new, clock)
+        self._now = clock
         old = self._state
         self._state = _State(
             new.profile_raw, new.profile, new.status_raw, new.status, new.context_raw,
@@ -277,12 +309,13 @@ class RosReasoner:
             published.append((ACTIVE_PROFILE, active))
         return Outcome(published=tuple(published))
 
-    def _plan(self, state: _State) -> tuple[Situation | None, str | None]:
+    def _plan(self, state: _State, now: datetime | None) -> tuple[Situation | None, str | None]:
         if state.context is None:
             return None, None
         profile = state.profile if state.profile is not None else _no_profile()
         situation = Situation(
             self._domain, profile=profile, status=state.status, context=state.context,
+            observations=None if now is None else self._clock_observation(now),
             rule_options=self._options,
         )
         if state.profile is None:
@@ -293,8 +326,26 @@ class RosReasoner:
             )
         return situation, self._active_text(situation, state.profile_raw or {})
 
+    def _clock_observation(self, now: datetime) -> Observations:
+        """The bridge's clock as an observation about the context: ``re:observedAt now``."""
+        graph = Graph()
+        graph.add((URIRef(f"{self._base}:clock"), RE.observedAt,
+                   Literal(now.isoformat(), datatype=XSD.dateTime)))
+        return Observations(graph=graph, source="<the bridge's clock>")
+
     def _active_text(self, situation: Situation, raw: Mapping[str, Any]) -> str:
         """``{disposition: grade}`` of the active context profile, in the upload's key order."""
+        active = situation.active_profile
+        assert active is not None
+        if self._texts_of is not situation.profile:  # a new profile: the old texts are stale
+            self._texts, self._texts_of = {}, situation.profile
+        key = str(active.context_profile)
+        found = self._texts.get(key)
+        if found is None:
+            found = self._texts[key] = self._grades_text(situation, raw)
+        return found
+
+    def _grades_text(self, situation: Situation, raw: Mapping[str, Any]) -> str:
         grades = legacy_active_profile(situation)
         active = situation.active_profile
         assert active is not None
@@ -309,10 +360,6 @@ class RosReasoner:
 def _dumps(data: Mapping[str, Any]) -> str:
     """JSON as the ROS nodes write it (Python's ``json.dumps`` defaults)."""
     return json.dumps(data)
-
-
-def _without_time(data: Mapping[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in data.items() if k != OBSERVED_AT}
 
 
 def _no_profile() -> Profile:

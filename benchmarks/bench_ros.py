@@ -1,0 +1,189 @@
+"""ros-bridge latency: a monitored-property change to the new active_profile at the ROS side.
+
+Everything goes through a real Zenoh router on 127.0.0.1 (eclipse-zenoh in
+router mode, in a subprocess). zenoh-ros2-sdk plays the ROS robot: it
+publishes ``monitored_properties`` and times the ``active_profile`` that comes
+back. The bridge runs in this process with the replication package's n = 300
+scalability domain and a profile of two contexts (``sim`` and ``sim_b``, the
+grades of two published n = 300 profiles), so every location change selects
+the other context profile.
+
+Two cases: *revisited* alternates between the two contexts (a context seen
+before is not validated again), *new* adds a property that changes every time
+(the context is validated with SHACL each time). Beside them, in the same
+run, Zenoh's own latency: the same SDK publish answered by a plain Zenoh
+session configured as the bridge's (no reasoning), i.e. two hops through the
+router. Target: at most 10 ms from the change to the new active_profile at
+n = 300.
+
+Run: ``python benchmarks/bench_ros.py [--runs 200]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from _scalability_data import SCALABILITY, trimmed_domain_files
+
+from robethichor.ros import BridgeConfig, RosBridge, RosReasoner, load_bridge_domain
+
+ROUTER = """
+import sys, zenoh
+c = zenoh.Config()
+c.insert_json5("mode", '"router"')
+c.insert_json5("listen/endpoints", '["tcp/127.0.0.1:%d"]')
+c.insert_json5("scouting/multicast/enabled", "false")
+s = zenoh.open(c)
+print("ready", flush=True)
+sys.stdin.read()
+"""
+STRING = "std_msgs/msg/String"
+
+
+def free_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@contextlib.contextmanager
+def router() -> int:
+    port = free_port()
+    process = subprocess.Popen([sys.executable, "-c", ROUTER % port], stdin=subprocess.PIPE,
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        process.stdout.readline()
+        yield port
+    finally:
+        process.stdin.close()
+        process.wait(10)
+
+
+class Waiter:
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.last: str | None = None
+        self.at = 0.0
+
+    def __call__(self, message) -> None:  # noqa: ANN001 - an SDK message
+        self.at = time.perf_counter()
+        self.last = message.data
+        self.event.set()
+
+
+def percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def line(name: str, values: list[float]) -> str:
+    ms = [v * 1000 for v in values]
+    return (f"{name:<34} n={len(ms):4d}  median {statistics.median(ms):7.2f} ms  "
+            f"p95 {percentile(ms, 0.95):7.2f} ms  max {max(ms):7.2f} ms")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=200)
+    parser.add_argument("--n", type=int, default=300)
+    args = parser.parse_args()
+    import zenoh
+    import zenoh_ros2_sdk as sdk
+
+    from robethichor.transport import zenoh_config
+
+    n = args.n
+    with tempfile.TemporaryDirectory() as tmp:
+        domain = load_bridge_domain(trimmed_domain_files(n, Path(tmp)))
+    first = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-1.json").read_text())
+    second = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-2.json").read_text())
+    profile = {"sim": first["sim"], "sim_b": second["sim"]}
+    status = next(iter(sorted((SCALABILITY / f"{n}/statuses").glob("*/*.json")))).read_text()
+    expected = {loc: json.dumps(profile[loc]) for loc in profile}
+
+    with router() as port:
+        endpoint = f"tcp/127.0.0.1:{port}"
+        reasoner = RosReasoner(domain, name="/bench")
+        config = BridgeConfig(router=(endpoint,), namespace="/bench", distro="jazzy")
+        with RosBridge(reasoner, config) as bridge:
+            common = {"msg_definition": "string data", "router_port": port}
+            waiter = Waiter()
+            subscriber = sdk.ROS2Subscriber("/bench/active_profile", STRING, waiter, **common)
+            publishers = {t: sdk.ROS2Publisher(f"/bench/{t}", STRING, **common)
+                          for t in ("ethic_profile", "user_status", "monitored_properties")}
+            # Zenoh's own two hops: the SDK's publish, echoed by a bridge-like session.
+            echo_session = zenoh.open(zenoh_config(connect=[endpoint]))
+            echo_pub = echo_session.declare_publisher(
+                bridge.key("echo_out"), congestion_control=zenoh.CongestionControl.BLOCK,
+                express=True)
+            echo_sub = echo_session.declare_subscriber(
+                bridge.key("echo_in"), lambda sample: echo_pub.put(sample.payload))
+            echo_waiter = Waiter()
+            echo_rx = sdk.ROS2Subscriber("/bench/echo_out", STRING, echo_waiter, **common)
+            echo_tx = sdk.ROS2Publisher("/bench/echo_in", STRING, **common)
+            try:
+                time.sleep(1.5)  # declarations reach the router
+                publishers["ethic_profile"].publish(data=json.dumps(profile))
+                publishers["user_status"].publish(data=status)
+
+                def change(body: dict, want: str) -> float:
+                    waiter.event.clear()
+                    start = time.perf_counter()
+                    publishers["monitored_properties"].publish(data=json.dumps(body))
+                    if not waiter.event.wait(10):
+                        raise SystemExit(f"no active_profile after {body}")
+                    if waiter.last != want:
+                        raise SystemExit("active_profile is not the expected context profile")
+                    return waiter.at - start
+
+                locations = ["sim", "sim_b"]
+                for i in range(10):  # warm-up: both contexts validated and prepared once
+                    change({"location": locations[i % 2]}, expected[locations[i % 2]])
+                revisited = [change({"location": locations[i % 2]}, expected[locations[i % 2]])
+                             for i in range(args.runs)]
+                new = [change({"location": locations[i % 2], "reading": i},
+                              expected[locations[i % 2]]) for i in range(args.runs)]
+                zenoh_only = []
+                for i in range(args.runs):
+                    echo_waiter.event.clear()
+                    start = time.perf_counter()
+                    echo_tx.publish(data=f"ping {i}")
+                    if not echo_waiter.event.wait(10):
+                        raise SystemExit("no echo")
+                    zenoh_only.append(echo_waiter.at - start)
+                local = []
+                for i in range(args.runs):
+                    start = time.perf_counter()
+                    reasoner.on_monitored_properties(
+                        json.dumps({"location": locations[i % 2], "reading": -i}),
+                        now=bridge._clock())
+                    local.append(time.perf_counter() - start)
+            finally:
+                for endpoint_ in [subscriber, *publishers.values(), echo_rx, echo_tx]:
+                    endpoint_.close()
+                echo_sub.undeclare()
+                echo_pub.undeclare()
+                echo_session.close()
+    print(f"ros-bridge, n = {n} dispositions and conditions, through a Zenoh router on "
+          "127.0.0.1 (zenoh-ros2-sdk as the ROS side)")
+    print(line("change -> active_profile (revisited)", revisited))
+    print(line("change -> active_profile (new)", new))
+    print(line("Zenoh only (2 hops via router)", zenoh_only))
+    print(line("reasoner alone (new context)", local))
+    verdict = "met" if statistics.median(revisited) * 1000 <= 10 else "NOT met"
+    print(f"target <= 10 ms (median, revisited contexts): {verdict}")
+
+
+if __name__ == "__main__":
+    main()
