@@ -27,6 +27,7 @@ import time
 from datetime import datetime, timedelta
 from pathlib import Path
 
+import httpx
 import pytest
 from agent_support import REPLICATION, agent_pair, persona_file
 from app_support import (
@@ -137,6 +138,10 @@ def _click_nav(page, name: str) -> None:
 
 def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, browser, alice):
     robot_a, _ = robots
+    # The operator's endpoint needs the operator's token.
+    assert httpx.get(robot_a.url + "/pairing", timeout=10).status_code == 401
+    wrong = {"Authorization": "Bearer not-the-token-at-all"}
+    assert httpx.get(robot_a.url + "/pairing", headers=wrong, timeout=10).status_code == 401
     pairing = _pairing(robot_a)
     assert pairing["svg"].lstrip().startswith("<svg") and pairing["expires_in"] == CODE_TTL
     assert pairing["url"].startswith(robot_a.url + "/app/pair?code=")
@@ -231,8 +236,8 @@ def test_bob_sets_profile_status_and_trip_with_the_keyboard(robots, bob):
     # Choosing a file opens the system's file dialog; playwright fills it, the rest is keys.
     bob.set_input_files("#file", str(persona_file("B", "ethic_profiles.ttl")))
     tab_to(bob, "form[action='/app/profile/import'] button")
-    bob.keyboard.press("Enter")
-    bob.wait_for_load_state()
+    with bob.expect_navigation():
+        bob.keyboard.press("Enter")
     assert "Saved" in bob.locator(".notices").inner_text()
     _screen(bob, None, robot_b)
 
@@ -243,8 +248,8 @@ def test_bob_sets_profile_status_and_trip_with_the_keyboard(robots, bob):
     tab_to(bob, f"#{box.get_attribute('id')}")
     bob.keyboard.press("Space")
     tab_to(bob, "form.status > p:last-child button")
-    bob.keyboard.press("Enter")
-    bob.wait_for_load_state()
+    with bob.expect_navigation():
+        bob.keyboard.press("Enter")
     assert "Saved" in bob.locator(".notices").inner_text()
 
     tab_to(bob, "nav a[href='/app/trip']")
@@ -267,8 +272,8 @@ def test_bob_sets_profile_status_and_trip_with_the_keyboard(robots, bob):
     tab_to(bob, f"#{changed.get_attribute('id')}")
     bob.keyboard.press("Space")
     tab_to(bob, "button[value=save]")
-    bob.keyboard.press("Enter")
-    bob.wait_for_load_state()
+    with bob.expect_navigation():
+        bob.keyboard.press("Enter")
     assert "Saved" in bob.locator(".notices").inner_text()
     inferred = bob.locator("ul.inferred-list").inner_text()
     assert "boarding emergency" in inferred and "rushing" not in inferred
@@ -502,3 +507,28 @@ def test_delete_everything_leaves_nothing(robots, alice):
     assert alice.goto(robot_a.url + "/app/").status == 401  # every session ended
     # Bob's robot keeps Bob's data: deleting is per robot.
     assert robot_b.expect(robot_b.http().get("/profile/active"))["active"] is not None
+
+
+def test_bob_says_no_to_an_inferred_condition_then_unpairs(robots, bob):
+    _, robot_b = robots
+    bob.goto(robot_b.url + "/app/status")
+    emergency = _fieldset(bob, AIR + "boarding_emergency")
+    emergency.get_by_label("No, this does not apply to me").check()
+    bob.get_by_role("button", name="Save my status").first.click()
+    assert "Saved" in bob.locator(".notices").inner_text()
+    assert "You said no" in _fieldset(bob, AIR + "boarding_emergency").inner_text()
+    context = robot_b.expect(robot_b.http().get("/context"))
+    assert not any("boarding_emergency" in i for i in context["inferences"])
+    bob.goto(robot_b.url + "/app/")
+    bob.get_by_label("Language").select_option("it")
+    bob.get_by_role("button", name="Change language").click()
+    assert bob.locator("h1").inner_text() == "Il tuo robot"
+    assert bob.locator("html").get_attribute("lang") == "it"
+    _screen(bob, None, robot_b)
+    sid = next(c["value"] for c in bob.context.cookies() if c["name"] == cookie_name("robot-b"))
+    bob.get_by_role("button", name="Dissocia questo browser").click()
+    assert "non è più associato" in bob.locator("main").inner_text()
+    assert cookie_name("robot-b") not in {c["name"] for c in bob.context.cookies()}
+    replay = bob.request.get(robot_b.url + "/app/status",
+                             headers={"Cookie": f"{cookie_name('robot-b')}={sid}"})
+    assert replay.status == 401  # the session is gone, not only the cookie

@@ -107,8 +107,8 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
                                request.headers.get("accept-language"))
 
     def render(request: Request, template: str, found: Session | None, *, status: int = 200,
-               **values: Any) -> HTMLResponse:
-        lang = lang_of(request, found)
+               lang: str | None = None, **values: Any) -> HTMLResponse:
+        lang = lang or lang_of(request, found)
 
         def t(key: str, **fmt: Any) -> str:
             return translate(key, lang, **fmt)
@@ -158,7 +158,8 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
     async def unpair(request: Request) -> Response:
         sid, found, _ = await checked_form(request)
         store.end(sid)
-        response = render(request, "unpaired.html", None, message="pair.unpaired")
+        response = render(request, "unpaired.html", None, message="pair.unpaired",
+                          lang=lang_of(request, found))
         response.delete_cookie(cookie, path="/app")
         return response
 
@@ -489,8 +490,9 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
         if form.get("confirm") != "yes":
             return render(request, "privacy.html", found, screen="privacy", stored=stored(),
                           unconfirmed=True, status=400)
+        lang = lang_of(request, found)
         await run_in_threadpool(purge, agent, store)
-        response = render(request, "unpaired.html", None, message="privacy.deleted")
+        response = render(request, "unpaired.html", None, message="privacy.deleted", lang=lang)
         response.delete_cookie(cookie, path="/app")
         return response
 
