@@ -86,6 +86,19 @@ def test_boarding_emergency_is_inferred_from_monitored_flight_properties(domain)
         json.loads(persona_text("B", "ethic_profiles.json"))["airport"])
 
 
+def test_without_observed_at_the_bridges_clock_is_now(domain):
+    reasoner = RosReasoner(domain, name="/bob")
+    reasoner.on_user_status(bob_status_without_time_emergency())
+    flight = {"location": "airport", "gate_changed": True,
+              "boarding_time": "2025-06-01T18:50:00+02:00"}
+    reasoner.on_monitored_properties(json.dumps(flight), now=NOW)  # 18:40 at the gate
+    assert json.loads(reasoner.user_status_reply())["boarding_emergency"] is True
+    later = datetime(2025, 6, 1, 17, 30, tzinfo=UTC)  # boarding has started: no emergency
+    outcome = reasoner.on_monitored_properties(json.dumps(flight), now=later)
+    assert outcome.published == ()  # the same properties: no new current_context
+    assert "boarding_emergency" not in json.loads(reasoner.user_status_reply())
+
+
 def test_the_users_no_beats_the_inference(domain):
     reasoner = RosReasoner(domain, name="/bob")
     reasoner.on_ethic_profile(persona_text("B", "ethic_profiles.json"))

@@ -152,3 +152,21 @@ def test_bad_namespaces_are_input_errors(bad):
 def test_namespaces_are_normalised():
     assert valid_namespace("robot_a/") == "/robot_a"
     assert valid_namespace("/") == "/"
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--ros-distro", "kinetic"], "--ros-distro must be humble or jazzy"),
+        (["--namespace", "/bad ns"], "is not a ROS namespace"),
+        (["--node-name", "9lives"], "is not a ROS node name"),
+        (["--domain-id", "999"], "232"),
+    ],
+)
+def test_bad_bridge_options_exit_2_with_a_message(capsys, args, needle):
+    from robethichor.cli import main
+
+    code = main(["ros-bridge", "--router", "tcp/127.0.0.1:9", *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err and "Traceback" not in err

@@ -41,6 +41,18 @@ def _domain_id(value: int | None) -> int:
         raise InputError(f"ROS_DOMAIN_ID is {text!r}; expected a number", term=text) from None
 
 
+def _zenoh_options(path: Path | None) -> dict | None:
+    if path is None:
+        return None
+    from robethichor.ontology import read_json
+
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise InputError("expected a JSON object of Zenoh configuration paths to values",
+                         source=path)
+    return data
+
+
 def ros_bridge_command(
     router: Annotated[list[str], typer.Option(
         "--router", help="Zenoh endpoint of the robot's router, e.g. tcp/192.0.2.7:7447 "
@@ -60,6 +72,9 @@ def ros_bridge_command(
     listen: Annotated[list[str] | None, typer.Option(
         "--listen", help="Zenoh endpoint to listen on for direct peer links (repeatable; "
         "default: none, everything goes through the router)")] = None,
+    zenoh_config: Annotated[Path | None, typer.Option(
+        "--zenoh-config", help="a JSON object of extra Zenoh configuration paths to values, "
+        "e.g. TLS to the router (docs/zenoh-security.md)")] = None,
     domain: Annotated[list[Path] | None, typer.Option(
         "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
         "default: the bundled ontologies); the ROS names of context attributes are added")
@@ -79,7 +94,7 @@ def ros_bridge_command(
     config = BridgeConfig(
         router=tuple(router), namespace=namespace, node_name=node_name,
         domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
-        listen=tuple(listen or ()),
+        listen=tuple(listen or ()), zenoh_options=_zenoh_options(zenoh_config),
     )
     reasoner = RosReasoner(load_bridge_domain(domain or ()), name=config.namespace)
     stop = threading.Event()
