@@ -55,6 +55,7 @@ for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
 _author_cmds.register(app)
 _ros_cmds.register(app)
+importlib.import_module(f"{__name__}._fleet_cmds").register(app)  # router, fleet (issue 12)
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:

@@ -38,7 +38,15 @@ from ._multilateral import (
 from ._negotiate import NegotiationResult, negotiate
 from ._party import Party
 from ._protocol import Negotiator, ProtocolError, TranscriptEntry
-from ._queue import BROADCAST, QueueConfig, QueueKind, QueueMember, QueueMessage
+from ._queue import (
+    BROADCAST,
+    QueueConfig,
+    QueueKind,
+    QueueMember,
+    QueueMessage,
+    decode_queue,
+    encode_queue,
+)
 from ._queue_faults import QueueFaultPlan, QueueRunReport, simulate_queue
 from ._strategies import (
     STRATEGY_NAMES,
@@ -84,6 +92,8 @@ __all__ = [
     "Strategy",
     "Tamper",
     "TranscriptEntry",
+    "decode_queue",
+    "encode_queue",
     "explain",
     "explain_own",
     "negotiate",

@@ -59,6 +59,7 @@ ends, and is itself dropped then; reports carry outcome bits only.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
@@ -70,8 +71,11 @@ from ._party import Party
 from ._protocol import Negotiator, ProtocolError
 from ._strategies import Strategy
 
-__all__ = ["BROADCAST", "QueueConfig", "QueueKind", "QueueMember", "QueueMessage",
-           "UNFINISHED"]
+__all__ = ["BROADCAST", "MAX_QUEUE_MESSAGE_BYTES", "QueueConfig", "QueueKind", "QueueMember",
+           "QueueMessage", "UNFINISHED", "decode_queue", "encode_queue"]
+
+#: Largest encoded message a member accepts from the wire (a report of 64 peers fits).
+MAX_QUEUE_MESSAGE_BYTES = 64 * 1024
 
 #: The receiver of a message for every member of the round.
 BROADCAST = "*"
@@ -97,6 +101,33 @@ class QueueMessage(NamedTuple):
     sender: str
     receiver: str
     body: tuple[Any, ...] = ()
+
+
+def encode_queue(message: QueueMessage) -> bytes:
+    """The message as compact JSON bytes (the one wire codec of the queue)."""
+    return json.dumps([str(message.kind), message.round, message.sender, message.receiver,
+                       message.body], separators=(",", ":")).encode()
+
+
+def _tuples(value: Any) -> Any:
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
+def decode_queue(data: bytes) -> QueueMessage | None:
+    """A message from the wire, or ``None`` for bytes that are not one (never raises).
+
+    Only the shape is checked here; ``QueueMember.receive`` checks the content.
+    """
+    if len(data) > MAX_QUEUE_MESSAGE_BYTES:
+        return None
+    try:
+        kind, round_id, sender, receiver, body = json.loads(data)
+        if not all(isinstance(v, str) for v in (round_id, sender, receiver)) \
+                or not isinstance(body, list):
+            return None
+        return QueueMessage(QueueKind(kind), round_id, sender, receiver, _tuples(body))
+    except (ValueError, TypeError, RecursionError):
+        return None
 
 
 @dataclass(frozen=True, slots=True)

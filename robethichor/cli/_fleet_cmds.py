@@ -1,0 +1,127 @@
+"""``robethichor router`` and ``robethichor fleet``: Zenoh routers and many robots per process.
+
+``router`` runs a Zenoh router (the same engine as the standard ``zenohd``)
+on explicit endpoints until Ctrl-C or SIGTERM; robots and other routers
+connect to it. ``fleet SPEC.json`` hosts the robots a spec file lists in this
+process, each with its own Zenoh client session, runs their k-party rounds
+and prints one JSON object with every robot's result and the process's
+memory per robot.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from robethichor._errors import InputError, RuntimeFailure
+
+__all__ = ["register"]
+
+
+def _endpoints(values: list[str], option: str) -> list[str]:
+    for value in values:
+        if "/" not in value or value.startswith("/"):
+            raise InputError(f"{option} takes a Zenoh endpoint such as tcp/127.0.0.1:7447, "
+                             f"got {value!r}", term=value)
+    return values
+
+
+def _rss_kib() -> int:
+    """This process's resident memory in KiB (Linux), 0 where it is not known."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def router_command(
+    listen: Annotated[list[str], typer.Option(
+        "--listen", metavar="ENDPOINT",
+        help="Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeat).")] = [],  # noqa: B006
+    connect: Annotated[list[str], typer.Option(
+        "--connect", metavar="ENDPOINT",
+        help="Another router to link to (another floor, building or site; repeat).")] = [],  # noqa: B006
+    lease_ms: Annotated[int, typer.Option(
+        "--lease-ms", metavar="MS", help="Link lease: a silent link is closed after it.")] = 1000,
+) -> None:
+    """Run a Zenoh router for a fleet until Ctrl-C or SIGTERM (exit 0)."""
+    from robethichor.fleet import open_router
+
+    if not listen:
+        raise InputError("give at least one --listen endpoint, e.g. tcp/127.0.0.1:7447",
+                         term="--listen")
+    _endpoints(listen, "--listen")
+    _endpoints(connect, "--connect")
+    if not 100 <= lease_ms <= 600_000:
+        raise InputError(f"--lease-ms must be in [100, 600000], got {lease_ms}")
+    try:
+        router = open_router(listen, connect=connect, lease_ms=lease_ms)
+    except Exception as error:  # zenoh reports a bad or busy endpoint as ZError
+        raise RuntimeFailure(f"cannot start the router: {error}") from None
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    typer.echo(f"router listening on {', '.join(listen)}", err=False)
+    try:
+        while not stop.wait(0.2):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        router.close()
+
+
+def fleet_command(
+    spec: Annotated[Path, typer.Argument(metavar="SPEC.json", show_default=False,
+                                         help="The robots to host (see robethichor.fleet).")],
+    connect: Annotated[list[str], typer.Option(
+        "--connect", metavar="ENDPOINT", help="Router endpoint (repeat).")] = [],  # noqa: B006
+    timeout: Annotated[float, typer.Option(
+        "--timeout", metavar="S", help="Stop after S seconds whatever happens.")] = 30.0,
+    out: Annotated[Path | None, typer.Option(
+        "--out", metavar="FILE", help="Write the JSON there instead of stdout.")] = None,
+) -> None:
+    """Host the spec's robots in this process and run their rounds; print the results."""
+    from robethichor.fleet import FleetHost, load_spec
+
+    if not connect:
+        raise InputError("give at least one --connect router endpoint", term="--connect")
+    _endpoints(connect, "--connect")
+    if not 0 < timeout <= 3600:
+        raise InputError(f"--timeout must be in (0, 3600] seconds, got {timeout}")
+    specs = load_spec(spec)
+    before = _rss_kib()
+    began = time.monotonic()
+    host = FleetHost(specs, connect)
+    try:
+        opened = _rss_kib()
+        results = host.run(timeout=timeout)
+        after = _rss_kib()
+    finally:
+        host.close()
+    payload: dict[str, Any] = {
+        "robots": results,
+        "seconds": time.monotonic() - began,
+        "memory": {"rss_before_kib": before, "rss_opened_kib": opened, "rss_after_kib": after,
+                   "per_robot_kib": (after - before) / len(specs)},
+    }
+    text = json.dumps(payload)
+    if out is not None:
+        out.write_text(text)
+    else:
+        typer.echo(text)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``router`` and ``fleet`` to ``app``."""
+    app.command("router")(router_command)
+    app.command("fleet")(fleet_command)

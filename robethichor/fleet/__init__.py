@@ -1,0 +1,34 @@
+"""Fleets: k-party rounds for shared resources over Zenoh routers, many robots per process.
+
+At the agent level of the layers (above transport and negotiation): the
+decisions are the pure ``robethichor.negotiation.QueueMember``'s, and this
+package only moves its messages over Zenoh, feeds it time and liveliness, and
+starts routers (``robethichor router``). See docs/fleet.md.
+"""
+
+from ._spec import dump_spec, load_spec
+from ._zenoh import (
+    FleetHost,
+    FleetRobot,
+    RobotSpec,
+    alive_key,
+    all_key,
+    client_config,
+    open_router,
+    router_config,
+    to_key,
+)
+
+__all__ = [
+    "FleetHost",
+    "FleetRobot",
+    "RobotSpec",
+    "all_key",
+    "alive_key",
+    "client_config",
+    "dump_spec",
+    "load_spec",
+    "open_router",
+    "router_config",
+    "to_key",
+]

@@ -1,0 +1,306 @@
+"""Fleets over Zenoh routers: k-party rounds for shared resources, many robots per process.
+
+The decisions are the pure ``QueueMember``'s (robethichor.negotiation); this
+module moves its messages over Eclipse Zenoh and feeds it time and liveliness,
+as the bilateral Zenoh adapter does for sessions. Robots connect as Zenoh
+*clients* to one or more *routers* (``robethichor router``), so a fleet spans
+floors, buildings and sites the way Zenoh routers do (docs/fleet.md).
+
+Key expressions, for resource ``<res>`` (names as ``valid_name``):
+
+* ``robethichor/fleet/<res>/to/<name>``: messages for robot ``name``;
+* ``robethichor/fleet/<res>/all``: messages for every member of the round;
+* ``robethichor/fleet/<res>/alive/<name>``: the robot's liveliness token.
+  When a robot's session dies (crash, cut, frozen past the lease) the router
+  drops the token, and the others drop the robot from the round.
+
+One ``FleetHost`` runs several robots in one process, one Zenoh session each
+(so each has its own liveliness), with one timer thread that ticks them all;
+a test or a simulation runs dozens of robots on one machine this way.
+
+Security gap, stated: the messages carry the sender's name but no signature
+yet; until the authenticated session API (docs/zenoh-security.md) carries
+them, a fleet must rely on Zenoh's link security (TLS with client
+certificates, user/password) and ACLs on these key expressions
+(docs/fleet.md) to keep robots from speaking for one another.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from robethichor.negotiation import (
+    BROADCAST,
+    QueueConfig,
+    QueueMember,
+    decode_queue,
+    encode_queue,
+)
+
+__all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
+           "open_router", "router_config", "to_key"]
+
+_PREFIX = "robethichor/fleet"
+_PUT: dict[str, Any] = {
+    "priority": zenoh.Priority.INTERACTIVE_HIGH,
+    "congestion_control": zenoh.CongestionControl.BLOCK,
+    "express": True,
+}
+
+
+def to_key(resource: str, name: str) -> str:
+    return f"{_PREFIX}/{resource}/to/{name}"
+
+
+def all_key(resource: str) -> str:
+    return f"{_PREFIX}/{resource}/all"
+
+
+def alive_key(resource: str, name: str) -> str:
+    return f"{_PREFIX}/{resource}/alive/{name}"
+
+
+def _common(config: zenoh.Config, lease_ms: int, options: Mapping[str, Any] | None) -> None:
+    config.insert_json5("scouting/multicast/enabled", "false")
+    config.insert_json5("transport/link/tx/lease", json.dumps(int(lease_ms)))
+    config.insert_json5("transport/link/tx/keep_alive", "4")
+    config.insert_json5("transport/link/rx/max_message_size", json.dumps(1 << 20))
+    for path, value in (options or {}).items():
+        config.insert_json5(path, json.dumps(value))
+
+
+def router_config(listen: Iterable[str], *, connect: Iterable[str] = (), lease_ms: int = 1000,
+                  zenoh_options: Mapping[str, Any] | None = None) -> zenoh.Config:
+    """A Zenoh router on explicit endpoints; ``connect`` links it to other routers.
+
+    Multicast scouting is off: routers and robots find each other through the
+    endpoints they are given, never by broadcasting on a building's network.
+    """
+    config = zenoh.Config()
+    config.insert_json5("mode", '"router"')
+    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    _common(config, lease_ms, zenoh_options)
+    return config
+
+
+def client_config(connect: Iterable[str], *, lease_ms: int = 1000,
+                  zenoh_options: Mapping[str, Any] | None = None) -> zenoh.Config:
+    """A robot's Zenoh client configuration: it reaches the fleet through its routers."""
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    _common(config, lease_ms, zenoh_options)
+    return config
+
+
+def open_router(listen: Iterable[str], **kwargs: Any) -> zenoh.Session:
+    """Start a router in this process (close the returned session to stop it)."""
+    return zenoh.open(router_config(listen, **kwargs))
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """One robot of a round: its party, the round's roster and how long it holds."""
+
+    name: str
+    party: Any
+    resource: str
+    round_id: str
+    roster: Mapping[str, float]
+    hold: float = 0.02
+    crash_when_holding: bool = False
+
+
+@dataclass
+class _Record:
+    started: float | None = None
+    view_at: float | None = None
+    entered: float | None = None
+    exited: float | None = None
+    crashed: bool = False
+    lost: list[str] = field(default_factory=list)
+
+
+class FleetRobot:
+    """One robot's round over Zenoh: its ``QueueMember``, its session, its keys."""
+
+    def __init__(self, spec: RobotSpec, session: zenoh.Session, *,
+                 config: QueueConfig | None = None) -> None:
+        self.spec = spec
+        self._z = session
+        self._lock = threading.RLock()
+        self.member = QueueMember(spec.party, me=spec.name, roster=spec.roster,
+                                  round_id=spec.round_id, config=config)
+        self.record = _Record()
+        self._seen: set[str] = set()
+        self._present = threading.Condition(self._lock)
+        self._closed = False
+        res = spec.resource
+        self._subscribers = [
+            session.declare_subscriber(to_key(res, spec.name), self._on_sample),
+            session.declare_subscriber(all_key(res), self._on_sample),
+            session.liveliness().declare_subscriber(alive_key(res, "*"), self._on_alive,
+                                                    history=True),
+        ]
+        self._token = session.liveliness().declare_token(alive_key(res, spec.name))
+
+    # -- Zenoh callbacks ------------------------------------------------------------------
+
+    def _on_sample(self, sample: Any) -> None:
+        message = decode_queue(bytes(sample.payload))
+        with self._lock:
+            if self._closed or (message is not None and message.sender == self.spec.name):
+                return  # our own broadcasts come back to us
+            if message is None:
+                self.member.dropped["malformed"] = self.member.dropped.get("malformed", 0) + 1
+                return
+            if self.record.started is None:
+                return  # not started: the sender re-sends
+            self._publish(self.member.receive(message, time.monotonic()))
+
+    def _on_alive(self, sample: Any) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            if self._closed:
+                return
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._seen.add(name)
+                self._present.notify_all()
+            elif name in self.spec.roster and self.record.started is not None:
+                self.record.lost.append(name)
+                self._publish(self.member.peer_lost(name, time.monotonic()))
+
+    # -- driving --------------------------------------------------------------------------
+
+    def wait_for_peers(self, timeout: float) -> bool:
+        """Block until every roster member's liveliness token is seen (the round opens)."""
+        deadline = time.monotonic() + timeout
+        with self._present:
+            while not set(self.spec.roster) <= self._seen:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return False
+                self._present.wait(left)
+        return True
+
+    def start(self) -> None:
+        with self._lock:
+            now = time.monotonic()
+            self.record.started = now
+            # peers that left before the round opened are not waited for
+            for name in self.spec.roster:
+                if name != self.spec.name and name not in self._seen:
+                    self.member.peer_lost(name, now)
+            self._publish(self.member.start(now))
+
+    def tick(self) -> None:
+        with self._lock:
+            if self._closed or self.record.started is None:
+                return
+            now = time.monotonic()
+            if self.member.holding and self.record.entered is not None \
+                    and now >= self.record.entered + self.spec.hold:
+                self.record.exited = now
+                self._publish(self.member.release(now))
+            self._publish(self.member.tick(now))
+
+    @property
+    def done(self) -> bool:
+        """Served (or crashed) and every live peer released: nothing more to say."""
+        with self._lock:
+            m = self.member
+            if self._closed:
+                return True
+            return m.served and all(p in m.released for p in m.live if p != m.me)
+
+    def _publish(self, out: Sequence[Any]) -> None:
+        member = self.member
+        if member.view is not None and self.record.view_at is None:
+            self.record.view_at = time.monotonic()
+        if member.holding and self.record.entered is None:
+            self.record.entered = time.monotonic()
+            if self.spec.crash_when_holding:
+                self.close(crash=True)
+                return
+        for message in out:
+            key = all_key(self.spec.resource) if message.receiver == BROADCAST \
+                else to_key(self.spec.resource, message.receiver)
+            self._z.put(key, encode_queue(message), **_PUT)
+
+    def close(self, *, crash: bool = False) -> None:
+        """Leave: undeclare everything (a crash just stops answering and drops the session)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            self.record.crashed = crash
+        if not crash:
+            for subscriber in self._subscribers:
+                subscriber.undeclare()
+            self._token.undeclare()
+
+    def result(self) -> dict[str, Any]:
+        m = self.member
+        r = self.record
+        return {
+            "name": self.spec.name, "resource": self.spec.resource, "round": self.spec.round_id,
+            "view": list(m.view) if m.view is not None else None, "fallback": m.fallback,
+            "started": r.started, "view_at": r.view_at, "entered": r.entered,
+            "exited": r.exited, "crashed": r.crashed, "served": m.served,
+            "dropped": dict(m.dropped), "lost": list(r.lost),
+        }
+
+
+class FleetHost:
+    """Several robots in one process, each with its own Zenoh client session."""
+
+    def __init__(self, specs: Sequence[RobotSpec], connect: Sequence[str], *,
+                 lease_ms: int = 1000, config: QueueConfig | None = None,
+                 zenoh_options: Mapping[str, Any] | None = None) -> None:
+        self._config = config or QueueConfig(retransmit=0.05, pair_timeout=2.0)
+        self._sessions: list[zenoh.Session] = []
+        self.robots: list[FleetRobot] = []
+        try:
+            for spec in specs:
+                session = zenoh.open(client_config(connect, lease_ms=lease_ms,
+                                                   zenoh_options=zenoh_options))
+                self._sessions.append(session)
+                self.robots.append(FleetRobot(spec, session, config=self._config))
+        except BaseException:
+            self.close()
+            raise
+
+    def run(self, *, timeout: float, present_timeout: float = 10.0) -> list[dict[str, Any]]:
+        """Open every robot's round when its peers are present, run all to the end or timeout."""
+        deadline = time.monotonic() + timeout
+        for robot in self.robots:
+            robot.wait_for_peers(max(0.0, min(present_timeout, deadline - time.monotonic())))
+        for robot in self.robots:
+            robot.start()
+        period = self._config.retransmit / 2
+        while time.monotonic() < deadline:
+            for index, robot in enumerate(self.robots):
+                robot.tick()
+                if robot.record.crashed and self._sessions[index] is not None:
+                    self._sessions[index].close()  # the crash: the router drops its token
+                    self._sessions[index] = None  # type: ignore[call-overload]
+            if all(robot.done for robot in self.robots):
+                break
+            time.sleep(period)
+        return [robot.result() for robot in self.robots]
+
+    def close(self) -> None:
+        for robot in self.robots:
+            robot.close()
+        for session in self._sessions:
+            if session is not None:
+                session.close()
+        self._sessions = []

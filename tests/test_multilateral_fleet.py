@@ -1,0 +1,153 @@
+"""A fleet behind a Zenoh router: 24 robots in two host processes, 5 resources at once.
+
+A real ``robethichor router`` subprocess on a kernel-chosen loopback port, two
+``robethichor fleet`` host processes (each robot its own Zenoh client
+session), rounds of 4-5 robots per resource spread over both processes, plus
+one round whose first holder crashes while holding. Everything is bounded in
+time and stopped in ``finally``. Latency and memory are printed, not asserted.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from robethichor import GradedSet, StatusCondition
+from robethichor.fleet import RobotSpec, dump_spec
+from robethichor.negotiation import Party, negotiate_multilateral
+
+POOL = [f"urn:cond:f{i}" for i in range(10)]
+SIZES = {"lift-1": 4, "lift-2": 5, "lift-3": 5, "door-1": 5, "door-2": 5}
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def _party(rng: random.Random, name: str) -> Party:
+    weights = {t: rng.randint(-2, 5) for t in POOL}
+    terms = rng.sample(POOL, rng.randint(1, 5))
+    return Party(name, GradedSet(weights), [StatusCondition(t, i, disclosable=rng.random() > 0.1)
+                                            for i, t in enumerate(terms, start=1)])
+
+
+def _specs(rng: random.Random) -> list[RobotSpec]:
+    specs = []
+    for resource, k in [*SIZES.items(), ("lift-crash", 3)]:
+        names = [f"{resource}.r{i}" for i in range(k)]
+        roster = {name: round(rng.uniform(0, 10), 3) for name in names}
+        specs += [RobotSpec(name, _party(rng, name), resource, "round-1", roster, hold=0.02)
+                  for name in names]
+    return specs
+
+
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, round(q * (len(ordered) - 1)))]
+
+
+def _stop(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(5)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait(5)
+
+
+@pytest.mark.network
+@pytest.mark.slow
+def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) -> None:
+    rng = random.Random(12)
+    specs = _specs(rng)
+    # The crash round: the robot the in-memory order puts first crashes once it holds.
+    crash_round = [s for s in specs if s.resource == "lift-crash"]
+    crash_order = negotiate_multilateral(
+        [s.party for s in crash_round], arrivals=[s.roster[s.name] for s in crash_round],
+        starters="first").order
+    specs = [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
+                       crash_when_holding=s.name == crash_order[0]) for s in specs]
+    assert sum(1 for s in specs if s.resource in SIZES) == 24
+    hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    router = subprocess.Popen([sys.executable, "-m", "robethichor", "router", "--listen",
+                               endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True)
+    processes: list[subprocess.Popen] = []
+    try:
+        line = router.stdout.readline() if router.stdout else ""
+        assert "router listening" in line, router.stderr.read() if router.stderr else line
+        outs = []
+        for index, hosted in enumerate(hosts):
+            spec_path = tmp_path / f"host{index}.json"
+            spec_path.write_text(json.dumps(dump_spec(hosted)))
+            out = tmp_path / f"out{index}.json"
+            outs.append(out)
+            processes.append(subprocess.Popen(
+                [sys.executable, "-m", "robethichor", "fleet", str(spec_path), "--connect",
+                 endpoint, "--timeout", "40", "--out", str(out)],
+                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        began = time.monotonic()
+        for process in processes:
+            _, err = process.communicate(timeout=90)
+            assert process.returncode == 0, err
+        wall = time.monotonic() - began
+        payloads = [json.loads(out.read_text()) for out in outs]
+    finally:
+        for process in [*processes, router]:
+            _stop(process)
+    results = [r for p in payloads for r in p["robots"]]
+    assert len(results) == len(specs)
+    by_resource: dict[str, list[dict]] = {}
+    for result in results:
+        by_resource.setdefault(result["resource"], []).append(result)
+    view_latency, handover = [], []
+    for resource, group in by_resource.items():
+        live = [r for r in group if not r["crashed"]]
+        views = {tuple(r["view"]) for r in live}
+        assert len(views) == 1, f"{resource}: live robots disagree: {views}"
+        (view,) = views
+        assert all(r["served"] for r in live), f"{resource}: a live robot was never served"
+        members = [s for s in specs if s.resource == resource]
+        expected = negotiate_multilateral(
+            [s.party for s in members], arrivals=[s.roster[s.name] for s in members],
+            starters="first").order
+        if resource == "lift-crash":
+            # the crashed robot is dropped; the rest go by first come (the fallback)
+            (crashed,) = [r["name"] for r in group if r["crashed"]]
+            assert crashed == expected[0]
+            roster = members[0].roster
+            assert list(view) == sorted((n for n in roster if n != crashed),
+                                        key=lambda n: (roster[n], n))
+            assert all(r["fallback"] for r in live)
+        else:
+            assert view == expected, f"{resource}: {view} != in-memory {expected}"
+        # never two holders: the hold intervals, on the machine's one monotonic clock
+        intervals = sorted((r["entered"], r["exited"] if r["exited"] is not None
+                            else r["entered"], r["name"]) for r in group if r["entered"])
+        for (_, end, a), (start, _, b) in zip(intervals, intervals[1:], strict=False):
+            assert start >= end, f"{resource}: {b} held before {a} released"
+            handover.append(start - end)
+        if resource != "lift-crash":
+            assert [name for _, _, name in intervals] == list(expected)
+        view_latency += [r["view_at"] - r["started"] for r in live]
+    memory = [p["memory"]["per_robot_kib"] for p in payloads]
+    print(f"\nfleet: {len(results)} robots, 2 host processes, {wall:.1f} s wall; order agreed "
+          f"p50 {statistics.median(view_latency) * 1e3:.1f} ms, p99 "
+          f"{_percentile(view_latency, 0.99) * 1e3:.1f} ms; hand-over p50 "
+          f"{statistics.median(handover) * 1e3:.1f} ms, p99 "
+          f"{_percentile(handover, 0.99) * 1e3:.1f} ms; memory per robot "
+          f"{', '.join(f'{m / 1024:.1f}' for m in memory)} MiB (per host)")
