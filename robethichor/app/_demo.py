@@ -22,8 +22,12 @@ __all__ = ["run_app_demo"]
 USERS = {"robot-a": "Alice", "robot-b": "Bob"}
 
 
+def _print(line: str) -> None:
+    print(line, flush=True)  # a pipe (a script, a test) sees each URL at once
+
+
 def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
-                 out: Callable[[str], None] = print) -> int:
+                 out: Callable[[str], None] = _print) -> int:
     """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
     from robethichor.agent import spawn_pair
 

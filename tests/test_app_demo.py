@@ -1,0 +1,48 @@
+"""``robethichor demo --app``: two robots with their apps, two pairing URLs, Ctrl-C stops both."""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+
+pytestmark = [pytest.mark.slow, pytest.mark.network]
+
+
+def test_demo_app_prints_two_working_pairing_urls_and_stops_on_ctrl_c():
+    process = subprocess.Popen(
+        [sys.executable, "-m", "robethichor", "demo", "--app"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, text=True,
+        start_new_session=True)  # its own process group: the finally can stop the robots too
+    try:
+        urls: dict[str, str] = {}
+        deadline = time.monotonic() + 60
+        assert process.stdout is not None
+        while len(urls) < 2 and time.monotonic() < deadline:
+            line = process.stdout.readline()
+            if not line:
+                break
+            found = re.match(r"(Alice|Bob) \((robot-[ab])\): (http://127\.0\.0\.1:\d+/app/pair"
+                             r"\?code=\S+)$", line.strip())
+            if found:
+                urls[found.group(1)] = found.group(3)
+        assert set(urls) == {"Alice", "Bob"}, urls
+        assert urls["Alice"].split("/app/")[0] != urls["Bob"].split("/app/")[0]
+        for url in urls.values():  # each link pairs a browser with its robot
+            base, code = url.split("/app/pair?code=")
+            with httpx.Client(base_url=base, timeout=10) as client:
+                assert client.post("/app/pair", data={"code": code}).status_code == 303
+                home = client.get("/app/")
+                assert home.status_code == 200 and "Your robot" in home.text
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=30) == 0
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)  # the demo and both of its agents
+            process.wait(timeout=10)
