@@ -158,3 +158,47 @@ def test_a_boarding_pass_gives_flight_and_date():
     for broken in ("", "X" + text[1:], text[:44] + "999" + text[47:]):
         with pytest.raises(BoardingPassError):
             parse_bcbp(broken)
+
+
+class _NoNetwork:
+    """The agent's transport, isolated away: these tests never negotiate."""
+
+    dropped: dict = {}
+
+    def alive_peers(self) -> list[str]:
+        return []
+
+
+def test_the_knowledge_screen_spells_out_the_hierarchy_fallback(terms):
+    from robethichor.agent import Agent, DocumentKind, MediaType
+    from robethichor.app._catalog import translate
+    from robethichor.app._screens import context_view
+
+    agent = Agent(name="robot", domain=terms.domain, transport=_NoNetwork())
+    try:
+        hub = next(i for i, n in enumerate(terms.context_classes)
+                   if n.iri.endswith("#TransportHub"))
+        d3 = terms.dispositions.index(PAPER + "d3")
+        agent.upload(DocumentKind.PROFILE, profile_document("robot", terms, {(hub, d3): "4"}),
+                     MediaType.TURTLE)
+        index = {n.iri: i for i, n in enumerate(terms.conditions)}
+        rows = [StatusRow(index[PAPER + "elderly"], holds=True, refused=False,
+                          disclosable=True, order=1)]
+        agent.upload(DocumentKind.STATUS, status_document("robot", terms, rows),
+                     MediaType.TURTLE)
+        at_gate = (b"@prefix re: <https://w3id.org/robethichor/core#> .\n"
+                   b"@prefix air: <https://w3id.org/robethichor/airport#> .\n"
+                   b"<urn:t:here> re:locatedAt <urn:t:gate> . <urn:t:gate> a air:Gate .\n")
+        agent.upload(DocumentKind.OBSERVATIONS, at_gate, MediaType.TURTLE)
+        view = context_view(agent, terms, "en", lambda k, **f: translate(k, "en", **f))
+    finally:
+        agent.close()
+    texts = [c["text"] for c in view["classes"]]
+    assert any(t.startswith("airport: inferred by the rule") for t in texts), texts
+    assert view["active"] == ("You have no grades for airport; your grades for transport hub, "
+                              "the closest broader kind of place, apply.")
+    assert [c["text"] for c in view["chain"]] == ["airport: no grades of yours",
+                                                  "transport hub: you have grades for it"]
+    (weight,) = view["weights"]
+    assert weight["label"] == "elderly" and weight["weight"] == sum(
+        c["value"] for c in weight["contributions"])
