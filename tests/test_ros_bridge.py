@@ -31,6 +31,7 @@ from ros_support import (
     USER_STATUS_RESPONSE,
     USER_STATUS_SERVICE,
     Inbox,
+    free_port,
     wait_until,
     zenoh_router,
 )
@@ -239,22 +240,46 @@ def test_humble_bridge_speaks_with_humble_key_expressions(graph):
             side.close()
 
 
-def test_the_command_joins_the_graph_and_stops_cleanly(graph):
-    port, _, _, _ = graph
-    process = subprocess.Popen(
-        [sys.executable, "-m", "robethichor", "ros-bridge", "--router",
-         f"tcp/127.0.0.1:{port}", "--namespace", "/robot_c", "--ros-distro", "jazzy",
-         "--log-level", "warning"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "RUST_LOG": "error"},
-    )
+def _start(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "robethichor", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "RUST_LOG": "error"})
+
+
+def _first_line(process: subprocess.Popen, timeout: float = 40.0) -> str:
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.append(process.stdout.readline()),
+                              daemon=True)
+    reader.start()
+    reader.join(timeout)
+    assert lines and lines[0], "no readiness line"
+    return lines[0]
+
+
+def _stop(process: subprocess.Popen) -> int | None:
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
     try:
-        lines: list[str] = []
-        reader = threading.Thread(target=lambda: lines.append(process.stdout.readline()),
-                                  daemon=True)
-        reader.start()
-        reader.join(40)
-        ready = json.loads(lines[0])
+        return process.wait(15)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(5)
+        return None
+
+
+def test_the_command_joins_the_graph_through_a_fleet_router_and_stops_cleanly(graph):
+    """``robethichor ros-bridge`` behind ``robethichor router``, linked to the robot's router."""
+    port, _, _, _ = graph
+    fleet_port = free_port()
+    router = _start(["router", "--listen", f"tcp/127.0.0.1:{fleet_port}",
+                     "--connect", f"tcp/127.0.0.1:{port}"])
+    bridge = None
+    try:
+        assert "router listening" in _first_line(router)
+        bridge = _start(["ros-bridge", "--router", f"tcp/127.0.0.1:{fleet_port}",
+                         "--namespace", "/robot_c", "--ros-distro", "jazzy",
+                         "--log-level", "warning"])
+        ready = json.loads(_first_line(bridge))
         assert ready["ready"] is True and ready["node"] == "/robot_c/robethichor_reasoner"
         assert ready["active_profile"].startswith("0/robot_c/active_profile/")
 
@@ -262,9 +287,21 @@ def test_the_command_joins_the_graph_and_stops_cleanly(graph):
             topics = dict(sdk.get_topic_names_and_types(router_port=port, timeout=1.0))
             return "/robot_c/active_profile" in topics
         wait_until(listed, timeout=WAIT, what="the command's node in discovery")
-        process.send_signal(signal.SIGTERM)
-        assert process.wait(15) == 0
+        side = RosSide(port, "/robot_c")
+        try:
+            profile = persona_text("E", "ethic_profiles.json")
+            expected = json.dumps(json.loads(profile)["airport"])
+
+            def delivered():
+                side.publish("ethic_profile", profile)
+                side.publish("monitored_properties", '{"location": "airport"}')
+                return side.inbox["active_profile"].last == expected
+            wait_until(delivered, timeout=WAIT, what="active_profile across both routers",
+                       every=0.3)
+        finally:
+            side.close()
+        assert _stop(bridge) == 0
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(5)
+        if bridge is not None:
+            _stop(bridge)
+        _stop(router)
