@@ -53,7 +53,6 @@ from ._reasoner import (
     ETHIC_PROFILE,
     MONITORED_PROPERTIES,
     USER_STATUS,
-    Outcome,
     Report,
     RosReasoner,
 )
@@ -111,14 +110,12 @@ class RosBridge:
         config: BridgeConfig,
         *,
         clock: Callable[[], datetime] = lambda: datetime.now(UTC),
-        on_outcome: Callable[[str, Outcome], None] | None = None,
     ) -> None:
         self.reasoner = reasoner
         self.config = config
         self.types = TypeSupport(config.distro)
         self.stats = _Stats()
         self._clock = clock
-        self._on_outcome = on_outcome
         self._lock = threading.Lock()
         self._queue: queue.Queue[tuple[str, bytes] | None] = queue.Queue(_QUEUE)
         self._session: Any = None
@@ -255,8 +252,6 @@ class RosBridge:
             self.publish(name, body)
         if outcome.report is not None:
             self._report(outcome.report)
-        if self._on_outcome is not None:
-            self._on_outcome(topic, outcome)
 
     def _report(self, report: Report) -> None:
         self.stats.reports += 1
