@@ -205,7 +205,7 @@ def _situation(
 
 
 def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
-    from robethichor.ontology._names import names_of
+    from robethichor.ontology._names import names_of, party_label
 
     from ._common import contended
 
@@ -226,6 +226,8 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
             "attributes": {p: list(v) for p, v in situation.context_attributes.items()},
         },
         "user": situation.user,
+        "user_label": party_label(situation.user, [situation.status.graph,
+                                                   situation.profile.graph]),
         "conditions": [
             {
                 "condition": c.term,
@@ -286,7 +288,7 @@ def _print_explanation(data: dict[str, Any]) -> None:
         console.print(f"  class {_short(c['class'])} ({how})", markup=False)
     for prop, values in ctx["attributes"].items():
         console.print(f"  {_short(prop)} = {', '.join(values)}", markup=False)
-    table = Table(title=f"Conditions of {_short(data['user'])}")
+    table = Table(title=f"Conditions of {data.get('user_label') or _short(data['user'])}")
     for column in ("#", "condition", "source", "disclosure", "weight"):
         table.add_column(column)
     for c in data["conditions"]:
