@@ -34,16 +34,22 @@ class Watcher:
     def __init__(self, endpoints: list[str]) -> None:
         self.session = zenoh.open(zenoh_config(connect=endpoints))
         self.seen: list[tuple[str, dict[str, Any]]] = []
+        self.frames: list[tuple[str, bytes]] = []
         self._lock = threading.Lock()
         self._sub = self.session.declare_subscriber("robethichor/neg/*/*", self._on)
 
     def _on(self, sample: Any) -> None:
+        data = bytes(sample.payload.to_bytes())
+        # Signed (S + 64-byte signature) or MAC'd (M + 32-byte tag) frame: the body is
+        # readable, only not forgeable.
+        skip = {b"S": 65, b"M": 33}.get(data[:1], 0)
         try:
-            body = json.loads(bytes(sample.payload.to_bytes()))
+            body = json.loads(data[skip:])
         except ValueError:
             return
         with self._lock:
             self.seen.append((str(sample.key_expr), body))
+            self.frames.append((str(sample.key_expr), data))
 
     def max_turn(self) -> int:
         with self._lock:
@@ -61,6 +67,13 @@ class Watcher:
                 if key.endswith("/" + agent) and body.get("n", 0) > 0:
                     return key, body
         return None
+
+    def last_frame_to(self, agent: str) -> bytes:
+        with self._lock:
+            for key, data in reversed(self.frames):
+                if key.endswith("/" + agent) and data[:1] == b"M":
+                    return data
+        raise AssertionError(f"no MAC'd frame to {agent} seen")
 
     def close(self) -> None:
         self._sub.undeclare()
@@ -103,11 +116,15 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
     # Nothing installed yet: the agent cannot negotiate and says why.
     not_ready = a.http().post("/negotiations", json={"peer": "robot-b"})
     assert not_ready.status_code == 409 and "profile" in not_ready.json()["error"]
-    # A ready, B not: B refuses the HELLO, A ends without B's arrival time and waits.
+    # A ready, B not: B refuses, says why, and both record the refusal; A waits.
     install_party(a, synthetic_party("alpha", CONDITIONS))
     refused = a.expect(a.http().post("/negotiations", json={"peer": "robot-b", "timeout": 1}))
     assert refused["outcome"] is None and refused["decision"] == "wait"
+    assert refused["reason"] == "refused" and "not ready" in refused["refusal"]
     assert refused["first_come"] is None
+    theirs = peer_record(b, refused["id"])
+    assert theirs["reason"] == "refused" and theirs["refusal"] == refused["refusal"]
+    assert theirs["decision"] == "wait" and theirs["tasks"] == refused["tasks"]
     assert b.expect(b.http().get("/health"))["dropped"]["refused"] >= 1
     _install(a, b)
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
@@ -129,25 +146,29 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
 def test_frozen_peer_leaves_the_survivor_with_the_fallback_and_never_both_proceed(slow_pair):
     a, b, watcher = slow_pair
     _install(a, b)
-    later = time.time() + 3600  # A arrives after B: FCFS favours the frozen B
-    thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT, arrival=later)
+    # B asks, and reached the elevator half a second before: FCFS favours B, which
+    # then freezes mid-negotiation. A, the survivor, must wait.
+    earlier = time.time() - 0.5
+    thread, box = _negotiate_in_background(b, peer="robot-a", timeout=TIMEOUT, arrival=earlier)
     wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
     os.kill(b.pid, signal.SIGSTOP)
     try:
         frozen_at = time.monotonic()
-        thread.join(TIMEOUT + 20)
-        assert not thread.is_alive() and box["status"] == 200
-        mine = box["record"]
-        assert mine["outcome"] is None and mine["fallback"] is True
-        assert mine["reason"] in {"peer-lost", "timeout"}
-        assert mine["first_come"] == "robot-b" and mine["decision"] == "wait"
-        assert box["ended"] - frozen_at < 5.0
+        sid = watcher.session_id()
+        assert sid is not None
+        theirs = peer_record(a, sid, timeout=TIMEOUT)
+        assert theirs["outcome"] is None and theirs["fallback"] is True
+        assert theirs["reason"] in {"peer-lost", "timeout"}
+        assert theirs["first_come"] == "robot-b" and theirs["decision"] == "wait"
+        assert time.monotonic() - frozen_at < 5.0
     finally:
         os.kill(b.pid, signal.SIGCONT)
     # Thawed, B ends its side too, from the same handshake data: only B proceeds.
-    theirs = peer_record(b, mine["id"], timeout=TIMEOUT)
-    assert theirs["outcome"] is None and theirs["fallback"] is True
-    assert theirs["first_come"] == "robot-b" and theirs["decision"] == "proceed"
+    thread.join(TIMEOUT + 20)
+    assert not thread.is_alive() and box["status"] == 200
+    mine = box["record"]
+    assert mine["id"] == theirs["id"] and mine["outcome"] is None and mine["fallback"] is True
+    assert mine["first_come"] == "robot-b" and mine["decision"] == "proceed"
     assert [mine["decision"], theirs["decision"]].count("proceed") == 1
 
 
@@ -161,6 +182,7 @@ def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome
     key = f"robethichor/neg/{sid}/robot-a"
     replay = watcher.last_to("robot-a")
     assert replay is not None
+    genuine = watcher.last_frame_to("robot-a")
     intruder = {"v": 1, "s": sid, "f": "mallory", "t": "robot-a", "n": replay[1]["n"] + 1,
                 "k": "accept", "p": {"z": 0}}
     # Published as the agents publish (congestion control BLOCK): Zenoh itself never
@@ -168,8 +190,8 @@ def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome
     block = zenoh.CongestionControl.BLOCK
     for _ in range(3):
         for data in (
-            json.dumps(intruder).encode(),                  # a third agent
-            json.dumps(replay[1]).encode(),                 # a replayed turn
+            json.dumps(intruder).encode(),                  # a third agent, no MAC
+            genuine,                                        # a replayed genuine turn
             b"{ not json",                                  # garbage
             json.dumps({**replay[1], "k": "bribe"}).encode(),
         ):
@@ -181,12 +203,10 @@ def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome
     assert record["outcome"] == "no-agreement"
     assert record["rounds"] in {2 * CONDITIONS + 1, 2 * CONDITIONS + 2}
     dropped = record["dropped"]
-    assert dropped.get("third-party", 0) >= 3
-    assert dropped.get("malformed", 0) >= 3
-    assert dropped.get("unknown-kind", 0) >= 3
+    assert dropped.get("unauthenticated", 0) >= 9
     assert dropped.get("duplicate", 0) + dropped.get("out-of-turn", 0) >= 3
     theirs = peer_record(b, record["id"])
     assert theirs["outcome"] == "no-agreement" and theirs["rounds"] == record["rounds"]
     assert [record["decision"], theirs["decision"]].count("proceed") == 1
     health = a.expect(a.http().get("/health"))
-    assert health["dropped"]["third-party"] >= 3 and a.alive()
+    assert health["dropped"]["unauthenticated"] >= 9 and a.alive()

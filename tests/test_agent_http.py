@@ -53,13 +53,17 @@ def test_readiness_line_names_the_endpoints(agent):
     assert agent.ready["token_file"] == str(agent.token_file)
 
 
-def test_health_needs_no_token_and_reveals_no_profile(agent):
+def test_health_without_token_says_only_alive_and_with_it_reveals_no_profile(agent):
     with _bare(agent) as client:
         response = client.get("/health")
-    assert response.status_code == 200
-    body = response.json()
-    assert body["name"] == "robot-http" and body["ready"] is True
-    assert "paper#" not in response.text and "personas" not in response.text
+        wrong = client.get("/health", headers={"Authorization": "Bearer not-the-token"})
+    assert response.status_code == wrong.status_code == 200
+    assert response.json() == wrong.json() == {"status": "ok"}  # no names, peers, counters
+    full = agent.expect(agent.http().get("/health"))
+    assert full["name"] == "robot-http" and full["ready"] is True
+    assert full["authenticated"] is True and "total" in full["dropped"]
+    text = json.dumps(full)
+    assert "paper#" not in text and "personas" not in text
 
 
 @pytest.mark.parametrize("route", ["/profile/active", "/context", "/negotiations",
@@ -224,7 +228,7 @@ def _agent_cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
 def test_bad_name_and_missing_token_file_exit_2(tmp_path):
     bad_name = _agent_cli("--name", "robot/a", "--http", "127.0.0.1:0")
     assert bad_name.returncode == 2 and "--name" in bad_name.stderr
-    missing = _agent_cli("--name", "robot-x", "--http", "127.0.0.1:0",
+    missing = _agent_cli("--name", "robot-x", "--http", "127.0.0.1:0", "--insecure",
                          "--token-file", str(tmp_path / "absent.token"))
     assert missing.returncode == 2 and "absent.token" in missing.stderr
 
@@ -232,14 +236,14 @@ def test_bad_name_and_missing_token_file_exit_2(tmp_path):
 def test_busy_http_port_exits_3(agent):
     port = agent.url.rsplit(":", 1)[1]
     busy = _agent_cli("--name", "robot-busy", "--http", f"127.0.0.1:{port}",
-                      "--listen", f"tcp/127.0.0.1:{free_port()}",
+                      "--listen", f"tcp/127.0.0.1:{free_port()}", "--insecure",
                       "--token-file", str(agent.token_file))
     assert busy.returncode == 3, (busy.returncode, busy.stderr[-2000:])
 
 
 def test_without_a_token_file_a_private_random_token_is_generated():
     process = subprocess.Popen(
-        [sys.executable, "-m", "robethichor", "agent", "--name", "robot-gen",
+        [sys.executable, "-m", "robethichor", "agent", "--name", "robot-gen", "--insecure",
          "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{free_port()}"],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
     )

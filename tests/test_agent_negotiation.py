@@ -56,11 +56,18 @@ def test_full_negotiation_between_two_agents(pair):
 
 def test_first_come_first_served_follows_the_arrival_times(pair):
     a, b = pair
-    later = time.time() + 3600  # robot A reports it reached the elevator after B
-    mine = _negotiate(a, peer="robot-b", resource="elevator", arrival=later)
-    theirs = peer_record(b, mine["id"])
+    # B reached the elevator half a second ago (after A first saw it on the network,
+    # so the claim stands); A arrives when B asks it.
+    earlier = time.time() - 0.5
+    mine = _negotiate(b, peer="robot-a", resource="elevator", arrival=earlier)
+    theirs = peer_record(a, mine["id"])
     assert mine["first_come"] == theirs["first_come"] == "robot-b"
-    assert (mine["decision"], theirs["decision"]) == ("wait", "proceed")
+    assert (mine["decision"], theirs["decision"]) == ("proceed", "wait")
+    # A claim in the future is bounded by the moment it arrived: it cannot put A
+    # behind B, whatever A says (here A asks, so A is first at that moment).
+    mine = _negotiate(a, peer="robot-b", resource="elevator", arrival=time.time() + 3600)
+    theirs = peer_record(b, mine["id"])
+    assert mine["first_come"] == theirs["first_come"] == "robot-a"
 
 
 def test_records_are_redacted_of_the_peer_conditions(pair):
@@ -94,9 +101,12 @@ def test_records_are_listed_and_fetched_by_id(pair):
 def test_unreachable_peer_ends_in_time_with_wait(pair):
     a, _ = pair
     began = time.monotonic()
-    record = _negotiate(a, peer="robot-nobody", timeout=1.5)
+    response = a.http().post("/negotiations", json={"peer": "robot-nobody", "timeout": 1.5})
     assert time.monotonic() - began < 6
-    assert record["outcome"] is None and record["reason"] in {"timeout", "deadline"}
+    assert response.status_code == 504  # no negotiation took place
+    record = response.json()
+    assert record["outcome"] is None and record["reason"] == "peer-unreachable"
+    assert record["authenticated"] is False
     # The peer's arrival time is unknown: the fallback never lets this robot proceed.
     assert record["fallback"] is True and record["decision"] == "wait"
     assert record["first_come"] is None
@@ -124,9 +134,10 @@ def test_garbage_on_the_agent_keys_is_dropped_and_counted(pair):
             raw.put(hello, oversized)
             raw.put(stray, envelope)
             now = a.expect(a.http().get("/health"))["dropped"]
-            return (now["malformed"] > before["malformed"]
+            # Unsigned bytes on the HELLO key, too big a message, an unknown session.
+            return (now["unauthenticated"] > before["unauthenticated"]
                     and now["oversized"] > before["oversized"]
-                    and now["wrong-session"] > before["wrong-session"]) and now
+                    and now["unknown-session"] > before["unknown-session"]) and now
 
         after = wait_for(counted, timeout=15, what="the dropped counters to increase")
         assert after["total"] > before["total"]

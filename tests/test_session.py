@@ -7,6 +7,7 @@ import json
 import random
 from collections.abc import Callable
 
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,9 +19,13 @@ from robethichor.transport import (
     DropReason,
     EndReason,
     Envelope,
+    Identity,
     Session,
+    SessionAuth,
     SessionConfig,
+    TrustStore,
     WireKind,
+    bound_arrival,
     decode,
     draw_starter,
     encode,
@@ -44,15 +49,34 @@ ALICE = _party("alice", WEIGHTS, ["injured", "pregnant"])
 BOB = _party("bob", WEIGHTS, ["lost", "elderly"])
 
 
+KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob", "mallory")}
+TRUST = TrustStore({n: [KEYS[n].public_key()] for n in ("alice", "bob")})
+TASKS = (P + "t1",)
+
+
+def _auth(name: str) -> SessionAuth:
+    return SessionAuth(Identity(name, KEYS[name]), TRUST)
+
+
 def _pair(
     *, seed: int = 0, a: Party = ALICE, b: Party = BOB, arrivals: tuple[float, float] = (1.0, 2.0),
-    config: SessionConfig = CONFIG,
+    config: SessionConfig = CONFIG, secure: bool = True, seen: tuple[float | None, ...] = (None,
+                                                                                        None),
+    refusal: str | None = None,
 ) -> tuple[Session, Session]:
+    """An initiator and a responder; authenticated unless ``secure`` is False (--insecure).
+
+    The wall clock is ``now + 100``: every arrival below is in the past.
+    """
     rng = random.Random(seed)
-    ini = Session.initiator(me="alice", peer="bob", session_id="s1", party=a,
-                            arrival_time=arrivals[0], nonce=rng.randbytes(32), config=config)
-    res = Session.responder(me="bob", peer="alice", session_id="s1", party=b,
-                            arrival_time=arrivals[1], nonce=rng.randbytes(32), config=config)
+    common = {"session_id": "s1", "config": config, "tasks": TASKS, "wall_offset": 100.0}
+    ini = Session.initiator(me="alice", peer="bob", party=a, arrival_time=arrivals[0],
+                            nonce=rng.randbytes(32), auth=_auth("alice") if secure else None,
+                            peer_seen=seen[0], ephemeral=rng.randbytes(32), **common)
+    res = Session.responder(me="bob", peer="alice", party=None if refusal else b,
+                            arrival_time=arrivals[1], nonce=rng.randbytes(32),
+                            auth=_auth("bob") if secure else None, peer_seen=seen[1],
+                            refusal=refusal, ephemeral=rng.randbytes(32), **common)
     return ini, res
 
 
@@ -71,8 +95,8 @@ def _pump(
     return now
 
 
-def _starter_seed(want_initiator: bool) -> int:
-    for seed in range(100):
+def _starter_seed(want_initiator: bool, *, shift: int = 0) -> int:
+    for seed in range(shift * 100, shift * 100 + 100):
         ini, res = _pair(seed=seed)
         _pump(ini, res)
         assert ini.result is not None
@@ -102,41 +126,124 @@ def test_the_starter_draw_is_symmetric_and_fair() -> None:
 def test_the_initiator_commits_before_it_sees_the_responder_nonce() -> None:
     ini, res = _pair(seed=3)
     (hello,) = ini.start(0.0)
-    assert set(hello.payload) == {"a", "c"}  # arrival and commitment, no nonce
+    assert set(hello.payload) == {"a", "c", "T", "q", "w", "e"}  # commitment, no nonce
+    assert hello.payload["T"] == list(TASKS)
     res.start(0.0)
     (answer,) = res.receive(hello, 0.01)
-    assert set(answer.payload) == {"a", "x"}
+    assert set(answer.payload) == {"a", "x", "h", "b", "e"}
+    assert answer.payload["h"] == hashlib.sha256(hello.data[65:]).hexdigest()
     reveal = ini.receive(answer, 0.02)[0]
     assert reveal.kind is WireKind.REVEAL
     assert hashlib.sha256(bytes.fromhex(reveal.payload["x"])).hexdigest() == hello.payload["c"]
+    # Signed HELLOs, MAC'd from the REVEAL on; both sides authenticated by the end.
+    assert hello.data[:1] == b"S" and answer.data[:1] == b"S" and reveal.data[:1] == b"M"
+    res.receive(reveal, 0.03)
+    assert ini.authenticated and res.authenticated
 
 
 def test_a_reveal_that_does_not_open_the_commitment_is_dropped() -> None:
-    ini, res = _pair(seed=3)
+    ini, res = _pair(seed=3, secure=False)
     (hello,) = ini.start(0.0)
     res.start(0.0)
     res.receive(hello, 0.01)
-    forged = Envelope("s1", "alice", "bob", 0, WireKind.REVEAL, {"x": "ab" * 32})
+    forged = Envelope("s1", "alice", "bob", 0, WireKind.REVEAL, {"x": "ab" * 32, "b": 2.0})
     assert res.receive(forged, 0.02) == []
     assert res.dropped["bad-handshake"] == 1
-    # Still waiting for the real reveal: it times out into FCFS (it holds both arrivals).
+    # Still waiting for the real reveal: the initiator never proved itself, so the
+    # responder waits, whoever came first.
     res.tick(5.0)
     assert res.result is not None and res.result.starter_is_me is None
-    assert res.result.decision is Decision.WAIT and res.result.first_come == "alice"
+    assert res.result.decision is Decision.WAIT and res.result.first_come is None
+    assert not res.result.authenticated
 
 
 def test_a_second_hello_with_another_arrival_time_is_ignored() -> None:
-    ini, res = _pair(seed=3, arrivals=(5.0, 2.0))
+    ini, res = _pair(seed=3, arrivals=(5.0, 2.0), secure=False)
     (hello,) = ini.start(0.0)
     res.start(0.0)
-    res.receive(hello, 0.01)
-    earlier = Envelope("s1", "alice", "bob", 0, WireKind.HELLO,
-                       {"a": 0.5, "c": hello.payload["c"]})
-    assert res.receive(earlier, 0.02) == []
+    (answer,) = res.receive(hello, 0.01)
+    res.receive(ini.receive(answer, 0.02)[0], 0.03)
+    earlier = Envelope("s1", "alice", "bob", 0, WireKind.HELLO, {**hello.payload, "a": 0.5})
+    assert res.receive(earlier, 0.04) == []
     assert res.dropped["bad-handshake"] == 1
-    res.peer_lost(0.03)
+    res.peer_lost(0.05)
     assert res.result is not None
     assert res.result.first_come == "bob" and res.result.decision is Decision.PROCEED
+
+
+def test_a_claimed_arrival_is_bounded_by_what_the_other_robot_observed() -> None:
+    # Alice claims 1.0, but bob first saw her at 50.0; bob arrived at 40.0. Alice saw
+    # bob at 10.0, so his claim stands. Both agree on (50.0, 40.0): bob came first.
+    ini, res = _pair(arrivals=(1.0, 40.0), seen=(10.0, 50.0), a=_party("alice", {"x": 1}, ["x"]),
+                     b=_party("bob", {"x": 1}, ["x"]))
+    _pump(ini, res)
+    for side in (ini.result, res.result):
+        assert side is not None and side.outcome is Outcome.NO_AGREEMENT
+        assert side.arrivals == (50.0, 40.0) and side.first_come == "bob"
+    assert ini.result.decision is Decision.WAIT and res.result.decision is Decision.PROCEED
+    # A claim in the future is bounded by the moment it arrived.
+    assert bound_arrival(1e18, first_seen=None, received=100.0) == 100.0
+    assert bound_arrival(-1e18, first_seen=20.0, received=100.0) == 20.0
+
+
+def test_a_responder_that_refuses_records_the_same_refusal_on_both_sides() -> None:
+    ini, res = _pair(refusal="unknown task " + TASKS[0])
+    _pump(ini, res)
+    for side in (ini.result, res.result):
+        assert side is not None and side.reason is EndReason.REFUSED
+        assert side.refusal == "unknown task " + TASKS[0] and side.tasks == TASKS
+        assert side.decision is Decision.WAIT and side.outcome is None and side.authenticated
+
+
+def test_forged_replayed_and_mutated_frames_are_unauthenticated_and_change_nothing() -> None:
+    ini, res, offer = _mid_negotiation()
+    before = _state(res)
+    body = encode(offer)
+    other_ini, other_res, other_offer = _mid_negotiation(seed_shift=1)
+    flipped = bytearray(offer.data)
+    flipped[-3] ^= 1
+    frames = [
+        body,                                     # no MAC at all
+        b"M" + b"\0" * 32 + body,                 # a made-up MAC
+        bytes(flipped),                           # one bit flipped
+        other_offer.data,                         # a genuine frame of another session
+        b"S" + KEYS["mallory"].sign(body) + body,  # signed, but not by alice
+    ]
+    for i, frame in enumerate(frames):
+        assert res.receive_data(frame, 0.4 + i * 0.01) == []
+        assert _state(res) == before
+    assert res.dropped["unauthenticated"] == len(frames)
+    assert res.receive(offer, 0.5)  # the genuine one still counts
+
+
+def test_a_replayed_handshake_never_completes() -> None:
+    ini, res = _pair(seed=5)
+    capture: list[Envelope] = []
+    hello = ini.start(0.0)[0]
+    res.start(0.0)
+    answer = res.receive(hello, 0.1)[0]
+    reveal = ini.receive(answer, 0.2)[0]
+    capture += [hello, reveal]
+    # The responder restarts (fresh nonce and key); the attacker replays the capture.
+    _, fresh = _pair(seed=6)
+    fresh.start(10.0)
+    assert fresh.receive(capture[0], 10.1)  # a signed HELLO: answered ...
+    assert fresh.receive(capture[1], 10.2) == []  # ... but the old REVEAL's MAC fails
+    assert fresh.dropped["unauthenticated"] == 1 and not fresh.authenticated
+    fresh.tick(20.0)
+    assert fresh.result is not None and fresh.result.decision is Decision.WAIT
+    assert not fresh.result.authenticated and fresh.result.first_come is None
+
+
+def test_a_hello_from_an_untrusted_key_is_dropped() -> None:
+    _, res = _pair()
+    res.start(0.0)
+    mallory = Session.initiator(me="alice", peer="bob", session_id="s1", party=ALICE,
+                                arrival_time=0.0, nonce=b"\1" * 32, tasks=TASKS,
+                                auth=SessionAuth(Identity("alice", KEYS["mallory"]), TRUST))
+    (hello,) = mallory.start(0.0)
+    assert res.receive(hello, 0.1) == []
+    assert res.dropped["unauthenticated"] == 1
 
 
 # -- no fault ------------------------------------------------------------------------------
@@ -174,9 +281,11 @@ def test_no_agreement_falls_back_to_first_come_with_ties_broken_by_name() -> Non
 # -- bad input -----------------------------------------------------------------------------
 
 
-def _mid_negotiation() -> tuple[Session, Session, Envelope]:
-    """A pair after the handshake; returns the last message the responder sent (or alice's)."""
-    ini, res = _pair(seed=_starter_seed(True))
+def _mid_negotiation(
+    *, secure: bool = True, seed_shift: int = 0
+) -> tuple[Session, Session, Envelope]:
+    """A pair after the handshake where alice starts; returns alice's first offer."""
+    ini, res = _pair(seed=_starter_seed(True, shift=seed_shift), secure=secure)
     (hello,) = ini.start(0.0)
     res.start(0.0)
     (answer,) = res.receive(hello, 0.1)
@@ -192,7 +301,8 @@ def _state(session: Session) -> tuple[object, ...]:
 
 
 def test_bad_input_is_dropped_counted_and_changes_nothing() -> None:
-    ini, res, offer = _mid_negotiation()
+    # --insecure: the checks behind authentication, reason by reason.
+    ini, res, offer = _mid_negotiation(secure=False)
     good = encode(offer)
     base = json.loads(good)
 
@@ -221,7 +331,7 @@ def test_bad_input_is_dropped_counted_and_changes_nothing() -> None:
 
 
 def test_an_offer_repeating_a_disclosed_condition_is_invalid() -> None:
-    ini, res, offer = _mid_negotiation()
+    ini, res, offer = _mid_negotiation(secure=False)
     counter = res.receive(offer, 0.4)[0]
     assert counter.kind is WireKind.OFFER
     # Alice's next offer would be turn 3; one that repeats "injured" breaks the protocol.
@@ -233,10 +343,11 @@ def test_an_offer_repeating_a_disclosed_condition_is_invalid() -> None:
 
 
 def test_handshake_messages_from_the_wrong_role_are_dropped() -> None:
-    ini, res = _pair()
+    ini, res = _pair(secure=False)
     ini.start(0.0)
     res.start(0.0)
-    fake = Envelope("s1", "bob", "alice", 0, WireKind.HELLO, {"a": 0.0, "c": "00" * 32})
+    fake = Envelope("s1", "bob", "alice", 0, WireKind.HELLO,
+                    {"a": 0.0, "c": "00" * 32, "T": [], "q": "", "w": 0.0})
     assert ini.receive(fake, 0.1) == []
     assert ini.dropped["bad-handshake"] == 1 and not ini.handshake_complete
 
@@ -257,15 +368,21 @@ def test_an_unanswered_initiator_waits_even_if_it_came_first() -> None:
     assert r.decision is Decision.WAIT and r.first_come is None and r.outcome is None
 
 
-def test_a_responder_that_heard_hello_applies_first_come_on_timeout() -> None:
-    for arrivals, decision in (((2.0, 1.0), Decision.PROCEED), ((1.0, 2.0), Decision.WAIT)):
+def test_only_an_authenticated_side_applies_first_come_on_timeout() -> None:
+    for arrivals, decision in (((2.0, 1.0), Decision.WAIT), ((1.0, 2.0), Decision.PROCEED)):
         ini, res = _pair(arrivals=arrivals)
         (hello,) = ini.start(0.0)
         res.start(0.0)
-        res.receive(hello, 0.0)
+        (answer,) = res.receive(hello, 0.0)
+        ini.receive(answer, 0.1)  # the REVEAL is lost
         res.tick(2.0)
+        ini.tick(2.1)
+        # The responder never saw the initiator prove itself: it waits, always.
         assert res.result is not None and res.result.reason is EndReason.TIMEOUT
-        assert res.result.decision is decision and res.result.fallback
+        assert res.result.decision is Decision.WAIT and not res.result.authenticated
+        # The initiator holds the agreed pair: first come first served.
+        assert ini.result is not None and ini.result.decision is decision
+        assert ini.result.fallback and ini.result.authenticated
 
 
 def test_the_overall_deadline_bounds_a_slow_but_alive_peer() -> None:
@@ -350,8 +467,11 @@ def test_after_the_end_the_peer_conditions_are_gone_from_the_session() -> None:
 
 def test_envelopes_round_trip() -> None:
     for env in (
-        Envelope("s1", "a", "b", 0, WireKind.HELLO, {"a": 0.1 + 0.2, "c": "0f" * 32}),
-        Envelope("s1", "a", "b", 0, WireKind.REVEAL, {"x": "aa" * 32}),
+        Envelope("s1", "a", "b", 0, WireKind.HELLO,
+                 {"a": 0.1 + 0.2, "c": "0f" * 32, "T": [P + "t1"], "q": "", "w": 5.0}),
+        Envelope("s1", "a", "b", 0, WireKind.HELLO,
+                 {"a": 1.0, "x": "0f" * 32, "h": "1a" * 32, "b": 0.5, "r": "no"}),
+        Envelope("s1", "a", "b", 0, WireKind.REVEAL, {"x": "aa" * 32, "b": 2.0}),
         Envelope("s1", "a", "b", 7, WireKind.OFFER, {"d": [P + "injured", "ü"], "z": 4}),
         Envelope("s1", "a", "b", 8, WireKind.QUIT, {"z": 0}),
     ):

@@ -1,9 +1,11 @@
 """The session layer over real Zenoh sessions on 127.0.0.1 (explicit ports, no scouting).
 
-Two agents in one process: a full negotiation equals the in-memory one; bad
-messages on the wire are dropped and counted without changing the outcome; a
-peer that closes its Zenoh session mid-negotiation leaves the survivor with the
-first-come-first-served decision well within its timeout.
+Two authenticated agents in one process: a full negotiation equals the
+in-memory one; bad messages on the wire are dropped and counted without
+changing the outcome; a peer that closes its Zenoh session mid-negotiation
+leaves the survivor with the first-come-first-served decision well within its
+timeout; a claimed arrival earlier than the other robot first saw it does not
+win the fallback.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 import zenoh
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
 from robethichor.negotiation import Outcome, Party, negotiate
@@ -26,15 +29,39 @@ from robethichor.transport import (
     Decision,
     EndReason,
     Envelope,
+    Identity,
     Session,
+    SessionAuth,
     SessionConfig,
     SessionResult,
+    TrustStore,
     WireKind,
     ZenohTransport,
     decode,
-    encode,
     zenoh_config,
 )
+
+KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob")}
+TRUST = TrustStore({name: [key.public_key()] for name, key in KEYS.items()})
+
+
+def _identity(name: str) -> Identity:
+    return Identity(name, KEYS[name])
+
+
+def _auth(name: str) -> SessionAuth:
+    return SessionAuth(_identity(name), TRUST)
+
+
+def _body(data: bytes) -> bytes:
+    """The JSON body of a signed or MAC'd frame."""
+    return data[65:] if data[:1] == b"S" else data[33:] if data[:1] == b"M" else data
+
+
+def _open(data: bytes) -> Envelope | object:
+    env = decode(_body(data))
+    return Envelope(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload,
+                    data) if isinstance(env, Envelope) else env
 
 
 def _free_port() -> int:
@@ -53,6 +80,7 @@ def alice(endpoint: str) -> Iterator[ZenohTransport]:
     transport = ZenohTransport.open(
         name="alice", listen=[endpoint],
         config=SessionConfig(turn_timeout=3.0, overall_timeout=8.0, retransmit=0.2),
+        identity=_identity("alice"), trust=TRUST,
     )
     try:
         yield transport
@@ -62,7 +90,8 @@ def alice(endpoint: str) -> Iterator[ZenohTransport]:
 
 @pytest.fixture
 def bob(endpoint: str, alice: ZenohTransport) -> Iterator[ZenohTransport]:
-    transport = ZenohTransport.open(name="bob", connect=[endpoint])
+    transport = ZenohTransport.open(name="bob", connect=[endpoint], identity=_identity("bob"),
+                                    trust=TRUST)
     try:
         assert alice.wait_for_peer("bob", timeout=5.0)
         assert transport.wait_for_peer("alice", timeout=5.0)
@@ -80,7 +109,7 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
 ) -> None:
     mine, theirs = persona(a, context), persona(b, context)
     delivered: queue.Queue[SessionResult] = queue.Queue()
-    bob.serve(lambda peer: (theirs, None, 2.0) if peer == "alice" else None,
+    bob.serve(lambda peer, tasks: (theirs, None, 2.0) if peer == "alice" else None,
               on_result=delivered.put)
     began = time.monotonic()
     result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
@@ -97,8 +126,9 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
         # No agreement: first come (alice arrived at 1.0, bob at 2.0) proceeds.
         assert result.fallback and other.fallback and result.decision is Decision.PROCEED
     assert result.session_id == other.session_id
+    assert result.authenticated and other.authenticated
     for reason in ("malformed", "oversized", "unknown-kind", "wrong-session", "third-party",
-                   "invalid", "bad-handshake"):
+                   "invalid", "bad-handshake", "unauthenticated"):
         assert result.dropped[reason] == other.dropped[reason] == 0
 
 
@@ -140,7 +170,7 @@ def _play_responder(
     while time.monotonic() < deadline and not future.done():
         for env in out:
             for _ in range(copies):
-                _put(z, key, encode(env))
+                _put(z, key, env.data)
         try:
             _, data = inbox.get(timeout=0.05)
             out = session.receive_data(data, time.monotonic())
@@ -151,9 +181,20 @@ def _play_responder(
 def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
     while True:
         key, data = inbox.get(timeout=5.0)
-        env = decode(data)
+        env = _open(data)
         if key.endswith("/hello") and isinstance(env, Envelope):
             return env
+
+
+def _responder(hello: Envelope, party: Party, *, arrival_time: float = 2.0,
+               **extra: object) -> Session:
+    """Bob's side, by hand, with bob's key (the raw peer is bob, not an attacker)."""
+    return Session.responder(
+        me="bob", peer="alice", session_id=hello.session, party=party,
+        arrival_time=arrival_time,
+        nonce=secrets.token_bytes(32), auth=_auth("bob"), tasks=tuple(hello.payload["T"]),
+        wall_offset=time.time() - time.monotonic(), **extra,
+    )
 
 
 def test_bad_messages_are_dropped_counted_and_change_nothing(
@@ -176,12 +217,13 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
                 env.update(fields)
                 return json.dumps(env).encode()
 
+            # Without bob's session key nothing but the real bob's frames is accepted:
+            # bare JSON in bob's name, a made-up MAC, another agent's name, garbage.
             injected = {
-                "malformed": [b"\x00\xffnot json", b"{" * 50, bogus(n=-1), bogus(p=[])],
+                "unauthenticated": [b"\x00\xffnot json", bogus(), bogus(k="accept", p={}),
+                                    b"M" + b"\0" * 32 + bogus(), bogus(f="mallory"),
+                                    bogus(k="surrender")],
                 "oversized": [b" " * 70_000],
-                "unknown-kind": [bogus(k="surrender")],
-                "wrong-session": [bogus(s="another-session")],
-                "third-party": [bogus(f="mallory"), bogus(t="carol")],
             }
             for items in injected.values():
                 for data in items:
@@ -189,14 +231,8 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
             # A message for a session alice does not have, on its own key.
             _put(z, "robethichor/neg/no-such-session/alice", bogus(s="no-such-session"))
 
-            session = Session.responder(
-                me="bob", peer="alice", session_id=sid, party=theirs, arrival_time=2.0,
-                nonce=secrets.token_bytes(32), config=SessionConfig(turn_timeout=5.0),
-            )
+            session = _responder(hello, theirs, config=SessionConfig(turn_timeout=5.0))
             out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
-            # Out of turn: a well-formed offer far ahead of the protocol.
-            _put(z, to_alice, encode(Envelope(sid, "bob", "alice", 7, WireKind.OFFER,
-                                            {"d": [PAPER + "injured"], "z": 1})))
             # every message twice: duplicates
             _play_responder(z, session, out, inbox, future, key=to_alice, copies=2, within=6.0)
             result = future.result(timeout=10.0)
@@ -208,37 +244,39 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
     assert (result.outcome, result.rounds) == (reference.outcomes[0], reference.rounds)
     for reason, items in injected.items():
         assert result.dropped[reason] == len(items), (reason, result.dropped)
-    assert result.dropped["out-of-turn"] >= 1
     assert result.dropped["duplicate"] >= 1
-    assert alice.dropped["wrong-session"] >= 1
+    assert alice.dropped["unknown-session"] >= 1
 
 
-@pytest.mark.parametrize(("arrival", "expected"), [(1.0, Decision.PROCEED), (3.0, Decision.WAIT)])
+@pytest.mark.parametrize(("offset", "expected"), [(-1.0, Decision.PROCEED),
+                                                   (1.0, Decision.WAIT)])
 def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
-    alice: ZenohTransport, endpoint: str, arrival: float, expected: Decision
+    alice: ZenohTransport, endpoint: str, offset: float, expected: Decision
 ) -> None:
     mine, theirs = persona("A", "airport"), persona("B", "airport")
     z, inbox = _raw_peer(endpoint, "bob")
     closed = False
     try:
         assert alice.wait_for_peer("bob", timeout=5.0)
+        # Bob arrived after alice first saw him (so his claim stands); alice a second
+        # before or after him.
+        time.sleep(0.1)
+        bob_arrival = time.time()
+        arrival = bob_arrival + offset
         with ThreadPoolExecutor(1) as pool:
             began = time.monotonic()
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=arrival,
                                  timeout=6.0, turn_timeout=5.0)
             hello = _hello_from(inbox)
-            session = Session.responder(
-                me="bob", peer="alice", session_id=hello.session, party=theirs,
-                arrival_time=2.0, nonce=secrets.token_bytes(32),
-            )
+            session = _responder(hello, theirs, arrival_time=bob_arrival)
             out = session.start(time.monotonic()) + session.receive(hello, time.monotonic())
             for env in out:
-                _put(z, f"robethichor/neg/{hello.session}/alice", encode(env))
+                _put(z, f"robethichor/neg/{hello.session}/alice", env.data)
             # Wait for the REVEAL: the handshake is complete on both sides, then die
             # without answering (bob's liveliness token goes with its session).
             while session.result is None:
                 _, data = inbox.get(timeout=5.0)
-                env = decode(data)
+                env = _open(data)
                 if isinstance(env, Envelope) and env.kind is WireKind.REVEAL:
                     break
             lost_at = time.monotonic()
@@ -252,7 +290,7 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
     assert result.reason is EndReason.PEER_LOST
     assert result.outcome is None and result.fallback
     assert result.decision is expected
-    assert result.first_come == ("alice" if arrival < 2.0 else "bob")
+    assert result.first_come == ("alice" if offset < 0 else "bob")
     assert ended - lost_at < 2.0 and ended - began < 6.0
 
 
@@ -269,10 +307,11 @@ def test_nobody_answers_so_the_initiator_waits(alice: ZenohTransport) -> None:
 def test_a_refused_hello_is_counted_and_the_initiator_waits(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
-    bob.serve(lambda peer: None)
+    bob.serve(lambda peer, tasks: None)
     result = alice.negotiate("bob", party=persona("A", "airport"), arrival_time=0.0,
                              timeout=1.0)
-    assert result.decision is Decision.WAIT
+    assert result.decision is Decision.WAIT and result.reason is EndReason.REFUSED
+    assert result.refusal == "the robot is not ready to negotiate"
     assert bob.dropped["refused"] >= 1
 
 
@@ -280,8 +319,8 @@ def test_crossed_negotiations_end_in_one_session(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
-    alice.serve(lambda peer: (mine, None, 1.0))
-    bob.serve(lambda peer: (theirs, None, 2.0))
+    alice.serve(lambda peer, tasks: (mine, None, 1.0))
+    bob.serve(lambda peer, tasks: (theirs, None, 2.0))
     results: dict[str, SessionResult] = {}
     barrier = threading.Barrier(2)
 
@@ -307,7 +346,7 @@ def test_back_to_back_negotiations_need_no_retransmission(
 ) -> None:
     """A new HELLO can overtake the previous session's last message; it must wait, not be lost."""
     mine, theirs = persona("A", "airport"), persona("B", "airport")
-    bob.serve(lambda peer: (theirs, None, 2.0))
+    bob.serve(lambda peer, tasks: (theirs, None, 2.0))
     times = []
     ids = set()
     for _ in range(200):
@@ -319,7 +358,7 @@ def test_back_to_back_negotiations_need_no_retransmission(
         ids.add(result.session_id)
     assert len(ids) == 200
     # Without the wait, bob drops such a HELLO as busy and alice re-sends it 0.2 s later.
-    assert bob.dropped["busy"] == 0
+    assert bob.dropped["busy"] == bob.dropped["superseded"] == 0
     assert sorted(times)[len(times) // 2] < 0.1
 
 
@@ -337,10 +376,7 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
             again = _hello_from(inbox)
             resent_after = time.monotonic() - lost_at
             assert again == first
-            session = Session.responder(
-                me="bob", peer="alice", session_id=first.session, party=theirs,
-                arrival_time=2.0, nonce=secrets.token_bytes(32),
-            )
+            session = _responder(again, theirs)
             out = session.start(time.monotonic()) + session.receive(again, time.monotonic())
             _play_responder(z, session, out, inbox, future,
                             key=f"robethichor/neg/{first.session}/alice")
@@ -351,3 +387,26 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
     assert 0.1 < resent_after < 1.0
     reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
     assert (result.outcome, result.rounds) == (reference.outcomes[0], reference.rounds)
+
+
+def test_an_arrival_claimed_before_the_other_robot_first_saw_it_does_not_win(
+    alice: ZenohTransport, bob: ZenohTransport
+) -> None:
+    """Alice claims she reached the elevator an hour ago; bob's perception first saw her
+    only now, after bob himself arrived (alice saw bob's robot earlier, on the network).
+    A vs B at the airport reach no agreement: the fallback must favour bob."""
+    mine, theirs = persona("A", "airport"), persona("B", "airport")
+    time.sleep(0.3)
+    now = time.time()
+    bob_arrived = now - 0.2  # after alice first saw bob (the fixture, > 0.3 s ago)
+    bob.saw("alice", now)
+    delivered: queue.Queue[SessionResult] = queue.Queue()
+    bob.serve(lambda peer, tasks: (theirs, None, bob_arrived), on_result=delivered.put)
+    result = alice.negotiate("bob", party=mine, arrival_time=now - 3600, timeout=8.0)
+    other = delivered.get(timeout=5.0)
+    assert result.outcome is other.outcome is Outcome.NO_AGREEMENT
+    assert result.arrivals == other.arrivals
+    claimed_alice, bounded_bob = result.arrivals
+    assert claimed_alice >= now and bounded_bob == bob_arrived
+    assert result.first_come == other.first_come == "bob"
+    assert (result.decision, other.decision) == (Decision.WAIT, Decision.PROCEED)

@@ -13,7 +13,9 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 * ``POST /negotiations`` — ``{"peer", "tasks"?, "resource"?, "strategy"?,
   "arrival"?, "timeout"?}``: negotiate now; answers the outcome.
 * ``GET /context``, ``GET /profile/active``, ``GET /negotiations/{id}``,
-  ``GET /negotiations`` (ids and drop counters), ``GET /health``,
+  ``GET /negotiations`` (ids and drop counters), ``GET /health`` (without the
+  token only ``{"status": "ok"}``; with it readiness, whether sessions are
+  authenticated, peers and drop counters by reason),
   ``GET /openapi.json`` (the OpenAPI document, behind the token too).
 * ``PUT /party`` — only when the agent runs with ``--experiments``: a party
   computed elsewhere (graded weights and conditions), for
@@ -21,8 +23,11 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 
 Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
 ``Content-Length`` header and again on the bytes actually streamed, so a
-chunked upload cannot get around the cap. Handlers never log bodies; the
-uvicorn access log shows methods and paths only.
+chunked upload cannot get around the cap; a body is never read before the
+token is checked. The server closes connections that send no request head
+within ``HEADER_TIMEOUT`` and keeps few idle ones (``server_limits``).
+Handlers never log bodies; the uvicorn access log (on stderr) shows methods
+and paths only.
 """
 
 from __future__ import annotations
@@ -90,16 +95,26 @@ _Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_BEARER)]
 
 
 class _BodyLimit:
-    """ASGI middleware: 413 when a request body is larger than ``limit`` bytes."""
+    """ASGI middleware: the token first, then 413 when a body is larger than ``limit`` bytes.
 
-    def __init__(self, app: Any, *, limit: int) -> None:
+    Nothing is buffered here: a request with a body and without the right
+    bearer token is answered 401 before a byte of the body is read (except on
+    the app's own ``/app`` pages, which use their paired-session cookie), and
+    the size is counted on the bytes the route actually reads, so a chunked
+    upload cannot get around the cap either.
+    """
+
+    def __init__(self, app: Any, *, limit: int, token: bytes) -> None:
         self.app = app
         self.limit = limit
+        self.token = token
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        has_body = False
+        authorization = b""
         for key, value in scope.get("headers", ()):
             if key == b"content-length":
                 try:
@@ -110,41 +125,140 @@ class _BodyLimit:
                 if declared > self.limit:
                     await _too_large(send, self.limit)
                     return
-        # Read the whole (bounded) body first, then replay it to the app.
-        chunks: list[bytes] = []
+                has_body = has_body or declared > 0
+            elif key == b"transfer-encoding":
+                has_body = True
+            elif key == b"authorization":
+                authorization = value
+        path = scope.get("path", "")
+        if has_body and not path.startswith(_OWN_AUTH_PREFIXES):
+            scheme, _, given = authorization.partition(b" ")
+            ok = hmac.compare_digest(given.strip(), self.token)
+            if scheme.lower() != b"bearer" or not ok:
+                await _plain(send, 401, "missing or wrong bearer token",
+                             headers=[(b"www-authenticate", b"Bearer")])
+                return
         size = 0
-        while True:
+        limit = self.limit
+        answered = False
+        started = False
+
+        async def counted() -> dict[str, Any]:
+            nonlocal size, answered
+            if answered:
+                return {"type": "http.disconnect"}
             message = await receive()
-            if message["type"] == "http.disconnect":
-                return
-            body = message.get("body", b"")
-            size += len(body)
-            if size > self.limit:
-                await _too_large(send, self.limit)
-                return
-            chunks.append(body)
-            if not message.get("more_body", False):
-                break
-        whole = b"".join(chunks)
-        sent = False
+            if message.get("type") == "http.request":
+                size += len(message.get("body", b""))
+                if size > limit:
+                    # Answer 413 ourselves and tell the route the client is gone.
+                    if not started:
+                        await _too_large(send, limit)
+                    answered = True
+                    return {"type": "http.disconnect"}
+            return message
 
-        async def replay() -> dict[str, Any]:
-            nonlocal sent
-            if not sent:
-                sent = True
-                return {"type": "http.request", "body": whole, "more_body": False}
-            return await receive()
+        async def guarded(message: dict[str, Any]) -> None:
+            nonlocal started
+            if answered:
+                return  # the 413 is out; the route's late answer goes nowhere
+            started = True
+            await send(message)
 
-        await self.app(scope, replay, send)
+        try:
+            await self.app(scope, counted, guarded)
+        except Exception:
+            if not answered:
+                raise  # a disconnected route may complain; anything else is real
 
 
-async def _plain(send: Any, status: int, text: str) -> None:
-    body = json.dumps({"error": text}).encode()
+#: Routes that authenticate with something else than the bearer token (the app's
+#: paired-session cookie); the middleware leaves their check to them.
+_OWN_AUTH_PREFIXES = ("/app",)
+
+#: Limits of the uvicorn server (see ``server_limits``).
+HEADER_TIMEOUT = 10.0
+MAX_CONNECTIONS = 512
+
+
+def server_limits() -> dict[str, Any]:
+    """uvicorn settings that keep the connector reachable under a connection flood.
+
+    * a connection must send a complete request head within ``HEADER_TIMEOUT``
+      seconds, and an idle keep-alive connection is closed after 5 s;
+    * at most ``MAX_CONNECTIONS`` connections that have not sent a request yet
+      are kept: a new one closes the oldest idle one, so 20,000 idle
+      connections cost file descriptors for 512 and never lock a real client
+      out (uvicorn's own ``limit_concurrency`` would answer every newcomer 503);
+    * incomplete request heads are capped at 16 KiB (h11).
+    """
+    return {
+        "http": _GuardedH11,
+        "timeout_keep_alive": 5,
+        "h11_max_incomplete_event_size": 16 * 1024,
+        "backlog": 1024,
+    }
+
+
+def _guarded_h11() -> type:
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    class Guarded(H11Protocol):  # type: ignore[misc]
+        """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction."""
+
+        idle: dict[Any, None] = {}
+        running = 0
+
+        def connection_made(self, transport: Any) -> None:
+            super().connection_made(transport)
+            Guarded.idle[self] = None
+            while len(Guarded.idle) > MAX_CONNECTIONS:
+                oldest = next(iter(Guarded.idle))
+                Guarded.idle.pop(oldest, None)
+                oldest.transport.close()
+            self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
+
+        def _head_late(self) -> None:
+            if self.cycle is None and not self.transport.is_closing():
+                self.transport.close()
+
+        def handle_events(self) -> None:
+            super().handle_events()
+            if self.cycle is not None:
+                Guarded.idle.pop(self, None)
+                self._head_deadline.cancel()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            Guarded.idle.pop(self, None)
+            self._head_deadline.cancel()
+            super().connection_lost(exc)
+
+    return Guarded
+
+
+class _LazyProtocol:
+    """Imports uvicorn's protocol only when the server builds one."""
+
+    _cls: type | None = None
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if _LazyProtocol._cls is None:
+            _LazyProtocol._cls = _guarded_h11()
+        return _LazyProtocol._cls(*args, **kwargs)
+
+
+_GuardedH11 = _LazyProtocol()
+
+
+async def _plain(send: Any, status: int, text: str,
+                 headers: list[tuple[bytes, bytes]] | None = None) -> None:
+    body = json.dumps({"error": text, "detail": text}).encode()
     await send(
         {
             "type": "http.response.start",
             "status": status,
-            "headers": [(b"content-type", b"application/json"), (b"connection", b"close")],
+            "headers": [(b"content-type", b"application/json"), (b"connection", b"close"),
+                        *(headers or [])],
         }
     )
     await send({"type": "http.response.body", "body": body})
@@ -284,9 +398,14 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
     async def get_active() -> dict[str, Any]:
         return await run_in_threadpool(agent.active_json)
 
-    @api.get("/health", summary="Liveness, readiness and wire drop counters (no token needed)")
-    async def get_health() -> dict[str, Any]:
-        return agent.health()
+    @api.get("/health", summary="Liveness; with the token also readiness, peers and drop "
+             "counters")
+    async def get_health(credentials: _Credentials) -> dict[str, Any]:
+        # Without the token: alive, nothing else (no peer names, no counters).
+        given = b"" if credentials is None else credentials.credentials.encode()
+        if credentials is None or not hmac.compare_digest(given, expected):
+            return {"status": "ok"}
+        return await run_in_threadpool(agent.health)
 
     if agent.experiments:
 
@@ -303,4 +422,4 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
 
     include_app(api, agent, guard=guard)
 
-    return _BodyLimit(api, limit=max_body)
+    return _BodyLimit(api, limit=max_body, token=expected)

@@ -14,7 +14,9 @@ Zenoh. Expected, with the replication data:
   service corridor.
 
 Everything is bounded by ``timeout``; the agents are stopped on exit, on
-error and on Ctrl-C.
+error and on Ctrl-C, whenever it comes (see ``_pair``). Each run makes two
+throwaway identities that trust each other, so the negotiations are
+authenticated with no setup.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from typing import Any
 from robethichor._errors import RuntimeFailure
 from robethichor._resources import data_dir
 
-from ._pair import AgentProcess, spawn_pair
+from ._pair import AgentProcess, interrupts_deferred, spawn_pair
 
 __all__ = ["SCENARIOS", "play_demo", "print_human", "run_demo"]
 
@@ -143,8 +145,10 @@ def run_demo(*, timeout: float = 90.0, json_output: bool = False) -> int:
     try:
         reports = play_demo({first.name: first, second.name: second}, deadline=deadline)
     finally:
-        first.stop()
-        second.stop()
+        # Both stop even if Ctrl-C comes now (it is raised once both are gone).
+        with interrupts_deferred():
+            first.stop()
+            second.stop()
     if json_output:
         print(json.dumps({"scenarios": reports}))
     else:

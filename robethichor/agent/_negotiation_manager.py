@@ -9,6 +9,12 @@ decision (proceed or wait, the first-come-first-served fallback's when there
 was no agreement or the session failed), the transcript and a one-sided
 explanation.
 
+One task set: the initiator sends the contended tasks in its signed HELLO; as
+responder this robot negotiates about exactly those (its party for them) or
+refuses with a reason, and both records carry the same tasks. Only sessions
+whose peer authenticated are recorded, so a flood of forged or replayed
+HELLOs never evicts a genuine record.
+
 Privacy: records are redacted. The transcript is this robot's own record
 (its own disclosures in full; for the peer's turns only kind, size, our
 utility and our decision, never the peer's conditions), the explanation is
@@ -86,6 +92,8 @@ class NegotiationRecord:
     dropped: dict[str, int] = field(default_factory=dict)
     resource: str | None = None
     action: Action | None = None
+    refusal: str | None = None
+    authenticated: bool = False
 
     def to_json(self, *, full: bool = True) -> dict[str, Any]:
         data: dict[str, Any] = {
@@ -107,6 +115,8 @@ class NegotiationRecord:
             "action": None if self.action is None else str(self.action),
             "explanation": self.explanation,
             "dropped": dict(self.dropped),
+            "refusal": self.refusal,
+            "authenticated": self.authenticated,
         }
         if full:
             data["transcript"] = list(self.transcript)
@@ -134,6 +144,7 @@ def explain_one_side(
     first_come: str | None,
     transcript: Sequence[dict[str, Any]],
     labels: Callable[[str], str],
+    refusal: str | None = None,
 ) -> str:
     """Why the negotiation ended as it did, from this robot's own record only."""
     received = [e for e in transcript if e["from"] == "peer" and e.get("kind") == "offer"]
@@ -158,6 +169,8 @@ def explain_one_side(
             f"user's full status), so we accepted: {peer} goes first."
         )
     best = max((e["utility"] for e in received if e.get("utility") is not None), default=None)
+    if reason == "refused":
+        return f"The negotiation was refused ({refusal or 'no reason given'}): we wait."
     if outcome == "no-agreement":
         head = (
             f"No agreement after {rounds} rounds: no offer outweighed the receiver's full status"
@@ -286,33 +299,38 @@ class NegotiationManager:
         limit = self._timeout if timeout is None else float(timeout)
         began = time.perf_counter()
         result = self._transport.negotiate(
-            peer, party=self._slowed(party), strategy=chosen, arrival_time=moment, timeout=limit
+            peer, party=self._slowed(party), strategy=chosen, arrival_time=moment, timeout=limit,
+            tasks=tuple(sorted(party.graded.tasks)),
         )
         seconds = time.perf_counter() - began
         self.counts["initiated"] += 1
-        return self._store(result, party=party, role="initiator", strategy=chosen,
+        return self._store(result, party=party, role=str(result.role), strategy=chosen,
                            seconds=seconds, resource=resource)
 
     # -- the responder's side ---------------------------------------------------------
 
-    def provide(self, peer: str) -> tuple[Any, Any, float] | None:
-        """What the transport needs to answer ``peer``: party, strategy, arrival time.
+    def provide(self, peer: str, tasks: Sequence[str] = ()) -> tuple[Any, Any, float] | str:
+        """What the transport needs to answer ``peer`` about ``tasks``: party, strategy, arrival.
 
-        ``None`` (the transport refuses the HELLO) while this robot is not ready:
-        the initiator then ends with the fallback, and never proceeds on it.
+        ``tasks`` are the initiator's, and this robot negotiates about exactly
+        those: a refusal reason (a string) when it cannot, because it is not
+        ready or a task is not in its domain. The initiator then records the
+        same refusal and waits; neither robot proceeds on it.
         """
         contention = self._contention(peer)
         try:
-            party = self._party(contention.tasks)
+            # Deriving the graded set for a task this domain does not know fails,
+            # naming the task.
+            party = self._party(tuple(tasks) or None)
         except RobEthiChorError as error:
             _log.info("refused to negotiate with %s: %s", peer, type(error).__name__)
-            return None
+            return _refusal(error)
         self._answering[peer] = (contention.resource, party)
         arrival = contention.arrival
         return self._slowed(party), self._strategy, self._clock() if arrival is None else arrival
 
     def answered(self, result: Any) -> None:
-        """The transport's callback when a session we answered has ended."""
+        """The transport's callback when a session we answered has ended (authenticated)."""
         self.counts["answered"] += 1
         resource, party = self._answering.pop(result.peer, (None, None))
         self._store(result, party=party, role="responder", strategy=self._strategy,
@@ -351,11 +369,14 @@ class NegotiationManager:
             first_come=result.first_come,
             transcript=transcript,
             labels=labels,
+            refusal=getattr(result, "refusal", None),
         )
         starter = None
         if result.starter_is_me is not None:
             starter = self.name if result.starter_is_me else result.peer
-        tasks = tuple(sorted(party.graded.tasks)) if party is not None else ()
+        tasks = tuple(getattr(result, "tasks", ()) or ())
+        if not tasks and party is not None:
+            tasks = tuple(sorted(party.graded.tasks))
         record = NegotiationRecord(
             id=result.session_id,
             peer=result.peer,
@@ -375,6 +396,8 @@ class NegotiationManager:
             explanation=explanation,
             dropped={k: v for k, v in dict(result.dropped).items() if v},
             resource=resource,
+            refusal=getattr(result, "refusal", None),
+            authenticated=bool(getattr(result, "authenticated", False)),
         )
         if record.fallback:
             self.counts["fallback"] += 1
@@ -418,6 +441,15 @@ class NegotiationManager:
         """Drop every stored negotiation ("delete everything"); the counters stay."""
         with self._lock:
             self._records.clear()
+
+
+def _refusal(error: RobEthiChorError) -> str:
+    """A refusal reason for the wire: short, and never a profile's content."""
+    if isinstance(error, NotReady):
+        return "the robot is not ready to negotiate (no profile, status or context)"
+    if isinstance(error, InputError) and error.term:
+        return f"unknown task {error.term}"[:300]
+    return f"the robot cannot negotiate about these tasks ({type(error).__name__})"
 
 
 class _SlowWeights(dict):  # type: ignore[type-arg]

@@ -3,7 +3,14 @@
 ``AgentProcess`` starts ``python -m robethichor agent`` as a subprocess on
 127.0.0.1 with free ports, waits (bounded) for its readiness line, and stops
 it (SIGTERM, then SIGKILL after a grace period). ``spawn_pair`` starts two
-agents, the second connected to the first over Zenoh. The demo and the tests
+agents, the second connected to the first over Zenoh, with throwaway
+identities that trust each other (made in a private temporary folder that
+goes with the agents).
+
+Ctrl-C: creating an agent (its folder and its process) and stopping it are
+done with SIGINT deferred, and an agent that fails half-way through its start
+is stopped before the error propagates, so an interrupt at any moment leaves
+neither a process nor a folder behind. The demo and the tests
 use them; ``pair_runner`` builds on them for ``experiment replicate|scalability
 --transport zenoh``:
 
@@ -22,6 +29,7 @@ use them; ``pair_runner`` builds on them for ``experiment replicate|scalability
 from __future__ import annotations
 
 import atexit
+import contextlib
 import json
 import os
 import queue
@@ -34,7 +42,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +63,59 @@ def free_port() -> int:
         return int(probe.getsockname()[1])
 
 
+_DEFERRING = threading.local()
+
+
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold SIGINT back for the block, then raise ``KeyboardInterrupt`` if one came.
+
+    Nested blocks hold it until the outermost ends. Only in the main thread
+    (where Python handles signals); elsewhere a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread() or getattr(
+        _DEFERRING, "active", False
+    ):
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    _DEFERRING.active = True
+    try:
+        yield
+    finally:
+        _DEFERRING.active = False
+        signal.signal(signal.SIGINT, previous)
+    if caught and previous is not signal.SIG_IGN:
+        raise KeyboardInterrupt
+
+
+def throwaway_identities(names: Sequence[str]) -> tuple[Path, dict[str, Path]]:
+    """A private folder with a key for each name and a ``trust`` folder of all of them."""
+    from robethichor.transport import new_identity
+
+    folder = Path(tempfile.mkdtemp(prefix="robethichor-keys-"))
+    try:
+        trust = folder / "trust"
+        trust.mkdir()
+        keys = {}
+        for name in names:
+            key, public = new_identity(name, folder / name)
+            shutil.copy(public, trust / public.name)
+            keys[name] = key
+    except BaseException:
+        shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return trust, keys
+
+
 class AgentProcess:
-    """One ``robethichor agent`` subprocess on loopback, and an HTTP client for it."""
+    """One ``robethichor agent`` subprocess on loopback, and an HTTP client for it.
+
+    ``identity``/``trust`` are passed on as ``--identity``/``--trust``; without
+    them (and without ``insecure``) the agent gets a throwaway identity that
+    trusts only itself.
+    """
 
     def __init__(
         self,
@@ -67,11 +126,39 @@ class AgentProcess:
         ready_timeout: float | None = 30.0,
         workdir: Path | None = None,
         keep_files: bool = False,
+        identity: Path | None = None,
+        trust: Path | None = None,
+        insecure: bool = False,
     ) -> None:
         """Start the agent; wait for it unless ``ready_timeout`` is None (then ``wait_ready``)."""
         self.name = name
         self._keep = keep_files or workdir is not None
+        self.process: subprocess.Popen[bytes] | None = None
+        self.client: httpx.Client | None = None
+        self._log: Any = None
+        self._dir: Path | None = None
+        self._also_remove: list[Path] = []
+        try:
+            with interrupts_deferred():
+                self._launch(name, connect=connect, args=args, workdir=workdir,
+                             identity=identity, trust=trust, insecure=insecure)
+            if ready_timeout is not None:
+                self.wait_ready(ready_timeout)
+        except BaseException:
+            self.stop()
+            raise
+
+    def _launch(self, name: str, *, connect: Sequence[str], args: Sequence[str],
+                workdir: Path | None, identity: Path | None, trust: Path | None,
+                insecure: bool) -> None:
         self._dir = Path(workdir or tempfile.mkdtemp(prefix=f"robethichor-{name}-"))
+        if identity is None and not insecure:
+            # Outside the agent's TMPDIR, which tests inspect for stray files.
+            trust, keys = throwaway_identities([name])
+            self._also_remove.append(trust.parent)
+            identity = keys[name]
+        security = ["--insecure"] if insecure else [
+            "--identity", str(identity), "--trust", str(trust)]
         self.token = secrets.token_urlsafe(24)
         self.token_file = self._dir / f"{name}.token"
         fd = os.open(self.token_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
@@ -86,6 +173,7 @@ class AgentProcess:
             "--http", "127.0.0.1:0",
             "--listen", self.endpoint,
             "--token-file", str(self.token_file),
+            *security,
             *[part for peer in connect for part in ("--connect", peer)],
             *args,
         ]
@@ -98,9 +186,6 @@ class AgentProcess:
         )
         self.ready: dict[str, Any] = {}
         self.url = ""
-        self.client: httpx.Client | None = None
-        if ready_timeout is not None:
-            self.wait_ready(ready_timeout)
 
     def wait_ready(self, timeout: float) -> None:
         """Wait (bounded) for the readiness line; stop the agent and raise if it does not come."""
@@ -200,11 +285,19 @@ class AgentProcess:
     # -- stopping -------------------------------------------------------------------------
 
     def stop(self, *, grace: float = 5.0) -> int | None:
-        """SIGTERM, then SIGKILL after ``grace`` seconds; returns the exit code."""
+        """SIGTERM, then SIGKILL after ``grace`` seconds; returns the exit code.
+
+        Safe to call more than once and on a half-started agent; SIGINT waits
+        until it is done.
+        """
+        with interrupts_deferred():
+            return self._stop(grace)
+
+    def _stop(self, grace: float) -> int | None:
         if self.client is not None:
             self.client.close()
             self.client = None
-        if self.process.poll() is None:
+        if self.process is not None and self.process.poll() is None:
             try:
                 os.kill(self.process.pid, signal.SIGCONT)  # a frozen agent cannot stop itself
                 self.process.terminate()
@@ -214,11 +307,13 @@ class AgentProcess:
                 self.process.wait(timeout=grace)
             except ProcessLookupError:
                 pass
-        if not self._log.closed:
+        if self._log is not None and not self._log.closed:
             self._log.close()
-        if not self._keep:
+        if not self._keep and self._dir is not None:
             shutil.rmtree(self._dir, ignore_errors=True)
-        return self.process.returncode
+        for extra in self._also_remove:
+            shutil.rmtree(extra, ignore_errors=True)
+        return None if self.process is None else self.process.returncode
 
 
 def spawn_pair(
@@ -226,24 +321,43 @@ def spawn_pair(
     *,
     args: Sequence[str] = (),
     ready_timeout: float = 30.0,
+    insecure: bool = False,
 ) -> tuple[AgentProcess, AgentProcess]:
     """Two agents on loopback, the second connected to the first over Zenoh.
 
     Both start at once (the first one's endpoint is chosen before it starts);
-    returns when both are ready and see each other's liveliness.
+    returns when both are ready and see each other's liveliness. Unless
+    ``insecure``, each gets a throwaway identity and trusts the other's; the
+    keys' folder is removed when the first agent stops.
     """
-    first = AgentProcess(names[0], args=args, ready_timeout=None)
+    first: AgentProcess | None = None
     second: AgentProcess | None = None
+    keys_folder: Path | None = None
     try:
+        with interrupts_deferred():
+            if insecure:
+                trust, keys = None, {}
+            else:
+                trust, keys = throwaway_identities(names)
+                keys_folder = trust.parent
+        first = AgentProcess(names[0], args=args, ready_timeout=None, identity=keys.get(names[0]),
+                             trust=trust, insecure=insecure)
+        if keys_folder is not None:
+            first._also_remove.append(keys_folder)
+            keys_folder = None
         second = AgentProcess(names[1], connect=[first.endpoint], args=args,
-                              ready_timeout=None)
+                              ready_timeout=None, identity=keys.get(names[1]), trust=trust,
+                              insecure=insecure)
         first.wait_ready(ready_timeout)
         second.wait_ready(ready_timeout)
         wait_peers(first, second, timeout=ready_timeout)
     except BaseException:
-        first.stop()
-        if second is not None:
-            second.stop()
+        with interrupts_deferred():
+            for agent in (first, second):
+                if agent is not None:
+                    agent.stop()
+            if keys_folder is not None:
+                shutil.rmtree(keys_folder, ignore_errors=True)
         raise
     return first, second
 

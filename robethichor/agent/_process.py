@@ -39,7 +39,7 @@ from typing import Any
 
 from robethichor._errors import InputError, RobEthiChorError
 
-from ._connector import DEFAULT_MAX_BODY, DocumentKind, MediaType, create_app
+from ._connector import DEFAULT_MAX_BODY, DocumentKind, MediaType, create_app, server_limits
 from ._context_manager import EthicalContextManager
 from ._ethics_manager import ActiveState, EthicsManager, infer_context
 from ._mission_controller import (
@@ -77,6 +77,9 @@ class AgentConfig:
     turn_delay: float = 0.0
     zenoh_config: Path | None = None
     log_level: str = "info"
+    identity: Path | None = None
+    trust: Path | None = None
+    insecure: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -224,10 +227,12 @@ class Agent:
         return {"active": active.to_json(), "missing": []}
 
     def health(self) -> dict[str, Any]:
+        """The authenticated view of ``GET /health`` (the public one says only "ok")."""
         stats = _transport_stats(self.transport)
         return {
             "status": "ok",
             "name": self.name,
+            "authenticated": bool(getattr(self.transport, "authenticated", False)),
             "ready": self.negotiation_manager.ready,
             "uptime": round(time.time() - self.started_at, 3),
             "negotiations": dict(self.negotiation_manager.counts),
@@ -377,7 +382,52 @@ def _zenoh_options(path: Path | None) -> dict[str, Any] | None:
     return data
 
 
-def _open_transport(config: AgentConfig) -> Any:
+def load_identity(config: AgentConfig) -> tuple[Any, Any]:
+    """``(identity, trust store)`` from ``--identity``/``--trust``; ``(None, None)`` insecure.
+
+    Without both, only ``--insecure`` lets the agent start. The identity must
+    match the key the trust folder binds to this robot's name, if it has one,
+    so a robot started with another robot's key fails at once, not at its
+    first negotiation.
+    """
+    from robethichor.transport import Identity, TrustStore
+
+    if config.insecure:
+        if config.identity is not None or config.trust is not None:
+            raise InputError("--insecure cannot be combined with --identity or --trust")
+        return None, None
+    if config.identity is None or config.trust is None:
+        raise InputError("the agent needs --identity FILE and --trust DIR (make them with "
+                         "`robethichor identity new`), or --insecure to run unauthenticated")
+    identity = Identity.load(config.identity, name=config.name)
+    trust = TrustStore.load(config.trust)
+    own = trust.keys(config.name)
+    mine = identity.public.public_bytes_raw()
+    if own and not any(key.public_bytes_raw() == mine for key in own):
+        raise InputError(f"the trust folder binds another key to {config.name!r} than "
+                         "the identity", source=config.identity)
+    return identity, trust
+
+
+def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
+    """What the operator must hear at start: insecure mode, exposed secrets."""
+    from robethichor.transport._auth import readable_by_others
+
+    found = []
+    if config.insecure:
+        found.append("--insecure: sessions are not authenticated; anyone on the network can "
+                     "speak in any robot's name and make both robots proceed")
+        if config.http_host not in ("127.0.0.1", "::1", "localhost"):
+            found.append(f"--insecure with the connector on {config.http_host}, not loopback")
+    if readable_by_others(token_file):
+        found.append(f"the token file {token_file} is readable by other users (chmod 600 it)")
+    if config.identity is not None and readable_by_others(config.identity):
+        found.append(f"the identity {config.identity} is readable by other users "
+                     "(chmod 600 it)")
+    return found
+
+
+def _open_transport(config: AgentConfig, identity: Any = None, trust: Any = None) -> Any:
     from robethichor.transport import SessionConfig, ZenohTransport
 
     return ZenohTransport.open(
@@ -388,6 +438,9 @@ def _open_transport(config: AgentConfig) -> Any:
                              overall_timeout=config.timeout,
                              retransmit=min(0.25, config.timeout / 8)),
         zenoh_options=_zenoh_options(config.zenoh_config),
+        identity=identity,
+        trust=trust,
+        insecure=config.insecure,
     )
 
 
@@ -459,13 +512,16 @@ def run_agent(
     from robethichor.negotiation import strategy_from_name
 
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
+    identity, trust = load_identity(config)
     token, token_file = read_token(config.token_file, name=config.name)
+    for warning in startup_warnings(config, token_file):
+        _log.warning("%s", warning)
     domain = load_domain(list(config.domain) or None)
     if config.rules:
         from robethichor.ontology._rules import domain_with_rules
 
         domain = domain_with_rules(domain, config.rules)
-    transport = _open_transport(config)
+    transport = _open_transport(config, identity, trust)
     try:
         agent = Agent(
             name=config.name,
@@ -493,6 +549,7 @@ def run_agent(
                 log_config=_uvicorn_logging(),
                 lifespan="off",
                 timeout_graceful_shutdown=3,
+                **server_limits(),
             )
         )
 

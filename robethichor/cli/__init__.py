@@ -22,7 +22,14 @@ import typer
 
 from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
 
-from . import _agent_cmds, _author_cmds, _negotiation_cmds, _ontology_cmds, _ros_cmds
+from . import (
+    _agent_cmds,
+    _author_cmds,
+    _identity_cmds,
+    _negotiation_cmds,
+    _ontology_cmds,
+    _ros_cmds,
+)
 
 __all__ = ["app", "main", "run"]
 
@@ -55,6 +62,7 @@ for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
 _author_cmds.register(app)
 _ros_cmds.register(app)
+_identity_cmds.register(app)
 importlib.import_module(f"{__name__}._fleet_cmds").register(app)  # router, fleet (issue 12)
 
 

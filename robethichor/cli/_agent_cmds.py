@@ -2,13 +2,14 @@
 
 ``agent`` serves the REST connector and negotiates over Zenoh until
 interrupted; it prints one JSON readiness line on stdout. Exit codes: 0 after
-a clean stop (SIGINT/SIGTERM), 2 for bad options or an unreadable token file
-or domain, 3 when the HTTP port or the Zenoh endpoint cannot be opened.
+a clean stop (SIGINT/SIGTERM), 2 for bad options or an unreadable token file,
+identity, trust folder or domain (or neither ``--identity``/``--trust`` nor
+``--insecure``), 3 when the HTTP port or the Zenoh endpoint cannot be opened.
 
-``demo`` starts two agents on loopback, configures them over HTTP with the
-bundled Alice and Bob and plays the airport (elevator) and hospital (corridor)
-scenarios over Zenoh. Exit codes: 0 when both scenarios ran and the two robots
-never both proceeded, 3 otherwise.
+``demo`` makes two throwaway identities, starts two agents on loopback,
+configures them over HTTP with the bundled Alice and Bob and plays the
+airport (elevator) and hospital (corridor) scenarios over Zenoh. Exit codes:
+0 when both scenarios ran and the two robots never both proceeded, 3 otherwise.
 """
 
 from __future__ import annotations
@@ -66,6 +67,16 @@ def agent_command(
         "values, e.g. for TLS or user/password authentication (docs/zenoh-security.md)")] = None,
     log_level: Annotated[str, typer.Option(
         "--log-level", help="debug, info, warning or error")] = "info",
+    identity: Annotated[Path | None, typer.Option(
+        "--identity", metavar="FILE", help="this robot's private key (from `robethichor "
+        "identity new`); every negotiation is authenticated with it")] = None,
+    trust: Annotated[Path | None, typer.Option(
+        "--trust", metavar="DIR", help="folder of the public keys (NAME.pub) of the robots "
+        "this one negotiates with; a robot not in it is never answered")] = None,
+    insecure: Annotated[bool, typer.Option(
+        "--insecure", help="run without identity: sessions are not authenticated and "
+        "anyone on the network can speak in any robot's name (a warning is printed and "
+        "/health shows \"authenticated\": false)")] = False,
 ) -> None:
     """Run one robot's RobEthiChor agent: REST connector + negotiation over Zenoh."""
     from robethichor.agent import AgentConfig, run_agent
@@ -93,6 +104,9 @@ def agent_command(
         turn_delay=turn_delay,
         zenoh_config=zenoh_config,
         log_level=log_level.lower(),
+        identity=identity,
+        trust=trust,
+        insecure=insecure,
     )
     code = run_agent(config)
     if code:

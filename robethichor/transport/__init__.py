@@ -5,8 +5,12 @@
   served fallback that never lets both robots proceed); ``SessionResult``,
   ``Decision``, ``EndReason``, ``SessionConfig``;
 * ``Envelope`` / ``encode`` / ``decode`` / ``DropReason`` — the byte format;
-* ``FaultInjectionTransport`` / ``FaultPlan`` — two sessions on a simulated,
-  hostile network with a simulated clock, for tests;
+* ``Multiplexer`` — all of one agent's sessions as a pure state machine (which
+  HELLO opens a session, crossed HELLOs, deferral, replay and flood control);
+* ``Identity`` / ``TrustStore`` / ``SessionAuth`` — robot keys and the trust
+  folder that authenticate every session;
+* ``FaultInjectionTransport`` / ``FaultPlan`` / ``Adversary`` — two agents on a
+  simulated, hostile network with a simulated clock and a keyless attacker, for tests;
 * ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer
   (imported on first use, so the pure layer loads without ``zenoh``).
 """
@@ -15,7 +19,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ._faults import FaultInjectionTransport, FaultPlan, Side, SimulationReport
+from ._auth import Identity, SessionAuth, TrustStore, new_identity
+from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, SimulationReport
+from ._mux import Channel, Ended, Limits, Multiplexer, Out, Request, Send
 from ._session import (
     Decision,
     EndReason,
@@ -23,6 +29,7 @@ from ._session import (
     SessionConfig,
     SessionResult,
     SessionRole,
+    bound_arrival,
     commitment,
     draw_starter,
     first_come,
@@ -34,6 +41,19 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
+    "Adversary",
+    "Channel",
+    "Ended",
+    "Identity",
+    "Limits",
+    "Multiplexer",
+    "Out",
+    "Request",
+    "Send",
+    "SessionAuth",
+    "TrustStore",
+    "bound_arrival",
+    "new_identity",
     "Decision",
     "DropReason",
     "EndReason",

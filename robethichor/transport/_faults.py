@@ -1,33 +1,38 @@
-"""A fault-injection transport: two sessions, one simulated network, one simulated clock.
+"""A fault-injection transport: two agents, one simulated network, one simulated clock.
 
-The session layer claims that no fault on the wire can make both robots take
-the contended resource, and that each robot decides within a bounded time.
-Claims like that are only believable after many adversarial runs, and real
-networks are too slow and too polite for that, so this module runs both sides
-of a negotiation in-process on a discrete-event clock and a seeded RNG. Every
-message goes through the real byte encoding and can be dropped, duplicated,
-delayed, reordered or corrupted; junk, other sessions' and third agents'
-messages are injected; one party can crash at a random point (liveliness then
-tells the survivor after a lease) or freeze for a while (its input and timers
-pile up and are handled late, in a random interleaving); the network can be cut
-for an interval. Runs are reproducible from the seed.
+The session layer claims that no fault on the wire and no message an attacker
+can make lets both robots take the contended resource, and that each robot
+decides within a bounded time. Claims like that are only believable after many
+adversarial runs, and real networks are too slow and too polite for that, so
+this module runs both agents' :class:`~robethichor.transport._mux.Multiplexer`
+in-process on a discrete-event clock and a seeded RNG. Every frame can be
+dropped, duplicated, delayed, reordered or corrupted; one agent can crash at a
+random point (liveliness then tells the survivor after a lease) or freeze for
+a while (its input and timers pile up and are handled late, in a random
+interleaving); the network can be cut for an interval. Either robot, or both
+at once (crossed HELLOs), can start the negotiation.
 
-The responder's session is created when the first HELLO reaches it, as the
-Zenoh adapter does; if no HELLO ever arrives, the responder never negotiates.
+An adversary with no keys sits on the network next to the faults. It sees
+every frame (as a subscriber on ``**`` would) and injects: replays of
+captured frames (from this run, or from earlier runs: a replay after a
+restart), captured frames with one byte flipped, forged ACCEPTs, OFFERs,
+QUITs and HELLOs in either robot's name (bare, with a made-up MAC, or signed
+with its own key), and floods of HELLOs from made-up names. Runs are
+reproducible from the seed.
 """
 
 from __future__ import annotations
 
 import heapq
 import random
-from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
-from robethichor.transport._session import Session
-from robethichor.transport._wire import Envelope, WireKind, decode, encode
+from robethichor.transport._mux import Channel, Ended, Multiplexer, Request
+from robethichor.transport._wire import Envelope, WireKind, encode
 
-__all__ = ["FaultInjectionTransport", "FaultPlan", "Side", "SimulationReport"]
+__all__ = ["Adversary", "FaultInjectionTransport", "FaultPlan", "Side", "SimulationReport"]
 
 
 class Side(StrEnum):
@@ -37,6 +42,25 @@ class Side(StrEnum):
     RESPONDER = "responder"
 
 
+@dataclass(frozen=True, slots=True)
+class Adversary:
+    """What a keyless attacker on the network injects during one run (counts of frames)."""
+
+    replay: int = 0
+    mutate: int = 0
+    forge: int = 0
+    flood: int = 0
+
+    @property
+    def active(self) -> bool:
+        return bool(self.replay or self.mutate or self.forge or self.flood)
+
+    @classmethod
+    def random(cls, rng: random.Random) -> Adversary:
+        if rng.random() < 0.3:
+            return cls()
+        return cls(replay=rng.choice((0, 2, 8)), mutate=rng.choice((0, 2, 8)),
+                   forge=rng.choice((0, 2, 8)), flood=rng.choice((0, 0, 30)))
 @dataclass(frozen=True, slots=True)
 class FaultPlan:
     """Which faults one simulated run injects (probabilities are per message).
@@ -64,6 +88,10 @@ class FaultPlan:
     cut: tuple[float, float] | None = None
     lease: float | None = 1.0
     junk: int = 0
+    adversary: Adversary = field(default_factory=Adversary)
+    #: When the responder starts its own negotiation about the same contention
+    #: too (``None``: it only answers).
+    both_at: float | None = None
 
     @property
     def loses_messages(self) -> bool:
@@ -93,9 +121,14 @@ class FaultPlan:
     @classmethod
     def random(cls, rng: random.Random, *, horizon: float = 10.0) -> FaultPlan:
         """A random mix: about a quarter fault-free, the rest any combination."""
+        adversary = Adversary.random(rng)
+        # Simultaneous starts: before any message can arrive (the shortest delay is
+        # 1 ms), or while the first HELLOs are on their way (no session can end in
+        # under three hops).
+        both_at = rng.choice((None, None, 0.0, rng.uniform(0, 0.001), rng.uniform(0, 0.0029)))
         if rng.random() < 0.25:
             return cls(duplicate=rng.choice((0.0, 0.2)), reorder=rng.choice((0.0, 0.3)),
-                       junk=rng.randrange(3))
+                       junk=rng.randrange(3), adversary=adversary, both_at=both_at)
         side = (Side.INITIATOR, Side.RESPONDER)
         cut_start = rng.uniform(0, horizon / 3)
         cut = (cut_start, cut_start + rng.choice((0.3, 2.0, 50.0)))
@@ -114,57 +147,80 @@ class FaultPlan:
             cut=rng.choice((None, None, None, cut)),
             lease=rng.choice((None, 0.5, 1.0)),
             junk=rng.randrange(4),
+            adversary=adversary,
+            both_at=both_at,
         )
 
 
 @dataclass
 class SimulationReport:
-    """What happened in one run: each side's result (``None``: never ended), and counts."""
+    """What happened in one run: what each robot's controller was told, and counts.
 
-    initiator: Session | None
-    responder: Session | None
+    ``ended[side]`` lists every session end reported to that robot (to its
+    ``negotiate`` callers, or as an answered negotiation); ``requests[side]``
+    the tokens of its ``negotiate`` calls with their start times.
+    """
+
+    ended: dict[Side, list[Ended]]
+    requests: dict[Side, list[tuple[Any, float]]]
     sent: int = 0
     lost: int = 0
     delivered: int = 0
+    injected: int = 0
     crashed: Side | None = None
     crashed_at: float | None = None
     end_time: float = 0.0
     events: int = 0
 
+    def results(self, side: Side) -> list[Any]:
+        return [e.result for e in self.ended[side]]
 
-_DELIVER, _TICK, _LOST = 0, 1, 2
+
+_DELIVER, _TICK, _LOST, _START, _ATTACK = 0, 1, 2, 3, 4
 
 
 class FaultInjectionTransport:
-    """Runs one initiator session against a responder built on the first HELLO."""
+    """Runs two agents' multiplexers against each other on a hostile simulated network.
 
-    def __init__(self, *, plan: FaultPlan, rng: random.Random) -> None:
+    ``capture`` collects every frame sent, per receiving agent, and feeds the
+    adversary's replays; pass the same one to later runs to replay across a
+    "restart" (trim it as it grows).
+    """
+
+    def __init__(self, *, plan: FaultPlan, rng: random.Random,
+                 capture: dict[str, list[tuple[Channel, str, bytes]]] | None = None) -> None:
         self._plan = plan
         self._rng = rng
+        self._capture = capture if capture is not None else {}
 
     def run(
         self,
-        initiator: Session,
-        make_responder: Callable[[], Session],
+        agents: dict[Side, Multiplexer],
+        requests: dict[Side, Request],
         *,
         horizon: float,
     ) -> SimulationReport:
-        """Simulate until both sides have ended, the network is quiet, or ``horizon``."""
+        """Simulate until everything ended and the network is quiet, or ``horizon``.
+
+        ``requests[INITIATOR]`` starts at 0; ``requests[RESPONDER]``, if given,
+        at ``plan.both_at`` (a simultaneous start when that is about 0).
+        """
         plan, rng = self._plan, self._rng
-        sessions: dict[Side, Session | None] = {Side.INITIATOR: initiator, Side.RESPONDER: None}
-        report = SimulationReport(initiator=initiator, responder=None)
-        heap: list[tuple[float, int, int, Side, bytes | None]] = []
+        names = {side: mux.name for side, mux in agents.items()}
+        side_of = {name: side for side, name in names.items()}
+        report = SimulationReport(ended={s: [] for s in agents}, requests={s: [] for s in agents})
+        heap: list[tuple[float, int, int, Side, Any]] = []
         counter = 0
-        handled = {Side.INITIATOR: 0, Side.RESPONDER: 0}
-        crashed: set[Side] = set()
-        frozen_backlog: list[tuple[int, Side, bytes | None]] = []
-
         in_flight = 0
+        handled = {side: 0 for side in agents}
+        crashed: set[Side] = set()
+        frozen_backlog: list[tuple[int, Side, Any]] = []
+        tick_at: dict[Side, float] = {}
 
-        def push(at: float, what: int, side: Side, data: bytes | None = None) -> None:
+        def push(at: float, what: int, side: Side, data: Any = None) -> None:
             nonlocal counter, in_flight
             counter += 1
-            in_flight += what == _DELIVER
+            in_flight += what in (_DELIVER, _ATTACK)
             heapq.heappush(heap, (at, counter, what, side, data))
 
         def other(side: Side) -> Side:
@@ -173,33 +229,30 @@ class FaultInjectionTransport:
         def in_cut(at: float) -> bool:
             return plan.cut is not None and plan.cut[0] <= at < plan.cut[1]
 
-        def transmit(out: list[Envelope], sender: Side, now: float) -> None:
-            for env in out:
-                data = encode(env)
+        def transmit(side: Side, out: Any, now: float) -> None:
+            for send in out.sends:
+                target = side_of.get(send.peer)
                 report.sent += 1
-                if rng.random() < plan.drop or in_cut(now):
+                self._capture.setdefault(send.peer, []).append(
+                    (send.channel, send.sid, send.data))
+                if target is None or rng.random() < plan.drop or in_cut(now):
                     report.lost += 1
                     continue
                 copies = 2 if rng.random() < plan.duplicate else 1
                 for _ in range(copies):
-                    payload = data
+                    data = send.data
                     if rng.random() < plan.corrupt:
-                        payload = _corrupt(data, rng)
+                        data = _corrupt(data, rng)
                         report.lost += 1
                     at = now + rng.uniform(*plan.delay)
                     if rng.random() < plan.reorder:
                         at += rng.uniform(0, plan.reorder_delay)
-                    push(at, _DELIVER, other(sender), payload)
-
-        tick_at: dict[Side, float] = {}
+                    push(at, _DELIVER, target, (send.channel, send.sid, data))
+            report.ended[side].extend(out.ended)
+            schedule_tick(side)
 
         def schedule_tick(side: Side) -> None:
-            # One pending timer per side is enough: when it fires the side is
-            # ticked and re-scheduled, so a later deadline needs no event yet.
-            session = sessions[side]
-            if session is None:
-                return
-            deadline = session.next_deadline()
+            deadline = agents[side].next_deadline()
             if deadline is not None and deadline < tick_at.get(side, float("inf")):
                 tick_at[side] = deadline
                 push(deadline, _TICK, side)
@@ -207,37 +260,51 @@ class FaultInjectionTransport:
         def frozen(side: Side, at: float) -> bool:
             return plan.hang is side and plan.hang_at <= at < plan.hang_at + plan.hang_for
 
-        # Junk, another session's and third agents' messages, at random times.
-        for side in (Side.INITIATOR, Side.RESPONDER):
+        # Junk and the adversary's frames, at random times (built when they fire,
+        # from what has been captured by then).
+        for side in agents:
             for _ in range(plan.junk):
-                push(rng.uniform(0, horizon / 2), _DELIVER, side, _junk(rng, initiator, side))
+                push(rng.uniform(0, horizon / 2), _DELIVER, side,
+                     _junk(rng, names[side], names[other(side)]))
+        attack = plan.adversary
+        for kind, count in (("replay", attack.replay), ("mutate", attack.mutate),
+                            ("forge", attack.forge), ("flood", attack.flood)):
+            for _ in range(count):
+                push(rng.uniform(0, horizon / 3), _ATTACK, rng.choice(list(agents)), kind)
 
         if plan.cut is not None and plan.lease is not None:
             if plan.cut[1] - plan.cut[0] > plan.lease:
-                for side in (Side.INITIATOR, Side.RESPONDER):
+                for side in agents:
                     push(plan.cut[0] + plan.lease, _LOST, side)
         if plan.hang is not None and plan.lease is not None and plan.hang_for > plan.lease:
             push(plan.hang_at + plan.lease, _LOST, other(plan.hang))
 
-        transmit(initiator.start(0.0), Side.INITIATOR, 0.0)
-        schedule_tick(Side.INITIATOR)
+        push(0.0, _START, Side.INITIATOR, requests[Side.INITIATOR])
+        starts = 1
+        if Side.RESPONDER in requests:
+            push(plan.both_at or 0.0, _START, Side.RESPONDER, requests[Side.RESPONDER])
+            starts += 1
         now = 0.0
         while heap:
             at, _, what, side, data = heapq.heappop(heap)
-            in_flight -= what == _DELIVER
+            in_flight -= what in (_DELIVER, _ATTACK)
             if at > horizon:
                 break
             now = at
             report.events += 1
             if what == _TICK and tick_at.get(side) == at:
                 del tick_at[side]
+            if what == _ATTACK:
+                frame = self._attack(data, side, names)
+                if frame is None or in_cut(now):
+                    continue
+                report.injected += 1
+                what, data = _DELIVER, frame
             if side in crashed:
                 continue
             if frozen(side, now):
                 frozen_backlog.append((what, side, data))
                 if len(frozen_backlog) == 1:
-                    # Wake up at the end of the hang and work through the backlog
-                    # in a random interleaving of input and timers.
                     push(plan.hang_at + plan.hang_for, _TICK, side)
                 continue
             batch = [(what, side, data)]
@@ -254,44 +321,69 @@ class FaultInjectionTransport:
                     if plan.lease is not None:
                         push(now + plan.lease, _LOST, other(side_))
                     break
-                session = sessions[side_]
+                mux = agents[side_]
                 if what_ == _DELIVER:
                     handled[side_] += 1
-                    if session is None:
-                        # The responder exists from the first HELLO addressed to it.
-                        if not _looks_like_hello(data_, initiator):
-                            continue
-                        session = sessions[side_] = make_responder()
-                        report.responder = session
-                        transmit(session.start(now), side_, now)
                     report.delivered += 1
-                    assert data_ is not None
-                    transmit(session.receive_data(data_, now), side_, now)
-                elif session is not None:
-                    if what_ == _TICK:
-                        transmit(session.tick(now), side_, now)
-                    else:
-                        transmit(session.peer_lost(now), side_, now)
-                schedule_tick(side_)
+                    channel, sid, frame = data_
+                    transmit(side_, mux.receive(channel, sid, frame, now), now)
+                elif what_ == _START:
+                    starts -= 1
+                    handled[side_] += 1
+                    report.requests[side_].append((data_.token, now))
+                    transmit(side_, mux.negotiate(data_, now), now)
+                elif what_ == _TICK:
+                    transmit(side_, mux.tick(now), now)
+                else:
+                    transmit(side_, mux.peer_lost(names[other(side_)], now), now)
             if not in_flight and all(
-                s is None or s.finished or k in crashed for k, s in sessions.items()
-            ):
+                k in crashed or (not agents[k].running() and agents[k].next_deadline() is None)
+                for k in agents
+            ) and not starts:
                 break
         report.end_time = now
         return report
 
-
-def _looks_like_hello(data: bytes | None, initiator: Session) -> bool:
-    """Whether ``data`` is the initiator's HELLO (what makes an adapter create a responder)."""
-    if data is None:
-        return False
-    env = decode(data)
-    return (
-        isinstance(env, Envelope)
-        and env.kind is WireKind.HELLO
-        and env.session == initiator.session_id
-        and env.sender == initiator.me
-    )
+    def _attack(self, kind: str, towards: Side,
+                names: dict[Side, str]) -> tuple[Channel, str, bytes] | None:
+        """One adversary frame towards ``towards`` (``None``: nothing captured yet)."""
+        rng = self._rng
+        me = names[towards]
+        peer = next(n for s, n in names.items() if s is not towards)
+        captured = self._capture.get(me, [])
+        if kind in ("replay", "mutate"):
+            if not captured:
+                return None
+            channel, sid, data = rng.choice(captured)
+            if kind == "mutate" and data:
+                i = rng.randrange(len(data))
+                data = data[:i] + bytes([data[i] ^ (1 << rng.randrange(8))]) + data[i + 1:]
+            return channel, sid, data
+        if kind == "flood":
+            sender = peer if rng.random() < 0.2 else f"intruder-{rng.randrange(10**6)}"
+            hello = Envelope(f"f{rng.randrange(10**9)}", sender, me, 0, WireKind.HELLO, {
+                "a": -1e18, "c": rng.randbytes(32).hex(), "T": [], "q": "", "w": 0.0,
+                "e": rng.randbytes(32).hex()})
+            return Channel.HELLO, "", b"S" + rng.randbytes(64) + encode(hello)
+        # Forged: a protocol message, an answer or a HELLO in the peer's name, for a
+        # session the adversary saw, with no MAC, a made-up one or a made-up signature.
+        sid = rng.choice(captured)[1] if captured else "s-unknown"
+        sid = sid or "s-unknown"
+        choice = rng.randrange(4)
+        if choice == 0:
+            env = Envelope(sid, peer, me, rng.randrange(1, 30), WireKind.ACCEPT, {"z": 0})
+        elif choice == 1:
+            env = Envelope(sid, peer, me, rng.randrange(1, 30), WireKind.OFFER,
+                           {"d": ["https://w3id.org/robethichor/paper#c0"], "z": 1})
+        elif choice == 2:
+            env = Envelope(sid, peer, me, rng.randrange(1, 30), WireKind.QUIT, {"z": 0})
+        else:
+            env = Envelope(sid, peer, me, 0, WireKind.HELLO, {
+                "a": -1e18, "x": rng.randbytes(32).hex(), "h": rng.randbytes(32).hex(),
+                "b": -1e18, "e": rng.randbytes(32).hex()})
+        body = encode(env)
+        frame = rng.choice((body, b"M" + rng.randbytes(32) + body, b"S" + rng.randbytes(64) + body))
+        return Channel.SESSION, sid, frame
 
 
 def _corrupt(data: bytes, rng: random.Random) -> bytes:
@@ -304,20 +396,19 @@ def _corrupt(data: bytes, rng: random.Random) -> bytes:
     return bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64)))
 
 
-def _junk(rng: random.Random, initiator: Session, towards: Side) -> bytes:
-    """A message the receiving session must drop without any change of state."""
-    me = initiator.me if towards is Side.INITIATOR else initiator.peer
-    peer = initiator.peer if towards is Side.INITIATOR else initiator.me
-    sid = initiator.session_id
+def _junk(rng: random.Random, me: str, peer: str) -> tuple[Channel, str, bytes]:
+    """A frame the receiving agent must drop without any change of state."""
     choice = rng.randrange(5)
     if choice == 0:
-        return bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80)))
+        return Channel.SESSION, "s-junk", bytes(rng.randrange(256) for _ in range(80))
     if choice == 1:
-        return encode(Envelope("other-session", peer, me, 1, WireKind.OFFER, {"d": ["x"], "z": 1}))
+        return Channel.SESSION, "other-session", encode(
+            Envelope("other-session", peer, me, 1, WireKind.OFFER, {"d": ["x"], "z": 1}))
     if choice == 2:
-        return encode(Envelope(sid, "intruder", me, 1, WireKind.ACCEPT, {"z": 0}))
+        return Channel.HELLO, "", encode(Envelope("s-j", "intruder", me, 1, WireKind.ACCEPT,
+                                                  {"z": 0}))
     if choice == 3:
-        return b'{"v":1,"s":"' + sid.encode() + b'","f":"' + peer.encode() + b'","t":"' + (
+        return Channel.HELLO, "", b'{"v":1,"s":"x","f":"' + peer.encode() + b'","t":"' + (
             me.encode() + b'","n":1,"k":"surrender","p":{}}'
         )
-    return b"x" * 70_000
+    return Channel.HELLO, "", b"x" * 70_000

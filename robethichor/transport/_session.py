@@ -1,82 +1,94 @@
-"""One negotiation between two agents over an unreliable network, as a pure state machine.
+"""One negotiation between two agents over a hostile network, as a pure state machine.
 
 The session wraps one :class:`~robethichor.negotiation.Negotiator` and adds what
-the network needs: a handshake, retransmission, bad-input filtering, timeouts
-and the hard-ethics fallback. Like h11 it does no I/O and never reads a clock:
-it consumes events (``start``, ``receive``/``receive_data``, ``tick``,
-``peer_lost``, each with the caller's ``now``) and returns the envelopes to
-send. The Zenoh adapter and the fault-injection transport drive the same code.
+the network needs: an authenticated handshake, a MAC on every later message,
+retransmission, bad-input filtering, timeouts and the hard-ethics fallback.
+Like h11 it does no I/O and never reads a clock: it consumes events
+(``start``, ``receive``/``receive_data``, ``tick``, ``peer_lost``, each with
+the caller's ``now``) and returns the envelopes to send, each carrying its
+frame in ``Envelope.data``. The multiplexer (``_mux``), the Zenoh adapter and
+the fault-injection transport drive the same code.
 
 Handshake
 ---------
-The initiator I sends ``HELLO(arrival_I, commit = sha256(nonce_I))``; the
-responder R answers ``HELLO(arrival_R, nonce_R)``; I opens its commitment with
-``REVEAL(nonce_I)``. The starter is the parity of
-``sha256(name_1, nonce_1, name_2, nonce_2)`` with the two agents ordered by
-name. I committed before seeing ``nonce_R`` and R chose ``nonce_R`` without
-seeing ``nonce_I``, so neither can steer the parity (I can only refuse to
-reveal, which ends in the fallback, never in I starting); the draw is a pure
-function of data both hold, so there is no tie and no stall. If I starts, its
-first offer travels with the REVEAL; if R starts, R sends it on the REVEAL.
-Afterwards a turn is one message; the counter-offer doubles as the rejection.
+Three messages, in the spirit of a signed Diffie-Hellman (SIGMA / Noise XX
+with static keys known in advance):
 
-Every unanswered batch is re-sent each ``retransmit`` seconds, so a lost
-message costs a delay, not the negotiation; a duplicate, whatever caused it, is
-recognised by its turn number (``Negotiator.expects``) and dropped. A session
-that ended by sending ACCEPT or QUIT re-sends it when the peer repeats the
-message it answered (the ACCEPT may have been lost); it never sends anything
-else once ended.
+1. I -> R ``HELLO(arrival_I, commit = sha256(nonce_I), tasks, previous, e_I)``,
+   signed with I's Ed25519 identity;
+2. R -> I ``HELLO(arrival_R, nonce_R, h = sha256(HELLO_1), bound_I, e_R)``,
+   signed with R's identity (``r = reason`` added when R refuses);
+3. I -> R ``REVEAL(nonce_I, bound_R)``, MAC'd with the new session key.
 
-Dropped input
--------------
-Undecodable bytes, oversized messages, unknown kinds, another session's
-messages, a third agent's messages, duplicates, out-of-turn messages, offers
-the engine rejects (a condition disclosed twice), late messages after the end
-and handshake messages that contradict earlier ones are dropped and counted per
-:class:`~robethichor.transport._wire.DropReason`; nothing is raised, the
-negotiation state does not change, and none of them counts as progress (junk
-cannot keep a dead negotiation alive past its timeout).
+Both sides derive ``HKDF(X25519(e_I, e_R), salt = sha256(HELLO_1 || HELLO_2))``,
+one HMAC key per direction; every later message is MAC'd over its body, which
+names the session, sender, receiver and sequence number. The initiator knows
+the responder is live and genuine on message 2 (signed over the hash of a
+HELLO with a fresh commitment and key); the responder knows it of the
+initiator on message 3, the first message only the holder of ``e_I`` can
+MAC. A captured or replayed HELLO therefore never completes: the replaying
+party cannot produce message 3. Until its peer has proved itself this way, a
+session is *unauthenticated*: it never decides PROCEED, and the multiplexer
+never reports it to the Mission Controller.
+
+The starter is the parity of ``sha256(name_1, nonce_1, name_2, nonce_2)``
+with the two agents ordered by name. I committed before seeing ``nonce_R``
+and R chose ``nonce_R`` without seeing ``nonce_I``, so neither can steer it.
+If I starts, its first offer travels with the REVEAL; if R starts, R sends it
+on the REVEAL. A turn is one message; the counter-offer is the rejection.
+
+One task set: the initiator's contended tasks travel in message 1, which it
+signs; the responder negotiates about exactly those (its multiplexer asks the
+robot for a party for them) or refuses with a reason, in message 2. A refusal
+is confirmed by the REVEAL like any handshake, so both sides end REFUSED with
+the same reason and the same tasks.
+
+Arrival times, bounded
+----------------------
+A claimed arrival time never wins the fallback by itself. Each side bounds
+the other's claim by what it observed: never earlier than when it first saw
+the peer (``peer_seen``, e.g. its liveliness token, or the robot's own
+perception), never later than the moment the claim arrived (no arrival in the
+future). The wall clock is ``now + wall_offset``. R bounds I's claim and sends
+the bound in message 2; I bounds R's claim and sends it in message 3. Both then
+use the same pair ``(bound_I, bound_R)``: they agree even though each bounded
+with its own observations.
+
+Retransmission and bad input
+----------------------------
+Every unanswered batch is re-sent each ``retransmit`` seconds; a duplicate is
+recognised by its turn number and dropped. A session that ended by sending
+ACCEPT, QUIT or a refusal's REVEAL re-sends it when the peer repeats the
+message it answered. Undecodable, oversized, unauthenticated (bad or missing
+signature or MAC), out-of-turn, duplicate, late and contradicting messages are
+dropped and counted per :class:`~robethichor.transport._wire.DropReason`; none
+changes the state or counts as progress.
 
 Safety: at most one party proceeds
 ----------------------------------
-A party's :class:`Decision` is PROCEED in exactly two cases:
+A party's :class:`Decision` is PROCEED in exactly two cases, and only once its
+peer is authenticated:
 
 (a) it is WINNER, which the engine only declares on *receiving* ACCEPT;
 (b) it ended without agreement (QUIT, a timeout, the peer's liveliness lost),
-    holds *both* arrival times, and first-come-first-served favours it:
-    ``(my_arrival, my_name) < (peer_arrival, peer_name)``.
+    holds the agreed arrival pair, and first-come-first-served favours it:
+    ``(bound_me, me) < (bound_peer, peer)``.
 
-A party that *sends* ACCEPT is LOSER at that moment and ends: it never
-receives anything again, never times out into (b), and its decision is WAIT.
-Now suppose both A and B proceed.
-
-* Both by (a): each received ACCEPT, so each sent one, so each is LOSER with
-  WAIT — contradiction.
-* A by (a), B by (b): A received ACCEPT, which only B sends (messages from any
-  other sender are dropped), so B sent ACCEPT and decided WAIT — contradiction.
-* Both by (b): both hold the same two arrival times (each side's time is fixed
-  in its HELLO, a HELLO that differs from the first one is dropped, and JSON
-  carries floats exactly) and the names differ, so the strict order
-  ``(arrival, name)`` favours exactly one of them — contradiction.
-
-A party that lacks the peer's arrival time (its HELLO never came) decides WAIT
-in every non-agreement case. The argument uses no timing assumption: delays,
-losses, duplicates, reordering, a crashed or frozen peer and a cut network only
-change *which* case applies. (The reference system declares itself winner on
-any timeout, so both robots can proceed; this one cannot.) With no fault, both
-sides follow the engine to its end and hold the same arrival times, so the
-outcomes are complementary and exactly one party proceeds.
+A party that *sends* ACCEPT is LOSER and ends: it never times out into (b).
+Suppose both A and B proceed. Both by (a): each received an ACCEPT, which only
+the peer can MAC, so each sent one and is LOSER — contradiction. A by (a), B by
+(b): B sent ACCEPT and decided WAIT — contradiction. Both by (b): both hold the
+same pair (the initiator fixes it on message 2, the responder adopts it on
+message 3, and a message contradicting an earlier one is dropped), so the
+strict order favours exactly one — contradiction. No timing assumption is
+used; a forged, replayed or mutated message fails its MAC or signature and is
+dropped like a lost one. With no fault, both follow the engine to its end.
 
 Bounded time: every entry point first checks the deadlines, so a session ends
-at the latest ``overall_timeout`` after ``start`` (and ``turn_timeout`` after
-the last progress), whatever the peer does, as long as the caller keeps
-calling ``tick`` at :meth:`Session.next_deadline`.
+at the latest ``overall_timeout`` after ``start``, whatever the peer does.
 
 Privacy: when the session ends it drops the engine (with every condition the
-peer disclosed) and its own party; what stays is the :class:`SessionResult`
-handed to the caller (whose transcript, from the engine, records received
-offers by size only), its own last message, the number of the peer's last
-turn and the handshake data.
+peer disclosed), its own party and the session keys.
 """
 
 from __future__ import annotations
@@ -90,12 +102,14 @@ from typing import Any
 
 from robethichor._errors import RobEthiChorError
 from robethichor.negotiation._messages import Kind, Message, Outcome
+from robethichor.transport import _auth
 from robethichor.transport._wire import (
     MAX_ENVELOPE_BYTES,
     DropReason,
     Envelope,
     WireKind,
     decode,
+    encode,
     valid_name,
 )
 
@@ -106,6 +120,7 @@ __all__ = [
     "SessionConfig",
     "SessionResult",
     "SessionRole",
+    "bound_arrival",
     "commitment",
     "draw_starter",
     "first_come",
@@ -132,6 +147,7 @@ class EndReason(StrEnum):
     TIMEOUT = "timeout"
     DEADLINE = "deadline"
     PEER_LOST = "peer-lost"
+    REFUSED = "refused"
 
 
 class SessionRole(StrEnum):
@@ -168,12 +184,14 @@ class SessionResult:
     """How a session ended for one party.
 
     ``outcome`` is the engine's outcome, ``None`` when the negotiation did not
-    reach its end (timeout, peer lost). ``decision`` is what the robot does;
-    ``fallback`` says it came from first-come-first-served rather than from an
-    agreement. ``first_come`` names the party FCFS favours, ``None`` when this
-    side never learnt the peer's arrival time. ``starter_is_me`` is ``None``
-    when the starter was never drawn. ``dropped`` counts dropped input per
-    :class:`DropReason` value up to the end.
+    reach its end (timeout, peer lost, refusal). ``decision`` is what the robot
+    does; ``fallback`` says it came from first-come-first-served rather than
+    from an agreement. ``first_come`` names the party FCFS favours, ``None``
+    when this side does not hold the agreed arrival pair. ``authenticated``
+    says the peer proved its identity and liveness in this session (never
+    PROCEED without it). ``tasks`` are the contended tasks both sides
+    negotiated (the initiator's); ``refusal`` the responder's reason when it
+    refused. ``dropped`` counts dropped input per :class:`DropReason` value.
     """
 
     session_id: str
@@ -190,6 +208,11 @@ class SessionResult:
     first_come: str | None
     started_at: float
     ended_at: float
+    role: SessionRole = SessionRole.INITIATOR
+    authenticated: bool = False
+    tasks: tuple[str, ...] = ()
+    refusal: str | None = None
+    arrivals: tuple[float, float] | None = None
 
 
 def commitment(nonce: bytes) -> str:
@@ -216,6 +239,19 @@ def first_come(name_a: str, arrival_a: float, name_b: str, arrival_b: float) -> 
     return name_a if (arrival_a, name_a) < (arrival_b, name_b) else name_b
 
 
+def bound_arrival(claimed: float, *, first_seen: float | None, received: float) -> float:
+    """A peer's claimed arrival as this robot accepts it: within ``[first_seen, received]``.
+
+    A robot cannot have arrived before it was first seen, nor after the moment
+    its claim reached us (a claim "in the future"). ``first_seen`` ``None``:
+    no observation, no lower bound.
+    """
+    value = min(claimed, received)
+    if first_seen is not None:
+        value = max(value, min(first_seen, received))
+    return value
+
+
 def _new_negotiator(party: Any, strategy: Any, starts: bool, peer: str) -> Any:
     """The engine's state machine; imported late so the wire layer loads without it."""
     from robethichor.negotiation import Negotiator
@@ -227,8 +263,13 @@ class Session:
     """One side of one negotiation session (see the module docstring for the protocol).
 
     Create it with :meth:`initiator` or :meth:`responder`, call :meth:`start`,
-    then feed it input and ticks; publish every envelope it returns. It has
-    ended when :attr:`result` is not ``None``.
+    then feed it input and ticks; publish every envelope's ``data`` it returns.
+    It has ended when :attr:`result` is not ``None``.
+
+    ``auth`` (our identity and the trust store) turns authentication on;
+    ``None`` is the ``--insecure`` mode, in which frames are bare JSON. A
+    responder is created with the ``party`` the robot chose for the
+    initiator's tasks, or with ``refusal`` (a reason) and no party.
     """
 
     def __init__(
@@ -243,6 +284,13 @@ class Session:
         arrival_time: float,
         nonce: bytes,
         config: SessionConfig | None = None,
+        auth: _auth.SessionAuth | None = None,
+        tasks: Sequence[str] = (),
+        previous: str = "",
+        peer_seen: float | None = None,
+        wall_offset: float = 0.0,
+        refusal: str | None = None,
+        ephemeral: bytes | None = None,
     ) -> None:
         if not (valid_name(me) and valid_name(peer) and valid_name(session_id)):
             raise ValueError("agent names and session ids must match [A-Za-z0-9_.-]{1,64}")
@@ -262,13 +310,25 @@ class Session:
         self._arrival = arrival
         self._nonce = nonce.hex()
         self._cfg = config or SessionConfig()
+        self._auth = auth
+        self._tasks = tuple(sorted(tasks))
+        self._previous = previous
+        self._peer_seen = peer_seen
+        self._wall = wall_offset
+        self._refusal = refusal
+        self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
+        self._keys: tuple[bytes, bytes] | None = None  # (send, receive)
         self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
         self._started_at: float | None = None
         self._last_progress = 0.0
         self._last_sent = 0.0
-        self._peer_arrival: float | None = None
+        self._hello_1: bytes | None = None  # body of the initiator's HELLO
+        self._hello_2: bytes | None = None  # body of the responder's HELLO
         self._peer_commit: str | None = None
         self._peer_nonce: str | None = None
+        self._bound_me: float | None = None
+        self._bound_peer: float | None = None
+        self._authenticated = False
         self._starter: str | None = None
         self._machine: Any = None
         self._peer_seq = 0
@@ -277,24 +337,14 @@ class Session:
         self._result: SessionResult | None = None
 
     @classmethod
-    def initiator(
-        cls, *, me: str, peer: str, session_id: str, party: Any, strategy: Any = None,
-        arrival_time: float, nonce: bytes, config: SessionConfig | None = None,
-    ) -> Session:
+    def initiator(cls, **kwargs: Any) -> Session:
         """The side that asks for the negotiation (sends the first HELLO)."""
-        return cls(role=SessionRole.INITIATOR, me=me, peer=peer, session_id=session_id,
-                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
-                   config=config)
+        return cls(role=SessionRole.INITIATOR, **kwargs)
 
     @classmethod
-    def responder(
-        cls, *, me: str, peer: str, session_id: str, party: Any, strategy: Any = None,
-        arrival_time: float, nonce: bytes, config: SessionConfig | None = None,
-    ) -> Session:
+    def responder(cls, **kwargs: Any) -> Session:
         """The side that answers a HELLO (create it when the HELLO arrives, then ``start``)."""
-        return cls(role=SessionRole.RESPONDER, me=me, peer=peer, session_id=session_id,
-                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
-                   config=config)
+        return cls(role=SessionRole.RESPONDER, **kwargs)
 
     # -- read-only state --------------------------------------------------------------
 
@@ -315,6 +365,15 @@ class Session:
         return self._role
 
     @property
+    def tasks(self) -> tuple[str, ...]:
+        return self._tasks
+
+    @property
+    def arrival(self) -> float:
+        """The arrival time this side claims."""
+        return self._arrival
+
+    @property
     def result(self) -> SessionResult | None:
         """The end of the session for this side; ``None`` while it runs."""
         return self._result
@@ -329,9 +388,14 @@ class Session:
         return dict(self._dropped)
 
     @property
+    def authenticated(self) -> bool:
+        """Whether the peer has proved itself in this session (see the module docstring)."""
+        return self._authenticated
+
+    @property
     def handshake_complete(self) -> bool:
-        """Whether this side holds both arrival times (the FCFS fallback is possible)."""
-        return self._peer_arrival is not None
+        """Whether this side holds the agreed arrival pair (the FCFS fallback is possible)."""
+        return self._bound_me is not None and self._bound_peer is not None
 
     def next_deadline(self) -> float | None:
         """When :meth:`tick` must be called next; ``None`` once ended."""
@@ -353,47 +417,39 @@ class Session:
             raise RuntimeError("session already started")
         self._started_at = self._last_progress = self._last_sent = now
         if self._role is SessionRole.INITIATOR:
-            hello = self._envelope(
-                WireKind.HELLO, 0, {"a": self._arrival, "c": commitment(bytes.fromhex(self._nonce))}
-            )
+            payload: dict[str, Any] = {
+                "a": self._arrival, "c": commitment(bytes.fromhex(self._nonce)),
+                "T": list(self._tasks), "q": self._previous, "w": now + self._wall,
+            }
+            if self._eph is not None:
+                payload["e"] = _auth.ephemeral_public(self._eph).hex()
+            hello = self._signed(WireKind.HELLO, payload)
+            self._hello_1 = _body(hello.data)
             return self._send([hello], now)
         return []
 
     def receive_data(self, data: bytes, now: float) -> list[Envelope]:
-        """Bytes from the network: decoded, checked, then as :meth:`receive`."""
-        env = decode(data, max_size=self._cfg.max_envelope_bytes)
-        if isinstance(env, DropReason):
-            self._drop(env)
-            return self.tick(now)
-        return self.receive(env, now)
+        """Bytes from the network: authenticated, decoded, checked, then handled."""
+        out = self.tick(now)
+        opened = self._open(data)
+        if isinstance(opened, DropReason):
+            self._drop(opened)
+            return out
+        return out + self._handle(opened, now)
 
     def receive(self, env: Envelope, now: float) -> list[Envelope]:
-        """One decoded envelope; returns what to send (possibly nothing)."""
+        """One envelope: its frame (``env.data``) when it has one, else as it is.
+
+        An envelope without a frame is unauthenticated: only ``--insecure``
+        sessions accept one (tests build them by hand).
+        """
+        if env.data:
+            return self.receive_data(env.data, now)
         out = self.tick(now)
-        if env.session != self._sid:
-            self._drop(DropReason.WRONG_SESSION)
+        if self._auth is not None:
+            self._drop(DropReason.UNAUTHENTICATED)
             return out
-        if env.sender != self._peer or env.receiver != self._me:
-            self._drop(DropReason.THIRD_PARTY)
-            return out
-        if self._started_at is None:
-            self._drop(DropReason.OUT_OF_TURN)
-            return out
-        if self._result is not None:
-            return out + self._after_end(env)
-        try:
-            if env.kind is WireKind.HELLO:
-                return out + self._on_hello(env, now)
-            if env.kind is WireKind.REVEAL:
-                return out + self._on_reveal(env, now)
-            if env.kind in _PROTOCOL_KINDS:
-                return out + self._on_protocol(env, now)
-        except (KeyError, TypeError, ValueError):
-            # A hand-built envelope that ``decode`` would have refused; the
-            # handlers check before they change anything.
-            pass
-        self._drop(DropReason.MALFORMED)
-        return out
+        return out + self._handle((env, encode(env)), now)
 
     def tick(self, now: float) -> list[Envelope]:
         """Let time pass: ends the session on a timeout, re-sends an unanswered batch."""
@@ -415,30 +471,164 @@ class Session:
             self._finish(EndReason.PEER_LOST, now)
         return []
 
+    # -- frames -----------------------------------------------------------------------
+
+    def _open(self, data: bytes) -> tuple[Envelope, bytes] | DropReason:
+        """Check the frame's signature or MAC, then decode its body."""
+        if len(data) > self._cfg.max_envelope_bytes:
+            return DropReason.OVERSIZED
+        if self._auth is None:
+            env = decode(data, max_size=self._cfg.max_envelope_bytes)
+            return env if isinstance(env, DropReason) else (env, bytes(data))
+        if not data:
+            return DropReason.MALFORMED
+        kind = data[0]
+        if kind == _auth.MAC_FRAME:
+            tag, body = data[1:1 + _auth.TAG_BYTES], bytes(data[1 + _auth.TAG_BYTES:])
+            if self._keys is None or not _auth.mac_ok(self._keys[1], body, tag):
+                return DropReason.UNAUTHENTICATED
+            env = decode(body, max_size=self._cfg.max_envelope_bytes)
+            if isinstance(env, DropReason):
+                return env
+            if env.kind is WireKind.HELLO:
+                return DropReason.BAD_HANDSHAKE
+            return env, body
+        if kind == _auth.SIGNED_FRAME:
+            signature = data[1:1 + _auth.SIGNATURE_BYTES]
+            body = bytes(data[1 + _auth.SIGNATURE_BYTES:])
+            env = decode(body, max_size=self._cfg.max_envelope_bytes)
+            if isinstance(env, DropReason):
+                return env
+            if env.kind is not WireKind.HELLO:
+                return DropReason.UNAUTHENTICATED
+            if env.sender != self._peer or env.receiver != self._me or env.session != self._sid:
+                return DropReason.THIRD_PARTY if env.session == self._sid else (
+                    DropReason.WRONG_SESSION)
+            if body in (self._hello_1, self._hello_2):
+                return env, body  # verified before: a repeat costs no signature check
+            if not self._auth.verify_peer(self._peer, signature, body):
+                return DropReason.UNAUTHENTICATED
+            return env, body
+        return DropReason.UNAUTHENTICATED
+
+    def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
+        env = self._envelope(kind, 0, payload)
+        body = encode(env)
+        if self._auth is None:
+            return _with_data(env, body)
+        return _with_data(env, bytes([_auth.SIGNED_FRAME]) + self._auth.identity.sign(body) + body)
+
+    def _sealed(self, env: Envelope) -> Envelope:
+        body = encode(env)
+        if self._auth is None:
+            return _with_data(env, body)
+        assert self._keys is not None
+        return _with_data(env, bytes([_auth.MAC_FRAME]) + _auth.mac(self._keys[0], body) + body)
+
+    # -- dispatch ---------------------------------------------------------------------
+
+    def _handle(self, opened: tuple[Envelope, bytes], now: float) -> list[Envelope]:
+        env, body = opened
+        if env.session != self._sid:
+            self._drop(DropReason.WRONG_SESSION)
+            return []
+        if env.sender != self._peer or env.receiver != self._me:
+            self._drop(DropReason.THIRD_PARTY)
+            return []
+        if self._started_at is None:
+            self._drop(DropReason.OUT_OF_TURN)
+            return []
+        if self._result is not None:
+            return self._after_end(env, body)
+        try:
+            if env.kind is WireKind.HELLO:
+                return self._on_hello(env, body, now)
+            if env.kind is WireKind.REVEAL:
+                return self._on_reveal(env, now)
+            if env.kind in _PROTOCOL_KINDS:
+                return self._on_protocol(env, now)
+        except (KeyError, TypeError, ValueError):
+            # A hand-built envelope that ``decode`` would have refused; the
+            # handlers check before they change anything.
+            pass
+        self._drop(DropReason.MALFORMED)
+        return []
+
     # -- handshake --------------------------------------------------------------------
 
-    def _on_hello(self, env: Envelope, now: float) -> list[Envelope]:
+    def _received_wall(self, now: float) -> float:
+        return now + self._wall
+
+    def _on_hello(self, env: Envelope, body: bytes, now: float) -> list[Envelope]:
         payload = env.payload
-        expected_key = "c" if self._role is SessionRole.RESPONDER else "x"
-        if expected_key not in payload:
+        if self._role is SessionRole.RESPONDER:
+            if "c" not in payload:
+                self._drop(DropReason.BAD_HANDSHAKE)
+                return []
+            if self._hello_1 is not None:
+                self._drop(DropReason.DUPLICATE if body == self._hello_1
+                           else DropReason.BAD_HANDSHAKE)
+                return []
+            if tuple(payload["T"]) != self._tasks or (self._auth is not None) != ("e" in payload):
+                self._drop(DropReason.BAD_HANDSHAKE)
+                return []
+            return self._answer(env, body, now)
+        if "x" not in payload:
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
-        if self._peer_arrival is not None:
-            same = payload["a"] == self._peer_arrival and payload[expected_key] == (
-                self._peer_commit if expected_key == "c" else self._peer_nonce
-            )
-            self._drop(DropReason.DUPLICATE if same else DropReason.BAD_HANDSHAKE)
+        if self._hello_2 is not None:
+            self._drop(DropReason.DUPLICATE if body == self._hello_2 else DropReason.BAD_HANDSHAKE)
             return []
-        self._peer_arrival = payload["a"]
+        assert self._hello_1 is not None
+        if payload["h"] != hashlib.sha256(self._hello_1).hexdigest() or (
+            (self._auth is not None) != ("e" in payload)
+        ):
+            self._drop(DropReason.BAD_HANDSHAKE)
+            return []
+        self._hello_2 = body
+        self._derive(payload.get("e"))
+        self._authenticated = True
         self._progress(now)
-        if self._role is SessionRole.RESPONDER:
-            self._peer_commit = payload["c"]
-            reply = self._envelope(WireKind.HELLO, 0, {"a": self._arrival, "x": self._nonce})
-            return self._send([reply], now)
         self._peer_nonce = payload["x"]
-        out = [self._envelope(WireKind.REVEAL, 0, {"x": self._nonce})]
-        out += self._begin_negotiation()
+        self._bound_me = payload["b"]
+        self._bound_peer = bound_arrival(payload["a"], first_seen=self._peer_seen,
+                                         received=self._received_wall(now))
+        reveal = self._sealed(self._envelope(WireKind.REVEAL, 0,
+                                             {"x": self._nonce, "b": self._bound_peer}))
+        if "r" in payload:
+            self._refusal = payload["r"]
+            self._terminal = reveal
+            self._finish(EndReason.REFUSED, now)
+            return [reveal]
+        out = [reveal, *self._begin_negotiation()]
         return self._send(out, now) if not self.finished else out
+
+    def _answer(self, hello: Envelope, body: bytes, now: float) -> list[Envelope]:
+        """The responder's HELLO: our nonce and key, the initiator's bounded arrival."""
+        payload = hello.payload
+        self._hello_1 = body
+        self._peer_commit = payload["c"]
+        self._bound_peer = bound_arrival(payload["a"], first_seen=self._peer_seen,
+                                         received=self._received_wall(now))
+        self._progress(now)
+        reply: dict[str, Any] = {"a": self._arrival, "x": self._nonce,
+                                 "h": hashlib.sha256(body).hexdigest(), "b": self._bound_peer}
+        if self._eph is not None:
+            reply["e"] = _auth.ephemeral_public(self._eph).hex()
+        if self._refusal is not None:
+            reply["r"] = self._refusal
+        answer = self._signed(WireKind.HELLO, reply)
+        self._hello_2 = _body(answer.data)
+        self._derive(payload.get("e"))
+        return self._send([answer], now)
+
+    def _derive(self, peer_ephemeral: str | None) -> None:
+        if self._eph is None or peer_ephemeral is None:
+            return
+        assert self._hello_1 is not None and self._hello_2 is not None
+        transcript = hashlib.sha256(self._hello_1 + self._hello_2).digest()
+        i2r, r2i = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral), transcript)
+        self._keys = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
 
     def _on_reveal(self, env: Envelope, now: float) -> list[Envelope]:
         if self._role is not SessionRole.RESPONDER:
@@ -449,19 +639,26 @@ class Session:
             return []
         nonce = env.payload["x"]
         if self._peer_nonce is not None:
-            same = nonce == self._peer_nonce
+            same = nonce == self._peer_nonce and env.payload["b"] == self._bound_me
             self._drop(DropReason.DUPLICATE if same else DropReason.BAD_HANDSHAKE)
             return []
-        if commitment(bytes.fromhex(nonce)) != self._peer_commit:
+        # The initiator may only move our arrival later (its bound), never earlier.
+        if commitment(bytes.fromhex(nonce)) != self._peer_commit or (
+            env.payload["b"] < self._arrival
+        ):
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
         self._peer_nonce = nonce
+        self._bound_me = env.payload["b"]
+        self._authenticated = True
         self._progress(now)
+        self._pending = []
+        if self._refusal is not None:
+            self._finish(EndReason.REFUSED, now)
+            return []
         out = self._begin_negotiation()
         if self.finished:
             return out
-        # Nothing of ours is awaiting an answer unless we start.
-        self._pending = []
         return self._send(out, now) if out else []
 
     def _begin_negotiation(self) -> list[Envelope]:
@@ -516,14 +713,16 @@ class Session:
             return out
         return self._send(out, now) if out else []
 
-    def _after_end(self, env: Envelope) -> list[Envelope]:
-        """Input after the end: re-send our ACCEPT/QUIT if the peer repeats what it answered."""
-        if (
-            self._terminal is not None
-            and env.kind in _PROTOCOL_KINDS
-            and env.seq == self._peer_seq
-            and env.seq > 0
-        ):
+    def _after_end(self, env: Envelope, body: bytes) -> list[Envelope]:
+        """Input after the end: re-send our last word if the peer repeats what it answered."""
+        repeated = (
+            env.kind in _PROTOCOL_KINDS and env.seq == self._peer_seq and env.seq > 0
+        ) or (
+            # A refusal's REVEAL answers the responder's HELLO.
+            env.kind is WireKind.HELLO and body == self._hello_2
+            and self._role is SessionRole.INITIATOR
+        )
+        if self._terminal is not None and repeated:
             self._drop(DropReason.DUPLICATE)
             return [self._terminal]
         self._drop(DropReason.LATE)
@@ -539,7 +738,7 @@ class Session:
         payload: dict[str, Any] = {"z": msg.size}
         if kind is WireKind.OFFER:
             payload["d"] = list(msg.added)
-        return self._envelope(kind, msg.turn, payload)
+        return self._sealed(self._envelope(kind, msg.turn, payload))
 
     def _send(self, out: Sequence[Envelope], now: float) -> list[Envelope]:
         self._pending = list(out)
@@ -558,14 +757,16 @@ class Session:
         self._finish(reason, now, outcome=outcome)
 
     def _finish(self, reason: EndReason, now: float, *, outcome: Outcome | None = None) -> None:
-        favoured = (
-            None
-            if self._peer_arrival is None
-            else first_come(self._me, self._arrival, self._peer, self._peer_arrival)
-        )
-        if outcome is Outcome.WINNER:
+        agreed = self._authenticated and self.handshake_complete
+        favoured = None
+        if agreed and reason is not EndReason.REFUSED:
+            assert self._bound_me is not None and self._bound_peer is not None
+            favoured = first_come(self._me, self._bound_me, self._peer, self._bound_peer)
+        if outcome is Outcome.WINNER and self._authenticated:
             decision, fallback = Decision.PROCEED, False
         elif outcome is Outcome.LOSER:
+            decision, fallback = Decision.WAIT, False
+        elif reason is EndReason.REFUSED:
             decision, fallback = Decision.WAIT, False
         else:
             fallback = True
@@ -573,6 +774,10 @@ class Session:
         machine = self._machine
         if machine is not None and outcome is None:
             machine.abort()  # the engine drops the peer's terms now
+        if self._role is SessionRole.INITIATOR:
+            arrivals = None if not agreed else (self._bound_me, self._bound_peer)
+        else:
+            arrivals = None if not agreed else (self._bound_peer, self._bound_me)
         self._result = SessionResult(
             session_id=self._sid,
             me=self._me,
@@ -588,10 +793,28 @@ class Session:
             first_come=favoured,
             started_at=self._started_at if self._started_at is not None else now,
             ended_at=now,
+            role=self._role,
+            authenticated=self._authenticated,
+            tasks=self._tasks,
+            refusal=self._refusal,
+            arrivals=arrivals,  # type: ignore[arg-type]
         )
-        # Forget the engine (and with it every condition the peer disclosed) and
-        # everything that was waiting for an answer.
+        # Forget the engine (and with it every condition the peer disclosed), the
+        # session keys and everything that was waiting for an answer.
         self._machine = None
         self._party = None
         self._strategy = None
         self._pending = []
+        self._eph = None
+
+
+def _with_data(env: Envelope, data: bytes) -> Envelope:
+    return Envelope(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload, data)
+
+
+def _body(frame: bytes) -> bytes:
+    """The JSON body of a frame this module built."""
+    if frame[:1] == b"{":
+        return frame
+    skip = _auth.SIGNATURE_BYTES if frame[0] == _auth.SIGNED_FRAME else _auth.TAG_BYTES
+    return frame[1 + skip:]

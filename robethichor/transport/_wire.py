@@ -15,9 +15,15 @@ JSON rather than a binary format because it needs no extra dependency, a turn is
 a few hundred bytes at most, and a human can read a captured message. Payloads
 per kind:
 
-* ``hello``  — ``{"a": arrival_time, "c": commitment}`` from the initiator,
-  ``{"a": arrival_time, "x": nonce}`` from the responder (hex strings);
-* ``reveal`` — ``{"x": nonce}`` (the initiator opens its commitment);
+* ``hello``  — from the initiator ``{"a": arrival, "c": commitment, "T": [task
+  IRIs], "q": previous session id or "", "w": creation time (wall clock), "e":
+  ephemeral X25519 key}``; from the
+  responder ``{"a": arrival, "x": nonce, "h": sha256 of the HELLO answered,
+  "b": the initiator's arrival as bounded by the responder, "e": ephemeral key,
+  "r": refusal reason (only when refusing)}`` (hex strings; no ``e`` in
+  ``--insecure`` mode);
+* ``reveal`` — ``{"x": nonce, "b": the responder's bounded arrival}`` (the
+  initiator opens its commitment and confirms the key);
 * ``offer``  — ``{"d": [added condition IRIs...], "z": size}``;
 * ``empty``, ``quit``, ``accept`` — ``{"z": size}`` or ``{}``.
 
@@ -37,6 +43,7 @@ from typing import Any
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
+    "MAX_TASKS",
     "DropReason",
     "Envelope",
     "WireKind",
@@ -55,6 +62,9 @@ _VERSION = 1
 _NAME = re.compile(r"[A-Za-z0-9_.\-]{1,64}")
 _HEX64 = re.compile(r"[0-9a-f]{64}")
 _MAX_TERM = 2048
+_MAX_REASON = 300
+#: Most contended tasks one negotiation may name.
+MAX_TASKS = 64
 
 
 _ENCODER = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False)
@@ -84,6 +94,13 @@ class DropReason(StrEnum):
     DUPLICATE = "duplicate"
     LATE = "late"
     BAD_HANDSHAKE = "bad-handshake"
+    UNAUTHENTICATED = "unauthenticated"
+    UNTRUSTED = "untrusted"
+    UNKNOWN_SESSION = "unknown-session"
+    REPLAY = "replay"
+    RATE_LIMITED = "rate-limited"
+    SUPERSEDED = "superseded"
+    BUSY = "busy"
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +117,9 @@ class Envelope:
     seq: int
     kind: WireKind
     payload: dict[str, Any] = field(default_factory=dict)
+    #: The bytes that carried (or will carry) it: signed, MAC'd or bare. Not
+    #: part of equality, so a decoded envelope equals the one that was sent.
+    data: bytes = field(default=b"", compare=False, repr=False)
 
 
 @functools.lru_cache(maxsize=4096)
@@ -134,7 +154,11 @@ def encode(env: Envelope) -> bytes:
 
 
 def decode(data: bytes, *, max_size: int = MAX_ENVELOPE_BYTES) -> Envelope | DropReason:
-    """Parse and check ``data``; a :class:`DropReason` instead of an exception when bad."""
+    """Parse and check ``data``; a :class:`DropReason` instead of an exception when bad.
+
+    ``data`` is the JSON body; a signed or MAC'd frame is split by the session
+    layer (``robethichor.transport._auth``) before its body reaches here.
+    """
     try:
         if len(data) > max_size:
             return DropReason.OVERSIZED
@@ -171,28 +195,25 @@ def _check(obj: object) -> Envelope | DropReason:
     return Envelope(session, sender, receiver, seq, kind, clean)
 
 
+def _float(value: object) -> float | None:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value) if math.isfinite(value) else None
+
+
+def _hex64(value: object) -> bool:
+    return isinstance(value, str) and _HEX64.fullmatch(value) is not None
+
+
 def _check_payload(kind: WireKind, payload: dict[str, Any]) -> dict[str, Any] | None:
     """The payload with only the fields ``kind`` defines, each checked; None when bad."""
     if kind is WireKind.HELLO:
-        arrival = payload["a"]
-        if isinstance(arrival, bool) or not isinstance(arrival, int | float):
-            return None
-        if not math.isfinite(arrival):
-            return None
-        out: dict[str, Any] = {"a": float(arrival)}
-        has_c, has_x = "c" in payload, "x" in payload
-        if has_c == has_x:
-            return None
-        key = "c" if has_c else "x"
-        if not isinstance(payload[key], str) or not _HEX64.fullmatch(payload[key]):
-            return None
-        out[key] = payload[key]
-        return out
+        return _check_hello(payload)
     if kind is WireKind.REVEAL:
-        nonce = payload["x"]
-        if not isinstance(nonce, str) or not _HEX64.fullmatch(nonce):
+        bound = _float(payload["b"])
+        if not _hex64(payload["x"]) or bound is None:
             return None
-        return {"x": nonce}
+        return {"x": payload["x"], "b": bound}
     size = payload.get("z", 0)
     if not _is_int(size) or size < 0:
         return None
@@ -207,3 +228,45 @@ def _check_payload(kind: WireKind, payload: dict[str, Any]) -> dict[str, Any] | 
             return None
         return {"d": list(added), "z": size}
     return {"z": size}
+
+
+def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
+    arrival = _float(payload["a"])
+    if arrival is None:
+        return None
+    out: dict[str, Any] = {"a": arrival}
+    if "e" in payload:
+        if not _hex64(payload["e"]):
+            return None
+        out["e"] = payload["e"]
+    has_c, has_x = "c" in payload, "x" in payload
+    if has_c == has_x:
+        return None
+    if has_c:
+        # The initiator's: commitment, contended tasks, the session it ended last with us.
+        tasks, previous = payload["T"], payload["q"]
+        if not _hex64(payload["c"]) or not isinstance(tasks, list) or len(tasks) > MAX_TASKS:
+            return None
+        if not all(isinstance(t, str) and 0 < len(t) <= _MAX_TERM for t in tasks):
+            return None
+        if len(set(tasks)) != len(tasks):
+            return None
+        if not isinstance(previous, str) or (previous and not valid_name(previous)):
+            return None
+        created = _float(payload["w"])
+        if created is None:
+            return None
+        out.update({"c": payload["c"], "T": list(tasks), "q": previous, "w": created})
+        return out
+    # The responder's: nonce, hash of the HELLO it answers, the initiator's arrival
+    # as bounded by what the responder observed, and a refusal reason, if any.
+    bound = _float(payload["b"])
+    if not _hex64(payload["x"]) or not _hex64(payload["h"]) or bound is None:
+        return None
+    out.update({"x": payload["x"], "h": payload["h"], "b": bound})
+    if "r" in payload:
+        reason = payload["r"]
+        if not isinstance(reason, str) or not 0 < len(reason) <= _MAX_REASON:
+            return None
+        out["r"] = reason
+    return out

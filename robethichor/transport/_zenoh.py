@@ -1,11 +1,12 @@
-"""A thin Eclipse Zenoh adapter that runs :class:`Session` state machines peer to peer.
+"""A thin Eclipse Zenoh adapter that runs an agent's sessions peer to peer.
 
-Everything that decides anything lives in the pure session layer; this module
-only moves bytes and time. Every session is touched under one lock: a Zenoh
-callback (a message, a liveliness change) feeds its event to the session right
-away, with ``time.monotonic()`` as ``now``, and publishes what the session
-returns, so a turn costs no thread hand-over; a timer thread sleeps until the
-earliest :meth:`Session.next_deadline` and ticks. Results reach blocked
+Everything that decides anything lives in the pure session layer (the
+:class:`~robethichor.transport._mux.Multiplexer` and its sessions); this
+module only moves bytes and time. The multiplexer is touched under one lock: a
+Zenoh callback (a message, a liveliness change) feeds its event right away,
+with ``time.monotonic()`` as ``now``, and publishes what comes back, so a turn
+costs no thread hand-over; a timer thread sleeps until the multiplexer's next
+deadline and ticks. Results reach blocked
 :meth:`ZenohTransport.negotiate` callers through events and
 :meth:`ZenohTransport.serve` callbacks through a second thread, so a slow
 callback never delays a negotiation.
@@ -20,16 +21,16 @@ Key expressions (``<name>`` and ``<session>`` are restricted to
   link lease (1 s by default) a crashed, frozen or cut-off peer's token
   disappears within about a second and its sessions end with the fallback.
 
-At most one session per peer runs at a time: ``negotiate`` with a peer that is
-already negotiating with us joins that session, and two HELLOs that cross are
-resolved by keeping the session the smaller agent name initiated. Ended
-session ids are remembered, so a late HELLO never opens a second session (with
-a second, possibly different decision) for the same negotiation.
+Which HELLO opens a session, crossed HELLOs, deferral, one session per peer,
+the linger and memory of ended sessions, replay and flood control are the
+pure :class:`~robethichor.transport._mux.Multiplexer`'s decisions; this class
+feeds it events and publishes what it returns.
 
-Security: by default the endpoints are plain TCP; see ``docs/zenoh-security.md``
-for TLS and user/password authentication (pass the extra keys as
-``zenoh_options``). Nothing is logged but session ids, agent names, counts and
-outcomes.
+Security: with an identity and a trust store (the default for agents) every
+session is authenticated end to end (see ``_session`` and
+``docs/zenoh-security.md``); ``insecure=True`` turns that off explicitly. Zenoh
+TLS and user/password authentication (``zenoh_options``) secure the links on
+top. Nothing is logged but session ids, agent names, counts and outcomes.
 """
 
 from __future__ import annotations
@@ -37,53 +38,43 @@ from __future__ import annotations
 import json
 import logging
 import queue
-import secrets
 import threading
 import time
-import uuid
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import zenoh
 
 from robethichor._errors import RuntimeFailure
-from robethichor.transport._session import Session, SessionConfig, SessionResult, SessionRole
-from robethichor.transport._wire import (
-    DropReason,
-    Envelope,
-    WireKind,
-    decode,
-    encode,
-    valid_name,
-)
+from robethichor.transport._auth import Identity, SessionAuth, TrustStore
+from robethichor.transport._mux import Channel, Multiplexer, Out, Request
+from robethichor.transport._session import SessionConfig, SessionResult
+from robethichor.transport._wire import valid_name
 
 __all__ = ["Provider", "ZenohTransport", "zenoh_config"]
 
 _log = logging.getLogger(__name__)
 
-#: Given the name of a peer that asks to negotiate, the responder's
-#: ``(party, strategy, arrival_time)``, or ``None`` to refuse.
-Provider = Callable[[str], "tuple[Any, Any, float] | None"]
+#: Given the name of a peer that asks to negotiate and the initiator's tasks, the
+#: responder's ``(party, strategy, arrival_time)``, or a refusal reason, or ``None``.
+Provider = Callable[[str, tuple[str, ...]], Any]
 
 _PREFIX = "robethichor"
-_CLOSED_MEMORY = 10_000
-#: How long an ended session keeps answering repeats (a few peer retransmissions).
-_LINGER = 2.0
 #: Largest message Zenoh reassembles for us (a memory bound against a hostile peer).
 _MAX_ZENOH_MESSAGE = 1 << 20
 #: How every message is sent. BLOCK rather than the default DROP: a turn is worth
 #: a short wait for queue space rather than a silent drop and a re-send one
 #: retransmission period later; the queue only stays full on a dead link, which
 #: the lease closes within about a second. Express: no batching delay.
+#: Declared session publishers kept (the oldest is undeclared beyond this).
+_MAX_PUBLISHERS = 64
 _PUT_OPTIONS: dict[str, Any] = {
     "priority": zenoh.Priority.INTERACTIVE_HIGH,
     "congestion_control": zenoh.CongestionControl.BLOCK,
     "express": True,
 }
-#: HELLOs (distinct sessions) kept per peer while a session with it is still running.
-_MAX_DEFERRED = 4
 
 
 def hello_key(agent: str) -> str:
@@ -134,15 +125,10 @@ def zenoh_config(
     return config
 
 
-@dataclass
+@dataclass(eq=False)
 class _Waiter:
-    """A blocked ``negotiate`` call: its inputs (used if its session is replaced) and result."""
+    """A blocked ``negotiate`` call and its result."""
 
-    peer: str
-    party: Any
-    strategy: Any
-    arrival: float
-    config: SessionConfig
     done: threading.Event
     result: SessionResult | None = None
 
@@ -154,31 +140,23 @@ class ZenohTransport:
     blocks until its session ends (bounded by its timeout).
     """
 
-    def __init__(self, *, name: str, session: zenoh.Session, config: SessionConfig) -> None:
+    def __init__(self, *, name: str, session: zenoh.Session, config: SessionConfig,
+                 auth: SessionAuth | None) -> None:
         self._name = name
         self._z = session
         self._config = config
-        self._responder_config = config
         self._cond = threading.Condition(threading.RLock())
-        # Running sessions, and ended ones still answering repeats (in end order,
-        # so the first one is the next to forget).
-        self._sessions: dict[str, Session] = {}
-        self._ended: OrderedDict[str, tuple[Session, float]] = OrderedDict()
-        self._closed: OrderedDict[str, None] = OrderedDict()
-        self._waiters: dict[str, list[_Waiter]] = {}
-        self._deferred: dict[str, list[Envelope]] = {}
-        self._publishers: dict[str, Any] = {}
+        self._mux = Multiplexer(name=name, auth=auth, config=config,
+                                wall_offset=time.time() - time.monotonic())
+        self._publishers: OrderedDict[str, Any] = OrderedDict()
         self._timer_at: float | None = None
         self._rearm = False
         self._alive: set[str] = set()
         self._alive_cond = threading.Condition()
-        self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
-        self._dropped.update({"refused": 0, "busy": 0})
-        self._provider: Provider | None = None
         self._on_result: Callable[[SessionResult], None] | None = None
         self._results: queue.Queue[SessionResult | None] = queue.Queue()
-        self._lock = threading.Lock()
         self._stopping = False
+        self._waiters: set[_Waiter] = set()
         self._subscribers: list[Any] = []
         self._token: Any = None
         self._driver = threading.Thread(target=self._run, name=f"robethichor-timer-{name}",
@@ -197,15 +175,29 @@ class ZenohTransport:
         lease: float = 1.0,
         multicast_scouting: bool = False,
         zenoh_options: Mapping[str, Any] | None = None,
+        identity: Identity | None = None,
+        trust: TrustStore | None = None,
+        insecure: bool = False,
     ) -> ZenohTransport:
         """Open a peer-mode Zenoh session for agent ``name`` and start the driver.
 
         ``listen``/``connect`` are Zenoh endpoints (``tcp/127.0.0.1:7447``,
         ``tls/host:port``); ``config`` is the default session timing; ``lease``
-        (seconds) how fast a silent peer is declared gone.
+        (seconds) how fast a silent peer is declared gone. ``identity`` and
+        ``trust`` authenticate every session; without them ``insecure=True``
+        must be said explicitly.
         """
         if not valid_name(name):
             raise ValueError(f"agent name must match [A-Za-z0-9_.-]{{1,64}}, got {name!r}")
+        if identity is None or trust is None:
+            if not insecure:
+                raise ValueError("an identity and a trust store are required "
+                                 "(or insecure=True, explicitly)")
+            auth = None
+        else:
+            if identity.name != name:
+                raise ValueError(f"the identity is {identity.name!r}, not {name!r}")
+            auth = SessionAuth(identity, trust)
         zconfig = zenoh_config(
             listen=listen, connect=connect, multicast_scouting=multicast_scouting,
             lease_ms=max(1, round(lease * 1000)), zenoh_options=zenoh_options,
@@ -214,22 +206,20 @@ class ZenohTransport:
             zsession = zenoh.open(zconfig)
         except zenoh.ZError as error:
             raise RuntimeFailure(f"cannot open the Zenoh session for {name!r}: {error}") from error
-        transport = cls(name=name, session=zsession, config=config or SessionConfig())
+        transport = cls(name=name, session=zsession, config=config or SessionConfig(), auth=auth)
         transport._start()
         return transport
 
     def _start(self) -> None:
         z = self._z
         me = self._name
-        put = self._event
         # Subscribers before the liveliness token: a peer that sees our token can
         # rely on our subscriptions being declared (they travel in that order).
         self._subscribers.append(z.declare_subscriber(
-            hello_key(me), lambda s: put(("hello", bytes(s.payload.to_bytes())))
+            hello_key(me), lambda s: self._on_sample(Channel.HELLO, "", s)
         ))
         self._subscribers.append(z.declare_subscriber(
-            session_key("*", me),
-            lambda s: put(("data", str(s.key_expr), bytes(s.payload.to_bytes()))),
+            session_key("*", me), lambda s: self._on_sample(Channel.SESSION, None, s)
         ))
         self._subscribers.append(z.liveliness().declare_subscriber(
             alive_key("*"), self._on_liveliness, history=True
@@ -245,10 +235,15 @@ class ZenohTransport:
         return self._name
 
     @property
+    def authenticated(self) -> bool:
+        """Whether sessions are authenticated (False only with ``insecure=True``)."""
+        return self._mux.authenticated
+
+    @property
     def dropped(self) -> dict[str, int]:
         """Messages dropped before reaching a session (unknown session, bad HELLO, ...)."""
-        with self._lock:
-            return dict(self._dropped)
+        with self._cond:
+            return self._mux.dropped
 
     def alive_peers(self) -> set[str]:
         """Agents whose liveliness token this transport currently sees."""
@@ -260,6 +255,15 @@ class ZenohTransport:
         with self._alive_cond:
             return self._alive_cond.wait_for(lambda: peer in self._alive, timeout=timeout)
 
+    def saw(self, peer: str, when: float) -> None:
+        """The robot's perception first saw ``peer`` at ``when`` (epoch seconds).
+
+        ``peer`` then cannot claim to have reached the resource earlier. Without
+        it, the moment its liveliness token was first seen is the bound.
+        """
+        with self._cond:
+            self._mux.saw(peer, float(when))
+
     def negotiate(
         self,
         peer: str,
@@ -269,14 +273,15 @@ class ZenohTransport:
         arrival_time: float,
         timeout: float = 10.0,
         turn_timeout: float | None = None,
+        tasks: Sequence[str] = (),
     ) -> SessionResult:
-        """Negotiate with ``peer`` as initiator; blocks until the session ends.
+        """Negotiate with ``peer`` as initiator about ``tasks``; blocks until the session ends.
 
         Ends within ``timeout`` seconds (plus scheduling slack) with the
-        agreement or the first-come-first-served fallback; never raises on a
-        network fault. ``arrival_time`` is when this robot reached the
-        contended resource (wall-clock seconds; both sides compare the two).
-        If a session with ``peer`` is already running, this call joins it.
+        agreement, a refusal or the first-come-first-served fallback; never
+        raises on a network fault. ``arrival_time`` is when this robot reached
+        the contended resource (wall-clock seconds). If a session with
+        ``peer`` is already running, this call joins it.
         """
         if not valid_name(peer) or peer == self._name:
             raise ValueError(f"not a valid peer name: {peer!r}")
@@ -288,9 +293,16 @@ class ZenohTransport:
             turn_timeout=turn, overall_timeout=timeout,
             retransmit=min(cfg.retransmit, turn / 4), max_envelope_bytes=cfg.max_envelope_bytes,
         )
-        waiter = _Waiter(peer, party, strategy, float(arrival_time), config, threading.Event())
-        self._event(("negotiate", waiter))
-        if not waiter.done.wait(timeout + 5.0):
+        waiter = _Waiter(threading.Event())
+        request = Request(peer=peer, party=party, strategy=strategy, arrival=float(arrival_time),
+                          tasks=tuple(sorted(tasks)), config=config, token=waiter)
+        with self._cond:
+            if self._stopping:
+                raise RuntimeFailure("the transport is closed")
+            self._waiters.add(waiter)
+            self._apply(self._mux.negotiate(request, time.monotonic()))
+            self._wake()
+        if not waiter.done.wait(timeout + turn + 5.0):
             raise RuntimeFailure(f"the negotiation with {peer!r} did not end in time")
         if waiter.result is None:
             raise RuntimeFailure(f"the transport closed during the negotiation with {peer!r}")
@@ -303,17 +315,17 @@ class ZenohTransport:
         on_result: Callable[[SessionResult], None] | None = None,
         config: SessionConfig | None = None,
     ) -> None:
-        """Answer HELLOs from now on: ``provider(peer)`` supplies our side or refuses.
+        """Answer HELLOs from now on: ``provider(peer, tasks)`` supplies our side or refuses.
 
-        The provider runs on the driver thread and must return quickly (the
-        agent keeps its graded set ready; nothing is derived per offer).
-        ``on_result`` receives every responder-side result, on another thread;
-        ``config`` is the responder sessions' timing (default: the transport's).
+        The provider runs on a Zenoh thread and must return quickly (the agent
+        keeps its graded set ready). ``on_result`` receives every authenticated
+        result of a session this robot answered without a caller of its own
+        waiting on it, on another thread; ``config`` is the responder sessions'
+        timing (default: the transport's).
         """
-        self._provider = provider
-        self._on_result = on_result
-        if config is not None:
-            self._responder_config = config
+        with self._cond:
+            self._on_result = on_result
+            self._mux.serve(provider, config=config)
 
     def close(self) -> None:
         """Stop the threads and close the Zenoh session (running sessions are abandoned)."""
@@ -322,9 +334,8 @@ class ZenohTransport:
         with self._cond:
             self._stopping = True
             self._cond.notify_all()
-            for waiters in self._waiters.values():
-                for waiter in waiters:
-                    waiter.done.set()  # no result: negotiate() raises RuntimeFailure
+            for waiter in self._waiters:
+                waiter.done.set()  # no result: negotiate() raises RuntimeFailure
             self._waiters.clear()
         self._driver.join(timeout=5.0)
         self._results.put(None)
@@ -351,6 +362,20 @@ class ZenohTransport:
 
     # -- Zenoh callbacks (Zenoh threads) -----------------------------------------------
 
+    def _on_sample(self, channel: Channel, sid: str | None, sample: Any) -> None:
+        data = bytes(sample.payload.to_bytes())
+        if sid is None:
+            parts = str(sample.key_expr).split("/")
+            sid = parts[2] if len(parts) == 4 else ""
+        with self._cond:
+            if self._stopping:
+                return
+            try:
+                self._apply(self._mux.receive(channel, sid, data, time.monotonic()))
+            except Exception:  # never let one bad message stop every negotiation
+                _log.exception("robethichor transport %s: a message failed", self._name)
+            self._wake()
+
     def _on_liveliness(self, sample: Any) -> None:
         agent = str(sample.key_expr).rsplit("/", 1)[-1]
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -360,263 +385,74 @@ class ZenohTransport:
             else:
                 self._alive.discard(agent)
             self._alive_cond.notify_all()
-        if not alive:
-            self._event(("lost", agent))
+        with self._cond:
+            if self._stopping or not valid_name(agent):
+                return
+            if alive:
+                self._mux.peer_seen(agent, time.time())
+            else:
+                self._apply(self._mux.peer_lost(agent, time.monotonic()))
+                self._wake()
 
     # -- driver thread ----------------------------------------------------------------
 
-    def _event(self, item: tuple[Any, ...]) -> None:
-        """Feed one event to the sessions now (on the caller's thread), then re-arm the timer."""
-        with self._cond:
-            if self._stopping:
-                if item[0] == "negotiate":
-                    item[1].done.set()  # no result: negotiate() raises RuntimeFailure
-                return
-            try:
-                self._handle(item, time.monotonic())
-            except Exception:  # never let one bad event stop every negotiation
-                _log.exception("robethichor transport %s: event failed", self._name)
-            # Wake the timer only if a session it handled now needs a tick
-            # earlier than the timer planned (``_emit`` checks): most turns push
-            # deadlines later, and a needless wake-up costs a context switch and
-            # the GIL on every message.
-            if self._rearm:
-                self._rearm = False
-                self._cond.notify()
+    def _wake(self) -> None:
+        """Wake the timer if the multiplexer now needs a tick earlier than it planned.
+
+        Most turns push deadlines later, and a needless wake-up costs a context
+        switch and the GIL on every message.
+        """
+        deadline = self._mux.next_deadline()
+        if deadline is not None and (self._timer_at is None or deadline < self._timer_at):
+            self._cond.notify()
 
     def _run(self) -> None:
         """The timer thread: sleep until the earliest deadline, tick, repeat."""
         with self._cond:
             while not self._stopping:
-                self._rearm = False
-                self._timer_at = self._earliest()
+                self._timer_at = self._mux.next_deadline()
                 wait = None if self._timer_at is None else max(
                     0.0, self._timer_at - time.monotonic())
                 self._cond.wait(wait)
                 if self._stopping:
                     return
                 try:
-                    self._tick_all(time.monotonic())
+                    self._apply(self._mux.tick(time.monotonic()))
                 except Exception:
                     _log.exception("robethichor transport %s: tick failed", self._name)
 
-    def _earliest(self) -> float | None:
-        """The earliest moment a session (or a lingering one) needs a tick."""
-        deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
-        if self._ended:
-            deadlines.append(next(iter(self._ended.values()))[1])
-        return min(deadlines) if deadlines else None
-
-    def _handle(self, item: tuple[Any, ...], now: float) -> None:
-        kind = item[0]
-        if kind == "data":
-            self._on_data(item[1], item[2], now)
-        elif kind == "hello":
-            self._on_hello(item[1], now)
-        elif kind == "lost":
-            for session in list(self._sessions.values()):
-                if session.peer == item[1] and not session.finished:
-                    self._emit(session, session.peer_lost(now), now)
-        elif kind == "negotiate":
-            self._start_negotiation(item[1], now)
-
-    def _count(self, reason: str) -> None:
-        with self._lock:
-            self._dropped[reason] += 1
-
-    def _running_with(self, peer: str) -> Session | None:
-        for session in self._sessions.values():
-            if session.peer == peer and not session.finished:
-                return session
-        return None
-
-    def _start_negotiation(self, waiter: _Waiter, now: float) -> None:
-        running = self._running_with(waiter.peer)
-        if running is not None:
-            self._waiters.setdefault(running.session_id, []).append(waiter)
-            return
-        sid = uuid.uuid4().hex
-        session = Session.initiator(
-            me=self._name, peer=waiter.peer, session_id=sid, party=waiter.party,
-            strategy=waiter.strategy, arrival_time=waiter.arrival, nonce=secrets.token_bytes(32),
-            config=waiter.config,
-        )
-        self._sessions[sid] = session
-        self._waiters[sid] = [waiter]
-        self._emit(session, session.start(now), now)
-
-    def _on_hello(self, data: bytes, now: float) -> None:
-        env = decode(data, max_size=self._config.max_envelope_bytes)
-        if isinstance(env, DropReason):
-            self._count(env.value)
-            return
-        if env.kind is not WireKind.HELLO or env.receiver != self._name:
-            self._count(DropReason.THIRD_PARTY.value if env.receiver != self._name
-                        else DropReason.OUT_OF_TURN.value)
-            return
-        self._on_hello_env(env, now)
-
-    def _on_hello_env(self, env: Envelope, now: float) -> None:
-        session = self._lookup(env.session)
-        if session is not None:
-            self._emit(session, session.receive(env, now), now)
-            return
-        if env.session in self._closed:
-            self._count(DropReason.LATE.value)
-            return
-        if env.sender == self._name or "c" not in env.payload:
-            self._count(DropReason.BAD_HANDSHAKE.value)
-            return
-        inputs = self._replace_crossed(env)
-        if inputs is None:
-            return
-        party, strategy, arrival, config, waiters = inputs
-        session = Session.responder(
-            me=self._name, peer=env.sender, session_id=env.session, party=party,
-            strategy=strategy, arrival_time=arrival, nonce=secrets.token_bytes(32), config=config,
-        )
-        self._sessions[env.session] = session
-        self._waiters[env.session] = waiters
-        out = session.start(now) + session.receive(env, now)
-        self._emit(session, out, now)
-
-    def _replace_crossed(
-        self, hello: Envelope
-    ) -> tuple[Any, Any, float, SessionConfig, list] | None:
-        """Our side for a new responder session with the HELLO's sender, or None for now.
-
-        With a session already running with that peer:
-
-        * both sides initiated at once (ours is an unanswered HELLO): the session
-          the smaller name initiated is the one both keep. If that is the
-          peer's, ours is forgotten and its callers join the new one; if it is
-          ours, the peer's HELLO is ignored (the peer drops its session).
-        * otherwise the peer has ended its side of the running session (its
-          transport runs one session per peer) and its last message is still on
-          the way, e.g. the QUIT behind this HELLO: the HELLO is kept and
-          answered as soon as the running session ends.
-        """
-        peer = hello.sender
-        running = self._running_with(peer)
-        if running is not None:
-            crossed = running.role is SessionRole.INITIATOR and not running.handshake_complete
-            if not crossed:
-                waiting = self._deferred.setdefault(peer, [])
-                if len(waiting) < _MAX_DEFERRED and all(h.session != hello.session
-                                                        for h in waiting):
-                    waiting.append(hello)
-                else:
-                    self._count("busy")
-                return None
-            if not peer < self._name:
-                self._count("busy")
-                return None
-            sid = running.session_id
-            waiters = self._waiters.pop(sid, [])
-            del self._sessions[sid]
-            self._forget(sid, peer)
-            first = waiters[0]
-            return first.party, first.strategy, first.arrival, first.config, waiters
-        provider = self._provider
-        if provider is None:
-            self._count("refused")
-            return None
-        try:
-            answer = provider(peer)
-        except Exception:
-            _log.exception("robethichor transport %s: provider failed", self._name)
-            answer = None
-        if answer is None:
-            self._count("refused")
-            return None
-        party, strategy, arrival = answer
-        return party, strategy, float(arrival), self._responder_config, []
-
-    def _on_data(self, key: str, data: bytes, now: float) -> None:
-        parts = key.split("/")
-        sid = parts[2] if len(parts) == 4 else ""
-        session = self._lookup(sid)
-        if session is None:
-            self._count(
-                DropReason.LATE.value if sid in self._closed else DropReason.WRONG_SESSION.value
-            )
-            return
-        env = decode(data, max_size=self._config.max_envelope_bytes)
-        if isinstance(env, DropReason):
-            out = session.receive_data(data, now)  # counts the reason in the session
-        else:
-            # A body naming another session than its key is counted as such there.
-            out = session.receive(env, now)
-        self._emit(session, out, now)
-
-    def _tick_all(self, now: float) -> None:
-        for session in list(self._sessions.values()):
-            deadline = session.next_deadline()
-            if deadline is not None and deadline <= now:
-                self._emit(session, session.tick(now), now)
-        while self._ended and next(iter(self._ended.values()))[1] <= now:
-            sid, (session, _) = self._ended.popitem(last=False)
-            self._forget(sid, session.peer)
-
-    def _lookup(self, sid: str) -> Session | None:
-        session = self._sessions.get(sid)
-        if session is None and sid in self._ended:
-            session = self._ended[sid][0]
-        return session
-
-    def _forget(self, sid: str, peer: str) -> None:
-        """Drop a session for good: its publisher goes, its id is remembered as closed."""
-        publisher = self._publishers.pop(session_key(sid, peer), None)
-        if publisher is not None:
+    def _apply(self, out: Out) -> None:
+        """Publish the multiplexer's frames and hand its ended sessions over."""
+        for send in out.sends:
             try:
-                publisher.undeclare()
-            except zenoh.ZError:
-                pass
-        self._remember_closed(sid)
-
-    def _remember_closed(self, sid: str) -> None:
-        self._closed[sid] = None
-        while len(self._closed) > _CLOSED_MEMORY:
-            self._closed.popitem(last=False)
-
-    def _emit(self, session: Session, out: list[Envelope], now: float) -> None:
-        for env in out:
-            try:
-                if env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR:
-                    self._z.put(hello_key(env.receiver), encode(env), **_PUT_OPTIONS)
+                if send.channel is Channel.HELLO:
+                    self._z.put(hello_key(send.peer), send.data, **_PUT_OPTIONS)
                     continue
-                key = session_key(env.session, env.receiver)
+                key = session_key(send.sid, send.peer)
                 publisher = self._publishers.get(key)
-                if publisher is None:
+                if publisher is not None:
+                    self._publishers.move_to_end(key)
+                else:
                     # One declared publisher per session: a put through it costs
                     # about half of a put by key, on every turn.
                     publisher = self._publishers[key] = self._z.declare_publisher(
                         key, **_PUT_OPTIONS)
-                publisher.put(encode(env))
+                    while len(self._publishers) > _MAX_PUBLISHERS:
+                        _, old = self._publishers.popitem(last=False)
+                        old.undeclare()
+                publisher.put(send.data)
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
-        self._wake_by(session.next_deadline())
-        result = session.result
-        sid = session.session_id
-        if result is not None and self._sessions.get(sid) is session:
-            # Stay reachable for a while to re-send our ACCEPT or QUIT if it was lost.
-            del self._sessions[sid]
-            self._ended[sid] = (session, now + _LINGER)
-            self._wake_by(now + _LINGER)
-            for waiter in self._waiters.pop(sid, []):
+        for ended in out.ended:
+            result = ended.result
+            for waiter in ended.tokens:
                 waiter.result = result
                 waiter.done.set()
-            if session.role is SessionRole.RESPONDER:
+                self._waiters.discard(waiter)
+            if ended.answered:
                 self._results.put(result)
-            for hello in self._deferred.pop(session.peer, []):
-                self._on_hello_env(hello, now)
-            _log.debug("robethichor session %s with %s ended: %s/%s", sid, result.peer,
-                       result.reason, result.decision)
-
-    def _wake_by(self, deadline: float | None) -> None:
-        """Note that the timer must wake at ``deadline`` if it planned to sleep longer."""
-        if deadline is not None and (self._timer_at is None or deadline < self._timer_at):
-            self._rearm = True
+            _log.debug("robethichor session %s with %s ended: %s/%s", result.session_id,
+                       result.peer, result.reason, result.decision)
 
     def _notify_results(self) -> None:
         while True:
@@ -630,4 +466,3 @@ class ZenohTransport:
                 except Exception:
                     _log.exception("robethichor transport %s: result callback failed",
                                    self._name)
-

@@ -1,0 +1,546 @@
+"""All of one agent's sessions, as a pure state machine: who talks to whom, and when.
+
+The :class:`Multiplexer` holds every session of one agent and takes every
+decision that is not about a single session: which HELLO opens a session,
+which is a replay or a flood, which of two crossed HELLOs both robots keep,
+when a HELLO must wait for the running session to end, how long an ended
+session keeps answering repeats and which session ids are remembered as
+closed. Like :class:`~robethichor.transport._session.Session` it does no I/O
+and reads no clock: events in (``negotiate``, ``receive``, ``tick``,
+``peer_lost``, ``peer_seen``), :class:`Out` back (frames to publish and
+sessions that ended). The Zenoh adapter and the fault-injection transport
+drive the same code.
+
+Per peer it keeps at most one *established* session (one whose peer has
+authenticated: our initiator after the signed answer, a responder after the
+MAC'd REVEAL), at most one of our own initiator sessions still waiting for an
+answer, and a few responder sessions waiting for their REVEAL ("pending"). A
+pending session can be a replay or a stale HELLO, so it blocks nothing.
+
+Rules, with ``me`` and ``peer`` the two names:
+
+1. ``negotiate(peer)`` joins the established or our own waiting session with
+   ``peer``, if there is one; otherwise it starts our own, whose HELLO names
+   the session we last ended with ``peer`` (``previous``).
+2. A valid HELLO from ``peer``:
+
+   * while a session with ``peer`` is established: if the HELLO names that
+     session as ``previous``, the peer has ended it and the HELLO waits until
+     ours ends too; otherwise it is stale or replayed and is dropped
+     (``superseded``);
+   * while our own HELLO is unanswered (crossed HELLOs): the session the
+     smaller name initiated is the one both keep. If ``peer < me`` we also
+     answer as a pending responder (keeping our own); otherwise the HELLO is
+     dropped (the peer will answer ours);
+   * otherwise it opens a pending responder session.
+
+3. When our own session is answered while we have answered one of the
+   peer's (both HELLOs crossed and were both answered), the smaller name's
+   session wins: if that is the peer's, ours is dropped before its REVEAL
+   leaves. Otherwise our own session becomes established and every pending
+   responder of that peer is dropped; when a pending responder gets its
+   REVEAL, it becomes established, every other pending one of that peer is
+   dropped, and our own unanswered session (if any) is dropped and its callers
+   join the established one.
+
+Hence both robots end up reporting one session per contention: a robot never
+receives "wait" from its own session and "proceed" from its answer to the
+peer for the same contention.
+
+Flood and replay control, before any session is touched: a HELLO from a name
+the trust store does not know is dropped (``untrusted``) at the cost of one
+dict look-up; signature checks are bounded by a global token bucket,
+verified HELLOs by one bucket per peer (``rate-limited``); a session id seen
+before, or a HELLO created more than ``freshness`` seconds away from our
+clock, is a ``replay``; data for an unknown session id is dropped
+(``unknown-session``). A pending responder whose REVEAL never comes ends
+silently (counted ``unconfirmed``): it never reaches the Mission Controller and
+never evicts a genuine record.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from typing import Any
+
+from robethichor.transport import _auth
+from robethichor.transport._session import Session, SessionConfig, SessionResult, SessionRole
+from robethichor.transport._wire import DropReason, Envelope, WireKind, decode
+
+__all__ = [
+    "Answer",
+    "Channel",
+    "Ended",
+    "Limits",
+    "Multiplexer",
+    "Out",
+    "Provider",
+    "Request",
+    "Send",
+    "TokenBucket",
+]
+
+#: Given the peer and the initiator's tasks: ``(party, strategy, arrival)``, or a
+#: refusal reason (``str``), or ``None`` (refused: not ready).
+Answer = "tuple[Any, Any, float] | str | None"
+Provider = Callable[[str, tuple[str, ...]], Any]
+
+
+class Channel(StrEnum):
+    """Where a frame travels: an agent's HELLO inbox, or one session's key."""
+
+    HELLO = "hello"
+    SESSION = "session"
+
+
+@dataclass(frozen=True, slots=True)
+class Send:
+    """One frame to publish to ``peer`` (on its HELLO inbox or on session ``sid``)."""
+
+    channel: Channel
+    peer: str
+    sid: str
+    data: bytes
+
+
+@dataclass(frozen=True)
+class Ended:
+    """A session that ended and is reported: to ``tokens`` (callers of ``negotiate``),
+    or, with no tokens, as an answered negotiation (``answered``)."""
+
+    result: SessionResult
+    tokens: tuple[Any, ...]
+
+    @property
+    def answered(self) -> bool:
+        return not self.tokens
+
+
+@dataclass
+class Out:
+    """What one event produced."""
+
+    sends: list[Send] = field(default_factory=list)
+    ended: list[Ended] = field(default_factory=list)
+
+    def extend(self, other: Out) -> None:
+        self.sends += other.sends
+        self.ended += other.ended
+
+
+@dataclass(frozen=True)
+class Request:
+    """One ``negotiate`` call: our side of the session, and an opaque caller token."""
+
+    peer: str
+    party: Any
+    strategy: Any
+    arrival: float
+    tasks: tuple[str, ...]
+    config: SessionConfig
+    token: Any = None
+
+
+@dataclass
+class TokenBucket:
+    """``rate`` events per second on average, ``burst`` at once (pure: ``now`` given)."""
+
+    rate: float
+    burst: float
+    level: float = -1.0
+    at: float = 0.0
+
+    def take(self, now: float) -> bool:
+        if self.level < 0:
+            self.level, self.at = self.burst, now
+        self.level = min(self.burst, self.level + (now - self.at) * self.rate)
+        self.at = now
+        if self.level >= 1.0:
+            self.level -= 1.0
+            return True
+        return False
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds against floods (see the module docstring)."""
+
+    verify_rate: float = 500.0
+    verify_burst: float = 200.0
+    peer_rate: float = 20.0
+    peer_burst: float = 20.0
+    pending_per_peer: int = 4
+    pending_total: int = 64
+    deferred_per_peer: int = 4
+    linger: float = 2.0
+    #: How far a HELLO's creation time may be from our clock (seconds).
+    freshness: float = 60.0
+    closed_memory: int = 10_000
+
+
+class Multiplexer:
+    """Every session of agent ``name`` (see the module docstring).
+
+    ``auth`` ``None`` is ``--insecure``: bare frames, nobody verified.
+    ``random`` supplies nonces and ephemeral keys, ``new_id`` session ids
+    (both seeded in simulations); ``wall_offset`` turns ``now`` into
+    wall-clock seconds for the arrival bounds.
+    """
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        auth: _auth.SessionAuth | None,
+        config: SessionConfig | None = None,
+        limits: Limits | None = None,
+        random: Callable[[int], bytes] = os.urandom,
+        new_id: Callable[[], str] = lambda: uuid.uuid4().hex,
+        wall_offset: float = 0.0,
+    ) -> None:
+        self.name = name
+        self._auth = auth
+        self._config = config or SessionConfig()
+        self._responder_config = self._config
+        self._limits = limits or Limits()
+        self._random = random
+        self._new_id = new_id
+        self.wall_offset = wall_offset
+        self._provider: Provider | None = None
+        self._sessions: dict[str, Session] = {}
+        self._tokens: dict[str, list[Any]] = {}
+        self._own: dict[str, Session] = {}
+        self._established: dict[str, Session] = {}
+        self._pending: dict[str, dict[str, Session]] = {}
+        self._ended: OrderedDict[str, tuple[Session, float]] = OrderedDict()
+        self._closed: OrderedDict[str, None] = OrderedDict()
+        self._last_ended: dict[str, str] = {}
+        self._deferred: dict[str, list[Envelope]] = {}
+        self._seen: dict[str, float] = {}
+        self._verify = TokenBucket(self._limits.verify_rate, self._limits.verify_burst)
+        self._per_peer: dict[str, TokenBucket] = {}
+        self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
+        self._dropped.update({"refused": 0, "unconfirmed": 0})
+
+    # -- configuration and state ------------------------------------------------------
+
+    @property
+    def authenticated(self) -> bool:
+        return self._auth is not None
+
+    def serve(self, provider: Provider, *, config: SessionConfig | None = None) -> None:
+        """Answer HELLOs from now on; ``provider(peer, tasks)`` gives our side or refuses."""
+        self._provider = provider
+        if config is not None:
+            self._responder_config = config
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        """Input dropped before (or instead of) reaching a session, per reason."""
+        return dict(self._dropped)
+
+    def running(self) -> list[Session]:
+        return list(self._sessions.values())
+
+    def next_deadline(self) -> float | None:
+        deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
+        if self._ended:
+            deadlines.append(next(iter(self._ended.values()))[1])
+        return min(deadlines) if deadlines else None
+
+    def peer_seen(self, peer: str, wall: float) -> None:
+        """The first moment (wall clock) this robot saw ``peer``: its arrival's lower bound."""
+        self._seen.setdefault(peer, wall)
+
+    def saw(self, peer: str, wall: float) -> None:
+        """The robot's own perception first saw ``peer`` at ``wall``: replaces the bound."""
+        self._seen[peer] = wall
+
+    # -- events -----------------------------------------------------------------------
+
+    def negotiate(self, request: Request, now: float) -> Out:
+        """Rule 1: join the session with the peer, or start our own."""
+        peer = request.peer
+        running = self._established.get(peer) or self._own.get(peer)
+        if running is not None and not running.finished:
+            self._tokens.setdefault(running.session_id, []).append(request.token)
+            return Out()
+        sid = self._new_id()
+        session = Session.initiator(
+            me=self.name, peer=peer, session_id=sid, party=request.party,
+            strategy=request.strategy, arrival_time=request.arrival, nonce=self._random(32),
+            config=request.config, auth=self._auth, tasks=request.tasks,
+            previous=self._last_ended.get(peer, ""), peer_seen=self._seen.get(peer),
+            wall_offset=self.wall_offset, ephemeral=self._ephemeral(),
+        )
+        self._sessions[sid] = session
+        self._tokens[sid] = [request.token]
+        self._own[peer] = session
+        return self._after(session, session.start(now), now)
+
+    def receive(self, channel: Channel, key_sid: str, data: bytes, now: float) -> Out:
+        """A frame from the network, on our HELLO inbox or on session ``key_sid``'s key."""
+        if channel is Channel.HELLO:
+            return self._on_hello_frame(data, now)
+        session = self._lookup(key_sid)
+        if session is None:
+            self._count(DropReason.LATE if key_sid in self._closed else DropReason.UNKNOWN_SESSION)
+            return Out()
+        return self._after(session, session.receive_data(data, now), now)
+
+    def peer_lost(self, peer: str, now: float) -> Out:
+        out = Out()
+        for session in list(self._sessions.values()):
+            if session.peer == peer and not session.finished:
+                out.extend(self._after(session, session.peer_lost(now), now))
+        return out
+
+    def tick(self, now: float) -> Out:
+        out = Out()
+        for session in list(self._sessions.values()):
+            deadline = session.next_deadline()
+            if deadline is not None and deadline <= now and session.session_id in self._sessions:
+                out.extend(self._after(session, session.tick(now), now))
+        while self._ended and next(iter(self._ended.values()))[1] <= now:
+            sid, _ = self._ended.popitem(last=False)
+            self._remember_closed(sid)
+        return out
+
+    # -- HELLOs -----------------------------------------------------------------------
+
+    def _on_hello_frame(self, data: bytes, now: float) -> Out:
+        max_size = self._config.max_envelope_bytes
+        if len(data) > max_size:
+            self._count(DropReason.OVERSIZED)
+            return Out()
+        signature = b""
+        body = bytes(data)
+        if self._auth is not None:
+            if not data or data[0] != _auth.SIGNED_FRAME:
+                self._count(DropReason.UNAUTHENTICATED)
+                return Out()
+            signature = body[1:1 + _auth.SIGNATURE_BYTES]
+            body = body[1 + _auth.SIGNATURE_BYTES:]
+        env = decode(body, max_size=max_size)
+        if isinstance(env, DropReason):
+            self._count(env)
+            return Out()
+        if env.kind is not WireKind.HELLO or "c" not in env.payload:
+            self._count(DropReason.OUT_OF_TURN)
+            return Out()
+        if env.receiver != self.name or env.sender == self.name:
+            self._count(DropReason.THIRD_PARTY)
+            return Out()
+        known = self._lookup(env.session)
+        if known is not None:
+            # A retransmission of a HELLO we hold (the session checks it is the same).
+            if known.peer != env.sender:
+                self._count(DropReason.THIRD_PARTY)
+                return Out()
+            return self._after(known, known.receive_data(bytes(data), now), now)
+        if env.session in self._closed:
+            self._count(DropReason.REPLAY)
+            return Out()
+        if self._auth is not None:
+            if env.sender not in self._auth.trust:
+                self._count(DropReason.UNTRUSTED)
+                return Out()
+            if not self._verify.take(now):
+                self._count(DropReason.RATE_LIMITED)
+                return Out()
+            if not self._auth.trust.verify(env.sender, signature, body):
+                self._count(DropReason.UNAUTHENTICATED)
+                return Out()
+        bucket = self._per_peer.get(env.sender)
+        if bucket is None:
+            if len(self._per_peer) > 4 * self._limits.closed_memory:
+                self._per_peer.clear()
+            bucket = self._per_peer[env.sender] = TokenBucket(
+                self._limits.peer_rate, self._limits.peer_burst)
+        if not bucket.take(now):
+            self._count(DropReason.RATE_LIMITED)
+            return Out()
+        if abs(env.payload["w"] - (now + self.wall_offset)) > self._limits.freshness:
+            # Older than any genuine retransmission: a capture replayed after we
+            # forgot its id (a restart), or a clock far off.
+            self._count(DropReason.REPLAY)
+            return Out()
+        # Verified: from now on this id is never answered twice.
+        env = Envelope(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload,
+                       bytes(data))
+        return self._on_hello(env, now)
+
+    def _on_hello(self, hello: Envelope, now: float) -> Out:
+        """Rule 2 for a verified HELLO."""
+        peer = hello.sender
+        established = self._established.get(peer)
+        if established is not None and not established.finished:
+            if hello.payload["q"] == established.session_id:
+                waiting = self._deferred.setdefault(peer, [])
+                if len(waiting) < self._limits.deferred_per_peer:
+                    waiting.append(hello)
+                else:
+                    self._count(DropReason.BUSY)
+                return Out()
+            self._count(DropReason.SUPERSEDED)
+            self._remember_closed(hello.session)
+            return Out()
+        own = self._own.get(peer)
+        if own is not None and not own.finished and not (peer < self.name):
+            # Crossed HELLOs: ours (the smaller name's) is the one both keep.
+            self._count(DropReason.SUPERSEDED)
+            self._remember_closed(hello.session)
+            return Out()
+        pending = self._pending.setdefault(peer, {})
+        if len(pending) >= self._limits.pending_per_peer or (
+            sum(len(p) for p in self._pending.values()) >= self._limits.pending_total
+        ):
+            self._count(DropReason.BUSY)
+            return Out()
+        answer = self._answer(peer, tuple(hello.payload["T"]), own)
+        if answer is None:
+            return Out()
+        party, strategy, arrival, refusal, config = answer
+        session = Session.responder(
+            me=self.name, peer=peer, session_id=hello.session, party=party, strategy=strategy,
+            arrival_time=arrival, nonce=self._random(32), config=config, auth=self._auth,
+            tasks=tuple(hello.payload["T"]), peer_seen=self._seen.get(peer),
+            wall_offset=self.wall_offset, refusal=refusal, ephemeral=self._ephemeral(),
+        )
+        self._sessions[hello.session] = session
+        pending[hello.session] = session
+        out = session.start(now) + session.receive_data(hello.data, now)
+        return self._after(session, out, now)
+
+    def _answer(
+        self, peer: str, tasks: tuple[str, ...], own: Session | None
+    ) -> tuple[Any, Any, float, str | None, SessionConfig] | None:
+        """Our side for a responder session: the robot's party for ``tasks``, or a refusal."""
+        provider = self._provider
+        if provider is None:
+            self._count("refused")
+            return None
+        try:
+            answer = provider(peer, tasks)
+        except Exception as error:  # a robot's bug is a refusal, not a crash
+            answer = f"the robot failed to prepare the negotiation ({type(error).__name__})"
+        if answer is None:
+            answer = "the robot is not ready to negotiate"
+        if isinstance(answer, str):
+            self._count("refused")
+            return None, None, 0.0, answer, self._responder_config
+        party, strategy, arrival = answer
+        if own is not None:
+            arrival = own.arrival  # the same robot's claim for the same contention
+        return party, strategy, float(arrival), None, self._responder_config
+
+    # -- bookkeeping after every session event ---------------------------------------
+
+    def _after(self, session: Session, envs: Sequence[Envelope], now: float) -> Out:
+        """Publish ``envs``, apply rule 3 when ``session`` got established, report its end."""
+        sid, peer = session.session_id, session.peer
+        if session.authenticated and self._established.get(peer) is not session and (
+            sid in self._sessions
+        ):
+            pending = self._pending.get(peer)
+            if session.role is SessionRole.INITIATOR and pending and peer < self.name:
+                # We answered the peer's crossed HELLO, and the smaller name's
+                # session is the one both keep: ours is dropped before its REVEAL
+                # leaves, so the peer can never establish it.
+                chosen = next(reversed(pending))
+                self._tokens.setdefault(chosen, []).extend(self._tokens.pop(sid, []))
+                self._own.pop(peer, None)
+                self._discard(sid)
+                return Out()
+        out = Out(sends=[self._send(session, env) for env in envs])
+        if session.authenticated and self._established.get(peer) is not session and (
+            sid in self._sessions
+        ):
+            self._establish(session, now, out)
+        if session.finished and self._sessions.get(sid) is session:
+            self._end(session, now, out)
+        return out
+
+    def _establish(self, session: Session, now: float, out: Out) -> None:
+        peer, sid = session.peer, session.session_id
+        self._established[peer] = session
+        for other_sid in list(self._pending.get(peer, {})):
+            if other_sid != sid:
+                # Callers that joined a pending session (a stale one, say) join this one.
+                self._tokens.setdefault(sid, []).extend(self._tokens.pop(other_sid, []))
+                self._discard(other_sid)
+        self._pending.pop(peer, None)
+        own = self._own.get(peer)
+        if own is session:
+            del self._own[peer]
+        elif own is not None:
+            # Our unanswered HELLO lost the crossing: its callers join this session.
+            self._tokens.setdefault(sid, []).extend(self._tokens.pop(own.session_id, []))
+            self._discard(own.session_id)
+            del self._own[peer]
+
+    def _discard(self, sid: str) -> None:
+        """Forget a superseded session without reporting it."""
+        session = self._sessions.pop(sid, None)
+        if session is None:
+            return
+        pending = self._pending.get(session.peer)
+        if pending is not None:
+            pending.pop(sid, None)
+        if session.role is SessionRole.RESPONDER and not session.authenticated:
+            self._count(DropReason.SUPERSEDED)
+        self._tokens.pop(sid, None)
+        self._remember_closed(sid)
+
+    def _end(self, session: Session, now: float, out: Out) -> None:
+        result = session.result
+        assert result is not None
+        sid, peer = session.session_id, session.peer
+        del self._sessions[sid]
+        tokens = tuple(self._tokens.pop(sid, []))
+        if self._own.get(peer) is session:
+            del self._own[peer]
+        pending = self._pending.get(peer)
+        if pending is not None:
+            pending.pop(sid, None)
+        was_established = self._established.get(peer) is session
+        if was_established:
+            del self._established[peer]
+            self._last_ended[peer] = sid
+        # Stay reachable for a while to re-send our ACCEPT, QUIT or REVEAL if it was lost.
+        self._ended[sid] = (session, now + self._limits.linger)
+        if result.authenticated or tokens:
+            out.ended.append(Ended(result, tokens))
+        else:
+            self._count("unconfirmed")
+        if was_established:
+            for hello in self._deferred.pop(peer, []):
+                out.extend(self._on_hello(hello, now))
+
+    def _send(self, session: Session, env: Envelope) -> Send:
+        first = env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR
+        return Send(Channel.HELLO if first else Channel.SESSION, env.receiver, env.session,
+                    env.data)
+
+    def _lookup(self, sid: str) -> Session | None:
+        session = self._sessions.get(sid)
+        if session is None and sid in self._ended:
+            session = self._ended[sid][0]
+        return session
+
+    def _remember_closed(self, sid: str) -> None:
+        self._closed[sid] = None
+        while len(self._closed) > self._limits.closed_memory:
+            self._closed.popitem(last=False)
+
+    def _count(self, reason: DropReason | str) -> None:
+        key = str(reason)
+        self._dropped[key] = self._dropped.get(key, 0) + 1
+
+    def _ephemeral(self) -> bytes | None:
+        return self._random(32) if self._auth is not None else None
