@@ -112,7 +112,9 @@ def _validate(
              "authoring": authoring}
         )
     else:
-        _print_validation(files, violations, authoring, conforms)
+        from robethichor.ontology._names import names_of
+
+        _print_validation(files, violations, authoring, conforms, names_of(domain))
     if not conforms:
         raise typer.Exit(EXIT_INVALID)
 
@@ -149,15 +151,19 @@ def _violation(v: Any) -> dict[str, Any]:
 
 
 def _print_validation(
-    files: list[str], violations: list[dict[str, Any]], authoring: dict | None, conforms: bool
+    files: list[str], violations: list[dict[str, Any]], authoring: dict | None, conforms: bool,
+    names: Any = None,
 ) -> None:
     # One line per violation (file: term - constraint - message), not a table:
     # long file names and IRIs stay whole, so they can be copied and grepped.
+    # Terms are shortened with the prefixes of the loaded files (``names``).
     console = _console()
+    short = names.short if names is not None else _short
     for v in violations:
         marker = "" if v["severity"] == "Violation" else f"[{v['severity'].lower()}] "
+        message = names.text(v["message"]) if names is not None else v["message"]
         console.print(
-            f"{v['file']}: {marker}{_short(v['focus'])} — {v['constraint']} — {v['message']}",
+            f"{v['file']}: {marker}{short(v['focus'])} — {v['constraint']} — {message}",
             markup=False, highlight=False,
         )
     if authoring is not None:
