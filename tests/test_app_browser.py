@@ -129,8 +129,15 @@ def _fieldset(page, iri: str):
         has=page.locator("legend", has_text=re.compile(rf"^{re.escape(label)}\b")))
 
 
+def _submit(page, button) -> None:
+    """Click a button that posts its form, and wait for the answer page."""
+    with page.expect_navigation():
+        button.click()
+
+
 def _click_nav(page, name: str) -> None:
-    page.get_by_role("navigation").get_by_role("link", name=name).click()
+    with page.expect_navigation():
+        page.get_by_role("navigation").get_by_role("link", name=name).click()
 
 
 # -- 1. pairing ---------------------------------------------------------------------------
@@ -147,7 +154,7 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
     assert pairing["url"].startswith(robot_a.url + "/app/pair?code=")
     alice.goto(pairing["url"])
     _screen(alice, "pair", robot_a)
-    alice.get_by_role("button", name="Pair this browser").click()
+    _submit(alice, alice.get_by_role("button", name="Pair this browser"))
     alice.wait_for_url(robot_a.url + "/app/")
     cookies = {c["name"]: c for c in alice.context.cookies()}
     session = cookies[cookie_name("robot-a")]
@@ -188,13 +195,13 @@ def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_f
     robot_a, _ = robots
     _click_nav(alice, "My ethical profile")
     alice.set_input_files("#file", str(persona_file("A", "ethic_profiles.ttl")))
-    alice.get_by_role("button", name="Import").click()
+    _submit(alice, alice.get_by_role("button", name="Import"))
     assert "Saved" in alice.locator(".notices").inner_text()
     airport = alice.locator("details.group").filter(
         has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
     elderly = airport.get_by_label("Give precedence to the elderly")
     elderly.select_option("5")
-    alice.get_by_role("button", name="Save my profile").click()
+    _submit(alice, alice.get_by_role("button", name="Save my profile"))
     assert "Saved" in alice.locator(".notices").inner_text()
     _screen(alice, "profile", robot_a)
     folder = tmp_path_factory.mktemp("exported")
@@ -216,15 +223,15 @@ def test_alice_sets_her_status_and_its_disclosure_order(robots, alice):
     _fieldset(alice, PAPER + "pregnant").get_by_label("applies to me").check()
     pets = _fieldset(alice, PAPER + "travelling_with_pets")
     pets.get_by_label("applies to me").check()
-    alice.get_by_role("button", name="Save my status").first.click()
+    _submit(alice, alice.get_by_role("button", name="Save my status").first)
     assert "Saved" in alice.locator(".notices").inner_text()
     order = alice.locator("ol.order li .name")
     assert order.all_inner_texts() == ["pregnant", "travelling with pets"]
-    alice.get_by_role("button", name="Move travelling with pets up").click()
+    _submit(alice, alice.get_by_role("button", name="Move travelling with pets up"))
     assert alice.locator("ol.order li .name").all_inner_texts() == [
         "travelling with pets", "pregnant"]
     _fieldset(alice, PAPER + "pregnant").get_by_label("may be told to other robots").uncheck()
-    alice.get_by_role("button", name="Save my status").first.click()
+    _submit(alice, alice.get_by_role("button", name="Save my status").first)
     assert "private" in alice.locator("ol.order li").nth(1).inner_text()
     _screen(alice, "status", robot_a)
     STATE["alice_status"] = [("travelling_with_pets", 1, True), ("pregnant", 2, False)]
@@ -315,7 +322,7 @@ def test_alice_enters_no_trip_and_sees_the_trip_screen(robots, alice):
     assert alice.get_by_label("gate changed", exact=True).count() == 1
     alice.get_by_label("Boarding pass barcode text (optional)").fill(
         "M1ROSSI/ALICE         EABC123 FCOLHRAZ 0204 152Y012C0042 100")
-    alice.get_by_role("button", name="Read the boarding pass").click()
+    _submit(alice, alice.get_by_role("button", name="Read the boarding pass"))
     assert "Flight AZ 204 from FCO to LHR" in alice.locator("main").inner_text()
     _screen(alice, "trip", robot_a)
 
@@ -348,7 +355,7 @@ def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, b
     _click_nav(alice, "My negotiations")
     alice.get_by_label("Other robot").select_option("robot-b")
     alice.get_by_label("What for").select_option("elevator")
-    alice.get_by_role("button", name="Negotiate now").click()
+    _submit(alice, alice.get_by_role("button", name="Negotiate now"))
     alice.wait_for_url(robot_a.url + "/app/negotiations")
     mine = alice.locator("article.negotiation")
     assert mine.count() == 1
@@ -424,7 +431,7 @@ def test_an_out_of_scale_grade_is_refused_next_to_its_control(robots, alice):
         has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
     select = airport.get_by_label("Give precedence to the elderly")
     select.evaluate("el => { const o = new Option('9', '9'); el.add(o); el.value = '9'; }")
-    alice.get_by_role("button", name="Save my profile").click()
+    _submit(alice, alice.get_by_role("button", name="Save my profile"))
     field = alice.locator(".field.invalid")
     assert field.count() == 1
     assert field.locator("select").get_attribute("aria-invalid") == "true"
@@ -447,7 +454,7 @@ def test_a_form_without_its_csrf_token_is_refused(robots, alice):
     alice.locator("form.status input[name=csrf]").evaluate("el => el.remove()")
     _fieldset(alice, PAPER + "elderly").get_by_label("applies to me").check()
     with alice.expect_response(lambda r: r.request.method == "POST") as posted:
-        alice.get_by_role("button", name="Save my status").first.click()
+        _submit(alice, alice.get_by_role("button", name="Save my status").first)
     assert posted.value.status == 403
     assert "refused" in alice.locator("main").inner_text()
     after = robot_a.expect(robot_a.http().get("/context"))
@@ -489,11 +496,11 @@ def test_delete_everything_leaves_nothing(robots, alice):
     assert "grades for" in alice.locator("#stored-profile").inner_text()
     assert "Negotiations: 1" in alice.locator("#stored-history").inner_text()
     _screen(alice, "privacy", robot_a)
-    alice.get_by_role("button", name="Delete everything").click()
+    _submit(alice, alice.get_by_role("button", name="Delete everything"))
     assert "Tick the box" in alice.get_by_role("alert").inner_text()
     assert robot_a.expect(robot_a.http().get("/profile/active"))["active"] is not None
     alice.get_by_label(re.compile("Yes, delete my profile")).check()
-    alice.get_by_role("button", name="Delete everything").click()
+    _submit(alice, alice.get_by_role("button", name="Delete everything"))
     assert "deleted" in alice.locator("main").inner_text()
     _screen(alice, "deleted", robot_a)
 
@@ -514,19 +521,19 @@ def test_bob_says_no_to_an_inferred_condition_then_unpairs(robots, bob):
     bob.goto(robot_b.url + "/app/status")
     emergency = _fieldset(bob, AIR + "boarding_emergency")
     emergency.get_by_label("No, this does not apply to me").check()
-    bob.get_by_role("button", name="Save my status").first.click()
+    _submit(bob, bob.get_by_role("button", name="Save my status").first)
     assert "Saved" in bob.locator(".notices").inner_text()
     assert "You said no" in _fieldset(bob, AIR + "boarding_emergency").inner_text()
     context = robot_b.expect(robot_b.http().get("/context"))
     assert not any("boarding_emergency" in i for i in context["inferences"])
     bob.goto(robot_b.url + "/app/")
     bob.get_by_label("Language").select_option("it")
-    bob.get_by_role("button", name="Change language").click()
+    _submit(bob, bob.get_by_role("button", name="Change language"))
     assert bob.locator("h1").inner_text() == "Il tuo robot"
     assert bob.locator("html").get_attribute("lang") == "it"
     _screen(bob, None, robot_b)
     sid = next(c["value"] for c in bob.context.cookies() if c["name"] == cookie_name("robot-b"))
-    bob.get_by_role("button", name="Dissocia questo browser").click()
+    _submit(bob, bob.get_by_role("button", name="Dissocia questo browser"))
     assert "non è più associato" in bob.locator("main").inner_text()
     assert cookie_name("robot-b") not in {c["name"] for c in bob.context.cookies()}
     replay = bob.request.get(robot_b.url + "/app/status",
