@@ -149,6 +149,10 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
     assert httpx.get(robot_a.url + "/pairing", timeout=10).status_code == 401
     wrong = {"Authorization": "Bearer not-the-token-at-all"}
     assert httpx.get(robot_a.url + "/pairing", headers=wrong, timeout=10).status_code == 401
+    # The agent printed a pairing URL and its QR code when it started (its log is stderr).
+    log = robot_a.log_text()
+    assert "RobEthiApp: pair a phone with robot-a within" in log
+    assert f"{robot_a.url}/app/pair?code=" in log and "\u2588" in log
     pairing = _pairing(robot_a)
     assert pairing["svg"].lstrip().startswith("<svg") and pairing["expires_in"] == CODE_TTL
     assert pairing["url"].startswith(robot_a.url + "/app/pair?code=")
@@ -160,6 +164,7 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
     session = cookies[cookie_name("robot-a")]
     assert session["httpOnly"] is True and session["sameSite"] == "Strict"
     assert session["path"] == "/app"
+    assert "it needs: your ethical profile, your status." in alice.locator("main").inner_text()
     _screen(alice, "home", robot_a)
 
     other = browser.new_context(viewport=PHONE)

@@ -456,9 +456,14 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
             await run_in_threadpool(agent.negotiate, _NegotiationRequest(peer, chosen))
         except RobEthiChorError as error:
             peers = [p for p in agent.health()["peers"] if p != agent.name]
+            missing = agent.active_json()["missing"]
+            # Not ready: say what is missing in the user's words, not the API's.
+            message = (translate("home.missing", lang, what=", ".join(
+                translate(f"missing.{m}", lang) for m in missing)) if missing
+                else docs.plain(error.message, terms, agent.name, lang))
             return render(request, "negotiations.html", found, screen="negotiations",
                           records=history(lang), peers=peers, status=422,
-                          failure=translate("neg.failed", lang, message=error.message))
+                          failure=translate("neg.failed", lang, message=message))
         return RedirectResponse("/app/negotiations", status_code=303)
 
     # -- privacy ----------------------------------------------------------------------------
