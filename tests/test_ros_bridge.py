@@ -305,3 +305,84 @@ def test_the_command_joins_the_graph_through_a_fleet_router_and_stops_cleanly(gr
         if bridge is not None:
             _stop(bridge)
         _stop(router)
+
+
+def test_mixed_fleet_negotiation_over_negotiation_msgs(graph):
+    """Optional mode: our robot and a RobEthiChor-ROS peer on ``/negotiation_msgs``.
+
+    Alice's robot is ours (the reasoner's party, RosCompatNode); Bob's is the
+    ROS engine re-implemented from its source, on zenoh-ros2-sdk endpoints.
+    Both must end as the published EQ1 runs of that pair.
+    """
+    import csv
+    import time
+
+    from ros_negotiation_peer import RosPeer
+
+    from robethichor.negotiation import Party
+    from robethichor.ontology import Document, Situation, load_context, load_profile, load_status
+    from robethichor.ros._compat import compat_negotiator
+    from robethichor.ros._compat_node import RosCompatNode
+
+    port, _, _, domain = graph
+    data = SIMULATION.parent
+    published: dict[tuple[str, str, str], set[tuple[str, int]]] = {}
+    with (data / "published" / "simulation_published.csv").open() as f:
+        for row in csv.DictReader(f):
+            published.setdefault((row["context"], row["user"], row["opponent"]), set()).add(
+                (row["result"], int(row["rounds"])))
+    activations = json.loads((SIMULATION / "disposition_activation.json").read_text())
+    implications = json.loads((SIMULATION / "ethical_implications.json").read_text())
+    config = BridgeConfig(router=(f"tcp/127.0.0.1:{port}",), namespace="/robot_a",
+                          node_name="robethichor_negotiation", distro="jazzy")
+    common = {"msg_definition": STRING_DEFINITION, "router_port": port}
+    with RosCompatNode(config) as node:
+        peer_box: list[RosPeer] = []
+        subscriber = sdk.ROS2Subscriber("/negotiation_msgs", STRING,
+                                        lambda m: peer_box and peer_box[0].receive(m.data),
+                                        node_name="negotiation_manager_node", **common)
+        publisher = sdk.ROS2Publisher("/negotiation_msgs", STRING,
+                                      node_name="negotiation_manager_node", **common)
+        try:
+            wait_until(lambda: "/negotiation_msgs" in dict(
+                sdk.get_topic_names_and_types(router_port=port, timeout=1.0)),
+                timeout=WAIT, what="/negotiation_msgs in discovery")
+            time.sleep(0.5)
+            for context, our_dice, peer_dice in (("airport", 2, 1), ("hospital", 1, 2)):
+                folder = SIMULATION / "personas"
+                situation = Situation(
+                    domain,
+                    profile=load_profile(Document((folder / "A" / "ethic_profiles.json")
+                                                  .read_text(), format="json", source="A"),
+                                         domain=domain),
+                    status=load_status(Document((folder / "A" / f"user_status_{context}.json")
+                                                .read_text(), format="json", source="A s"),
+                                       domain=domain),
+                    context=load_context(Document((SIMULATION / context / "context.json")
+                                                  .read_text(), format="json", source="c"),
+                                         domain=domain),
+                )
+                party = Party(name="A", graded=situation.graded_set(),
+                              conditions=situation.conditions)
+                peer = RosPeer(
+                    publish=lambda text: publisher.publish(data=text),
+                    implications=implications, activations=activations,
+                    active_profile=json.loads((folder / "B" / "ethic_profiles.json")
+                                              .read_text())[context],
+                    user_status=json.loads((folder / "B" / f"user_status_{context}.json")
+                                           .read_text()))
+                peer_box[:] = [peer]
+                theirs: list[tuple[str, int]] = []
+                runner = threading.Thread(
+                    target=lambda p=peer, out=theirs, d=peer_dice: out.append(
+                        p.negotiate(["t1"], d)),
+                    daemon=True)
+                runner.start()
+                ours = node.negotiate(compat_negotiator(party, domain, engine_id="robethichor"),
+                                      dice=our_dice, timeout=20)
+                runner.join(20)
+                assert (ours.outcome.value, ours.rounds) in published[context, "A", "B"]
+                assert theirs and theirs[0] in published[context, "B", "A"]
+        finally:
+            subscriber.close()
+            publisher.close()
