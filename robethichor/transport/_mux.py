@@ -291,7 +291,7 @@ class Multiplexer:
         if session is None:
             self._count(DropReason.LATE if key_sid in self._closed else DropReason.UNKNOWN_SESSION)
             return Out()
-        return self._after(session, session.receive_data(data, now), now)
+        return self._feed(session, data, now)
 
     def peer_lost(self, peer: str, now: float) -> Out:
         out = Out()
@@ -342,7 +342,7 @@ class Multiplexer:
             if known.peer != env.sender:
                 self._count(DropReason.THIRD_PARTY)
                 return Out()
-            return self._after(known, known.receive_data(bytes(data), now), now)
+            return self._feed(known, bytes(data), now)
         if env.session in self._closed:
             self._count(DropReason.REPLAY)
             return Out()
@@ -438,6 +438,18 @@ class Multiplexer:
         if own is not None:
             arrival = own.arrival  # the same robot's claim for the same contention
         return party, strategy, float(arrival), None, self._responder_config
+
+    def _feed(self, session: Session, data: bytes, now: float) -> Out:
+        """A frame for a known session; drops by an ended (lingering) one count here,
+        since its result, with its counters, has already been handed over."""
+        if not session.finished:
+            return self._after(session, session.receive_data(data, now), now)
+        before = session.dropped
+        out = self._after(session, session.receive_data(data, now), now)
+        for reason, count in session.dropped.items():
+            if count > before.get(reason, 0):
+                self._count_many(reason, count - before.get(reason, 0))
+        return out
 
     # -- bookkeeping after every session event ---------------------------------------
 
@@ -539,8 +551,11 @@ class Multiplexer:
             self._closed.popitem(last=False)
 
     def _count(self, reason: DropReason | str) -> None:
+        self._count_many(reason, 1)
+
+    def _count_many(self, reason: DropReason | str, count: int) -> None:
         key = str(reason)
-        self._dropped[key] = self._dropped.get(key, 0) + 1
+        self._dropped[key] = self._dropped.get(key, 0) + count
 
     def _ephemeral(self) -> bytes | None:
         return self._random(32) if self._auth is not None else None
