@@ -126,7 +126,17 @@ def test_context_json_location_and_attributes(domain, tmp_path):
     assert (attribute, None, RE.contextAttribute) in ctx.graph
 
 
-def test_unknown_context_name_becomes_a_context_class_the_profile_can_use(domain, tmp_path):
+def test_unknown_context_name_is_an_error_listing_the_known_ones(domain, tmp_path):
+    (tmp_path / "c.json").write_text(json.dumps({"location": "airprot"}))
+    with pytest.raises(InputError) as caught:
+        load_context(tmp_path / "c.json", domain=domain)
+    assert caught.value.term == "airprot"
+    assert "airport" in str(caught.value) and "hospital" in str(caught.value)
+    assert "--free-contexts" in str(caught.value)
+
+
+def test_free_context_names_become_a_context_class_the_profile_can_use(tmp_path):
+    domain = load_domain(free_context_names=True)
     (tmp_path / "p.json").write_text(json.dumps({"mall": {"d1": 4}}))
     (tmp_path / "c.json").write_text(json.dumps({"location": "mall"}))
     (tmp_path / "s.json").write_text(json.dumps({"injured": True}))
@@ -183,7 +193,7 @@ def test_malformed_json_names_file_and_line(domain, tmp_path):
     assert str(bad) in str(caught.value)
 
 
-@pytest.mark.parametrize("value", ["high", 2.5, True, None])
+@pytest.mark.parametrize("value", ["high", 2.5, True, "n/a"])
 def test_a_grade_that_is_not_an_integer_is_unreadable(domain, tmp_path, value):
     bad = tmp_path / "ethic_profiles.json"
     bad.write_text(json.dumps({"airport": {"d1": 2, "d2": value}}))
@@ -205,11 +215,28 @@ def test_a_grade_outside_the_scale_does_not_conform(domain, tmp_path, value):
     assert "cp-airport-d1" not in message
 
 
-def test_an_unknown_disposition_does_not_conform(domain, tmp_path):
-    bad = tmp_path / "ethic_profiles.json"
-    bad.write_text(json.dumps({"airport": {"d1": 2, "d99": 3}}))
-    with pytest.raises(InvalidInputError, match="paper:d99"):
-        load_profile(bad, domain=domain)
+def test_an_unknown_disposition_is_a_warning_and_counts_for_nothing(domain, tmp_path):
+    odd = tmp_path / "ethic_profiles.json"
+    odd.write_text(json.dumps({"airport": {"d1": 2, "d99": 3}}))
+    profile = load_profile(odd, domain=domain)
+    [warning] = profile.warnings
+    assert warning.severity == "Warning" and "legacy:d99" in warning.message
+
+
+@pytest.mark.parametrize("no_grade", ["N/A", None])
+def test_na_and_null_grades_mean_no_grade(domain, tmp_path, no_grade):
+    path = tmp_path / "ethic_profiles.json"
+    path.write_text(json.dumps({"airport": {"d1": 2, "d2": no_grade}}))
+    profile = load_profile(path, domain=domain)
+    assert not profile.warnings
+    grades = {str(o) for o in profile.graph.objects(None, RE.gradedDisposition)}
+    assert grades == {str(PAPER.d1)}
+
+
+def test_an_empty_json_status_is_a_status_with_no_conditions(domain, tmp_path):
+    path = tmp_path / "user_status.json"
+    path.write_text("{}")
+    assert load_status(path, domain=domain).assertions == ()
 
 
 def test_a_status_value_yes_is_unreadable(domain, tmp_path):
@@ -221,11 +248,11 @@ def test_a_status_value_yes_is_unreadable(domain, tmp_path):
     assert "'yes'" in str(caught.value) and str(bad) in str(caught.value)
 
 
-def test_an_unknown_condition_does_not_conform(domain, tmp_path):
-    bad = tmp_path / "user_status.json"
-    bad.write_text(json.dumps({"injured": True, "flying_high": True}))
-    with pytest.raises(InvalidInputError, match="paper:flying_high"):
-        load_status(bad, domain=domain)
+def test_an_unknown_condition_is_a_warning(domain, tmp_path):
+    odd = tmp_path / "user_status.json"
+    odd.write_text(json.dumps({"injured": True, "flying_high": True}))
+    [warning] = load_status(odd, domain=domain).warnings
+    assert "legacy:flying_high" in warning.message and warning.severity == "Warning"
 
 
 def test_a_repeated_json_key_is_unreadable(domain, tmp_path):
@@ -394,8 +421,8 @@ def test_in_memory_errors_without_a_line_name_the_source(domain):
         load_status(Document('{"injured": "yes"}', format="json", source="request body"),
                     domain=domain)
     with pytest.raises(InvalidInputError, match=r"^request body: does not conform"):
-        load_status(Document('{"no_such_condition": true}', format="json",
-                             source="request body"), domain=domain)
+        load_profile(Document('{"airport": {"d1": 9}}', format="json",
+                              source="request body"), domain=domain)
     with pytest.raises(InputError, match="observations must be Turtle or JSON-LD"):
         load_observations(Document("{}", format="json", source="request body"), domain=domain)
 

@@ -57,14 +57,15 @@ def load_many(kind: str, paths: Sequence[Path], *, domain: Any) -> list[Any]:
 
     if not paths:
         return []
-    batch = getattr(ontology, f"load_{kind}s", None)
+    plural = {"profile": "profiles", "status": "statuses"}.get(kind, f"{kind}s")
+    batch = getattr(ontology, f"load_{plural}", None)
     if batch is not None:
         loaded = batch(list(paths), domain=domain)
         if isinstance(loaded, dict):
             return [loaded[path] for path in paths]
         loaded = list(loaded)
         if len(loaded) != len(paths):  # pragma: no cover - a broken loader, not user input
-            raise RuntimeError(f"load_{kind}s returned {len(loaded)} items for {len(paths)} files")
+            raise RuntimeError(f"load_{plural} returned {len(loaded)} items for {len(paths)} files")
         return loaded
     single = getattr(ontology, f"load_{kind}")
     return [single(path, domain=domain) for path in paths]

@@ -11,6 +11,7 @@ per process.
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -28,7 +29,7 @@ from ._legacy import (
     json_kind,
     read_json,
 )
-from ._namespaces import OWL, RDF, RDFS, RE, SKOS, bind_all
+from ._namespaces import RE, bind_all
 from ._parse import file_format, parse_rdf
 from ._sparql import prepared, scratch
 
@@ -47,10 +48,44 @@ class Domain:
     changes. ``sources`` names the files it was loaded from.
     """
 
-    def __init__(self, graph: Graph, *, sources: Sequence[str] = ()) -> None:
+    def __init__(
+        self, graph: Graph, *, sources: Sequence[str] = (), shapes: Iterable[str | Path] = ()
+    ) -> None:
         self.graph = graph
         self.sources = tuple(sources)
+        self.shape_files = tuple(Path(p) for p in shapes)
+        #: Identifies this domain's content in the report cache (the graph is read-only).
+        self.digest = uuid.uuid4().hex
+        #: Warnings about the domain files that SHACL cannot see (a JSON list entry twice).
+        self.notes: tuple = ()
+        #: Whether a legacy JSON context name the domain does not know mints a
+        #: new context class (RobEthiChor-ROS does) instead of being an error.
+        self.free_context_names = False
         self._implications: dict[URIRef, tuple[tuple[URIRef, int], ...]] = {}
+
+    @property
+    def shapes(self):  # type: ignore[no-untyped-def]
+        """The shapes every document is validated with: the bundled ones plus ``shape_files``."""
+        from ._validation import load_shapes
+
+        return load_shapes(self.shape_files)
+
+    def with_shapes(
+        self, shapes: Iterable[str | Path], *, free_context_names: bool | None = None
+    ) -> Domain:
+        """The same domain (graph and cached facts shared) validating with added ``shapes``.
+
+        ``free_context_names`` (when given) says whether an unknown legacy
+        context name mints a context class instead of being an error.
+        """
+        other = Domain.__new__(Domain)
+        other.__dict__.update(self.__dict__)
+        other.shape_files = tuple(Path(p) for p in shapes)
+        if free_context_names is not None:
+            other.free_context_names = free_context_names
+        if other.shape_files:
+            other.shapes  # noqa: B018 (read now: a missing or malformed file fails here)
+        return other
 
     def __repr__(self) -> str:
         return f"Domain({len(self.graph)} triples from {', '.join(self.sources) or 'memory'})"
@@ -103,6 +138,10 @@ class Domain:
 
         ``name`` is the term's ``re:legacyName``."""
         return self._legacy.get((kind, name))
+
+    def legacy_names(self, kind: str) -> tuple[str, ...]:
+        """Every RobEthiChor-ROS name of ``kind`` the domain knows, sorted."""
+        return tuple(sorted(name for k, name in self._legacy if k == kind))
 
     def legacy_name(self, term: str) -> str | None:
         """The RobEthiChor-ROS name of ``term``, if it has one."""
@@ -166,40 +205,6 @@ class Domain:
         return self._implications[key]
 
     @cached_property
-    def validation_graph(self) -> Graph:
-        """The domain without its prose (labels, definitions, descriptions, legacy names).
-
-        Validating a profile or status merges the domain into the data graph
-        so the shapes can tell known terms from unknown ones; they never read
-        the prose, which is 40% of a domain's triples and as much of the time
-        pyshacl spends on a status at n = 300.
-        """
-        graph = scratch()
-        graph += ((s, p, o) for s, p, o in self.graph if p not in _PROSE)
-        return graph
-
-    @cached_property
-    def document_validation_graph(self) -> Graph:
-        """What the profile, status and context shapes can see of the domain.
-
-        Those shapes read only types, the class and property hierarchies,
-        attribute ranges, location classes, grade scales and the document
-        predicates themselves (see ``_DOCUMENT_SHAPE_PREDICATES``); the
-        activations and implications (half of a JSON domain's triples) can
-        change none of their results, so they are left out of the graph that
-        ``validate_graphs`` merges with each document (and that the screen in
-        ``_validation`` reads). Context attributes are kept whatever their name.
-        """
-        attributes = {row.prop for row in self._select("attribute_ranges")}
-        graph = scratch()
-        graph += (
-            (s, p, o)
-            for s, p, o in self.graph
-            if p in _DOCUMENT_SHAPE_PREDICATES or p in attributes
-        )
-        return graph
-
-    @cached_property
     def activation_paths(self) -> Mapping[str, tuple[tuple[str, str, str, int], ...]]:
         """Task IRI -> (condition, implication, disposition, sign) for every activation.
 
@@ -245,22 +250,6 @@ class Domain:
         known = ", ".join(sorted(_local(t) for t in tasks)) or "none"
         raise InputError(f"unknown task {name!r} (known tasks: {known})", term=name)
 
-
-_PROSE = frozenset({
-    RDFS.label, RDFS.comment, SKOS.definition, RE.description, RE.legacyName,
-    OWL.versionInfo, URIRef("http://purl.org/dc/terms/license"),
-    URIRef("http://purl.org/dc/terms/source"),
-})
-
-# Every predicate shapes/context.ttl, profile.ttl and status.ttl match on
-# (paths, SPARQL patterns, sh:class via rdf:type/rdfs:subClassOf*).
-_DOCUMENT_SHAPE_PREDICATES = frozenset({
-    RDF.type, RDFS.subClassOf, RDFS.subPropertyOf, RDFS.range,
-    RE.impliesContextClass, RE.locatedAt, RE.minGrade, RE.maxGrade, RE.contextAttribute,
-    RE.statusOf, RE.hasAssertion, RE.condition, RE.holds, RE.disclosable, RE.disclosureOrder,
-    RE.profileOf, RE.hasContextProfile, RE.forContextClass, RE.hasGrade,
-    RE.gradedDisposition, RE.gradeValue,
-})
 
 _PREFIXES = {
     "re": str(RE),
@@ -326,7 +315,13 @@ def _bundled_domain() -> Domain:
     return Domain(graph, sources=[str(p) for p in paths])
 
 
-def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = True) -> Domain:
+def load_domain(
+    paths: Iterable[str | Path] | None = None,
+    *,
+    validate: bool = True,
+    shapes: Iterable[str | Path] = (),
+    free_context_names: bool | None = None,
+) -> Domain:
     """Load core plus the bundled ontologies (``paths=None``) or plus ``paths``.
 
     ``paths`` are Turtle/JSON-LD ontologies or the RobEthiChor-ROS pair
@@ -337,15 +332,20 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
     a ``catalog-v001.xml`` beside the importing file loads what it names, and
     a relative import loads the file beside it; anything else is an
     ``InputError`` naming the import. A domain given by paths is checked
-    with the domain shapes
-    (``validate=False`` skips it); the bundled one is tested instead and is
-    loaded once per process.
+    with the domain shapes (``validate=False`` skips it); the bundled one is
+    tested instead and is loaded once per process. ``shapes`` adds shapes
+    files to the bundled shapes, for the domain's own check and for every
+    profile, status, context and observations validated against it.
+    ``free_context_names`` lets a legacy JSON context name the domain does
+    not know mint a context class; by default only a domain made of the
+    RobEthiChor-ROS JSON pair allows it (that format cannot declare contexts).
     """
-    if paths is None:
-        return _bundled_domain()
-    paths = [Path(p) for p in paths]
-    if not paths:
-        return _bundled_domain()
+    shapes = tuple(shapes)
+    if paths is None or not (paths := [Path(p) for p in paths]):
+        bundled = _bundled_domain()
+        if shapes or free_context_names:
+            return bundled.with_shapes(shapes, free_context_names=free_context_names)
+        return bundled
     core = bundled_ontology_paths()[0]
     graph = bind_all(scratch())
     graph += _ontology_graph(core)
@@ -363,6 +363,7 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
     imported = [p for p in resolve_imports(rdf_paths, parse=_ontology_graph) if p != core.resolve()]
     for path in imported:
         graph += _ontology_graph(path)
+    notes: list = []
     if json_paths:
         names = _NoNames(Domain(graph) if len(graph) > len(_ontology_graph(core)) else None)
         for path in json_paths:
@@ -371,7 +372,7 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
             if kind == "activations":
                 activations_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
             elif kind == "implications":
-                implications_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
+                notes += implications_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
             else:
                 raise InputError(
                     f"a domain file must be disposition activations or ethical implications, "
@@ -380,7 +381,12 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
                 )
         domain_to_rdf(graph)
     domain = Domain(graph, sources=[str(core), *(str(p) for p in paths),
-                                    *(str(p) for p in imported)])
+                                    *(str(p) for p in imported)], shapes=shapes)
+    domain.notes = tuple(notes)
+    # The ROS format cannot declare contexts: a JSON-only domain takes context
+    # names as they come, as RobEthiChor-ROS does (``free_context_names``).
+    domain.free_context_names = (not rdf_paths) if free_context_names is None \
+        else free_context_names
     if validate:
         _check_domain(domain, paths)
     return domain
@@ -389,7 +395,7 @@ def load_domain(paths: Iterable[str | Path] | None = None, *, validate: bool = T
 def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
     from ._validation import validate as shacl_validate
 
-    report = shacl_validate(domain.graph)
+    report = shacl_validate(domain.graph, shapes=domain.shapes)
     if not report.conforms:
         source = ", ".join(str(p) for p in paths)
         raise InvalidInputError(

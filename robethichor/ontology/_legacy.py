@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Protocol
 from urllib.parse import quote
 
-from rdflib import Graph, Literal, URIRef
+from rdflib import Graph, Literal, Namespace, URIRef
 
 from robethichor._errors import InputError
 
-from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
+from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 from ._parse import load_json, read_bounded
 
 __all__ = [
@@ -44,11 +44,19 @@ JSON_KINDS = ("profile", "status", "context", "activations", "implications")
 
 
 class LegacyNames(Protocol):
-    """What the converters need from a domain: terms by their ``re:legacyName``."""
+    """What the converters need from a domain: terms by their ``re:legacyName``.
+
+    ``free_context_names`` says whether a context name the domain does not
+    know mints a new context class (RobEthiChor-ROS behaviour) or is an error.
+    """
 
     def legacy_term(self, kind: str, name: str) -> URIRef | None: ...
 
     def attribute_range(self, prop: URIRef) -> URIRef | None: ...
+
+
+#: Grade values that mean "no grade" (the paper's tables write N/A).
+NO_GRADE = ("N/A", None)
 
 
 def read_json(path: Path | str, *, text: str | None = None) -> object:
@@ -129,13 +137,20 @@ def _slug(key: str) -> str:
     return quote(key, safe="")
 
 
-def _term(kind: str, key: str, domain: LegacyNames, path: Path | str) -> URIRef:
+def _term(kind: str, key: str, domain: LegacyNames, path: Path | str,
+          namespace: Namespace = PAPER) -> URIRef:
     known = domain.legacy_term(kind, key)
     if known is not None:
         return known
     if not key or _re.search(r"[\s<>\"{}|\\^`]", key):
         raise InputError(f"{key!r} cannot name a {kind}", source=path, term=key)
-    return PAPER[_slug(key)]
+    return namespace[_slug(key)]
+
+
+def _known_contexts(domain: LegacyNames) -> str:
+    names = getattr(domain, "legacy_names", None)
+    found = sorted(names("context")) if callable(names) else []
+    return ", ".join(found) or "none"
 
 
 def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path | str) -> URIRef:
@@ -143,6 +158,14 @@ def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path
     known = domain.legacy_term("context", name)
     if known is not None:
         return known
+    if not getattr(domain, "free_context_names", True):
+        raise InputError(
+            f"context {name!r} is not a context of the loaded ontologies (known: "
+            f"{_known_contexts(domain)}); to mint a new context class for it, as "
+            "RobEthiChor-ROS does, pass --free-contexts",
+            source=path,
+            term=name,
+        )
     cls = _term("context", name, domain, path)
     graph.add((cls, RDF.type, OWL.Class))
     graph.add((cls, RDFS.subClassOf, RE.Context))
@@ -158,8 +181,15 @@ def profile_to_rdf(
 
     A grade that is not an integer ("high", 2.5, true) cannot be read and is
     an InputError naming context and disposition; an integer outside the
-    scale is left to SHACL, which names the scale.
+    scale is left to SHACL, which names the scale. ``"N/A"`` and ``null``
+    mean "no grade" (the paper's notation): no grade node is made. A
+    disposition the domain does not name is minted under ``legacy:``, which
+    SHACL reports as a warning (the grade counts for nothing, as in
+    RobEthiChor-ROS).
     """
+    if not data:
+        raise InputError("the profile is empty: expected {context: {disposition: grade}}",
+                         source=path)
     ns = _base(path, base)
     graph = bind_all(Graph())
     profile, user = URIRef(ns + "profile"), URIRef(ns + "user")
@@ -179,6 +209,8 @@ def profile_to_rdf(
         graph.add((cp, RDF.type, RE.ContextProfile))
         graph.add((cp, RE.forContextClass, cls))
         for d_key, value in grades.items():
+            if value in NO_GRADE:
+                continue
             if isinstance(value, bool) or not isinstance(value, int):
                 raise InputError(
                     f"grade of {d_key!r} in context {ctx_name!r} is {value!r}; "
@@ -189,7 +221,8 @@ def profile_to_rdf(
             grade = URIRef(f"{ns}cp-{_slug(ctx_name)}-{_slug(d_key)}")
             graph.add((cp, RE.hasGrade, grade))
             graph.add((grade, RDF.type, RE.Grade))
-            graph.add((grade, RE.gradedDisposition, _term("disposition", d_key, domain, path)))
+            graph.add((grade, RE.gradedDisposition,
+                       _term("disposition", d_key, domain, path, LEGACY)))
             graph.add((grade, RE.gradeValue, Literal(value, datatype=XSD.integer)))
     return graph, profile, user
 
@@ -204,7 +237,9 @@ def status_to_rdf(
 
     The key order is the disclosure order of the true conditions (1 first);
     false values become ``re:holds false`` so the user's "no" survives and
-    beats any rule that would infer the condition.
+    beats any rule that would infer the condition. ``{}`` is a status with no
+    conditions. A key the domain does not know is minted under ``legacy:``,
+    which SHACL reports as a warning (RobEthiChor-ROS ignores it; it weighs 0).
     """
     ns = _base(path, base)
     graph = bind_all(Graph())
@@ -224,7 +259,7 @@ def status_to_rdf(
         assertion = URIRef(f"{ns}a-{_slug(key)}")
         graph.add((status, RE.hasAssertion, assertion))
         graph.add((assertion, RDF.type, RE.ConditionAssertion))
-        cond = _term("condition", key, domain, path)
+        cond = _term("condition", key, domain, path, LEGACY)
         graph.add((assertion, RE.condition, cond))
         graph.add((assertion, RE.holds, Literal(value)))
         if value:
@@ -324,9 +359,27 @@ def activations_to_rdf(
 
 def implications_to_rdf(
     graph: Graph, data: Mapping[str, object], path: Path, *, domain: LegacyNames
-) -> None:
-    """Add the tasks of ``ethical_implications.json``: positive, default contended."""
+) -> list:
+    """Add the tasks of ``ethical_implications.json``: positive, default contended.
+
+    Returns a warning for every disposition a task lists more than once: in
+    RDF an implication exists or not, so it counts once here, where the
+    original RobEthiChor-ROS sums the list and counts it twice (or more).
+    """
+    from ._validation import Violation
+
+    notes: list[Violation] = []
     for key, dispositions in _name_lists(data, path, "task").items():
+        for d_key in sorted({d for d in dispositions if dispositions.count(d) > 1}):
+            times = dispositions.count(d_key)
+            notes.append(Violation(
+                focus=str(_term("task", key, domain, path)), path=None, value=d_key,
+                constraint="DuplicateImplicationEntry",
+                message=(f"task {key!r} lists disposition {d_key!r} {times} times in {path}: "
+                         f"it counts once here, while the original RobEthiChor-ROS counts it "
+                         f"{times} times"),
+                shape=None, severity="Warning",
+            ))
         task = _term("task", key, domain, path)
         graph.add((task, RDF.type, RE.Task))
         graph.add((task, RDF.type, OWL.NamedIndividual))
@@ -340,6 +393,7 @@ def implications_to_rdf(
             graph.add((impl, RDF.type, RE.EthicalImplication))
             graph.add((impl, RE.implicates, d))
             graph.add((impl, RE.polarity, RE.PositiveImpact))
+    return notes
 
 
 def domain_to_rdf(graph: Graph) -> None:

@@ -13,21 +13,21 @@ from.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 
 from rdflib import Graph, Literal, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
-from robethichor._resources import data_dir
 
 from ._domain import Domain
 from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
 from ._namespaces import RE, bind_all
-from ._parse import Document, document_text, file_format, parse_document, parse_rdf
-from ._sparql import prepared, scratch, union
+from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
+from ._sparql import prepared, union
+from ._validation import ValidationReport, Violation
 
 __all__ = [
     "Assertion",
@@ -90,6 +90,7 @@ class Profile:
     iri: str
     user: str | None
     source: str
+    warnings: tuple[Violation, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False)
 
 
@@ -101,6 +102,7 @@ class Status:
     iri: str
     user: str | None
     source: str
+    warnings: tuple[Violation, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -138,6 +140,7 @@ class Context:
     graph: Graph
     iri: str
     source: str
+    warnings: tuple[Violation, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +149,7 @@ class Observations:
 
     graph: Graph
     source: str
+    warnings: tuple[Violation, ...] = ()
     _cache: dict = field(default_factory=dict, repr=False)
 
 
@@ -167,22 +171,33 @@ def _read(
 ) -> tuple[Graph, dict]:
     """Parse or convert ``item``; returns the graph and what is already known of it.
 
-    An in-memory document is named by its ``source`` in errors and in the
-    IRIs minted for the paper's JSON (unless ``base`` is given), so two
-    documents with different sources never share a node.
+    ``known["digest"]`` identifies what was read (kind, format, base, name and
+    bytes), the key of the report cache. An in-memory document is named by
+    its ``source`` in errors and in the IRIs minted for the paper's JSON
+    (unless ``base`` is given), so two documents with different sources never
+    share a node.
     """
     memory = isinstance(item, Document)
     fmt = item.format if memory else file_format(item)
+    raw = item.data if memory else read_bounded(item)
+    if isinstance(raw, str):
+        raw = raw.encode("utf-8", "surrogatepass")
+    digest = hashlib.sha256(
+        "\0".join((kind, fmt, base or "", _source(item), "")).encode() + raw
+    ).hexdigest()
     if fmt != "json":
         if memory:
-            return bind_all(parse_document(item, base=base)), {}
-        return bind_all(parse_rdf(item, fmt)), {}
+            return bind_all(parse_document(item, base=base)), {"digest": digest}
+        graph = bind_all(Graph())
+        parse_bytes(raw, fmt, source=item, public=item.resolve().as_uri(), into=graph)
+        return graph, {"digest": digest}
     path: Path | str = item.source if memory else item
     if kind == "observations":
         raise InputError("observations must be Turtle or JSON-LD", source=path)
-    data = read_json(path, text=document_text(item) if memory else None)
+    text = document_text(item) if memory else _utf8(raw, path)
+    data = read_json(path, text=text)
     try:
-        found = json_kind(data, path)
+        found = "status" if data == {} and kind == "status" else json_kind(data, path)
     except InputError:
         if not isinstance(data, dict) or not data:
             raise
@@ -193,12 +208,22 @@ def _read(
     if found != kind:
         raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
     if kind == "profile":
-        return profile_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
+        graph = profile_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+        return graph, {"digest": digest}
     if kind == "status":
         graph, _, _, rows = status_to_rdf(data, path, domain=domain, base=base)  # type: ignore[arg-type]
         known = tuple(Assertion(iri, c, holds, order, True, None) for iri, c, holds, order in rows)
-        return graph, {"assertions": _sorted(known)}
-    return context_to_rdf(data, path, domain=domain, base=base)[0], {}  # type: ignore[arg-type]
+        return graph, {"assertions": _sorted(known), "digest": digest}
+    graph = context_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
+    return graph, {"digest": digest}
+
+
+def _utf8(raw: bytes, path: Path | str) -> str:
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        raise InputError(f"cannot read file: not UTF-8 ({error.reason} at byte {error.start})",
+                         source=path) from None
 
 
 def _sorted(assertions: Iterable[Assertion]) -> tuple[Assertion, ...]:
@@ -219,20 +244,24 @@ def _opt(node: object) -> str | None:
     return None if node is None else str(node)
 
 
-def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict):  # type: ignore[no-untyped-def]
+def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict,  # type: ignore[no-untyped-def]
+           warnings: tuple[Violation, ...] = ()):
+    cache = {k: v for k, v in known.items() if k != "digest"}
     if kind == "profile":
         row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", source)
-        return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source)
+        return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
+                       warnings=warnings)
     if kind == "status":
         row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", source)
-        return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source, _cache=known)
+        return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
+                      warnings=warnings, _cache=cache)
     if kind == "context":
         view = union([graph, domain.context_hierarchy])
         rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
         what = "context (a node typed with a context class or located somewhere)"
         row = _single(rows, what, source)
-        return Context(graph=graph, iri=str(row[0]), source=source)
-    return Observations(graph=graph, source=source)
+        return Context(graph=graph, iri=str(row[0]), source=source, warnings=warnings)
+    return Observations(graph=graph, source=source, warnings=warnings)
 
 
 def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | None,
@@ -246,123 +275,93 @@ def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | No
             from ._observations import as_validated
 
             documents = [(as_validated(g, domain.graph), s) for g, s in documents]
-        validate_graphs(documents, domain=domain)
-    return [_build(kind, g, s, domain, k) for (g, k), s in zip(read, sources, strict=True)]
-
-
-@lru_cache(maxsize=1)
-def document_shapes() -> Graph:
-    """The bundled shapes without those of domain ontologies (``shapes/domain.ttl``).
-
-    A loaded domain was checked when it was loaded (the bundled one by its
-    tests), so checking every disposition and implication again with each
-    profile or status would only cost time: 40% of a profile's validation
-    at n = 300.
-    """
-    from ._validation import load_shapes
-
-    folder = data_dir("shapes")
-    files = sorted(p for p in folder.glob("*.ttl") if p.name != "domain.ttl")
-    if len(files) == len(list(folder.glob("*.ttl"))):
-        return load_shapes()
-    graph = Graph()
-    for path in files:
-        graph.parse(path, format="turtle")
-    return graph
-
-
-def validate_graphs(documents: Sequence[tuple[Graph, str]], *, domain: Domain) -> None:
-    """Validate ``(graph, source)`` pairs as one graph; raise naming each file at fault.
-
-    The documents are screened first (``_validation.screen_state``), in one
-    pass without copying them: a clean batch never reaches pyshacl. Otherwise
-    pyshacl validates the documents that need it -- those the screen found
-    an offender in, and every document sharing a node with them -- or all of
-    them when the screen cannot model the batch; a document left out is
-    clean and independent of the others, so the report is the one a run over
-    the whole batch gives. Each violation is attributed to the document whose
-    graph has its focus node as a subject (minted IRIs carry the file, so they
-    never collide); violations of the domain itself are reported as the
-    domain's.
-    """
-    from ._screen import CLEAN, UNKNOWN, screen_state
-    from ._validation import ValidationReport, _run_pyshacl
-
-    ontology = domain.document_validation_graph
-    graphs = [graph for graph, _ in documents]
-    state, _ = screen_state(graphs, ontology=ontology)
-    if state == CLEAN:
-        return
-    if state != UNKNOWN and len(graphs) > 1:
-        graphs = _needing_validation(graphs, ontology)
-    if len(graphs) == 1:
-        data = graphs[0]
+        report = validate_graphs(documents, domain=domain,
+                                 digests=[k["digest"] for _, k in read])
+        found = attribute(report, documents, "domain")
     else:
-        data = scratch()
-        for graph in graphs:
-            data += graph
-    report = _run_pyshacl(data, ontology=ontology, shapes=document_shapes())  # screened above
-    if report.conforms:
-        return
-    owners: dict[str, str] = {}
+        found = {}
+    return [
+        _build(kind, g, s, domain, k, tuple(found.get(s, ())))
+        for (g, k), s in zip(read, sources, strict=True)
+    ]
+
+
+def owners_of(documents: Sequence[tuple[Graph, str]]) -> tuple[dict[str, list[str]], dict]:
+    """Focus term -> the sources that describe it (subject), and -> those that mention it.
+
+    A violation belongs to the documents that describe its focus node; a
+    term no document describes (an unknown condition a status names, say)
+    belongs to every document that mentions it.
+    """
+    described: dict[str, list[str]] = {}
+    mentioned: dict[str, list[str]] = {}
     for graph, source in documents:
         for subject in set(graph.subjects()):
-            owners.setdefault(str(subject), source)
-    by_source: dict[str, list] = {}
+            described.setdefault(str(subject), []).append(source)
+        for obj in set(graph.objects()):
+            if not isinstance(obj, Literal):
+                mentioned.setdefault(str(obj), []).append(source)
+    return described, mentioned
+
+
+def attribute(report: ValidationReport, documents: Sequence[tuple[Graph, str]],
+              fallback: str) -> dict[str, list]:
+    """Source -> its results, in report order (``fallback`` names the domain's own)."""
+    by_source: dict[str, list] = {source: [] for _, source in documents}
+    if not report.violations:
+        return by_source
+    described, mentioned = owners_of(documents)
     for violation in report.violations:
-        owner = owners.get(violation.focus, "domain " + ", ".join(domain.sources[1:]))
-        by_source.setdefault(owner, []).append(violation)
-    parts = [
-        ValidationReport(
-            conforms=not any(v.severity == "Violation" for v in found),
-            violations=tuple(found),
-        ).text(source=source)
-        for source, found in by_source.items()
-    ]
-    files = ", ".join(s for s in by_source)
-    raise InvalidInputError(f"{files}: does not conform:\n" + "\n".join(parts), report=report)
+        owners = described.get(violation.focus) or mentioned.get(violation.focus) or [fallback]
+        for owner in dict.fromkeys(owners):
+            by_source.setdefault(owner, []).append(violation)
+    return by_source
 
 
-def _needing_validation(graphs: list[Graph], ontology: Graph) -> list[Graph]:
-    """The documents of a screened batch that pyshacl must see (see ``validate_graphs``).
+def validate_graphs(
+    documents: Sequence[tuple[Graph, str]],
+    *,
+    domain: Domain,
+    raise_on_error: bool = True,
+    digests: Sequence[str] | None = None,
+) -> ValidationReport:
+    """Validate ``(graph, source)`` pairs in one pyshacl run; raise naming each file at fault.
 
-    A document is left out when the screen finds it clean on its own and it
-    touches no other document: no node it mentions is one another document
-    says something about, unless both say exactly the same about it (every
-    JSON profile declares the same new context class). Any doubt keeps all.
+    Every document is validated, on its full graph, with the domain's
+    shapes (the bundled ones plus any added with ``--shapes``) and the full
+    domain as background (``_validation.run_pyshacl``). Each result is
+    attributed to the documents that describe its focus node, or else that
+    mention it (minted IRIs carry the file, so they never collide); results
+    about the domain itself are the domain's. The report is kept per content
+    digest of the documents (``digests``, as ``_read`` gives them), the domain
+    and the shapes. Returns the report
+    (warnings included) when nothing is a violation; otherwise raises
+    ``InvalidInputError`` whose message lists every file at fault, unless
+    ``raise_on_error`` is false.
     """
-    from ._screen import CLEAN, UNKNOWN, screen_state
+    from ._validation import run_pyshacl
 
-    indexes = []
-    keep = []
-    for graph in graphs:
-        state, index = screen_state(graph, ontology=ontology)
-        if state == UNKNOWN:
-            return graphs
-        indexes.append(index)
-        keep.append(state != CLEAN)
-    if all(keep):
-        return graphs
-    mentioned = []
-    for index in indexes:
-        nodes = set(index)
-        for props in index.values():
-            for objects in props.values():
-                nodes.update(o for o in objects if not isinstance(o, Literal))
-        mentioned.append(nodes)
-    said: dict[object, list[int]] = {}
-    for i, index in enumerate(indexes):
-        for subject in index:
-            said.setdefault(subject, []).append(i)
-
-    for i in range(len(graphs)):
-        for node in mentioned[i]:
-            for j in said.get(node, ()):
-                if j != i and indexes[i].get(node) != indexes[j][node]:
-                    keep[i] = keep[j] = True
-    if not any(keep):
-        return graphs
-    return [graph for graph, k in zip(graphs, keep, strict=True) if k]
+    graphs = [graph for graph, _ in documents]
+    shapes = domain.shapes
+    key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
+    report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key)
+    if report.conforms or not raise_on_error:
+        return report
+    fallback = "domain " + ", ".join(domain.sources[1:])
+    by_source = attribute(report, documents, fallback)
+    parts = []
+    for source, found in by_source.items():
+        if not found:
+            continue
+        part = ValidationReport(
+            conforms=not any(v.severity == "Violation" for v in found), violations=tuple(found)
+        )
+        parts.append(part.text(source=source))
+    at_fault = [s for s, found in by_source.items()
+                if any(v.severity == "Violation" for v in found)]
+    raise InvalidInputError(
+        f"{', '.join(at_fault)}: does not conform:\n" + "\n".join(parts), report=report
+    )
 
 
 def load_profile(

@@ -53,6 +53,7 @@ __all__ = [
     "document_text",
     "file_format",
     "load_json",
+    "parse_bytes",
     "parse_document",
     "parse_rdf",
     "read_bounded",
@@ -337,6 +338,14 @@ def _parse_into(graph: Graph, data: bytes | str, fmt: str, *, source: str | Path
         text = _offline_jsonld(text, source)
     with _errors_named(source, fmt, what=what):
         graph.parse(data=text, format=fmt, publicID=public)
+
+
+def parse_bytes(data: bytes | str, fmt: str, *, source: str | Path, public: str,
+                into: Graph | None = None) -> Graph:
+    """Parse ``data`` (read with ``read_bounded``) named ``source``, relative to ``public``."""
+    graph = Graph() if into is None else into
+    _parse_into(graph, data, fmt, source=source, public=public, what="file")
+    return graph
 
 
 def parse_rdf(path: Path, fmt: str, *, into: Graph | None = None) -> Graph:

@@ -1,22 +1,35 @@
-"""SHACL validation of profiles, statuses, contexts and domain ontologies.
+"""SHACL validation of profiles, statuses, contexts and domain ontologies, by pyshacl alone.
 
-Every load validates what it read, and the experiments validate whole
-directories of profiles in one call, so a clean profile or status never
-reaches pyshacl: ``screen`` checks it against the bundled shapes with set
-look-ups (see the comment above it) and only data it cannot vouch for goes to
-pyshacl, which keeps to its fast path: no inference (the shapes walk
-``rdfs:subClassOf*`` themselves), the bundled shapes parsed once, and one
-combined data graph per call. The result
-is turned into plain frozen values (``Violation``, ``ValidationReport``) that
-the command line prints and ``InvalidInputError`` carries, so no caller has to
-read a SHACL results graph.
+The shapes in ``shapes/`` (plus any a user adds with ``--shapes``) are the
+only statement of what a valid document is: every load runs pyshacl over the
+document and the loaded ontologies, on the full data, and reports what
+pyshacl reports. Speed comes from the shapes and from how pyshacl is called,
+never from a second validator:
+
+* constraints over the many nodes of a large document are SHACL Core in
+  top-level property shapes, evaluated once over all their focus nodes;
+* a domain already validated at load is background: its nodes that the
+  data does not describe carry ``rsh:background true`` during the run, and
+  the domain shapes skip them (a plain SHACL engine sees no mark and checks
+  everything);
+* no inference (the shapes walk ``rdfs:subClassOf*`` themselves), each
+  SPARQL text prepared once, many files validated in one run
+  (``_loading.validate_graphs``), and a report kept per content digest of
+  data, ontology and shapes, so validating the same bytes twice costs one run.
+
+The result is turned into plain frozen values (``Violation``,
+``ValidationReport``) that the command line prints and ``InvalidInputError``
+carries, so no caller has to read a SHACL results graph.
 """
 
 from __future__ import annotations
 
+import hashlib
 import re
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from functools import lru_cache
+from pathlib import Path
 
 import pyshacl
 from rdflib import Graph, Literal, Namespace, URIRef
@@ -24,11 +37,11 @@ from rdflib.namespace import RDF, SH
 from rdflib.plugins.sparql import prepareQuery
 from rdflib.term import Node
 
+from robethichor._errors import InputError
 from robethichor._resources import data_dir
-from robethichor.ontology._namespaces import AIR, HOS, PAPER, RDFS, RE, XSD
-from robethichor.ontology._screen import CLEAN, screen_state
+from robethichor.ontology._namespaces import AIR, HOS, LEGACY, PAPER, RDFS, RE, XSD
 
-__all__ = ["ValidationReport", "Violation", "load_shapes", "validate"]
+__all__ = ["Shapes", "ValidationReport", "Violation", "load_shapes", "validate"]
 
 RSH = Namespace("https://w3id.org/robethichor/shapes#")
 _TRUE = Literal(True)
@@ -43,6 +56,7 @@ _COMPACT = sorted(
         (str(PAPER), "paper:"),
         (str(AIR), "air:"),
         (str(HOS), "hos:"),
+        (str(LEGACY), "legacy:"),
         (str(XSD), "xsd:"),
         (str(RDFS), "rdfs:"),
         (str(RDF), "rdf:"),
@@ -77,10 +91,22 @@ class Violation:
 
 @dataclass(frozen=True)
 class ValidationReport:
-    """The outcome of one validation: ``conforms`` is false iff some result is a Violation."""
+    """The outcome of one validation: ``conforms`` is false iff some result is a Violation.
+
+    ``warnings`` and ``errors`` split the results by severity (an ``sh:Info``
+    counts with the warnings).
+    """
 
     conforms: bool
     violations: tuple[Violation, ...]
+
+    @property
+    def errors(self) -> tuple[Violation, ...]:
+        return tuple(v for v in self.violations if v.severity == "Violation")
+
+    @property
+    def warnings(self) -> tuple[Violation, ...]:
+        return tuple(v for v in self.violations if v.severity != "Violation")
 
     def text(self, *, source: str | None = None) -> str:
         """A readable report, one line per result: ``[source: ]term — constraint — message``."""
@@ -129,21 +155,69 @@ class _PreparedQueryGraph(Graph):
         )
 
 
-@lru_cache(maxsize=1)
-def _bundled_shapes() -> Graph:
-    graph = Graph()
-    folder = data_dir("shapes")
-    for path in sorted(folder.glob("*.ttl")):
-        graph.parse(path, format="turtle")
+class Shapes(Graph):
+    """A shapes graph with the digest of the files it was read from (bundled and added).
+
+    ``digest`` identifies the shapes' content, so a cached report is never
+    reused after a shape was edited; ``sources`` names the files.
+    """
+
+    digest: str = ""
+    sources: tuple[str, ...] = ()
+
+
+def _read_shapes(paths: Sequence[Path]) -> Shapes:
+    from ._parse import parse_rdf
+
+    graph = Shapes()
+    digest = hashlib.sha256()
+    for path in paths:
+        from ._parse import read_bounded
+
+        digest.update(read_bounded(path))
+        digest.update(b"\0")
+        parse_rdf(path, "turtle" if path.suffix.lower() != ".jsonld" else "json-ld",
+                  into=graph)
+    graph.digest = digest.hexdigest()
+    graph.sources = tuple(str(p) for p in paths)
     return graph
 
 
-def load_shapes() -> Graph:
-    """The bundled shapes (every ``shapes/*.ttl``), parsed once and cached.
+def bundled_shape_paths() -> list[Path]:
+    """Every ``shapes/*.ttl``, in a stable order."""
+    return sorted(data_dir("shapes").glob("*.ttl"))
 
-    The same graph object is returned on every call: treat it as read-only.
+
+@lru_cache(maxsize=1)
+def _bundled_shapes() -> Shapes:
+    return _read_shapes(bundled_shape_paths())
+
+
+@lru_cache(maxsize=32)
+def _shapes_with(extra: tuple[Path, ...], stamps: tuple[tuple[int, int], ...]) -> Shapes:
+    del stamps  # part of the cache key only: an edited file is read again
+    return _read_shapes([*bundled_shape_paths(), *extra])
+
+
+def load_shapes(extra: Iterable[str | Path] = ()) -> Shapes:
+    """The bundled shapes (every ``shapes/*.ttl``) plus the shapes files ``extra``.
+
+    Added shapes add constraints: they are validated together with the
+    bundled ones, so a user's shape (say, "every profile grades d1 in its
+    Hospital context profile") takes effect on every command that validates.
+    The result is cached per set of files and their modification; treat it
+    as read-only.
     """
-    return _bundled_shapes()
+    paths = tuple(Path(p).resolve() for p in extra)
+    if not paths:
+        return _bundled_shapes()
+    stamps = []
+    for path in paths:
+        if not path.is_file():
+            raise InputError("no such shapes file", source=path)
+        info = path.stat()
+        stamps.append((info.st_mtime_ns, info.st_size))
+    return _shapes_with(paths, tuple(stamps))
 
 
 def validate(
@@ -159,52 +233,48 @@ def validate(
     answer from the ontology, so it is merged with ``data`` for the run (into
     a new graph: ``data`` is never modified). The ontology is background
     knowledge, validated when it was loaded: the domain shapes check only the
-    terms ``data`` itself describes (its subjects), because re-validating a
-    300-condition domain on every profile load would cost seconds. To
-    validate a domain, pass it as ``data``. ``shapes`` defaults to the bundled
-    shapes. Results are sorted by severity, focus term, constraint, path,
-    value and message, so two runs print the same report.
-
-    With the bundled shapes, ``screen`` looks at the data first: when it can
-    vouch that pyshacl would report nothing (a clean profile or status), the
-    empty report is returned without running pyshacl; anything else, and any
-    data at fault, goes to pyshacl, which writes every report. The screen
-    caches what it knows of ``ontology`` by graph identity (and size): treat
-    a graph passed as ``ontology`` as read-only.
+    terms ``data`` itself describes (see ``shapes/domain.ttl``), because
+    re-validating a 300-condition domain on every profile load would cost
+    seconds. To validate a domain, pass it as ``data``. ``shapes`` defaults to
+    the bundled shapes. Results are sorted by severity, focus term,
+    constraint, path, value and message, so two runs print the same report.
     """
-    shapes_graph = load_shapes() if shapes is None else shapes
-    # (empty data against an ontology: the domain shapes would see no foreground
-    # mark and check the whole ontology, which the screen does not model)
-    if _screened(shapes_graph) and (ontology is None or len(data) > 0):
-        background = _EMPTY if ontology is None else ontology
-        if screen_state(data, ontology=background)[0] == CLEAN:
-            return ValidationReport(conforms=True, violations=())
-    return _run_pyshacl(data, ontology=ontology, shapes=shapes_graph)
+    return run_pyshacl([data], ontology=ontology,
+                       shapes=load_shapes() if shapes is None else shapes)
 
 
-_EMPTY = Graph(bind_namespaces="none")
+_REPORTS: dict[tuple, ValidationReport] = {}
+_MAX_REPORTS = 512
 
 
-def _screened(shapes: Graph) -> bool:
-    """Whether ``shapes`` are the bundled shapes (all, or the document shapes) unchanged."""
-    if shapes is load_shapes():
-        return True
-    from ._loading import document_shapes
+def run_pyshacl(
+    graphs: Sequence[Graph],
+    *,
+    ontology: Graph | None,
+    shapes: Graph,
+    key: tuple | None = None,
+) -> ValidationReport:
+    """pyshacl over one copy of ``graphs`` + ``ontology`` (the ontology's own nodes as background).
 
-    return shapes is document_shapes()
-
-
-def _run_pyshacl(data: Graph, *, ontology: Graph | None, shapes: Graph) -> ValidationReport:
-    """``validate`` without the screen: pyshacl on a copy of data + ontology."""
+    ``key``, when given, identifies the content of graphs, ontology and
+    shapes (content digests): the report is kept under it and returned for
+    the same key without a second run.
+    """
+    if key is not None and key in _REPORTS:
+        return _REPORTS[key]
     combined = _PreparedQueryGraph()
-    for prefix, namespace in data.namespaces():
-        combined.bind(prefix, namespace, override=False)
-    combined += data
+    described: set = set()
+    for data in graphs:
+        for prefix, namespace in data.namespaces():
+            combined.bind(prefix, namespace, override=False)
+        combined += data
+        described.update(data.subjects())
     if ontology is not None:
         combined += ontology
-        # Mark what ``data`` describes: the domain shapes then check only
-        # those nodes (see shapes/domain.ttl), not the whole background domain.
-        combined.addN((node, RSH.foreground, _TRUE, combined) for node in set(data.subjects()))
+        combined.addN(
+            (node, RSH.background, _TRUE, combined)
+            for node in set(ontology.subjects()) - described
+        )
     _conforms, results, _text = pyshacl.validate(
         combined,
         shacl_graph=shapes,
@@ -217,7 +287,12 @@ def _run_pyshacl(data: Graph, *, ontology: Graph | None, shapes: Graph) -> Valid
     )
     violations = tuple(sorted(_violations(results), key=_sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
-    return ValidationReport(conforms=conforms, violations=violations)
+    report = ValidationReport(conforms=conforms, violations=violations)
+    if key is not None:
+        if len(_REPORTS) >= _MAX_REPORTS:
+            _REPORTS.pop(next(iter(_REPORTS)))
+        _REPORTS[key] = report
+    return report
 
 
 def _violations(results: Graph) -> list[Violation]:
