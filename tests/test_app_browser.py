@@ -443,6 +443,9 @@ def test_an_out_of_scale_grade_is_refused_next_to_its_control(robots, alice):
     error = field.locator(".error").inner_text()
     assert "Not accepted" in error and "0 to 5" in error and "9" in error
     assert "Not saved" in alice.get_by_role("alert").inner_text()
+    link = alice.get_by_role("alert").get_by_role("link")  # the summary leads to the control
+    assert link.get_attribute("href") == "#" + field.locator("select").get_attribute("id")
+    assert "Give precedence to the elderly (airport)" in link.inner_text()
     _screen(alice, "profile-refused", robot_a)
     after = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
     assert after == before  # the previous profile stays in force

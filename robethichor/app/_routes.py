@@ -202,8 +202,14 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
                   range(len(classes))}
         opened = {int(k.split("-")[1]) for k in (errors or {})} | {
             ci for ci, n in counts.items() if n}
+        lang = lang_of(request, found)
+        links = []
+        for key in errors or {}:
+            _, ci, di = key.split("-")
+            links.append((key, f"{terms.description(terms.dispositions[int(di)], lang)} "
+                               f"({terms.label(classes[int(ci)].iri, lang)})"))
         return render(request, "profile.html", found, screen="profile", classes=classes,
-                      counts=counts, opened=opened,
+                      counts=counts, opened=opened, error_links=links,
                       dispositions=terms.dispositions, values=values, errors=errors or {},
                       general=general or [], grades=[str(g) for g in range(low, high + 1)],
                       low=low, high=high, has_profile=agent.ethics_manager.profile is not None,
