@@ -1,6 +1,6 @@
 """Per-negotiation latency over Zenoh between two processes, beside Zenoh's own latency.
 
-    python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--json]
+    python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--insecure] [--json]
 
 A responder process (``python -m robethichor.transport._bench_peer``) listens
 on a free loopback port; this process connects, and for each scenario runs one
@@ -11,6 +11,14 @@ call to its return. Scenarios:
   each ``--repeat`` times (the handshake draws the starter);
 * ``n=100 p=100%``: the scalability users at n = 100 with every condition true
   (no agreement after 2n + 2 = 202 turns), all 100 ordered pairs.
+
+Sessions are authenticated, as agents run them (throwaway identities that
+trust each other; ``--insecure`` measures the unauthenticated protocol for
+comparison). The authentication's own cost is measured apart, in this process:
+an Ed25519 signature and its check, an X25519 exchange with HKDF, and an
+HMAC-SHA256 tag and its check on a typical envelope; per message that is one
+MAC and one check, per handshake two signatures, two checks and one exchange
+on each side.
 
 Graded sets come from the test data through ``robethichor.ontology`` (the
 paper's JSON, SHACL and SPARQL), derived before the clock starts, as a robot
@@ -23,8 +31,9 @@ critical path (3 handshake messages, the turns, the accept) and latency per
 hop; the CPU time this (initiator) process spent per negotiation, all threads
 (a figure that other load on the machine disturbs less than wall time); and,
 measured in the same run between the same two processes, Zenoh's own one-way
-latency (ping-pong round trip / 2). The paper measured 6.25 s for
-n = 100, p = 100 % off-robot; the target here is under 50 ms.
+latency (ping-pong round trip / 2) and the ratio of the two. The paper
+measured 6.25 s for n = 100, p = 100 % off-robot; the targets here are a
+median under 50 ms and at most 2.5 x Zenoh's one-way latency per hop.
 """
 
 from __future__ import annotations
@@ -168,12 +177,68 @@ def _pingpong(z: zenoh.Session, count: int) -> list[float]:
     return samples
 
 
+def _auth_costs(samples: int = 2000) -> dict[str, float]:
+    """Microseconds per primitive, median of ``samples`` timed calls each."""
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+    from robethichor.transport._auth import (
+        derive_keys,
+        ephemeral_key,
+        ephemeral_public,
+        mac,
+        mac_ok,
+    )
+
+    body = json.dumps({"v": 1, "s": "0" * 32, "f": "bench-me", "t": "bench-peer", "n": 17,
+                       "k": "offer", "p": {"d": ["https://w3id.org/robethichor/s#c17"],
+                                           "z": 17}}).encode()
+    key = Ed25519PrivateKey.generate()
+    public = key.public_key()
+    signature = key.sign(body)
+    tag_key = os.urandom(32)
+    tag = mac(tag_key, body)
+    mine, theirs = ephemeral_key(), ephemeral_public(ephemeral_key())
+
+    def timed(call: Any) -> float:
+        values = []
+        for _ in range(samples):
+            began = time.perf_counter()
+            call()
+            values.append(time.perf_counter() - began)
+        return statistics.median(values) * 1e6
+
+    return {
+        "sign_us": timed(lambda: key.sign(body)),
+        "verify_us": timed(lambda: public.verify(signature, body)),
+        "x25519_hkdf_us": timed(lambda: derive_keys(mine, theirs, b"t" * 32)),
+        "mac_us": timed(lambda: mac(tag_key, body)),
+        "mac_check_us": timed(lambda: mac_ok(tag_key, body, tag)),
+    }
+
+
+def _identities(folder: Path) -> dict[str, Path]:
+    from robethichor.transport import new_identity
+
+    trust = folder / "trust"
+    trust.mkdir()
+    keys = {}
+    for name in ("bench-me", "bench-peer"):
+        key, public = new_identity(name, folder / name)
+        (trust / public.name).write_bytes(public.read_bytes())
+        keys[name] = key
+    keys["trust"] = trust
+    return keys
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2, help="runs per EQ1 pair")
     parser.add_argument("--pings", type=int, default=500)
+    parser.add_argument("--insecure", action="store_true",
+                        help="unauthenticated sessions (for comparison)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
+    from robethichor.transport import Identity, TrustStore
 
     began = time.perf_counter()
     try:
@@ -201,9 +266,17 @@ def main() -> int:
         spec.write_text(json.dumps({"scenarios": [
             {"party": party_to_json(y), "arrival": ARRIVAL_PEER} for _, _, y in runs
         ]}))
+        if args.insecure:
+            security = ["--insecure"]
+            identity = trust = None
+        else:
+            keys = _identities(Path(tmp))
+            security = ["--identity", str(keys["bench-peer"]), "--trust", str(keys["trust"])]
+            identity = Identity.load(keys["bench-me"], name="bench-me")
+            trust = TrustStore.load(keys["trust"])
         child = subprocess.Popen(
             [sys.executable, "-m", "robethichor.transport._bench_peer", "--name", "bench-peer",
-             "--listen", endpoint, "--scenarios", str(spec)],
+             "--listen", endpoint, "--scenarios", str(spec), *security],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )
@@ -211,7 +284,9 @@ def main() -> int:
             assert child.stdout is not None
             if child.stdout.readline().strip() != "ready":
                 raise RuntimeError("the responder did not start")
-            transport = ZenohTransport.open(name="bench-me", connect=[endpoint])
+            transport = ZenohTransport.open(name="bench-me", connect=[endpoint],
+                                            identity=identity, trust=trust,
+                                            insecure=args.insecure)
             try:
                 if not transport.wait_for_peer("bench-peer", timeout=10.0):
                     raise RuntimeError("the responder is not reachable")
@@ -229,9 +304,17 @@ def main() -> int:
                 child.wait()
 
     one_way = statistics.median(pings)
+    costs = _auth_costs()
     report: dict[str, Any] = {
         "setup_seconds": round(loaded, 2),
         "graded_sets_from": source,
+        "authenticated": not args.insecure,
+        "auth_cost_us": {
+            **costs,
+            "per_message": costs["mac_us"] + costs["mac_check_us"],
+            "per_handshake_per_side": 2 * costs["sign_us"] + 2 * costs["verify_us"]
+            + costs["x25519_hkdf_us"],
+        },
         "zenoh_one_way_ms": {"median": one_way * 1000, "p99": _percentile(pings, 0.99) * 1000,
                              "samples": len(pings)},
         "scenarios": {},
@@ -247,6 +330,7 @@ def main() -> int:
             "median_rounds": statistics.median(r["rounds"] for r in rows),
             "median_hops": statistics.median(r["hops"] for r in rows),
             "per_hop_median_ms": statistics.median(per_hop) * 1000,
+            "per_hop_over_zenoh": statistics.median(per_hop) / one_way,
             "initiator_cpu_median_ms": statistics.median(r["cpu"] for r in rows) * 1000,
             "mismatches": sum(not r["matches"] for r in rows),
         }
@@ -254,7 +338,14 @@ def main() -> int:
         print(json.dumps(report, indent=2))
         return 0
     print(f"graded sets from {source} in {loaded:.1f} s; "
-          f"responder in a separate process on {endpoint}")
+          f"responder in a separate process on {endpoint}; sessions "
+          f"{'NOT authenticated (--insecure)' if args.insecure else 'authenticated'}")
+    cost = report["auth_cost_us"]
+    print(f"authentication cost (this process, median): Ed25519 sign {cost['sign_us']:.1f} us, "
+          f"verify {cost['verify_us']:.1f} us, X25519+HKDF {cost['x25519_hkdf_us']:.1f} us, "
+          f"HMAC tag {cost['mac_us']:.2f} us, check {cost['mac_check_us']:.2f} us")
+    print(f"  per message {cost['per_message']:.2f} us (tag + check); per handshake and side "
+          f"{cost['per_handshake_per_side']:.0f} us (2 signatures, 2 checks, 1 exchange)")
     print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples): "
           f"median {one_way * 1000:.3f} ms, p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
     print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
@@ -265,9 +356,11 @@ def main() -> int:
               f"{s['max_ms']:8.2f} {s['median_rounds']:6.0f} {s['median_hops']:5.0f} "
               f"{s['per_hop_median_ms']:7.3f} {s['per_hop_median_ms'] / (one_way * 1000):9.1f} "
               f"{s['initiator_cpu_median_ms']:6.2f} {s['mismatches']:8d}")
-    target = report["scenarios"].get("n=100 p=100%", {}).get("median_ms")
-    if target is not None:
-        print(f"n=100 p=100%: median {target:.1f} ms (target < 50 ms; the paper: 6250 ms)")
+    big_run = report["scenarios"].get("n=100 p=100%", {})
+    if big_run:
+        print(f"n=100 p=100%: median {big_run['median_ms']:.1f} ms (target <= 50 ms; the paper: "
+              f"6250 ms); per hop {big_run['per_hop_over_zenoh']:.2f} x Zenoh one-way "
+              f"(target <= 2.5)")
     return 0 if all(s["mismatches"] == 0 for s in report["scenarios"].values()) else 1
 
 

@@ -1,9 +1,10 @@
 """The responder process of ``benchmarks/bench_zenoh.py`` (not a public interface).
 
 ``python -m robethichor.transport._bench_peer --name bob --listen tcp/127.0.0.1:PORT
---scenarios FILE`` opens a :class:`ZenohTransport`, answers one HELLO per
-scenario in the file's order (each scenario is a party as JSON: weights and
-conditions, so this process loads no ontology), echoes
+--scenarios FILE (--identity KEY --trust DIR | --insecure)`` opens a
+:class:`ZenohTransport`, answers one HELLO per scenario in the file's order
+(each scenario is a party as JSON: weights and conditions, so this process
+loads no ontology), echoes
 ``robethichor/bench/ping`` on ``robethichor/bench/pong`` so the benchmark can
 measure Zenoh's own latency between the same two processes, prints ``ready``
 and runs until stdin closes.
@@ -51,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--connect", action="append", default=[])
     parser.add_argument("--scenarios", required=True, type=Path)
     parser.add_argument("--strategy", default="declared")
+    parser.add_argument("--identity", type=Path)
+    parser.add_argument("--trust", type=Path)
+    parser.add_argument("--insecure", action="store_true")
     args = parser.parse_args(argv)
 
     from robethichor.negotiation import strategy_from_name
@@ -61,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     lock = threading.Lock()
     position = [0]
 
-    def provide(peer: str) -> tuple[Any, Any, float] | None:
+    def provide(peer: str, tasks: tuple[str, ...]) -> tuple[Any, Any, float] | None:
         with lock:
             if position[0] >= len(parties):
                 return None
@@ -69,7 +73,12 @@ def main(argv: list[str] | None = None) -> int:
             position[0] += 1
         return party, strategy, arrival
 
-    transport = ZenohTransport.open(name=args.name, listen=args.listen, connect=args.connect)
+    from robethichor.transport import Identity, TrustStore
+
+    identity = None if args.insecure else Identity.load(args.identity, name=args.name)
+    trust = None if args.insecure else TrustStore.load(args.trust)
+    transport = ZenohTransport.open(name=args.name, listen=args.listen, connect=args.connect,
+                                    identity=identity, trust=trust, insecure=args.insecure)
     try:
         transport.serve(provide)
         z = transport._z
