@@ -108,7 +108,8 @@ def test_self_negotiation_in_one_process_from_the_command_line(capsys) -> None:
         assert main([*base, *ann, *ben, "--first", "2", "--json"]) == 0
         payload = json.loads(capsys.readouterr().out)
         assert payload["winner"] == winner
-        assert [u["name"] for u in payload["users"]] == ["ann", "ben"]
+        # the robot names each user by the profile's rdfs:label (or its file)
+        assert [u["name"].lower() for u in payload["users"]] == ["ann", "ben"]
 
 
 @pytest.mark.parametrize(("status", "order"), [
@@ -123,4 +124,5 @@ def test_three_residents_call_the_one_robot(capsys, status, order) -> None:
             "--user", str(USERS / "cleo" / "profile.ttl"), str(USERS / "cleo" / "status.ttl")]
     for first in ("first", "last"):
         assert main([*argv, "--first", first, "--json"]) == 0
-        assert json.loads(capsys.readouterr().out)["order"] == order
+        got = json.loads(capsys.readouterr().out)["order"]
+        assert [name.lower() for name in got] == order

@@ -127,6 +127,9 @@ class _Record:
     exited: float | None = None
     crashed: bool = False
     lost: list[str] = field(default_factory=list)
+    absent: list[str] = field(default_factory=list)
+    final_view: tuple[str, ...] | None = None
+    final_fallback: bool = False
 
 
 class FleetRobot:
@@ -191,15 +194,21 @@ class FleetRobot:
                 self._present.wait(left)
         return True
 
-    def start(self) -> None:
+    def start(self) -> bool:
+        """Open the round if every roster member is present; ``False`` (and no round) if not.
+
+        A member that never showed up is not declared dead: it may be alive
+        and slow, and treating it as dead could let two robots hold. The round
+        simply does not open for this robot (it never holds), which is safe.
+        """
         with self._lock:
+            if not set(self.spec.roster) <= self._seen:
+                self.record.absent = sorted(set(self.spec.roster) - self._seen)
+                return False
             now = time.monotonic()
             self.record.started = now
-            # peers that left before the round opened are not waited for
-            for name in self.spec.roster:
-                if name != self.spec.name and name not in self._seen:
-                    self.member.peer_lost(name, now)
             self._publish(self.member.start(now))
+            return True
 
     def tick(self) -> None:
         with self._lock:
@@ -214,12 +223,21 @@ class FleetRobot:
 
     @property
     def done(self) -> bool:
-        """Served (or crashed) and every live peer released: nothing more to say."""
+        """Served (or crashed) and every live peer released: nothing more to say.
+
+        The order the robot completed its round with is kept (``final_view``):
+        peers leave once they are done too, and a departure after the round is
+        over must not read as a death that changes the round's order.
+        """
         with self._lock:
             m = self.member
-            if self._closed:
+            if self._closed or self.record.absent:
                 return True
-            return m.served and all(p in m.released for p in m.live if p != m.me)
+            complete = m.served and all(p in m.released for p in m.live if p != m.me)
+            if complete and self.record.final_view is None:
+                self.record.final_view = m.view
+                self.record.final_fallback = m.fallback
+            return complete
 
     def _publish(self, out: Sequence[Any]) -> None:
         member = self.member
@@ -250,12 +268,14 @@ class FleetRobot:
     def result(self) -> dict[str, Any]:
         m = self.member
         r = self.record
+        view = r.final_view if r.final_view is not None else m.view
+        fallback = r.final_fallback if r.final_view is not None else m.fallback
         return {
             "name": self.spec.name, "resource": self.spec.resource, "round": self.spec.round_id,
-            "view": list(m.view) if m.view is not None else None, "fallback": m.fallback,
+            "view": list(view) if view is not None else None, "fallback": fallback,
             "started": r.started, "view_at": r.view_at, "entered": r.entered,
             "exited": r.exited, "crashed": r.crashed, "served": m.served,
-            "dropped": dict(m.dropped), "lost": list(r.lost),
+            "dropped": dict(m.dropped), "lost": list(r.lost), "absent": list(r.absent),
         }
 
 
@@ -264,8 +284,9 @@ class FleetHost:
 
     def __init__(self, specs: Sequence[RobotSpec], connect: Sequence[str], *,
                  lease_ms: int = 1000, config: QueueConfig | None = None,
-                 zenoh_options: Mapping[str, Any] | None = None) -> None:
-        self._config = config or QueueConfig(retransmit=0.05, pair_timeout=2.0)
+                 zenoh_options: Mapping[str, Any] | None = None, linger: float = 0.5) -> None:
+        self._linger = linger
+        self._config = config or QueueConfig(retransmit=0.1, pair_timeout=5.0)
         self._sessions: list[zenoh.Session] = []
         self.robots: list[FleetRobot] = []
         try:
@@ -278,14 +299,21 @@ class FleetHost:
             self.close()
             raise
 
-    def run(self, *, timeout: float, present_timeout: float = 10.0) -> list[dict[str, Any]]:
-        """Open every robot's round when its peers are present, run all to the end or timeout."""
+    def run(self, *, timeout: float, present_timeout: float | None = None) -> list[dict[str, Any]]:
+        """Open every robot's round when its peers are present, run all to the end or timeout.
+
+        ``present_timeout`` (default: half of ``timeout``) bounds the wait for the
+        roster; a robot whose peers are not all present by then does not take part.
+        """
         deadline = time.monotonic() + timeout
+        wait = timeout / 2 if present_timeout is None else present_timeout
+        present_by = time.monotonic() + wait
         for robot in self.robots:
-            robot.wait_for_peers(max(0.0, min(present_timeout, deadline - time.monotonic())))
+            robot.wait_for_peers(max(0.0, present_by - time.monotonic()))
         for robot in self.robots:
             robot.start()
         period = self._config.retransmit / 2
+        linger_until: float | None = None
         while time.monotonic() < deadline:
             for index, robot in enumerate(self.robots):
                 robot.tick()
@@ -293,7 +321,12 @@ class FleetHost:
                     self._sessions[index].close()  # the crash: the router drops its token
                     self._sessions[index] = None  # type: ignore[call-overload]
             if all(robot.done for robot in self.robots):
-                break
+                # Linger a moment, still ticking: a peer may not have our RELEASE yet,
+                # and leaving before it has would look like a death to it.
+                if linger_until is None:
+                    linger_until = min(deadline, time.monotonic() + self._linger)
+                elif time.monotonic() >= linger_until:
+                    break
             time.sleep(period)
         return [robot.result() for robot in self.robots]
 

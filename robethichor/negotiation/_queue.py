@@ -257,7 +257,7 @@ class QueueMember:
                 self._settle(peer, pair, unfinished=True)
         if now - self._last_retransmit >= self._cfg.retransmit:
             self._last_retransmit = now
-            out += self._retransmit()
+            out += self._retransmit(now)
         return out + self._after_change()
 
     def peer_lost(self, name: str, now: float) -> list[QueueMessage]:
@@ -432,17 +432,21 @@ class QueueMember:
         if self.served or not self.requested or self.view is None:
             return False
         live = set(self.live)
-        if any(p not in self.grants_from for p in live if p != self.me):
+        # a peer that released never holds again: its RELEASE stands for its grant
+        if any(p not in self.grants_from and p not in self.released
+               for p in live if p != self.me):
             return False
         owed = [z for z in self.granted_to if z in live and z not in self.released]
         return all(_first_come(self.arrivals, self.me, z) == self.me for z in owed)
 
-    def _retransmit(self) -> list[QueueMessage]:
+    def _retransmit(self, now: float) -> list[QueueMessage]:
         out: list[QueueMessage] = []
         for peer, pair in self._pairs.items():
             last = pair.last_out
+            # only a pair silent for a whole period: a busy pair is not flooded
             if pair.machine is not None and last is not None \
-                    and pair.machine.role is Role.RECEIVER:
+                    and pair.machine.role is Role.RECEIVER \
+                    and now - pair.progress >= self._cfg.retransmit:
                 out.append(self._msg(QueueKind.PAIR, peer, (
                     str(last.kind), last.turn, tuple(last.added), last.size)))
         live_peers = [p for p in self.live if p != self.me]
