@@ -31,7 +31,13 @@ def _free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-def test_unreachable_peer_and_clean_stdout(tmp_path: Path) -> None:
+def test_unreachable_peer_rules_option_and_clean_stdout(tmp_path: Path) -> None:
+    # The campus domain without its re:rules declaration: the rule comes from --rules.
+    domain = tmp_path / "campus.ttl"
+    domain.write_text((CAMPUS / "campus.ttl").read_text().replace(
+        "skos:definition \"Robots that share", "rdfs:comment \"no rules declared\" ;\n"
+        "    skos:definition \"Robots that share").replace("re:rules <rules/> .", "."))
+    assert "re:rules" not in domain.read_text()
     token = secrets.token_urlsafe(24)
     token_file = tmp_path / "a.token"
     token_file.write_text(token)
@@ -39,7 +45,9 @@ def test_unreachable_peer_and_clean_stdout(tmp_path: Path) -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "robethichor", "agent", "--name", "robot-dana",
          "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{_free_port()}",
-         "--token-file", str(token_file), "--domain", str(CAMPUS / "campus.ttl"),
+         "--token-file", str(token_file), "--domain", str(domain),
+         "--rules", str(CAMPUS / "rules"),
+         "--insecure",  # one agent, no peer: the identity is not what this test is about
          "--timeout", "1"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
         env={**os.environ, "TMPDIR": str(tmp_path)},
@@ -56,7 +64,7 @@ def test_unreachable_peer_and_clean_stdout(tmp_path: Path) -> None:
                 response = client.put(route, content=path.read_bytes(),
                                       headers={"Content-Type": "text/turtle"})
                 assert response.status_code == 200, response.text
-            # The domain's own rule (declared by campus.ttl) runs in the agent.
+            # The domain's own rule, given with --rules, runs in the agent.
             response = client.post("/observations",
                                    content=(CAMPUS / "observations.ttl").read_bytes(),
                                    headers={"Content-Type": "text/turtle"})

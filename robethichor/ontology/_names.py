@@ -17,6 +17,7 @@ from __future__ import annotations
 import re as _re
 import weakref
 from collections.abc import Iterable, Mapping
+from functools import lru_cache
 from pathlib import Path
 
 from rdflib import Graph, URIRef
@@ -24,7 +25,7 @@ from rdflib.namespace import NamespaceManager
 
 from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
-__all__ = ["Names", "names_of", "party_label", "resolve_task", "task_origins"]
+__all__ = ["Names", "names_of", "party_label", "project_names", "resolve_task", "task_origins"]
 
 _PROJECT = (
     ("re", str(RE)), ("paper", str(PAPER)), ("air", str(AIR)), ("hos", str(HOS)),
@@ -84,6 +85,12 @@ class Names:
 
 
 _CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+@lru_cache(maxsize=1)
+def project_names() -> Names:
+    """The project's own prefixes only (for messages made without a domain at hand)."""
+    return Names()
 
 
 def _source_graph(path: Path) -> Graph | None:

@@ -20,7 +20,7 @@ from robethichor._model import Contribution, GradedSet, local_name
 
 from ._domain import Domain
 from ._loading import Profile
-from ._namespaces import AIR, HOS, PAPER, RDF, RDFS, RE
+from ._namespaces import RDF, RDFS
 from ._sparql import prepared, scratch, union
 
 __all__ = [
@@ -54,21 +54,15 @@ def _selection_graph(profile: Profile) -> Graph:
     return cached
 
 
-_PREFIXES = (
-    (str(RE), "re:"),
-    (str(PAPER), "paper:"),
-    (str(AIR), "air:"),
-    (str(HOS), "hos:"),
-    ("https://w3id.org/robethichor/rules#", "rules:"),
-)
-
-
 def short_name(iri: str) -> str:
-    """``air:Airport`` for the project's namespaces, the IRI otherwise (for messages)."""
-    for namespace, prefix in _PREFIXES:
-        if iri.startswith(namespace):
-            return prefix + iri[len(namespace):]
-    return iri
+    """``air:Airport`` for the project's namespaces, the IRI otherwise (for messages).
+
+    The prefix table is ``_names`` (one home); outputs that know the loaded
+    domain use ``names_of(domain)``, which adds the prefixes of its files.
+    """
+    from ._names import project_names
+
+    return project_names().short(iri)
 
 
 _short = short_name
