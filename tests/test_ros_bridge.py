@@ -321,8 +321,7 @@ def test_mixed_fleet_negotiation_over_negotiation_msgs(graph):
 
     from robethichor.negotiation import Party
     from robethichor.ontology import Document, Situation, load_context, load_profile, load_status
-    from robethichor.ros._compat import compat_negotiator
-    from robethichor.ros._compat_node import RosCompatNode
+    from robethichor.ros import RosCompatNode, compat_negotiator
 
     port, _, _, domain = graph
     data = SIMULATION.parent

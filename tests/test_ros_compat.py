@@ -24,8 +24,12 @@ from ros_negotiation_peer import RosPeer
 
 from robethichor.negotiation import Party
 from robethichor.ontology import Document, Situation, load_context, load_profile, load_status
-from robethichor.ros import load_bridge_domain
-from robethichor.ros._compat import CompatOutcome, RosCompatNegotiator, compat_negotiator
+from robethichor.ros import (
+    CompatOutcome,
+    RosCompatNegotiator,
+    compat_negotiator,
+    load_bridge_domain,
+)
 
 DATA = Path(__file__).parent / "data" / "replication"
 SIMULATION = DATA / "simulation"

@@ -186,19 +186,41 @@ def test_a_bad_status_keeps_the_previous_one(domain):
     reasoner.on_user_status(status)
     outcome = reasoner.on_user_status('{"injured": "yes"}')
     assert outcome.report is not None and outcome.report.topic == "user_status"
-    outcome = reasoner.on_user_status('{"not_a_condition": true}')
-    assert outcome.report is not None and outcome.report.error == "invalid"
+    assert not outcome.report.accepted
     assert reasoner.user_status_reply() == json.dumps(json.loads(status))
 
 
-def test_a_context_without_a_profile_for_it_keeps_the_previous_context(domain):
+def test_an_unknown_condition_is_accepted_with_a_warning(domain):
+    """As in RobEthiChor-ROS it weighs 0; the uploader is told which one it is."""
+    reasoner = RosReasoner(domain, name="/a")
+    outcome = reasoner.on_user_status('{"injured": true, "not_a_condition": true}')
+    report = json.loads(outcome.report.to_json())
+    assert report["accepted"] is True and report["error"] == "warning"
+    assert "not_a_condition" in report["message"] and "kept" not in report
+    assert reasoner.user_status_reply() == '{"injured": true, "not_a_condition": true}'
+
+
+def test_a_context_the_ontologies_do_not_know_keeps_the_previous_context(domain):
+    reasoner = RosReasoner(domain, name="/a")
+    profile = persona_text("A", "ethic_profiles.json")
+    reasoner.on_ethic_profile(profile)
+    reasoner.on_monitored_properties('{"location": "airport"}', now=NOW)
+    outcome = reasoner.on_monitored_properties('{"location": "library"}', now=NOW)
+    assert outcome.report is not None and outcome.report.error == "unreadable"
+    assert "library" in outcome.report.message
+    assert json.loads(reasoner.current_context)["location"] == "airport"
+    outcome = reasoner.on_monitored_properties('{"gate_changed": {"at": "B12"}}', now=NOW)
+    assert outcome.report is not None and outcome.report.error == "unreadable"
+    assert reasoner.active_profile == json.dumps(json.loads(profile)["airport"])
+
+
+def test_with_free_contexts_a_context_with_no_profile_is_refused_too():
+    domain = load_bridge_domain(free_context_names=True)
     reasoner = RosReasoner(domain, name="/a")
     profile = persona_text("A", "ethic_profiles.json")
     reasoner.on_ethic_profile(profile)
     reasoner.on_monitored_properties('{"location": "airport"}', now=NOW)
     outcome = reasoner.on_monitored_properties('{"location": "library"}', now=NOW)
     assert outcome.report is not None and outcome.report.error == "invalid"
+    assert "no active profile" in outcome.report.message
     assert json.loads(reasoner.current_context)["location"] == "airport"
-    outcome = reasoner.on_monitored_properties('{"gate_changed": {"at": "B12"}}', now=NOW)
-    assert outcome.report is not None and outcome.report.error == "unreadable"
-    assert reasoner.active_profile == json.dumps(json.loads(profile)["airport"])

@@ -79,6 +79,10 @@ def ros_bridge_command(
         "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
         "default: the bundled ontologies); the ROS names of context attributes are added")
     ] = None,
+    free_contexts: Annotated[bool, typer.Option(
+        "--free-contexts", help="let a context name the ontologies do not know (in a profile "
+        "or a location) mint a context class, as RobEthiChor-ROS does; default: an error, "
+        "except with a domain of the paper's JSON files")] = False,
     log_level: Annotated[str, typer.Option(
         "--log-level", help="debug, info, warning or error")] = "info",
 ) -> None:
@@ -96,7 +100,8 @@ def ros_bridge_command(
         domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
         listen=tuple(listen or ()), zenoh_options=_zenoh_options(zenoh_config),
     )
-    reasoner = RosReasoner(load_bridge_domain(domain or ()), name=config.namespace)
+    domain_ = load_bridge_domain(domain or (), free_context_names=True if free_contexts else None)
+    reasoner = RosReasoner(domain_, name=config.namespace)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())

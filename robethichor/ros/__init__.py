@@ -8,7 +8,11 @@
 * ``TypeSupport`` — CDR and RIHS01 type hashes from the shipped ``.msg``/``.srv``
   definitions; ``RosDistro`` picks Humble's placeholder or Jazzy's hashes;
 * ``load_bridge_domain`` — the bundled domain plus the ROS names of context
-  attributes (``ros-names.ttl``).
+  attributes (``ros-names.ttl``);
+* optional mixed fleets: ``RosCompatNegotiator`` (RobEthiChor-ROS's own,
+  unauthenticated negotiation protocol as a pure state machine),
+  ``compat_negotiator`` (one from a party), ``RosCompatNode`` (it on
+  ``/negotiation_msgs``).
 
 See docs/ros.md.
 """
@@ -16,6 +20,8 @@ See docs/ros.md.
 from __future__ import annotations
 
 from ._bridge import REPORT, BridgeConfig, RosBridge
+from ._compat import CompatOutcome, CompatResult, RosCompatNegotiator, compat_negotiator
+from ._compat_node import RosCompatNode
 from ._reasoner import ROS_NAMES, Outcome, Report, RosReasoner, load_bridge_domain
 from ._types import HUMBLE_TYPE_HASH, MalformedMessage, RosDistro, TypeSupport, dds_type_name
 
@@ -24,13 +30,18 @@ __all__ = [
     "REPORT",
     "ROS_NAMES",
     "BridgeConfig",
+    "CompatOutcome",
+    "CompatResult",
     "MalformedMessage",
     "Outcome",
     "Report",
     "RosDistro",
     "RosBridge",
+    "RosCompatNegotiator",
+    "RosCompatNode",
     "RosReasoner",
     "TypeSupport",
+    "compat_negotiator",
     "dds_type_name",
     "load_bridge_domain",
 ]

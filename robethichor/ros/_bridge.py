@@ -255,8 +255,11 @@ class RosBridge:
 
     def _report(self, report: Report) -> None:
         self.stats.reports += 1
-        _log.warning("ros-bridge: %s rejected (%s); %s", report.topic, report.error,
-                     "the previous state stays in force")
+        if report.accepted:
+            _log.info("ros-bridge: %s accepted with warnings", report.topic)
+        else:
+            _log.warning("ros-bridge: %s rejected (%s); the previous state stays in force",
+                         report.topic, report.error)
         self.publish(REPORT, report.to_json())
 
     # -- outputs --------------------------------------------------------------------

@@ -106,7 +106,9 @@ _KEPT = {
 
 @dataclass(frozen=True, slots=True)
 class Report:
-    """Why an upload was refused: ``error`` is ``unreadable``, ``invalid`` or ``internal``.
+    """Why an upload was refused (``error``: ``unreadable``, ``invalid``, ``internal``), or
+    the warnings of one that was accepted (``error`` ``warning``, ``accepted`` true: e.g.
+    a condition the ontologies do not know, which weighs 0 as in RobEthiChor-ROS).
 
     ``message`` is the loader's or validator's, which names the term at fault
     (a disposition, a context, a grade's scale); it goes on the robot's own
@@ -116,17 +118,24 @@ class Report:
     topic: str
     error: str
     message: str
+    accepted: bool = False
 
     def to_json(self) -> str:
-        return json.dumps(
-            {
-                "topic": self.topic,
-                "accepted": False,
-                "error": self.error,
-                "message": self.message,
-                "kept": _KEPT.get(self.topic, "the previous state stays in force"),
-            }
-        )
+        body: dict[str, Any] = {"topic": self.topic, "accepted": self.accepted,
+                                "error": self.error, "message": self.message}
+        if not self.accepted:
+            body["kept"] = _KEPT.get(self.topic, "the previous state stays in force")
+        return json.dumps(body)
+
+
+def _warned(topic: str, outcome: Outcome, document: Any) -> Outcome:
+    """``outcome`` with a ``warning`` report when ``document`` loaded with warnings."""
+    warnings = getattr(document, "warnings", ())
+    if not warnings or outcome.report is not None:
+        return outcome
+    text = "; ".join(sorted({w.message for w in warnings}))
+    return Outcome(published=outcome.published,
+                   report=Report(topic, "warning", text, accepted=True))
 
 
 @dataclass(frozen=True, slots=True)
@@ -240,7 +249,7 @@ class RosReasoner:
         )
         old = self._state
         new = _State(merged, profile, old.status_raw, old.status, old.context_raw, old.context)
-        return self._commit(new, refresh=True)
+        return _warned(ETHIC_PROFILE, self._commit(new, refresh=True), profile)
 
     def _status(self, text: str) -> Outcome:
         data = self._object(USER_STATUS, text)
@@ -250,7 +259,7 @@ class RosReasoner:
         )
         old = self._state
         new = _State(old.profile_raw, old.profile, data, status, old.context_raw, old.context)
-        return self._commit(new, refresh=False)
+        return _warned(USER_STATUS, self._commit(new, refresh=False), status)
 
     def _monitored(self, text: str, now: datetime) -> Outcome:
         data = self._object(MONITORED_PROPERTIES, text)
@@ -268,8 +277,9 @@ class RosReasoner:
             return Outcome()
         context = self._context(_dumps(merged))
         new = _State(old.profile_raw, old.profile, old.status_raw, old.status, merged, context)
-        return self._commit(new, refresh=False, context_changed=changed or old.context is None,
-                            now=clock)
+        outcome = self._commit(new, refresh=False,
+                               context_changed=changed or old.context is None, now=clock)
+        return _warned(MONITORED_PROPERTIES, outcome, context)
 
     def _context(self, text: str) -> Any:
         found = self._contexts.get(text)
@@ -368,14 +378,20 @@ def _no_profile() -> Profile:
                    source="<no profile>")
 
 
-def load_bridge_domain(paths: Iterable[str | Path] = ()) -> Domain:
+def load_bridge_domain(paths: Iterable[str | Path] = (), *,
+                       free_context_names: bool | None = None) -> Domain:
     """The domain the bridge reasons with: ``paths`` (default: the bundled ontologies) + names.
 
     ``ros-names.ttl`` gives the context attributes the names ROS monitors use
     (``flight_time``, ``gate_changed``, ...), so their properties convert to
-    the typed attributes the rules read.
+    the typed attributes the rules read. ``free_context_names`` as for
+    ``load_domain``; by default a context name the domain does not know is an
+    error, except with a domain made only of the paper's JSON files, which
+    cannot declare contexts.
     """
     chosen = [Path(p) for p in paths]
+    if free_context_names is None:
+        free_context_names = bool(chosen) and all(p.suffix == ".json" for p in chosen)
     if not chosen:
         chosen = sorted(p for p in data_dir("ontologies").glob("*.ttl") if p.name != "core.ttl")
-    return load_domain([*chosen, ROS_NAMES])
+    return load_domain([*chosen, ROS_NAMES], free_context_names=free_context_names)
