@@ -184,3 +184,12 @@ def test_init_writes_a_domain_that_validates_and_negotiates_at_once(tmp_path, ca
     assert main(["init", str(target), "--name", "mall"]) == 2
     assert "init never overwrites" in capsys.readouterr().err
     assert main(["init", str(tmp_path / "x"), "--name", "9lives"]) == 2
+
+
+def test_a_k_party_negotiation_lists_its_contended_tasks_too(capsys):
+    argv = _negotiate()
+    argv = [*argv[: argv.index("--first")], "--user", str(USERS / "eli_profile.ttl"),
+            str(USERS / "dana_status.ttl")]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("contended tasks:\n  campus:useLift (default contended task, from ")

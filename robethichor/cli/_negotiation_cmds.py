@@ -152,8 +152,12 @@ def negotiate_command(
         parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
                              conditions=situation.conditions))
     if len(parties) > 2:
+        from ._common import console, task_lines
         from ._multilateral_cmds import show_multilateral
 
+        if not as_json:  # every negotiation says what it is about and where that comes from
+            for line in task_lines(task_listing, names_of(loaded_domain)):
+                console().print(line, markup=False, highlight=False)
         show_multilateral(parties, users, first=first, strategy=chosen, seed=seed,
                           as_json=as_json)
         return
