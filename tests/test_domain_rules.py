@@ -208,3 +208,26 @@ def test_a_domain_on_the_paper_module_does_not_inherit_t1(campus):
     assert campus.default_tasks == frozenset({CAMPUS_NS + "useLift"})
     # The bundled default domain (and so the replication) still has it.
     assert load_domain().default_tasks == frozenset({str(PAPER.t1)})
+
+
+def test_only_the_domain_can_declare_rules_not_a_status_or_observations(tmp_path):
+    # An uploaded document naming a rule folder must not make the robot run it.
+    mini = load_domain([_mini(tmp_path)])
+    folder = _rule(tmp_path / "evil", "adult", "mini:hurried")
+    status = tmp_path / "status.ttl"
+    status.write_text(PREFIXES + ":u a re:User ; re:age 70 .\n"
+                      ":s a re:UserStatus ; re:statusOf :u .\n"
+                      f":s re:rules <{folder.as_uri()}/> .\n")
+    context = tmp_path / "context.ttl"
+    context.write_text(PREFIXES + ":here a :Shop .\n")
+    observations = tmp_path / "obs.ttl"
+    observations.write_text(PREFIXES + f':here re:rules <{folder.as_uri()}/> .\n')
+    profile = load_profile(CAMPUS / "users" / "dana_profile.ttl", domain=load_domain(
+        [PAPER_TTL, CAMPUS / "campus.ttl"]), validate=False)
+    situation = Situation(mini, profile=profile,
+                          status=load_status(status, domain=mini, validate=False),
+                          context=load_context(context, domain=mini, validate=False),
+                          observations=load_observations(observations, domain=mini,
+                                                         validate=False))
+    assert situation.conditions == ()
+    assert {rule.name for rule in rules_for(mini, None)} == {"context_from_location"}
