@@ -27,10 +27,10 @@ from jinja2 import Environment, FileSystemLoader, select_autoescape
 from robethichor._errors import RobEthiChorError
 
 from . import _documents as docs
-from ._bcbp import BoardingPassError, parse_bcbp
 from ._catalog import LANGUAGES, choose_language, translate
+from ._forms import FormKit, install_forms
 from ._pairing import PairingStore, Session, qr_svg
-from ._screens import context_view, knowledge, negotiation_view, rule_label
+from ._screens import context_view, negotiation_view
 from ._terms import DomainTerms
 
 __all__ = ["cookie_name", "install"]
@@ -43,7 +43,6 @@ _env = Environment(loader=FileSystemLoader(_HERE / "templates"),
                    autoescape=select_autoescape(("html",)), trim_blocks=True, lstrip_blocks=True)
 
 SCREENS = ("home", "profile", "status", "trip", "knows", "negotiations", "privacy")
-_FORMATS = {".ttl": "text/turtle", ".jsonld": "application/ld+json", ".json": "application/json"}
 
 
 def cookie_name(agent_name: str) -> str:
@@ -74,7 +73,6 @@ class _NegotiationRequest:
 
 def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) -> None:
     """Add the app's routes to the connector ``api`` of ``agent``."""
-    from robethichor.agent import DocumentKind, MediaType
 
     terms = DomainTerms(agent.domain)
     cookie = cookie_name(agent.name)
@@ -183,242 +181,9 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
         missing = ", ".join(translate(f"missing.{m}", lang) for m in active["missing"])
         return render(request, "home.html", found, screen="home", missing=missing)
 
-    # -- profile ----------------------------------------------------------------------------
-
-    def profile_page(request: Request, found: Session, *, values: dict[str, str] | None = None,
-                     errors: dict[str, list[str]] | None = None, general: list[str] | None = None,
-                     status: int = 200) -> HTMLResponse:
-        current = docs.profile_grades(agent.ethics_manager.profile)
-        classes = terms.context_classes
-        if values is None:
-            values = {}
-            for ci, node in enumerate(classes):
-                for di, disposition in enumerate(terms.dispositions):
-                    grade = current.get((node.iri, disposition))
-                    if grade is not None:
-                        values[f"g-{ci}-{di}"] = str(grade)
-        low, high = terms.scale
-        counts = {ci: sum(1 for k in values if k.startswith(f"g-{ci}-")) for ci in
-                  range(len(classes))}
-        opened = {int(k.split("-")[1]) for k in (errors or {})} | {
-            ci for ci, n in counts.items() if n}
-        lang = lang_of(request, found)
-        links = []
-        for key in errors or {}:
-            _, ci, di = key.split("-")
-            links.append((key, f"{terms.description(terms.dispositions[int(di)], lang)} "
-                               f"({terms.label(classes[int(ci)].iri, lang)})"))
-        return render(request, "profile.html", found, screen="profile", classes=classes,
-                      counts=counts, opened=opened, error_links=links,
-                      dispositions=terms.dispositions, values=values, errors=errors or {},
-                      general=general or [], grades=[str(g) for g in range(low, high + 1)],
-                      low=low, high=high, has_profile=agent.ethics_manager.profile is not None,
-                      description=lambda iri: terms.description(iri, lang_of(request, found)),
-                      status=status)
-
-    @router.get("/profile")
-    async def profile_get(request: Request) -> HTMLResponse:
-        _, found = session_of(request)
-        return profile_page(request, found)
-
-    def _refusal(error: RobEthiChorError, kind: str, lang: str = "en"
-                 ) -> tuple[dict[str, list[str]], list[str]]:
-        """Violations by form control, and the rest (parse errors, unplaced violations).
-
-        A violation whose focus is a context profile but whose message names
-        one of its grades belongs to that grade's control. Messages are shown
-        with labels in place of IRIs.
-        """
-        placed: dict[str, list[str]] = {}
-        general: list[str] = []
-        for violation in docs.violations_of(error):
-            control = docs.control_of(violation.focus, agent.name, kind)
-            if control is None or control.startswith("cp-"):
-                named = [docs.control_of(token, agent.name, kind)
-                         for token in docs.TOKEN.findall(violation.message)]
-                control = next((c for c in named if c and c.startswith("g-")), None)
-            text = docs.plain(violation.message, terms, agent.name, lang)
-            if control:
-                placed.setdefault(control, []).append(text)
-            else:
-                general.append(text)
-        if not placed and not general:
-            general.append(docs.plain(error.message, terms, agent.name, lang))
-        return placed, general
-
-    @router.post("/profile")
-    async def profile_post(request: Request) -> Response:
-        _, found, form = await checked_form(request)
-        values: dict[str, str] = {}
-        grades: dict[tuple[int, int], str] = {}
-        for key, value in form.multi_items():
-            parts = key.split("-")
-            if len(parts) == 3 and parts[0] == "g" and parts[1].isdigit() and parts[2].isdigit():
-                ci, di = int(parts[1]), int(parts[2])
-                if ci < len(terms.context_classes) and di < len(terms.dispositions) and value:
-                    values[key] = str(value)
-                    grades[(ci, di)] = str(value)
-        body = docs.profile_document(agent.name, terms, grades)
-        try:
-            await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType.TURTLE)
-        except RobEthiChorError as error:
-            placed, general = _refusal(error, "profile", lang_of(request, found))
-            return profile_page(request, found, values=values, errors=placed, general=general,
-                                status=422)
-        return done(found, "profile", "app.saved")
-
-    @router.post("/profile/import")
-    async def profile_import(request: Request) -> Response:
-        _, found, form = await checked_form(request)
-        upload_file = form.get("file")
-        filename = getattr(upload_file, "filename", "") or ""
-        if upload_file is None or isinstance(upload_file, str) or not filename:
-            return profile_page(request, found, general=[translate(
-                "profile.import.empty", lang_of(request, found))], status=400)
-        media = _FORMATS.get(Path(filename).suffix.lower())
-        if media is None:
-            return profile_page(request, found, general=[translate(
-                "profile.import.bad_type", lang_of(request, found))], status=415)
-        body = await upload_file.read()
-        try:
-            await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType(media))
-        except RobEthiChorError as error:
-            general = _refusal(error, "import", lang_of(request, found))[1]
-            return profile_page(request, found, general=general, status=422)
-        return done(found, "profile", "app.saved")
-
-    @router.get("/profile.ttl")
-    async def profile_turtle(request: Request) -> Response:
-        session_of(request)
-        profile = agent.ethics_manager.profile
-        if profile is None:
-            return Response(status_code=404)
-        text = profile.graph.serialize(format="turtle")
-        return Response(text, media_type="text/turtle", headers={
-            "Content-Disposition": 'attachment; filename="ethic_profiles.ttl"'})
-
-    @router.get("/profile.json")
-    async def profile_export_json(request: Request) -> Response:
-        session_of(request)
-        profile = agent.ethics_manager.profile
-        if profile is None:
-            return Response(status_code=404)
-        disposition = 'attachment; filename="ethic_profiles.json"'
-        return Response(docs.profile_json(profile, terms), media_type="application/json",
-                        headers={"Content-Disposition": disposition})
-
-    # -- status -----------------------------------------------------------------------------
-
-    def status_rows_now() -> list[docs.StatusRow]:
-        status = agent.context_manager.status
-        by_condition = {a.condition: a for a in (status.assertions if status else ())}
-        rows = []
-        for index, node in enumerate(terms.conditions):
-            found = by_condition.get(node.iri)
-            rows.append(docs.StatusRow(
-                index, holds=bool(found and found.holds), refused=bool(found and not found.holds),
-                disclosable=found.disclosable if found else True,
-                order=found.order if found else None))
-        return rows
-
-    def status_page(request: Request, found: Session, rows: list[docs.StatusRow] | None = None,
-                    *, errors: dict[str, list[str]] | None = None,
-                    general: list[str] | None = None, status: int = 200) -> HTMLResponse:
-        rows = rows if rows is not None else status_rows_now()
-        lang = lang_of(request, found)
-        known = knowledge(agent)
-        inferred: dict[str, str] = {}
-        if known.situation is not None:
-            for condition in known.situation.conditions:
-                if condition.inferred_by:
-                    inferred[condition.term] = rule_label(
-                        terms, condition.inferred_by, lambda k, **f: translate(k, lang, **f))
-        ordered = sorted((r for r in rows if r.holds and not r.refused),
-                         key=lambda r: (r.order if r.order is not None else 10**6, r.index))
-        return render(request, "status.html", found, screen="status", nodes=terms.conditions,
-                      rows=rows, ordered=ordered, inferred=inferred, errors=errors or {},
-                      general=general or [], status=status)
-
-    @router.get("/status")
-    async def status_get(request: Request) -> HTMLResponse:
-        _, found = session_of(request)
-        return status_page(request, found)
-
-    @router.post("/status")
-    async def status_post(request: Request) -> Response:
-        _, found, form = await checked_form(request)
-        rows = []
-        for index, _node in enumerate(terms.conditions):
-            order = form.get(f"o-{index}")
-            rows.append(docs.StatusRow(
-                index, holds=form.get(f"h-{index}") == "on",
-                refused=form.get(f"n-{index}") == "on",
-                disclosable=form.get(f"d-{index}") == "on",
-                order=int(order) if isinstance(order, str) and order.isdigit() else None))
-        move = form.get("move")
-        if isinstance(move, str) and ":" in move:
-            _move(rows, move)
-        body = docs.status_document(agent.name, terms, rows)
-        try:
-            await run_in_threadpool(upload, DocumentKind.STATUS, body, MediaType.TURTLE)
-        except RobEthiChorError as error:
-            placed, general = _refusal(error, "status", lang_of(request, found))
-            return status_page(request, found, rows, errors=placed, general=general, status=422)
-        return done(found, "status", "app.saved")
-
-    # -- trip -------------------------------------------------------------------------------
-
-    def trip_page(request: Request, found: Session, *, values: dict[int, str] | None = None,
-                  bad: dict[int, str] | None = None, general: list[str] | None = None,
-                  info: str = "", bcbp: str = "", status: int = 200) -> HTMLResponse:
-        lang = lang_of(request, found)
-        if values is None:
-            values = docs.trip_values(agent.context_manager.observations, terms.attributes)
-        known = knowledge(agent)
-        inferred = []
-        if known.situation is not None:
-            for inference in known.situation.inferences:
-                name = rule_label(terms, inference.rule, lambda k, **f: translate(k, lang, **f))
-                inferred.append({"label": terms.label(inference.object, lang), "rule": name})
-        return render(request, "trip.html", found, screen="trip", attributes=terms.attributes,
-                      values=values, bad=bad or {}, general=general or [], info=info,
-                      bcbp=bcbp, inferred=inferred, status=status)
-
-    @router.get("/trip")
-    async def trip_get(request: Request) -> HTMLResponse:
-        _, found = session_of(request)
-        return trip_page(request, found)
-
-    @router.post("/trip")
-    async def trip_post(request: Request) -> Response:
-        _, found, form = await checked_form(request)
-        lang = lang_of(request, found)
-        values = {i: str(form.get(f"a-{i}") or "") for i in range(len(terms.attributes))}
-        if form.get("action") == "bcbp":
-            text = str(form.get("bcbp") or "")
-            try:
-                boarding = parse_bcbp(text)
-            except BoardingPassError as error:
-                return trip_page(request, found, values=values, bcbp=text, status=422,
-                                 general=[translate("trip.bcbp.bad", lang, reason=str(error))])
-            for i, attribute in enumerate(terms.attributes):
-                if attribute.input_type == "datetime-local":
-                    clock = values[i][11:16] if len(values[i]) >= 16 else "00:00"
-                    values[i] = f"{boarding.date.isoformat()}T{clock}"
-            info = translate("trip.bcbp.found", lang, carrier=boarding.carrier,
-                             flight=boarding.flight, origin=boarding.origin,
-                             destination=boarding.destination, date=boarding.date.isoformat(),
-                             seat=boarding.seat)
-            return trip_page(request, found, values=values, bcbp=text, info=info)
-        body, bad = docs.observations_document(agent.name, terms.attributes, values)
-        if bad:
-            return trip_page(request, found, values=values, bad=bad, status=422)
-        try:
-            await run_in_threadpool(upload, DocumentKind.OBSERVATIONS, body, MediaType.TURTLE)
-        except RobEthiChorError as error:
-            _, general = _refusal(error, "trip", lang)
-            return trip_page(request, found, values=values, general=general, status=422)
-        return done(found, "trip", "app.saved")
+    install_forms(router, FormKit(
+        agent=agent, terms=terms, render=render, session_of=session_of,
+        checked_form=checked_form, lang_of=lang_of, done=done, upload=upload))
 
     # -- what the robot knows ---------------------------------------------------------------
 
@@ -542,23 +307,6 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
 
 def pairing_url(base: str, code: str) -> str:
     return f"{base.rstrip('/')}/app/pair?code={code}"
-
-
-def _move(rows: list[docs.StatusRow], move: str) -> None:
-    """Apply an up/down button of the disclosure order to the form's rows."""
-    direction, _, raw = move.partition(":")
-    ordered = sorted((r for r in rows if r.holds and not r.refused),
-                     key=lambda r: (r.order if r.order is not None else 10**6, r.index))
-    if not raw.isdigit():
-        return
-    position = next((k for k, r in enumerate(ordered) if r.index == int(raw)), None)
-    if position is None:
-        return
-    other = position - 1 if direction == "up" else position + 1
-    if 0 <= other < len(ordered):
-        ordered[position], ordered[other] = ordered[other], ordered[position]
-    for rank, row in enumerate(ordered, start=1):
-        row.order = rank
 
 
 def purge(agent: Any, store: PairingStore) -> None:
