@@ -49,20 +49,27 @@ def test_validate_readable_report_names_file_term_and_constraint(capsys, tmp_pat
                         "--status", ALICE / "user_status_airport.ttl")
     assert code == 1
     assert str(bad) in out and "cp-airport-d1" in out and "does not conform" in out
-    assert str(ALICE / "user_status_airport.ttl") not in out.split("does not conform")[0]
+    # the listing says precisely which file conforms and which does not
+    good_part, bad_part = out.split("does not conform (1):")
+    assert str(ALICE / "user_status_airport.ttl") in good_part.split("conforms (2):")[1]
+    assert str(bad) in bad_part.splitlines()[1]
+    assert "2 of 3 files conform" in out
 
 
-def test_validate_json_report_for_an_unknown_condition(capsys, tmp_path):
-    bad = tmp_path / "user_status.json"
-    bad.write_text(json.dumps({"injured": True, "levitating": True}))
-    code, out, _ = _run(capsys, "validate", "--json", "--status", bad)
-    assert code == 1
+def test_validate_json_report_for_an_unknown_condition_is_a_warning_and_strict_refuses_it(
+        capsys, tmp_path):
+    odd = tmp_path / "user_status.json"
+    odd.write_text(json.dumps({"injured": True, "levitating": True}))
+    code, out, _ = _run(capsys, "validate", "--json", "--status", odd)
+    assert code == 0  # RobEthiChor-ROS ignores a status key missing from its activations
     report = json.loads(out)
-    assert report["conforms"] is False
-    [violation] = report["violations"]
-    assert violation["file"] == str(bad)
-    assert "paper:levitating" in violation["message"]
-    assert violation["focus"].startswith(bad.resolve().as_uri())
+    assert report["conforms"] is True and report["violations"] == []
+    [warning] = report["warnings"]
+    assert warning["file"] == str(odd) and warning["severity"] == "Warning"
+    assert "legacy:levitating" in warning["message"]
+    code, out, _ = _run(capsys, "validate", "--strict", "--status", odd)
+    assert code == 1
+    assert "1 warning(s)" in out and "[warning]" in out
 
 
 @pytest.mark.parametrize(
@@ -99,11 +106,11 @@ def test_import_refuses_grades_outside_the_scale(capsys, tmp_path, grade, code):
     assert not out_file.exists()
 
 
-def test_import_unknown_disposition_exits_1(capsys, tmp_path):
+def test_import_out_of_scale_grade_exits_1(capsys, tmp_path):
     bad = tmp_path / "ethic_profiles.json"
-    bad.write_text(json.dumps({"airport": {"d42": 1}}))
+    bad.write_text(json.dumps({"airport": {"d1": 42}}))
     code, _, err = _run(capsys, "import", bad)
-    assert code == 1 and "paper:d42" in err
+    assert code == 1 and "42" in err and str(bad) in err
 
 
 def test_import_writes_turtle_to_stdout(capsys):
@@ -191,7 +198,8 @@ def test_validate_without_options_checks_the_bundled_ontologies_and_examples(cap
     assert main(["validate", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["conforms"] is True
-    names = [Path(f).name for f in report["files"][1:]]
+    names = [Path(f["file"]).name for f in report["files"][1:]]
+    assert all(f["conforms"] for f in report["files"])
     assert names.count("ethic_profiles.ttl") == 10
     assert names.count("context.ttl") == 2
     assert sum(name.startswith("user_status_") for name in names) == 20

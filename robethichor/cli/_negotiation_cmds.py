@@ -18,9 +18,17 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand
 
-from robethichor._errors import InputError
+from robethichor._errors import EXIT_INVALID, InputError
 
 from ._common import RulesOption, contended, domain_for
+from ._ontology_cmds import (
+    FreeContextsOption,
+    RequireActiveOption,
+    ShapesOption,
+    configured,
+    print_warnings,
+    warning_lines,
+)
 
 __all__ = ["register"]
 
@@ -114,10 +122,17 @@ def negotiate_command(
         "--seed", metavar="N", help="Seed for --first random.")] = None,
     as_json: _Json = False,
     rules: RulesOption = [],  # noqa: B006
+    shapes: ShapesOption = [],  # noqa: B006
+    free_contexts: FreeContextsOption = False,
+    require_active_profile: RequireActiveOption = False,
 ) -> None:
     """Negotiate between two users in a context; show the transcript and why it ended so.
 
-    Exits 0 whatever the outcome (no agreement is an outcome); 1 or 2 for bad input.
+    A user with no active context profile (every condition weighs 0) and
+    the SHACL warnings of the files are reported as warnings (stderr, or
+    "warnings" with --json). Exits 0 whatever the outcome (no agreement is an
+    outcome); 1 or 2 for bad input; 1 with --require-active-profile when a
+    user has no active profile.
     """
     from robethichor.negotiation import Party, negotiate, strategy_from_name
     from robethichor.ontology import (
@@ -137,11 +152,13 @@ def negotiate_command(
     chosen = strategy_from_name(strategy)
     for path in (context, *domain, *(p for pair in users for p in pair)):
         _existing(path, "input")
-    loaded_domain = domain_for(domain, rules)
+    loaded_domain = configured(domain_for(domain, rules), shapes, free_contexts)
     task_iris, task_listing = contended(loaded_domain, tasks)
     loaded_context = load_context(context, domain=loaded_domain)
     parties: list[Party] = []
     names: list[str] = []
+    documents: list[Any] = [loaded_context]
+    situations: list[tuple[str, Any]] = []
     for index, (profile_path, status_path) in enumerate(users, start=1):
         profile = load_profile(profile_path, domain=loaded_domain)
         status = load_status(status_path, domain=loaded_domain)
@@ -151,6 +168,12 @@ def negotiate_command(
             situation.user, [status.graph, profile.graph])))
         parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
                              conditions=situation.conditions))
+        documents += [profile, status]
+        situations.append((names[-1], situation))
+    warnings = warning_lines(documents, situations)
+    missing = any(s.active_profile is None for _, s in situations)
+    if not as_json or len(parties) > 2:
+        print_warnings(warnings)
     if len(parties) > 2:
         from ._common import console, task_lines
         from ._multilateral_cmds import show_multilateral
@@ -160,6 +183,8 @@ def negotiate_command(
                 console().print(line, markup=False, highlight=False)
         show_multilateral(parties, users, first=first, strategy=chosen, seed=seed,
                           as_json=as_json)
+        if require_active_profile and missing:
+            raise typer.Exit(EXIT_INVALID)
         return
     result = negotiate(
         parties[0], parties[1],
@@ -174,10 +199,13 @@ def negotiate_command(
     ]
     payload["strategy"] = chosen.name
     payload["contended_tasks"] = task_listing
+    payload["warnings"] = warnings
     if as_json:
         _print_json(payload)
-        return
-    _show_negotiation(payload, names_of(loaded_domain))
+    else:
+        _show_negotiation(payload, names_of(loaded_domain))
+    if require_active_profile and missing:
+        raise typer.Exit(EXIT_INVALID)
 
 
 def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:

@@ -45,78 +45,173 @@ def _short(iri: str | None) -> str:
     return "" if iri is None else short_name(iri)
 
 
+# -- options shared with negotiate and the experiments ----------------------------------
+
+#: ``--shapes FILE`` (repeatable), on every command that validates.
+ShapesOption = Annotated[list[Path], typer.Option(
+    "--shapes", metavar="FILE",
+    help="A SHACL shapes file (Turtle) added to the bundled shapes (repeat): every file is "
+    "validated with both, e.g. a hospital's rule that every profile grades d1.")]
+#: ``--free-contexts``: the paper's JSON may name contexts no ontology knows.
+FreeContextsOption = Annotated[bool, typer.Option(
+    "--free-contexts",
+    help="Let a context name of the paper's JSON that no loaded ontology knows mint a new "
+    "context class, as RobEthiChor-ROS does (default: an error listing the known names; "
+    "a domain given as the paper's JSON pair always allows it).")]
+#: ``--require-active-profile``: no active profile is an error, not a warning.
+RequireActiveOption = Annotated[bool, typer.Option(
+    "--require-active-profile",
+    help="Exit 1 when a user has no active context profile (by default a warning: every "
+    "condition then weighs 0).")]
+
+
+def configured(domain: Any, shapes: list[Path] | None, free_contexts: bool) -> Any:
+    """``domain`` validating with the added ``shapes`` (and free context names if asked)."""
+    if not shapes and not free_contexts:
+        return domain
+    return domain.with_shapes(shapes or (), free_context_names=True if free_contexts else None)
+
+
+def warning_lines(documents: Any, situations: Any = ()) -> list[str]:
+    """One line per SHACL warning of the loaded documents and per missing active profile."""
+    lines = []
+    for document in documents:
+        if document is None:
+            continue
+        for v in getattr(document, "warnings", ()):
+            lines.append(f"{document.source}: {_short(v.focus)} — {v.message}")
+    for name, situation in situations:
+        if situation.active_profile is None:
+            lines.append(f"no active profile for {name}: {situation.active_profile_reason}; "
+                         "every condition weighs 0")
+    return lines
+
+
+def print_warnings(lines: list[str]) -> None:
+    """Warnings go to stderr, apart from the command's output."""
+    if not lines:
+        return
+    err = _console_err()
+    for line in lines:
+        err.print(f"warning: {line}", markup=False, highlight=False)
+
+
+def _console_err():  # type: ignore[no-untyped-def]
+    from ._common import console
+
+    return console(stderr=True)
+
+
 # -- validate -------------------------------------------------------------------
+
+_KINDS = ("profile", "status", "context", "observations")
+_WHAT = {"profile": "re:EthicalProfile", "status": "re:UserStatus",
+         "context": "context (a node typed with a context class or located somewhere)",
+         "observations": "observations"}
 
 
 def _validate(
     domain_files: list[Path] | None,
-    profiles: list[Path] | None,
-    statuses: list[Path] | None,
-    contexts: list[Path] | None,
-    observations: list[Path] | None,
+    inputs: dict[str, list[Path]],
+    *,
     as_json: bool,
-    reasoner: bool,
+    reasoner: bool | None,
+    shapes: list[Path] | None,
+    strict: bool,
+    free_contexts: bool,
 ) -> None:
-    from robethichor.ontology import load_domain, validate
-    from robethichor.ontology._loading import _read, validate_graphs
+    """``robethichor validate``: every SHACL result, file by file, then the verdict.
 
-    domain = load_domain(domain_files or None, validate=False)
+    Exit 1 when a file does not conform (or, with ``--strict``, has a
+    warning), 2 when one cannot be read, 3 when ``--reasoner`` was asked for
+    and Java is missing. Without Java and without ``--reasoner``, the OWL
+    check of ``--domain`` is skipped with a warning naming ``--no-reasoner``
+    and the exit code comes from SHACL alone.
+    """
+    from robethichor.ontology import load_domain, validate
+    from robethichor.ontology._loading import _build, _read, attribute, validate_graphs
+
+    domain = configured(load_domain(domain_files or None, validate=False), shapes, free_contexts)
     domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
-    if not (domain_files or profiles or statuses or contexts or observations):
+    if not domain_files and not any(inputs.values()):
         # Nothing named: check what ships -- the bundled ontologies and examples.
-        profiles, statuses, contexts = _bundled_examples()
-    domain_report = validate(domain.graph)
-    documents = []
-    for kind, paths in (
-        ("profile", profiles),
-        ("status", statuses),
-        ("context", contexts),
-        ("observations", observations),
-    ):
-        for path in paths or []:
-            graph, _ = _read(path, kind, domain=domain, base=None)
+        inputs["profile"], inputs["status"], inputs["context"] = _bundled_examples()
+    domain_report = validate(domain.graph, shapes=domain.shapes)
+    results: list[dict[str, Any]] = [
+        {"file": domain_label, **_violation(v)}
+        for v in (*domain_report.violations, *getattr(domain, "notes", ()))
+    ]
+    documents, kinds, knowns = [], [], []
+    for kind in _KINDS:
+        for path in inputs.get(kind) or []:
+            graph, known = _read(path, kind, domain=domain, base=None)
             if kind == "observations":  # the context's class may come from the context
                 from robethichor.ontology._observations import as_validated
 
                 graph = as_validated(graph, domain.graph)
             documents.append((graph, str(path)))
-    violations: list[dict[str, Any]] = []
-    for v in domain_report.violations:
-        violations.append({"file": domain_label, **_violation(v)})
+            kinds.append(kind)
+            knowns.append(known)
     if documents and domain_report.conforms:
+        report = validate_graphs(documents, domain=domain, raise_on_error=False,
+                                 digests=[k["digest"] for k in knowns])
+        for source, found in attribute(report, documents, domain_label).items():
+            results.extend({"file": source, **_violation(v)} for v in found)
+    # A file given as --profile must hold a profile, and so on.
+    for (graph, source), kind, known in zip(documents, kinds, knowns, strict=True):
+        if kind == "observations":
+            continue
         try:
-            validate_graphs(documents, domain=domain)
+            _build(kind, graph, source, domain, known)
         except InvalidInputError as error:
-            owners = _owners(documents)
-            for v in error.report.violations:  # type: ignore[union-attr]
-                violations.append({"file": owners.get(v.focus, domain_label), **_violation(v)})
-    authoring = None
-    if domain_files and reasoner:
-        from robethichor.ontology import check_consistency
-
-        rdf_files = [p for p in domain_files if p.suffix.lower() != ".json"]
-        report = check_consistency(rdf_files if rdf_files else domain.graph)
-        authoring = {
-            "consistent": report.consistent,
-            "unsatisfiable": list(report.unsatisfiable),
-            "message": report.message,
-        }
-    errors = [v for v in violations if v["severity"] == "Violation"]
-    conforms = not errors and (authoring is None or (
-        authoring["consistent"] and not authoring["unsatisfiable"]
-    ))
+            results.append({"file": source, "focus": source, "path": None, "value": None,
+                            "constraint": "DocumentKind", "severity": "Violation",
+                            "message": f"given as --{kind}, but {error.message.split(': ', 1)[-1]}"
+                            f" (expected one {_WHAT[kind]})"})
+    authoring, skipped = _authoring(domain_files, domain, reasoner)
+    errors = [r for r in results if r["severity"] == "Violation"]
+    warnings = [r for r in results if r["severity"] != "Violation"]
+    owl_ok = authoring is None or (authoring["consistent"] and not authoring["unsatisfiable"])
+    failing = {r["file"] for r in errors}
+    warned = {r["file"] for r in warnings}
     files = [domain_label, *(source for _, source in documents)]
+    status = [
+        {"file": f, "kind": "domain" if f == domain_label else kinds[i - 1],
+         "conforms": f not in failing and (f != domain_label or owl_ok),
+         "warnings": sum(1 for w in warnings if w["file"] == f)}
+        for i, f in enumerate(files)
+    ]
+    conforms = not errors and owl_ok
+    notes = [skipped] if skipped else []
     if as_json:
-        _echo_json(
-            {"conforms": conforms, "files": files, "violations": violations,
-             "authoring": authoring}
-        )
+        _echo_json({"conforms": conforms, "strict": strict, "files": status,
+                    "violations": errors, "warnings": warnings, "authoring": authoring,
+                    "notes": notes})
     else:
         from robethichor.ontology._names import names_of
 
-        _print_validation(files, violations, authoring, conforms, names_of(domain))
-    if not conforms:
+        _print_validation(status, errors, warnings, authoring, notes, names_of(domain))
+    if not conforms or (strict and warned):
         raise typer.Exit(EXIT_INVALID)
+
+
+def _authoring(domain_files: list[Path] | None, domain: Any,
+               reasoner: bool | None) -> tuple[dict | None, str | None]:
+    """The OWL check of ``--domain`` (HermiT): run, or skipped with the reason."""
+    if not domain_files or reasoner is False:
+        return None, None
+    from robethichor.ontology._authoring import java_available
+
+    if reasoner is None and not java_available():
+        return None, ("OWL check skipped: Java was not found (HermiT runs on the JVM); the "
+                      "SHACL results above are complete. Pass --no-reasoner to skip the OWL "
+                      "check without this note, or install Java to run it")
+    from robethichor.ontology import check_consistency
+
+    rdf_files = [p for p in domain_files if p.suffix.lower() != ".json"]
+    report = check_consistency(rdf_files if rdf_files else domain.graph)
+    return {"consistent": report.consistent, "unsatisfiable": list(report.unsatisfiable),
+            "message": report.message}, None
 
 
 def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
@@ -131,14 +226,6 @@ def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
     )
 
 
-def _owners(documents: list) -> dict[str, str]:
-    owners: dict[str, str] = {}
-    for graph, source in documents:
-        for subject in set(graph.subjects()):
-            owners.setdefault(str(subject), source)
-    return owners
-
-
 def _violation(v: Any) -> dict[str, Any]:
     return {
         "focus": v.focus,
@@ -151,30 +238,41 @@ def _violation(v: Any) -> dict[str, Any]:
 
 
 def _print_validation(
-    files: list[str], violations: list[dict[str, Any]], authoring: dict | None, conforms: bool,
-    names: Any = None,
+    files: list[dict[str, Any]], errors: list[dict[str, Any]], warnings: list[dict[str, Any]],
+    authoring: dict | None, notes: list[str], names: Any = None,
 ) -> None:
-    # One line per violation (file: term - constraint - message), not a table:
+    # One line per result (file: term - constraint - message), not a table:
     # long file names and IRIs stay whole, so they can be copied and grepped.
+    # Violations first, then the warnings apart, then which file conforms.
     # Terms are shortened with the prefixes of the loaded files (``names``).
     console = _console()
     short = names.short if names is not None else _short
-    for v in violations:
-        marker = "" if v["severity"] == "Violation" else f"[{v['severity'].lower()}] "
+
+    def line(v: dict[str, Any], marker: str) -> str:
         message = names.text(v["message"]) if names is not None else v["message"]
-        console.print(
-            f"{v['file']}: {marker}{short(v['focus'])} — {v['constraint']} — {message}",
-            markup=False, highlight=False,
-        )
+        return f"{v['file']}: {marker}{short(v['focus'])} — {v['constraint']} — {message}"
+
+    for v in errors:
+        console.print(line(v, ""), markup=False, highlight=False)
+    if warnings:
+        console.print(f"{len(warnings)} warning(s) (reported, not refused; --strict refuses "
+                      "them):", markup=False)
+        for v in warnings:
+            console.print("  " + line(v, "[warning] "), markup=False, highlight=False)
     if authoring is not None:
         console.print(f"OWL authoring check: {authoring['message']}", markup=False)
-    verdict = "conforms" if conforms else "does not conform"
-    if len(files) > 6:  # the bundled examples: one line per file
-        console.print(f"{verdict}: {files[0]} and {len(files) - 1} files:", markup=False)
-        for name in files[1:]:
-            console.print(f"  {name}", markup=False, highlight=False)
-    else:
-        console.print(f"{verdict}: {', '.join(files)}", markup=False, highlight=False)
+    for note in notes:
+        console.print(f"warning: {note}", markup=False, highlight=False)
+    good = [f for f in files if f["conforms"]]
+    bad = [f for f in files if not f["conforms"]]
+    for title, group in (("conforms", good), ("does not conform", bad)):
+        if group:
+            console.print(f"{title} ({len(group)}):", markup=False)
+            for f in group:
+                extra = f" ({f['warnings']} warning(s))" if f["warnings"] else ""
+                console.print(f"  {f['file']}{extra}", markup=False, highlight=False)
+    verdict = "conforms" if not bad else "does not conform"
+    console.print(f"{verdict}: {len(good)} of {len(files)} files conform", markup=False)
 
 
 # -- explain --------------------------------------------------------------------
@@ -187,6 +285,8 @@ def _situation(
     context: Path,
     observations: Path | None,
     rules: list[Path] | None = None,
+    shapes: list[Path] | None = None,
+    free_contexts: bool = False,
 ):  # type: ignore[no-untyped-def]
     from robethichor.ontology import (
         Situation,
@@ -198,7 +298,7 @@ def _situation(
 
     from ._common import domain_for
 
-    domain = domain_for(domain_files, rules)
+    domain = configured(domain_for(domain_files, rules), shapes, free_contexts)
     return Situation(
         domain,
         profile=load_profile(profile, domain=domain),
@@ -304,7 +404,8 @@ def _print_explanation(data: dict[str, Any]) -> None:
     console.print(table)
     active = data["active_profile"]
     if active is None:
-        console.print("[bold]Active profile[/bold]: none", highlight=False)
+        console.print("[bold]Active profile[/bold]: [bold red]none[/bold red] — every "
+                      "condition weighs 0", highlight=False)
     else:
         console.print(
             f"[bold]Active profile[/bold]: {_short(active['context_profile'])} "
@@ -428,18 +529,32 @@ def register(app: typer.Typer) -> None:
         observations: _Files = None,
         as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
         reasoner: Annotated[
-            bool, typer.Option(help="With --domain, also run the OWL reasoner (HermiT, Java).")
-        ] = True,
+            bool | None, typer.Option(
+                "--reasoner/--no-reasoner",
+                help="With --domain, also run the OWL reasoner (HermiT, needs Java). Default: "
+                "run it when Java is there, else skip it with a warning; --reasoner fails "
+                "without Java (exit 3).", show_default=False)
+        ] = None,
+        shapes: ShapesOption = [],  # noqa: B006
+        strict: Annotated[bool, typer.Option(
+            "--strict", help="Exit 1 on warnings too (what RobEthiChor-ROS tolerates).")] = False,
+        free_contexts: FreeContextsOption = False,
     ) -> None:
         """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
 
         With no option at all, checks the bundled ontologies and the bundled
-        examples (the ten replication personas and their contexts).
+        examples (the ten replication personas and their contexts). Lists
+        every violation, then the warnings apart, then which files conform
+        and which do not.
 
         Exit 0 when everything conforms, 1 with a report (file, term,
-        constraint, message) when not, 2 when a file cannot be read.
+        constraint, message) when not (or on a warning with --strict), 2 when
+        a file cannot be read, 3 when --reasoner is given and Java is missing.
         """
-        _validate(domain, profile, status, context, observations, as_json, reasoner)
+        inputs = {"profile": profile or [], "status": status or [], "context": context or [],
+                  "observations": observations or []}
+        _validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,
+                  strict=strict, free_contexts=free_contexts)
 
     @app.command("explain")
     def explain_cmd(
@@ -454,14 +569,31 @@ def register(app: typer.Typer) -> None:
         domain: _Files = None,
         as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
         rules: RulesOption = [],  # noqa: B006
+        shapes: ShapesOption = [],  # noqa: B006
+        free_contexts: FreeContextsOption = False,
+        require_active_profile: RequireActiveOption = False,
     ) -> None:
-        """Show what the robot infers: context, conditions, active profile and graded set."""
-        situation = _situation(domain, profile, status, context, observations, rules)
+        """Show what the robot infers: context, conditions, active profile and graded set.
+
+        SHACL warnings of the files and a missing active profile are
+        reported as warnings (on stderr, and as "warnings" with --json);
+        --require-active-profile makes a missing one exit 1.
+        """
+        situation = _situation(domain, profile, status, context, observations, rules,
+                               shapes, free_contexts)
         data = _explanation(situation, tasks)
+        warnings = warning_lines(
+            (situation.profile, situation.status, situation.context, situation.observations),
+            [(situation.profile.source, situation)],
+        )
+        data["warnings"] = warnings
         if as_json:
             _echo_json(data)
         else:
             _print_explanation(data)
+            print_warnings(warnings)
+        if require_active_profile and situation.active_profile is None:
+            raise typer.Exit(EXIT_INVALID)
 
     @app.command("import")
     def import_cmd(

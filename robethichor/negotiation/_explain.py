@@ -49,6 +49,13 @@ def _context(graded: GradedSet) -> str:
     return graded.label(graded.context_class)
 
 
+def _in_profile(name: str, graded: GradedSet) -> str:
+    """Where ``name``'s weights come from; with no active profile, say so (never invent one)."""
+    if graded.profile is None and graded.context_class is None:
+        return f"with no active context profile for {name} (every condition weighs 0)"
+    return f"in {name}'s profile for {_context(graded)}"
+
+
 def _sum_text(terms: Sequence[str], graded: GradedSet) -> tuple[str, int]:
     """ "a (3) + b (2)" in the receiver's labels and weights, and the total."""
     weights = [(graded.label(t) if graded.knows(t) else local_name(t), graded.weight(t))
@@ -135,7 +142,7 @@ def _explain_agreement(
     unknown = [local_name(t) for t in terms if not graded.knows(t)]
     out = (
         f"{receiver} accepted {sender}'s {ordinal(offers)} offer (turn {accepted.turn}): "
-        f"in {receiver}'s profile for {_context(graded)}, {text} = {total} exceeds "
+        f"{_in_profile(receiver, graded)}, {text} = {total} exceeds "
         f"{receiver}'s own {own}{_private_note(parties[r], receiver)}, so U = {total - own} > 0."
     )
     if unknown:
@@ -167,8 +174,8 @@ def _explain_no_agreement(
         parts.append(
             f"{sender}'s fullest offer ({_count(last.offer_size, 'condition')}, its "
             f"{ordinal(len(offers))}) was worth "
-            f"{last.utility + own if last.utility is not None else '?'} in {receiver}'s "
-            f"profile for {_context(parties[r].graded)}, not more than {receiver}'s own "
+            f"{last.utility + own if last.utility is not None else '?'} "
+            f"{_in_profile(receiver, parties[r].graded)}, not more than {receiver}'s own "
             f"{own}{_private_note(parties[r], receiver)}."
         )
     if transcript:
@@ -199,7 +206,7 @@ def explain_own(machine: Negotiator) -> str:
     entries = machine.transcript
     received = [e for e in entries if e.sender != name and e.kind is Kind.OFFER]
     mine = [e for e in entries if e.sender == name and e.kind is Kind.OFFER]
-    where = f"in {name}'s profile for {_context(party.graded)}"
+    where = _in_profile(name, party.graded)
     outcome = machine.outcome
     if outcome is None:
         return f"{name}: negotiation with {peer} in progress (turn {machine.turn})."

@@ -26,7 +26,7 @@ from robethichor._errors import InputError, RuntimeFailure
 from robethichor._resources import data_dir
 from robethichor.ontology._parse import file_format, parse_rdf
 
-__all__ = ["AuthoringReport", "check_consistency"]
+__all__ = ["AuthoringReport", "check_consistency", "java_available"]
 
 # Ontology IRIs the bundled files provide: an import of one of these is read
 # from the package instead of the web (owlready2 would try to download it).
@@ -53,6 +53,13 @@ class AuthoringReport:
     @property
     def ok(self) -> bool:
         return self.consistent and not self.unsatisfiable
+
+
+def java_available(java: str | None = None) -> bool:
+    """Whether the Java that HermiT would run is on this machine (owlready2's setting)."""
+    import owlready2
+
+    return shutil.which(java or owlready2.JAVA_EXE) is not None
 
 
 def check_consistency(

@@ -329,7 +329,8 @@ def validate_graphs(
 
     Every document is validated, on its full graph, with the domain's
     shapes (the bundled ones plus any added with ``--shapes``) and the full
-    domain as background (``_validation.run_pyshacl``). Each result is
+    domain as background (``_validation.run_pyshacl``); then the terms of the
+    project's own namespaces it uses must be declared (``_vocabulary``). Each result is
     attributed to the documents that describe its focus node, or else that
     mention it (minted IRIs carry the file, so they never collide); results
     about the domain itself are the domain's. The report is kept per content
@@ -339,12 +340,18 @@ def validate_graphs(
     ``InvalidInputError`` whose message lists every file at fault, unless
     ``raise_on_error`` is false.
     """
+    from ._validation import _sort_key as sort_key
     from ._validation import run_pyshacl
+    from ._vocabulary import undeclared_terms
 
     graphs = [graph for graph, _ in documents]
     shapes = domain.shapes
     key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
     report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key)
+    typos = undeclared_terms(graphs, domain.graph)
+    if typos:
+        merged = tuple(sorted((*report.violations, *typos), key=sort_key))
+        report = ValidationReport(conforms=False, violations=merged)
     if report.conforms or not raise_on_error:
         return report
     fallback = "domain " + ", ".join(domain.sources[1:])
