@@ -534,6 +534,17 @@ def test_bob_says_no_to_an_inferred_condition_then_unpairs(robots, bob):
     assert "You said no" in _fieldset(bob, AIR + "boarding_emergency").inner_text()
     context = robot_b.expect(robot_b.http().get("/context"))
     assert not any("boarding_emergency" in i for i in context["inferences"])
+    # Bob asks for the elevator himself, by keyboard. Alice's robot forgot her and cannot
+    # negotiate any more, so Bob's robot never proceeds on this one.
+    tab_to(bob, "nav a[href='/app/negotiations']")
+    bob.keyboard.press("Enter")
+    bob.wait_for_url(robot_b.url + "/app/negotiations")
+    tab_to(bob, "form[action='/app/negotiations'] button")
+    with bob.expect_navigation(timeout=30000):
+        bob.keyboard.press("Enter")
+    assert bob.locator("article.negotiation").count() == 2
+    newest = bob.locator("article.negotiation").first
+    assert newest.locator(".decision").inner_text().startswith("it waits")
     bob.goto(robot_b.url + "/app/")
     bob.get_by_label("Language").select_option("it")
     _submit(bob, bob.get_by_role("button", name="Change language"))
