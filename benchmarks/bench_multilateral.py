@@ -6,8 +6,9 @@ Prints, in one run on this machine:
   client sessions, round trip / 2);
 * the bilateral figure (k = 2) through the same path;
 * k = 3, 5 and 10 robots at one resource: time from the round's start to the
-  last robot's agreed order, and to the last robot served (hold 0), with the
-  messages per round; beside, the same k-party negotiation in memory.
+  last robot's agreed order, and to the last robot served (hold 0); beside,
+  the same k-party negotiation in memory. Frames are Ed25519-signed end to
+  end; k = 10 runs once more unsigned to show what the signatures cost.
 
 Every robot has its own Zenoh client session, all in this process, all
 connected to one ``robethichor router`` subprocess on loopback; every message
@@ -36,7 +37,7 @@ from pathlib import Path
 import zenoh
 
 from robethichor import GradedSet, StatusCondition
-from robethichor.fleet import FleetHost, RobotSpec, client_config
+from robethichor.fleet import FleetHost, FleetSigner, RobotSpec, client_config, new_key
 from robethichor.negotiation import Party, negotiate, negotiate_multilateral
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "replication" / "scalability"
@@ -90,8 +91,9 @@ def _pingpong(endpoint: str, count: int) -> list[float]:
     return samples
 
 
-def _rounds(parties: list[Party], k: int, rounds: int, endpoint: str) -> dict[str, list[float]]:
-    agreed, served, messages = [], [], []
+def _rounds(parties: list[Party], k: int, rounds: int, endpoint: str,
+            signed: bool = True) -> dict[str, list[float]]:
+    agreed, served = [], []
     for r in range(rounds):
         group = parties[:k]
         names = [f"k{k}-r{r}-{p.name}" for p in group]
@@ -100,12 +102,14 @@ def _rounds(parties: list[Party], k: int, rounds: int, endpoint: str) -> dict[st
                                                                           strict=True)]
         expected = negotiate_multilateral(renamed, arrivals=list(roster.values()),
                                           starters="first").order
-        specs = [RobotSpec(name, p, f"bench-{k}", f"round-{r}", roster, hold=0.0)
+        keys = {name: new_key() for name in names}
+        trust = {name: key.public_key() for name, key in keys.items()}
+        specs = [RobotSpec(name, p, f"bench-{k}", f"round-{r}", roster, hold=0.0,
+                           signer=FleetSigner(name, keys[name], trust) if signed else None)
                  for name, p in zip(names, renamed, strict=True)]
         host = FleetHost(specs, [endpoint])
         try:
             results = host.run(timeout=120)
-            sent = sum(robot.member.dropped.get("duplicate", 0) for robot in host.robots)
         finally:
             host.close()
         start = min(x["started"] for x in results)
@@ -114,8 +118,7 @@ def _rounds(parties: list[Party], k: int, rounds: int, endpoint: str) -> dict[st
             raise SystemExit(f"k = {k}, round {r}: views {views} != in-memory {expected}")
         agreed.append(max(x["view_at"] for x in results) - start)
         served.append(max(x["exited"] for x in results) - start)
-        messages.append(sent)
-    return {"agreed": agreed, "served": served, "duplicates": messages}
+    return {"agreed": agreed, "served": served}
 
 
 def main() -> int:
@@ -144,18 +147,20 @@ def main() -> int:
               " ms")
         print(f"{'k':>3} {'pairs':>5} {'memory ms':>10} {'agreed p50':>11} {'agreed p99':>11}"
               f" {'served p50':>11} {'served p99':>11}")
-        for k in (2, 3, 5, 10):
+        for k, signed in ((2, True), (3, True), (5, True), (10, True), (10, False)):
             memory = []
             for _ in range(5):
                 t0 = time.perf_counter()
                 negotiate_multilateral(parties[:k], starters="first")
                 memory.append(time.perf_counter() - t0)
-            figures = _rounds(parties, k, args.rounds, endpoint)
-            print(f"{k:>3} {k * (k - 1) // 2:>5} {statistics.median(memory) * 1e3:>10.2f}"
+            figures = _rounds(parties, k, args.rounds, endpoint, signed)
+            mark = "" if signed else "*"
+            print(f"{k:>3}{mark} {k * (k - 1) // 2:>4} {statistics.median(memory) * 1e3:>10.2f}"
                   f" {statistics.median(figures['agreed']) * 1e3:>9.1f}ms"
                   f" {_pct(figures['agreed'], 0.99) * 1e3:>9.1f}ms"
                   f" {statistics.median(figures['served']) * 1e3:>9.1f}ms"
                   f" {_pct(figures['served'], 0.99) * 1e3:>9.1f}ms")
+        print("* unsigned (insecure) frames, for the cost of the Ed25519 signatures")
     finally:
         router.terminate()
         router.wait(10)

@@ -20,8 +20,14 @@ from pathlib import Path
 import pytest
 
 from robethichor import GradedSet, StatusCondition
-from robethichor.fleet import RobotSpec, dump_spec
-from robethichor.negotiation import Party, negotiate_multilateral
+from robethichor.fleet import FleetSigner, RobotSpec, dump_spec, new_key
+from robethichor.negotiation import (
+    BROADCAST,
+    Party,
+    QueueKind,
+    QueueMessage,
+    negotiate_multilateral,
+)
 
 POOL = [f"urn:cond:f{i}" for i in range(10)]
 SIZES = {"lift-1": 4, "lift-2": 5, "lift-3": 5, "door-1": 5, "door-2": 5}
@@ -49,7 +55,11 @@ def _specs(rng: random.Random) -> list[RobotSpec]:
         roster = {name: round(rng.uniform(0, 10), 3) for name in names}
         specs += [RobotSpec(name, _party(rng, name), resource, "round-1", roster, hold=0.02)
                   for name in names]
-    return specs
+    # every robot signs with its own Ed25519 key and trusts the whole fleet's public keys
+    keys = {s.name: new_key() for s in specs}
+    trust = {name: key.public_key() for name, key in keys.items()}
+    return [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
+                      signer=FleetSigner(s.name, keys[s.name], trust)) for s in specs]
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -78,7 +88,8 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
         [s.party for s in crash_round], arrivals=[s.roster[s.name] for s in crash_round],
         starters="first").order
     specs = [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
-                       crash_when_holding=s.name == crash_order[0]) for s in specs]
+                       crash_when_holding=s.name == crash_order[0], signer=s.signer)
+             for s in specs]
     assert sum(1 for s in specs if s.resource in SIZES) == 24
     hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
     port = _free_port()
@@ -151,3 +162,22 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
           f"{statistics.median(handover) * 1e3:.1f} ms, p99 "
           f"{_percentile(handover, 0.99) * 1e3:.1f} ms; memory per robot "
           f"{', '.join(f'{m / 1024:.1f}' for m in memory)} MiB (per host)")
+
+
+def test_a_robot_cannot_speak_for_another_or_alter_a_signed_frame() -> None:
+    keys = {name: new_key() for name in ("A", "B", "M")}
+    trust = {name: keys[name].public_key() for name in ("A", "B")}  # M is not in the fleet
+    a, b = (FleetSigner(n, keys[n], trust) for n in ("A", "B"))
+    grant = QueueMessage(QueueKind.GRANT, "r1", "A", "B")
+    assert b.open(a.seal(grant)) == grant
+    frame = a.seal(grant)
+    altered = frame.replace(b'"B"', b'"A"')  # the same signature over another body
+    assert altered != frame and b.open(altered) is None
+    # B signs a frame that claims to come from A: the signature is not A's
+    assert a.open(FleetSigner("B", keys["B"], trust).seal(grant)) is None
+    # an outsider with its own key, and unsigned JSON, are refused alike
+    forged = QueueMessage(QueueKind.RELEASE, "r1", "M", BROADCAST)
+    assert a.open(FleetSigner("M", keys["M"], trust).seal(forged)) is None
+    from robethichor.negotiation import encode_queue
+
+    assert a.open(encode_queue(grant)) is None

@@ -6,6 +6,7 @@ package only moves its messages over Zenoh, feeds it time and liveliness, and
 starts routers (``robethichor router``). See docs/fleet.md.
 """
 
+from ._signing import FleetSigner, new_key
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
     FleetHost,
@@ -22,12 +23,14 @@ from ._zenoh import (
 __all__ = [
     "FleetHost",
     "FleetRobot",
+    "FleetSigner",
     "RobotSpec",
     "all_key",
     "alive_key",
     "client_config",
     "dump_spec",
     "load_spec",
+    "new_key",
     "open_router",
     "router_config",
     "to_key",

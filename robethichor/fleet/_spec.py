@@ -9,12 +9,16 @@
 
 A robot's party holds its user's graded weights and true conditions
 (``[term, disclosure order, disclosable]``): what its Ethics Manager derives
-from the ontologies. The file is local input to the host process, like a
-profile; it is never sent anywhere.
+from the ontologies. ``identity`` is the robot's Ed25519 private key and
+``trust`` the public keys of the robots it accepts messages from (both base64,
+raw 32 bytes); ``"insecure": true`` instead sends unsigned messages. The file
+is local input to the host process, like a profile and a private key file; it
+is never sent anywhere.
 """
 
 from __future__ import annotations
 
+import base64
 import json
 from collections.abc import Iterable
 from pathlib import Path
@@ -24,6 +28,7 @@ from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Party
 
+from ._signing import FleetSigner, private_b64, private_from_b64, public_from_b64
 from ._zenoh import RobotSpec
 
 __all__ = ["dump_spec", "load_spec"]
@@ -48,6 +53,20 @@ def _party(name: str, data: Any, source: Path) -> Party:
                          "'conditions' ([term, order, disclosable] each)", source=source) \
             from None
     return Party(name, GradedSet(weights), conditions)
+
+
+def _signer(name: str, entry: dict[str, Any], source: Path) -> FleetSigner | None:
+    """The robot's signer from ``identity`` + ``trust``; ``None`` if the spec says insecure."""
+    if entry.get("insecure") is True and "identity" not in entry:
+        return None
+    try:
+        key = private_from_b64(entry["identity"])
+        trust = {str(n): public_from_b64(k) for n, k in entry["trust"].items()}
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise InputError(f"robot {name}: give 'identity' (base64 Ed25519 private key) and "
+                         "'trust' (name -> base64 public key), or \"insecure\": true",
+                         source=source) from None
+    return FleetSigner(name, key, trust)
 
 
 def load_spec(path: Path | str) -> list[RobotSpec]:
@@ -80,6 +99,7 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
             raise InputError(f"robot {name}: 'hold' must be seconds in [0, 3600]",
                              source=source)
         specs.append(RobotSpec(
+            signer=_signer(name, entry, source),
             name=name, party=_party(name, entry.get("party"), source),
             resource=_name(entry.get("resource"), f"robot {name}: 'resource'", source),
             round_id=_name(entry.get("round"), f"robot {name}: 'round'", source),
@@ -91,9 +111,20 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
 
 def dump_spec(specs: Iterable[RobotSpec]) -> dict[str, Any]:
     """The JSON object ``load_spec`` reads back."""
-    return {"robots": [{
-        "name": s.name, "resource": s.resource, "round": s.round_id, "roster": dict(s.roster),
-        "hold": s.hold, "crash_when_holding": s.crash_when_holding,
-        "party": {"weights": dict(s.party.graded.weights),
-                  "conditions": [[c.term, c.order, c.disclosable] for c in s.party.conditions]},
-    } for s in specs]}
+    robots = []
+    for s in specs:
+        entry: dict[str, Any] = {
+            "name": s.name, "resource": s.resource, "round": s.round_id,
+            "roster": dict(s.roster), "hold": s.hold, "crash_when_holding": s.crash_when_holding,
+            "party": {"weights": dict(s.party.graded.weights),
+                      "conditions": [[c.term, c.order, c.disclosable]
+                                     for c in s.party.conditions]},
+        }
+        if s.signer is None:
+            entry["insecure"] = True
+        else:
+            entry["identity"] = private_b64(s.signer.key)
+            entry["trust"] = {name: base64.b64encode(key.public_bytes_raw()).decode()
+                              for name, key in s.signer.trust.items()}
+        robots.append(entry)
+    return {"robots": robots}

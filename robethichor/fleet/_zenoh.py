@@ -18,11 +18,11 @@ One ``FleetHost`` runs several robots in one process, one Zenoh session each
 (so each has its own liveliness), with one timer thread that ticks them all;
 a test or a simulation runs dozens of robots on one machine this way.
 
-Security gap, stated: the messages carry the sender's name but no signature
-yet; until the authenticated session API (docs/zenoh-security.md) carries
-them, a fleet must rely on Zenoh's link security (TLS with client
-certificates, user/password) and ACLs on these key expressions
-(docs/fleet.md) to keep robots from speaking for one another.
+Security: with a ``FleetSigner`` in its spec, every frame a robot sends is
+signed with its Ed25519 key and every frame it receives is checked against its
+trust map before the state machine sees it (``_signing``); without one the
+robot sends plain JSON and must rely on Zenoh's link security and ACLs alone
+(docs/fleet.md).
 """
 
 from __future__ import annotations
@@ -43,6 +43,8 @@ from robethichor.negotiation import (
     decode_queue,
     encode_queue,
 )
+
+from ._signing import FleetSigner
 
 __all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
            "open_router", "router_config", "to_key"]
@@ -117,6 +119,8 @@ class RobotSpec:
     roster: Mapping[str, float]
     hold: float = 0.02
     crash_when_holding: bool = False
+    #: the robot's key and trust map; ``None`` sends plain, unsigned JSON (insecure)
+    signer: FleetSigner | None = None
 
 
 @dataclass
@@ -158,12 +162,15 @@ class FleetRobot:
     # -- Zenoh callbacks ------------------------------------------------------------------
 
     def _on_sample(self, sample: Any) -> None:
-        message = decode_queue(bytes(sample.payload))
+        frame = bytes(sample.payload)
+        signer = self.spec.signer
+        message = decode_queue(frame) if signer is None else signer.open(frame)
         with self._lock:
             if self._closed or (message is not None and message.sender == self.spec.name):
                 return  # our own broadcasts come back to us
-            if message is None:
-                self.member.dropped["malformed"] = self.member.dropped.get("malformed", 0) + 1
+            if message is None:  # undecodable, unsigned, unknown sender or bad signature
+                reason = "malformed" if signer is None else "unauthenticated"
+                self.member.dropped[reason] = self.member.dropped.get(reason, 0) + 1
                 return
             if self.record.started is None:
                 return  # not started: the sender re-sends
@@ -251,7 +258,9 @@ class FleetRobot:
         for message in out:
             key = all_key(self.spec.resource) if message.receiver == BROADCAST \
                 else to_key(self.spec.resource, message.receiver)
-            self._z.put(key, encode_queue(message), **_PUT)
+            signer = self.spec.signer
+            frame = encode_queue(message) if signer is None else signer.seal(message)
+            self._z.put(key, frame, **_PUT)
 
     def close(self, *, crash: bool = False) -> None:
         """Leave: undeclare everything (a crash just stops answering and drops the session)."""
