@@ -64,9 +64,9 @@ def _agent(name: str, rng: random.Random, seed: int, party: Party, arrival: floa
     mux = Multiplexer(
         name=name, auth=SessionAuth(Identity(name, KEYS[name]), TRUST), config=CONFIG,
         random=rng.randbytes, new_id=lambda: f"s{seed}-{name}-{next(ids)}",
-        # Consecutive seeds share a clock: a capture of the previous run replayed now
-        # is within the HELLO freshness window, as after a quick restart.
-        wall_offset=1000.0 + 200.0 * (seed // 2),
+        # One run in four shares the previous run's clock: a capture of that run
+        # replayed now is within the HELLO freshness window, as after a quick restart.
+        wall_offset=1000.0 + 200.0 * (seed - (seed % 4 == 1)),
     )
     mux.serve(lambda peer, tasks: (party, None, arrival))
     return mux

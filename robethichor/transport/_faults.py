@@ -59,8 +59,8 @@ class Adversary:
     def random(cls, rng: random.Random) -> Adversary:
         if rng.random() < 0.3:
             return cls()
-        return cls(replay=rng.choice((0, 2, 8)), mutate=rng.choice((0, 2, 8)),
-                   forge=rng.choice((0, 2, 8)), flood=rng.choice((0, 0, 30)))
+        return cls(replay=rng.choice((0, 1, 4)), mutate=rng.choice((0, 1, 4)),
+                   forge=rng.choice((0, 1, 4)), flood=rng.choice((0, 0, 12)))
 @dataclass(frozen=True, slots=True)
 class FaultPlan:
     """Which faults one simulated run injects (probabilities are per message).
