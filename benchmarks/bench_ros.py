@@ -16,7 +16,8 @@ session configured as the bridge's (no reasoning), i.e. two hops through the
 router. Target: at most 10 ms from the change to the new active_profile at
 n = 300.
 
-Run: ``python benchmarks/bench_ros.py [--runs 200]``.
+Run: ``python benchmarks/bench_ros.py [--runs 200] [--bundled]`` (``--bundled``: the
+bundled airport and hospital ontologies and persona A instead).
 """
 
 from __future__ import annotations
@@ -97,6 +98,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=200)
     parser.add_argument("--n", type=int, default=300)
+    parser.add_argument("--bundled", action="store_true",
+                        help="the bundled ontologies and persona A at the airport and the "
+                        "hospital instead of the n-sized scalability domain")
     args = parser.parse_args()
     import zenoh
     import zenoh_ros2_sdk as sdk
@@ -104,13 +108,23 @@ def main() -> None:
     from robethichor.transport import zenoh_config
 
     n = args.n
-    with tempfile.TemporaryDirectory() as tmp:
-        domain = load_bridge_domain(trimmed_domain_files(n, Path(tmp)))
-    first = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-1.json").read_text())
-    second = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-2.json").read_text())
-    profile = {"sim": first["sim"], "sim_b": second["sim"]}
-    status = next(iter(sorted((SCALABILITY / f"{n}/statuses").glob("*/*.json")))).read_text()
-    expected = {loc: json.dumps(profile[loc]) for loc in profile}
+    if args.bundled:
+        persona = SCALABILITY.parent / "simulation" / "personas" / "A"
+        domain = load_bridge_domain()
+        profile = json.loads((persona / "ethic_profiles.json").read_text())
+        status = (persona / "user_status_airport.json").read_text()
+        locations = ["airport", "hospital"]
+        label = "the bundled ontologies, persona A"
+    else:
+        with tempfile.TemporaryDirectory() as tmp:
+            domain = load_bridge_domain(trimmed_domain_files(n, Path(tmp)))
+        first = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-1.json").read_text())
+        second = json.loads((SCALABILITY / f"{n}/profiles/ethic_profiles_{n}-2.json").read_text())
+        profile = {"sim": first["sim"], "sim_b": second["sim"]}
+        status = next(iter(sorted((SCALABILITY / f"{n}/statuses").glob("*/*.json")))).read_text()
+        locations = ["sim", "sim_b"]
+        label = f"n = {n} dispositions and conditions"
+    expected = {loc: json.dumps(profile[loc]) for loc in locations}
 
     with router() as port:
         endpoint = f"tcp/127.0.0.1:{port}"
@@ -147,7 +161,6 @@ def main() -> None:
                         raise SystemExit("active_profile is not the expected context profile")
                     return waiter.at - start
 
-                locations = ["sim", "sim_b"]
                 for i in range(10):  # warm-up: both contexts validated and prepared once
                     change({"location": locations[i % 2]}, expected[locations[i % 2]])
                 revisited = [change({"location": locations[i % 2]}, expected[locations[i % 2]])
@@ -175,8 +188,8 @@ def main() -> None:
                 echo_sub.undeclare()
                 echo_pub.undeclare()
                 echo_session.close()
-    print(f"ros-bridge, n = {n} dispositions and conditions, through a Zenoh router on "
-          "127.0.0.1 (zenoh-ros2-sdk as the ROS side)")
+    print(f"ros-bridge, {label}, through a Zenoh router on 127.0.0.1 "
+          "(zenoh-ros2-sdk as the ROS side)")
     print(line("change -> active_profile (revisited)", revisited))
     print(line("change -> active_profile (new)", new))
     print(line("Zenoh only (2 hops via router)", zenoh_only))
