@@ -8,10 +8,15 @@ Negotiation Manager. All derivation happens here, at the change, so a
 negotiation only reads a snapshot that was complete before it started; a
 change that arrives during a negotiation applies to the next one.
 
-A plan that fails (an ambiguous or missing active profile, an inconsistent
-ontology) raises ``InvalidInputError`` before anything is committed: the
-connector answers 422 and the previous profile, status and context stay in
-force.
+A plan that fails (an ambiguous active profile, an inconsistent ontology)
+raises ``InvalidInputError`` before anything is committed: the connector
+answers 422 and the previous profile, status and context stay in force.
+
+No active profile for the current context is not a failure: a profile serves
+every context, and the robot may be somewhere the user gave no preferences
+for. It is executed with every condition at weight 0 and reported loudly, as
+a warning in ``GET /profile/active`` and in the upload's answer, and in the
+log. With ``require_active_profile`` it is refused (422) instead, as before.
 """
 
 from __future__ import annotations
@@ -115,6 +120,7 @@ class ActiveState:
     party: Any  # robethichor.negotiation.Party
     version: int
     prepared: dict[frozenset[str], Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def party_for(self, name: str, tasks: Iterable[str] | None) -> Any:
         """The party for ``tasks`` (None or empty: the default contended tasks).
@@ -146,6 +152,7 @@ class ActiveState:
             "tasks": sorted(self.graded.tasks),
             "conditions": len(self.party.conditions),
             "version": self.version,
+            "warnings": list(self.warnings),
         }
 
 
@@ -177,8 +184,10 @@ class EthicsManager:
         name: str,
         execute: Executor,
         task_sets: Callable[[], Iterable[Iterable[str]]] = lambda: (),
+        require_active_profile: bool = False,
     ) -> None:
         self._domain = domain
+        self._require_active = require_active_profile
         self._name = name
         self._execute = execute
         self._task_sets = task_sets
@@ -223,14 +232,21 @@ class EthicsManager:
             observations=change.observations,
         )
         active = situation.active_profile
+        warnings: list[str] = []
         if active is None:
             classes = ", ".join(sorted(frozen_strings(situation.context_classes))) or "none"
-            raise InvalidInputError(
-                f"no active profile for the current context (classes: {classes}): "
-                f"{situation.active_profile_reason}"
-            )
+            message = (f"no active profile for the current context (classes: {classes}): "
+                       f"{situation.active_profile_reason}")
+            if self._require_active:
+                raise InvalidInputError(message)
+            warnings.append(message + "; every condition weighs 0")
+            _log.warning("no active profile for the current context: every condition weighs 0")
+        for document in (profile, change.status, change.context, change.observations):
+            for v in getattr(document, "warnings", ()) or ():
+                warnings.append(f"{document.source}: {v.message}")
         party = _party(self._name, situation, None)
-        state = ActiveState(situation, active, party.graded, party, self._version + 1)
+        state = ActiveState(situation, active, party.graded, party, self._version + 1,
+                            warnings=tuple(warnings))
         state.prepare(self._name, self._task_sets())
         return state
 

@@ -70,6 +70,8 @@ class AgentConfig:
     token_file: Path | None = None
     domain: tuple[Path, ...] = ()
     rules: tuple[Path, ...] = ()  # --rules DIR: the domain's own rule folders
+    shapes: tuple[Path, ...] = ()  # --shapes FILE: added to the bundled shapes
+    require_active_profile: bool = False  # refuse (422) a change leaving no active profile
     timeout: float = 10.0
     strategy: str = "declared"
     max_body: int = DEFAULT_MAX_BODY
@@ -133,6 +135,7 @@ class Agent:
         mission: MissionController | None = None,
         experiments: bool = False,
         turn_delay: float = 0.0,
+        require_active_profile: bool = False,
     ) -> None:
         self.name = name
         self.domain = domain
@@ -145,7 +148,7 @@ class Agent:
         )
         self.ethics_manager = EthicsManager(
             domain, name=name, execute=self.negotiation_manager.update,
-            task_sets=self._mission_task_sets,
+            task_sets=self._mission_task_sets, require_active_profile=require_active_profile,
         )
         self.context_manager = EthicalContextManager(
             infer=infer_context(domain, name=name, profile=lambda: self.ethics_manager.profile)
@@ -184,9 +187,14 @@ class Agent:
         return dataclasses.replace(document, source=f"the uploaded {kind}")
 
     def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> dict[str, Any]:
-        """Load, validate and apply one document; on any error nothing changes."""
+        """Load, validate and apply one document; on any error nothing changes.
+
+        Loading and validating happen before the lock is taken (they read
+        only the body: no network, no file), so a slow upload never blocks
+        another; the lock only orders the changes applied.
+        """
+        document = self._load(kind, body, media)
         with self._upload_lock:
-            document = self._load(kind, body, media)
             if kind is DocumentKind.PROFILE:
                 self.ethics_manager.set_profile(document)
             elif kind is DocumentKind.STATUS:
@@ -516,7 +524,7 @@ def run_agent(
     token, token_file = read_token(config.token_file, name=config.name)
     for warning in startup_warnings(config, token_file):
         _log.warning("%s", warning)
-    domain = load_domain(list(config.domain) or None)
+    domain = load_domain(list(config.domain) or None, shapes=config.shapes)
     if config.rules:
         from robethichor.ontology._rules import domain_with_rules
 
@@ -531,6 +539,7 @@ def run_agent(
             timeout=config.timeout,
             experiments=config.experiments,
             turn_delay=config.turn_delay,
+            require_active_profile=config.require_active_profile,
         )
     except BaseException:
         transport.close()

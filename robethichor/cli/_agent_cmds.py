@@ -49,6 +49,12 @@ def agent_command(
     rules: Annotated[list[Path] | None, typer.Option(
         "--rules", metavar="DIR", help="a folder of the domain's own rules (.rq files; "
         "repeatable), run with the bundled ones and those the domain declares")] = None,
+    shapes: Annotated[list[Path] | None, typer.Option(
+        "--shapes", metavar="FILE", help="a SHACL shapes file added to the bundled shapes "
+        "(repeatable): every upload is validated with both")] = None,
+    require_active_profile: Annotated[bool, typer.Option(
+        "--require-active-profile", help="refuse (422) an upload that leaves no active "
+        "context profile; by default it is accepted with a warning (every weight 0)")] = False,
     timeout: Annotated[float, typer.Option(
         "--timeout", min=0.1, max=600, help="bound of one negotiation, seconds")] = 10.0,
     strategy: Annotated[str, typer.Option(
@@ -97,6 +103,8 @@ def agent_command(
         token_file=token_file,
         domain=tuple(domain or ()),
         rules=tuple(rules or ()),
+        shapes=tuple(shapes or ()),
+        require_active_profile=require_active_profile,
         timeout=timeout,
         strategy=strategy,
         max_body=max_body,
