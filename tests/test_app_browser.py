@@ -118,6 +118,7 @@ def _screen(page, name: str | None, robot) -> None:
     assert robot.token not in html
     visible = page.locator("body").inner_text()
     assert "https://w3id.org" not in visible and "urn:robethichor" not in visible, page.url
+    assert not re.search(r"\b(re|paper|air|hos|xsd):[A-Za-z]", visible), page.url
     if name is not None:
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)

@@ -20,6 +20,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
 
 from robethichor._errors import RobEthiChorError
+from robethichor.ontology import RE
 
 from . import _documents as docs
 from ._bcbp import BoardingPassError, parse_bcbp
@@ -273,7 +274,9 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
                 return trip_page(request, found, values=values, bcbp=text, status=422,
                                  general=[translate("trip.bcbp.bad", lang, reason=str(error))])
             for i, attribute in enumerate(terms.attributes):
-                if attribute.input_type == "datetime-local":
+                # A boarding pass dates the times of a transport hub, not a hospital's.
+                if attribute.input_type == "datetime-local" and terms.is_below(
+                        attribute.owner, str(RE.TransportHub)):
                     clock = values[i][11:16] if len(values[i]) >= 16 else "00:00"
                     values[i] = f"{boarding.date.isoformat()}T{clock}"
             info = translate("trip.bcbp.found", lang, carrier=boarding.carrier,

@@ -118,8 +118,9 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
             t=t, lang=lang, languages=LANGUAGES, robot=agent.name, csrf=found.csrf if found
             else "", paired=found is not None, screens=SCREENS, notices=notices,
             show_terms=request.query_params.get("terms") == "1", path=request.url.path,
-            label=lambda iri: terms.label(iri, lang), definition=lambda iri: terms.definition(
-                iri, lang), **values)
+            label=lambda iri: terms.label(iri, lang),
+            definition=lambda iri: docs.plain(terms.definition(iri, lang), terms, agent.name, lang),
+            **values)
         return HTMLResponse(html, status_code=status)
 
     def done(found: Session, screen: str, notice: str) -> RedirectResponse:

@@ -143,6 +143,19 @@ class DomainTerms:
         return sorted(str(o) for o in graph.objects(URIRef(iri), RDFS.subClassOf)
                       if str(o) != iri)
 
+    def is_below(self, cls: str | None, ancestor: str) -> bool:
+        """Whether context class ``cls`` is ``ancestor`` or one of its subclasses."""
+        seen: set[str] = set()
+        todo = [cls] if cls else []
+        while todo:
+            current = todo.pop()
+            if current == ancestor:
+                return True
+            if current not in seen:
+                seen.add(current)
+                todo.extend(self.context_parents(current))
+        return False
+
     @cached_property
     def conditions(self) -> tuple[Node, ...]:
         """Every status condition, grouped under its broader condition, depth first."""
