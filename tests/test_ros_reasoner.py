@@ -224,3 +224,12 @@ def test_with_free_contexts_a_context_with_no_profile_is_refused_too():
     assert outcome.report is not None and outcome.report.error == "invalid"
     assert "no active profile" in outcome.report.message
     assert json.loads(reasoner.current_context)["location"] == "airport"
+
+
+def test_merging_cannot_grow_the_state_without_end(domain):
+    reasoner = RosReasoner(domain, name="/a")
+    reasoner.on_monitored_properties('{"location": "airport"}', now=NOW)
+    flood = json.dumps({f"reading_{i}": i for i in range(300)})
+    outcome = reasoner.on_monitored_properties(flood, now=NOW)
+    assert outcome.report is not None and "at most 256" in outcome.report.message
+    assert json.loads(reasoner.current_context) == {"location": "airport"}

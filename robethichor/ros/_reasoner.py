@@ -93,6 +93,9 @@ CURRENT_CONTEXT = "current_context"
 ACTIVE_PROFILE = "active_profile"
 #: The monitored property that carries the time of the observation.
 OBSERVED_AT = "observed_at"
+#: Most contexts a merged profile and most properties a merged context may hold:
+#: merging never lets a stream of uploads grow the state (and its validation) without end.
+MAX_MERGED = 256
 
 #: The RobEthiChor-ROS names of context attributes (``re:legacyName`` annotations).
 ROS_NAMES = Path(__file__).resolve().parent / "ros-names.ttl"
@@ -242,7 +245,7 @@ class RosReasoner:
 
     def _profile(self, text: str) -> Outcome:
         data = self._object(ETHIC_PROFILE, text)
-        merged = {**(self._state.profile_raw or {}), **data}
+        merged = _bounded(ETHIC_PROFILE, "contexts", {**(self._state.profile_raw or {}), **data})
         profile = load_profile(
             Document(_dumps(merged), format="json", source=f"{ETHIC_PROFILE} message"),
             domain=self._domain, base=f"{self._base}:profile",
@@ -264,7 +267,7 @@ class RosReasoner:
     def _monitored(self, text: str, now: datetime) -> Outcome:
         data = self._object(MONITORED_PROPERTIES, text)
         old = self._state
-        merged = {**(old.context_raw or {}), **data}
+        merged = _bounded(MONITORED_PROPERTIES, "properties", {**(old.context_raw or {}), **data})
         if OBSERVED_AT not in data:
             merged.pop(OBSERVED_AT, None)  # an earlier message's time is not this one's
         changed = merged != (old.context_raw or {})
@@ -365,6 +368,13 @@ class RosReasoner:
         if isinstance(order, Mapping) and set(order) == set(grades):
             return _dumps({key: grades[key] for key in order})
         return _dumps(grades)
+
+
+def _bounded(topic: str, what: str, merged: dict[str, Any]) -> dict[str, Any]:
+    if len(merged) > MAX_MERGED:
+        raise InputError(f"merged, this would hold {len(merged)} {what}; at most {MAX_MERGED}",
+                         source=f"{topic} message")
+    return merged
 
 
 def _dumps(data: Mapping[str, Any]) -> str:
