@@ -405,8 +405,9 @@ def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, b
         assert record["rounds"] == cli["rounds"]
         assert article.locator(".rounds").inner_text() == str(cli["rounds"])
         assert article.locator(".explanation").inner_text() == record["explanation"]
-        if not cli["agreement"]:
-            assert f"after {cli['rounds']} rounds" in record["explanation"]
+        if not cli["agreement"]:  # both accounts say the same: no agreement after N rounds
+            assert f"No agreement after {cli['rounds']} rounds" in cli["explanation"]
+            assert f"No agreement after {cli['rounds']} rounds" in record["explanation"]
         disclosed = [LABELS[t] for e in cli["transcript"] if e["sender"] == sender[name]
                      and e["kind"] == "offer" for t in e.get("disclosed", ())]
         shown = article.locator(".disclosed").inner_text()
