@@ -1,7 +1,8 @@
 """The k-party queue over a hostile network: one holder at most, one order for all live robots.
 
 ``QueueMember`` is pure, so k of them run on ``simulate_queue``'s simulated
-network: drops, duplicates, reordering, crashes with liveliness after a lease,
+network: drops, duplicates, reordering, network cuts shorter than the lease,
+crashes with liveliness after a lease,
 late arrivals in a second round, and an adversary that replays recorded
 messages (also from the earlier round), sends as an intruder and sends
 malformed messages.

@@ -12,10 +12,13 @@ round), sends as an intruder and sends malformed messages. Robots that
 arrive late join a second round, which starts when the first has served
 every live member.
 
-Not simulated: a forged message *from a member* (the authenticated sessions
-refuse those) and a frozen robot that wakes up after its lease (liveliness
-cannot tell it from a dead one; a holder must stop when its own lease
-lapses, see docs/fleet.md).
+Not simulated: a forged or corrupted message *from a member* (the signature
+check in front of the state machine refuses those, so to the state machine a
+corrupted frame is a dropped one), a frozen robot that wakes up after its
+lease, and a partition longer than the lease (liveliness cannot tell either
+from a death; a holder must stop when its own lease lapses, see
+docs/fleet.md). Cuts of the whole network shorter than the lease are
+simulated.
 """
 
 from __future__ import annotations
@@ -49,6 +52,9 @@ class QueueFaultPlan:
     malformed: int = 0
     late: int = 0
     hold: float = 0.02
+    #: a burst cut of the whole network, ``(start, end)`` after the round opens; kept
+    #: shorter than the lease (a longer cut is a partition, see the module docstring)
+    cut: tuple[float, float] | None = None
 
     @classmethod
     def random(cls, rng: random.Random, k: int) -> QueueFaultPlan:
@@ -63,6 +69,7 @@ class QueueFaultPlan:
             intruders=rng.choice((0, 3, 10)),
             malformed=rng.choice((0, 3, 10)),
             late=rng.choice((0, 0, 1, 2)),
+            cut=rng.choice((None, None, (a := rng.uniform(0, 0.3), a + rng.uniform(0, 0.25)))),
         )
 
 
@@ -138,6 +145,9 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
                 recorded.append(msg)
             targets = [n for n in members if n != sender] if msg.receiver == BROADCAST \
                 else [msg.receiver]
+            cut = plan.cut
+            if cut is not None and start + cut[0] <= at < start + cut[1]:
+                continue
             for target in targets:
                 if rng.random() < plan.drop:
                     continue
