@@ -108,6 +108,11 @@ def graph():
                 yield port, bridge, side, domain
             finally:
                 side.close()
+                # The SDK keeps one process-wide session; close it with its router.
+                instance = sdk.ZenohSession._instance
+                if instance is not None:
+                    instance.session.close()
+                    sdk.ZenohSession._instance = None
 
 
 def test_graph_tools_see_the_bridge_with_its_topics_and_service(graph):

@@ -108,6 +108,7 @@ def run_pair(ours: RosCompatNegotiator, peer_of, *, our_dice: int, peer_dice: in
     return ours.result, peer_result[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("context", ["airport", "hospital"])
 def test_both_sides_record_the_published_eq1_runs(parties, context):
     runs = published()
