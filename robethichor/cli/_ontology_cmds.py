@@ -431,8 +431,48 @@ def _print_explanation(data: dict[str, Any]) -> None:
 # -- import ---------------------------------------------------------------------
 
 
+def _import_targets(files: list[Path], out_dir: Path | None, out_file: Path | None,
+                    force: bool) -> list[Path]:
+    """Where each converted file goes, checked before anything is written.
+
+    ``--out DIR`` writes ``<stem>.ttl`` per input; inputs with the same stem
+    (``A/ethic_profiles.json``, ``B/ethic_profiles.json``) get their folder's
+    name in front (``A-ethic_profiles.ttl``), and inputs that still collide
+    are an error. An existing file is never overwritten without ``--force``,
+    and an input never at all.
+    """
+    if out_file is not None:
+        targets = [out_file] * len(files)
+    elif out_dir is not None:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise InputError("--out must name a folder (use -o FILE for one Turtle file)",
+                             source=out_dir)
+        stems = [p.stem for p in files]
+        names = [f"{p.parent.name}-{p.stem}" if stems.count(p.stem) > 1 else p.stem
+                 for p in files]
+        clashes = sorted({n for n in names if names.count(n) > 1})
+        if clashes:
+            same = [str(p) for p, n in zip(files, names, strict=True) if n in clashes]
+            raise InputError(f"these inputs would be written to the same file(s) "
+                             f"{', '.join(c + '.ttl' for c in clashes)}: {', '.join(same)}; "
+                             "convert them into different folders", term="--out")
+        targets = [out_dir / f"{n}.ttl" for n in names]
+    else:
+        return []
+    inputs = {p.resolve() for p in files}
+    for target in dict.fromkeys(targets):
+        if target.resolve() in inputs:
+            raise InputError("refusing to write over an input file", source=target)
+        if target.exists() and not force:
+            raise InputError("exists; pass --force to overwrite it", source=target)
+        if target.exists() and target.is_dir():
+            raise InputError("is a folder, not a file", source=target)
+    return targets
+
+
 def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
-            domain_files: list[Path] | None, base: str | None) -> None:
+            domain_files: list[Path] | None, base: str | None, *, force: bool = False,
+            shapes: list[Path] | None = None, free_contexts: bool = False) -> None:
     from rdflib import Graph
 
     from robethichor.ontology import load_domain, validate
@@ -453,8 +493,10 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
         raise InputError("give either --out DIR or -o FILE, not both", term="--out")
     if out_dir is None and out_file is None and len(files) > 1:
         raise InputError("several files need --out DIR (or -o FILE to merge them)", term="--out")
-    domain = load_domain(domain_files or None)
+    targets = _import_targets(files, out_dir, out_file, force)
+    domain = configured(load_domain(domain_files or None), shapes, free_contexts)
     outputs: list[tuple[Path, Graph]] = []
+    warnings: list[str] = []
     for path in files:
         if path.suffix.lower() != ".json":
             raise InputError("import reads RobEthiChor-ROS .json files", source=path)
@@ -470,7 +512,8 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
         else:
             graph = bind_all(Graph())
             convert = activations_to_rdf if kind == "activations" else implications_to_rdf
-            convert(graph, data, path, domain=domain)  # type: ignore[arg-type]
+            notes = convert(graph, data, path, domain=domain)  # type: ignore[arg-type]
+            warnings += [f"{path}: {n.message}" for n in notes or ()]
             domain_to_rdf(graph)
             report = validate(graph) if kind == "activations" else None
             if report is not None and not report.conforms:
@@ -478,26 +521,39 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
                 raise InvalidInputError(f"{path}: does not conform:\n{text}", report=report)
             outputs.append((path, graph))
             continue
-        validate_graphs([(graph, str(path))], domain=domain)
+        report = validate_graphs([(graph, str(path))], domain=domain)
+        warnings += [f"{path}: {v.message}" for v in report.warnings]
         outputs.append((path, graph))
+    print_warnings(warnings)
     if out_file is not None:
         merged = bind_all(Graph())
         for _, graph in outputs:
             merged += graph
         _write(out_file, merged)
     elif out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for path, graph in outputs:
-            _write(out_dir / (path.stem + ".ttl"), graph)
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise InputError(f"cannot create the folder: {error.strerror}", source=out_dir) \
+                from None
+        for (_, graph), target in zip(outputs, targets, strict=True):
+            _write(target, graph)
     else:
         typer.echo(outputs[0][1].serialize(format="turtle"))
 
 
 def _write(target: Path, graph: Any) -> None:
+    """Write ``graph`` as Turtle to ``target`` through a temporary file (never half a file)."""
+    import os
+    import tempfile
+
     try:
-        target.write_text(graph.serialize(format="turtle"), encoding="utf-8")
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or Path("."))
+        with os.fdopen(fd, "w", encoding="utf-8") as out:
+            out.write(graph.serialize(format="turtle"))
+        os.replace(tmp, target)
     except OSError as error:
-        raise InputError(f"cannot write: {error}", source=target) from None
+        raise InputError(f"cannot write: {error.strerror or error}", source=target) from None
 
 
 # -- export legacy --------------------------------------------------------------
@@ -604,9 +660,19 @@ def register(app: typer.Typer) -> None:
         ] = None,
         domain: _Files = None,
         base: Annotated[str | None, typer.Option(help="Base IRI for minted nodes.")] = None,
+        force: Annotated[bool, typer.Option(
+            "--force", help="Overwrite existing output files (an input file never).")] = False,
+        shapes: ShapesOption = [],  # noqa: B006
+        free_contexts: FreeContextsOption = False,
     ) -> None:
-        """Convert RobEthiChor-ROS JSON files to validated Turtle."""
-        _import(files, out, output, domain, base)
+        """Convert RobEthiChor-ROS JSON files to validated Turtle.
+
+        Nothing is written until every input converted and validated. An
+        existing output is kept unless --force; two inputs with the same name
+        get their folder's name in front; writing over an input is refused.
+        """
+        _import(files, out, output, domain, base, force=force, shapes=shapes,
+                free_contexts=free_contexts)
 
     export = typer.Typer(help="Export to other formats.", no_args_is_help=True)
     app.add_typer(export, name="export")
