@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 
 def test_demo_plays_both_scenarios_end_to_end():
     done = subprocess.run(
@@ -60,20 +62,30 @@ def _gone(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has exited
 
 
-def test_ctrl_c_stops_the_demo_and_its_agents():
+@pytest.mark.parametrize("moment", ["starting", "agents-up", "negotiating"])
+def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
+    """Whatever the moment of the interrupt, no agent and no temporary folder survive."""
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
     # A shell that starts jobs in the background makes them ignore SIGINT, and Python
     # keeps an inherited "ignore": give the demo the default, as a terminal would.
     demo = subprocess.Popen([sys.executable, "-m", "robethichor", "demo", "--timeout", "100"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env={**os.environ, "TMPDIR": str(scratch)},
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    agents: set[int] = set()
     try:
         deadline = time.monotonic() + 30
-        agents: set[int] = set()
-        while len(agents) < 2 and time.monotonic() < deadline:
-            agents = _children(demo.pid)
-            time.sleep(0.1)
-        assert len(agents) == 2, "the demo did not start its two agents"
-        time.sleep(1.0)
+        while time.monotonic() < deadline and demo.poll() is None:
+            agents |= _children(demo.pid)
+            if moment == "starting" and agents:
+                break  # the first agent exists, the second may not yet
+            if len(agents) >= 2:
+                break
+            time.sleep(0.02)
+        assert agents, "the demo did not start its agents"
+        if moment == "negotiating":
+            time.sleep(1.5)
         demo.send_signal(signal.SIGINT)
         demo.wait(timeout=30)
         assert demo.returncode == 130
@@ -81,12 +93,14 @@ def test_ctrl_c_stops_the_demo_and_its_agents():
         while not all(_gone(pid) for pid in agents) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert all(_gone(pid) for pid in agents)
+        assert list(scratch.iterdir()) == []  # no token, key or log folder left
     finally:
         if demo.poll() is None:
             demo.kill()
             demo.wait(timeout=10)
-        for pid in _children(demo.pid) if demo.poll() is None else ():
-            os.kill(pid, signal.SIGKILL)
+        for pid in agents:
+            if not _gone(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_human_output_shows_both_robots_and_the_explanations(capsys):
