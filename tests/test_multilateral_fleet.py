@@ -181,3 +181,39 @@ def test_a_robot_cannot_speak_for_another_or_alter_a_signed_frame() -> None:
     from robethichor.negotiation import encode_queue
 
     assert a.open(encode_queue(grant)) is None
+
+
+def test_fleet_and_router_refuse_bad_input_with_a_clear_message(tmp_path, capsys) -> None:
+    from robethichor.cli import main
+
+    endpoint = ["--connect", "tcp/127.0.0.1:9"]
+    assert main(["fleet", str(tmp_path / "none.json"), *endpoint]) == 2
+    assert "no such fleet spec file" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert main(["fleet", str(bad), *endpoint]) == 2
+    assert "bad.json" in capsys.readouterr().err
+    spec = dump_spec(_specs(random.Random(1))[:2])
+    del spec["robots"][0]["identity"]
+    unsigned = tmp_path / "unsigned.json"
+    unsigned.write_text(json.dumps(spec))
+    assert main(["fleet", str(unsigned), *endpoint]) == 2
+    assert "'identity'" in capsys.readouterr().err
+    assert main(["fleet", str(unsigned)]) == 2  # no router to connect to
+    assert main(["router"]) == 2
+    assert main(["router", "--listen", "7447"]) == 2
+    assert "Zenoh endpoint" in capsys.readouterr().err
+
+
+@pytest.mark.network
+def test_a_router_on_a_busy_port_is_a_runtime_failure(capsys) -> None:
+    import socket
+
+    from robethichor.cli import main
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["router", "--listen", f"tcp/127.0.0.1:{port}"]) == 3
+    assert "cannot start the router" in capsys.readouterr().err
