@@ -158,3 +158,24 @@ def test_a_member_forgets_its_party_and_peers_terms_once_it_has_reported() -> No
         assert member.report is not None and member._party is None
         assert all(pair.machine is None for pair in member._pairs.values())
     assert a.view == b.view and (a.holding or b.holding) and not (a.holding and b.holding)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=300))
+def test_the_queue_codec_never_raises_on_junk_bytes(junk) -> None:
+    from robethichor.negotiation import decode_queue
+
+    message = decode_queue(junk)
+    assert message is None or isinstance(message, QueueMessage)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.sampled_from(list(QueueKind)), st.text(min_size=1, max_size=8),
+       st.lists(st.text(max_size=8), max_size=4))
+def test_the_queue_codec_round_trips(kind, name, terms) -> None:
+    from robethichor.negotiation import decode_queue, encode_queue
+
+    body = ("offer", 3, tuple(terms), len(terms)) if kind is QueueKind.PAIR else ()
+    message = QueueMessage(kind, "r1", name, BROADCAST, body)
+    assert decode_queue(encode_queue(message)) == message
+    assert decode_queue(b"x" * (64 * 1024 + 1)) is None  # oversized is refused unread
