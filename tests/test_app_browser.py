@@ -226,21 +226,21 @@ def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_f
 def test_alice_sets_her_status_and_its_disclosure_order(robots, alice):
     robot_a, _ = robots
     _click_nav(alice, "My status now")
-    _fieldset(alice, PAPER + "pregnant").get_by_label("applies to me").check()
+    _fieldset(alice, PAPER + "is_lost").get_by_label("applies to me").check()
     pets = _fieldset(alice, PAPER + "travelling_with_pets")
     pets.get_by_label("applies to me").check()
     _submit(alice, alice.get_by_role("button", name="Save my status").first)
     assert "Saved" in alice.locator(".notices").inner_text()
     order = alice.locator("ol.order li .name")
-    assert order.all_inner_texts() == ["pregnant", "travelling with pets"]
+    assert order.all_inner_texts() == ["lost", "travelling with pets"]
     _submit(alice, alice.get_by_role("button", name="Move travelling with pets up"))
     assert alice.locator("ol.order li .name").all_inner_texts() == [
-        "travelling with pets", "pregnant"]
-    _fieldset(alice, PAPER + "pregnant").get_by_label("may be told to other robots").uncheck()
+        "travelling with pets", "lost"]
+    _fieldset(alice, PAPER + "is_lost").get_by_label("may be told to other robots").uncheck()
     _submit(alice, alice.get_by_role("button", name="Save my status").first)
     assert "private" in alice.locator("ol.order li").nth(1).inner_text()
     _screen(alice, "status", robot_a)
-    STATE["alice_status"] = [("travelling_with_pets", 1, True), ("pregnant", 2, False)]
+    STATE["alice_status"] = [("travelling_with_pets", 1, True), ("is_lost", 2, False)]
 
 
 def test_bob_sets_profile_status_and_trip_with_the_keyboard(robots, bob):
@@ -311,7 +311,7 @@ def test_the_robot_explains_what_it_knows(robots, alice, bob):
     text = alice.locator("main").inner_text()
     assert "airport: the robot was told so." in text
     assert "Your grades for airport apply" in text
-    assert alice.locator("figure.weight").count() == 2  # pregnant, travelling with pets
+    assert alice.locator("figure.weight").count() == 2  # lost, travelling with pets
     assert alice.locator("svg.bar rect").count() > 0
     _screen(alice, "knows", robot_a)
     tab_to(bob, "nav a[href='/app/knows']")
@@ -412,10 +412,10 @@ def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, b
                      and e["kind"] == "offer" for t in e.get("disclosed", ())]
         shown = article.locator(".disclosed").inner_text()
         assert shown == (", ".join(disclosed) if disclosed else "nothing")
-    # Only the user's own disclosures: Alice never sees Bob's conditions, nor Bob Alice's.
+    # Only the user's own disclosures: what the peer disclosed never appears on a page.
     alice_text = alice.locator("main").inner_text()
     assert "non-native speaker" not in alice_text and "boarding emergency" not in alice_text
-    assert "pregnant" not in bob.locator("main").inner_text()
+    assert "travelling with pets" not in bob.locator("main").inner_text()
     _screen(alice, "negotiations", robot_a)
     _screen(bob, None, robot_b)
 
