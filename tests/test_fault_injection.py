@@ -23,6 +23,7 @@ import itertools
 import random
 from collections import Counter
 
+import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from robethichor._model import GradedSet, StatusCondition
@@ -87,6 +88,7 @@ def _run(seed: int, capture: dict | None = None):
     return plan, alpha, bravo, arrivals, report
 
 
+@pytest.mark.slow
 def test_randomized_negotiations_under_attack_never_let_both_proceed() -> None:
     tally: Counter[str] = Counter()
     capture: dict[str, list] = {}

@@ -24,14 +24,16 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
 ``Content-Length`` header and again on the bytes actually streamed, so a
 chunked upload cannot get around the cap; a body is never read before the
-token is checked. The server closes connections that send no request head
-within ``HEADER_TIMEOUT`` and keeps few idle ones (``server_limits``).
+token is checked, and must arrive within ``BODY_TIMEOUT`` (else 408). The
+server closes connections that send no request head within
+``HEADER_TIMEOUT`` and keeps few idle ones (``server_limits``).
 Handlers never log bodies; the uvicorn access log (on stderr) shows methods
 and paths only.
 """
 
 from __future__ import annotations
 
+import asyncio
 import hmac
 import json
 from enum import StrEnum
@@ -143,11 +145,22 @@ class _BodyLimit:
         answered = False
         started = False
 
+        deadline = asyncio.get_running_loop().time() + BODY_TIMEOUT
+
         async def counted() -> dict[str, Any]:
             nonlocal size, answered
             if answered:
                 return {"type": "http.disconnect"}
-            message = await receive()
+            left = deadline - asyncio.get_running_loop().time()
+            try:
+                message = await asyncio.wait_for(receive(), timeout=max(left, 0.001))
+            except TimeoutError:
+                # A body trickled in too slowly: the connection is not worth holding.
+                if not started:
+                    await _plain(send, 408, f"request body not received within "
+                                 f"{BODY_TIMEOUT:.0f} s")
+                answered = True
+                return {"type": "http.disconnect"}
             if message.get("type") == "http.request":
                 size += len(message.get("body", b""))
                 if size > limit:
@@ -176,8 +189,9 @@ class _BodyLimit:
 #: paired-session cookie); the middleware leaves their check to them.
 _OWN_AUTH_PREFIXES = ("/app",)
 
-#: Limits of the uvicorn server (see ``server_limits``).
+#: Limits of the uvicorn server (see ``server_limits``) and of one request body.
 HEADER_TIMEOUT = 10.0
+BODY_TIMEOUT = 30.0
 MAX_CONNECTIONS = 512
 
 
