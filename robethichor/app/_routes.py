@@ -42,6 +42,8 @@ _CSP = ("default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self'
 _env = Environment(loader=FileSystemLoader(_HERE / "templates"),
                    autoescape=select_autoescape(("html",)), trim_blocks=True, lstrip_blocks=True)
 
+#: How many negotiations the history shows (the robot keeps more; the API lists them all).
+HISTORY = 50
 SCREENS = ("home", "profile", "status", "trip", "knows", "negotiations", "privacy")
 
 
@@ -199,7 +201,9 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
     # -- negotiations -----------------------------------------------------------------------
 
     def history(lang: str) -> list[dict[str, Any]]:
-        records = [agent.negotiation(r.id) for r in agent.negotiation_manager.records()]
+        """The latest negotiations, newest first (a page polled every 2 s stays small)."""
+        latest = agent.negotiation_manager.records()[-HISTORY:]
+        records = [agent.negotiation(r.id) for r in latest]
         views = [negotiation_view(r, terms, lang, lambda k, **f: translate(k, lang, **f))
                  for r in records if r is not None]
         return sorted(views, key=lambda v: -v["recorded_at"])

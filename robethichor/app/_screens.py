@@ -195,6 +195,8 @@ def negotiation_view(record: dict[str, Any], terms: DomainTerms, lang: str, t: A
             "proceed", "wait") else record.get("decision"),
         "decision_key": record.get("decision"),
         "fallback": record.get("fallback"),
+        "action": t(f"neg.action.{record['action']}") if record.get("action") in (
+            "proceed", "wait", "replan") else "",
         "role": t(f"neg.role.{record['role']}") if record.get("role") in (
             "initiator", "responder") else "",
         "explanation": record.get("explanation", ""),
