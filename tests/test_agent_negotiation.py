@@ -146,3 +146,33 @@ def test_garbage_on_the_agent_keys_is_dropped_and_counted(pair):
     assert a.alive() and b.alive()
     record = _negotiate(a, peer="robot-b")
     assert record["outcome"] == "no-agreement" and record["rounds"] == 10
+
+
+def test_the_initiators_tasks_are_the_ones_both_robots_negotiate(pair):
+    a, b = pair
+    task = "https://w3id.org/robethichor/airport#takeElevator"
+    mine = _negotiate(a, peer="robot-b", resource="elevator", tasks=[task])
+    theirs = peer_record(b, mine["id"])
+    assert mine["tasks"] == theirs["tasks"] == [task]
+    assert mine["rounds"] == theirs["rounds"]
+    assert {mine["outcome"], theirs["outcome"]} in ({"winner", "loser"}, {"no-agreement"})
+    assert [mine["decision"], theirs["decision"]].count("proceed") == 1
+
+
+def test_a_task_the_responder_does_not_know_is_refused_with_the_task_named():
+    # The responder's side in isolation: deriving a party for an unknown task fails
+    # in the Ethics Manager's state, and the Negotiation Manager turns it into a
+    # refusal reason for the wire (the session layer then records it on both sides).
+    from robethichor._errors import InputError
+    from robethichor.agent import NegotiationManager
+
+    class State:
+        def party_for(self, name, tasks):
+            raise InputError(f"unknown task {tasks[0]!r}", term=tasks[0])
+
+    manager = NegotiationManager(name="robot-b", transport=None)
+    manager.update(State())
+    answer = manager.provide("robot-a", ("https://example.org/t#fly",))
+    assert answer == "unknown task https://example.org/t#fly"
+    manager.update(None)
+    assert "not ready" in manager.provide("robot-a", ())
