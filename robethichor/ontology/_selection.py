@@ -69,7 +69,8 @@ _short = short_name
 
 
 def select_active_profile(
-    domain: Domain, profile: Profile, *, ctx: str, classes: Iterable[str], extra: Graph | None
+    domain: Domain, profile: Profile, *, ctx: str, classes: Iterable[str], extra: Graph | None,
+    context_source: str | None = None,
 ) -> tuple[ActiveProfile | None, str]:
     """The most specific context profile of ``profile`` for a context of ``classes``.
 
@@ -103,9 +104,10 @@ def select_active_profile(
         return None, reason
     if len(rows) > 1:
         found = "; ".join(f"{_short(str(r.cp))} (for {_short(str(r.cls))})" for r in rows)
+        where = f" ({context_source})" if context_source else ""
         raise InvalidInputError(
             f"{profile.source}: ambiguous active profile: equally specific context profiles "
-            f"{found} apply to a context of class {names}"
+            f"{found} apply to a context of class {names}{where}"
         )
     cp, cls = str(rows[0].cp), str(rows[0].cls)
     if cls in classes:

@@ -244,6 +244,7 @@ class Situation:
             ctx=self.context.iri,
             classes=self.context_classes,
             extra=self.context.graph,
+            context_source=self.context.source,
         )
 
     @property
