@@ -81,7 +81,7 @@ def test_ten_thousand_hostile_runs_never_two_holders_and_one_order_for_the_livin
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(3, 6), st.integers(0, 10**6))
+@given(st.integers(2, 6), st.integers(0, 10**6))
 def test_fault_free_every_robot_computes_the_in_memory_order(k, seed) -> None:
     rng = random.Random(seed)
     parties = [_party(rng, f"R{i}") for i in range(k)]

@@ -223,7 +223,8 @@ def plot_multilateral(result: MultilateralResultSet, path: Path | str) -> Path:
     disclosed.set_title("disclosure cost (summed over k-1 peers)")
     disclosed.legend(fontsize=7)
     timing.set_xlabel("robots k")
-    timing.set_ylabel("time (ms)")
+    timing.set_ylabel("time (ms, log scale)")
+    timing.set_yscale("log")  # a rare pause (GC, a loaded machine) would flatten the rest
     timing.set_title("one k-party negotiation")
     timing.legend(fontsize=7)
     return _save(figure, path)
