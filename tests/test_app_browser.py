@@ -218,8 +218,15 @@ def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_f
     assert "gradeValue 5" in path.read_text() or "re:gradeValue 5" in path.read_text()
     with alice.expect_download() as download:
         alice.get_by_role("link", name=re.compile("paper's JSON")).click()
-    legacy = json.loads(Path(download.value.path()).read_text())
+    exported = folder / "ethic_profiles.json"
+    download.value.save_as(exported)
+    legacy = json.loads(exported.read_text())
     assert legacy["airport"]["d3"] == 5
+    # The paper's JSON goes back in as it came out.
+    alice.set_input_files("#file", str(exported))
+    _submit(alice, alice.get_by_role("button", name="Import"))
+    assert "Saved" in alice.locator(".notices").inner_text()
+    assert airport.get_by_label("Give precedence to the elderly").input_value() == "5"
     STATE["alice_profile"] = path
 
 
@@ -430,7 +437,7 @@ def robot_b_profile(bob) -> str:
 # -- 4. refusals ----------------------------------------------------------------------------
 
 
-def test_an_out_of_scale_grade_is_refused_next_to_its_control(robots, alice):
+def test_an_out_of_scale_grade_or_a_broken_file_is_refused(robots, alice, tmp_path_factory):
     robot_a, _ = robots
     before = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
     _click_nav(alice, "My ethical profile")
@@ -451,6 +458,13 @@ def test_an_out_of_scale_grade_is_refused_next_to_its_control(robots, alice):
     _screen(alice, "profile-refused", robot_a)
     after = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
     assert after == before  # the previous profile stays in force
+    broken = tmp_path_factory.mktemp("broken") / "profile.ttl"
+    broken.write_text("@prefix re: <https://w3id.org/robethichor/core#> .\nthis is not Turtle\n")
+    alice.goto(robot_a.url + "/app/profile")
+    alice.set_input_files("#file", str(broken))
+    _submit(alice, alice.get_by_role("button", name="Import"))
+    assert "profile.ttl, line 2: malformed turtle" in alice.get_by_role("alert").inner_text()
+    assert robot_a.expect(robot_a.http().get("/profile/active"))["active"] == before
     alice.goto(robot_a.url + "/app/profile")  # not reload(): that would post the form again
     assert alice.locator("details.group").filter(
         has=alice.locator("summary .name", has_text=re.compile(r"^airport$"))).get_by_label(

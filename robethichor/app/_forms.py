@@ -19,7 +19,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
 
-from robethichor._errors import RobEthiChorError
+from robethichor._errors import InputError, RobEthiChorError
 from robethichor.ontology import RE
 
 from . import _documents as docs
@@ -155,7 +155,16 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
         try:
             await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType(media))
         except RobEthiChorError as error:
-            general = _refusal(error, "import", lang_of(request, found))[1]
+            lang = lang_of(request, found)
+            general = _refusal(error, "import", lang)[1]
+            source = getattr(error, "source", None)
+            if isinstance(error, InputError) and source:
+                # Name the user's file and line, not the agent's "request body".
+                where = f"{source}:{error.line}: " if error.line else f"{source}: "
+                text = error.message.removeprefix(where)
+                general = [translate("app.file_line", lang, file=Path(filename).name,
+                                     line=error.line, message=text) if error.line else
+                           f"{Path(filename).name}: {text}"]
             return profile_page(request, found, general=general, status=422)
         return done(found, "profile", "app.saved")
 
