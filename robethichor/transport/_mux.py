@@ -73,7 +73,6 @@ from robethichor.transport._session import Session, SessionConfig, SessionResult
 from robethichor.transport._wire import DropReason, Envelope, WireKind, decode
 
 __all__ = [
-    "Answer",
     "Channel",
     "Ended",
     "Limits",
@@ -87,7 +86,6 @@ __all__ = [
 
 #: Given the peer and the initiator's tasks: ``(party, strategy, arrival)``, or a
 #: refusal reason (``str``), or ``None`` (refused: not ready).
-Answer = "tuple[Any, Any, float] | str | None"
 Provider = Callable[[str, tuple[str, ...]], Any]
 
 

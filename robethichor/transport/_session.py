@@ -88,7 +88,8 @@ Bounded time: every entry point first checks the deadlines, so a session ends
 at the latest ``overall_timeout`` after ``start``, whatever the peer does.
 
 Privacy: when the session ends it drops the engine (with every condition the
-peer disclosed), its own party and the session keys.
+peer disclosed), its own party and its ephemeral key; the session's MAC keys
+stay only while it lingers to answer repeats (they open nothing else).
 """
 
 from __future__ import annotations

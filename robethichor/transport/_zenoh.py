@@ -49,7 +49,7 @@ import zenoh
 
 from robethichor._errors import RuntimeFailure
 from robethichor.transport._auth import Identity, SessionAuth, TrustStore
-from robethichor.transport._mux import Channel, Multiplexer, Out, Request
+from robethichor.transport._mux import Channel, Multiplexer, Out, Provider, Request
 from robethichor.transport._session import SessionConfig, SessionResult
 from robethichor.transport._wire import valid_name
 
@@ -57,9 +57,6 @@ __all__ = ["Provider", "ZenohTransport", "zenoh_config"]
 
 _log = logging.getLogger(__name__)
 
-#: Given the name of a peer that asks to negotiate and the initiator's tasks, the
-#: responder's ``(party, strategy, arrival_time)``, or a refusal reason, or ``None``.
-Provider = Callable[[str, tuple[str, ...]], Any]
 
 _PREFIX = "robethichor"
 #: Largest message Zenoh reassembles for us (a memory bound against a hostile peer).
