@@ -315,30 +315,40 @@ def test_a_refused_hello_is_counted_and_the_initiator_waits(
     assert bob.dropped["refused"] >= 1
 
 
-def test_crossed_negotiations_end_in_one_session(
+def test_crossed_negotiations_end_in_one_session_every_time(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
+    """Both robots ask at the same moment, 30 times: each is told one decision per
+    contention (its own call's), the two are complementary, and no answered session
+    reports a decision of its own (the old multiplexer got ~1% of these wrong)."""
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
-    alice.serve(lambda peer, tasks: (mine, None, 1.0))
-    bob.serve(lambda peer, tasks: (theirs, None, 2.0))
-    results: dict[str, SessionResult] = {}
-    barrier = threading.Barrier(2)
+    answered: queue.Queue[SessionResult] = queue.Queue()
+    alice.serve(lambda peer, tasks: (mine, None, 1.0), on_result=answered.put)
+    bob.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=answered.put)
+    for _ in range(30):
+        results: dict[str, SessionResult] = {}
+        barrier = threading.Barrier(2)
 
-    def run(transport: ZenohTransport, party: Party, arrival: float, peer: str) -> None:
-        barrier.wait()
-        results[transport.name] = transport.negotiate(peer, party=party, arrival_time=arrival,
-                                                      timeout=8.0)
+        def run(transport: ZenohTransport, party: Party, arrival: float, peer: str,
+                barrier: threading.Barrier = barrier,
+                results: dict[str, SessionResult] = results) -> None:
+            barrier.wait()
+            results[transport.name] = transport.negotiate(
+                peer, party=party, arrival_time=arrival, timeout=8.0)
 
-    threads = [threading.Thread(target=run, args=(alice, mine, 1.0, "bob")),
-               threading.Thread(target=run, args=(bob, theirs, 2.0, "alice"))]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join(timeout=15.0)
-    a, b = results["alice"], results["bob"]
-    assert a.session_id == b.session_id
-    assert {a.outcome, b.outcome} in ({Outcome.WINNER, Outcome.LOSER}, {Outcome.NO_AGREEMENT})
-    assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
+        threads = [threading.Thread(target=run, args=(alice, mine, 1.0, "bob")),
+                   threading.Thread(target=run, args=(bob, theirs, 2.0, "alice"))]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(timeout=15.0)
+        a, b = results["alice"], results["bob"]
+        assert a.session_id == b.session_id
+        assert {a.outcome, b.outcome} in ({Outcome.WINNER, Outcome.LOSER},
+                                          {Outcome.NO_AGREEMENT})
+        assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
+    time.sleep(0.3)
+    assert answered.empty()  # every session had a caller: nothing decided on its own
 
 
 def test_back_to_back_negotiations_need_no_retransmission(
