@@ -1,5 +1,8 @@
 """A fleet behind a Zenoh router: 24 robots in two host processes, 5 resources at once.
 
+Besides: a round whose first holder crashes, and three late robots whose round at
+one resource opens only when the first round there is over.
+
 A real ``robethichor router`` subprocess on a kernel-chosen loopback port, two
 ``robethichor fleet`` host processes (each robot its own Zenoh client
 session), rounds of 4-5 robots per resource spread over both processes, plus
@@ -50,10 +53,11 @@ def _party(rng: random.Random, name: str) -> Party:
 
 def _specs(rng: random.Random) -> list[RobotSpec]:
     specs = []
-    for resource, k in [*SIZES.items(), ("lift-crash", 3)]:
-        names = [f"{resource}.r{i}" for i in range(k)]
+    for resource, k, round_id in [*((r, k, "round-1") for r, k in SIZES.items()),
+                                  ("lift-crash", 3, "round-1"), ("lift-1", 3, "round-2")]:
+        names = [f"{resource}.{round_id}.r{i}" for i in range(k)]
         roster = {name: round(rng.uniform(0, 10), 3) for name in names}
-        specs += [RobotSpec(name, _party(rng, name), resource, "round-1", roster, hold=0.02)
+        specs += [RobotSpec(name, _party(rng, name), resource, round_id, roster, hold=0.02)
                   for name in names]
     # every robot signs with its own Ed25519 key and trusts the whole fleet's public keys
     keys = {s.name: new_key() for s in specs}
@@ -83,14 +87,14 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
     rng = random.Random(12)
     specs = _specs(rng)
     # The crash round: the robot the in-memory order puts first crashes once it holds.
-    crash_round = [s for s in specs if s.resource == "lift-crash"]
+    crash_round = [s for s in specs if s.resource == "lift-crash"]  # one round
     crash_order = negotiate_multilateral(
         [s.party for s in crash_round], arrivals=[s.roster[s.name] for s in crash_round],
         starters="first").order
     specs = [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
                        crash_when_holding=s.name == crash_order[0], signer=s.signer)
              for s in specs]
-    assert sum(1 for s in specs if s.resource in SIZES) == 24
+    assert sum(1 for s in specs if s.resource in SIZES and s.round_id == "round-1") == 24
     hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -122,17 +126,17 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
             _stop(process)
     results = [r for p in payloads for r in p["robots"]]
     assert len(results) == len(specs)
-    by_resource: dict[str, list[dict]] = {}
+    by_round: dict[tuple[str, str], list[dict]] = {}
     for result in results:
-        by_resource.setdefault(result["resource"], []).append(result)
+        by_round.setdefault((result["resource"], result["round"]), []).append(result)
     view_latency, handover = [], []
-    for resource, group in by_resource.items():
+    for (resource, round_id), group in by_round.items():
         live = [r for r in group if not r["crashed"]]
         views = {tuple(r["view"]) for r in live}
         assert len(views) == 1, f"{resource}: live robots disagree: {views}"
         (view,) = views
         assert all(r["served"] for r in live), f"{resource}: a live robot was never served"
-        members = [s for s in specs if s.resource == resource]
+        members = [s for s in specs if s.resource == resource and s.round_id == round_id]
         expected = negotiate_multilateral(
             [s.party for s in members], arrivals=[s.roster[s.name] for s in members],
             starters="first").order
@@ -155,6 +159,9 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
         if resource != "lift-crash":
             assert [name for _, _, name in intervals] == list(expected)
         view_latency += [r["view_at"] - r["started"] for r in live]
+    # The late robots' round at lift-1 opened only after the first round had ended.
+    first_end = max(r["exited"] for r in by_round["lift-1", "round-1"])
+    assert min(r["entered"] for r in by_round["lift-1", "round-2"]) > first_end
     memory = [p["memory"]["per_robot_kib"] for p in payloads]
     print(f"\nfleet: {len(results)} robots, 2 host processes, {wall:.1f} s wall; order agreed "
           f"p50 {statistics.median(view_latency) * 1e3:.1f} ms, p99 "

@@ -28,6 +28,7 @@ robot sends plain JSON and must rely on Zenoh's link security and ACLs alone
 from __future__ import annotations
 
 import json
+import re
 import threading
 import time
 from collections.abc import Iterable, Mapping, Sequence
@@ -65,8 +66,13 @@ def all_key(resource: str) -> str:
     return f"{_PREFIX}/{resource}/all"
 
 
-def alive_key(resource: str, name: str) -> str:
-    return f"{_PREFIX}/{resource}/alive/{name}"
+def alive_key(resource: str, round_id: str, name: str) -> str:
+    return f"{_PREFIX}/{resource}/alive/{round_id}/{name}"
+
+
+def round_order(round_id: str) -> tuple[object, ...]:
+    """Rounds of a resource run in natural order: ``r2`` before ``r10``."""
+    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", round_id))
 
 
 def _common(config: zenoh.Config, lease_ms: int, options: Mapping[str, Any] | None) -> None:
@@ -148,16 +154,19 @@ class FleetRobot:
                                   round_id=spec.round_id, config=config)
         self.record = _Record()
         self._seen: set[str] = set()
+        self._earlier: dict[str, set[str]] = {}  # earlier rounds' robots still present
+        self._order = round_order(spec.round_id)
         self._present = threading.Condition(self._lock)
         self._closed = False
         res = spec.resource
         self._subscribers = [
             session.declare_subscriber(to_key(res, spec.name), self._on_sample),
             session.declare_subscriber(all_key(res), self._on_sample),
-            session.liveliness().declare_subscriber(alive_key(res, "*"), self._on_alive,
+            session.liveliness().declare_subscriber(alive_key(res, "*", "*"), self._on_alive,
                                                     history=True),
         ]
-        self._token = session.liveliness().declare_token(alive_key(res, spec.name))
+        self._token = session.liveliness().declare_token(
+            alive_key(res, spec.round_id, spec.name))
 
     # -- Zenoh callbacks ------------------------------------------------------------------
 
@@ -177,9 +186,16 @@ class FleetRobot:
             self._publish(self.member.receive(message, time.monotonic()))
 
     def _on_alive(self, sample: Any) -> None:
-        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        round_id, name = str(sample.key_expr).rsplit("/", 2)[-2:]
         with self._lock:
             if self._closed:
+                return
+            if round_id != self.spec.round_id:
+                # Another round at this resource: an earlier one must be over first.
+                if round_order(round_id) < self._order:
+                    group = self._earlier.setdefault(round_id, set())
+                    (group.add if sample.kind == zenoh.SampleKind.PUT else group.discard)(name)
+                    self._present.notify_all()
                 return
             if sample.kind == zenoh.SampleKind.PUT:
                 self._seen.add(name)
@@ -190,11 +206,21 @@ class FleetRobot:
 
     # -- driving --------------------------------------------------------------------------
 
+    def ready(self) -> bool:
+        """Whether the round may open (every roster member present, earlier rounds gone)."""
+        with self._lock:
+            return set(self.spec.roster) <= self._seen and not any(self._earlier.values())
+
     def wait_for_peers(self, timeout: float) -> bool:
-        """Block until every roster member's liveliness token is seen (the round opens)."""
+        """Block until the round may open: every roster member present, earlier rounds gone.
+
+        A robot that arrives late is in the next round; that round opens only
+        when every robot of the earlier rounds at this resource has left (done,
+        or dead: a dead robot holds nothing), so two rounds never overlap.
+        """
         deadline = time.monotonic() + timeout
         with self._present:
-            while not set(self.spec.roster) <= self._seen:
+            while not self.ready():
                 left = deadline - time.monotonic()
                 if left <= 0:
                     return False
@@ -209,8 +235,9 @@ class FleetRobot:
         simply does not open for this robot (it never holds), which is safe.
         """
         with self._lock:
-            if not set(self.spec.roster) <= self._seen:
-                self.record.absent = sorted(set(self.spec.roster) - self._seen)
+            if not self.ready():
+                self.record.absent = sorted(set(self.spec.roster) - self._seen) or sorted(
+                    n for group in self._earlier.values() for n in group)
                 return False
             now = time.monotonic()
             self.record.started = now
@@ -309,35 +336,53 @@ class FleetHost:
             raise
 
     def run(self, *, timeout: float, present_timeout: float | None = None) -> list[dict[str, Any]]:
-        """Open every robot's round when its peers are present, run all to the end or timeout.
+        """Run every robot's round to its end, or until ``timeout`` seconds have passed.
 
-        ``present_timeout`` (default: half of ``timeout``) bounds the wait for the
-        roster; a robot whose peers are not all present by then does not take part.
+        Each robot's round opens as soon as its roster is present and earlier
+        rounds at its resource are over; a robot still waiting after
+        ``present_timeout`` (default: half of ``timeout``) does not take part.
+        A robot leaves (undeclares its token) a short linger after its round is
+        complete, which is what lets the next round at its resource open.
         """
-        deadline = time.monotonic() + timeout
-        wait = timeout / 2 if present_timeout is None else present_timeout
-        present_by = time.monotonic() + wait
-        for robot in self.robots:
-            robot.wait_for_peers(max(0.0, present_by - time.monotonic()))
-        for robot in self.robots:
-            robot.start()
+        now = time.monotonic()
+        deadline = now + timeout
+        present_by = now + (timeout / 2 if present_timeout is None else present_timeout)
         period = self._config.retransmit / 2
-        linger_until: float | None = None
-        while time.monotonic() < deadline:
+        started: set[int] = set()
+        finished: set[int] = set()
+        complete_at: dict[int, float] = {}
+        while time.monotonic() < deadline and len(finished) < len(self.robots):
+            now = time.monotonic()
             for index, robot in enumerate(self.robots):
+                if index in finished:
+                    continue
+                if index not in started:
+                    if robot.ready():
+                        robot.start()
+                        started.add(index)
+                    elif now >= present_by:
+                        robot.start()  # records who is missing; the round does not open
+                        finished.add(index)
+                    continue
                 robot.tick()
-                if robot.record.crashed and self._sessions[index] is not None:
-                    self._sessions[index].close()  # the crash: the router drops its token
-                    self._sessions[index] = None  # type: ignore[call-overload]
-            if all(robot.done for robot in self.robots):
-                # Linger a moment, still ticking: a peer may not have our RELEASE yet,
-                # and leaving before it has would look like a death to it.
-                if linger_until is None:
-                    linger_until = min(deadline, time.monotonic() + self._linger)
-                elif time.monotonic() >= linger_until:
-                    break
+                if robot.record.crashed:
+                    self._close_session(index)  # the crash: the router drops its token
+                    finished.add(index)
+                elif robot.done:
+                    # Linger a moment, still ticking: a peer may not have our RELEASE
+                    # yet, and leaving before it has would look like a death to it.
+                    complete_at.setdefault(index, now)
+                    if now >= complete_at[index] + self._linger:
+                        robot.close()
+                        finished.add(index)
             time.sleep(period)
         return [robot.result() for robot in self.robots]
+
+    def _close_session(self, index: int) -> None:
+        session = self._sessions[index]
+        if session is not None:
+            session.close()
+            self._sessions[index] = None  # type: ignore[call-overload]
 
     def close(self) -> None:
         for robot in self.robots:
