@@ -412,6 +412,9 @@ def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, b
         assert record["rounds"] == cli["rounds"]
         assert article.locator(".rounds").inner_text() == str(cli["rounds"])
         assert article.locator(".explanation").inner_text() == record["explanation"]
+        summary = article.locator(".summary").inner_text()
+        assert f"{cli['rounds']} rounds" in summary
+        assert ("you go first" in summary) == (expected[name] == "winner")
         if not cli["agreement"]:  # both accounts say the same: no agreement after N rounds
             assert f"No agreement after {cli['rounds']} rounds" in cli["explanation"]
             assert f"No agreement after {cli['rounds']} rounds" in record["explanation"]

@@ -183,16 +183,22 @@ def negotiation_view(record: dict[str, Any], terms: DomainTerms, lang: str, t: A
     resource = record.get("resource")
     resource_text = t(f"neg.resource.{resource}") if resource in ("elevator", "corridor") else (
         resource or "-")
+    decision = t(f"neg.decision.{record['decision']}") if record.get("decision") in (
+        "proceed", "wait") else str(record.get("decision"))
+    verb = t(f"neg.verb.{record['decision']}") if record.get("decision") in (
+        "proceed", "wait") else str(record.get("decision"))
+    summary = t(f"neg.summary.{outcome}", rounds=record.get("rounds"), peer=record["peer"],
+                decision=verb) if outcome in ("winner", "loser", "no-agreement", "none") else ""
     return {
         "id": record["id"],
+        "summary": summary,
         "peer": record["peer"],
         "resource": resource_text,
         "outcome": t(f"neg.outcome.{outcome}") if outcome in (
             "winner", "loser", "no-agreement", "none") else outcome,
         "outcome_key": outcome,
         "rounds": record.get("rounds"),
-        "decision": t(f"neg.decision.{record['decision']}") if record.get("decision") in (
-            "proceed", "wait") else record.get("decision"),
+        "decision": decision,
         "decision_key": record.get("decision"),
         "fallback": record.get("fallback"),
         "action": t(f"neg.action.{record['action']}") if record.get("action") in (
