@@ -224,3 +224,70 @@ def test_a_router_on_a_busy_port_is_a_runtime_failure(capsys) -> None:
         port = busy.getsockname()[1]
         assert main(["router", "--listen", f"tcp/127.0.0.1:{port}"]) == 3
     assert "cannot start the router" in capsys.readouterr().err
+
+
+@pytest.mark.network
+def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, capsys) -> None:
+    """Router with user/password authentication and the fleet ACL (``fleet-acl``)."""
+    import zenoh
+
+    from robethichor.cli import main
+    from robethichor.fleet import FleetHost, client_config
+
+    rng = random.Random(4)
+    names = ["A", "B", "C"]
+    roster = {name: float(i) for i, name in enumerate(names)}
+    keys = {name: new_key() for name in names}
+    trust = {name: key.public_key() for name, key in keys.items()}
+    specs = [RobotSpec(name, _party(rng, name), "lift", "r1", roster,
+                       signer=FleetSigner(name, keys[name], trust),
+                       zenoh={"transport/auth/usrpwd/user": name,
+                              "transport/auth/usrpwd/password": f"pw-{name}"})
+             for name in names]
+    spec_path = tmp_path / "spec.json"
+    spec_path.write_text(json.dumps(dump_spec(specs)))
+    assert main(["fleet-acl", str(spec_path)]) == 0
+    acl = tmp_path / "acl.json"
+    acl.write_text(capsys.readouterr().out)
+    users = tmp_path / "users.txt"
+    users.write_text("".join(f"{n}:pw-{n}\n" for n in names) + "mallory:pw-m\n")
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "robethichor", "router", "--listen",
+                               endpoint, "--users", str(users), "--acl", str(acl)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    sessions = []
+    host = None
+    try:
+        assert "router listening" in (router.stdout.readline() if router.stdout else "")
+
+        def client(user: str, password: str) -> zenoh.Session:
+            session = zenoh.open(client_config([endpoint], zenoh_options={
+                "transport/auth/usrpwd/user": user, "transport/auth/usrpwd/password": password}))
+            sessions.append(session)
+            return session
+
+        with pytest.raises(zenoh.ZError):
+            client("A", "wrong")  # a wrong password does not even connect
+        mallory, b = client("mallory", "pw-m"), client("B", "pw-B")
+        snooped: list[bytes] = []
+        b.declare_subscriber("robethichor/fleet/lift/to/A", lambda s: snooped.append(1))
+        heard: list[bytes] = []
+        mallory.declare_subscriber("robethichor/fleet/**",
+                                   lambda s: heard.append(bytes(s.payload)))
+        host = FleetHost(specs, [endpoint])
+        for _ in range(10):  # an authenticated client that is no robot
+            mallory.put("robethichor/fleet/lift/all", b"junk")
+        results = host.run(timeout=20)
+    finally:
+        if host is not None:
+            host.close()
+        for session in sessions:
+            session.close()
+        _stop(router)
+    expected = negotiate_multilateral([s.party for s in specs], arrivals=[0.0, 1.0, 2.0],
+                                      starters="first").order
+    for result in results:
+        assert tuple(result["view"]) == expected and result["served"]
+        assert "unauthenticated" not in result["dropped"], "mallory's puts reached a robot"
+    assert snooped == [], "robot B listened to robot A's messages"
+    assert set(heard) <= {b"junk"}, "mallory heard the fleet"  # only its own puts

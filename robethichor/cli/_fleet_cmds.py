@@ -1,4 +1,4 @@
-"""``robethichor router`` and ``robethichor fleet``: Zenoh routers and many robots per process.
+"""``robethichor router``, ``fleet`` and ``fleet-acl``: routers, many robots per process, ACLs.
 
 ``router`` runs a Zenoh router (the same engine as the standard ``zenohd``)
 on explicit endpoints until Ctrl-C or SIGTERM; robots and other routers
@@ -52,6 +52,13 @@ def router_command(
         help="Another router to link to (another floor, building or site; repeat).")] = [],  # noqa: B006
     lease_ms: Annotated[int, typer.Option(
         "--lease-ms", metavar="MS", help="Link lease: a silent link is closed after it.")] = 1000,
+    users: Annotated[Path | None, typer.Option(
+        "--users", metavar="FILE",
+        help="Zenoh user/password dictionary (user:password per line): clients must "
+        "authenticate.")] = None,
+    acl: Annotated[Path | None, typer.Option(
+        "--acl", metavar="FILE.json",
+        help="Access-control block to enforce (robethichor fleet-acl writes one).")] = None,
 ) -> None:
     """Run a Zenoh router for a fleet until Ctrl-C or SIGTERM (exit 0)."""
     from robethichor.fleet import open_router
@@ -63,8 +70,20 @@ def router_command(
     _endpoints(connect, "--connect")
     if not 100 <= lease_ms <= 600_000:
         raise InputError(f"--lease-ms must be in [100, 600000], got {lease_ms}")
+    if users is not None and not users.is_file():
+        raise InputError("no such users file", source=users)
+    access = None
+    if acl is not None:
+        try:
+            access = json.loads(acl.read_text(encoding="utf-8"))
+            if not isinstance(access, dict) or "rules" not in access:
+                raise ValueError
+        except (OSError, UnicodeDecodeError, ValueError):
+            raise InputError("--acl must name a JSON access-control block with 'rules'",
+                             source=acl) from None
     try:
-        router = open_router(listen, connect=connect, lease_ms=lease_ms)
+        router = open_router(listen, connect=connect, lease_ms=lease_ms, access_control=access,
+                             users_file=str(users.resolve()) if users is not None else None)
     except Exception as error:  # zenoh reports a bad or busy endpoint as ZError
         raise RuntimeFailure(f"cannot start the router: {error}") from None
     stop = threading.Event()
@@ -121,7 +140,21 @@ def fleet_command(
         typer.echo(text)
 
 
+def fleet_acl_command(
+    spec: Annotated[Path, typer.Argument(metavar="SPEC.json", show_default=False,
+                                         help="The fleet's robots (as for robethichor fleet).")],
+) -> None:
+    """Print the routers' access-control block: each robot may use only its own keys."""
+    from robethichor.fleet import fleet_acl, load_spec
+
+    robots: dict[str, set[str]] = {}
+    for robot in load_spec(spec):
+        robots.setdefault(robot.name, set()).add(robot.resource)
+    typer.echo(json.dumps(fleet_acl(robots), indent=2))
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``router`` and ``fleet`` to ``app``."""
+    """Add ``router``, ``fleet`` and ``fleet-acl`` to ``app``."""
     app.command("router")(router_command)
     app.command("fleet")(fleet_command)
+    app.command("fleet-acl")(fleet_acl_command)

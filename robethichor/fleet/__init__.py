@@ -6,6 +6,7 @@ package only moves its messages over Zenoh, feeds it time and liveliness, and
 starts routers (``robethichor router``). See docs/fleet.md.
 """
 
+from ._acl import fleet_acl
 from ._signing import FleetSigner, new_key
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
@@ -29,6 +30,7 @@ __all__ = [
     "alive_key",
     "client_config",
     "dump_spec",
+    "fleet_acl",
     "load_spec",
     "new_key",
     "open_router",

@@ -11,7 +11,10 @@ A robot's party holds its user's graded weights and true conditions
 (``[term, disclosure order, disclosable]``): what its Ethics Manager derives
 from the ontologies. ``identity`` is the robot's Ed25519 private key and
 ``trust`` the public keys of the robots it accepts messages from (both base64,
-raw 32 bytes); ``"insecure": true`` instead sends unsigned messages. The file
+raw 32 bytes); ``"insecure": true`` instead sends unsigned messages.
+``zenoh`` adds Zenoh configuration for the robot's session, e.g. its
+``transport/auth/usrpwd/user`` and ``.../password`` for routers that check
+them (``robethichor router --users``, ``--acl``). The file
 is local input to the host process, like a profile and a private key file; it
 is never sent anywhere.
 """
@@ -69,6 +72,13 @@ def _signer(name: str, entry: dict[str, Any], source: Path) -> FleetSigner | Non
     return FleetSigner(name, key, trust)
 
 
+def _zenoh_options(name: str, value: Any, source: Path) -> dict[str, Any]:
+    if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
+        raise InputError(f"robot {name}: 'zenoh' must map Zenoh configuration paths to "
+                         "values", source=source)
+    return dict(value)
+
+
 def load_spec(path: Path | str) -> list[RobotSpec]:
     """The robots of a spec file, checked; bad input names the file and the robot."""
     source = Path(path)
@@ -105,6 +115,7 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
             round_id=_name(entry.get("round"), f"robot {name}: 'round'", source),
             roster={str(k): float(v) for k, v in roster.items()}, hold=float(hold),
             crash_when_holding=bool(entry.get("crash_when_holding", False)),
+            zenoh=_zenoh_options(name, entry.get("zenoh", {}), source),
         ))
     return specs
 
@@ -116,6 +127,7 @@ def dump_spec(specs: Iterable[RobotSpec]) -> dict[str, Any]:
         entry: dict[str, Any] = {
             "name": s.name, "resource": s.resource, "round": s.round_id,
             "roster": dict(s.roster), "hold": s.hold, "crash_when_holding": s.crash_when_holding,
+            "zenoh": dict(s.zenoh),
             "party": {"weights": dict(s.party.graded.weights),
                       "conditions": [[c.term, c.order, c.disclosable]
                                      for c in s.party.conditions]},

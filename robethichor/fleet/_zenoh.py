@@ -85,13 +85,22 @@ def _common(config: zenoh.Config, lease_ms: int, options: Mapping[str, Any] | No
 
 
 def router_config(listen: Iterable[str], *, connect: Iterable[str] = (), lease_ms: int = 1000,
-                  zenoh_options: Mapping[str, Any] | None = None) -> zenoh.Config:
+                  zenoh_options: Mapping[str, Any] | None = None,
+                  access_control: Mapping[str, Any] | None = None,
+                  users_file: str | None = None) -> zenoh.Config:
     """A Zenoh router on explicit endpoints; ``connect`` links it to other routers.
 
     Multicast scouting is off: routers and robots find each other through the
     endpoints they are given, never by broadcasting on a building's network.
+    ``users_file`` is Zenoh's user/password dictionary (``user:password`` per
+    line): clients must then authenticate; ``access_control`` is an ACL block
+    such as ``fleet_acl`` makes.
     """
     config = zenoh.Config()
+    if users_file is not None:
+        config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(users_file))
+    if access_control is not None:
+        config.insert_json5("access_control", json.dumps(dict(access_control)))
     config.insert_json5("mode", '"router"')
     config.insert_json5("listen/endpoints", json.dumps(list(listen)))
     config.insert_json5("connect/endpoints", json.dumps(list(connect)))
@@ -127,6 +136,8 @@ class RobotSpec:
     crash_when_holding: bool = False
     #: the robot's key and trust map; ``None`` sends plain, unsigned JSON (insecure)
     signer: FleetSigner | None = None
+    #: more Zenoh configuration for this robot's session (e.g. its user/password)
+    zenoh: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -327,8 +338,9 @@ class FleetHost:
         self.robots: list[FleetRobot] = []
         try:
             for spec in specs:
+                options = {**(zenoh_options or {}), **spec.zenoh}
                 session = zenoh.open(client_config(connect, lease_ms=lease_ms,
-                                                   zenoh_options=zenoh_options))
+                                                   zenoh_options=options))
                 self._sessions.append(session)
                 self.robots.append(FleetRobot(spec, session, config=self._config))
         except BaseException:
