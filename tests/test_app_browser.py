@@ -52,7 +52,7 @@ if chromium_path() is None:
 
 PAPER = "https://w3id.org/robethichor/paper#"
 AIR = "https://w3id.org/robethichor/airport#"
-CODE_TTL = 3  # seconds: the robots of this module are started with this pairing code lifetime
+CODE_TTL = 6  # seconds: the robots of this module are started with this pairing code lifetime
 AIRPORT_CONTEXT = REPLICATION / "airport" / "context.ttl"
 LABELS = load_domain().labels
 STATE: dict = {}  # what the story's steps hand to the next ones
@@ -154,11 +154,13 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
     log = robot_a.log_text()
     assert "RobEthiApp: pair a phone with robot-a within" in log
     assert f"{robot_a.url}/app/pair?code=" in log and "\u2588" in log
+    late = _pairing(robot_a)["url"]  # left unused until it expires, at the end
+    issued = time.monotonic()
+    shown = _pairing(robot_a)["url"]  # opened (which does not use it up) for axe and a picture
     pairing = _pairing(robot_a)
     assert pairing["svg"].lstrip().startswith("<svg") and pairing["expires_in"] == CODE_TTL
     assert pairing["url"].startswith(robot_a.url + "/app/pair?code=")
     alice.goto(pairing["url"])
-    _screen(alice, "pair", robot_a)
     _submit(alice, alice.get_by_role("button", name="Pair this browser"))
     alice.wait_for_url(robot_a.url + "/app/")
     cookies = {c["name"]: c for c in alice.context.cookies()}
@@ -175,8 +177,9 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
         assert response.status == 400
         assert "already used or it expired" in page.locator("main").inner_text()
         _screen(page, "pair-refused", robot_a)
-        late = _pairing(robot_a)["url"]
-        time.sleep(CODE_TTL + 0.5)
+        page.goto(shown)
+        _screen(page, "pair", robot_a)
+        time.sleep(max(0.0, issued + CODE_TTL + 0.5 - time.monotonic()))
         response = page.goto(late)  # a code past its lifetime
         assert response.status == 400
         assert not page.get_by_role("button", name="Pair this browser").count()
