@@ -192,6 +192,8 @@ _OWN_AUTH_PREFIXES = ("/app",)
 #: Limits of the uvicorn server (see ``server_limits``) and of one request body.
 HEADER_TIMEOUT = 10.0
 BODY_TIMEOUT = 30.0
+#: How long a new connection may stay idle before the cap can close it.
+_GRACE = 0.25
 MAX_CONNECTIONS = 512
 
 
@@ -201,9 +203,11 @@ def server_limits() -> dict[str, Any]:
     * a connection must send a complete request head within ``HEADER_TIMEOUT``
       seconds, and an idle keep-alive connection is closed after 5 s;
     * at most ``MAX_CONNECTIONS`` connections that have not sent a request yet
-      are kept: a new one closes the oldest idle one, so 20,000 idle
-      connections cost file descriptors for 512 and never lock a real client
-      out (uvicorn's own ``limit_concurrency`` would answer every newcomer 503);
+      are kept: beyond that the oldest idle ones are closed (each after a
+      quarter-second grace to send its request head), so 20,000 idle
+      connections cost a bounded number of file descriptors and never lock a
+      real client out (uvicorn's own ``limit_concurrency`` would answer every
+      newcomer 503);
     * incomplete request heads are capped at 16 KiB (h11).
     """
     return {
@@ -218,19 +222,36 @@ def _guarded_h11() -> type:
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
     class Guarded(H11Protocol):  # type: ignore[misc]
-        """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction."""
+        """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction.
 
-        idle: dict[Any, None] = {}
-        running = 0
+        Eviction runs a moment later than the connection, never at once: a real
+        client's request head is usually already in its socket buffer, and gets
+        read before the sweep, so it is never mistaken for an idle flood.
+        """
+
+        idle: dict[Any, float] = {}
+        sweeping = False
 
         def connection_made(self, transport: Any) -> None:
             super().connection_made(transport)
-            Guarded.idle[self] = None
+            Guarded.idle[self] = self.loop.time()
+            if len(Guarded.idle) > MAX_CONNECTIONS and not Guarded.sweeping:
+                Guarded.sweeping = True
+                self.loop.call_later(_GRACE, Guarded.sweep, self.loop)
+            self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
+
+        @staticmethod
+        def sweep(loop: Any) -> None:
+            """Close the oldest idle connections beyond the cap (each had its grace)."""
+            Guarded.sweeping = False
             while len(Guarded.idle) > MAX_CONNECTIONS:
-                oldest = next(iter(Guarded.idle))
+                oldest, since = next(iter(Guarded.idle.items()))
+                if loop.time() - since < _GRACE:
+                    Guarded.sweeping = True
+                    loop.call_later(_GRACE, Guarded.sweep, loop)
+                    return
                 Guarded.idle.pop(oldest, None)
                 oldest.transport.close()
-            self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
 
         def _head_late(self) -> None:
             if self.cycle is None and not self.transport.is_closing():
