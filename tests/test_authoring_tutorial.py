@@ -26,7 +26,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE = ROOT / "docs" / "authoring.md"
-PORTS = ("8101", "8102", "7501", "7502")
+PORTS = ("7501", "7502")  # the Zenoh endpoints; HTTP ports are the kernel's (port 0)
 MARK = "@@robethichor-block-{}@@"
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
@@ -122,9 +122,11 @@ def test_every_command_of_the_page_runs_and_prints_what_it_says(venv, tmp_path):
             pass
         process.wait(timeout=30)
     outputs = re.split(r"@@robethichor-block-\d+@@\n", out)[1:]
+    logs = "".join(f"\n--- {log.name}\n{log.read_text(errors='replace')[-2000:]}"
+                   for log in sorted(work.glob("*.log")))
     assert process.returncode == 0, (
         f"step {len(outputs)} failed:\n{page_steps[len(outputs) - 1][0]}\n--- stdout\n"
-        f"{outputs[-1] if outputs else out}\n--- stderr\n{err[-4000:]}")
+        f"{outputs[-1] if outputs else out}\n--- stderr\n{err[-4000:]}{logs}")
     assert len(outputs) == len(page_steps)
     missing = []
     for (body, expected), output in zip(page_steps, outputs, strict=True):
