@@ -192,6 +192,10 @@ def test_bob_pairs_with_the_keyboard(robots, bob):
     _, robot_b = robots
     bob.goto(_pairing(robot_b)["url"])
     tab_to(bob, "button[type=submit]")
+    # WCAG 2.4.7: the focused control shows a visible outline.
+    outline = bob.evaluate("() => { const s = getComputedStyle(document.activeElement);"
+                           " return [s.outlineStyle, parseFloat(s.outlineWidth)]; }")
+    assert outline[0] != "none" and outline[1] >= 2
     bob.keyboard.press("Enter")
     bob.wait_for_url(robot_b.url + "/app/")
     assert "Your robot" in bob.locator("h1").inner_text()
