@@ -74,6 +74,8 @@ from ._strategies import Strategy
 __all__ = ["BROADCAST", "MAX_QUEUE_MESSAGE_BYTES", "QueueConfig", "QueueKind", "QueueMember",
            "QueueMessage", "UNFINISHED", "decode_queue", "encode_queue"]
 
+_KIND_VALUES = frozenset(k.value for k in Kind)
+
 #: Largest encoded message a member accepts from the wire (a report of 64 peers fits).
 MAX_QUEUE_MESSAGE_BYTES = 64 * 1024
 
@@ -494,7 +496,7 @@ class QueueMember:
             return "late"
         if msg.kind is QueueKind.PAIR:
             body = msg.body
-            if len(body) != 4 or body[0] not in {k.value for k in Kind} \
+            if len(body) != 4 or body[0] not in _KIND_VALUES \
                     or not isinstance(body[1], int) or isinstance(body[1], bool) \
                     or not isinstance(body[2], tuple) \
                     or not all(isinstance(t, str) for t in body[2]) \
