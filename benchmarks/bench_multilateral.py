@@ -37,7 +37,7 @@ from pathlib import Path
 import zenoh
 
 from robethichor import GradedSet, StatusCondition
-from robethichor.fleet import FleetHost, FleetSigner, RobotSpec, client_config, new_key
+from robethichor.fleet import FleetHost, RobotSpec, client_config, fleet_identities
 from robethichor.negotiation import Party, negotiate, negotiate_multilateral
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "replication" / "scalability"
@@ -102,10 +102,9 @@ def _rounds(parties: list[Party], k: int, rounds: int, endpoint: str,
                                                                           strict=True)]
         expected = negotiate_multilateral(renamed, arrivals=list(roster.values()),
                                           starters="first").order
-        keys = {name: new_key() for name in names}
-        trust = {name: key.public_key() for name, key in keys.items()}
+        signers = fleet_identities(names)
         specs = [RobotSpec(name, p, f"bench-{k}", f"round-{r}", roster, hold=0.0,
-                           signer=FleetSigner(name, keys[name], trust) if signed else None)
+                           signer=signers[name] if signed else None)
                  for name, p in zip(names, renamed, strict=True)]
         host = FleetHost(specs, [endpoint])
         try:

@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 from robethichor import GradedSet, StatusCondition
-from robethichor.fleet import FleetSigner, RobotSpec, dump_spec, new_key
+from robethichor.fleet import RobotSpec, dump_spec, fleet_identities
 from robethichor.negotiation import (
     BROADCAST,
     Party,
@@ -59,11 +59,15 @@ def _specs(rng: random.Random) -> list[RobotSpec]:
         roster = {name: round(rng.uniform(0, 10), 3) for name in names}
         specs += [RobotSpec(name, _party(rng, name), resource, round_id, roster, hold=0.02)
                   for name in names]
-    # every robot signs with its own Ed25519 key and trusts the whole fleet's public keys
-    keys = {s.name: new_key() for s in specs}
-    trust = {name: key.public_key() for name, key in keys.items()}
-    return [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
-                      signer=FleetSigner(s.name, keys[s.name], trust)) for s in specs]
+    return specs
+
+
+def _key_files(names: list[str], folder: Path) -> dict[str, Path]:
+    """One identity per robot, as ``robethichor identity new`` writes them; the folder
+    (with every robot's public-key line) is also the fleet's trust folder."""
+    from robethichor.transport import new_identity
+
+    return {name: new_identity(name, folder)[0] for name in names}
 
 
 def _percentile(values: list[float], q: float) -> float:
@@ -92,8 +96,10 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
         [s.party for s in crash_round], arrivals=[s.roster[s.name] for s in crash_round],
         starters="first").order
     specs = [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
-                       crash_when_holding=s.name == crash_order[0], signer=s.signer)
-             for s in specs]
+                       crash_when_holding=s.name == crash_order[0]) for s in specs]
+    # every robot signs with its own identity and trusts the fleet's trust folder
+    trust = tmp_path / "identities"
+    keys = _key_files([s.name for s in specs], trust)
     assert sum(1 for s in specs if s.resource in SIZES and s.round_id == "round-1") == 24
     hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
     port = _free_port()
@@ -108,7 +114,7 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
         outs = []
         for index, hosted in enumerate(hosts):
             spec_path = tmp_path / f"host{index}.json"
-            spec_path.write_text(json.dumps(dump_spec(hosted)))
+            spec_path.write_text(json.dumps(dump_spec(hosted, keys=keys, trust=trust)))
             out = tmp_path / f"out{index}.json"
             outs.append(out)
             processes.append(subprocess.Popen(
@@ -172,21 +178,21 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
 
 
 def test_a_robot_cannot_speak_for_another_or_alter_a_signed_frame() -> None:
-    keys = {name: new_key() for name in ("A", "B", "M")}
-    trust = {name: keys[name].public_key() for name in ("A", "B")}  # M is not in the fleet
-    a, b = (FleetSigner(n, keys[n], trust) for n in ("A", "B"))
+    from robethichor.negotiation import encode_queue
+
+    fleet = fleet_identities(["A", "B"])
+    outsider = fleet_identities(["M"])["M"]  # its own key, not in the fleet's trust store
+    a, b = fleet["A"], fleet["B"]
     grant = QueueMessage(QueueKind.GRANT, "r1", "A", "B")
     assert b.open(a.seal(grant)) == grant
     frame = a.seal(grant)
     altered = frame.replace(b'"B"', b'"A"')  # the same signature over another body
     assert altered != frame and b.open(altered) is None
     # B signs a frame that claims to come from A: the signature is not A's
-    assert a.open(FleetSigner("B", keys["B"], trust).seal(grant)) is None
-    # an outsider with its own key, and unsigned JSON, are refused alike
-    forged = QueueMessage(QueueKind.RELEASE, "r1", "M", BROADCAST)
-    assert a.open(FleetSigner("M", keys["M"], trust).seal(forged)) is None
-    from robethichor.negotiation import encode_queue
-
+    assert a.open(b.seal(grant)) is None
+    # an outsider, and unsigned JSON, are refused alike
+    assert a.open(outsider.seal(QueueMessage(QueueKind.RELEASE, "r1", "M", BROADCAST))) is None
+    assert a.open(outsider.seal(grant)) is None
     assert a.open(encode_queue(grant)) is None
 
 
@@ -200,7 +206,9 @@ def test_fleet_and_router_refuse_bad_input_with_a_clear_message(tmp_path, capsys
     bad.write_text("{not json")
     assert main(["fleet", str(bad), *endpoint]) == 2
     assert "bad.json" in capsys.readouterr().err
-    spec = dump_spec(_specs(random.Random(1))[:2])
+    two = _specs(random.Random(1))[:2]
+    keys = _key_files([s.name for s in two], tmp_path / "ids")
+    spec = dump_spec(two, keys=keys, trust=tmp_path / "ids")
     del spec["robots"][0]["identity"]
     unsigned = tmp_path / "unsigned.json"
     unsigned.write_text(json.dumps(spec))
@@ -237,10 +245,8 @@ def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, c
     rng = random.Random(4)
     names = ["A", "B", "C"]
     roster = {name: float(i) for i, name in enumerate(names)}
-    keys = {name: new_key() for name in names}
-    trust = {name: key.public_key() for name, key in keys.items()}
-    specs = [RobotSpec(name, _party(rng, name), "lift", "r1", roster,
-                       signer=FleetSigner(name, keys[name], trust),
+    signers = fleet_identities(names)
+    specs = [RobotSpec(name, _party(rng, name), "lift", "r1", roster, signer=signers[name],
                        zenoh={"transport/auth/usrpwd/user": name,
                               "transport/auth/usrpwd/password": f"pw-{name}"})
              for name in names]

@@ -7,7 +7,7 @@ starts routers (``robethichor router``). See docs/fleet.md.
 """
 
 from ._acl import fleet_acl
-from ._signing import FleetSigner, new_key
+from ._signing import FleetSigner, fleet_identities
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
     FleetHost,
@@ -31,8 +31,8 @@ __all__ = [
     "client_config",
     "dump_spec",
     "fleet_acl",
+    "fleet_identities",
     "load_spec",
-    "new_key",
     "open_router",
     "router_config",
     "to_key",

@@ -4,34 +4,35 @@
 
     {"robots": [{"name": "R1", "resource": "lift-1", "round": "r1",
                  "roster": {"R1": 0.0, "R2": 1.5}, "hold": 0.02,
+                 "identity": "keys/R1.key", "trust": "trust/",
                  "party": {"weights": {"<term>": 3, ...},
                            "conditions": [["<term>", 1, true], ...]}}, ...]}
 
 A robot's party holds its user's graded weights and true conditions
 (``[term, disclosure order, disclosable]``): what its Ethics Manager derives
-from the ontologies. ``identity`` is the robot's Ed25519 private key and
-``trust`` the public keys of the robots it accepts messages from (both base64,
-raw 32 bytes); ``"insecure": true`` instead sends unsigned messages.
+from the ontologies. ``identity`` is the robot's key file and ``trust`` the
+trust folder, as ``robethichor identity new`` makes them and the agent takes
+them (``--identity``, ``--trust``); paths are relative to the spec file.
+``"insecure": true`` instead sends unsigned messages.
 ``zenoh`` adds Zenoh configuration for the robot's session, e.g. its
 ``transport/auth/usrpwd/user`` and ``.../password`` for routers that check
 them (``robethichor router --users``, ``--acl``). The file
-is local input to the host process, like a profile and a private key file; it
-is never sent anywhere.
+is local input to the host process, like a profile; it is never sent anywhere.
 """
 
 from __future__ import annotations
 
-import base64
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Party
+from robethichor.transport import Identity, TrustStore
 
-from ._signing import FleetSigner, private_b64, private_from_b64, public_from_b64
+from ._signing import FleetSigner
 from ._zenoh import RobotSpec
 
 __all__ = ["dump_spec", "load_spec"]
@@ -58,18 +59,20 @@ def _party(name: str, data: Any, source: Path) -> Party:
     return Party(name, GradedSet(weights), conditions)
 
 
-def _signer(name: str, entry: dict[str, Any], source: Path) -> FleetSigner | None:
+def _signer(name: str, entry: dict[str, Any], source: Path,
+            stores: dict[str, TrustStore]) -> FleetSigner | None:
     """The robot's signer from ``identity`` + ``trust``; ``None`` if the spec says insecure."""
     if entry.get("insecure") is True and "identity" not in entry:
         return None
-    try:
-        key = private_from_b64(entry["identity"])
-        trust = {str(n): public_from_b64(k) for n, k in entry["trust"].items()}
-    except (KeyError, TypeError, ValueError, AttributeError):
-        raise InputError(f"robot {name}: give 'identity' (base64 Ed25519 private key) and "
-                         "'trust' (name -> base64 public key), or \"insecure\": true",
-                         source=source) from None
-    return FleetSigner(name, key, trust)
+    identity, trust = entry.get("identity"), entry.get("trust")
+    if not isinstance(identity, str) or not isinstance(trust, str):
+        raise InputError(f"robot {name}: give 'identity' (its key file) and 'trust' (the "
+                         "trust folder), or \"insecure\": true", source=source)
+    base = source.parent
+    folder = str((base / trust).resolve())
+    if folder not in stores:
+        stores[folder] = TrustStore.load(Path(folder))
+    return FleetSigner(Identity.load(base / identity, name=name), stores[folder])
 
 
 def _zenoh_options(name: str, value: Any, source: Path) -> dict[str, Any]:
@@ -93,6 +96,7 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
         raise InputError("a fleet spec is a JSON object with a non-empty 'robots' list",
                          source=source) from None
     specs = []
+    stores: dict[str, TrustStore] = {}
     for entry in robots:
         if not isinstance(entry, dict):
             raise InputError("every robot must be a JSON object", source=source)
@@ -109,7 +113,7 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
             raise InputError(f"robot {name}: 'hold' must be seconds in [0, 3600]",
                              source=source)
         specs.append(RobotSpec(
-            signer=_signer(name, entry, source),
+            signer=_signer(name, entry, source, stores),
             name=name, party=_party(name, entry.get("party"), source),
             resource=_name(entry.get("resource"), f"robot {name}: 'resource'", source),
             round_id=_name(entry.get("round"), f"robot {name}: 'round'", source),
@@ -120,8 +124,13 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
     return specs
 
 
-def dump_spec(specs: Iterable[RobotSpec]) -> dict[str, Any]:
-    """The JSON object ``load_spec`` reads back."""
+def dump_spec(specs: Iterable[RobotSpec], *, keys: Mapping[str, Path] | None = None,
+              trust: Path | None = None) -> dict[str, Any]:
+    """The JSON object ``load_spec`` reads back.
+
+    ``keys`` maps robot names to their key files and ``trust`` names the trust
+    folder; without them every robot is written ``"insecure": true``.
+    """
     robots = []
     for s in specs:
         entry: dict[str, Any] = {
@@ -132,11 +141,10 @@ def dump_spec(specs: Iterable[RobotSpec]) -> dict[str, Any]:
                       "conditions": [[c.term, c.order, c.disclosable]
                                      for c in s.party.conditions]},
         }
-        if s.signer is None:
-            entry["insecure"] = True
+        if keys is not None and trust is not None and s.name in keys:
+            entry["identity"] = str(keys[s.name])
+            entry["trust"] = str(trust)
         else:
-            entry["identity"] = private_b64(s.signer.key)
-            entry["trust"] = {name: base64.b64encode(key.public_bytes_raw()).decode()
-                              for name, key in s.signer.trust.items()}
+            entry["insecure"] = True
         robots.append(entry)
     return {"robots": robots}
