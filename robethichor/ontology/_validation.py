@@ -247,6 +247,11 @@ _REPORTS: dict[tuple, ValidationReport] = {}
 _MAX_REPORTS = 512
 
 
+def clear_report_cache() -> None:
+    """Forget every kept report (benchmarks measure validation itself, not the cache)."""
+    _REPORTS.clear()
+
+
 def run_pyshacl(
     graphs: Sequence[Graph],
     *,
