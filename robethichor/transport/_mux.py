@@ -251,13 +251,23 @@ class Multiplexer:
             deadlines.append(next(iter(self._ended.values()))[1])
         return min(deadlines) if deadlines else None
 
+    def knows(self, peer: str) -> bool:
+        """Whether ``peer`` may negotiate with us at all (in the trust store, or insecure)."""
+        return self._auth is None or peer in self._auth.trust
+
     def peer_seen(self, peer: str, wall: float) -> None:
-        """The first moment (wall clock) this robot saw ``peer``: its arrival's lower bound."""
-        self._seen.setdefault(peer, wall)
+        """The first moment (wall clock) this robot saw ``peer``: its arrival's lower bound.
+
+        Only robots we could negotiate with are remembered (a flood of made-up
+        liveliness tokens costs no memory), and at most ``closed_memory`` of them.
+        """
+        if self.knows(peer) and len(self._seen) < self._limits.closed_memory:
+            self._seen.setdefault(peer, wall)
 
     def saw(self, peer: str, wall: float) -> None:
         """The robot's own perception first saw ``peer`` at ``wall``: replaces the bound."""
-        self._seen[peer] = wall
+        if self.knows(peer):
+            self._seen[peer] = wall
 
     # -- events -----------------------------------------------------------------------
 

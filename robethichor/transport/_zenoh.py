@@ -376,6 +376,9 @@ class ZenohTransport:
     def _on_liveliness(self, sample: Any) -> None:
         agent = str(sample.key_expr).rsplit("/", 1)[-1]
         alive = sample.kind == zenoh.SampleKind.PUT
+        with self._cond:
+            if not (valid_name(agent) and self._mux.knows(agent)):
+                return  # made-up names: not a peer, not worth a byte of memory
         with self._alive_cond:
             if alive:
                 self._alive.add(agent)
