@@ -420,3 +420,29 @@ def test_an_arrival_claimed_before_the_other_robot_first_saw_it_does_not_win(
     assert claimed_alice >= now and bounded_bob == bob_arrived
     assert result.first_come == other.first_come == "bob"
     assert (result.decision, other.decision) == (Decision.WAIT, Decision.PROCEED)
+
+
+def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
+    alice: ZenohTransport, endpoint: str
+) -> None:
+    mine, theirs = persona("A", "hospital"), persona("B", "hospital")
+    carol_at = f"tcp/127.0.0.1:{_free_port()}"
+    open_carol = ZenohTransport.open(name="carol", listen=[carol_at], insecure=True)
+    open_bob = ZenohTransport.open(name="bob", connect=[endpoint, carol_at], insecure=True)
+    try:
+        assert not open_bob.authenticated and alice.authenticated
+        assert open_bob.wait_for_peer("carol", timeout=5.0)
+        carol_results: queue.Queue[SessionResult] = queue.Queue()
+        open_carol.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=carol_results.put)
+        result = open_bob.negotiate("carol", party=mine, arrival_time=1.0, timeout=8.0)
+        assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)
+        assert carol_results.get(timeout=5.0).session_id == result.session_id
+        # The authenticated alice drops bob's bare HELLO: bob never gets an answer.
+        alice.serve(lambda peer, tasks: (theirs, None, 2.0))
+        assert open_bob.wait_for_peer("alice", timeout=5.0)
+        refused = open_bob.negotiate("alice", party=mine, arrival_time=1.0, timeout=1.0)
+        assert refused.decision is Decision.WAIT and not refused.authenticated
+        assert alice.dropped["unauthenticated"] >= 1
+    finally:
+        open_bob.close()
+        open_carol.close()
