@@ -170,8 +170,10 @@ class Limits:
 
     verify_rate: float = 500.0
     verify_burst: float = 200.0
-    peer_rate: float = 20.0
-    peer_burst: float = 20.0
+    #: Verified HELLOs per peer: far above what robots need (the experiments run
+    #: about a hundred negotiations a second back to back), far below the check budget.
+    peer_rate: float = 200.0
+    peer_burst: float = 100.0
     pending_per_peer: int = 4
     pending_total: int = 64
     deferred_per_peer: int = 4
