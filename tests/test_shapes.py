@@ -381,6 +381,7 @@ CASES = [
         "SPARQLConstraintComponent",
         "test#c",
         focus="c",
+        severity="Warning",  # RobEthiChor-ROS accepts an empty activation list
     ),
     Case(
         "condition activating only through a broader condition conforms",
@@ -389,6 +390,7 @@ CASES = [
         "SPARQLConstraintComponent",
         "test#c",
         focus="c",
+        severity="Warning",  # RobEthiChor-ROS accepts an empty activation list
     ),
     Case(
         "condition activating an unknown disposition",

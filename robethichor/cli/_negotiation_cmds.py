@@ -319,14 +319,22 @@ def replicate_command(
         help="Write the outcome overview (persona-by-persona winners) to FILE.png.")] = None,
     strategy: _Strategy = "declared",
     transport: _Transport = "memory",
+    shapes: ShapesOption = [],  # noqa: B006
+    require_active_profile: RequireActiveOption = False,
 ) -> None:
-    """EQ1/EQ2: every pair of personas negotiates in each context, each one starting once."""
+    """EQ1/EQ2: every pair of personas negotiates in each context, each one starting once.
+
+    A persona with no active profile in a context is warned about (stderr,
+    and "warnings" in each context's JSON); --require-active-profile exits 1.
+    """
     from robethichor.experiments import plot_outcomes, replicate
 
     _check_plot(plot)
     with _runner(transport, strategy) as runner, _progress(True) as progress:
         results = replicate(directory, contexts=context or None, strategy=strategy,
-                            runner=runner, progress=progress)
+                            runner=runner, progress=progress, shapes=shapes)
+    notes = [w for result in results for w in result.warnings]
+    print_warnings(notes)
     if plot is not None:
         plot_outcomes(results, plot)
     if as_json:
@@ -334,8 +342,10 @@ def replicate_command(
             _print_json(results[0].as_json())
         else:
             _print_json({"contexts": [result.as_json() for result in results]})
-        return
-    _show_replication(results, plot)
+    else:
+        _show_replication(results, plot)
+    if require_active_profile and any("no active profile" in w for w in notes):
+        raise typer.Exit(EXIT_INVALID)
 
 
 def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
@@ -392,21 +402,30 @@ def scalability_command(
         help="Write time over rounds and time per configuration to FILE.png.")] = None,
     strategy: _Strategy = "declared",
     transport: _Transport = "memory",
+    shapes: ShapesOption = [],  # noqa: B006
+    require_active_profile: RequireActiveOption = False,
 ) -> None:
-    """EQ3: every ordered pair of users (i = j too, i starting) per configuration (n, p)."""
+    """EQ3: every ordered pair of users (i = j too, i starting) per configuration (n, p).
+
+    A user with no active profile is warned about (stderr, and "warnings" in
+    the JSON); --require-active-profile exits 1.
+    """
     from robethichor.experiments import plot_scalability, scalability
 
     _check_plot(plot)
     with _runner(transport, strategy) as runner, _progress(True) as progress:
         result = scalability(directory, dispositions=dispositions or None,
                              percents=percent or None, strategy=strategy, runner=runner,
-                             progress=progress)
+                             progress=progress, shapes=shapes)
+    print_warnings(list(result.warnings))
     if plot is not None:
         plot_scalability(result, plot)
     if as_json:
         _print_json(result.as_json())
-        return
-    _show_scalability(result, plot)
+    else:
+        _show_scalability(result, plot)
+    if require_active_profile and any("no active profile" in w for w in result.warnings):
+        raise typer.Exit(EXIT_INVALID)
 
 
 def _show_scalability(result: Any, plot: Path | None) -> None:

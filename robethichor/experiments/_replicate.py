@@ -71,6 +71,18 @@ def load_many(kind: str, paths: Sequence[Path], *, domain: Any) -> list[Any]:
     return [single(path, domain=domain) for path in paths]
 
 
+def situation_warnings(who: str, where: str, situation: Any) -> list[str]:
+    """What an experiment reports loudly about one user: no active profile, SHACL warnings."""
+    found = []
+    if situation.active_profile is None:
+        found.append(f"{who}: no active profile in {where} ({situation.active_profile_reason}); "
+                     "every condition weighs 0")
+    for document in (situation.profile, situation.status, situation.context):
+        for v in getattr(document, "warnings", ()):
+            found.append(f"{document.source}: {v.message}")
+    return found
+
+
 @dataclass(frozen=True, slots=True)
 class ReplicationRun:
     """One negotiation of persona ``users[0]`` (party 1) against ``users[1]`` (party 2)."""
@@ -99,6 +111,8 @@ class ReplicationResult:
     personas: tuple[str, ...]
     runs: tuple[ReplicationRun, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    #: Loud notes: a persona with no active profile here (every weight 0), SHACL warnings.
+    warnings: tuple[str, ...] = ()
 
     def winners(self, x: str, y: str) -> tuple[str | None, ...]:
         """The winner of every run between ``x`` and ``y`` (either order), one per run."""
@@ -139,6 +153,7 @@ class ReplicationResult:
             "personas": list(self.personas),
             "runs": [run.as_json() for run in self.runs],
             "summary": self.summary(),
+            "warnings": list(self.warnings),
         }
 
 
@@ -149,12 +164,15 @@ def replicate(
     strategy: str = "declared",
     runner: Runner | None = None,
     progress: Progress | None = None,
+    shapes: Iterable[Path | str] = (),
 ) -> tuple[ReplicationResult, ...]:
     """Run every unordered pair of personas, each starter once, in each context.
 
     ``root`` defaults to the bundled Turtle personas, ``contexts`` to every
     context the directory has (sorted by name). ``runner`` defaults to an
-    in-memory runner with ``strategy``.
+    in-memory runner with ``strategy``. ``shapes`` are added to the bundled
+    shapes for every file. A persona with no active profile in a context is
+    run (every weight 0) and named in that result's ``warnings``.
     """
     layout = find_simulation(root if root is not None else default_replication_dir())
     names = list(layout.contexts) if contexts is None else list(dict.fromkeys(contexts))
@@ -171,7 +189,8 @@ def replicate(
     if progress is not None:
         progress(done, total, "loading ontologies")
     started = time.perf_counter()
-    domain = load_domain(list(layout.domain) if layout.domain is not None else None)
+    domain = load_domain(list(layout.domain) if layout.domain is not None else None,
+                         shapes=tuple(shapes))
     profiles = dict(zip(
         layout.persona_names(),
         load_many("profile", [p.profile for p in layout.personas], domain=domain),
@@ -183,7 +202,8 @@ def replicate(
         if progress is not None:
             progress(done, total, f"{name}: loading")
         started = time.perf_counter()
-        parties, timings = _context_parties(layout, name, domain, profiles)
+        notes: list[str] = []
+        parties, timings = _context_parties(layout, name, domain, profiles, notes)
         timings["load"] += load_seconds
         runs: list[ReplicationRun] = []
         negotiate_seconds = 0.0
@@ -205,12 +225,14 @@ def replicate(
         timings["negotiate"] = negotiate_seconds
         timings["total"] = time.perf_counter() - started + load_seconds
         load_seconds = 0.0
-        results.append(ReplicationResult(name, layout.persona_names(), tuple(runs), timings))
+        results.append(ReplicationResult(name, layout.persona_names(), tuple(runs), timings,
+                                         tuple(notes)))
     return tuple(results)
 
 
 def _context_parties(
-    layout: SimulationLayout, context_name: str, domain: Any, profiles: dict[str, Any]
+    layout: SimulationLayout, context_name: str, domain: Any, profiles: dict[str, Any],
+    notes: list[str] | None = None,
 ) -> tuple[dict[str, Party], dict[str, float]]:
     """Load one context and every persona's status in it, and derive their parties."""
     started = time.perf_counter()
@@ -234,5 +256,7 @@ def _context_parties(
         parties[persona.name] = Party(
             name=persona.name, graded=situation.graded_set(), conditions=situation.conditions
         )
+        if notes is not None:
+            notes += situation_warnings(persona.name, context_name, situation)
     derived = time.perf_counter()
     return parties, {"load": loaded - started, "derive": derived - loaded}

@@ -21,7 +21,7 @@ from robethichor.negotiation import Party
 from robethichor.ontology import Situation, load_context, load_domain
 
 from ._layout import find_scalability
-from ._replicate import Progress, load_many
+from ._replicate import Progress, load_many, situation_warnings
 from ._runner import MemoryRunner, Runner
 
 __all__ = ["ConfigSummary", "ScalabilityResult", "ScalabilityRun", "scalability"]
@@ -92,6 +92,8 @@ class ScalabilityResult:
 
     runs: tuple[ScalabilityRun, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    #: Loud notes: users with no active profile (every weight 0), SHACL warnings.
+    warnings: tuple[str, ...] = ()
 
     def table(self) -> tuple[ConfigSummary, ...]:
         cells: dict[tuple[int, int], list[ScalabilityRun]] = {}
@@ -121,6 +123,7 @@ class ScalabilityResult:
                 "mean_seconds": fmean(r.seconds for r in self.runs) if self.runs else 0.0,
                 "timings": dict(self.timings),
             },
+            "warnings": list(self.warnings),
         }
 
 
@@ -132,16 +135,23 @@ def scalability(
     strategy: str = "declared",
     runner: Runner | None = None,
     progress: Progress | None = None,
+    shapes: Iterable[Path | str] = (),
 ) -> ScalabilityResult:
-    """Run the EQ3 grid found in ``root``, restricted to ``dispositions`` × ``percents``."""
+    """Run the EQ3 grid found in ``root``, restricted to ``dispositions`` × ``percents``.
+
+    ``shapes`` are added to the bundled shapes; a user with no active
+    profile is run (every weight 0) and named in ``warnings``.
+    """
     layout = find_scalability(root, dispositions=dispositions, percents=percents)
     runner = runner if runner is not None else MemoryRunner(strategy=strategy)
     total = sum(len(config.users) ** 2 for config in layout.configs)
     if progress is not None:
         progress(0, total, "loading and validating")
     started = time.perf_counter()
-    domain = load_domain(list(layout.domain) if layout.domain is not None else None)
+    domain = load_domain(list(layout.domain) if layout.domain is not None else None,
+                         shapes=tuple(shapes))
     context = load_context(layout.context, domain=domain)
+    notes: list[str] = []
     profile_paths = sorted({path for config in layout.configs for path in config.profiles.values()})
     profiles = dict(zip(profile_paths, load_many("profile", profile_paths, domain=domain),
                         strict=True))
@@ -159,6 +169,9 @@ def scalability(
                                   status=statuses[config.statuses[i]], context=context)
             parties[i] = Party(name=str(i), graded=situation.graded_set(),
                                conditions=situation.conditions)
+            notes += situation_warnings(f"user {i} (n={config.dispositions}, "
+                                        f"p={config.percent_active}%)", "the grid's context",
+                                        situation)
         grid.append((config.dispositions, config.percent_active, parties))
     derived = time.perf_counter()
     runs: list[ScalabilityRun] = []
@@ -187,4 +200,4 @@ def scalability(
         "negotiate": negotiate_seconds,
         "total": time.perf_counter() - started,
     }
-    return ScalabilityResult(tuple(runs), timings)
+    return ScalabilityResult(tuple(runs), timings, tuple(dict.fromkeys(notes)))
