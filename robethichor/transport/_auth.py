@@ -48,6 +48,7 @@ __all__ = [
     "MAC_FRAME",
     "SIGNED_FRAME",
     "Identity",
+    "MacKey",
     "SessionAuth",
     "TrustStore",
     "derive_keys",
@@ -241,19 +242,32 @@ def derive_keys(
     return okm[:32], okm[32:]
 
 
+class MacKey:
+    """An HMAC-SHA256 key, keyed once: each tag starts from a copy of the keyed state."""
+
+    __slots__ = ("_keyed",)
+
+    def __init__(self, key: bytes) -> None:
+        self._keyed = crypto_hmac.HMAC(key, hashes.SHA256())
+
+    def tag(self, data: bytes) -> bytes:
+        h = self._keyed.copy()
+        h.update(data)
+        return h.finalize()
+
+    def check(self, data: bytes, tag: bytes) -> bool:
+        h = self._keyed.copy()
+        h.update(data)
+        try:
+            h.verify(tag)
+            return True
+        except (InvalidSignature, InvalidTag):
+            return False
+
+
 def mac(key: bytes, data: bytes) -> bytes:
-    h = crypto_hmac.HMAC(key, hashes.SHA256())
-    h.update(data)
-    return h.finalize()
+    return MacKey(key).tag(data)
 
 
 def mac_ok(key: bytes, data: bytes, tag: bytes) -> bool:
-    h = crypto_hmac.HMAC(key, hashes.SHA256())
-    h.update(data)
-    try:
-        h.verify(tag)
-        return True
-    except InvalidSignature:
-        return False
-    except InvalidTag:  # pragma: no cover - HMAC raises InvalidSignature
-        return False
+    return MacKey(key).check(data, tag)

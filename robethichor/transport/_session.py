@@ -102,7 +102,7 @@ from enum import StrEnum
 from typing import Any
 
 from robethichor._errors import RobEthiChorError
-from robethichor.negotiation._messages import Kind, Message, Outcome
+from robethichor.negotiation import Decision, Kind, Message, Outcome
 from robethichor.transport import _auth
 from robethichor.transport._wire import (
     MAX_ENVELOPE_BYTES,
@@ -131,13 +131,6 @@ _TO_KIND = {WireKind(kind.value): kind for kind in Kind}
 _TO_WIRE = {kind: wire for wire, kind in _TO_KIND.items()}
 _PROTOCOL_KINDS = frozenset({WireKind.OFFER, WireKind.EMPTY, WireKind.QUIT, WireKind.ACCEPT})
 _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
-
-
-class Decision(StrEnum):
-    """What the robot does with the contended resource once the session has ended."""
-
-    PROCEED = "proceed"
-    WAIT = "wait"
 
 
 class EndReason(StrEnum):
@@ -318,7 +311,7 @@ class Session:
         self._wall = wall_offset
         self._refusal = refusal
         self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
-        self._keys: tuple[bytes, bytes] | None = None  # (send, receive)
+        self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
         self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
         self._started_at: float | None = None
         self._last_progress = 0.0
@@ -486,7 +479,7 @@ class Session:
         kind = data[0]
         if kind == _auth.MAC_FRAME:
             tag, body = data[1:1 + _auth.TAG_BYTES], bytes(data[1 + _auth.TAG_BYTES:])
-            if self._keys is None or not _auth.mac_ok(self._keys[1], body, tag):
+            if self._keys is None or not self._keys[1].check(body, tag):
                 return DropReason.UNAUTHENTICATED
             env = decode(body, max_size=self._cfg.max_envelope_bytes)
             if isinstance(env, DropReason):
@@ -524,7 +517,7 @@ class Session:
         if self._auth is None:
             return _with_data(env, body)
         assert self._keys is not None
-        return _with_data(env, bytes([_auth.MAC_FRAME]) + _auth.mac(self._keys[0], body) + body)
+        return _with_data(env, bytes([_auth.MAC_FRAME]) + self._keys[0].tag(body) + body)
 
     # -- dispatch ---------------------------------------------------------------------
 
@@ -628,7 +621,8 @@ class Session:
             return
         assert self._hello_1 is not None and self._hello_2 is not None
         transcript = hashlib.sha256(self._hello_1 + self._hello_2).digest()
-        i2r, r2i = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral), transcript)
+        i2r, r2i = (_auth.MacKey(k) for k in _auth.derive_keys(
+            self._eph, bytes.fromhex(peer_ephemeral), transcript))
         self._keys = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
 
     def _on_reveal(self, env: Envelope, now: float) -> list[Envelope]:

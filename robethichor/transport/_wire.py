@@ -162,7 +162,9 @@ def decode(data: bytes, *, max_size: int = MAX_ENVELOPE_BYTES) -> Envelope | Dro
     try:
         if len(data) > max_size:
             return DropReason.OVERSIZED
-        obj = json.loads(bytes(data))
+        # UTF-8 only (what ``encode`` writes); decoding first spares json its
+        # encoding detection on every message.
+        obj = json.loads(bytes(data).decode("utf-8"))
     except (ValueError, TypeError, RecursionError):
         return DropReason.MALFORMED
     try:
