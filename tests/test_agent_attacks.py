@@ -29,10 +29,12 @@ from typing import Any
 
 import pytest
 import zenoh
-from agent_support import agent_pair, install_party
+from agent_support import agent_pair, install_party, wait_for
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
+from robethichor.agent import AgentProcess
+from robethichor.agent._pair import wait_peers
 from robethichor.negotiation import negotiate
 from robethichor.transport import zenoh_config
 
@@ -202,3 +204,43 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
         assert dropped["unauthenticated"] > 0
         assert dropped["replay"] + dropped["late"] + dropped["duplicate"] > 0
         assert agent.alive()
+
+
+def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
+    a, b, attacker = attacked
+    mine, theirs = persona("A", "airport"), persona("B", "airport")
+    install_party(a, mine)
+    install_party(b, theirs)
+    first = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
+    _check_genuine(a, b, first, mine, theirs)
+    time.sleep(0.3)
+    attacker.recording = False
+    to_b = [(k, d) for k, d in attacker.captured if k.endswith("/robot-b")
+            or k == "robethichor/agents/robot-b/hello"]
+    assert any(k.endswith("/hello") for k, _ in to_b)
+    # Robot B restarts as itself (same key, same trust folder): it remembers no session.
+    b.stop()
+    again = AgentProcess("robot-b", connect=[a.endpoint],
+                         args=["--log-level", "warning", "--experiments", "--timeout", "10"],
+                         identity=b.identity, trust=b.trust, ready_timeout=40)
+    try:
+        wait_peers(a, again)
+        install_party(again, theirs)
+        for _ in range(3):
+            for key, data in to_b:  # the old HELLO, REVEAL and turns, as captured
+                attacker.put(key, data)
+
+        def settled():
+            health = again.expect(again.http().get("/health"))
+            return health["dropped"]["unconfirmed"] + health["dropped"]["superseded"] >= 1
+        # The replayed HELLO is answered, but its REVEAL (MAC'd with the old key) fails:
+        # the session never completes, never proceeds, and is never recorded.
+        wait_for(settled, timeout=15, what="the replayed handshake to expire")
+        health = again.expect(again.http().get("/health"))
+        assert health["dropped"]["unauthenticated"] >= 1
+        assert again.expect(again.http().get("/negotiations"))["negotiations"] == []
+        # The genuine robots still negotiate.
+        after = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
+        _check_genuine(a, again, after, mine, theirs)
+    finally:
+        again.stop()

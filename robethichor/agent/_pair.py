@@ -157,6 +157,7 @@ class AgentProcess:
             trust, keys = throwaway_identities([name])
             self._also_remove.append(trust.parent)
             identity = keys[name]
+        self.identity, self.trust = identity, trust  # to restart this robot as itself
         security = ["--insecure"] if insecure else [
             "--identity", str(identity), "--trust", str(trust)]
         self.token = secrets.token_urlsafe(24)

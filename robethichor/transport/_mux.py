@@ -516,6 +516,7 @@ class Multiplexer:
             pending.pop(sid, None)
         if session.role is SessionRole.RESPONDER and not session.authenticated:
             self._count(DropReason.SUPERSEDED)
+        self._absorb(session.dropped)
         self._tokens.pop(sid, None)
         self._remember_closed(sid)
 
@@ -539,7 +540,9 @@ class Multiplexer:
         if result.authenticated or tokens:
             out.ended.append(Ended(result, tokens))
         else:
+            # Never reported: what it dropped counts here, or nobody would see it.
             self._count("unconfirmed")
+            self._absorb(result.dropped)
         if was_established:
             for hello in self._deferred.pop(peer, []):
                 out.extend(self._on_hello(hello, now))
@@ -559,6 +562,11 @@ class Multiplexer:
         self._closed[sid] = None
         while len(self._closed) > self._limits.closed_memory:
             self._closed.popitem(last=False)
+
+    def _absorb(self, dropped: dict[str, int]) -> None:
+        for reason, count in dropped.items():
+            if count:
+                self._count_many(reason, count)
 
     def _count(self, reason: DropReason | str) -> None:
         self._count_many(reason, 1)
