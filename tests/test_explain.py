@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import pytest
-from paper_personas import persona
+from paper_personas import PAPER, persona
 
 from robethichor import Contribution, GradedSet, StatusCondition
 from robethichor._model import local_name
-from robethichor.negotiation import Negotiator, Party, explain, explain_own, negotiate, ordinal
+from robethichor.agent._negotiation_manager import explain_one_side
+from robethichor.negotiation import Decision, Party, explain, negotiate, ordinal
 
 
 def test_agreement_names_the_offer_and_adds_up_the_receivers_weights():
@@ -96,18 +97,29 @@ def test_ordinal(n, word):
     assert ordinal(n) == word
 
 
-def test_own_explanations_use_only_the_partys_own_record():
+def _own_record(machine) -> list[dict]:
+    """A machine's own transcript as the robot keeps it (sender said as me/peer)."""
+    name = machine.party.name
+    return [entry.as_json() | {"from": "me" if entry.sender == name else "peer"}
+            for entry in machine.transcript]
+
+
+def test_one_sided_explanations_use_only_the_partys_own_record():
+    # The one one-sided explanation (what a robot over the network says) is written from
+    # the machine's own record: its own disclosures in full, only sizes of the peer's.
     a, b = persona("A", "hospital"), persona("B", "hospital")
     result = negotiate(a, b, starter=2)
     m_a, m_b = result._machines
-    winner_text, loser_text = explain_own(m_a), explain_own(m_b)
-    assert winner_text.startswith("B accepted A's fifth offer")
-    assert "injured" in winner_text  # its own disclosures
-    own_b = sum(b.graded.weight(c.term) for c in b.conditions)
-    assert f"more than B's own {own_b}" in loser_text
-    assert "injured" not in loser_text and "pregnant" not in loser_text  # the peer's terms
-    stuck = Negotiator(a, starts=True)
-    stuck.start()
-    stuck.abort()
-    assert "abandoned" in explain_own(stuck) and "1 round " in explain_own(stuck)
-    assert "first come, first served" in explain_own(stuck)
+    common = {"reason": "agreement", "rounds": result.rounds, "first_come": None}
+    winner_text = explain_one_side(me="A", peer="B", outcome="winner",
+                                   decision=Decision.PROCEED, transcript=_own_record(m_a),
+                                   labels=a.graded.label, **common)
+    loser_text = explain_one_side(me="B", peer="A", outcome="loser",
+                                  decision=Decision.WAIT, transcript=_own_record(m_b),
+                                  labels=b.graded.label, **common)
+    accepted = result.transcript[-1]
+    assert f"B accepted our offer at turn {accepted.turn}" in winner_text
+    assert a.graded.label(PAPER + "injured") in winner_text  # its own disclosures
+    assert f"At turn {accepted.turn} A's offer of {accepted.offer_size} condition" in loser_text
+    for term in accepted.disclosed:  # the peer's terms never reach the loser's explanation
+        assert b.graded.label(term) not in loser_text and term not in loser_text

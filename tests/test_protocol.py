@@ -26,6 +26,7 @@ from robethichor.negotiation import (
     run_channel,
     run_pair,
 )
+from robethichor.negotiation._protocol import TRANSITIONS, State
 
 REPLICATION = Path(__file__).parent / "data" / "replication"
 SCALABILITY = REPLICATION / "scalability"
@@ -69,18 +70,63 @@ def _view(result, me: int = 1) -> str:
     return "winner" if result.winner == me else "loser"
 
 
+def _published_starters(row: dict[str, str], me: Party, other: Party) -> set[int]:
+    """Who started the published run (1 = the row's user, 2 = its opponent), from the row.
+
+    The logs do not name the starter, but the row gives it away: the starter sends the
+    odd turns and the accepted offer is the last turn, so with agreement the parity of
+    ``rounds`` says who sent it; without agreement ``rounds`` is 2 max(|O|) + 1 exactly
+    when the starter has strictly more offers (SEMANTICS.md). Only when both parties have
+    as many offers is the starter undecidable, and then both starters must give the row.
+    """
+    rounds = int(row["rounds"])
+    odd = rounds % 2 == 1
+    if row["result"] == "winner":  # the user sent the accepted offer, turn `rounds`
+        return {1 if odd else 2}
+    if row["result"] == "loser":
+        return {2 if odd else 1}
+    offers = (Negotiator(me, starts=True).offers, Negotiator(other, starts=True).offers)
+    if offers[0] == offers[1]:
+        assert rounds == 2 * offers[0] + 2, row
+        return {1, 2}
+    more = 1 if offers[0] > offers[1] else 2
+    assert rounds in (2 * max(offers) + 1, 2 * max(offers) + 2), row
+    return {more} if rounds == 2 * max(offers) + 1 else {3 - more}
+
+
+def _check_published_row(row, me, other, runs, key) -> None:
+    """The engine, started by the party that started the published run, gives the row."""
+    for starter in _published_starters(row, me, other):
+        if (key, starter) not in runs:
+            result = negotiate(me, other, starter=starter)
+            runs[key, starter] = (_view(result), result.rounds)
+        assert runs[key, starter] == (row["result"], int(row["rounds"])), (row, starter)
+
+
 def test_engine_reproduces_every_published_scenario_row():
     cached = functools.cache(persona)
-    runs: dict[tuple[str, str, str], list[tuple[str, int]]] = {}
+    runs: dict = {}
     rows = list(csv.DictReader((REPLICATION / "published" / "simulation_published.csv").open()))
     assert len(rows) == 720
     for row in rows:
         key = (row["context"], row["user"], row["opponent"])
-        if key not in runs:
-            me, other = cached(row["user"], row["context"]), cached(row["opponent"], row["context"])
-            runs[key] = [(_view(r), r.rounds) for r in
-                         (negotiate(me, other, starter=s) for s in (1, 2))]
-        assert (row["result"], int(row["rounds"])) in runs[key], row
+        me, other = cached(row["user"], row["context"]), cached(row["opponent"], row["context"])
+        _check_published_row(row, me, other, runs, key)
+
+
+def test_published_starter_is_read_from_the_row():
+    # Hospital, A vs B: A wins after 9 rounds when A starts and 10 when B starts.
+    a, b = persona("A", "hospital"), persona("B", "hospital")
+    assert _published_starters({"result": "winner", "rounds": "9"}, a, b) == {1}
+    assert _published_starters({"result": "winner", "rounds": "10"}, a, b) == {2}
+    assert _published_starters({"result": "loser", "rounds": "9"}, b, a) == {2}
+    # Airport, A vs B: four offers each, so 10 rounds whoever starts.
+    a, b = persona("A", "airport"), persona("B", "airport")
+    assert _published_starters({"result": "no-agreement", "rounds": "10"}, a, b) == {1, 2}
+    # The wrong starter's result does not pass: A started, yet the row says 10 rounds.
+    with pytest.raises(AssertionError):
+        _check_published_row({"result": "winner", "rounds": "10"}, persona("A", "hospital"),
+                             persona("B", "hospital"), {("k", 2): ("winner", 9)}, "k")
 
 
 def test_engine_reproduces_every_published_scalability_row_up_to_300():
@@ -97,18 +143,15 @@ def test_engine_reproduces_every_published_scalability_row_up_to_300():
         conditions = [StatusCondition(c, i) for i, (c, v) in enumerate(status.items(), 1) if v]
         return Party(str(who), GradedSet(weights), conditions)
 
-    runs: dict[tuple[int, int, str, str], list[tuple[str, int]]] = {}
+    runs: dict = {}
     checked = 0
     for row in csv.DictReader((REPLICATION / "published" / "scalability_published.csv").open()):
         n = int(row["dispositions"])
         if n > 300 or row["setting"] != "offrobot":
             continue
         key = (n, int(row["percent_active"]), row["user"], row["opponent"])
-        if key not in runs:
-            me, other = user(n, key[1], int(key[2])), user(n, key[1], int(key[3]))
-            runs[key] = [(_view(r), r.rounds) for r in
-                         (negotiate(me, other, starter=s) for s in (1, 2))]
-        assert (row["result"], int(row["rounds"])) in runs[key], row
+        me, other = user(n, key[1], int(key[2])), user(n, key[1], int(key[3]))
+        _check_published_row(row, me, other, runs, key)
         checked += 1
     assert checked == 5000
 
@@ -416,3 +459,97 @@ def test_garbage_terms_are_refused_with_a_protocol_error():
     with pytest.raises(ProtocolError, match="not a protocol message"):
         b.receive("offer")  # type: ignore[arg-type]
     assert b.receive(Message(Kind.OFFER, 3, ("q",), 2)).turn == 4
+
+
+# -- one answer to "is this message allowed?" ----------------------------------------------
+
+
+def _after_first_offer():
+    """b has received a's first offer ("a") and answered with its own ("x"): turn 3 next."""
+    a, b = _pair()
+    b.receive(a.start())
+    return b
+
+
+_CANDIDATES = [
+    Message(Kind.OFFER, 3, ("q",), 2),  # the valid next offer
+    Message(Kind.OFFER, 3, (5,), 2),  # type: ignore[arg-type]  # hashable, not a string
+    Message(Kind.OFFER, 3, (b"q",), 2),  # type: ignore[arg-type]
+    Message(Kind.OFFER, 3, ["q"], 2),  # type: ignore[arg-type]  # a list from a decoder
+    Message(Kind.OFFER, 3, "q", 2),  # type: ignore[arg-type]  # a string is not a term list
+    Message(Kind.OFFER, True + 2, ("q",), 2),  # 3, computed: still an int
+    Message(Kind.OFFER, 3.0, ("q",), 2),  # type: ignore[arg-type]
+    Message(Kind.OFFER, 3, ("q",), 2.0),  # type: ignore[arg-type]
+    Message(Kind.OFFER, 3, ("q",), True),  # type: ignore[arg-type]
+    Message(Kind.OFFER, 3, ("a",), 2),  # "a" was disclosed at turn 1
+    Message(Kind.OFFER, 3, ("q", "q"), 3),
+    Message(Kind.EMPTY, 3),
+    Message(Kind.EMPTY, 3, ("q",), 0),
+    Message(Kind.ACCEPT, 3),
+    Message(Kind.QUIT, 3),
+    Message("accept", 3),  # type: ignore[arg-type]
+    Message("bribe", 3),  # type: ignore[arg-type]
+    Message(None, 3),  # type: ignore[arg-type]
+    (Kind.OFFER, 3, ("q",)),
+    "quit",
+    None,
+]
+
+
+@pytest.mark.parametrize("message", _CANDIDATES, ids=repr)
+def test_expects_and_receive_give_the_same_answer(message):
+    # receive() raises exactly on what expects() rejects, and a refused message changes
+    # nothing: the valid next offer is still taken afterwards.
+    machine = _after_first_offer()
+    allowed = machine.expects(message)
+    before = (machine.state, machine.turn, machine.rounds, machine.transcript)
+    try:
+        machine.receive(message)
+    except ProtocolError:
+        taken = False
+        assert (machine.state, machine.turn, machine.rounds, machine.transcript) == before
+        assert machine.receive(Message(Kind.OFFER, 3, ("q",), 2)) is not None
+    else:
+        taken = True
+    assert taken == allowed
+
+
+def test_a_term_that_is_not_a_string_is_refused_by_receive_too():
+    machine = _after_first_offer()
+    with pytest.raises(ProtocolError, match="not a string"):
+        machine.receive(Message(Kind.OFFER, 3, (5,), 2))  # type: ignore[arg-type]
+
+
+def _machine_in(state: State) -> Negotiator:
+    a, b = _pair()
+    if state is State.STARTING:
+        return a
+    if state is State.FIRST:
+        return b
+    if state is State.AFTER_OFFER:
+        return _after_first_offer()
+    if state is State.AFTER_OFFER_PEER_EMPTY:
+        a.start()
+        a.receive(Message(Kind.EMPTY, 2))
+        return a
+    if state is State.AFTER_EMPTY:
+        lone, other = _pair(a_terms=(), b_terms=("x",))
+        other.receive(lone.start())  # other offers x at turn 2
+        lone.receive(Message(Kind.OFFER, 2, ("x",), 1))  # lone has nothing: empty at turn 3
+        return lone
+    a.start()
+    a.receive(Message(Kind.QUIT, 2))
+    return a
+
+
+@pytest.mark.parametrize("state", list(State), ids=str)
+def test_the_transition_table_decides_which_kind_may_arrive(state):
+    machine = _machine_in(state)
+    assert machine.state is state
+    turn = machine.turn
+    peer_offered = 1 if state in (State.AFTER_OFFER, State.AFTER_EMPTY) else 0
+    fresh_offer = Message(Kind.OFFER, turn, ("fresh",), peer_offered + 1)
+    well_formed = {Kind.OFFER: fresh_offer, Kind.EMPTY: Message(Kind.EMPTY, turn),
+                   Kind.QUIT: Message(Kind.QUIT, turn), Kind.ACCEPT: Message(Kind.ACCEPT, turn)}
+    allowed = {kind for kind, message in well_formed.items() if machine.expects(message)}
+    assert allowed == set(TRANSITIONS[state])

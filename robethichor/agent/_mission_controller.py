@@ -23,6 +23,7 @@ from enum import StrEnum
 from typing import Any, Protocol, runtime_checkable
 
 from robethichor._errors import InputError
+from robethichor.negotiation import Decision
 
 __all__ = [
     "Action",
@@ -36,13 +37,6 @@ __all__ = [
     "SCENARIO_GOALS",
     "resolve_contention",
 ]
-
-
-class Decision(StrEnum):
-    """What the negotiation (or its fallback) lets this robot do with the resource."""
-
-    PROCEED = "proceed"
-    WAIT = "wait"
 
 
 class Action(StrEnum):

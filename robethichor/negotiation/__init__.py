@@ -6,11 +6,14 @@
 * ``Negotiator`` — one party's state machine: ``start``, ``receive``,
   ``expects``, ``abort``; no I/O, threads, clock or randomness inside; it
   raises ``ProtocolError`` for a message it does not expect;
-* ``Message`` / ``Kind`` / ``Outcome`` / ``Decision`` — what crosses the wire
-  and how it ends; ``TranscriptEntry`` — one turn of a record;
+* ``Message`` / ``Kind`` / ``Outcome`` — what crosses the wire and how it
+  ends; ``TranscriptEntry`` / ``Reply`` — one turn of a record and what its
+  receiver did next; ``Decision`` — proceed or wait, the one definition the
+  transport and agent layers use too;
 * ``negotiate`` — two local parties in one call, with an in-memory transport,
   returning a ``NegotiationResult`` with transcript and explanation
-  (``explain``); ``explain_own`` explains from one party's own record;
+  (``explain``); a robot's one-sided explanation, written from its own
+  record, is the Negotiation Manager's (``robethichor.agent``);
 * ``negotiate_multilateral`` — k >= 2 local parties: every pair runs the
   bilateral protocol and tiered ranked pairs (``rank``) combines the outcomes
   into one order of access (docs/multilateral.md);
@@ -22,9 +25,9 @@
   transport itself, reusable by fault-injection tests.
 """
 
-from ._explain import explain, explain_own, ordinal
+from ._explain import explain, ordinal
 from ._memory import InMemoryChannel, Tamper, run_channel, run_pair
-from ._messages import Decision, Kind, Message, Outcome, Role
+from ._messages import Decision, Kind, Message, Outcome, Reply, Role
 from ._multilateral import (
     STARTER_RULES,
     Basis,
@@ -88,6 +91,7 @@ __all__ = [
     "QueueMessage",
     "QueueRunReport",
     "ProtocolError",
+    "Reply",
     "Role",
     "Strategy",
     "Tamper",
@@ -95,7 +99,6 @@ __all__ = [
     "decode_queue",
     "encode_queue",
     "explain",
-    "explain_own",
     "negotiate",
     "negotiate_multilateral",
     "ordinal",

@@ -12,18 +12,37 @@ conditions: it only says how many counted in that party's own status.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from robethichor._model import GradedSet, local_name
 
-from ._messages import Decision, Kind, Outcome
+from ._messages import Kind, Reply
 from ._party import Party
+from ._protocol import TranscriptEntry
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ._negotiate import NegotiationResult
-    from ._protocol import Negotiator, TranscriptEntry
+__all__ = ["Explained", "explain", "ordinal"]
 
-__all__ = ["explain", "explain_own", "ordinal"]
+
+class Explained(Protocol):
+    """What ``explain`` reads of a two-party result (``NegotiationResult`` has it all).
+
+    A protocol rather than the result class itself, so that this module does not
+    import ``_negotiate`` (which imports this one to build its explanation).
+    """
+
+    @property
+    def names(self) -> tuple[str, str]: ...
+    @property
+    def starter(self) -> int: ...
+    @property
+    def winner(self) -> int | None: ...
+    @property
+    def rounds(self) -> int: ...
+    @property
+    def strategies(self) -> tuple[str, str]: ...
+    @property
+    def transcript(self) -> tuple[TranscriptEntry, ...]: ...
+
 
 _ORDINALS = ("first", "second", "third", "fourth", "fifth", "sixth", "seventh", "eighth",
              "ninth", "tenth")
@@ -101,7 +120,7 @@ def _private_note(party: Party, name: str) -> str:
     return f" ({name}'s own status counts {private} private condition{s} it never discloses)"
 
 
-def explain(result: NegotiationResult, party1: Party, party2: Party) -> str:
+def explain(result: Explained, party1: Party, party2: Party) -> str:
     """Why ``result`` ended as it did, in the receivers' own weights."""
     parties = (party1, party2)
     names = result.names
@@ -129,7 +148,7 @@ def _explain_agreement(
     names: tuple[str, str],
     index: dict[str, int],
 ) -> str:
-    accepted = next(e for e in transcript if e.decision == Decision.ACCEPT)
+    accepted = next(e for e in transcript if e.decision == Reply.ACCEPT)
     s = index[accepted.sender]
     r = 1 - s
     sender, receiver = names[s], names[r]
@@ -154,7 +173,7 @@ def _explain_agreement(
 
 
 def _explain_no_agreement(
-    result: NegotiationResult,
+    result: Explained,
     transcript: Sequence[TranscriptEntry],
     parties: tuple[Party, Party],
     names: tuple[str, str],
@@ -191,50 +210,3 @@ def _explain_no_agreement(
             parts.append("Both ran out of offers.")
     parts.append(FALLBACK[0].upper() + FALLBACK[1:] + ".")
     return " ".join(parts)
-
-
-def explain_own(machine: Negotiator) -> str:
-    """One party's explanation from its own record only (a robot over the network).
-
-    It knows its own disclosures, and of the peer's offers only their size and
-    what they were worth to it, so it never names a peer's condition.
-    """
-    party = machine.party
-    name = party.name
-    peer = machine._peer
-    own = party.own_impact
-    entries = machine.transcript
-    received = [e for e in entries if e.sender != name and e.kind is Kind.OFFER]
-    mine = [e for e in entries if e.sender == name and e.kind is Kind.OFFER]
-    where = _in_profile(name, party.graded)
-    outcome = machine.outcome
-    if outcome is None:
-        return f"{name}: negotiation with {peer} in progress (turn {machine.turn})."
-    if outcome is Outcome.LOSER:
-        last = received[-1]
-        worth = last.utility + own if last.utility is not None else own
-        return (
-            f"{name} accepted {peer}'s {ordinal(len(received))} offer (turn {last.turn}, "
-            f"{_count(last.offer_size, 'condition')}): {where} it "
-            f"is worth {worth}, more than {name}'s own {own}{_private_note(party, name)}, "
-            f"so U = {worth - own} > 0. {peer} uses the resource first; {name} waits or "
-            "replans."
-        )
-    if outcome is Outcome.WINNER:
-        last = mine[-1]
-        terms = [t for e in mine for t in e.disclosed]
-        labels = ", ".join(party.graded.label(t) for t in terms[:_MAX_TERMS])
-        if len(terms) > _MAX_TERMS:
-            labels += f" and {len(terms) - _MAX_TERMS} more"
-        return (
-            f"{peer} accepted {name}'s {ordinal(len(mine))} offer (turn {last.turn}: "
-            f"{labels}). {name} uses the resource first."
-        )
-    text = f"No agreement after {_count(machine.rounds, 'round')}"
-    if not entries or entries[-1].kind is not Kind.QUIT:
-        text += " (the negotiation was abandoned)"
-    if received and received[-1].utility is not None:
-        last = received[-1]
-        text += (f": {peer}'s fullest offer ({_count(last.offer_size, 'condition')}) was worth "
-                 f"{last.utility + own} {where}, not more than {name}'s own {own}")
-    return text + ". " + FALLBACK[0].upper() + FALLBACK[1:] + "."

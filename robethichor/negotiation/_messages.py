@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 
 from robethichor._errors import InputError
 
-__all__ = ["Decision", "Kind", "Message", "Outcome", "Role"]
+__all__ = ["Decision", "Kind", "Message", "Outcome", "Reply", "Role"]
 
 
 class Kind(StrEnum):
@@ -46,6 +46,19 @@ class Role(StrEnum):
 
 
 class Decision(StrEnum):
+    """What a party does with the contended resource once a negotiation has ended.
+
+    The one definition for every layer: the session layer (``transport``) reports
+    it and the Mission Controller (``agent``) acts on it, both importing it from
+    ``robethichor.negotiation``. The winner proceeds and the loser waits; without
+    agreement the hard-ethics fallback says who proceeds.
+    """
+
+    PROCEED = "proceed"
+    WAIT = "wait"
+
+
+class Reply(StrEnum):
     """What the receiver of a message did next, as a transcript reports it."""
 
     ACCEPT = "accept"

@@ -18,16 +18,9 @@ from robethichor._errors import InputError
 
 from ._explain import explain
 from ._memory import run_pair
-from ._messages import Kind, Message, Outcome
+from ._messages import Kind, Message, Outcome, Reply
 from ._party import Party
-from ._protocol import (
-    DECISION_OF_REPLY,
-    Decision,
-    Negotiator,
-    TranscriptEntry,
-    item_kind,
-    make_entry,
-)
+from ._protocol import REPLY_TO, Negotiator, TranscriptEntry
 from ._strategies import DeclaredStrategy, Strategy, strategy_from_name
 
 __all__ = ["NegotiationResult", "negotiate"]
@@ -161,13 +154,11 @@ def merge_transcript(
             s, message, record = 0, item1, log2[i]
         else:
             s, message, record = 1, log2[i], item1
-        kind = message.kind
-        if kind is Kind.ACCEPT:
+        if message.kind is Kind.ACCEPT:
             break
-        decision = (DECISION_OF_REPLY[item_kind(log1[i + 1])] if i < last else Decision.NONE)
-        added = message.added
+        decision = REPLY_TO[log1[i + 1].kind] if i < last else Reply.NONE
         weights = known[s]
-        unknown = added if not added else tuple([t for t in added if t not in weights])
-        entries.append(make_entry(message.turn, names[s], kind, added, message.size, record[3],
-                              decision, unknown))
+        unknown = tuple(t for t in message.added if t not in weights)
+        entries.append(TranscriptEntry(message.turn, names[s], message.kind, message.added,
+                                       message.size, record.utility, decision, unknown))
     return tuple(entries)

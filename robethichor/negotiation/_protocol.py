@@ -22,9 +22,14 @@ tests. The semantics are those that reproduce the published runs
   accept. Without agreement it is ``2 * max(|O_A|, |O_B|) + 1`` when the
   starter has strictly more offers and ``2 * max(|O_A|, |O_B|) + 2`` otherwise.
 
+Which message may arrive is written once, in ``TRANSITIONS`` (state × kind →
+what the message does), in the manner of h11: ``expects()`` and ``receive()``
+both go through ``_check``, so they never disagree, and a message either
+passes every check or changes nothing.
+
 Offers arrive as increments, so the receiver keeps a running impact and never
 re-sums: a turn costs one look-up per newly disclosed condition, which is what
-keeps n = 300 (602 turns) well under a millisecond.
+keeps n = 300 (602 turns) under a millisecond (benchmarks/bench_negotiation.py).
 
 Privacy: the opponent's terms are used on arrival and forgotten. The only peer
 state kept during a negotiation is the running impact, the offer's size and
@@ -37,30 +42,27 @@ its utility and its decision.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from enum import StrEnum
+from typing import Any, NamedTuple
 
 from robethichor._errors import RuntimeFailure
 
-from ._messages import Decision, Kind, Message, Outcome, Role
+from ._messages import Kind, Message, Outcome, Reply, Role
 from ._party import Party
 from ._strategies import DeclaredStrategy, Strategy, planned, strategy_from_name
 
-__all__ = ["Negotiator", "ProtocolError", "TranscriptEntry"]
+__all__ = ["TRANSITIONS", "Negotiator", "ProtocolError", "State", "TranscriptEntry"]
 
-_OFFER = Kind.OFFER
-_EMPTY = Kind.EMPTY
-_QUIT = Kind.QUIT
-_ACCEPT = Kind.ACCEPT
-_KIND_VALUES = frozenset(k.value for k in Kind)
-_EXHAUSTED = -(1 << 62)  # peer size once it sent the empty offer: no offer can follow
-_new_message = tuple.__new__  # Message(...) without the Python-level __new__ frame
 _DEFAULT_STRATEGY = DeclaredStrategy()
+# A kind as it may arrive: the member itself, or its value from a transport that decoded a
+# plain string (a StrEnum member hashes and compares as its value, so one look-up does both).
+_KIND_OF: dict[Any, Kind] = {kind.value: kind for kind in Kind}
 
-DECISION_OF_REPLY: dict[Kind, Decision] = {
-    Kind.OFFER: Decision.COUNTER_OFFER,
-    Kind.EMPTY: Decision.EMPTY_OFFER,
-    Kind.QUIT: Decision.QUIT,
-    Kind.ACCEPT: Decision.ACCEPT,
+REPLY_TO: dict[Kind, Reply] = {
+    Kind.OFFER: Reply.COUNTER_OFFER,
+    Kind.EMPTY: Reply.EMPTY_OFFER,
+    Kind.QUIT: Reply.QUIT,
+    Kind.ACCEPT: Reply.ACCEPT,
 }
 
 
@@ -73,6 +75,78 @@ class ProtocolError(RuntimeFailure):
     """
 
 
+class State(StrEnum):
+    """Where a party stands, named by what it may receive next.
+
+    A ``StrEnum`` (not a plain ``Enum``) because the table is looked up every turn and
+    a plain ``Enum`` hashes in Python, which made a turn several times slower.
+    """
+
+    STARTING = "starting"  # the starter before start(): it must send, nothing may arrive
+    FIRST = "first"  # the responder before turn 1
+    AFTER_OFFER = "after-offer"  # its last message was an offer; the peer may still offer
+    AFTER_OFFER_PEER_EMPTY = "after-offer-peer-empty"  # ... and the peer has sent ∅
+    AFTER_EMPTY = "after-empty"  # its last message was the empty offer
+    DONE = "done"
+
+
+class Event(StrEnum):
+    """What an allowed message does to the receiver."""
+
+    OFFER = "weigh the offer"
+    EMPTY = "the peer has no offer left"
+    QUIT = "the peer quit: no agreement"
+    ACCEPT = "the peer accepted: this party wins"
+
+
+S, K, E = State, Kind, Event
+TRANSITIONS: dict[State, dict[Kind, Event]] = {
+    S.STARTING: {},  # the starter must send first
+    # Turn 1 is the starter's first offer or its empty offer; it has received nothing to
+    # accept or to quit on.
+    S.FIRST: {K.OFFER: E.OFFER, K.EMPTY: E.EMPTY},
+    S.AFTER_OFFER: {K.OFFER: E.OFFER, K.EMPTY: E.EMPTY, K.QUIT: E.QUIT, K.ACCEPT: E.ACCEPT},
+    # Offers all come before the empty offer: a peer that sent it has no offer left.
+    S.AFTER_OFFER_PEER_EMPTY: {K.EMPTY: E.EMPTY, K.QUIT: E.QUIT, K.ACCEPT: E.ACCEPT},
+    # The empty offer is answered by an offer or by quitting, never accepted or echoed.
+    S.AFTER_EMPTY: {K.OFFER: E.OFFER, K.QUIT: E.QUIT},
+    S.DONE: {},
+}
+"""State × kind received → what the message does; a kind missing from a state is refused.
+
+After the receiver's reply, the state follows from what it sent: an offer leads to
+AFTER_OFFER (AFTER_OFFER_PEER_EMPTY once the peer has sent the empty offer), the empty
+offer to AFTER_EMPTY (a party sends it only in answer to an offer, so never after the
+peer's), accept and quit to DONE.
+"""
+del S, K, E
+
+# Members bound to module names once. Python 3.11 looks ``Kind.OFFER`` up through the enum
+# metaclass (about 0.3 us); the hot path names a member several times a turn, which made
+# n = 300 four times slower (benchmarks/bench_negotiation.py). The only speed trick kept.
+_OFFER, _EMPTY, _QUIT, _ACCEPT = Kind.OFFER, Kind.EMPTY, Kind.QUIT, Kind.ACCEPT
+_STARTING, _DONE = State.STARTING, State.DONE
+_AFTER_OFFER, _AFTER_OFFER_PEER_EMPTY = State.AFTER_OFFER, State.AFTER_OFFER_PEER_EMPTY
+_AFTER_EMPTY = State.AFTER_EMPTY
+_ON_OFFER, _ON_EMPTY, _ON_QUIT = Event.OFFER, Event.EMPTY, Event.QUIT
+
+_REFUSED = {
+    Kind.OFFER: "offer at turn {turn} after the peer's empty offer",
+    Kind.EMPTY: "empty offer at turn {turn} answers no offer",
+    Kind.QUIT: "quit at turn {turn}, before any message to quit on",
+    Kind.ACCEPT: "accept at turn {turn}, but its last message was no offer",
+}
+
+
+class Received(NamedTuple):
+    """What a party keeps of a received message: never the peer's terms."""
+
+    turn: int
+    kind: Kind
+    size: int
+    utility: int | None
+
+
 @dataclass(frozen=True)
 class TranscriptEntry:
     """One turn as a transcript shows it.
@@ -81,8 +155,8 @@ class TranscriptEntry:
     union so far) and ``offer_size`` the size of the whole offer; ``utility``
     is the receiver's U for it (``None`` for non-offers, or when the record
     is the sender's own and the receiver's U is not known); ``decision`` is
-    what the receiver did next; ``unknown`` lists the disclosed terms the
-    receiver's ontologies do not know (they weigh 0).
+    what the receiver did next (a ``Reply``); ``unknown`` lists the disclosed
+    terms the receiver's ontologies do not know (they weigh 0).
     """
 
     turn: int
@@ -107,36 +181,6 @@ class TranscriptEntry:
         }
 
 
-_new_object = object.__new__
-
-
-def make_entry(
-    turn: int,
-    sender: str,
-    kind: Kind,
-    disclosed: tuple[str, ...],
-    size: int,
-    utility: int | None,
-    decision: str,
-    unknown: tuple[str, ...],
-) -> TranscriptEntry:
-    """A ``TranscriptEntry`` without the frozen-dataclass ``__init__`` (three times faster).
-
-    Transcripts are built lazily, but experiments serialise thousands of them.
-    """
-    entry = _new_object(TranscriptEntry)
-    d = entry.__dict__
-    d["turn"] = turn
-    d["sender"] = sender
-    d["kind"] = kind
-    d["disclosed"] = disclosed
-    d["offer_size"] = size
-    d["utility"] = utility
-    d["decision"] = decision
-    d["unknown"] = unknown
-    return entry
-
-
 class Negotiator:
     """One party's pure state machine for the alternating protocol.
 
@@ -150,18 +194,14 @@ class Negotiator:
     """
 
     __slots__ = (
-        "_deadline",
-        "_emptied",
-        "_expect",
-        "_fast",
         "_get",
         "_impact",
-        "_last_turn",
         "_log",
-        "_own",
         "_outcome",
+        "_own",
         "_party",
         "_peer",
+        "_peer_emptied",
         "_peer_size",
         "_plan",
         "_rounds",
@@ -169,7 +209,9 @@ class Negotiator:
         "_sent",
         "_sizes",
         "_starts",
+        "_state",
         "_strategy",
+        "_turn",
     )
 
     def __init__(
@@ -188,30 +230,22 @@ class Negotiator:
         self._strategy = strategy
         self._peer = peer
         self._starts = bool(starts)
-        plan, self._sizes = planned(strategy, party)
-        self._plan = plan
-        self._deadline = strategy.deadline
-        # Offers below this index go out on the fast path; a deadline needs the
-        # turn-dependent rule of _send for every offer.
-        self._fast = len(plan) if self._deadline is None else 0
+        self._plan, self._sizes = planned(strategy, party)
         self._get = party.graded.weights.get
         self._own = party.own_impact
-        # Peer state: running impact of its offer, its size (_EXHAUSTED once it
-        # sent the empty offer, so any later offer fails the size check) and
-        # the terms seen, dropped at the end.
+        self._state = State.STARTING if self._starts else State.FIRST
+        self._turn = 1  # the number of the next message, to receive or to send
+        self._sent = 0  # offers sent so far
+        # Peer state, dropped at the end: running impact of its offer, its size, whether it
+        # sent the empty offer, and the terms seen (to refuse one disclosed twice).
         self._impact = 0
         self._peer_size = 0
+        self._peer_emptied = False
         self._seen: set[str] | None = set()
-        self._sent = 0
-        # Turn expected from the peer; None while none is (before start(), after the end).
-        self._expect: int | None = None if self._starts else 1
-        self._emptied = False  # it sent the empty offer: its last message is no offer
-        self._last_turn = 0
         self._outcome: Outcome | None = None
         self._rounds = 0
-        # Own sent messages (Message) and stripped received records
-        # (turn, kind, size, utility), in turn order.
-        self._log: list[Any] = []
+        # One item per message in turn order: the own Message sent, or the Received record.
+        self._log: list[Message | Received] = []
 
     # -- read-only state ------------------------------------------------------------------
 
@@ -220,12 +254,21 @@ class Negotiator:
         return self._party
 
     @property
+    def peer(self) -> str:
+        """The other side's name as the transcript shows it."""
+        return self._peer
+
+    @property
     def strategy(self) -> Strategy:
         return self._strategy
 
     @property
     def starts(self) -> bool:
         return self._starts
+
+    @property
+    def state(self) -> State:
+        return self._state
 
     @property
     def outcome(self) -> Outcome | None:
@@ -246,16 +289,14 @@ class Negotiator:
     @property
     def turn(self) -> int:
         """The number of the next message in the exchange (to receive or to send)."""
-        if self._expect is not None:
-            return self._expect
-        return self._last_turn + 1
+        return self._turn
 
     @property
     def role(self) -> Role | None:
         """RECEIVER while waiting for the peer, SENDER when it must send; None when finished."""
         if self._outcome is not None:
             return None
-        return Role.SENDER if self._expect is None else Role.RECEIVER
+        return Role.SENDER if self._state is State.STARTING else Role.RECEIVER
 
     @property
     def offers(self) -> int:
@@ -269,26 +310,18 @@ class Negotiator:
     @property
     def transcript(self) -> tuple[TranscriptEntry, ...]:
         """This party's own record: its disclosures in full, received ones stripped."""
-        own = self._party.name
-        peer = self._peer
         log = self._log
         entries = []
-        last = len(log) - 1
         for i, item in enumerate(log):
-            if i < last:
-                decision: str = DECISION_OF_REPLY[item_kind(log[i + 1])]
-            else:
-                decision = Decision.NONE
+            if item.kind is Kind.ACCEPT:
+                continue
+            decision = REPLY_TO[log[i + 1].kind] if i + 1 < len(log) else Reply.NONE
             if type(item) is Message:
-                if item.kind is _ACCEPT:
-                    continue
-                entries.append(make_entry(item.turn, own, item.kind, item.added, item.size,
-                                          None, decision, ()))
+                entries.append(TranscriptEntry(item.turn, self._party.name, item.kind,
+                                               item.added, item.size, None, decision))
             else:
-                turn, kind, size, utility = item
-                if kind is _ACCEPT:
-                    continue
-                entries.append(make_entry(turn, peer, kind, (), size, utility, decision, ()))
+                entries.append(TranscriptEntry(item.turn, self._peer, item.kind, (),
+                                               item.size, item.utility, decision))
         return tuple(entries)
 
     # -- protocol -------------------------------------------------------------------------
@@ -297,104 +330,56 @@ class Negotiator:
         """The starter's first message (turn 1): its first offer, or the empty offer."""
         if not self._starts:
             raise ProtocolError(f"{self._party.name}: only the starter calls start()")
-        if self._log or self._outcome is not None:
+        if self._state is not State.STARTING:
             raise ProtocolError(f"{self._party.name}: start() was already called")
-        return self._send(1, False)
+        return self._send()
 
     def expects(self, message: Message) -> bool:
-        """True if ``message`` is the valid next one; never changes state.
-
-        Checks the turn number, that its kind is allowed now and that its shape
-        is consistent (an offer adds something and states the right size).
-        A term disclosed twice is only caught by ``receive``.
-        """
-        return self._problem(message) is None
+        """True if ``receive(message)`` would take it; never changes state."""
+        try:
+            self._check(message)
+        except ProtocolError:
+            return False
+        return True
 
     def receive(self, message: Message) -> Message | None:
         """Take the peer's message; return the reply, or ``None`` when it has ended.
 
         Raises ``ProtocolError`` (and changes nothing) if ``message`` is not
-        the one expected now.
+        the one expected now: exactly when ``expects(message)`` is false.
         """
-        try:
-            kind, turn, added, size = message
-        except (TypeError, ValueError):
-            raise ProtocolError(f"{self._party.name}: not a protocol message: {message!r}") \
-                from None
-        if turn != self._expect:  # _expect is None when no message is expected
-            raise ProtocolError(self._problem(message) or "unexpected message")
+        event, added, size = self._check(message)
+        turn = self._turn
         log = self._log
-        if kind is _OFFER:
-            expected = self._peer_size + len(added)
-            if size != expected or not added or expected < 1:
-                raise ProtocolError(self._problem(message) or "malformed offer")
-            seen = self._seen
-            if len(added) == 1:  # the common case, kept lean
-                term = added[0]
-                try:
-                    if term in seen:
-                        raise ProtocolError(self._repeat(turn))
-                except TypeError:  # an unhashable "term" from the wire; nothing changed
-                    raise ProtocolError(self._problem(message) or "bad term") from None
-                seen.add(term)
-                impact = self._impact + self._get(term, 0)
-            else:
-                try:
-                    if not seen.isdisjoint(added):
-                        raise ProtocolError(self._repeat(turn))
-                except TypeError:
-                    raise ProtocolError(self._problem(message) or "bad term") from None
-                seen.update(added)
-                if len(seen) != size:  # a term listed twice in this very offer
-                    seen.difference_update(added)  # none was there before: exact roll-back
-                    raise ProtocolError(self._repeat(turn))
-                get = self._get
-                impact = self._impact
-                for term in added:
-                    impact += get(term, 0)
+        if event is _ON_OFFER:
+            assert self._seen is not None  # not DONE: _check refused it
+            self._seen.update(added)
+            impact = self._impact
+            get = self._get
+            for term in added:
+                impact += get(term, 0)
             self._impact = impact
             self._peer_size = size
             utility = impact - self._own
-            log.append((turn, _OFFER, size, utility))
+            log.append(Received(turn, _OFFER, size, utility))
             if utility > 0:
-                reply = _new_message(Message, (_ACCEPT, turn + 1, (), 0))
+                reply = Message(_ACCEPT, turn + 1)
                 log.append(reply)
-                self._finish(Outcome.LOSER, turn, turn + 1)
+                self._finish(Outcome.LOSER, turn, turn + 2)
                 return reply
-            received_empty = False
-        elif kind is _EMPTY:
-            if added or size or not (self._offered() or turn == 1):
-                raise ProtocolError(self._problem(message) or "unexpected empty offer")
-            self._peer_size = _EXHAUSTED
-            log.append((turn, _EMPTY, 0, None))
-            received_empty = True
-        elif kind is _QUIT:
-            log.append((turn, _QUIT, 0, None))
-            self._finish(Outcome.NO_AGREEMENT, turn, turn)
+        elif event is _ON_EMPTY:
+            self._peer_emptied = True
+            log.append(Received(turn, _EMPTY, 0, None))
+        elif event is _ON_QUIT:
+            log.append(Received(turn, _QUIT, 0, None))
+            self._finish(Outcome.NO_AGREEMENT, turn, turn + 1)
             return None
-        elif kind is _ACCEPT and self._offered():
-            log.append((turn, _ACCEPT, 0, None))
-            self._finish(Outcome.WINNER, turn - 1, turn)
-            return None
-        elif type(kind) is not Kind and isinstance(kind, str) and kind in _KIND_VALUES:
-            # A transport that decoded the kind as a plain string: normalise once.
-            return self.receive(message._replace(kind=Kind(kind)))
         else:
-            raise ProtocolError(self._problem(message) or "unexpected message")
-        # The reply; the common case (an offer left, no deadline) inline.
-        turn += 1
-        sent = self._sent
-        if sent < self._fast:
-            reply = _new_message(Message, (_OFFER, turn, self._plan[sent], self._sizes[sent]))
-            self._sent = sent + 1
-            log.append(reply)
-            self._expect = turn + 1
-            return reply
-        return self._send(turn, received_empty)
-
-    def _offered(self) -> bool:
-        """Whether this party's last message was an offer (offers all come before ∅)."""
-        return self._sent > 0 and not self._emptied
+            log.append(Received(turn, _ACCEPT, 0, None))
+            self._finish(Outcome.WINNER, turn - 1, turn + 1)
+            return None
+        self._turn = turn + 1
+        return self._send()
 
     def abort(self) -> None:
         """End now without agreement (timeout, lost peer), dropping the peer's terms.
@@ -403,14 +388,60 @@ class Negotiator:
         hard-ethics fallback decides. A finished negotiation is left as it is.
         """
         if self._outcome is None:
-            last = len(self._log)
-            self._finish(Outcome.NO_AGREEMENT, last, last)
+            self._finish(Outcome.NO_AGREEMENT, len(self._log), self._turn)
 
     # -- internals ------------------------------------------------------------------------
 
-    def _send(self, turn: int, received_empty: bool) -> Message:
-        """This party's message at ``turn``: next offer, empty offer or quit (any strategy)."""
-        deadline = self._deadline
+    def _check(self, message: Message) -> tuple[Event, tuple[str, ...], int]:
+        """The one answer to "may this message arrive now?": its event, terms and size.
+
+        Raises ``ProtocolError`` naming the reason; it never changes state, so
+        ``expects`` is this check and ``receive`` applies what it returns.
+        """
+        who = self._party.name
+        state = self._state
+        if state is _DONE:
+            raise ProtocolError(f"{who}: the negotiation has ended ({self._outcome})")
+        if state is _STARTING:
+            raise ProtocolError(f"{who}: it is not the peer's turn (start() first)")
+        try:
+            kind, turn, added, size = message
+            kind = _KIND_OF[kind]
+        except (TypeError, ValueError, KeyError):
+            raise ProtocolError(f"{who}: not a protocol message: {message!r}") from None
+        if turn != self._turn or type(turn) is not int:
+            raise ProtocolError(f"{who}: expected turn {self._turn}, got turn {turn!r} ({kind})")
+        event = TRANSITIONS[state].get(kind)
+        if event is None:
+            raise ProtocolError(f"{who}: " + _REFUSED[kind].format(turn=turn))
+        if event is _ON_OFFER:
+            if type(added) is not tuple:
+                if not isinstance(added, list | tuple):
+                    raise ProtocolError(f"{who}: not a protocol message: {message!r}")
+                added = tuple(added)
+            if not added:
+                raise ProtocolError(f"{who}: offer at turn {turn} adds no condition")
+            for term in added:
+                if not isinstance(term, str):
+                    raise ProtocolError(f"{who}: offer at turn {turn} holds a term that is not "
+                                        "a string")
+            expected = self._peer_size + len(added)
+            if type(size) is not int or size != expected:
+                raise ProtocolError(f"{who}: offer at turn {turn} states size {size!r}, "
+                                    f"expected {expected}")
+            seen = self._seen
+            assert seen is not None
+            if not seen.isdisjoint(added) or (len(added) > 1 and len(set(added)) < len(added)):
+                raise ProtocolError(f"{who}: offer at turn {turn} discloses a condition twice")
+            return event, added, size
+        if event is _ON_EMPTY and (added or size):
+            raise ProtocolError(f"{who}: empty offer at turn {turn} carries conditions")
+        return event, (), 0
+
+    def _send(self) -> Message:
+        """This party's message at the current turn: next offer, empty offer or quit."""
+        turn = self._turn
+        deadline = self._strategy.deadline
         if deadline is not None and turn > deadline:
             return self._quit(turn)
         sent = self._sent
@@ -420,78 +451,33 @@ class Negotiator:
                 # Last turn before the deadline: concede everything left at once.
                 added = tuple(term for increment in plan[sent:] for term in increment)
                 self._sent = len(plan)
-                size = self._sizes[-1]
+                message = Message(_OFFER, turn, added, self._sizes[-1])
             else:
-                added = plan[sent]
                 self._sent = sent + 1
-                size = self._sizes[sent]
-            message = _new_message(Message, (_OFFER, turn, added, size))
-        elif not received_empty:
-            message = _new_message(Message, (_EMPTY, turn, (), 0))
+                message = Message(_OFFER, turn, plan[sent], self._sizes[sent])
+        elif not self._peer_emptied:
+            message = Message(_EMPTY, turn)
         else:
             return self._quit(turn)
-        if message.kind is _EMPTY:
-            self._emptied = True
         self._log.append(message)
-        self._expect = turn + 1
+        if message.kind is _EMPTY:
+            self._state = _AFTER_EMPTY
+        else:
+            self._state = _AFTER_OFFER_PEER_EMPTY if self._peer_emptied else _AFTER_OFFER
+        self._turn = turn + 1
         return message
 
     def _quit(self, turn: int) -> Message:
-        message = _new_message(Message, (_QUIT, turn, (), 0))
+        message = Message(_QUIT, turn)
         self._log.append(message)
-        self._finish(Outcome.NO_AGREEMENT, turn, turn)
+        self._finish(Outcome.NO_AGREEMENT, turn, turn + 1)
         return message
 
-    def _finish(self, outcome: Outcome, rounds: int, last_turn: int) -> None:
+    def _finish(self, outcome: Outcome, rounds: int, next_turn: int) -> None:
         self._outcome = outcome
         self._rounds = rounds
-        self._last_turn = last_turn
-        self._expect = None
+        self._turn = next_turn
+        self._state = _DONE
         self._seen = None  # the peer's terms go with the negotiation
         self._impact = 0
         self._peer_size = 0
-
-    def _repeat(self, turn: int) -> str:
-        return f"{self._party.name}: offer at turn {turn} discloses a condition twice"
-
-    def _problem(self, message: Message) -> str | None:
-        """Why ``message`` is not the valid next one, or ``None`` if it is."""
-        who = self._party.name
-        if self._outcome is not None:
-            return f"{who}: the negotiation has ended ({self._outcome})"
-        if self._expect is None:
-            return f"{who}: it is not the peer's turn (start() first)"
-        try:
-            kind = Kind(message.kind)
-            turn = message.turn
-            added = tuple(message.added)
-            size = message.size
-        except (AttributeError, TypeError, ValueError):
-            return f"{who}: not a protocol message: {message!r}"
-        if turn != self._expect:
-            return f"{who}: expected turn {self._expect}, got turn {turn} ({kind})"
-        if kind is _OFFER:
-            if self._peer_size < 0:
-                return f"{who}: offer at turn {turn} after the peer's empty offer"
-            if not added:
-                return f"{who}: offer at turn {turn} adds no condition"
-            if not all(isinstance(term, str) for term in added):
-                return f"{who}: offer at turn {turn} holds a term that is not a string"
-            if size != self._peer_size + len(added):
-                return (f"{who}: offer at turn {turn} states size {size}, "
-                        f"expected {self._peer_size + len(added)}")
-            return None
-        if kind is _EMPTY:
-            if not (self._offered() or turn == 1):
-                return f"{who}: empty offer at turn {turn} answers no offer"
-            if added or size:
-                return f"{who}: empty offer at turn {turn} carries conditions"
-            return None
-        if kind is _ACCEPT and not self._offered():
-            return f"{who}: accept at turn {turn}, but its last message was no offer"
-        return None
-
-
-def item_kind(item: Any) -> Kind:
-    """Kind of a log item: an own ``Message`` or a stripped received record."""
-    return item.kind if type(item) is Message else item[1]
