@@ -528,7 +528,7 @@ def run_agent(
     if config.rules:
         from robethichor.ontology._rules import domain_with_rules
 
-        domain = domain_with_rules(domain, config.rules)
+        domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
     transport = _open_transport(config, identity, trust)
     try:
         agent = Agent(
