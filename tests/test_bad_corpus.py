@@ -39,6 +39,12 @@ PEER = (SIM / "personas" / "B" / "ethic_profiles.json",
 #: Valid on their own, refused only in a situation: a context of two unrelated classes
 #: validates, but makes the active profile of a profile graded for both ambiguous.
 SITUATIONAL = {"context_two_classes.ttl"}
+#: Documents naming another document to load: refused with 422 over REST.
+REFERENCES = {"profile_remote_context.jsonld", "profile_file_context.jsonld",
+              "profile_relative_context.jsonld", "profile_import_context.jsonld",
+              "profile_context_in_list.jsonld", "profile_scoped_context.jsonld",
+              "status_remote_context.jsonld", "context_remote_context.jsonld",
+              "context_file_context.jsonld"}
 #: The URL the corpus files name; the last test points it at a silent server.
 PLACEHOLDER = "http://127.0.0.1:1"
 
@@ -135,6 +141,9 @@ def test_rest_answers_4xx_and_keeps_the_previous_state(connector, name):
     answer = connector.put(f"/{_role(name)}", content=path.read_bytes(),
                            headers={"Content-Type": _MEDIA[path.suffix]})
     assert 400 <= answer.status_code < 500, (answer.status_code, answer.text)
+    if name in REFERENCES:
+        assert answer.status_code == 422, answer.text
+        assert "offline catalog" in answer.json()["error"]
     assert connector.get("/profile/active").json() == before_active
     assert connector.get("/context").json() == before_context
 

@@ -334,7 +334,8 @@ def _error_response(error: RobEthiChorError) -> JSONResponse:
     if isinstance(error, InputError):
         content = {"error": error.message, "source": error.source, "line": error.line,
                    "term": error.term}
-        return JSONResponse(status_code=400, content=content)
+        # 400, or what the error says (422 for a document naming another one to load)
+        return JSONResponse(status_code=getattr(error, "http_status", 400), content=content)
     status = getattr(error, "http_status", 503)
     return JSONResponse(status_code=status, content={"error": error.message})
 

@@ -50,6 +50,7 @@ __all__ = [
     "MAX_INPUT_BYTES",
     "RDF_FORMATS",
     "Document",
+    "RefusedReference",
     "document_text",
     "file_format",
     "load_json",
@@ -77,6 +78,16 @@ _MAX_DIGITS = 4300
 #: Relative IRIs of an in-memory document resolve under this (rdflib needs a
 #: hierarchical base; without one it would use the working directory).
 _DOCUMENT_BASE = "https://w3id.org/robethichor/document/"
+
+
+class RefusedReference(InputError):
+    """A document names another document to load (a JSON-LD context, a DTD): refused.
+
+    Exit 2 like any unreadable input; over REST it is a 422, since the body
+    was read and understood, and what it asks for is what is refused.
+    """
+
+    http_status = 422
 
 
 @dataclass(frozen=True, slots=True)
@@ -289,7 +300,7 @@ def _bundled_context(iri: str, source: str | Path) -> object:
     path = bundled_catalog().resolve_context(iri)
     if path is None:
         known = ", ".join(sorted(bundled_catalog().contexts)) or "none"
-        raise InputError(
+        raise RefusedReference(
             f"JSON-LD context {iri!r} is not in the offline catalog (bundled contexts: "
             f"{known}); robethichor never fetches a context from the network or reads it "
             "from another file: put the context inline in the document",
@@ -316,7 +327,7 @@ def _refuse_dtd(data: bytes, source: str | Path) -> None:
     try:
         parser.parse(io.BytesIO(data))
     except defusedxml.DefusedXmlException as error:
-        raise InputError(
+        raise RefusedReference(
             f"RDF/XML with a DTD or entity declarations is refused ({type(error).__name__}): "
             "entities could expand without bound or read other files",
             source=source,
