@@ -123,12 +123,16 @@ del S, K, E
 
 # Members bound to module names once. Python 3.11 looks ``Kind.OFFER`` up through the enum
 # metaclass (about 0.3 us); the hot path names a member several times a turn, which made
-# n = 300 four times slower (benchmarks/bench_negotiation.py). The only speed trick kept.
+# n = 300 four times slower (benchmarks/bench_negotiation.py).
 _OFFER, _EMPTY, _QUIT, _ACCEPT = Kind.OFFER, Kind.EMPTY, Kind.QUIT, Kind.ACCEPT
 _STARTING, _DONE = State.STARTING, State.DONE
 _AFTER_OFFER, _AFTER_OFFER_PEER_EMPTY = State.AFTER_OFFER, State.AFTER_OFFER_PEER_EMPTY
 _AFTER_EMPTY = State.AFTER_EMPTY
 _ON_OFFER, _ON_EMPTY, _ON_QUIT = Event.OFFER, Event.EMPTY, Event.QUIT
+# The two records of an ordinary turn (the offer sent, the offer received) are built with
+# tuple.__new__, fields in declaration order: a named tuple's generated __new__ is one more
+# Python frame, and skipping it takes n = 300 from 0.87 to 0.75 ms ("machines", min).
+_new_record = tuple.__new__
 
 _REFUSED = {
     Kind.OFFER: "offer at turn {turn} after the peer's empty offer",
@@ -352,8 +356,7 @@ class Negotiator:
         turn = self._turn
         log = self._log
         if event is _ON_OFFER:
-            assert self._seen is not None  # not DONE: _check refused it
-            self._seen.update(added)
+            self._seen.update(added)  # type: ignore[union-attr]  # not DONE: _check passed
             impact = self._impact
             get = self._get
             for term in added:
@@ -361,7 +364,7 @@ class Negotiator:
             self._impact = impact
             self._peer_size = size
             utility = impact - self._own
-            log.append(Received(turn, _OFFER, size, utility))
+            log.append(_new_record(Received, (turn, _OFFER, size, utility)))
             if utility > 0:
                 reply = Message(_ACCEPT, turn + 1)
                 log.append(reply)
@@ -430,7 +433,7 @@ class Negotiator:
                 raise ProtocolError(f"{who}: offer at turn {turn} states size {size!r}, "
                                     f"expected {expected}")
             seen = self._seen
-            assert seen is not None
+            assert seen is not None  # not DONE: refused above
             if not seen.isdisjoint(added) or (len(added) > 1 and len(set(added)) < len(added)):
                 raise ProtocolError(f"{who}: offer at turn {turn} discloses a condition twice")
             return event, added, size
@@ -454,7 +457,7 @@ class Negotiator:
                 message = Message(_OFFER, turn, added, self._sizes[-1])
             else:
                 self._sent = sent + 1
-                message = Message(_OFFER, turn, plan[sent], self._sizes[sent])
+                message = _new_record(Message, (_OFFER, turn, plan[sent], self._sizes[sent]))
         elif not self._peer_emptied:
             message = Message(_EMPTY, turn)
         else:
