@@ -349,10 +349,11 @@ def replicate_command(
 
 
 def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from ._common import console as _console
+
+    console = _console()  # piped: no wrapping in the middle of a value
     for result in results:
         names = result.personas
         matrix = Table(title=f"{result.context}: winner, row vs column")
@@ -429,10 +430,11 @@ def scalability_command(
 
 
 def _show_scalability(result: Any, plot: Path | None) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from ._common import console as _console
+
+    console = _console()  # piped: no wrapping in the middle of a value
     cells = {(c.dispositions, c.percent_active): c for c in result.table()}
     sizes = sorted({n for n, _ in cells})
     percents = sorted({p for _, p in cells})
