@@ -336,10 +336,9 @@ class FaultInjectionTransport:
                     transmit(side_, mux.tick(now), now)
                 else:
                     transmit(side_, mux.peer_lost(names[other(side_)], now), now)
-            if not in_flight and all(
-                k in crashed or (not agents[k].running() and agents[k].next_deadline() is None)
-                for k in agents
-            ) and not starts:
+            if not in_flight and not starts and all(
+                k in crashed or agents[k].idle for k in agents
+            ):
                 break
         report.end_time = now
         return report

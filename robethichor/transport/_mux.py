@@ -247,6 +247,11 @@ class Multiplexer:
     def running(self) -> list[Session]:
         return list(self._sessions.values())
 
+    @property
+    def idle(self) -> bool:
+        """No session running and none lingering: nothing will happen without input."""
+        return not self._sessions and not self._ended
+
     def next_deadline(self) -> float | None:
         deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
         if self._ended:
