@@ -108,3 +108,27 @@ def test_json_ld_with_the_bundled_context_loads_and_a_remote_one_is_refused():
     with pytest.raises(InputError, match="not in the offline catalog"):
         load_profile(Document(json.dumps(profile), format="json-ld", source="upload"),
                      domain=domain)
+
+
+@pytest.mark.network
+def test_an_import_of_a_local_url_is_never_fetched(tmp_path):
+    """owl:imports of an http URL on a listening local port: an error, and no connection."""
+    import socket
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        listener.bind(("127.0.0.1", 0))
+        listener.listen(8)
+        listener.settimeout(0.5)
+        host, port = listener.getsockname()
+        domain = tmp_path / "remote.ttl"
+        domain.write_text(
+            "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n"
+            f"<https://example.org/remote> a owl:Ontology ;\n"
+            f"    owl:imports <http://{host}:{port}/x> .\n")
+        with pytest.raises(InputError, match=f"{port}/x"):
+            load_domain([domain])
+        with pytest.raises(TimeoutError):
+            listener.accept()  # nobody ever connected
+    finally:
+        listener.close()
