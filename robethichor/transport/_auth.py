@@ -106,9 +106,13 @@ def public_line(name: str, key: Ed25519PublicKey) -> str:
 
 
 def new_identity(name: str, folder: Path) -> tuple[Path, Path]:
-    """Write ``NAME.key`` (0600) and ``NAME.pub`` into ``folder``; refuse to overwrite."""
+    """Write ``NAME.key`` (0600) and ``NAME.pub`` into ``folder``; refuse to overwrite.
+
+    A folder that does not exist yet is made 0700.
+    """
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    if not folder.exists():
+        folder.mkdir(parents=True, mode=0o700)  # a new folder holding a secret: private
     key_path, pub_path = folder / f"{name}.key", folder / f"{name}.pub"
     for path in (key_path, pub_path):
         if path.exists():
