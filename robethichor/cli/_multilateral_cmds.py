@@ -49,10 +49,11 @@ def show_multilateral(
     if as_json:
         typer.echo(json.dumps(payload, indent=2))
         return
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from ._common import console as _console
+
+    console = _console()  # piped: no wrapping in the middle of a value
     table = Table(title=f"order of access for {len(parties)} robots ({strategy.name}, "
                   f"ranked pairs; arrival = --user order)")
     table.add_column("place", justify="right")
@@ -120,10 +121,11 @@ def multilateral_command(
     if as_json:
         typer.echo(json.dumps(result.as_json(), indent=2))
         return
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from ._common import console as _console
+
+    console = _console()  # piped: no wrapping in the middle of a value
     table = Table(title="k-party orders (starter assignments: "
                   + ", ".join(result.assignments) + ")")
     for column in ("context", "k", "subsets", "stable", "cyclic", "disclosed/robot",
