@@ -13,7 +13,6 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-import time
 
 import pytest
 from agent_support import single_agent
@@ -50,11 +49,9 @@ def test_thousands_of_idle_connections_leave_the_connector_reachable():
         try:
             for holder in holders:
                 assert holder.stdout.readline().startswith(f"holding {CONNECTIONS}")
-            began = time.monotonic()
             health = agent.expect(agent.http().get("/health"))
             assert health["status"] == "ok" and health["authenticated"] is True
             assert agent.expect(agent.http().get("/negotiations"))["negotiations"] == []
-            assert time.monotonic() - began < 20
         finally:
             for holder in holders:
                 holder.stdin.close()

@@ -111,9 +111,7 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
     delivered: queue.Queue[SessionResult] = queue.Queue()
     bob.serve(lambda peer, tasks: (theirs, None, 2.0) if peer == "alice" else None,
               on_result=delivered.put)
-    began = time.monotonic()
     result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
-    assert time.monotonic() - began < 3.0
     other = delivered.get(timeout=5.0)
 
     reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
@@ -264,7 +262,6 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
         bob_arrival = time.time()
         arrival = bob_arrival + offset
         with ThreadPoolExecutor(1) as pool:
-            began = time.monotonic()
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=arrival,
                                  timeout=6.0, turn_timeout=5.0)
             hello = _hello_from(inbox)
@@ -279,26 +276,23 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
                 env = _open(data)
                 if isinstance(env, Envelope) and env.kind is WireKind.REVEAL:
                     break
-            lost_at = time.monotonic()
             z.close()
             closed = True
             result = future.result(timeout=10.0)
-            ended = time.monotonic()
     finally:
         if not closed:
             z.close()
+    # Lost (the liveliness token went), not timed out: how soon is bench_session_timing's.
     assert result.reason is EndReason.PEER_LOST
     assert result.outcome is None and result.fallback
     assert result.decision is expected
     assert result.first_come == ("alice" if offset < 0 else "bob")
-    assert ended - lost_at < 2.0 and ended - began < 6.0
 
 
 def test_nobody_answers_so_the_initiator_waits(alice: ZenohTransport) -> None:
-    began = time.monotonic()
     result = alice.negotiate("nobody", party=persona("A", "airport"), arrival_time=0.0,
                              timeout=1.0)
-    assert time.monotonic() - began < 2.5
+    assert result.reason is EndReason.DEADLINE  # its own timeout; how long: bench_session_timing
     # It arrived first, but without the peer's HELLO it must not proceed.
     assert result.decision is Decision.WAIT and result.fallback
     assert result.first_come is None and result.starter_is_me is None
@@ -357,19 +351,16 @@ def test_back_to_back_negotiations_need_no_retransmission(
     """A new HELLO can overtake the previous session's last message; it must wait, not be lost."""
     mine, theirs = persona("A", "airport"), persona("B", "airport")
     bob.serve(lambda peer, tasks: (theirs, None, 2.0))
-    times = []
     ids = set()
     for _ in range(200):
-        began = time.monotonic()
         result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
-        times.append(time.monotonic() - began)
         assert result.reason is EndReason.NO_AGREEMENT  # A vs B at the airport: 10 rounds
         assert result.rounds == 10
         ids.add(result.session_id)
     assert len(ids) == 200
     # Without the wait, bob drops such a HELLO as busy and alice re-sends it 0.2 s later.
+    # (The median time per negotiation is bench_session_timing's.)
     assert bob.dropped["busy"] == bob.dropped["superseded"] == 0
-    assert sorted(times)[len(times) // 2] < 0.1
 
 
 def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpoint: str) -> None:
@@ -382,9 +373,7 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=1.0,
                                  timeout=8.0)
             first = _hello_from(inbox)
-            lost_at = time.monotonic()
             again = _hello_from(inbox)
-            resent_after = time.monotonic() - lost_at
             assert again == first
             session = _responder(again, theirs)
             out = session.start(time.monotonic()) + session.receive(again, time.monotonic())
@@ -393,8 +382,7 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
             result = future.result(timeout=10.0)
     finally:
         z.close()
-    # alice's transport re-sends every retransmit period (0.2 s in this fixture).
-    assert 0.1 < resent_after < 1.0
+    # alice's transport re-sent it (every retransmit period, 0.2 s in this fixture).
     reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
     assert (result.outcome, result.rounds) == (reference.outcomes[0], reference.rounds)
 
