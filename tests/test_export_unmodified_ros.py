@@ -17,16 +17,18 @@ mission_controller), of what an unmodified ROS robot does with the files:
   each implicated disposition that an offered condition activates and the
   active profile grades; the receiver accepts when the offer's value minus
   that of its own fullest offer is > 0; the engine alternates sender and
-  receiver, and a party with no offer left quits.
+  receiver turns, a party with no offer left quits, and each robot counts
+  its turns as rounds.
 
 The exported files must load there unchanged and give the negotiation the
-Turtle path gives.
+Turtle path gives: the same outcome for each robot and the same rounds.
 """
 
 from __future__ import annotations
 
 import itertools
 import json
+import threading
 from pathlib import Path
 
 import pytest
@@ -77,24 +79,87 @@ class RosRobot:
         return self.value(offer) - self.value(self.max_offer) > 0
 
 
-def ros_negotiation(first: RosRobot, second: RosRobot) -> tuple[bool, int | None]:
-    """(agreement, winner 1|2) of the ROS engine, ``first`` sending first."""
-    robots = (first, second)
-    pending = [list(first.offers), list(second.offers)]
-    quitted = [False, False]
-    sender = 0
-    for _ in range(2 * (len(pending[0]) + len(pending[1])) + 4):
-        receiver = 1 - sender
-        if not pending[sender]:
-            quitted[sender] = True
-            if quitted[receiver]:
-                return False, None
-        else:
-            offer = pending[sender].pop(0)
-            if robots[receiver].accepts(offer):
-                return True, sender + 1
-        sender = receiver
-    raise AssertionError("the ROS engine did not end")
+class RosEngine:
+    """One robot's ROS negotiation engine: its sender and receiver turns, its round counter.
+
+    As in the ROS node, a message from the peer is handled on arrival (the
+    subscription callback sets the peer's offer, quit or decision and an
+    event) while the engine's thread waits on the events; every sender or
+    receiver turn counts one round on this robot's own counter. The waits are
+    bounded (the ROS node's own 5 s), so a broken exchange fails the test.
+    """
+
+    def __init__(self, robot, name):
+        self.robot, self.name = robot, name
+        self.peer = None
+        self.offers = list(robot.offers)
+        self.quitted = False
+        self.opponent_quit_seen = False
+        self.opponent_offer = None
+        self.opponent_quitted = False
+        self.opponent_decision = None
+        self.offer_event = threading.Event()
+        self.decision_event = threading.Event()
+        self.rounds = 0
+
+    def deliver(self, key, content):  # the subscription callback
+        if key == "offer":
+            self.opponent_offer = content
+            self.offer_event.set()
+        elif key == "quit":
+            self.opponent_quitted = True
+            self.offer_event.set()
+        elif key == "decision":
+            self.opponent_decision = content
+            self.decision_event.set()
+
+    def sender(self):
+        self.rounds += 1
+        if not self.offers:
+            if not self.quitted:
+                self.quitted = True
+                self.peer.deliver("quit", True)
+            if self.opponent_quitted:
+                return "no-agreement"
+            return self.receiver()
+        self.peer.deliver("offer", self.offers.pop(0))
+        assert self.decision_event.wait(5)
+        self.decision_event.clear()
+        decision, self.opponent_decision = self.opponent_decision, None
+        return "winner" if decision == "accept" else self.receiver()
+
+    def receiver(self):
+        self.rounds += 1
+        if self.opponent_quit_seen:
+            return self.sender()
+        assert self.offer_event.wait(5)
+        self.offer_event.clear()
+        if self.opponent_quitted:
+            self.opponent_quit_seen = True
+            if self.quitted:
+                return "no-agreement"
+            return self.sender()
+        offer, self.opponent_offer = self.opponent_offer, None
+        if self.robot.accepts(offer):
+            self.peer.deliver("decision", "accept")
+            return "loser"
+        self.peer.deliver("decision", "reject")
+        return self.sender()
+
+
+def ros_negotiation(first: RosRobot, second: RosRobot) -> tuple[str, str, int, int]:
+    """Both robots' outcomes and round counters, ``first`` starting as sender."""
+    a, b = RosEngine(first, "first"), RosEngine(second, "second")
+    a.peer, b.peer = b, a
+    results: dict[str, str] = {}
+    threads = [threading.Thread(target=lambda: results.__setitem__("a", a.sender())),
+               threading.Thread(target=lambda: results.__setitem__("b", b.receiver()))]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(15)
+    assert set(results) == {"a", "b"}, "the ROS engines did not both end"
+    return results["a"], results["b"], a.rounds, b.rounds
 
 
 def _export(persona: str, out: Path, *extra: str) -> None:
@@ -140,17 +205,20 @@ def test_exported_files_load_unchanged_in_the_ros_robot(exported):
 
 def test_ros_negotiations_equal_the_turtle_path(exported, parties):
     checked = 0
+    outcomes = set()
     for x, y in itertools.permutations(PERSONAS, 2):
-        ros = ros_negotiation(RosRobot(exported / x, "airport"), RosRobot(exported / y, "airport"))
+        first, second, rounds_a, rounds_b = ros_negotiation(
+            RosRobot(exported / x, "airport"), RosRobot(exported / y, "airport"))
         ours = negotiate(parties[x], parties[y], starter=1)
-        assert ros == (ours.agreement, ours.winner), (x, y)
+        expected = {None: ("no-agreement", "no-agreement"), 1: ("winner", "loser"),
+                    2: ("loser", "winner")}[ours.winner]
+        assert (first, second) == expected, (x, y)
+        assert rounds_a == rounds_b == ours.rounds, (x, y)
+        outcomes.add(first)
         checked += 1
     assert checked == len(PERSONAS) * (len(PERSONAS) - 1)
-    # Not a vacuous check: some pairs agree, some do not.
-    outcomes = {ros_negotiation(RosRobot(exported / x, "airport"),
-                                RosRobot(exported / y, "airport"))[0]
-                for x, y in itertools.permutations(PERSONAS, 2)}
-    assert outcomes == {True, False}
+    # Not a vacuous check: both winners and no agreement occur.
+    assert outcomes == {"winner", "loser", "no-agreement"}
 
 
 def test_a_task_the_ros_robot_never_asks_for_is_a_warning(tmp_path, capsys):
