@@ -2,7 +2,10 @@
 
 One agent subprocess (real uvicorn, real Zenoh session) serves the whole
 module; it is configured over HTTP with persona A and observations that place
-the robot at an airport gate.
+the robot at an airport gate. Every test that reads or changes that state asks
+for ``baseline``, which sets it again first, so the tests pass in any order and
+none has to undo what it changed. The HTTP layer's own rules are tested in
+process in test_connector_http.py; here they are checked end to end.
 """
 
 from __future__ import annotations
@@ -33,13 +36,28 @@ HOSPITAL = "https://w3id.org/robethichor/hospital#Hospital"
 MAX_BODY = 64 * 1024
 
 
+pytestmark = [pytest.mark.network, pytest.mark.slow]
+
+
+def _configure(running) -> None:
+    """Persona A's profile and airport status, observed at the gate."""
+    running.expect(running.put_file("/profile", persona_file("A", "ethic_profiles.ttl")))
+    running.expect(running.put_file("/status", persona_file("A", "user_status_airport.ttl")))
+    running.expect(post_observations(running, OBSERVED_AT_GATE))
+
+
 @pytest.fixture(scope="module")
 def agent():
     with single_agent("robot-http", args=("--max-body", str(MAX_BODY))) as running:
-        running.expect(running.put_file("/profile", persona_file("A", "ethic_profiles.ttl")))
-        running.expect(running.put_file("/status", persona_file("A", "user_status_airport.ttl")))
-        running.expect(post_observations(running, OBSERVED_AT_GATE))
+        _configure(running)
         yield running
+
+
+@pytest.fixture
+def baseline(agent):
+    """The module's agent, set to the module's starting state before this test."""
+    _configure(agent)
+    return agent
 
 
 def _bare(agent) -> httpx.Client:
@@ -124,7 +142,8 @@ def test_unparsable_document_is_400_and_names_the_body_not_a_temp_file(agent):
     assert "/tmp" not in response.text
 
 
-def test_uploads_are_loaded_in_memory_and_leave_nothing_in_the_temp_dir(agent):
+def test_uploads_are_loaded_in_memory_and_leave_nothing_in_the_temp_dir(baseline):
+    agent = baseline
     # The agent runs with TMPDIR set to the folder holding its token and log
     # (AgentProcess): whatever it writes to a temporary file lands there.
     tmp = agent.token_file.parent
@@ -145,7 +164,8 @@ def test_uploads_are_loaded_in_memory_and_leave_nothing_in_the_temp_dir(agent):
         assert marker.encode() not in entry.read_bytes(), entry
 
 
-def test_invalid_profile_is_422_with_the_report_and_the_previous_profile_stays(agent):
+def test_invalid_profile_is_422_with_the_report_and_the_previous_profile_stays(baseline):
+    agent = baseline
     before = agent.expect(agent.http().get("/profile/active"))
     assert before["active"]["context_class"] == AIRPORT
     text = persona_file("A", "ethic_profiles.ttl").read_text(encoding="utf-8")
@@ -162,39 +182,36 @@ def test_invalid_profile_is_422_with_the_report_and_the_previous_profile_stays(a
     assert after == before
 
 
-def test_paper_json_profile_is_accepted_by_media_type(agent, tmp_path):
+def test_paper_json_profile_is_accepted_by_media_type(baseline):
     # The paper's JSON (application/json) goes through the same path as Turtle.
     profile = {"airport": {f"d{i}": 1 for i in range(1, 18)},
                "hospital": {f"d{i}": 2 for i in range(1, 18)}}
-    try:
-        response = agent.http().put("/profile", content=json.dumps(profile).encode(),
-                                    headers={"Content-Type": "application/json"})
-        assert response.status_code == 200, response.text
-        assert response.json()["active"]["active"]["context_class"] == AIRPORT
-    finally:
-        agent.expect(agent.put_file("/profile", persona_file("A", "ethic_profiles.ttl")))
+    response = baseline.http().put("/profile", content=json.dumps(profile).encode(),
+                                   headers={"Content-Type": "application/json"})
+    assert response.status_code == 200, response.text
+    assert response.json()["active"]["active"]["context_class"] == AIRPORT
 
 
-def test_observations_switch_the_active_profile(agent):
+def test_observations_switch_the_active_profile(baseline):
+    agent = baseline
     start = agent.expect(agent.http().get("/profile/active"))["active"]
     assert start["context_class"] == AIRPORT
-    try:
-        moved = agent.expect(post_observations(agent, OBSERVED_IN_WARD))
-        assert HOSPITAL in moved["context"]["classes"]
-        assert AIRPORT not in moved["context"]["classes"]
-        active = agent.expect(agent.http().get("/profile/active"))["active"]
-        assert active["context_class"] == HOSPITAL
-        assert active["version"] > start["version"]
-        context = agent.expect(agent.http().get("/context"))
-        assert context["version"] == moved["context"]["version"]
-        assert any("context_from_location" in i for i in context["inferences"])
-    finally:
-        agent.expect(post_observations(agent, OBSERVED_AT_GATE))
+    moved = agent.expect(post_observations(agent, OBSERVED_IN_WARD))
+    assert HOSPITAL in moved["context"]["classes"]
+    assert AIRPORT not in moved["context"]["classes"]
+    active = agent.expect(agent.http().get("/profile/active"))["active"]
+    assert active["context_class"] == HOSPITAL
+    assert active["version"] > start["version"]
+    context = agent.expect(agent.http().get("/context"))
+    assert context["version"] == moved["context"]["version"]
+    assert any("context_from_location" in i for i in context["inferences"])
+    agent.expect(post_observations(agent, OBSERVED_AT_GATE))  # and back
     back = agent.expect(agent.http().get("/profile/active"))["active"]
     assert back["context_class"] == AIRPORT
 
 
-def test_repeating_the_same_observations_changes_nothing(agent):
+def test_repeating_the_same_observations_changes_nothing(baseline):
+    agent = baseline
     before = agent.expect(agent.http().get("/context"))
     again = agent.expect(post_observations(agent, OBSERVED_AT_GATE))
     assert again["context"]["version"] == before["version"]
@@ -323,19 +340,17 @@ def test_a_sensor_source_feeds_the_context_manager_which_publishes_only_changes(
     assert manager.unchanged == 2
 
 
-def test_json_ld_status_is_accepted_by_media_type(agent):
+def test_json_ld_status_is_accepted_by_media_type(baseline):
     from rdflib import Graph
 
+    agent = baseline
     graph = Graph().parse(persona_file("A", "user_status_hospital.ttl"), format="turtle")
     body = graph.serialize(format="json-ld").encode()
     before = agent.expect(agent.http().get("/profile/active"))["active"]
-    try:
-        response = agent.http().put("/status", content=body,
-                                    headers={"Content-Type": "application/ld+json"})
-        assert response.status_code == 200, response.text
-        during = response.json()["active"]["active"]
-        # Persona A's hospital status has other true conditions than the airport one.
-        assert during["conditions"] != before["conditions"]
-        assert during["version"] > before["version"]
-    finally:
-        agent.expect(agent.put_file("/status", persona_file("A", "user_status_airport.ttl")))
+    response = agent.http().put("/status", content=body,
+                                headers={"Content-Type": "application/ld+json"})
+    assert response.status_code == 200, response.text
+    during = response.json()["active"]["active"]
+    # Persona A's hospital status has other true conditions than the airport one.
+    assert during["conditions"] != before["conditions"]
+    assert during["version"] > before["version"]
