@@ -231,3 +231,11 @@ def test_only_the_domain_can_declare_rules_not_a_status_or_observations(tmp_path
                                                          validate=False))
     assert situation.conditions == ()
     assert {rule.name for rule in rules_for(mini, None)} == {"context_from_location"}
+
+
+def test_the_author_s_prefix_names_a_task_everywhere_the_domain_resolves_one(campus):
+    # Domain.resolve_task serves the CLI's --tasks and the agent's REST "tasks".
+    assert campus.resolve_task("campus:useLift") == CAMPUS_NS + "useLift"
+    assert load_domain().resolve_task("air:takeElevator").endswith("airport#takeElevator")
+    with pytest.raises(InputError, match="unknown task 'campus:rideEscalator'"):
+        campus.resolve_task("campus:rideEscalator")

@@ -155,10 +155,10 @@ def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] 
     contended: named on the command line, or a default contended task of
     that file. Prefixed names use the prefixes of the loaded files.
     """
-    from robethichor.ontology._names import resolve_task, task_origins
+    from robethichor.ontology._names import task_origins
 
     names = list(tasks or ())
-    iris = frozenset(resolve_task(domain, t) for t in names) if names else None
+    iris = frozenset(domain.resolve_task(t) for t in names) if names else None
     origins = task_origins(domain)
     chosen = sorted(iris if iris is not None else domain.default_tasks)
     why = "named with --tasks" if iris is not None else "default contended task"

@@ -232,13 +232,12 @@ class Domain:
         if name in tasks:
             return name
         if ":" in name and not name.startswith("http"):
-            prefix, local = name.split(":", 1)
-            for bound, ns in self.graph.namespaces():
-                if bound == prefix and str(ns) + local in tasks:
-                    return str(ns) + local
-            for bound, ns in _PREFIXES.items():
-                if bound == prefix and ns + local in tasks:
-                    return ns + local
+            # The prefixes of the loaded files, an author's included (one table: _names).
+            from ._names import names_of
+
+            expanded = names_of(self).expand(name)
+            if expanded is not None and expanded in tasks:
+                return expanded
         legacy = self.legacy_term("task", name)
         if legacy is not None:
             return str(legacy)
@@ -249,14 +248,6 @@ class Domain:
             raise InputError(f"task {name!r} is ambiguous: {', '.join(matches)}", term=name)
         known = ", ".join(sorted(_local(t) for t in tasks)) or "none"
         raise InputError(f"unknown task {name!r} (known tasks: {known})", term=name)
-
-
-_PREFIXES = {
-    "re": str(RE),
-    "paper": "https://w3id.org/robethichor/paper#",
-    "air": "https://w3id.org/robethichor/airport#",
-    "hos": "https://w3id.org/robethichor/hospital#",
-}
 
 
 def _local(iri: str) -> str:

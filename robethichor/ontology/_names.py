@@ -5,7 +5,8 @@ those the loaded ontology files declare (an author's ``@prefix campus:``
 included), on top of the project's own (``re:``, ``paper:``, ``air:``,
 ``hos:``, ``rules:``), held in an rdflib ``NamespaceManager``. So a table
 prints ``campus:d_exam`` exactly as it prints ``air:takeElevator``, and
-``--tasks campus:useLift`` resolves with the same table that printed it.
+``--tasks campus:useLift`` resolves with the same table that printed it
+(``Domain.resolve_task`` expands prefixed names with ``names_of``).
 
 Also here: where each task comes from (the file that declares it), so that
 explanations can say why a task is contended, and the name a party goes by
@@ -25,7 +26,7 @@ from rdflib.namespace import NamespaceManager
 
 from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
-__all__ = ["Names", "names_of", "party_label", "project_names", "resolve_task", "task_origins"]
+__all__ = ["Names", "names_of", "party_label", "project_names", "task_origins"]
 
 _PROJECT = (
     ("re", str(RE)), ("paper", str(PAPER)), ("air", str(AIR)), ("hos", str(HOS)),
@@ -130,19 +131,6 @@ def names_of(domain) -> Names:  # type: ignore[no-untyped-def]
     except TypeError:
         pass
     return names
-
-
-def resolve_task(domain, name: str) -> str:  # type: ignore[no-untyped-def]
-    """A task named on a command line: ``prefix:name`` with the files' prefixes, or as before.
-
-    An author's ``campus:useLift`` is expanded with the prefixes of the
-    loaded files; anything else (an IRI, a local or legacy name) goes to
-    ``Domain.resolve_task``, whose error lists the known tasks.
-    """
-    expanded = names_of(domain).expand(name)
-    if expanded is not None and expanded in domain.tasks:
-        return expanded
-    return domain.resolve_task(name)
 
 
 def task_origins(domain) -> dict[str, str]:  # type: ignore[no-untyped-def]
