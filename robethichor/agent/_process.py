@@ -419,7 +419,7 @@ def load_identity(config: AgentConfig) -> tuple[Any, Any]:
 
 def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     """What the operator must hear at start: insecure mode, exposed secrets."""
-    from robethichor.transport._auth import readable_by_others
+    from robethichor.transport import readable_by_others
 
     found = []
     if config.insecure:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ._auth import Identity, SessionAuth, TrustStore, new_identity
+from ._auth import Identity, SessionAuth, TrustStore, new_identity, readable_by_others
 from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, SimulationReport
 from ._mux import Channel, Ended, Limits, Multiplexer, Out, Request, Send
 from ._session import (
@@ -54,6 +54,7 @@ __all__ = [
     "TrustStore",
     "bound_arrival",
     "new_identity",
+    "readable_by_others",
     "Decision",
     "DropReason",
     "EndReason",
