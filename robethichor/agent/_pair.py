@@ -44,7 +44,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import httpx
 
@@ -376,6 +376,18 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
     raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s")
 
 
+class PairOutcome(NamedTuple):
+    """One run over Zenoh: winner 1 or 2 (``None``: no agreement), rounds, seconds.
+
+    The same fields as ``robethichor.experiments.RunOutcome``, defined here because
+    the agent layer does not import the experiments (they import it).
+    """
+
+    winner: int | None
+    rounds: int
+    seconds: float
+
+
 class PairRunner:
     """The ``Runner`` for ``--transport zenoh``: two agent processes negotiate each run.
 
@@ -441,9 +453,7 @@ class PairRunner:
                                       headers={"Content-Type": "application/json"}))
         self._installed[index] = party
 
-    def __call__(self, party_x: Any, party_y: Any, starter: int) -> Any:
-        from robethichor.experiments._runner import RunOutcome
-
+    def __call__(self, party_x: Any, party_y: Any, starter: int) -> PairOutcome:
         if starter not in (1, 2):
             raise ValueError(f"starter must be 1 or 2, got {starter!r}")
         if self._booting is not None:
@@ -467,7 +477,7 @@ class PairRunner:
                 self.redraws += 1
                 continue
             winner = {"winner": 1, "loser": 2}.get(record["outcome"])
-            return RunOutcome(winner, int(record["rounds"]), float(record["seconds"]))
+            return PairOutcome(winner, int(record["rounds"]), float(record["seconds"]))
         raise RuntimeFailure(f"the handshake never drew {wanted} as starter in {MAX_DRAWS} tries")
 
 
