@@ -10,7 +10,10 @@ call to its return. Scenarios:
 * ``EQ1 airport`` / ``EQ1 hospital``: the paper's ten personas, all 45 pairs,
   each ``--repeat`` times (the handshake draws the starter);
 * ``n=100 p=100%``: the scalability users at n = 100 with every condition true
-  (no agreement after 2n + 2 = 202 turns), all 100 ordered pairs.
+  (no agreement after 2n + 2 = 202 turns), all 100 ordered pairs;
+* ``EQ1 airport, flood``: the airport pairs again while a third Zenoh peer
+  without keys floods the responder with HELLOs from made-up names as fast as
+  it can (the rate is printed).
 
 Sessions are authenticated, as agents run them (throwaway identities that
 trust each other; ``--insecure`` measures the unauthenticated protocol for
@@ -258,6 +261,12 @@ def main() -> int:
     for i in sorted(big):
         for j in sorted(big):
             runs.append(("n=100 p=100%", big[i], big[j]))
+    # The same airport pairs again while a third peer floods the responder with
+    # HELLOs from made-up names (the attack that used to raise latency to ~1 s).
+    airport = eq1.get("airport") or next(iter(eq1.values()))
+    flooded = [("EQ1 airport, flood", airport[x], airport[y])
+               for x, y in combinations(sorted(airport), 2)]
+    runs += flooded
 
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -290,7 +299,12 @@ def main() -> int:
             try:
                 if not transport.wait_for_peer("bench-peer", timeout=10.0):
                     raise RuntimeError("the responder is not reachable")
-                figures = _measure(transport, runs)
+                figures = _measure(transport, runs[:-len(flooded)])
+                flood = _Flood(endpoint)
+                try:
+                    figures.update(_measure(transport, flooded))
+                finally:
+                    flood_rate = flood.stop()
                 pings = _pingpong(transport._z, args.pings)
             finally:
                 transport.close()
@@ -305,10 +319,12 @@ def main() -> int:
 
     one_way = statistics.median(pings)
     costs = _auth_costs()
+    report_flood = {"hellos_per_second": round(flood_rate)}
     report: dict[str, Any] = {
         "setup_seconds": round(loaded, 2),
         "graded_sets_from": source,
         "authenticated": not args.insecure,
+        "flood": report_flood,
         "auth_cost_us": {
             **costs,
             "per_message": costs["mac_us"] + costs["mac_check_us"],
@@ -346,6 +362,8 @@ def main() -> int:
           f"HMAC tag {cost['mac_us']:.2f} us, check {cost['mac_check_us']:.2f} us")
     print(f"  per message {cost['per_message']:.2f} us (tag + check); per handshake and side "
           f"{cost['per_handshake_per_side']:.0f} us (2 signatures, 2 checks, 1 exchange)")
+    print(f"flood during 'EQ1 airport, flood': {report_flood['hellos_per_second']} HELLOs/s "
+          "from made-up names at the responder")
     print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples): "
           f"median {one_way * 1000:.3f} ms, p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
     print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
@@ -362,6 +380,39 @@ def main() -> int:
               f"6250 ms); per hop {big_run['per_hop_over_zenoh']:.2f} x Zenoh one-way "
               f"(target <= 2.5)")
     return 0 if all(s["mismatches"] == 0 for s in report["scenarios"].values()) else 1
+
+
+class _Flood:
+    """A third Zenoh peer, without keys, publishing HELLOs from made-up names nonstop."""
+
+    def __init__(self, endpoint: str) -> None:
+        from robethichor.transport import zenoh_config
+
+        self._z = zenoh.open(zenoh_config(connect=[endpoint]))
+        self._stop = threading.Event()
+        self._sent = 0
+        self._began = time.perf_counter()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        key = "robethichor/agents/bench-peer/hello"
+        while not self._stop.is_set():
+            i = self._sent
+            body = json.dumps({"v": 1, "s": f"flood{i}", "f": f"ghost-{i}", "t": "bench-peer",
+                               "n": 0, "k": "hello", "p": {"a": -1e18, "c": "22" * 32,
+                                                            "T": [], "q": "", "w": 0.0}})
+            self._z.put(key, b"S" + os.urandom(64) + body.encode(),
+                        congestion_control=zenoh.CongestionControl.BLOCK)
+            self._sent += 1
+
+    def stop(self) -> float:
+        """Stop; the rate it kept up, HELLOs per second."""
+        self._stop.set()
+        self._thread.join(10)
+        rate = self._sent / (time.perf_counter() - self._began)
+        self._z.close()
+        return rate
 
 
 def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) -> dict[str, list]:
