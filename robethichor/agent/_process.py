@@ -526,7 +526,7 @@ def run_agent(
         _log.warning("%s", warning)
     domain = load_domain(list(config.domain) or None, shapes=config.shapes)
     if config.rules:
-        from robethichor.ontology._rules import domain_with_rules
+        from robethichor.ontology import domain_with_rules
 
         domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
     transport = _open_transport(config, identity, trust)

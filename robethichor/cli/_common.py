@@ -140,8 +140,7 @@ def _plain_argument(param: Any) -> None:
 
 def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None) -> Any:
     """The domain of ``--domain`` files (None or empty: the bundled one) with ``--rules``."""
-    from robethichor.ontology import load_domain
-    from robethichor.ontology._rules import domain_with_rules
+    from robethichor.ontology import domain_with_rules, load_domain
 
     domain = load_domain(list(files) if files else None)
     return domain_with_rules(domain, rules or ())
@@ -155,7 +154,7 @@ def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] 
     contended: named on the command line, or a default contended task of
     that file. Prefixed names use the prefixes of the loaded files.
     """
-    from robethichor.ontology._names import task_origins
+    from robethichor.ontology import task_origins
 
     names = list(tasks or ())
     iris = frozenset(domain.resolve_task(t) for t in names) if names else None

@@ -60,12 +60,14 @@ def export_legacy(
     from robethichor.ontology import (
         Situation,
         legacy_active_profile,
+        legacy_export,
+        legacy_profiles,
+        legacy_user_status,
         load_context,
         load_observations,
         load_profile,
         load_status,
     )
-    from robethichor.ontology._export import legacy_export, legacy_profiles, legacy_user_status
 
     from ._common import contended, domain_for
 

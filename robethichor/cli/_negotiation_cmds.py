@@ -140,8 +140,9 @@ def negotiate_command(
         load_context,
         load_profile,
         load_status,
+        names_of,
+        party_label,
     )
-    from robethichor.ontology._names import names_of, party_label
 
     users = list(zip(user, user_status, strict=False))
     if len(users) < 2 or len(user) != len(user_status):

@@ -188,7 +188,7 @@ def _validate(
                     "violations": errors, "warnings": warnings, "authoring": authoring,
                     "notes": notes})
     else:
-        from robethichor.ontology._names import names_of
+        from robethichor.ontology import names_of
 
         _print_validation(status, errors, warnings, authoring, notes, names_of(domain))
     if not conforms or (strict and warned):
@@ -311,7 +311,7 @@ def _situation(
 
 
 def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
-    from robethichor.ontology._names import names_of, party_label
+    from robethichor.ontology import names_of, party_label
 
     from ._common import contended
 
@@ -380,7 +380,7 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
 def _print_explanation(data: dict[str, Any]) -> None:
     from rich.table import Table
 
-    from robethichor.ontology._names import Names
+    from robethichor.ontology import Names
 
     from ._common import task_lines
 

@@ -24,7 +24,13 @@ from ._catalog import (
     resolve_imports,
 )
 from ._domain import Domain, load_domain
-from ._export import legacy_active_profile, legacy_domain_files
+from ._export import (
+    legacy_active_profile,
+    legacy_domain_files,
+    legacy_export,
+    legacy_profiles,
+    legacy_user_status,
+)
 from ._legacy import read_json  # strict JSON (duplicate keys are errors), for the ROS bridge
 from ._loading import (
     Assertion,
@@ -40,8 +46,9 @@ from ._loading import (
     load_status,
     load_statuses,
 )
+from ._names import Names, names_of, party_label, task_origins
 from ._namespaces import RE  # the core namespace, for code that reads the documents' graphs
-from ._rules import Inference, Rule, RuleOptions, load_rules
+from ._rules import Inference, Rule, RuleOptions, domain_with_rules, load_rules
 from ._selection import ActiveProfile
 from ._situation import Situation
 from ._validation import ValidationReport, Violation, load_shapes, validate
@@ -65,6 +72,7 @@ __all__ = [
     "Document",
     "Domain",
     "Inference",
+    "Names",
     "Observations",
     "Profile",
     "RE",
@@ -77,8 +85,12 @@ __all__ = [
     "bundled_catalog",
     "catalog_beside",
     "check_consistency",
+    "domain_with_rules",
     "legacy_active_profile",
     "legacy_domain_files",
+    "legacy_export",
+    "legacy_profiles",
+    "legacy_user_status",
     "load_context",
     "load_domain",
     "load_observations",
@@ -88,8 +100,11 @@ __all__ = [
     "load_shapes",
     "load_status",
     "load_statuses",
+    "names_of",
+    "party_label",
     "read_catalog",
     "read_json",
     "resolve_imports",
+    "task_origins",
     "validate",
 ]
