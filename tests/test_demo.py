@@ -17,8 +17,33 @@ import time
 from pathlib import Path
 
 import pytest
+from paper_personas import persona
+
+from robethichor.negotiation import negotiate
+
+ROBOTS = {"robot-a": "A", "robot-b": "B"}  # Alice's robot and Bob's, as the demo pairs them
 
 
+def _expected(context: str, starter: str) -> dict[str, dict]:
+    """Each robot's outcome and rounds from the in-memory engine and the paper's JSON.
+
+    Independent of the demo: the personas are graded straight from the published JSON
+    (paper_personas), not through the agents' ontologies, SHACL and SPARQL, and the
+    negotiation runs in this process with the starter the agents' handshake drew.
+    """
+    result = negotiate(persona("A", context), persona("B", context),
+                       starter=1 if starter == "robot-a" else 2)
+    views = {}
+    for index, name in enumerate(ROBOTS, 1):
+        outcome = ("no-agreement" if result.winner is None
+                   else "winner" if result.winner == index else "loser")
+        views[name] = {"outcome": outcome, "rounds": result.rounds}
+    accepted = result.transcript[-1] if result.agreement else None
+    return {"robots": views, "accepted": accepted}
+
+
+@pytest.mark.network
+@pytest.mark.slow
 def test_demo_plays_both_scenarios_end_to_end():
     done = subprocess.run(
         [sys.executable, "-m", "robethichor", "demo", "--json", "--timeout", "100"],
@@ -27,6 +52,23 @@ def test_demo_plays_both_scenarios_end_to_end():
     assert done.returncode == 0, done.stderr[-3000:]
     scenarios = {s["scenario"]: s for s in json.loads(done.stdout)["scenarios"]}
     assert set(scenarios) == {"airport", "hospital"}
+    # Outcomes and rounds as the engine computes them here, for the starter drawn there.
+    for context, scenario in scenarios.items():
+        robots = scenario["robots"]
+        starters = {robot["starter"] for robot in robots.values()}
+        assert len(starters) == 1 and starters <= set(ROBOTS), starters
+        expected = _expected(context, starters.pop())
+        for name, robot in robots.items():
+            assert (robot["outcome"], robot["rounds"]) == (
+                expected["robots"][name]["outcome"], expected["robots"][name]["rounds"]), (
+                context, name)
+        accepted = expected["accepted"]
+        if accepted is not None:  # the loser names the accepted offer's turn, size and U
+            loser = next(r for r in robots.values() if r["outcome"] == "loser")
+            assert (f"At turn {accepted.turn} " in loser["explanation"]
+                    and f"{accepted.offer_size} condition" in loser["explanation"]
+                    and f"utility {accepted.utility} > 0" in loser["explanation"]), (
+                loser["explanation"], accepted)
 
     airport = scenarios["airport"]["robots"]
     for robot in airport.values():
@@ -63,6 +105,8 @@ def _gone(pid: int) -> bool:
 
 
 @pytest.mark.parametrize("moment", ["starting", "agents-up", "negotiating"])
+@pytest.mark.network
+@pytest.mark.slow
 def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
     """Whatever the moment of the interrupt, no agent and no temporary folder survive."""
     scratch = tmp_path / "tmp"
@@ -103,19 +147,29 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
                 os.kill(pid, signal.SIGKILL)
 
 
-def test_human_output_shows_both_robots_and_the_explanations(capsys):
+def test_human_output_puts_each_robots_figures_in_its_own_row(capsys):
     from robethichor.agent._demo import print_human
 
+    # A report shaped as play_demo builds it, with the engine's own hospital figures.
+    expected = _expected("hospital", "robot-a")
+    rounds = expected["robots"]["robot-a"]["rounds"]
     robots = {
-        "robot-a": {"user": "Alice", "outcome": "winner", "decision": "proceed",
-                    "action": "proceed", "fallback": False, "rounds": 9,
-                    "explanation": "robot-b accepted our offer at turn 9."},
-        "robot-b": {"user": "Bob", "outcome": "loser", "decision": "wait",
-                    "action": "replan", "fallback": False, "rounds": 9,
-                    "explanation": "At turn 9 robot-a's offer had utility 2 > 0."},
+        "robot-a": {"user": "Alice", "outcome": expected["robots"]["robot-a"]["outcome"],
+                    "decision": "proceed", "action": "proceed", "fallback": False,
+                    "rounds": rounds, "explanation": "robot-b accepted our offer."},
+        "robot-b": {"user": "Bob", "outcome": expected["robots"]["robot-b"]["outcome"],
+                    "decision": "wait", "action": None, "fallback": True,
+                    "rounds": rounds, "explanation": "we wait."},
     }
     print_human([{"scenario": "hospital", "resource": "corridor", "robots": robots}])
     out = capsys.readouterr().out
-    assert "who takes the corridor?" in out and "replan" in out
-    assert "robot-a (Alice): robot-b accepted our offer at turn 9." in out
-    assert "robot-b (Bob):" in out and "utility 2 > 0" in out
+    assert "who takes the corridor?" in out
+    rows = {line.split()[1]: line.split()[1:] for line in out.splitlines()
+            if line.startswith("│ robot-")}
+    cells = {name: [c for c in row if c != "│"] for name, row in rows.items()}
+    # One row per robot, its own figures in the table's column order; no action is "-".
+    assert cells["robot-a"] == ["robot-a", "Alice", "winner", "proceed", "proceed", "no",
+                                str(rounds)]
+    assert cells["robot-b"] == ["robot-b", "Bob", "loser", "wait", "-", "yes", str(rounds)]
+    assert "robot-a (Alice): robot-b accepted our offer." in out
+    assert "robot-b (Bob): we wait." in out
