@@ -124,6 +124,16 @@ def json_kind(data: object, path: Path | str) -> str:
     )
 
 
+def _document_graph() -> Graph:
+    """The graph a converted document gets: rdflib's context-free store.
+
+    A document's own graph never needs named graphs, and the context-free
+    store adds and finds triples in about half the time: at n = 300 a status
+    is 1,800 triples, and the scalability grid converts 250 of them.
+    """
+    return bind_all(Graph(store="SimpleMemory"))
+
+
 def _base(path: Path | str, base: str | None) -> str:
     """The namespace of minted nodes: ``base``, else the file's URI or the document's name."""
     if base is not None:
@@ -191,7 +201,7 @@ def profile_to_rdf(
         raise InputError("the profile is empty: expected {context: {disposition: grade}}",
                          source=path)
     ns = _base(path, base)
-    graph = bind_all(Graph())
+    graph = _document_graph()
     profile, user = URIRef(ns + "profile"), URIRef(ns + "user")
     graph.add((profile, RDF.type, RE.EthicalProfile))
     graph.add((profile, RE.profileOf, user))
@@ -242,7 +252,7 @@ def status_to_rdf(
     which SHACL reports as a warning (RobEthiChor-ROS ignores it; it weighs 0).
     """
     ns = _base(path, base)
-    graph = bind_all(Graph())
+    graph = _document_graph()
     status, user = URIRef(ns + "status"), URIRef(ns + "user")
     graph.add((status, RDF.type, RE.UserStatus))
     graph.add((status, RE.statusOf, user))
@@ -298,7 +308,7 @@ def context_to_rdf(
     a value does not fit it.
     """
     ns = _base(path, base)
-    graph = bind_all(Graph())
+    graph = _document_graph()
     ctx = URIRef(ns + "context")
     location = data.get("location")
     if not isinstance(location, str):
