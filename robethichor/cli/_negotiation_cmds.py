@@ -21,7 +21,7 @@ from typer.core import TyperCommand
 from robethichor._errors import EXIT_INVALID, InputError
 
 from ._common import RulesOption, contended, domain_for
-from ._ontology_cmds import (
+from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
     ShapesOption,

@@ -23,6 +23,15 @@ import typer
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
 from ._common import RulesOption
+from ._validation_cmds import (
+    FreeContextsOption,
+    RequireActiveOption,
+    ShapesOption,
+    configured,
+    print_warnings,
+    run_validate,
+    warning_lines,
+)
 
 __all__ = ["register"]
 
@@ -43,236 +52,6 @@ def _short(iri: str | None) -> str:
     from robethichor.ontology._selection import short_name
 
     return "" if iri is None else short_name(iri)
-
-
-# -- options shared with negotiate and the experiments ----------------------------------
-
-#: ``--shapes FILE`` (repeatable), on every command that validates.
-ShapesOption = Annotated[list[Path], typer.Option(
-    "--shapes", metavar="FILE",
-    help="A SHACL shapes file (Turtle) added to the bundled shapes (repeat): every file is "
-    "validated with both, e.g. a hospital's rule that every profile grades d1.")]
-#: ``--free-contexts``: the paper's JSON may name contexts no ontology knows.
-FreeContextsOption = Annotated[bool, typer.Option(
-    "--free-contexts",
-    help="Let a context name of the paper's JSON that no loaded ontology knows mint a new "
-    "context class, as RobEthiChor-ROS does (default: an error listing the known names; "
-    "a domain given as the paper's JSON pair always allows it).")]
-#: ``--require-active-profile``: no active profile is an error, not a warning.
-RequireActiveOption = Annotated[bool, typer.Option(
-    "--require-active-profile",
-    help="Exit 1 when a user has no active context profile (by default a warning: every "
-    "condition then weighs 0).")]
-
-
-def configured(domain: Any, shapes: list[Path] | None, free_contexts: bool) -> Any:
-    """``domain`` validating with the added ``shapes`` (and free context names if asked)."""
-    if not shapes and not free_contexts:
-        return domain
-    return domain.with_shapes(shapes or (), free_context_names=True if free_contexts else None)
-
-
-def warning_lines(documents: Any, situations: Any = ()) -> list[str]:
-    """One line per SHACL warning of the loaded documents and per missing active profile."""
-    lines = []
-    for document in documents:
-        if document is None:
-            continue
-        for v in getattr(document, "warnings", ()):
-            lines.append(f"{document.source}: {_short(v.focus)} — {v.message}")
-    for name, situation in situations:
-        if situation.active_profile is None:
-            lines.append(f"no active profile for {name}: {situation.active_profile_reason}; "
-                         "every condition weighs 0")
-    return lines
-
-
-def print_warnings(lines: list[str]) -> None:
-    """Warnings go to stderr, apart from the command's output."""
-    if not lines:
-        return
-    err = _console_err()
-    for line in lines:
-        err.print(f"warning: {line}", markup=False, highlight=False)
-
-
-def _console_err():  # type: ignore[no-untyped-def]
-    from ._common import console
-
-    return console(stderr=True)
-
-
-# -- validate -------------------------------------------------------------------
-
-_KINDS = ("profile", "status", "context", "observations")
-_WHAT = {"profile": "re:EthicalProfile", "status": "re:UserStatus",
-         "context": "context (a node typed with a context class or located somewhere)",
-         "observations": "observations"}
-
-
-def _validate(
-    domain_files: list[Path] | None,
-    inputs: dict[str, list[Path]],
-    *,
-    as_json: bool,
-    reasoner: bool | None,
-    shapes: list[Path] | None,
-    strict: bool,
-    free_contexts: bool,
-) -> None:
-    """``robethichor validate``: every SHACL result, file by file, then the verdict.
-
-    Exit 1 when a file does not conform (or, with ``--strict``, has a
-    warning), 2 when one cannot be read, 3 when ``--reasoner`` was asked for
-    and Java is missing. Without Java and without ``--reasoner``, the OWL
-    check of ``--domain`` is skipped with a warning naming ``--no-reasoner``
-    and the exit code comes from SHACL alone.
-    """
-    from robethichor.ontology import load_domain, validate
-    from robethichor.ontology._loading import _build, _read, attribute, validate_graphs
-
-    domain = configured(load_domain(domain_files or None, validate=False), shapes, free_contexts)
-    domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
-    if not domain_files and not any(inputs.values()):
-        # Nothing named: check what ships -- the bundled ontologies and examples.
-        inputs["profile"], inputs["status"], inputs["context"] = _bundled_examples()
-    domain_report = validate(domain.graph, shapes=domain.shapes)
-    results: list[dict[str, Any]] = [
-        {"file": domain_label, **_violation(v)}
-        for v in (*domain_report.violations, *getattr(domain, "notes", ()))
-    ]
-    documents, kinds, knowns = [], [], []
-    for kind in _KINDS:
-        for path in inputs.get(kind) or []:
-            graph, known = _read(path, kind, domain=domain, base=None)
-            if kind == "observations":  # the context's class may come from the context
-                from robethichor.ontology._observations import as_validated
-
-                graph = as_validated(graph, domain.graph)
-            documents.append((graph, str(path)))
-            kinds.append(kind)
-            knowns.append(known)
-    if documents and domain_report.conforms:
-        report = validate_graphs(documents, domain=domain, raise_on_error=False,
-                                 digests=[k["digest"] for k in knowns])
-        for source, found in attribute(report, documents, domain_label).items():
-            results.extend({"file": source, **_violation(v)} for v in found)
-    # A file given as --profile must hold a profile, and so on.
-    for (graph, source), kind, known in zip(documents, kinds, knowns, strict=True):
-        if kind == "observations":
-            continue
-        try:
-            _build(kind, graph, source, domain, known)
-        except InvalidInputError as error:
-            results.append({"file": source, "focus": source, "path": None, "value": None,
-                            "constraint": "DocumentKind", "severity": "Violation",
-                            "message": f"given as --{kind}, but {error.message.split(': ', 1)[-1]}"
-                            f" (expected one {_WHAT[kind]})"})
-    authoring, skipped = _authoring(domain_files, domain, reasoner)
-    errors = [r for r in results if r["severity"] == "Violation"]
-    warnings = [r for r in results if r["severity"] != "Violation"]
-    owl_ok = authoring is None or (authoring["consistent"] and not authoring["unsatisfiable"])
-    failing = {r["file"] for r in errors}
-    warned = {r["file"] for r in warnings}
-    files = [domain_label, *(source for _, source in documents)]
-    status = [
-        {"file": f, "kind": "domain" if f == domain_label else kinds[i - 1],
-         "conforms": f not in failing and (f != domain_label or owl_ok),
-         "warnings": sum(1 for w in warnings if w["file"] == f)}
-        for i, f in enumerate(files)
-    ]
-    conforms = not errors and owl_ok
-    notes = [skipped] if skipped else []
-    if as_json:
-        _echo_json({"conforms": conforms, "strict": strict, "files": status,
-                    "violations": errors, "warnings": warnings, "authoring": authoring,
-                    "notes": notes})
-    else:
-        from robethichor.ontology import names_of
-
-        _print_validation(status, errors, warnings, authoring, notes, names_of(domain))
-    if not conforms or (strict and warned):
-        raise typer.Exit(EXIT_INVALID)
-
-
-def _authoring(domain_files: list[Path] | None, domain: Any,
-               reasoner: bool | None) -> tuple[dict | None, str | None]:
-    """The OWL check of ``--domain`` (HermiT): run, or skipped with the reason."""
-    if not domain_files or reasoner is False:
-        return None, None
-    from robethichor.ontology._authoring import java_available
-
-    if reasoner is None and not java_available():
-        return None, ("OWL check skipped: Java was not found (HermiT runs on the JVM); the "
-                      "SHACL results above are complete. Pass --no-reasoner to skip the OWL "
-                      "check without this note, or install Java to run it")
-    from robethichor.ontology import check_consistency
-
-    rdf_files = [p for p in domain_files if p.suffix.lower() != ".json"]
-    report = check_consistency(rdf_files if rdf_files else domain.graph)
-    return {"consistent": report.consistent, "unsatisfiable": list(report.unsatisfiable),
-            "message": report.message}, None
-
-
-def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
-    """The bundled replication personas and contexts (``examples/replication``)."""
-    from robethichor._resources import data_dir
-
-    root = data_dir("examples") / "replication"
-    return (
-        sorted(root.glob("personas/*/ethic_profiles.ttl")),
-        sorted(root.glob("personas/*/user_status_*.ttl")),
-        sorted(root.glob("*/context.ttl")),
-    )
-
-
-def _violation(v: Any) -> dict[str, Any]:
-    return {
-        "focus": v.focus,
-        "path": v.path,
-        "value": v.value,
-        "constraint": v.constraint,
-        "message": v.message,
-        "severity": v.severity,
-    }
-
-
-def _print_validation(
-    files: list[dict[str, Any]], errors: list[dict[str, Any]], warnings: list[dict[str, Any]],
-    authoring: dict | None, notes: list[str], names: Any = None,
-) -> None:
-    # One line per result (file: term - constraint - message), not a table:
-    # long file names and IRIs stay whole, so they can be copied and grepped.
-    # Violations first, then the warnings apart, then which file conforms.
-    # Terms are shortened with the prefixes of the loaded files (``names``).
-    console = _console()
-    short = names.short if names is not None else _short
-
-    def line(v: dict[str, Any], marker: str) -> str:
-        message = names.text(v["message"]) if names is not None else v["message"]
-        return f"{v['file']}: {marker}{short(v['focus'])} — {v['constraint']} — {message}"
-
-    for v in errors:
-        console.print(line(v, ""), markup=False, highlight=False)
-    if warnings:
-        console.print(f"{len(warnings)} warning(s) (reported, not refused; --strict refuses "
-                      "them):", markup=False)
-        for v in warnings:
-            console.print("  " + line(v, "[warning] "), markup=False, highlight=False)
-    if authoring is not None:
-        console.print(f"OWL authoring check: {authoring['message']}", markup=False)
-    for note in notes:
-        console.print(f"warning: {note}", markup=False, highlight=False)
-    good = [f for f in files if f["conforms"]]
-    bad = [f for f in files if not f["conforms"]]
-    for title, group in (("conforms", good), ("does not conform", bad)):
-        if group:
-            console.print(f"{title} ({len(group)}):", markup=False)
-            for f in group:
-                extra = f" ({f['warnings']} warning(s))" if f["warnings"] else ""
-                console.print(f"  {f['file']}{extra}", markup=False, highlight=False)
-    verdict = "conforms" if not bad else "does not conform"
-    console.print(f"{verdict}: {len(good)} of {len(files)} files conform", markup=False)
 
 
 # -- explain --------------------------------------------------------------------
@@ -609,7 +388,7 @@ def register(app: typer.Typer) -> None:
         """
         inputs = {"profile": profile or [], "status": status or [], "context": context or [],
                   "observations": observations or []}
-        _validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,
+        run_validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,
                   strict=strict, free_contexts=free_contexts)
 
     @app.command("explain")
