@@ -23,6 +23,8 @@ from agent_support import agent_pair, install_party, peer_record, synthetic_part
 
 from robethichor.transport import zenoh_config
 
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, seconds
+
 CONDITIONS = 100
 TIMEOUT = 20.0
 ARGS = ("--experiments", "--turn-delay", "0.02", "--timeout", str(TIMEOUT))

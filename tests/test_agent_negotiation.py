@@ -18,6 +18,8 @@ from agent_support import agent_pair, configure, peer_record, wait_for
 
 from robethichor.transport import zenoh_config
 
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, seconds
+
 
 @pytest.fixture(scope="module")
 def pair():

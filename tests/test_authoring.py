@@ -67,6 +67,7 @@ def test_unreadable_domain_is_an_input_error_naming_the_file(tmp_path: Path) -> 
         check_consistency(tmp_path / "absent.ttl")
 
 
+@pytest.mark.network  # starts a Python process
 def test_run_time_modules_do_not_import_owlready2() -> None:
     """Validation (the run-time path) must work without owlready2 or Java."""
     import subprocess

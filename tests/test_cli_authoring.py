@@ -60,6 +60,7 @@ def test_help_shows_no_typer_type_placeholders(argv, capsys):
     assert "FILE" in out or "DIR" in out or "NAME" in out
 
 
+@pytest.mark.network  # starts a Python process
 def test_shell_completion_as_typer_provides_it():
     env = {**os.environ, "_ROBETHICHOR_COMPLETE": "complete_bash", "COMP_WORDS": "robethichor ex",
            "COMP_CWORD": "1"}

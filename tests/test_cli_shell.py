@@ -31,6 +31,7 @@ def test_missing_file_is_exit_2_naming_the_file(tmp_path, capsys) -> None:
     assert str(missing) in capsys.readouterr().err
 
 
+@pytest.mark.network  # starts a Python process
 def test_console_script_exits_with_the_code() -> None:
     done = subprocess.run(
         [sys.executable, "-m", "robethichor", "validate", "--no-such-option"],

@@ -21,6 +21,8 @@ from robethichor.agent import AgentConfig, AgentProcess
 from robethichor.agent._process import startup_warnings
 from robethichor.transport import Identity, TrustStore, new_identity
 
+pytestmark = pytest.mark.network  # the CLI runs as a process; one test starts an agent
+
 
 def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "robethichor", *args], capture_output=True,

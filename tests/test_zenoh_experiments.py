@@ -13,7 +13,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from robethichor.experiments import MemoryRunner, runner_for_transport, scalability
+
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes over Zenoh
 
 SCALABILITY = Path(__file__).parent / "data" / "replication" / "scalability"
 

@@ -41,6 +41,8 @@ from robethichor.transport import (
     zenoh_config,
 )
 
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # Zenoh sessions on loopback
+
 KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob")}
 TRUST = TrustStore({name: [key.public_key()] for name, key in KEYS.items()})
 
