@@ -78,8 +78,9 @@ class ProtocolError(RuntimeFailure):
 class State(StrEnum):
     """Where a party stands, named by what it may receive next.
 
-    A ``StrEnum`` (not a plain ``Enum``) because the table is looked up every turn and
-    a plain ``Enum`` hashes in Python, which made a turn several times slower.
+    A ``StrEnum`` (not a plain ``Enum``) because the table is looked up by state every
+    turn, and a plain ``Enum`` member hashes in Python (about 0.3 us, against a C-level
+    string hash).
     """
 
     STARTING = "starting"  # the starter before start(): it must send, nothing may arrive
