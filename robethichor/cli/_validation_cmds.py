@@ -16,7 +16,7 @@ from typing import Annotated, Any
 
 import typer
 
-from robethichor._errors import EXIT_INVALID, InvalidInputError
+from robethichor._errors import EXIT_INVALID
 
 __all__ = [
     "FreeContextsOption",
@@ -105,10 +105,6 @@ def _console_err():  # type: ignore[no-untyped-def]
 # -- validate -------------------------------------------------------------------
 
 _KINDS = ("profile", "status", "context", "observations")
-_WHAT = {"profile": "re:EthicalProfile", "status": "re:UserStatus",
-         "context": "context (a node typed with a context class or located somewhere)",
-         "observations": "observations"}
-
 
 def run_validate(
     domain_files: list[Path] | None,
@@ -128,8 +124,7 @@ def run_validate(
     check of ``--domain`` is skipped with a warning naming ``--no-reasoner``
     and the exit code comes from SHACL alone.
     """
-    from robethichor.ontology import load_domain, validate
-    from robethichor.ontology._loading import _build, _read, attribute, validate_graphs
+    from robethichor.ontology import check_files, load_domain, validate
 
     domain = configured(load_domain(domain_files or None, validate=False), shapes, free_contexts)
     domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
@@ -141,33 +136,12 @@ def run_validate(
         {"file": domain_label, **_violation(v)}
         for v in (*domain_report.violations, *getattr(domain, "notes", ()))
     ]
-    documents, kinds, knowns = [], [], []
-    for kind in _KINDS:
-        for path in inputs.get(kind) or []:
-            graph, known = _read(path, kind, domain=domain, base=None)
-            if kind == "observations":  # the context's class may come from the context
-                from robethichor.ontology._observations import as_validated
-
-                graph = as_validated(graph, domain.graph)
-            documents.append((graph, str(path)))
-            kinds.append(kind)
-            knowns.append(known)
-    if documents and domain_report.conforms:
-        report = validate_graphs(documents, domain=domain, raise_on_error=False,
-                                 digests=[k["digest"] for k in knowns])
-        for source, found in attribute(report, documents, domain_label).items():
-            results.extend({"file": source, **_violation(v)} for v in found)
-    # A file given as --profile must hold a profile, and so on.
-    for (graph, source), kind, known in zip(documents, kinds, knowns, strict=True):
-        if kind == "observations":
-            continue
-        try:
-            _build(kind, graph, source, domain, known)
-        except InvalidInputError as error:
-            results.append({"file": source, "focus": source, "path": None, "value": None,
-                            "constraint": "DocumentKind", "severity": "Violation",
-                            "message": f"given as --{kind}, but {error.message.split(': ', 1)[-1]}"
-                            f" (expected one {_WHAT[kind]})"})
+    named = [(kind, path) for kind in _KINDS for path in inputs.get(kind) or []]
+    checked = check_files(named, domain=domain)
+    documents = [(None, source) for source, _, _ in checked]
+    kinds = [kind for _, kind, _ in checked]
+    for source, _, found in checked:
+        results.extend({"file": source, **_violation(v)} for v in found)
     authoring, skipped = _authoring(domain_files, domain, reasoner)
     errors = [r for r in results if r["severity"] == "Violation"]
     warnings = [r for r in results if r["severity"] != "Violation"]
@@ -200,7 +174,7 @@ def _authoring(domain_files: list[Path] | None, domain: Any,
     """The OWL check of ``--domain`` (HermiT): run, or skipped with the reason."""
     if not domain_files or reasoner is False:
         return None, None
-    from robethichor.ontology._authoring import java_available
+    from robethichor.ontology import java_available
 
     if reasoner is None and not java_available():
         return None, ("OWL check skipped: Java was not found (HermiT runs on the JVM); the "

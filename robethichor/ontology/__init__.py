@@ -39,6 +39,7 @@ from ._loading import (
     Observations,
     Profile,
     Status,
+    check_files,
     load_context,
     load_observations,
     load_profile,
@@ -56,7 +57,7 @@ from ._validation import ValidationReport, Violation, load_shapes, validate
 
 def __getattr__(name: str) -> object:
     # The OWL authoring check pulls in owlready2; import it only when asked for.
-    if name in {"AuthoringReport", "check_consistency"}:
+    if name in {"AuthoringReport", "check_consistency", "java_available"}:
         from . import _authoring
 
         return getattr(_authoring, name)
@@ -85,6 +86,8 @@ __all__ = [
     "bundled_catalog",
     "catalog_beside",
     "check_consistency",
+    "check_files",
+    "java_available",
     "domain_with_rules",
     "legacy_active_profile",
     "legacy_domain_files",

@@ -36,6 +36,7 @@ __all__ = [
     "Observations",
     "Profile",
     "Status",
+    "check_files",
     "load_context",
     "load_observations",
     "load_profile",
@@ -369,6 +370,54 @@ def validate_graphs(
     raise InvalidInputError(
         f"{', '.join(at_fault)}: does not conform:\n" + "\n".join(parts), report=report
     )
+
+
+_WHAT = {"profile": "re:EthicalProfile", "status": "re:UserStatus",
+         "context": "context (a node typed with a context class or located somewhere)"}
+
+
+def check_files(
+    inputs: Sequence[tuple[str, Input]], *, domain: Domain
+) -> list[tuple[str, str, tuple[Violation, ...]]]:
+    """Validate files of the given kinds in one run and return every file's results.
+
+    ``inputs`` pairs a kind (``"profile"``, ``"status"``, ``"context"``,
+    ``"observations"``) with a file or document. Unlike the loaders this
+    never raises for a file that does not conform: each file gets its
+    SHACL and closed-vocabulary results (warnings included), plus a
+    ``DocumentKind`` violation when it holds no document of its kind (a
+    status given as a profile, say), so ``validate`` can list precisely which
+    files conform. A file that cannot be read still raises ``InputError``.
+    Returns ``(source, kind, results)`` in the order given.
+    """
+    read = [(kind, _input(item)) for kind, item in inputs]
+    loaded = [_read(item, kind, domain=domain, base=None) for kind, item in read]
+    documents = []
+    for (kind, item), (graph, _) in zip(read, loaded, strict=True):
+        if kind == "observations":  # the context's class may come from the context
+            from ._observations import as_validated
+
+            graph = as_validated(graph, domain.graph)
+        documents.append((graph, _source(item)))
+    found: dict[str, list] = {}
+    if documents:
+        report = validate_graphs(documents, domain=domain, raise_on_error=False,
+                                 digests=[k["digest"] for _, k in loaded])
+        found = attribute(report, documents, "domain")
+    out = []
+    for (kind, _item), (graph, source), (_, known) in zip(read, documents, loaded, strict=True):
+        results = list(found.get(source, ()))
+        if kind != "observations":
+            try:
+                _build(kind, graph, source, domain, known)
+            except InvalidInputError as error:
+                results.append(Violation(
+                    focus=source, path=None, value=None, constraint="DocumentKind",
+                    message=f"given as {kind}, but {error.message.split(': ', 1)[-1]} "
+                            f"(expected one {_WHAT[kind]})",
+                    shape=None, severity="Violation"))
+        out.append((source, kind, tuple(results)))
+    return out
 
 
 def load_profile(
