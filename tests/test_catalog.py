@@ -132,3 +132,19 @@ def test_an_import_of_a_local_url_is_never_fetched(tmp_path):
             listener.accept()  # nobody ever connected
     finally:
         listener.close()
+
+
+def test_rdf_xml_as_protege_writes_it_loads_with_its_namespace_entities():
+    """Protégé's RDF/XML declares namespace entities in a DOCTYPE; those plain ones expand."""
+    domain = load_domain([DATA / "rdfxml" / "kiosk.owl"])
+    assert "https://example.org/kiosk#Kiosk" in domain.context_classes
+    assert "https://w3id.org/robethichor/paper#injured" in domain.conditions  # its import
+
+
+def test_rdf_xml_with_a_nested_or_external_entity_is_still_refused(tmp_path):
+    text = (DATA / "rdfxml" / "kiosk.owl").read_text()
+    for entity in ('<!ENTITY twice "&re;&re;" >', '<!ENTITY file SYSTEM "file:///etc/passwd" >'):
+        bad = tmp_path / "bad.owl"
+        bad.write_text(text.replace('<!ENTITY owl "http://www.w3.org/2002/07/owl#" >', entity))
+        with pytest.raises(InputError, match="DTD"):
+            load_domain([bad])

@@ -11,7 +11,9 @@ Whatever the format, a loader reads the named input and nothing else:
   refused otherwise; rdflib's JSON-LD parser, which would fetch it, only ever
   sees inline contexts. RDF/XML with a DTD is refused before rdflib sees it
   (``defusedxml``): no entity expansion ("billion laughs"), no external
-  entity. Turtle and N-Triples have no way to include anything.
+  entity -- except the plain namespace entities Protégé and the OWL API
+  write (``<!ENTITY owl "http://...#">``), expanded as text within the size
+  limit. Turtle and N-Triples have no way to include anything.
 * **Depth and numbers.** JSON nested deeper than ``MAX_DEPTH`` levels and
   integers longer than Python's 4,300-digit conversion limit are refused by
   name; a parser that still runs out of stack is reported as too deeply
@@ -33,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import re
 import stat
 from collections.abc import Iterator
 from dataclasses import KW_ONLY, dataclass, field
@@ -314,6 +317,45 @@ def _bundled_context(iri: str, source: str | Path) -> object:
 # -- RDF/XML ------------------------------------------------------------------------
 
 
+#: A DOCTYPE whose internal subset declares only plain entities, as Protégé and the OWL
+#: API write them (``<!ENTITY owl "http://www.w3.org/2002/07/owl#" >``).
+_DOCTYPE = re.compile(rb"<!DOCTYPE\s+[\w:.-]+\s*\[(?P<subset>.*?)\]\s*>", re.S)
+_PLAIN_ENTITY = re.compile(rb"<!ENTITY\s+(?P<name>[A-Za-z_][\w.-]*)\s+"
+                           rb"(?P<q>[\"'])(?P<value>[^&%<\"']*)(?P=q)\s*>")
+_COMMENT = re.compile(rb"<!--.*?-->", re.S)
+
+
+def _expand_plain_entities(data: bytes, source: str | Path) -> bytes:
+    """RDF/XML with Protégé's namespace entities expanded by text, the DOCTYPE removed.
+
+    Only a DOCTYPE whose internal subset declares plain entities -- a name
+    and a literal value with no entity reference, no parameter entity, no
+    ``SYSTEM`` or ``PUBLIC`` -- is accepted, and the expanded document is held
+    to ``MAX_INPUT_BYTES``: no nesting means no exponential expansion, and no
+    external identifier means nothing else is read. Anything else in a DTD is
+    refused by ``_refuse_dtd``.
+    """
+    match = _DOCTYPE.search(data[:65536])
+    if match is None:
+        return data
+    subset = _COMMENT.sub(b"", match.group("subset"))
+    entities = {m.group("name"): m.group("value") for m in _PLAIN_ENTITY.finditer(subset)}
+    if _PLAIN_ENTITY.sub(b"", subset).strip():
+        return data  # something other than plain entities: _refuse_dtd says what
+    body = data[:match.start()] + data[match.end():]
+    if not entities:
+        return body
+    names = b"|".join(re.escape(n) for n in entities)
+    pattern = re.compile(rb"&(" + names + rb");")
+    uses = len(pattern.findall(body))
+    longest = max(len(v) for v in entities.values())
+    if len(body) + uses * longest > MAX_INPUT_BYTES:
+        raise RefusedReference(
+            f"RDF/XML whose entities expand beyond {MAX_INPUT_BYTES} bytes is refused",
+            source=source)
+    return pattern.sub(lambda m: entities[m.group(1)], body)
+
+
 def _refuse_dtd(data: bytes, source: str | Path) -> None:
     """Refuse RDF/XML with a DTD, entities or external references before rdflib reads it."""
     import xml.sax
@@ -328,8 +370,9 @@ def _refuse_dtd(data: bytes, source: str | Path) -> None:
         parser.parse(io.BytesIO(data))
     except defusedxml.DefusedXmlException as error:
         raise RefusedReference(
-            f"RDF/XML with a DTD or entity declarations is refused ({type(error).__name__}): "
-            "entities could expand without bound or read other files",
+            f"RDF/XML with a DTD is refused ({type(error).__name__}) unless it only declares "
+            "plain entities (as Protégé writes them): nested entities could expand without "
+            "bound, and external ones read other files",
             source=source,
         ) from None
     except xml.sax.SAXParseException as error:
@@ -343,7 +386,10 @@ def _refuse_dtd(data: bytes, source: str | Path) -> None:
 def _parse_into(graph: Graph, data: bytes | str, fmt: str, *, source: str | Path,
                 public: str, what: str) -> None:
     if fmt == "xml":
-        _refuse_dtd(data.encode("utf-8") if isinstance(data, str) else data, source)
+        raw = _expand_plain_entities(
+            data.encode("utf-8") if isinstance(data, str) else data, source)
+        _refuse_dtd(raw, source)
+        data = raw
     text = _text(data, source, what)
     if fmt == "json-ld":
         text = _offline_jsonld(text, source)
