@@ -17,6 +17,7 @@ DATA = Path(__file__).parent / "data" / "authoring"
 ONTOLOGIES = data_dir("ontologies")
 
 
+@pytest.mark.slow  # seconds of OWL reasoning
 def test_bundled_domains_are_consistent() -> None:
     report = check_consistency([ONTOLOGIES / "airport.ttl", ONTOLOGIES / "hospital.ttl"])
     assert report == AuthoringReport(
@@ -25,6 +26,7 @@ def test_bundled_domains_are_consistent() -> None:
     assert report.ok
 
 
+@pytest.mark.slow  # seconds of OWL reasoning
 def test_class_under_two_disjoint_conditions_is_reported_unsatisfiable() -> None:
     path = DATA / "unsatisfiable_domain.ttl"
     # SHACL cannot see the problem: the broken domain is well-shaped ...
@@ -40,6 +42,7 @@ def test_class_under_two_disjoint_conditions_is_reported_unsatisfiable() -> None
     assert "http://example.org/broken#sleepy_insomniac" in report.message
 
 
+@pytest.mark.slow  # seconds of OWL reasoning
 def test_individual_in_two_disjoint_classes_is_inconsistent() -> None:
     report = check_consistency(DATA / "inconsistent_domain.ttl")
     assert not report.consistent

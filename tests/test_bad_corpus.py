@@ -170,6 +170,7 @@ def _load(role: str, path: Path) -> None:
         assert situation.active_profile is not None  # an ambiguous one raises
 
 
+@pytest.mark.slow  # waits out a silent server
 @pytest.mark.network
 def test_nothing_waits_on_a_server_that_never_answers(tmp_path):
     listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)

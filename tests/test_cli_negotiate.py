@@ -78,6 +78,7 @@ def test_maximal_strategy_discloses_everything_in_the_first_offer(
     assert first["offer_size"] == len(_true_conditions("A", "airport"))
 
 
+@pytest.mark.slow  # seconds
 def test_random_first_is_reproducible_with_a_seed_and_fair(
     capsys: pytest.CaptureFixture[str],
 ) -> None:

@@ -190,6 +190,7 @@ def test_replicate_unknown_context_names_it() -> None:
         replicate(SIMULATION, contexts=["moon"], runner=ScriptedRunner())
 
 
+@pytest.mark.slow  # seconds
 def test_outcome_overview_is_a_png(scripted_airport, tmp_path: Path) -> None:
     _, result = scripted_airport
     path = plot_outcomes([result, result], tmp_path / "overview.png")
@@ -198,6 +199,7 @@ def test_outcome_overview_is_a_png(scripted_airport, tmp_path: Path) -> None:
         plot_outcomes([result], tmp_path / "overview.pdf")
 
 
+@pytest.mark.slow  # seconds
 def test_replicate_command_on_bundled_turtle_matches_the_json_files(
     capsys: pytest.CaptureFixture[str], tmp_path: Path
 ) -> None:

@@ -21,7 +21,7 @@ from robethichor.agent import AgentConfig, AgentProcess
 from robethichor.agent._process import startup_warnings
 from robethichor.transport import Identity, TrustStore, new_identity
 
-pytestmark = pytest.mark.network  # the CLI runs as a process; one test starts an agent
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # CLI processes, one agent: seconds
 
 
 def _cli(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:

@@ -55,6 +55,7 @@ def test_bundled_domain_maps_legacy_names(domain):
     )
 
 
+@pytest.mark.slow  # seconds
 def test_all_personas_from_json_and_turtle_give_the_published_weights(domain):
     json_profiles = load_profiles(
         [SIM / "personas" / p / "ethic_profiles.json" for p in PERSONAS], domain=domain

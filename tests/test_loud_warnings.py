@@ -67,6 +67,7 @@ def test_negotiate_warns_and_its_explanation_invents_no_profile(capsys, airport_
     assert _run(capsys, *args, "--require-active-profile")[0] == 1
 
 
+@pytest.mark.slow  # seconds
 def test_experiments_warn_of_personas_without_an_active_profile(capsys, airport_only):
     code, out, err = _run(capsys, "experiment", "replicate", airport_only, "--context",
                           "hospital", "--json")

@@ -45,6 +45,7 @@ def groups(draw, low: int = 3, high: int = 6) -> list[Party]:
     return [draw(parties(f"R{i}")) for i in range(k)]
 
 
+@pytest.mark.slow  # seconds
 @settings(max_examples=150, deadline=None)
 @given(parties("A"), parties("B"), st.sampled_from([0, 1]), st.booleans())
 def test_two_parties_give_exactly_the_bilateral_outcome(p1, p2, starter, late_first):
@@ -89,6 +90,7 @@ def _check_order(result, group) -> None:
                 assert step.basis is Basis.AGREEMENT
 
 
+@pytest.mark.slow  # seconds
 @settings(max_examples=120, deadline=None)
 @given(groups(), st.sampled_from(["first", "last", "random"]), st.integers(0, 99))
 def test_order_is_total_and_respects_every_edge_not_overruled(group, rule, seed):
@@ -97,6 +99,7 @@ def test_order_is_total_and_respects_every_edge_not_overruled(group, rule, seed)
     assert result.cyclic == bool(result.overruled)
 
 
+@pytest.mark.slow  # seconds
 @settings(max_examples=120, deadline=None)
 @given(groups(), st.randoms(use_true_random=False))
 def test_every_robot_computes_the_same_order_from_the_shared_outcome_bits(group, rnd):
@@ -114,6 +117,7 @@ def test_every_robot_computes_the_same_order_from_the_shared_outcome_bits(group,
     assert views == {(result.order, result.overruled)}
 
 
+@pytest.mark.slow  # seconds
 @settings(max_examples=120, deadline=None)
 @given(groups(2, 6), st.sampled_from(["declared", "minimal", "maximal", "batch:2"]))
 def test_terminates_within_the_stated_bound(group, strategy):
@@ -127,6 +131,7 @@ def test_terminates_within_the_stated_bound(group, strategy):
     assert len(result.pairs) == len(group) * (len(group) - 1) // 2
 
 
+@pytest.mark.slow  # seconds
 @settings(max_examples=120, deadline=None)
 @given(groups(2, 5), st.sampled_from(["first", "last"]))
 def test_nothing_false_or_private_is_disclosed_and_the_reasons_name_no_condition(group, rule):
@@ -201,6 +206,7 @@ def _user(persona: str, context: str) -> list[str]:
             str(folder / f"user_status_{context}.json")]
 
 
+@pytest.mark.slow  # seconds
 def test_negotiate_with_three_users_prints_the_order_and_why(capsys) -> None:
     argv = ["negotiate", *DOMAIN, "--context", str(SIMULATION / "hospital" / "context.json"),
             *_user("A", "hospital"), *_user("B", "hospital"), *_user("C", "hospital"),
@@ -225,6 +231,7 @@ def test_negotiate_with_three_users_refuses_a_bilateral_first(capsys) -> None:
     assert "--first must be one of first, last, random" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # seconds
 def test_experiment_multilateral_reports_stability_cycles_disclosures_and_time(
         capsys, tmp_path) -> None:
     plot = tmp_path / "multi.png"

@@ -234,6 +234,7 @@ def test_a_router_on_a_busy_port_is_a_runtime_failure(capsys) -> None:
     assert "cannot start the router" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # seconds
 @pytest.mark.network
 def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, capsys) -> None:
     """Router with user/password authentication and the fleet ACL (``fleet-acl``)."""

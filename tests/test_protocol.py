@@ -129,6 +129,7 @@ def test_published_starter_is_read_from_the_row():
                              persona("B", "hospital"), {("k", 2): ("winner", 9)}, "k")
 
 
+@pytest.mark.slow  # 5000 rows
 def test_engine_reproduces_every_published_scalability_row_up_to_300():
     activation = json.loads((SCALABILITY / "disposition_activation.json").read_text())
 

@@ -7,6 +7,7 @@ import json
 import random
 from collections.abc import Callable
 
+import pytest
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -493,6 +494,7 @@ _json = st.recursive(
 )
 
 
+@pytest.mark.slow  # 200 examples: seconds
 @settings(max_examples=200, deadline=None)
 @given(
     st.fixed_dictionaries(

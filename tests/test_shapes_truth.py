@@ -66,6 +66,7 @@ def _namespaced(text: str, index: int) -> str:
     return text.replace("ex:", f"ex{index}:")
 
 
+@pytest.mark.slow  # seconds of pyshacl
 def test_every_shape_example_validates_as_plain_pyshacl_says(domain):
     """All good and bad examples in one data graph: one project run, one plain run."""
     prefixes = "".join(f"@prefix ex{i}: <http://example.org/case{i}#> .\n"
@@ -94,6 +95,7 @@ FILES = {
 }
 
 
+@pytest.mark.slow  # seconds of pyshacl
 @pytest.mark.parametrize(
     ("extra", "domain_files"),
     [
