@@ -275,6 +275,7 @@ def _small_grid(tmp_path: Path, users: int, configs=((25, 10),)) -> Path:
     return tmp_path
 
 
+@pytest.mark.slow  # seconds
 def test_scalability_any_number_of_users_every_ordered_pair(tmp_path: Path) -> None:
     result = scalability(_small_grid(tmp_path, 3))
     assert [r.users for r in result.runs] == [(i, j) for i in (1, 2, 3) for j in (1, 2, 3)]

@@ -80,6 +80,7 @@ def test_experiments_warn_of_personas_without_an_active_profile(capsys, airport_
     assert code == 1
 
 
+@pytest.mark.slow  # seconds
 def test_the_agent_accepts_a_profile_without_an_active_one_and_says_so(airport_only):
     from fastapi.testclient import TestClient
 
