@@ -114,8 +114,7 @@ _MEDIA = {".ttl": "text/turtle", ".jsonld": "application/ld+json", ".json": "app
 def connector():
     from fastapi.testclient import TestClient
 
-    from robethichor.agent._connector import create_app
-    from robethichor.agent._process import Agent
+    from robethichor.agent import Agent, create_app
     from robethichor.ontology import load_domain
 
     agent = Agent(name="corpus", domain=load_domain(), transport=_NoNetwork())

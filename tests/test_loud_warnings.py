@@ -84,8 +84,7 @@ def test_experiments_warn_of_personas_without_an_active_profile(capsys, airport_
 def test_the_agent_accepts_a_profile_without_an_active_one_and_says_so(airport_only):
     from fastapi.testclient import TestClient
 
-    from robethichor.agent._connector import create_app
-    from robethichor.agent._process import Agent
+    from robethichor.agent import Agent, create_app
     from robethichor.ontology import load_domain
 
     token = "w" * 32
