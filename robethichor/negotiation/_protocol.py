@@ -55,8 +55,9 @@ __all__ = ["TRANSITIONS", "Negotiator", "ProtocolError", "State", "TranscriptEnt
 
 _DEFAULT_STRATEGY = DeclaredStrategy()
 # A kind as it may arrive: the member itself, or its value from a transport that decoded a
-# plain string (a StrEnum member hashes and compares as its value, so one look-up does both).
-_KIND_OF: dict[Any, Kind] = {kind.value: kind for kind in Kind}
+# plain string (a StrEnum member hashes and compares as its value, so one look-up does both;
+# the members are the keys, so the usual case is found by identity).
+_KIND_OF: dict[Any, Kind] = {kind: kind for kind in Kind}
 
 REPLY_TO: dict[Kind, Reply] = {
     Kind.OFFER: Reply.COUNTER_OFFER,
@@ -402,45 +403,46 @@ class Negotiator:
         Raises ``ProtocolError`` naming the reason; it never changes state, so
         ``expects`` is this check and ``receive`` applies what it returns.
         """
-        who = self._party.name
         state = self._state
         if state is _DONE:
-            raise ProtocolError(f"{who}: the negotiation has ended ({self._outcome})")
+            raise self._refusal(f"the negotiation has ended ({self._outcome})")
         if state is _STARTING:
-            raise ProtocolError(f"{who}: it is not the peer's turn (start() first)")
+            raise self._refusal("it is not the peer's turn (start() first)")
         try:
             kind, turn, added, size = message
             kind = _KIND_OF[kind]
         except (TypeError, ValueError, KeyError):
-            raise ProtocolError(f"{who}: not a protocol message: {message!r}") from None
+            raise self._refusal(f"not a protocol message: {message!r}") from None
         if turn != self._turn or type(turn) is not int:
-            raise ProtocolError(f"{who}: expected turn {self._turn}, got turn {turn!r} ({kind})")
+            raise self._refusal(f"expected turn {self._turn}, got turn {turn!r} ({kind})")
         event = TRANSITIONS[state].get(kind)
         if event is None:
-            raise ProtocolError(f"{who}: " + _REFUSED[kind].format(turn=turn))
+            raise self._refusal(_REFUSED[kind].format(turn=turn))
         if event is _ON_OFFER:
             if type(added) is not tuple:
                 if not isinstance(added, list | tuple):
-                    raise ProtocolError(f"{who}: not a protocol message: {message!r}")
+                    raise self._refusal(f"not a protocol message: {message!r}")
                 added = tuple(added)
             if not added:
-                raise ProtocolError(f"{who}: offer at turn {turn} adds no condition")
+                raise self._refusal(f"offer at turn {turn} adds no condition")
             for term in added:
                 if not isinstance(term, str):
-                    raise ProtocolError(f"{who}: offer at turn {turn} holds a term that is not "
-                                        "a string")
+                    raise self._refusal(f"offer at turn {turn} holds a term that is not a string")
             expected = self._peer_size + len(added)
             if type(size) is not int or size != expected:
-                raise ProtocolError(f"{who}: offer at turn {turn} states size {size!r}, "
+                raise self._refusal(f"offer at turn {turn} states size {size!r}, "
                                     f"expected {expected}")
             seen = self._seen
             assert seen is not None  # not DONE: refused above
             if not seen.isdisjoint(added) or (len(added) > 1 and len(set(added)) < len(added)):
-                raise ProtocolError(f"{who}: offer at turn {turn} discloses a condition twice")
+                raise self._refusal(f"offer at turn {turn} discloses a condition twice")
             return event, added, size
         if event is _ON_EMPTY and (added or size):
-            raise ProtocolError(f"{who}: empty offer at turn {turn} carries conditions")
+            raise self._refusal(f"empty offer at turn {turn} carries conditions")
         return event, (), 0
+
+    def _refusal(self, why: str) -> ProtocolError:
+        return ProtocolError(f"{self._party.name}: {why}")
 
     def _send(self) -> Message:
         """This party's message at the current turn: next offer, empty offer or quit."""
@@ -459,15 +461,13 @@ class Negotiator:
             else:
                 self._sent = sent + 1
                 message = _new_record(Message, (_OFFER, turn, plan[sent], self._sizes[sent]))
-        elif not self._peer_emptied:
+            self._state = _AFTER_OFFER_PEER_EMPTY if self._peer_emptied else _AFTER_OFFER
+        elif not self._peer_emptied:  # the empty offer answers an offer, never the peer's ∅
             message = Message(_EMPTY, turn)
+            self._state = _AFTER_EMPTY
         else:
             return self._quit(turn)
         self._log.append(message)
-        if message.kind is _EMPTY:
-            self._state = _AFTER_EMPTY
-        else:
-            self._state = _AFTER_OFFER_PEER_EMPTY if self._peer_emptied else _AFTER_OFFER
         self._turn = turn + 1
         return message
 
