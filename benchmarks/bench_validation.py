@@ -8,9 +8,9 @@ one warm-up load:
   RobEthiChor-ROS JSON file (conversion plus SHACL);
 * of which validate: the same file loaded with ``validate=False`` subtracted;
 * batch of 10 at n = 300: ``load_statuses`` / ``load_profiles`` of ten files
-  in one SHACL run (median of 3), and a batch of ten files when one of them is
-  invalid, and that invalid file alone (the failure path: pyshacl builds the
-  report, naming each file at fault).
+  in one SHACL run (median of 3), and a batch of ten files when one of them
+  names an unknown condition, and that file alone (the report path: pyshacl
+  builds the report and each result is attributed to its file).
 
 Targets at n = 300: status < 80 ms, profile < 120 ms, a batch of ten no more
 than ten single loads.
@@ -71,7 +71,6 @@ def _single(n: int, runs: int = 7) -> str:
 
 
 def _batch(n: int = 300, runs: int = 3) -> list[str]:
-    from robethichor import InvalidInputError
     from robethichor.ontology import load_domain, load_profiles, load_status, load_statuses
 
     rows = []
@@ -98,24 +97,24 @@ def _batch(n: int = 300, runs: int = 3) -> list[str]:
         data["no_such_condition"] = True
         bad.write_text(json.dumps(data))
 
+        # (An unknown condition is a warning, as in RobEthiChor-ROS: the status loads,
+        # and pyshacl's report names it -- the path where results are built and
+        # attributed to their file.)
         def failing() -> None:
-            try:
-                load_statuses([*statuses[:9], bad], domain=domain)
-            except InvalidInputError:
-                return
-            raise AssertionError("the bad status was accepted")
+            loaded = load_statuses([*statuses[:9], bad], domain=domain)
+            if not loaded[-1].warnings:
+                raise AssertionError("the unknown condition was not reported")
 
         def failing_alone() -> None:
-            try:
-                load_status(bad, domain=domain)
-            except InvalidInputError:
-                return
-            raise AssertionError("the bad status was accepted")
+            if not load_status(bad, domain=domain).warnings:
+                raise AssertionError("the unknown condition was not reported")
 
         rows.append(
-            f"batch of 10 statuses, one invalid, at n = {n}: {_median_ms(failing, runs):.0f} ms"
+            f"batch of 10 statuses, one with a warning, at n = {n}: "
+            f"{_median_ms(failing, runs):.0f} ms"
         )
-        rows.append(f"one invalid status at n = {n}: {_median_ms(failing_alone, runs):.0f} ms")
+        rows.append(
+            f"one status with a warning at n = {n}: {_median_ms(failing_alone, runs):.0f} ms")
     return rows
 
 
