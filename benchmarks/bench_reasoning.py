@@ -30,8 +30,12 @@ from _scalability_data import SCALABILITY, trimmed_domain_files
 
 
 def _timed(fn: Callable[[], object], runs: int) -> list[float]:
+    """Wall times of ``fn`` in ms, each run validating afresh (the report cache emptied)."""
+    from robethichor.ontology._validation import clear_report_cache
+
     times = []
     for _ in range(runs):
+        clear_report_cache()
         start = time.perf_counter()
         fn()
         times.append((time.perf_counter() - start) * 1000)
