@@ -2,7 +2,7 @@
 
     python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--insecure] [--json]
 
-A responder process (``python -m robethichor.transport._bench_peer``) listens
+A responder process (``python benchmarks/_bench_peer.py``) listens
 on a free loopback port; this process connects, and for each scenario runs one
 ``ZenohTransport.negotiate`` (handshake, every turn, the end), timed from the
 call to its return. Scenarios:
@@ -56,10 +56,10 @@ from pathlib import Path
 from typing import Any
 
 import zenoh
+from _bench_peer import PING, PONG, party_to_json
 
 from robethichor.negotiation import Party, negotiate
 from robethichor.transport import ZenohTransport
-from robethichor.transport._bench_peer import PING, PONG, party_to_json
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "replication"
 ARRIVAL_ME, ARRIVAL_PEER = 1.0, 2.0
@@ -284,8 +284,8 @@ def main() -> int:
             identity = Identity.load(keys["bench-me"], name="bench-me")
             trust = TrustStore.load(keys["trust"])
         child = subprocess.Popen(
-            [sys.executable, "-m", "robethichor.transport._bench_peer", "--name", "bench-peer",
-             "--listen", endpoint, "--scenarios", str(spec), *security],
+            [sys.executable, str(Path(__file__).with_name("_bench_peer.py")),
+             "--name", "bench-peer", "--listen", endpoint, "--scenarios", str(spec), *security],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
         )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -17,12 +18,13 @@ from typing import Any
 
 from robethichor._model import GradedSet, StatusCondition
 from robethichor._resources import data_dir
-from robethichor.agent import AgentProcess, party_to_json, spawn_pair
+from robethichor.agent import PROGRAM, AgentProcess, party_to_json, spawn_pair
 from robethichor.negotiation import Party
 
 REPLICATION = data_dir("examples") / "replication"
 PERSONAS = REPLICATION / "personas"
 PAPER = "https://w3id.org/robethichor/paper#"
+SLOW_AGENT = Path(__file__).with_name("slow_agent.py")
 
 OBSERVED_AT_GATE = b"""
 @prefix re:  <https://w3id.org/robethichor/core#> .
@@ -45,10 +47,17 @@ def persona_file(persona: str, name: str) -> Path:
 
 @contextlib.contextmanager
 def agent_pair(
-    names: tuple[str, str] = ("robot-a", "robot-b"), *, args: tuple[str, ...] = ()
+    names: tuple[str, str] = ("robot-a", "robot-b"), *, args: tuple[str, ...] = (),
+    turn_delay: float = 0.0,
 ) -> Iterator[tuple[AgentProcess, AgentProcess]]:
-    """Two connected agents for the duration of the ``with`` block."""
-    first, second = spawn_pair(names, args=["--log-level", "warning", *args], ready_timeout=40)
+    """Two connected agents for the duration of the ``with`` block.
+
+    With ``turn_delay`` both run ``slow_agent.py``: their engines take that
+    long over every message received (see that file).
+    """
+    program = PROGRAM if not turn_delay else (sys.executable, str(SLOW_AGENT), str(turn_delay))
+    first, second = spawn_pair(names, args=["--log-level", "warning", *args], ready_timeout=40,
+                               program=program)
     try:
         yield first, second
     finally:
@@ -104,7 +113,7 @@ def synthetic_party(prefix: str, count: int, *, weight: int = 0) -> Party:
 
     With weight 0 no offer is ever accepted, so the negotiation runs
     ``2 * count + 2`` turns or so before ending without agreement: long enough
-    to interrupt with ``--turn-delay``.
+    to interrupt with ``agent_pair(..., turn_delay=...)``.
     """
     terms = [f"{PAPER}{prefix}-c{i}" for i in range(count)]
     graded = GradedSet(weights={t: weight for t in terms})

@@ -1,7 +1,7 @@
 """Faults between two real agent processes: a peer killed or frozen mid-negotiation, intruders.
 
 The agents run with ``--experiments`` (a party installed over ``PUT /party``)
-and ``--turn-delay`` so that a negotiation between two parties of 100
+and a slow engine (``slow_agent.py``) so that a negotiation between two parties of 100
 conditions (no offer is ever accepted: every weight is 0) lasts a few
 seconds, long enough to interrupt. A raw Zenoh session, connected to both
 agents, watches the session's messages to interrupt it at a known turn, and
@@ -27,7 +27,8 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, 
 
 CONDITIONS = 100
 TIMEOUT = 20.0
-ARGS = ("--experiments", "--turn-delay", "0.02", "--timeout", str(TIMEOUT))
+ARGS = ("--experiments", "--timeout", str(TIMEOUT))
+TURN_DELAY = 0.02  # seconds per message received (slow_agent.py)
 
 
 class Watcher:
@@ -84,7 +85,7 @@ class Watcher:
 
 @pytest.fixture()
 def slow_pair():
-    with agent_pair(("robot-a", "robot-b"), args=ARGS) as (a, b):
+    with agent_pair(("robot-a", "robot-b"), args=ARGS, turn_delay=TURN_DELAY) as (a, b):
         watcher = Watcher([a.endpoint, b.endpoint])
         try:
             yield a, b, watcher

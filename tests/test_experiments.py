@@ -127,14 +127,13 @@ def test_memory_runner_is_a_runner_and_rejects_bad_strategies() -> None:
         runner_for_transport("carrier-pigeon")
 
 
-def test_zenoh_transport_without_agents_says_not_available(monkeypatch) -> None:
-    monkeypatch.delattr(robethichor.agent, "pair_runner", raising=False)
+def test_zenoh_transport_without_agents_says_not_available() -> None:
     with pytest.raises(InputError, match="not available") as error:
         runner_for_transport("zenoh")
     assert error.value.exit_code == EXIT_UNREADABLE
 
 
-def test_zenoh_transport_uses_the_agents_pair_runner(monkeypatch) -> None:
+def test_zenoh_transport_uses_the_agents_pair_runner() -> None:
     asked = {}
     scripted = ScriptedRunner()
 
@@ -142,8 +141,7 @@ def test_zenoh_transport_uses_the_agents_pair_runner(monkeypatch) -> None:
         asked.update(options)
         return scripted
 
-    monkeypatch.setattr(robethichor.agent, "pair_runner", pair_runner, raising=False)
-    assert runner_for_transport("zenoh", strategy="batch:2") is scripted
+    assert runner_for_transport("zenoh", strategy="batch:2", pair_runner=pair_runner) is scripted
     assert asked["strategy"] == "batch:2"
 
 
@@ -242,10 +240,19 @@ def test_replicate_command_bad_input(capsys: pytest.CaptureFixture[str], tmp_pat
     assert code == 2 and "x.svg" in err
 
 
-def test_replicate_command_zenoh_without_agents(capsys, monkeypatch) -> None:
-    monkeypatch.delattr(robethichor.agent, "pair_runner", raising=False)
-    code, out, err = _run(capsys, ["experiment", "replicate", "--transport", "zenoh"])
-    assert code == 2 and "not available" in err and out == ""
+def test_replicate_command_zenoh_runs_the_agents_pair_runner(capsys, monkeypatch) -> None:
+    # The CLI injects the agent layer's pair runner (the experiments do not import agents).
+    asked = {}
+
+    def pair_runner(**options):
+        asked.update(options)
+        raise InputError("no agents in this test", term="zenoh")
+
+    monkeypatch.setattr(robethichor.agent, "pair_runner", pair_runner)
+    code, out, err = _run(capsys, ["experiment", "replicate", "--transport", "zenoh",
+                                   "--strategy", "batch:2"])
+    assert code == 2 and "no agents in this test" in err and out == ""
+    assert asked["strategy"] == "batch:2"
 
 
 # --- scalability ---------------------------------------------------------------------

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from robethichor.agent import pair_runner
 from robethichor.experiments import MemoryRunner, runner_for_transport, scalability
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes over Zenoh
@@ -78,7 +79,7 @@ class _Both:
 def test_scalability_configuration_over_zenoh_equals_the_in_memory_run():
     # The same runner ``experiment scalability --transport zenoh`` uses, driven through
     # the experiment itself, so the grid's files are loaded once for both transports.
-    with runner_for_transport("zenoh") as zenoh_runner:
+    with runner_for_transport("zenoh", pair_runner=pair_runner) as zenoh_runner:
         both = _Both(zenoh_runner)
         result = scalability(SCALABILITY, dispositions=[25], percents=[50], runner=both)
     assert len(both.pairs) == len(result.runs) == 100  # 10 x 10 ordered pairs

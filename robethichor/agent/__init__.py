@@ -8,14 +8,17 @@
   with redacted records (``NegotiationRecord``);
 * ``MissionController`` (protocol), ``ScenarioController`` (the paper's
   elevator and corridor), ``resolve_contention``;
-* ``create_app`` — the FastAPI connector; ``Agent``, ``AgentConfig``,
-  ``run_agent`` — the process behind ``robethichor agent``;
+* ``Agent`` — the components wired, and the operations the connector exposes;
+* ``create_app`` — the FastAPI connector (``Mount``: a hook adding routes, such
+  as RobEthiApp's, which the CLI injects); ``AgentConfig``, ``run_agent``,
+  ``parse_http`` — the process behind ``robethichor agent``;
 * ``AgentProcess``, ``spawn_pair``, ``pair_runner`` — agents as subprocesses on
   loopback, for the demo, the tests and ``experiment ... --transport zenoh``;
 * ``run_demo`` — ``robethichor demo``.
 """
 
-from ._connector import DEFAULT_MAX_BODY, DocumentKind, MediaType, create_app
+from ._agent import Agent, DocumentKind, MediaType, party_from_json, party_to_json
+from ._connector import DEFAULT_MAX_BODY, Mount, create_app
 from ._context_manager import (
     ChangeKind,
     ContextChange,
@@ -25,7 +28,7 @@ from ._context_manager import (
     SensorSource,
 )
 from ._demo import run_demo
-from ._ethics_manager import ActiveState, EthicsManager, infer_context
+from ._ethics_manager import ActiveState, EthicsManager, PartyExecutor, infer_context
 from ._mission_controller import (
     Action,
     Contention,
@@ -37,17 +40,24 @@ from ._mission_controller import (
     ScenarioController,
     resolve_contention,
 )
-from ._negotiation_manager import NegotiationManager, NegotiationRecord, NotReady, slow_party
-from ._pair import AgentProcess, PairRunner, free_port, pair_runner, spawn_pair
-from ._process import Agent, AgentConfig, party_from_json, party_to_json, run_agent
+from ._negotiation_manager import (
+    NegotiationManager,
+    NegotiationRecord,
+    NegotiationTransport,
+    NotReady,
+)
+from ._pair import PROGRAM, AgentProcess, PairRunner, free_port, pair_runner, spawn_pair
+from ._process import AgentConfig, Announce, parse_http, run_agent
 
 __all__ = [
     "DEFAULT_MAX_BODY",
+    "PROGRAM",
     "Action",
     "ActiveState",
     "Agent",
     "AgentConfig",
     "AgentProcess",
+    "Announce",
     "ChangeKind",
     "Contention",
     "ContextChange",
@@ -61,22 +71,25 @@ __all__ = [
     "MediaType",
     "MissionController",
     "MissionTask",
+    "Mount",
     "NegotiationManager",
     "NegotiationRecord",
     "NegotiationService",
+    "NegotiationTransport",
     "NotReady",
     "PairRunner",
+    "PartyExecutor",
     "ScenarioController",
     "SensorSource",
     "create_app",
     "free_port",
     "infer_context",
     "pair_runner",
+    "parse_http",
     "party_from_json",
     "party_to_json",
     "resolve_contention",
     "run_agent",
     "run_demo",
-    "slow_party",
     "spawn_pair",
 ]

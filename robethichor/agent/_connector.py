@@ -36,41 +36,29 @@ from __future__ import annotations
 import asyncio
 import hmac
 import json
-from enum import StrEnum
-from typing import TYPE_CHECKING, Annotated, Any
+from collections.abc import Callable, Sequence
+from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import BaseModel, Field
+from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
 
-if TYPE_CHECKING:
-    from ._process import Agent
+from ._agent import Agent, DocumentKind, MediaType
 
-__all__ = ["DEFAULT_MAX_BODY", "DocumentKind", "MediaType", "create_app"]
+__all__ = ["DEFAULT_MAX_BODY", "Mount", "create_app", "server_limits"]
 
 #: 1 MiB: a scalability status with 300 conditions in Turtle is about 100 KiB.
 DEFAULT_MAX_BODY = 1024 * 1024
 
-
-class MediaType(StrEnum):
-    """The document formats an upload may use."""
-
-    TURTLE = "text/turtle"
-    JSON_LD = "application/ld+json"
-    JSON = "application/json"
-
-
-class DocumentKind(StrEnum):
-    """What an upload is."""
-
-    PROFILE = "profile"
-    STATUS = "status"
-    CONTEXT = "context"
-    OBSERVATIONS = "observations"
+#: A hook that adds routes to the connector: ``mount(api, agent, guard)``, where
+#: ``guard`` is the dependency list that demands the bearer token. The CLI
+#: passes RobEthiApp's ``include_app``; the agent layer does not know the app.
+Mount = Callable[[FastAPI, Agent, list[Any]], None]
 
 
 class GoalRequest(BaseModel):
@@ -218,71 +206,52 @@ def server_limits() -> dict[str, Any]:
     }
 
 
-def _guarded_h11() -> type:
-    from uvicorn.protocols.http.h11_impl import H11Protocol
+class _GuardedH11(H11Protocol):  # type: ignore[misc]
+    """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction.
 
-    class Guarded(H11Protocol):  # type: ignore[misc]
-        """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction.
+    Eviction runs a moment later than the connection, never at once: a real
+    client's request head is usually already in its socket buffer, and gets
+    read before the sweep, so it is never mistaken for an idle flood.
+    """
 
-        Eviction runs a moment later than the connection, never at once: a real
-        client's request head is usually already in its socket buffer, and gets
-        read before the sweep, so it is never mistaken for an idle flood.
-        """
+    idle: dict[Any, float] = {}
+    sweeping = False
 
-        idle: dict[Any, float] = {}
-        sweeping = False
+    def connection_made(self, transport: Any) -> None:
+        super().connection_made(transport)
+        _GuardedH11.idle[self] = self.loop.time()
+        if len(_GuardedH11.idle) > MAX_CONNECTIONS and not _GuardedH11.sweeping:
+            _GuardedH11.sweeping = True
+            self.loop.call_later(_GRACE, _GuardedH11.sweep, self.loop)
+        self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
 
-        def connection_made(self, transport: Any) -> None:
-            super().connection_made(transport)
-            Guarded.idle[self] = self.loop.time()
-            if len(Guarded.idle) > MAX_CONNECTIONS and not Guarded.sweeping:
-                Guarded.sweeping = True
-                self.loop.call_later(_GRACE, Guarded.sweep, self.loop)
-            self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
+    @staticmethod
+    def sweep(loop: Any) -> None:
+        """Close the oldest idle connections beyond the cap (each had its grace)."""
+        _GuardedH11.sweeping = False
+        while len(_GuardedH11.idle) > MAX_CONNECTIONS:
+            oldest, since = next(iter(_GuardedH11.idle.items()))
+            if loop.time() - since < _GRACE:
+                _GuardedH11.sweeping = True
+                loop.call_later(_GRACE, _GuardedH11.sweep, loop)
+                return
+            _GuardedH11.idle.pop(oldest, None)
+            oldest.transport.close()
 
-        @staticmethod
-        def sweep(loop: Any) -> None:
-            """Close the oldest idle connections beyond the cap (each had its grace)."""
-            Guarded.sweeping = False
-            while len(Guarded.idle) > MAX_CONNECTIONS:
-                oldest, since = next(iter(Guarded.idle.items()))
-                if loop.time() - since < _GRACE:
-                    Guarded.sweeping = True
-                    loop.call_later(_GRACE, Guarded.sweep, loop)
-                    return
-                Guarded.idle.pop(oldest, None)
-                oldest.transport.close()
+    def _head_late(self) -> None:
+        if self.cycle is None and not self.transport.is_closing():
+            self.transport.close()
 
-        def _head_late(self) -> None:
-            if self.cycle is None and not self.transport.is_closing():
-                self.transport.close()
-
-        def handle_events(self) -> None:
-            super().handle_events()
-            if self.cycle is not None:
-                Guarded.idle.pop(self, None)
-                self._head_deadline.cancel()
-
-        def connection_lost(self, exc: Exception | None) -> None:
-            Guarded.idle.pop(self, None)
+    def handle_events(self) -> None:
+        super().handle_events()
+        if self.cycle is not None:
+            _GuardedH11.idle.pop(self, None)
             self._head_deadline.cancel()
-            super().connection_lost(exc)
 
-    return Guarded
-
-
-class _LazyProtocol:
-    """Imports uvicorn's protocol only when the server builds one."""
-
-    _cls: type | None = None
-
-    def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        if _LazyProtocol._cls is None:
-            _LazyProtocol._cls = _guarded_h11()
-        return _LazyProtocol._cls(*args, **kwargs)
-
-
-_GuardedH11 = _LazyProtocol()
+    def connection_lost(self, exc: Exception | None) -> None:
+        _GuardedH11.idle.pop(self, None)
+        self._head_deadline.cancel()
+        super().connection_lost(exc)
 
 
 async def _plain(send: Any, status: int, text: str,
@@ -340,8 +309,12 @@ def _error_response(error: RobEthiChorError) -> JSONResponse:
     return JSONResponse(status_code=status, content={"error": error.message})
 
 
-def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) -> Any:
-    """The connector ASGI app for ``agent``, guarded by ``token``, bodies up to ``max_body``."""
+def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
+               mounts: Sequence[Mount] = ()) -> Any:
+    """The connector ASGI app for ``agent``, guarded by ``token``, bodies up to ``max_body``.
+
+    Each of ``mounts`` adds its routes (the companion app's ``/app``) to the API.
+    """
     if not token:
         raise ValueError("the connector needs a non-empty bearer token")
     expected = token.encode()
@@ -409,7 +382,7 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
               responses={504: {"description": "the peer never answered: the record, with "
                                "\"reason\": \"peer-unreachable\" (the robot waits)"}})
     async def post_negotiation(request: NegotiationRequest) -> Any:
-        record = await run_in_threadpool(agent.negotiate, request)
+        record = await run_in_threadpool(lambda: agent.negotiate(**request.model_dump()))
         if record.get("reason") == "peer-unreachable":  # no negotiation took place
             return JSONResponse(status_code=504, content=record)
         return record
@@ -453,9 +426,7 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY) ->
             body = await request.body()
             return await run_in_threadpool(agent.set_party_json, body)
 
-    # RobEthiApp, the companion web app, on the same origin: /app and GET /pairing.
-    from robethichor.app import include_app
-
-    include_app(api, agent, guard=guard)
+    for mount in mounts:  # e.g. RobEthiApp on the same origin: /app and GET /pairing
+        mount(api, agent, guard)
 
     return _BodyLimit(api, limit=max_body, token=expected)

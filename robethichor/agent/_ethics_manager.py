@@ -25,45 +25,48 @@ import logging
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Protocol
+
+from rdflib import Graph
 
 from robethichor._errors import InvalidInputError
 from robethichor._model import GradedSet
+from robethichor.negotiation import Party
+from robethichor.ontology import (
+    ActiveProfile,
+    Context,
+    Domain,
+    Observations,
+    Profile,
+    Situation,
+    Status,
+)
 
 from ._context_manager import ContextChange, InferredContext, frozen_strings
 
-__all__ = ["ActiveState", "EthicsManager", "infer_context"]
+__all__ = ["ActiveState", "EthicsManager", "PartyExecutor", "infer_context"]
 
 _log = logging.getLogger(__name__)
 
 _OBSERVED_AT = "https://w3id.org/robethichor/core#observedAt"
 
 
-def _placeholder_profile() -> Any:
+def _placeholder_profile() -> Profile:
     """A profile with no context profiles: what the context is does not depend on it."""
-    from rdflib import Graph
-
-    from robethichor.ontology import Profile
-
     return Profile(graph=Graph(), iri="urn:robethichor:no-profile", user=None,
                    source="<no profile>")
 
 
-def _placeholder_context(name: str) -> Any:
+def _placeholder_context(name: str) -> Context:
     """The context node observations describe when no context document was uploaded."""
-    from rdflib import Graph
-
-    from robethichor.ontology import Context
-
     return Context(graph=Graph(), iri=f"urn:robethichor:agent:{name}:context",
                    source="<observations>")
 
 
 def _situation(
-    domain: Any, *, name: str, profile: Any, status: Any, context: Any, observations: Any
-) -> Any:
-    from robethichor.ontology import Situation
-
+    domain: Domain, *, name: str, profile: Profile | None, status: Status | None,
+    context: Context | None, observations: Observations | None,
+) -> Situation:
     return Situation(
         domain,
         profile=profile if profile is not None else _placeholder_profile(),
@@ -74,8 +77,8 @@ def _situation(
 
 
 def infer_context(
-    domain: Any, *, name: str, profile: Callable[[], Any] = lambda: None
-) -> Callable[[Any, Any, Any], InferredContext]:
+    domain: Domain, *, name: str, profile: Callable[[], Profile | None] = lambda: None
+) -> Callable[[Status | None, Context | None, Observations | None], InferredContext]:
     """The analyze function of the context manager: the rules applied, the inferred context.
 
     ``profile`` gives the current profile (only for the user it names, which
@@ -83,7 +86,8 @@ def infer_context(
     does not depend on the grades.
     """
 
-    def infer(status: Any, context: Any, observations: Any) -> InferredContext:
+    def infer(status: Status | None, context: Context | None,
+              observations: Observations | None) -> InferredContext:
         if context is None and observations is None:
             return InferredContext()
         situation = _situation(
@@ -95,7 +99,7 @@ def infer_context(
     return infer
 
 
-def inferred_of(situation: Any) -> InferredContext:
+def inferred_of(situation: Situation) -> InferredContext:
     """Classes, attributes (without the observation time) and inferences of ``situation``."""
     classes = frozen_strings(situation.context_classes)
     attributes = frozenset(
@@ -114,15 +118,15 @@ def inferred_of(situation: Any) -> InferredContext:
 class ActiveState:
     """What the Ethics Manager executed: the situation, its active profile, the party."""
 
-    situation: Any
-    active: Any  # ActiveProfile
+    situation: Situation
+    active: ActiveProfile | None
     graded: GradedSet
-    party: Any  # robethichor.negotiation.Party
+    party: Party
     version: int
-    prepared: dict[frozenset[str], Any] = field(default_factory=dict)
+    prepared: dict[frozenset[str], Party] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
 
-    def party_for(self, name: str, tasks: Iterable[str] | None) -> Any:
+    def party_for(self, name: str, tasks: Iterable[str] | None) -> Party:
         """The party for ``tasks`` (None or empty: the default contended tasks).
 
         Parties for the mission's task sets were derived at the change
@@ -142,7 +146,7 @@ class ActiveState:
         for tasks in task_sets:
             self.party_for(name, tasks)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         active = self.active
         return {
             "profile": self.graded.profile,
@@ -156,9 +160,7 @@ class ActiveState:
         }
 
 
-def _party(name: str, situation: Any, tasks: frozenset[str] | None) -> Any:
-    from robethichor.negotiation import Party
-
+def _party(name: str, situation: Situation, tasks: frozenset[str] | None) -> Party:
     graded = situation.graded_set(tasks=tasks)
     return Party(name=name, graded=graded, conditions=situation.conditions)
 
@@ -167,45 +169,50 @@ def _text(value: object) -> str | None:
     return None if value is None else str(value)
 
 
-Executor = Callable[[ActiveState | None], None]
+class PartyExecutor(Protocol):
+    """Where the execute step hands its result: the agent's ``NegotiationManager``."""
+
+    def update(self, state: ActiveState | None) -> None:
+        """Negotiate with ``state`` from now on (``None``: the robot cannot negotiate)."""
 
 
 class EthicsManager:
     """Holds the user's ethical profile; plans and executes on every change.
 
+    ``negotiation`` receives every executed ``ActiveState`` (``update``);
     ``task_sets`` names the contended task sets the mission may negotiate
     about, so their parties are derived at the change too.
     """
 
     def __init__(
         self,
-        domain: Any,
+        domain: Domain,
         *,
         name: str,
-        execute: Executor,
+        negotiation: PartyExecutor,
         task_sets: Callable[[], Iterable[Iterable[str]]] = lambda: (),
         require_active_profile: bool = False,
     ) -> None:
         self._domain = domain
         self._require_active = require_active_profile
         self._name = name
-        self._execute = execute
+        self._negotiation = negotiation
         self._task_sets = task_sets
         self._lock = threading.RLock()
-        self._profile: Any = None
+        self._profile: Profile | None = None
         self._change: ContextChange | None = None
         self._active: ActiveState | None = None
         self._version = 0
 
     @property
-    def profile(self) -> Any:
+    def profile(self) -> Profile | None:
         return self._profile
 
     @property
     def active(self) -> ActiveState | None:
         return self._active
 
-    def set_profile(self, profile: Any) -> ActiveState | None:
+    def set_profile(self, profile: Profile) -> ActiveState | None:
         """Plan and execute with a new profile; on failure the previous one stays."""
         with self._lock:
             active = self._plan(profile, self._change)
@@ -218,7 +225,8 @@ class EthicsManager:
             active = self._plan(self._profile, change)
             self._commit(self._profile, change, active)
 
-    def _plan(self, profile: Any, change: ContextChange | None) -> ActiveState | None:
+    def _plan(self, profile: Profile | None,
+              change: ContextChange | None) -> ActiveState | None:
         if profile is None or change is None or change.status is None:
             return None
         if change.context is None and change.observations is None:
@@ -262,12 +270,13 @@ class EthicsManager:
                 self._active.prepare(self._name, self._task_sets())
 
     def _commit(
-        self, profile: Any, change: ContextChange | None, active: ActiveState | None
+        self, profile: Profile | None, change: ContextChange | None,
+        active: ActiveState | None,
     ) -> None:
         self._profile = profile
         self._change = change
         if active is not None:
             self._version = active.version
         self._active = active
-        self._execute(active)
+        self._negotiation.update(active)
         _log.info("active profile v%d executed", self._version)

@@ -31,11 +31,13 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Protocol
 
 from robethichor._errors import InputError, RobEthiChorError
-from robethichor.transport._wire import valid_name
+from robethichor.negotiation import Party, Strategy, strategy_from_name
+from robethichor.transport import SessionResult, valid_name
 
+from ._ethics_manager import ActiveState
 from ._mission_controller import Action, Contention, Decision
 
 __all__ = ["NegotiationManager", "NegotiationRecord", "NotReady", "explain_one_side"]
@@ -54,7 +56,7 @@ class NotReady(RobEthiChorError):
 PEER_UNREACHABLE = "peer-unreachable"
 
 
-def reported_reason(result: Any) -> str:
+def reported_reason(result: SessionResult) -> str:
     """The session's end reason, or ``peer-unreachable`` when the peer never answered.
 
     A session that timed out, hit its deadline or lost the peer before the handshake fixed a
@@ -197,29 +199,32 @@ def explain_one_side(
 Listener = Callable[[NegotiationRecord], Action | None]
 
 
+class NegotiationTransport(Protocol):
+    """What the manager needs of a transport (``robethichor.transport.ZenohTransport``)."""
+
+    def negotiate(self, peer: str, *, party: Party, strategy: Strategy, arrival_time: float,
+                  timeout: float, tasks: Sequence[str]) -> SessionResult: ...
+
+
 class NegotiationManager:
     """The negotiation service of one robot over a transport (see the module docstring).
 
     ``transport`` is a ``robethichor.transport`` Zenoh transport (or anything
-    with the same ``negotiate``/``serve``/``close``); ``strategy`` the
+    with the same ``negotiate``, see ``NegotiationTransport``); ``strategy`` the
     default strategy name; ``timeout`` the default bound of one negotiation
-    in seconds. ``keep`` bounds how many records are stored; ``turn_delay``
-    slows every received offer down (see ``slow_party``).
+    in seconds. ``keep`` bounds how many records are stored.
     """
 
     def __init__(
         self,
         *,
         name: str,
-        transport: Any,
+        transport: NegotiationTransport,
         strategy: str = "declared",
         timeout: float = 10.0,
         keep: int = 1000,
-        turn_delay: float = 0.0,
         clock: Callable[[], float] = time.time,
     ) -> None:
-        from robethichor.negotiation import strategy_from_name
-
         self.name = name
         self._transport = transport
         self._strategy_name = strategy
@@ -228,26 +233,25 @@ class NegotiationManager:
         self._clock = clock
         self._keep = keep
         self._lock = threading.Lock()
-        self._state: Any = None  # ActiveState from the Ethics Manager
-        self._override: Any = None  # a party installed for experiments
+        self._state: ActiveState | None = None  # what the Ethics Manager executed
+        self._override: Party | None = None  # a party installed for experiments
         self._records: OrderedDict[str, NegotiationRecord] = OrderedDict()
         self._listeners: list[Listener] = []
         self._contention: Callable[[str], Contention] = Contention
         # peer -> (resource, party) of the session we are answering
-        self._answering: dict[str, tuple[str | None, Any]] = {}
+        self._answering: dict[str, tuple[str | None, Party]] = {}
         self.session_dropped: dict[str, int] = {}
-        self.turn_delay = turn_delay
         self.counts = {"initiated": 0, "answered": 0, "fallback": 0}
 
     # -- from the Ethics Manager (execute) and the experiments --------------------------
 
-    def update(self, state: Any) -> None:
+    def update(self, state: ActiveState | None) -> None:
         """The Ethics Manager's execute step: the snapshot the next negotiation uses."""
         with self._lock:
             self._state = state
             self._override = None
 
-    def install_party(self, party: Any) -> None:
+    def install_party(self, party: Party) -> None:
         """Experiments: negotiate as ``party`` until the Ethics Manager executes again."""
         with self._lock:
             self._override = party
@@ -256,7 +260,7 @@ class NegotiationManager:
     def ready(self) -> bool:
         return self._state is not None or self._override is not None
 
-    def _party(self, tasks: Iterable[str] | None) -> Any:
+    def _party(self, tasks: Iterable[str] | None) -> Party:
         with self._lock:
             override, state = self._override, self._state
         if override is not None:
@@ -289,8 +293,6 @@ class NegotiationManager:
         resource: str | None = None,
     ) -> NegotiationRecord:
         """Negotiate with ``peer`` now (blocking, bounded by ``timeout``) and store the record."""
-        from robethichor.negotiation import strategy_from_name
-
         if peer == self.name or not valid_name(peer):
             raise InputError(f"not a peer this agent can negotiate with: {peer!r}", term=peer)
         party = self._party(tasks)
@@ -299,7 +301,7 @@ class NegotiationManager:
         limit = self._timeout if timeout is None else float(timeout)
         began = time.perf_counter()
         result = self._transport.negotiate(
-            peer, party=self._slowed(party), strategy=chosen, arrival_time=moment, timeout=limit,
+            peer, party=party, strategy=chosen, arrival_time=moment, timeout=limit,
             tasks=tuple(sorted(party.graded.tasks)),
         )
         seconds = time.perf_counter() - began
@@ -309,7 +311,8 @@ class NegotiationManager:
 
     # -- the responder's side ---------------------------------------------------------
 
-    def provide(self, peer: str, tasks: Sequence[str] = ()) -> tuple[Any, Any, float] | str:
+    def provide(self, peer: str,
+                tasks: Sequence[str] = ()) -> tuple[Party, Strategy, float] | str:
         """What the transport needs to answer ``peer`` about ``tasks``: party, strategy, arrival.
 
         ``tasks`` are the initiator's, and this robot negotiates about exactly
@@ -327,30 +330,24 @@ class NegotiationManager:
             return _refusal(error)
         self._answering[peer] = (contention.resource, party)
         arrival = contention.arrival
-        return self._slowed(party), self._strategy, self._clock() if arrival is None else arrival
+        return party, self._strategy, self._clock() if arrival is None else arrival
 
-    def answered(self, result: Any) -> None:
+    def answered(self, result: SessionResult) -> None:
         """The transport's callback when a session we answered has ended (authenticated)."""
         self.counts["answered"] += 1
         resource, party = self._answering.pop(result.peer, (None, None))
         self._store(result, party=party, role="responder", strategy=self._strategy,
                     seconds=None, resource=resource)
 
-    def _slowed(self, party: Any) -> Any:
-        """``party`` itself, or with ``turn_delay`` added to every received offer."""
-        if self.turn_delay <= 0:
-            return party
-        return slow_party(party, self.turn_delay)
-
     # -- records ----------------------------------------------------------------------
 
     def _store(
         self,
-        result: Any,
+        result: SessionResult,
         *,
-        party: Any,
+        party: Party | None,
         role: str,
-        strategy: Any,
+        strategy: Strategy,
         seconds: float | None,
         resource: str | None,
     ) -> NegotiationRecord:
@@ -369,12 +366,12 @@ class NegotiationManager:
             first_come=result.first_come,
             transcript=transcript,
             labels=labels,
-            refusal=getattr(result, "refusal", None),
+            refusal=result.refusal,
         )
         starter = None
         if result.starter_is_me is not None:
             starter = self.name if result.starter_is_me else result.peer
-        tasks = tuple(getattr(result, "tasks", ()) or ())
+        tasks = tuple(result.tasks)
         if not tasks and party is not None:
             tasks = tuple(sorted(party.graded.tasks))
         record = NegotiationRecord(
@@ -389,15 +386,15 @@ class NegotiationManager:
             starter=starter,
             first_come=result.first_come,
             tasks=tasks,
-            strategy=str(getattr(strategy, "name", strategy)),
+            strategy=strategy.name,
             seconds=float(result.ended_at - result.started_at) if seconds is None else seconds,
             recorded_at=self._clock(),
             transcript=transcript,
             explanation=explanation,
             dropped={k: v for k, v in dict(result.dropped).items() if v},
             resource=resource,
-            refusal=getattr(result, "refusal", None),
-            authenticated=bool(getattr(result, "authenticated", False)),
+            refusal=result.refusal,
+            authenticated=result.authenticated,
         )
         if record.fallback:
             self.counts["fallback"] += 1
@@ -450,31 +447,3 @@ def _refusal(error: RobEthiChorError) -> str:
     if isinstance(error, InputError) and error.term:
         return f"unknown task {error.term}"[:300]
     return f"the robot cannot negotiate about these tasks ({type(error).__name__})"
-
-
-class _SlowWeights(dict):  # type: ignore[type-arg]
-    """Weights that take ``delay`` seconds per look-up: the engine looks up each received term."""
-
-    def __init__(self, weights: Any, delay: float) -> None:
-        super().__init__(weights)
-        self.delay = delay
-
-    def get(self, key: Any, default: Any = None) -> Any:
-        time.sleep(self.delay)
-        return super().get(key, default)
-
-
-def slow_party(party: Any, delay: float) -> Any:
-    """``party`` slowed by ``delay`` seconds per condition weighed in a received offer.
-
-    For ``--turn-delay`` (a slow robot; fault tests interrupt a negotiation
-    this makes long enough). With one condition per offer (the declared
-    strategy) it is a delay per turn. The party's own impact is carried over
-    so that only received offers are slowed.
-    """
-    from robethichor.negotiation import Party
-
-    graded = replace(party.graded, weights=_SlowWeights(party.graded.weights, delay))
-    slow = Party(name=party.name, graded=graded, conditions=party.conditions)
-    slow.__dict__["own_impact"] = party.own_impact  # cached_property: skip the slow sum
-    return slow

@@ -49,6 +49,9 @@ from typing import Any, NamedTuple
 import httpx
 
 from robethichor._errors import RuntimeFailure
+from robethichor.transport import new_identity
+
+from ._agent import party_to_json
 
 __all__ = ["MAX_DRAWS", "AgentProcess", "PairRunner", "free_port", "pair_runner", "spawn_pair"]
 
@@ -92,8 +95,6 @@ def interrupts_deferred() -> Iterator[None]:
 
 def throwaway_identities(names: Sequence[str]) -> tuple[Path, dict[str, Path]]:
     """A private folder with a key for each name and a ``trust`` folder of all of them."""
-    from robethichor.transport import new_identity
-
     folder = Path(tempfile.mkdtemp(prefix="robethichor-keys-"))
     try:
         trust = folder / "trust"
@@ -109,12 +110,18 @@ def throwaway_identities(names: Sequence[str]) -> tuple[Path, dict[str, Path]]:
     return trust, keys
 
 
+#: How an agent subprocess runs the command line: this interpreter, ``-m robethichor``.
+PROGRAM = (sys.executable, "-m", "robethichor")
+
+
 class AgentProcess:
     """One ``robethichor agent`` subprocess on loopback, and an HTTP client for it.
 
     ``identity``/``trust`` are passed on as ``--identity``/``--trust``; without
     them (and without ``insecure``) the agent gets a throwaway identity that
-    trusts only itself.
+    trusts only itself. ``program`` is the command that runs the CLI (default
+    ``python -m robethichor``; the fault tests pass a wrapper that slows the
+    engine down, which is why such scaffolding need not ship in the agent).
     """
 
     def __init__(
@@ -129,9 +136,11 @@ class AgentProcess:
         identity: Path | None = None,
         trust: Path | None = None,
         insecure: bool = False,
+        program: Sequence[str] = PROGRAM,
     ) -> None:
         """Start the agent; wait for it unless ``ready_timeout`` is None (then ``wait_ready``)."""
         self.name = name
+        self.program = tuple(program)
         self._keep = keep_files or workdir is not None
         self.process: subprocess.Popen[bytes] | None = None
         self.client: httpx.Client | None = None
@@ -169,7 +178,7 @@ class AgentProcess:
         self.endpoint = f"tcp/127.0.0.1:{self.zenoh_port}"
         self.log_path = self._dir / f"{name}.log"
         command = [
-            sys.executable, "-m", "robethichor", "agent",
+            *self.program, "agent",
             "--name", name,
             "--http", "127.0.0.1:0",
             "--listen", self.endpoint,
@@ -323,6 +332,7 @@ def spawn_pair(
     args: Sequence[str] = (),
     ready_timeout: float = 30.0,
     insecure: bool = False,
+    program: Sequence[str] = PROGRAM,
 ) -> tuple[AgentProcess, AgentProcess]:
     """Two agents on loopback, the second connected to the first over Zenoh.
 
@@ -342,13 +352,13 @@ def spawn_pair(
                 trust, keys = throwaway_identities(names)
                 keys_folder = trust.parent
         first = AgentProcess(names[0], args=args, ready_timeout=None, identity=keys.get(names[0]),
-                             trust=trust, insecure=insecure)
+                             trust=trust, insecure=insecure, program=program)
         if keys_folder is not None:
             first._also_remove.append(keys_folder)
             keys_folder = None
         second = AgentProcess(names[1], connect=[first.endpoint], args=args,
                               ready_timeout=None, identity=keys.get(names[1]), trust=trust,
-                              insecure=insecure)
+                              insecure=insecure, program=program)
         first.wait_ready(ready_timeout)
         second.wait_ready(ready_timeout)
         wait_peers(first, second, timeout=ready_timeout)
@@ -445,8 +455,6 @@ class PairRunner:
         return self._pair
 
     def _install(self, index: int, agent: AgentProcess, party: Any) -> None:
-        from ._process import party_to_json
-
         if self._installed[index] is party:
             return
         agent.expect(agent.http().put("/party", content=party_to_json(party),

@@ -1,28 +1,23 @@
-"""The agent process: one robot's RobEthiChor, wired and served.
+"""The agent process: one robot's ``Agent``, served over REST and Zenoh.
 
-``Agent`` wires the paper's components for one robot: the Ethical Context
-Manager (status, context, observations; monitor and analyze), the Ethics
-Manager (profile; plan and execute), the Negotiation Manager (over the Zenoh
-transport) and a Mission Controller, and offers the operations the REST
-connector exposes. ``run_agent`` opens the Zenoh transport, starts uvicorn,
-prints one readiness line on stdout and serves until SIGINT or SIGTERM.
+``run_agent`` opens the Zenoh transport, builds the ``Agent``, starts uvicorn
+with the connector, prints one readiness line on stdout and serves until
+SIGINT or SIGTERM. What the connector carries beyond the agent's own routes
+(the companion web app) is mounted by the caller (``mounts``, ``announce``):
+the CLI, which sits above both, injects RobEthiApp, so the agent layer never
+imports the app.
 
 The readiness line is one JSON object, so scripts and tests can wait for it::
 
     {"event": "ready", "name": "alice", "http": "http://127.0.0.1:8000",
      "zenoh": {"listen": ["tcp/127.0.0.1:7447"], "connect": []},
      "token_file": "/tmp/robethichor-xyz/alice.token", "pid": 1234}
-
-Documents uploaded over HTTP are loaded from memory (``ontology.Document``):
-a user's profile or status is never written to disk. Each kind of document
-is loaded with a fixed base per agent, which keeps the IRIs minted for the
-paper's JSON stable from one upload to the next.
 """
 
 from __future__ import annotations
 
 import contextlib
-import dataclasses
+import copy
 import json
 import logging
 import os
@@ -37,25 +32,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from robethichor._errors import InputError, RobEthiChorError
+import uvicorn
+import uvicorn.config
 
-from ._connector import DEFAULT_MAX_BODY, DocumentKind, MediaType, create_app, server_limits
-from ._context_manager import EthicalContextManager
-from ._ethics_manager import ActiveState, EthicsManager, infer_context
-from ._mission_controller import (
-    Contention,
-    Goal,
-    MissionController,
-    ScenarioController,
-    resolve_contention,
+from robethichor._errors import InputError
+from robethichor.negotiation import strategy_from_name
+from robethichor.ontology import domain_with_rules, load_domain
+from robethichor.transport import (
+    Identity,
+    SessionConfig,
+    TrustStore,
+    ZenohTransport,
+    readable_by_others,
 )
-from ._negotiation_manager import NegotiationManager
 
-__all__ = ["Agent", "AgentConfig", "parse_http", "read_token", "run_agent"]
+from ._agent import Agent
+from ._connector import DEFAULT_MAX_BODY, Mount, create_app, server_limits
+
+__all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
 
 _log = logging.getLogger(__name__)
 
-_FORMAT = {MediaType.TURTLE: "turtle", MediaType.JSON_LD: "json-ld", MediaType.JSON: "json"}
+#: Text for the operator once the server listens, from the agent and its base URL
+#: (the CLI passes RobEthiApp's pairing URL and QR code); it goes to stderr.
+Announce = Callable[[Agent, str], str]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,6 @@ class AgentConfig:
     strategy: str = "declared"
     max_body: int = DEFAULT_MAX_BODY
     experiments: bool = False
-    turn_delay: float = 0.0
     zenoh_config: Path | None = None
     log_level: str = "info"
     identity: Path | None = None
@@ -119,258 +118,6 @@ def read_token(path: Path | None, *, name: str) -> tuple[str, Path]:
     return token, file
 
 
-class Agent:
-    """One robot's RobEthiChor components and the operations the connector exposes."""
-
-    version = "0.1.0"
-
-    def __init__(
-        self,
-        *,
-        name: str,
-        domain: Any,
-        transport: Any,
-        strategy: str = "declared",
-        timeout: float = 10.0,
-        mission: MissionController | None = None,
-        experiments: bool = False,
-        turn_delay: float = 0.0,
-        require_active_profile: bool = False,
-    ) -> None:
-        self.name = name
-        self.domain = domain
-        self.transport = transport
-        self.experiments = experiments
-        self.mission: MissionController = mission or ScenarioController()
-        self.negotiation_manager = NegotiationManager(
-            name=name, transport=transport, strategy=strategy, timeout=timeout,
-            turn_delay=turn_delay,
-        )
-        self.ethics_manager = EthicsManager(
-            domain, name=name, execute=self.negotiation_manager.update,
-            task_sets=self._mission_task_sets, require_active_profile=require_active_profile,
-        )
-        self.context_manager = EthicalContextManager(
-            infer=infer_context(domain, name=name, profile=lambda: self.ethics_manager.profile)
-        )
-        self.context_manager.subscribe(self.ethics_manager)
-        self.negotiation_manager.responder_hook(self.mission.contention_with)
-        self.negotiation_manager.on_record(self._on_answered)
-        self._upload_lock = threading.Lock()
-        self.started_at = time.time()
-
-    def _mission_task_sets(self) -> list[tuple[str, ...]]:
-        tasks = getattr(self.mission, "tasks", ())
-        return [t.ethical_tasks for t in tasks if getattr(t, "ethical_tasks", ())]
-
-    def close(self) -> None:
-        self.context_manager.stop()
-
-    # -- uploads ----------------------------------------------------------------------
-
-    def _load(self, kind: DocumentKind, body: bytes, media: MediaType) -> Any:
-        from robethichor import ontology
-
-        # In memory: the body never reaches the disk. Errors name "request body".
-        upload = ontology.Document(body, format=_FORMAT[media], source="request body")
-        # One base per agent and kind: the same IRIs for the paper's JSON on every upload.
-        base = f"urn:robethichor:agent:{self.name}:{kind}"
-        if kind is DocumentKind.PROFILE:
-            document = ontology.load_profile(upload, domain=self.domain, base=base)
-        elif kind is DocumentKind.STATUS:
-            document = ontology.load_status(upload, domain=self.domain, base=base)
-        elif kind is DocumentKind.CONTEXT:
-            document = ontology.load_context(upload, domain=self.domain, base=base)
-        else:
-            document = ontology.load_observations(upload, domain=self.domain, base=base)
-        # Later messages (an ambiguous active profile, say) name the upload.
-        return dataclasses.replace(document, source=f"the uploaded {kind}")
-
-    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> dict[str, Any]:
-        """Load, validate and apply one document; on any error nothing changes.
-
-        Loading and validating happen before the lock is taken (they read
-        only the body: no network, no file), so a slow upload never blocks
-        another; the lock only orders the changes applied.
-        """
-        document = self._load(kind, body, media)
-        with self._upload_lock:
-            if kind is DocumentKind.PROFILE:
-                self.ethics_manager.set_profile(document)
-            elif kind is DocumentKind.STATUS:
-                self.context_manager.set_status(document)
-            elif kind is DocumentKind.CONTEXT:
-                self.context_manager.set_context(document)
-            else:
-                self.context_manager.observe(document)
-        _log.info("%s accepted (%d bytes, %s)", kind, len(body), media)
-        return {"accepted": str(kind), "context": self.context_json(),
-                "active": self.active_json()}
-
-    def set_party_json(self, body: bytes) -> dict[str, Any]:
-        """Experiments: install a precomputed party (see ``party_to_json``)."""
-        party = party_from_json(body, name=self.name)
-        self.negotiation_manager.install_party(party)
-        return {"installed": True, "conditions": len(party.conditions)}
-
-    # -- views ------------------------------------------------------------------------
-
-    def context_json(self) -> dict[str, Any]:
-        data = self.context_manager.inferred.to_json()
-        data["version"] = self.context_manager.version
-        data["has"] = self.context_manager.has()
-        data["unchanged_observations"] = self.context_manager.unchanged
-        return data
-
-    def active_json(self) -> dict[str, Any]:
-        active: ActiveState | None = self.ethics_manager.active
-        if active is None:
-            has = self.context_manager.has()
-            missing = [] if has["status"] else ["status"]
-            if not (has["context"] or has["observations"]):
-                missing.append("context")
-            if self.ethics_manager.profile is None:
-                missing.insert(0, "profile")
-            return {"active": None, "missing": missing}
-        return {"active": active.to_json(), "missing": []}
-
-    def health(self) -> dict[str, Any]:
-        """The authenticated view of ``GET /health`` (the public one says only "ok")."""
-        stats = _transport_stats(self.transport)
-        return {
-            "status": "ok",
-            "name": self.name,
-            "authenticated": bool(getattr(self.transport, "authenticated", False)),
-            "ready": self.negotiation_manager.ready,
-            "uptime": round(time.time() - self.started_at, 3),
-            "negotiations": dict(self.negotiation_manager.counts),
-            "dropped": self._dropped(stats),
-            "peers": stats["peers"],
-        }
-
-    def _dropped(self, stats: dict[str, Any]) -> dict[str, int]:
-        """Every dropped message: before any session (transport) and inside sessions."""
-        total: dict[str, int] = {}
-        for source in (stats["dropped"], self.negotiation_manager.session_dropped):
-            for reason, count in source.items():
-                total[reason] = total.get(reason, 0) + int(count)
-        total["total"] = sum(total.values())
-        return total
-
-    # -- mission and negotiation ------------------------------------------------------
-
-    def set_goal(self, goal: str, parameters: dict[str, str]) -> dict[str, Any]:
-        tasks = self.mission.plan(Goal(goal, dict(parameters)))
-        self.ethics_manager.prepare()
-        return {
-            "goal": goal,
-            "tasks": [
-                {"name": t.name, "resource": t.resource, "ethical_tasks": list(t.ethical_tasks),
-                 "alternative": t.alternative}
-                for t in tasks
-            ],
-        }
-
-    def negotiate(self, request: Any) -> dict[str, Any]:
-        """``POST /negotiations``: the Mission Controller resolves the contention."""
-        service = _BoundService(
-            self.negotiation_manager, strategy=request.strategy, timeout=request.timeout
-        )
-        contention = Contention(
-            peer=request.peer,
-            resource=request.resource,
-            tasks=tuple(request.tasks) if request.tasks else None,
-            arrival=request.arrival,
-        )
-        action, record = resolve_contention(self.mission, service, contention)
-        record = self.negotiation_manager.annotate(record.id, action)
-        return record.to_json()
-
-    def _on_answered(self, record: Any) -> Any:
-        if record.role != "responder":
-            return None
-        from ._mission_controller import Decision
-
-        return self.mission.on_outcome(Decision(str(record.decision)), resource=record.resource)
-
-    def negotiation(self, negotiation_id: str) -> dict[str, Any] | None:
-        found = self.negotiation_manager.record(negotiation_id)
-        return None if found is None else found.to_json()
-
-    def negotiations(self) -> dict[str, Any]:
-        return {
-            "negotiations": [r.to_json(full=False) for r in self.negotiation_manager.records()],
-            "counts": dict(self.negotiation_manager.counts),
-            "dropped": self._dropped(_transport_stats(self.transport)),
-        }
-
-
-class _BoundService:
-    """The Negotiation Manager with the request's strategy and timeout bound."""
-
-    def __init__(self, manager: NegotiationManager, *, strategy: str | None,
-                 timeout: float | None) -> None:
-        self._manager = manager
-        self._strategy = strategy
-        self._timeout = timeout
-
-    def negotiate(self, peer: str, *, tasks: Sequence[str] | None = None,
-                  arrival: float | None = None, resource: str | None = None) -> Any:
-        return self._manager.negotiate(peer, tasks=tasks, arrival=arrival, resource=resource,
-                                       strategy=self._strategy, timeout=self._timeout)
-
-
-def _transport_stats(transport: Any) -> dict[str, Any]:
-    """Transport-level drop counters and the peers whose liveliness is seen."""
-    dropped = getattr(transport, "dropped", None)
-    peers = getattr(transport, "alive_peers", None)
-    return {
-        "dropped": dict(dropped) if isinstance(dropped, dict) else {},
-        "peers": sorted(peers()) if callable(peers) else [],
-    }
-
-
-# -- experiments: parties as JSON -------------------------------------------------------
-
-
-def party_to_json(party: Any) -> bytes:
-    """A party (graded weights and conditions) as JSON for ``PUT /party``."""
-    graded = party.graded
-    return json.dumps(
-        {
-            "weights": dict(graded.weights),
-            "tasks": sorted(graded.tasks),
-            "profile": graded.profile,
-            "context_class": graded.context_class,
-            "conditions": [
-                {"term": c.term, "order": c.order, "disclosable": c.disclosable,
-                 "inferred_by": c.inferred_by}
-                for c in party.conditions
-            ],
-        }
-    ).encode()
-
-
-def party_from_json(body: bytes, *, name: str) -> Any:
-    from robethichor._model import GradedSet, StatusCondition
-    from robethichor.negotiation import Party
-
-    try:
-        data = json.loads(body)
-        weights = {str(k): int(v) for k, v in data["weights"].items()}
-        conditions = [
-            StatusCondition(term=str(c["term"]), order=int(c["order"]),
-                            disclosable=bool(c.get("disclosable", True)),
-                            inferred_by=c.get("inferred_by"))
-            for c in data["conditions"]
-        ]
-        graded = GradedSet(weights=weights, tasks=frozenset(data.get("tasks", ())),
-                           profile=data.get("profile"), context_class=data.get("context_class"))
-    except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise InputError(f"not a party document: {error}", source="request body") from None
-    return Party(name=name, graded=graded, conditions=conditions)
-
-
 # -- the process ------------------------------------------------------------------------
 
 
@@ -390,7 +137,7 @@ def _zenoh_options(path: Path | None) -> dict[str, Any] | None:
     return data
 
 
-def load_identity(config: AgentConfig) -> tuple[Any, Any]:
+def load_identity(config: AgentConfig) -> tuple[Identity | None, TrustStore | None]:
     """``(identity, trust store)`` from ``--identity``/``--trust``; ``(None, None)`` insecure.
 
     Without both, only ``--insecure`` lets the agent start. The identity must
@@ -398,8 +145,6 @@ def load_identity(config: AgentConfig) -> tuple[Any, Any]:
     so a robot started with another robot's key fails at once, not at its
     first negotiation.
     """
-    from robethichor.transport import Identity, TrustStore
-
     if config.insecure:
         if config.identity is not None or config.trust is not None:
             raise InputError("--insecure cannot be combined with --identity or --trust")
@@ -419,8 +164,6 @@ def load_identity(config: AgentConfig) -> tuple[Any, Any]:
 
 def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     """What the operator must hear at start: insecure mode, exposed secrets."""
-    from robethichor.transport import readable_by_others
-
     found = []
     if config.insecure:
         found.append("--insecure: sessions are not authenticated; anyone on the network can "
@@ -435,9 +178,8 @@ def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     return found
 
 
-def _open_transport(config: AgentConfig, identity: Any = None, trust: Any = None) -> Any:
-    from robethichor.transport import SessionConfig, ZenohTransport
-
+def _open_transport(config: AgentConfig, identity: Identity | None = None,
+                    trust: TrustStore | None = None) -> ZenohTransport:
     return ZenohTransport.open(
         name=config.name,
         listen=list(config.listen),
@@ -453,8 +195,6 @@ def _open_transport(config: AgentConfig, identity: Any = None, trust: Any = None
 
 
 def _server_class() -> type:
-    import uvicorn
-
     class Server(uvicorn.Server):
         """uvicorn's server, except that a SIGINT/SIGTERM is a clean stop (exit 0).
 
@@ -484,10 +224,6 @@ def _uvicorn_logging() -> dict[str, Any]:
     stdout carries only the readiness line (and ``--json`` output), which
     scripts read; uvicorn would print every request there.
     """
-    import copy
-
-    import uvicorn.config
-
     settings = copy.deepcopy(uvicorn.config.LOGGING_CONFIG)
     for handler in settings.get("handlers", {}).values():
         if handler.get("stream") == "ext://sys.stdout":
@@ -499,16 +235,16 @@ def run_agent(
     config: AgentConfig,
     *,
     out: Callable[[str], None] | None = None,
+    mounts: Sequence[Mount] = (),
+    announce: Announce | None = None,
 ) -> int:
     """Run one agent until SIGINT/SIGTERM; return the exit code.
 
     Configures logging for this process only (it is the entry point), on
     stderr; ``out`` receives the readiness line (stdout by default).
+    ``mounts`` add routes to the connector and ``announce`` writes the
+    operator's text once the server listens (the CLI passes RobEthiApp's).
     """
-    import uvicorn
-
-    from robethichor.ontology import load_domain
-
     _Server = _server_class()
 
     logging.basicConfig(
@@ -517,8 +253,6 @@ def run_agent(
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
     emit = out or (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
-    from robethichor.negotiation import strategy_from_name
-
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
     identity, trust = load_identity(config)
     token, token_file = read_token(config.token_file, name=config.name)
@@ -526,8 +260,6 @@ def run_agent(
         _log.warning("%s", warning)
     domain = load_domain(list(config.domain) or None, shapes=config.shapes)
     if config.rules:
-        from robethichor.ontology import domain_with_rules
-
         domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
     transport = _open_transport(config, identity, trust)
     try:
@@ -538,7 +270,6 @@ def run_agent(
             strategy=config.strategy,
             timeout=config.timeout,
             experiments=config.experiments,
-            turn_delay=config.turn_delay,
             require_active_profile=config.require_active_profile,
         )
     except BaseException:
@@ -547,7 +278,7 @@ def run_agent(
     try:
         manager = agent.negotiation_manager
         transport.serve(manager.provide, on_result=manager.answered)
-        app = create_app(agent, token=token, max_body=config.max_body)
+        app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
         server = _Server(
             uvicorn.Config(
                 app,
@@ -562,7 +293,7 @@ def run_agent(
             )
         )
 
-        def announce() -> None:
+        def ready() -> None:
             while not server.started and not server.should_exit:
                 time.sleep(0.01)
             if not server.started:
@@ -578,21 +309,17 @@ def run_agent(
                 "token_file": str(token_file),
                 "pid": os.getpid(),
             }))
-            # RobEthiApp: a single-use pairing URL and its QR code, for the user's phone
-            # (stderr: stdout carries the one readiness line scripts parse).
-            from robethichor.app import announce_pairing
+            if announce is not None:
+                # stderr: stdout carries the one readiness line scripts parse.
+                sys.stderr.write(announce(agent, f"http://{shown}:{port}") + "\n")
+                sys.stderr.flush()
 
-            sys.stderr.write(announce_pairing(agent, f"http://{shown}:{port}") + "\n")
-            sys.stderr.flush()
-
-        threading.Thread(target=announce, name="announce", daemon=True).start()
+        threading.Thread(target=ready, name="announce", daemon=True).start()
         try:
             server.run()
         except SystemExit:  # uvicorn exits when it cannot bind the HTTP port
             return 3
         return 0 if server.started else 3
-    except RobEthiChorError:
-        raise
     finally:
         agent.close()
         try:

@@ -7,9 +7,10 @@ follows its negotiations and can delete everything. The pages are rendered
 on the server from the agent's own state and every save goes through
 ``Agent.upload``, so the app validates and reasons exactly as the REST API
 does; all assets ship in the package (no CDN), since robots are often
-offline. The app is a view of one ``robethichor.agent.Agent``: the connector
-includes it (``include_app``), and it uses only the agent's and the
-ontology's public API.
+offline. The app is a view of one ``robethichor.agent.Agent`` and sits
+above the agent layer: the CLI passes ``include_app`` to the connector as a
+mount and ``announce_pairing`` to the process, and the app uses only the
+agent's and the ontology's public API (the agent never imports the app).
 
 One robot serves one user at a time: every paired browser sees that user's
 data, and "delete everything" ends every session, so the robot can be handed
@@ -22,8 +23,14 @@ import os
 import weakref
 from typing import Any
 
+from fastapi import FastAPI
+
+from robethichor.agent import Agent
+
 from ._catalog import LANGUAGES, translate
+from ._demo import run_app_demo
 from ._pairing import CODE_TTL, SESSION_TTL, PairingStore, qr_svg, qr_terminal
+from ._routes import cookie_name, install, pairing_url
 
 __all__ = [
     "CODE_TTL",
@@ -40,7 +47,7 @@ __all__ = [
     "translate",
 ]
 
-_STORES: weakref.WeakKeyDictionary[Any, PairingStore] = weakref.WeakKeyDictionary()
+_STORES: weakref.WeakKeyDictionary[Agent, PairingStore] = weakref.WeakKeyDictionary()
 
 
 def _code_ttl() -> float:
@@ -57,7 +64,7 @@ def _code_ttl() -> float:
     return value if 1 <= value <= 3600 else CODE_TTL
 
 
-def pairing_for(agent: Any) -> PairingStore:
+def pairing_for(agent: Agent) -> PairingStore:
     """The pairing codes and sessions of ``agent`` (one store per agent object)."""
     store = _STORES.get(agent)
     if store is None:
@@ -65,30 +72,19 @@ def pairing_for(agent: Any) -> PairingStore:
     return store
 
 
-def include_app(api: Any, agent: Any, *, guard: list[Any]) -> None:
-    """Add ``/app`` and the operator's ``GET /pairing`` (behind ``guard``) to the connector."""
-    from ._routes import install
+def include_app(api: FastAPI, agent: Agent, guard: list[Any]) -> None:
+    """Add ``/app`` and the operator's ``GET /pairing`` (behind ``guard``) to the connector.
 
+    A ``robethichor.agent.Mount``: ``create_app(agent, ..., mounts=[include_app])``.
+    """
     install(api, agent, guard=guard, store=pairing_for(agent))
 
 
-def cookie_name(agent_name: str) -> str:
-    from ._routes import cookie_name as name
+def announce_pairing(agent: Agent, base_url: str) -> str:
+    """A fresh pairing URL for ``agent`` at ``base_url`` and its QR code, for the terminal.
 
-    return name(agent_name)
-
-
-def run_app_demo(**options: Any) -> int:
-    """``robethichor demo --app`` (see ``robethichor.app._demo``)."""
-    from ._demo import run_app_demo as run
-
-    return run(**options)
-
-
-def announce_pairing(agent: Any, base_url: str) -> str:
-    """A fresh pairing URL for ``agent`` at ``base_url`` and its QR code, for the terminal."""
-    from ._routes import pairing_url
-
+    A ``robethichor.agent.Announce``: ``run_agent`` writes it to stderr once it listens.
+    """
     code, ttl = pairing_for(agent).new_code()
     url = pairing_url(base_url, code)
     minutes = max(1, round(ttl / 60))

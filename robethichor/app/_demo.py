@@ -16,6 +16,9 @@ from collections.abc import Callable
 from typing import Any
 
 from robethichor._resources import data_dir
+from robethichor.agent import spawn_pair
+
+from ._pairing import qr_terminal
 
 __all__ = ["run_app_demo"]
 
@@ -29,10 +32,6 @@ def _print(line: str) -> None:
 def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
                  out: Callable[[str], None] = _print) -> int:
     """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
-    from robethichor.agent import spawn_pair
-
-    from ._pairing import qr_terminal
-
     context = data_dir("examples") / "replication" / "airport" / "context.ttl"
     print("starting two agents with their apps on 127.0.0.1 ...", file=sys.stderr)
     agents = spawn_pair(tuple(USERS), args=["--log-level", "warning", "--timeout", "10"],

@@ -20,6 +20,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
 
 from robethichor._errors import InputError, RobEthiChorError
+from robethichor.agent import DocumentKind, MediaType
 from robethichor.ontology import RE
 
 from . import _documents as docs
@@ -50,8 +51,6 @@ class FormKit:
 
 def install_forms(router: APIRouter, kit: FormKit) -> None:
     """Add ``/app/profile``, ``/app/status``, ``/app/trip`` and their posts to ``router``."""
-    from robethichor.agent import DocumentKind, MediaType
-
     agent, terms, render, session_of = kit.agent, kit.terms, kit.render, kit.session_of
     checked_form, lang_of, done, upload = kit.checked_form, kit.lang_of, kit.done, kit.upload
 

@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import io
 import secrets
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+
+import segno
 
 __all__ = ["CODE_TTL", "SESSION_TTL", "PairingStore", "Session", "qr_svg", "qr_terminal"]
 
@@ -124,10 +127,6 @@ class PairingStore:
 
 def qr_svg(url: str) -> str:
     """The pairing URL as an SVG QR code (segno; dark on light, for any phone camera)."""
-    import io
-
-    import segno
-
     out = io.BytesIO()
     segno.make(url, error="m").save(out, kind="svg", scale=4, border=4, xmldecl=False,
                                    svgns=True, title="pairing code")
@@ -136,10 +135,6 @@ def qr_svg(url: str) -> str:
 
 def qr_terminal(url: str) -> str:
     """The pairing URL as a QR code drawn with block characters, for the agent's terminal."""
-    import io
-
-    import segno
-
     out = io.StringIO()
     segno.make(url, error="m").terminal(out=out, compact=True, border=2)
     return out.getvalue()

@@ -64,10 +64,6 @@ def agent_command(
     experiments: Annotated[bool, typer.Option(
         "--experiments", help="accept PUT /party (precomputed parties, for "
         "experiment ... --transport zenoh)")] = False,
-    turn_delay: Annotated[float, typer.Option(
-        "--turn-delay", min=0, max=5, help="take this long (seconds) over each condition "
-        "of a received offer: simulates a slow robot, and makes a negotiation long enough "
-        "to interrupt in fault tests")] = 0.0,
     zenoh_config: Annotated[Path | None, typer.Option(
         "--zenoh-config", help="a JSON object of extra Zenoh configuration paths to "
         "values, e.g. for TLS or user/password authentication (docs/zenoh-security.md)")] = None,
@@ -85,9 +81,10 @@ def agent_command(
         "/health shows \"authenticated\": false)")] = False,
 ) -> None:
     """Run one robot's RobEthiChor agent: REST connector + negotiation over Zenoh."""
-    from robethichor.agent import AgentConfig, run_agent
-    from robethichor.agent._process import parse_http
-    from robethichor.transport._wire import valid_name
+    # Imported here: ``robethichor --help`` need not load the agent, the app or Zenoh.
+    from robethichor.agent import AgentConfig, parse_http, run_agent
+    from robethichor.app import announce_pairing, include_app
+    from robethichor.transport import valid_name
 
     if not valid_name(name):
         raise InputError(f"--name must match [A-Za-z0-9_.-]{{1,64}}, got {name!r}", term=name)
@@ -109,14 +106,14 @@ def agent_command(
         strategy=strategy,
         max_body=max_body,
         experiments=experiments,
-        turn_delay=turn_delay,
         zenoh_config=zenoh_config,
         log_level=log_level.lower(),
         identity=identity,
         trust=trust,
         insecure=insecure,
     )
-    code = run_agent(config)
+    # RobEthiApp rides on the connector: /app, GET /pairing, and a pairing QR code at start.
+    code = run_agent(config, mounts=[include_app], announce=announce_pairing)
     if code:
         raise typer.Exit(code)
 

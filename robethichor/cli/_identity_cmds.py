@@ -38,8 +38,7 @@ def new_command(
                                       help="folder to write NAME.key and NAME.pub into")],
 ) -> None:
     """Make a key pair for robot NAME: NAME.key (private, 0600) and NAME.pub (to hand out)."""
-    from robethichor.transport import new_identity
-    from robethichor.transport._wire import valid_name
+    from robethichor.transport import new_identity, valid_name
 
     if not valid_name(name):
         raise InputError(f"--name must match [A-Za-z0-9_.-]{{1,64}}, got {name!r}", term=name)

@@ -281,7 +281,10 @@ def _runner(transport: str, strategy: str) -> Iterator[Any]:
     """The runner for ``--transport``, entered when it is a context manager (agents)."""
     from robethichor.experiments import runner_for_transport
 
-    runner = runner_for_transport(transport, strategy=strategy)
+    pair_runner = None
+    if transport == "zenoh":  # agents as subprocesses; the experiments do not import them
+        from robethichor.agent import pair_runner
+    runner = runner_for_transport(transport, strategy=strategy, pair_runner=pair_runner)
     if hasattr(runner, "__enter__") and hasattr(runner, "__exit__"):
         with runner as entered:
             yield entered if entered is not None else runner

@@ -11,9 +11,9 @@ sets derived before the clock starts, as a robot does at the context change.
 
 from __future__ import annotations
 
-import importlib
 import random
 import time
+from collections.abc import Callable
 from typing import NamedTuple, Protocol, runtime_checkable
 
 from robethichor._errors import InputError
@@ -61,27 +61,27 @@ class MemoryRunner:
 
 
 def runner_for_transport(
-    transport: str, *, strategy: str = "declared", seed: int | None = None
+    transport: str,
+    *,
+    strategy: str = "declared",
+    seed: int | None = None,
+    pair_runner: Callable[..., Runner] | None = None,
 ) -> Runner:
     """The runner for ``--transport``: ``memory`` or ``zenoh``.
 
-    ``zenoh`` asks ``robethichor.agent.pair_runner(strategy=..., seed=...)`` for a
-    runner (it may also be a context manager, entered by the caller); an
-    installation without it says so instead of failing deep in an experiment.
+    ``zenoh`` asks ``pair_runner(strategy=..., seed=...)`` for a runner (it may
+    also be a context manager, entered by the caller). The experiments sit
+    beside the agent layer, not above it: the caller (the CLI) passes
+    ``robethichor.agent.pair_runner``; without one, this says so instead of
+    failing deep in an experiment.
     """
     if transport == "memory":
         return MemoryRunner(strategy=strategy, seed=seed)
     if transport == "zenoh":
-        try:
-            agent = importlib.import_module("robethichor.agent")
-        except ImportError as error:  # pragma: no cover - the package ships with agent/
-            raise InputError(f"the zenoh transport is not available: {error}",
-                             term="zenoh") from error
-        pair_runner = getattr(agent, "pair_runner", None)
         if pair_runner is None:
             raise InputError(
-                "the zenoh transport is not available in this installation "
-                "(robethichor.agent has no pair_runner); use --transport memory",
+                "the zenoh transport is not available here (no agent pair runner was "
+                "given); use --transport memory",
                 term="zenoh",
             )
         strategy_from_name(strategy)  # a bad name fails here, before any agent starts

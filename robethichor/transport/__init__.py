@@ -5,6 +5,7 @@
   served fallback that never lets both robots proceed); ``SessionResult``,
   ``Decision``, ``EndReason``, ``SessionConfig``;
 * ``Envelope`` / ``encode`` / ``decode`` / ``DropReason`` — the byte format;
+  ``valid_name`` — what may be an agent name (it is spliced into key expressions);
 * ``Multiplexer`` — all of one agent's sessions as a pure state machine (which
   HELLO opens a session, crossed HELLOs, deferral, replay and flood control);
 * ``Identity`` / ``TrustStore`` / ``SessionAuth`` — robot keys and the trust
@@ -34,7 +35,15 @@ from ._session import (
     draw_starter,
     first_come,
 )
-from ._wire import MAX_ENVELOPE_BYTES, DropReason, Envelope, WireKind, decode, encode
+from ._wire import (
+    MAX_ENVELOPE_BYTES,
+    DropReason,
+    Envelope,
+    WireKind,
+    decode,
+    encode,
+    valid_name,
+)
 
 if TYPE_CHECKING:
     from ._zenoh import Provider, ZenohTransport, zenoh_config
@@ -55,6 +64,7 @@ __all__ = [
     "bound_arrival",
     "new_identity",
     "readable_by_others",
+    "valid_name",
     "Decision",
     "DropReason",
     "EndReason",

@@ -1,6 +1,6 @@
-"""The responder process of ``benchmarks/bench_zenoh.py`` (not a public interface).
+"""The responder process of ``benchmarks/bench_zenoh.py`` (benchmark scaffolding).
 
-``python -m robethichor.transport._bench_peer --name bob --listen tcp/127.0.0.1:PORT
+``python benchmarks/_bench_peer.py --name bob --listen tcp/127.0.0.1:PORT
 --scenarios FILE (--identity KEY --trust DIR | --insecure)`` opens a
 :class:`ZenohTransport`, answers one HELLO per scenario in the file's order
 (each scenario is a party as JSON: weights and conditions, so this process
@@ -22,12 +22,14 @@ from typing import Any
 import zenoh
 
 from robethichor._model import GradedSet, StatusCondition
+from robethichor.negotiation import Party, strategy_from_name
+from robethichor.transport import Identity, TrustStore, ZenohTransport
 
 PING = "robethichor/bench/ping"
 PONG = "robethichor/bench/pong"
 
 
-def party_to_json(party: Any) -> dict[str, Any]:
+def party_to_json(party: Party) -> dict[str, Any]:
     """The parts of a party a negotiation uses, as JSON (the benchmark writes these)."""
     return {
         "name": party.name,
@@ -36,17 +38,13 @@ def party_to_json(party: Any) -> dict[str, Any]:
     }
 
 
-def party_from_json(data: dict[str, Any]) -> Any:
-    from robethichor.negotiation import Party
-
+def party_from_json(data: dict[str, Any]) -> Party:
     conditions = tuple(StatusCondition(t, o, disclosable=d) for t, o, d in data["conditions"])
     return Party(data["name"], GradedSet(data["weights"]), conditions)
 
 
 def main(argv: list[str] | None = None) -> int:
-    from robethichor.transport._zenoh import ZenohTransport
-
-    parser = argparse.ArgumentParser(prog="robethichor.transport._bench_peer")
+    parser = argparse.ArgumentParser(prog="_bench_peer.py")
     parser.add_argument("--name", required=True)
     parser.add_argument("--listen", action="append", default=[])
     parser.add_argument("--connect", action="append", default=[])
@@ -56,8 +54,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trust", type=Path)
     parser.add_argument("--insecure", action="store_true")
     args = parser.parse_args(argv)
-
-    from robethichor.negotiation import strategy_from_name
 
     strategy = strategy_from_name(args.strategy)
     spec = json.loads(args.scenarios.read_text())
@@ -72,8 +68,6 @@ def main(argv: list[str] | None = None) -> int:
             party, arrival = parties[position[0]]
             position[0] += 1
         return party, strategy, arrival
-
-    from robethichor.transport import Identity, TrustStore
 
     identity = None if args.insecure else Identity.load(args.identity, name=args.name)
     trust = None if args.insecure else TrustStore.load(args.trust)

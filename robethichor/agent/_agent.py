@@ -1,0 +1,321 @@
+"""The agent: one robot's RobEthiChor components, wired, and the operations the connector exposes.
+
+``Agent`` wires the paper's components for one robot: the Ethical Context
+Manager (status, context, observations; monitor and analyze), the Ethics
+Manager (profile; plan and execute), the Negotiation Manager (over a
+transport) and a Mission Controller. The REST connector (``_connector``)
+serves these operations and the process (``_process``) opens the transport
+and the server; this module imports neither, so the data flows one way:
+agent ← connector ← process.
+
+Documents uploaded over HTTP are loaded from memory (``ontology.Document``):
+a user's profile or status is never written to disk. Each kind of document
+is loaded with a fixed base per agent, which keeps the IRIs minted for the
+paper's JSON stable from one upload to the next.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import threading
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from enum import StrEnum
+from typing import Any, Protocol
+
+from robethichor import ontology
+from robethichor._errors import InputError
+from robethichor._model import GradedSet, StatusCondition
+from robethichor.negotiation import Party
+
+from ._context_manager import EthicalContextManager
+from ._ethics_manager import ActiveState, EthicsManager, infer_context
+from ._mission_controller import (
+    Action,
+    Contention,
+    Decision,
+    Goal,
+    MissionController,
+    ScenarioController,
+    resolve_contention,
+)
+from ._negotiation_manager import NegotiationManager, NegotiationRecord, NegotiationTransport
+
+__all__ = ["Agent", "DocumentKind", "MediaType", "party_from_json", "party_to_json"]
+
+_log = logging.getLogger(__name__)
+
+
+class MediaType(StrEnum):
+    """The document formats an upload may use."""
+
+    TURTLE = "text/turtle"
+    JSON_LD = "application/ld+json"
+    JSON = "application/json"
+
+
+class DocumentKind(StrEnum):
+    """What an upload is."""
+
+    PROFILE = "profile"
+    STATUS = "status"
+    CONTEXT = "context"
+    OBSERVATIONS = "observations"
+
+
+class AgentTransport(NegotiationTransport, Protocol):
+    """What the agent reads of its transport besides negotiating (``ZenohTransport``)."""
+
+    authenticated: bool
+    dropped: Mapping[str, int]
+
+    def alive_peers(self) -> Iterable[str]: ...
+
+
+_FORMAT = {MediaType.TURTLE: "turtle", MediaType.JSON_LD: "json-ld", MediaType.JSON: "json"}
+
+
+class Agent:
+    """One robot's RobEthiChor components and the operations the connector exposes."""
+
+    version = "0.1.0"
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        domain: ontology.Domain,
+        transport: AgentTransport,
+        strategy: str = "declared",
+        timeout: float = 10.0,
+        mission: MissionController | None = None,
+        experiments: bool = False,
+        require_active_profile: bool = False,
+    ) -> None:
+        self.name = name
+        self.domain = domain
+        self.transport = transport
+        self.experiments = experiments
+        self.mission: MissionController = mission or ScenarioController()
+        self.negotiation_manager = NegotiationManager(
+            name=name, transport=transport, strategy=strategy, timeout=timeout,
+        )
+        self.ethics_manager = EthicsManager(
+            domain, name=name, negotiation=self.negotiation_manager,
+            task_sets=self._mission_task_sets, require_active_profile=require_active_profile,
+        )
+        self.context_manager = EthicalContextManager(
+            infer=infer_context(domain, name=name, profile=lambda: self.ethics_manager.profile)
+        )
+        self.context_manager.subscribe(self.ethics_manager)
+        self.negotiation_manager.responder_hook(self.mission.contention_with)
+        self.negotiation_manager.on_record(self._on_answered)
+        self._upload_lock = threading.Lock()
+        self.started_at = time.time()
+
+    def _mission_task_sets(self) -> list[tuple[str, ...]]:
+        tasks = getattr(self.mission, "tasks", ())
+        return [t.ethical_tasks for t in tasks if getattr(t, "ethical_tasks", ())]
+
+    def close(self) -> None:
+        self.context_manager.stop()
+
+    # -- uploads ----------------------------------------------------------------------
+
+    def _load(self, kind: DocumentKind, body: bytes, media: MediaType) -> Any:
+        # In memory: the body never reaches the disk. Errors name "request body".
+        upload = ontology.Document(body, format=_FORMAT[media], source="request body")
+        # One base per agent and kind: the same IRIs for the paper's JSON on every upload.
+        base = f"urn:robethichor:agent:{self.name}:{kind}"
+        if kind is DocumentKind.PROFILE:
+            document = ontology.load_profile(upload, domain=self.domain, base=base)
+        elif kind is DocumentKind.STATUS:
+            document = ontology.load_status(upload, domain=self.domain, base=base)
+        elif kind is DocumentKind.CONTEXT:
+            document = ontology.load_context(upload, domain=self.domain, base=base)
+        else:
+            document = ontology.load_observations(upload, domain=self.domain, base=base)
+        # Later messages (an ambiguous active profile, say) name the upload.
+        return dataclasses.replace(document, source=f"the uploaded {kind}")
+
+    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> dict[str, Any]:
+        """Load, validate and apply one document; on any error nothing changes.
+
+        Loading and validating happen before the lock is taken (they read
+        only the body: no network, no file), so a slow upload never blocks
+        another; the lock only orders the changes applied.
+        """
+        document = self._load(kind, body, media)
+        with self._upload_lock:
+            if kind is DocumentKind.PROFILE:
+                self.ethics_manager.set_profile(document)
+            elif kind is DocumentKind.STATUS:
+                self.context_manager.set_status(document)
+            elif kind is DocumentKind.CONTEXT:
+                self.context_manager.set_context(document)
+            else:
+                self.context_manager.observe(document)
+        _log.info("%s accepted (%d bytes, %s)", kind, len(body), media)
+        return {"accepted": str(kind), "context": self.context_json(),
+                "active": self.active_json()}
+
+    def set_party_json(self, body: bytes) -> dict[str, Any]:
+        """Experiments: install a precomputed party (see ``party_to_json``)."""
+        party = party_from_json(body, name=self.name)
+        self.negotiation_manager.install_party(party)
+        return {"installed": True, "conditions": len(party.conditions)}
+
+    # -- views ------------------------------------------------------------------------
+
+    def context_json(self) -> dict[str, Any]:
+        data = self.context_manager.inferred.to_json()
+        data["version"] = self.context_manager.version
+        data["has"] = self.context_manager.has()
+        data["unchanged_observations"] = self.context_manager.unchanged
+        return data
+
+    def active_json(self) -> dict[str, Any]:
+        active: ActiveState | None = self.ethics_manager.active
+        if active is None:
+            has = self.context_manager.has()
+            missing = [] if has["status"] else ["status"]
+            if not (has["context"] or has["observations"]):
+                missing.append("context")
+            if self.ethics_manager.profile is None:
+                missing.insert(0, "profile")
+            return {"active": None, "missing": missing}
+        return {"active": active.to_json(), "missing": []}
+
+    def health(self) -> dict[str, Any]:
+        """The authenticated view of ``GET /health`` (the public one says only "ok")."""
+        stats = _transport_stats(self.transport)
+        return {
+            "status": "ok",
+            "name": self.name,
+            "authenticated": bool(self.transport.authenticated),
+            "ready": self.negotiation_manager.ready,
+            "uptime": round(time.time() - self.started_at, 3),
+            "negotiations": dict(self.negotiation_manager.counts),
+            "dropped": self._dropped(stats),
+            "peers": stats["peers"],
+        }
+
+    def _dropped(self, stats: dict[str, Any]) -> dict[str, int]:
+        """Every dropped message: before any session (transport) and inside sessions."""
+        total: dict[str, int] = {}
+        for source in (stats["dropped"], self.negotiation_manager.session_dropped):
+            for reason, count in source.items():
+                total[reason] = total.get(reason, 0) + int(count)
+        total["total"] = sum(total.values())
+        return total
+
+    # -- mission and negotiation ------------------------------------------------------
+
+    def set_goal(self, goal: str, parameters: dict[str, str]) -> dict[str, Any]:
+        tasks = self.mission.plan(Goal(goal, dict(parameters)))
+        self.ethics_manager.prepare()
+        return {
+            "goal": goal,
+            "tasks": [
+                {"name": t.name, "resource": t.resource, "ethical_tasks": list(t.ethical_tasks),
+                 "alternative": t.alternative}
+                for t in tasks
+            ],
+        }
+
+    def negotiate(
+        self,
+        peer: str,
+        *,
+        tasks: Sequence[str] | None = None,
+        resource: str | None = None,
+        strategy: str | None = None,
+        arrival: float | None = None,
+        timeout: float | None = None,
+    ) -> dict[str, Any]:
+        """``POST /negotiations``: the Mission Controller resolves the contention."""
+        service = _BoundService(self.negotiation_manager, strategy=strategy, timeout=timeout)
+        contention = Contention(
+            peer=peer, resource=resource, tasks=tuple(tasks) if tasks else None, arrival=arrival,
+        )
+        action, record = resolve_contention(self.mission, service, contention)
+        record = self.negotiation_manager.annotate(record.id, action)
+        return record.to_json()
+
+    def _on_answered(self, record: NegotiationRecord) -> Action | None:
+        if record.role != "responder":
+            return None
+        return self.mission.on_outcome(Decision(str(record.decision)), resource=record.resource)
+
+    def negotiation(self, negotiation_id: str) -> dict[str, Any] | None:
+        found = self.negotiation_manager.record(negotiation_id)
+        return None if found is None else found.to_json()
+
+    def negotiations(self) -> dict[str, Any]:
+        return {
+            "negotiations": [r.to_json(full=False) for r in self.negotiation_manager.records()],
+            "counts": dict(self.negotiation_manager.counts),
+            "dropped": self._dropped(_transport_stats(self.transport)),
+        }
+
+
+class _BoundService:
+    """The Negotiation Manager with the request's strategy and timeout bound."""
+
+    def __init__(self, manager: NegotiationManager, *, strategy: str | None,
+                 timeout: float | None) -> None:
+        self._manager = manager
+        self._strategy = strategy
+        self._timeout = timeout
+
+    def negotiate(self, peer: str, *, tasks: Sequence[str] | None = None,
+                  arrival: float | None = None,
+                  resource: str | None = None) -> NegotiationRecord:
+        return self._manager.negotiate(peer, tasks=tasks, arrival=arrival, resource=resource,
+                                       strategy=self._strategy, timeout=self._timeout)
+
+
+def _transport_stats(transport: AgentTransport) -> dict[str, Any]:
+    """Transport-level drop counters and the peers whose liveliness is seen."""
+    return {"dropped": dict(transport.dropped), "peers": sorted(transport.alive_peers())}
+
+
+# -- experiments: parties as JSON -------------------------------------------------------
+
+
+def party_to_json(party: Party) -> bytes:
+    """A party (graded weights and conditions) as JSON for ``PUT /party``."""
+    graded = party.graded
+    return json.dumps(
+        {
+            "weights": dict(graded.weights),
+            "tasks": sorted(graded.tasks),
+            "profile": graded.profile,
+            "context_class": graded.context_class,
+            "conditions": [
+                {"term": c.term, "order": c.order, "disclosable": c.disclosable,
+                 "inferred_by": c.inferred_by}
+                for c in party.conditions
+            ],
+        }
+    ).encode()
+
+
+def party_from_json(body: bytes, *, name: str) -> Party:
+    try:
+        data = json.loads(body)
+        weights = {str(k): int(v) for k, v in data["weights"].items()}
+        conditions = [
+            StatusCondition(term=str(c["term"]), order=int(c["order"]),
+                            disclosable=bool(c.get("disclosable", True)),
+                            inferred_by=c.get("inferred_by"))
+            for c in data["conditions"]
+        ]
+        graded = GradedSet(weights=weights, tasks=frozenset(data.get("tasks", ())),
+                           profile=data.get("profile"), context_class=data.get("context_class"))
+    except (ValueError, KeyError, TypeError, AttributeError) as error:
+        raise InputError(f"not a party document: {error}", source="request body") from None
+    return Party(name=name, graded=graded, conditions=conditions)
+
