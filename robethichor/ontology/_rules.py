@@ -290,7 +290,9 @@ def domain_with_rules(domain, folders: Iterable[str | Path]):  # type: ignore[no
     node = URIRef("urn:robethichor:command-line")
     for path in paths:
         graph.add((node, RE.rules, URIRef(path.as_uri())))
-    checked = Domain(graph, sources=domain.sources)
+    checked = Domain(graph, sources=domain.sources, shapes=domain.shape_files)
+    # what the domain's loading decided travels with it (JSON notes, free context names)
+    checked.notes, checked.free_context_names = domain.notes, domain.free_context_names
     rules_for(checked, None)  # a malformed rule or an unknown conclusion fails now
     return checked
 
