@@ -49,7 +49,7 @@ def _console():  # type: ignore[no-untyped-def]
 
 
 def _short(iri: str | None) -> str:
-    from robethichor.ontology._selection import short_name
+    from robethichor.ontology import short_name
 
     return "" if iri is None else short_name(iri)
 
@@ -254,19 +254,14 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
             shapes: list[Path] | None = None, free_contexts: bool = False) -> None:
     from rdflib import Graph
 
-    from robethichor.ontology import load_domain, validate
-    from robethichor.ontology._legacy import (
-        activations_to_rdf,
-        context_to_rdf,
-        domain_to_rdf,
-        implications_to_rdf,
-        json_kind,
-        profile_to_rdf,
+    from robethichor.ontology import (
+        bind_all,
+        convert_legacy,
+        load_domain,
         read_json,
-        status_to_rdf,
+        validate,
+        validate_graphs,
     )
-    from robethichor.ontology._loading import validate_graphs
-    from robethichor.ontology._namespaces import bind_all
 
     if out_dir is not None and out_file is not None:
         raise InputError("give either --out DIR or -o FILE, not both", term="--out")
@@ -280,21 +275,12 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
         if path.suffix.lower() != ".json":
             raise InputError("import reads RobEthiChor-ROS .json files", source=path)
         data = read_json(path)
-        kind = json_kind(data, path)
         file_base = None if base is None else f"{base.rstrip('#/')}/{path.stem}#"
-        if kind == "profile":
-            graph = profile_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
-        elif kind == "status":
-            graph = status_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
-        elif kind == "context":
-            graph = context_to_rdf(data, path, domain=domain, base=file_base)[0]  # type: ignore[arg-type]
-        else:
-            graph = bind_all(Graph())
-            convert = activations_to_rdf if kind == "activations" else implications_to_rdf
-            notes = convert(graph, data, path, domain=domain)  # type: ignore[arg-type]
-            warnings += [f"{path}: {n.message}" for n in notes or ()]
-            domain_to_rdf(graph)
-            report = validate(graph) if kind == "activations" else None
+        converted = convert_legacy(data, path, domain=domain, base=file_base)
+        graph = converted.graph
+        if converted.kind in ("activations", "implications"):
+            warnings += [f"{path}: {n.message}" for n in converted.notes]
+            report = validate(graph) if converted.kind == "activations" else None
             if report is not None and not report.conforms:
                 text = report.text(source=str(path))
                 raise InvalidInputError(f"{path}: does not conform:\n{text}", report=report)

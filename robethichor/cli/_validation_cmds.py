@@ -40,7 +40,7 @@ def _console():  # type: ignore[no-untyped-def]
 
 
 def _short(iri: str | None) -> str:
-    from robethichor.ontology._selection import short_name
+    from robethichor.ontology import short_name
 
     return "" if iri is None else short_name(iri)
 

@@ -31,7 +31,7 @@ from ._export import (
     legacy_profiles,
     legacy_user_status,
 )
-from ._legacy import read_json  # strict JSON (duplicate keys are errors), for the ROS bridge
+from ._legacy import LegacyDocument, convert_legacy, read_json
 from ._loading import (
     Assertion,
     Context,
@@ -46,11 +46,12 @@ from ._loading import (
     load_profiles,
     load_status,
     load_statuses,
+    validate_graphs,
 )
 from ._names import Names, names_of, party_label, task_origins
-from ._namespaces import RE  # the core namespace, for code that reads the documents' graphs
+from ._namespaces import RE, bind_all
 from ._rules import Inference, Rule, RuleOptions, domain_with_rules, load_rules
-from ._selection import ActiveProfile
+from ._selection import ActiveProfile, short_name
 from ._situation import Situation
 from ._validation import ValidationReport, Violation, load_shapes, validate
 
@@ -73,6 +74,7 @@ __all__ = [
     "Document",
     "Domain",
     "Inference",
+    "LegacyDocument",
     "Names",
     "Observations",
     "Profile",
@@ -83,10 +85,12 @@ __all__ = [
     "Status",
     "ValidationReport",
     "Violation",
+    "bind_all",
     "bundled_catalog",
     "catalog_beside",
     "check_consistency",
     "check_files",
+    "convert_legacy",
     "java_available",
     "domain_with_rules",
     "legacy_active_profile",
@@ -108,6 +112,8 @@ __all__ = [
     "read_catalog",
     "read_json",
     "resolve_imports",
+    "short_name",
     "task_origins",
     "validate",
+    "validate_graphs",
 ]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import re as _re
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Protocol
+from typing import NamedTuple, Protocol
 from urllib.parse import quote
 
 from rdflib import Graph, Literal, Namespace, URIRef
@@ -28,9 +28,11 @@ from ._parse import load_json, read_bounded
 
 __all__ = [
     "JSON_KINDS",
+    "LegacyDocument",
     "LegacyNames",
     "activations_to_rdf",
     "context_to_rdf",
+    "convert_legacy",
     "domain_to_rdf",
     "implications_to_rdf",
     "json_kind",
@@ -423,3 +425,51 @@ def legacy_sort_key(name: str) -> tuple[str, int, str]:
         return (match.group(1), int(match.group(2)), match.group(3))
     return (name, -1, "")
 
+
+
+class LegacyDocument(NamedTuple):
+    """One RobEthiChor-ROS JSON file as RDF: what it is, its graph, and what it warns of.
+
+    ``rows`` lists a status's assertions as converted (assertion IRI, condition
+    IRI, holds, order), so the loader need not query them back; it is empty
+    for the other kinds. ``notes`` are the converter's warnings (a duplicated
+    implication entry), as ``Violation`` values of severity Warning.
+    """
+
+    kind: str
+    graph: Graph
+    rows: tuple[tuple[str, str, bool, int | None], ...] = ()
+    notes: tuple = ()
+
+
+def convert_legacy(
+    data: object, path: Path | str, *, domain: LegacyNames, base: str | None = None,
+    kind: str | None = None,
+) -> LegacyDocument:
+    """Convert one parsed RobEthiChor-ROS JSON object to RDF: the one dispatch on its kind.
+
+    ``kind`` is what the caller expects (the loaders know it); without it the
+    kind is told from the object's shape (``json_kind``), as ``import`` does.
+    The domain files (activations, implications) also get the 0..5 scale.
+    """
+    found = kind or json_kind(data, path)
+    if not isinstance(data, Mapping):
+        raise InputError(f"expected a JSON object for a {found}", source=path)
+    if found == "profile":
+        return LegacyDocument(found, profile_to_rdf(data, path, domain=domain, base=base)[0])
+    if found == "status":
+        graph, _, _, rows = status_to_rdf(data, path, domain=domain, base=base)
+        return LegacyDocument(found, graph, tuple(rows))
+    if found == "context":
+        return LegacyDocument(found, context_to_rdf(data, path, domain=domain, base=base)[0])
+    if found not in ("activations", "implications"):
+        raise InputError(f"unknown kind of JSON file {found!r}", source=path)
+    graph = _document_graph()
+    file = Path(path)
+    if found == "activations":
+        activations_to_rdf(graph, data, file, domain=domain)
+        notes: list = []
+    else:
+        notes = implications_to_rdf(graph, data, file, domain=domain)
+    domain_to_rdf(graph)
+    return LegacyDocument(found, graph, notes=tuple(notes))

@@ -23,7 +23,7 @@ from rdflib import Graph, Literal, URIRef
 from robethichor._errors import InputError, InvalidInputError
 
 from ._domain import Domain
-from ._legacy import context_to_rdf, json_kind, profile_to_rdf, read_json, status_to_rdf
+from ._legacy import convert_legacy, json_kind, read_json
 from ._namespaces import RE, bind_all
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._sparql import prepared, union
@@ -208,15 +208,12 @@ def _read(
         found = kind
     if found != kind:
         raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
-    if kind == "profile":
-        graph = profile_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
-        return graph, {"digest": digest}
+    converted = convert_legacy(data, path, domain=domain, base=base, kind=kind)
     if kind == "status":
-        graph, _, _, rows = status_to_rdf(data, path, domain=domain, base=base)  # type: ignore[arg-type]
-        known = tuple(Assertion(iri, c, holds, order, True, None) for iri, c, holds, order in rows)
-        return graph, {"assertions": _sorted(known), "digest": digest}
-    graph = context_to_rdf(data, path, domain=domain, base=base)[0]  # type: ignore[arg-type]
-    return graph, {"digest": digest}
+        known = tuple(Assertion(iri, c, holds, order, True, None)
+                      for iri, c, holds, order in converted.rows)
+        return converted.graph, {"assertions": _sorted(known), "digest": digest}
+    return converted.graph, {"digest": digest}
 
 
 def _utf8(raw: bytes, path: Path | str) -> str:
