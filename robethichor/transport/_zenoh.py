@@ -47,7 +47,7 @@ from typing import Any
 
 import zenoh
 
-from robethichor._errors import RuntimeFailure
+from robethichor._errors import InputError, RuntimeFailure
 from robethichor.transport._auth import Identity, SessionAuth, TrustStore
 from robethichor.transport._mux import Channel, Multiplexer, Out, Provider, Request
 from robethichor.transport._session import SessionConfig, SessionResult
@@ -118,7 +118,13 @@ def zenoh_config(
     # session message comes near 1 MiB (the session layer caps them at 64 KiB).
     config.insert_json5("transport/link/rx/max_message_size", json.dumps(_MAX_ZENOH_MESSAGE))
     for path, value in (zenoh_options or {}).items():
-        config.insert_json5(path, json.dumps(value))
+        try:
+            config.insert_json5(path, json.dumps(value))
+        except zenoh.ZError as error:
+            # Zenoh's message ends with the Rust source location; the key is what matters.
+            reason = str(error).split(" at /", 1)[0]
+            raise InputError(f"Zenoh refuses the configuration key {path!r}: {reason}",
+                             term=path) from None
     return config
 
 
