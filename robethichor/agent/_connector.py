@@ -40,15 +40,33 @@ from collections.abc import Callable, Sequence
 from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
-from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from pydantic import BaseModel, Field
+from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
+from robethichor.ontology import ValidationReport
 
 from ._agent import Agent, DocumentKind, MediaType
+from ._schemas import (
+    ActiveAnswer,
+    ContextView,
+    ErrorBody,
+    GoalAnswer,
+    GoalRequest,
+    Health,
+    InputErrorBody,
+    InvalidBody,
+    NegotiationList,
+    NegotiationRequest,
+    NegotiationView,
+    PartyInstalled,
+    PublicHealth,
+    ShaclReport,
+    UploadAnswer,
+)
 
 __all__ = ["DEFAULT_MAX_BODY", "Mount", "create_app", "server_limits"]
 
@@ -59,25 +77,6 @@ DEFAULT_MAX_BODY = 1024 * 1024
 #: ``guard`` is the dependency list that demands the bearer token. The CLI
 #: passes RobEthiApp's ``include_app``; the agent layer does not know the app.
 Mount = Callable[[FastAPI, Agent, list[Any]], None]
-
-
-class GoalRequest(BaseModel):
-    goal: str = Field(description="the goal's name, e.g. reach-gate or reach-ward")
-    parameters: dict[str, str] = Field(default_factory=dict)
-
-
-class NegotiationRequest(BaseModel):
-    peer: str = Field(description="the other robot's agent name")
-    tasks: list[str] | None = Field(
-        default=None, description="contended task IRIs; default: the mission's or the domain's"
-    )
-    resource: str | None = Field(default=None, description="the contended resource, e.g. elevator")
-    strategy: str | None = Field(default=None, description="declared, minimal, maximal, batch:K")
-    arrival: float | None = Field(
-        default=None, description="when this robot reached the resource (epoch seconds)"
-    )
-    timeout: float | None = Field(default=None, gt=0, le=600,
-                                  description="bound of this negotiation, seconds")
 
 
 _BEARER = HTTPBearer(auto_error=False, description="the agent's token (see --token-file)")
@@ -284,29 +283,46 @@ def _media_type(request: Request) -> MediaType:
         ) from None
 
 
-def _report_json(report: object) -> object:
-    """The SHACL report as JSON, whatever shape the validator gave it."""
-    if report is None:
-        return None
-    for attribute in ("as_json", "to_json", "as_dict"):
-        method = getattr(report, attribute, None)
-        if callable(method):
-            return method()
-    text = getattr(report, "text", None)
-    return {"text": str(text if text is not None else report)}
-
-
 def _error_response(error: RobEthiChorError) -> JSONResponse:
     if isinstance(error, InvalidInputError):
-        content: dict[str, Any] = {"error": error.message, "report": _report_json(error.report)}
-        return JSONResponse(status_code=422, content=content)
+        # Every SHACL failure carries its ValidationReport; another rule broken has none.
+        report = error.report if isinstance(error.report, ValidationReport) else None
+        body: BaseModel = InvalidBody(error=error.message,
+                                      report=None if report is None else ShaclReport.of(report))
+        return JSONResponse(status_code=422, content=body.model_dump())
     if isinstance(error, InputError):
-        content = {"error": error.message, "source": error.source, "line": error.line,
-                   "term": error.term}
+        body = InputErrorBody(error=error.message, source=error.source, line=error.line,
+                              term=error.term)
         # 400, or what the error says (422 for a document naming another one to load)
-        return JSONResponse(status_code=getattr(error, "http_status", 400), content=content)
+        return JSONResponse(status_code=getattr(error, "http_status", 400),
+                            content=body.model_dump())
     status = getattr(error, "http_status", 503)
-    return JSONResponse(status_code=status, content={"error": error.message})
+    return JSONResponse(status_code=status, content=ErrorBody(error=error.message).model_dump())
+
+
+#: What the routes answer besides their own model, for the OpenAPI document.
+_ERRORS: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorBody, "description": "missing or wrong bearer token"},
+    409: {"model": ErrorBody, "description": "the robot cannot negotiate yet"},
+}
+_UPLOAD_ERRORS: dict[int | str, dict[str, Any]] = {
+    **_ERRORS,
+    400: {"model": InputErrorBody, "description": "the document cannot be read"},
+    413: {"model": ErrorBody, "description": "the body is larger than --max-body"},
+    415: {"model": ErrorBody, "description": "not text/turtle, application/ld+json or "
+          "application/json"},
+    422: {"model": InvalidBody, "description": "the document does not conform (the SHACL "
+          "report); nothing changed"},
+}
+
+
+async def _body(request: Request) -> bytes:
+    """The request body, read on the event loop (the route itself runs in the threadpool)."""
+    return await request.body()
+
+
+_Body = Annotated[bytes, Depends(_body)]
+_Media = Annotated[MediaType, Depends(_media_type)]
 
 
 def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
@@ -351,80 +367,104 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
     async def _robethichor_error(_: Request, error: RobEthiChorError) -> JSONResponse:
         return _error_response(error)
 
-    async def _upload(kind: DocumentKind, request: Request) -> dict[str, Any]:
-        media = _media_type(request)
-        body = await request.body()
+    @api.exception_handler(StarletteHTTPException)
+    async def _http_error(_: Request, error: StarletteHTTPException) -> JSONResponse:
+        # The same body as every other error (``ErrorBody``); "detail" stays for FastAPI clients.
+        text = str(error.detail)
+        return JSONResponse(status_code=error.status_code, headers=error.headers,
+                            content=ErrorBody(error=text, detail=text).model_dump())
+
+    def _upload(kind: DocumentKind, media: MediaType, body: bytes) -> dict[str, Any]:
         if not body.strip():
             raise HTTPException(status_code=400, detail=f"empty {kind} document")
-        return await run_in_threadpool(agent.upload, kind, body, media)
+        return agent.upload(kind, body, media)
 
-    @api.put("/profile", dependencies=guard, summary="Upload the user's ethical profile")
-    async def put_profile(request: Request) -> dict[str, Any]:
-        return await _upload(DocumentKind.PROFILE, request)
+    # Plain ``def`` routes: FastAPI runs them in its threadpool, where loading, SHACL
+    # validation and negotiating may block; only reading the body (``_body``) is async.
 
-    @api.put("/status", dependencies=guard, summary="Upload the user's current status")
-    async def put_status(request: Request) -> dict[str, Any]:
-        return await _upload(DocumentKind.STATUS, request)
+    @api.put("/profile", dependencies=guard, summary="Upload the user's ethical profile",
+             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
+    def put_profile(media: _Media, body: _Body) -> dict[str, Any]:
+        return _upload(DocumentKind.PROFILE, media, body)
 
-    @api.put("/context", dependencies=guard, summary="Declare the robot's context")
-    async def put_context(request: Request) -> dict[str, Any]:
-        return await _upload(DocumentKind.CONTEXT, request)
+    @api.put("/status", dependencies=guard, summary="Upload the user's current status",
+             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
+    def put_status(media: _Media, body: _Body) -> dict[str, Any]:
+        return _upload(DocumentKind.STATUS, media, body)
 
-    @api.post("/observations", dependencies=guard, summary="Report observations of the context")
-    async def post_observations(request: Request) -> dict[str, Any]:
-        return await _upload(DocumentKind.OBSERVATIONS, request)
+    @api.put("/context", dependencies=guard, summary="Declare the robot's context",
+             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
+    def put_context(media: _Media, body: _Body) -> dict[str, Any]:
+        return _upload(DocumentKind.CONTEXT, media, body)
 
-    @api.post("/goal", dependencies=guard, summary="Select the robot's goal")
-    async def post_goal(goal: GoalRequest) -> dict[str, Any]:
-        return await run_in_threadpool(agent.set_goal, goal.goal, goal.parameters)
+    @api.post("/observations", dependencies=guard, summary="Report observations of the context",
+              response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
+    def post_observations(media: _Media, body: _Body) -> dict[str, Any]:
+        return _upload(DocumentKind.OBSERVATIONS, media, body)
+
+    @api.post("/goal", dependencies=guard, summary="Select the robot's goal",
+              response_model=GoalAnswer, responses=_ERRORS)
+    def post_goal(goal: GoalRequest) -> dict[str, Any]:
+        return agent.set_goal(goal.goal, goal.parameters)
 
     @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource",
-              responses={504: {"description": "the peer never answered: the record, with "
-                               "\"reason\": \"peer-unreachable\" (the robot waits)"}})
-    async def post_negotiation(request: NegotiationRequest) -> Any:
-        record = await run_in_threadpool(lambda: agent.negotiate(**request.model_dump()))
+              response_model=NegotiationView,
+              responses={**_ERRORS,
+                         400: {"model": InputErrorBody, "description": "a bad peer, task or "
+                               "strategy"},
+                         504: {"model": NegotiationView, "description": "the peer never "
+                               "answered: the record, with \"reason\": \"peer-unreachable\" "
+                               "(the robot waits)"}})
+    def post_negotiation(request: NegotiationRequest) -> Any:
+        record = agent.negotiate(**request.model_dump())
         if record.get("reason") == "peer-unreachable":  # no negotiation took place
-            return JSONResponse(status_code=504, content=record)
+            return JSONResponse(status_code=504,
+                                content=NegotiationView.model_validate(record).model_dump())
         return record
 
-    @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters")
-    async def list_negotiations() -> dict[str, Any]:
-        return await run_in_threadpool(agent.negotiations)
+    @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters",
+             response_model=NegotiationList, responses=_ERRORS)
+    def list_negotiations() -> dict[str, Any]:
+        return agent.negotiations()
 
     @api.get("/negotiations/{negotiation_id}", dependencies=guard,
-             summary="One negotiation: outcome, redacted transcript, explanation")
-    async def get_negotiation(negotiation_id: str) -> dict[str, Any]:
-        found = await run_in_threadpool(agent.negotiation, negotiation_id)
+             summary="One negotiation: outcome, redacted transcript, explanation",
+             response_model=NegotiationView,
+             responses={**_ERRORS, 404: {"model": ErrorBody, "description": "no such id"}})
+    def get_negotiation(negotiation_id: str) -> dict[str, Any]:
+        found = agent.negotiation(negotiation_id)
         if found is None:
             raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
         return found
 
-    @api.get("/context", dependencies=guard, summary="The inferred context")
-    async def get_context() -> dict[str, Any]:
-        return await run_in_threadpool(agent.context_json)
+    @api.get("/context", dependencies=guard, summary="The inferred context",
+             response_model=ContextView, responses=_ERRORS)
+    def get_context() -> dict[str, Any]:
+        return agent.context_json()
 
-    @api.get("/profile/active", dependencies=guard, summary="The active context profile")
-    async def get_active() -> dict[str, Any]:
-        return await run_in_threadpool(agent.active_json)
+    @api.get("/profile/active", dependencies=guard, summary="The active context profile",
+             response_model=ActiveAnswer, responses=_ERRORS)
+    def get_active() -> dict[str, Any]:
+        return agent.active_json()
 
     @api.get("/health", summary="Liveness; with the token also readiness, peers and drop "
-             "counters")
-    async def get_health(credentials: _Credentials) -> dict[str, Any]:
+             "counters", response_model=Health | PublicHealth)
+    def get_health(credentials: _Credentials) -> dict[str, Any]:
         # Without the token: alive, nothing else (no peer names, no counters).
         given = b"" if credentials is None else credentials.credentials.encode()
         if credentials is None or not hmac.compare_digest(given, expected):
             return {"status": "ok"}
-        return await run_in_threadpool(agent.health)
+        return agent.health()
 
     if agent.experiments:
 
         @api.put("/party", dependencies=guard,
-                 summary="Experiments only: install a precomputed party")
-        async def put_party(request: Request) -> dict[str, Any]:
-            if _media_type(request) is not MediaType.JSON:
+                 summary="Experiments only: install a precomputed party",
+                 response_model=PartyInstalled, responses=_UPLOAD_ERRORS)
+        def put_party(media: _Media, body: _Body) -> dict[str, Any]:
+            if media is not MediaType.JSON:
                 raise HTTPException(status_code=415, detail="a party is application/json")
-            body = await request.body()
-            return await run_in_threadpool(agent.set_party_json, body)
+            return agent.set_party_json(body)
 
     for mount in mounts:  # e.g. RobEthiApp on the same origin: /app and GET /pairing
         mount(api, agent, guard)

@@ -13,7 +13,6 @@ never leaves the page.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -23,6 +22,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
+from pydantic import BaseModel, Field
 
 from robethichor._errors import RobEthiChorError
 
@@ -53,24 +53,20 @@ def cookie_name(agent_name: str) -> str:
     return f"robethiapp_{safe}"
 
 
+class PairingAnswer(BaseModel):
+    """``GET /pairing``: a single-use URL to open on the phone, as text and as a QR code."""
+
+    url: str
+    svg: str = Field(description="the URL as an SVG QR code")
+    expires_in: float = Field(description="seconds the code stays valid")
+
+
 class _NotPaired(Exception):
     pass
 
 
 class _Refused(Exception):
     pass
-
-
-@dataclass(frozen=True)
-class _NegotiationRequest:
-    """What ``Agent.negotiate`` reads of a request (the connector's model, without pydantic)."""
-
-    peer: str
-    resource: str | None
-    tasks: list[str] | None = None
-    strategy: str | None = None
-    arrival: float | None = None
-    timeout: float | None = None
 
 
 def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) -> None:
@@ -229,7 +225,7 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
         resource = form.get("resource")
         chosen = str(resource) if resource in ("elevator", "corridor") else None
         try:
-            await run_in_threadpool(agent.negotiate, _NegotiationRequest(peer, chosen))
+            await run_in_threadpool(lambda: agent.negotiate(peer, resource=chosen))
         except RobEthiChorError as error:
             peers = [p for p in agent.health()["peers"] if p != agent.name]
             missing = agent.active_json()["missing"]
@@ -286,6 +282,7 @@ def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) 
                             headers={"Cache-Control": "no-store"})
 
     api.add_api_route("/pairing", pairing, methods=["GET"], dependencies=guard,
+                      response_model=PairingAnswer,
                       summary="A single-use pairing URL for the companion app, and its QR code")
     api.include_router(router)
     api.mount("/app/static", StaticFiles(directory=_HERE / "static"), name="app-static")

@@ -1,0 +1,224 @@
+"""The connector's request and response bodies, as pydantic models.
+
+They are the OpenAPI document's schemas (``GET /openapi.json``), so a client
+generated from it knows every answer, errors included. The ``Agent``'s views
+(``context_json``, ``active_json``, ``NegotiationRecord.to_json``...) produce
+plain JSON; the routes declare these models as their ``response_model``, and
+FastAPI checks each answer against them, so the document and the answers
+cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+from robethichor.ontology import ValidationReport
+
+__all__ = [
+    "ActiveAnswer",
+    "ActiveView",
+    "ContextView",
+    "ErrorBody",
+    "GoalAnswer",
+    "GoalRequest",
+    "Health",
+    "InputErrorBody",
+    "InvalidBody",
+    "NegotiationList",
+    "NegotiationRequest",
+    "NegotiationSummary",
+    "NegotiationView",
+    "PartyInstalled",
+    "PlannedTask",
+    "PublicHealth",
+    "ShaclReport",
+    "ShaclViolation",
+    "UploadAnswer",
+]
+
+# -- requests ------------------------------------------------------------------------------
+
+
+class GoalRequest(BaseModel):
+    goal: str = Field(description="the goal's name, e.g. reach-gate or reach-ward")
+    parameters: dict[str, str] = Field(default_factory=dict)
+
+
+class NegotiationRequest(BaseModel):
+    peer: str = Field(description="the other robot's agent name")
+    tasks: list[str] | None = Field(
+        default=None, description="contended task IRIs; default: the mission's or the domain's"
+    )
+    resource: str | None = Field(default=None, description="the contended resource, e.g. elevator")
+    strategy: str | None = Field(default=None, description="declared, minimal, maximal, batch:K")
+    arrival: float | None = Field(
+        default=None, description="when this robot reached the resource (epoch seconds)"
+    )
+    timeout: float | None = Field(default=None, gt=0, le=600,
+                                  description="bound of this negotiation, seconds")
+
+
+# -- views ---------------------------------------------------------------------------------
+
+
+class ContextView(BaseModel):
+    """``GET /context``: what the Ethical Context Manager infers, and from what."""
+
+    classes: list[str] = Field(description="context classes (IRIs) the context belongs to")
+    attributes: dict[str, str] = Field(description="context attribute IRIs to values")
+    inferences: list[str] = Field(description="what the rules inferred, with the rule's name")
+    version: int
+    has: dict[str, bool] = Field(description="which of status, context, observations are set")
+    unchanged_observations: int = Field(
+        description="observation uploads that changed nothing (not re-planned)")
+
+
+class ActiveView(BaseModel):
+    """The executed state: the active context profile and the party negotiated with."""
+
+    profile: str | None
+    context_profile: str | None
+    context_class: str | None
+    reason: str | None
+    tasks: list[str]
+    conditions: int
+    version: int
+    warnings: list[str]
+
+
+class ActiveAnswer(BaseModel):
+    """``GET /profile/active``: the executed state, or what is missing for one."""
+
+    active: ActiveView | None
+    missing: list[str] = Field(description="profile, status, context: what is still needed")
+
+
+class UploadAnswer(BaseModel):
+    """An accepted upload: what it was, and the context and active profile after it."""
+
+    accepted: str
+    context: ContextView
+    active: ActiveAnswer
+
+
+class PlannedTask(BaseModel):
+    name: str
+    resource: str | None
+    ethical_tasks: list[str]
+    alternative: str | None
+
+
+class GoalAnswer(BaseModel):
+    """``POST /goal``: the Mission Controller's plan."""
+
+    goal: str
+    tasks: list[PlannedTask]
+
+
+class NegotiationSummary(BaseModel):
+    """One stored negotiation (redacted; ``GET /negotiations`` lists these)."""
+
+    id: str
+    peer: str
+    role: str
+    outcome: str | None = Field(description="winner, loser, no-agreement, or none")
+    decision: str = Field(description="proceed or wait")
+    fallback: bool = Field(description="the decision is first-come-first-served's")
+    reason: str
+    rounds: int
+    starter: str | None
+    first_come: str | None
+    tasks: list[str]
+    strategy: str
+    seconds: float
+    recorded_at: float
+    resource: str | None
+    action: str | None
+    explanation: str
+    dropped: dict[str, int]
+    refusal: str | None
+    authenticated: bool
+
+
+class NegotiationView(NegotiationSummary):
+    """One negotiation with this robot's own transcript (never the peer's conditions)."""
+
+    transcript: list[dict[str, Any]]
+
+
+class NegotiationList(BaseModel):
+    negotiations: list[NegotiationSummary]
+    counts: dict[str, int]
+    dropped: dict[str, int]
+
+
+class PublicHealth(BaseModel):
+    """``GET /health`` without the token: alive, nothing else."""
+
+    status: str
+
+
+class Health(PublicHealth):
+    """``GET /health`` with the token."""
+
+    name: str
+    authenticated: bool
+    ready: bool
+    uptime: float
+    negotiations: dict[str, int]
+    dropped: dict[str, int]
+    peers: list[str]
+
+
+class PartyInstalled(BaseModel):
+    installed: bool
+    conditions: int
+
+
+# -- errors --------------------------------------------------------------------------------
+
+
+class ShaclViolation(BaseModel):
+    """One SHACL result (``robethichor.ontology.Violation``)."""
+
+    focus: str
+    path: str | None
+    value: str | None
+    constraint: str
+    message: str
+    shape: str | None
+    severity: str
+
+
+class ShaclReport(BaseModel):
+    """A SHACL validation report (``robethichor.ontology.ValidationReport``)."""
+
+    conforms: bool
+    violations: list[ShaclViolation]
+
+    @classmethod
+    def of(cls, report: ValidationReport) -> ShaclReport:
+        return cls.model_validate(report.as_json())
+
+
+class ErrorBody(BaseModel):
+    """Every error's body: what went wrong (``detail`` repeats it for FastAPI clients)."""
+
+    error: str
+    detail: str | None = None
+
+
+class InputErrorBody(ErrorBody):
+    """400 (or 422 for a document that names another one to load): where the input is bad."""
+
+    source: str | None
+    line: int | None
+    term: str | None
+
+
+class InvalidBody(ErrorBody):
+    """422: the document was read but does not conform; the SHACL report when there is one."""
+
+    report: ShaclReport | None
