@@ -554,3 +554,16 @@ def test_the_transition_table_decides_which_kind_may_arrive(state):
                    Kind.QUIT: Message(Kind.QUIT, turn), Kind.ACCEPT: Message(Kind.ACCEPT, turn)}
     allowed = {kind for kind, message in well_formed.items() if machine.expects(message)}
     assert allowed == set(TRANSITIONS[state])
+
+
+def test_one_decision_for_every_layer():
+    # Proceed or wait is one enum, defined by the negotiation layer; the transport and the
+    # agent re-export it rather than keeping copies that could drift apart.
+    import robethichor.agent
+    import robethichor.transport
+    from robethichor import negotiation
+
+    assert robethichor.transport.Decision is negotiation.Decision
+    assert robethichor.agent.Decision is negotiation.Decision
+    assert [d.value for d in negotiation.Decision] == ["proceed", "wait"]
+    assert negotiation.Reply.COUNTER_OFFER == "counter-offer"  # the transcript's own word
