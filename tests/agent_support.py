@@ -108,17 +108,25 @@ def peer_record(agent: AgentProcess, negotiation_id: str, *, timeout: float = 15
     return wait_for(found, timeout=timeout, what=f"{agent.name}'s record of {negotiation_id}")
 
 
-def synthetic_party(prefix: str, count: int, *, weight: int = 0) -> Party:
-    """A party with ``count`` conditions of equal weight, for long negotiations.
+#: The scalability grid's domain (400 status conditions, paper:s1 to paper:s400): agents
+#: started with it accept parties of ``synthetic_party`` over ``PUT /party``.
+GRID = Path(__file__).parent / "data" / "replication" / "scalability"
+GRID_DOMAIN_ARGS = ("--domain", str(GRID / "disposition_activation.json"),
+                    "--domain", str(GRID / "ethical_implications.json"))
+
+
+def synthetic_party(name: str, count: int, *, first: int = 1, weight: int = 0) -> Party:
+    """A party with ``count`` grid conditions (``paper:s<first>`` on) of equal weight.
 
     With weight 0 no offer is ever accepted, so the negotiation runs
     ``2 * count + 2`` turns or so before ending without agreement: long enough
-    to interrupt with ``agent_pair(..., turn_delay=...)``.
+    to interrupt with ``agent_pair(..., turn_delay=...)``. The terms are the
+    grid domain's (``GRID_DOMAIN_ARGS``), which the agents check parties against.
     """
-    terms = [f"{PAPER}{prefix}-c{i}" for i in range(count)]
+    terms = [f"{PAPER}s{i}" for i in range(first, first + count)]
     graded = GradedSet(weights={t: weight for t in terms})
     conditions = [StatusCondition(term=t, order=i + 1) for i, t in enumerate(terms)]
-    return Party(name=prefix, graded=graded, conditions=conditions)
+    return Party(name=name, graded=graded, conditions=conditions)
 
 
 def install_party(agent: AgentProcess, party: Party) -> None:

@@ -19,7 +19,14 @@ from typing import Any
 
 import pytest
 import zenoh
-from agent_support import agent_pair, install_party, peer_record, synthetic_party, wait_for
+from agent_support import (
+    GRID_DOMAIN_ARGS,
+    agent_pair,
+    install_party,
+    peer_record,
+    synthetic_party,
+    wait_for,
+)
 
 from robethichor.transport import zenoh_config
 
@@ -27,7 +34,7 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, 
 
 CONDITIONS = 100
 TIMEOUT = 20.0
-ARGS = ("--experiments", "--timeout", str(TIMEOUT))
+ARGS = ("--experiments", "--timeout", str(TIMEOUT), *GRID_DOMAIN_ARGS)
 TURN_DELAY = 0.02  # seconds per message received (slow_agent.py)
 
 
@@ -95,7 +102,7 @@ def slow_pair():
 
 def _install(a, b) -> None:
     install_party(a, synthetic_party("alpha", CONDITIONS))
-    install_party(b, synthetic_party("beta", CONDITIONS))
+    install_party(b, synthetic_party("beta", CONDITIONS, first=CONDITIONS + 1))
 
 
 def _negotiate_in_background(agent, **body) -> tuple[threading.Thread, dict]:

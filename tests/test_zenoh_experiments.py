@@ -16,7 +16,12 @@ from pathlib import Path
 import pytest
 
 from robethichor.agent import pair_runner
-from robethichor.experiments import MemoryRunner, runner_for_transport, scalability
+from robethichor.experiments import (
+    MemoryRunner,
+    find_scalability,
+    runner_for_transport,
+    scalability,
+)
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes over Zenoh
 
@@ -79,7 +84,8 @@ class _Both:
 def test_scalability_configuration_over_zenoh_equals_the_in_memory_run():
     # The same runner ``experiment scalability --transport zenoh`` uses, driven through
     # the experiment itself, so the grid's files are loaded once for both transports.
-    with runner_for_transport("zenoh", pair_runner=pair_runner) as zenoh_runner:
+    domain = find_scalability(SCALABILITY).domain  # the agents check parties against it
+    with runner_for_transport("zenoh", pair_runner=pair_runner, domain=domain) as zenoh_runner:
         both = _Both(zenoh_runner)
         result = scalability(SCALABILITY, dispositions=[25], percents=[50], runner=both)
     assert len(both.pairs) == len(result.runs) == 100  # 10 x 10 ordered pairs

@@ -46,7 +46,8 @@ from ._negotiation_manager import (
     NegotiationTransport,
     NotReady,
 )
-from ._pair import PROGRAM, AgentProcess, PairRunner, free_port, pair_runner, spawn_pair
+from ._pair import PROGRAM, AgentProcess, free_port, spawn_pair, wait_peers
+from ._pair_runner import PairRunner, pair_runner
 from ._process import AgentConfig, Announce, parse_http, run_agent
 
 __all__ = [
@@ -92,4 +93,5 @@ __all__ = [
     "run_agent",
     "run_demo",
     "spawn_pair",
+    "wait_peers",
 ]

@@ -26,7 +26,7 @@ from enum import StrEnum
 from typing import Any, Protocol
 
 from robethichor import ontology
-from robethichor._errors import InputError
+from robethichor._errors import InputError, InvalidInputError
 from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Party
 
@@ -43,7 +43,15 @@ from ._mission_controller import (
 )
 from ._negotiation_manager import NegotiationManager, NegotiationRecord, NegotiationTransport
 
-__all__ = ["Agent", "DocumentKind", "MediaType", "party_from_json", "party_to_json"]
+__all__ = [
+    "Agent",
+    "AgentTransport",
+    "DocumentKind",
+    "MediaType",
+    "check_party",
+    "party_from_json",
+    "party_to_json",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -162,8 +170,14 @@ class Agent:
                 "active": self.active_json()}
 
     def set_party_json(self, body: bytes) -> dict[str, Any]:
-        """Experiments: install a precomputed party (see ``party_to_json``)."""
+        """Experiments: install a precomputed party (see ``party_to_json``).
+
+        The party is checked against this agent's domain first (``check_party``),
+        so a typo, a term of another domain or a malformed grade is refused
+        (422) and the party in force stays.
+        """
         party = party_from_json(body, name=self.name)
+        check_party(party, self.domain)
         self.negotiation_manager.install_party(party)
         return {"installed": True, "conditions": len(party.conditions)}
 
@@ -301,6 +315,33 @@ def party_to_json(party: Party) -> bytes:
             ],
         }
     ).encode()
+
+
+def check_party(party: Party, domain: ontology.Domain) -> None:
+    """``InvalidInputError`` unless ``party`` speaks ``domain``'s vocabulary.
+
+    Every condition and every weighed term must be a status condition of the
+    domain, every task one of its tasks, and the conditions' orders positive
+    (``Party`` itself refuses a condition listed twice). The context class is
+    not checked: a context document may mint its own (RobEthiChor-ROS does).
+    Weights are integers (``party_from_json``); their size is not bounded,
+    since a weight sums grades over activated dispositions.
+    """
+    known = set(domain.conditions)
+    problems: list[str] = []
+    for condition in party.conditions:
+        if condition.term not in known:
+            problems.append(f"condition {condition.term} is not a status condition of the domain")
+        if condition.order < 1:
+            problems.append(f"condition {condition.term} has order {condition.order} (< 1)")
+    problems += [f"weight for {term}, which is not a status condition of the domain"
+                 for term in sorted(set(party.graded.weights) - known)]
+    problems += [f"task {task} is not a task of the domain"
+                 for task in sorted(set(party.graded.tasks) - set(domain.tasks))]
+    if problems:
+        shown = "; ".join(problems[:5]) + (f" (and {len(problems) - 5} more)"
+                                           if len(problems) > 5 else "")
+        raise InvalidInputError(f"the party does not fit this agent's domain: {shown}")
 
 
 def party_from_json(body: bytes, *, name: str) -> Party:

@@ -19,7 +19,13 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
   ``GET /openapi.json`` (the OpenAPI document, behind the token too).
 * ``PUT /party`` — only when the agent runs with ``--experiments``: a party
   computed elsewhere (graded weights and conditions), for
-  ``experiment ... --transport zenoh``.
+  ``experiment ... --transport zenoh``; checked against the agent's domain
+  (``check_party``: 422 naming the unknown term, and the previous party stays).
+
+Every route declares its answer's model (``_schemas``), so ``GET /openapi.json``
+describes every answer, errors and the SHACL report included. Routes that
+mount from outside the agent layer (RobEthiApp's ``/app``) come in through
+``create_app(..., mounts=...)``.
 
 Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
 ``Content-Length`` header and again on the bytes actually streamed, so a

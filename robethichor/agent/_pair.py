@@ -1,4 +1,4 @@
-"""Agent processes on loopback: spawning, talking to them over HTTP, and the Zenoh runner.
+"""Agent processes on loopback: spawning them and talking to them over HTTP.
 
 ``AgentProcess`` starts ``python -m robethichor agent`` as a subprocess on
 127.0.0.1 with free ports, waits (bounded) for its readiness line, and stops
@@ -10,25 +10,12 @@ goes with the agents).
 Ctrl-C: creating an agent (its folder and its process) and stopping it are
 done with SIGINT deferred, and an agent that fails half-way through its start
 is stopped before the error propagates, so an interrupt at any moment leaves
-neither a process nor a folder behind. The demo and the tests
-use them; ``pair_runner`` builds on them for ``experiment replicate|scalability
---transport zenoh``:
-
-* each run installs the two parties on the two agents (``PUT /party``; an
-  agent started with ``--experiments`` accepts a precomputed party, since the
-  experiments derive every graded set before the first run) — a party that is
-  already installed is not sent again;
-* the starter is drawn fairly by the handshake, which no side can steer. A run
-  whose draw picked the other starter is discarded and repeated, so outcomes
-  and rounds are those of the requested starter (each attempt succeeds with
-  probability 1/2; at most ``MAX_DRAWS`` attempts);
-* ``seconds`` is the initiator's time from the negotiation request to its
-  outcome, handshake included, measured inside the agent (not the HTTP call).
+neither a process nor a folder behind. The demo, the tests and
+the Zenoh experiments (``_pair_runner``) use them.
 """
 
 from __future__ import annotations
 
-import atexit
 import contextlib
 import json
 import os
@@ -44,19 +31,15 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import httpx
 
 from robethichor._errors import RuntimeFailure
 from robethichor.transport import new_identity
 
-from ._agent import party_to_json
+__all__ = ["PROGRAM", "AgentProcess", "free_port", "spawn_pair", "wait_peers"]
 
-__all__ = ["MAX_DRAWS", "AgentProcess", "PairRunner", "free_port", "pair_runner", "spawn_pair"]
-
-#: Attempts before a run gives up getting the requested starter (2**-40 odds).
-MAX_DRAWS = 40
 
 
 def free_port() -> int:
@@ -384,111 +367,3 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
             return
         time.sleep(0.05)
     raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s")
-
-
-class PairOutcome(NamedTuple):
-    """One run over Zenoh: winner 1 or 2 (``None``: no agreement), rounds, seconds.
-
-    The same fields as ``robethichor.experiments.RunOutcome``, defined here because
-    the agent layer does not import the experiments (they import it).
-    """
-
-    winner: int | None
-    rounds: int
-    seconds: float
-
-
-class PairRunner:
-    """The ``Runner`` for ``--transport zenoh``: two agent processes negotiate each run.
-
-    A context manager: entering starts the two agent processes (so they boot
-    while the experiment loads its files) and the first run waits for them;
-    leaving stops them. Not entered, the agents start on the first run and stop
-    at ``close()`` or at interpreter exit.
-    """
-
-    names = ("party-x", "party-y")
-
-    def __init__(self, *, strategy: str = "declared", seed: int | None = None,
-                 timeout: float = 30.0) -> None:
-        self.strategy = strategy
-        self.seed = seed  # the handshake draws the starter; see the module docstring
-        self.timeout = timeout
-        self._pair: tuple[AgentProcess, AgentProcess] | None = None
-        self._booting: threading.Thread | None = None
-        self._boot_error: BaseException | None = None
-        self._installed: list[Any] = [None, None]
-        self.redraws = 0
-        atexit.register(self.close)
-
-    def __enter__(self) -> PairRunner:
-        def boot() -> None:
-            try:
-                self._agents()
-            except BaseException as error:  # re-raised by the first run
-                self._boot_error = error
-
-        self._booting = threading.Thread(target=boot, name="pair-runner-boot", daemon=True)
-        self._booting.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        if self._booting is not None:
-            self._booting.join(60)
-            self._booting = None
-        pair, self._pair = self._pair, None
-        if pair is not None:
-            for agent in pair:
-                agent.stop()
-
-    def _agents(self) -> tuple[AgentProcess, AgentProcess]:
-        if self._pair is None:
-            self._pair = spawn_pair(
-                self.names,
-                args=["--experiments", "--strategy", self.strategy,
-                      "--timeout", str(self.timeout), "--log-level", "warning"],
-            )
-            self._installed = [None, None]
-        return self._pair
-
-    def _install(self, index: int, agent: AgentProcess, party: Any) -> None:
-        if self._installed[index] is party:
-            return
-        agent.expect(agent.http().put("/party", content=party_to_json(party),
-                                      headers={"Content-Type": "application/json"}))
-        self._installed[index] = party
-
-    def __call__(self, party_x: Any, party_y: Any, starter: int) -> PairOutcome:
-        if starter not in (1, 2):
-            raise ValueError(f"starter must be 1 or 2, got {starter!r}")
-        if self._booting is not None:
-            self._booting.join(60)
-            self._booting = None
-            if self._boot_error is not None:
-                raise self._boot_error
-        x, y = self._agents()
-        self._install(0, x, party_x)
-        self._install(1, y, party_y)
-        wanted = self.names[starter - 1]
-        for _ in range(MAX_DRAWS):
-            record = x.expect(x.http().post("/negotiations", json={
-                "peer": y.name, "strategy": self.strategy, "timeout": self.timeout,
-            }))
-            if record["outcome"] is None:
-                raise RuntimeFailure(
-                    f"zenoh run did not finish: {record['reason']} after {record['rounds']} rounds"
-                )
-            if record["starter"] != wanted:
-                self.redraws += 1
-                continue
-            winner = {"winner": 1, "loser": 2}.get(record["outcome"])
-            return PairOutcome(winner, int(record["rounds"]), float(record["seconds"]))
-        raise RuntimeFailure(f"the handshake never drew {wanted} as starter in {MAX_DRAWS} tries")
-
-
-def pair_runner(*, strategy: str = "declared", seed: int | None = None) -> PairRunner:
-    """The per-run callable ``(party_x, party_y, starter) -> RunOutcome`` over Zenoh."""
-    return PairRunner(strategy=strategy, seed=seed)

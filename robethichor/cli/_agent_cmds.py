@@ -63,7 +63,7 @@ def agent_command(
         "--max-body", min=1024, help="largest accepted request body, bytes")] = 1024 * 1024,
     experiments: Annotated[bool, typer.Option(
         "--experiments", help="accept PUT /party (precomputed parties, for "
-        "experiment ... --transport zenoh)")] = False,
+        "experiment ... --transport zenoh), each checked against the domain")] = False,
     zenoh_config: Annotated[Path | None, typer.Option(
         "--zenoh-config", help="a JSON object of extra Zenoh configuration paths to "
         "values, e.g. for TLS or user/password authentication (docs/zenoh-security.md)")] = None,

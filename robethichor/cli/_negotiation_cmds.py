@@ -277,14 +277,15 @@ def _progress(enabled: bool) -> Iterator[Any]:
 
 
 @contextlib.contextmanager
-def _runner(transport: str, strategy: str) -> Iterator[Any]:
+def _runner(transport: str, strategy: str, domain: Any = None) -> Iterator[Any]:
     """The runner for ``--transport``, entered when it is a context manager (agents)."""
     from robethichor.experiments import runner_for_transport
 
     pair_runner = None
     if transport == "zenoh":  # agents as subprocesses; the experiments do not import them
         from robethichor.agent import pair_runner
-    runner = runner_for_transport(transport, strategy=strategy, pair_runner=pair_runner)
+    runner = runner_for_transport(transport, strategy=strategy, pair_runner=pair_runner,
+                                  domain=domain)
     if hasattr(runner, "__enter__") and hasattr(runner, "__exit__"):
         with runner as entered:
             yield entered if entered is not None else runner
@@ -331,10 +332,12 @@ def replicate_command(
     A persona with no active profile in a context is warned about (stderr,
     and "warnings" in each context's JSON); --require-active-profile exits 1.
     """
-    from robethichor.experiments import plot_outcomes, replicate
+    from robethichor.experiments import find_simulation, plot_outcomes, replicate
 
     _check_plot(plot)
-    with _runner(transport, strategy) as runner, _progress(True) as progress:
+    # Over Zenoh the agents load the experiment's domain, against which they check parties.
+    domain = find_simulation(directory).domain if transport == "zenoh" and directory else None
+    with _runner(transport, strategy, domain) as runner, _progress(True) as progress:
         results = replicate(directory, contexts=context or None, strategy=strategy,
                             runner=runner, progress=progress, shapes=shapes)
     notes = [w for result in results for w in result.warnings]
@@ -415,10 +418,12 @@ def scalability_command(
     A user with no active profile is warned about (stderr, and "warnings" in
     the JSON); --require-active-profile exits 1.
     """
-    from robethichor.experiments import plot_scalability, scalability
+    from robethichor.experiments import find_scalability, plot_scalability, scalability
 
     _check_plot(plot)
-    with _runner(transport, strategy) as runner, _progress(True) as progress:
+    # Over Zenoh the agents load the experiment's domain, against which they check parties.
+    domain = find_scalability(directory).domain if transport == "zenoh" else None
+    with _runner(transport, strategy, domain) as runner, _progress(True) as progress:
         result = scalability(directory, dispositions=dispositions or None,
                              percents=percent or None, strategy=strategy, runner=runner,
                              progress=progress, shapes=shapes)

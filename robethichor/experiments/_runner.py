@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import NamedTuple, Protocol, runtime_checkable
 
 from robethichor._errors import InputError
@@ -66,6 +67,7 @@ def runner_for_transport(
     strategy: str = "declared",
     seed: int | None = None,
     pair_runner: Callable[..., Runner] | None = None,
+    domain: Sequence[Path] | None = None,
 ) -> Runner:
     """The runner for ``--transport``: ``memory`` or ``zenoh``.
 
@@ -73,7 +75,9 @@ def runner_for_transport(
     also be a context manager, entered by the caller). The experiments sit
     beside the agent layer, not above it: the caller (the CLI) passes
     ``robethichor.agent.pair_runner``; without one, this says so instead of
-    failing deep in an experiment.
+    failing deep in an experiment. ``domain`` is the experiment's domain files
+    (``None``: the bundled ontologies): the agents load it and check every
+    party they are given against it.
     """
     if transport == "memory":
         return MemoryRunner(strategy=strategy, seed=seed)
@@ -85,6 +89,6 @@ def runner_for_transport(
                 term="zenoh",
             )
         strategy_from_name(strategy)  # a bad name fails here, before any agent starts
-        return pair_runner(strategy=strategy, seed=seed)
+        return pair_runner(strategy=strategy, seed=seed, domain=tuple(domain or ()))
     raise InputError(f"unknown transport {transport!r}: choose one of {', '.join(TRANSPORTS)}",
                      term=transport)
