@@ -82,6 +82,9 @@ class AgentTransport(NegotiationTransport, Protocol):
     def alive_peers(self) -> Iterable[str]: ...
 
 
+#: What an upload loads to.
+_Document = ontology.Profile | ontology.Status | ontology.Context | ontology.Observations
+
 _FORMAT = {MediaType.TURTLE: "turtle", MediaType.JSON_LD: "json-ld", MediaType.JSON: "json"}
 
 
@@ -132,7 +135,7 @@ class Agent:
 
     # -- uploads ----------------------------------------------------------------------
 
-    def _load(self, kind: DocumentKind, body: bytes, media: MediaType) -> Any:
+    def _load(self, kind: DocumentKind, body: bytes, media: MediaType) -> _Document:
         # In memory: the body never reaches the disk. Errors name "request body".
         upload = ontology.Document(body, format=_FORMAT[media], source="request body")
         # One base per agent and kind: the same IRIs for the paper's JSON on every upload.

@@ -28,6 +28,9 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from rich.console import Console
+from rich.table import Table
+
 from robethichor._errors import RuntimeFailure
 from robethichor._resources import data_dir
 
@@ -116,9 +119,6 @@ def _peer_record(agent: AgentProcess, negotiation_id: str, deadline: float) -> d
 
 
 def print_human(reports: list[dict[str, Any]]) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
     console = Console()
     for report in reports:
         table = Table(title=f"{report['scenario']}: who takes the {report['resource']}?")

@@ -20,7 +20,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 from robethichor._errors import InputError
 from robethichor.negotiation import Decision
@@ -86,7 +86,18 @@ class Contention:
     arrival: float | None = None
 
 
-class NegotiationService(Protocol):
+class NegotiationReport(Protocol):
+    """What the Mission Controller reads of a negotiation's report (a ``NegotiationRecord``)."""
+
+    @property
+    def decision(self) -> Decision: ...
+
+
+_Report = TypeVar("_Report", bound=NegotiationReport)
+_Report_co = TypeVar("_Report_co", bound=NegotiationReport, covariant=True)
+
+
+class NegotiationService(Protocol[_Report_co]):
     """What the Negotiation Manager offers the Mission Controller (the NegotiationService)."""
 
     def negotiate(
@@ -96,7 +107,7 @@ class NegotiationService(Protocol):
         tasks: Sequence[str] | None = None,
         arrival: float | None = None,
         resource: str | None = None,
-    ) -> Any:
+    ) -> _Report_co:
         """Negotiate with ``peer`` over ``tasks``; the report has a ``decision``."""
         ...
 
@@ -236,9 +247,9 @@ class ScenarioController:
 
 def resolve_contention(
     controller: MissionController,
-    service: NegotiationService,
+    service: NegotiationService[_Report],
     contention: Contention,
-) -> tuple[Action, Any]:
+) -> tuple[Action, _Report]:
     """The Mission Controller's reaction to a detected contention.
 
     Asks the controller which tasks are involved and when the robot arrived,

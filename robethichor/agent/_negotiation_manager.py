@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from robethichor._errors import InputError, RobEthiChorError
-from robethichor.negotiation import Party, Strategy, strategy_from_name
+from robethichor.negotiation import Party, Strategy, TranscriptEntry, strategy_from_name
 from robethichor.transport import SessionResult, valid_name
 
 from ._ethics_manager import ActiveState
@@ -125,9 +125,9 @@ class NegotiationRecord:
         return data
 
 
-def _entry_json(entry: Any, *, me: str) -> dict[str, Any]:
+def _entry_json(entry: TranscriptEntry, *, me: str) -> dict[str, Any]:
     """A transcript entry as JSON, with the sender said as ``me``/``peer``."""
-    data = entry.as_json() if hasattr(entry, "as_json") else dict(entry)
+    data = entry.as_json()
     data["from"] = "me" if data.get("sender") == me else "peer"
     if data["from"] == "peer":
         data["disclosed"] = []  # the engine never keeps them; make sure nothing slips through

@@ -28,7 +28,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +81,6 @@ class AgentConfig:
     identity: Path | None = None
     trust: Path | None = None
     insecure: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
 
 
 def parse_http(text: str) -> tuple[str, int]:

@@ -20,7 +20,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
 
 from robethichor._errors import InputError, RobEthiChorError
-from robethichor.agent import DocumentKind, MediaType
+from robethichor.agent import Agent, DocumentKind, MediaType
 from robethichor.ontology import RE
 
 from . import _documents as docs
@@ -39,14 +39,14 @@ _FORMATS = {".ttl": "text/turtle", ".jsonld": "application/ld+json", ".json": "a
 class FormKit:
     """What the form routes share with the rest of the app."""
 
-    agent: Any
+    agent: Agent
     terms: DomainTerms
     render: Callable[..., HTMLResponse]
     session_of: Callable[[Request], tuple[str, Session]]
     checked_form: Callable[[Request], Any]
     lang_of: Callable[[Request, Session | None], str]
     done: Callable[[Session, str, str], Response]
-    upload: Callable[[Any, bytes, Any], None]
+    upload: Callable[[DocumentKind, bytes, MediaType], None]
 
 
 def install_forms(router: APIRouter, kit: FormKit) -> None:

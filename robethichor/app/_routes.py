@@ -25,6 +25,7 @@ from jinja2 import Environment, FileSystemLoader, select_autoescape
 from pydantic import BaseModel, Field
 
 from robethichor._errors import RobEthiChorError
+from robethichor.agent import Agent
 
 from . import _documents as docs
 from ._catalog import LANGUAGES, choose_language, translate
@@ -69,7 +70,7 @@ class _Refused(Exception):
     pass
 
 
-def install(api: FastAPI, agent: Any, *, guard: list[Any], store: PairingStore) -> None:
+def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore) -> None:
     """Add the app's routes to the connector ``api`` of ``agent``."""
 
     terms = DomainTerms(agent.domain)
@@ -311,7 +312,7 @@ def pairing_url(base: str, code: str) -> str:
     return f"{base.rstrip('/')}/app/pair?code={code}"
 
 
-def purge(agent: Any, store: PairingStore) -> None:
+def purge(agent: Agent, store: PairingStore) -> None:
     """"Delete everything": profile, status, observations, history and every session."""
     agent.ethics_manager.forget()
     agent.context_manager.forget_user()

@@ -14,7 +14,9 @@ from typing import Any
 
 from rdflib import RDF, Graph
 
-from robethichor.ontology import Context, Profile, Situation
+from robethichor._model import GradedSet
+from robethichor.agent import Agent
+from robethichor.ontology import ActiveProfile, Context, Profile, Situation
 
 from ._documents import profile_grades
 from ._terms import DomainTerms
@@ -26,13 +28,13 @@ __all__ = ["Knowledge", "knowledge", "negotiation_view", "rule_label"]
 class Knowledge:
     """The robot's view of its user now."""
 
-    situation: Any | None
-    active: Any | None  # ActiveProfile
-    graded: Any | None  # GradedSet
+    situation: Situation | None
+    active: ActiveProfile | None
+    graded: GradedSet | None
     reason: str | None
 
 
-def _situation(agent: Any) -> Any | None:
+def _situation(agent: Agent) -> Situation | None:
     state = agent.ethics_manager.active
     if state is not None:
         return state.situation
@@ -47,7 +49,7 @@ def _situation(agent: Any) -> Any | None:
                      observations=cm.observations)
 
 
-def knowledge(agent: Any) -> Knowledge:
+def knowledge(agent: Agent) -> Knowledge:
     """What the robot knows: the situation, the active profile and the graded set, if any."""
     state = agent.ethics_manager.active
     if state is not None:
@@ -68,7 +70,7 @@ def rule_label(terms: DomainTerms, rule: str | None, t: Any) -> str:
         return name.replace("_", " ")
 
 
-def context_view(agent: Any, terms: DomainTerms, lang: str, t: Any) -> dict[str, Any]:
+def context_view(agent: Agent, terms: DomainTerms, lang: str, t: Any) -> dict[str, Any]:
     """The "what the robot knows" screen."""
     known = knowledge(agent)
     situation = known.situation
