@@ -88,7 +88,7 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
                       status=status)
 
     @router.get("/profile")
-    async def profile_get(request: Request) -> HTMLResponse:
+    def profile_get(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         return profile_page(request, found)
 
@@ -168,7 +168,7 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
         return done(found, "profile", "app.saved")
 
     @router.get("/profile.ttl")
-    async def profile_turtle(request: Request) -> Response:
+    def profile_turtle(request: Request) -> Response:
         session_of(request)
         profile = agent.ethics_manager.profile
         if profile is None:
@@ -178,7 +178,7 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
             "Content-Disposition": 'attachment; filename="ethic_profiles.ttl"'})
 
     @router.get("/profile.json")
-    async def profile_export_json(request: Request) -> Response:
+    def profile_export_json(request: Request) -> Response:
         session_of(request)
         profile = agent.ethics_manager.profile
         if profile is None:
@@ -220,7 +220,7 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
                       general=general or [], status=status)
 
     @router.get("/status")
-    async def status_get(request: Request) -> HTMLResponse:
+    def status_get(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         return status_page(request, found)
 
@@ -265,7 +265,7 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
                       bcbp=bcbp, inferred=inferred, status=status)
 
     @router.get("/trip")
-    async def trip_get(request: Request) -> HTMLResponse:
+    def trip_get(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         return trip_page(request, found)
 

@@ -133,7 +133,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
     # -- pairing ----------------------------------------------------------------------------
 
     @router.get("/pair")
-    async def pair_page(request: Request, code: str = "") -> HTMLResponse:
+    def pair_page(request: Request, code: str = "") -> HTMLResponse:
         valid = bool(code) and store.code_is_valid(code)
         return render(request, "pair.html", None, status=200 if valid else 400,
                       code=code if valid else "", refused=not valid)
@@ -173,10 +173,13 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
 
     # -- home -------------------------------------------------------------------------------
 
+    # GET pages are plain ``def``: FastAPI runs them in its threadpool, where reading the
+    # agent's state may wait for a lock; the POSTs are async only to read their form.
+
     @router.get("/")
-    async def home(request: Request) -> HTMLResponse:
+    def home(request: Request) -> HTMLResponse:
         _, found = session_of(request)
-        active = await run_in_threadpool(agent.active_json)
+        active = agent.active_json()
         lang = lang_of(request, found)
         missing = ", ".join(translate(f"missing.{m}", lang) for m in active["missing"])
         return render(request, "home.html", found, screen="home", missing=missing)
@@ -188,11 +191,10 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
     # -- what the robot knows ---------------------------------------------------------------
 
     @router.get("/knows")
-    async def knows(request: Request) -> HTMLResponse:
+    def knows(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         lang = lang_of(request, found)
-        view = await run_in_threadpool(
-            context_view, agent, terms, lang, lambda k, **f: translate(k, lang, **f))
+        view = context_view(agent, terms, lang, lambda k, **f: translate(k, lang, **f))
         return render(request, "knows.html", found, screen="knows", view=view)
 
     # -- negotiations -----------------------------------------------------------------------
@@ -206,7 +208,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         return sorted(views, key=lambda v: -v["recorded_at"])
 
     @router.get("/negotiations")
-    async def negotiations(request: Request) -> HTMLResponse:
+    def negotiations(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         lang = lang_of(request, found)
         peers = [p for p in agent.health()["peers"] if p != agent.name]
@@ -214,7 +216,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
                       records=history(lang), peers=peers, failure="")
 
     @router.get("/negotiations/live")
-    async def negotiations_live(request: Request) -> HTMLResponse:
+    def negotiations_live(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         return render(request, "_history.html", found, records=history(lang_of(request, found)))
 
@@ -257,7 +259,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         }
 
     @router.get("/privacy")
-    async def privacy(request: Request) -> HTMLResponse:
+    def privacy(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         return render(request, "privacy.html", found, screen="privacy", stored=stored(),
                       unconfirmed=False)
@@ -276,7 +278,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
 
     # -- the operator's pairing endpoint ----------------------------------------------------
 
-    async def pairing(request: Request) -> JSONResponse:
+    def pairing(request: Request) -> JSONResponse:
         code, ttl = store.new_code()
         url = pairing_url(str(request.base_url), code)
         return JSONResponse({"url": url, "svg": qr_svg(url), "expires_in": ttl},
