@@ -72,7 +72,7 @@ _METAVARS = {
     "out": "DIR", "rules": "DIR", "directory": "DIR", "dir": "DIR",
     "http": "HOST:PORT", "listen": "ENDPOINT", "connect": "ENDPOINT",
     "tasks": "TASK", "as_task": "TASK", "base": "IRI", "name": "NAME", "namespace": "IRI",
-    "strategy": "NAME", "log_level": "LEVEL", "timeout": "SECONDS", "turn_delay": "SECONDS",
+    "strategy": "NAME", "log_level": "LEVEL", "timeout": "SECONDS",
     "max_body": "BYTES", "files": "FILE",
 }
 
