@@ -21,7 +21,8 @@ from typing import Any
 
 import zenoh
 
-from robethichor._model import GradedSet, StatusCondition
+from robethichor.agent import party_from_json as decode_party
+from robethichor.agent import party_to_json as encode_party
 from robethichor.negotiation import Party, strategy_from_name
 from robethichor.transport import Identity, TrustStore, ZenohTransport
 
@@ -30,17 +31,12 @@ PONG = "robethichor/bench/pong"
 
 
 def party_to_json(party: Party) -> dict[str, Any]:
-    """The parts of a party a negotiation uses, as JSON (the benchmark writes these)."""
-    return {
-        "name": party.name,
-        "weights": dict(party.graded.weights),
-        "conditions": [[c.term, c.order, c.disclosable] for c in party.conditions],
-    }
+    """A party as JSON in the agent's one party codec (``PUT /party``), with its name."""
+    return {"name": party.name, **json.loads(encode_party(party))}
 
 
 def party_from_json(data: dict[str, Any]) -> Party:
-    conditions = tuple(StatusCondition(t, o, disclosable=d) for t, o, d in data["conditions"])
-    return Party(data["name"], GradedSet(data["weights"]), conditions)
+    return decode_party(json.dumps(data).encode(), name=str(data["name"]))
 
 
 def main(argv: list[str] | None = None) -> int:
