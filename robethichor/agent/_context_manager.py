@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, Protocol
 
+from robethichor.ontology import Context, Observations, Status
+
 __all__ = [
     "ChangeKind",
     "ContextChange",
@@ -71,9 +73,9 @@ class ContextChange:
     version: int
     kind: ChangeKind
     inferred: InferredContext
-    status: object | None
-    context: object | None
-    observations: object | None = None
+    status: Status | None
+    context: Context | None
+    observations: Observations | None = None
 
 
 class ContextListener(Protocol):
@@ -91,17 +93,18 @@ class SensorSource(Protocol):
 
     name: str
 
-    def run(self, publish: Callable[[object], object], stop: threading.Event) -> None: ...
+    def run(self, publish: Callable[[Observations], object],
+            stop: threading.Event) -> None: ...
 
 
-Infer = Callable[[object | None, object | None, object | None], InferredContext]
+Infer = Callable[[Status | None, Context | None, Observations | None], InferredContext]
 
 
 @dataclass
 class _State:
-    status: object | None = None
-    context: object | None = None
-    observations: object | None = None
+    status: Status | None = None
+    context: Context | None = None
+    observations: Observations | None = None
     inferred: InferredContext = field(default_factory=InferredContext)
     version: int = 0
 
@@ -132,7 +135,7 @@ class EthicalContextManager:
     def attach(self, source: SensorSource) -> None:
         """Start monitoring ``source`` on a daemon thread until ``stop()``."""
 
-        def publish(observations: object) -> ContextChange | None:
+        def publish(observations: Observations) -> ContextChange | None:
             try:
                 return self.observe(observations)
             except Exception as error:  # a rejected observation must not stop monitoring
@@ -158,13 +161,13 @@ class EthicalContextManager:
 
     # -- monitor ----------------------------------------------------------------
 
-    def set_status(self, status: object) -> ContextChange | None:
+    def set_status(self, status: Status) -> ContextChange | None:
         return self._update(ChangeKind.STATUS, status=status)
 
-    def set_context(self, context: object) -> ContextChange | None:
+    def set_context(self, context: Context) -> ContextChange | None:
         return self._update(ChangeKind.CONTEXT, context=context)
 
-    def observe(self, observations: object) -> ContextChange | None:
+    def observe(self, observations: Observations) -> ContextChange | None:
         """Take a new set of observations (it replaces the previous set)."""
         return self._update(ChangeKind.OBSERVATIONS, observations=observations)
 
@@ -231,15 +234,15 @@ class EthicalContextManager:
         return self._state.version
 
     @property
-    def status(self) -> object | None:
+    def status(self) -> Status | None:
         return self._state.status
 
     @property
-    def context(self) -> object | None:
+    def context(self) -> Context | None:
         return self._state.context
 
     @property
-    def observations(self) -> object | None:
+    def observations(self) -> Observations | None:
         return self._state.observations
 
     def has(self) -> dict[str, bool]:
