@@ -3,21 +3,32 @@
 * ``EthicalContextManager`` — monitor and analyze: status, context and
   observations in, inferred-context changes out;
 * ``EthicsManager`` — plan and execute: the active profile and the graded set
-  handed to the Negotiation Manager at each change;
+  handed to the Negotiation Manager (a ``PartyExecutor``) at each change;
 * ``NegotiationManager`` — the negotiation service over the Zenoh transport,
   with redacted records (``NegotiationRecord``);
 * ``MissionController`` (protocol), ``ScenarioController`` (the paper's
   elevator and corridor), ``resolve_contention``;
 * ``Agent`` — the components wired, and the operations the connector exposes;
+  ``party_to_json``/``party_from_json`` (the one party codec) and
+  ``check_party`` (``PUT /party`` checks a party against the agent's domain);
 * ``create_app`` — the FastAPI connector (``Mount``: a hook adding routes, such
   as RobEthiApp's, which the CLI injects); ``AgentConfig``, ``run_agent``,
   ``parse_http`` — the process behind ``robethichor agent``;
 * ``AgentProcess``, ``spawn_pair``, ``pair_runner`` — agents as subprocesses on
-  loopback, for the demo, the tests and ``experiment ... --transport zenoh``;
+  loopback, for the demo, the tests and ``experiment ... --transport zenoh``
+  (the CLI hands ``pair_runner`` to the experiments, which do not import agents);
 * ``run_demo`` — ``robethichor demo``.
 """
 
-from ._agent import Agent, DocumentKind, MediaType, party_from_json, party_to_json
+from ._agent import (
+    Agent,
+    AgentTransport,
+    DocumentKind,
+    MediaType,
+    check_party,
+    party_from_json,
+    party_to_json,
+)
 from ._connector import DEFAULT_MAX_BODY, Mount, create_app
 from ._context_manager import (
     ChangeKind,
@@ -58,6 +69,7 @@ __all__ = [
     "Agent",
     "AgentConfig",
     "AgentProcess",
+    "AgentTransport",
     "Announce",
     "ChangeKind",
     "Contention",
@@ -82,6 +94,7 @@ __all__ = [
     "PartyExecutor",
     "ScenarioController",
     "SensorSource",
+    "check_party",
     "create_app",
     "free_port",
     "infer_context",
