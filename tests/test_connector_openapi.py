@@ -104,3 +104,16 @@ def test_real_answers_validate_against_the_documented_models(client) -> None:
     assert ErrorBody.model_validate(missing.json()).error == "no negotiation 'nope'"
     no_token = client.get("/context", headers={"Authorization": ""})
     assert no_token.status_code == 401 and ErrorBody.model_validate(no_token.json()).error
+
+
+def test_the_agent_layer_serves_no_app_unless_one_is_mounted() -> None:
+    # The app sits above the agent: only a mount (the CLI's include_app) adds /app.
+    agent = Agent(name="robot-n", domain=load_domain(), transport=_NoNetwork())
+    try:
+        with TestClient(create_app(agent, token=TOKEN),
+                        headers={"Authorization": f"Bearer {TOKEN}"}) as bare:
+            assert bare.get("/app/", follow_redirects=False).status_code == 404
+            assert bare.get("/pairing").status_code == 404
+            assert "/pairing" not in bare.get("/openapi.json").json()["paths"]
+    finally:
+        agent.close()
