@@ -345,7 +345,8 @@ def validate_graphs(
     graphs = [graph for graph, _ in documents]
     shapes = domain.shapes
     key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
-    report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key)
+    report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key,
+                         background=domain.digest)
     typos = undeclared_terms(graphs, domain.graph)
     if typos:
         merged = tuple(sorted((*report.violations, *typos), key=sort_key))

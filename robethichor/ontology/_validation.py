@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import hashlib
 import re
+import threading
+from collections import OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from functools import lru_cache
@@ -258,38 +260,37 @@ def run_pyshacl(
     ontology: Graph | None,
     shapes: Graph,
     key: tuple | None = None,
+    background: str | None = None,
 ) -> ValidationReport:
-    """pyshacl over one copy of ``graphs`` + ``ontology`` (the ontology's own nodes as background).
+    """pyshacl over ``graphs`` + ``ontology`` (the ontology's own nodes as background).
 
     ``key``, when given, identifies the content of graphs, ontology and
     shapes (content digests): the report is kept under it and returned for
-    the same key without a second run.
+    the same key without a second run. ``background``, when given,
+    identifies the content of ``ontology`` (a loaded domain's digest; the
+    graph must then stay unchanged): the ontology with its marks is built
+    once (``_Background``) and each run lays the documents over it, instead
+    of copying a 300-condition domain per run.
     """
     if key is not None and key in _REPORTS:
         return _REPORTS[key]
-    combined = _PreparedQueryGraph()
-    described: set = set()
-    for data in graphs:
-        for prefix, namespace in data.namespaces():
-            combined.bind(prefix, namespace, override=False)
-        combined += data
-        described.update(data.subjects())
-    if ontology is not None:
-        combined += ontology
-        combined.addN(
-            (node, RSH.background, _TRUE, combined)
-            for node in set(ontology.subjects()) - described
-        )
-    _conforms, results, _text = pyshacl.validate(
-        combined,
-        shacl_graph=shapes,
-        inference="none",
-        advanced=True,
-        inplace=True,
-        allow_warnings=True,
-        allow_infos=True,
-        abort_on_first=False,
-    )
+    if ontology is not None and background is not None and not _has_rules(shapes):
+        results = _background(background, ontology).validate(graphs, shapes)
+    else:
+        combined = _PreparedQueryGraph()
+        described: set = set()
+        for data in graphs:
+            for prefix, namespace in data.namespaces():
+                combined.bind(prefix, namespace, override=False)
+            combined += data
+            described.update(data.subjects())
+        if ontology is not None:
+            combined += ontology
+            combined.addN(
+                (node, RSH.background, _TRUE, combined)
+                for node in set(ontology.subjects()) - described
+            )
+        results = _pyshacl(combined, shapes)
     violations = tuple(sorted(_violations(results), key=_sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
     report = ValidationReport(conforms=conforms, violations=violations)
@@ -298,6 +299,81 @@ def run_pyshacl(
             _REPORTS.pop(next(iter(_REPORTS)))
         _REPORTS[key] = report
     return report
+
+
+def _pyshacl(data: Graph, shapes: Graph) -> Graph:
+    _conforms, results, _text = pyshacl.validate(
+        data,
+        shacl_graph=shapes,
+        inference="none",
+        advanced=True,
+        inplace=True,
+        allow_warnings=True,
+        allow_infos=True,
+        abort_on_first=False,
+    )
+    return results
+
+
+def _has_rules(shapes: Graph) -> bool:
+    """Whether ``shapes`` hold SHACL rules, which would write into the data graph in place."""
+    return any(True for _ in shapes.triples((None, SH.rule, None)))
+
+
+class _Background:
+    """An already-validated ontology with its background marks, built once and reused.
+
+    ``validate`` gives exactly the data graph ``run_pyshacl`` would build
+    (documents + ontology + a mark on every ontology subject the documents
+    do not describe), by adding the documents' triples and lifting the marks
+    of the subjects they describe for the run, then undoing both. pyshacl
+    runs with no inference and no rules, so it writes nothing into the
+    graph; the lock keeps two runs from overlaying each other.
+    """
+
+    def __init__(self, ontology: Graph) -> None:
+        self.ontology = ontology
+        self.graph = _PreparedQueryGraph()
+        self.graph += ontology
+        self.graph.addN((node, RSH.background, _TRUE, self.graph)
+                        for node in set(ontology.subjects()))
+        self.lock = threading.Lock()
+
+    def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
+        graph = self.graph
+        with self.lock:
+            described = {s for data in graphs for s in data.subjects()}
+            lifted = [(s, RSH.background, _TRUE) for s in described
+                      if (s, RSH.background, _TRUE) in graph
+                      and (s, RSH.background, _TRUE) not in self.ontology]
+            for triple in lifted:
+                graph.remove(triple)
+            added: set = set()
+            try:
+                for data in graphs:
+                    added.update(t for t in data if t not in graph)
+                graph.addN((*t, graph) for t in added)
+                return _pyshacl(graph, shapes)
+            finally:
+                for triple in added:
+                    graph.remove(triple)
+                graph.addN((*t, graph) for t in lifted)
+
+
+_BACKGROUNDS: OrderedDict[str, _Background] = OrderedDict()
+_BACKGROUNDS_LOCK = threading.Lock()
+
+
+def _background(digest: str, ontology: Graph) -> _Background:
+    with _BACKGROUNDS_LOCK:
+        found = _BACKGROUNDS.get(digest)
+        if found is None or found.ontology is not ontology:
+            found = _BACKGROUNDS[digest] = _Background(ontology)
+            if len(_BACKGROUNDS) > 8:
+                _BACKGROUNDS.popitem(last=False)
+        else:
+            _BACKGROUNDS.move_to_end(digest)
+        return found
 
 
 def _violations(results: Graph) -> list[Violation]:

@@ -1,0 +1,107 @@
+"""The reused background (a loaded domain validated once) changes no verdict.
+
+``run_pyshacl(..., background=digest)`` lays the documents over a graph of
+the domain with its background marks built once, instead of copying the
+domain per run (``_validation._Background``). These tests hold it to the
+copying path: every shape example gets the same report both ways, the
+background graph is left exactly as it was (a refused document leaves
+nothing behind), a document that describes a domain node is checked by the
+domain shapes, and a context document that breaks a context shape is still
+refused through the ROS bridge's path at n = 300.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from rdflib import Graph
+from test_shapes import CASES, parse
+
+from robethichor._errors import InvalidInputError
+from robethichor.ontology import Document, load_context
+from robethichor.ontology._validation import (
+    RSH,
+    _background,
+    clear_report_cache,
+    load_shapes,
+    run_pyshacl,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def ontology() -> Graph:
+    from robethichor._resources import data_dir
+
+    graph = Graph()
+    for name in ("core", "paper", "airport", "hospital"):
+        graph.parse(data_dir("ontologies") / f"{name}.ttl", format="turtle")
+    return graph
+
+
+def _snapshot(graph: Graph) -> set:
+    return set(graph)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_every_shape_example_gets_the_same_report_over_the_reused_background(
+    case, ontology: Graph
+) -> None:
+    shapes = load_shapes()
+    digest = f"test-background-{id(ontology)}"
+    base = _background(digest, ontology).graph
+    before = _snapshot(base)
+    for text in (case.good, case.bad):
+        data = parse(text)
+        copied = run_pyshacl([data], ontology=ontology, shapes=shapes)
+        reused = run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)
+        assert reused == copied, f"{case.name}\n{reused.text()}\n--- vs ---\n{copied.text()}"
+        assert _snapshot(base) == before, "the run left triples in the background graph"
+
+
+def test_a_document_describing_a_domain_node_lifts_its_mark(ontology: Graph) -> None:
+    """A condition of the domain given a bad activation is checked by the domain shapes."""
+    shapes = load_shapes()
+    digest = f"test-lift-{id(ontology)}"
+    base = _background(digest, ontology).graph
+    condition = next(s for s in ontology.subjects()
+                     if str(s).endswith("#injured") and (s, RSH.background, None) not in ontology)
+    assert (condition, RSH.background, None) in base
+    data = parse(f"<{condition}> <https://w3id.org/robethichor/core#activates> ex:nothing .")
+    copied = run_pyshacl([data], ontology=ontology, shapes=shapes)
+    reused = run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)
+    assert not reused.conforms and reused == copied
+    assert any("nothing" in v.message for v in reused.errors), reused.text()
+    assert (condition, RSH.background, None) in base, "the mark came back after the run"
+
+
+def test_a_bad_context_is_refused_through_the_bridge_path_at_n_300(tmp_path: Path) -> None:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        from _scalability_data import trimmed_domain_files
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    from robethichor.ros import load_bridge_domain
+
+    domain = load_bridge_domain(trimmed_domain_files(300, tmp_path))
+    clear_report_cache()
+
+    def context(body: dict | str, fmt: str = "json"):  # noqa: ANN202
+        text = body if isinstance(body, str) else json.dumps(body)
+        return load_context(Document(text, format=fmt, source="monitored_properties message"),
+                            domain=domain, base="urn:test:context")
+
+    assert context({"location": "sim", "reading": 1}) is not None
+    bad = ("@prefix re: <https://w3id.org/robethichor/core#> .\n"
+           "<urn:test:ctx> re:locatedAt <urn:test:nowhere> ; a <urn:test:Spaceport> .\n")
+    for _ in range(2):  # refused each time, not only on a first, copying run
+        with pytest.raises(InvalidInputError) as refused:
+            context(bad, "turtle")
+        assert "Spaceport" in str(refused.value)
+        clear_report_cache()
+    # a valid new context after the refusals still conforms (nothing was left behind)
+    assert context({"location": "sim_b", "reading": 2}) is not None
