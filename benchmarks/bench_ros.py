@@ -10,7 +10,8 @@ the other context profile.
 
 Two cases: *revisited* alternates between the two contexts (a context seen
 before is not validated again), *new* adds a property that changes every time
-(the context is validated with SHACL each time). Beside them, in the same
+(the context is validated with SHACL each time, the already-validated domain
+as background: ``_validation._Background``). Beside them, in the same
 run, Zenoh's own latency: the same SDK publish answered by a plain Zenoh
 session configured as the bridge's (no reasoning), i.e. two hops through the
 router. Target: at most 10 ms from the change to the new active_profile at
@@ -194,8 +195,9 @@ def main() -> None:
     print(line("change -> active_profile (new)", new))
     print(line("Zenoh only (2 hops via router)", zenoh_only))
     print(line("reasoner alone (new context)", local))
-    verdict = "met" if statistics.median(revisited) * 1000 <= 10 else "NOT met"
-    print(f"target <= 10 ms (median, revisited contexts): {verdict}")
+    for name, values in (("revisited", revisited), ("new", new)):
+        verdict = "met" if statistics.median(values) * 1000 <= 10 else "NOT met"
+        print(f"target <= 10 ms (median, {name} contexts): {verdict}")
 
 
 if __name__ == "__main__":

@@ -63,20 +63,37 @@ def test_every_shape_example_gets_the_same_report_over_the_reused_background(
         assert _snapshot(base) == before, "the run left triples in the background graph"
 
 
-def test_a_document_describing_a_domain_node_lifts_its_mark(ontology: Graph) -> None:
-    """A condition of the domain given a bad activation is checked by the domain shapes."""
+def test_a_document_describing_a_domain_node_is_checked_by_the_domain_shapes(
+    ontology: Graph,
+) -> None:
+    """A condition of the domain given a bad activation is refused, both ways."""
     shapes = load_shapes()
-    digest = f"test-lift-{id(ontology)}"
+    digest = f"test-describe-{id(ontology)}"
     base = _background(digest, ontology).graph
-    condition = next(s for s in ontology.subjects()
-                     if str(s).endswith("#injured") and (s, RSH.background, None) not in ontology)
-    assert (condition, RSH.background, None) in base
+    before = _snapshot(base)
+    condition = next(s for s in ontology.subjects() if str(s).endswith("#injured"))
     data = parse(f"<{condition}> <https://w3id.org/robethichor/core#activates> ex:nothing .")
     copied = run_pyshacl([data], ontology=ontology, shapes=shapes)
     reused = run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)
     assert not reused.conforms and reused == copied
     assert any("nothing" in v.message for v in reused.errors), reused.text()
-    assert (condition, RSH.background, None) in base, "the mark came back after the run"
+    assert _snapshot(base) == before
+
+
+def test_a_document_cannot_mark_itself_as_background(ontology: Graph) -> None:
+    """Marks written in an input are dropped: a bad condition stays refused."""
+    shapes = load_shapes()
+    digest = f"test-marks-{id(ontology)}"
+    data = parse(
+        "ex:cx rdfs:subClassOf re:StatusCondition ; re:activates ex:nothing .\n"
+        f"<{RSH.data}> <{RSH.background}> true .\n"
+        f"ex:other <{RSH.checked}> true .\n"
+    )
+    for report in (run_pyshacl([data], ontology=None, shapes=shapes),
+                   run_pyshacl([data], ontology=ontology, shapes=shapes),
+                   run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)):
+        assert not report.conforms
+        assert any("nothing" in v.message for v in report.errors), report.text()
 
 
 def test_a_bad_context_is_refused_through_the_bridge_path_at_n_300(tmp_path: Path) -> None:

@@ -8,10 +8,14 @@ never from a second validator:
 
 * constraints over the many nodes of a large document are SHACL Core in
   top-level property shapes, evaluated once over all their focus nodes;
-* a domain already validated at load is background: its nodes that the
-  data does not describe carry ``rsh:background true`` during the run, and
-  the domain shapes skip them (a plain SHACL engine sees no mark and checks
-  everything);
+* a domain already validated at load is background: the run's data carries
+  ``rsh:data rsh:background true`` and ``rsh:checked true`` on each subject
+  the documents describe, and the domain shapes then target only checked
+  nodes (a plain SHACL engine sees no flag and checks everything; marks in
+  an input are dropped, so no file can hide itself);
+* the domain graph of a loaded domain is built once and each run lays the
+  documents over it and takes them off again (``_Background``), so one
+  small document costs a few milliseconds whatever the domain's size;
 * no inference (the shapes walk ``rdfs:subClassOf*`` themselves), each
   SPARQL text prepared once, many files validated in one run
   (``_loading.validate_graphs``), and a report kept per content digest of
@@ -278,18 +282,16 @@ def run_pyshacl(
         results = _background(background, ontology).validate(graphs, shapes)
     else:
         combined = _PreparedQueryGraph()
-        described: set = set()
         for data in graphs:
             for prefix, namespace in data.namespaces():
                 combined.bind(prefix, namespace, override=False)
-            combined += data
-            described.update(data.subjects())
         if ontology is not None:
-            combined += ontology
-            combined.addN(
-                (node, RSH.background, _TRUE, combined)
-                for node in set(ontology.subjects()) - described
-            )
+            _add_unmarked(combined, ontology)
+            combined.add(_BACKGROUND_FLAG)
+        for data in graphs:
+            _add_unmarked(combined, data)
+        if ontology is not None:
+            combined.addN(_checked(graphs, combined))
         results = _pyshacl(combined, shapes)
     violations = tuple(sorted(_violations(results), key=_sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
@@ -320,44 +322,52 @@ def _has_rules(shapes: Graph) -> bool:
     return any(True for _ in shapes.triples((None, SH.rule, None)))
 
 
+_BACKGROUND_FLAG = (RSH.data, RSH.background, _TRUE)
+_MARKS = (RSH.background, RSH.checked)
+
+
+def _add_unmarked(into: Graph, graph: Graph) -> None:
+    """Add ``graph`` to ``into`` without any mark it carries: no input can hide itself."""
+    into.addN((*t, into) for t in graph if t[1] not in _MARKS)
+
+
+def _checked(graphs: Sequence[Graph], into: Graph):  # type: ignore[no-untyped-def]
+    """``rsh:checked true`` on every subject the documents describe (the nodes to check)."""
+    return ((node, RSH.checked, _TRUE, into)
+            for node in {s for data in graphs for s in data.subjects()})
+
+
 class _Background:
-    """An already-validated ontology with its background marks, built once and reused.
+    """An already-validated ontology as the background of document runs, built once.
 
     ``validate`` gives exactly the data graph ``run_pyshacl`` would build
-    (documents + ontology + a mark on every ontology subject the documents
-    do not describe), by adding the documents' triples and lifting the marks
-    of the subjects they describe for the run, then undoing both. pyshacl
-    runs with no inference and no rules, so it writes nothing into the
-    graph; the lock keeps two runs from overlaying each other.
+    (documents + ontology + the background flag + ``rsh:checked`` on every
+    subject the documents describe, see ``shapes/domain.ttl``) by adding the
+    documents' triples and marks for the run, then removing what it added.
+    pyshacl runs with no inference and no rules, so it writes nothing into
+    the graph; the lock keeps two runs from overlaying each other.
     """
 
     def __init__(self, ontology: Graph) -> None:
         self.ontology = ontology
         self.graph = _PreparedQueryGraph()
-        self.graph += ontology
-        self.graph.addN((node, RSH.background, _TRUE, self.graph)
-                        for node in set(ontology.subjects()))
+        _add_unmarked(self.graph, ontology)
+        self.graph.add(_BACKGROUND_FLAG)
         self.lock = threading.Lock()
 
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
         graph = self.graph
         with self.lock:
-            described = {s for data in graphs for s in data.subjects()}
-            lifted = [(s, RSH.background, _TRUE) for s in described
-                      if (s, RSH.background, _TRUE) in graph
-                      and (s, RSH.background, _TRUE) not in self.ontology]
-            for triple in lifted:
-                graph.remove(triple)
             added: set = set()
             try:
                 for data in graphs:
-                    added.update(t for t in data if t not in graph)
+                    added.update(t for t in data if t[1] not in _MARKS and t not in graph)
+                added.update(t[:3] for t in _checked(graphs, graph))
                 graph.addN((*t, graph) for t in added)
                 return _pyshacl(graph, shapes)
             finally:
                 for triple in added:
                     graph.remove(triple)
-                graph.addN((*t, graph) for t in lifted)
 
 
 _BACKGROUNDS: OrderedDict[str, _Background] = OrderedDict()
