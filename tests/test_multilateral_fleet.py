@@ -147,13 +147,12 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
             [s.party for s in members], arrivals=[s.roster[s.name] for s in members],
             starters="first").order
         if resource == "lift-crash":
-            # the crashed robot is dropped; the rest go by first come (the fallback)
+            # the crashed robot (it had reported) is dropped and the rest keep the
+            # agreed order: a death removes a robot, it never reorders the living
             (crashed,) = [r["name"] for r in group if r["crashed"]]
             assert crashed == expected[0]
-            roster = members[0].roster
-            assert list(view) == sorted((n for n in roster if n != crashed),
-                                        key=lambda n: (roster[n], n))
-            assert all(r["fallback"] for r in live)
+            assert view == tuple(n for n in expected if n != crashed)
+            assert not any(r["fallback"] for r in live)
         else:
             assert view == expected, f"{resource}: {view} != in-memory {expected}"
         # never two holders: the hold intervals, on the machine's one monotonic clock

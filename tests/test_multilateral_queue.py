@@ -2,10 +2,11 @@
 
 ``QueueMember`` is pure, so k of them run on ``simulate_queue``'s simulated
 network: drops, duplicates, reordering, network cuts shorter than the lease,
-crashes with liveliness after a lease,
-late arrivals in a second round, and an adversary that replays recorded
-messages (also from the earlier round), sends as an intruder and sends
-malformed messages.
+crashes with liveliness after a lease (also of robots that have just been
+served while others still finish: the order a robot reports when it is done
+must be the one the others end with), late arrivals in a second round, and
+an adversary that replays recorded messages (also from the earlier round),
+sends as an intruder and sends malformed messages.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def _in_memory_order(parties: list[Party], arrivals: dict[str, float]) -> tuple[
 
 @pytest.mark.slow
 def test_ten_thousand_hostile_runs_never_two_holders_and_one_order_for_the_living() -> None:
-    runs = crashes = fallbacks = late_rounds = compared = 0
+    runs = crashes = fallbacks = late_rounds = compared = ranked_crashes = 0
     for seed in range(10_000):
         rng = random.Random(seed)
         k = rng.randint(3, 6)
@@ -65,10 +66,19 @@ def test_ten_thousand_hostile_runs_never_two_holders_and_one_order_for_the_livin
             late_rounds += round_["round"] == "round-2"
             if round_["crashed"]:
                 crashes += 1
-                fallbacks += 1
-                # the fallback every robot computes the same way: first come first served
                 arrivals = round_["arrivals"]
-                assert list(view) == sorted(live, key=lambda n: (arrivals[n], n))
+                if round_["fallback"]:
+                    fallbacks += 1
+                    # the fallback every robot computes the same way: first come first served
+                    assert list(view) == sorted(live, key=lambda n: (arrivals[n], n))
+                else:
+                    # the ranked order of the whole roster, the dead left out, and the
+                    # living were served in it: a death never reordered them
+                    ranked_crashes += 1
+                    assert tuple(n for n in round_["served"] if n in live) == view
+                    if plan.drop == 0.0:
+                        full = _in_memory_order(parties, arrivals)
+                        assert view == tuple(n for n in full if n in live)
             else:
                 # no crash: robots held in exactly the agreed order ...
                 assert tuple(round_["served"]) == view
@@ -77,7 +87,22 @@ def test_ten_thousand_hostile_runs_never_two_holders_and_one_order_for_the_livin
                     compared += 1
                     assert view == _in_memory_order(parties, round_["arrivals"])
     assert runs == 10_000 and crashes > 1000 and late_rounds > 1000 and compared > 1000
-    assert fallbacks == crashes
+    # both ways out of a crash occur: the ranked order kept, and the fallback
+    assert ranked_crashes > 500 and fallbacks > 100, (ranked_crashes, fallbacks)
+
+
+def test_a_crash_after_a_robot_is_done_does_not_change_the_order_it_reported() -> None:
+    """Seed 50: R0 is served second and dies; R2, served first, was done with the
+    ranked order. Before the fix the others fell back to first come (R1, R2, R3)
+    while R2 had reported (R2, R1, R3)."""
+    rng = random.Random(50)
+    k = rng.randint(3, 6)
+    parties = [_party(rng, f"R{i}") for i in range(k)]
+    plan = QueueFaultPlan.random(rng, k)
+    assert plan.crashes == 0 and plan.crashes_after_release == 1
+    first = simulate_queue(parties, plan, rng).rounds[0]
+    assert first["crashed"] == ["R0"] and first["served"][:2] == ["R2", "R0"]
+    assert first["views"] == {("R2", "R1", "R3")} and not first["fallback"]
 
 
 @settings(max_examples=60, deadline=None)

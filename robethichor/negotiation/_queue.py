@@ -18,18 +18,24 @@ phases run in every member:
 2. **Reports.** When all its pairs are settled the robot broadcasts its
    report: for each peer, who preceded whom, on which basis and in how many
    rounds (outcome bits only, never a condition); the report never changes.
-   A robot's *view* is ``rank`` over the live members, once it holds the
-   reports of all of them. A pair both ends report alike gives that edge; a
-   pair they report differently, or that either reports unfinished, is
-   decided by first come first served. So every robot that holds the same
-   reports and the same live set computes the same order; it is the same for
-   every live robot once the liveliness losses have reached all of them.
-   **Fallback.** Once a member is reported dead, the rest of the round goes
-   by first come first served over the live members (``fallback``): every
-   robot computes it the same way, from the roster alone. A ranked order over
-   fewer robots could reorder two survivors (when the dead robot was part of
-   a cycle), and grants already given under the old order could then block
-   each other for ever; first come never reorders two robots.
+   A robot's *view* is ``rank`` over the whole roster once it holds every
+   member's report, the dead left out afterwards. A pair both ends report
+   alike gives that edge; a pair they report differently, or that either
+   reports unfinished, is decided by first come first served.
+   **The view is fixed once computed**: a later death only removes the dead
+   robot from it, never reorders the living. A robot that is done may already
+   have reported its order and left, so nothing learnt later may change it.
+   **Fallback.** A member that died before its report reached this robot
+   leaves a hole nobody can fill, so this robot goes by first come over the
+   live members (``fallback``), computed from the roster alone. Its REQUEST
+   and GRANT messages say so (body ``("first-come",)``), and a robot not yet
+   served that hears it adopts first come too: a holder needs every live
+   peer's grant, so it learns of a live first-come robot before it is served,
+   and two live robots never defer each other for ever over two orders.
+   Residual (see docs/fleet.md): a first-come robot that tells some peers and
+   then dies, after another robot was served under the ranked order, leaves
+   those peers on first come and the served robot on the ranked order. It
+   needs two deaths at the wrong moments; it did not occur in the simulation.
 3. **Hand-over** (Ricart-Agrawala with irrevocable grants). With a view, the
    robot requests the resource from every live peer. A robot grants a
    request when it is not holding and either has been served or, in its
@@ -51,7 +57,8 @@ liveliness is dead (crash-stop); replays, duplicates, losses, reordering and
 intruders are harmless because grants and releases name the round and the
 requester, and because a robot re-evaluates a request on every change. With
 no crash, every view is the same (the same reports over the same roster) and
-the robots hold in exactly that order.
+the robots hold in exactly that order; with a crash after every report had
+reached every robot, they keep that order without the dead.
 
 Privacy: the pairwise ``Negotiator`` drops the peer's terms when the pair
 ends, and is itself dropped then; reports carry outcome bits only.
@@ -81,6 +88,8 @@ MAX_QUEUE_MESSAGE_BYTES = 64 * 1024
 
 #: The receiver of a message for every member of the round.
 BROADCAST = "*"
+#: The body of a REQUEST or GRANT whose sender goes by first come (the fallback).
+_FIRST_COME_TAG = ("first-come",)
 #: The basis a report gives a pair that was abandoned.
 UNFINISHED = "unfinished"
 
@@ -193,6 +202,7 @@ class QueueMember:
         self.dropped: dict[str, int] = {}
         self._last_retransmit = 0.0
         self._started = False
+        self._fallback = False
 
     # -- read-only ---------------------------------------------------------------------
 
@@ -239,6 +249,8 @@ class QueueMember:
             return self._on_pair(msg, now)
         if kind is QueueKind.REPORT:
             return self._on_report(msg)
+        if msg.body == _FIRST_COME_TAG:
+            self._hear_first_come()
         if kind is QueueKind.REQUEST:
             return self._on_request(msg.sender)
         if kind is QueueKind.GRANT:
@@ -362,7 +374,7 @@ class QueueMember:
     def _on_request(self, requester: str) -> list[QueueMessage]:
         self.heard_request.add(requester)
         if requester in self.granted_to:
-            return [self._msg(QueueKind.GRANT, requester)]  # our grant was lost
+            return [self._grant(requester)]  # our grant was lost
         self.deferred.add(requester)
         return self._after_change()
 
@@ -376,20 +388,27 @@ class QueueMember:
 
     @property
     def fallback(self) -> bool:
-        """Whether the round goes by first come (a member died), not by the ranked order."""
-        return bool(self.dead)
+        """Whether the round goes by first come (a member died before its report came)."""
+        return self._fallback
 
     def _compute_view(self) -> tuple[str, ...] | None:
-        live = self.live
-        if self.dead:
-            # A ranked order over fewer robots may reorder the survivors, and grants
-            # given under the old order could then block each other: first come instead.
-            return tuple(sorted(live, key=lambda n: (self.arrivals[n], n)))
-        if any(name not in self.reports for name in live):
+        if self.view is not None:
+            # Fixed once computed: a later death drops the dead robot from the
+            # hand-over and never reorders the living (a robot that is done may have
+            # reported this order and left already).
+            return tuple(n for n in self.view if n not in self.dead)
+        members = list(self.arrivals)
+        missing = [n for n in members if n not in self.reports]
+        if any(n not in self.dead for n in missing):
             return None
+        if missing or self._fallback:
+            # A member died before its report reached us: its pairs cannot be read,
+            # so the round goes by first come, from the roster alone.
+            self._fallback = True
+            return tuple(sorted(self.live, key=lambda n: (self.arrivals[n], n)))
         outcomes = []
-        for i, a in enumerate(live):
-            for b in live[i + 1:]:
+        for i, a in enumerate(members):
+            for b in members[i + 1:]:
                 ea, eb = self.reports[a].get(b), self.reports[b].get(a)
                 if ea is not None and eb is not None and ea[:2] == eb[:2] \
                         and ea[1] != UNFINISHED:
@@ -401,8 +420,10 @@ class QueueMember:
                     starter = (ea or eb or (first, "", 0, first))[3]
                 second = b if first == a else a
                 outcomes.append(PairOutcome(first, second, Basis(basis), rounds, starter))
-        order, _ = rank(live, self.arrivals, outcomes)
-        return order
+        # Ranked over the whole roster, a robot dead since then included, and only
+        # then are the dead left out: removing a robot never reorders the rest.
+        order, _ = rank(members, self.arrivals, outcomes)
+        return tuple(n for n in order if n not in self.dead)
 
     def _after_change(self) -> list[QueueMessage]:
         """Re-derive everything that depends on the state; return what that makes us send."""
@@ -418,14 +439,14 @@ class QueueMember:
             self.view = self._compute_view()
         if self.view is not None and not self.requested and not self.served:
             self.requested = True
-            out.append(self._msg(QueueKind.REQUEST, BROADCAST))
+            out.append(self._request(BROADCAST))
         for requester in sorted(self.deferred):
             if requester in self.dead:
                 self.deferred.discard(requester)
             elif self._may_grant(requester):
                 self.deferred.discard(requester)
                 self.granted_to.add(requester)
-                out.append(self._msg(QueueKind.GRANT, requester))
+                out.append(self._grant(requester))
         if not self.holding and self._may_hold():
             self.holding = True
         return out
@@ -460,7 +481,7 @@ class QueueMember:
         if self.requested and not self.served and not self.holding:
             for p in live_peers:
                 if p not in self.grants_from:
-                    out.append(self._msg(QueueKind.REQUEST, p))
+                    out.append(self._request(p))
         if self.served:
             for p in live_peers:
                 if p not in self.released:
@@ -473,6 +494,28 @@ class QueueMember:
         mine = self.reports[self.me]
         body = tuple((peer, *mine[peer]) for peer in sorted(mine))
         return self._msg(QueueKind.REPORT, receiver, body)
+
+    def _tag(self) -> tuple[Any, ...]:
+        return _FIRST_COME_TAG if self._fallback else ()
+
+    def _grant(self, requester: str) -> QueueMessage:
+        return self._msg(QueueKind.GRANT, requester, self._tag())
+
+    def _request(self, receiver: str) -> QueueMessage:
+        return self._msg(QueueKind.REQUEST, receiver, self._tag())
+
+    def _hear_first_come(self) -> None:
+        """A member goes by first come: follow it, unless already served.
+
+        Two live robots with different views could defer each other for ever; the
+        fallback is the order both can compute, so the ranked one adopts it. A robot
+        that was served keeps the order it was served under (it may have left).
+        """
+        if self._fallback or self.served:
+            return
+        self._fallback = True
+        if self.view is not None:
+            self.view = tuple(sorted(self.live, key=lambda n: (self.arrivals[n], n)))
 
     def _msg(self, kind: QueueKind, receiver: str, body: tuple[Any, ...] = ()) -> QueueMessage:
         return QueueMessage(kind, self.round, self.me, receiver, body)
@@ -504,6 +547,8 @@ class QueueMember:
                 return "malformed"
         elif msg.kind is QueueKind.GRANT and msg.receiver != self.me:
             return "third-party"
-        elif msg.kind is not QueueKind.REPORT and msg.body:
+        if msg.kind in (QueueKind.GRANT, QueueKind.REQUEST) and msg.body == _FIRST_COME_TAG:
+            return None
+        if msg.kind is not QueueKind.REPORT and msg.kind is not QueueKind.PAIR and msg.body:
             return "malformed"
         return None

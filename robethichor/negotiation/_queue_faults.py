@@ -52,6 +52,9 @@ class QueueFaultPlan:
     malformed: int = 0
     late: int = 0
     hold: float = 0.02
+    #: robots that crash a little after their release, while others still finish (a
+    #: robot that is done reports its order and may leave or die right after)
+    crashes_after_release: int = 0
     #: a burst cut of the whole network, ``(start, end)`` after the round opens; kept
     #: shorter than the lease (a longer cut is a partition, see the module docstring)
     cut: tuple[float, float] | None = None
@@ -69,6 +72,7 @@ class QueueFaultPlan:
             intruders=rng.choice((0, 3, 10)),
             malformed=rng.choice((0, 3, 10)),
             late=rng.choice((0, 0, 1, 2)),
+            crashes_after_release=rng.choice((0, 0, 1, rng.randint(0, k - 1))),
             cut=rng.choice((None, None, (a := rng.uniform(0, 0.3), a + rng.uniform(0, 0.25)))),
         )
 
@@ -160,6 +164,9 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
 
     def after(name: str, at: float) -> None:
         member = members[name]
+        if name not in crashed and name not in finished and member.served and all(
+                p in member.released for p in member.live if p != name):
+            finished[name] = member.view
         if name not in crashed and member.holding and name not in holders:
             holders.add(name)
             report.max_holders = max(report.max_holders, len(holders))
@@ -170,6 +177,12 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
     victims = rng.sample(order, min(plan.crashes, len(order) - 1))
     for victim in victims:
         push(start + rng.uniform(0, plan.crash_window), _CRASH, victim)
+    spared = [n for n in order if n not in victims]
+    # at least one robot never crashes, so somebody is left to finish the round
+    after_release = set(rng.sample(spared, min(plan.crashes_after_release, len(spared) - 1)))
+    # the order each robot reports when it is done (served, every live peer released):
+    # the fleet adapter keeps it and the robot may then leave or die
+    finished: dict[str, tuple[str, ...] | None] = {}
     horizon = start + 1.0
     for _ in range(plan.replays + plan.intruders + plan.malformed):
         push(start + rng.uniform(0, horizon - start), _INJECT, rng.choice(order))
@@ -214,6 +227,8 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
             if member.holding:
                 holders.discard(target)
                 send(member.release(now), target, now)
+                if target in after_release:
+                    push(now + rng.uniform(0, 2 * plan.hold), _CRASH, target)
         else:
             kind = injections.pop() if injections else "replay"
             send_one = _injection(kind, rng, recorded, target, round_id, order)
@@ -221,7 +236,10 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
                 push(now + rng.uniform(*plan.delay), _DELIVER, target, send_one)
         after(target, now)
     live = [n for n in members if n not in crashed]
-    views = {members[n].view for n in live}
+    # what each live robot reports: the order it was done with, else its current view;
+    # robots that died since are left out of it (a death drops a robot, nothing more)
+    views = {None if v is None else tuple(n for n in v if n not in crashed)
+             for v in (finished.get(n, members[n].view) for n in live)}
     for member in members.values():
         for reason, count in member.dropped.items():
             report.dropped[reason] = report.dropped.get(reason, 0) + count
@@ -233,7 +251,7 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
         "served": served_order,
         "views": views,
         "same_order": len(views) == 1 and None not in views,
-        "fallback": bool(crashed),
+        "fallback": any(members[n].fallback for n in live),
         "all_served": all(members[n].served for n in live),
     })
     if not all(members[n].served for n in live):
