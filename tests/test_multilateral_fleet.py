@@ -297,3 +297,51 @@ def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, c
         assert "unauthenticated" not in result["dropped"], "mallory's puts reached a robot"
     assert snooped == [], "robot B listened to robot A's messages"
     assert set(heard) <= {b"junk"}, "mallory heard the fleet"  # only its own puts
+
+
+@pytest.mark.slow  # seconds
+@pytest.mark.network
+def test_robots_given_different_rosters_for_one_round_never_hold() -> None:
+    """The roster is given, not agreed: a mismatch must stall, never give two holders.
+
+    Lift "r1": A and B hold one roster, C and D another for the same round (two
+    operators, one typo). Without the check both pairs would open and each could
+    hold. Door "r1": E and F name each other but with different arrival times; the
+    roster digest in the round makes their messages foreign to each other.
+    """
+    from robethichor.fleet import FleetHost, open_router, roster_digest
+
+    rng = random.Random(9)
+    ab, cd = {"A": 0.0, "B": 1.0}, {"C": 0.0, "D": 1.0}
+    assert roster_digest({"E": 0.0, "F": 1.0}) != roster_digest({"E": 0.0, "F": 2.0})
+    lift = [RobotSpec(n, _party(rng, n), "lift", "r1", ab) for n in ab] + \
+        [RobotSpec(n, _party(rng, n), "lift", "r1", cd) for n in cd]
+    door = [RobotSpec("E", _party(rng, "E"), "door", "r1", {"E": 0.0, "F": 1.0}),
+            RobotSpec("F", _party(rng, "F"), "door", "r1", {"E": 0.0, "F": 2.0})]
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    router = open_router([endpoint])
+    host = None
+    try:
+        host = FleetHost(lift + door, [endpoint])
+        # wait (bounded) until the lift robots see the other roster's tokens: opening
+        # before seeing them is the race docs/fleet.md describes, not what is tested here
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and not all(
+                r.record.foreign for r in host.robots[:4]):
+            time.sleep(0.02)
+        results = {r["name"]: r for r in host.run(timeout=4, present_timeout=2)}
+    finally:
+        if host is not None:
+            host.close()
+        router.close()
+    for name, others in (("A", {"C", "D"}), ("B", {"C", "D"}), ("C", {"A", "B"}),
+                         ("D", {"A", "B"})):
+        result = results[name]
+        assert set(result["foreign"]) == others and result["started"] is None
+        assert result["entered"] is None and not result["served"]
+    for name in "EF":
+        result = results[name]
+        assert result["started"] is not None and result["entered"] is None
+        assert result["view"] is None and not result["served"]
+    # E starts the pair (it arrived first in both rosters); F drops E's offers as foreign
+    assert results["F"]["dropped"].get("wrong-round", 0) > 0

@@ -17,6 +17,7 @@ from ._zenoh import (
     all_key,
     client_config,
     open_router,
+    roster_digest,
     router_config,
     to_key,
 )
@@ -34,6 +35,7 @@ __all__ = [
     "fleet_identities",
     "load_spec",
     "open_router",
+    "roster_digest",
     "router_config",
     "to_key",
 ]

@@ -27,6 +27,7 @@ robot sends plain JSON and must rely on Zenoh's link security and ACLs alone
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import threading
@@ -48,6 +49,7 @@ from robethichor.negotiation import (
 from ._signing import FleetSigner
 
 __all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
+           "roster_digest",
            "open_router", "router_config", "to_key"]
 
 _PREFIX = "robethichor/fleet"
@@ -64,6 +66,19 @@ def to_key(resource: str, name: str) -> str:
 
 def all_key(resource: str) -> str:
     return f"{_PREFIX}/{resource}/all"
+
+
+def roster_digest(roster: Mapping[str, float]) -> str:
+    """A short digest of a roster, names and arrival times: part of every message's round.
+
+    Two robots given different rosters for one round (a typo, a stale file)
+    would otherwise each trust its own first-come order, and the proof of
+    "never two holders" needs both to compute the same one. With the digest in
+    the round, their messages are foreign to each other (dropped as
+    ``wrong-round``): neither gets the other's grant, so neither holds.
+    """
+    canonical = json.dumps(sorted((name, float(t)) for name, t in roster.items()))
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
 def alive_key(resource: str, round_id: str, name: str) -> str:
@@ -149,6 +164,7 @@ class _Record:
     crashed: bool = False
     lost: list[str] = field(default_factory=list)
     absent: list[str] = field(default_factory=list)
+    foreign: list[str] = field(default_factory=list)
     final_view: tuple[str, ...] | None = None
     final_fallback: bool = False
 
@@ -162,9 +178,11 @@ class FleetRobot:
         self._z = session
         self._lock = threading.RLock()
         self.member = QueueMember(spec.party, me=spec.name, roster=spec.roster,
-                                  round_id=spec.round_id, config=config)
+                                  round_id=f"{spec.round_id}#{roster_digest(spec.roster)}",
+                                  config=config)
         self.record = _Record()
         self._seen: set[str] = set()
+        self._foreign: set[str] = set()  # this round's tokens of robots not in our roster
         self._earlier: dict[str, set[str]] = {}  # earlier rounds' robots still present
         self._order = round_order(spec.round_id)
         self._present = threading.Condition(self._lock)
@@ -208,7 +226,16 @@ class FleetRobot:
                     (group.add if sample.kind == zenoh.SampleKind.PUT else group.discard)(name)
                     self._present.notify_all()
                 return
-            if sample.kind == zenoh.SampleKind.PUT:
+            if name not in self.spec.roster:
+                # Somebody holds another roster for this round: do not open beside it.
+                if sample.kind == zenoh.SampleKind.PUT:
+                    self._foreign.add(name)
+                    if name not in self.record.foreign:
+                        self.record.foreign.append(name)
+                else:
+                    self._foreign.discard(name)
+                self._present.notify_all()
+            elif sample.kind == zenoh.SampleKind.PUT:
                 self._seen.add(name)
                 self._present.notify_all()
             elif name in self.spec.roster and self.record.started is not None:
@@ -218,9 +245,11 @@ class FleetRobot:
     # -- driving --------------------------------------------------------------------------
 
     def ready(self) -> bool:
-        """Whether the round may open (every roster member present, earlier rounds gone)."""
+        """Whether the round may open: every roster member present, earlier rounds gone,
+        and no robot present in this round that our roster does not name."""
         with self._lock:
-            return set(self.spec.roster) <= self._seen and not any(self._earlier.values())
+            return set(self.spec.roster) <= self._seen and not any(self._earlier.values()) \
+                and not self._foreign
 
     def wait_for_peers(self, timeout: float) -> bool:
         """Block until the round may open: every roster member present, earlier rounds gone.
@@ -248,7 +277,8 @@ class FleetRobot:
         with self._lock:
             if not self.ready():
                 self.record.absent = sorted(set(self.spec.roster) - self._seen) or sorted(
-                    n for group in self._earlier.values() for n in group)
+                    n for group in self._earlier.values() for n in group) or sorted(
+                    self._foreign)
                 return False
             now = time.monotonic()
             self.record.started = now
@@ -323,6 +353,7 @@ class FleetRobot:
             "started": r.started, "view_at": r.view_at, "entered": r.entered,
             "exited": r.exited, "crashed": r.crashed, "served": m.served,
             "dropped": dict(m.dropped), "lost": list(r.lost), "absent": list(r.absent),
+            "foreign": list(r.foreign),
         }
 
 
