@@ -34,7 +34,9 @@ critical path (3 handshake messages, the turns, the accept) and latency per
 hop; the CPU time this (initiator) process spent per negotiation, all threads
 (a figure that other load on the machine disturbs less than wall time); and,
 measured in the same run between the same two processes, Zenoh's own one-way
-latency (ping-pong round trip / 2) and the ratio of the two. The paper
+latency (ping-pong round trip / 2, ``--pings`` samples right after each
+negotiation, so that both figures of the ratio see the same machine load) and
+the ratio of the two. The paper
 measured 6.25 s for n = 100, p = 100 % off-robot; the targets here are a
 median under 50 ms and at most 2.5 x Zenoh's one-way latency per hop.
 """
@@ -159,25 +161,35 @@ def _ms(seconds: float) -> str:
     return f"{seconds * 1000:8.2f}"
 
 
-def _pingpong(z: zenoh.Session, count: int) -> list[float]:
-    """One-way latency samples (round trip / 2) between this process and the peer."""
-    got = threading.Event()
-    sub = z.declare_subscriber(PONG, lambda s: got.set())
-    pub = z.declare_publisher(PING, priority=zenoh.Priority.INTERACTIVE_HIGH, express=True)
-    samples = []
-    try:
-        for i in range(count + 20):
-            got.clear()
+class _Pinger:
+    """Zenoh's own one-way latency (round trip / 2) between this process and the peer.
+
+    Sampled between negotiations, not in one burst after them: on a shared
+    machine the load changes by the second, and a ratio is only fair when both
+    of its figures were taken under the same load.
+    """
+
+    def __init__(self, z: zenoh.Session) -> None:
+        self._got = threading.Event()
+        self._sub = z.declare_subscriber(PONG, lambda s: self._got.set())
+        self._pub = z.declare_publisher(PING, priority=zenoh.Priority.INTERACTIVE_HIGH,
+                                        express=True)
+        self.sample(20)  # warm-up
+
+    def sample(self, count: int) -> list[float]:
+        samples = []
+        for _ in range(count):
+            self._got.clear()
             began = time.perf_counter()
-            pub.put(b"x" * 64)
-            if not got.wait(2.0):
+            self._pub.put(b"x" * 64)
+            if not self._got.wait(2.0):
                 raise RuntimeError("no pong from the responder")
-            if i >= 20:  # warm-up
-                samples.append((time.perf_counter() - began) / 2)
-    finally:
-        pub.undeclare()
-        sub.undeclare()
-    return samples
+            samples.append((time.perf_counter() - began) / 2)
+        return samples
+
+    def close(self) -> None:
+        self._pub.undeclare()
+        self._sub.undeclare()
 
 
 def _auth_costs(samples: int = 2000) -> dict[str, float]:
@@ -236,7 +248,8 @@ def _identities(folder: Path) -> dict[str, Path]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2, help="runs per EQ1 pair")
-    parser.add_argument("--pings", type=int, default=500)
+    parser.add_argument("--pings", type=int, default=5,
+                        help="Zenoh ping-pongs after each negotiation")
     parser.add_argument("--insecure", action="store_true",
                         help="unauthenticated sessions (for comparison)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -299,13 +312,16 @@ def main() -> int:
             try:
                 if not transport.wait_for_peer("bench-peer", timeout=10.0):
                     raise RuntimeError("the responder is not reachable")
-                figures = _measure(transport, runs[:-len(flooded)])
-                flood = _Flood(endpoint)
+                pinger = _Pinger(transport._z)
                 try:
-                    figures.update(_measure(transport, flooded))
+                    figures = _measure(transport, runs[:-len(flooded)], pinger, args.pings)
+                    flood = _Flood(endpoint)
+                    try:
+                        figures.update(_measure(transport, flooded, pinger, args.pings))
+                    finally:
+                        flood_rate = flood.stop()
                 finally:
-                    flood_rate = flood.stop()
-                pings = _pingpong(transport._z, args.pings)
+                    pinger.close()
             finally:
                 transport.close()
         finally:
@@ -317,6 +333,10 @@ def main() -> int:
                 child.kill()
                 child.wait()
 
+    # Zenoh's latency beside each scenario, and over the whole run (the flood's
+    # pings excepted: they measure a loaded peer, not Zenoh).
+    pings = [p for name, rows in figures.items() if "flood" not in name
+             for r in rows for p in r["pings"]]
     one_way = statistics.median(pings)
     costs = _auth_costs()
     report_flood = {"hellos_per_second": round(flood_rate)}
@@ -338,6 +358,7 @@ def main() -> int:
     for name, rows in figures.items():
         latencies = [r["seconds"] for r in rows]
         per_hop = [r["seconds"] / r["hops"] for r in rows]
+        beside = statistics.median(p for r in rows for p in r["pings"])
         report["scenarios"][name] = {
             "runs": len(rows),
             "median_ms": statistics.median(latencies) * 1000,
@@ -346,7 +367,8 @@ def main() -> int:
             "median_rounds": statistics.median(r["rounds"] for r in rows),
             "median_hops": statistics.median(r["hops"] for r in rows),
             "per_hop_median_ms": statistics.median(per_hop) * 1000,
-            "per_hop_over_zenoh": statistics.median(per_hop) / one_way,
+            "zenoh_one_way_beside_ms": beside * 1000,
+            "per_hop_over_zenoh": statistics.median(per_hop) / beside,
             "initiator_cpu_median_ms": statistics.median(r["cpu"] for r in rows) * 1000,
             "mismatches": sum(not r["matches"] for r in rows),
         }
@@ -364,15 +386,17 @@ def main() -> int:
           f"{cost['per_handshake_per_side']:.0f} us (2 signatures, 2 checks, 1 exchange)")
     print(f"flood during 'EQ1 airport, flood': {report_flood['hellos_per_second']} HELLOs/s "
           "from made-up names at the responder")
-    print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples): "
-          f"median {one_way * 1000:.3f} ms, p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
+    print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples taken between the "
+          f"negotiations): median {one_way * 1000:.3f} ms, "
+          f"p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
     print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
-          f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'hop/zenoh':>9} {'cpu ms':>6} "
-          f"{'mismatch':>8}")
+          f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'zenoh ms':>8} {'hop/zenoh':>9} "
+          f"{'cpu ms':>6} {'mismatch':>8}")
     for name, s in report["scenarios"].items():
         print(f"{name:16} {s['runs']:5d} {s['median_ms']:9.2f} {s['p99_ms']:8.2f} "
               f"{s['max_ms']:8.2f} {s['median_rounds']:6.0f} {s['median_hops']:5.0f} "
-              f"{s['per_hop_median_ms']:7.3f} {s['per_hop_median_ms'] / (one_way * 1000):9.1f} "
+              f"{s['per_hop_median_ms']:7.3f} {s['zenoh_one_way_beside_ms']:8.3f} "
+              f"{s['per_hop_over_zenoh']:9.2f} "
               f"{s['initiator_cpu_median_ms']:6.2f} {s['mismatches']:8d}")
     big_run = report["scenarios"].get("n=100 p=100%", {})
     if big_run:
@@ -415,7 +439,8 @@ class _Flood:
         return rate
 
 
-def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) -> dict[str, list]:
+def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]],
+             pinger: _Pinger, pings: int) -> dict[str, list]:
     figures: dict[str, list[dict[str, Any]]] = {}
     for name, x, y in runs:
         began, cpu = time.perf_counter(), time.process_time()
@@ -430,10 +455,11 @@ def _measure(transport: ZenohTransport, runs: list[tuple[str, Party, Party]]) ->
         # start), the turns, and the accept when there is one.
         hops = 2 + reference.rounds + (0 if result.starter_is_me else 1) + (
             1 if reference.winner is not None else 0)
+        beside = pinger.sample(pings)  # Zenoh alone, under the same load, right after
         if name != "warm-up":
             figures.setdefault(name, []).append(
                 {"seconds": seconds, "cpu": cpu, "rounds": result.rounds, "hops": hops,
-                 "matches": matches}
+                 "matches": matches, "pings": beside}
             )
     return figures
 

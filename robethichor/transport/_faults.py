@@ -392,14 +392,14 @@ def _corrupt(data: bytes, rng: random.Random) -> bytes:
     if choice == 1:
         i = rng.randrange(len(data))
         return data[:i] + bytes([rng.randrange(256)]) + data[i + 1 :]
-    return bytes(rng.randrange(256) for _ in range(rng.randrange(1, 64)))
+    return rng.randbytes(rng.randrange(1, 64))  # one call, not one per byte
 
 
 def _junk(rng: random.Random, me: str, peer: str) -> tuple[Channel, str, bytes]:
     """A frame the receiving agent must drop without any change of state."""
     choice = rng.randrange(5)
     if choice == 0:
-        return Channel.SESSION, "s-junk", bytes(rng.randrange(256) for _ in range(80))
+        return Channel.SESSION, "s-junk", rng.randbytes(80)
     if choice == 1:
         return Channel.SESSION, "other-session", encode(
             Envelope("other-session", peer, me, 1, WireKind.OFFER, {"d": ["x"], "z": 1}))

@@ -89,6 +89,9 @@ __all__ = [
 Provider = Callable[[str, tuple[str, ...]], Any]
 
 
+_NO_DROPS = {reason.value: 0 for reason in DropReason}
+
+
 class Channel(StrEnum):
     """Where a frame travels: an agent's HELLO inbox, or one session's key."""
 
@@ -224,7 +227,7 @@ class Multiplexer:
         self._seen: dict[str, float] = {}
         self._verify = TokenBucket(self._limits.verify_rate, self._limits.verify_burst)
         self._per_peer: dict[str, TokenBucket] = {}
-        self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
+        self._dropped: dict[str, int] = dict(_NO_DROPS)
         self._dropped.update({"refused": 0, "unconfirmed": 0})
 
     # -- configuration and state ------------------------------------------------------

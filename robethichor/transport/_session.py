@@ -102,7 +102,7 @@ from enum import StrEnum
 from typing import Any
 
 from robethichor._errors import RobEthiChorError
-from robethichor.negotiation import Decision, Kind, Message, Outcome
+from robethichor.negotiation import Decision, Kind, Message, Outcome, ProtocolError
 from robethichor.transport import _auth
 from robethichor.transport._wire import (
     MAX_ENVELOPE_BYTES,
@@ -111,6 +111,8 @@ from robethichor.transport._wire import (
     WireKind,
     decode,
     encode,
+    encode_after,
+    envelope_head,
     valid_name,
 )
 
@@ -131,6 +133,10 @@ _TO_KIND = {WireKind(kind.value): kind for kind in Kind}
 _TO_WIRE = {kind: wire for wire, kind in _TO_KIND.items()}
 _PROTOCOL_KINDS = frozenset({WireKind.OFFER, WireKind.EMPTY, WireKind.QUIT, WireKind.ACCEPT})
 _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
+#: Every drop counter at zero (copied per session: iterating the enum costs more).
+_NO_DROPS = {reason.value: 0 for reason in DropReason}
+_SIGNED = bytes([_auth.SIGNED_FRAME])
+_MACED = bytes([_auth.MAC_FRAME])
 
 
 class EndReason(StrEnum):
@@ -299,6 +305,9 @@ class Session:
         self._me = me
         self._peer = peer
         self._sid = session_id
+        head = envelope_head(session_id, me, peer)
+        assert head is not None  # the names were checked above
+        self._head = head
         self._party = party
         self._strategy = strategy
         self._arrival = arrival
@@ -312,7 +321,7 @@ class Session:
         self._refusal = refusal
         self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
         self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
-        self._dropped: dict[str, int] = {reason.value: 0 for reason in DropReason}
+        self._dropped: dict[str, int] = dict(_NO_DROPS)
         self._started_at: float | None = None
         self._last_progress = 0.0
         self._last_sent = 0.0
@@ -426,10 +435,10 @@ class Session:
         """Bytes from the network: authenticated, decoded, checked, then handled."""
         out = self.tick(now)
         opened = self._open(data)
-        if isinstance(opened, DropReason):
+        if type(opened) is not tuple:
             self._drop(opened)
             return out
-        return out + self._handle(opened, now)
+        return out + self._handle(opened, now) if out else self._handle(opened, now)
 
     def receive(self, env: Envelope, now: float) -> list[Envelope]:
         """One envelope: its frame (``env.data``) when it has one, else as it is.
@@ -506,18 +515,19 @@ class Session:
         return DropReason.UNAUTHENTICATED
 
     def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
-        env = self._envelope(kind, 0, payload)
-        body = encode(env)
-        if self._auth is None:
-            return _with_data(env, body)
-        return _with_data(env, bytes([_auth.SIGNED_FRAME]) + self._auth.identity.sign(body) + body)
+        body = encode_after(self._head, 0, kind, payload)
+        if self._auth is not None:
+            body_ = body
+            body = _SIGNED + self._auth.identity.sign(body_) + body_
+        return Envelope(self._sid, self._me, self._peer, 0, kind, payload, body)
 
-    def _sealed(self, env: Envelope) -> Envelope:
-        body = encode(env)
-        if self._auth is None:
-            return _with_data(env, body)
-        assert self._keys is not None
-        return _with_data(env, bytes([_auth.MAC_FRAME]) + self._keys[0].tag(body) + body)
+    def _sealed(self, kind: WireKind, seq: int, payload: dict[str, Any]) -> Envelope:
+        """Our envelope with its frame: the body, MAC'd with our direction's key."""
+        body = encode_after(self._head, seq, kind, payload)
+        if self._auth is not None:
+            assert self._keys is not None
+            body = _MACED + self._keys[0].tag(body) + body
+        return Envelope(self._sid, self._me, self._peer, seq, kind, payload, body)
 
     # -- dispatch ---------------------------------------------------------------------
 
@@ -587,8 +597,7 @@ class Session:
         self._bound_me = payload["b"]
         self._bound_peer = bound_arrival(payload["a"], first_seen=self._peer_seen,
                                          received=self._received_wall(now))
-        reveal = self._sealed(self._envelope(WireKind.REVEAL, 0,
-                                             {"x": self._nonce, "b": self._bound_peer}))
+        reveal = self._sealed(WireKind.REVEAL, 0, {"x": self._nonce, "b": self._bound_peer})
         if "r" in payload:
             self._refusal = payload["r"]
             self._terminal = reveal
@@ -680,17 +689,16 @@ class Session:
         if env.seq <= self._peer_seq:
             self._drop(DropReason.DUPLICATE)
             return []
-        msg = Message(
-            kind=_TO_KIND[env.kind],
-            turn=env.seq,
-            added=tuple(env.payload.get("d", ())),
-            size=env.payload.get("z", 0),
-        )
-        if not self._machine.expects(msg):
+        payload = env.payload
+        msg = Message(_TO_KIND[env.kind], env.seq, tuple(payload.get("d", ())),
+                      payload.get("z", 0))
+        try:
+            # One check, not two: ``receive`` refuses exactly what ``expects``
+            # would, with a ProtocolError and no change of state.
+            reply = self._machine.receive(msg)
+        except ProtocolError:
             self._drop(DropReason.OUT_OF_TURN)
             return []
-        try:
-            reply = self._machine.receive(msg)
         except RobEthiChorError:
             # e.g. a term disclosed twice: the engine rejects it and keeps no trace.
             self._drop(DropReason.INVALID)
@@ -725,15 +733,11 @@ class Session:
 
     # -- helpers ----------------------------------------------------------------------
 
-    def _envelope(self, kind: WireKind, seq: int, payload: dict[str, Any]) -> Envelope:
-        return Envelope(self._sid, self._me, self._peer, seq, kind, payload)
-
     def _wrap(self, msg: Message) -> Envelope:
-        kind = _TO_WIRE[Kind(msg.kind)]
-        payload: dict[str, Any] = {"z": msg.size}
+        kind = _TO_WIRE[msg.kind]
         if kind is WireKind.OFFER:
-            payload["d"] = list(msg.added)
-        return self._sealed(self._envelope(kind, msg.turn, payload))
+            return self._sealed(kind, msg.turn, {"z": msg.size, "d": list(msg.added)})
+        return self._sealed(kind, msg.turn, {"z": msg.size})
 
     def _send(self, out: Sequence[Envelope], now: float) -> list[Envelope]:
         self._pending = list(out)
@@ -801,10 +805,6 @@ class Session:
         self._strategy = None
         self._pending = []
         self._eph = None
-
-
-def _with_data(env: Envelope, data: bytes) -> Envelope:
-    return Envelope(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload, data)
 
 
 def _body(frame: bytes) -> bytes:

@@ -49,6 +49,9 @@ __all__ = [
     "WireKind",
     "decode",
     "encode",
+    "encode_after",
+    "encode_fields",
+    "envelope_head",
     "valid_name",
 ]
 
@@ -141,16 +144,35 @@ def valid_name(name: str) -> bool:
 
 def encode(env: Envelope) -> bytes:
     """Compact JSON bytes for ``env``."""
-    obj = {
-        "v": _VERSION,
-        "s": env.session,
-        "f": env.sender,
-        "t": env.receiver,
-        "n": env.seq,
-        "k": str(env.kind),
-        "p": env.payload,
-    }
+    return encode_fields(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload)
+
+
+def encode_fields(session: str, sender: str, receiver: str, seq: int, kind: WireKind,
+                  payload: dict[str, Any]) -> bytes:
+    """The bytes ``encode`` writes for an envelope of these fields, without building it."""
+    head = envelope_head(session, sender, receiver)
+    if head is not None and type(seq) is int and type(kind) is WireKind:
+        return encode_after(head, seq, kind, payload)
+    obj = {"v": _VERSION, "s": session, "f": sender, "t": receiver, "n": seq, "k": str(kind),
+           "p": payload}
     return _ENCODER.encode(obj).encode()
+
+
+def envelope_head(session: str, sender: str, receiver: str) -> str | None:
+    """The fixed start of every envelope of one session and direction (``None``: invalid names).
+
+    Valid names need no JSON escaping (see ``valid_name``), so the header can
+    be spliced as text and only the payload goes through the encoder: the same
+    bytes as ``encode`` in about half the time, on every message a session sends.
+    """
+    if valid_name(session) and valid_name(sender) and valid_name(receiver):
+        return f'{{"v":{_VERSION},"s":"{session}","f":"{sender}","t":"{receiver}","n":'
+    return None
+
+
+def encode_after(head: str, seq: int, kind: WireKind, payload: dict[str, Any]) -> bytes:
+    """``encode`` for the envelope whose ``envelope_head`` is ``head`` (``seq`` an int)."""
+    return f'{head}{seq},"k":"{kind.value}","p":{_ENCODER.encode(payload)}}}'.encode()
 
 
 def decode(data: bytes, *, max_size: int = MAX_ENVELOPE_BYTES) -> Envelope | DropReason:
