@@ -204,3 +204,39 @@ def test_the_queue_codec_round_trips(kind, name, terms) -> None:
     message = QueueMessage(kind, "r1", name, BROADCAST, body)
     assert decode_queue(encode_queue(message)) == message
     assert decode_queue(b"x" * (64 * 1024 + 1)) is None  # oversized is refused unread
+
+
+def _settled_pair(seed: int) -> tuple[QueueMember, QueueMember]:
+    rng = random.Random(seed)
+    roster = {"A": 1.0, "B": 0.0}  # B came first
+    a = QueueMember(_party(rng, "A"), me="A", roster=roster, round_id="r")
+    b = QueueMember(_party(rng, "B"), me="B", roster=roster, round_id="r")
+    inbox = [(b, m) for m in a.start(0.0)] + [(a, m) for m in b.start(0.0)]
+    while inbox:
+        target, message = inbox.pop(0)
+        other = a if target is b else b
+        inbox += [(other, m) for m in target.receive(message, 0.0)]
+    return a, b
+
+
+def test_a_first_come_tag_is_adopted_until_served_and_never_after() -> None:
+    """The fallback spreads by the tag on requests and grants; a robot that holds or
+    was served keeps the order it is served in (it may report it and leave)."""
+    seed = next(s for s in range(200) if _settled_pair(s)[0].view == ("A", "B"))
+    a, b = _settled_pair(seed)  # A won by agreement although B came first
+    assert not a.fallback and a.view == ("A", "B")
+    assert a.holding and not b.holding
+    tagged = QueueMessage(QueueKind.GRANT, "r", "A", "B", ("first-come",))
+    # not yet served: B adopts first come
+    b.receive(tagged, 0.1)
+    assert b.fallback and b.view == ("B", "A")
+    # a tag with any other body is malformed, not a fallback
+    c, d = _settled_pair(seed)
+    assert d.receive(QueueMessage(QueueKind.GRANT, "r", "A", "B", ("ranked",)), 0.1) == []
+    assert not d.fallback and d.dropped.get("malformed") == 1
+    # holding or served: the order stays
+    c.receive(QueueMessage(QueueKind.REQUEST, "r", "B", "A", ("first-come",)), 0.1)
+    assert c.holding and not c.fallback and c.view == ("A", "B")
+    c.release(0.2)
+    c.receive(QueueMessage(QueueKind.REQUEST, "r", "B", "A", ("first-come",)), 0.3)
+    assert c.served and not c.fallback and c.view == ("A", "B")

@@ -28,8 +28,8 @@ phases run in every member:
    **Fallback.** A member that died before its report reached this robot
    leaves a hole nobody can fill, so this robot goes by first come over the
    live members (``fallback``), computed from the roster alone. Its REQUEST
-   and GRANT messages say so (body ``("first-come",)``), and a robot not yet
-   served that hears it adopts first come too: a holder needs every live
+   and GRANT messages say so (body ``("first-come",)``), and a robot neither
+   holding nor served that hears it adopts first come too: a holder needs every live
    peer's grant, so it learns of a live first-come robot before it is served,
    and two live robots never defer each other for ever over two orders.
    Residual (see docs/fleet.md): a first-come robot that tells some peers and
@@ -505,13 +505,14 @@ class QueueMember:
         return self._msg(QueueKind.REQUEST, receiver, self._tag())
 
     def _hear_first_come(self) -> None:
-        """A member goes by first come: follow it, unless already served.
+        """A member goes by first come: follow it, unless holding or already served.
 
         Two live robots with different views could defer each other for ever; the
         fallback is the order both can compute, so the ranked one adopts it. A robot
-        that was served keeps the order it was served under (it may have left).
+        that holds or was served keeps the order it is served in (it may report it
+        and leave).
         """
-        if self._fallback or self.served:
+        if self._fallback or self.served or self.holding:
             return
         self._fallback = True
         if self.view is not None:
