@@ -27,6 +27,7 @@ from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
     ShapesOption,
+    _console,
     configured,
     print_warnings,
     run_validate,
@@ -40,18 +41,6 @@ _Files = Annotated[list[Path] | None, typer.Option(show_default=False)]
 
 def _echo_json(payload: dict[str, Any]) -> None:
     typer.echo(json.dumps(payload, indent=2, ensure_ascii=False))
-
-
-def _console():  # type: ignore[no-untyped-def]
-    from ._common import console
-
-    return console()
-
-
-def _short(iri: str | None) -> str:
-    from robethichor.ontology import short_name
-
-    return "" if iri is None else short_name(iri)
 
 
 # -- explain --------------------------------------------------------------------
