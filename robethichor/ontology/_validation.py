@@ -278,7 +278,11 @@ def run_pyshacl(
     """
     if key is not None and key in _REPORTS:
         return _REPORTS[key]
-    if ontology is not None and background is not None and not _has_rules(shapes):
+    if (ontology is not None and background is not None and not _has_rules(shapes)
+            and sum(len(g) for g in graphs) <= len(ontology)):
+        # Small documents over a large domain (a robot's context change): laying
+        # them over the prepared domain beats copying it; a batch larger than the
+        # domain is cheaper to copy than to add and take off triple by triple.
         results = _background(background, ontology).validate(graphs, shapes)
     else:
         combined = _PreparedQueryGraph()
