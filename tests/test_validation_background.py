@@ -122,3 +122,20 @@ def test_a_bad_context_is_refused_through_the_bridge_path_at_n_300(tmp_path: Pat
         clear_report_cache()
     # a valid new context after the refusals still conforms (nothing was left behind)
     assert context({"location": "sim_b", "reading": 2}) is not None
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_both_starting_points_of_the_flag_give_the_same_report(case, ontology: Graph,
+                                                               monkeypatch) -> None:
+    """``rsh:fromMarks`` and ``rsh:fromDomain`` only order rdflib's work: same results."""
+    from robethichor.ontology import _validation
+
+    shapes = load_shapes()
+    reports = {}
+    for start in (RSH.fromMarks, RSH.fromDomain):
+        monkeypatch.setattr(_validation, "_flag",
+                            lambda marks, onto, start=start: (RSH.data, RSH.background, start))
+        reports[start] = [run_pyshacl([parse(t)], ontology=ontology, shapes=shapes)
+                          for t in (case.good, case.bad)]
+    assert reports[RSH.fromMarks] == reports[RSH.fromDomain]
+    assert not reports[RSH.fromDomain][1].conforms or case.severity != "Violation"

@@ -9,7 +9,7 @@ never from a second validator:
 * constraints over the many nodes of a large document are SHACL Core in
   top-level property shapes, evaluated once over all their focus nodes;
 * a domain already validated at load is background: the run's data carries
-  ``rsh:data rsh:background true`` and ``rsh:checked true`` on each subject
+  ``rsh:data rsh:background M`` and ``rsh:checked true`` on each subject
   the documents describe, and the domain shapes then target only checked
   nodes (a plain SHACL engine sees no flag and checks everything; marks in
   an input are dropped, so no file can hide itself);
@@ -291,11 +291,12 @@ def run_pyshacl(
                 combined.bind(prefix, namespace, override=False)
         if ontology is not None:
             _add_unmarked(combined, ontology)
-            combined.add(_BACKGROUND_FLAG)
         for data in graphs:
             _add_unmarked(combined, data)
         if ontology is not None:
-            combined.addN(_checked(graphs, combined))
+            marks = list(_checked(graphs, combined))
+            combined.add(_flag(len(marks), ontology))
+            combined.addN(marks)
         results = _pyshacl(combined, shapes)
     violations = tuple(sorted(_violations(results), key=_sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
@@ -326,8 +327,17 @@ def _has_rules(shapes: Graph) -> bool:
     return any(True for _ in shapes.triples((None, SH.rule, None)))
 
 
-_BACKGROUND_FLAG = (RSH.data, RSH.background, _TRUE)
 _MARKS = (RSH.background, RSH.checked)
+
+
+def _flag(marks: int, ontology: Graph) -> tuple:
+    """The background flag: the same focus nodes either way, ``M`` says where rdflib starts.
+
+    Few marks (a robot's context over a large domain): from the marks; more
+    marked nodes than a tenth of the domain's triples (a batch): from the domain.
+    """
+    start = RSH.fromMarks if marks * 10 <= len(ontology) else RSH.fromDomain
+    return (RSH.data, RSH.background, start)
 
 
 def _add_unmarked(into: Graph, graph: Graph) -> None:
@@ -356,7 +366,7 @@ class _Background:
         self.ontology = ontology
         self.graph = _PreparedQueryGraph()
         _add_unmarked(self.graph, ontology)
-        self.graph.add(_BACKGROUND_FLAG)
+        self.graph.add((RSH.data, RSH.background, RSH.fromMarks))
         self.lock = threading.Lock()
 
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
