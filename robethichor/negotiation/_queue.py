@@ -1,5 +1,9 @@
 """One robot's side of a k-party round for one resource over an unreliable network.
 
+Why one module of this size: the three phases below share one state (pairs,
+reports, view, grants) and one safety argument (at most one holder); split
+across modules, the argument would have to be read in pieces.
+
 A pure state machine like ``Negotiator`` and the bilateral session: no I/O,
 no clock, no randomness. The caller feeds it messages (``receive``), time
 (``tick``), liveliness losses (``peer_lost``) and the end of its own use of

@@ -1,5 +1,9 @@
 """All of one agent's sessions, as a pure state machine: who talks to whom, and when.
 
+Why one module of this size: the numbered rules below decide together whether
+a frame may touch a session (replay, flood, crossing, deferral); kept in one
+place they can be read, and tested, as one table.
+
 The :class:`Multiplexer` holds every session of one agent and takes every
 decision that is not about a single session: which HELLO opens a session,
 which is a replay or a flood, which of two crossed HELLOs both robots keep,

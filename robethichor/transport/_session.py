@@ -1,5 +1,10 @@
 """One negotiation between two agents over a hostile network, as a pure state machine.
 
+Why one module of this size: handshake, authentication, negotiation turns and
+the fallback are phases of one state machine over one state; the safety rule
+(never PROCEED without the peer's authenticated accept) is checked where every
+phase ends, which a split would scatter.
+
 The session wraps one :class:`~robethichor.negotiation.Negotiator` and adds what
 the network needs: an authenticated handshake, a MAC on every later message,
 retransmission, bad-input filtering, timeouts and the hard-ethics fallback.
