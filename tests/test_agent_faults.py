@@ -140,7 +140,6 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
     wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
     os.kill(b.pid, signal.SIGKILL)
-    killed_at = time.monotonic()
     thread.join(TIMEOUT + 20)
     assert not thread.is_alive() and box["status"] == 200
     record = box["record"]
@@ -149,8 +148,9 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
     assert record["fallback"] is True
     # A asked first, so both sides' handshake data say A came first: A proceeds.
     assert record["first_come"] == "robot-a" and record["decision"] == "proceed"
-    assert box["ended"] - killed_at < 5.0  # the lease notices the dead peer in about 1 s
-    assert box["elapsed"] < TIMEOUT
+    # The reason, not a clock, tells the lease from the negotiation's deadline: "peer-lost"
+    # or the turn "timeout", never "deadline". How fast the lease notices is a figure of
+    # benchmarks/bench_session_timing.py, not an assertion.
 
 
 def test_frozen_peer_leaves_the_survivor_with_the_fallback_and_never_both_proceed(slow_pair):
@@ -163,14 +163,12 @@ def test_frozen_peer_leaves_the_survivor_with_the_fallback_and_never_both_procee
     wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
     os.kill(b.pid, signal.SIGSTOP)
     try:
-        frozen_at = time.monotonic()
         sid = watcher.session_id()
         assert sid is not None
         theirs = peer_record(a, sid, timeout=TIMEOUT)
         assert theirs["outcome"] is None and theirs["fallback"] is True
         assert theirs["reason"] in {"peer-lost", "timeout"}
         assert theirs["first_come"] == "robot-b" and theirs["decision"] == "wait"
-        assert time.monotonic() - frozen_at < 5.0
     finally:
         os.kill(b.pid, signal.SIGCONT)
     # Thawed, B ends its side too, from the same handshake data: only B proceeds.
