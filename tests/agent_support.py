@@ -86,8 +86,9 @@ def post_observations(agent: AgentProcess, body: bytes) -> Any:
                              headers={"Content-Type": "text/turtle"})
 
 
-def wait_for(predicate: Callable[[], Any], *, timeout: float, what: str) -> Any:
-    """Poll ``predicate`` until it is truthy; fail after ``timeout`` seconds."""
+def wait_for(predicate: Callable[[], Any], *, timeout: float, what: str,
+             every: float = 0.05) -> Any:
+    """Poll ``predicate`` every ``every`` seconds until it is truthy; fail after ``timeout``."""
     deadline = time.monotonic() + timeout
     while True:
         value = predicate()
@@ -95,7 +96,20 @@ def wait_for(predicate: Callable[[], Any], *, timeout: float, what: str) -> Any:
             return value
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.05)
+        time.sleep(every)
+
+
+class NoNetwork:
+    """An agent's transport for in-process tests that never negotiate (no socket opened)."""
+
+    authenticated = True
+    dropped: dict[str, int] = {}
+
+    def alive_peers(self) -> set[str]:
+        return set()
+
+    def negotiate(self, peer: str, **kwargs: Any) -> Any:
+        raise AssertionError("these tests do not negotiate")
 
 
 def peer_record(agent: AgentProcess, negotiation_id: str, *, timeout: float = 15) -> dict:

@@ -8,9 +8,10 @@ axe-core is the copy axe-playwright-python ships in its wheel.
 from __future__ import annotations
 
 import shutil
-import time
 from pathlib import Path
 from typing import Any
+
+from agent_support import wait_for
 
 PHONE = {"width": 390, "height": 844}
 DESKTOP = {"width": 1280, "height": 800}
@@ -45,11 +46,4 @@ def tab_to(page: Any, selector: str, *, limit: int = 400) -> None:
 
 
 def wait_until(predicate: Any, *, timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-        time.sleep(0.1)
+    return wait_for(predicate, timeout=timeout, what=what, every=0.1)

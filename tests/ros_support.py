@@ -21,6 +21,8 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from agent_support import wait_for
+
 ROUTER_SCRIPT = """
 import sys, zenoh
 config = zenoh.Config()
@@ -102,11 +104,4 @@ class Inbox:
 
 def wait_until(predicate: Callable[[], Any], *, timeout: float, what: str,
                every: float = 0.05) -> Any:
-    end = time.monotonic() + timeout
-    while True:
-        value = predicate()
-        if value:
-            return value
-        if time.monotonic() > end:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(every)
+    return wait_for(predicate, timeout=timeout, what=what, every=every)

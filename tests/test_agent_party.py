@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from typing import Any
 
 import pytest
+from agent_support import NoNetwork
 from fastapi.testclient import TestClient
 
 from robethichor.agent import Agent, create_app
@@ -22,17 +22,6 @@ PAPER = "https://w3id.org/robethichor/paper#"
 JSON = {"Content-Type": "application/json"}
 
 
-class _NoNetwork:
-    authenticated = True
-    dropped: dict[str, int] = {}
-
-    def alive_peers(self) -> set[str]:
-        return set()
-
-    def negotiate(self, peer: str, **kwargs: Any) -> Any:
-        raise AssertionError("these tests do not negotiate")
-
-
 @pytest.fixture(scope="module")
 def domain():
     return load_domain()
@@ -40,7 +29,7 @@ def domain():
 
 @pytest.fixture
 def robot(domain) -> Iterator[tuple[TestClient, Agent]]:
-    agent = Agent(name="robot-p", domain=domain, transport=_NoNetwork(), experiments=True)
+    agent = Agent(name="robot-p", domain=domain, transport=NoNetwork(), experiments=True)
     try:
         with TestClient(create_app(agent, token=TOKEN),
                         headers={"Authorization": f"Bearer {TOKEN}"}) as client:

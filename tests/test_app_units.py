@@ -10,6 +10,7 @@ import re
 from datetime import date, datetime, timedelta, timezone
 
 import pytest
+from agent_support import NoNetwork
 
 from robethichor._errors import InvalidInputError
 from robethichor.app import PairingStore, cookie_name
@@ -160,21 +161,12 @@ def test_a_boarding_pass_gives_flight_and_date():
             parse_bcbp(broken)
 
 
-class _NoNetwork:
-    """The agent's transport, isolated away: these tests never negotiate."""
-
-    dropped: dict = {}
-
-    def alive_peers(self) -> list[str]:
-        return []
-
-
 def test_the_knowledge_screen_spells_out_the_hierarchy_fallback(terms):
     from robethichor.agent import Agent, DocumentKind, MediaType
     from robethichor.app._catalog import translate
     from robethichor.app._screens import context_view
 
-    agent = Agent(name="robot", domain=terms.domain, transport=_NoNetwork())
+    agent = Agent(name="robot", domain=terms.domain, transport=NoNetwork())
     try:
         hub = next(i for i, n in enumerate(terms.context_classes)
                    if n.iri.endswith("#TransportHub"))

@@ -20,6 +20,7 @@ import threading
 from pathlib import Path
 
 import pytest
+from agent_support import NoNetwork
 
 from robethichor._errors import InputError, RobEthiChorError
 from robethichor.cli import main
@@ -96,16 +97,6 @@ def test_the_command_line_refuses_each_file_naming_it_and_the_culprit(capsys, na
         assert CULPRITS[name] in text, f"{command} {name} does not name {CULPRITS[name]!r}\n{text}"
 
 
-class _NoNetwork:
-    """The agent's transport, for uploads only: any negotiation would be a test failure."""
-
-    dropped: dict = {}
-    alive_peers: tuple = ()
-
-    def negotiate(self, *args: object, **kwargs: object) -> None:
-        raise AssertionError("an upload must not negotiate")
-
-
 _MEDIA = {".ttl": "text/turtle", ".jsonld": "application/ld+json", ".json": "application/json",
           ".rdf": "application/rdf+xml"}
 
@@ -117,7 +108,7 @@ def connector():
     from robethichor.agent import Agent, create_app
     from robethichor.ontology import load_domain
 
-    agent = Agent(name="corpus", domain=load_domain(), transport=_NoNetwork())
+    agent = Agent(name="corpus", domain=load_domain(), transport=NoNetwork())
     client = TestClient(create_app(agent, token="t" * 32))
     client.headers["Authorization"] = "Bearer " + "t" * 32
     for role, path in GOOD.items():

@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from agent_support import persona_file
+from agent_support import NoNetwork, persona_file
 from fastapi.testclient import TestClient
 
 from robethichor.agent import Agent, create_app
@@ -30,22 +30,9 @@ from robethichor.ontology import load_domain
 TOKEN = "openapi-test-token-" + "x" * 24
 
 
-class _NoNetwork:
-    """The agent's transport for routes that never negotiate."""
-
-    authenticated = True
-    dropped: dict[str, int] = {}
-
-    def alive_peers(self) -> set[str]:
-        return set()
-
-    def negotiate(self, peer: str, **kwargs: Any) -> Any:
-        raise AssertionError("these tests do not negotiate")
-
-
 @pytest.fixture(scope="module")
 def client() -> Iterator[TestClient]:
-    agent = Agent(name="robot-o", domain=load_domain(), transport=_NoNetwork(), experiments=True)
+    agent = Agent(name="robot-o", domain=load_domain(), transport=NoNetwork(), experiments=True)
     try:
         # As ``robethichor agent`` serves it: with RobEthiApp mounted (its GET /pairing).
         with TestClient(create_app(agent, token=TOKEN, mounts=[include_app]),
@@ -108,7 +95,7 @@ def test_real_answers_validate_against_the_documented_models(client) -> None:
 
 def test_the_agent_layer_serves_no_app_unless_one_is_mounted() -> None:
     # The app sits above the agent: only a mount (the CLI's include_app) adds /app.
-    agent = Agent(name="robot-n", domain=load_domain(), transport=_NoNetwork())
+    agent = Agent(name="robot-n", domain=load_domain(), transport=NoNetwork())
     try:
         with TestClient(create_app(agent, token=TOKEN),
                         headers={"Authorization": f"Bearer {TOKEN}"}) as bare:
