@@ -16,12 +16,8 @@ import pytest
 from rdflib import Graph, URIRef
 
 from robethichor._resources import data_dir
-from robethichor.ontology._validation import (
-    ValidationReport,
-    Violation,
-    load_shapes,
-    validate,
-)
+from robethichor.ontology import ValidationReport, Violation
+from robethichor.ontology._validation import load_shapes, validate
 
 PREFIXES = """
 @prefix re:    <https://w3id.org/robethichor/core#> .

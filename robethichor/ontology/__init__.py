@@ -50,10 +50,11 @@ from ._loading import (
 )
 from ._names import Names, names_of, party_label, task_origins
 from ._namespaces import RE, bind_all
+from ._report import ValidationReport, Violation
 from ._rules import Inference, Rule, RuleOptions, domain_with_rules, load_rules
 from ._selection import ActiveProfile, short_name
 from ._situation import Situation
-from ._validation import ValidationReport, Violation, load_shapes, validate
+from ._validation import load_shapes, validate
 
 
 def __getattr__(name: str) -> object:

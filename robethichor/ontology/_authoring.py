@@ -24,7 +24,8 @@ from rdflib.namespace import OWL
 
 from robethichor._errors import InputError, RuntimeFailure
 from robethichor._resources import data_dir
-from robethichor.ontology._parse import file_format, parse_rdf
+
+from ._parse import file_format, parse_rdf
 
 __all__ = ["AuthoringReport", "check_consistency", "java_available"]
 

@@ -27,19 +27,28 @@ document must not be able to make the agent read any other file.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from urllib.parse import unquote, urljoin, urlsplit
 
+import defusedxml
+import defusedxml.ElementTree as SafeET
+from rdflib import Graph, URIRef
+from rdflib.namespace import OWL, RDF
+
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
+
+from ._parse import bundled_contexts, file_format, ontology_graph, parse_rdf, read_bounded
 
 __all__ = [
     "CATALOG_FILE",
     "Catalog",
     "bundled_catalog",
+    "bundled_ontology_paths",
     "catalog_beside",
     "read_catalog",
     "resolve_imports",
@@ -50,9 +59,6 @@ CATALOG_FILE = "catalog-v001.xml"
 
 _OASIS = "urn:oasis:names:tc:entity:xmlns:xml:catalog"
 _XML_BASE = "{http://www.w3.org/XML/1998/namespace}base"
-_CONTEXTS_DIR = Path(__file__).resolve().parent / "contexts"
-_CONTEXT_BASE = "https://w3id.org/robethichor/"
-_OWL = "http://www.w3.org/2002/07/owl#"
 #: How many catalogs ``nextCatalog`` may chain (a loop must not hang a load).
 _MAX_CATALOGS = 16
 
@@ -94,11 +100,6 @@ class Catalog:
 
 def _ontology_iris(path: Path) -> list[str]:
     """The ontology IRI and version IRIs a file declares (its ``owl:Ontology`` header)."""
-    from rdflib import URIRef
-    from rdflib.namespace import OWL, RDF
-
-    from ._parse import file_format, parse_rdf
-
     graph = parse_rdf(path, file_format(path))
     iris: list[str] = []
     for ontology in graph.subjects(RDF.type, OWL.Ontology):
@@ -108,18 +109,25 @@ def _ontology_iris(path: Path) -> list[str]:
     return iris
 
 
+def bundled_ontology_paths() -> list[Path]:
+    """core.ttl first, then every other bundled ontology."""
+    folder = data_dir("ontologies")
+    core = folder / "core.ttl"
+    return [core, *sorted(p for p in folder.glob("*.ttl") if p != core)]
+
+
 @lru_cache(maxsize=1)
 def bundled_catalog() -> Catalog:
-    """The bundled ontologies and JSON-LD contexts, by IRI (read from the files themselves)."""
+    """The bundled ontologies and JSON-LD contexts, by IRI (read from the files themselves).
+
+    The contexts are the parser's own table (``_parse.bundled_contexts``):
+    the parser inlines them, and this catalog shows them beside the ontologies.
+    """
     ontologies: dict[str, Path] = {}
-    for path in sorted(data_dir("ontologies").glob("*.ttl")):
+    for path in bundled_ontology_paths():
         for iri in _ontology_iris(path):
             ontologies.setdefault(_key(iri), path.resolve())
-    contexts = {
-        f"{_CONTEXT_BASE}{path.name}": path.resolve()
-        for path in sorted(_CONTEXTS_DIR.glob("*.jsonld"))
-    }
-    return Catalog(ontologies=ontologies, contexts=contexts)
+    return Catalog(ontologies=ontologies, contexts=dict(bundled_contexts()))
 
 
 def _local_file(uri: str, base: str) -> Path | None:
@@ -157,13 +165,6 @@ def read_catalog(path: str | Path) -> Catalog:
 
 
 def _parse_catalog_xml(path: Path):  # type: ignore[no-untyped-def]
-    import xml.etree.ElementTree as ET
-
-    import defusedxml
-    import defusedxml.ElementTree as SafeET
-
-    from ._parse import read_bounded
-
     data = read_bounded(path)
     try:
         return SafeET.fromstring(data, forbid_dtd=True)
@@ -203,24 +204,20 @@ def catalog_beside(path: str | Path) -> Catalog:
     return bundled_catalog()
 
 
-def _imports_of(graph) -> list[str]:  # type: ignore[no-untyped-def]
-    from rdflib import URIRef
-
-    return sorted(
-        {str(o) for o in graph.objects(None, URIRef(_OWL + "imports")) if isinstance(o, URIRef)}
-    )
+def _imports_of(graph: Graph) -> list[str]:
+    return sorted({str(o) for o in graph.objects(None, OWL.imports) if isinstance(o, URIRef)})
 
 
 def resolve_imports(
     roots: Iterable[str | Path],
     *,
-    parse=None,  # type: ignore[no-untyped-def]
+    parse: Callable[[Path], Graph] = ontology_graph,
     catalog: Catalog | None = None,
 ) -> list[Path]:
     """Every file the ontologies ``roots`` import, transitively, in a stable order.
 
-    ``parse(path)`` returns the rdflib graph of one file (default: the
-    domain loader's parser, cached per file and modification time). Each
+    ``parse(path)`` returns the rdflib graph of one file (default:
+    ``_parse.ontology_graph``, cached per file and modification time). Each
     import is looked up in ``catalog`` (default: the catalog beside the
     importing file, i.e. its ``catalog-v001.xml`` in front of the
     bundled one), then taken as a local file relative to the importing file.
@@ -228,8 +225,6 @@ def resolve_imports(
     appears once. Raises ``InputError`` naming the import and the importing
     file when neither resolves it; nothing is ever fetched.
     """
-    if parse is None:
-        from ._domain import _ontology_graph as parse
     seen = {Path(r).resolve() for r in roots}
     queue = [Path(r).resolve() for r in roots]
     found: list[Path] = []

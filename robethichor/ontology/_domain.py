@@ -19,19 +19,22 @@ from pathlib import Path
 from rdflib import Graph, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
-from robethichor._resources import data_dir
 
-from ._catalog import resolve_imports
+from ._catalog import bundled_ontology_paths, resolve_imports
 from ._legacy import (
     activations_to_rdf,
     domain_to_rdf,
     implications_to_rdf,
     json_kind,
+    legacy_sort_key,
     read_json,
 )
+from ._names import names_of
 from ._namespaces import RE, bind_all
-from ._parse import file_format, parse_rdf
+from ._parse import file_format, ontology_graph
 from ._sparql import prepared, scratch
+from ._validation import Shapes, load_shapes
+from ._validation import validate as shacl_validate
 
 __all__ = ["Domain", "load_domain", "sign_of"]
 
@@ -64,10 +67,8 @@ class Domain:
         self._implications: dict[URIRef, tuple[tuple[URIRef, int], ...]] = {}
 
     @property
-    def shapes(self):  # type: ignore[no-untyped-def]
+    def shapes(self) -> Shapes:
         """The shapes every document is validated with: the bundled ones plus ``shape_files``."""
-        from ._validation import load_shapes
-
         return load_shapes(self.shape_files)
 
     def with_shapes(
@@ -233,8 +234,6 @@ class Domain:
             return name
         if ":" in name and not name.startswith("http"):
             # The prefixes of the loaded files, an author's included (one table: _names).
-            from ._names import names_of
-
             expanded = names_of(self).expand(name)
             if expanded is not None and expanded in tasks:
                 return expanded
@@ -258,8 +257,6 @@ def _local(iri: str) -> str:
 
 
 def _iri_sort_key(iri: str) -> tuple[str, tuple[str, int, str]]:
-    from ._legacy import legacy_sort_key
-
     local = _local(iri)
     return (iri[: len(iri) - len(local)], legacy_sort_key(local))
 
@@ -277,32 +274,12 @@ class _NoNames:
         return None
 
 
-@lru_cache(maxsize=64)
-def _parsed(path: Path, mtime_ns: int, fmt: str) -> Graph:
-    """Parse an ontology file once per modification (never mutate the result)."""
-    return parse_rdf(path, fmt)
-
-
-def _ontology_graph(path: Path) -> Graph:
-    if not path.is_file():
-        raise InputError("no such file", source=path)
-    fmt = file_format(path)
-    return _parsed(path.resolve(), path.stat().st_mtime_ns, fmt)
-
-
-def bundled_ontology_paths() -> list[Path]:
-    """core.ttl first, then every other bundled ontology."""
-    folder = data_dir("ontologies")
-    core = folder / "core.ttl"
-    return [core, *sorted(p for p in folder.glob("*.ttl") if p != core)]
-
-
 @lru_cache(maxsize=1)
 def _bundled_domain() -> Domain:
     paths = bundled_ontology_paths()
     graph = bind_all(scratch())
     for path in paths:
-        graph += _ontology_graph(path)
+        graph += ontology_graph(path)
     return Domain(graph, sources=[str(p) for p in paths])
 
 
@@ -339,7 +316,7 @@ def load_domain(
         return bundled
     core = bundled_ontology_paths()[0]
     graph = bind_all(scratch())
-    graph += _ontology_graph(core)
+    graph += ontology_graph(core)
     json_paths: list[Path] = []
     rdf_paths: list[Path] = []
     for path in paths:
@@ -349,14 +326,14 @@ def load_domain(
             json_paths.append(path)
         else:
             rdf_paths.append(path)
-            graph += _ontology_graph(path)
+            graph += ontology_graph(path)
     # owl:imports, through the offline catalog (bundled IRIs, catalog-v001.xml, local files)
-    imported = [p for p in resolve_imports(rdf_paths, parse=_ontology_graph) if p != core.resolve()]
+    imported = [p for p in resolve_imports(rdf_paths) if p != core.resolve()]
     for path in imported:
-        graph += _ontology_graph(path)
+        graph += ontology_graph(path)
     notes: list = []
     if json_paths:
-        names = _NoNames(Domain(graph) if len(graph) > len(_ontology_graph(core)) else None)
+        names = _NoNames(Domain(graph) if len(graph) > len(ontology_graph(core)) else None)
         for path in json_paths:
             data = read_json(path)
             kind = json_kind(data, path)
@@ -384,8 +361,6 @@ def load_domain(
 
 
 def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
-    from ._validation import validate as shacl_validate
-
     report = shacl_validate(domain.graph, shapes=domain.shapes)
     if not report.conforms:
         source = ", ".join(str(p) for p in paths)

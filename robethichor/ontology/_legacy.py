@@ -25,6 +25,7 @@ from robethichor._errors import InputError
 
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 from ._parse import load_json, read_bounded
+from ._report import Violation
 
 __all__ = [
     "JSON_KINDS",
@@ -371,15 +372,13 @@ def activations_to_rdf(
 
 def implications_to_rdf(
     graph: Graph, data: Mapping[str, object], path: Path, *, domain: LegacyNames
-) -> list:
+) -> list[Violation]:
     """Add the tasks of ``ethical_implications.json``: positive, default contended.
 
     Returns a warning for every disposition a task lists more than once: in
     RDF an implication exists or not, so it counts once here, where the
     original RobEthiChor-ROS sums the list and counts it twice (or more).
     """
-    from ._validation import Violation
-
     notes: list[Violation] = []
     for key, dispositions in _name_lists(data, path, "task").items():
         for d_key in sorted({d for d in dispositions if dispositions.count(d) > 1}):

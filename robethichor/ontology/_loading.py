@@ -25,9 +25,12 @@ from robethichor._errors import InputError, InvalidInputError
 from ._domain import Domain
 from ._legacy import convert_legacy, json_kind, read_json
 from ._namespaces import RE, bind_all
+from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
+from ._report import ValidationReport, Violation, sort_key
 from ._sparql import prepared, union
-from ._validation import ValidationReport, Violation
+from ._validation import run_pyshacl
+from ._vocabulary import undeclared_terms
 
 __all__ = [
     "Assertion",
@@ -270,8 +273,6 @@ def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | No
     if validate:
         documents = [(g, s) for (g, _), s in zip(read, sources, strict=True)]
         if kind == "observations":  # the context's class may come from the context
-            from ._observations import as_validated
-
             documents = [(as_validated(g, domain.graph), s) for g, s in documents]
         report = validate_graphs(documents, domain=domain,
                                  digests=[k["digest"] for _, k in read])
@@ -338,10 +339,6 @@ def validate_graphs(
     ``InvalidInputError`` whose message lists every file at fault, unless
     ``raise_on_error`` is false.
     """
-    from ._validation import _sort_key as sort_key
-    from ._validation import run_pyshacl
-    from ._vocabulary import undeclared_terms
-
     graphs = [graph for graph, _ in documents]
     shapes = domain.shapes
     key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
@@ -393,8 +390,6 @@ def check_files(
     documents = []
     for (kind, item), (graph, _) in zip(read, loaded, strict=True):
         if kind == "observations":  # the context's class may come from the context
-            from ._observations import as_validated
-
             graph = as_validated(graph, domain.graph)
         documents.append((graph, _source(item)))
     found: dict[str, list] = {}

@@ -24,7 +24,9 @@ from pathlib import Path
 from rdflib import Graph, URIRef
 from rdflib.namespace import NamespaceManager
 
+from ._catalog import bundled_ontology_paths
 from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
+from ._parse import file_format, ontology_graph
 
 __all__ = ["Names", "names_of", "party_label", "project_names", "task_origins"]
 
@@ -95,20 +97,15 @@ def project_names() -> Names:
 
 
 def _source_graph(path: Path) -> Graph | None:
-    from ._domain import _ontology_graph
-    from ._parse import file_format
-
     if not path.is_file() or file_format(path) == "json":
         return None
     try:
-        return _ontology_graph(path)
+        return ontology_graph(path)
     except Exception:  # an unreadable source was reported when the domain was loaded
         return None
 
 
 def _sources(domain) -> list[Path]:  # type: ignore[no-untyped-def]
-    from ._domain import bundled_ontology_paths
-
     paths = [Path(s) for s in getattr(domain, "sources", ())]
     return [*paths, *(p for p in bundled_ontology_paths() if p not in paths)]
 

@@ -7,8 +7,9 @@ Whatever the format, a loader reads the named input and nothing else:
   is held to the same limit.
 * **No network, no other file.** A JSON-LD ``@context`` or ``@import`` that
   names a document (a URL, ``file:``, or a relative reference) is replaced by
-  the bundled copy when the offline catalog has it (``_catalog``), and
-  refused otherwise; rdflib's JSON-LD parser, which would fetch it, only ever
+  the bundled copy when one of ``contexts/`` stands for it
+  (``bundled_contexts``, which the offline catalog ``_catalog`` hands on),
+  and refused otherwise; rdflib's JSON-LD parser, which would fetch it, only ever
   sees inline contexts. RDF/XML with a DTD is refused before rdflib sees it
   (``defusedxml``): no entity expansion ("billion laughs"), no external
   entity -- except the plain namespace entities Protégé and the OWL API
@@ -28,6 +29,12 @@ wrong`` and never a traceback.
 A ``Document`` is a body held in memory (an upload, say): the loaders read it
 exactly as they read a file, so nothing sensitive has to be written to disk
 to be loaded.
+
+Ontology files, read many times per process (every load of a domain, the
+prefixes of its files, the imports they follow), are parsed once per
+modification (``ontology_graph``). This module imports nothing else of
+``robethichor.ontology``: the catalog, the validator and the domain loader
+all build on it.
 """
 
 from __future__ import annotations
@@ -37,11 +44,16 @@ import io
 import json
 import re
 import stat
+import xml.sax
 from collections.abc import Iterator
 from dataclasses import KW_ONLY, dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from urllib.parse import quote
+from xml.sax.handler import ContentHandler
 
+import defusedxml
+from defusedxml.expatreader import create_parser
 from rdflib import Graph
 from rdflib.plugins.parsers.notation3 import BadSyntax
 
@@ -54,9 +66,11 @@ __all__ = [
     "RDF_FORMATS",
     "Document",
     "RefusedReference",
+    "bundled_contexts",
     "document_text",
     "file_format",
     "load_json",
+    "ontology_graph",
     "parse_bytes",
     "parse_document",
     "parse_rdf",
@@ -81,6 +95,10 @@ _MAX_DIGITS = 4300
 #: Relative IRIs of an in-memory document resolve under this (rdflib needs a
 #: hierarchical base; without one it would use the working directory).
 _DOCUMENT_BASE = "https://w3id.org/robethichor/document/"
+
+#: The bundled JSON-LD contexts: ``contexts/<name>.jsonld`` is ``<_CONTEXT_BASE><name>.jsonld``.
+_CONTEXTS_DIR = Path(__file__).resolve().parent / "contexts"
+_CONTEXT_BASE = "https://w3id.org/robethichor/"
 
 
 class RefusedReference(InputError):
@@ -260,7 +278,7 @@ def _offline_jsonld(text: str, source: str | Path) -> str:
     """The JSON-LD ``text`` with every referenced context inlined from the offline catalog.
 
     A ``@context`` (or a context's ``@import``) given as a string names a
-    document: it is replaced by the bundled copy when ``bundled_catalog``
+    document: it is replaced by the bundled copy when ``bundled_contexts``
     has it, and refused otherwise, whether it is a URL, a ``file:`` IRI or a
     relative reference, so rdflib never fetches or reads anything.
     """
@@ -297,12 +315,17 @@ def _inline_context(value: object, source: str | Path) -> object:
     return value
 
 
-def _bundled_context(iri: str, source: str | Path) -> object:
-    from ._catalog import bundled_catalog
+@lru_cache(maxsize=1)
+def bundled_contexts() -> dict[str, Path]:
+    """Context IRI -> bundled file, for every ``contexts/*.jsonld`` (read from the folder)."""
+    return {f"{_CONTEXT_BASE}{path.name}": path.resolve()
+            for path in sorted(_CONTEXTS_DIR.glob("*.jsonld"))}
 
-    path = bundled_catalog().resolve_context(iri)
+
+def _bundled_context(iri: str, source: str | Path) -> object:
+    path = bundled_contexts().get(iri)
     if path is None:
-        known = ", ".join(sorted(bundled_catalog().contexts)) or "none"
+        known = ", ".join(sorted(bundled_contexts())) or "none"
         raise RefusedReference(
             f"JSON-LD context {iri!r} is not in the offline catalog (bundled contexts: "
             f"{known}); robethichor never fetches a context from the network or reads it "
@@ -358,12 +381,6 @@ def _expand_plain_entities(data: bytes, source: str | Path) -> bytes:
 
 def _refuse_dtd(data: bytes, source: str | Path) -> None:
     """Refuse RDF/XML with a DTD, entities or external references before rdflib reads it."""
-    import xml.sax
-    from xml.sax.handler import ContentHandler
-
-    import defusedxml
-    from defusedxml.expatreader import create_parser
-
     parser = create_parser(forbid_dtd=True, forbid_entities=True, forbid_external=True)
     parser.setContentHandler(ContentHandler())
     try:
@@ -428,6 +445,20 @@ def parse_document(document: Document, *, base: str | None = None,
     _parse_into(graph, document.data, document.format, source=document.source, public=public,
                 what="document")
     return graph
+
+
+@lru_cache(maxsize=64)
+def _parsed(path: Path, mtime_ns: int, fmt: str) -> Graph:
+    """Parse an ontology file once per modification (never mutate the result)."""
+    return parse_rdf(path, fmt)
+
+
+def ontology_graph(path: Path) -> Graph:
+    """The graph of ontology file ``path``, parsed once per modification (read-only)."""
+    if not path.is_file():
+        raise InputError("no such file", source=path)
+    fmt = file_format(path)
+    return _parsed(path.resolve(), path.stat().st_mtime_ns, fmt)
 
 
 @contextlib.contextmanager

@@ -56,6 +56,7 @@ from rdflib.plugins.sparql.sparql import Query
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._resources import data_dir
 
+from ._domain import Domain
 from ._namespaces import RDF, RDFS, RE, XSD
 from ._sparql import prepared_file, scratch, union
 
@@ -278,8 +279,6 @@ def domain_with_rules(domain, folders: Iterable[str | Path]):  # type: ignore[no
     itself when ``folders`` is empty; otherwise a new ``Domain`` over a copy
     of its graph (the bundled domain is shared and never changed).
     """
-    from ._domain import Domain
-
     paths = [_rule_folder(Path(p), "rules folder") for p in folders]
     if not paths:
         return domain

@@ -20,6 +20,7 @@ from robethichor._model import Contribution, GradedSet, local_name
 
 from ._domain import Domain
 from ._loading import Profile
+from ._names import project_names
 from ._namespaces import RDF, RDFS
 from ._sparql import prepared, scratch, union
 
@@ -60,8 +61,6 @@ def short_name(iri: str) -> str:
     The prefix table is ``_names`` (one home); outputs that know the loaded
     domain use ``names_of(domain)``, which adds the prefixes of its files.
     """
-    from ._names import project_names
-
     return project_names().short(iri)
 
 

@@ -21,9 +21,8 @@ never from a second validator:
   (``_loading.validate_graphs``), and a report kept per content digest of
   data, ontology and shapes, so validating the same bytes twice costs one run.
 
-The result is turned into plain frozen values (``Violation``,
-``ValidationReport``) that the command line prints and ``InvalidInputError``
-carries, so no caller has to read a SHACL results graph.
+The result is turned into the plain frozen values of ``_report``
+(``Violation``, ``ValidationReport``).
 """
 
 from __future__ import annotations
@@ -33,7 +32,6 @@ import re
 import threading
 from collections import OrderedDict
 from collections.abc import Iterable, Sequence
-from dataclasses import asdict, dataclass
 from functools import lru_cache
 from pathlib import Path
 
@@ -45,89 +43,20 @@ from rdflib.term import Node
 
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
-from robethichor.ontology._namespaces import AIR, HOS, LEGACY, PAPER, RDFS, RE, XSD
 
-__all__ = ["Shapes", "ValidationReport", "Violation", "load_shapes", "validate"]
+from ._parse import parse_rdf, read_bounded
+from ._report import ValidationReport, Violation, compact, sort_key
+
+__all__ = ["Shapes", "load_shapes", "run_pyshacl", "validate"]
 
 RSH = Namespace("https://w3id.org/robethichor/shapes#")
 _TRUE = Literal(True)
 
-_SEVERITY_ORDER = {"Violation": 0, "Warning": 1, "Info": 2}
-
-# Namespaces compacted in messages and in the readable report, longest first
-# so that no prefix swallows a longer one.
-_COMPACT = sorted(
-    (
-        (str(RE), "re:"),
-        (str(PAPER), "paper:"),
-        (str(AIR), "air:"),
-        (str(HOS), "hos:"),
-        (str(LEGACY), "legacy:"),
-        (str(XSD), "xsd:"),
-        (str(RDFS), "rdfs:"),
-        (str(RDF), "rdf:"),
-    ),
-    key=lambda pair: -len(pair[0]),
-)
 _COUNT_WORDS = {
     "MaxCountConstraintComponent": "more than one value",
     "MinCountConstraintComponent": "no value",
 }
 _PLACEHOLDER = re.compile(r"\{[?$](this|value|path)\}")
-
-
-@dataclass(frozen=True)
-class Violation:
-    """One SHACL result: the offending ``focus`` term, what was wrong and where.
-
-    ``constraint`` is the local name of the SHACL constraint component
-    (``"DatatypeConstraintComponent"``, ``"SPARQLConstraintComponent"``, ...);
-    ``message`` names the term and what was expected; ``severity`` is
-    ``"Violation"``, ``"Warning"`` or ``"Info"``.
-    """
-
-    focus: str
-    path: str | None
-    value: str | None
-    constraint: str
-    message: str
-    shape: str | None
-    severity: str
-
-
-@dataclass(frozen=True)
-class ValidationReport:
-    """The outcome of one validation: ``conforms`` is false iff some result is a Violation.
-
-    ``warnings`` and ``errors`` split the results by severity (an ``sh:Info``
-    counts with the warnings).
-    """
-
-    conforms: bool
-    violations: tuple[Violation, ...]
-
-    @property
-    def errors(self) -> tuple[Violation, ...]:
-        return tuple(v for v in self.violations if v.severity == "Violation")
-
-    @property
-    def warnings(self) -> tuple[Violation, ...]:
-        return tuple(v for v in self.violations if v.severity != "Violation")
-
-    def text(self, *, source: str | None = None) -> str:
-        """A readable report, one line per result: ``[source: ]term — constraint — message``."""
-        if not self.violations:
-            return f"{source}: conforms" if source else "conforms"
-        prefix = f"{source}: " if source else ""
-        lines = []
-        for v in self.violations:
-            marker = "" if v.severity == "Violation" else f"[{v.severity.lower()}] "
-            lines.append(f"{prefix}{marker}{_compact(v.focus)} — {v.constraint} — {v.message}")
-        return "\n".join(lines)
-
-    def as_json(self) -> dict:
-        """A JSON-ready object: ``{"conforms": bool, "violations": [{...}, ...]}``."""
-        return {"conforms": self.conforms, "violations": [asdict(v) for v in self.violations]}
 
 
 @lru_cache(maxsize=1024)
@@ -173,13 +102,9 @@ class Shapes(Graph):
 
 
 def _read_shapes(paths: Sequence[Path]) -> Shapes:
-    from ._parse import parse_rdf
-
     graph = Shapes()
     digest = hashlib.sha256()
     for path in paths:
-        from ._parse import read_bounded
-
         digest.update(read_bounded(path))
         digest.update(b"\0")
         parse_rdf(path, "turtle" if path.suffix.lower() != ".jsonld" else "json-ld",
@@ -298,7 +223,7 @@ def run_pyshacl(
             combined.add(_flag(len(marks), ontology))
             combined.addN(marks)
         results = _pyshacl(combined, shapes)
-    violations = tuple(sorted(_violations(results), key=_sort_key))
+    violations = tuple(sorted(_violations(results), key=sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
     report = ValidationReport(conforms=conforms, violations=violations)
     if key is not None:
@@ -448,13 +373,7 @@ def _fill(
         shown = str(value)
     values = {"this": this, "value": shown, "path": path or ""}
     filled = _PLACEHOLDER.sub(lambda m: values[m.group(1)], message)
-    return _compact(filled)
-
-
-def _compact(text: str) -> str:
-    for namespace, prefix in _COMPACT:
-        text = text.replace(namespace, prefix)
-    return text
+    return compact(filled)
 
 
 def _term(node: Node | None) -> str | None:
@@ -468,14 +387,3 @@ def _local(node: Node) -> str:
         if sep in text:
             return text.rsplit(sep, 1)[1]
     return text
-
-
-def _sort_key(v: Violation) -> tuple:
-    return (
-        _SEVERITY_ORDER.get(v.severity, 3),
-        v.focus,
-        v.constraint,
-        v.path or "",
-        v.value or "",
-        v.message,
-    )

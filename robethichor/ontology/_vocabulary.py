@@ -27,6 +27,7 @@ from functools import lru_cache
 from rdflib import Graph, URIRef
 
 from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE
+from ._report import Violation
 
 __all__ = ["CLOSED_NAMESPACES", "CONSTRAINT", "undeclared_terms"]
 
@@ -78,8 +79,6 @@ def undeclared_terms(graphs: Iterable[Graph], domain_graph: Graph) -> list:
     The focus of each result is the subject of a triple using the term, so
     the result is attributed to the document that wrote it.
     """
-    from ._validation import Violation
-
     graphs = list(graphs)
     declared, properties, classes = _declared(domain_graph)
     own: set[str] = set()
