@@ -1,143 +1,23 @@
-"""Mixed fleets (optional mode): robethichor against a RobEthiChor-ROS negotiation peer.
+"""Mixed fleets (optional mode): the RobEthiChor-ROS protocol state machine, without a network.
 
-Our side is ``RosCompatNegotiator`` fed by the reasoner (the persona's JSON
-through SHACL, rules and SPARQL to a graded set); the other side is the ROS
-engine re-implemented from its source (``ros_negotiation_peer``), fed from the
-same JSON files the way the ROS robot is. They talk through an in-memory
-``/negotiation_msgs`` topic that delivers every message to both, in order.
-For every ordered pair of the ten personas in both contexts, and both
-starters, both sides must end as the published EQ1 runs recorded that pair
-(outcome and rounds) for at least one of the starters.
+The published EQ1 runs of every persona pair, against the ROS engine
+re-implemented from its source, are checked live in
+``test_ros_compat_agent.py`` (a real agent, its real transport, a Zenoh
+router). Here: the rules that keep this side safe (never a winner on a
+timeout, third parties and malformed messages ignored) and what a result
+carries for the agent's record (starter, rounds, a transcript that keeps
+only the size of the opponent's offers).
 """
 
 from __future__ import annotations
 
-import csv
 import json
-import queue
-import threading
-import time
-from pathlib import Path
 
-import pytest
-from ros_negotiation_peer import RosPeer
-
-from robethichor.negotiation import Party
-from robethichor.ontology import Document, Situation, load_context, load_profile, load_status
-from robethichor.ros import (
-    CompatOutcome,
-    RosCompatNegotiator,
-    compat_negotiator,
-    load_bridge_domain,
-)
-
-DATA = Path(__file__).parent / "data" / "replication"
-SIMULATION = DATA / "simulation"
-PERSONAS = sorted(p.name for p in (SIMULATION / "personas").iterdir())
+from robethichor.ros import CompatOutcome, RosCompatNegotiator
 
 
-def published() -> dict[tuple[str, str, str], set[tuple[str, int]]]:
-    rows: dict[tuple[str, str, str], set[tuple[str, int]]] = {}
-    with (DATA / "published" / "simulation_published.csv").open() as f:
-        for row in csv.DictReader(f):
-            key = (row["context"], row["user"], row["opponent"])
-            rows.setdefault(key, set()).add((row["result"], int(row["rounds"])))
-    return rows
-
-
-def read(path: Path) -> dict:
-    return json.loads(path.read_text())
-
-
-@pytest.fixture(scope="module")
-def parties():
-    """Our side for every persona and context: the reasoner's party, from the JSON files."""
-    domain = load_bridge_domain()
-    out = {}
-    for context in ("airport", "hospital"):
-        ctx = load_context(Document((SIMULATION / context / "context.json").read_text(),
-                                    format="json", source=f"{context}.json"), domain=domain)
-        for persona in PERSONAS:
-            folder = SIMULATION / "personas" / persona
-            profile = load_profile(Document((folder / "ethic_profiles.json").read_text(),
-                                            format="json", source=f"{persona} profile"),
-                                   domain=domain)
-            status = load_status(Document((folder / f"user_status_{context}.json").read_text(),
-                                          format="json", source=f"{persona} status"),
-                                 domain=domain)
-            situation = Situation(domain, profile=profile, status=status, context=ctx)
-            party = Party(name=persona, graded=situation.graded_set(),
-                          conditions=situation.conditions)
-            out[persona, context] = (party, domain)
-    return out
-
-
-def run_pair(ours: RosCompatNegotiator, peer_of, *, our_dice: int, peer_dice: int):
-    """Both sides on one in-memory topic; returns (our result, the peer's (outcome, rounds))."""
-    topic: queue.Queue[str | None] = queue.Queue()
-    peer = peer_of(topic.put)
-    lock = threading.Lock()
-
-    def ours_send(texts: list[str]) -> None:
-        for text in texts:
-            topic.put(text)
-
-    def dispatch() -> None:
-        while (text := topic.get()) is not None:
-            peer.receive(text)
-            with lock:
-                ours_send(ours.receive(text, now=time.monotonic()))
-
-    dispatcher = threading.Thread(target=dispatch, daemon=True)
-    dispatcher.start()
-    peer_result: list[tuple[str, int]] = []
-    runner = threading.Thread(
-        target=lambda: peer_result.append(peer.negotiate(["t1"], peer_dice)), daemon=True)
-    runner.start()
-    with lock:
-        ours_send(ours.start(our_dice, now=time.monotonic()))
-    deadline = time.monotonic() + 20
-    while (ours.result is None or runner.is_alive()) and time.monotonic() < deadline:
-        with lock:
-            ours.tick(time.monotonic())
-        time.sleep(0.001)
-    topic.put(None)
-    dispatcher.join(5)
-    runner.join(5)
-    assert ours.result is not None and peer_result, "the negotiation did not end"
-    return ours.result, peer_result[0]
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("context", ["airport", "hospital"])
-def test_both_sides_record_the_published_eq1_runs(parties, context):
-    runs = published()
-    activations = read(SIMULATION / "disposition_activation.json")
-    implications = read(SIMULATION / "ethical_implications.json")
-    for ours_name in PERSONAS:
-        for peer_name in PERSONAS:
-            if ours_name == peer_name:
-                continue
-            party, domain = parties[ours_name, context]
-            folder = SIMULATION / "personas" / peer_name
-
-            def peer_of(publish, folder=folder):
-                return RosPeer(
-                    publish=publish, implications=implications, activations=activations,
-                    active_profile=read(folder / "ethic_profiles.json")[context],
-                    user_status=read(folder / f"user_status_{context}.json"),
-                )
-
-            seen = []
-            for our_dice, peer_dice in ((2, 1), (1, 2)):
-                ours = compat_negotiator(party, domain, engine_id=f"robethichor-{ours_name}")
-                mine, theirs = run_pair(ours, peer_of, our_dice=our_dice, peer_dice=peer_dice)
-                assert mine.outcome is not CompatOutcome.TIMEOUT
-                seen.append(((mine.outcome.value, mine.rounds), theirs))
-            expected_ours = runs[context, ours_name, peer_name]
-            expected_peer = runs[context, peer_name, ours_name]
-            assert any(m in expected_ours and t in expected_peer for m, t in seen), (
-                context, ours_name, peer_name, seen, expected_ours, expected_peer)
+def msg(sender: str, key: str, content: object) -> str:
+    return json.dumps({"id": sender, "key": key, "content": content})
 
 
 def test_our_side_never_wins_on_a_timeout():
@@ -171,3 +51,42 @@ def test_malformed_and_third_party_messages_are_ignored():
                          now=0.0)
     assert json.loads(reply[0]) == {"id": "a", "key": "decision", "content": "accept"}
     assert ours.result.outcome is CompatOutcome.LOSER
+
+
+def test_a_result_says_who_started_and_keeps_only_the_size_of_the_opponents_offers():
+    ours = RosCompatNegotiator(engine_id="a", weights={"injured": 3, "elderly": 1},
+                               conditions=["injured", "elderly"])
+    ours.start(1, now=0.0)
+    ours.receive(msg("b", "dice", 9), now=0.0)  # b starts
+    reply = ours.receive(msg("b", "offer", {"task": ["t1"], "conditions": ["pregnant"]}),
+                         now=0.0)
+    assert [json.loads(r)["key"] for r in reply] == ["decision", "offer"]
+    assert json.loads(reply[1])["content"] == {"task": ["t1"], "conditions": ["injured"]}
+    ours.receive(msg("b", "decision", "accept"), now=0.1)
+    result = ours.result
+    assert result.outcome is CompatOutcome.WINNER and result.starter_is_me is False
+    assert result.rounds == 2 and result.opponent == "b"
+    theirs, mine = result.transcript
+    assert (theirs.mine, theirs.conditions, theirs.size, theirs.utility, theirs.decision) == (
+        False, (), 1, -4, "reject")
+    assert (mine.mine, mine.conditions, mine.size, mine.decision) == (
+        True, ("injured",), 1, "accept")
+
+
+def test_stop_ends_with_timeout_and_keeps_the_rounds_played():
+    ours = RosCompatNegotiator(engine_id="a", weights={}, conditions=["injured"])
+    ours.start(5, now=0.0)
+    ours.receive(msg("b", "dice", 2), now=0.0)  # we start: one offer out, waiting
+    ours.stop()
+    assert ours.result.outcome is CompatOutcome.TIMEOUT
+    assert ours.result.rounds == 1 and ours.result.starter_is_me is True
+    assert ours.receive(msg("b", "decision", "accept"), now=0.1) == []  # too late
+    assert ours.result.outcome is CompatOutcome.TIMEOUT
+
+
+def test_a_dice_seen_before_start_is_the_opponents():
+    ours = RosCompatNegotiator(engine_id="a", weights={}, conditions=["injured"])
+    assert ours.receive(msg("b", "dice", 7), now=0.0) == []  # idle: kept
+    sent = ours.start(3, now=0.0)
+    assert [json.loads(t)["key"] for t in sent] == ["dice"]  # b's higher dice: we receive
+    assert ours.deadline is not None

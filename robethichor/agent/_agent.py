@@ -212,6 +212,8 @@ class Agent:
             "status": "ok",
             "name": self.name,
             "authenticated": bool(self.transport.authenticated),
+            # "ros-compat" for RobEthiChor-ROS's unauthenticated protocol (agent --ros-compat).
+            "protocol": str(getattr(self.transport, "protocol", "robethichor")),
             "ready": self.negotiation_manager.ready,
             "uptime": round(time.time() - self.started_at, 3),
             "negotiations": dict(self.negotiation_manager.counts),

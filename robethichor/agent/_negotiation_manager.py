@@ -96,6 +96,8 @@ class NegotiationRecord:
     action: Action | None = None
     refusal: str | None = None
     authenticated: bool = False
+    #: "robethichor" (the authenticated transport) or "ros-compat" (RobEthiChor-ROS's protocol).
+    protocol: str = "robethichor"
 
     def to_json(self, *, full: bool = True) -> dict[str, Any]:
         data: dict[str, Any] = {
@@ -119,6 +121,7 @@ class NegotiationRecord:
             "dropped": dict(self.dropped),
             "refusal": self.refusal,
             "authenticated": self.authenticated,
+            "protocol": self.protocol,
         }
         if full:
             data["transcript"] = list(self.transcript)
@@ -332,6 +335,15 @@ class NegotiationManager:
         arrival = contention.arrival
         return party, self._strategy, self._clock() if arrival is None else arrival
 
+    def pending(self, peer: str) -> bool:
+        """Whether our Mission Controller has a contended resource pending (a ros-compat answer).
+
+        The RobEthiChor-ROS protocol names no peer and no resource, so in
+        ``--ros-compat`` mode a dice is answered only while the mission has a
+        step that needs a shared resource.
+        """
+        return self._contention(peer).resource is not None
+
     def answered(self, result: SessionResult) -> None:
         """The transport's callback when a session we answered has ended (authenticated)."""
         self.counts["answered"] += 1
@@ -395,6 +407,7 @@ class NegotiationManager:
             resource=resource,
             refusal=result.refusal,
             authenticated=result.authenticated,
+            protocol=getattr(self._transport, "protocol", "robethichor"),
         )
         if record.fallback:
             self.counts["fallback"] += 1

@@ -37,7 +37,7 @@ import uvicorn.config
 
 from robethichor._errors import InputError
 from robethichor.negotiation import strategy_from_name
-from robethichor.ontology import domain_with_rules, load_domain
+from robethichor.ontology import Domain, domain_with_rules, load_domain
 from robethichor.transport import (
     Identity,
     SessionConfig,
@@ -81,6 +81,14 @@ class AgentConfig:
     identity: Path | None = None
     trust: Path | None = None
     insecure: bool = False
+    #: --ros-compat: negotiate in RobEthiChor-ROS's unauthenticated protocol instead
+    #: (the CLI injects that transport, see ``run_agent``'s ``open_transport``).
+    ros_compat: bool = False
+
+
+#: Opens the agent's transport from its configuration and loaded domain, in place of the
+#: authenticated Zenoh transport (the CLI passes RobEthiChor-ROS's for --ros-compat).
+OpenTransport = Callable[[AgentConfig, Domain], Any]
 
 
 def parse_http(text: str) -> tuple[str, int]:
@@ -144,6 +152,11 @@ def load_identity(config: AgentConfig) -> tuple[Identity | None, TrustStore | No
     so a robot started with another robot's key fails at once, not at its
     first negotiation.
     """
+    if config.ros_compat:
+        if config.identity is not None or config.trust is not None or config.insecure:
+            raise InputError("--ros-compat replaces the authenticated transport: it cannot be "
+                             "combined with --identity, --trust or --insecure")
+        return None, None
     if config.insecure:
         if config.identity is not None or config.trust is not None:
             raise InputError("--insecure cannot be combined with --identity or --trust")
@@ -164,6 +177,13 @@ def load_identity(config: AgentConfig) -> tuple[Identity | None, TrustStore | No
 def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     """What the operator must hear at start: insecure mode, exposed secrets."""
     found = []
+    if config.ros_compat:
+        found.append("--ros-compat: negotiating in RobEthiChor-ROS's protocol on "
+                     "/negotiation_msgs, which is unauthenticated: any node on the ROS domain "
+                     "can speak for a peer, and this robot proceeds when a peer accepts its offer "
+                     "(the operator's choice; /health shows \"protocol\": \"ros-compat\")")
+        if config.http_host not in ("127.0.0.1", "::1", "localhost"):
+            found.append(f"--ros-compat with the connector on {config.http_host}, not loopback")
     if config.insecure:
         found.append("--insecure: sessions are not authenticated; anyone on the network can "
                      "speak in any robot's name and make both robots proceed")
@@ -236,6 +256,7 @@ def run_agent(
     out: Callable[[str], None] | None = None,
     mounts: Sequence[Mount] = (),
     announce: Announce | None = None,
+    open_transport: OpenTransport | None = None,
 ) -> int:
     """Run one agent until SIGINT/SIGTERM; return the exit code.
 
@@ -243,6 +264,9 @@ def run_agent(
     stderr; ``out`` receives the readiness line (stdout by default).
     ``mounts`` add routes to the connector and ``announce`` writes the
     operator's text once the server listens (the CLI passes RobEthiApp's).
+    ``open_transport`` replaces the authenticated Zenoh transport; it is
+    required with ``config.ros_compat`` (the agent package does not import
+    ``robethichor.ros``: the CLI, above both, injects its transport).
     """
     _Server = _server_class()
 
@@ -260,7 +284,13 @@ def run_agent(
     domain = load_domain(list(config.domain) or None, shapes=config.shapes)
     if config.rules:
         domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
-    transport = _open_transport(config, identity, trust)
+    if config.ros_compat and open_transport is None:
+        raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
+                         "`robethichor agent`)")
+    if open_transport is not None:
+        transport = open_transport(config, domain)
+    else:
+        transport = _open_transport(config, identity, trust)
     try:
         agent = Agent(
             name=config.name,
@@ -276,7 +306,12 @@ def run_agent(
         raise
     try:
         manager = agent.negotiation_manager
-        transport.serve(manager.provide, on_result=manager.answered)
+        if config.ros_compat:
+            # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
+            transport.serve(manager.provide, on_result=manager.answered,
+                            pending=manager.pending, timeout=config.timeout)
+        else:
+            transport.serve(manager.provide, on_result=manager.answered)
         app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
         server = _Server(
             uvicorn.Config(
@@ -305,6 +340,7 @@ def run_agent(
                 "name": config.name,
                 "http": f"http://{shown}:{port}",
                 "zenoh": {"listen": list(config.listen), "connect": list(config.connect)},
+                "protocol": str(getattr(transport, "protocol", "robethichor")),
                 "token_file": str(token_file),
                 "pid": os.getpid(),
             }))

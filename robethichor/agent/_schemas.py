@@ -140,6 +140,7 @@ class NegotiationSummary(BaseModel):
     dropped: dict[str, int]
     refusal: str | None
     authenticated: bool
+    protocol: str
 
 
 class NegotiationView(NegotiationSummary):
@@ -165,6 +166,7 @@ class Health(PublicHealth):
 
     name: str
     authenticated: bool
+    protocol: str
     ready: bool
     uptime: float
     negotiations: dict[str, int]

@@ -6,6 +6,13 @@ a clean stop (SIGINT/SIGTERM), 2 for bad options or an unreadable token file,
 identity, trust folder or domain (or neither ``--identity``/``--trust`` nor
 ``--insecure``), 3 when the HTTP port or the Zenoh endpoint cannot be opened.
 
+``agent --ros-compat`` (optional, unauthenticated) negotiates instead with
+unmodified RobEthiChor-ROS robots, in their protocol on ``/negotiation_msgs``,
+joined through their Zenoh router with the options ``ros-bridge`` has
+(``--router``, ``--namespace``, ``--domain-id``, ``--ros-distro``, defined once
+in ``_ros_cmds``). It warns at start, and is mutually exclusive with
+``--identity``/``--trust``/``--insecure`` and ``--connect`` (docs/ros.md).
+
 ``demo`` makes two throwaway identities, starts two agents on loopback,
 configures them over HTTP with the bundled Alice and Bob and plays the
 airport (elevator) and hospital (corridor) scenarios over Zenoh. Exit codes:
@@ -15,11 +22,19 @@ airport (elevator) and hospital (corridor) scenarios over Zenoh. Exit codes:
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from robethichor._errors import InputError
+
+from ._ros_cmds import (
+    DomainIdOption,
+    NamespaceOption,
+    RosDistroOption,
+    RouterOption,
+    bridge_config,
+)
 
 __all__ = ["register"]
 
@@ -79,6 +94,15 @@ def agent_command(
         "--insecure", help="run without identity: sessions are not authenticated and "
         "anyone on the network can speak in any robot's name (a warning is printed and "
         "/health shows \"authenticated\": false)")] = False,
+    ros_compat: Annotated[bool, typer.Option(
+        "--ros-compat", help="negotiate with unmodified RobEthiChor-ROS robots in their own "
+        "unauthenticated protocol on /negotiation_msgs, through their Zenoh router "
+        "(--router; --listen then defaults to none); a winner proceeds although the peer is "
+        "not authenticated (a warning is printed; docs/ros.md)")] = False,
+    router: RouterOption = None,
+    namespace: NamespaceOption = "/robethichor",
+    domain_id: DomainIdOption = None,
+    ros_distro: RosDistroOption = "humble",
 ) -> None:
     """Run one robot's RobEthiChor agent: REST connector + negotiation over Zenoh."""
     # Imported here: ``robethichor --help`` need not load the agent, the app or Zenoh.
@@ -91,11 +115,27 @@ def agent_command(
     if log_level.lower() not in {"debug", "info", "warning", "error"}:
         raise InputError(f"--log-level: unknown level {log_level!r}", term=log_level)
     host, port = parse_http(http)
+    open_transport = None
+    if ros_compat:
+        if connect:
+            raise InputError("--ros-compat joins the ROS graph through --router, not --connect")
+        bridge = bridge_config(router=router, namespace=namespace, domain_id=domain_id,
+                               ros_distro=ros_distro, node_name="robethichor_negotiation",
+                               listen=listen, zenoh_config=zenoh_config)
+        listen, connect = list(bridge.listen), list(bridge.router)
+
+        def open_transport(config: AgentConfig, loaded: Any) -> Any:
+            from robethichor.ros import RosCompatTransport
+
+            return RosCompatTransport(bridge, name=config.name, domain=loaded).open()
+    elif router:
+        raise InputError("--router, --namespace, --domain-id and --ros-distro go with "
+                         "--ros-compat")
     config = AgentConfig(
         name=name,
         http_host=host,
         http_port=port,
-        listen=tuple(listen or ("tcp/127.0.0.1:7447",)),
+        listen=tuple(listen) if ros_compat else tuple(listen or ("tcp/127.0.0.1:7447",)),
         connect=tuple(connect or ()),
         token_file=token_file,
         domain=tuple(domain or ()),
@@ -111,9 +151,11 @@ def agent_command(
         identity=identity,
         trust=trust,
         insecure=insecure,
+        ros_compat=ros_compat,
     )
     # RobEthiApp rides on the connector: /app, GET /pairing, and a pairing QR code at start.
-    code = run_agent(config, mounts=[include_app], announce=announce_pairing)
+    code = run_agent(config, mounts=[include_app], announce=announce_pairing,
+                     open_transport=open_transport)
     if code:
         raise typer.Exit(code)
 

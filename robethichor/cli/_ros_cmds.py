@@ -15,13 +15,14 @@ import os
 import signal
 import threading
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
 from robethichor._errors import InputError
 
-__all__ = ["register"]
+__all__ = ["DomainIdOption", "NamespaceOption", "RosDistroOption", "RouterOption",
+           "bridge_config", "register"]
 
 
 def register(app: typer.Typer) -> None:
@@ -53,20 +54,43 @@ def _zenoh_options(path: Path | None) -> dict | None:
     return data
 
 
+# -- the options ``agent --ros-compat`` shares (one definition each) --------------------
+
+RouterOption = Annotated[list[str] | None, typer.Option(
+    "--router", help="Zenoh endpoint of the robot's router, e.g. tcp/192.0.2.7:7447 "
+    "(repeatable)")]
+NamespaceOption = Annotated[str, typer.Option(
+    "--namespace", metavar="NAMESPACE",
+    help="the robot's ROS namespace (the RobEthiChor launch file's ns)")]
+DomainIdOption = Annotated[int | None, typer.Option(
+    "--domain-id", min=0, max=232, help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")]
+RosDistroOption = Annotated[str, typer.Option(
+    "--ros-distro", help="humble (type hash placeholder) or jazzy (RIHS01 type hashes)")]
+
+
+def bridge_config(*, router: list[str] | None, namespace: str, domain_id: int | None,
+                  ros_distro: str, node_name: str, listen: list[str] | None,
+                  zenoh_config: Path | None) -> Any:
+    """The ``BridgeConfig`` of the shared options, checked (``InputError`` when bad)."""
+    from robethichor.ros import BridgeConfig, RosDistro
+
+    if not router:
+        raise InputError("--router is required: the Zenoh endpoint of the robot's router")
+    if ros_distro not in {d.value for d in RosDistro}:
+        raise InputError(f"--ros-distro must be humble or jazzy, got {ros_distro!r}",
+                         term=ros_distro)
+    return BridgeConfig(
+        router=tuple(router), namespace=namespace, node_name=node_name,
+        domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
+        listen=tuple(listen or ()), zenoh_options=_zenoh_options(zenoh_config),
+    )
+
+
 def ros_bridge_command(
-    router: Annotated[list[str], typer.Option(
-        "--router", help="Zenoh endpoint of the robot's router, e.g. tcp/192.0.2.7:7447 "
-        "(repeatable)")],
-    namespace: Annotated[str, typer.Option(
-        "--namespace", metavar="NAMESPACE",
-        help="the robot's ROS namespace (the RobEthiChor launch file's ns)")
-    ] = "/robassistant",
-    domain_id: Annotated[int | None, typer.Option(
-        "--domain-id", min=0, max=232, help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")
-    ] = None,
-    ros_distro: Annotated[str, typer.Option(
-        "--ros-distro", help="humble (type hash placeholder) or jazzy (RIHS01 type hashes)")
-    ] = "humble",
+    router: RouterOption,
+    namespace: NamespaceOption = "/robassistant",
+    domain_id: DomainIdOption = None,
+    ros_distro: RosDistroOption = "humble",
     node_name: Annotated[str, typer.Option(
         "--node-name", help="the bridge's ROS node name")] = "robethichor_reasoner",
     listen: Annotated[list[str] | None, typer.Option(
@@ -87,19 +111,14 @@ def ros_bridge_command(
         "--log-level", help="debug, info, warning or error")] = "info",
 ) -> None:
     """Take the place of a RobEthiChor-ROS robot's context and ethics managers, over rmw_zenoh."""
-    from robethichor.ros import BridgeConfig, RosBridge, RosDistro, RosReasoner, load_bridge_domain
+    from robethichor.ros import RosBridge, RosReasoner, load_bridge_domain
 
     if log_level.lower() not in {"debug", "info", "warning", "error"}:
         raise InputError(f"--log-level: unknown level {log_level!r}", term=log_level)
-    if ros_distro not in {d.value for d in RosDistro}:
-        raise InputError(f"--ros-distro must be humble or jazzy, got {ros_distro!r}",
-                         term=ros_distro)
+    config = bridge_config(router=router, namespace=namespace, domain_id=domain_id,
+                           ros_distro=ros_distro, node_name=node_name, listen=listen,
+                           zenoh_config=zenoh_config)
     logging.basicConfig(level=log_level.upper(), format="%(levelname)s %(name)s: %(message)s")
-    config = BridgeConfig(
-        router=tuple(router), namespace=namespace, node_name=node_name,
-        domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
-        listen=tuple(listen or ()), zenoh_options=_zenoh_options(zenoh_config),
-    )
     domain_ = load_bridge_domain(domain or (), free_context_names=True if free_contexts else None)
     reasoner = RosReasoner(domain_, name=config.namespace)
     stop = threading.Event()

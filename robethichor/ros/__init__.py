@@ -12,7 +12,8 @@
 * optional mixed fleets: ``RosCompatNegotiator`` (RobEthiChor-ROS's own,
   unauthenticated negotiation protocol as a pure state machine),
   ``compat_negotiator`` (one from a party), ``RosCompatNode`` (it on
-  ``/negotiation_msgs``).
+  ``/negotiation_msgs``), ``RosCompatTransport`` (that node as the agent's
+  transport, for ``robethichor agent --ros-compat``).
 
 See docs/ros.md.
 """
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 from ._bridge import REPORT, BridgeConfig, RosBridge
 from ._compat import CompatOutcome, CompatResult, RosCompatNegotiator, compat_negotiator
-from ._compat_node import RosCompatNode
+from ._compat_node import RosCompatNode, RosCompatTransport
 from ._reasoner import ROS_NAMES, Outcome, Report, RosReasoner, load_bridge_domain
 from ._types import HUMBLE_TYPE_HASH, MalformedMessage, RosDistro, TypeSupport, dds_type_name
 
@@ -39,6 +40,7 @@ __all__ = [
     "RosBridge",
     "RosCompatNegotiator",
     "RosCompatNode",
+    "RosCompatTransport",
     "RosReasoner",
     "TypeSupport",
     "compat_negotiator",

@@ -39,6 +39,7 @@ __all__ = [
     "NEGOTIATION_TOPIC",
     "CompatOutcome",
     "CompatResult",
+    "CompatTurn",
     "RosCompatNegotiator",
     "compat_negotiator",
 ]
@@ -59,10 +60,33 @@ class CompatOutcome(StrEnum):
 
 
 @dataclass(frozen=True, slots=True)
+class CompatTurn:
+    """One offer or quit, as this side's record keeps it (the agent's transcript is built from it).
+
+    ``mine`` says who sent it; ``conditions`` are this side's offer (RobEthiChor-ROS
+    names; empty for the opponent's, of which only the ``size`` is kept); ``utility`` is
+    this side's for an offer it received (offer minus own full status);
+    ``decision`` is the receiver's answer: ``accept``, ``reject`` or ``none``.
+    """
+
+    turn: int
+    mine: bool
+    kind: str
+    conditions: tuple[str, ...]
+    size: int
+    utility: int | None
+    decision: str
+
+
+@dataclass(frozen=True, slots=True)
 class CompatResult:
+    """How it ended: ``starter_is_me`` is None when no dice came (nobody started)."""
+
     outcome: CompatOutcome
     rounds: int
     opponent: str | None
+    starter_is_me: bool | None = None
+    transcript: tuple[CompatTurn, ...] = ()
 
 
 class _State(StrEnum):
@@ -105,6 +129,7 @@ class RosCompatNegotiator:
     _decision: str | None = None
     _rounds: int = 0
     _deadline: float = 0.0
+    _turns: list[list[Any]] = field(default_factory=list)
 
     # -- inputs -------------------------------------------------------------------
 
@@ -158,6 +183,11 @@ class RosCompatNegotiator:
             self._end(CompatOutcome.TIMEOUT)
         return []
 
+    def stop(self) -> None:
+        """End now with ``timeout`` (the caller's overall bound has passed)."""
+        if self._state is not _State.DONE:
+            self._end(CompatOutcome.TIMEOUT)
+
     @property
     def deadline(self) -> float | None:
         return None if self._state in (_State.IDLE, _State.DONE) else self._deadline
@@ -169,7 +199,16 @@ class RosCompatNegotiator:
 
     def _end(self, outcome: CompatOutcome) -> None:
         self._state = _State.DONE
-        self.result = CompatResult(outcome, self._rounds, self._opponent)
+        starter = None if not self._opponent_dice or not self._dice \
+            else self._dice > self._opponent_dice
+        self.result = CompatResult(outcome, self._rounds, self._opponent, starter,
+                                   tuple(CompatTurn(*turn) for turn in self._turns))
+
+    def _turn(self, mine: bool, kind: str, conditions: Sequence[str],
+              utility: int | None = None, decision: str = "none") -> None:
+        kept = tuple(conditions) if mine else ()
+        self._turns.append([len(self._turns) + 1, mine, kind, kept, len(conditions), utility,
+                            decision])
 
     def _begin(self, now: float) -> list[str]:
         if self._dice > self._opponent_dice:
@@ -185,12 +224,14 @@ class RosCompatNegotiator:
         if not self._offers:
             if not self._quitted:
                 self._quitted = True
+                self._turn(True, "quit", ())
                 out.append(self._message("quit", True))
             if self._opponent_quitted:
                 self._end(CompatOutcome.NO_AGREEMENT)
                 return out
             return out + self._receiver(now)
         offer = self._offers.pop(0)
+        self._turn(True, "offer", offer)
         out.append(self._message("offer", {"task": list(self.tasks), "conditions": offer}))
         self._state, self._deadline = _State.DECISION, now + self.turn_timeout
         if self._decision is not None:
@@ -199,6 +240,8 @@ class RosCompatNegotiator:
 
     def _on_decision(self, now: float) -> list[str]:
         decision, self._decision = self._decision, None
+        if self._turns and self._turns[-1][1]:
+            self._turns[-1][6] = decision
         if decision == "accept":
             self._end(CompatOutcome.WINNER)
             return []
@@ -216,6 +259,7 @@ class RosCompatNegotiator:
     def _on_offer(self, now: float) -> list[str]:
         if self._opponent_quitted and not self._quit_seen:
             self._quit_seen = True
+            self._turn(False, "quit", ())
             if self._quitted:
                 self._end(CompatOutcome.NO_AGREEMENT)
                 return []
@@ -224,9 +268,12 @@ class RosCompatNegotiator:
         if offer is None:
             return []
         full = [*self.conditions, *self.private]
-        if self._utility(offer) - self._utility(full) > 0:
+        utility = self._utility(offer) - self._utility(full)
+        if utility > 0:
+            self._turn(False, "offer", offer, utility, "accept")
             self._end(CompatOutcome.LOSER)
             return [self._message("decision", "accept")]
+        self._turn(False, "offer", offer, utility, "reject")
         return [self._message("decision", "reject"), *self._sender(now)]
 
 
