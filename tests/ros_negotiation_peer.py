@@ -9,6 +9,23 @@ offer that activates it: the active profile's grade), fed from the paper's
 JSON files as the ROS robot is (``active_profile`` = ``profile[location]``).
 It talks through a ``publish`` callable and is fed every message seen on
 ``/negotiation_msgs`` through ``receive``, its own included, as on the topic.
+
+Checked against the source line by line; it differs only where a test needs
+it or the source cannot run:
+
+* the dice is an argument of ``negotiate`` (the source draws
+  ``random.randint(1, 100000)``), so a test picks the starter;
+* with no dice before ``dice_timeout`` it returns ``("winner", 0)``; the
+  source returns the bare string ``"winner"``, which its service callback
+  then fails to unpack into ``outcome, rounds``;
+* the user status comes from the JSON file rather than the
+  ``user_status_service`` (the same dictionary, in the same key order).
+
+Everything else is the source's: a message is taken whether or not a
+negotiation runs (a dice seen while idle is the next one's opponent), the
+first dice seen fixes the opponent, any timeout after it ends as "winner",
+the receiver's ``opponent_quit_seen`` check, round counting, and offers
+popped from the end of the reversed list.
 """
 
 from __future__ import annotations

@@ -90,3 +90,20 @@ def test_a_dice_seen_before_start_is_the_opponents():
     sent = ours.start(3, now=0.0)
     assert [json.loads(t)["key"] for t in sent] == ["dice"]  # b's higher dice: we receive
     assert ours.deadline is not None
+
+
+def test_the_mode_is_explicit_and_replaces_the_authenticated_transport(capsys):
+    """Exit 2, a clear message and nothing opened, when the options mix the two modes."""
+    from robethichor.cli import main
+
+    router = ["--router", "tcp/127.0.0.1:7447"]
+    cases = [
+        (["--ros-compat"], "--router is required"),
+        (["--ros-compat", *router, "--insecure"], "cannot be combined with --identity"),
+        (["--ros-compat", *router, "--connect", "tcp/127.0.0.1:7448"], "not --connect"),
+        (["--ros-compat", *router, "--ros-distro", "iron"], "humble or jazzy"),
+        ([*router, "--insecure"], "go with --ros-compat"),
+    ]
+    for args, message in cases:
+        assert main(["agent", "--name", "robot-a", *args]) == 2, args
+        assert message in capsys.readouterr().err, args

@@ -15,7 +15,8 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
 * ``GET /context``, ``GET /profile/active``, ``GET /negotiations/{id}``,
   ``GET /negotiations`` (ids and drop counters), ``GET /health`` (without the
   token only ``{"status": "ok"}``; with it readiness, whether sessions are
-  authenticated, peers and drop counters by reason),
+  authenticated and in which protocol (``robethichor``, or ``ros-compat``
+  under ``agent --ros-compat``), peers and drop counters by reason),
   ``GET /openapi.json`` (the OpenAPI document, behind the token too).
 * ``PUT /party`` — only when the agent runs with ``--experiments``: a party
   computed elsewhere (graded weights and conditions), for

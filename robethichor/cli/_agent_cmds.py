@@ -128,7 +128,8 @@ def agent_command(
             from robethichor.ros import RosCompatTransport
 
             return RosCompatTransport(bridge, name=config.name, domain=loaded).open()
-    elif router:
+    elif router or domain_id is not None or namespace != "/robethichor" \
+            or ros_distro != "humble":
         raise InputError("--router, --namespace, --domain-id and --ros-distro go with "
                          "--ros-compat")
     config = AgentConfig(
