@@ -26,6 +26,7 @@ opening the node logs a warning saying so.
 
 from __future__ import annotations
 
+import collections
 import json
 import logging
 import secrets
@@ -79,7 +80,8 @@ class RosCompatNode:
         self._active: RosCompatNegotiator | None = None
         self._busy = threading.Lock()
         self._kept: tuple[str, str, float] | None = None  # (engine id, text, when) of an idle dice
-        self._own: set[str] = set()  # our engines' ids, whose echoes are not a peer's dice
+        # Our recent engines' ids: Zenoh delivers our own samples back, and they are no peer's dice.
+        self._own: collections.deque[str] = collections.deque(maxlen=64)
         self.on_dice: Callable[[str], None] | None = None
         self.dropped = {"malformed": 0}
 
@@ -202,7 +204,7 @@ class RosCompatNode:
         roll = dice if dice is not None else secrets.randbelow(100_000) + 1
         end = time.monotonic() + timeout
         with self._cond:
-            self._own.add(negotiator.engine_id)
+            self._own.append(negotiator.engine_id)
             kept, self._kept = self._kept, None
             if kept is not None and time.monotonic() - kept[2] > DICE_TIMEOUT:
                 kept = None
