@@ -15,7 +15,10 @@ as background: ``_validation._Background``). Beside them, in the same
 run, Zenoh's own latency: the same SDK publish answered by a plain Zenoh
 session configured as the bridge's (no reasoning), i.e. two hops through the
 router. Target: at most 10 ms from the change to the new active_profile at
-n = 300.
+n = 300. Beside each wall-clock median, the CPU time this process spent per
+change (the bridge, the SDK's ROS side and Zenoh's threads; for the reasoner
+alone, its own thread): on a shared machine the wall clock also counts the
+time other processes held the cores.
 
 Run: ``python benchmarks/bench_ros.py [--runs 200] [--bundled]`` (``--bundled``: the
 bundled airport and hospital ontologies and persona A instead).
@@ -26,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import socket
 import statistics
 import subprocess
@@ -89,10 +93,13 @@ def percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
-def line(name: str, values: list[float]) -> str:
+def line(name: str, values: list[float], cpu: list[float] | None = None) -> str:
     ms = [v * 1000 for v in values]
-    return (f"{name:<34} n={len(ms):4d}  median {statistics.median(ms):7.2f} ms  "
+    text = (f"{name:<34} n={len(ms):4d}  median {statistics.median(ms):7.2f} ms  "
             f"p95 {percentile(ms, 0.95):7.2f} ms  max {max(ms):7.2f} ms")
+    if cpu:
+        text += f"  cpu median {statistics.median(cpu) * 1000:6.2f} ms"
+    return text
 
 
 def main() -> None:
@@ -152,22 +159,26 @@ def main() -> None:
                 publishers["ethic_profile"].publish(data=json.dumps(profile))
                 publishers["user_status"].publish(data=status)
 
-                def change(body: dict, want: str) -> float:
+                cpu: dict[str, list[float]] = {"revisited": [], "new": [], "local": []}
+
+                def change(body: dict, want: str, case: str | None = None) -> float:
                     waiter.event.clear()
-                    start = time.perf_counter()
+                    start, spent = time.perf_counter(), time.process_time()
                     publishers["monitored_properties"].publish(data=json.dumps(body))
                     if not waiter.event.wait(10):
                         raise SystemExit(f"no active_profile after {body}")
+                    if case is not None:
+                        cpu[case].append(time.process_time() - spent)
                     if waiter.last != want:
                         raise SystemExit("active_profile is not the expected context profile")
                     return waiter.at - start
 
                 for i in range(10):  # warm-up: both contexts validated and prepared once
                     change({"location": locations[i % 2]}, expected[locations[i % 2]])
-                revisited = [change({"location": locations[i % 2]}, expected[locations[i % 2]])
-                             for i in range(args.runs)]
+                revisited = [change({"location": locations[i % 2]}, expected[locations[i % 2]],
+                                    "revisited") for i in range(args.runs)]
                 new = [change({"location": locations[i % 2], "reading": i},
-                              expected[locations[i % 2]]) for i in range(args.runs)]
+                              expected[locations[i % 2]], "new") for i in range(args.runs)]
                 zenoh_only = []
                 for i in range(args.runs):
                     echo_waiter.event.clear()
@@ -178,11 +189,12 @@ def main() -> None:
                     zenoh_only.append(echo_waiter.at - start)
                 local = []
                 for i in range(args.runs):
-                    start = time.perf_counter()
+                    start, spent = time.perf_counter(), time.thread_time()
                     reasoner.on_monitored_properties(
                         json.dumps({"location": locations[i % 2], "reading": -i}),
                         now=bridge._clock())
                     local.append(time.perf_counter() - start)
+                    cpu["local"].append(time.thread_time() - spent)
             finally:
                 for endpoint_ in [subscriber, *publishers.values(), echo_rx, echo_tx]:
                     endpoint_.close()
@@ -191,10 +203,12 @@ def main() -> None:
                 echo_session.close()
     print(f"ros-bridge, {label}, through a Zenoh router on 127.0.0.1 "
           "(zenoh-ros2-sdk as the ROS side)")
-    print(line("change -> active_profile (revisited)", revisited))
-    print(line("change -> active_profile (new)", new))
+    print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())} "
+          f"on {os.cpu_count()} cores")
+    print(line("change -> active_profile (revisited)", revisited, cpu["revisited"]))
+    print(line("change -> active_profile (new)", new, cpu["new"]))
     print(line("Zenoh only (2 hops via router)", zenoh_only))
-    print(line("reasoner alone (new context)", local))
+    print(line("reasoner alone (new context)", local, cpu["local"]))
     for name, values in (("revisited", revisited), ("new", new)):
         verdict = "met" if statistics.median(values) * 1000 <= 10 else "NOT met"
         print(f"target <= 10 ms (median, {name} contexts): {verdict}")

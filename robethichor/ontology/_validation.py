@@ -36,9 +36,16 @@ from functools import lru_cache
 from pathlib import Path
 
 import pyshacl
+from pyshacl import ShapesGraph, Validator
+from pyshacl.graph_abstraction import DataGraph
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import RDF, SH
+from rdflib.paths import Path as RdfPath
 from rdflib.plugins.sparql import prepareQuery
+from rdflib.plugins.sparql.evaluate import evalQuery
+from rdflib.plugins.sparql.processor import SPARQLResult
+from rdflib.plugins.sparql.sparql import Query
+from rdflib.plugins.stores.memory import Memory
 from rdflib.term import Node
 
 from robethichor._errors import InputError
@@ -71,6 +78,11 @@ class _PreparedQueryGraph(Graph):
     same query text each time; rdflib parses the text on every call (5-40 ms),
     which dominated validation (seconds for one profile). Evaluating a
     prepared query with the focus node bound takes well under a millisecond.
+    A prepared query over this in-memory graph goes straight to rdflib's
+    evaluator, as ``Graph.query`` would after copying the graph's namespace
+    table (unused by a prepared query) and asking the store for a query
+    engine it does not have: a quarter of a small query's time, paid by
+    every SPARQL target of every run.
     """
 
     def query(  # type: ignore[no-untyped-def,override]
@@ -85,6 +97,9 @@ class _PreparedQueryGraph(Graph):
     ):
         if isinstance(query_object, str) and not initNs and processor == "sparql":
             query_object = _prepared(query_object)
+        if (isinstance(query_object, Query) and processor == "sparql" and result == "sparql"
+                and not kwargs and type(self.store) is Memory):
+            return SPARQLResult(evalQuery(self, query_object, initBindings or {}))
         return super().query(
             query_object, processor, result, initNs, initBindings, use_store_provided, **kwargs
         )
@@ -95,10 +110,41 @@ class Shapes(Graph):
 
     ``digest`` identifies the shapes' content, so a cached report is never
     reused after a shape was edited; ``sources`` names the files.
+
+    Each triple pattern's answer is kept until the graph changes: pyshacl
+    looks up every shape's targets, parameters and prefixes again on every
+    run (some 300 lookups for the bundled shapes, a run's fixed cost beside
+    the few nodes of a robot's context), and the answers depend on the
+    shapes alone. Any write forgets them.
     """
 
     digest: str = ""
     sources: tuple[str, ...] = ()
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._answers: dict[tuple, tuple] = {}
+
+    def triples(self, triple):  # type: ignore[no-untyped-def,override]
+        if isinstance(triple[1], RdfPath):
+            return super().triples(triple)
+        key = tuple(triple)
+        found = self._answers.get(key)
+        if found is None:
+            found = self._answers[key] = tuple(super().triples(triple))
+        return iter(found)
+
+    def add(self, triple):  # type: ignore[no-untyped-def,override]
+        self._answers.clear()
+        return super().add(triple)
+
+    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
+        self._answers.clear()
+        return super().addN(quads)
+
+    def remove(self, triple):  # type: ignore[no-untyped-def,override]
+        self._answers.clear()
+        return super().remove(triple)
 
 
 def _read_shapes(paths: Sequence[Path]) -> Shapes:
@@ -111,6 +157,7 @@ def _read_shapes(paths: Sequence[Path]) -> Shapes:
                   into=graph)
     graph.digest = digest.hexdigest()
     graph.sources = tuple(str(p) for p in paths)
+    graph._answers.clear()  # whatever a parser looked up while the graph was being filled
     return graph
 
 
@@ -233,18 +280,56 @@ def run_pyshacl(
     return report
 
 
+#: pyshacl's options for every run: no inference (the shapes walk ``rdfs:subClassOf*``
+#: themselves), SHACL-AF (SPARQL targets), in place (the caller built the graph for the run).
+_OPTIONS = {"inference": "none", "advanced": True, "inplace": True, "allow_warnings": True,
+            "allow_infos": True, "abort_on_first": False}
+
+
 def _pyshacl(data: Graph, shapes: Graph) -> Graph:
-    _conforms, results, _text = pyshacl.validate(
-        data,
-        shacl_graph=shapes,
-        inference="none",
-        advanced=True,
-        inplace=True,
-        allow_warnings=True,
-        allow_infos=True,
-        abort_on_first=False,
-    )
+    """pyshacl over ``data`` with ``shapes``: its report graph.
+
+    A ``Shapes`` graph (digest set) is harvested once: pyshacl reads every
+    shape, target and constraint out of the shapes graph on each run (a
+    few milliseconds for the bundled 43 shapes, a good part of a robot's
+    context update), and what it reads depends on the shapes graph alone. So
+    its ``ShapesGraph`` is kept under the shapes' content digest
+    (``_harvested``) and handed to each run; an edited shapes file has
+    another digest, and is harvested anew. Any other graph is read per run.
+    """
+    harvested = _harvested(shapes)
+    if harvested is None:
+        _conforms, results, _text = pyshacl.validate(data, shacl_graph=shapes, **_OPTIONS)
+        return results
+    validator = Validator(DataGraph.from_rdflib(data), shacl_graph=shapes,
+                                  options=dict(_OPTIONS))
+    validator.shacl_graph = harvested  # the same shapes, already read
+    _conforms, results, _text = validator.run()
     return results
+
+
+_HARVESTED: OrderedDict[str, ShapesGraph] = OrderedDict()
+_HARVESTED_LOCK = threading.Lock()
+
+
+def _harvested(shapes: Graph) -> ShapesGraph | None:
+    """pyshacl's ``ShapesGraph`` for ``shapes``, kept per content digest (None: not a ``Shapes``).
+
+    The entry must also be for this very graph object, which pyshacl's shapes
+    go on reading during every run.
+    """
+    digest = getattr(shapes, "digest", "")
+    if not digest:
+        return None
+    with _HARVESTED_LOCK:
+        found = _HARVESTED.get(digest)
+        if found is None or found.graph is not shapes:
+            found = _HARVESTED[digest] = ShapesGraph(shapes)
+            if len(_HARVESTED) > 8:
+                _HARVESTED.popitem(last=False)
+        else:
+            _HARVESTED.move_to_end(digest)
+        return found
 
 
 def _has_rules(shapes: Graph) -> bool:
@@ -307,6 +392,35 @@ class _Background:
             finally:
                 for triple in added:
                     graph.remove(triple)
+                _prune(graph, added)
+
+
+def _prune(graph: Graph, removed: Iterable[tuple]) -> None:
+    """Drop the empty index entries rdflib's ``Memory`` store keeps after ``removed``.
+
+    ``Memory.remove`` deletes a triple from its three indexes but leaves the
+    emptied dictionaries in place, keyed by the triple's terms. Over a
+    background that lives as long as the process, every document ever laid on
+    it would leave its terms behind: memory that grows with every new value
+    a robot reports, and lookups by predicate (pyshacl's ``sh:targetObjectsOf``)
+    that walk the ghosts of a whole uploaded profile on every context update.
+    A store that is not rdflib's ``Memory`` (or another rdflib) is left as it is.
+    """
+    store = graph.store
+    spo = getattr(store, "_Memory__spo", None)
+    pos = getattr(store, "_Memory__pos", None)
+    osp = getattr(store, "_Memory__osp", None)
+    if type(store) is not Memory or spo is None or pos is None or osp is None:
+        return
+    for s, p, o in removed:
+        for index, first, second in ((spo, s, p), (pos, p, o), (osp, o, s)):
+            inner = index.get(first)
+            if inner is None:
+                continue
+            if second in inner and not inner[second]:
+                del inner[second]
+            if not inner:
+                del index[first]
 
 
 _BACKGROUNDS: OrderedDict[str, _Background] = OrderedDict()
