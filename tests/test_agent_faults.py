@@ -28,7 +28,7 @@ from agent_support import (
     wait_for,
 )
 
-from robethichor.transport import zenoh_config
+from robethichor.transport import peek_turn, zenoh_config
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, seconds
 
@@ -51,12 +51,16 @@ class Watcher:
     def _on(self, sample: Any) -> None:
         data = bytes(sample.payload.to_bytes())
         # Signed (S + 64-byte signature) or MAC'd (M + 32-byte tag) frame: the body is
-        # readable, only not forgeable.
-        skip = {b"S": 65, b"M": 33}.get(data[:1], 0)
-        try:
-            body = json.loads(data[skip:])
-        except ValueError:
-            return
+        # readable, only not forgeable. A binary turn (P + tag) shows its kind and turn.
+        turn = peek_turn(data)
+        if turn is not None:
+            body: Any = {"k": turn[0].value, "n": turn[1]}
+        else:
+            skip = {b"S": 65, b"M": 33}.get(data[:1], 0)
+            try:
+                body = json.loads(data[skip:])
+            except ValueError:
+                return
         with self._lock:
             self.seen.append((str(sample.key_expr), body))
             self.frames.append((str(sample.key_expr), data))
@@ -81,7 +85,7 @@ class Watcher:
     def last_frame_to(self, agent: str) -> bytes:
         with self._lock:
             for key, data in reversed(self.frames):
-                if key.endswith("/" + agent) and data[:1] == b"M":
+                if key.endswith("/" + agent) and data[:1] in (b"M", b"P"):
                     return data
         raise AssertionError(f"no MAC'd frame to {agent} seen")
 

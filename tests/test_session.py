@@ -30,6 +30,7 @@ from robethichor.transport import (
     decode,
     draw_starter,
     encode,
+    peek_turn,
 )
 
 P = "https://w3id.org/robethichor/paper#"
@@ -215,6 +216,26 @@ def test_forged_replayed_and_mutated_frames_are_unauthenticated_and_change_nothi
         assert _state(res) == before
     assert res.dropped["unauthenticated"] == len(frames)
     assert res.receive(offer, 0.5)  # the genuine one still counts
+
+
+def test_turns_travel_as_binary_frames_whose_every_bit_is_authenticated() -> None:
+    ini, res, offer = _mid_negotiation()
+    assert offer.data[:1] == b"P" and peek_turn(offer.data) == (WireKind.OFFER, offer.seq)
+    before = _state(res)
+    frames = [bytes(offer.data[:i]) + bytes([offer.data[i] ^ (1 << bit)]) + offer.data[i + 1:]
+              for i in range(len(offer.data)) for bit in (0, 7)]
+    frames += [offer.data[:-1], offer.data + b"!"]
+    for i, frame in enumerate(frames):
+        assert res.receive_data(frame, 0.31 + i * 1e-4) == []
+        assert _state(res) == before
+    assert res.dropped["unauthenticated"] == len(frames)
+    reply = res.receive(offer, 0.4)
+    assert reply and reply[0].data[:1] == b"P"
+    # The responder's own turn sent back to it (same session, reverse direction) is
+    # not the initiator's: the MAC binds the direction.
+    assert res.receive_data(reply[0].data, 0.41) == []
+    assert res.dropped["unauthenticated"] == len(frames) + 1
+    assert ini.receive(reply[0], 0.42) is not None and ini.dropped["unauthenticated"] == 0
 
 
 def test_a_replayed_handshake_never_completes() -> None:

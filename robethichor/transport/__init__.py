@@ -5,6 +5,7 @@
   served fallback that never lets both robots proceed); ``SessionResult``,
   ``Decision``, ``EndReason``, ``SessionConfig``;
 * ``Envelope`` / ``encode`` / ``decode`` / ``DropReason`` — the byte format;
+  ``peek_turn`` — what a keyless observer reads in a binary turn frame;
   ``valid_name`` — what may be an agent name (it is spliced into key expressions);
 * ``Multiplexer`` — all of one agent's sessions as a pure state machine (which
   HELLO opens a session, crossed HELLOs, deferral, replay and flood control);
@@ -42,6 +43,7 @@ from ._wire import (
     WireKind,
     decode,
     encode,
+    peek_turn,
     valid_name,
 )
 
@@ -85,6 +87,7 @@ __all__ = [
     "draw_starter",
     "encode",
     "first_come",
+    "peek_turn",
     "zenoh_config",
 ]
 

@@ -17,9 +17,15 @@ chooses them and fixes how bytes are laid out:
   bodies, turns the shared secret into one HMAC-SHA256 key per direction.
 
 Frames on the wire: ``b"S" + signature(64) + body`` for the two HELLOs (signed
-with the sender's identity), ``b"M" + tag(32) + body`` for everything after
-them (HMAC over the body, whose JSON names the session, sender, receiver and
-sequence number), and the bare JSON body in ``--insecure`` mode.
+with the sender's identity); ``b"P" + tag(32) + turn`` for the four protocol
+kinds, where ``turn`` is the compact binary body of ``_wire.encode_turn`` and
+the HMAC covers ``_wire.turn_prefix(session, sender, receiver) + turn`` (the
+names are bound by the MAC, not sent: the receiver fills in its own view of
+them, so a frame moved to another session or direction never verifies);
+``b"M" + tag(32) + body`` for the REVEAL and anything else (HMAC over the JSON
+body, which names the session, sender, receiver and sequence number); and the
+bare JSON body in ``--insecure`` mode. The two MAC'd inputs cannot collide: a
+JSON body starts with ``{``, a turn prefix with ``robethichor-turn``.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from robethichor._errors import InputError
 __all__ = [
     "MAC_FRAME",
     "SIGNED_FRAME",
+    "TURN_FRAME",
     "Identity",
     "MacKey",
     "SessionAuth",
@@ -62,6 +69,7 @@ __all__ = [
 
 SIGNED_FRAME = ord("S")
 MAC_FRAME = ord("M")
+TURN_FRAME = ord("P")
 SIGNATURE_BYTES = 64
 TAG_BYTES = 32
 _PUBLIC_PREFIX = "robethichor-ed25519"
@@ -247,12 +255,19 @@ def derive_keys(
 
 
 class MacKey:
-    """An HMAC-SHA256 key, keyed once: each tag starts from a copy of the keyed state."""
+    """An HMAC-SHA256 key, keyed once: each tag starts from a copy of the keyed state.
+
+    ``prefix`` is absorbed once, at creation: every tag then covers
+    ``prefix + data``, at no cost per message. A turn frame uses it to bind
+    the session, sender and receiver without sending them (``_wire.turn_prefix``).
+    """
 
     __slots__ = ("_keyed",)
 
-    def __init__(self, key: bytes) -> None:
+    def __init__(self, key: bytes, prefix: bytes = b"") -> None:
         self._keyed = crypto_hmac.HMAC(key, hashes.SHA256())
+        if prefix:
+            self._keyed.update(prefix)
 
     def tag(self, data: bytes) -> bytes:
         h = self._keyed.copy()

@@ -27,7 +27,9 @@ with static keys known in advance):
 
 Both sides derive ``HKDF(X25519(e_I, e_R), salt = sha256(HELLO_1 || HELLO_2))``,
 one HMAC key per direction; every later message is MAC'd over its body, which
-names the session, sender, receiver and sequence number. The initiator knows
+names the session, sender, receiver and sequence number (the REVEAL, as JSON),
+or over ``turn_prefix(session, sender, receiver)`` and a binary turn body that
+holds the sequence number (the turns: names bound by the MAC, not sent). The initiator knows
 the responder is live and genuine on message 2 (signed over the hash of a
 HELLO with a fresh commitment and key); the responder knows it of the
 initiator on message 3, the first message only the holder of ``e_I`` can
@@ -101,6 +103,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
@@ -115,9 +118,12 @@ from robethichor.transport._wire import (
     Envelope,
     WireKind,
     decode,
+    decode_turn,
     encode,
     encode_after,
+    encode_turn,
     envelope_head,
+    turn_prefix,
     valid_name,
 )
 
@@ -142,6 +148,8 @@ _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
 _NO_DROPS = {reason.value: 0 for reason in DropReason}
 _SIGNED = bytes([_auth.SIGNED_FRAME])
 _MACED = bytes([_auth.MAC_FRAME])
+_TURNED = bytes([_auth.TURN_FRAME])
+_TURN_AT = 1 + _auth.TAG_BYTES
 
 
 class EndReason(StrEnum):
@@ -326,6 +334,8 @@ class Session:
         self._refusal = refusal
         self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
         self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
+        # The same two keys with the turn prefix of each direction absorbed.
+        self._turn_keys: tuple[_auth.MacKey, _auth.MacKey] | None = None
         self._dropped: dict[str, int] = dict(_NO_DROPS)
         self._started_at: float | None = None
         self._last_progress = 0.0
@@ -439,6 +449,9 @@ class Session:
     def receive_data(self, data: bytes, now: float) -> list[Envelope]:
         """Bytes from the network: authenticated, decoded, checked, then handled."""
         out = self.tick(now)
+        if data[:1] == _TURNED:
+            reply = self._receive_turn(data, now)
+            return out + reply if out else reply
         opened = self._open(data)
         if type(opened) is not tuple:
             self._drop(opened)
@@ -519,6 +532,33 @@ class Session:
             return env, body
         return DropReason.UNAUTHENTICATED
 
+    def _receive_turn(self, data: bytes, now: float) -> list[Envelope]:
+        """A binary turn frame: MAC over our view of the names and the body, then the turn.
+
+        The MAC is checked before anything is parsed; it binds the session,
+        sender and receiver (``turn_prefix``), so the checks ``_handle`` makes
+        on a JSON envelope's names hold here by construction.
+        """
+        if len(data) > self._cfg.max_envelope_bytes:
+            self._drop(DropReason.OVERSIZED)
+            return []
+        keys = self._turn_keys
+        body = bytes(data[_TURN_AT:])
+        if keys is None or not keys[1].check(body, data[1:_TURN_AT]):
+            self._drop(DropReason.UNAUTHENTICATED)
+            return []
+        turn = decode_turn(body)
+        if type(turn) is not tuple:
+            self._drop(turn)  # type: ignore[arg-type]
+            return []
+        kind, seq, added, size = turn
+        if self._started_at is None:
+            self._drop(DropReason.OUT_OF_TURN)
+            return []
+        if self._result is not None:
+            return self._after_end(kind, seq, body)
+        return self._on_turn(kind, seq, added, size, now)
+
     def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
         body = encode_after(self._head, 0, kind, payload)
         if self._auth is not None:
@@ -548,7 +588,7 @@ class Session:
             self._drop(DropReason.OUT_OF_TURN)
             return []
         if self._result is not None:
-            return self._after_end(env, body)
+            return self._after_end(env.kind, env.seq, body)
         try:
             if env.kind is WireKind.HELLO:
                 return self._on_hello(env, body, now)
@@ -635,9 +675,13 @@ class Session:
             return
         assert self._hello_1 is not None and self._hello_2 is not None
         transcript = hashlib.sha256(self._hello_1 + self._hello_2).digest()
-        i2r, r2i = (_auth.MacKey(k) for k in _auth.derive_keys(
-            self._eph, bytes.fromhex(peer_ephemeral), transcript))
-        self._keys = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
+        i2r, r2i = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral), transcript)
+        send, receive = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
+        self._keys = (_auth.MacKey(send), _auth.MacKey(receive))
+        self._turn_keys = (
+            _auth.MacKey(send, turn_prefix(self._sid, self._me, self._peer)),
+            _auth.MacKey(receive, turn_prefix(self._sid, self._peer, self._me)),
+        )
 
     def _on_reveal(self, env: Envelope, now: float) -> list[Envelope]:
         if self._role is not SessionRole.RESPONDER:
@@ -688,15 +732,20 @@ class Session:
     # -- negotiation ------------------------------------------------------------------
 
     def _on_protocol(self, env: Envelope, now: float) -> list[Envelope]:
+        payload = env.payload
+        return self._on_turn(env.kind, env.seq, tuple(payload.get("d", ())),
+                             payload.get("z", 0), now)
+
+    def _on_turn(self, kind: WireKind, seq: int, added: tuple[str, ...], size: int,
+                 now: float) -> list[Envelope]:
+        """One protocol turn from the authenticated (or ``--insecure``) peer."""
         if self._machine is None:
             self._drop(DropReason.OUT_OF_TURN)
             return []
-        if env.seq <= self._peer_seq:
+        if seq <= self._peer_seq:
             self._drop(DropReason.DUPLICATE)
             return []
-        payload = env.payload
-        msg = Message(_TO_KIND[env.kind], env.seq, tuple(payload.get("d", ())),
-                      payload.get("z", 0))
+        msg = Message(_TO_KIND[kind], seq, added, size)
         try:
             # One check, not two: ``receive`` refuses exactly what ``expects``
             # would, with a ProtocolError and no change of state.
@@ -708,7 +757,7 @@ class Session:
             # e.g. a term disclosed twice: the engine rejects it and keeps no trace.
             self._drop(DropReason.INVALID)
             return []
-        self._peer_seq = env.seq
+        self._peer_seq = seq
         self._progress(now)
         out: list[Envelope] = []
         if reply is not None:
@@ -721,13 +770,13 @@ class Session:
             return out
         return self._send(out, now) if out else []
 
-    def _after_end(self, env: Envelope, body: bytes) -> list[Envelope]:
+    def _after_end(self, kind: WireKind, seq: int, body: bytes) -> list[Envelope]:
         """Input after the end: re-send our last word if the peer repeats what it answered."""
         repeated = (
-            env.kind in _PROTOCOL_KINDS and env.seq == self._peer_seq and env.seq > 0
+            kind in _PROTOCOL_KINDS and seq == self._peer_seq and seq > 0
         ) or (
             # A refusal's REVEAL answers the responder's HELLO.
-            env.kind is WireKind.HELLO and body == self._hello_2
+            kind is WireKind.HELLO and body == self._hello_2
             and self._role is SessionRole.INITIATOR
         )
         if self._terminal is not None and repeated:
@@ -740,6 +789,17 @@ class Session:
 
     def _wrap(self, msg: Message) -> Envelope:
         kind = _TO_WIRE[msg.kind]
+        keys = self._turn_keys
+        if keys is not None:
+            try:
+                body = encode_turn(msg.turn, kind, msg.size, msg.added)
+            except struct.error:
+                pass  # a field beyond the binary format's range: the JSON frame below
+            else:
+                payload = ({"z": msg.size, "d": list(msg.added)} if kind is WireKind.OFFER
+                           else {"z": msg.size})
+                return Envelope(self._sid, self._me, self._peer, msg.turn, kind, payload,
+                                _TURNED + keys[0].tag(body) + body)
         if kind is WireKind.OFFER:
             return self._sealed(kind, msg.turn, {"z": msg.size, "d": list(msg.added)})
         return self._sealed(kind, msg.turn, {"z": msg.size})

@@ -29,6 +29,18 @@ per kind:
 
 Only what the protocol discloses crosses the wire: offered conditions, never
 profiles, grades or the graded set.
+
+Turns (the four protocol kinds) of an authenticated session travel in a
+compact binary body instead (``encode_turn``), because they are almost every
+message and JSON encoding, decoding and checking them was most of a turn's
+cost on the receiving robot::
+
+    seq (u32) | kind (u8: 1 offer, 2 empty, 3 quit, 4 accept) | size (u32)
+    | term count (u16) | term lengths (u16 each) | the terms, UTF-8
+
+big-endian. It names no session, sender or receiver: the MAC binds them
+(``turn_prefix``), and the receiver fills in its own view of them. A turn
+that does not fit (a sequence number or size beyond 2**32) goes as JSON.
 """
 
 from __future__ import annotations
@@ -37,6 +49,7 @@ import functools
 import json
 import math
 import re
+import struct
 from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
@@ -48,10 +61,14 @@ __all__ = [
     "Envelope",
     "WireKind",
     "decode",
+    "decode_turn",
     "encode",
+    "encode_turn",
     "encode_after",
     "encode_fields",
     "envelope_head",
+    "peek_turn",
+    "turn_prefix",
     "valid_name",
 ]
 
@@ -294,3 +311,94 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
             return None
         out["r"] = reason
     return out
+
+
+# -- the binary turn body (authenticated sessions) ------------------------------------
+
+_TURN_HEAD = struct.Struct(">IBIH")
+#: The common case, an offer of one term: its head and the term's length at once.
+_ONE_TERM = struct.Struct(">IBIHH")
+_TURN_CODES = {WireKind.OFFER: 1, WireKind.EMPTY: 2, WireKind.QUIT: 3, WireKind.ACCEPT: 4}
+_CODE_KINDS = {code: kind for kind, code in _TURN_CODES.items()}
+_TURN_TAG = b"robethichor-turn\0"
+
+
+def turn_prefix(session: str, sender: str, receiver: str) -> bytes:
+    """What a turn's MAC covers before its body: the version and the three names.
+
+    Each name is length-prefixed, so no two triples give the same bytes.
+    """
+    out = bytearray(_TURN_TAG)
+    out.append(_VERSION)
+    for name in (session, sender, receiver):
+        raw = name.encode()
+        out.append(len(raw))
+        out += raw
+    return bytes(out)
+
+
+def encode_turn(seq: int, kind: WireKind, size: int, added: tuple[str, ...] | list[str]) -> bytes:
+    """The binary body of one turn; ``struct.error`` when a field does not fit."""
+    if not added:
+        return _TURN_HEAD.pack(seq, _TURN_CODES[kind], size, 0)
+    if len(added) == 1:
+        term = added[0].encode()
+        return _ONE_TERM.pack(seq, _TURN_CODES[kind], size, 1, len(term)) + term
+    terms = [term.encode() for term in added]
+    return b"".join((_TURN_HEAD.pack(seq, _TURN_CODES[kind], size, len(terms)),
+                     struct.pack(f">{len(terms)}H", *map(len, terms)), *terms))
+
+
+def decode_turn(body: bytes) -> tuple[WireKind, int, tuple[str, ...], int] | DropReason:
+    """``(kind, seq, added, size)`` from a turn body, checked as ``decode`` checks JSON.
+
+    Never raises; the caller has checked the MAC (and the size cap) first.
+    """
+    head = _TURN_HEAD.size
+    if len(body) < head:
+        return DropReason.MALFORMED
+    seq, code, size, count = _TURN_HEAD.unpack_from(body)
+    kind = _CODE_KINDS.get(code)
+    if kind is None:
+        return DropReason.UNKNOWN_KIND
+    if kind is not WireKind.OFFER:
+        return (kind, seq, (), size) if count == 0 and len(body) == head else DropReason.MALFORMED
+    start = head + 2 * count
+    if count == 0 or len(body) < start or size < count:
+        return DropReason.MALFORMED
+    if count == 1:
+        try:
+            term = body[start:].decode("utf-8")
+        except UnicodeDecodeError:
+            return DropReason.MALFORMED
+        if _ONE_TERM.unpack_from(body)[4] != len(body) - start or not 0 < len(term) <= _MAX_TERM:
+            return DropReason.MALFORMED
+        return kind, seq, (term,), size
+    lengths = struct.unpack_from(f">{count}H", body, head)
+    if start + sum(lengths) != len(body):
+        return DropReason.MALFORMED
+    added = []
+    for length in lengths:
+        try:
+            term = body[start:start + length].decode("utf-8")
+        except UnicodeDecodeError:
+            return DropReason.MALFORMED
+        if not 0 < len(term) <= _MAX_TERM:
+            return DropReason.MALFORMED
+        added.append(term)
+        start += length
+    if len(set(added)) != count:
+        return DropReason.MALFORMED
+    return kind, seq, tuple(added), size
+
+
+def peek_turn(frame: bytes) -> tuple[WireKind, int] | None:
+    """The kind and turn number a keyless observer reads in a turn frame (``b"P"``).
+
+    Turns are authenticated, not encrypted: this is what a capture on the
+    network shows (tests watch a negotiation's progress with it).
+    """
+    if frame[:1] != b"P":
+        return None
+    opened = decode_turn(bytes(frame[33:]))
+    return None if isinstance(opened, DropReason) else (opened[0], opened[1])

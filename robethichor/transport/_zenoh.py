@@ -152,6 +152,7 @@ class ZenohTransport:
         self._mux = Multiplexer(name=name, auth=auth, config=config,
                                 wall_offset=time.time() - time.monotonic())
         self._publishers: OrderedDict[str, Any] = OrderedDict()
+        self._sid_from, self._sid_to = len(session_key("", "")) - 1, -len(name) - 1
         self._timer_at: float | None = None
         self._rearm = False
         self._alive: set[str] = set()
@@ -366,10 +367,11 @@ class ZenohTransport:
     # -- Zenoh callbacks (Zenoh threads) -----------------------------------------------
 
     def _on_sample(self, channel: Channel, sid: str | None, sample: Any) -> None:
-        data = bytes(sample.payload.to_bytes())
+        data = sample.payload.to_bytes()
         if sid is None:
-            parts = str(sample.key_expr).split("/")
-            sid = parts[2] if len(parts) == 4 else ""
+            # The subscription is ``robethichor/neg/*/<me>``: the session id is the
+            # one chunk between the fixed prefix and our name.
+            sid = str(sample.key_expr)[self._sid_from:self._sid_to]
         with self._cond:
             if self._stopping:
                 return
