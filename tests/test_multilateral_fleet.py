@@ -301,13 +301,14 @@ def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, c
 
 @pytest.mark.slow  # seconds
 @pytest.mark.network
-def test_robots_given_different_rosters_for_one_round_never_hold() -> None:
-    """The roster is given, not agreed: a mismatch must stall, never give two holders.
+def test_robots_given_different_rosters_for_one_round_never_hold_together() -> None:
+    """The roster is given, not agreed: a mismatch must never give two holders.
 
     Lift "r1": A and B hold one roster, C and D another for the same round (two
-    operators, one typo). Without the check both pairs would open and each could
-    hold. Door "r1": E and F name each other but with different arrival times; the
-    roster digest in the round makes their messages foreign to each other.
+    operators, one typo). Admission orders the two groups by roster digest: one
+    group runs, then the other (tests/test_fleet_admission.py has the races). Door
+    "r1": E and F name each other but with different arrival times, so each is in
+    a group the other is not in: neither ever opens (a stall, never two holders).
     """
     from robethichor.fleet import FleetHost, open_router, roster_digest
 
@@ -322,26 +323,22 @@ def test_robots_given_different_rosters_for_one_round_never_hold() -> None:
     router = open_router([endpoint])
     host = None
     try:
-        host = FleetHost(lift + door, [endpoint])
-        # wait (bounded) until the lift robots see the other roster's tokens: opening
-        # before seeing them is the race docs/fleet.md describes, not what is tested here
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and not all(
-                r.record.foreign for r in host.robots[:4]):
-            time.sleep(0.02)
-        results = {r["name"]: r for r in host.run(timeout=4, present_timeout=2)}
+        host = FleetHost(lift + door, [endpoint], linger=0.2)
+        results = {r["name"]: r for r in host.run(timeout=10, present_timeout=5)}
     finally:
         if host is not None:
             host.close()
         router.close()
-    for name, others in (("A", {"C", "D"}), ("B", {"C", "D"}), ("C", {"A", "B"}),
-                         ("D", {"A", "B"})):
+    first, second = sorted([ab, cd], key=roster_digest)
+    for name in "ABCD":
         result = results[name]
-        assert set(result["foreign"]) == others and result["started"] is None
-        assert result["entered"] is None and not result["served"]
+        assert result["served"] and result["exited"] is not None, name
+    # the group whose roster digest sorts first went first; the other saw it as foreign
+    assert max(results[n]["exited"] for n in first) < min(results[n]["entered"] for n in second)
+    for name in second:
+        assert set(results[name]["foreign"]) == set(first)
     for name in "EF":
         result = results[name]
-        assert result["started"] is not None and result["entered"] is None
+        assert result["started"] is None and result["entered"] is None
         assert result["view"] is None and not result["served"]
-    # E starts the pair (it arrived first in both rosters); F drops E's offers as foreign
-    assert results["F"]["dropped"].get("wrong-round", 0) > 0
+        assert result["absent"] == ["F" if name == "E" else "E"]

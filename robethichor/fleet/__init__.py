@@ -7,6 +7,7 @@ starts routers (``robethichor router``). See docs/fleet.md.
 """
 
 from ._acl import fleet_acl
+from ._admission import Decision, Token, decide, group_key
 from ._signing import FleetSigner, fleet_identities
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
@@ -23,16 +24,20 @@ from ._zenoh import (
 )
 
 __all__ = [
+    "Decision",
     "FleetHost",
     "FleetRobot",
     "FleetSigner",
     "RobotSpec",
+    "Token",
     "all_key",
     "alive_key",
     "client_config",
+    "decide",
     "dump_spec",
     "fleet_acl",
     "fleet_identities",
+    "group_key",
     "load_spec",
     "open_router",
     "roster_digest",

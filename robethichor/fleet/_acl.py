@@ -7,7 +7,8 @@ resources R, everything not allowed is denied:
 
 * ingress from N: ``put`` on ``robethichor/fleet/<R>/to/*`` and ``.../all``;
   ``declare_subscriber`` only on ``.../to/N`` and ``.../all``; a liveliness
-  token only on ``.../alive/*/N``; liveliness subscribers and queries on
+  token only on ``.../alive/<round>/<digest>/N`` (and its ``/yield`` and
+  ``/open`` markers); liveliness subscribers and queries on
   ``.../alive/**``;
 * egress to N: ``put`` on ``.../to/N`` and ``.../all``; liveliness on
   ``.../alive/**`` (and the replies to its liveliness queries).
@@ -46,7 +47,8 @@ def fleet_acl(robots: Mapping[str, Iterable[str]]) -> dict[str, Any]:
             {"id": f"{name}:subscribe", "permission": "allow", "flows": ["ingress"],
              "messages": ["declare_subscriber"], "key_exprs": keys(f"to/{name}", "all")},
             {"id": f"{name}:token", "permission": "allow", "flows": ["ingress"],
-             "messages": ["liveliness_token"], "key_exprs": keys(f"alive/*/{name}")},
+             "messages": ["liveliness_token"],
+             "key_exprs": keys(f"alive/*/*/{name}", f"alive/*/*/{name}/*")},
             {"id": f"{name}:watch", "permission": "allow", "flows": ["ingress", "egress"],
              "messages": ["declare_liveliness_subscriber", "liveliness_query",
                           "liveliness_token", "reply"],

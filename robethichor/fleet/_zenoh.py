@@ -10,9 +10,14 @@ Key expressions, for resource ``<res>`` (names as ``valid_name``):
 
 * ``robethichor/fleet/<res>/to/<name>``: messages for robot ``name``;
 * ``robethichor/fleet/<res>/all``: messages for every member of the round;
-* ``robethichor/fleet/<res>/alive/<name>``: the robot's liveliness token.
-  When a robot's session dies (crash, cut, frozen past the lease) the router
-  drops the token, and the others drop the robot from the round.
+* ``robethichor/fleet/<res>/alive/<round>/<digest>/<name>[/yield|/open]``: the
+  robot's liveliness tokens (``_admission``). When a robot's session dies
+  (crash, cut, frozen past the lease) the router drops them, and the others
+  drop the robot from the round.
+
+A robot opens its round only on a liveliness *query* answered by its router
+after its own token is there (``_admission.decide``), so two groups at one
+resource never run at once even when their rosters do not know each other.
 
 One ``FleetHost`` runs several robots in one process, one Zenoh session each
 (so each has its own liveliness), with one timer thread that ticks them all;
@@ -29,9 +34,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import re
 import threading
 import time
+from collections import deque
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -46,6 +51,7 @@ from robethichor.negotiation import (
     encode_queue,
 )
 
+from ._admission import ALIVE, Decision, Token, decide, parse_token
 from ._signing import FleetSigner
 
 __all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
@@ -81,13 +87,10 @@ def roster_digest(roster: Mapping[str, float]) -> str:
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
 
 
-def alive_key(resource: str, round_id: str, name: str) -> str:
-    return f"{_PREFIX}/{resource}/alive/{round_id}/{name}"
-
-
-def round_order(round_id: str) -> tuple[object, ...]:
-    """Rounds of a resource run in natural order: ``r2`` before ``r10``."""
-    return tuple(int(p) if p.isdigit() else p for p in re.split(r"(\d+)", round_id))
+def alive_key(resource: str, round_id: str, digest: str, name: str, kind: str = ALIVE) -> str:
+    """A robot's liveliness token of ``kind`` (``_admission.KINDS``) at ``resource``."""
+    tail = "" if kind == ALIVE else f"/{kind}"
+    return f"{_PREFIX}/{resource}/alive/{round_id}/{digest}/{name}{tail}"
 
 
 def _common(config: zenoh.Config, lease_ms: int, options: Mapping[str, Any] | None) -> None:
@@ -172,30 +175,44 @@ class _Record:
 class FleetRobot:
     """One robot's round over Zenoh: its ``QueueMember``, its session, its keys."""
 
+    #: how long one admission query may take before the robot simply asks again
+    query_timeout = 2.0
+
     def __init__(self, spec: RobotSpec, session: zenoh.Session, *,
                  config: QueueConfig | None = None) -> None:
         self.spec = spec
         self._z = session
         self._lock = threading.RLock()
+        self.digest = roster_digest(spec.roster)
         self.member = QueueMember(spec.party, me=spec.name, roster=spec.roster,
-                                  round_id=f"{spec.round_id}#{roster_digest(spec.roster)}",
+                                  round_id=f"{spec.round_id}#{self.digest}",
                                   config=config)
         self.record = _Record()
-        self._seen: set[str] = set()
-        self._foreign: set[str] = set()  # this round's tokens of robots not in our roster
-        self._earlier: dict[str, set[str]] = {}  # earlier rounds' robots still present
-        self._order = round_order(spec.round_id)
-        self._present = threading.Condition(self._lock)
+        self._gone: set[str] = set()  # roster members whose token the router dropped
+        self._early: deque[Any] = deque(maxlen=1024)  # messages before the round opened
         self._closed = False
+        self.decision: Decision | None = None  # the last admission decision
         res = spec.resource
         self._subscribers = [
             session.declare_subscriber(to_key(res, spec.name), self._on_sample),
             session.declare_subscriber(all_key(res), self._on_sample),
-            session.liveliness().declare_subscriber(alive_key(res, "*", "*"), self._on_alive,
-                                                    history=True),
+            session.liveliness().declare_subscriber(f"{_PREFIX}/{res}/alive/**",
+                                                    self._on_alive),
         ]
-        self._token = session.liveliness().declare_token(
-            alive_key(res, spec.round_id, spec.name))
+        # The token first: every admission query of ours is sent after it on the same
+        # link, so the router has it in its table before it answers us (_admission).
+        self._tokens: dict[str, Any] = {}
+        self._declare(ALIVE)
+
+    def _declare(self, kind: str) -> None:
+        spec = self.spec
+        self._tokens[kind] = self._z.liveliness().declare_token(
+            alive_key(spec.resource, spec.round_id, self.digest, spec.name, kind))
+
+    def _undeclare(self, kind: str) -> None:
+        token = self._tokens.pop(kind, None)
+        if token is not None:
+            token.undeclare()
 
     # -- Zenoh callbacks ------------------------------------------------------------------
 
@@ -211,79 +228,104 @@ class FleetRobot:
                 self.member.dropped[reason] = self.member.dropped.get(reason, 0) + 1
                 return
             if self.record.started is None:
-                return  # not started: the sender re-sends
+                # not open yet (admission is a query away): keep it for the opening,
+                # rather than make the sender wait for its re-send
+                self._early.append(message)
+                return
             self._publish(self.member.receive(message, time.monotonic()))
 
     def _on_alive(self, sample: Any) -> None:
-        round_id, name = str(sample.key_expr).rsplit("/", 2)[-2:]
+        """Deaths of this round's members (admission goes by queries, not by this)."""
+        token = parse_token(str(sample.key_expr).split("/alive/", 1)[-1])
+        if token is None or token.kind != ALIVE or token.name not in self.spec.roster \
+                or (token.round_id, token.digest) != (self.spec.round_id, self.digest) \
+                or sample.kind != zenoh.SampleKind.DELETE:
+            return
         with self._lock:
             if self._closed:
                 return
-            if round_id != self.spec.round_id:
-                # Another round at this resource: an earlier one must be over first.
-                if round_order(round_id) < self._order:
-                    group = self._earlier.setdefault(round_id, set())
-                    (group.add if sample.kind == zenoh.SampleKind.PUT else group.discard)(name)
-                    self._present.notify_all()
-                return
-            if name not in self.spec.roster:
-                # Somebody holds another roster for this round: do not open beside it.
-                if sample.kind == zenoh.SampleKind.PUT:
-                    self._foreign.add(name)
-                    if name not in self.record.foreign:
-                        self.record.foreign.append(name)
-                else:
-                    self._foreign.discard(name)
-                self._present.notify_all()
-            elif sample.kind == zenoh.SampleKind.PUT:
-                self._seen.add(name)
-                self._present.notify_all()
-            elif name in self.spec.roster and self.record.started is not None:
-                self.record.lost.append(name)
-                self._publish(self.member.peer_lost(name, time.monotonic()))
+            self._gone.add(token.name)
+            if self.record.started is not None:
+                self.record.lost.append(token.name)
+                self._publish(self.member.peer_lost(token.name, time.monotonic()))
 
     # -- driving --------------------------------------------------------------------------
 
-    def ready(self) -> bool:
-        """Whether the round may open: every roster member present, earlier rounds gone,
-        and no robot present in this round that our roster does not name."""
-        with self._lock:
-            return set(self.spec.roster) <= self._seen and not any(self._earlier.values()) \
-                and not self._foreign
+    def ask(self) -> Any:
+        """Send the admission query; ``start(asked)`` reads its answer.
 
-    def wait_for_peers(self, timeout: float) -> bool:
-        """Block until the round may open: every roster member present, earlier rounds gone.
-
-        A robot that arrives late is in the next round; that round opens only
-        when every robot of the earlier rounds at this resource has left (done,
-        or dead: a dead robot holds nothing), so two rounds never overlap.
+        Separate so that a host can have every waiting robot's query in flight
+        at once, instead of one round trip after the other.
         """
-        deadline = time.monotonic() + timeout
-        with self._present:
-            while not self.ready():
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._present.wait(left)
-        return True
+        return self._z.liveliness().get(f"{_PREFIX}/{self.spec.resource}/alive/**",
+                                        timeout=self.query_timeout)
 
-    def start(self) -> bool:
-        """Open the round if every roster member is present; ``False`` (and no round) if not.
+    def snapshot(self, asked: Any = None) -> list[Token] | None:
+        """Every token at our resource, as our router has them now; ``None`` if unsure.
 
-        A member that never showed up is not declared dead: it may be alive
-        and slow, and treating it as dead could let two robots hold. The round
-        simply does not open for this robot (it never holds), which is safe.
+        A liveliness query (not the subscription): its answer reflects the
+        router's table after our own last token change reached it.
         """
+        tokens = []
+        for reply in self.ask() if asked is None else asked:
+            if reply.ok is None:
+                return None  # a timeout or an error: decide on the next look
+            token = parse_token(str(reply.ok.key_expr).split("/alive/", 1)[-1])
+            if token is not None:
+                tokens.append(token)
+        return tokens
+
+    def start(self, asked: Any = None) -> bool:
+        """Look once (``snapshot``) and open the round if admission allows; ``True`` if open.
+
+        A robot that may not open yet changes its ``yield``/``open`` tokens as
+        ``_admission.decide`` says and looks again on its next call. A member
+        that never showed up is not declared dead: it may be alive and slow,
+        and treating it as dead could let two robots hold.
+        """
+        if self.record.started is not None:
+            return True
+        tokens = self.snapshot(asked)  # outside the lock: callbacks never wait on the network
         with self._lock:
-            if not self.ready():
-                self.record.absent = sorted(set(self.spec.roster) - self._seen) or sorted(
-                    n for group in self._earlier.values() for n in group) or sorted(
-                    self._foreign)
+            if self._closed or tokens is None:
+                return False
+            spec = self.spec
+            decision = decide(spec.name, spec.round_id, self.digest, spec.roster,
+                              self._tokens, tokens)
+            self.decision = decision
+            for name in {t.name for t in tokens if t.round_id == spec.round_id
+                         and t.digest != self.digest and t.name != spec.name}:
+                if name not in self.record.foreign:
+                    self.record.foreign.append(name)
+            for kind in decision.undeclare:
+                self._undeclare(kind)
+            for kind in decision.declare:
+                self._declare(kind)
+            if not decision.open:
                 return False
             now = time.monotonic()
             self.record.started = now
-            self._publish(self.member.start(now))
+            out = self.member.start(now)
+            # A member missing from the answer, or whose token was dropped, is dead
+            # (a joining robot may open after it died; crash-stop).
+            here = {t.name for t in tokens if (t.round_id, t.digest, t.kind)
+                    == (spec.round_id, self.digest, ALIVE)}
+            for name in sorted((set(spec.roster) - here - {spec.name}) | self._gone):
+                self.record.lost.append(name)
+                out += self.member.peer_lost(name, now)
+            while self._early:
+                out += self.member.receive(self._early.popleft(), now)
+            self._publish(out)
             return True
+
+    def give_up(self) -> None:
+        """The round did not open in time: record who was in the way, and leave."""
+        with self._lock:
+            if self.record.started is None:
+                blocking = self.decision.blocking if self.decision is not None else ()
+                self.record.absent = sorted(blocking) or sorted(
+                    set(self.spec.roster) - {self.spec.name})
+        self.close()
 
     def tick(self) -> None:
         with self._lock:
@@ -340,7 +382,8 @@ class FleetRobot:
         if not crash:
             for subscriber in self._subscribers:
                 subscriber.undeclare()
-            self._token.undeclare()
+            for kind in list(self._tokens):
+                self._undeclare(kind)
 
     def result(self) -> dict[str, Any]:
         m = self.member
@@ -381,9 +424,11 @@ class FleetHost:
     def run(self, *, timeout: float, present_timeout: float | None = None) -> list[dict[str, Any]]:
         """Run every robot's round to its end, or until ``timeout`` seconds have passed.
 
-        Each robot's round opens as soon as its roster is present and earlier
-        rounds at its resource are over; a robot still waiting after
-        ``present_timeout`` (default: half of ``timeout``) does not take part.
+        Each robot's round opens as soon as admission allows (its roster is
+        present and no other group at its resource is in the way); a robot
+        still waiting after
+        ``present_timeout`` (default: half of ``timeout``) does not take part
+        and leaves.
         A robot leaves (undeclares its token) a short linger after its round is
         complete, which is what lets the next round at its resource open.
         """
@@ -396,15 +441,16 @@ class FleetHost:
         complete_at: dict[int, float] = {}
         while time.monotonic() < deadline and len(finished) < len(self.robots):
             now = time.monotonic()
+            asked = {index: robot.ask() for index, robot in enumerate(self.robots)
+                     if index not in started and index not in finished}
             for index, robot in enumerate(self.robots):
                 if index in finished:
                     continue
                 if index not in started:
-                    if robot.ready():
-                        robot.start()
+                    if robot.start(asked[index]):
                         started.add(index)
                     elif now >= present_by:
-                        robot.start()  # records who is missing; the round does not open
+                        robot.give_up()  # records who was in the way, and leaves
                         finished.add(index)
                     continue
                 robot.tick()
