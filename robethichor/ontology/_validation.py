@@ -14,8 +14,12 @@ never from a second validator:
   nodes (a plain SHACL engine sees no flag and checks everything; marks in
   an input are dropped, so no file can hide itself);
 * the domain graph of a loaded domain is built once and each run lays the
-  documents over it and takes them off again (``_Background``), so one
-  small document costs a few milliseconds whatever the domain's size;
+  documents over it and takes them off again (``_Background``, which also
+  drops the emptied index entries rdflib leaves behind), so one small
+  document costs a few milliseconds whatever the domain's size;
+* pyshacl's reading of the shapes is kept per shapes digest (``_harvested``)
+  and the shapes graph answers each lookup once (``Shapes``): a robot's
+  context update pays for its own few nodes, not for re-reading 43 shapes;
 * no inference (the shapes walk ``rdfs:subClassOf*`` themselves), each
   SPARQL text prepared once, many files validated in one run
   (``_loading.validate_graphs``), and a report kept per content digest of
@@ -289,20 +293,17 @@ _OPTIONS = {"inference": "none", "advanced": True, "inplace": True, "allow_warni
 def _pyshacl(data: Graph, shapes: Graph) -> Graph:
     """pyshacl over ``data`` with ``shapes``: its report graph.
 
-    A ``Shapes`` graph (digest set) is harvested once: pyshacl reads every
-    shape, target and constraint out of the shapes graph on each run (a
-    few milliseconds for the bundled 43 shapes, a good part of a robot's
-    context update), and what it reads depends on the shapes graph alone. So
-    its ``ShapesGraph`` is kept under the shapes' content digest
-    (``_harvested``) and handed to each run; an edited shapes file has
-    another digest, and is harvested anew. Any other graph is read per run.
+    pyshacl reads every shape out of the shapes graph on each run (a few
+    milliseconds for the bundled 43, a good part of a robot's context update),
+    and what it reads depends on the shapes alone: a ``Shapes`` graph is read
+    once per content digest (``_harvested``), so an edited file is read anew.
     """
     harvested = _harvested(shapes)
     if harvested is None:
         _conforms, results, _text = pyshacl.validate(data, shacl_graph=shapes, **_OPTIONS)
         return results
     validator = Validator(DataGraph.from_rdflib(data), shacl_graph=shapes,
-                                  options=dict(_OPTIONS))
+                          options=dict(_OPTIONS))
     validator.shacl_graph = harvested  # the same shapes, already read
     _conforms, results, _text = validator.run()
     return results
@@ -313,10 +314,9 @@ _HARVESTED_LOCK = threading.Lock()
 
 
 def _harvested(shapes: Graph) -> ShapesGraph | None:
-    """pyshacl's ``ShapesGraph`` for ``shapes``, kept per content digest (None: not a ``Shapes``).
+    """pyshacl's ``ShapesGraph`` for this very ``shapes`` object, kept per content digest.
 
-    The entry must also be for this very graph object, which pyshacl's shapes
-    go on reading during every run.
+    None for a graph that is not a ``Shapes`` (no digest): it is read per run.
     """
     digest = getattr(shapes, "digest", "")
     if not digest:
@@ -396,15 +396,13 @@ class _Background:
 
 
 def _prune(graph: Graph, removed: Iterable[tuple]) -> None:
-    """Drop the empty index entries rdflib's ``Memory`` store keeps after ``removed``.
+    """Drop the emptied index entries rdflib's ``Memory`` store keeps after ``removed``.
 
-    ``Memory.remove`` deletes a triple from its three indexes but leaves the
-    emptied dictionaries in place, keyed by the triple's terms. Over a
-    background that lives as long as the process, every document ever laid on
-    it would leave its terms behind: memory that grows with every new value
-    a robot reports, and lookups by predicate (pyshacl's ``sh:targetObjectsOf``)
-    that walk the ghosts of a whole uploaded profile on every context update.
-    A store that is not rdflib's ``Memory`` (or another rdflib) is left as it is.
+    Over a background that lives as long as the process, every document laid
+    on it would leave its terms behind: memory growing with each value a robot
+    reports, and predicate lookups (``sh:targetObjectsOf``) walking the ghosts
+    of a whole uploaded profile on every context update. Any other store (or
+    rdflib) is left as it is.
     """
     store = graph.store
     spo = getattr(store, "_Memory__spo", None)
