@@ -18,10 +18,11 @@ call to its return. Scenarios:
 Sessions are authenticated, as agents run them (throwaway identities that
 trust each other; ``--insecure`` measures the unauthenticated protocol for
 comparison). The authentication's own cost is measured apart, in this process:
-an Ed25519 signature and its check, an X25519 exchange with HKDF, and an
-HMAC-SHA256 tag and its check on a typical envelope; per message that is one
-MAC and one check, per handshake two signatures, two checks and one exchange
-on each side.
+an Ed25519 signature and its check on a HELLO, an X25519 exchange with HKDF,
+and an HMAC-SHA256 tag and its check on a typical turn (its binary body, the
+names absorbed into the keyed state once per session, as the session does);
+per message that is one MAC and one check, per handshake two signatures, two
+checks and one exchange on each side.
 
 Graded sets come from the test data through ``robethichor.ontology`` (the
 paper's JSON, SHACL and SPARQL), derived before the clock starts, as a robot
@@ -196,22 +197,25 @@ def _auth_costs(samples: int = 2000) -> dict[str, float]:
     """Microseconds per primitive, median of ``samples`` timed calls each."""
     from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
+    from robethichor.transport import WireKind
     from robethichor.transport._auth import (
+        MacKey,
         derive_keys,
         ephemeral_key,
         ephemeral_public,
-        mac,
-        mac_ok,
     )
+    from robethichor.transport._wire import encode_turn, turn_prefix
 
-    body = json.dumps({"v": 1, "s": "0" * 32, "f": "bench-me", "t": "bench-peer", "n": 17,
-                       "k": "offer", "p": {"d": ["https://w3id.org/robethichor/s#c17"],
-                                           "z": 17}}).encode()
+    body = json.dumps({"v": 1, "s": "0" * 32, "f": "bench-me", "t": "bench-peer", "n": 0,
+                       "k": "hello", "p": {"a": 1.0, "c": "00" * 32, "T": [], "q": "",
+                                           "w": 0.0, "e": "11" * 32}}).encode()
+    # A typical turn as the session MACs it: the binary body, the names absorbed once.
+    turn = encode_turn(17, WireKind.OFFER, 17, ("https://w3id.org/robethichor/s#c17",))
     key = Ed25519PrivateKey.generate()
     public = key.public_key()
     signature = key.sign(body)
-    tag_key = os.urandom(32)
-    tag = mac(tag_key, body)
+    tag_key = MacKey(os.urandom(32), turn_prefix("0" * 32, "bench-me", "bench-peer"))
+    tag = tag_key.tag(turn)
     mine, theirs = ephemeral_key(), ephemeral_public(ephemeral_key())
 
     def timed(call: Any) -> float:
@@ -226,8 +230,8 @@ def _auth_costs(samples: int = 2000) -> dict[str, float]:
         "sign_us": timed(lambda: key.sign(body)),
         "verify_us": timed(lambda: public.verify(signature, body)),
         "x25519_hkdf_us": timed(lambda: derive_keys(mine, theirs, b"t" * 32)),
-        "mac_us": timed(lambda: mac(tag_key, body)),
-        "mac_check_us": timed(lambda: mac_ok(tag_key, body, tag)),
+        "mac_us": timed(lambda: tag_key.tag(turn)),
+        "mac_check_us": timed(lambda: tag_key.check(turn, tag)),
     }
 
 
