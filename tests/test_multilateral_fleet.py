@@ -324,7 +324,7 @@ def test_robots_given_different_rosters_for_one_round_never_hold_together() -> N
     host = None
     try:
         host = FleetHost(lift + door, [endpoint], linger=0.2)
-        results = {r["name"]: r for r in host.run(timeout=10, present_timeout=5)}
+        results = {r["name"]: r for r in host.run(timeout=8, present_timeout=3)}
     finally:
         if host is not None:
             host.close()
