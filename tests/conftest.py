@@ -4,9 +4,23 @@ Hypothesis' "too slow" health check measures data generation against wall
 time; on a loaded 2-core CI machine it can fail a correct property test, so it
 is suppressed. Each property test sets its own example count and has no
 per-example deadline.
+
+The suite runs on two pytest-xdist workers, one test file per worker at a time
+(``--dist loadfile`` in pyproject). Files with ``slow`` tests are handed out
+first, so the long ones (the 10,000-run fault tests, the published grid, the
+browser story) run side by side at the start rather than one alone at the end.
+Only the order of whole files changes: a file's own tests keep theirs.
 """
 
+from __future__ import annotations
+
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("robethichor", suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("robethichor")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow_files)  # stable: order within a file kept
