@@ -113,8 +113,14 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
     delivered: queue.Queue[SessionResult] = queue.Queue()
     bob.serve(lambda peer, tasks: (theirs, None, 2.0) if peer == "alice" else None,
               on_result=delivered.put)
+    # Each robot's perception saw the other before either claims to have arrived, so
+    # both claims stand (without this, each claim is raised to the moment the other
+    # saw its liveliness token, and which of the two came first is a race).
+    alice.saw("bob", 0.5)
+    bob.saw("alice", 0.5)
     result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
     other = delivered.get(timeout=5.0)
+    assert result.arrivals == other.arrivals == (1.0, 2.0)
 
     reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
     assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)

@@ -449,7 +449,7 @@ class Session:
     def receive_data(self, data: bytes, now: float) -> list[Envelope]:
         """Bytes from the network: authenticated, decoded, checked, then handled."""
         out = self.tick(now)
-        if data[:1] == _TURNED:
+        if data[:1] == _TURNED and self._auth is not None:
             reply = self._receive_turn(data, now)
             return out + reply if out else reply
         opened = self._open(data)
