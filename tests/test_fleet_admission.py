@@ -150,7 +150,8 @@ def test_two_disjoint_rosters_for_one_round_opened_at_once_never_hold_together(
         router.close()
     results = outs[0] + outs[1]
     assert len(results) == 4
-    assert _overlaps(results) == [], "two robots held the lift at once"
+    assert _overlaps(results) == [], ("two robots held the lift at once", [
+        (r["name"], r["started"], r["entered"], r["exited"], r["lost"]) for r in results])
     # one group after the other: both are served, none stalls
     assert all(r["served"] for r in results), [(r["name"], r["absent"]) for r in results]
 

@@ -232,11 +232,101 @@ def test_a_first_come_tag_is_adopted_until_served_and_never_after() -> None:
     assert b.fallback and b.view == ("B", "A")
     # a tag with any other body is malformed, not a fallback
     c, d = _settled_pair(seed)
-    assert d.receive(QueueMessage(QueueKind.GRANT, "r", "A", "B", ("ranked",)), 0.1) == []
+    assert d.receive(QueueMessage(QueueKind.GRANT, "r", "A", "B", ("last-come",)), 0.1) == []
     assert not d.fallback and d.dropped.get("malformed") == 1
+    # "ranked" (someone was served in the ranked order) undoes an adopted first come,
+    # and no first-come tag is adopted after it
+    d.receive(QueueMessage(QueueKind.REQUEST, "r", "A", "B", ("first-come",)), 0.1)
+    assert d.fallback and d.view == ("B", "A") and not d.holding
+    d.receive(QueueMessage(QueueKind.RELEASE, "r", "A", BROADCAST, ("ranked",)), 0.2)
+    assert not d.fallback and d.view == ("A", "B") and d.holding
+    d.receive(QueueMessage(QueueKind.REQUEST, "r", "A", "B", ("first-come",)), 0.3)
+    assert not d.fallback and d.view == ("A", "B")
     # holding or served: the order stays
     c.receive(QueueMessage(QueueKind.REQUEST, "r", "B", "A", ("first-come",)), 0.1)
     assert c.holding and not c.fallback and c.view == ("A", "B")
     c.release(0.2)
     c.receive(QueueMessage(QueueKind.REQUEST, "r", "B", "A", ("first-come",)), 0.3)
     assert c.served and not c.fallback and c.view == ("A", "B")
+
+
+def _two_death_round(seed: int) -> tuple[QueueMember, QueueMember]:
+    """The residual of docs/fleet.md, scripted: two deaths at the wrong moments.
+
+    Roster Q (first), D, B, X (last). D's report reaches Q and X, never B; D dies,
+    so B goes by first come and tags its requests, which the network holds back.
+    B dies; X learns it at once, Q only later. X, first in the ranked order, holds
+    with Q's grant and is served; only then do B's held-back tagged messages reach
+    Q (which has not yet learnt that B is dead), and after them X's RELEASE.
+    Returns (X, Q) once both are done.
+    """
+    rng = random.Random(seed)
+    roster = {"Q": 0.0, "D": 1.0, "B": 2.0, "X": 3.0}
+    members = {n: QueueMember(_party(rng, n), me=n, roster=roster, round_id="r")
+               for n in roster}
+    dead: set[str] = set()
+    held_back: list[tuple[str, QueueMessage]] = []
+    wire: list[tuple[str, QueueMessage]] = []
+
+    def send(out: list[QueueMessage]) -> None:
+        for m in out:
+            for target in (members if m.receiver == BROADCAST else [m.receiver]):
+                if target == m.sender or target in dead:
+                    continue
+                if m.sender == "D" and m.kind is QueueKind.REPORT and target == "B":
+                    continue  # D's report never reaches B
+                if m.sender == "B" and m.kind in (QueueKind.REQUEST, QueueKind.GRANT):
+                    held_back.append((target, m))  # B's tagged requests wait
+                    continue
+                wire.append((target, m))
+
+    def run(now: float) -> None:
+        while wire:
+            target, m = wire.pop(0)
+            if target not in dead:
+                send(members[target].receive(m, now))
+
+    for member in members.values():
+        send(member.start(0.0))
+    run(0.0)
+    assert all(members[n].report is not None for n in roster)
+    dead.add("D")
+    for n in "BQX":
+        send(members[n].peer_lost("D", 0.1))
+    assert members["B"].fallback and not members["X"].fallback
+    dead.add("B")
+    send(members["X"].peer_lost("B", 0.2))  # X learns of B's death before Q does
+    run(0.2)
+    x, q = members["X"], members["Q"]
+    assert x.holding, "X (first in the ranked order) should hold"
+    release = x.release(0.3)
+    # B's held-back messages reach Q first, then X's release
+    for target, m in held_back:
+        if target == "Q":
+            send(q.receive(m, 0.4))
+    send(q.peer_lost("B", 0.5))
+    send(release)
+    for step in range(50):
+        run(0.6 + step)
+        if q.holding:
+            send(q.release(0.6 + step))
+        for n in "QX":
+            send(members[n].tick(0.7 + step))
+    assert x.served and q.served
+    return x, q
+
+
+def test_two_deaths_at_the_wrong_moments_leave_every_robot_on_one_order() -> None:
+    """The residual of docs/fleet.md, closed: the robot served in the ranked order says
+    so in its RELEASE (and grants), and a robot that hears it goes back to the ranked
+    order it had before a dead robot's late first-come tag reached it."""
+    def ranked_puts_x_first(seed: int) -> bool:
+        rng = random.Random(seed)
+        parties = [_party(rng, n) for n in ("Q", "D", "B", "X")]
+        order = _in_memory_order(parties, {"Q": 0.0, "D": 1.0, "B": 2.0, "X": 3.0})
+        return order.index("X") < order.index("Q") and order[0] == "X"
+
+    seed = next(s for s in range(500) if ranked_puts_x_first(s))
+    x, q = _two_death_round(seed)
+    assert not x.fallback and x.view == ("X", "Q")
+    assert q.view == x.view, f"Q ended on {q.view}, X was served in {x.view}"

@@ -177,6 +177,9 @@ class FleetRobot:
 
     #: how long one admission query may take before the robot simply asks again
     query_timeout = 2.0
+    #: how often an open robot asks who of its round is still here, DELETE or not
+    #: (a DELETE sample is only a hint, see ``_on_alive``)
+    presence_period = 0.5
 
     def __init__(self, spec: RobotSpec, session: zenoh.Session, *,
                  config: QueueConfig | None = None) -> None:
@@ -188,7 +191,9 @@ class FleetRobot:
                                   round_id=f"{spec.round_id}#{self.digest}",
                                   config=config)
         self.record = _Record()
-        self._gone: set[str] = set()  # roster members whose token the router dropped
+        self._suspect = False  # a token at the resource went away: look who is left
+        self._checked = 0.0  # when we last looked (monotonic)
+        self._missing: set[str] = set()  # roster members missing from the last answer
         self._early: deque[Any] = deque(maxlen=1024)  # messages before the round opened
         self._closed = False
         self.decision: Decision | None = None  # the last admission decision
@@ -235,19 +240,18 @@ class FleetRobot:
             self._publish(self.member.receive(message, time.monotonic()))
 
     def _on_alive(self, sample: Any) -> None:
-        """Deaths of this round's members (admission goes by queries, not by this)."""
-        token = parse_token(str(sample.key_expr).split("/alive/", 1)[-1])
-        if token is None or token.kind != ALIVE or token.name not in self.spec.roster \
-                or (token.round_id, token.digest) != (self.spec.round_id, self.digest) \
-                or sample.kind != zenoh.SampleKind.DELETE:
-            return
-        with self._lock:
-            if self._closed:
-                return
-            self._gone.add(token.name)
-            if self.record.started is not None:
-                self.record.lost.append(token.name)
-                self._publish(self.member.peer_lost(token.name, time.monotonic()))
+        """A token at our resource went away: check who of our round is still here.
+
+        The key a DELETE sample names is not trusted: with many sessions behind
+        one router, Zenoh (1.10) has been seen to name another session's token
+        when one is undeclared (a leaving robot's token reported as a live
+        peer's), which would read as a death and break crash-stop. So a DELETE
+        only makes the next ``tick`` ask the router (a liveliness query, whose
+        answer names the tokens its table holds), and the members missing
+        from that answer are the dead.
+        """
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self._suspect = True
 
     # -- driving --------------------------------------------------------------------------
 
@@ -273,6 +277,12 @@ class FleetRobot:
             token = parse_token(str(reply.ok.key_expr).split("/alive/", 1)[-1])
             if token is not None:
                 tokens.append(token)
+        spec = self.spec
+        if Token(spec.round_id, self.digest, spec.name) not in tokens:
+            # Our own token was declared before this query on the same link, so an
+            # answer without it is incomplete (or the assumption of _admission fails
+            # here): never decide on it.
+            return None
         return tokens
 
     def start(self, asked: Any = None) -> bool:
@@ -306,13 +316,9 @@ class FleetRobot:
             now = time.monotonic()
             self.record.started = now
             out = self.member.start(now)
-            # A member missing from the answer, or whose token was dropped, is dead
-            # (a joining robot may open after it died; crash-stop).
-            here = {t.name for t in tokens if (t.round_id, t.digest, t.kind)
-                    == (spec.round_id, self.digest, ALIVE)}
-            for name in sorted((set(spec.roster) - here - {spec.name}) | self._gone):
-                self.record.lost.append(name)
-                out += self.member.peer_lost(name, now)
+            # A member missing from the answer may be dead (a joining robot may open
+            # after it died): the next ticks check (``_drop_missing``).
+            self._suspect = True
             while self._early:
                 out += self.member.receive(self._early.popleft(), now)
             self._publish(out)
@@ -327,11 +333,41 @@ class FleetRobot:
                     set(self.spec.roster) - {self.spec.name})
         self.close()
 
+    def _drop_missing(self, tokens: list[Token], now: float) -> list[Any]:
+        """``peer_lost`` for every roster member missing from two answers in a row.
+
+        A dead robot's tokens never come back (crash-stop), so asking twice
+        costs one tick of delay and guards against one incomplete answer.
+        """
+        spec = self.spec
+        here = {t.name for t in tokens
+                if (t.round_id, t.digest, t.kind) == (spec.round_id, self.digest, ALIVE)}
+        missing = set(spec.roster) - here - {spec.name} - self.member.dead
+        confirmed, self._missing = missing & self._missing, missing - self._missing
+        if self._missing:
+            self._suspect = True  # look again on the next tick
+        out: list[Any] = []
+        for name in sorted(confirmed):
+            self.record.lost.append(name)
+            out += self.member.peer_lost(name, now)
+        return out
+
     def tick(self) -> None:
+        tokens = None
+        started = self.record.started
+        if started is not None and not self._closed and (
+                self._suspect or time.monotonic() - self._checked >= self.presence_period):
+            self._suspect = False
+            self._checked = time.monotonic()
+            tokens = self.snapshot()  # outside the lock, as in start()
+            if tokens is None:
+                self._suspect = True  # no answer: ask again on the next tick
         with self._lock:
             if self._closed or self.record.started is None:
                 return
             now = time.monotonic()
+            if tokens is not None:
+                self._publish(self._drop_missing(tokens, now))
             if self.member.holding and self.record.entered is not None \
                     and now >= self.record.entered + self.spec.hold:
                 self.record.exited = now

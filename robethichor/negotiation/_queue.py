@@ -36,10 +36,15 @@ phases run in every member:
    holding nor served that hears it adopts first come too: a holder needs every live
    peer's grant, so it learns of a live first-come robot before it is served,
    and two live robots never defer each other for ever over two orders.
-   Residual (see docs/fleet.md): a first-come robot that tells some peers and
-   then dies, after another robot was served under the ranked order, leaves
-   those peers on first come and the served robot on the ranked order. It
-   needs two deaths at the wrong moments; it did not occur in the simulation.
+   **Ranked, once served.** A robot served in the ranked order tags its
+   grants and releases ``("ranked",)``, as does every robot that heard the
+   tag; a robot that hears it, neither holding nor served, goes back to its
+   ranked view and never adopts first come again. Every robot alive when the
+   ranked robot held had the ranked view (a first-come grant would have made
+   the holder adopt first come), so a first-come tag arriving afterwards is a
+   dead robot's late message; without this rule two deaths at the wrong
+   moments left some robots on first come and the served one on the ranked
+   order (docs/fleet.md).
 3. **Hand-over** (Ricart-Agrawala with irrevocable grants). With a view, the
    robot requests the resource from every live peer. A robot grants a
    request when it is not holding and either has been served or, in its
@@ -94,6 +99,10 @@ MAX_QUEUE_MESSAGE_BYTES = 64 * 1024
 BROADCAST = "*"
 #: The body of a REQUEST or GRANT whose sender goes by first come (the fallback).
 _FIRST_COME_TAG = ("first-come",)
+#: "a robot was served in the ranked order": a served robot's grants and releases,
+#: and then every message of a robot that heard it, carry it
+_RANKED_TAG = ("ranked",)
+_TAGS = (_FIRST_COME_TAG, _RANKED_TAG)
 #: The basis a report gives a pair that was abandoned.
 UNFINISHED = "unfinished"
 
@@ -207,6 +216,8 @@ class QueueMember:
         self._last_retransmit = 0.0
         self._started = False
         self._fallback = False
+        self._ranked_view: tuple[str, ...] | None = None  # the ranked order, once computed
+        self._ranked_final = False  # someone was served in the ranked order
 
     # -- read-only ---------------------------------------------------------------------
 
@@ -255,6 +266,8 @@ class QueueMember:
             return self._on_report(msg)
         if msg.body == _FIRST_COME_TAG:
             self._hear_first_come()
+        elif msg.body == _RANKED_TAG:
+            self._hear_ranked()
         if kind is QueueKind.REQUEST:
             return self._on_request(msg.sender)
         if kind is QueueKind.GRANT:
@@ -297,7 +310,9 @@ class QueueMember:
             raise RuntimeError(f"{self.me} does not hold the resource")
         self.holding = False
         self.served = True
-        out = [self._msg(QueueKind.RELEASE, BROADCAST)]
+        if not self._fallback:
+            self._ranked_final = True  # from now on our grants and releases say so
+        out = [self._msg(QueueKind.RELEASE, BROADCAST, self._tag())]
         return out + self._after_change()
 
     # -- phases ------------------------------------------------------------------------
@@ -427,6 +442,7 @@ class QueueMember:
         # Ranked over the whole roster, a robot dead since then included, and only
         # then are the dead left out: removing a robot never reorders the rest.
         order, _ = rank(members, self.arrivals, outcomes)
+        self._ranked_view = tuple(order)
         return tuple(n for n in order if n not in self.dead)
 
     def _after_change(self) -> list[QueueMessage]:
@@ -489,7 +505,7 @@ class QueueMember:
         if self.served:
             for p in live_peers:
                 if p not in self.released:
-                    out.append(self._msg(QueueKind.RELEASE, p))
+                    out.append(self._msg(QueueKind.RELEASE, p, self._tag()))
         return out
 
     # -- helpers -----------------------------------------------------------------------
@@ -500,7 +516,9 @@ class QueueMember:
         return self._msg(QueueKind.REPORT, receiver, body)
 
     def _tag(self) -> tuple[Any, ...]:
-        return _FIRST_COME_TAG if self._fallback else ()
+        if self._fallback:
+            return _FIRST_COME_TAG
+        return _RANKED_TAG if self._ranked_final else ()
 
     def _grant(self, requester: str) -> QueueMessage:
         return self._msg(QueueKind.GRANT, requester, self._tag())
@@ -516,11 +534,31 @@ class QueueMember:
         that holds or was served keeps the order it is served in (it may report it
         and leave).
         """
-        if self._fallback or self.served or self.holding:
+        if self._fallback or self.served or self.holding or self._ranked_final:
             return
         self._fallback = True
         if self.view is not None:
             self.view = tuple(sorted(self.live, key=lambda n: (self.arrivals[n], n)))
+
+    def _hear_ranked(self) -> None:
+        """Someone was served in the ranked order: keep it, or go back to it, for good.
+
+        The robot served in the ranked order held with every live peer's grant,
+        and a first-come grant would have made it adopt first come first, so
+        every robot alive then had the ranked view. A first-come tag can only
+        reach one afterwards late, from a robot already dead when the ranked
+        robot held. So a robot that hears this tag, neither holding nor served,
+        drops a first come it adopted, restores its ranked view and refuses first
+        come from then on; it passes the tag on, so that every live robot does.
+        """
+        if self._ranked_final or self.served or self.holding:
+            return
+        if self._fallback:
+            if self._ranked_view is None:
+                return  # it never had the ranked view: cannot happen (see above)
+            self._fallback = False
+            self.view = tuple(n for n in self._ranked_view if n not in self.dead)
+        self._ranked_final = True
 
     def _msg(self, kind: QueueKind, receiver: str, body: tuple[Any, ...] = ()) -> QueueMessage:
         return QueueMessage(kind, self.round, self.me, receiver, body)
@@ -552,7 +590,8 @@ class QueueMember:
                 return "malformed"
         elif msg.kind is QueueKind.GRANT and msg.receiver != self.me:
             return "third-party"
-        if msg.kind in (QueueKind.GRANT, QueueKind.REQUEST) and msg.body == _FIRST_COME_TAG:
+        if msg.kind in (QueueKind.GRANT, QueueKind.REQUEST, QueueKind.RELEASE) \
+                and msg.body in _TAGS:
             return None
         if msg.kind is not QueueKind.REPORT and msg.kind is not QueueKind.PAIR and msg.body:
             return "malformed"
