@@ -35,9 +35,10 @@ import hashlib
 import re
 import threading
 from collections import OrderedDict
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from functools import lru_cache
 from pathlib import Path
+from typing import Generic, TypeVar
 
 import pyshacl
 from pyshacl import ShapesGraph, Validator
@@ -57,6 +58,9 @@ from robethichor._resources import data_dir
 
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
+
+_Source = TypeVar("_Source")
+_Made = TypeVar("_Made")
 
 __all__ = ["Shapes", "load_shapes", "run_pyshacl", "validate"]
 
@@ -309,8 +313,33 @@ def _pyshacl(data: Graph, shapes: Graph) -> Graph:
     return results
 
 
-_HARVESTED: OrderedDict[str, ShapesGraph] = OrderedDict()
-_HARVESTED_LOCK = threading.Lock()
+class _Kept(Generic[_Source, _Made]):
+    """What was made from a graph, kept per content digest for the few graphs in use.
+
+    An entry serves only the very graph object it was made from: an equal digest on
+    another object (a graph rebuilt from an edited file that happens to collide, or one
+    mutated in place) makes it anew, so a cache never outlives what it was made of.
+    """
+
+    def __init__(self, make: Callable[[_Source], _Made], size: int = 8) -> None:
+        self._make = make
+        self._size = size
+        self._lock = threading.Lock()
+        self._entries: OrderedDict[str, tuple[_Source, _Made]] = OrderedDict()
+
+    def get(self, digest: str, source: _Source) -> _Made:
+        with self._lock:
+            found = self._entries.get(digest)
+            if found is None or found[0] is not source:
+                found = self._entries[digest] = (source, self._make(source))
+                if len(self._entries) > self._size:
+                    self._entries.popitem(last=False)
+            else:
+                self._entries.move_to_end(digest)
+            return found[1]
+
+
+_HARVESTED: _Kept[Graph, ShapesGraph] = _Kept(ShapesGraph)
 
 
 def _harvested(shapes: Graph) -> ShapesGraph | None:
@@ -321,15 +350,7 @@ def _harvested(shapes: Graph) -> ShapesGraph | None:
     digest = getattr(shapes, "digest", "")
     if not digest:
         return None
-    with _HARVESTED_LOCK:
-        found = _HARVESTED.get(digest)
-        if found is None or found.graph is not shapes:
-            found = _HARVESTED[digest] = ShapesGraph(shapes)
-            if len(_HARVESTED) > 8:
-                _HARVESTED.popitem(last=False)
-        else:
-            _HARVESTED.move_to_end(digest)
-        return found
+    return _HARVESTED.get(digest, shapes)
 
 
 def _has_rules(shapes: Graph) -> bool:
@@ -421,20 +442,11 @@ def _prune(graph: Graph, removed: Iterable[tuple]) -> None:
                 del index[first]
 
 
-_BACKGROUNDS: OrderedDict[str, _Background] = OrderedDict()
-_BACKGROUNDS_LOCK = threading.Lock()
+_BACKGROUNDS: _Kept[Graph, _Background] = _Kept(_Background)
 
 
 def _background(digest: str, ontology: Graph) -> _Background:
-    with _BACKGROUNDS_LOCK:
-        found = _BACKGROUNDS.get(digest)
-        if found is None or found.ontology is not ontology:
-            found = _BACKGROUNDS[digest] = _Background(ontology)
-            if len(_BACKGROUNDS) > 8:
-                _BACKGROUNDS.popitem(last=False)
-        else:
-            _BACKGROUNDS.move_to_end(digest)
-        return found
+    return _BACKGROUNDS.get(digest, ontology)
 
 
 def _violations(results: Graph) -> list[Violation]:
