@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import socket
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -39,6 +40,13 @@ OBSERVED_IN_WARD = b"""
 <urn:test:here> re:locatedAt <urn:test:ward-7> .
 <urn:test:ward-7> a hos:Ward .
 """
+
+
+def free_port() -> int:
+    """A TCP port that was free on 127.0.0.1 a moment ago (the kernel's pick)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
 
 
 def persona_file(persona: str, name: str) -> Path:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import socket
 import subprocess
 import sys
 import threading
@@ -21,7 +20,7 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from agent_support import wait_for
+from agent_support import free_port, wait_for
 
 ROUTER_SCRIPT = """
 import sys, zenoh
@@ -40,13 +39,6 @@ STRING_DEFINITION = "string data"
 EMPTY_REQUEST = "uint8 structure_needs_at_least_one_member"
 USER_STATUS_RESPONSE = "string data"
 USER_STATUS_SERVICE = "robethichor_interfaces/srv/UserStatusService"
-
-
-def free_port() -> int:
-    """A TCP port that was free on 127.0.0.1 a moment ago (the kernel's pick)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 @contextlib.contextmanager
@@ -105,3 +97,17 @@ class Inbox:
 def wait_until(predicate: Callable[[], Any], *, timeout: float, what: str,
                every: float = 0.05) -> Any:
     return wait_for(predicate, timeout=timeout, what=what, every=every)
+
+
+def close_sdk_session() -> None:
+    """Close zenoh-ros2-sdk's one process-wide session (call it with the router's end).
+
+    The SDK keeps that session in a class attribute; left open, the next module's
+    router would inherit a session connected to a port that no longer listens.
+    """
+    import zenoh_ros2_sdk as sdk
+
+    instance = sdk.ZenohSession._instance
+    if instance is not None:
+        instance.session.close()
+        sdk.ZenohSession._instance = None

@@ -10,13 +10,13 @@ import json
 import os
 import secrets
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import httpx
 import pytest
+from agent_support import free_port
 
 from robethichor._resources import data_dir
 
@@ -24,11 +24,6 @@ CAMPUS = data_dir("examples") / "campus"
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 
-
-def _free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 def test_unreachable_peer_rules_option_and_clean_stdout(tmp_path: Path) -> None:
@@ -44,7 +39,7 @@ def test_unreachable_peer_rules_option_and_clean_stdout(tmp_path: Path) -> None:
     token_file.chmod(0o600)
     process = subprocess.Popen(
         [sys.executable, "-m", "robethichor", "agent", "--name", "robot-dana",
-         "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{_free_port()}",
+         "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{free_port()}",
          "--token-file", str(token_file), "--domain", str(domain),
          "--rules", str(CAMPUS / "rules"),
          "--insecure",  # one agent, no peer: the identity is not what this test is about

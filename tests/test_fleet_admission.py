@@ -25,6 +25,7 @@ from collections import deque
 from typing import Any
 
 import pytest
+from agent_support import free_port
 
 from robethichor import GradedSet, StatusCondition
 from robethichor.fleet import FleetHost, RobotSpec, Token, decide, group_key, open_router
@@ -32,13 +33,6 @@ from robethichor.negotiation import Party
 
 POOL = [f"urn:cond:a{i}" for i in range(6)]
 
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 def _party(rng: random.Random, name: str) -> Party:
@@ -78,7 +72,7 @@ def test_an_earlier_round_id_arriving_while_a_later_round_holds_waits_for_it() -
     rng = random.Random(21)
     late_id = _group(rng, ["A", "B"], "r2", hold=0.8)
     early_id = _group(rng, ["C", "D"], "r1", hold=0.05)
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = open_router([endpoint])
     first = second = None
     out_first: list[dict[str, Any]] = []
@@ -132,7 +126,7 @@ def test_two_disjoint_rosters_for_one_round_opened_at_once_never_hold_together(
     monkeypatch.setattr(_zenoh.FleetRobot, "_on_alive", slow_propagation)
     rng = random.Random(22)
     groups = [_group(rng, ["A", "B"], "r1", hold=0.3), _group(rng, ["C", "D"], "r1", hold=0.3)]
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = open_router([endpoint])
     hosts: list[FleetHost] = []
     outs: list[list[dict[str, Any]]] = [[], []]

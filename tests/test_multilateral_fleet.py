@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from agent_support import free_port
 
 from robethichor import GradedSet, StatusCondition
 from robethichor.fleet import RobotSpec, dump_spec, fleet_identities
@@ -35,13 +36,6 @@ from robethichor.negotiation import (
 POOL = [f"urn:cond:f{i}" for i in range(10)]
 SIZES = {"lift-1": 4, "lift-2": 5, "lift-3": 5, "door-1": 5, "door-2": 5}
 
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return int(probe.getsockname()[1])
 
 
 def _party(rng: random.Random, name: str) -> Party:
@@ -102,7 +96,7 @@ def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) ->
     keys = _key_files([s.name for s in specs], trust)
     assert sum(1 for s in specs if s.resource in SIZES and s.round_id == "round-1") == 24
     hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     router = subprocess.Popen([sys.executable, "-m", "robethichor", "router", "--listen",
                                endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -257,7 +251,7 @@ def test_the_routers_acl_lets_each_robot_use_only_its_own_keys(tmp_path: Path, c
     acl.write_text(capsys.readouterr().out)
     users = tmp_path / "users.txt"
     users.write_text("".join(f"{n}:pw-{n}\n" for n in names) + "mallory:pw-m\n")
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = subprocess.Popen([sys.executable, "-m", "robethichor", "router", "--listen",
                                endpoint, "--users", str(users), "--acl", str(acl)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -319,7 +313,7 @@ def test_robots_given_different_rosters_for_one_round_never_hold_together() -> N
         [RobotSpec(n, _party(rng, n), "lift", "r1", cd) for n in cd]
     door = [RobotSpec("E", _party(rng, "E"), "door", "r1", {"E": 0.0, "F": 1.0}),
             RobotSpec("F", _party(rng, "F"), "door", "r1", {"E": 0.0, "F": 2.0})]
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = open_router([endpoint])
     host = None
     try:

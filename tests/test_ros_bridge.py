@@ -31,6 +31,7 @@ from ros_support import (
     USER_STATUS_RESPONSE,
     USER_STATUS_SERVICE,
     Inbox,
+    close_sdk_session,
     free_port,
     wait_until,
     zenoh_router,
@@ -108,11 +109,7 @@ def graph():
                 yield port, bridge, side, domain
             finally:
                 side.close()
-                # The SDK keeps one process-wide session; close it with its router.
-                instance = sdk.ZenohSession._instance
-                if instance is not None:
-                    instance.session.close()
-                    sdk.ZenohSession._instance = None
+                close_sdk_session()
 
 
 def test_graph_tools_see_the_bridge_with_its_topics_and_service(graph):

@@ -40,7 +40,7 @@ import pytest
 import zenoh_ros2_sdk as sdk
 from fastapi.testclient import TestClient
 from ros_negotiation_peer import RosPeer
-from ros_support import STRING_DEFINITION, wait_until, zenoh_router
+from ros_support import STRING_DEFINITION, close_sdk_session, wait_until, zenoh_router
 
 from robethichor.agent import Agent, create_app
 from robethichor.ontology import load_domain
@@ -130,11 +130,7 @@ def graph() -> Iterator[tuple[int, RosRobot]]:
             yield port, robot
         finally:
             robot.close()
-            # The SDK keeps one process-wide session; close it with its router.
-            instance = sdk.ZenohSession._instance
-            if instance is not None:
-                instance.session.close()
-                sdk.ZenohSession._instance = None
+            close_sdk_session()
 
 
 class Ours:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import queue
 import secrets
-import socket
 import threading
 import time
 from collections.abc import Iterator
@@ -21,6 +20,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 import zenoh
+from agent_support import free_port
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
@@ -66,15 +66,10 @@ def _open(data: bytes) -> Envelope | object:
                     data) if isinstance(env, Envelope) else env
 
 
-def _free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
 
 @pytest.fixture
 def endpoint() -> str:
-    return f"tcp/127.0.0.1:{_free_port()}"
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 @pytest.fixture
@@ -422,7 +417,7 @@ def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
     alice: ZenohTransport, endpoint: str
 ) -> None:
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
-    carol_at = f"tcp/127.0.0.1:{_free_port()}"
+    carol_at = f"tcp/127.0.0.1:{free_port()}"
     open_carol = ZenohTransport.open(name="carol", listen=[carol_at], insecure=True)
     open_bob = ZenohTransport.open(name="bob", connect=[endpoint, carol_at], insecure=True)
     try:
