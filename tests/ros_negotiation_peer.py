@@ -11,7 +11,7 @@ It talks through a ``publish`` callable and is fed every message seen on
 ``/negotiation_msgs`` through ``receive``, its own included, as on the topic.
 
 Checked against the source line by line; it differs only where a test needs
-it or the source cannot run:
+it, the source cannot run, or the source races:
 
 * the dice is an argument of ``negotiate`` (the source draws
   ``random.randint(1, 100000)``), so a test picks the starter;
@@ -19,7 +19,17 @@ it or the source cannot run:
   source returns the bare string ``"winner"``, which its service callback
   then fails to unpack into ``outcome, rounds``;
 * the user status comes from the JSON file rather than the
-  ``user_status_service`` (the same dictionary, in the same key order).
+  ``user_status_service`` (the same dictionary, in the same key order);
+* a rejected offer is forgotten *before* the reject is sent. The source
+  (``receiver_negotiation``) sends the reject, then sets ``opponent_offer =
+  None``: when the opponent has quit, the other side answers a reject with
+  its next offer at once, and an offer that lands between those two lines is
+  lost. The source then finds the offer event set but no offer, and ends as
+  "winner" while the other side waits for a decision. Under load this
+  happened in the suite (airport D-J: the ROS side "winner" at round 14, ours
+  timed out and waited). The race is the source's, and our side's answer to it
+  is safe: it never proceeds on a timeout. The published runs it would hide
+  are what this peer exists to check, so here the two lines are swapped.
 
 Everything else is the source's: a message is taken whether or not a
 negotiation runs (a dice seen while idle is the next one's opponent), the
@@ -172,6 +182,6 @@ class RosPeer:
         if self._value(self.opponent_offer) - self._value(self.max_offer) > 0:
             self._send("decision", "accept")
             return "loser"
+        self.opponent_offer = None  # the source clears after the reject (see above)
         self._send("decision", "reject")
-        self.opponent_offer = None
         return self._sender()
