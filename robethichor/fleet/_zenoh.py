@@ -23,6 +23,11 @@ One ``FleetHost`` runs several robots in one process, one Zenoh session each
 (so each has its own liveliness), with one timer thread that ticks them all;
 a test or a simulation runs dozens of robots on one machine this way.
 
+Why one module of this size: the host's timer thread, the robots' sessions and
+the admission queries share one lock and one notion of "now"; split, the order
+in which a robot declares its token, queries the router and opens (what makes
+admission sound) would be spread over several files.
+
 Security: with a ``FleetSigner`` in its spec, every frame a robot sends is
 signed with its Ed25519 key and every frame it receives is checked against its
 trust map before the state machine sees it (``_signing``); without one the
