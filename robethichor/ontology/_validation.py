@@ -29,7 +29,7 @@ The result is turned into the plain frozen values of ``_report``
 (``Violation``, ``ValidationReport``).
 
 Why one module of this size: the flag, the background overlay, the harvested
-shapes and the report cache are the four halves of one promise (a run checks
+shapes and the report cache are four parts of one promise (a run checks
 exactly what plain pyshacl would, on every byte that changed), and each cache's
 key is chosen against the others; kept together, that can be read in one place.
 """
