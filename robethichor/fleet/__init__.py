@@ -7,7 +7,7 @@ starts routers (``robethichor router``). See docs/fleet.md.
 """
 
 from ._acl import fleet_acl
-from ._admission import Decision, Token, decide, group_key
+from ._admission import Admission, Token, decide, group_key
 from ._signing import FleetSigner, fleet_identities
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
@@ -24,7 +24,7 @@ from ._zenoh import (
 )
 
 __all__ = [
-    "Decision",
+    "Admission",
     "FleetHost",
     "FleetRobot",
     "FleetSigner",

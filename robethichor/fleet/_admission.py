@@ -59,7 +59,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 
-__all__ = ["ALIVE", "KINDS", "OPEN", "YIELD", "Decision", "Token", "decide",
+__all__ = ["ALIVE", "KINDS", "OPEN", "YIELD", "Admission", "Token", "decide",
            "group_key", "parse_token", "round_order"]
 
 ALIVE, YIELD, OPEN = "alive", "yield", "open"
@@ -102,7 +102,7 @@ def parse_token(tail: str) -> Token | None:
 
 
 @dataclass(frozen=True)
-class Decision:
+class Admission:
     """What to do after one snapshot: tokens to drop, then to declare, then maybe open.
 
     ``blocking`` names whoever keeps the robot waiting (for its record); a
@@ -117,7 +117,7 @@ class Decision:
 
 
 def decide(me: str, round_id: str, digest: str, roster: Mapping[str, float] | Iterable[str],
-           held: Iterable[str], snapshot: Iterable[Token]) -> Decision:
+           held: Iterable[str], snapshot: Iterable[Token]) -> Admission:
     """The admission rule (module docstring) for robot ``me`` holding the token kinds ``held``.
 
     ``snapshot`` is the router's answer to a liveliness query issued after the
@@ -135,26 +135,26 @@ def decide(me: str, round_id: str, digest: str, roster: Mapping[str, float] | It
     # 1. our group has opened: follow it in
     if any(OPEN in k for (g, n), k in kinds.items() if g == mine and n in members):
         if YIELD in have:
-            return Decision(undeclare=(YIELD,), reason="joining the group (yield dropped)")
-        return Decision(declare=(OPEN,), open=True, reason="joined the group")
+            return Admission(undeclare=(YIELD,), reason="joining the group (yield dropped)")
+        return Admission(declare=(OPEN,), open=True, reason="joined the group")
     # 2. a smaller group is here: yield to it
     smaller = sorted({n for (g, n), k in kinds.items() if g < mine and ALIVE in k})
     if smaller:
-        return Decision(declare=() if YIELD in have else (YIELD,),
+        return Admission(declare=() if YIELD in have else (YIELD,),
                         reason="a smaller group is here", blocking=tuple(smaller))
     if YIELD in have:
-        return Decision(undeclare=(YIELD,), reason="the smaller groups have gone")
+        return Admission(undeclare=(YIELD,), reason="the smaller groups have gone")
     # 4. our roster must be here
     absent = sorted(n for n in members if ALIVE not in kinds.get((mine, n), set()))
     if absent:
-        return Decision(reason="roster members missing",
+        return Admission(reason="roster members missing",
                         blocking=tuple(absent))
     # 5. larger groups must have yielded (or gone); strangers in our group block
     blocking = sorted({n for (g, n), k in kinds.items()
                        if (g > mine and (OPEN in k or (ALIVE in k and YIELD not in k)))
                        or (g == mine and n not in members)})
     if blocking:
-        return Decision(reason="another group is in the way",
+        return Admission(reason="another group is in the way",
                         blocking=tuple(blocking))
     # 6. nobody in the way
-    return Decision(declare=(OPEN,), open=True, reason="nobody in the way")
+    return Admission(declare=(OPEN,), open=True, reason="nobody in the way")

@@ -56,7 +56,7 @@ from robethichor.negotiation import (
     encode_queue,
 )
 
-from ._admission import ALIVE, Decision, Token, decide, parse_token
+from ._admission import ALIVE, Admission, Token, decide, parse_token
 from ._signing import FleetSigner
 
 __all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
@@ -201,7 +201,7 @@ class FleetRobot:
         self._missing: set[str] = set()  # roster members missing from the last answer
         self._early: deque[Any] = deque(maxlen=1024)  # messages before the round opened
         self._closed = False
-        self.decision: Decision | None = None  # the last admission decision
+        self.decision: Admission | None = None  # the last admission decision
         res = spec.resource
         self._subscribers = [
             session.declare_subscriber(to_key(res, spec.name), self._on_sample),
