@@ -117,6 +117,17 @@ class QueueKind(StrEnum):
     RELEASE = "release"    # the sender is done with the resource
 
 
+#: The members, read once: in CPython 3.11 every ``QueueKind.X`` is a descriptor call
+#: (about 150 ns), and ``receive`` and ``_check`` run for every message of the
+#: 10,000 simulated rounds of the tests.
+_PAIR, _REPORT, _REQUEST, _GRANT, _RELEASE = (QueueKind.PAIR, QueueKind.REPORT,
+                                              QueueKind.REQUEST, QueueKind.GRANT,
+                                              QueueKind.RELEASE)
+_TAGGED = frozenset((_GRANT, _REQUEST, _RELEASE))
+#: A pair message's kind from its wire value (a dict lookup, not ``Kind(value)``).
+_KIND_OF = {k.value: k for k in Kind}
+
+
 class QueueMessage(NamedTuple):
     """One message of a round; ``receiver`` is a member or ``BROADCAST``."""
 
@@ -195,6 +206,7 @@ class QueueMember:
         self.me = me
         self.round = round_id
         self.arrivals = {name: float(t) for name, t in roster.items()}
+        self._peers = tuple(n for n in self.arrivals if n != me)  # the roster is fixed
         self._party: Party | None = party
         self._strategy = strategy
         self._cfg = config or QueueConfig()
@@ -223,7 +235,7 @@ class QueueMember:
 
     @property
     def peers(self) -> list[str]:
-        return [n for n in self.arrivals if n != self.me]
+        return list(self._peers)
 
     @property
     def live(self) -> list[str]:
@@ -260,17 +272,17 @@ class QueueMember:
             self._drop(reason)
             return []
         kind = msg.kind
-        if kind is QueueKind.PAIR:
+        if kind is _PAIR:
             return self._on_pair(msg, now)
-        if kind is QueueKind.REPORT:
+        if kind is _REPORT:
             return self._on_report(msg)
         if msg.body == _FIRST_COME_TAG:
             self._hear_first_come()
         elif msg.body == _RANKED_TAG:
             self._hear_ranked()
-        if kind is QueueKind.REQUEST:
+        if kind is _REQUEST:
             return self._on_request(msg.sender)
-        if kind is QueueKind.GRANT:
+        if kind is _GRANT:
             self.grants_from.add(msg.sender)
             return self._after_change()
         self.released.add(msg.sender)  # RELEASE
@@ -324,7 +336,7 @@ class QueueMember:
             self._drop("late")
             return []
         kind, turn, added, size = msg.body
-        message = Message(Kind(kind), turn, tuple(added), size)
+        message = Message(_KIND_OF[kind], turn, tuple(added), size)
         last = pair.last_out
         if last is not None and turn == last.turn - 1:
             # The peer repeats what we answered: our answer was lost; send it again.
@@ -449,7 +461,7 @@ class QueueMember:
         """Re-derive everything that depends on the state; return what that makes us send."""
         out: list[QueueMessage] = []
         if self.me not in self.reports and all(
-                p in self._settled for p in self.peers if p not in self.dead):
+                p in self._settled for p in self._peers if p not in self.dead):
             self.reports[self.me] = dict(self._settled)
             self._party = None  # negotiation is over: the robot's own data is not needed
             out.append(self._report_message())
@@ -460,7 +472,7 @@ class QueueMember:
         if self.view is not None and not self.requested and not self.served:
             self.requested = True
             out.append(self._request(BROADCAST))
-        for requester in sorted(self.deferred):
+        for requester in sorted(self.deferred) if self.deferred else ():
             if requester in self.dead:
                 self.deferred.discard(requester)
             elif self._may_grant(requester):
@@ -570,7 +582,8 @@ class QueueMember:
         """Why ``msg`` is not for this member now, or ``None`` if it may be handled."""
         if not isinstance(msg, QueueMessage) or not isinstance(msg.body, tuple):
             return "malformed"
-        if type(msg.kind) is not QueueKind:
+        kind = msg.kind
+        if type(kind) is not QueueKind:
             return "malformed"
         if msg.round != self.round:
             return "wrong-round"
@@ -580,19 +593,18 @@ class QueueMember:
             return "third-party"
         if msg.sender in self.dead:
             return "late"
-        if msg.kind is QueueKind.PAIR:
-            body = msg.body
+        body = msg.body
+        if kind is _PAIR:
             if len(body) != 4 or body[0] not in _KIND_VALUES \
                     or not isinstance(body[1], int) or isinstance(body[1], bool) \
                     or not isinstance(body[2], tuple) \
                     or not all(isinstance(t, str) for t in body[2]) \
                     or not isinstance(body[3], int) or isinstance(body[3], bool):
                 return "malformed"
-        elif msg.kind is QueueKind.GRANT and msg.receiver != self.me:
+        elif kind is _GRANT and msg.receiver != self.me:
             return "third-party"
-        if msg.kind in (QueueKind.GRANT, QueueKind.REQUEST, QueueKind.RELEASE) \
-                and msg.body in _TAGS:
+        if kind in _TAGGED and body in _TAGS:
             return None
-        if msg.kind is not QueueKind.REPORT and msg.kind is not QueueKind.PAIR and msg.body:
+        if kind is not _REPORT and kind is not _PAIR and body:
             return "malformed"
         return None

@@ -137,37 +137,51 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
     heap: list[tuple[float, int, int, str, Any]] = []
     seq = 0
 
+    heappush = heapq.heappush
+
     def push(at: float, what: int, target: str, payload: Any = None) -> None:
         nonlocal seq
         seq += 1
-        heapq.heappush(heap, (at, seq, what, target, payload))
+        heappush(heap, (at, seq, what, target, payload))
+
+    # The plan's numbers, read once: ``send`` runs for every message of every run.
+    # ``lo + span * random()`` is what ``rng.uniform(lo, hi)`` computes, so the same
+    # seed still draws the same numbers.
+    random_ = rng.random
+    drop, duplicate, reorder = plan.drop, plan.duplicate, plan.reorder
+    delay_lo, delay_span = plan.delay[0], plan.delay[1] - plan.delay[0]
+    reorder_delay = plan.reorder_delay
+    cut_from, cut_to = (start + plan.cut[0], start + plan.cut[1]) if plan.cut else (0.0, 0.0)
 
     def send(out: list[QueueMessage], sender: str, at: float) -> None:
+        if not out:
+            return
+        report.messages += len(out)
+        if len(recorded) < 5000:
+            recorded.extend(out[:5000 - len(recorded)])
+        if cut_from <= at < cut_to:
+            return
         for msg in out:
-            report.messages += 1
-            if len(recorded) < 5000:
-                recorded.append(msg)
             targets = [n for n in members if n != sender] if msg.receiver == BROADCAST \
-                else [msg.receiver]
-            cut = plan.cut
-            if cut is not None and start + cut[0] <= at < start + cut[1]:
-                continue
+                else (msg.receiver,)
             for target in targets:
-                if rng.random() < plan.drop:
+                if random_() < drop:
                     continue
-                copies = 2 if rng.random() < plan.duplicate else 1
+                copies = 2 if random_() < duplicate else 1
                 for _ in range(copies):
-                    delay = rng.uniform(*plan.delay)
-                    if rng.random() < plan.reorder:
-                        delay += rng.uniform(0, plan.reorder_delay)
+                    delay = delay_lo + delay_span * random_()
+                    if random_() < reorder:
+                        delay += reorder_delay * random_()
                     push(at + delay, _DELIVER, target, msg)
 
     def after(name: str, at: float) -> None:
+        if name in crashed:
+            return
         member = members[name]
-        if name not in crashed and name not in finished and member.served and all(
+        if member.served and name not in finished and all(
                 p in member.released for p in member.live if p != name):
             finished[name] = member.view
-        if name not in crashed and member.holding and name not in holders:
+        if member.holding and name not in holders:
             holders.add(name)
             report.max_holders = max(report.max_holders, len(holders))
             served_order.append(name)
@@ -195,9 +209,11 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
         push(start + cfg.retransmit * rng.random(), _TICK, name)
     pending_lost = 0
     now = start
+    deadline = start + max_time
+    heappop = heapq.heappop
     while heap:
-        now, _, what, target, payload = heapq.heappop(heap)
-        if now > start + max_time:
+        now, _, what, target, payload = heappop(heap)
+        if now > deadline:
             report.stalled = True
             break
         if what == _LOST:
@@ -209,8 +225,8 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
             send(member.receive(payload, now), target, now)
         elif what == _TICK:
             send(member.tick(now), target, now)
-            live = [n for n in members if n not in crashed]
-            if all(members[n].served for n in live) and pending_lost == 0:
+            if pending_lost == 0 and all(
+                    m.served for n, m in members.items() if n not in crashed):
                 break
             push(now + cfg.retransmit, _TICK, target)
         elif what == _CRASH:

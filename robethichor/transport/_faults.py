@@ -217,38 +217,57 @@ class FaultInjectionTransport:
         frozen_backlog: list[tuple[int, Side, Any]] = []
         tick_at: dict[Side, float] = {}
 
+        heappush = heapq.heappush
+
         def push(at: float, what: int, side: Side, data: Any = None) -> None:
             nonlocal counter, in_flight
             counter += 1
-            in_flight += what in (_DELIVER, _ATTACK)
-            heapq.heappush(heap, (at, counter, what, side, data))
+            in_flight += what == _DELIVER or what == _ATTACK
+            heappush(heap, (at, counter, what, side, data))
 
         def other(side: Side) -> Side:
             return Side.RESPONDER if side is Side.INITIATOR else Side.INITIATOR
 
+        cut_from, cut_to = plan.cut if plan.cut is not None else (0.0, 0.0)
+
         def in_cut(at: float) -> bool:
-            return plan.cut is not None and plan.cut[0] <= at < plan.cut[1]
+            return cut_from <= at < cut_to
+
+        # The plan's numbers, read once: ``transmit`` runs for every frame of every
+        # run. ``lo + span * random()`` is what ``rng.uniform(lo, hi)`` computes, so
+        # the same seed still draws the same numbers.
+        random_ = rng.random
+        drop, duplicate, corrupt, reorder = plan.drop, plan.duplicate, plan.corrupt, plan.reorder
+        delay_lo, delay_span = plan.delay[0], plan.delay[1] - plan.delay[0]
+        reorder_delay = plan.reorder_delay
+        capture = self._capture
 
         def transmit(side: Side, out: Any, now: float) -> None:
             for send in out.sends:
-                target = side_of.get(send.peer)
+                peer = send.peer
+                target = side_of.get(peer)
                 report.sent += 1
-                self._capture.setdefault(send.peer, []).append(
-                    (send.channel, send.sid, send.data))
-                if target is None or rng.random() < plan.drop or in_cut(now):
+                frame = (send.channel, send.sid, send.data)
+                captured = capture.get(peer)
+                if captured is None:
+                    captured = capture[peer] = []
+                captured.append(frame)
+                if target is None or random_() < drop or in_cut(now):
                     report.lost += 1
                     continue
-                copies = 2 if rng.random() < plan.duplicate else 1
+                copies = 2 if random_() < duplicate else 1
                 for _ in range(copies):
-                    data = send.data
-                    if rng.random() < plan.corrupt:
-                        data = _corrupt(data, rng)
+                    if random_() < corrupt:
+                        message = (frame[0], frame[1], _corrupt(frame[2], rng))
                         report.lost += 1
-                    at = now + rng.uniform(*plan.delay)
-                    if rng.random() < plan.reorder:
-                        at += rng.uniform(0, plan.reorder_delay)
-                    push(at, _DELIVER, target, (send.channel, send.sid, data))
-            report.ended[side].extend(out.ended)
+                    else:
+                        message = frame  # the same tuple: the receiver never changes it
+                    at = now + (delay_lo + delay_span * random_())
+                    if random_() < reorder:
+                        at += reorder_delay * random_()
+                    push(at, _DELIVER, target, message)
+            if out.ended:
+                report.ended[side].extend(out.ended)
             schedule_tick(side)
 
         def schedule_tick(side: Side) -> None:
