@@ -486,12 +486,12 @@ class QueueMember:
     def _may_hold(self) -> bool:
         if self.served or not self.requested or self.view is None:
             return False
-        live = set(self.live)
+        dead, grants, released = self.dead, self.grants_from, self.released
         # a peer that released never holds again: its RELEASE stands for its grant
-        if any(p not in self.grants_from and p not in self.released
-               for p in live if p != self.me):
+        if any(p not in grants and p not in released and p not in dead for p in self._peers):
             return False
-        owed = [z for z in self.granted_to if z in live and z not in self.released]
+        owed = [z for z in self.granted_to
+                if z in self.arrivals and z not in dead and z not in released]
         return all(_first_come(self.arrivals, self.me, z) == self.me for z in owed)
 
     def _retransmit(self, now: float) -> list[QueueMessage]:
