@@ -214,6 +214,7 @@ class QueueMember:
         self._pairs: dict[str, _Pair] = {}
         self._settled: dict[str, tuple[str, str, int, str]] = {}
         self.reports: dict[str, dict[str, tuple[str, str, int, str]]] = {}
+        self._report_body: tuple[tuple[Any, ...], ...] | None = None
         self.view: tuple[str, ...] | None = None
         self._view_key: tuple[int, int] = (-1, -1)
         self.requested = False
@@ -523,9 +524,10 @@ class QueueMember:
     # -- helpers -----------------------------------------------------------------------
 
     def _report_message(self, receiver: str = BROADCAST) -> QueueMessage:
-        mine = self.reports[self.me]
-        body = tuple((peer, *mine[peer]) for peer in sorted(mine))
-        return self._msg(QueueKind.REPORT, receiver, body)
+        if self._report_body is None:  # our report never changes once made
+            mine = self.reports[self.me]
+            self._report_body = tuple((peer, *mine[peer]) for peer in sorted(mine))
+        return self._msg(_REPORT, receiver, self._report_body)
 
     def _tag(self) -> tuple[Any, ...]:
         if self._fallback:

@@ -131,6 +131,7 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
     roster = {p.name: start + rng.random() for p in group}
     members = {p.name: QueueMember(p, me=p.name, roster=roster, round_id=round_id,
                                    strategy=strategy, config=cfg) for p in group}
+    others = {n: tuple(m for m in members if m != n) for n in members}  # a broadcast's
     crashed: set[str] = set()
     holders: set[str] = set()
     served_order: list[str] = []
@@ -162,8 +163,7 @@ def _run_round(group: Sequence[Party], round_id: str, plan: QueueFaultPlan,
         if cut_from <= at < cut_to:
             return
         for msg in out:
-            targets = [n for n in members if n != sender] if msg.receiver == BROADCAST \
-                else (msg.receiver,)
+            targets = others[sender] if msg.receiver == BROADCAST else (msg.receiver,)
             for target in targets:
                 if random_() < drop:
                     continue
