@@ -80,8 +80,10 @@ def venv(tmp_path_factory) -> Path:
     for name in ("robethichor", "ontologies", "shapes", "rules", "examples"):
         shutil.copytree(ROOT / name, source / name, ignore=ignore)
     env_dir = root / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(env_dir)],
-                   check=True, timeout=120)
+    # No pip of its own (``ensurepip`` costs seconds of CPU): the machine's pip, seen
+    # through the system site-packages, installs into the virtualenv it runs in.
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
+                    str(env_dir)], check=True, timeout=120)
     python = env_dir / "bin" / "python"
     done = subprocess.run(
         [str(python), "-m", "pip", "install", "--no-deps", "--quiet", "--disable-pip-version-check",
