@@ -1,7 +1,8 @@
 """The responder process of ``benchmarks/bench_zenoh.py`` (benchmark scaffolding).
 
 ``python benchmarks/_bench_peer.py --name bob --listen tcp/127.0.0.1:PORT
---scenarios FILE (--identity KEY --trust DIR | --insecure)`` opens a
+--scenarios FILE (--identity KEY --trust DIR | --insecure) [--zenoh-option PATH=JSON]...``
+opens a
 :class:`ZenohTransport`, answers one HELLO per scenario in the file's order
 (each scenario is a party as JSON: weights and conditions, so this process
 loads no ontology), echoes
@@ -49,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--identity", type=Path)
     parser.add_argument("--trust", type=Path)
     parser.add_argument("--insecure", action="store_true")
+    parser.add_argument("--zenoh-option", action="append", default=[], metavar="PATH=JSON",
+                        help="a Zenoh configuration key, as an agent's zenoh_config file sets it")
     args = parser.parse_args(argv)
 
     strategy = strategy_from_name(args.strategy)
@@ -65,10 +68,15 @@ def main(argv: list[str] | None = None) -> int:
             position[0] += 1
         return party, strategy, arrival
 
+    options = {}
+    for item in args.zenoh_option:
+        path, _, value = item.partition("=")
+        options[path] = json.loads(value)
     identity = None if args.insecure else Identity.load(args.identity, name=args.name)
     trust = None if args.insecure else TrustStore.load(args.trust)
     transport = ZenohTransport.open(name=args.name, listen=args.listen, connect=args.connect,
-                                    identity=identity, trust=trust, insecure=args.insecure)
+                                    identity=identity, trust=trust, insecure=args.insecure,
+                                    zenoh_options=options or None)
     try:
         transport.serve(provide)
         z = transport._z

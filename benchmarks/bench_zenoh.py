@@ -1,6 +1,6 @@
 """Per-negotiation latency over Zenoh between two processes, beside Zenoh's own latency.
 
-    python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--insecure] [--json]
+    python benchmarks/bench_zenoh.py [--repeat N] [--pings N] [--insecure] [--low-latency] [--json]
 
 A responder process (``python benchmarks/_bench_peer.py``) listens
 on a free loopback port; this process connects, and for each scenario runs one
@@ -17,7 +17,13 @@ call to its return. Scenarios:
 
 Sessions are authenticated, as agents run them (throwaway identities that
 trust each other; ``--insecure`` measures the unauthenticated protocol for
-comparison). The authentication's own cost is measured apart, in this process:
+comparison). ``--low-latency`` runs every Zenoh session of the benchmark (both
+agents, the pinger, the flooder) in Zenoh's low-latency unicast mode without
+QoS (``LOW_LATENCY`` below): the put is written to the link by the calling
+thread instead of being handed to Zenoh's transmit thread, which saves one
+thread wake-up per message. Both ends of a link must agree on it, so it is an
+operator's choice (an agent's ``zenoh_config`` file can set the same two keys),
+not the default. The authentication's own cost is measured apart, in this process:
 an Ed25519 signature and its check on a HELLO, an X25519 exchange with HKDF,
 and an HMAC-SHA256 tag and its check on a typical turn (its binary body, the
 names absorbed into the keyed state once per session, as the session does);
@@ -66,6 +72,8 @@ from robethichor.transport import ZenohTransport
 
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data" / "replication"
 ARRIVAL_ME, ARRIVAL_PEER = 1.0, 2.0
+#: Zenoh's low-latency unicast transport (no transmit pipeline; it requires QoS off).
+LOW_LATENCY = {"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False}
 
 
 def _free_port() -> int:
@@ -256,6 +264,8 @@ def main() -> int:
                         help="Zenoh ping-pongs after each negotiation")
     parser.add_argument("--insecure", action="store_true",
                         help="unauthenticated sessions (for comparison)")
+    parser.add_argument("--low-latency", action="store_true",
+                        help="Zenoh's low-latency unicast mode on every session (see above)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     from robethichor.transport import Identity, TrustStore
@@ -300,6 +310,8 @@ def main() -> int:
             security = ["--identity", str(keys["bench-peer"]), "--trust", str(keys["trust"])]
             identity = Identity.load(keys["bench-me"], name="bench-me")
             trust = TrustStore.load(keys["trust"])
+        options = LOW_LATENCY if args.low_latency else {}
+        security += [f"--zenoh-option={k}={json.dumps(v)}" for k, v in options.items()]
         child = subprocess.Popen(
             [sys.executable, str(Path(__file__).with_name("_bench_peer.py")),
              "--name", "bench-peer", "--listen", endpoint, "--scenarios", str(spec), *security],
@@ -312,14 +324,15 @@ def main() -> int:
                 raise RuntimeError("the responder did not start")
             transport = ZenohTransport.open(name="bench-me", connect=[endpoint],
                                             identity=identity, trust=trust,
-                                            insecure=args.insecure)
+                                            insecure=args.insecure,
+                                            zenoh_options=options or None)
             try:
                 if not transport.wait_for_peer("bench-peer", timeout=10.0):
                     raise RuntimeError("the responder is not reachable")
                 pinger = _Pinger(transport._z)
                 try:
                     figures = _measure(transport, runs[:-len(flooded)], pinger, args.pings)
-                    flood = _Flood(endpoint)
+                    flood = _Flood(endpoint, options)
                     try:
                         figures.update(_measure(transport, flooded, pinger, args.pings))
                     finally:
@@ -348,6 +361,7 @@ def main() -> int:
         "setup_seconds": round(loaded, 2),
         "graded_sets_from": source,
         "authenticated": not args.insecure,
+        "zenoh_low_latency": args.low_latency,
         "flood": report_flood,
         "auth_cost_us": {
             **costs,
@@ -381,7 +395,8 @@ def main() -> int:
         return 0
     print(f"graded sets from {source} in {loaded:.1f} s; "
           f"responder in a separate process on {endpoint}; sessions "
-          f"{'NOT authenticated (--insecure)' if args.insecure else 'authenticated'}")
+          f"{'NOT authenticated (--insecure)' if args.insecure else 'authenticated'}; Zenoh "
+          f"{'low-latency unicast, no QoS (--low-latency)' if args.low_latency else 'defaults'}")
     cost = report["auth_cost_us"]
     print(f"authentication cost (this process, median): Ed25519 sign {cost['sign_us']:.1f} us, "
           f"verify {cost['verify_us']:.1f} us, X25519+HKDF {cost['x25519_hkdf_us']:.1f} us, "
@@ -413,10 +428,10 @@ def main() -> int:
 class _Flood:
     """A third Zenoh peer, without keys, publishing HELLOs from made-up names nonstop."""
 
-    def __init__(self, endpoint: str) -> None:
+    def __init__(self, endpoint: str, options: dict[str, Any]) -> None:
         from robethichor.transport import zenoh_config
 
-        self._z = zenoh.open(zenoh_config(connect=[endpoint]))
+        self._z = zenoh.open(zenoh_config(connect=[endpoint], zenoh_options=options or None))
         self._stop = threading.Event()
         self._sent = 0
         self._began = time.perf_counter()
