@@ -111,6 +111,7 @@ class NoNetwork:
     """An agent's transport for in-process tests that never negotiate (no socket opened)."""
 
     authenticated = True
+    protocol = "robethichor"
     dropped: dict[str, int] = {}
 
     def alive_peers(self) -> set[str]:

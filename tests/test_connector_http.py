@@ -41,6 +41,7 @@ class FakeTransport:
     """
 
     authenticated = True
+    protocol = "robethichor"
 
     def __init__(self) -> None:
         self.dropped = {"malformed": 2, "forged": 1}

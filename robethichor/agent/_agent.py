@@ -213,7 +213,7 @@ class Agent:
             "name": self.name,
             "authenticated": bool(self.transport.authenticated),
             # "ros-compat" for RobEthiChor-ROS's unauthenticated protocol (agent --ros-compat).
-            "protocol": str(getattr(self.transport, "protocol", "robethichor")),
+            "protocol": self.transport.protocol,
             "ready": self.negotiation_manager.ready,
             "uptime": round(time.time() - self.started_at, 3),
             "negotiations": dict(self.negotiation_manager.counts),

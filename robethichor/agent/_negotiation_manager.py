@@ -203,7 +203,13 @@ Listener = Callable[[NegotiationRecord], Action | None]
 
 
 class NegotiationTransport(Protocol):
-    """What the manager needs of a transport (``robethichor.transport.ZenohTransport``)."""
+    """What the manager needs of a transport (``robethichor.transport.ZenohTransport``).
+
+    ``protocol`` goes into every record: ``"robethichor"`` for the authenticated
+    transport, ``"ros-compat"`` for RobEthiChor-ROS's (``agent --ros-compat``).
+    """
+
+    protocol: str
 
     def negotiate(self, peer: str, *, party: Party, strategy: Strategy, arrival_time: float,
                   timeout: float, tasks: Sequence[str]) -> SessionResult: ...
@@ -407,7 +413,7 @@ class NegotiationManager:
             resource=resource,
             refusal=result.refusal,
             authenticated=result.authenticated,
-            protocol=getattr(self._transport, "protocol", "robethichor"),
+            protocol=self._transport.protocol,
         )
         if record.fallback:
             self.counts["fallback"] += 1

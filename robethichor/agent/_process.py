@@ -46,7 +46,7 @@ from robethichor.transport import (
     readable_by_others,
 )
 
-from ._agent import Agent
+from ._agent import Agent, AgentTransport
 from ._connector import DEFAULT_MAX_BODY, Mount, create_app, server_limits
 
 __all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
@@ -88,7 +88,7 @@ class AgentConfig:
 
 #: Opens the agent's transport from its configuration and loaded domain, in place of the
 #: authenticated Zenoh transport (the CLI passes RobEthiChor-ROS's for --ros-compat).
-OpenTransport = Callable[[AgentConfig, Domain], Any]
+OpenTransport = Callable[[AgentConfig, Domain], AgentTransport]
 
 
 def parse_http(text: str) -> tuple[str, int]:
@@ -340,7 +340,7 @@ def run_agent(
                 "name": config.name,
                 "http": f"http://{shown}:{port}",
                 "zenoh": {"listen": list(config.listen), "connect": list(config.connect)},
-                "protocol": str(getattr(transport, "protocol", "robethichor")),
+                "protocol": transport.protocol,
                 "token_file": str(token_file),
                 "pid": os.getpid(),
             }))

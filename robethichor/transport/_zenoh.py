@@ -143,6 +143,9 @@ class ZenohTransport:
     blocks until its session ends (bounded by its timeout).
     """
 
+    #: The protocol its records and ``/health`` name (the ros-compat transport says its own).
+    protocol = "robethichor"
+
     def __init__(self, *, name: str, session: zenoh.Session, config: SessionConfig,
                  auth: SessionAuth | None) -> None:
         self._name = name
