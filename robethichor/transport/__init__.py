@@ -21,7 +21,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from ._auth import Identity, SessionAuth, TrustStore, new_identity, readable_by_others
+from ._auth import (
+    Identity,
+    SessionAuth,
+    TrustStore,
+    new_identity,
+    peek_turn,
+    readable_by_others,
+)
 from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, SimulationReport
 from ._mux import Channel, Ended, Limits, Multiplexer, Out, Request, Send
 from ._session import (
@@ -43,7 +50,6 @@ from ._wire import (
     WireKind,
     decode,
     encode,
-    peek_turn,
     valid_name,
 )
 

@@ -50,10 +50,13 @@ from cryptography.hazmat.primitives.kdf.hkdf import HKDF
 
 from robethichor._errors import InputError
 
+from ._wire import DropReason, WireKind, decode_turn
+
 __all__ = [
     "MAC_FRAME",
     "SIGNED_FRAME",
     "TURN_FRAME",
+    "peek_turn",
     "Identity",
     "MacKey",
     "SessionAuth",
@@ -290,3 +293,15 @@ def mac(key: bytes, data: bytes) -> bytes:
 
 def mac_ok(key: bytes, data: bytes, tag: bytes) -> bool:
     return MacKey(key).check(data, tag)
+
+
+def peek_turn(frame: bytes) -> tuple[WireKind, int] | None:
+    """The kind and turn number a keyless observer reads in a turn frame (``b"P"``).
+
+    Turns are authenticated, not encrypted: this is what a capture on the
+    network shows (tests watch a negotiation's progress with it).
+    """
+    if frame[:1] != bytes([TURN_FRAME]):
+        return None
+    opened = decode_turn(bytes(frame[1 + TAG_BYTES:]))
+    return None if isinstance(opened, DropReason) else (opened[0], opened[1])

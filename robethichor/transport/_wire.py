@@ -67,7 +67,6 @@ __all__ = [
     "encode_after",
     "encode_fields",
     "envelope_head",
-    "peek_turn",
     "turn_prefix",
     "valid_name",
 ]
@@ -316,8 +315,6 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
 # -- the binary turn body (authenticated sessions) ------------------------------------
 
 _TURN_HEAD = struct.Struct(">IBIH")
-#: The common case, an offer of one term: its head and the term's length at once.
-_ONE_TERM = struct.Struct(">IBIHH")
 _TURN_CODES = {WireKind.OFFER: 1, WireKind.EMPTY: 2, WireKind.QUIT: 3, WireKind.ACCEPT: 4}
 _CODE_KINDS = {code: kind for kind, code in _TURN_CODES.items()}
 _TURN_TAG = b"robethichor-turn\0"
@@ -339,11 +336,6 @@ def turn_prefix(session: str, sender: str, receiver: str) -> bytes:
 
 def encode_turn(seq: int, kind: WireKind, size: int, added: tuple[str, ...] | list[str]) -> bytes:
     """The binary body of one turn; ``struct.error`` when a field does not fit."""
-    if not added:
-        return _TURN_HEAD.pack(seq, _TURN_CODES[kind], size, 0)
-    if len(added) == 1:
-        term = added[0].encode()
-        return _ONE_TERM.pack(seq, _TURN_CODES[kind], size, 1, len(term)) + term
     terms = [term.encode() for term in added]
     return b"".join((_TURN_HEAD.pack(seq, _TURN_CODES[kind], size, len(terms)),
                      struct.pack(f">{len(terms)}H", *map(len, terms)), *terms))
@@ -366,14 +358,6 @@ def decode_turn(body: bytes) -> tuple[WireKind, int, tuple[str, ...], int] | Dro
     start = head + 2 * count
     if count == 0 or len(body) < start or size < count:
         return DropReason.MALFORMED
-    if count == 1:
-        try:
-            term = body[start:].decode("utf-8")
-        except UnicodeDecodeError:
-            return DropReason.MALFORMED
-        if _ONE_TERM.unpack_from(body)[4] != len(body) - start or not 0 < len(term) <= _MAX_TERM:
-            return DropReason.MALFORMED
-        return kind, seq, (term,), size
     lengths = struct.unpack_from(f">{count}H", body, head)
     if start + sum(lengths) != len(body):
         return DropReason.MALFORMED
@@ -390,15 +374,3 @@ def decode_turn(body: bytes) -> tuple[WireKind, int, tuple[str, ...], int] | Dro
     if len(set(added)) != count:
         return DropReason.MALFORMED
     return kind, seq, tuple(added), size
-
-
-def peek_turn(frame: bytes) -> tuple[WireKind, int] | None:
-    """The kind and turn number a keyless observer reads in a turn frame (``b"P"``).
-
-    Turns are authenticated, not encrypted: this is what a capture on the
-    network shows (tests watch a negotiation's progress with it).
-    """
-    if frame[:1] != b"P":
-        return None
-    opened = decode_turn(bytes(frame[33:]))
-    return None if isinstance(opened, DropReason) else (opened[0], opened[1])
