@@ -117,13 +117,8 @@ class QueueKind(StrEnum):
     RELEASE = "release"    # the sender is done with the resource
 
 
-#: The members, read once: in CPython 3.11 every ``QueueKind.X`` is a descriptor call
-#: (about 150 ns), and ``receive`` and ``_check`` run for every message of the
-#: 10,000 simulated rounds of the tests.
-_PAIR, _REPORT, _REQUEST, _GRANT, _RELEASE = (QueueKind.PAIR, QueueKind.REPORT,
-                                              QueueKind.REQUEST, QueueKind.GRANT,
-                                              QueueKind.RELEASE)
-_TAGGED = frozenset((_GRANT, _REQUEST, _RELEASE))
+#: The kinds that may carry a tag (``_FIRST_COME_TAG``, ``_RANKED_TAG``).
+_TAGGED = frozenset((QueueKind.GRANT, QueueKind.REQUEST, QueueKind.RELEASE))
 #: A pair message's kind from its wire value (a dict lookup, not ``Kind(value)``).
 _KIND_OF = {k.value: k for k in Kind}
 
@@ -273,17 +268,17 @@ class QueueMember:
             self._drop(reason)
             return []
         kind = msg.kind
-        if kind is _PAIR:
+        if kind is QueueKind.PAIR:
             return self._on_pair(msg, now)
-        if kind is _REPORT:
+        if kind is QueueKind.REPORT:
             return self._on_report(msg)
         if msg.body == _FIRST_COME_TAG:
             self._hear_first_come()
         elif msg.body == _RANKED_TAG:
             self._hear_ranked()
-        if kind is _REQUEST:
+        if kind is QueueKind.REQUEST:
             return self._on_request(msg.sender)
-        if kind is _GRANT:
+        if kind is QueueKind.GRANT:
             self.grants_from.add(msg.sender)
             return self._after_change()
         self.released.add(msg.sender)  # RELEASE
@@ -527,7 +522,7 @@ class QueueMember:
         if self._report_body is None:  # our report never changes once made
             mine = self.reports[self.me]
             self._report_body = tuple((peer, *mine[peer]) for peer in sorted(mine))
-        return self._msg(_REPORT, receiver, self._report_body)
+        return self._msg(QueueKind.REPORT, receiver, self._report_body)
 
     def _tag(self) -> tuple[Any, ...]:
         if self._fallback:
@@ -596,17 +591,17 @@ class QueueMember:
         if msg.sender in self.dead:
             return "late"
         body = msg.body
-        if kind is _PAIR:
+        if kind is QueueKind.PAIR:
             if len(body) != 4 or body[0] not in _KIND_VALUES \
                     or not isinstance(body[1], int) or isinstance(body[1], bool) \
                     or not isinstance(body[2], tuple) \
                     or not all(isinstance(t, str) for t in body[2]) \
                     or not isinstance(body[3], int) or isinstance(body[3], bool):
                 return "malformed"
-        elif kind is _GRANT and msg.receiver != self.me:
+        elif kind is QueueKind.GRANT and msg.receiver != self.me:
             return "third-party"
         if kind in _TAGGED and body in _TAGS:
             return None
-        if kind is not _REPORT and kind is not _PAIR and body:
+        if kind is not QueueKind.REPORT and kind is not QueueKind.PAIR and body:
             return "malformed"
         return None
