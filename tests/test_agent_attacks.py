@@ -231,8 +231,11 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
                 attacker.put(key, data)
 
         def settled():
-            health = again.expect(again.http().get("/health"))
-            return health["dropped"]["unconfirmed"] + health["dropped"]["superseded"] >= 1
+            # Both counts, not the first to move: under load the replayed turns can be
+            # dropped as unconfirmed before any replayed REVEAL has been handled.
+            dropped = again.expect(again.http().get("/health"))["dropped"]
+            return (dropped["unconfirmed"] + dropped["superseded"] >= 1
+                    and dropped["unauthenticated"] >= 1)
         # The replayed HELLO is answered, but its REVEAL (MAC'd with the old key) fails:
         # the session never completes, never proceeds, and is never recorded.
         wait_for(settled, timeout=15, what="the replayed handshake to expire")
