@@ -29,7 +29,17 @@ it, the source cannot run, or the source races:
   happened in the suite (airport D-J: the ROS side "winner" at round 14, ours
   timed out and waited). The race is the source's, and our side's answer to it
   is safe: it never proceeds on a timeout. The published runs it would hide
-  are what this peer exists to check, so here the two lines are swapped.
+  are what this peer exists to check, so here the two lines are swapped;
+* a sender with no offer left ends with "no-agreement" when it has *seen*
+  the opponent's quit in a receiver turn (``quit_seen``). The source tests
+  ``opponent_quitted``, which the topic callback sets the moment a quit
+  lands: a sender that has just rejected the opponent's last offer sends
+  its reject, and if the opponent's quit (its answer to that reject) lands
+  before the next line runs, the source ends at that round instead of the
+  next one. Under load this happened in the suite (airport, ours J against
+  its A, A starting: the ROS side "no-agreement" at round 11, ours at 12,
+  the published runs 12). In every schedule without that overlap the two
+  flags are equal at this line, so the published runs are unchanged.
 
 Everything else is the source's: a message is taken whether or not a
 negotiation runs (a dice seen while idle is the next one's opponent), the
@@ -152,7 +162,7 @@ class RosPeer:
             if not self.quitted:
                 self.quitted = True
                 self._send("quit", True)
-            if self.opponent_quitted:
+            if self.quit_seen:  # the source reads opponent_quitted here (see above)
                 return "no-agreement"
             return self._receiver()
         offer = self.offers.pop()

@@ -68,6 +68,19 @@ class Attacker:
     def put(self, key: str, data: bytes) -> None:
         self.z.put(key, data, congestion_control=BLOCK)
 
+    def wait_reachable(self, agent: str, timeout: float = 30.0) -> None:
+        """Until the attacker sees ``agent``'s liveliness token, and so its subscribers.
+
+        An agent declares its subscribers before its token, and declarations travel
+        in order: once the token is here, a put reaches the agent. Without this wait a
+        restarted agent's routes may not have reached the attacker yet, and Zenoh
+        drops a put that matches no known subscriber, so a replay would never arrive.
+        """
+        def seen() -> bool:
+            replies = self.z.liveliness().get(f"robethichor/alive/{agent}", timeout=1.0)
+            return any(reply.ok is not None for reply in replies)
+        wait_for(seen, timeout=timeout, what=f"the attacker to see {agent}'s token")
+
     def close(self) -> None:
         self._sub.undeclare()
         self.z.close()

@@ -107,3 +107,56 @@ def test_the_mode_is_explicit_and_replaces_the_authenticated_transport(capsys):
     for args, message in cases:
         assert main(["agent", "--name", "robot-a", *args]) == 2, args
         assert message in capsys.readouterr().err, args
+
+
+def test_the_test_peer_counts_rounds_alike_when_a_quit_lands_right_after_its_reject():
+    """The ROS engine's second race (``ros_negotiation_peer``'s docstring, docs/ros.md).
+
+    Every reply of ours is delivered inside the peer's publish call, before its
+    next line runs: the overlap that made the source end one round early under
+    load. Airport, ours J against the peer's A, A starting: both sides must end
+    with no agreement at the published 12 rounds.
+    """
+    import threading
+    from pathlib import Path
+
+    from ros_negotiation_peer import RosPeer
+
+    simulation = Path(__file__).parent / "data" / "replication" / "simulation"
+
+    def read(path: Path) -> dict:
+        return json.loads(path.read_text())
+
+    implications = read(simulation / "ethical_implications.json")
+    activations = read(simulation / "disposition_activation.json")
+    ours_profile = read(simulation / "personas" / "J" / "ethic_profiles.json")["airport"]
+    ours_status = read(simulation / "personas" / "J" / "user_status_airport.json")
+    weights = {condition: sum(ours_profile.get(d, 0) for d in implications["t1"]
+                              if d in dispositions)
+               for condition, dispositions in activations.items()}
+    ours = RosCompatNegotiator(engine_id="ours", weights=weights,
+                               conditions=[c for c, held in ours_status.items() if held])
+    lock = threading.RLock()
+    peer: RosPeer
+
+    def publish(text: str) -> None:  # the peer's message, answered before publish returns
+        with lock:
+            replies = ours.receive(text, now=0.0)
+        for reply in replies:
+            peer.receive(reply)
+
+    peer_folder = simulation / "personas" / "A"
+    peer = RosPeer(publish=publish, implications=implications, activations=activations,
+                   active_profile=read(peer_folder / "ethic_profiles.json")["airport"],
+                   user_status=read(peer_folder / "user_status_airport.json"), timeout=5.0)
+    out: list[tuple[str, int]] = []
+    engine = threading.Thread(target=lambda: out.append(peer.negotiate(["t1"], 2)))
+    engine.start()
+    with lock:
+        first = ours.start(1, now=0.0)
+    for text in first:
+        peer.receive(text)
+    engine.join(30)
+    assert out == [("no-agreement", 12)]
+    assert ours.result is not None
+    assert (ours.result.outcome, ours.result.rounds) == (CompatOutcome.NO_AGREEMENT, 12)
