@@ -96,7 +96,18 @@ class _PreparedQueryGraph(Graph):
     table (unused by a prepared query) and asking the store for a query
     engine it does not have: a quarter of a small query's time, paid by
     every SPARQL target of every run.
+
+    The rows of a query without bindings (a SPARQL target) are kept until
+    the graph changes: two shapes with one target (a status condition's
+    activations and its activation warning) then share one evaluation in a
+    run, as they would share one target in a single shape. Any write through
+    the graph forgets them, so an answer never outlives the data it was
+    computed on (pyshacl writes nothing: no inference, no rules).
     """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._rows: dict[Query, dict] = {}
 
     def query(  # type: ignore[no-untyped-def,override]
         self,
@@ -112,10 +123,32 @@ class _PreparedQueryGraph(Graph):
             query_object = _prepared(query_object)
         if (isinstance(query_object, Query) and processor == "sparql" and result == "sparql"
                 and not kwargs and type(self.store) is Memory):
-            return SPARQLResult(evalQuery(self, query_object, initBindings or {}))
+            if initBindings:
+                return SPARQLResult(evalQuery(self, query_object, initBindings))
+            found = self._rows.get(query_object)
+            if found is None:
+                found = dict(evalQuery(self, query_object, {}))
+                if found.get("type_") != "SELECT":
+                    return SPARQLResult(found)
+                found["bindings"] = list(found["bindings"])
+                self._rows[query_object] = found
+            # A copy of the list: a caller may extend a result's rows.
+            return SPARQLResult({**found, "bindings": list(found["bindings"])})
         return super().query(
             query_object, processor, result, initNs, initBindings, use_store_provided, **kwargs
         )
+
+    def add(self, triple):  # type: ignore[no-untyped-def,override]
+        self._rows.clear()
+        return super().add(triple)
+
+    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
+        self._rows.clear()
+        return super().addN(quads)
+
+    def remove(self, triple):  # type: ignore[no-untyped-def,override]
+        self._rows.clear()
+        return super().remove(triple)
 
 
 class Shapes(Graph):
@@ -129,13 +162,20 @@ class Shapes(Graph):
     run (some 300 lookups for the bundled shapes, a run's fixed cost beside
     the few nodes of a robot's context), and the answers depend on the
     shapes alone. Any write forgets them.
+
+    Only the core prefixes (rdf, rdfs, owl, xsd, xml) and those the shapes
+    files declare are bound, not rdflib's thirty defaults: pyshacl binds
+    every prefix of the shapes graph into each run's report graph (a fifth
+    of a robot's context validation went to it). A generic pyshacl message
+    (a shape without ``sh:message``; every bundled shape has one) names a
+    term by the prefixes its file declares, else by its full IRI.
     """
 
     digest: str = ""
     sources: tuple[str, ...] = ()
 
     def __init__(self) -> None:
-        super().__init__()
+        super().__init__(bind_namespaces="core")
         self._answers: dict[tuple, tuple] = {}
 
     def triples(self, triple):  # type: ignore[no-untyped-def,override]
