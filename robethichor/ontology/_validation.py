@@ -165,7 +165,7 @@ class Shapes(Graph):
 
     Only the core prefixes (rdf, rdfs, owl, xsd, xml) and those the shapes
     files declare are bound, not rdflib's thirty defaults: pyshacl binds
-    every prefix of the shapes graph into each run's report graph (a fifth
+    every prefix of the shapes graph into each run's report graph (some 5%
     of a robot's context validation went to it). A generic pyshacl message
     (a shape without ``sh:message``; every bundled shape has one) names a
     term by the prefixes its file declares, else by its full IRI.
