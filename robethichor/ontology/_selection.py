@@ -55,6 +55,49 @@ def _selection_graph(profile: Profile) -> Graph:
     return cached
 
 
+#: How many selections a profile keeps (per domain, context classes and declared classes).
+_MAX_SELECTIONS = 256
+
+
+def _selected(
+    domain: Domain, profile: Profile, classes: tuple[str, ...], declared: frozenset
+) -> tuple[tuple[str, str], ...]:
+    """The (context profile, class) rows of ``active_profile.rq``, kept on the profile.
+
+    The rows depend on the domain's context hierarchy, the profile's context
+    profiles, the context's classes and the ``rdfs:subClassOf`` triples the
+    context declares (``declared``), never on the context node itself (the
+    query reaches it only through the types added here): a robot moving
+    between a few places asks the query once per place, and each new context
+    a monitor reports costs a look-up. The context node is a fixed stand-in
+    for that reason.
+    """
+    kept = profile._cache.setdefault("selections", {})
+    key = (domain.digest, classes, declared)
+    found = kept.get(key)
+    if found is not None:
+        return found
+    ctx_node = URIRef("urn:robethichor:selection:context")
+    # One small plain graph (a few dozen triples): a view over the domain and
+    # the profile would make every triple pattern ask four graphs.
+    view = scratch()
+    view += domain.context_hierarchy
+    view += _selection_graph(profile)
+    for cls in classes:
+        view.add((ctx_node, RDF.type, URIRef(cls)))
+    for triple in declared:
+        view.add(triple)
+    rows = view.query(
+        prepared("active_profile"),
+        initBindings={"ctx": ctx_node, "profile": URIRef(profile.iri)},
+    )
+    found = tuple((str(r.cp), str(r.cls)) for r in rows)  # in the query's order, as reported
+    if len(kept) >= _MAX_SELECTIONS:
+        kept.clear()
+    kept[key] = found
+    return found
+
+
 def short_name(iri: str) -> str:
     """``air:Airport`` for the project's namespaces, the IRI otherwise (for messages).
 
@@ -77,23 +120,9 @@ def select_active_profile(
     ``InvalidInputError`` naming both when two equally specific ones do.
     """
     classes = tuple(classes)
-    ctx_node = URIRef(ctx)
-    # One small plain graph (a few dozen triples): a view over the domain and
-    # the profile would make every triple pattern ask four graphs.
-    view = scratch()
-    view += domain.context_hierarchy
-    view += _selection_graph(profile)
-    for cls in classes:
-        view.add((ctx_node, RDF.type, URIRef(cls)))
-    if extra is not None:
-        for triple in extra.triples((None, RDFS.subClassOf, None)):
-            view.add(triple)
-    rows = list(
-        view.query(
-            prepared("active_profile"),
-            initBindings={"ctx": ctx_node, "profile": URIRef(profile.iri)},
-        )
-    )
+    declared = frozenset() if extra is None else frozenset(
+        extra.triples((None, RDFS.subClassOf, None)))
+    rows = _selected(domain, profile, classes, declared)
     names = ", ".join(_short(c) for c in classes) or "none"
     if not rows:
         reason = (
@@ -102,13 +131,13 @@ def select_active_profile(
         )
         return None, reason
     if len(rows) > 1:
-        found = "; ".join(f"{_short(str(r.cp))} (for {_short(str(r.cls))})" for r in rows)
+        found = "; ".join(f"{_short(cp)} (for {_short(cls)})" for cp, cls in rows)
         where = f" ({context_source})" if context_source else ""
         raise InvalidInputError(
             f"{profile.source}: ambiguous active profile: equally specific context profiles "
             f"{found} apply to a context of class {names}{where}"
         )
-    cp, cls = str(rows[0].cp), str(rows[0].cls)
+    cp, cls = rows[0]
     if cls in classes:
         reason = f"the profile's context profile for {_short(cls)}, a class of the context"
     else:

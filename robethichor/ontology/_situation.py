@@ -11,10 +11,14 @@ and never touches RDF.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Hashable, Iterable, Mapping
 from functools import cached_property
+from typing import TypeVar
+from weakref import WeakKeyDictionary
 
-from rdflib import Graph, URIRef
+from rdflib import Graph, Literal, URIRef
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
@@ -29,6 +33,42 @@ from ._sparql import prepared, scratch, union
 __all__ = ["Situation"]
 
 _NO_STATUS = "urn:robethichor:no-status"
+
+_Answer = TypeVar("_Answer")
+
+
+class _DomainAnswers:
+    """Query answers that depend on the domain and a few triples of a document, per domain.
+
+    A robot reports a new context many times a second, and each is a new
+    ``Context`` and a new clock ``Observations``; what their nodes are
+    (context or user) and which context classes they assert follow from a
+    handful of their triples and the domain, which stay the same from one
+    report to the next. The answer is kept under those triples (the key
+    says exactly which), for as long as the domain lives, at most
+    ``size`` keys per domain.
+    """
+
+    def __init__(self, size: int = 256) -> None:
+        self._size = size
+        self._lock = threading.Lock()
+        self._domains: WeakKeyDictionary[Domain, OrderedDict] = WeakKeyDictionary()
+
+    def get(self, domain: Domain, key: Hashable, make: Callable[[], _Answer]) -> _Answer:
+        with self._lock:
+            kept = self._domains.setdefault(domain, OrderedDict())
+            if key in kept:
+                kept.move_to_end(key)
+                return kept[key]
+        found = make()
+        with self._lock:
+            kept[key] = found
+            if len(kept) > self._size:
+                kept.popitem(last=False)
+        return found
+
+
+_ANSWERS = _DomainAnswers()
 
 
 def _empty_status() -> Status:
@@ -119,10 +159,22 @@ class Situation:
             return ()
         cache = self.observations._cache
         if "roles" not in cache:
-            view = union([self.observations.graph, self.domain.graph])
-            rows = view.query(prepared("observation_nodes"))
-            cache["roles"] = tuple(sorted((r.node, str(r.role)) for r in rows))
+            graph = self.observations.graph
+            # A literal only ever fills an unprojected ?value of observation_nodes.rq
+            # (a type, a location, an attribute's value), never a node or a class:
+            # the roles follow from the triples with their literals left out, so
+            # the bridge's clock, a new time each message, asks the query once.
+            shape = frozenset(
+                (s, p, None if isinstance(o, Literal) else o) for s, p, o in graph
+            )
+            cache["roles"] = _ANSWERS.get(self.domain, ("roles", shape),
+                                          lambda: self._roles(graph))
         return cache["roles"]
+
+    def _roles(self, graph: Graph) -> tuple[tuple[URIRef, str], ...]:
+        view = union([graph, self.domain.graph])
+        rows = view.query(prepared("observation_nodes"))
+        return tuple(sorted((r.node, str(r.role)) for r in rows))
 
     @property
     def _observed_user(self) -> str | None:
@@ -176,15 +228,27 @@ class Situation:
 
     @cached_property
     def asserted_context_classes(self) -> tuple[str, ...]:
-        """The context classes the context (or the observations) state."""
+        """The context classes the context (or the observations) state.
+
+        The answer follows from the context node's types, the
+        ``rdfs:subClassOf`` triples of the context and the observations, and
+        the domain's context hierarchy, so it is kept per domain under those
+        (``_DomainAnswers``): a new reading at a known place asks no query.
+        """
         ctx = URIRef(self.context.iri)
+        sources = [g for g in (self.context.graph, self._observed) if g is not None]
+        types = frozenset(o for g in sources for o in g.objects(ctx, RDF.type))
+        declared = frozenset(t for g in sources for t in g.triples((None, RDFS.subClassOf, None)))
+        return _ANSWERS.get(self.domain, ("asserted", types, declared),
+                            lambda: self._asserted(types, declared))
+
+    def _asserted(self, types: frozenset, declared: frozenset) -> tuple[str, ...]:
+        node = URIRef("urn:robethichor:situation:context")  # the answer is the same for any node
         view = scratch()  # a handful of triples: cheaper than a view over several graphs
         view += self.domain.context_hierarchy
-        for source in (self.context.graph, self._observed):
-            if source is not None:
-                view += source.triples((ctx, RDF.type, None))
-                view += source.triples((None, RDFS.subClassOf, None))
-        rows = view.query(prepared("context_classes"), initBindings={"ctx": ctx})
+        view += ((node, RDF.type, t) for t in types)
+        view += declared
+        rows = view.query(prepared("context_classes"), initBindings={"ctx": node})
         return tuple(sorted({str(r.cls) for r in rows}))
 
     @property
