@@ -7,7 +7,9 @@ axe-core is the copy axe-playwright-python ships in its wheel.
 
 from __future__ import annotations
 
+import os
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +17,11 @@ from agent_support import wait_for
 
 PHONE = {"width": 390, "height": 844}
 DESKTOP = {"width": 1280, "height": 800}
-SCREENSHOTS = Path(__file__).resolve().parent.parent / "docs" / "app"
+#: Where the browser tests write their screenshots: the system's temporary folder, so a
+#: test run leaves the checkout as it found it (PNG bytes differ from run to run);
+#: ``ROBETHICHOR_SCREENSHOTS=docs/app`` refreshes the README's phone screenshots.
+SCREENSHOTS = Path(os.environ.get("ROBETHICHOR_SCREENSHOTS")
+                   or Path(tempfile.gettempdir()) / "robethichor-screens")
 
 
 def chromium_path() -> str | None:

@@ -10,7 +10,8 @@ Then the refusals: a reused and an expired pairing code, an out-of-scale
 grade, a form without its CSRF token, a session on the wrong robot; and
 "delete everything", checked through the operator's API. axe-core runs on
 every screen (no serious or critical violation); the phone screenshots go
-to docs/app/.
+to a temporary folder, or to ``$ROBETHICHOR_SCREENSHOTS`` (``docs/app`` refreshes
+the README's).
 
 The tests of this module share the two robots and the two browsers and run
 in order, as one story.
