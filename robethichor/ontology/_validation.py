@@ -157,11 +157,12 @@ class Shapes(Graph):
     ``digest`` identifies the shapes' content, so a cached report is never
     reused after a shape was edited; ``sources`` names the files.
 
-    Each triple pattern's answer is kept until the graph changes: pyshacl
-    looks up every shape's targets, parameters and prefixes again on every
-    run (some 300 lookups for the bundled shapes, a run's fixed cost beside
-    the few nodes of a robot's context), and the answers depend on the
-    shapes alone. Any write forgets them.
+    Each triple pattern's answer (and each ``objects`` look-up, pyshacl's
+    most frequent) is kept until the graph changes: pyshacl looks up every
+    shape's targets, parameters and prefixes again on every run (some 300
+    lookups for the bundled shapes, a run's fixed cost beside the few nodes
+    of a robot's context), and the answers depend on the shapes alone. Any
+    write forgets them.
 
     Only the core prefixes (rdf, rdfs, owl, xsd, xml) and those the shapes
     files declare are bound, not rdflib's thirty defaults: pyshacl binds
@@ -185,6 +186,18 @@ class Shapes(Graph):
         found = self._answers.get(key)
         if found is None:
             found = self._answers[key] = tuple(super().triples(triple))
+        return iter(found)
+
+    def objects(  # type: ignore[no-untyped-def,override]
+        self, subject=None, predicate=None, unique=False
+    ):
+        if unique or isinstance(predicate, RdfPath):
+            return super().objects(subject, predicate, unique)
+        key = (subject, predicate)  # a pair: never equal to a triple pattern
+        found = self._answers.get(key)
+        if found is None:
+            found = self._answers[key] = tuple(
+                o for _, _, o in self.triples((subject, predicate, None)))
         return iter(found)
 
     def add(self, triple):  # type: ignore[no-untyped-def,override]
