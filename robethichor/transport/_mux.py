@@ -70,7 +70,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 from robethichor.transport import _auth
 from robethichor.transport._session import Session, SessionConfig, SessionResult, SessionRole
@@ -103,9 +103,12 @@ class Channel(StrEnum):
     SESSION = "session"
 
 
-@dataclass(frozen=True, slots=True)
-class Send:
-    """One frame to publish to ``peer`` (on its HELLO inbox or on session ``sid``)."""
+class Send(NamedTuple):
+    """One frame to publish to ``peer`` (on its HELLO inbox or on session ``sid``).
+
+    A named tuple (as immutable as a frozen dataclass, several times cheaper
+    to build): one is made for every message an agent sends.
+    """
 
     channel: Channel
     peer: str

@@ -336,7 +336,7 @@ def turn_prefix(session: str, sender: str, receiver: str) -> bytes:
 
 def encode_turn(seq: int, kind: WireKind, size: int, added: tuple[str, ...] | list[str]) -> bytes:
     """The binary body of one turn; ``struct.error`` when a field does not fit."""
-    terms = [term.encode() for term in added]
+    terms = list(map(str.encode, added))
     return b"".join((_TURN_HEAD.pack(seq, _TURN_CODES[kind], size, len(terms)),
                      struct.pack(f">{len(terms)}H", *map(len, terms)), *terms))
 

@@ -35,6 +35,7 @@ top. Nothing is logged but session ids, agent names, counts and outcomes.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import queue
@@ -151,7 +152,11 @@ class ZenohTransport:
         self._name = name
         self._z = session
         self._config = config
-        self._cond = threading.Condition(threading.RLock())
+        # Every section takes the lock itself; the condition (on the same lock)
+        # only waits and notifies: ``with`` on a Condition is two more Python
+        # calls, on every message.
+        self._lock = threading.RLock()
+        self._cond = threading.Condition(self._lock)
         self._mux = Multiplexer(name=name, auth=auth, config=config,
                                 wall_offset=time.time() - time.monotonic())
         self._publishers: OrderedDict[str, Any] = OrderedDict()
@@ -222,11 +227,12 @@ class ZenohTransport:
         me = self._name
         # Subscribers before the liveliness token: a peer that sees our token can
         # rely on our subscriptions being declared (they travel in that order).
+        # ``partial`` rather than a lambda: one Python frame less per message.
         self._subscribers.append(z.declare_subscriber(
-            hello_key(me), lambda s: self._on_sample(Channel.HELLO, "", s)
+            hello_key(me), functools.partial(self._on_sample, Channel.HELLO, "")
         ))
         self._subscribers.append(z.declare_subscriber(
-            session_key("*", me), lambda s: self._on_sample(Channel.SESSION, None, s)
+            session_key("*", me), functools.partial(self._on_sample, Channel.SESSION, None)
         ))
         self._subscribers.append(z.liveliness().declare_subscriber(
             alive_key("*"), self._on_liveliness, history=True
@@ -249,7 +255,7 @@ class ZenohTransport:
     @property
     def dropped(self) -> dict[str, int]:
         """Messages dropped before reaching a session (unknown session, bad HELLO, ...)."""
-        with self._cond:
+        with self._lock:
             return self._mux.dropped
 
     def alive_peers(self) -> set[str]:
@@ -268,7 +274,7 @@ class ZenohTransport:
         ``peer`` then cannot claim to have reached the resource earlier. Without
         it, the moment its liveliness token was first seen is the bound.
         """
-        with self._cond:
+        with self._lock:
             self._mux.saw(peer, float(when))
 
     def negotiate(
@@ -303,7 +309,7 @@ class ZenohTransport:
         waiter = _Waiter(threading.Event())
         request = Request(peer=peer, party=party, strategy=strategy, arrival=float(arrival_time),
                           tasks=tuple(sorted(tasks)), config=config, token=waiter)
-        with self._cond:
+        with self._lock:
             if self._stopping:
                 raise RuntimeFailure("the transport is closed")
             self._waiters.add(waiter)
@@ -330,7 +336,7 @@ class ZenohTransport:
         waiting on it, on another thread; ``config`` is the responder sessions'
         timing (default: the transport's).
         """
-        with self._cond:
+        with self._lock:
             self._on_result = on_result
             self._mux.serve(provider, config=config)
 
@@ -338,7 +344,7 @@ class ZenohTransport:
         """Stop the threads and close the Zenoh session (running sessions are abandoned)."""
         if self._stopping:
             return
-        with self._cond:
+        with self._lock:
             self._stopping = True
             self._cond.notify_all()
             for waiter in self._waiters:
@@ -375,7 +381,7 @@ class ZenohTransport:
             # The subscription is ``robethichor/neg/*/<me>``: the session id is the
             # one chunk between the fixed prefix and our name.
             sid = str(sample.key_expr)[self._sid_from:self._sid_to]
-        with self._cond:
+        with self._lock:
             if self._stopping:
                 return
             try:
@@ -387,7 +393,7 @@ class ZenohTransport:
     def _on_liveliness(self, sample: Any) -> None:
         agent = str(sample.key_expr).rsplit("/", 1)[-1]
         alive = sample.kind == zenoh.SampleKind.PUT
-        with self._cond:
+        with self._lock:
             if not (valid_name(agent) and self._mux.knows(agent)):
                 return  # made-up names: not a peer, not worth a byte of memory
         with self._alive_cond:
@@ -396,7 +402,7 @@ class ZenohTransport:
             else:
                 self._alive.discard(agent)
             self._alive_cond.notify_all()
-        with self._cond:
+        with self._lock:
             if self._stopping or not valid_name(agent):
                 return
             if alive:
@@ -419,7 +425,7 @@ class ZenohTransport:
 
     def _run(self) -> None:
         """The timer thread: sleep until the earliest deadline, tick, repeat."""
-        with self._cond:
+        with self._lock:
             while not self._stopping:
                 self._timer_at = self._mux.next_deadline()
                 wait = None if self._timer_at is None else max(
