@@ -480,10 +480,11 @@ class Multiplexer:
 
     def _after(self, session: Session, envs: Sequence[Envelope], now: float) -> Out:
         """Publish ``envs``, apply rule 3 when ``session`` got established, report its end."""
-        sid, peer = session.session_id, session.peer
+        peer = session.peer
         if self._established.get(peer) is session and not session.finished:
             # The common case, a turn of a running session: nothing to decide.
             return Out(sends=[self._send(session, env) for env in envs])
+        sid = session.session_id
         if session.authenticated and self._established.get(peer) is not session and (
             sid in self._sessions
         ):

@@ -466,7 +466,9 @@ class ZenohTransport:
                 waiter.result = result
                 waiter.done.set()
                 self._waiters.discard(waiter)
-            if ended.answered:
+            if ended.answered and self._on_result is not None:
+                # Nobody to tell: no wake-up of the result thread, at the moment
+                # the next negotiation's HELLO tends to arrive.
                 self._results.put(result)
             _log.debug("robethichor session %s with %s ended: %s/%s", result.session_id,
                        result.peer, result.reason, result.decision)
