@@ -46,6 +46,21 @@ negotiation, so that both figures of the ratio see the same machine load) and
 the ratio of the two. The paper
 measured 6.25 s for n = 100, p = 100 % off-robot; the targets here are a
 median under 50 ms and at most 2.5 x Zenoh's one-way latency per hop.
+
+Where a hop goes beyond Zenoh's one-way latency (traced in both processes on
+the shared 2-vCPU development machine, whose speed varies by run: Zenoh's
+one-way latency is 0.07-0.09 ms in its fast phases, 0.14-0.17 ms in its slow
+ones, and this benchmark's median follows it, about 38 ms and 58 ms): the
+Python callback before the reply's put (payload and key, the lock, then
+``Multiplexer.receive``: MAC check, turn decode, the engine, encode and MAC of
+the reply, bookkeeping) takes 50-80 us of a cold-cache thread, against 15-20
+us when the same code runs warm in a loop; the put itself 15-20 us of CPU,
+but 30-85 us of wall time, and longer the longer the callback ran before it
+(most likely the wake-up of an idle vCPU: the same put in a bare Zenoh ping-pong
+takes 20 us, 55 us after 40 us of Python work). The HMAC tag and check are
+1.5-3 us of it. The thread wake-ups of a hop (Zenoh's transmit task, its
+receive task, zenoh-python's callback thread) are Zenoh's own and happen in
+its ping-pong too; ``--low-latency`` removes the first.
 """
 
 from __future__ import annotations

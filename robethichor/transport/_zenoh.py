@@ -228,6 +228,11 @@ class ZenohTransport:
         # Subscribers before the liveliness token: a peer that sees our token can
         # rely on our subscriptions being declared (they travel in that order).
         # ``partial`` rather than a lambda: one Python frame less per message.
+        # zenoh-python runs each Python callback on a thread of its own (one
+        # hand-over per message); ``zenoh.handlers.Callback(..., indirect=False)``
+        # would run it on Zenoh's network thread instead, but it is marked
+        # unstable and measured no faster here: a put from the network thread
+        # costs more than the hand-over saves.
         self._subscribers.append(z.declare_subscriber(
             hello_key(me), functools.partial(self._on_sample, Channel.HELLO, "")
         ))
