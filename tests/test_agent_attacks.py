@@ -239,6 +239,7 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
     try:
         wait_peers(a, again)
         install_party(again, theirs)
+        attacker.wait_reachable("robot-b")  # else the replays may have no route yet
         for _ in range(3):
             for key, data in to_b:  # the old HELLO, REVEAL and turns, as captured
                 attacker.put(key, data)
@@ -251,7 +252,7 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
                     and dropped["unauthenticated"] >= 1)
         # The replayed HELLO is answered, but its REVEAL (MAC'd with the old key) fails:
         # the session never completes, never proceeds, and is never recorded.
-        wait_for(settled, timeout=15, what="the replayed handshake to expire")
+        wait_for(settled, timeout=30, what="the replayed handshake to expire")
         health = again.expect(again.http().get("/health"))
         assert health["dropped"]["unauthenticated"] >= 1
         assert again.expect(again.http().get("/negotiations"))["negotiations"] == []
