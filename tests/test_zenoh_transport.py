@@ -317,11 +317,20 @@ def test_crossed_negotiations_end_in_one_session_every_time(
 ) -> None:
     """Both robots ask at the same moment, 30 times: each is told one decision per
     contention (its own call's), the two are complementary, and no answered session
-    reports a decision of its own (the old multiplexer got ~1% of these wrong)."""
+    reports a decision of its own (the old multiplexer got ~1% of these wrong).
+
+    "The same moment" is two threads released by a barrier. Under load one of them can
+    reach its multiplexer only after the whole negotiation the other started has ended
+    (it answered that one as responder): its call then opens a new negotiation, as a
+    call after a settled one does (rule 1 of ``_mux``). Such a round is two sessions in
+    a row, each answered by the other robot, each complementary; the crossings are the
+    other rounds, and most rounds cross.
+    """
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     answered: queue.Queue[SessionResult] = queue.Queue()
     alice.serve(lambda peer, tasks: (mine, None, 1.0), on_result=answered.put)
     bob.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=answered.put)
+    crossed = 0
     for _ in range(30):
         results: dict[str, SessionResult] = {}
         barrier = threading.Barrier(2)
@@ -340,10 +349,24 @@ def test_crossed_negotiations_end_in_one_session_every_time(
         for thread in threads:
             thread.join(timeout=15.0)
         a, b = results["alice"], results["bob"]
-        assert a.session_id == b.session_id
+        if a.session_id != b.session_id:
+            # Not crossed: each call's session was answered by the other robot, and the
+            # late robot's answer to the first session ended before its own call began.
+            reports = {r.session_id: r for r in (answered.get(timeout=5.0),
+                                                 answered.get(timeout=5.0))}
+            assert set(reports) == {a.session_id, b.session_id}
+            for call in (a, b):
+                report = reports[call.session_id]
+                assert report.me != call.me
+                assert {call.decision, report.decision} == {Decision.PROCEED, Decision.WAIT}
+            assert any(reports[other.session_id].ended_at <= call.started_at
+                       for call, other in ((a, b), (b, a)))
+            continue
+        crossed += 1
         assert {a.outcome, b.outcome} in ({Outcome.WINNER, Outcome.LOSER},
                                           {Outcome.NO_AGREEMENT})
         assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
+    assert crossed >= 15
     time.sleep(0.3)
     assert answered.empty()  # every session had a caller: nothing decided on its own
 
