@@ -12,6 +12,10 @@ only the size of the opponent's offers).
 from __future__ import annotations
 
 import json
+import threading
+from pathlib import Path
+
+from ros_negotiation_peer import RosPeer
 
 from robethichor.ros import CompatOutcome, RosCompatNegotiator
 
@@ -117,11 +121,6 @@ def test_the_test_peer_counts_rounds_alike_when_a_quit_lands_right_after_its_rej
     load. Airport, ours J against the peer's A, A starting: both sides must end
     with no agreement at the published 12 rounds.
     """
-    import threading
-    from pathlib import Path
-
-    from ros_negotiation_peer import RosPeer
-
     simulation = Path(__file__).parent / "data" / "replication" / "simulation"
 
     def read(path: Path) -> dict:

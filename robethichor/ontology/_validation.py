@@ -84,7 +84,32 @@ def _prepared(text: str):  # type: ignore[no-untyped-def]
     return prepareQuery(text)
 
 
-class _PreparedQueryGraph(Graph):
+class _KeptAnswers(Graph):
+    """A graph that keeps answers in ``_kept`` and forgets them all on any write through it.
+
+    The two graphs below keep what pyshacl asks them again and again within
+    a run (triple patterns of the shapes, rows of SPARQL targets); a write
+    means the data changed, so no kept answer may outlive it.
+    """
+
+    def __init__(self, bind_namespaces: str = "rdflib") -> None:
+        super().__init__(bind_namespaces=bind_namespaces)  # type: ignore[arg-type]
+        self._kept: dict = {}
+
+    def add(self, triple):  # type: ignore[no-untyped-def,override]
+        self._kept.clear()
+        return super().add(triple)
+
+    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
+        self._kept.clear()
+        return super().addN(quads)
+
+    def remove(self, triple):  # type: ignore[no-untyped-def,override]
+        self._kept.clear()
+        return super().remove(triple)
+
+
+class _PreparedQueryGraph(_KeptAnswers):
     """A graph that parses each SPARQL text once per process.
 
     pyshacl runs a SPARQL-based constraint once per focus node, passing the
@@ -105,10 +130,6 @@ class _PreparedQueryGraph(Graph):
     computed on (pyshacl writes nothing: no inference, no rules).
     """
 
-    def __init__(self) -> None:
-        super().__init__()
-        self._rows: dict[Query, dict] = {}
-
     def query(  # type: ignore[no-untyped-def,override]
         self,
         query_object,
@@ -125,33 +146,21 @@ class _PreparedQueryGraph(Graph):
                 and not kwargs and type(self.store) is Memory):
             if initBindings:
                 return SPARQLResult(evalQuery(self, query_object, initBindings))
-            found = self._rows.get(query_object)
+            found = self._kept.get(query_object)
             if found is None:
                 found = dict(evalQuery(self, query_object, {}))
                 if found.get("type_") != "SELECT":
                     return SPARQLResult(found)
                 found["bindings"] = list(found["bindings"])
-                self._rows[query_object] = found
+                self._kept[query_object] = found
             # A copy of the list: a caller may extend a result's rows.
             return SPARQLResult({**found, "bindings": list(found["bindings"])})
         return super().query(
             query_object, processor, result, initNs, initBindings, use_store_provided, **kwargs
         )
 
-    def add(self, triple):  # type: ignore[no-untyped-def,override]
-        self._rows.clear()
-        return super().add(triple)
 
-    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
-        self._rows.clear()
-        return super().addN(quads)
-
-    def remove(self, triple):  # type: ignore[no-untyped-def,override]
-        self._rows.clear()
-        return super().remove(triple)
-
-
-class Shapes(Graph):
+class Shapes(_KeptAnswers):
     """A shapes graph with the digest of the files it was read from (bundled and added).
 
     ``digest`` identifies the shapes' content, so a cached report is never
@@ -177,15 +186,14 @@ class Shapes(Graph):
 
     def __init__(self) -> None:
         super().__init__(bind_namespaces="core")
-        self._answers: dict[tuple, tuple] = {}
 
     def triples(self, triple):  # type: ignore[no-untyped-def,override]
         if isinstance(triple[1], RdfPath):
             return super().triples(triple)
         key = tuple(triple)
-        found = self._answers.get(key)
+        found = self._kept.get(key)
         if found is None:
-            found = self._answers[key] = tuple(super().triples(triple))
+            found = self._kept[key] = tuple(super().triples(triple))
         return iter(found)
 
     def objects(  # type: ignore[no-untyped-def,override]
@@ -194,23 +202,11 @@ class Shapes(Graph):
         if unique or isinstance(predicate, RdfPath):
             return super().objects(subject, predicate, unique)
         key = (subject, predicate)  # a pair: never equal to a triple pattern
-        found = self._answers.get(key)
+        found = self._kept.get(key)
         if found is None:
-            found = self._answers[key] = tuple(
+            found = self._kept[key] = tuple(
                 o for _, _, o in self.triples((subject, predicate, None)))
         return iter(found)
-
-    def add(self, triple):  # type: ignore[no-untyped-def,override]
-        self._answers.clear()
-        return super().add(triple)
-
-    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
-        self._answers.clear()
-        return super().addN(quads)
-
-    def remove(self, triple):  # type: ignore[no-untyped-def,override]
-        self._answers.clear()
-        return super().remove(triple)
 
 
 def _read_shapes(paths: Sequence[Path]) -> Shapes:
@@ -223,7 +219,7 @@ def _read_shapes(paths: Sequence[Path]) -> Shapes:
                   into=graph)
     graph.digest = digest.hexdigest()
     graph.sources = tuple(str(p) for p in paths)
-    graph._answers.clear()  # whatever a parser looked up while the graph was being filled
+    graph._kept.clear()  # whatever a parser looked up while the graph was being filled
     return graph
 
 
