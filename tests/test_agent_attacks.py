@@ -52,6 +52,7 @@ class Attacker:
         self.z = zenoh.open(zenoh_config(connect=endpoints))
         self.captured: list[tuple[str, bytes]] = []
         self.sessions: set[str] = set()
+        self.heard: dict[str, int] = {}  # samples per key, recording or not
         self._lock = threading.Lock()
         self._sub = self.z.declare_subscriber("**", self._on)
         self.recording = True
@@ -60,6 +61,7 @@ class Attacker:
         key = str(sample.key_expr)
         data = bytes(sample.payload.to_bytes())
         with self._lock:
+            self.heard[key] = self.heard.get(key, 0) + 1
             if key.startswith("robethichor/neg/"):
                 self.sessions.add(key.split("/")[2])
             if self.recording:
@@ -240,19 +242,34 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
         wait_peers(a, again)
         install_party(again, theirs)
         attacker.wait_reachable("robot-b")  # else the replays may have no route yet
+        hellos = [(k, d) for k, d in to_b if k.endswith("/hello")]
+        rest = [(k, d) for k, d in to_b if not k.endswith("/hello")]
+        sid = rest[0][0].split("/")[2]
+        answer_key = f"robethichor/neg/{sid}/robot-a"
+        answered = attacker.heard.get(answer_key, 0)
+        # The old HELLO first, until robot B answers it: Zenoh hands each subscriber's
+        # samples to its own thread, so a REVEAL sent right behind its HELLO can be
+        # handled first (and dropped as unknown-session). A genuine initiator never
+        # sends its REVEAL before the answer, so only a replay burst meets that race.
+        for key, data in hellos:
+            attacker.put(key, data)
+        wait_for(lambda: attacker.heard.get(answer_key, 0) > answered, timeout=30,
+                 what="robot B to answer the replayed HELLO")
         for _ in range(3):
-            for key, data in to_b:  # the old HELLO, REVEAL and turns, as captured
+            for key, data in to_b:  # the old HELLO again, its REVEAL and turns, as captured
                 attacker.put(key, data)
+        seen: dict = {}
 
         def settled():
-            # Both counts, not the first to move: under load the replayed turns can be
-            # dropped as unconfirmed before any replayed REVEAL has been handled.
             dropped = again.expect(again.http().get("/health"))["dropped"]
-            return (dropped["unconfirmed"] + dropped["superseded"] >= 1
-                    and dropped["unauthenticated"] >= 1)
+            seen.update(dropped)
+            return dropped["unconfirmed"] >= 1 and dropped["unauthenticated"] >= 1
         # The replayed HELLO is answered, but its REVEAL (MAC'd with the old key) fails:
         # the session never completes, never proceeds, and is never recorded.
-        wait_for(settled, timeout=30, what="the replayed handshake to expire")
+        try:
+            wait_for(settled, timeout=30, what="the replayed handshake to expire")
+        except AssertionError as error:
+            raise AssertionError(f"{error}; robot B's drops: {seen}") from None
         health = again.expect(again.http().get("/health"))
         assert health["dropped"]["unauthenticated"] >= 1
         assert again.expect(again.http().get("/negotiations"))["negotiations"] == []

@@ -16,7 +16,12 @@ Key expressions (``<name>`` and ``<session>`` are restricted to
 
 * ``robethichor/agents/<name>/hello`` — an initiator's HELLO to agent ``name``;
 * ``robethichor/neg/<session>/<name>`` — every other message of one session to
-  agent ``name``; each agent subscribes to ``robethichor/neg/*/<its name>``;
+  agent ``name``; each agent subscribes to ``robethichor/neg/*/<its name>``.
+  zenoh-python runs each subscriber's callbacks on its own thread, so order
+  holds within a key expression, not across the two: a session's messages all
+  travel on the second, and the first is used only for the opening HELLO,
+  which every later message of a genuine session follows causally (a REVEAL
+  replayed in one burst with its HELLO can arrive first: ``unknown-session``);
 * ``robethichor/alive/<name>`` — a liveliness token per agent. With a short
   link lease (1 s by default) a crashed, frozen or cut-off peer's token
   disappears within about a second and its sessions end with the fallback.
