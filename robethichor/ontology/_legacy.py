@@ -40,6 +40,7 @@ __all__ = [
     "legacy_sort_key",
     "profile_to_rdf",
     "read_json",
+    "safe_local_name",
     "status_to_rdf",
 ]
 
@@ -150,14 +151,40 @@ def _slug(key: str) -> str:
     return quote(key, safe="")
 
 
+#: Characters a key may hold that an IRI's local name may not (whitespace, <>"{}|\^`).
+_UNSAFE = _re.compile(r"[\s<>\"{}|\\^`]+")
+
+
+def safe_local_name(key: str) -> str:
+    """The local name minted for legacy key ``key``: itself, percent-encoded where needed.
+
+    The originals name conditions freely ("accompanied by a baby" in the
+    self-negotiation fork): each run of whitespace or of a character an IRI
+    cannot hold becomes one ``_`` (``accompanied_by_a_baby``), the rest is
+    percent-encoded, so keys the converters always accepted keep their IRIs.
+    The key itself stays the term's ``rdfs:label`` and ``re:legacyName``,
+    which lookups and exports use.
+    """
+    return _slug(_UNSAFE.sub("_", key).strip("_") or "_")
+
+
 def _term(kind: str, key: str, domain: LegacyNames, path: Path | str,
           namespace: Namespace = PAPER) -> URIRef:
     known = domain.legacy_term(kind, key)
     if known is not None:
         return known
-    if not key or _re.search(r"[\s<>\"{}|\\^`]", key):
-        raise InputError(f"{key!r} cannot name a {kind}", source=path, term=key)
-    return namespace[_slug(key)]
+    if not key.strip():
+        raise InputError(f"{key!r} cannot name a {kind}: the name is empty", source=path,
+                         term=key)
+    return namespace[safe_local_name(key)]
+
+
+def _claim(graph: Graph, term: URIRef, key: str, kind: str, path: Path | str) -> None:
+    """Refuse two keys of one file minted to one term ("a b" and "a_b" are both ``a_b``)."""
+    for other in graph.objects(term, RE.legacyName):
+        if str(other) != key:
+            raise InputError(f"{kind}s {str(other)!r} and {key!r} would both be named "
+                             f"{term}; rename one of them", source=path, term=key)
 
 
 def _known_contexts(domain: LegacyNames) -> str:
@@ -180,6 +207,7 @@ def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path
             term=name,
         )
     cls = _term("context", name, domain, path)
+    _claim(graph, cls, name, "context", path)
     graph.add((cls, RDF.type, OWL.Class))
     graph.add((cls, RDFS.subClassOf, RE.Context))
     graph.add((cls, RDFS.label, Literal(name)))
@@ -323,6 +351,7 @@ def context_to_rdf(
         prop = domain.legacy_term("attribute", key)
         if prop is None:
             prop = _term("attribute", key, domain, path)
+            _claim(graph, prop, key, "attribute", path)
             graph.add((prop, RDF.type, OWL.DatatypeProperty))
             graph.add((prop, RDFS.subPropertyOf, RE.contextAttribute))
             graph.add((prop, RDFS.label, Literal(key)))
@@ -346,6 +375,7 @@ def _name_lists(data: Mapping[str, object], path: Path, what: str) -> dict[str, 
 
 def _disposition(graph: Graph, key: str, path: Path, domain: LegacyNames) -> URIRef:
     d = _term("disposition", key, domain, path)
+    _claim(graph, d, key, "disposition", path)
     if (d, RDF.type, RE.Disposition) not in graph:
         graph.add((d, RDF.type, RE.Disposition))
         graph.add((d, RDF.type, OWL.NamedIndividual))
@@ -361,6 +391,7 @@ def activations_to_rdf(
     """Add the conditions of ``disposition_activation.json`` to ``graph``."""
     for key, dispositions in _name_lists(data, path, "condition").items():
         cond = _term("condition", key, domain, path)
+        _claim(graph, cond, key, "condition", path)
         graph.add((cond, RDF.type, OWL.Class))
         graph.add((cond, RDFS.subClassOf, RE.StatusCondition))
         graph.add((cond, RDFS.label, Literal(key)))
@@ -392,6 +423,7 @@ def implications_to_rdf(
                 shape=None, severity="Warning",
             ))
         task = _term("task", key, domain, path)
+        _claim(graph, task, key, "task", path)
         graph.add((task, RDF.type, RE.Task))
         graph.add((task, RDF.type, OWL.NamedIndividual))
         graph.add((task, RDFS.label, Literal(key)))
