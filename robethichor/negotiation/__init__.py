@@ -21,11 +21,29 @@
   an unreliable network (pairwise negotiations, reports, hand-over with
   release messages and liveliness); ``simulate_queue`` / ``QueueFaultPlan``
   run k of them on a hostile simulated network;
+* ``ResourceController`` — the resource's pure controller: it fixes each
+  round's roster, takes the losers' signed concessions, ranks the order and
+  grants one holder at a time with a lease and a fencing number; ``Lessee``
+  is the robot's side of it; ``Request`` / ``Roster`` / ``Accept`` /
+  ``Agreement`` / ``Order`` / ``Grant`` / ``Release`` are the statements
+  (``robethichor.transport`` signs them; docs/fleet.md);
 * ``run_pair`` / ``InMemoryChannel`` / ``run_channel`` — the in-memory
   transport itself, reusable by fault-injection tests.
 """
 
 from ._explain import explain, ordinal
+from ._grants import (
+    GRANT_TRANSITIONS,
+    ROUND_TRANSITIONS,
+    GrantConfig,
+    GrantPhase,
+    Lessee,
+    Persist,
+    ResourceController,
+    RoundPhase,
+    Send,
+    decide_pairs,
+)
 from ._memory import InMemoryChannel, Tamper, run_channel, run_pair
 from ._messages import Decision, Kind, Message, Outcome, Reply, Role
 from ._multilateral import (
@@ -36,6 +54,7 @@ from ._multilateral import (
     Place,
     negotiate_multilateral,
     pair_bound,
+    places_for,
     rank,
 )
 from ._negotiate import NegotiationResult, negotiate
@@ -51,6 +70,17 @@ from ._queue import (
     encode_queue,
 )
 from ._queue_faults import QueueFaultPlan, QueueRunReport, simulate_queue
+from ._statements import (
+    Accept,
+    Agreement,
+    Grant,
+    Order,
+    Release,
+    Request,
+    Roster,
+    Statement,
+    signers,
+)
 from ._strategies import (
     STRATEGY_NAMES,
     BatchStrategy,
@@ -65,6 +95,26 @@ from ._strategies import (
 
 __all__ = [
     "BROADCAST",
+    "GRANT_TRANSITIONS",
+    "ROUND_TRANSITIONS",
+    "Accept",
+    "Agreement",
+    "Grant",
+    "GrantConfig",
+    "GrantPhase",
+    "Lessee",
+    "Order",
+    "Persist",
+    "Release",
+    "Request",
+    "ResourceController",
+    "Roster",
+    "RoundPhase",
+    "Send",
+    "Statement",
+    "decide_pairs",
+    "places_for",
+    "signers",
     "STARTER_RULES",
     "STRATEGY_NAMES",
     "Basis",

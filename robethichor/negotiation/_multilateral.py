@@ -66,6 +66,7 @@ __all__ = [
     "Place",
     "negotiate_multilateral",
     "pair_bound",
+    "places_for",
     "rank",
 ]
 

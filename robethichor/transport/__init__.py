@@ -11,6 +11,9 @@
   HELLO opens a session, crossed HELLOs, deferral, replay and flood control);
 * ``Identity`` / ``TrustStore`` / ``SessionAuth`` — robot keys and the trust
   folder that authenticate every session;
+* ``seal`` / ``open_frame`` — signed statements (requests, concessions,
+  rosters, orders, grants, releases) that any holder of the trust folder can
+  check, the frames of the resource's rounds;
 * ``FaultInjectionTransport`` / ``FaultPlan`` / ``Adversary`` — two agents on a
   simulated, hostile network with a simulated clock and a keyless attacker, for tests;
 * ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer
@@ -43,6 +46,13 @@ from ._session import (
     draw_starter,
     first_come,
 )
+from ._statements import (
+    STATEMENT_FRAME,
+    open_frame,
+    seal,
+    statement_body,
+    statement_signature,
+)
 from ._wire import (
     MAX_ENVELOPE_BYTES,
     DropReason,
@@ -58,6 +68,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
+    "STATEMENT_FRAME",
+    "open_frame",
+    "seal",
+    "statement_body",
+    "statement_signature",
     "Adversary",
     "Channel",
     "Ended",

@@ -383,6 +383,26 @@ class ZenohTransport:
         """Put raw bytes on ``key`` (tests and diagnostics: inject what a bad peer would)."""
         self._z.put(key, data)
 
+    def put(self, key: str, data: bytes) -> None:
+        """Put ``data`` (a sealed statement, say) on ``key`` through this agent's session."""
+        self._z.put(key, data)
+
+    def subscribe(self, key: str, callback: Callable[[bytes], None]) -> None:
+        """Call ``callback`` with the payload of every sample on ``key`` until ``close``.
+
+        The callback runs on a Zenoh thread; an exception in it is logged, never raised.
+        """
+        def deliver(sample: Any) -> None:
+            if self._stopping:
+                return
+            try:
+                callback(sample.payload.to_bytes())
+            except Exception:
+                _log.exception("robethichor transport %s: a subscriber failed", self._name)
+
+        with self._lock:
+            self._subscribers.append(self._z.declare_subscriber(key, deliver))
+
     # -- Zenoh callbacks (Zenoh threads) -----------------------------------------------
 
     def _on_sample(self, channel: Channel, sid: str | None, sample: Any) -> None:
