@@ -5,7 +5,7 @@ Every test drives ``ResourceController`` with explicit times; nothing sleeps.
 
 from __future__ import annotations
 
-from itertools import permutations
+from itertools import combinations, permutations
 
 import pytest
 
@@ -214,7 +214,8 @@ def test_lessee_times_the_lease_from_its_request_and_stops_a_margin_early():
     assert lessee.on_grant(Grant("lift", "0.2", "A", 2, 103, 2.0), 3.1)
 
 
-@pytest.mark.parametrize("names", [("A", "B", "C"), ("B", "E", "D", "A"), ("C", "D", "E", "F", "G")])
+@pytest.mark.parametrize("names", [("A", "B", "C"), ("B", "E", "D", "A"),
+                                   ("C", "D", "E", "F", "G")])
 def test_the_resource_order_is_the_multilateral_order_of_the_same_users(names):
     """Pairwise negotiations by the paper's protocol, concessions sent to the resource:
     the resource's order is negotiate_multilateral's (docs/multilateral.md unchanged)."""
@@ -222,7 +223,7 @@ def test_the_resource_order_is_the_multilateral_order_of_the_same_users(names):
     c = ResourceController("lift", CFG)
     roster = open_round(c, list(names))
     arrivals = roster.arrivals
-    for i, j in ((i, j) for i in range(len(names)) for j in range(i + 1, len(names))):
+    for i, j in combinations(range(len(names)), 2):
         result = negotiate(parties[i], parties[j], starter=1)  # i arrived first: it starts
         if result.winner is not None:
             w, lo = (i, j) if result.winner == 1 else (j, i)
