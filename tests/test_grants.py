@@ -14,6 +14,7 @@ from robethichor.negotiation import (
     Accept,
     Agreement,
     Basis,
+    Done,
     Grant,
     GrantConfig,
     GrantPhase,
@@ -101,6 +102,31 @@ def test_the_order_is_decided_as_soon_as_every_pair_is_proven():
     roster = open_round(c, ["A", "B"])
     out = c.receive(Agreement("lift", roster.round, "B", "A", 2, "A"), 0.25)
     assert sent(out, Order)[0].order == ("B", "A")
+
+
+def test_a_pair_both_robots_are_done_with_is_first_come_without_waiting():
+    c = ResourceController("lift", CFG)
+    roster = open_round(c, ["A", "B", "C"])
+    c.receive(Accept("lift", roster.round, "C", "B", 2, "B"), 0.25)  # B conceded to C
+    c.receive(Done("lift", roster.round, "B", ("A", "C")), 0.26)
+    c.receive(Done("lift", roster.round, "C", ("A", "B")), 0.27)
+    assert not sent(c.tick(0.28), Order)  # A has not said it is done with B and C
+    out = c.receive(Done("lift", roster.round, "A", ("B", "C")), 0.29)
+    order = sent(out, Order)[0]  # long before the deadline (0.2 + 1.0)
+    edges = {(e.first, e.second): e.basis for e in order.outcomes}
+    assert edges == {("A", "B"): Basis.FIRST_COME, ("A", "C"): Basis.FIRST_COME,
+                     ("C", "B"): Basis.AGREEMENT}
+    assert order.order == ("A", "C", "B")
+
+
+def test_a_done_of_another_round_or_a_stranger_is_dropped():
+    c = ResourceController("lift", CFG)
+    roster = open_round(c, ["A", "B"])
+    c.receive(Done("lift", "old.1", "A", ("B",)), 0.25)
+    c.receive(Done("lift", roster.round, "Z", ("A",)), 0.25)
+    c.receive(Done("lift", roster.round, "A", ("B",)), 0.25)
+    assert c.dropped == {"not-this-round": 2}
+    assert not sent(c.tick(0.3), Order)  # B is not done yet
 
 
 def test_concessions_both_ways_fall_back_to_first_come():

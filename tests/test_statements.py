@@ -15,6 +15,7 @@ from robethichor.negotiation import (
     Accept,
     Agreement,
     Basis,
+    Done,
     Grant,
     Order,
     PairOutcome,
@@ -45,6 +46,7 @@ EXAMPLES = [
            (PairOutcome("B", "A", Basis.AGREEMENT, 4, "A"),), ("B", "A")), ("lift",)),
     (Grant("lift", "3.1", "B", 12, 99, 2.0), ("lift",)),
     (Release("lift", "B", 12, 100), ("B",)),
+    (Done("lift", "3.1", "A", ("B",)), ("A",)),
 ]
 
 

@@ -25,7 +25,7 @@
   round's roster, takes the losers' signed concessions, ranks the order and
   grants one holder at a time with a lease and a fencing number; ``Lessee``
   is the robot's side of it; ``Request`` / ``Roster`` / ``Accept`` /
-  ``Agreement`` / ``Order`` / ``Grant`` / ``Release`` are the statements
+  ``Agreement`` / ``Done`` / ``Order`` / ``Grant`` / ``Release`` are the statements
   (``robethichor.transport`` signs them; docs/fleet.md);
 * ``run_pair`` / ``InMemoryChannel`` / ``run_channel`` — the in-memory
   transport itself, reusable by fault-injection tests.
@@ -73,6 +73,7 @@ from ._queue_faults import QueueFaultPlan, QueueRunReport, simulate_queue
 from ._statements import (
     Accept,
     Agreement,
+    Done,
     Grant,
     Order,
     Release,
@@ -99,6 +100,7 @@ __all__ = [
     "ROUND_TRANSITIONS",
     "Accept",
     "Agreement",
+    "Done",
     "Grant",
     "GrantConfig",
     "GrantPhase",

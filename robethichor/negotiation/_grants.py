@@ -25,7 +25,9 @@ A round:
 2. **Proofs.** When the window closes the resource sends the ``Roster``; the
    members negotiate pairwise and send the loser's ``Accept`` (or a co-signed
    ``Agreement``). After ``decide`` seconds, or once every pair is proven, the
-   order is ``rank`` over the roster (docs/multilateral.md unchanged): a pair
+   order is ``rank`` over the roster (docs/multilateral.md unchanged; a pair
+   counts as proven, too, once both its robots sent a ``Done`` naming each
+   other, so a pair without agreement costs no wait): a pair
    proven by one concession is an agreement edge; a pair without proof, or
    with concessions both ways, is first come on the arrival clock.
 3. **Grants.** Rounds are served in the order they opened, each in its
@@ -53,7 +55,17 @@ from enum import StrEnum
 from itertools import combinations
 
 from ._multilateral import Basis, PairOutcome, rank
-from ._statements import Accept, Agreement, Grant, Order, Release, Request, Roster, Statement
+from ._statements import (
+    Accept,
+    Agreement,
+    Done,
+    Grant,
+    Order,
+    Release,
+    Request,
+    Roster,
+    Statement,
+)
 
 __all__ = [
     "GRANT_TRANSITIONS",
@@ -150,6 +162,7 @@ class _Round:
     arrivals: dict[str, float] = field(default_factory=dict)
     roster_at: float = 0.0
     proofs: dict[frozenset[str], set[tuple[str, str, int, str]]] = field(default_factory=dict)
+    done: dict[str, frozenset[str]] = field(default_factory=dict)
     roster: Roster | None = None
     order: Order | None = None
     next: int = 0
@@ -158,8 +171,11 @@ class _Round:
         self.phase = ROUND_TRANSITIONS[(self.phase, event)]
 
     def proven(self) -> bool:
+        """Every pair has a concession, or both its robots said they are done with it."""
         pairs = combinations(sorted(self.arrivals), 2)
-        return all(frozenset(p) in self.proofs for p in pairs)
+        return all(frozenset((a, b)) in self.proofs
+                   or (b in self.done.get(a, ()) and a in self.done.get(b, ()))
+                   for a, b in pairs)
 
 
 def _first_come(arrivals: dict[str, float], a: str, b: str) -> tuple[str, str]:
@@ -221,6 +237,8 @@ class ResourceController:
             out += self._on_request(statement, now)
         elif isinstance(statement, Accept | Agreement):
             out += self._on_proof(statement)
+        elif isinstance(statement, Done):
+            out += self._on_done(statement)
         elif isinstance(statement, Release):
             out += self._on_release(statement, now)
         else:  # rosters, orders and grants are the resource's own words
@@ -301,6 +319,15 @@ class ResourceController:
             (proof.winner, proof.loser, int(proof.rounds), proof.starter))
         return []
 
+    def _on_done(self, done: Done) -> list[Effect]:
+        rnd = self.member_of.get(done.robot)
+        if rnd is None or rnd.id != done.round:
+            return self._drop("not-this-round")
+        if rnd.phase is not RoundPhase.NEGOTIATING:
+            return self._drop("late-proof")
+        rnd.done[done.robot] = frozenset(done.peers)
+        return []
+
     def _on_release(self, release: Release, now: float) -> list[Effect]:
         robot = release.robot
         # the robot itself says its requests up to seq are void: always safe to honour
@@ -330,6 +357,7 @@ class ResourceController:
         assert rnd.roster is not None
         rnd.order = Order(self.name, rnd.id, rnd.roster.members, outcomes, order)
         rnd.proofs.clear()
+        rnd.done.clear()
         return [Send(rnd.order)]
 
     def _grant_next(self, now: float) -> list[Effect]:

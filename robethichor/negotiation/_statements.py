@@ -14,6 +14,8 @@ Who signs what (``signers``):
 * ``Roster``, ``Order``, ``Grant``: the resource;
 * ``Accept``: the loser of a pair (it accepted the winner's offer);
 * ``Agreement``: both robots of the pair;
+* ``Done``: the robot (its negotiations with those peers are over, every
+  loss among them already sent as an ``Accept``);
 * ``Release``: the robot (it is done with the grant of that fencing number).
 
 Times inside statements are durations in seconds, never clock readings, so
@@ -38,6 +40,7 @@ from ._multilateral import PairOutcome
 __all__ = [
     "Accept",
     "Agreement",
+    "Done",
     "Grant",
     "Order",
     "Release",
@@ -100,6 +103,23 @@ class Agreement:
 
 
 @dataclass(frozen=True, slots=True)
+class Done:
+    """``robot``'s negotiations with ``peers`` in ``round`` are over; its losses are sent.
+
+    Why: a pair without agreement has no concession to prove, so without this
+    the resource could not tell it from one still running and would wait its
+    whole deadline. A pair both of whose robots are done, and that has no
+    ``Accept``, is first come, as it would be at the deadline. Withholding an
+    ``Accept`` gains the loser nothing it could not get by waiting out the deadline.
+    """
+
+    resource: str
+    round: str
+    robot: str
+    peers: tuple[str, ...]
+
+
+@dataclass(frozen=True, slots=True)
 class Order:
     """A round's order of access and the outcome bits of every pair it was ranked from.
 
@@ -145,12 +165,12 @@ class Release:
     seq: int
 
 
-Statement = Union[Request, Roster, Accept, Agreement, Order, Grant, Release]  # noqa: UP007
+Statement = Union[Request, Roster, Accept, Agreement, Done, Order, Grant, Release]  # noqa: UP007
 
 
 def signers(statement: Statement) -> tuple[str, ...]:
     """Whose signatures make ``statement`` authentic, in the order a frame carries them."""
-    if isinstance(statement, Request | Release):
+    if isinstance(statement, Request | Release | Done):
         return (statement.robot,)
     if isinstance(statement, Accept):
         return (statement.loser,)

@@ -31,6 +31,7 @@ from robethichor.negotiation import (
     Accept,
     Agreement,
     Basis,
+    Done,
     Grant,
     Order,
     PairOutcome,
@@ -54,7 +55,7 @@ _MAX_MEMBERS = 256
 _ENCODER = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False)
 
 _KIND = {Request: "request", Roster: "roster", Accept: "accept", Agreement: "agreement",
-         Order: "order", Grant: "grant", Release: "release"}
+         Order: "order", Grant: "grant", Release: "release", Done: "done"}
 
 
 def _fields(st: Statement) -> list[Any]:
@@ -70,6 +71,8 @@ def _fields(st: Statement) -> list[Any]:
                 list(st.order)]
     if isinstance(st, Grant):
         return [st.resource, st.round, st.holder, st.fencing, st.seq, st.lease]
+    if isinstance(st, Done):
+        return [st.resource, st.round, st.robot, list(st.peers)]
     return [st.resource, st.robot, st.fencing, st.seq]
 
 
@@ -170,6 +173,15 @@ def _members(value: object) -> tuple[tuple[str, float], ...]:
     return tuple(members)
 
 
+def _peers(value: object) -> tuple[str, ...]:
+    if not isinstance(value, list) or len(value) > _MAX_MEMBERS:
+        raise ValueError
+    peers = tuple(_name(v) for v in value)
+    if len(set(peers)) != len(peers):
+        raise ValueError
+    return peers
+
+
 def _outcome(value: object, names: set[str]) -> PairOutcome:
     if not isinstance(value, list) or len(value) != 5:
         raise ValueError
@@ -205,6 +217,7 @@ _DECODERS: dict[str, tuple[int, Callable[[list[Any]], Statement]]] = {
     "grant": (6, lambda f: Grant(_name(f[0]), _name(f[1]), _name(f[2]), _int(f[3]),
                                  _int(f[4]), _seconds(f[5]))),
     "release": (4, lambda f: Release(_name(f[0]), _name(f[1]), _int(f[2]), _int(f[3]))),
+    "done": (4, lambda f: Done(_name(f[0]), _name(f[1]), _name(f[2]), _peers(f[3]))),
 }
 
 
