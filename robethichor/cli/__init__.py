@@ -64,6 +64,7 @@ _author_cmds.register(app)
 _ros_cmds.register(app)
 _identity_cmds.register(app)
 importlib.import_module(f"{__name__}._fleet_cmds").register(app)  # router, fleet (issue 12)
+importlib.import_module(f"{__name__}._resource_cmds").register(app)  # resource (issue 17)
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:

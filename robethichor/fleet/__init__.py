@@ -8,6 +8,7 @@ starts routers (``robethichor router``). See docs/fleet.md.
 
 from ._acl import fleet_acl
 from ._admission import Admission, Token, decide, group_key
+from ._resource import ResourceNode
 from ._signing import FleetSigner, fleet_identities
 from ._spec import dump_spec, load_spec
 from ._zenoh import (
@@ -28,6 +29,7 @@ __all__ = [
     "FleetHost",
     "FleetRobot",
     "FleetSigner",
+    "ResourceNode",
     "RobotSpec",
     "Token",
     "all_key",

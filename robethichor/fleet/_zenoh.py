@@ -42,7 +42,7 @@ import json
 import threading
 import time
 from collections import deque
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,6 +57,7 @@ from robethichor.negotiation import (
 )
 
 from ._admission import ALIVE, Admission, Token, decide, parse_token
+from ._routers import client_config, open_router, router_config
 from ._signing import FleetSigner
 
 __all__ = ["FleetHost", "FleetRobot", "RobotSpec", "all_key", "alive_key", "client_config",
@@ -96,54 +97,6 @@ def alive_key(resource: str, round_id: str, digest: str, name: str, kind: str = 
     """A robot's liveliness token of ``kind`` (``_admission.KINDS``) at ``resource``."""
     tail = "" if kind == ALIVE else f"/{kind}"
     return f"{_PREFIX}/{resource}/alive/{round_id}/{digest}/{name}{tail}"
-
-
-def _common(config: zenoh.Config, lease_ms: int, options: Mapping[str, Any] | None) -> None:
-    config.insert_json5("scouting/multicast/enabled", "false")
-    config.insert_json5("transport/link/tx/lease", json.dumps(int(lease_ms)))
-    config.insert_json5("transport/link/tx/keep_alive", "4")
-    config.insert_json5("transport/link/rx/max_message_size", json.dumps(1 << 20))
-    for path, value in (options or {}).items():
-        config.insert_json5(path, json.dumps(value))
-
-
-def router_config(listen: Iterable[str], *, connect: Iterable[str] = (), lease_ms: int = 1000,
-                  zenoh_options: Mapping[str, Any] | None = None,
-                  access_control: Mapping[str, Any] | None = None,
-                  users_file: str | None = None) -> zenoh.Config:
-    """A Zenoh router on explicit endpoints; ``connect`` links it to other routers.
-
-    Multicast scouting is off: routers and robots find each other through the
-    endpoints they are given, never by broadcasting on a building's network.
-    ``users_file`` is Zenoh's user/password dictionary (``user:password`` per
-    line): clients must then authenticate; ``access_control`` is an ACL block
-    such as ``fleet_acl`` makes.
-    """
-    config = zenoh.Config()
-    if users_file is not None:
-        config.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(users_file))
-    if access_control is not None:
-        config.insert_json5("access_control", json.dumps(dict(access_control)))
-    config.insert_json5("mode", '"router"')
-    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    _common(config, lease_ms, zenoh_options)
-    return config
-
-
-def client_config(connect: Iterable[str], *, lease_ms: int = 1000,
-                  zenoh_options: Mapping[str, Any] | None = None) -> zenoh.Config:
-    """A robot's Zenoh client configuration: it reaches the fleet through its routers."""
-    config = zenoh.Config()
-    config.insert_json5("mode", '"client"')
-    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    _common(config, lease_ms, zenoh_options)
-    return config
-
-
-def open_router(listen: Iterable[str], **kwargs: Any) -> zenoh.Session:
-    """Start a router in this process (close the returned session to stop it)."""
-    return zenoh.open(router_config(listen, **kwargs))
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,8 @@ from robethichor.negotiation import (
 from ._auth import SIGNATURE_BYTES, Identity, TrustStore
 from ._wire import MAX_ENVELOPE_BYTES, DropReason, valid_name
 
-__all__ = ["STATEMENT_FRAME", "open_frame", "seal", "statement_body", "statement_signature"]
+__all__ = ["STATEMENT_FRAME", "open_frame", "resource_alive_key", "resource_inbox",
+           "resource_outbox", "seal", "statement_body", "statement_signature"]
 
 STATEMENT_FRAME = ord("G")
 _CONTEXT = b"robethichor-statement-v1\n"
@@ -136,6 +137,26 @@ def open_frame(frame: bytes, trust: TrustStore, *,
         if not trust.verify(who, signature, data):
             return DropReason.UNAUTHENTICATED
     return statement
+
+
+# -- where statements travel on Zenoh (the routers' ACL grants each name its own keys) -----
+
+_RESOURCE = "robethichor/resource"
+
+
+def resource_inbox(resource: str, robot: str) -> str:
+    """Where ``robot`` puts its statements for ``resource`` (requests, proofs, releases)."""
+    return f"{_RESOURCE}/{resource}/in/{robot}"
+
+
+def resource_outbox(resource: str, robot: str | None = None) -> str:
+    """Where ``resource`` puts what it says to every robot, or to ``robot`` alone (a grant)."""
+    return f"{_RESOURCE}/{resource}/out" + ("" if robot is None else f"/{robot}")
+
+
+def resource_alive_key(resource: str, name: str) -> str:
+    """A liveliness token at ``resource`` in ``name``'s own name: it decides nothing."""
+    return f"{_RESOURCE}/{resource}/alive/{name}"
 
 
 # -- decoding: every field checked for type and range ---------------------------------
