@@ -161,30 +161,60 @@ def test_paths_prints_the_bundled_folders(capsys):
     assert (Path(found["ontologies"]) / "paper.ttl").is_file()
 
 
-def test_init_writes_a_domain_that_validates_and_negotiates_at_once(tmp_path, capsys):
+def test_init_writes_a_skeleton_of_its_own_that_validates_and_negotiates_at_once(
+        tmp_path, capsys):
     target = tmp_path / "mall"
     assert main(["init", str(target), "--name", "mall"]) == 0
     capsys.readouterr()
+    written = sorted(p.relative_to(target).as_posix() for p in target.rglob("*") if p.is_file())
+    assert written == ["context.ttl", "mall.ttl", "observations.ttl", "rules/in_a_hurry.rq",
+                       "users/user_a_profile.ttl", "users/user_a_status.ttl",
+                       "users/user_b_profile.ttl", "users/user_b_status.ttl"]
+    texts = " ".join((target / p).read_text() for p in written).lower()
+    for other in ("campus", "dana", "eli", "exam", "lift", "paper", "airport", "hospital"):
+        assert not re.search(rf"\b{other}\b", texts.replace("example.org", "")), other
+    assert "@" not in texts.replace("@prefix", "").replace("@en", "")  # no placeholder left
     text = (target / "mall.ttl").read_text()
-    assert "mall:useLift" in text and "campus:" not in text
-    assert "owl:imports <https://w3id.org/robethichor/paper>" in text
+    assert "mall:Place a owl:Class" in text and "rdfs:subClassOf re:Context" in text
+    assert text.count("a re:Disposition") == 1 and text.count("re:StatusCondition") == 1
     users = target / "users"
     assert main(["validate", "--no-reasoner", "--domain", str(target / "mall.ttl"),
-                 "--profile", str(users / "dana_profile.ttl"),
-                 "--status", str(users / "dana_status.ttl"), "--status",
-                 str(users / "eli_status.ttl"), "--profile", str(users / "eli_profile.ttl"),
+                 "--profile", str(users / "user_a_profile.ttl"),
+                 "--status", str(users / "user_a_status.ttl"), "--status",
+                 str(users / "user_b_status.ttl"), "--profile", str(users / "user_b_profile.ttl"),
                  "--context", str(target / "context.ttl"),
                  "--observations", str(target / "observations.ttl")]) == 0
-    assert "conforms" in capsys.readouterr().out
-    assert main(["negotiate", "--json", "--domain", str(target / "mall.ttl"), "--context",
-                 str(target / "context.ttl"), "--user", str(users / "dana_profile.ttl"),
-                 str(users / "dana_status.ttl"), "--user", str(users / "eli_profile.ttl"),
-                 str(users / "eli_status.ttl"), "--tasks", "mall:useLift"]) == 0
+    out = capsys.readouterr().out
+    assert "conforms: 7 of 7 files conform" in out and "warning" not in out
+    negotiate = ["negotiate", "--json", "--domain", str(target / "mall.ttl"), "--context",
+                 str(target / "context.ttl"), "--user", str(users / "user_a_profile.ttl"),
+                 str(users / "user_a_status.ttl"), "--user", str(users / "user_b_profile.ttl"),
+                 str(users / "user_b_status.ttl"), "--first", "1"]
+    assert main(negotiate) == 0
     payload = json.loads(capsys.readouterr().out)
-    assert payload["rounds"] > 0
+    assert payload["agreement"] and payload["winner"] == 1 and payload["warnings"] == []
+    assert [t["task"] for t in payload["contended_tasks"]] == ["https://example.org/mall#useResource"]
+    # The skeleton's rule works: with the observations, user B is in a hurry too.
+    assert main([*negotiate, "--user-observations", "2", str(target / "observations.ttl")]) == 0
+    assert not json.loads(capsys.readouterr().out)["agreement"]
     assert main(["init", str(target), "--name", "mall"]) == 2
     assert "init never overwrites" in capsys.readouterr().err
     assert main(["init", str(tmp_path / "x"), "--name", "9lives"]) == 2
+    assert main(["init", str(tmp_path / "9lives")]) == 2
+    assert "--name NAME" in capsys.readouterr().err
+
+
+def test_init_example_campus_writes_the_campus_example(tmp_path, capsys):
+    target = tmp_path / "campus"
+    assert main(["init", str(target), "--example", "campus"]) == 0
+    assert "wrote the campus domain" in capsys.readouterr().out
+    assert (target / "campus.ttl").read_text() == (CAMPUS / "campus.ttl").read_text()
+    renamed = tmp_path / "mall"
+    assert main(["init", str(renamed), "--example", "campus", "--name", "mall"]) == 0
+    text = (renamed / "mall.ttl").read_text()
+    assert "mall:useLift" in text and "campus:" not in text
+    assert main(["init", str(tmp_path / "y"), "--example", "moon"]) == 2
+    assert "unknown example 'moon'" in capsys.readouterr().err
 
 
 def test_a_k_party_negotiation_lists_its_contended_tasks_too(capsys):

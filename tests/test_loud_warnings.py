@@ -110,7 +110,7 @@ def test_the_agent_accepts_a_profile_without_an_active_one_and_says_so(airport_o
             agent.close()
 
 
-def test_a_duplicated_implication_counts_once_with_a_warning_saying_so(capsys, tmp_path):
+def test_a_duplicated_implication_is_a_warning_saying_how_it_counts(capsys, tmp_path):
     shutil.copy(SIM / "disposition_activation.json", tmp_path)
     implications = json.loads((SIM / "ethical_implications.json").read_text())
     task = next(iter(implications))
@@ -120,7 +120,7 @@ def test_a_duplicated_implication_counts_once_with_a_warning_saying_so(capsys, t
                         "--domain", tmp_path / "disposition_activation.json",
                         "--domain", tmp_path / "ethical_implications.json")
     assert code == 0
-    assert "counts once here" in out and "counts it 2 times" in out
+    assert "it counts 2 times, as in the original RobEthiChor-ROS" in out
     code, _, _ = _run(capsys, "validate", "--no-reasoner", "--strict",
                       "--domain", tmp_path / "disposition_activation.json",
                       "--domain", tmp_path / "ethical_implications.json")

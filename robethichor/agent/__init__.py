@@ -38,7 +38,7 @@ from ._context_manager import (
     InferredContext,
     SensorSource,
 )
-from ._demo import run_demo
+from ._demo import load_persona, run_demo
 from ._ethics_manager import ActiveState, EthicsManager, PartyExecutor, infer_context
 from ._mission_controller import (
     Action,
@@ -104,6 +104,7 @@ __all__ = [
     "party_to_json",
     "resolve_contention",
     "run_agent",
+    "load_persona",
     "run_demo",
     "spawn_pair",
     "wait_peers",

@@ -249,6 +249,10 @@ class EthicsManager:
                 raise InvalidInputError(message)
             warnings.append(message + "; every condition weighs 0")
             _log.warning("no active profile for the current context: every condition weighs 0")
+        # The domain's own warnings too (a condition activating nothing, a task listing a
+        # disposition twice): every upload's answer says what validate would.
+        for v in getattr(self._domain, "warnings", ()):
+            warnings.append(f"{self._domain.named_files}: {v.message}")
         for document in (profile, change.status, change.context, change.observations):
             for v in getattr(document, "warnings", ()) or ():
                 warnings.append(f"{document.source}: {v.message}")

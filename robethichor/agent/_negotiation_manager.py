@@ -276,8 +276,8 @@ class NegotiationManager:
             return override
         if state is None:
             raise NotReady(
-                "the robot cannot negotiate yet: upload a profile and a status and set a "
-                "context (PUT /profile, PUT /status, PUT /context or POST /observations)"
+                f"robot {self.name} cannot negotiate yet: upload a profile and a status and "
+                "set a context (PUT /profile, PUT /status, PUT /context or POST /observations)"
             )
         return state.party_for(self.name, tasks)
 
@@ -336,7 +336,7 @@ class NegotiationManager:
             party = self._party(tuple(tasks) or None)
         except RobEthiChorError as error:
             _log.info("refused to negotiate with %s: %s", peer, type(error).__name__)
-            return _refusal(error)
+            return _refusal(error, self.name)
         self._answering[peer] = (contention.resource, party)
         arrival = contention.arrival
         return party, self._strategy, self._clock() if arrival is None else arrival
@@ -459,10 +459,10 @@ class NegotiationManager:
             self._records.clear()
 
 
-def _refusal(error: RobEthiChorError) -> str:
-    """A refusal reason for the wire: short, and never a profile's content."""
+def _refusal(error: RobEthiChorError, name: str) -> str:
+    """A refusal reason for the wire: short, naming the robot, never a profile's content."""
     if isinstance(error, NotReady):
-        return "the robot is not ready to negotiate (no profile, status or context)"
+        return f"robot {name} is not ready to negotiate (no profile, status or context)"
     if isinstance(error, InputError) and error.term:
         return f"unknown task {error.term}"[:300]
     return f"the robot cannot negotiate about these tasks ({type(error).__name__})"

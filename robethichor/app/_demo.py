@@ -1,10 +1,11 @@
 """``robethichor demo --app``: two robots with their apps, for a person to play Alice and Bob.
 
-Two agents start on loopback as in ``robethichor demo``; each robot is told
-its context (the airport: what its own sensors would say), and nothing else:
-profiles, statuses and Bob's trip are for the people at the browsers to
-enter. The demo prints one pairing URL per robot (and its QR code on
-stderr) and serves until Ctrl-C, or for ``hold`` seconds when given.
+Two agents start on loopback as in ``robethichor demo``, with the personas'
+data loaded: Alice's robot has persona A's profile and airport status, Bob's
+persona B's, and both are at the airport, so "Negotiate now" works at once;
+the people at the browsers may change any of it. The demo prints one pairing
+URL per robot (and its QR code on stderr), how to get a fresh one (a link
+works once), and serves until Ctrl-C, or for ``hold`` seconds when given.
 """
 
 from __future__ import annotations
@@ -15,14 +16,14 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
-from robethichor._resources import data_dir
-from robethichor.agent import spawn_pair
+from robethichor.agent import load_persona, spawn_pair
 
 from ._pairing import qr_terminal
 
 __all__ = ["run_app_demo"]
 
 USERS = {"robot-a": "Alice", "robot-b": "Bob"}
+PERSONAS = {"robot-a": "A", "robot-b": "B"}
 
 
 def _print(line: str) -> None:
@@ -32,7 +33,6 @@ def _print(line: str) -> None:
 def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
                  out: Callable[[str], None] = _print) -> int:
     """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
-    context = data_dir("examples") / "replication" / "airport" / "context.ttl"
     print("starting two agents with their apps on 127.0.0.1 ...", file=sys.stderr)
     agents = spawn_pair(tuple(USERS), args=["--log-level", "warning", "--timeout", "10"],
                         ready_timeout=ready_timeout)
@@ -43,13 +43,17 @@ def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
             if threading.current_thread() is threading.main_thread():
                 previous[sig] = signal.signal(sig, lambda *_: stop.set())
         for agent in agents:
-            agent.expect(agent.put_file("/context", context))
+            load_persona(agent, PERSONAS[agent.name], "airport")
             pairing = agent.expect(agent.http().get("/pairing"))
             user = USERS[agent.name]
             out(f"{user} ({agent.name}): {pairing['url']}")
             print(qr_terminal(pairing["url"]), file=sys.stderr)
+        out("both robots are at the airport with Alice's and Bob's profiles and statuses")
         out("each link works once, within "
             f"{round(pairing['expires_in'] / 60)} minutes; Ctrl-C stops both robots")
+        for agent in agents:
+            out(f"a fresh link for {USERS[agent.name]}: curl -s -H \"Authorization: Bearer "
+                f"$(cat {agent.token_file})\" {agent.url}/pairing")
         stop.wait(hold)
     finally:
         for sig, handler in previous.items():

@@ -9,6 +9,8 @@
   ``--json``, ...) and a metavar from the option's kind (``FILE``, ``DIR``,
   ``N``) instead of typer's ``<list[Path]>`` or ``<bool>``. One home, so
   ``--domain`` reads the same in every command.
+* ``merged_observations(loaded)``: several observations files as the one
+  observations a situation takes (``negotiate --observations``).
 * ``domain_for(files, rules)``: the domain a command reasons with, with the
   rules of ``--rules DIR`` attached (they then reach every situation made
   from it), and ``contended(domain, tasks)``: the contended tasks with where
@@ -28,6 +30,7 @@ __all__ = [
     "console",
     "contended",
     "domain_for",
+    "merged_observations",
     "polish",
     "task_lines",
 ]
@@ -144,6 +147,26 @@ def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None
 
     domain = load_domain(list(files) if files else None)
     return domain_with_rules(domain, rules or ())
+
+
+def merged_observations(loaded: Sequence[Any]) -> Any:
+    """The loaded observations ``loaded`` as one (None for none): their triples together.
+
+    Each file's context and user nodes are identified with the situation's
+    when it is built, so files that name them differently still describe the
+    same context and user; warnings stay with their file.
+    """
+    if len(loaded) <= 1:
+        return loaded[0] if loaded else None
+    from rdflib import Graph
+
+    from robethichor.ontology import Observations
+
+    graph = Graph()
+    for observations in loaded:
+        graph += observations.graph
+    return Observations(graph=graph, source=", ".join(o.source for o in loaded),
+                        warnings=tuple(w for o in loaded for w in o.warnings))
 
 
 def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] | None,

@@ -32,11 +32,13 @@ from robethichor._errors import InputError
 __all__ = ["export_legacy"]
 
 
-def _write(target: Path, payload: Any) -> None:
+def _write(target: Path, payload: Any, written: list[Path] | None = None) -> None:
     try:
         target.write_text(json.dumps(payload, indent=4) + "\n", encoding="utf-8")
     except OSError as error:
         raise InputError(f"cannot write: {error}", source=target) from None
+    if written is not None:
+        written.append(target)
 
 
 def _placeholders(name: str) -> tuple[Any, Any]:
@@ -114,17 +116,22 @@ def export_legacy(
             out_dir.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise InputError(f"cannot write: {error}", source=out_dir) from None
-        _write(out_dir / "disposition_activation.json", exported.activations)
-        _write(out_dir / "ethical_implications.json", exported.implications)
+        written: list[Path] = []
+        _write(out_dir / "disposition_activation.json", exported.activations, written)
+        _write(out_dir / "ethical_implications.json", exported.implications, written)
         if profile is not None:
             with_context = situation if context is not None else None
             _write(out_dir / "ethic_profiles.json",
-                   legacy_profiles(situation.profile, domain, situation=with_context))
+                   legacy_profiles(situation.profile, domain, situation=with_context), written)
             if context is not None:
-                _write(out_dir / "active_profile.json", legacy_active_profile(situation))
+                _write(out_dir / "active_profile.json", legacy_active_profile(situation), written)
         if status is not None:
             user_status, status_warnings = legacy_user_status(situation)
             warnings.extend(status_warnings)
-            _write(out_dir / "user_status.json", user_status)
+            _write(out_dir / "user_status.json", user_status, written)
+        # Say what was written: a silent success reads as nothing having happened.
+        typer.echo(f"wrote {len(written)} files to {out_dir}:")
+        for path in written:
+            typer.echo(f"  {path}")
     for warning in warnings:
         typer.echo(f"warning: {warning}", err=True)

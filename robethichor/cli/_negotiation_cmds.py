@@ -18,14 +18,15 @@ from typing import Annotated, Any
 import typer
 from typer.core import TyperCommand
 
-from robethichor._errors import EXIT_INVALID, InputError
+from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
-from ._common import RulesOption, contended, domain_for
+from ._common import RulesOption, contended, domain_for, merged_observations
 from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
     ShapesOption,
     configured,
+    no_contended_task,
     print_warnings,
     warning_lines,
 )
@@ -36,13 +37,18 @@ _GENERIC_STEMS = {"ethic_profiles", "ethic_profile", "profile"}
 
 
 class _PairOptionCommand(TyperCommand):
-    """A command whose ``--user`` takes two values (PROFILE STATUS) and may be repeated.
+    """A command whose two-value options (``--user PROFILE STATUS``, ...) may be repeated.
 
     Typer cannot declare a repeated two-value option, so ``--user P S`` is
-    rewritten to ``--user P --user-status S`` before parsing; the command zips
-    the two lists back into pairs. A malformed ``--user`` raises ``InputError``
-    (exit 2) like every other bad input.
+    rewritten to ``--user P --user-status S`` before parsing (and
+    ``--user-observations N FILE`` to ``--user-observations N
+    --user-observations-file FILE``); the command zips the two lists back
+    into pairs. A malformed one raises ``InputError`` (exit 2) like every
+    other bad input.
     """
+
+    _PAIRS = {"--user": ("--user-status", "PROFILE STATUS"),
+              "--user-observations": ("--user-observations-file", "N FILE")}
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         rewritten: list[str] = []
@@ -52,14 +58,13 @@ class _PairOptionCommand(TyperCommand):
             if arg == "--":
                 rewritten.extend(args[k:])
                 break
-            if arg.startswith("--user="):
-                raise InputError("--user takes two values: --user PROFILE STATUS", term=arg)
-            if arg == "--user":
+            name = arg.split("=", 1)[0]
+            if name in self._PAIRS:
+                second, shown = self._PAIRS[name]
                 values = args[k + 1 : k + 3]
-                if len(values) < 2 or any(v.startswith("--") for v in values):
-                    raise InputError("--user takes two values: --user PROFILE STATUS",
-                                     term="--user")
-                rewritten += ["--user", values[0], "--user-status", values[1]]
+                if "=" in arg or len(values) < 2 or any(v.startswith("--") for v in values):
+                    raise InputError(f"{name} takes two values: {name} {shown}", term=arg)
+                rewritten += [name, values[0], second, values[1]]
                 k += 3
                 continue
             rewritten.append(arg)
@@ -102,9 +107,19 @@ def negotiate_command(
         help="The context file (Turtle, JSON-LD or the paper's context.json).")],
     user: Annotated[list[Path], typer.Option(
         "--user", metavar="PROFILE STATUS",
-        help="A user's ethical profile and status files; give it twice, or three or more "
-        "times for a k-party order (arrival = the order given).")],
+        help="A user's ethical profile and status files; give it once per user, two or "
+        "more (k users: a k-party order, arrival = the order given).")],
     user_status: Annotated[list[Path], typer.Option("--user-status", hidden=True)] = [],  # noqa: B006
+    observations: Annotated[list[Path], typer.Option(
+        "--observations", metavar="FILE",
+        help="Observations every user's robot makes (.ttl, .jsonld; repeat): the time, the "
+        "place's attributes, facts about the user node. The rules read them.")] = [],  # noqa: B006
+    user_observations: Annotated[list[int], typer.Option(
+        "--user-observations", metavar="N FILE",
+        help="Observations of user N only (1 = the first --user; repeat), e.g. a heart "
+        "rate; added to the shared --observations.")] = [],  # noqa: B006
+    user_observations_file: Annotated[list[Path], typer.Option(
+        "--user-observations-file", hidden=True)] = [],  # noqa: B006
     domain: Annotated[list[Path], typer.Option(
         "--domain", metavar="FILE",
         help="Domain ontology file (repeat); the paper's JSON pair disposition_activation.json "
@@ -126,18 +141,23 @@ def negotiate_command(
     free_contexts: FreeContextsOption = False,
     require_active_profile: RequireActiveOption = False,
 ) -> None:
-    """Negotiate between two users in a context; show the transcript and why it ended so.
+    """Negotiate between k users (two or more) in a context; show why it ended so.
 
-    A user with no active context profile (every condition weighs 0) and
-    the SHACL warnings of the files are reported as warnings (stderr, or
-    "warnings" with --json). Exits 0 whatever the outcome (no agreement is an
-    outcome); 1 or 2 for bad input; 1 with --require-active-profile when a
-    user has no active profile.
+    Two users: the transcript of their bilateral negotiation. Three or more:
+    the k-party order (docs/multilateral.md). A user with no active context
+    profile (every condition weighs 0) and every warning of the loaded files
+    (the domain's included: a condition that activates nothing, a
+    disposition a task lists twice) are reported as warnings (stderr, and
+    "warnings" with --json). Exits 0 whatever the outcome (no agreement is
+    an outcome); 1 when no task is contended or a file does not conform, 2
+    for unreadable input; 1 with --require-active-profile when a user has
+    no active profile.
     """
     from robethichor.negotiation import Party, negotiate, strategy_from_name
     from robethichor.ontology import (
         Situation,
         load_context,
+        load_observations,
         load_profile,
         load_status,
         names_of,
@@ -151,27 +171,34 @@ def negotiate_command(
     if len(users) == 2 and first not in ("1", "2", "random"):
         raise InputError(f"--first must be 1, 2 or random, got {first!r}", term=first)
     chosen = strategy_from_name(strategy)
-    for path in (context, *domain, *(p for pair in users for p in pair)):
+    own = _own_observations(user_observations, user_observations_file, len(users))
+    for path in (context, *domain, *(p for pair in users for p in pair), *observations,
+                 *(p for _, p in own)):
         _existing(path, "input")
     loaded_domain = configured(domain_for(domain, rules), shapes, free_contexts)
     task_iris, task_listing = contended(loaded_domain, tasks)
+    if not task_listing:
+        raise InvalidInputError(no_contended_task(loaded_domain))
     loaded_context = load_context(context, domain=loaded_domain)
+    shared = [load_observations(p, domain=loaded_domain) for p in observations]
+    per_user = [(n, load_observations(p, domain=loaded_domain)) for n, p in own]
     parties: list[Party] = []
     names: list[str] = []
-    documents: list[Any] = [loaded_context]
+    documents: list[Any] = [loaded_context, *shared, *(o for _, o in per_user)]
     situations: list[tuple[str, Any]] = []
     for index, (profile_path, status_path) in enumerate(users, start=1):
         profile = load_profile(profile_path, domain=loaded_domain)
         status = load_status(status_path, domain=loaded_domain)
+        seen = merged_observations([*shared, *(o for n, o in per_user if n == index)])
         situation = Situation(loaded_domain, profile=profile, status=status,
-                              context=loaded_context)
+                              context=loaded_context, observations=seen)
         names.append(_party_name(profile_path, index, names, label=party_label(
             situation.user, [status.graph, profile.graph])))
         parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
                              conditions=situation.conditions))
         documents += [profile, status]
         situations.append((names[-1], situation))
-    warnings = warning_lines(documents, situations)
+    warnings = warning_lines(documents, situations, domain=loaded_domain)
     missing = any(s.active_profile is None for _, s in situations)
     if not as_json or len(parties) > 2:
         print_warnings(warnings)
@@ -207,6 +234,15 @@ def negotiate_command(
         _show_negotiation(payload, names_of(loaded_domain))
     if require_active_profile and missing:
         raise typer.Exit(EXIT_INVALID)
+
+
+def _own_observations(numbers: list[int], files: list[Path], k: int) -> list[tuple[int, Path]]:
+    """``--user-observations N FILE`` as (N, FILE) pairs, N naming one of the k users."""
+    for n in numbers:
+        if not 1 <= n <= k:
+            raise InputError(f"--user-observations N FILE: N must be 1..{k} (the --user "
+                             f"options, in order), got {n}", term=str(n))
+    return list(zip(numbers, files, strict=True))
 
 
 def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
@@ -472,7 +508,8 @@ def register(app: typer.Typer) -> None:
     app.command("negotiate", cls=_PairOptionCommand)(negotiate_command)
     experiment = typer.Typer(
         name="experiment",
-        help="Re-run the paper's evaluation: EQ1/EQ2 scenarios, EQ3 scalability.",
+        help="Re-run the paper's evaluation (EQ1/EQ2 scenarios, EQ3 scalability) and k-party "
+        "orders (multilateral).",
         no_args_is_help=True,
     )
     experiment.command("replicate")(replicate_command)

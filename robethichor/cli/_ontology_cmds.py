@@ -29,6 +29,7 @@ from ._validation_cmds import (
     ShapesOption,
     _console,
     configured,
+    no_contended_task,
     print_warnings,
     run_validate,
     warning_lines,
@@ -117,6 +118,11 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
             {"subject": i.subject, "predicate": i.predicate, "object": i.object, "rule": i.rule}
             for i in situation.inferences
         ],
+        "observed_facts": [
+            {"subject": f.subject, "predicate": f.predicate, "value": f.value,
+             "used_by": list(f.used_by)}
+            for f in situation.observed_facts
+        ],
         "active_profile": None if active is None else {
             "context_profile": active.context_profile,
             "context_class": active.context_class,
@@ -162,6 +168,13 @@ def _print_explanation(data: dict[str, Any]) -> None:
         console.print(f"  class {_short(c['class'])} ({how})", markup=False)
     for prop, values in ctx["attributes"].items():
         console.print(f"  {_short(prop)} = {', '.join(values)}", markup=False)
+    if data["observed_facts"]:
+        console.print("[bold]Observed[/bold]")
+    for fact in data["observed_facts"]:
+        used = ", ".join(_short(r) for r in fact["used_by"])
+        console.print(f"  {_short(fact['subject'])} {_short(fact['predicate'])} = "
+                      f"{fact['value']} ({'used by ' + used if used else 'no rule used it'})",
+                      markup=False, highlight=False)
     table = Table(title=f"Conditions of {data.get('user_label') or _short(data['user'])}")
     for column in ("#", "condition", "source", "disclosure", "weight"):
         table.add_column(column)
@@ -394,8 +407,10 @@ def register(app: typer.Typer) -> None:
         data = _explanation(situation, tasks)
         warnings = warning_lines(
             (situation.profile, situation.status, situation.context, situation.observations),
-            [(situation.profile.source, situation)],
+            [(situation.profile.source, situation)], domain=situation.domain,
         )
+        if not data["contended_tasks"]:
+            warnings.append(no_contended_task(situation.domain))
         data["warnings"] = warnings
         if as_json:
             _echo_json(data)

@@ -23,6 +23,7 @@ __all__ = [
     "RequireActiveOption",
     "ShapesOption",
     "configured",
+    "no_contended_task",
     "print_warnings",
     "run_validate",
     "warning_lines",
@@ -72,9 +73,18 @@ def configured(domain: Any, shapes: list[Path] | None, free_contexts: bool) -> A
     return domain.with_shapes(shapes or (), free_context_names=True if free_contexts else None)
 
 
-def warning_lines(documents: Any, situations: Any = ()) -> list[str]:
-    """One line per SHACL warning of the loaded documents and per missing active profile."""
+def warning_lines(documents: Any, situations: Any = (), domain: Any = None) -> list[str]:
+    """One line per warning of the loaded files and per missing active profile.
+
+    ``domain``'s warnings come first: its SHACL warnings (a condition that
+    activates nothing) and its notes (a disposition a legacy task lists
+    twice), which ``validate`` lists too; every command that loads a domain
+    reports them, so no warning stays with ``validate`` alone.
+    """
     lines = []
+    if domain is not None:
+        for v in getattr(domain, "warnings", ()):
+            lines.append(f"{domain.named_files}: {_short(v.focus)} — {v.message}")
     for document in documents:
         if document is None:
             continue
@@ -85,6 +95,23 @@ def warning_lines(documents: Any, situations: Any = ()) -> list[str]:
             lines.append(f"no active profile for {name}: {situation.active_profile_reason}; "
                          "every condition weighs 0")
     return lines
+
+
+def no_contended_task(domain: Any) -> str:
+    """What to say when no task is contended: every condition would weigh 0.
+
+    ``negotiate`` refuses to run (exit 1: a negotiation in which nothing
+    weighs anything has a meaningless outcome); ``explain`` warns.
+    """
+    from robethichor.ontology import names_of
+
+    short = names_of(domain).short
+    known = ", ".join(sorted(short(t) for t in domain.tasks)) or "none"
+    return ("no contended task: no loaded task is marked re:isDefaultContendedTask true, so "
+            "every condition weighs 0. Declare one in the domain (ex:myTask a re:Task ; "
+            "re:isDefaultContendedTask true .), name one with --tasks TASK (tasks loaded: "
+            f"{known}), or load the module that declares them (the paper's tasks: "
+            "replication.ttl, or the JSON pair's ethical_implications.json)")
 
 
 def print_warnings(lines: list[str]) -> None:
@@ -151,11 +178,13 @@ def run_validate(
     files = [domain_label, *(source for _, source in documents)]
     status = [
         {"file": f, "kind": "domain" if f == domain_label else kinds[i - 1],
-         "conforms": f not in failing and (f != domain_label or owl_ok),
+         # With --strict a warned file is refused: it counts as not conforming.
+         "conforms": f not in failing and (f != domain_label or owl_ok)
+                     and not (strict and f in warned),
          "warnings": sum(1 for w in warnings if w["file"] == f)}
         for i, f in enumerate(files)
     ]
-    conforms = not errors and owl_ok
+    conforms = not errors and owl_ok and not (strict and warned)
     notes = [skipped] if skipped else []
     if as_json:
         _echo_json({"conforms": conforms, "strict": strict, "files": status,
@@ -164,8 +193,9 @@ def run_validate(
     else:
         from robethichor.ontology import names_of
 
-        _print_validation(status, errors, warnings, authoring, notes, names_of(domain))
-    if not conforms or (strict and warned):
+        _print_validation(status, errors, warnings, authoring, notes, names_of(domain),
+                          strict=strict)
+    if not conforms:
         raise typer.Exit(EXIT_INVALID)
 
 
@@ -213,7 +243,7 @@ def _violation(v: Any) -> dict[str, Any]:
 
 def _print_validation(
     files: list[dict[str, Any]], errors: list[dict[str, Any]], warnings: list[dict[str, Any]],
-    authoring: dict | None, notes: list[str], names: Any = None,
+    authoring: dict | None, notes: list[str], names: Any = None, *, strict: bool = False,
 ) -> None:
     # One line per result (file: term - constraint - message), not a table:
     # long file names and IRIs stay whole, so they can be copied and grepped.
@@ -229,8 +259,9 @@ def _print_validation(
     for v in errors:
         console.print(line(v, ""), markup=False, highlight=False)
     if warnings:
-        console.print(f"{len(warnings)} warning(s) (reported, not refused; --strict refuses "
-                      "them):", markup=False)
+        how = ("refused: --strict" if strict
+               else "reported, not refused; --strict refuses them")
+        console.print(f"{len(warnings)} warning(s) ({how}):", markup=False)
         for v in warnings:
             console.print("  " + line(v, "[warning] "), markup=False, highlight=False)
     if authoring is not None:
@@ -243,7 +274,8 @@ def _print_validation(
         if group:
             console.print(f"{title} ({len(group)}):", markup=False)
             for f in group:
-                extra = f" ({f['warnings']} warning(s))" if f["warnings"] else ""
+                refused = ", refused by --strict" if strict else ""
+                extra = f" ({f['warnings']} warning(s){refused})" if f["warnings"] else ""
                 console.print(f"  {f['file']}{extra}", markup=False, highlight=False)
     verdict = "conforms" if not bad else "does not conform"
     console.print(f"{verdict}: {len(good)} of {len(files)} files conform", markup=False)

@@ -71,6 +71,12 @@ def load_many(kind: str, paths: Sequence[Path], *, domain: Any) -> list[Any]:
     return [single(path, domain=domain) for path in paths]
 
 
+def domain_warnings(domain: Any) -> list[str]:
+    """The domain files' warnings (a condition activating nothing, a task listing a
+    disposition twice), which every experiment reports as ``validate`` does."""
+    return [f"{domain.named_files}: {v.message}" for v in getattr(domain, "warnings", ())]
+
+
 def situation_warnings(who: str, where: str, situation: Any) -> list[str]:
     """What an experiment reports loudly about one user: no active profile, SHACL warnings."""
     found = []
@@ -202,7 +208,7 @@ def replicate(
         if progress is not None:
             progress(done, total, f"{name}: loading")
         started = time.perf_counter()
-        notes: list[str] = []
+        notes: list[str] = domain_warnings(domain)
         parties, timings = _context_parties(layout, name, domain, profiles, notes)
         timings["load"] += load_seconds
         runs: list[ReplicationRun] = []

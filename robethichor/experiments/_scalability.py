@@ -21,7 +21,7 @@ from robethichor.negotiation import Party
 from robethichor.ontology import Situation, load_context, load_domain
 
 from ._layout import find_scalability
-from ._replicate import Progress, load_many, situation_warnings
+from ._replicate import Progress, domain_warnings, load_many, situation_warnings
 from ._runner import MemoryRunner, Runner
 
 __all__ = ["ConfigSummary", "ScalabilityResult", "ScalabilityRun", "scalability"]
@@ -151,7 +151,7 @@ def scalability(
     domain = load_domain(list(layout.domain) if layout.domain is not None else None,
                          shapes=tuple(shapes))
     context = load_context(layout.context, domain=domain)
-    notes: list[str] = []
+    notes: list[str] = domain_warnings(domain)
     profile_paths = sorted({path for config in layout.configs for path in config.profiles.values()})
     profiles = dict(zip(profile_paths, load_many("profile", profile_paths, domain=domain),
                         strict=True))

@@ -61,10 +61,20 @@ class Domain:
         self.digest = uuid.uuid4().hex
         #: Warnings about the domain files that SHACL cannot see (a JSON list entry twice).
         self.notes: tuple = ()
+        #: The SHACL warnings of the domain files (kept by ``load_domain``'s check), so
+        #: every command that loads the domain can report them, not only ``validate``.
+        self.shacl_warnings: tuple = ()
+        #: The files the warnings are about, as the user named them (for messages).
+        self.named_files = "the bundled ontologies"
         #: Whether a legacy JSON context name the domain does not know mints a
         #: new context class (RobEthiChor-ROS does) instead of being an error.
         self.free_context_names = False
         self._implications: dict[URIRef, tuple[tuple[URIRef, int], ...]] = {}
+
+    @property
+    def warnings(self) -> tuple:
+        """Every warning about the domain files: SHACL's (``sh:Warning``), then ``notes``."""
+        return tuple(self.shacl_warnings) + tuple(self.notes)
 
     @property
     def shapes(self) -> Shapes:
@@ -351,6 +361,7 @@ def load_domain(
     domain = Domain(graph, sources=[str(core), *(str(p) for p in paths),
                                     *(str(p) for p in imported)], shapes=shapes)
     domain.notes = tuple(notes)
+    domain.named_files = ", ".join(str(p) for p in paths)
     # The ROS format cannot declare contexts: a JSON-only domain takes context
     # names as they come, as RobEthiChor-ROS does (``free_context_names``).
     domain.free_context_names = (not rdf_paths) if free_context_names is None \
@@ -367,3 +378,4 @@ def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
         raise InvalidInputError(
             f"domain does not conform:\n{report.text(source=source)}", report=report
         )
+    domain.shacl_warnings = report.warnings

@@ -406,9 +406,11 @@ def implications_to_rdf(
 ) -> list[Violation]:
     """Add the tasks of ``ethical_implications.json``: positive, default contended.
 
-    Returns a warning for every disposition a task lists more than once: in
-    RDF an implication exists or not, so it counts once here, where the
-    original RobEthiChor-ROS sums the list and counts it twice (or more).
+    Returns a warning for every disposition a task lists more than once. The
+    original RobEthiChor-ROS sums over the list, so such a disposition counts
+    once per entry; so does this reading: each entry becomes an implication
+    of its own (``<task>-<d>``, ``<task>-<d>-2``, ...), and the warning says so
+    (docs/semantics.md, "A disposition listed twice").
     """
     notes: list[Violation] = []
     for key, dispositions in _name_lists(data, path, "task").items():
@@ -418,8 +420,9 @@ def implications_to_rdf(
                 focus=str(_term("task", key, domain, path)), path=None, value=d_key,
                 constraint="DuplicateImplicationEntry",
                 message=(f"task {key!r} lists disposition {d_key!r} {times} times in {path}: "
-                         f"it counts once here, while the original RobEthiChor-ROS counts it "
-                         f"{times} times"),
+                         f"it counts {times} times, as in the original RobEthiChor-ROS (each "
+                         f"entry is an implication of its own; list it once to count it "
+                         f"once)"),
                 shape=None, severity="Warning",
             ))
         task = _term("task", key, domain, path)
@@ -429,9 +432,12 @@ def implications_to_rdf(
         graph.add((task, RDFS.label, Literal(key)))
         graph.add((task, RE.legacyName, Literal(key)))
         graph.add((task, RE.isDefaultContendedTask, Literal(True)))
+        seen: dict[str, int] = {}
         for d_key in dispositions:
             d = _disposition(graph, d_key, path, domain)
-            impl = URIRef(f"{task}-{_slug(d_key)}")
+            seen[d_key] = seen.get(d_key, 0) + 1  # the n-th entry is an implication of its own
+            repeat = "" if seen[d_key] == 1 else f"/{seen[d_key]}"  # "/": never in a slug
+            impl = URIRef(f"{task}-{_slug(d_key)}{repeat}")
             graph.add((task, RE.hasImplication, impl))
             graph.add((impl, RDF.type, RE.EthicalImplication))
             graph.add((impl, RE.implicates, d))

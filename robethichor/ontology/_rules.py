@@ -137,6 +137,24 @@ class Rule:
                 out.append(("class", str(o)))
         return tuple(sorted(set(out)))
 
+    @property
+    def reads(self) -> frozenset[str]:
+        """The predicates the rule's WHERE clause matches (what ``explain`` says it used)."""
+        found: set[str] = set()
+
+        def walk(node: object) -> None:
+            if isinstance(node, Mapping):
+                if getattr(node, "name", None) == "BGP":
+                    found.update(str(p) for _, p, _ in node["triples"] if isinstance(p, URIRef))
+                for value in node.values():
+                    walk(value)
+            elif isinstance(node, list | tuple):
+                for value in node:
+                    walk(value)
+
+        walk(self.query.algebra.get("p"))
+        return frozenset(found)
+
 
 @dataclass(frozen=True, slots=True)
 class Inference:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import threading
 from collections import OrderedDict
 from collections.abc import Callable, Hashable, Iterable, Mapping
+from dataclasses import dataclass
 from functools import cached_property
 from typing import TypeVar
 from weakref import WeakKeyDictionary
@@ -26,11 +27,11 @@ from robethichor._model import GradedSet, StatusCondition
 from ._domain import Domain
 from ._loading import Context, Observations, Profile, Status
 from ._namespaces import RDF, RDFS, RE
-from ._rules import Inference, RuleOptions, RuleRun, run_rules
+from ._rules import Inference, RuleOptions, RuleRun, rules_for, run_rules
 from ._selection import ActiveProfile, graded_set_for, select_active_profile, unweighted
 from ._sparql import prepared, scratch, union
 
-__all__ = ["Situation"]
+__all__ = ["ObservedFact", "Situation"]
 
 _NO_STATUS = "urn:robethichor:no-status"
 
@@ -73,6 +74,16 @@ _ANSWERS = _DomainAnswers()
 
 def _empty_status() -> Status:
     return Status(graph=scratch(), iri=_NO_STATUS, user=None, source="<no status>")
+
+
+@dataclass(frozen=True, slots=True)
+class ObservedFact:
+    """One observed value (``subject predicate value``) and the rules that fired reading it."""
+
+    subject: str
+    predicate: str
+    value: str
+    used_by: tuple[str, ...]
 
 
 class Situation:
@@ -271,6 +282,35 @@ class Situation:
     def inferences(self) -> tuple[Inference, ...]:
         """Every fact the rules inferred, with the rule that made it."""
         return self._rules.inferences
+
+    @cached_property
+    def observed_facts(self) -> tuple[ObservedFact, ...]:
+        """The observed values about this user and context, with the fired rules that read them.
+
+        Every literal the observations state about the user or the context,
+        and every literal of the context file that a rule which fired reads
+        (``Rule.reads``): what ``explain`` shows beside the inferences, so a
+        heart rate or a boarding time that made a condition true is in view.
+        """
+        fired = {i.rule for i in self.inferences}
+        reads: dict[str, set[str]] = {}
+        for rule in rules_for(self.domain, self.rule_options):
+            if rule.iri in fired:
+                for predicate in rule.reads:
+                    reads.setdefault(predicate, set()).add(rule.iri)
+        nodes = {URIRef(self.context.iri)} | ({URIRef(self.user)} if self.user else set())
+        found: dict[tuple[str, str, str], ObservedFact] = {}
+        for graph, always in ((self._observed, True), (self.context.graph, False)):
+            if graph is None:
+                continue
+            for s, p, o in graph:
+                if s not in nodes or not isinstance(o, Literal):
+                    continue
+                used = tuple(sorted(reads.get(str(p), ())))
+                if always or used:
+                    found.setdefault((str(s), str(p), str(o)),
+                                     ObservedFact(str(s), str(p), str(o), used))
+        return tuple(found[k] for k in sorted(found))
 
     # -- the user's conditions -------------------------------------------------
 

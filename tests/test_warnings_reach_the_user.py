@@ -1,0 +1,242 @@
+"""Every warning of the loaded files reaches the user, and the author's loop has no gaps.
+
+Through the real command line (``robethichor.cli.main``) on real files: a
+RobEthiChor-ROS JSON domain whose task lists a disposition twice and whose
+condition activates nothing, the bundled paper module without its contended
+task, the bundled observations examples, and the agents' Negotiation Manager
+for the refusals. Expected outcomes are computed by the negotiation engine
+from weights summed as the original sums them, not written down by hand.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from robethichor.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+SIM = ROOT / "tests" / "data" / "replication" / "simulation"
+
+#: The issue's case: t1 lists d1 twice. Counted once, c1 weighs 3 for user 2 against
+#: their own 4 (refused); counted as the original does (twice), it weighs 6.
+ACTIVATIONS = {"c1": ["d1"], "c2": ["d2"], "quiet": []}
+IMPLICATIONS = {"t1": ["d1", "d1", "d2"]}
+PROFILES = ({"airport": {"d1": 3, "d2": 3}}, {"airport": {"d1": 3, "d2": 4}})
+STATUSES = ({"c1": True, "c2": False}, {"c1": False, "c2": True})
+
+
+def _run(capsys, *args) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture()
+def twice(tmp_path) -> dict[str, Path]:
+    files = {"activations": ("disposition_activation.json", ACTIVATIONS),
+             "implications": ("ethical_implications.json", IMPLICATIONS),
+             "context": ("context.json", {"location": "airport"}),
+             "p1": ("p1.json", PROFILES[0]), "p2": ("p2.json", PROFILES[1]),
+             "s1": ("s1.json", STATUSES[0]), "s2": ("s2.json", STATUSES[1])}
+    out = {}
+    for key, (name, data) in files.items():
+        (tmp_path / name).write_text(json.dumps(data))
+        out[key] = tmp_path / name
+    return out
+
+
+def _negotiate_args(f: dict[str, Path]) -> list:
+    return ["negotiate", "--domain", f["activations"], "--domain", f["implications"],
+            "--context", f["context"], "--user", f["p1"], f["s1"], "--user", f["p2"], f["s2"],
+            "--first", "1"]
+
+
+def _as_the_original(f: dict[str, Path]):
+    """The engine's result with each condition's weight summed over the list entries."""
+    from robethichor._model import GradedSet, StatusCondition
+    from robethichor.negotiation import Party, negotiate
+    from robethichor.ontology import load_domain
+
+    domain = load_domain([f["activations"], f["implications"]])
+    iri = {c: str(domain.legacy_term("condition", c)) for c in ACTIVATIONS}
+
+    def weights(grades: dict[str, int], counted) -> dict[str, int]:
+        return {iri[c]: sum(grades[d] for d in counted if d in ACTIVATIONS[c])
+                for c in ACTIVATIONS}
+
+    def parties(counted) -> list:
+        return [Party(name=f"user {k + 1}",
+                      graded=GradedSet(weights(PROFILES[k]["airport"], counted)),
+                      conditions=[StatusCondition(iri[c], 1, True, None)
+                                  for c, holds in STATUSES[k].items() if holds])
+                for k in (0, 1)]
+
+    listed = IMPLICATIONS["t1"]
+    original = negotiate(*parties(listed), starter=1)
+    once = negotiate(*parties(sorted(set(listed))), starter=1)
+    return original, once
+
+
+def test_a_duplicated_implication_counts_as_the_original_does_and_says_so(capsys, twice):
+    original, once = _as_the_original(twice)
+    assert (original.agreement, original.rounds) != (once.agreement, once.rounds)
+    code, out, _ = _run(capsys, *_negotiate_args(twice), "--json")
+    assert code == 0
+    payload = json.loads(out)
+    assert payload["agreement"] == original.agreement
+    assert payload["rounds"] == original.rounds
+    assert payload.get("winner") == (original.winner if original.agreement else None)
+    [duplicate] = [w for w in payload["warnings"] if "lists disposition 'd1' 2 times" in w]
+    assert "it counts 2 times, as in the original RobEthiChor-ROS" in duplicate
+
+
+def test_negotiate_and_explain_report_the_domains_warnings(capsys, twice):
+    code, _, err = _run(capsys, *_negotiate_args(twice))
+    assert code == 0
+    assert "warning:" in err and "lists disposition 'd1' 2 times" in err
+    assert "quiet" in err and "weighs 0" in err  # a condition that activates nothing
+    code, out, err = _run(capsys, "explain", "--domain", twice["activations"],
+                          "--domain", twice["implications"], "--context", twice["context"],
+                          "--profile", twice["p1"], "--status", twice["s1"], "--json")
+    assert code == 0
+    warnings = json.loads(out)["warnings"]
+    assert any("2 times" in w for w in warnings) and any("quiet" in w for w in warnings)
+
+
+@pytest.mark.slow  # seconds: ten personas in one context
+def test_the_experiments_report_the_domains_warnings(capsys, tmp_path):
+    import shutil
+
+    root = tmp_path / "simulation"
+    shutil.copytree(SIM, root)
+    implications = json.loads((root / "ethical_implications.json").read_text())
+    task = next(iter(implications))
+    implications[task].append(implications[task][0])
+    (root / "ethical_implications.json").write_text(json.dumps(implications))
+    code, out, err = _run(capsys, "experiment", "replicate", root, "--context", "airport",
+                          "--json")
+    assert code == 0
+    assert any("2 times" in w for w in json.loads(out)["warnings"])
+    assert "2 times" in err
+
+
+def test_no_contended_task_is_an_error_naming_how_to_declare_one(capsys):
+    replication = EXAMPLES / "replication"
+    args = ["negotiate", "--domain", ROOT / "ontologies" / "paper.ttl",
+            "--context", replication / "airport" / "context.ttl",
+            "--user", replication / "personas/A/ethic_profiles.ttl",
+            replication / "personas/A/user_status_airport.ttl",
+            "--user", replication / "personas/B/ethic_profiles.ttl",
+            replication / "personas/B/user_status_airport.ttl"]
+    code, out, err = _run(capsys, *args)
+    assert code == 1 and out == ""
+    assert "no contended task" in err and "re:isDefaultContendedTask true" in err
+    assert "--tasks" in err and "replication.ttl" in err
+    code, out, _ = _run(capsys, *args, "--domain", ROOT / "ontologies" / "replication.ttl",
+                        "--json")
+    assert code == 0 and json.loads(out)["contended_tasks"]
+
+
+def test_strict_says_refused_and_counts_refused_files_as_not_conforming(capsys, twice):
+    domain = ["--domain", twice["activations"], "--domain", twice["implications"]]
+    code, out, _ = _run(capsys, "validate", "--no-reasoner", *domain)
+    assert code == 0 and "reported, not refused" in out
+    code, out, _ = _run(capsys, "validate", "--no-reasoner", "--strict", *domain)
+    assert code == 1
+    assert "(refused: --strict)" in out and "not refused" not in out
+    assert "does not conform: 0 of 1 files conform" in out
+    code, out, _ = _run(capsys, "validate", "--no-reasoner", "--strict", "--json", *domain)
+    payload = json.loads(out)
+    assert code == 1 and payload["conforms"] is False
+    assert [f["conforms"] for f in payload["files"]] == [False]
+
+
+def _hospital(observations: list) -> list:
+    replication = EXAMPLES / "replication"
+    return ["negotiate", "--json", "--context", EXAMPLES / "observations/hospital_context.ttl",
+            "--user", replication / "personas/B/ethic_profiles.ttl",
+            replication / "personas/B/user_status_hospital.ttl",
+            "--user", replication / "personas/C/ethic_profiles.ttl",
+            replication / "personas/C/user_status_hospital.ttl", "--first", "1", *observations]
+
+
+def _conditions(payload: dict, sender: str) -> set[str]:
+    return {t for e in payload["transcript"] if e.get("sender") == sender
+            for t in e.get("disclosed", [])}
+
+
+def test_negotiate_takes_observations_shared_and_per_user(capsys):
+    fever = EXAMPLES / "observations" / "hospital_fever.ttl"
+    infectious = "https://w3id.org/robethichor/paper#infectious_symptoms"
+    code, out, _ = _run(capsys, *_hospital([]))
+    assert code == 0
+    base = json.loads(out)
+    names = [u["name"] for u in base["users"]]
+    assert not any(infectious in _conditions(base, n) for n in names)
+    code, out, _ = _run(capsys, *_hospital(["--user-observations", "2", fever]))
+    assert code == 0
+    payload = json.loads(out)
+    assert infectious in _conditions(payload, names[1])
+    assert infectious not in _conditions(payload, names[0])
+    code, out, _ = _run(capsys, *_hospital(["--observations", fever]))
+    assert code == 0
+    payload = json.loads(out)
+    assert all(infectious in _conditions(payload, n) for n in names)
+    code, _, err = _run(capsys, *_hospital(["--user-observations", "3", fever]))
+    assert code == 2 and "N must be 1..2" in err
+    code, _, err = _run(capsys, *_hospital(["--user-observations", "1"]))
+    assert code == 2 and "--user-observations N FILE" in err
+
+
+def test_explain_lists_the_observed_facts_the_rules_used(capsys):
+    args = ["explain", "--profile", EXAMPLES / "replication/personas/B/ethic_profiles.ttl",
+            "--context", EXAMPLES / "observations/hospital_context.ttl",
+            "--observations", EXAMPLES / "observations/hospital_fever.ttl"]
+    code, out, _ = _run(capsys, *args, "--json")
+    assert code == 0
+    facts = json.loads(out)["observed_facts"]
+    [fever] = [f for f in facts if f["predicate"].endswith("#bodyTemperature")]
+    assert fever["value"] == "38.4"
+    assert fever["used_by"] == ["https://w3id.org/robethichor/rules#infectious_symptoms"]
+    assert any(f["predicate"].endswith("#careDepartment") and not f["used_by"] for f in facts)
+    code, out, _ = _run(capsys, *args)
+    assert "Observed" in out
+    assert "hos:bodyTemperature = 38.4 (used by rules:infectious_symptoms)" in out
+
+
+def test_export_legacy_out_says_what_it_wrote(capsys, tmp_path):
+    code, out, _ = _run(capsys, "export", "legacy", "--out", tmp_path / "ros")
+    assert code == 0
+    assert f"wrote 2 files to {tmp_path / 'ros'}:" in out
+    for name in ("disposition_activation.json", "ethical_implications.json"):
+        assert str(tmp_path / "ros" / name) in out and (tmp_path / "ros" / name).is_file()
+
+
+@pytest.mark.parametrize(("command", "expected"), [
+    (["router"], "Required: an endpoint to listen on"),
+    (["negotiate"], "k users"),
+    (["experiment"], "multilateral"),
+])
+def test_help_says_what_the_commands_take(capsys, command, expected):
+    code, out, _ = _run(capsys, *command, "--help")
+    assert code == 0
+    assert expected in " ".join(out.replace("│", " ").split())
+
+
+def test_negotiate_help_no_longer_says_two_users_only(capsys):
+    _, out, _ = _run(capsys, "negotiate", "--help")
+    assert "between two users" not in " ".join(out.split())
+
+
+def test_a_refusal_names_the_robot_that_is_not_ready():
+    from robethichor._errors import RobEthiChorError
+    from robethichor.agent import NegotiationManager
+
+    manager = NegotiationManager(name="robot-b", transport=None)
+    assert manager.provide("robot-a", ()).startswith("robot robot-b is not ready")
+    with pytest.raises(RobEthiChorError, match="robot robot-b cannot negotiate yet"):
+        manager.negotiate("robot-a")
