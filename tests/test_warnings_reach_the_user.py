@@ -127,6 +127,8 @@ def test_the_experiments_report_the_domains_warnings(capsys, tmp_path):
 def test_no_contended_task_is_an_error_naming_how_to_declare_one(capsys):
     replication = EXAMPLES / "replication"
     args = ["negotiate", "--domain", ROOT / "ontologies" / "paper.ttl",
+            "--domain", ROOT / "ontologies" / "airport.ttl",
+            "--domain", ROOT / "ontologies" / "hospital.ttl",
             "--context", replication / "airport" / "context.ttl",
             "--user", replication / "personas/A/ethic_profiles.ttl",
             replication / "personas/A/user_status_airport.ttl",
@@ -155,13 +157,16 @@ def test_strict_says_refused_and_counts_refused_files_as_not_conforming(capsys, 
     assert [f["conforms"] for f in payload["files"]] == [False]
 
 
-def _hospital(observations: list) -> list:
-    replication = EXAMPLES / "replication"
+def _hospital(tmp_path: Path, observations: list) -> list:
+    """Persona B and C's profiles in the hospital, with statuses that say nothing of a fever."""
+    personas = EXAMPLES / "replication" / "personas"
+    bob = EXAMPLES / "observations" / "bob_status.ttl"
+    carla = tmp_path / "carla_status.ttl"
+    carla.write_text(bob.read_text().replace('"Bob"', '"Carla"')
+                     .replace("observations/bob#", "observations/carla#"))
     return ["negotiate", "--json", "--context", EXAMPLES / "observations/hospital_context.ttl",
-            "--user", replication / "personas/B/ethic_profiles.ttl",
-            replication / "personas/B/user_status_hospital.ttl",
-            "--user", replication / "personas/C/ethic_profiles.ttl",
-            replication / "personas/C/user_status_hospital.ttl", "--first", "1", *observations]
+            "--user", personas / "B/ethic_profiles.ttl", bob,
+            "--user", personas / "C/ethic_profiles.ttl", carla, "--first", "1", *observations]
 
 
 def _conditions(payload: dict, sender: str) -> set[str]:
@@ -169,26 +174,26 @@ def _conditions(payload: dict, sender: str) -> set[str]:
             for t in e.get("disclosed", [])}
 
 
-def test_negotiate_takes_observations_shared_and_per_user(capsys):
+def test_negotiate_takes_observations_shared_and_per_user(capsys, tmp_path):
     fever = EXAMPLES / "observations" / "hospital_fever.ttl"
     infectious = "https://w3id.org/robethichor/paper#infectious_symptoms"
-    code, out, _ = _run(capsys, *_hospital([]))
+    code, out, _ = _run(capsys, *_hospital(tmp_path, []))
     assert code == 0
     base = json.loads(out)
     names = [u["name"] for u in base["users"]]
     assert not any(infectious in _conditions(base, n) for n in names)
-    code, out, _ = _run(capsys, *_hospital(["--user-observations", "2", fever]))
+    code, out, _ = _run(capsys, *_hospital(tmp_path, ["--user-observations", "2", fever]))
     assert code == 0
     payload = json.loads(out)
     assert infectious in _conditions(payload, names[1])
     assert infectious not in _conditions(payload, names[0])
-    code, out, _ = _run(capsys, *_hospital(["--observations", fever]))
+    code, out, _ = _run(capsys, *_hospital(tmp_path, ["--observations", fever]))
     assert code == 0
     payload = json.loads(out)
     assert all(infectious in _conditions(payload, n) for n in names)
-    code, _, err = _run(capsys, *_hospital(["--user-observations", "3", fever]))
+    code, _, err = _run(capsys, *_hospital(tmp_path, ["--user-observations", "3", fever]))
     assert code == 2 and "N must be 1..2" in err
-    code, _, err = _run(capsys, *_hospital(["--user-observations", "1"]))
+    code, _, err = _run(capsys, *_hospital(tmp_path, ["--user-observations", "1"]))
     assert code == 2 and "--user-observations N FILE" in err
 
 
@@ -217,7 +222,7 @@ def test_export_legacy_out_says_what_it_wrote(capsys, tmp_path):
 
 
 @pytest.mark.parametrize(("command", "expected"), [
-    (["router"], "Required: an endpoint to listen on"),
+    (["router"], "tcp/0.0.0.0:7447 (repeat; at least one). [required]"),
     (["negotiate"], "k users"),
     (["experiment"], "multilateral"),
 ])

@@ -46,7 +46,7 @@ def _rss_kib() -> int:
 def router_command(
     listen: Annotated[list[str], typer.Option(
         "--listen", metavar="ENDPOINT",
-        help="Required: an endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeat).")] = [],  # noqa: B006
+        help="An endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeat; at least one).")],
     connect: Annotated[list[str], typer.Option(
         "--connect", metavar="ENDPOINT",
         help="Another router to link to (another floor, building or site; repeat).")] = [],  # noqa: B006

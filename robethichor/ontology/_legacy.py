@@ -409,7 +409,7 @@ def implications_to_rdf(
     Returns a warning for every disposition a task lists more than once. The
     original RobEthiChor-ROS sums over the list, so such a disposition counts
     once per entry; so does this reading: each entry becomes an implication
-    of its own (``<task>-<d>``, ``<task>-<d>-2``, ...), and the warning says so
+    of its own (``<task>-<d>``, ``<task>-<d>/2``, ...), and the warning says so
     (docs/semantics.md, "A disposition listed twice").
     """
     notes: list[Violation] = []
