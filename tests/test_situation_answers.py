@@ -25,7 +25,6 @@ from robethichor.ontology import (
 )
 from robethichor.ontology._namespaces import HOS, PAPER, RE
 from robethichor.ontology._selection import select_active_profile
-from robethichor.ontology._validation import RSH, _PreparedQueryGraph
 
 ROOT = Path(__file__).resolve().parent.parent
 PROFILE = ROOT / "examples" / "replication" / "personas" / "B" / "ethic_profiles.ttl"
@@ -112,17 +111,3 @@ def test_the_selected_profile_is_the_same_for_any_context_node_and_follows_the_c
     nowhere = select_active_profile(domain, profile, ctx="urn:test:a",
                                     classes=["urn:test:Nowhere"], extra=None)
     assert nowhere[0] is None
-
-
-def test_a_kept_target_answer_is_forgotten_when_the_graph_changes():
-    graph = _PreparedQueryGraph()
-    query = "SELECT ?this WHERE { ?this <urn:test:p> ?o }"
-    graph.add((URIRef("urn:test:a"), URIRef("urn:test:p"), RSH.x))
-    assert {r[0] for r in graph.query(query)} == {URIRef("urn:test:a")}
-    graph.add((URIRef("urn:test:b"), URIRef("urn:test:p"), RSH.x))
-    assert {r[0] for r in graph.query(query)} == {URIRef("urn:test:a"), URIRef("urn:test:b")}
-    graph.remove((URIRef("urn:test:a"), None, None))
-    assert {r[0] for r in graph.query(query)} == {URIRef("urn:test:b")}
-    rows = graph.query(query).bindings
-    rows.append({})  # a caller's change to its result is its own
-    assert len(graph.query(query).bindings) == 1

@@ -43,8 +43,8 @@ def ontology() -> Graph:
     return graph
 
 
-def _snapshot(graph: Graph) -> set:
-    return set(graph)
+def _snapshot(store) -> set:  # noqa: ANN001 (the background's native store)
+    return store.quads()
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
@@ -53,14 +53,14 @@ def test_every_shape_example_gets_the_same_report_over_the_reused_background(
 ) -> None:
     shapes = load_shapes()
     digest = f"test-background-{id(ontology)}"
-    base = _background(digest, ontology).graph
+    base = _background(digest, ontology).store
     before = _snapshot(base)
     for text in (case.good, case.bad):
         data = parse(text)
         copied = run_pyshacl([data], ontology=ontology, shapes=shapes)
         reused = run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)
         assert reused == copied, f"{case.name}\n{reused.text()}\n--- vs ---\n{copied.text()}"
-        assert _snapshot(base) == before, "the run left triples in the background graph"
+        assert _snapshot(base) == before, "the run left quads in the background store"
 
 
 def test_a_document_describing_a_domain_node_is_checked_by_the_domain_shapes(
@@ -69,7 +69,7 @@ def test_a_document_describing_a_domain_node_is_checked_by_the_domain_shapes(
     """A condition of the domain given a bad activation is refused, both ways."""
     shapes = load_shapes()
     digest = f"test-describe-{id(ontology)}"
-    base = _background(digest, ontology).graph
+    base = _background(digest, ontology).store
     before = _snapshot(base)
     condition = next(s for s in ontology.subjects() if str(s).endswith("#injured"))
     data = parse(f"<{condition}> <https://w3id.org/robethichor/core#activates> ex:nothing .")

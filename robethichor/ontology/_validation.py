@@ -13,17 +13,18 @@ never from a second validator:
   the documents describe, and the domain shapes then target only checked
   nodes (a plain SHACL engine sees no flag and checks everything; marks in
   an input are dropped, so no file can hide itself);
-* the domain graph of a loaded domain is built once and each run lays the
-  documents over it and takes them off again (``_Background``, which also
-  drops the emptied index entries rdflib leaves behind), so one small
-  document costs a few milliseconds whatever the domain's size;
+* pyshacl validates a native (oxigraph) store (``_native``): its SPARQL
+  constraints and targets run in oxigraph, not in rdflib's evaluator, and
+  the store of a loaded domain is built once, each run laying the documents
+  over it and taking them off again (``_Background``), so one small document
+  costs a few milliseconds whatever the domain's size;
 * pyshacl's reading of the shapes is kept per shapes digest (``_harvested``)
   and the shapes graph answers each lookup once (``Shapes``): a robot's
   context update pays for its own few nodes, not for re-reading 43 shapes;
-* no inference (the shapes walk ``rdfs:subClassOf*`` themselves), each
-  SPARQL text prepared once, many files validated in one run
-  (``_loading.validate_graphs``), and a report kept per content digest of
-  data, ontology and shapes, so validating the same bytes twice costs one run.
+* no inference (the shapes walk ``rdfs:subClassOf*`` themselves), many
+  files validated in one run (``_loading.validate_graphs``), and a report
+  kept per content digest of data, ontology and shapes, so validating the
+  same bytes twice costs one run.
 
 The result is turned into the plain frozen values of ``_report``
 (``Violation``, ``ValidationReport``).
@@ -45,22 +46,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Generic, TypeVar
 
-import pyshacl
-from pyshacl import ShapesGraph, Validator
-from pyshacl.graph_abstraction import DataGraph
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import RDF, SH
 from rdflib.paths import Path as RdfPath
-from rdflib.plugins.sparql import prepareQuery
-from rdflib.plugins.sparql.evaluate import evalQuery
-from rdflib.plugins.sparql.processor import SPARQLResult
-from rdflib.plugins.sparql.sparql import Query
-from rdflib.plugins.stores.memory import Memory
 from rdflib.term import Node
 
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
 
+from ._native import NativeStore, ShapesGraph, native_quads, run_pyshacl_native
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
 
@@ -79,17 +73,12 @@ _COUNT_WORDS = {
 _PLACEHOLDER = re.compile(r"\{[?$](this|value|path)\}")
 
 
-@lru_cache(maxsize=1024)
-def _prepared(text: str):  # type: ignore[no-untyped-def]
-    return prepareQuery(text)
-
-
 class _KeptAnswers(Graph):
     """A graph that keeps answers in ``_kept`` and forgets them all on any write through it.
 
-    The two graphs below keep what pyshacl asks them again and again within
-    a run (triple patterns of the shapes, rows of SPARQL targets); a write
-    means the data changed, so no kept answer may outlive it.
+    The shapes graph below keeps what pyshacl asks it again and again within
+    a run (triple patterns of the shapes); a write means the shapes changed,
+    so no kept answer may outlive it.
     """
 
     def __init__(self, bind_namespaces: str = "rdflib") -> None:
@@ -107,57 +96,6 @@ class _KeptAnswers(Graph):
     def remove(self, triple):  # type: ignore[no-untyped-def,override]
         self._kept.clear()
         return super().remove(triple)
-
-
-class _PreparedQueryGraph(_KeptAnswers):
-    """A graph that parses each SPARQL text once per process.
-
-    pyshacl runs a SPARQL-based constraint once per focus node, passing the
-    same query text each time; rdflib parses the text on every call (5-40 ms),
-    which dominated validation (seconds for one profile). Evaluating a
-    prepared query with the focus node bound takes well under a millisecond.
-    A prepared query over this in-memory graph goes straight to rdflib's
-    evaluator, as ``Graph.query`` would after copying the graph's namespace
-    table (unused by a prepared query) and asking the store for a query
-    engine it does not have: a quarter of a small query's time, paid by
-    every SPARQL target of every run.
-
-    The rows of a query without bindings (a SPARQL target) are kept until
-    the graph changes: two shapes with one target (a status condition's
-    activations and its activation warning) then share one evaluation in a
-    run, as they would share one target in a single shape. Any write through
-    the graph forgets them, so an answer never outlives the data it was
-    computed on (pyshacl writes nothing: no inference, no rules).
-    """
-
-    def query(  # type: ignore[no-untyped-def,override]
-        self,
-        query_object,
-        processor="sparql",
-        result="sparql",
-        initNs=None,  # noqa: N803 (rdflib's name)
-        initBindings=None,  # noqa: N803 (rdflib's name)
-        use_store_provided=True,
-        **kwargs,
-    ):
-        if isinstance(query_object, str) and not initNs and processor == "sparql":
-            query_object = _prepared(query_object)
-        if (isinstance(query_object, Query) and processor == "sparql" and result == "sparql"
-                and not kwargs and type(self.store) is Memory):
-            if initBindings:
-                return SPARQLResult(evalQuery(self, query_object, initBindings))
-            found = self._kept.get(query_object)
-            if found is None:
-                found = dict(evalQuery(self, query_object, {}))
-                if found.get("type_") != "SELECT":
-                    return SPARQLResult(found)
-                found["bindings"] = list(found["bindings"])
-                self._kept[query_object] = found
-            # A copy of the list: a caller may extend a result's rows.
-            return SPARQLResult({**found, "bindings": list(found["bindings"])})
-        return super().query(
-            query_object, processor, result, initNs, initBindings, use_store_provided, **kwargs
-        )
 
 
 class Shapes(_KeptAnswers):
@@ -306,32 +244,25 @@ def run_pyshacl(
     shapes (content digests): the report is kept under it and returned for
     the same key without a second run. ``background``, when given,
     identifies the content of ``ontology`` (a loaded domain's digest; the
-    graph must then stay unchanged): the ontology with its marks is built
-    once (``_Background``) and each run lays the documents over it, instead
-    of copying a 300-condition domain per run.
+    graph must then stay unchanged): the ontology with its marks is put in a
+    native store once (``_Background``) and each run lays the documents over
+    it, instead of copying a 300-condition domain per run.
     """
     if key is not None and key in _REPORTS:
         return _REPORTS[key]
-    if (ontology is not None and background is not None and not _has_rules(shapes)
-            and sum(len(g) for g in graphs) <= len(ontology)):
-        # Small documents over a large domain (a robot's context change): laying
-        # them over the prepared domain beats copying it; a batch larger than the
-        # domain is cheaper to copy than to add and take off triple by triple.
+    if ontology is not None and background is not None and not _has_rules(shapes):
         results = _background(background, ontology).validate(graphs, shapes)
     else:
-        combined = _PreparedQueryGraph()
-        for data in graphs:
-            for prefix, namespace in data.namespaces():
-                combined.bind(prefix, namespace, override=False)
+        # One store for the run: shapes with rules write into it (pyshacl in place).
+        store = NativeStore()
         if ontology is not None:
-            _add_unmarked(combined, ontology)
+            store.extend(_unmarked(ontology))
         for data in graphs:
-            _add_unmarked(combined, data)
+            store.extend(_unmarked(data))
         if ontology is not None:
-            marks = list(_checked(graphs, combined))
-            combined.add(_flag(len(marks), ontology))
-            combined.addN(marks)
-        results = _pyshacl(combined, shapes)
+            marks = _checked(graphs)
+            store.extend([*marks, *native_quads([_flag(len(marks), ontology)])])
+        results = _pyshacl(store, shapes)
     violations = tuple(sorted(_violations(results), key=sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
     report = ValidationReport(conforms=conforms, violations=violations)
@@ -343,12 +274,12 @@ def run_pyshacl(
 
 
 #: pyshacl's options for every run: no inference (the shapes walk ``rdfs:subClassOf*``
-#: themselves), SHACL-AF (SPARQL targets), in place (the caller built the graph for the run).
+#: themselves), SHACL-AF (SPARQL targets), in place (the caller built the store for the run).
 _OPTIONS = {"inference": "none", "advanced": True, "inplace": True, "allow_warnings": True,
             "allow_infos": True, "abort_on_first": False}
 
 
-def _pyshacl(data: Graph, shapes: Graph) -> Graph:
+def _pyshacl(data: NativeStore, shapes: Graph) -> Graph:
     """pyshacl over ``data`` with ``shapes``: its report graph.
 
     pyshacl reads every shape out of the shapes graph on each run (a few
@@ -356,15 +287,7 @@ def _pyshacl(data: Graph, shapes: Graph) -> Graph:
     and what it reads depends on the shapes alone: a ``Shapes`` graph is read
     once per content digest (``_harvested``), so an edited file is read anew.
     """
-    harvested = _harvested(shapes)
-    if harvested is None:
-        _conforms, results, _text = pyshacl.validate(data, shacl_graph=shapes, **_OPTIONS)
-        return results
-    validator = Validator(DataGraph.from_rdflib(data), shacl_graph=shapes,
-                          options=dict(_OPTIONS))
-    validator.shacl_graph = harvested  # the same shapes, already read
-    _conforms, results, _text = validator.run()
-    return results
+    return run_pyshacl_native(data, shapes, _harvested(shapes), _OPTIONS)
 
 
 class _Kept(Generic[_Source, _Made]):
@@ -416,84 +339,59 @@ _MARKS = (RSH.background, RSH.checked)
 
 
 def _flag(marks: int, ontology: Graph) -> tuple:
-    """The background flag: the same focus nodes either way, ``M`` says where rdflib starts.
+    """The background flag: the same focus nodes either way, ``M`` names a starting point.
 
     Few marks (a robot's context over a large domain): from the marks; more
     marked nodes than a tenth of the domain's triples (a batch): from the domain.
+    (The two branches of the domain shapes' targets were written for rdflib's
+    join order; oxigraph plans either itself, and both give the same nodes.)
     """
     start = RSH.fromMarks if marks * 10 <= len(ontology) else RSH.fromDomain
     return (RSH.data, RSH.background, start)
 
 
-def _add_unmarked(into: Graph, graph: Graph) -> None:
-    """Add ``graph`` to ``into`` without any mark it carries: no input can hide itself."""
-    into.addN((*t, into) for t in graph if t[1] not in _MARKS)
+def _unmarked(graph: Graph) -> list:
+    """The native quads of ``graph`` without any mark it carries: no input can hide itself."""
+    return native_quads(t for t in graph if t[1] not in _MARKS)
 
 
-def _checked(graphs: Sequence[Graph], into: Graph):  # type: ignore[no-untyped-def]
+def _checked(graphs: Sequence[Graph]) -> list:
     """``rsh:checked true`` on every subject the documents describe (the nodes to check)."""
-    return ((node, RSH.checked, _TRUE, into)
-            for node in {s for data in graphs for s in data.subjects()})
+    subjects = {s for data in graphs for s in data.subjects()}
+    return native_quads((s, RSH.checked, _TRUE) for s in subjects)
 
 
 class _Background:
     """An already-validated ontology as the background of document runs, built once.
 
-    ``validate`` gives exactly the data graph ``run_pyshacl`` would build
+    ``validate`` gives exactly the store ``run_pyshacl`` would build
     (documents + ontology + the background flag + ``rsh:checked`` on every
     subject the documents describe, see ``shapes/domain.ttl``) by adding the
-    documents' triples and marks for the run, then removing what it added.
-    pyshacl runs with no inference and no rules, so it writes nothing into
-    the graph; the lock keeps two runs from overlaying each other.
+    documents' quads and marks for the run, then removing what it added, so
+    nothing of a document outlives its run. pyshacl runs with no inference
+    and no rules, so it writes nothing into the store; the lock keeps two
+    runs from overlaying each other.
     """
 
     def __init__(self, ontology: Graph) -> None:
         self.ontology = ontology
-        self.graph = _PreparedQueryGraph()
-        _add_unmarked(self.graph, ontology)
-        self.graph.add((RSH.data, RSH.background, RSH.fromMarks))
+        self.store = NativeStore()
+        self.store.extend(_unmarked(ontology))
+        self.store.extend(native_quads([(RSH.data, RSH.background, RSH.fromMarks)]))
         self.lock = threading.Lock()
 
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
-        graph = self.graph
+        store = self.store
         with self.lock:
             added: set = set()
             try:
                 for data in graphs:
-                    added.update(t for t in data if t[1] not in _MARKS and t not in graph)
-                added.update(t[:3] for t in _checked(graphs, graph))
-                graph.addN((*t, graph) for t in added)
-                return _pyshacl(graph, shapes)
+                    added.update(q for q in _unmarked(data) if q not in store)
+                added.update(_checked(graphs))
+                store.extend(list(added))
+                return _pyshacl(store, shapes)
             finally:
-                for triple in added:
-                    graph.remove(triple)
-                _prune(graph, added)
-
-
-def _prune(graph: Graph, removed: Iterable[tuple]) -> None:
-    """Drop the emptied index entries rdflib's ``Memory`` store keeps after ``removed``.
-
-    Over a background that lives as long as the process, every document laid
-    on it would leave its terms behind: memory growing with each value a robot
-    reports, and predicate lookups (``sh:targetObjectsOf``) walking the ghosts
-    of a whole uploaded profile on every context update. Any other store (or
-    rdflib) is left as it is.
-    """
-    store = graph.store
-    spo = getattr(store, "_Memory__spo", None)
-    pos = getattr(store, "_Memory__pos", None)
-    osp = getattr(store, "_Memory__osp", None)
-    if type(store) is not Memory or spo is None or pos is None or osp is None:
-        return
-    for s, p, o in removed:
-        for index, first, second in ((spo, s, p), (pos, p, o), (osp, o, s)):
-            inner = index.get(first)
-            if inner is None:
-                continue
-            if second in inner and not inner[second]:
-                del inner[second]
-            if not inner:
-                del index[first]
+                store.remove(added)
 
 
 _BACKGROUNDS: _Kept[Graph, _Background] = _Kept(_Background)

@@ -1,0 +1,108 @@
+"""The native SPARQL engine (pyoxigraph) and pySHACL's internals, behind one door.
+
+pyshacl stays the SHACL engine of record; what changes is the graph it walks.
+Its SPARQL constraints and targets used to run in rdflib's evaluator, written
+in Python (two thirds of a profile's validation: hundreds of milliseconds at
+n = 300); pyshacl runs them on oxigraph when the data graph is an oxigraph
+store, parsing each text in Rust in microseconds, and evaluates SHACL Core on
+the same store. Every verdict stays pyshacl's (``tests/test_shapes_truth.py``
+holds each bundled example and persona to plain pyshacl on rdflib's store).
+
+The few places this depends on more than a library's documented surface are
+here, and only here, with version ceilings in ``pyproject.toml``:
+
+* ``pyshacl.graph_abstraction.DataGraph.from_oxigraph_store`` (pyshacl 0.40's
+  data graph over an oxigraph store);
+* ``Validator.shacl_graph`` replaced by a ``ShapesGraph`` read once per
+  shapes digest (pyshacl reads every shape anew on each run otherwise).
+
+Terms cross from rdflib to oxigraph through ``native``: each rdflib term once
+(a small cache: a domain's IRIs recur in every document laid over it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+import pyoxigraph as ox
+from pyshacl import ShapesGraph, Validator
+from pyshacl.graph_abstraction import DataGraph
+from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.term import Node
+
+__all__ = ["NativeStore", "ShapesGraph", "native", "native_quads", "run_pyshacl_native"]
+
+_NAMED = ox.NamedNode
+_BLANK = ox.BlankNode
+_LITERAL = ox.Literal
+_QUAD = ox.Quad
+_IRIS: dict[URIRef, ox.NamedNode] = {}
+_MAX_IRIS = 65536
+
+
+def native(term: Node) -> Any:
+    """The oxigraph term for an rdflib IRI, blank node or literal."""
+    kind = type(term)
+    if kind is URIRef:
+        found = _IRIS.get(term)  # type: ignore[call-overload]
+        if found is None:
+            if len(_IRIS) >= _MAX_IRIS:
+                _IRIS.clear()
+            found = _IRIS[term] = _NAMED(term)  # type: ignore[index]
+        return found
+    if kind is BNode:
+        return _BLANK(term)
+    if kind is Literal or isinstance(term, Literal):
+        lang = term.language  # type: ignore[attr-defined]
+        if lang:
+            return _LITERAL(term, language=lang)
+        datatype = term.datatype  # type: ignore[attr-defined]
+        return _LITERAL(term, datatype=native(datatype) if datatype is not None else None)
+    if isinstance(term, URIRef):
+        return _NAMED(term)
+    if isinstance(term, BNode):
+        return _BLANK(term)
+    raise TypeError(f"no oxigraph form for {term!r}")
+
+
+def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
+    """Oxigraph quads (default graph) for rdflib triples."""
+    conv = native
+    return [_QUAD(conv(s), conv(p), conv(o)) for s, p, o in triples]
+
+
+class NativeStore:
+    """An oxigraph store that pyshacl validates in place (see the module docstring)."""
+
+    def __init__(self) -> None:
+        self.store = ox.Store()
+
+    def extend(self, quads: list[ox.Quad]) -> None:
+        self.store.extend(quads)
+
+    def remove(self, quads: Iterable[ox.Quad]) -> None:
+        remove = self.store.remove
+        for quad in quads:
+            remove(quad)
+
+    def __contains__(self, quad: ox.Quad) -> bool:
+        return quad in self.store
+
+    def __len__(self) -> int:
+        return len(self.store)
+
+    def quads(self) -> set[ox.Quad]:
+        """Every quad (for tests that check a run left the store as it found it)."""
+        return set(self.store)
+
+
+def run_pyshacl_native(data: NativeStore, shapes: Graph, harvested: ShapesGraph | None,
+                       options: Mapping[str, Any]) -> Graph:
+    """pyshacl over ``data`` with ``shapes`` (read once as ``harvested`` when given): the report."""
+    validator = Validator(DataGraph.from_oxigraph_store(data.store), shacl_graph=shapes,
+                          options=dict(options))
+    if harvested is not None:
+        validator.shacl_graph = harvested  # the same shapes, already read
+    _conforms, results, _text = validator.run()
+    return results
