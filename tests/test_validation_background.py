@@ -63,6 +63,29 @@ def test_every_shape_example_gets_the_same_report_over_the_reused_background(
         assert _snapshot(base) == before, "the run left quads in the background store"
 
 
+def test_each_run_over_the_reused_background_answers_for_its_own_documents(
+    ontology: Graph,
+) -> None:
+    """No answer of one run outlives it: bad, good, bad again over one background.
+
+    (Replaces a test of the removed per-graph cache of SPARQL target rows:
+    the behaviour it guarded is that a changed data graph is never answered
+    from an earlier run.)
+    """
+    shapes = load_shapes()
+    digest = f"test-runs-{id(ontology)}"
+    refused = [c for c in CASES if c.severity == "Violation"]
+    assert len(refused) >= 5
+    for case in refused:
+        bad, good = parse(case.bad), parse(case.good)
+        first = run_pyshacl([bad], ontology=ontology, shapes=shapes, background=digest)
+        clean = run_pyshacl([good], ontology=ontology, shapes=shapes, background=digest)
+        again = run_pyshacl([bad], ontology=ontology, shapes=shapes, background=digest)
+        assert not first.conforms and again == first, case.name
+        assert clean.conforms, f"{case.name}: {clean.text()}"
+        assert clean == run_pyshacl([good], ontology=ontology, shapes=shapes), case.name
+
+
 def test_a_document_describing_a_domain_node_is_checked_by_the_domain_shapes(
     ontology: Graph,
 ) -> None:
