@@ -1,22 +1,33 @@
-"""The routers' access-control block for a fleet: each robot may use only its own keys.
+"""The routers' access-control block for a site: each robot and resource uses only its own keys.
 
-Zenoh routers enforce ACLs per authenticated subject (here: the robot's
-user name under Zenoh's user/password authentication; a TLS certificate's
-common name works the same way with ``cert_common_names``). For robot N at
-resources R, everything not allowed is denied:
+Zenoh routers enforce ACLs per authenticated subject (here: the user name
+under Zenoh's user/password authentication; a TLS certificate's common name
+works the same way with ``cert_common_names``). Everything not allowed is
+denied. For robot N, allowed to use resources R:
 
-* ingress from N: ``put`` on ``robethichor/fleet/<R>/to/*`` and ``.../all``;
-  ``declare_subscriber`` only on ``.../to/N`` and ``.../all``; a liveliness
-  token only on ``.../alive/<round>/<digest>/N`` (and its ``/yield`` and
-  ``/open`` markers); liveliness subscribers and queries on
-  ``.../alive/**``;
-* egress to N: ``put`` on ``.../to/N`` and ``.../all``; liveliness on
-  ``.../alive/**`` (and the replies to its liveliness queries).
+* **under its own name only**: liveliness tokens (``robethichor/alive/N``,
+  ``robethichor/resource/<R>/alive/N``), replies, and its statements to a
+  resource (``robethichor/resource/<R>/in/N``);
+* its bilateral sessions: HELLOs to any agent and session messages to any
+  agent (``robethichor/agents/*/hello``, ``robethichor/neg/*/*``; the key
+  names the addressee, and the session MACs, not the ACL, say who spoke);
+* listening only to what is addressed to N or to everyone at R
+  (``robethichor/agents/N/hello``, ``robethichor/neg/*/N``,
+  ``robethichor/resource/<R>/out`` and ``.../out/N``), and watching, never
+  declaring, the others' liveliness.
 
-So a robot can neither listen to another's messages nor hold another's
-liveliness token, and an authenticated client that is no fleet robot reaches
-nothing. Speaking *as* another robot in a message is stopped by the frame
-signatures, not by the ACL.
+A resource R may put only on ``robethichor/resource/R/out/**``, listen only to
+``robethichor/resource/R/in/*`` and declare only its own token.
+
+The rule that matters most is the one that is *not* there: no robot may
+declare a liveliness token on another's key. Zenoh's ACL allows a message if
+any rule of the subject allows it, so a broad "watch" rule that also listed
+``liveliness_token`` would cancel the narrow one (the forged-presence attack
+of issue 17). Presence decides nothing anyway (docs/fleet.md): a grant needs
+the resource's signature, an outcome the loser's.
+
+The keys of the older liveliness-admitted rounds (``robethichor/fleet/...``)
+are covered the same way while that runtime exists.
 """
 
 from __future__ import annotations
@@ -26,36 +37,67 @@ from typing import Any
 
 __all__ = ["fleet_acl"]
 
-_P = "robethichor/fleet"
+_TOKEN_WATCH = ["declare_liveliness_subscriber", "liveliness_query"]
 
 
-def fleet_acl(robots: Mapping[str, Iterable[str]]) -> dict[str, Any]:
-    """The ``access_control`` configuration for ``robots`` (name -> its resources)."""
+def _rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
+    return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages,
+            "key_exprs": keys}
+
+
+def _robot_rules(name: str, resources: list[str]) -> list[dict[str, Any]]:
+    res = [f"robethichor/resource/{r}" for r in resources]
+    old = [f"robethichor/fleet/{r}" for r in resources]
+    own_tokens = [f"robethichor/alive/{name}", *(f"{r}/alive/{name}" for r in res),
+                  *(f"{o}/alive/*/*/{name}" for o in old),
+                  *(f"{o}/alive/*/*/{name}/*" for o in old)]
+    watched = ["robethichor/alive/*", *(f"{r}/alive/*" for r in res),
+               *(f"{o}/alive/**" for o in old)]
+    heard = [f"robethichor/agents/{name}/hello", f"robethichor/neg/*/{name}",
+             *(f"{r}/out" for r in res), *(f"{r}/out/{name}" for r in res),
+             *(f"{o}/to/{name}" for o in old), *(f"{o}/all" for o in old)]
+    said = ["robethichor/agents/*/hello", "robethichor/neg/*/*",
+            *(f"{r}/in/{name}" for r in res),
+            *(f"{o}/to/*" for o in old), *(f"{o}/all" for o in old)]
+    return [
+        _rule(f"{name}:put", "ingress", ["put"], said),
+        _rule(f"{name}:subscribe", "ingress", ["declare_subscriber"], heard),
+        _rule(f"{name}:token", "ingress", ["liveliness_token", "reply"], own_tokens),
+        _rule(f"{name}:watch", "ingress", list(_TOKEN_WATCH), watched),
+        _rule(f"{name}:see", "egress", ["liveliness_token", "reply"], watched),
+        _rule(f"{name}:deliver", "egress", ["put"], heard),
+    ]
+
+
+def _resource_rules(name: str) -> list[dict[str, Any]]:
+    base = f"robethichor/resource/{name}"
+    return [
+        _rule(f"{name}:put", "ingress", ["put"], [f"{base}/out", f"{base}/out/*"]),
+        _rule(f"{name}:subscribe", "ingress", ["declare_subscriber"], [f"{base}/in/*"]),
+        _rule(f"{name}:token", "ingress", ["liveliness_token"], [f"{base}/alive/{name}"]),
+        _rule(f"{name}:deliver", "egress", ["put"], [f"{base}/in/*"]),
+    ]
+
+
+def fleet_acl(robots: Mapping[str, Iterable[str]],
+              resources: Iterable[str] | None = None) -> dict[str, Any]:
+    """The ``access_control`` block for ``robots`` (name -> the resources it may use).
+
+    ``resources`` are the names the resources' controllers authenticate with
+    (``robethichor resource --name``); by default every resource a robot uses.
+    A name may not be both a robot's and a resource's.
+    """
+    used = {name: sorted(set(robots[name])) for name in robots}
+    controllers = sorted(set(resources) if resources is not None
+                         else {r for rs in used.values() for r in rs})
+    clash = set(used) & set(controllers)
+    if clash:
+        raise ValueError(f"robot and resource names overlap: {', '.join(sorted(clash))}")
     rules: list[dict[str, Any]] = []
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
-    for name in sorted(robots):
-        resources = sorted(set(robots[name]))
-        if not resources:
-            continue
-        def keys(*tails: str, resources: list[str] = resources) -> list[str]:
-            return [f"{_P}/{r}/{t}" for r in resources for t in tails]
-
-        own = [
-            {"id": f"{name}:put", "permission": "allow", "flows": ["ingress"],
-             "messages": ["put"], "key_exprs": keys("to/*", "all")},
-            {"id": f"{name}:subscribe", "permission": "allow", "flows": ["ingress"],
-             "messages": ["declare_subscriber"], "key_exprs": keys(f"to/{name}", "all")},
-            {"id": f"{name}:token", "permission": "allow", "flows": ["ingress"],
-             "messages": ["liveliness_token"],
-             "key_exprs": keys(f"alive/*/*/{name}", f"alive/*/*/{name}/*")},
-            {"id": f"{name}:watch", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": ["declare_liveliness_subscriber", "liveliness_query",
-                          "liveliness_token", "reply"],
-             "key_exprs": keys("alive/**")},
-            {"id": f"{name}:deliver", "permission": "allow", "flows": ["egress"],
-             "messages": ["put"], "key_exprs": keys(f"to/{name}", "all")},
-        ]
+    for name, own in [*((n, _robot_rules(n, used[n])) for n in sorted(used)),
+                      *((n, _resource_rules(n)) for n in controllers)]:
         rules += own
         subjects.append({"id": name, "usernames": [name]})
         policies.append({"rules": [rule["id"] for rule in own], "subjects": [name]})
