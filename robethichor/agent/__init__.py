@@ -17,7 +17,13 @@
 * ``AgentProcess``, ``spawn_pair``, ``pair_runner`` — agents as subprocesses on
   loopback, for the demo, the tests and ``experiment ... --transport zenoh``
   (the CLI hands ``pair_runner`` to the experiments, which do not import agents);
-* ``run_demo`` — ``robethichor demo``.
+* ``run_demo`` — ``robethichor demo``;
+* ``ResourceRounds`` — the robot's side of k-party rounds at a resource (its
+  requests, pairwise negotiations, signed concessions, grants and holds;
+  ``RoundRecord``, ``RoundState``, ``Hold``), over a ``StatementLink``
+  (``ZenohStatementLink``: signed statements on the agent's own Zenoh session);
+* ``AgentHost`` — several agents in one process (``robethichor fleet``, the
+  demo); ``robots_demo``/``run_robots_demo`` — ``robethichor demo --robots K``.
 """
 
 from ._agent import (
@@ -39,7 +45,10 @@ from ._context_manager import (
     SensorSource,
 )
 from ._demo import load_persona, run_demo
+from ._demo_robots import LIFT, robots_demo, run_robots_demo
 from ._ethics_manager import ActiveState, EthicsManager, PartyExecutor, infer_context
+from ._grant_link import ZenohStatementLink
+from ._host import AgentHost, HostedRobot, Visit
 from ._mission_controller import (
     Action,
     Contention,
@@ -60,8 +69,21 @@ from ._negotiation_manager import (
 from ._pair import PROGRAM, AgentProcess, free_port, spawn_pair, wait_peers
 from ._pair_runner import PairRunner, pair_runner
 from ._process import AgentConfig, Announce, parse_http, run_agent
+from ._rounds import Hold, ResourceRounds, RoundRecord, RoundState, StatementLink
 
 __all__ = [
+    "LIFT",
+    "robots_demo",
+    "run_robots_demo",
+    "ZenohStatementLink",
+    "AgentHost",
+    "HostedRobot",
+    "Visit",
+    "Hold",
+    "ResourceRounds",
+    "RoundRecord",
+    "RoundState",
+    "StatementLink",
     "DEFAULT_MAX_BODY",
     "PROGRAM",
     "Action",

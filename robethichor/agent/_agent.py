@@ -21,7 +21,7 @@ import json
 import logging
 import threading
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from enum import StrEnum
 from typing import Any, Protocol
 
@@ -42,6 +42,7 @@ from ._mission_controller import (
     resolve_contention,
 )
 from ._negotiation_manager import NegotiationManager, NegotiationRecord, NegotiationTransport
+from ._rounds import Hold, ResourceRounds, RoundRecord, StatementLink
 
 __all__ = [
     "Agent",
@@ -104,6 +105,9 @@ class Agent:
         mission: MissionController | None = None,
         experiments: bool = False,
         require_active_profile: bool = False,
+        link: StatementLink | None = None,
+        margin: float = 0.2,
+        on_hold: Callable[[str, RoundRecord, Hold], None] | None = None,
     ) -> None:
         self.name = name
         self.domain = domain
@@ -123,6 +127,13 @@ class Agent:
         self.context_manager.subscribe(self.ethics_manager)
         self.negotiation_manager.responder_hook(self.mission.contention_with)
         self.negotiation_manager.on_record(self._on_answered)
+        # k-party rounds at resources: only with signed statements (an identity)
+        self.rounds: ResourceRounds | None = None
+        self._link = link
+        if link is not None:
+            self.rounds = ResourceRounds(name=name, manager=self.negotiation_manager, link=link,
+                                         margin=margin, pair_timeout=timeout, on_hold=on_hold)
+            self.negotiation_manager.round_hook(self.rounds.claim)
         self._upload_lock = threading.Lock()
         self.started_at = time.time()
 
@@ -131,6 +142,8 @@ class Agent:
         return [t.ethical_tasks for t in tasks if getattr(t, "ethical_tasks", ())]
 
     def close(self) -> None:
+        if self.rounds is not None:
+            self.rounds.close()  # a holder stops using the resource and releases it
         self.context_manager.stop()
 
     # -- uploads ----------------------------------------------------------------------
@@ -219,6 +232,7 @@ class Agent:
             "negotiations": dict(self.negotiation_manager.counts),
             "dropped": self._dropped(stats),
             "peers": stats["peers"],
+            "holding": [] if self.rounds is None else self.rounds.holding(),
         }
 
     def _dropped(self, stats: dict[str, Any]) -> dict[str, int]:
@@ -229,6 +243,10 @@ class Agent:
                 total[reason] = total.get(reason, 0) + int(count)
         total["total"] = sum(total.values())
         return total
+
+    def statements_dropped(self) -> dict[str, int]:
+        """Statements from resources that did not open (forged, untrusted, malformed)."""
+        return {} if self._link is None else dict(self._link.dropped)
 
     # -- mission and negotiation ------------------------------------------------------
 
@@ -246,15 +264,28 @@ class Agent:
 
     def negotiate(
         self,
-        peer: str,
+        peer: str | None = None,
         *,
         tasks: Sequence[str] | None = None,
         resource: str | None = None,
         strategy: str | None = None,
         arrival: float | None = None,
         timeout: float | None = None,
+        use_for: float | None = None,
     ) -> dict[str, Any]:
-        """``POST /negotiations``: the Mission Controller resolves the contention."""
+        """``POST /negotiations``: with a peer, the Mission Controller resolves the contention
+        with it (the paper's bilateral protocol); with a resource and no peer, the robot
+        joins that resource's k-party round (``join``)."""
+        if peer is None:
+            if resource is None:
+                raise InputError("give a peer (a bilateral negotiation) or a resource (join "
+                                 "its round)", term="peer")
+            if strategy is not None or arrival is not None:
+                raise InputError("in a round the resource's arrival clock and the agent's "
+                                 "strategy apply: drop strategy and arrival", term="resource")
+            return self.join(resource, tasks=tasks, timeout=timeout, use_for=use_for)
+        if use_for is not None:
+            raise InputError("use_for goes with a resource's round (no peer)", term="use_for")
         service = _BoundService(self.negotiation_manager, strategy=strategy, timeout=timeout)
         contention = Contention(
             peer=peer, resource=resource, tasks=tuple(tasks) if tasks else None, arrival=arrival,
@@ -263,6 +294,33 @@ class Agent:
         record = self.negotiation_manager.annotate(record.id, action)
         return record.to_json()
 
+    # -- k-party rounds at a resource ------------------------------------------------
+
+    def _rounds(self) -> ResourceRounds:
+        if self.rounds is None:
+            raise InputError("this agent joins no rounds at resources: it runs without an "
+                             "identity (--insecure or --ros-compat), and statements must be "
+                             "signed", term="resource")
+        return self.rounds
+
+    def join(self, resource: str, *, tasks: Sequence[str] | None = None,
+             timeout: float | None = None, use_for: float | None = None) -> dict[str, Any]:
+        """Join ``resource``'s round; the answer once the order is known (or the timeout).
+
+        The Ethics Manager's party must be ready, as for a bilateral negotiation,
+        before the robot asks: a robot that cannot negotiate would only lose
+        every pair by first come.
+        """
+        rounds = self._rounds()
+        self.negotiation_manager.check_ready(tasks)
+        limit = 30.0 if timeout is None else float(timeout)
+        record = rounds.join(resource, tasks=tuple(tasks or ()), timeout=limit, use_for=use_for)
+        return record.to_json(self.name)
+
+    def release(self, resource: str) -> dict[str, Any]:
+        """``POST /resources/{name}/release``: stop using it and hand it on."""
+        return self._rounds().release(resource).to_json(self.name)
+
     def _on_answered(self, record: NegotiationRecord) -> Action | None:
         if record.role != "responder":
             return None
@@ -270,11 +328,16 @@ class Agent:
 
     def negotiation(self, negotiation_id: str) -> dict[str, Any] | None:
         found = self.negotiation_manager.record(negotiation_id)
-        return None if found is None else found.to_json()
+        if found is not None:
+            return found.to_json()
+        kept = None if self.rounds is None else self.rounds.record(negotiation_id)
+        return None if kept is None else kept.to_json(self.name)
 
     def negotiations(self) -> dict[str, Any]:
+        rounds = [] if self.rounds is None else self.rounds.records()
         return {
             "negotiations": [r.to_json(full=False) for r in self.negotiation_manager.records()],
+            "rounds": [r.to_json(self.name) for r in rounds],
             "counts": dict(self.negotiation_manager.counts),
             "dropped": self._dropped(_transport_stats(self.transport)),
         }

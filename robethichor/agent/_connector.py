@@ -11,7 +11,11 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
   media types); the Ethical Context Manager infers the context from them.
 * ``POST /goal`` — ``{"goal": name}``: the Mission Controller plans it.
 * ``POST /negotiations`` — ``{"peer", "tasks"?, "resource"?, "strategy"?,
-  "arrival"?, "timeout"?}``: negotiate now; answers the outcome.
+  "arrival"?, "timeout"?}``: negotiate now; answers the outcome. With
+  ``"resource"`` and no ``"peer"`` (and ``"use_for"?``), join that resource's
+  k-party round: answers once the order is known, with ``order``, ``place``,
+  the reason of every place and ``holding`` (``_rounds``);
+* ``POST /resources/{name}/release`` — stop using the resource and hand it on.
 * ``GET /context``, ``GET /profile/active``, ``GET /negotiations/{id}``,
   ``GET /negotiations`` (ids and drop counters), ``GET /health`` (without the
   token only ``{"status": "ok"}``; with it readiness, whether sessions are
@@ -71,6 +75,7 @@ from ._schemas import (
     NegotiationView,
     PartyInstalled,
     PublicHealth,
+    RoundView,
     ShaclReport,
     UploadAnswer,
 )
@@ -414,8 +419,9 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
     def post_goal(goal: GoalRequest) -> dict[str, Any]:
         return agent.set_goal(goal.goal, goal.parameters)
 
-    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource",
-              response_model=NegotiationView,
+    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource "
+              "with a peer, or join a resource's round",
+              response_model=NegotiationView | RoundView,
               responses={**_ERRORS,
                          400: {"model": InputErrorBody, "description": "a bad peer, task or "
                                "strategy"},
@@ -423,11 +429,27 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
                                "answered: the record, with \"reason\": \"peer-unreachable\" "
                                "(the robot waits)"}})
     def post_negotiation(request: NegotiationRequest) -> Any:
-        record = agent.negotiate(**request.model_dump())
+        fields = request.model_dump()
+        task = fields.pop("task")
+        if task is not None:  # {"resource": ..., "task": ...}: one task
+            fields["tasks"] = [*(fields["tasks"] or []), task]
+        record = agent.negotiate(**fields)
         if record.get("reason") == "peer-unreachable":  # no negotiation took place
             return JSONResponse(status_code=504,
                                 content=NegotiationView.model_validate(record).model_dump())
+        if record.get("kind") == "round" and record.get("state") == "left":
+            # no order in time (the resource is down or unreachable): the robot waits
+            return JSONResponse(status_code=504,
+                                content=RoundView.model_validate(record).model_dump())
         return record
+
+    @api.post("/resources/{name}/release", dependencies=guard,
+              summary="Stop using a resource and hand it on (or leave its round)",
+              response_model=RoundView,
+              responses={**_ERRORS, 400: {"model": InputErrorBody,
+                                          "description": "the robot is in no round there"}})
+    def release_resource(name: str) -> dict[str, Any]:
+        return agent.release(name)
 
     @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters",
              response_model=NegotiationList, responses=_ERRORS)
@@ -435,8 +457,9 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
         return agent.negotiations()
 
     @api.get("/negotiations/{negotiation_id}", dependencies=guard,
-             summary="One negotiation: outcome, redacted transcript, explanation",
-             response_model=NegotiationView,
+             summary="One negotiation: outcome, redacted transcript, explanation; or one "
+             "round at a resource",
+             response_model=NegotiationView | RoundView,
              responses={**_ERRORS, 404: {"model": ErrorBody, "description": "no such id"}})
     def get_negotiation(negotiation_id: str) -> dict[str, Any]:
         found = agent.negotiation(negotiation_id)

@@ -247,6 +247,8 @@ class NegotiationManager:
         self._records: OrderedDict[str, NegotiationRecord] = OrderedDict()
         self._listeners: list[Listener] = []
         self._contention: Callable[[str], Contention] = Contention
+        # whether an answered session belongs to a k-party round (its decision is not ours)
+        self._claim: Callable[[NegotiationRecord], bool] = lambda record: False
         # peer -> (resource, party) of the session we are answering
         self._answering: dict[str, tuple[str | None, Party]] = {}
         self.session_dropped: dict[str, int] = {}
@@ -281,6 +283,10 @@ class NegotiationManager:
             )
         return state.party_for(self.name, tasks)
 
+    def check_ready(self, tasks: Iterable[str] | None = None) -> None:
+        """``NotReady`` (or the task's ``InputError``) unless a party for ``tasks`` exists."""
+        self._party(tasks)
+
     # -- the Mission Controller's side --------------------------------------------------
 
     def on_record(self, listener: Listener) -> None:
@@ -290,6 +296,14 @@ class NegotiationManager:
     def responder_hook(self, contention: Callable[[str], Contention]) -> None:
         """How to answer ``peer``: the contention as our Mission Controller sees it."""
         self._contention = contention
+
+    def round_hook(self, claim: Callable[[NegotiationRecord], bool]) -> None:
+        """Who takes an answered session as a pair of a k-party round (``ResourceRounds``).
+
+        A claimed record is stored but not told to the listeners: in a round
+        the pairwise winner does not proceed, the resource's grant decides.
+        """
+        self._claim = claim
 
     def negotiate(
         self,
@@ -419,7 +433,8 @@ class NegotiationManager:
             self.counts["fallback"] += 1
         for reason, count in record.dropped.items():
             self.session_dropped[reason] = self.session_dropped.get(reason, 0) + count
-        for listener in self._listeners:
+        claimed = role == "responder" and self._claim(record)
+        for listener in () if claimed else self._listeners:
             try:
                 action = listener(record)
             except Exception:  # a controller's bug must not lose the record

@@ -48,6 +48,7 @@ from robethichor.transport import (
 
 from ._agent import Agent, AgentTransport
 from ._connector import DEFAULT_MAX_BODY, Mount, create_app, server_limits
+from ._grant_link import ZenohStatementLink
 
 __all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
 
@@ -84,6 +85,8 @@ class AgentConfig:
     #: --ros-compat: negotiate in RobEthiChor-ROS's unauthenticated protocol instead
     #: (the CLI injects that transport, see ``run_agent``'s ``open_transport``).
     ros_compat: bool = False
+    #: --margin: how long before a grant's lease ends the robot stops using the resource
+    margin: float = 0.2
 
 
 #: Opens the agent's transport from its configuration and loaded domain, in place of the
@@ -291,6 +294,9 @@ def run_agent(
         transport = open_transport(config, domain)
     else:
         transport = _open_transport(config, identity, trust)
+    # Rounds at resources need signed statements: only with an identity.
+    link = None if identity is None or trust is None or open_transport is not None \
+        else ZenohStatementLink(transport, identity, trust)  # type: ignore[arg-type]
     try:
         agent = Agent(
             name=config.name,
@@ -300,6 +306,8 @@ def run_agent(
             timeout=config.timeout,
             experiments=config.experiments,
             require_active_profile=config.require_active_profile,
+            link=link,
+            margin=config.margin,
         )
     except BaseException:
         transport.close()

@@ -31,7 +31,12 @@ __all__ = [
     "NegotiationSummary",
     "NegotiationView",
     "PartyInstalled",
+    "PlaceView",
     "PlannedTask",
+    "HoldView",
+    "RosterEntry",
+    "RoundPair",
+    "RoundView",
     "PublicHealth",
     "ShaclReport",
     "ShaclViolation",
@@ -47,17 +52,27 @@ class GoalRequest(BaseModel):
 
 
 class NegotiationRequest(BaseModel):
-    peer: str = Field(description="the other robot's agent name")
+    """A bilateral negotiation with ``peer``; or, with a ``resource`` and no peer, joining
+    that resource's k-party round (the resource fixes the roster and grants it)."""
+
+    peer: str | None = Field(default=None, description="the other robot's agent name; "
+                             "none: join the resource's round")
     tasks: list[str] | None = Field(
         default=None, description="contended task IRIs; default: the mission's or the domain's"
     )
+    task: str | None = Field(default=None, description="one contended task (added to tasks)")
     resource: str | None = Field(default=None, description="the contended resource, e.g. elevator")
     strategy: str | None = Field(default=None, description="declared, minimal, maximal, batch:K")
     arrival: float | None = Field(
         default=None, description="when this robot reached the resource (epoch seconds)"
     )
     timeout: float | None = Field(default=None, gt=0, le=600,
-                                  description="bound of this negotiation, seconds")
+                                  description="bound of this negotiation, seconds (a round: "
+                                  "until the order is known, default 30)")
+    use_for: float | None = Field(default=None, gt=0, le=3600,
+                                  description="a round only: release the resource this many "
+                                  "seconds after the grant (default: hold until released "
+                                  "or the lease ends)")
 
 
 # -- views ---------------------------------------------------------------------------------
@@ -149,8 +164,70 @@ class NegotiationView(NegotiationSummary):
     transcript: list[dict[str, Any]]
 
 
+class RosterEntry(BaseModel):
+    name: str
+    arrival: float = Field(description="seconds after the round's first request, on the "
+                           "resource's clock")
+
+
+class PlaceView(BaseModel):
+    """One place of a round's order and why (outcome bits only, no condition)."""
+
+    position: int
+    name: str
+    reason: str
+
+
+class HoldView(BaseModel):
+    """One interval this robot used the resource (``start``/``end``: the monotonic clock)."""
+
+    fencing: int
+    start: float
+    end: float | None
+    start_wall: float
+    end_wall: float | None
+    stop_by: float = Field(description="the latest moment it stops: the lease's end minus "
+                           "the margin, or use_for")
+    ended: str | None = Field(description="released, used, lease or closed; none while held")
+
+
+class RoundPair(BaseModel):
+    """One pairwise negotiation of the round (this robot's record of it, redacted)."""
+
+    peer: str
+    id: str
+    outcome: str | None
+    reason: str
+    rounds: int
+    starter: str | None
+    explanation: str
+
+
+class RoundView(BaseModel):
+    """This robot's k-party round at a resource: the order, its place, and whether it holds."""
+
+    id: str
+    kind: str = Field(description="round")
+    resource: str
+    round: str | None = Field(description="the resource's round id, once its roster came")
+    state: str = Field(description="requested, negotiating, waiting, holding, done or left")
+    tasks: list[str]
+    requested_at: float
+    ordered_at: float | None
+    roster: list[RosterEntry]
+    order: list[str] = Field(description="the robots' names, first to last")
+    place: int | None = Field(description="this robot's place in the order, from 1")
+    places: list[PlaceView]
+    holding: bool = Field(description="whether this robot holds the resource now")
+    fencing: int | None = Field(description="the fencing number of its latest grant")
+    holds: list[HoldView]
+    pairs: list[RoundPair]
+    error: str | None
+
+
 class NegotiationList(BaseModel):
     negotiations: list[NegotiationSummary]
+    rounds: list[RoundView] = Field(default_factory=list)
     counts: dict[str, int]
     dropped: dict[str, int]
 
@@ -172,6 +249,8 @@ class Health(PublicHealth):
     negotiations: dict[str, int]
     dropped: dict[str, int]
     peers: list[str]
+    holding: list[str] = Field(default_factory=list,
+                               description="the resources this robot holds now")
 
 
 class PartyInstalled(BaseModel):

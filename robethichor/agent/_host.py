@@ -1,0 +1,170 @@
+"""Several agents in one process: the runtime ``robethichor fleet`` and the demo host.
+
+Each hosted robot is an ordinary ``Agent`` (the one ``robethichor agent``
+serves over REST), with its own identity, its own authenticated
+``ZenohTransport`` (a Zenoh client of the site's routers) and its own
+statement link to resources: there is no second robot stack. What the host
+adds is what a person or a mission would do to each robot: upload its user's
+documents (the same ``Agent.upload`` as ``PUT /profile`` etc.) and, at given
+moments, join a resource's round and use the resource for a while
+(``Visit``). A fleet test or a simulation runs dozens of robots on one machine
+this way; a robot on its own machine runs ``robethichor agent``.
+
+Every hold is reported as it starts and as it ends (``on_hold``), on the
+machine's monotonic clock, so whoever watches several host processes sees
+every robot's holding intervals on one clock.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from robethichor.ontology import Domain
+from robethichor.transport import Identity, SessionConfig, TrustStore, ZenohTransport
+
+from ._agent import Agent, DocumentKind, MediaType
+from ._grant_link import ZenohStatementLink
+from ._rounds import Hold, RoundRecord, RoundState
+
+__all__ = ["AgentHost", "HostedRobot", "Visit"]
+
+_log = logging.getLogger(__name__)
+
+_MEDIA = {".ttl": MediaType.TURTLE, ".jsonld": MediaType.JSON_LD, ".json": MediaType.JSON}
+
+
+@dataclass(frozen=True)
+class Visit:
+    """Join ``resource``'s round ``at`` seconds after the start; hold it ``use_for`` seconds."""
+
+    resource: str
+    at: float = 0.0
+    use_for: float = 0.05
+
+
+@dataclass(frozen=True)
+class HostedRobot:
+    """One robot of a host: its name, key, user's documents and visits.
+
+    ``documents`` are uploaded in order (profile, status, context or
+    observations), exactly as the companion app would.
+    """
+
+    name: str
+    identity: Identity
+    documents: tuple[tuple[DocumentKind, Path], ...]
+    visits: tuple[Visit, ...] = ()
+    zenoh: Mapping[str, Any] = field(default_factory=dict)
+
+
+HoldObserver = Callable[[str, RoundRecord, Hold], None]
+
+
+class AgentHost:
+    """Hosted robots, each a full ``Agent`` on its own authenticated Zenoh session."""
+
+    def __init__(
+        self,
+        robots: Sequence[HostedRobot],
+        *,
+        domain: Domain,
+        trust: TrustStore,
+        connect: Sequence[str],
+        timeout: float = 10.0,
+        margin: float = 0.2,
+        on_hold: HoldObserver | None = None,
+        zenoh_options: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.robots = list(robots)
+        self.agents: dict[str, Agent] = {}
+        self._transports: list[ZenohTransport] = []
+        try:
+            for robot in self.robots:
+                options = {"mode": "client", **(zenoh_options or {}), **robot.zenoh}
+                transport = ZenohTransport.open(
+                    name=robot.name, connect=list(connect), identity=robot.identity,
+                    trust=trust, zenoh_options=options,
+                    config=SessionConfig(turn_timeout=min(2.0, timeout), overall_timeout=timeout,
+                                         retransmit=min(0.25, timeout / 8)))
+                self._transports.append(transport)
+                agent = Agent(name=robot.name, domain=domain, transport=transport,
+                              timeout=timeout, margin=margin, on_hold=on_hold,
+                              link=ZenohStatementLink(transport, robot.identity, trust))
+                self.agents[robot.name] = agent
+                manager = agent.negotiation_manager
+                transport.serve(manager.provide, on_result=manager.answered)
+        except BaseException:
+            self.close()
+            raise
+
+    def configure(self) -> None:
+        """Upload every robot's documents (validated as ``PUT /profile`` etc. would)."""
+        for robot in self.robots:
+            agent = self.agents[robot.name]
+            for kind, path in robot.documents:
+                agent.upload(kind, path.read_bytes(), _MEDIA.get(path.suffix, MediaType.TURTLE))
+
+    def run(self, *, timeout: float) -> dict[str, list[dict[str, Any]]]:
+        """Play every robot's visits; return each robot's rounds once all are over.
+
+        A visit joins the round (``Agent.join``) at its moment and then uses the
+        resource for ``use_for`` seconds from its grant. Bounded by ``timeout``:
+        a visit still unserved then is left (and says so).
+        """
+        began = time.monotonic()
+        deadline = began + timeout
+        rounds: dict[str, list[dict[str, Any]]] = {r.name: [] for r in self.robots}
+        lock = threading.Lock()
+
+        def visit(robot: HostedRobot, plan: Visit) -> None:
+            wait = began + plan.at - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)  # the visit's moment: its arrival, not a synchronisation
+            agent = self.agents[robot.name]
+            left = max(0.1, deadline - time.monotonic())
+            try:
+                answer = agent.join(plan.resource, timeout=left, use_for=plan.use_for)
+                record = agent.rounds.record(answer["id"]) if agent.rounds else None
+                if record is not None:
+                    _wait_over(agent, record, deadline)
+                    answer = record.to_json(robot.name)
+            except Exception as error:  # one robot's failure is its own result
+                _log.exception("%s: visit to %s failed", robot.name, plan.resource)
+                answer = {"resource": plan.resource, "state": "left", "error": str(error)}
+            with lock:
+                rounds[robot.name].append(answer)
+
+        threads = [threading.Thread(target=visit, args=(robot, plan), daemon=True,
+                                    name=f"visit-{robot.name}-{plan.resource}")
+                   for robot in self.robots for plan in robot.visits]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(max(0.0, deadline - time.monotonic()) + 5.0)
+        return rounds
+
+    def close(self) -> None:
+        for agent in self.agents.values():
+            agent.close()
+        for transport in self._transports:
+            try:
+                transport.close()
+            except Exception:  # closing is best effort once we are leaving
+                _log.exception("closing a transport failed")
+        self._transports = []
+
+
+def _wait_over(agent: Agent, record: RoundRecord, deadline: float) -> None:
+    """Until the robot has held and stopped, or left, or ``deadline``."""
+    rounds = agent.rounds
+    assert rounds is not None
+    rounds.wait(record, lambda r: r.state in (RoundState.DONE, RoundState.LEFT),
+                timeout=max(0.0, deadline - time.monotonic()))
+    if record.state not in (RoundState.DONE, RoundState.LEFT):
+        rounds.release(record.resource)  # out of time: leave (or stop and release)

@@ -1,0 +1,242 @@
+"""k-party rounds at a resource, from the agents' side: real Zenoh on loopback, real HTTP.
+
+The resource is the pure ``ResourceController`` on its own Zenoh session with
+real signed frames (``rounds_support``); the robots are ordinary agents, in
+this process (``AgentHost``) or as ``robethichor agent`` subprocesses driven
+over their REST API. What they must show: every robot learns one order, the
+order of ``robethichor negotiate`` for the same users, each place with its
+reason; one holder at a time, measured from the robots' own holding
+intervals; a release hands the resource on; nothing forged makes a robot hold.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import shutil
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import zenoh
+from agent_support import REPLICATION, AgentProcess, configure, persona_file, wait_for
+from rounds_support import loopback_resource, router
+
+from robethichor.agent import AgentHost, HostedRobot, Visit
+from robethichor.agent._pair import throwaway_identities
+from robethichor.fleet import client_config
+from robethichor.negotiation import Grant, Order, Party, Roster, negotiate_multilateral
+from robethichor.ontology import Situation, load_context, load_domain, load_profile, load_status
+from robethichor.transport import Identity, TrustStore, new_identity, seal
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+
+LIFT = "lift-1"
+
+
+def robot(letter: str) -> str:
+    return f"robot-{letter.lower()}"
+
+
+def documents(letter: str):
+    from robethichor.agent import DocumentKind
+
+    return ((DocumentKind.PROFILE, persona_file(letter, "ethic_profiles.ttl")),
+            (DocumentKind.STATUS, persona_file(letter, "user_status_airport.ttl")),
+            (DocumentKind.CONTEXT, REPLICATION / "airport" / "context.ttl"))
+
+
+def multilateral_order(letters: list[str]) -> list[str]:
+    """``robethichor negotiate``'s order for these airport personas arriving in this order."""
+    domain = load_domain(None)
+    context = load_context(REPLICATION / "airport" / "context.ttl", domain=domain)
+    parties = []
+    for letter in letters:
+        situation = Situation(
+            domain, profile=load_profile(persona_file(letter, "ethic_profiles.ttl"), domain=domain),
+            status=load_status(persona_file(letter, "user_status_airport.ttl"), domain=domain),
+            context=context)
+        parties.append(Party(robot(letter), situation.graded_set(), situation.conditions))
+    return list(negotiate_multilateral(parties, starters="first").order)
+
+
+def overlaps(intervals: list[tuple[float, float]]) -> int:
+    ordered = sorted(intervals)
+    return sum(1 for a, b in zip(ordered, ordered[1:], strict=False) if b[0] < a[1])
+
+
+@contextlib.contextmanager
+def keys(names: list[str]) -> Iterator[tuple[Path, dict[str, Path]]]:
+    trust, found = throwaway_identities(names)
+    try:
+        yield trust, found
+    finally:
+        shutil.rmtree(trust.parent, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def hosted(letters: list[str], endpoint: str, trust: Path, found: dict[str, Path],
+           visits: dict[str, tuple[Visit, ...]], **options) -> Iterator[AgentHost]:
+    store = TrustStore.load(trust)
+    robots = [HostedRobot(name=robot(x), identity=Identity.load(found[robot(x)], name=robot(x)),
+                          documents=documents(x), visits=visits.get(x, ()))
+              for x in letters]
+    host = AgentHost(robots, domain=load_domain(None), trust=store, connect=[endpoint],
+                     timeout=10.0, **options)
+    try:
+        host.configure()
+        yield host
+    finally:
+        host.close()
+
+
+def test_robots_at_a_resource_learn_one_order_the_multilateral_one_and_hold_in_turn():
+    letters = ["A", "B", "C"]
+    names = [robot(x) for x in letters]
+    holds: list[tuple[str, float, float]] = []
+    lock = threading.Lock()
+
+    def on_hold(name, _record, hold):
+        if hold.end is not None:
+            with lock:
+                holds.append((name, hold.start, hold.end))
+
+    visits = {x: (Visit(LIFT, at=0.05 * i, use_for=0.05),) for i, x in enumerate(letters)}
+    with keys([*names, LIFT]) as (trust, found), router() as endpoint, \
+            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.6) as resource, \
+            hosted(letters, endpoint, trust, found, visits, on_hold=on_hold) as host:
+        rounds = host.run(timeout=40)
+    answers = {name: rounds[name][0] for name in names}
+    expected = multilateral_order(letters)
+    for name, answer in answers.items():
+        assert answer["state"] == "done", answer
+        assert answer["order"] == expected
+        assert answer["place"] == expected.index(name) + 1
+        assert [p["name"] for p in answer["places"]] == expected
+        assert all(p["reason"] for p in answer["places"])
+        assert [m["name"] for m in answer["roster"]] == names  # arrived in that order
+        assert len(answer["holds"]) == 1 and answer["holds"][0]["ended"] == "used"
+    # the losers' signed concessions reached the resource: the reasons name agreements
+    assert any("by agreement" in p["reason"] for p in answers[names[0]]["places"])
+    # one holder at a time, from the robots' own intervals, in the order's order
+    assert overlaps([(start, end) for _, start, end in holds]) == 0
+    assert [name for name, _, _ in sorted(holds, key=lambda h: h[1])] == expected
+    assert [holder for _, holder, _ in resource.grants] == expected
+
+
+def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
+    """A robot with a trusted key, and a key-less peer, speak as the resource: all dropped."""
+    with keys([robot("A"), robot("B"), LIFT]) as (trust, found), router() as endpoint, \
+            hosted(["A"], endpoint, trust, found, {}) as host:
+        agent = host.agents[robot("A")]
+        rounds = agent.rounds
+        assert rounds is not None
+        joined: dict = {}
+        waiting = threading.Thread(target=lambda: joined.update(
+            agent.join(LIFT, timeout=3.0)), daemon=True)
+        waiting.start()
+        insider = Identity.load(found[robot("B")], name=robot("B"))
+        stranger_dir = trust.parent / "stranger"
+        stranger_dir.mkdir()
+        stranger_key, _ = new_identity(LIFT, stranger_dir / "lift")  # not the trusted lift key
+        stranger = Identity.load(stranger_key, name=LIFT)
+        me = robot("A")
+        grant = Grant(LIFT, "9.1", me, 10**12, 10**15, 60.0)
+        roster = Roster(LIFT, "9.1", ((me, 0.0),), 5.0)
+        order = Order(LIFT, "9.1", ((me, 0.0),), (), (me,))
+        session = zenoh.open(client_config([endpoint]))
+        try:
+            wait_for(lambda: rounds.records(), timeout=10, what="the robot's request")
+            for statement in (roster, order, grant):
+                body = seal(statement, stranger)  # the resource's name, the wrong key
+                session.put(f"robethichor/resource/{LIFT}/out", body)
+                session.put(f"robethichor/resource/{LIFT}/out/{me}", body)
+                # a trusted robot's own signature on the resource's statement
+                forged = bytearray(seal(statement, stranger))
+                forged[2:66] = insider.sign(b"robethichor-statement-v1\n" + bytes(forged[66:]))
+                session.put(f"robethichor/resource/{LIFT}/out/{me}", bytes(forged))
+            waiting.join(15)
+        finally:
+            session.close()
+        assert joined["state"] == "left" and not joined["holds"] and not joined["order"]
+        assert rounds.holding() == []
+        assert sum(agent.statements_dropped().values()) == 9
+
+
+@pytest.fixture(scope="module")
+def lift_agents():
+    """Three ``robethichor agent`` processes (A, B, C at the airport), a router, a resource."""
+    letters = ["A", "B", "C"]
+    names = [robot(x) for x in letters]
+    with keys([*names, LIFT]) as (trust, found), router() as endpoint, \
+            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.8) as resource:
+        agents: list[AgentProcess] = []
+        try:
+            for name in names:
+                agents.append(AgentProcess(name, connect=[endpoint], identity=found[name],
+                                           trust=trust, ready_timeout=None,
+                                           args=["--log-level", "warning"]))
+            for agent, letter in zip(agents, letters, strict=True):
+                agent.wait_ready(60)
+                configure(agent, letter, "airport")
+            yield agents, resource
+        finally:
+            for agent in agents:
+                agent.stop()
+
+
+def test_post_negotiations_with_a_resource_joins_its_round_and_release_hands_it_on(lift_agents):
+    agents, resource = lift_agents
+    answers: dict[str, dict] = {}
+
+    def join(agent: AgentProcess) -> None:
+        answers[agent.name] = agent.expect(agent.http().post(
+            "/negotiations", json={"resource": LIFT, "timeout": 30}))
+
+    threads = []
+    for agent in agents:  # all at once, in alphabetical order
+        threads.append(threading.Thread(target=join, args=(agent,), daemon=True))
+        threads[-1].start()
+        wait_for(lambda a=agent: a.expect(a.http().get("/negotiations"))["rounds"],
+                 timeout=20, what=f"{agent.name}'s request")
+    for thread in threads:
+        thread.join(60)
+    order = answers[agents[0].name]["order"]
+    assert order == multilateral_order(["A", "B", "C"])
+    for agent in agents:
+        answer = answers[agent.name]
+        assert answer["order"] == order and answer["place"] == order.index(agent.name) + 1
+        assert [p["position"] for p in answer["places"]] == [1, 2, 3]
+    by_name = {agent.name: agent for agent in agents}
+    first, second = by_name[order[0]], by_name[order[1]]
+
+    def state(agent: AgentProcess) -> dict:
+        return agent.expect(agent.http().get(f"/negotiations/{answers[agent.name]['id']}"))
+
+    wait_for(lambda: state(first)["holding"], timeout=10, what="the first robot's grant")
+    assert not state(second)["holding"]
+    assert first.expect(first.http().get("/health"))["holding"] == [LIFT]
+    released = first.expect(first.http().post(f"/resources/{LIFT}/release"))
+    assert released["state"] == "done" and not released["holding"]
+    assert released["holds"][0]["ended"] == "released"
+    wait_for(lambda: state(second)["holding"], timeout=10, what="the hand-over")
+    second.expect(second.http().post(f"/resources/{LIFT}/release"))
+    third = by_name[order[2]]
+    wait_for(lambda: state(third)["holding"], timeout=10, what="the last hand-over")
+    third.expect(third.http().post(f"/resources/{LIFT}/release"))
+    intervals = [(h["start"], h["end"]) for agent in agents for h in state(agent)["holds"]]
+    assert len(intervals) == 3 and overlaps(intervals) == 0
+    assert [holder for _, holder, _ in resource.grants] == order
+    # a release where the robot is in no round is a clear 400
+    refused = first.http().post(f"/resources/{LIFT}/release")
+    assert refused.status_code == 400 and LIFT in refused.text
+
+
+def test_post_negotiations_without_peer_or_resource_is_refused(lift_agents):
+    agents, _ = lift_agents
+    response = agents[0].http().post("/negotiations", json={})
+    assert response.status_code == 400
+    assert "peer" in response.text and "resource" in response.text
+    response = agents[0].http().post("/negotiations", json={"resource": LIFT,
+                                                             "strategy": "minimal"})
+    assert response.status_code == 400
