@@ -213,11 +213,11 @@ def test_nothing_waits_on_a_server_that_never_answers(tmp_path):
         listener.close()
 
 
-def test_endless_and_special_files_end_in_an_error_not_memory():
+def test_endless_and_special_files_are_refused_before_they_are_read():
     from robethichor.ontology import load_domain, load_profile
 
     for special in ("/dev/zero", "/dev/urandom"):
-        with pytest.raises(InputError, match="larger than"):
+        with pytest.raises(InputError, match="expected a regular file, got a character device"):
             load_profile(Path(special), domain=load_domain())
     with pytest.raises(InputError, match="directory"):
         load_profile(BAD, domain=load_domain())

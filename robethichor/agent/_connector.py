@@ -51,6 +51,7 @@ from collections.abc import Callable, Sequence
 from typing import Annotated, Any
 
 from fastapi import Depends, FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import BaseModel
@@ -385,6 +386,15 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
         text = str(error.detail)
         return JSONResponse(status_code=error.status_code, headers=error.headers,
                             content=ErrorBody(error=text, detail=text).model_dump())
+
+    @api.exception_handler(RequestValidationError)
+    async def _invalid_request(_: Request, error: RequestValidationError) -> JSONResponse:
+        # FastAPI's own answer echoes each "input", and fails (500) on a NaN it cannot
+        # write as JSON: answer the place and the reason only.
+        detail = [{"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")),
+                   "type": str(e.get("type", ""))} for e in error.errors()]
+        text = "; ".join(f"{'.'.join(str(p) for p in d['loc'])}: {d['msg']}" for d in detail)
+        return JSONResponse(status_code=422, content={"error": text, "detail": detail})
 
     def _upload(kind: DocumentKind, media: MediaType, body: bytes) -> dict[str, Any]:
         if not body.strip():

@@ -64,12 +64,12 @@ class NegotiationRequest(BaseModel):
     resource: str | None = Field(default=None, description="the contended resource, e.g. elevator")
     strategy: str | None = Field(default=None, description="declared, minimal, maximal, batch:K")
     arrival: float | None = Field(
-        default=None, description="when this robot reached the resource (epoch seconds)"
-    )
-    timeout: float | None = Field(default=None, gt=0, le=600,
+        default=None, allow_inf_nan=False,
+        description="when this robot reached the resource (epoch seconds)")
+    timeout: float | None = Field(default=None, gt=0, le=600, allow_inf_nan=False,
                                   description="bound of this negotiation, seconds (a round: "
                                   "until the order is known, default 30)")
-    use_for: float | None = Field(default=None, gt=0, le=3600,
+    use_for: float | None = Field(default=None, gt=0, le=3600, allow_inf_nan=False,
                                   description="a round only: release the resource this many "
                                   "seconds after the grant (default: hold until released "
                                   "or the lease ends)")

@@ -14,6 +14,7 @@ does not wrap in the middle of a value when piped.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 from functools import cache
 from typing import Annotated, Any
@@ -21,6 +22,7 @@ from typing import Annotated, Any
 import typer
 
 from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
+from robethichor._limits import ENVIRONMENT, Limits
 
 from . import (
     _agent_cmds,
@@ -50,13 +52,36 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
+def _cap_option(name: str, what: str) -> Any:
+    """A cap of ``robethichor._limits``; see docs/cli.md, "Limits"."""
+    return typer.Option(
+        f"--max-{name}", metavar="N", min=1, show_default=False,
+        help=f"Refuse {what} N (default {getattr(Limits(), name)}; environment "
+        f"{ENVIRONMENT[name]}).")
+
+
 @app.callback()
 def _root(
     version: Annotated[bool, typer.Option(
         "--version", callback=_version, is_eager=True,
         help="Print the robethichor version and exit.")] = False,
+    max_grades: Annotated[int | None, _cap_option(
+        "grades", "a profile of more grades than")] = None,
+    max_conditions: Annotated[int | None, _cap_option(
+        "conditions", "a status of more conditions than")] = None,
+    max_attributes: Annotated[int | None, _cap_option(
+        "attributes", "a context or observations of more attribute values than")] = None,
+    max_triples: Annotated[int | None, _cap_option(
+        "triples", "any uploaded document of more triples than")] = None,
 ) -> None:
     """Context-aware, ethics-based negotiation between autonomous robots."""
+    # The caps live in the environment, so agents and robots this command starts keep
+    # them; ``main`` puts the environment back when the command ends.
+    for name, value in (("grades", max_grades), ("conditions", max_conditions),
+                        ("attributes", max_attributes), ("triples", max_triples)):
+        if value is not None:
+            os.environ[ENVIRONMENT[name]] = str(value)
+
 
 for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
     _module.register(app)
@@ -98,6 +123,18 @@ def _command() -> Any:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line on ``argv`` and return its exit code (never raises for user errors)."""
     exit_types, click_errors, abort_types = _click_exceptions()
+    caps = {variable: os.environ.get(variable) for variable in ENVIRONMENT.values()}
+    try:
+        return _main(argv, exit_types, click_errors, abort_types)
+    finally:
+        for variable, value in caps.items():  # --max-grades ... hold for one command only
+            if value is None:
+                os.environ.pop(variable, None)
+            else:
+                os.environ[variable] = value
+
+
+def _main(argv: list[str] | None, exit_types: Any, click_errors: Any, abort_types: Any) -> int:
     try:
         # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
         # for Ctrl-C) instead of raising it.

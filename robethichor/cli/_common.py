@@ -8,7 +8,8 @@
   fills in the project's wording for the common options (``--domain``,
   ``--json``, ...) and a metavar from the option's kind (``FILE``, ``DIR``,
   ``N``) instead of typer's ``<list[Path]>`` or ``<bool>``. One home, so
-  ``--domain`` reads the same in every command.
+  ``--domain`` reads the same in every command. Every number option refuses
+  ``nan`` and ``inf`` (exit 2), which Python's ``float`` would accept.
 * ``merged_observations(loaded)``: several observations files as the one
   observations a situation takes (``negotiate --observations``).
 * ``domain_for(files, rules)``: the domain a command reasons with, with the
@@ -19,9 +20,10 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, get_args
 
 import typer
 
@@ -115,6 +117,7 @@ def polish(command: Any) -> Any:
                 param.metavar = metavar
         if param.param_type_name == "argument":
             _plain_argument(param)
+        _finite_only(param)
     original = command.get_help_option
 
     def help_option(ctx: Any) -> Any:  # --help is a flag: no "<bool>" beside it
@@ -127,6 +130,31 @@ def polish(command: Any) -> Any:
     for sub in getattr(command, "commands", {}).values():
         polish(sub)
     return command
+
+
+def _finite_only(param: Any) -> None:
+    """A float option refuses ``nan``, ``inf`` and ``-inf`` (exit 2), before its range.
+
+    ``float()`` reads them, and a range check then says "less than or equal
+    to 600" of a NaN; an option without a range would pass them on.
+    """
+    descriptor = getattr(param, "type_descriptor", None)
+    annotation = getattr(descriptor, "validation_annotation", None)
+    if float not in (annotation, *get_args(annotation)):
+        return
+    original = param.process_value
+
+    def process_value(ctx: Any, value: Any) -> Any:
+        for item in value if isinstance(value, list | tuple) else (value,):
+            try:
+                number = float(item)
+            except (TypeError, ValueError):
+                continue  # not a number at all: typer's own message says so
+            if not math.isfinite(number):
+                ctx.fail(f"Invalid value for '{param.opts[0]}': {item!r} is not a finite number")
+        return original(ctx, value)
+
+    param.process_value = process_value
 
 
 def _plain_argument(param: Any) -> None:

@@ -19,6 +19,7 @@ from pathlib import Path
 from rdflib import Graph, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
+from robethichor._limits import regular_file
 
 from ._catalog import bundled_ontology_paths, resolve_imports
 from ._legacy import (
@@ -330,8 +331,7 @@ def load_domain(
     json_paths: list[Path] = []
     rdf_paths: list[Path] = []
     for path in paths:
-        if not path.is_file():
-            raise InputError("no such file", source=path)
+        regular_file(path)  # missing, a directory, a FIFO: refused before it is opened
         if file_format(path) == "json":
             json_paths.append(path)
         else:

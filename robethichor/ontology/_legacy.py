@@ -23,6 +23,7 @@ from rdflib import Graph, Literal, Namespace, URIRef
 
 from robethichor._errors import InputError
 
+from ._limits import check_legacy
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 from ._parse import load_json, read_bounded
 from ._report import Violation
@@ -492,6 +493,7 @@ def convert_legacy(
     found = kind or json_kind(data, path)
     if not isinstance(data, Mapping):
         raise InputError(f"expected a JSON object for a {found}", source=path)
+    check_legacy(found, data, path)  # the caps, before converting costs anything
     if found == "profile":
         return LegacyDocument(found, profile_to_rdf(data, path, domain=domain, base=base)[0])
     if found == "status":

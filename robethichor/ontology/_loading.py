@@ -21,9 +21,11 @@ from pathlib import Path
 from rdflib import Graph, Literal, URIRef
 
 from robethichor._errors import InputError, InvalidInputError
+from robethichor._limits import current_limits
 
 from ._domain import Domain
 from ._legacy import convert_legacy, json_kind, read_json
+from ._limits import CappedStore, check_terms
 from ._namespaces import RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
@@ -189,11 +191,17 @@ def _read(
     digest = hashlib.sha256(
         "\0".join((kind, fmt, base or "", _source(item), "")).encode() + raw
     ).hexdigest()
+    limits = current_limits()
     if fmt != "json":
+        # Parsed into a store that stops at the triples cap: a huge file costs no more.
+        store = CappedStore(limits.triples, _source(item))
+        graph = bind_all(Graph(store=store))
         if memory:
-            return bind_all(parse_document(item, base=base)), {"digest": digest}
-        graph = bind_all(Graph())
-        parse_bytes(raw, fmt, source=item, public=item.resolve().as_uri(), into=graph)
+            parse_document(item, base=base, into=graph)
+        else:
+            parse_bytes(raw, fmt, source=item, public=item.resolve().as_uri(), into=graph)
+        store.cap = None
+        check_terms(kind, graph, _source(item), limits)
         return graph, {"digest": digest}
     path: Path | str = item.source if memory else item
     if kind == "observations":
@@ -212,6 +220,7 @@ def _read(
     if found != kind:
         raise InputError(f"expected a {kind} file, but this looks like a {found}", source=path)
     converted = convert_legacy(data, path, domain=domain, base=base, kind=kind)
+    check_terms(kind, converted.graph, path, limits)  # the triples its names minted too
     if kind == "status":
         known = tuple(Assertion(iri, c, holds, order, True, None)
                       for iri, c, holds, order in converted.rows)

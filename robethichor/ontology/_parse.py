@@ -42,8 +42,11 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import logging
+import math
+import os
 import re
-import stat
+import warnings
 import xml.sax
 from collections.abc import Iterator
 from dataclasses import KW_ONLY, dataclass, field
@@ -54,10 +57,11 @@ from xml.sax.handler import ContentHandler
 
 import defusedxml
 from defusedxml.expatreader import create_parser
-from rdflib import Graph
+from rdflib import Graph, Literal
 from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from robethichor._errors import InputError
+from robethichor._limits import regular_file
 
 __all__ = [
     "DOCUMENT_FORMATS",
@@ -101,6 +105,26 @@ _CONTEXTS_DIR = Path(__file__).resolve().parent / "contexts"
 _CONTEXT_BASE = "https://w3id.org/robethichor/"
 
 
+class _IllTypedLiterals(logging.Filter):
+    """Drop rdflib's warning, with its traceback, for a literal its lexical form does not fit.
+
+    rdflib logs ``"1e400"^^xsd:integer`` at WARNING with the ``ValueError``'s
+    traceback, which an unconfigured process prints on stderr, and warns
+    (``UserWarning``) of a boolean such as ``"maybe"``. Both literals are kept
+    as ill-typed, and ``_ill_typed`` refuses them with a message naming the
+    file and the term: the traceback would tell the user nothing more. Only
+    these records are dropped; rdflib's other warnings pass.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not str(record.msg).startswith("Failed to convert Literal lexical form")
+
+
+logging.getLogger("rdflib.term").addFilter(_IllTypedLiterals())
+warnings.filterwarnings("ignore", message="Parsing weird boolean", category=UserWarning,
+                        module="rdflib")
+
+
 class RefusedReference(InputError):
     """A document names another document to load (a JSON-LD context, a DTD): refused.
 
@@ -139,20 +163,17 @@ def read_bounded(path: Path, *, limit: int = MAX_INPUT_BYTES) -> bytes:
     """The bytes of ``path``, reading at most ``limit`` + 1; an ``InputError`` beyond.
 
     A directory, a missing file or an unreadable one is an ``InputError``
-    naming it. Devices and pipes are read like files, so ``/dev/zero`` ends
-    in "larger than" rather than in a ``MemoryError``.
+    naming it; so is anything but a regular file (``regular_file``): a named
+    pipe, a device, a socket, refused before it is opened. The file is opened
+    without blocking, so one swapped for a FIFO after the check still cannot
+    hang the read.
     """
     path = Path(path)
+    regular_file(path)
     try:
-        info = path.stat()
-    except FileNotFoundError:
-        raise InputError("no such file", source=path) from None
-    except OSError as error:
-        raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
-    if stat.S_ISDIR(info.st_mode):
-        raise InputError("expected a file, got a directory", source=path)
-    try:
-        with path.open("rb") as stream:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as stream:
+            regular_file(path, mode=os.fstat(stream.fileno()).st_mode)
             data = stream.read(limit + 1)
     except OSError as error:
         raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
@@ -222,6 +243,24 @@ class _HugeInteger(ValueError):
         self.digits = digits
 
 
+class _NotFinite(ValueError):
+    def __init__(self, text: str) -> None:
+        super().__init__(text)
+        self.text = text
+
+
+def _no_constant(text: str) -> float:
+    """``NaN``, ``Infinity``, ``-Infinity``: Python reads them; JSON has no such number."""
+    raise _NotFinite(text)
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e400 reads as inf
+        raise _NotFinite(text)
+    return value
+
+
 def _no_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
     seen: dict[str, object] = {}
     for key, value in pairs:
@@ -251,13 +290,19 @@ def _depth(value: object, source: str | Path) -> None:
 
 
 def load_json(text: str, source: str | Path) -> object:
-    """Parse JSON ``text`` named ``source``: duplicate keys, huge integers and deep nesting refused.
+    """Parse JSON ``text`` named ``source``: duplicate keys, huge integers, numbers that are
+    not finite (``NaN``, ``Infinity``, ``1e400``) and deep nesting refused.
 
     Duplicate keys are an error rather than silently keeping the last value:
     the ROS files are hand-edited and a repeated condition would lose data.
     """
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_bounded_int)
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_bounded_int,
+                          parse_float=_finite_float, parse_constant=_no_constant)
+    except _NotFinite as number:
+        shown = number.text if len(number.text) <= 40 else number.text[:40] + "..."
+        raise InputError(f"{shown} is not a finite number (JSON numbers must be finite)",
+                         source=source, term=shown) from None
     except _DuplicateKey as dup:
         raise InputError(f"key {dup.key!r} appears twice", source=source, term=dup.key) from None
     except _HugeInteger as huge:
@@ -412,6 +457,27 @@ def _parse_into(graph: Graph, data: bytes | str, fmt: str, *, source: str | Path
         text = _offline_jsonld(text, source)
     with _errors_named(source, fmt, what=what):
         graph.parse(data=text, format=fmt, publicID=public)
+    _ill_typed(graph, source)
+
+
+_XSD = "http://www.w3.org/2001/XMLSchema#"
+
+
+def _ill_typed(graph: Graph, source: str | Path) -> None:
+    """Refuse a literal whose lexical form its datatype cannot read (``"1e400"^^xsd:integer``).
+
+    rdflib keeps such a literal with no value; SHACL would report some of them
+    (a datatype the shapes constrain) and let the others through. An input
+    error names the file, the term and the value instead.
+    """
+    for subject, predicate, value in graph:
+        if isinstance(value, Literal) and getattr(value, "ill_typed", False):
+            datatype = str(value.datatype).replace(_XSD, "xsd:")
+            lexical = str(value) if len(str(value)) <= 40 else str(value)[:40] + "..."
+            what = (f"{lexical!r} is not a valid {datatype}" if datatype != "xsd:boolean"
+                    else "an xsd:boolean other than true, false, 1 or 0")  # rdflib rewrote it
+            raise InputError(f"{what} (the value of <{predicate}> on <{subject}>)",
+                             source=source, term=lexical)
 
 
 def parse_bytes(data: bytes | str, fmt: str, *, source: str | Path, public: str,
@@ -455,8 +521,7 @@ def _parsed(path: Path, mtime_ns: int, fmt: str) -> Graph:
 
 def ontology_graph(path: Path) -> Graph:
     """The graph of ontology file ``path``, parsed once per modification (read-only)."""
-    if not path.is_file():
-        raise InputError("no such file", source=path)
+    regular_file(path)
     fmt = file_format(path)
     return _parsed(path.resolve(), path.stat().st_mtime_ns, fmt)
 

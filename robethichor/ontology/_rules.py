@@ -54,6 +54,7 @@ from rdflib import Graph, Literal, URIRef
 from rdflib.plugins.sparql.sparql import Query
 
 from robethichor._errors import InputError, InvalidInputError
+from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
 from ._domain import Domain
@@ -204,6 +205,7 @@ def _header(text: str, path: Path) -> tuple[str, dict[str, str], dict[str, Liter
 
 
 def _read_rule(path: Path) -> Rule:
+    regular_file(path)  # a FIFO named *.rq would block the read forever
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:

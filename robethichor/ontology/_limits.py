@@ -1,0 +1,87 @@
+"""The caps of ``robethichor._limits`` applied to RDF: a store that stops parsing at the
+triples cap, and the count of grades, conditions and attribute values of a document.
+
+See ``robethichor._limits`` for the caps, their defaults and how to raise them.
+"""
+
+from __future__ import annotations
+
+from rdflib import Graph, Literal, URIRef
+from rdflib.plugins.stores.memory import Memory
+
+from robethichor._limits import Limits, current_limits, over_cap
+
+__all__ = ["CappedStore", "check_legacy", "check_terms"]
+
+_RE = "https://w3id.org/robethichor/core#"
+_GRADE, _ASSERTION = URIRef(_RE + "hasGrade"), URIRef(_RE + "hasAssertion")
+#: Literals that name or describe a term rather than give a value.
+_ANNOTATIONS = frozenset(URIRef(i) for i in (
+    "http://www.w3.org/2000/01/rdf-schema#label", "http://www.w3.org/2000/01/rdf-schema#comment",
+    _RE + "legacyName", _RE + "description", "http://www.w3.org/2004/02/skos/core#definition"))
+
+
+class CappedStore(Memory):
+    """rdflib's memory store that refuses more than ``cap`` triples while ``cap`` is set.
+
+    A document is parsed into it, so a 16 MiB file of junk stops after the cap
+    instead of being parsed whole; the loader clears ``cap`` once parsed.
+    """
+
+    def __init__(self, cap: int | None, source: object) -> None:
+        super().__init__()
+        self.cap = cap
+        self.source = source
+        self.count = 0
+
+    def add(self, triple, context, quoted=False):  # type: ignore[no-untyped-def]  # noqa: ANN001
+        if self.cap is not None:
+            self.count += 1
+            if self.count > self.cap:
+                raise over_cap(self.source, f"{self.cap + 1} or more", "triples", "triples",
+                               self.cap, "document")
+        super().add(triple, context, quoted)
+
+
+#: What each kind of document is capped in: (cap, words for what is counted).
+_CAPPED = {"profile": ("grades", "grades"), "status": ("conditions", "conditions"),
+           "context": ("attributes", "attribute values"),
+           "observations": ("attributes", "attribute values")}
+
+
+def _check(kind: str, count: int, size: int | None, source: object, limits: Limits) -> None:
+    if kind in _CAPPED:
+        cap, what = _CAPPED[kind]
+        limit = getattr(limits, cap)
+        if count > limit:
+            raise over_cap(source, count, what, cap, limit, kind)
+    if size is not None and size > limits.triples:
+        raise over_cap(source, size, "triples", "triples", limits.triples, "document")
+
+
+def check_terms(kind: str, graph: Graph, source: object, limits: Limits | None = None) -> None:
+    """Refuse an RDF document of ``kind`` holding more terms than the caps (exit 2, 400)."""
+    limits = limits or current_limits()
+    if kind == "profile":
+        count = sum(1 for _ in graph.triples((None, _GRADE, None)))
+    elif kind == "status":
+        count = sum(1 for _ in graph.triples((None, _ASSERTION, None)))
+    else:
+        count = sum(1 for _, p, o in graph if isinstance(o, Literal) and p not in _ANNOTATIONS)
+    _check(kind, count, len(graph), source, limits)
+
+
+def check_legacy(kind: str, data: object, source: object, limits: Limits | None = None) -> None:
+    """Refuse a parsed RobEthiChor-ROS JSON object over the caps, before it is converted.
+
+    Converting costs about 0.1 ms a term, so 10,000 of them are refused here
+    rather than after a second of conversion.
+    """
+    if not isinstance(data, dict):
+        return
+    limits = limits or current_limits()
+    if kind == "profile":
+        count = sum(len(v) for v in data.values() if isinstance(v, dict))
+    else:  # a context's "location" names its class: not an attribute value
+        count = len(data) - (kind == "context" and "location" in data)
+    _check(kind, count, None, source, limits)
