@@ -53,7 +53,7 @@ def _robethichor(*args: object, timeout: float = 120) -> subprocess.CompletedPro
 @pytest.mark.network
 def test_non_finite_numbers_in_post_negotiations_are_422_naming_the_field():
     with connector() as served, served.api() as api:
-        for field in ("arrival", "timeout"):
+        for field in ("arrival", "timeout", "use_for"):
             for number in ("NaN", "Infinity", "-Infinity", "1e400"):
                 body = f'{{"peer": "robot-b", "{field}": {number}}}'
                 answer = api.post("/negotiations", content=body,
