@@ -77,11 +77,15 @@ def _identities(names: list[str]) -> Iterator[tuple[Path, dict[str, Path]]]:
         shutil.rmtree(trust.parent, ignore_errors=True)
 
 
-def robots_demo(k: int, *, infrastructure: Infrastructure, timeout: float = 60.0) -> dict[str, Any]:
-    """Run the K-robot round; the report (order, reasons, holds, rounds per pair)."""
+def _check(k: int) -> None:
     if not MIN_ROBOTS <= k <= MAX_ROBOTS:
         raise InputError(f"--robots takes {MIN_ROBOTS} to {MAX_ROBOTS} robots (the bundled "
-                         f"personas A to J), got {k}", term=str(k))
+                         f"personas A to J), got {k}", term="--robots")
+
+
+def robots_demo(k: int, *, infrastructure: Infrastructure, timeout: float = 60.0) -> dict[str, Any]:
+    """Run the K-robot round; the report (order, reasons, holds, rounds per pair)."""
+    _check(k)
     letters = list(string.ascii_uppercase[:k])
     names = [_robot(letter) for letter in letters]
     deadline = time.monotonic() + timeout
@@ -104,7 +108,7 @@ def robots_demo(k: int, *, infrastructure: Infrastructure, timeout: float = 60.0
                               visits=(Visit(LIFT, at=index * STAGGER, use_for=RIDE),))
                   for index, (letter, name) in enumerate(zip(letters, names, strict=True))]
         host = AgentHost(robots, domain=load_domain(None), trust=trust, connect=[endpoint],
-                         timeout=10.0)
+                         timeout=10.0, on_hold=on_hold)
         try:
             host.configure()
             rounds = host.run(timeout=max(1.0, deadline - time.monotonic()))
@@ -157,6 +161,7 @@ def _lettered(text: str, letter_of: dict[str, str]) -> str:
 def run_robots_demo(k: int, *, infrastructure: Infrastructure, timeout: float = 60.0,
                     json_output: bool = False) -> int:
     """``demo --robots K``: print the report; 0 when all were served, one at a time."""
+    _check(k)
     if not json_output:
         print(f"starting {k} robots and the lift on 127.0.0.1 ...", file=sys.stderr)
     report = robots_demo(k, infrastructure=infrastructure, timeout=timeout)

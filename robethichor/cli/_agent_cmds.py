@@ -17,6 +17,9 @@ in ``_ros_cmds``). It warns at start, and is mutually exclusive with
 configures them over HTTP with the bundled Alice and Bob and plays the
 airport (elevator) and hospital (corridor) scenarios over Zenoh. Exit codes:
 0 when both scenarios ran and the two robots never both proceeded, 3 otherwise.
+``demo --robots K`` runs K agents in this process and one ``lift`` resource's
+controller behind a router on loopback (``agent.run_robots_demo``): exit 0
+when every robot was served once, one at a time, 3 otherwise.
 """
 
 from __future__ import annotations
@@ -168,10 +171,27 @@ def demo_command(
     app: Annotated[bool, typer.Option(
         "--app", help="start both robots with their apps, print two pairing URLs and serve "
         "until Ctrl-C (a person plays Alice and Bob in two browsers)")] = False,
+    robots: Annotated[int | None, typer.Option(
+        "--robots", metavar="K", help="K robots (2 to 10: personas A, B, C, ...) and one "
+        "lift resource on loopback, all arriving together in alphabetical order: print "
+        "the order with a reason per place and who held the lift when")] = None,
 ) -> None:
     """Two robots, Alice's and Bob's, negotiate the airport elevator and the hospital corridor."""
     from robethichor.agent import run_demo
 
+    if robots is not None:
+        if app:
+            raise InputError("--robots and --app are two different demos: give one",
+                             term="--robots")
+        from robethichor.agent import run_robots_demo
+
+        from ._fleet_cmds import loopback_site
+
+        code = run_robots_demo(robots, infrastructure=loopback_site, timeout=timeout,
+                               json_output=json_output)
+        if code:
+            raise typer.Exit(code)
+        return
     if app:
         from robethichor.app import run_app_demo
 

@@ -10,10 +10,12 @@ memory per robot.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -21,7 +23,7 @@ import typer
 
 from robethichor._errors import InputError, RuntimeFailure
 
-__all__ = ["register"]
+__all__ = ["loopback_site", "register"]
 
 
 def _endpoints(values: list[str], option: str) -> list[str]:
@@ -41,6 +43,31 @@ def _rss_kib() -> int:
     except OSError:
         pass
     return 0
+
+
+@contextlib.contextmanager
+def loopback_site(resource: str, key: Path, trust: Path, window: float) -> Iterator[str]:
+    """A router and ``resource``'s controller on 127.0.0.1, for ``demo --robots``.
+
+    Yields the router's endpoint; both stop when the block ends. The
+    controller keeps its grant state next to its key (a fresh file: it grants
+    at once instead of waiting one lease).
+    """
+    from robethichor.agent import free_port
+    from robethichor.fleet import ResourceNode, open_router
+    from robethichor.negotiation import GrantConfig
+    from robethichor.transport import Identity, TrustStore
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    router = open_router([endpoint])
+    try:
+        node = ResourceNode(resource, Identity.load(key, name=resource), TrustStore.load(trust),
+                            [endpoint], config=GrantConfig(window=window),
+                            state=key.parent / f"{resource}.sqlite")
+        with node:
+            yield endpoint
+    finally:
+        router.close()
 
 
 def router_command(
