@@ -1,14 +1,20 @@
 """docs/authoring.md, run as written: a fresh virtualenv, ``pip install .``, every command.
 
 The source tree is copied out of the checkout and installed with ``pip
-install --no-deps`` into a virtualenv made with ``--system-site-packages``
-(the dependencies are the machine's, the package is the wheel's), from a
-working folder outside the checkout, so the page can only use what an
-installed robethichor ships. Every ``sh`` block of the page then runs, in
-order, in one bash script; the ``text`` block under a command lists lines its
-output must contain, in that order. The page's fixed ports are swapped for
-kernel-chosen free ones; the agents it starts are killed in ``finally`` with
-their process group.
+install --no-deps`` into a new virtualenv, from a working folder outside the
+checkout, so the page can only use what an installed robethichor ships: the
+package is the wheel's, the dependencies are those of the environment the
+test runs in. Outside a virtualenv the new one sees them through
+``--system-site-packages``. Inside one (as the README recommends) that flag
+would show only the base interpreter's packages, so the running environment's
+site-packages folders are also listed in a ``.pth`` file of the new one; a
+``.pth`` line adds a folder without running that folder's own ``.pth`` files,
+so an editable install of this checkout there stays out of sight and
+``import robethichor`` finds the wheel. Every ``sh`` block of the page then
+runs, in order, in one bash script; the ``text`` block under a command lists
+lines its output must contain, in that order. The page's fixed ports are
+swapped for kernel-chosen free ones; the agents it starts are killed in
+``finally`` with their process group.
 """
 
 from __future__ import annotations
@@ -85,6 +91,7 @@ def venv(tmp_path_factory) -> Path:
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip",
                     str(env_dir)], check=True, timeout=120)
     python = env_dir / "bin" / "python"
+    _see_running_environment(python)
     done = subprocess.run(
         [str(python), "-m", "pip", "install", "--no-deps", "--quiet", "--disable-pip-version-check",
          str(source)], cwd=root, capture_output=True, text=True, timeout=600)
@@ -93,6 +100,18 @@ def venv(tmp_path_factory) -> Path:
                            cwd=root, capture_output=True, text=True, timeout=60, check=True)
     assert Path(where.stdout.strip()).is_relative_to(env_dir), where.stdout
     return env_dir
+
+
+def _see_running_environment(python: Path) -> None:
+    """Inside a virtualenv, let the new one see this one's packages (pip included)."""
+    if sys.prefix == sys.base_prefix:
+        return  # --system-site-packages already shows the machine's packages
+    where = "import sysconfig; print(sysconfig.get_path('purelib'))"
+    purelib = subprocess.run([str(python), "-c", where], capture_output=True, text=True,
+                             timeout=60, check=True).stdout.strip()
+    folders = [entry for entry in sys.path
+               if Path(entry).name in ("site-packages", "dist-packages") and Path(entry).is_dir()]
+    Path(purelib, "_running_environment.pth").write_text("\n".join(folders) + "\n")
 
 
 def _mkdir(path: Path) -> Path:
