@@ -19,7 +19,7 @@ PHONE = {"width": 390, "height": 844}
 DESKTOP = {"width": 1280, "height": 800}
 #: Where the browser tests write their screenshots: the system's temporary folder, so a
 #: test run leaves the checkout as it found it (PNG bytes differ from run to run);
-#: ``ROBETHICHOR_SCREENSHOTS=docs/app`` refreshes the README's phone screenshots.
+#: ``ROBETHICHOR_SCREENSHOTS=docs/app`` refreshes the phone screenshots of docs/overview.md.
 SCREENSHOTS = Path(os.environ.get("ROBETHICHOR_SCREENSHOTS")
                    or Path(tempfile.gettempdir()) / "robethichor-screens")
 

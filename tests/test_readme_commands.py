@@ -4,20 +4,22 @@ The commands are read from README.md itself, never copied here: the two ``sh``
 blocks of "Two commands" (install and run the main job; install and run the
 tests) and the ``sh`` blocks of the tour. ``.ci/run`` must run exactly the second.
 
-The slow test copies the checkout's sources to a temporary folder, makes a fresh
-virtual environment there (``python3 -m venv``, with its own pip, no system
-site-packages, nothing of this checkout on ``PYTHONPATH``) and runs, with that
-environment activated (its ``bin`` first on ``PATH``, ``VIRTUAL_ENV`` set):
+The slow test copies the checkout (without its hidden folders but ``.ci``, and
+without build output) to a temporary folder, makes a fresh virtual environment
+there (``python3 -m venv``, its own pip, no system site-packages, nothing of
+this checkout on ``PYTHONPATH``) and, with that environment activated (its
+``bin`` first on ``PATH``, ``VIRTUAL_ENV`` set), runs each command exactly as
+the README writes it, installing from the package registries (pip's own cache
+makes repeated runs cheaper):
 
-* the main-job command exactly as written: ``pip install .`` from the registries
-  (pip's own cache makes repeated runs cheaper), then validate, explain and
-  replicate, whose output must show the published results;
-* the test command as written, with one substitution: its final
-  ``python3 -m pytest -q`` becomes ``python3 -m pytest -q -n 0 --collect-only``,
-  so the test environment is installed, ruff and lint-imports run on the copy,
-  and every test module imports in it, without running the suite inside the
-  suite;
-* every command of the tour, exactly as written.
+* the main job: ``pip install .``, validate, explain and replicate, whose
+  output must show the published results;
+* the test command, character for character, with ``PYTEST_ADDOPTS`` set so
+  that its final pytest runs, in one process, ``test_authoring_tutorial.py``
+  (the test that used to fail inside a venv) and this module with this test
+  deselected, instead of the whole suite: the suite never runs inside itself
+  (docs/decisions.md, "The README's commands in a fresh venv");
+* every command of the tour.
 """
 
 from __future__ import annotations
@@ -34,7 +36,12 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
 PYTEST = "python3 -m pytest -q"
-COLLECT_ONLY = "python3 -m pytest -q -n 0 --collect-only"
+THIS_TEST = "tests/test_readme_commands.py::test_the_readme_commands_run_as_written_in_a_fresh_venv"
+# What the inner pytest runs: the modules that check the README and the docs in an
+# installed tree, in one process (the outer run already holds both cores), never
+# this test itself.
+INNER_PYTEST = ("-n 0 -p no:cacheprovider tests/test_authoring_tutorial.py "
+                f"tests/test_readme_commands.py --deselect {THIS_TEST}")
 
 
 def _section(title: str) -> str:
@@ -77,14 +84,14 @@ def test_ci_runs_exactly_the_readme_test_command():
     assert commands[-1] == two_commands()[1]
 
 
-def _copy_sources(target: Path) -> Path:
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".*", "*.egg-info", "build", "dist")
-    target.mkdir(parents=True)
-    for name in ("pyproject.toml", "README.md", "LICENSE"):
-        shutil.copy2(ROOT / name, target / name)
-    for name in ("robethichor", "ontologies", "shapes", "rules", "examples", "tests",
-                 "benchmarks"):
-        shutil.copytree(ROOT / name, target / name, ignore=ignore)
+def _copy_checkout(target: Path) -> Path:
+    """The checkout as a clean clone has it: no ``.git``, ``.venv``, caches or builds."""
+    def ignore(folder: str, names: list[str]) -> set[str]:
+        junk = shutil.ignore_patterns("__pycache__", "*.pyc", "*.egg-info", "build", "dist")
+        hidden = {name for name in names if name.startswith(".") and name != ".ci"}
+        return hidden | set(junk(folder, names))
+
+    shutil.copytree(ROOT, target, ignore=ignore)
     return target
 
 
@@ -100,13 +107,12 @@ def _run(command: str, cwd: Path, env: dict[str, str], timeout: float) -> str:
 @pytest.mark.network  # reaches the package registries through pip
 def test_the_readme_commands_run_as_written_in_a_fresh_venv(tmp_path):
     main_job, tests = two_commands()
-    assert tests.endswith(PYTEST)
-    tests = tests[: -len(PYTEST)] + COLLECT_ONLY
-    checkout = _copy_sources(tmp_path / "robethichor")
+    checkout = _copy_checkout(tmp_path / "robethichor")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
     env = {key: value for key, value in os.environ.items()
-           if key not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP")}
+           if key not in ("PYTHONPATH", "PYTHONHOME", "PYTHONSTARTUP", "PYTEST_ADDOPTS",
+                          "PYTEST_XDIST_WORKER", "PYTEST_XDIST_WORKER_COUNT")}
     env.update(PATH=f"{venv / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}",
                VIRTUAL_ENV=str(venv), COLUMNS="200")
 
@@ -117,8 +123,11 @@ def test_the_readme_commands_run_as_written_in_a_fresh_venv(tmp_path):
     assert "airport: agreement in 35/45 pairs" in out
     assert "hospital: agreement in 33/45 pairs" in out and "starter-dependent pairs: A-I" in out
 
-    collected = _run(tests, checkout, env, timeout=900)
-    assert re.search(r"\d+ tests? collected", collected), collected[-2000:]
+    inner = _run(tests, checkout, dict(env, PYTEST_ADDOPTS=INNER_PYTEST), timeout=1200)
+    where = _run("python3 -c 'import robethichor; print(robethichor.__file__)'", tmp_path, env, 60)
+    assert Path(where.strip()).is_relative_to(checkout)  # now the editable install of the copy
+    assert re.search(r"^\d+ passed", inner.splitlines()[-1]), inner[-2000:]
+    assert "skipped" not in inner.splitlines()[-1] and "failed" not in inner.splitlines()[-1]
 
     validate, explain, negotiate = (_run(step, checkout, env, timeout=300) for step in tour())
     assert "conform" in validate
