@@ -92,12 +92,14 @@ def venv(tmp_path_factory) -> Path:
                     str(env_dir)], check=True, timeout=120)
     python = env_dir / "bin" / "python"
     _see_running_environment(python)
+    clean = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     done = subprocess.run(
         [str(python), "-m", "pip", "install", "--no-deps", "--quiet", "--disable-pip-version-check",
-         str(source)], cwd=root, capture_output=True, text=True, timeout=600)
+         str(source)], cwd=root, env=clean, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
     where = subprocess.run([str(python), "-c", "import robethichor; print(robethichor.__file__)"],
-                           cwd=root, capture_output=True, text=True, timeout=60, check=True)
+                           cwd=root, env=clean, capture_output=True, text=True, timeout=60,
+                           check=True)
     assert Path(where.stdout.strip()).is_relative_to(env_dir), where.stdout
     return env_dir
 
