@@ -132,7 +132,7 @@ def _peer_record(agent: AgentProcess, negotiation_id: str, deadline: float) -> d
 
 
 def print_human(reports: list[dict[str, Any]]) -> None:
-    console = Console()
+    console = Console(emoji=False)  # IRIs such as urn:x:y print as written
     for report in reports:
         table = Table(title=f"{report['scenario']}: who takes the {report['resource']}?")
         for column in ("robot", "user", "outcome", "decision", "action", "fallback", "rounds"):

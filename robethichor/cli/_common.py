@@ -48,10 +48,14 @@ _WIDE = 100_000
 
 
 def console(*, stderr: bool = False) -> Any:
-    """A rich console: the terminal's width, or no wrapping at all when piped."""
+    """A rich console: the terminal's width, or no wrapping at all when piped.
+
+    No emoji codes: an IRI such as ``urn:x:c1`` must print as written, not
+    with ``:x:`` turned into a cross.
+    """
     from rich.console import Console
 
-    out = Console(soft_wrap=True, stderr=stderr)
+    out = Console(soft_wrap=True, stderr=stderr, emoji=False)
     if not out.is_terminal:
         out.width = _WIDE
     return out

@@ -153,6 +153,9 @@ def run_validate(
     """
     from robethichor.ontology import check_files, load_domain, validate
 
+    repeated: list[str] = []
+    domain_files = _once(domain_files, "--domain", repeated) if domain_files else domain_files
+    inputs = {kind: _once(paths or [], f"--{kind}", repeated) for kind, paths in inputs.items()}
     domain = configured(load_domain(domain_files or None, validate=False), shapes, free_contexts)
     domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
     if not domain_files and not any(inputs.values()):
@@ -185,7 +188,7 @@ def run_validate(
         for i, f in enumerate(files)
     ]
     conforms = not errors and owl_ok and not (strict and warned)
-    notes = [skipped] if skipped else []
+    notes = [*repeated, *([skipped] if skipped else [])]
     if as_json:
         _echo_json({"conforms": conforms, "strict": strict, "files": status,
                     "violations": errors, "warnings": warnings, "authoring": authoring,
@@ -197,6 +200,23 @@ def run_validate(
                           strict=strict)
     if not conforms:
         raise typer.Exit(EXIT_INVALID)
+
+
+def _once(paths: list[Path], option: str, repeated: list[str]) -> list[Path]:
+    """``paths`` with each file once: a file named twice is checked and listed once.
+
+    Two spellings of one file (``a.ttl``, ``./a.ttl``) are the same file; a
+    note in ``repeated`` says which was given more than once.
+    """
+    kept: dict[Path, Path] = {}
+    counts: dict[Path, int] = {}
+    for path in paths:
+        key = path.resolve() if path.exists() else path
+        kept.setdefault(key, path)
+        counts[key] = counts.get(key, 0) + 1
+    repeated.extend(f"{kept[key]} was given {n} times as {option}: checked once"
+                    for key, n in counts.items() if n > 1)
+    return list(kept.values())
 
 
 def _authoring(domain_files: list[Path] | None, domain: Any,

@@ -31,7 +31,7 @@ from ._legacy import (
     read_json,
 )
 from ._names import names_of
-from ._namespaces import RE, bind_all
+from ._namespaces import OWL, RDF, RE, bind_all
 from ._parse import file_format, ontology_graph
 from ._sparql import prepared, scratch
 from ._validation import Shapes, load_shapes
@@ -325,6 +325,7 @@ def load_domain(
         if shapes or free_context_names:
             return bundled.with_shapes(shapes, free_context_names=free_context_names)
         return bundled
+    paths = _once(paths)
     core = bundled_ontology_paths()[0]
     graph = bind_all(scratch())
     graph += ontology_graph(core)
@@ -336,7 +337,9 @@ def load_domain(
             json_paths.append(path)
         else:
             rdf_paths.append(path)
-            graph += ontology_graph(path)
+            parsed = ontology_graph(path)
+            _refuse_a_user_file(parsed, path)
+            graph += parsed
     # owl:imports, through the offline catalog (bundled IRIs, catalog-v001.xml, local files)
     imported = [p for p in resolve_imports(rdf_paths) if p != core.resolve()]
     for path in imported:
@@ -369,6 +372,45 @@ def load_domain(
     if validate:
         _check_domain(domain, paths)
     return domain
+
+
+def _once(paths: Sequence[Path]) -> list[Path]:
+    """``paths`` with each file once (the first spelling kept).
+
+    The same file named twice (``--domain a.ttl --domain ./a.ttl``) is one
+    file: loaded, validated and listed once, and a legacy JSON file's notes
+    are not doubled.
+    """
+    seen: set[Path] = set()
+    kept = []
+    for path in paths:
+        key = path.resolve() if path.exists() else path
+        if key not in seen:
+            seen.add(key)
+            kept.append(path)
+    return kept
+
+
+#: What a user's file declares, for a file given as a domain ontology by mistake.
+_USER_FILES = ((RE.EthicalProfile, "an ethical profile (re:EthicalProfile)", "--profile FILE"),
+               (RE.UserStatus, "a user status (re:UserStatus)", "--status FILE"))
+
+
+def _refuse_a_user_file(graph: Graph, path: Path) -> None:
+    """Refuse a profile or a status given as a domain ontology, saying what it is.
+
+    Loaded as an ontology, a profile only produces violations about its
+    grades and context profiles, which read as a broken domain; a file that
+    declares no ``owl:Ontology`` but a profile or a status is one of those.
+    """
+    if any(True for _ in graph.subjects(RDF.type, OWL.Ontology)):
+        return
+    for cls, what, option in _USER_FILES:
+        if any(True for _ in graph.subjects(RDF.type, cls)):
+            raise InputError(
+                f"given as a domain ontology (--domain), but this file is {what}, not an "
+                f"ontology (it declares no owl:Ontology): give it with {option} (negotiate: "
+                "--user PROFILE STATUS)", source=path)
 
 
 def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:

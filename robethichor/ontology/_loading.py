@@ -26,7 +26,7 @@ from robethichor._limits import current_limits
 from ._domain import Domain
 from ._legacy import convert_legacy, json_kind, read_json
 from ._limits import CappedStore, check_terms
-from ._namespaces import RE, bind_all
+from ._namespaces import OWL, RDF, RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._report import ValidationReport, Violation, sort_key
@@ -240,14 +240,48 @@ def _sorted(assertions: Iterable[Assertion]) -> tuple[Assertion, ...]:
     return tuple(sorted(assertions, key=lambda a: (a.order is None, a.order or 0, a.iri)))
 
 
-def _single(rows: Sequence[tuple], what: str, source: str) -> tuple:
+#: Each kind of document: what a loader looks for, in the singular and the plural.
+_NODES = {
+    "profile": ("re:EthicalProfile", "re:EthicalProfile nodes"),
+    "status": ("re:UserStatus", "re:UserStatus nodes"),
+    "context": ("context (a node typed with a context class or located somewhere)",
+                "contexts (nodes typed with a context class or located somewhere)"),
+}
+
+
+def _single(rows: Sequence[tuple], kind: str, source: str, graph: Graph | None = None,
+            domain: Domain | None = None) -> tuple:
+    """The one node of ``kind`` in ``rows``, or an error saying what was found instead.
+
+    None found: the error says what the file is when it is another kind of
+    document (a profile given as a context); several: it names them all.
+    """
+    one, many = _NODES[kind]
     nodes = {row[0]: row for row in rows}
     if not nodes:
-        raise InvalidInputError(f"{source}: no {what} found")
+        instead = _what_it_is(graph, kind, domain) if graph is not None else None
+        tail = f": this file holds {instead}, not a {kind}" if instead else ""
+        raise InvalidInputError(f"{source}: no {one} found{tail}")
     if len(nodes) > 1:
         names = ", ".join(sorted(str(n) for n in nodes))
-        raise InvalidInputError(f"{source}: expected one {what}, found {len(nodes)}: {names}")
+        raise InvalidInputError(f"{source}: found {len(nodes)} {many}, expected one: {names}")
     return next(iter(nodes.values()))
+
+
+def _what_it_is(graph: Graph, kind: str, domain: Domain | None) -> str | None:
+    """What a document of the wrong kind holds (for messages), or None when unclear."""
+    found = [(RE.EthicalProfile, "profile", "an ethical profile (re:EthicalProfile)"),
+             (RE.UserStatus, "status", "a user status (re:UserStatus)")]
+    for cls, other, what in found:
+        if other != kind and any(True for _ in graph.subjects(RDF.type, cls)):
+            return what
+    if any(True for _ in graph.subjects(RDF.type, OWL.Ontology)):
+        return "an ontology (owl:Ontology)"
+    if kind != "context" and domain is not None and any(
+            True for _ in union([graph, domain.context_hierarchy]).query(
+                prepared("find_contexts"))):
+        return "a context"
+    return None
 
 
 def _opt(node: object) -> str | None:
@@ -258,18 +292,17 @@ def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict,  #
            warnings: tuple[Violation, ...] = ()):
     cache = {k: v for k, v in known.items() if k != "digest"}
     if kind == "profile":
-        row = _single(list(graph.query(prepared("find_profiles"))), "re:EthicalProfile", source)
+        row = _single(list(graph.query(prepared("find_profiles"))), kind, source, graph, domain)
         return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
                        warnings=warnings)
     if kind == "status":
-        row = _single(list(graph.query(prepared("find_statuses"))), "re:UserStatus", source)
+        row = _single(list(graph.query(prepared("find_statuses"))), kind, source, graph, domain)
         return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
                       warnings=warnings, _cache=cache)
     if kind == "context":
         view = union([graph, domain.context_hierarchy])
         rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
-        what = "context (a node typed with a context class or located somewhere)"
-        row = _single(rows, what, source)
+        row = _single(rows, kind, source, graph, domain)
         return Context(graph=graph, iri=str(row[0]), source=source, warnings=warnings)
     return Observations(graph=graph, source=source, warnings=warnings)
 
@@ -376,10 +409,6 @@ def validate_graphs(
     )
 
 
-_WHAT = {"profile": "re:EthicalProfile", "status": "re:UserStatus",
-         "context": "context (a node typed with a context class or located somewhere)"}
-
-
 def check_files(
     inputs: Sequence[tuple[str, Input]], *, domain: Domain
 ) -> list[tuple[str, str, tuple[Violation, ...]]]:
@@ -415,8 +444,7 @@ def check_files(
             except InvalidInputError as error:
                 results.append(Violation(
                     focus=source, path=None, value=None, constraint="DocumentKind",
-                    message=f"given as {kind}, but {error.message.split(': ', 1)[-1]} "
-                            f"(expected one {_WHAT[kind]})",
+                    message=f"given as {kind}, but {error.message.split(': ', 1)[-1]}",
                     shape=None, severity="Violation"))
         out.append((source, kind, tuple(results)))
     return out
