@@ -143,9 +143,9 @@ def main() -> None:
             rows.append({"context": context_name, "persona": name, "needed": needed,
                          "asked": asked})
             if not args.json:
-                shown = needed if needed >= 0 else "never"
-                print(f"{context_name:9} {name}: outcomes right after {shown} answers "
-                      f"(asked {asked})", flush=True)
+                shown = f"after {needed} answers" if needed >= 0 else "never"
+                print(f"{context_name:9} {name}: outcomes right {shown} (asked {asked})",
+                      flush=True)
     needed = [r["needed"] if r["needed"] >= 0 else 10**6 for r in rows]
     summary = {"median": statistics.median(needed), "max": max(needed),
                "target": "median <= 20, max <= 30",
@@ -153,7 +153,10 @@ def main() -> None:
     if args.json:
         print(json.dumps({"rows": rows, "summary": summary}, indent=2))
     else:
-        print(f"median {summary['median']}, max {summary['max']} "
+        def shown(x: float) -> str:
+            return "never" if x >= 10**6 else f"{x:g}"
+
+        print(f"median {shown(summary['median'])}, max {shown(summary['max'])} "
               f"({'met' if summary['met'] else 'NOT met'}: {summary['target']})")
 
 

@@ -53,3 +53,20 @@ def tab_to(page: Any, selector: str, *, limit: int = 400) -> None:
 
 def wait_until(predicate: Any, *, timeout: float, what: str) -> Any:
     return wait_for(predicate, timeout=timeout, what=what, every=0.1)
+
+
+def card_handle(page: Any, text: str) -> Any:
+    """The draggable handle of the card whose disposition reads ``text``, on the card screen."""
+    return page.locator("li.card .handle").filter(
+        has=page.locator(".what", has_text=text)).first
+
+
+def drag_card(page: Any, text: str, grade: int | None) -> None:
+    """Drag the card ``text`` onto the level ``grade`` (``None``: back to "not sorted")."""
+    level = page.locator(f"section.level[data-level='{'' if grade is None else grade}'] h3")
+    card_handle(page, text).drag_to(level)
+
+
+def page_height(page: Any) -> int:
+    """The page's full height in CSS pixels (what a phone user scrolls through)."""
+    return int(page.evaluate("() => document.documentElement.scrollHeight"))

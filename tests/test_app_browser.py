@@ -36,6 +36,7 @@ from app_support import (
     PHONE,
     SCREENSHOTS,
     chromium_path,
+    drag_card,
     serious_violations,
     tab_to,
     wait_until,
@@ -211,10 +212,9 @@ def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_f
     alice.set_input_files("#file", str(persona_file("A", "ethic_profiles.ttl")))
     _submit(alice, alice.get_by_role("button", name="Import"))
     assert "Saved" in alice.locator(".notices").inner_text()
-    airport = alice.locator("details.group").filter(
-        has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
-    elderly = airport.get_by_label("Give precedence to the elderly")
-    elderly.select_option("5")
+    # The robot is at the airport: its card screen opens there. The phone drags a card.
+    assert alice.locator("#place-h").inner_text() == "At the airport"
+    drag_card(alice, "Give precedence to the elderly", 5)
     _submit(alice, alice.get_by_role("button", name="Save my profile"))
     assert "Saved" in alice.locator(".notices").inner_text()
     _screen(alice, "profile", robot_a)
@@ -234,7 +234,7 @@ def test_alice_imports_adjusts_and_exports_her_profile(robots, alice, tmp_path_f
     alice.set_input_files("#file", str(exported))
     _submit(alice, alice.get_by_role("button", name="Import"))
     assert "Saved" in alice.locator(".notices").inner_text()
-    assert airport.get_by_label("Give precedence to the elderly").input_value() == "5"
+    assert alice.get_by_label("Give precedence to the elderly").input_value() == "5"
     STATE["alice_profile"] = path
 
 
@@ -452,12 +452,10 @@ def test_an_out_of_scale_grade_or_a_broken_file_is_refused(robots, alice, tmp_pa
     robot_a, _ = robots
     before = robot_a.expect(robot_a.http().get("/profile/active"))["active"]
     _click_nav(alice, "My ethical profile")
-    airport = alice.locator("details.group").filter(
-        has=alice.locator("summary .name", has_text=re.compile(r"^airport$")))
-    select = airport.get_by_label("Give precedence to the elderly")
+    select = alice.get_by_label("Give precedence to the elderly")
     select.evaluate("el => { const o = new Option('9', '9'); el.add(o); el.value = '9'; }")
     _submit(alice, alice.get_by_role("button", name="Save my profile"))
-    field = alice.locator(".field.invalid")
+    field = alice.locator("li.card.invalid")
     assert field.count() == 1
     assert field.locator("select").get_attribute("aria-invalid") == "true"
     error = field.locator(".error").inner_text()
@@ -477,9 +475,7 @@ def test_an_out_of_scale_grade_or_a_broken_file_is_refused(robots, alice, tmp_pa
     assert "profile.ttl, line 2: malformed turtle" in alice.get_by_role("alert").inner_text()
     assert robot_a.expect(robot_a.http().get("/profile/active"))["active"] == before
     alice.goto(robot_a.url + "/app/profile")  # not reload(): that would post the form again
-    assert alice.locator("details.group").filter(
-        has=alice.locator("summary .name", has_text=re.compile(r"^airport$"))).get_by_label(
-        "Give precedence to the elderly").input_value() == "5"
+    assert alice.get_by_label("Give precedence to the elderly").input_value() == "5"
 
 
 def test_a_form_without_its_csrf_token_is_refused(robots, alice):

@@ -29,8 +29,10 @@ from robethichor.agent import Agent
 
 from . import _documents as docs
 from ._catalog import LANGUAGES, choose_language, translate
-from ._forms import FormKit, install_forms
+from ._forms import install_forms
+from ._kit import FormKit
 from ._pairing import PairingStore, Session, qr_svg
+from ._profile import install_profile
 from ._screens import context_view, negotiation_view
 from ._terms import DomainTerms
 
@@ -184,9 +186,10 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         missing = ", ".join(translate(f"missing.{m}", lang) for m in active["missing"])
         return render(request, "home.html", found, screen="home", missing=missing)
 
-    install_forms(router, FormKit(
-        agent=agent, terms=terms, render=render, session_of=session_of,
-        checked_form=checked_form, lang_of=lang_of, done=done, upload=upload))
+    kit = FormKit(agent=agent, terms=terms, render=render, session_of=session_of,
+                  checked_form=checked_form, lang_of=lang_of, done=done, upload=upload)
+    install_profile(router, kit)
+    install_forms(router, kit)
 
     # -- what the robot knows ---------------------------------------------------------------
 

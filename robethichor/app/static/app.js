@@ -1,25 +1,91 @@
-// RobEthiApp: the one script. It keeps the negotiation history live by polling the
-// server-rendered fragment every two seconds; without JavaScript the page still works
-// (reload it). The fragment is replaced only when it changed, so screen readers hear
-// a new negotiation once, through the region's aria-live.
+// RobEthiApp: the one script. Without JavaScript every page still works (the card
+// screen shows one menu per card, the history is reloaded by hand); with it:
+//  * the negotiation history stays live (a server-rendered fragment, replaced only when
+//    it changed, so screen readers hear a new negotiation once through aria-live);
+//  * the cards of the profile screen move between levels by drag (pointer events, so
+//    touch works) or by the arrow keys; each card's menu stays the form's real control.
 (function () {
   "use strict";
-  var region = document.querySelector("[data-live]");
-  if (!region) { return; }
-  var url = region.getAttribute("data-live");
-  var last = null;
-  function poll() {
-    fetch(url, { credentials: "same-origin", headers: { "Accept": "text/html" } })
-      .then(function (response) { return response.ok ? response.text() : null; })
-      .then(function (html) {
-        if (html === null) { return; }
-        if (html !== last) {
-          if (last !== null || html.trim() !== region.innerHTML.trim()) { region.innerHTML = html; }
-          last = html;
-        }
-      })
-      .catch(function () { /* the robot is busy or away: try again at the next tick */ })
-      .then(function () { window.setTimeout(poll, 2000); });
+
+  function history() {
+    var region = document.querySelector("[data-live]");
+    if (!region) { return; }
+    var url = region.getAttribute("data-live");
+    var last = null;
+    function poll() {
+      fetch(url, { credentials: "same-origin", headers: { "Accept": "text/html" } })
+        .then(function (response) { return response.ok ? response.text() : null; })
+        .then(function (html) {
+          if (html === null) { return; }
+          if (html !== last) {
+            if (last !== null || html.trim() !== region.innerHTML.trim()) { region.innerHTML = html; }
+            last = html;
+          }
+        })
+        .catch(function () { /* the robot is busy or away: try again at the next tick */ })
+        .then(function () { window.setTimeout(poll, 2000); });
+    }
+    poll();
   }
-  poll();
+
+  function sorter(form) {
+    var levels = Array.prototype.slice.call(form.querySelectorAll(".level"));
+    var live = form.querySelector("#sort-live");
+    form.classList.add("enhanced");
+
+    function place(card, level) {
+      level.querySelector(".deck").appendChild(card);
+      card.querySelector("select").value = level.getAttribute("data-level");
+      var name = level.getAttribute("data-name");
+      card.querySelector(".where").textContent = ", " + name;
+      live.textContent = card.querySelector(".what").textContent + ": " + name;
+    }
+
+    function levelAt(x, y) {
+      var hit = document.elementFromPoint(x, y);
+      return hit ? hit.closest(".level") : null;
+    }
+
+    Array.prototype.forEach.call(form.querySelectorAll(".card"), function (card) {
+      var handle = card.querySelector(".handle");
+      handle.hidden = false;
+      handle.addEventListener("keydown", function (event) {
+        var at = levels.indexOf(card.closest(".level"));
+        var to = at;
+        if (event.key === "ArrowUp" || event.key === "ArrowLeft") { to = Math.max(0, at - 1); }
+        else if (event.key === "ArrowDown" || event.key === "ArrowRight") { to = Math.min(levels.length - 1, at + 1); }
+        else if (event.key === "Home") { to = 0; }
+        else if (event.key === "End") { to = levels.length - 1; }
+        else { return; }
+        event.preventDefault();
+        if (to !== at) { place(card, levels[to]); handle.focus(); }
+      });
+      var over = null;
+      function mark(level) {
+        if (over) { over.classList.remove("over"); }
+        over = level;
+        if (over) { over.classList.add("over"); }
+      }
+      handle.addEventListener("pointerdown", function (event) {
+        if (event.button !== 0) { return; }
+        handle.setPointerCapture(event.pointerId);
+        card.classList.add("dragging");
+      });
+      handle.addEventListener("pointermove", function (event) {
+        if (card.classList.contains("dragging")) { mark(levelAt(event.clientX, event.clientY)); }
+      });
+      function end(event, drop) {
+        if (!card.classList.contains("dragging")) { return; }
+        card.classList.remove("dragging");
+        mark(null);
+        var level = drop ? levelAt(event.clientX, event.clientY) : null;
+        if (level && level !== card.closest(".level")) { place(card, level); handle.focus(); }
+      }
+      handle.addEventListener("pointerup", function (event) { end(event, true); });
+      handle.addEventListener("pointercancel", function (event) { end(event, false); });
+    });
+  }
+
+  history();
+  Array.prototype.forEach.call(document.querySelectorAll("[data-sorter]"), sorter);
 }());
