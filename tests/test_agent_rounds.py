@@ -1,7 +1,7 @@
 """k-party rounds at a resource, from the agents' side: real Zenoh on loopback, real HTTP.
 
-The resource is the pure ``ResourceController`` on its own Zenoh session with
-real signed frames (``rounds_support``); the robots are ordinary agents, in
+The resource is ``robethichor resource``'s controller (``ResourceNode``) on
+its own Zenoh session, with real signed frames; the robots are ordinary agents, in
 this process (``AgentHost``) or as ``robethichor agent`` subprocesses driven
 over their REST API. What they must show: every robot learns one order, the
 order of ``robethichor negotiate`` for the same users, each place with its
@@ -12,66 +12,41 @@ intervals; a release hands the resource on; nothing forged makes a robot hold.
 from __future__ import annotations
 
 import contextlib
-import shutil
 import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import zenoh
-from agent_support import REPLICATION, AgentProcess, configure, persona_file, wait_for
-from rounds_support import loopback_resource, router
+from agent_support import AgentProcess, configure, wait_for
+from rounds_support import (
+    LIFT,
+    keys,
+    loopback_resource,
+    multilateral_order,
+    overlaps,
+    persona_documents,
+    robot,
+    router,
+)
 
-from robethichor.agent import AgentHost, HostedRobot, Visit
-from robethichor.agent._pair import throwaway_identities
+from robethichor.agent import AgentHost, DocumentKind, HostedRobot, Visit
 from robethichor.fleet import client_config
-from robethichor.negotiation import Grant, Order, Party, Roster, negotiate_multilateral
-from robethichor.ontology import Situation, load_context, load_domain, load_profile, load_status
+from robethichor.negotiation import Grant, Order, Roster
+from robethichor.ontology import load_domain
 from robethichor.transport import Identity, TrustStore, new_identity, seal
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 
-LIFT = "lift-1"
-
-
-def robot(letter: str) -> str:
-    return f"robot-{letter.lower()}"
-
 
 def documents(letter: str):
-    from robethichor.agent import DocumentKind
-
-    return ((DocumentKind.PROFILE, persona_file(letter, "ethic_profiles.ttl")),
-            (DocumentKind.STATUS, persona_file(letter, "user_status_airport.ttl")),
-            (DocumentKind.CONTEXT, REPLICATION / "airport" / "context.ttl"))
+    docs = persona_documents(letter)
+    return tuple((DocumentKind(kind), Path(docs[kind])) for kind in ("profile", "status",
+                                                                      "context"))
 
 
-def multilateral_order(letters: list[str]) -> list[str]:
-    """``robethichor negotiate``'s order for these airport personas arriving in this order."""
-    domain = load_domain(None)
-    context = load_context(REPLICATION / "airport" / "context.ttl", domain=domain)
-    parties = []
-    for letter in letters:
-        situation = Situation(
-            domain, profile=load_profile(persona_file(letter, "ethic_profiles.ttl"), domain=domain),
-            status=load_status(persona_file(letter, "user_status_airport.ttl"), domain=domain),
-            context=context)
-        parties.append(Party(robot(letter), situation.graded_set(), situation.conditions))
-    return list(negotiate_multilateral(parties, starters="first").order)
-
-
-def overlaps(intervals: list[tuple[float, float]]) -> int:
-    ordered = sorted(intervals)
-    return sum(1 for a, b in zip(ordered, ordered[1:], strict=False) if b[0] < a[1])
-
-
-@contextlib.contextmanager
-def keys(names: list[str]) -> Iterator[tuple[Path, dict[str, Path]]]:
-    trust, found = throwaway_identities(names)
-    try:
-        yield trust, found
-    finally:
-        shutil.rmtree(trust.parent, ignore_errors=True)
+def expected_order(letters: list[str]) -> list[str]:
+    return multilateral_order([robot(x) for x in letters], {robot(x): x for x in letters})
 
 
 @contextlib.contextmanager
@@ -107,7 +82,7 @@ def test_robots_at_a_resource_learn_one_order_the_multilateral_one_and_hold_in_t
             hosted(letters, endpoint, trust, found, visits, on_hold=on_hold) as host:
         rounds = host.run(timeout=40)
     answers = {name: rounds[name][0] for name in names}
-    expected = multilateral_order(letters)
+    expected = expected_order(letters)
     for name, answer in answers.items():
         assert answer["state"] == "done", answer
         assert answer["order"] == expected
@@ -202,7 +177,7 @@ def test_post_negotiations_with_a_resource_joins_its_round_and_release_hands_it_
     for thread in threads:
         thread.join(60)
     order = answers[agents[0].name]["order"]
-    assert order == multilateral_order(["A", "B", "C"])
+    assert order == expected_order(["A", "B", "C"])
     for agent in agents:
         answer = answers[agent.name]
         assert answer["order"] == order and answer["place"] == order.index(agent.name) + 1

@@ -1,23 +1,16 @@
-"""A fleet behind a Zenoh router: 24 robots in two host processes, 5 resources at once.
+"""The older liveliness-admitted fleet runtime (``FleetHost``) behind a Zenoh router.
 
-Besides: a round whose first holder crashes, and three late robots whose round at
-one resource opens only when the first round there is over.
-
-A real ``robethichor router`` subprocess on a kernel-chosen loopback port, two
-``robethichor fleet`` host processes (each robot its own Zenoh client
-session), rounds of 4-5 robots per resource spread over both processes, plus
-one round whose first holder crashes while holding. Everything is bounded in
-time and stopped in ``finally``. Latency and memory are printed, not asserted.
+``robethichor fleet`` now hosts ordinary agents (tests/test_fleet_agents.py);
+what stays here are the router's own checks and the older runtime's signing,
+ACL and roster tests while that runtime exists.
 """
 
 from __future__ import annotations
 
 import json
 import random
-import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -26,10 +19,7 @@ from agent_support import free_port
 from robethichor import GradedSet, StatusCondition
 from robethichor.fleet import RobotSpec, dump_spec, fleet_identities
 from robethichor.negotiation import (
-    BROADCAST,
     Party,
-    QueueKind,
-    QueueMessage,
     negotiate_multilateral,
 )
 
@@ -77,140 +67,6 @@ def _stop(process: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait(5)
-
-
-@pytest.mark.network
-@pytest.mark.slow
-def test_twenty_four_robots_behind_a_router_at_five_resources(tmp_path: Path) -> None:
-    rng = random.Random(12)
-    specs = _specs(rng)
-    # The crash round: the robot the in-memory order puts first crashes once it holds.
-    crash_round = [s for s in specs if s.resource == "lift-crash"]  # one round
-    crash_order = negotiate_multilateral(
-        [s.party for s in crash_round], arrivals=[s.roster[s.name] for s in crash_round],
-        starters="first").order
-    specs = [RobotSpec(s.name, s.party, s.resource, s.round_id, s.roster, s.hold,
-                       crash_when_holding=s.name == crash_order[0]) for s in specs]
-    # every robot signs with its own identity and trusts the fleet's trust folder
-    trust = tmp_path / "identities"
-    keys = _key_files([s.name for s in specs], trust)
-    assert sum(1 for s in specs if s.resource in SIZES and s.round_id == "round-1") == 24
-    hosts = [specs[0::2], specs[1::2]]  # every round spans both processes
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    router = subprocess.Popen([sys.executable, "-m", "robethichor", "router", "--listen",
-                               endpoint], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                              text=True)
-    processes: list[subprocess.Popen] = []
-    try:
-        line = router.stdout.readline() if router.stdout else ""
-        assert "router listening" in line, router.stderr.read() if router.stderr else line
-        outs = []
-        for index, hosted in enumerate(hosts):
-            spec_path = tmp_path / f"host{index}.json"
-            spec_path.write_text(json.dumps(dump_spec(hosted, keys=keys, trust=trust)))
-            out = tmp_path / f"out{index}.json"
-            outs.append(out)
-            processes.append(subprocess.Popen(
-                [sys.executable, "-m", "robethichor", "fleet", str(spec_path), "--connect",
-                 endpoint, "--timeout", "40", "--out", str(out)],
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
-        began = time.monotonic()
-        for process in processes:
-            _, err = process.communicate(timeout=90)
-            assert process.returncode == 0, err
-        wall = time.monotonic() - began
-        payloads = [json.loads(out.read_text()) for out in outs]
-    finally:
-        for process in [*processes, router]:
-            _stop(process)
-    results = [r for p in payloads for r in p["robots"]]
-    assert len(results) == len(specs)
-    by_round: dict[tuple[str, str], list[dict]] = {}
-    for result in results:
-        by_round.setdefault((result["resource"], result["round"]), []).append(result)
-    view_latency, handover = [], []
-    for (resource, round_id), group in by_round.items():
-        live = [r for r in group if not r["crashed"]]
-        views = {tuple(r["view"]) for r in live}
-        assert len(views) == 1, f"{resource}: live robots disagree: {views}"
-        (view,) = views
-        assert all(r["served"] for r in live), f"{resource}: a live robot was never served"
-        members = [s for s in specs if s.resource == resource and s.round_id == round_id]
-        expected = negotiate_multilateral(
-            [s.party for s in members], arrivals=[s.roster[s.name] for s in members],
-            starters="first").order
-        if resource == "lift-crash":
-            # the crashed robot (it had reported) is dropped and the rest keep the
-            # agreed order: a death removes a robot, it never reorders the living
-            (crashed,) = [r["name"] for r in group if r["crashed"]]
-            assert crashed == expected[0]
-            assert view == tuple(n for n in expected if n != crashed)
-            assert not any(r["fallback"] for r in live)
-        else:
-            assert view == expected, f"{resource}: {view} != in-memory {expected}"
-        # never two holders: the hold intervals, on the machine's one monotonic clock
-        intervals = sorted((r["entered"], r["exited"] if r["exited"] is not None
-                            else r["entered"], r["name"]) for r in group if r["entered"])
-        for (_, end, a), (start, _, b) in zip(intervals, intervals[1:], strict=False):
-            assert start >= end, f"{resource}: {b} held before {a} released"
-            handover.append(start - end)
-        if resource != "lift-crash":
-            assert [name for _, _, name in intervals] == list(expected)
-        view_latency += [r["view_at"] - r["started"] for r in live]
-    # The late robots' round at lift-1 opened only after the first round had ended.
-    first_end = max(r["exited"] for r in by_round["lift-1", "round-1"])
-    assert min(r["entered"] for r in by_round["lift-1", "round-2"]) > first_end
-    memory = [p["memory"]["per_robot_kib"] for p in payloads]
-    print(f"\nfleet: {len(results)} robots, 2 host processes, {wall:.1f} s wall; order agreed "
-          f"p50 {statistics.median(view_latency) * 1e3:.1f} ms, p99 "
-          f"{_percentile(view_latency, 0.99) * 1e3:.1f} ms; hand-over p50 "
-          f"{statistics.median(handover) * 1e3:.1f} ms, p99 "
-          f"{_percentile(handover, 0.99) * 1e3:.1f} ms; memory per robot "
-          f"{', '.join(f'{m / 1024:.1f}' for m in memory)} MiB (per host)")
-
-
-def test_a_robot_cannot_speak_for_another_or_alter_a_signed_frame() -> None:
-    from robethichor.negotiation import encode_queue
-
-    fleet = fleet_identities(["A", "B"])
-    outsider = fleet_identities(["M"])["M"]  # its own key, not in the fleet's trust store
-    a, b = fleet["A"], fleet["B"]
-    grant = QueueMessage(QueueKind.GRANT, "r1", "A", "B")
-    assert b.open(a.seal(grant)) == grant
-    frame = a.seal(grant)
-    altered = frame.replace(b'"B"', b'"A"')  # the same signature over another body
-    assert altered != frame and b.open(altered) is None
-    # B signs a frame that claims to come from A: the signature is not A's
-    assert a.open(b.seal(grant)) is None
-    # an outsider, and unsigned JSON, are refused alike
-    assert a.open(outsider.seal(QueueMessage(QueueKind.RELEASE, "r1", "M", BROADCAST))) is None
-    assert a.open(outsider.seal(grant)) is None
-    assert a.open(encode_queue(grant)) is None
-
-
-def test_fleet_and_router_refuse_bad_input_with_a_clear_message(tmp_path, capsys) -> None:
-    from robethichor.cli import main
-
-    endpoint = ["--connect", "tcp/127.0.0.1:9"]
-    assert main(["fleet", str(tmp_path / "none.json"), *endpoint]) == 2
-    assert "no such fleet spec file" in capsys.readouterr().err
-    bad = tmp_path / "bad.json"
-    bad.write_text("{not json")
-    assert main(["fleet", str(bad), *endpoint]) == 2
-    assert "bad.json" in capsys.readouterr().err
-    two = _specs(random.Random(1))[:2]
-    keys = _key_files([s.name for s in two], tmp_path / "ids")
-    spec = dump_spec(two, keys=keys, trust=tmp_path / "ids")
-    del spec["robots"][0]["identity"]
-    unsigned = tmp_path / "unsigned.json"
-    unsigned.write_text(json.dumps(spec))
-    assert main(["fleet", str(unsigned), *endpoint]) == 2
-    assert "'identity'" in capsys.readouterr().err
-    assert main(["fleet", str(unsigned)]) == 2  # no router to connect to
-    assert main(["router"]) == 2
-    assert main(["router", "--listen", "7447"]) == 2
-    assert "Zenoh endpoint" in capsys.readouterr().err
 
 
 @pytest.mark.network

@@ -48,7 +48,7 @@ from ._demo import load_persona, run_demo
 from ._demo_robots import LIFT, robots_demo, run_robots_demo
 from ._ethics_manager import ActiveState, EthicsManager, PartyExecutor, infer_context
 from ._grant_link import ZenohStatementLink
-from ._host import AgentHost, HostedRobot, Visit
+from ._host import AgentHost, FleetSpec, HostedRobot, Visit, load_fleet_spec
 from ._mission_controller import (
     Action,
     Contention,
@@ -72,6 +72,8 @@ from ._process import AgentConfig, Announce, parse_http, run_agent
 from ._rounds import Hold, ResourceRounds, RoundRecord, RoundState, StatementLink
 
 __all__ = [
+    "FleetSpec",
+    "load_fleet_spec",
     "LIFT",
     "robots_demo",
     "run_robots_demo",

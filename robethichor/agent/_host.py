@@ -17,7 +17,9 @@ every robot's holding intervals on one clock.
 
 from __future__ import annotations
 
+import json
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -25,14 +27,21 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from robethichor._errors import InputError
 from robethichor.ontology import Domain
-from robethichor.transport import Identity, SessionConfig, TrustStore, ZenohTransport
+from robethichor.transport import (
+    Identity,
+    SessionConfig,
+    TrustStore,
+    ZenohTransport,
+    valid_name,
+)
 
 from ._agent import Agent, DocumentKind, MediaType
 from ._grant_link import ZenohStatementLink
 from ._rounds import Hold, RoundRecord, RoundState
 
-__all__ = ["AgentHost", "HostedRobot", "Visit"]
+__all__ = ["AgentHost", "FleetSpec", "HostedRobot", "Visit", "load_fleet_spec"]
 
 _log = logging.getLogger(__name__)
 
@@ -168,3 +177,110 @@ def _wait_over(agent: Agent, record: RoundRecord, deadline: float) -> None:
                 timeout=max(0.0, deadline - time.monotonic()))
     if record.state not in (RoundState.DONE, RoundState.LEFT):
         rounds.release(record.resource)  # out of time: leave (or stop and release)
+
+
+# -- the spec file of ``robethichor fleet`` -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FleetSpec:
+    """What ``robethichor fleet SPEC.json`` hosts: the robots and the trust folder."""
+
+    robots: tuple[HostedRobot, ...]
+    trust: TrustStore
+    domain: tuple[Path, ...] = ()
+
+
+_KINDS = (("profile", DocumentKind.PROFILE), ("status", DocumentKind.STATUS),
+          ("context", DocumentKind.CONTEXT), ("observations", DocumentKind.OBSERVATIONS))
+
+
+def _seconds(value: Any, what: str, source: Path, *, low: float = 0.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not math.isfinite(value) or not low <= value <= 3600:
+        raise InputError(f"{what} must be seconds in [{low:g}, 3600], got {value!r}",
+                         source=source)
+    return float(value)
+
+
+def _file(base: Path, value: Any, what: str, source: Path) -> Path:
+    if not isinstance(value, str) or not value:
+        raise InputError(f"{what} must be a file name", source=source)
+    path = base / value
+    if not path.is_file():
+        raise InputError(f"{what}: no such file {value!r}", source=source)
+    return path
+
+
+def _robot(entry: Any, base: Path, source: Path) -> HostedRobot:
+    if not isinstance(entry, dict):
+        raise InputError("every robot must be a JSON object", source=source)
+    name = entry.get("name")
+    if not isinstance(name, str) or not valid_name(name):
+        raise InputError(f"a robot's name must match [A-Za-z0-9_.-]{{1,64}}, got {name!r}",
+                         source=source)
+    identity = Identity.load(_file(base, entry.get("identity"), f"robot {name}: 'identity'",
+                                   source), name=name)
+    documents = tuple((kind, _file(base, entry[key], f"robot {name}: {key!r}", source))
+                      for key, kind in _KINDS if key in entry)
+    visits = []
+    for visit in entry.get("visits", []):
+        if not isinstance(visit, dict) or not isinstance(visit.get("resource"), str) \
+                or not valid_name(visit["resource"]):
+            raise InputError(f"robot {name}: a visit is {{\"resource\": NAME, \"at\": S, "
+                             "\"use_for\": S}", source=source)
+        visits.append(Visit(visit["resource"],
+                            at=_seconds(visit.get("at", 0.0), f"robot {name}: 'at'", source),
+                            use_for=_seconds(visit.get("use_for", 0.05),
+                                             f"robot {name}: 'use_for'", source, low=0.001)))
+    zenoh = entry.get("zenoh", {})
+    if not isinstance(zenoh, dict):
+        raise InputError(f"robot {name}: 'zenoh' maps Zenoh configuration paths to values",
+                         source=source)
+    return HostedRobot(name=name, identity=identity, documents=documents,
+                       visits=tuple(visits), zenoh=dict(zenoh))
+
+
+def load_fleet_spec(path: Path | str) -> FleetSpec:
+    """Read a fleet spec; bad input names the file and the robot (``InputError``).
+
+    One JSON object, paths relative to the file::
+
+        {"trust": "trust/", "domain": ["my-domain.ttl"],
+         "robots": [{"name": "robot-a", "identity": "keys/robot-a.key",
+                     "profile": "a/profile.ttl", "status": "a/status.ttl",
+                     "context": "site/context.ttl",
+                     "visits": [{"resource": "lift-1", "at": 0.0, "use_for": 0.05}],
+                     "zenoh": {"transport/auth/usrpwd/user": "robot-a", ...}}]}
+
+    Each robot is an ordinary agent: its documents are uploaded as the
+    companion app would (profile, status, context, observations), validated
+    the same way; a visit joins the resource's round ``at`` seconds after the
+    start and uses it ``use_for`` seconds from its grant. The file is local
+    input, like a profile: it is never sent anywhere.
+    """
+    source = Path(path)
+    if not source.is_file():
+        raise InputError("no such fleet spec file", source=source)
+    try:
+        data = json.loads(source.read_text(encoding="utf-8"))
+        robots = data["robots"]
+        if not isinstance(robots, list) or not robots:
+            raise TypeError
+    except (UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError):
+        raise InputError("a fleet spec is a JSON object with a non-empty 'robots' list",
+                         source=source) from None
+    base = source.parent
+    trust_dir = data.get("trust")
+    if not isinstance(trust_dir, str) or not (base / trust_dir).is_dir():
+        raise InputError("'trust' must name the trust folder (robethichor identity new)",
+                         source=source)
+    domain = data.get("domain", [])
+    if not isinstance(domain, list):
+        raise InputError("'domain' must list ontology files", source=source)
+    hosted = tuple(_robot(entry, base, source) for entry in robots)
+    names = [r.name for r in hosted]
+    if len(set(names)) != len(names):
+        raise InputError("two robots of the spec have one name", source=source)
+    return FleetSpec(robots=hosted, trust=TrustStore.load(base / trust_dir),
+                     domain=tuple(_file(base, d, "'domain'", source) for d in domain))

@@ -2,10 +2,11 @@
 
 ``router`` runs a Zenoh router (the same engine as the standard ``zenohd``)
 on explicit endpoints until Ctrl-C or SIGTERM; robots and other routers
-connect to it. ``fleet SPEC.json`` hosts the robots a spec file lists in this
-process, each with its own Zenoh client session, runs their k-party rounds
-and prints one JSON object with every robot's result and the process's
-memory per robot.
+connect to it. ``fleet SPEC.json`` hosts the agents a spec file lists in this
+process (``robethichor.agent.AgentHost``: each an ordinary agent with its own
+identity and authenticated Zenoh session, the runtime ``robethichor agent``
+serves over REST), plays their visits to resources and prints one JSON object
+with every robot's rounds and the process's memory per robot.
 """
 
 from __future__ import annotations
@@ -128,29 +129,42 @@ def router_command(
 
 def fleet_command(
     spec: Annotated[Path, typer.Argument(metavar="SPEC.json", show_default=False,
-                                         help="The robots to host (see robethichor.fleet).")],
+                                         help="The robots to host (see docs/fleet.md).")],
     connect: Annotated[list[str], typer.Option(
         "--connect", metavar="ENDPOINT", help="Router endpoint (repeat).")] = [],  # noqa: B006
     timeout: Annotated[float, typer.Option(
         "--timeout", metavar="S", help="Stop after S seconds whatever happens.")] = 30.0,
     out: Annotated[Path | None, typer.Option(
         "--out", metavar="FILE", help="Write the JSON there instead of stdout.")] = None,
+    start_on_stdin: Annotated[bool, typer.Option(
+        "--start-on-stdin", help="Once every robot is configured, print 'fleet ready' on "
+        "stderr and wait for a line on stdin before the visits start (several hosts "
+        "start together).")] = False,
 ) -> None:
-    """Host the spec's robots in this process and run their rounds; print the results."""
-    from robethichor.fleet import FleetHost, load_spec
+    """Host the spec's agents in this process, play their visits; print their rounds."""
+    import sys
+
+    from robethichor.agent import AgentHost, load_fleet_spec
+    from robethichor.ontology import load_domain
 
     if not connect:
         raise InputError("give at least one --connect router endpoint", term="--connect")
     _endpoints(connect, "--connect")
     if not 0 < timeout <= 3600:
         raise InputError(f"--timeout must be in (0, 3600] seconds, got {timeout}")
-    specs = load_spec(spec)
+    fleet = load_fleet_spec(spec)
+    domain = load_domain(list(fleet.domain) or None)
     before = _rss_kib()
     began = time.monotonic()
-    host = FleetHost(specs, connect)
+    host = AgentHost(fleet.robots, domain=domain, trust=fleet.trust, connect=connect,
+                     timeout=min(10.0, timeout))
     try:
+        host.configure()
         opened = _rss_kib()
-        results = host.run(timeout=timeout)
+        if start_on_stdin:
+            print(f"fleet ready: {len(fleet.robots)} robots", file=sys.stderr, flush=True)
+            sys.stdin.readline()
+        results = host.run(timeout=max(1.0, timeout - (time.monotonic() - began)))
         after = _rss_kib()
     finally:
         host.close()
@@ -158,7 +172,7 @@ def fleet_command(
         "robots": results,
         "seconds": time.monotonic() - began,
         "memory": {"rss_before_kib": before, "rss_opened_kib": opened, "rss_after_kib": after,
-                   "per_robot_kib": (after - before) / len(specs)},
+                   "per_robot_kib": (after - before) / len(fleet.robots)},
     }
     text = json.dumps(payload)
     if out is not None:
@@ -167,17 +181,36 @@ def fleet_command(
         typer.echo(text)
 
 
+def _spec_resources(path: Path) -> dict[str, set[str]]:
+    """Each robot of a fleet spec and the resources it visits (for ``fleet-acl``)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        robots = data["robots"]
+        found: dict[str, set[str]] = {}
+        for entry in robots:
+            visits = entry.get("visits", [])
+            names = [v["resource"] for v in visits] if visits else [entry["resource"]]
+            found.setdefault(str(entry["name"]), set()).update(str(n) for n in names)
+    except OSError:
+        raise InputError("no such fleet spec file", source=path) from None
+    except (UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
+        raise InputError("a fleet spec is a JSON object with a 'robots' list, each robot "
+                         "with a 'name' and its 'visits'", source=path) from None
+    return found
+
+
 def fleet_acl_command(
     spec: Annotated[Path, typer.Argument(metavar="SPEC.json", show_default=False,
                                          help="The fleet's robots (as for robethichor fleet).")],
 ) -> None:
     """Print the routers' access-control block: each robot may use only its own keys."""
-    from robethichor.fleet import fleet_acl, load_spec
+    from robethichor.fleet import fleet_acl
 
-    robots: dict[str, set[str]] = {}
-    for robot in load_spec(spec):
-        robots.setdefault(robot.name, set()).add(robot.resource)
-    typer.echo(json.dumps(fleet_acl(robots), indent=2))
+    try:
+        block = fleet_acl(_spec_resources(spec))
+    except ValueError as error:
+        raise InputError(str(error), source=spec) from None
+    typer.echo(json.dumps(block, indent=2))
 
 
 def register(app: typer.Typer) -> None:
