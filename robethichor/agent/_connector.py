@@ -39,7 +39,8 @@ token is checked, and must arrive within ``BODY_TIMEOUT`` (else 408). The
 server closes connections that send no request head within
 ``HEADER_TIMEOUT`` and keeps few idle ones (``server_limits``).
 Handlers never log bodies; the uvicorn access log (on stderr) shows methods
-and paths only.
+and paths only, with the values of secret query parameters (the app's pairing
+``code``, a ``token``) replaced by ``[redacted]`` (``RedactedAccessLog``).
 """
 
 from __future__ import annotations
@@ -47,6 +48,8 @@ from __future__ import annotations
 import asyncio
 import hmac
 import json
+import logging
+import re
 from collections.abc import Callable, Sequence
 from typing import Annotated, Any
 
@@ -81,7 +84,7 @@ from ._schemas import (
     UploadAnswer,
 )
 
-__all__ = ["DEFAULT_MAX_BODY", "Mount", "create_app", "server_limits"]
+__all__ = ["DEFAULT_MAX_BODY", "Mount", "RedactedAccessLog", "create_app", "server_limits"]
 
 #: 1 MiB: a scalability status with 300 conditions in Turtle is about 100 KiB.
 DEFAULT_MAX_BODY = 1024 * 1024
@@ -104,12 +107,22 @@ class _BodyLimit:
     the app's own ``/app`` pages, which use their paired-session cookie), and
     the size is counted on the bytes the route actually reads, so a chunked
     upload cannot get around the cap either.
+
+    Every body, ``/app`` included, must arrive within ``BODY_TIMEOUT``. An
+    answer sent before its request's body was read (the app's "not paired"
+    page) closes the connection, so a body trickling in after it holds
+    nothing. The middleware cannot check the app's cookie, so at most
+    ``MAX_OPEN_APP_BODIES`` ``/app`` bodies are read at once: a newcomer
+    cuts the oldest (503), as the idle-connection cap does, so a flood of
+    slow bodies costs a bounded number of connections and never locks a
+    real client out for long.
     """
 
     def __init__(self, app: Any, *, limit: int, token: bytes) -> None:
         self.app = app
         self.limit = limit
         self.token = token
+        self.open_app_bodies: dict[object, asyncio.Event] = {}  # oldest first
 
     async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
         if scope["type"] != "http":
@@ -133,36 +146,83 @@ class _BodyLimit:
             elif key == b"authorization":
                 authorization = value
         path = scope.get("path", "")
-        if has_body and not path.startswith(_OWN_AUTH_PREFIXES):
+        own_auth = path.startswith(_OWN_AUTH_PREFIXES)
+        if has_body and not own_auth:
             scheme, _, given = authorization.partition(b" ")
             ok = hmac.compare_digest(given.strip(), self.token)
             if scheme.lower() != b"bearer" or not ok:
                 await _plain(send, 401, "missing or wrong bearer token",
                              headers=[(b"www-authenticate", b"Bearer")])
                 return
+        key = object()
+        evicted = self._admit(key) if has_body and own_auth else None
+        try:
+            await self._serve(scope, receive, send, has_body=has_body, evicted=evicted,
+                              read=lambda: self.open_app_bodies.pop(key, None))
+        finally:
+            self.open_app_bodies.pop(key, None)
+
+    def _admit(self, key: object) -> asyncio.Event:
+        """Count one more ``/app`` body being read; cut the oldest beyond the cap."""
+        while len(self.open_app_bodies) >= MAX_OPEN_APP_BODIES:
+            oldest = next(iter(self.open_app_bodies))
+            self.open_app_bodies.pop(oldest).set()
+        event = asyncio.Event()
+        self.open_app_bodies[key] = event
+        return event
+
+    async def _serve(self, scope: dict[str, Any], receive: Any, send: Any, *, has_body: bool,
+                     evicted: asyncio.Event | None, read: Callable[[], object]) -> None:
         size = 0
         limit = self.limit
         answered = False
         started = False
+        body_read = not has_body
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + BODY_TIMEOUT
 
-        deadline = asyncio.get_running_loop().time() + BODY_TIMEOUT
+        async def next_message(left: float) -> dict[str, Any] | str:
+            """The next ASGI message, or why none came: "late" or "evicted"."""
+            if evicted is None:
+                try:
+                    return await asyncio.wait_for(receive(), timeout=left)  # type: ignore[no-any-return]
+                except TimeoutError:
+                    return "late"
+            if evicted.is_set():
+                return "evicted"
+            receiving = asyncio.ensure_future(receive())
+            cut = asyncio.ensure_future(evicted.wait())
+            done, _ = await asyncio.wait({receiving, cut}, timeout=left,
+                                         return_when=asyncio.FIRST_COMPLETED)
+            cut.cancel()
+            if receiving in done:
+                return receiving.result()  # type: ignore[no-any-return]
+            receiving.cancel()
+            return "evicted" if cut in done else "late"
 
         async def counted() -> dict[str, Any]:
-            nonlocal size, answered
+            nonlocal size, answered, body_read
             if answered:
                 return {"type": "http.disconnect"}
-            left = deadline - asyncio.get_running_loop().time()
-            try:
-                message = await asyncio.wait_for(receive(), timeout=max(left, 0.001))
-            except TimeoutError:
+            message = await next_message(max(deadline - loop.time(), 0.001))
+            if message == "late":
                 # A body trickled in too slowly: the connection is not worth holding.
                 if not started:
                     await _plain(send, 408, f"request body not received within "
                                  f"{BODY_TIMEOUT:.0f} s")
                 answered = True
                 return {"type": "http.disconnect"}
+            if message == "evicted":
+                if not started:
+                    await _plain(send, 503, "too many request bodies in flight; try again")
+                answered = True
+                return {"type": "http.disconnect"}
+            assert isinstance(message, dict)
             if message.get("type") == "http.request":
                 size += len(message.get("body", b""))
+                if not message.get("more_body", False):
+                    body_read = True
+                    read()  # no longer an open body: its slot is free
                 if size > limit:
                     # Answer 413 ourselves and tell the route the client is gone.
                     if not started:
@@ -175,6 +235,11 @@ class _BodyLimit:
             nonlocal started
             if answered:
                 return  # the 413 is out; the route's late answer goes nowhere
+            if message.get("type") == "http.response.start" and not body_read:
+                # Answered before the body was read: close, or the rest of the body
+                # could trickle in for ever on a kept-alive connection.
+                message = {**message, "headers": [*message.get("headers", ()),
+                                                  (b"connection", b"close")]}
             started = True
             await send(message)
 
@@ -195,6 +260,8 @@ BODY_TIMEOUT = 30.0
 #: How long a new connection may stay idle before the cap can close it.
 _GRACE = 0.25
 MAX_CONNECTIONS = 512
+#: How many ``/app`` request bodies are read at once (see ``_BodyLimit``).
+MAX_OPEN_APP_BODIES = 64
 
 
 def server_limits() -> dict[str, Any]:
@@ -264,6 +331,25 @@ class _GuardedH11(H11Protocol):  # type: ignore[misc]
         _GuardedH11.idle.pop(self, None)
         self._head_deadline.cancel()
         super().connection_lost(exc)
+
+
+#: Query parameters whose values are secrets: the pairing URL's single-use code, a token.
+_SECRET_QUERY = re.compile(r"([?&](?:code|token|access_token)=)[^&#\s]*", re.IGNORECASE)
+
+
+class RedactedAccessLog(logging.Filter):
+    """The uvicorn access log without secrets: ``/app/pair?code=[redacted]``.
+
+    A pairing code in the log would let whoever reads the log pair a phone
+    with the robot while the code lives. uvicorn logs ``(client, method,
+    path with query, HTTP version, status)``; only the path is rewritten.
+    """
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        args = record.args
+        if isinstance(args, tuple) and len(args) >= 3 and isinstance(args[2], str):
+            record.args = (*args[:2], _SECRET_QUERY.sub(r"\1[redacted]", args[2]), *args[3:])
+        return True
 
 
 async def _plain(send: Any, status: int, text: str,

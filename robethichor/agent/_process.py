@@ -47,7 +47,7 @@ from robethichor.transport import (
 )
 
 from ._agent import Agent, AgentTransport
-from ._connector import DEFAULT_MAX_BODY, Mount, create_app, server_limits
+from ._connector import DEFAULT_MAX_BODY, Mount, RedactedAccessLog, create_app, server_limits
 from ._grant_link import ZenohStatementLink
 
 __all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
@@ -241,15 +241,18 @@ def _server_class() -> type:
 
 
 def _uvicorn_logging() -> dict[str, Any]:
-    """uvicorn's logging, with its access log on stderr too.
+    """uvicorn's logging, with its access log on stderr too, and without secrets.
 
     stdout carries only the readiness line (and ``--json`` output), which
-    scripts read; uvicorn would print every request there.
+    scripts read; uvicorn would print every request there. The access log
+    redacts pairing codes and tokens in query strings (``RedactedAccessLog``).
     """
     settings = copy.deepcopy(uvicorn.config.LOGGING_CONFIG)
     for handler in settings.get("handlers", {}).values():
         if handler.get("stream") == "ext://sys.stdout":
             handler["stream"] = "ext://sys.stderr"
+    settings.setdefault("filters", {})["secrets"] = {"()": RedactedAccessLog}
+    settings.setdefault("loggers", {}).setdefault("uvicorn.access", {})["filters"] = ["secrets"]
     return settings
 
 
