@@ -16,6 +16,7 @@ import threading
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
 import zenoh
 from agent_support import AgentProcess, configure, wait_for
@@ -138,13 +139,24 @@ def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
         assert sum(agent.statements_dropped().values()) == 9
 
 
+def paired_app(agent: AgentProcess) -> httpx.Client:
+    """A browser-like client paired with ``agent``'s companion app (the operator's code)."""
+    url = agent.expect(agent.http().get("/pairing"))["url"]
+    code = url.split("code=", 1)[1]
+    client = httpx.Client(base_url=agent.url, timeout=30.0)
+    answer = client.post("/app/pair", data={"code": code})
+    assert answer.status_code == 303, answer.text
+    return client
+
+
 @pytest.fixture(scope="module")
 def lift_agents():
     """Three ``robethichor agent`` processes (A, B, C at the airport), a router, a resource."""
     letters = ["A", "B", "C"]
     names = [robot(x) for x in letters]
     with keys([*names, LIFT]) as (trust, found), router() as endpoint, \
-            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.8) as resource:
+            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.8,
+                              lease=60.0) as resource:  # each holds until it releases
         agents: list[AgentProcess] = []
         try:
             for name in names:
@@ -190,11 +202,22 @@ def test_post_negotiations_with_a_resource_joins_its_round_and_release_hands_it_
 
     wait_for(lambda: state(first)["holding"], timeout=10, what="the first robot's grant")
     assert not state(second)["holding"]
+    # the second robot's user sees the order and its place in the companion app
+    app = paired_app(second)
+    page = app.get("/app/negotiations")
+    assert page.status_code == 200
+    assert "Your robot&#39;s place: 2 of 3." in page.text or "Your robot's place: 2 of 3." \
+        in page.text
+    shown = [page.text.index(f"<strong>{name}</strong>") for name in order]
+    assert shown == sorted(shown)  # first to last
+    assert f'aria-current="true"><strong>{second.name}</strong> (your robot)' in page.text
+    assert "It is using the resource now." not in page.text
     assert first.expect(first.http().get("/health"))["holding"] == [LIFT]
     released = first.expect(first.http().post(f"/resources/{LIFT}/release"))
     assert released["state"] == "done" and not released["holding"]
     assert released["holds"][0]["ended"] == "released"
     wait_for(lambda: state(second)["holding"], timeout=10, what="the hand-over")
+    assert "It is using the resource now." in app.get("/app/negotiations/live").text
     second.expect(second.http().post(f"/resources/{LIFT}/release"))
     third = by_name[order[2]]
     wait_for(lambda: state(third)["holding"], timeout=10, what="the last hand-over")

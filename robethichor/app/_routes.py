@@ -210,18 +210,24 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
                  for r in records if r is not None]
         return sorted(views, key=lambda v: -v["recorded_at"])
 
+    def rounds() -> list[dict[str, Any]]:
+        """The robot's latest rounds at resources, newest first: order, place, holding."""
+        return agent.negotiations()["rounds"][-HISTORY:][::-1]
+
     @router.get("/negotiations")
     def negotiations(request: Request) -> HTMLResponse:
         _, found = session_of(request)
         lang = lang_of(request, found)
         peers = [p for p in agent.health()["peers"] if p != agent.name]
         return render(request, "negotiations.html", found, screen="negotiations",
-                      records=history(lang), peers=peers, failure="")
+                      records=history(lang), rounds=rounds(), me=agent.name, peers=peers,
+                      failure="")
 
     @router.get("/negotiations/live")
     def negotiations_live(request: Request) -> HTMLResponse:
         _, found = session_of(request)
-        return render(request, "_history.html", found, records=history(lang_of(request, found)))
+        return render(request, "_history.html", found, records=history(lang_of(request, found)),
+                      rounds=rounds(), me=agent.name)
 
     @router.post("/negotiations")
     async def negotiate(request: Request) -> Response:
