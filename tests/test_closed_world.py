@@ -36,7 +36,8 @@ def _run(capsys, *args) -> tuple[int, str]:
 def test_an_undeclared_term_is_a_violation_naming_the_closest_known_one(name, typo, known):
     with pytest.raises(InvalidInputError) as caught:
         load_profile(BAD / name, domain=load_domain())
-    assert f"{typo} is not a" in str(caught.value)
+    message = str(caught.value)
+    assert typo in message and "is not a" in message
     assert f"did you mean {known}?" in str(caught.value)
 
 
@@ -48,7 +49,8 @@ def test_known_terms_come_from_the_loaded_ontologies_not_a_list(tmp_path):
         "@prefix paper: <https://w3id.org/robethichor/paper#> .\n"
         "<urn:p> a re:EthicalProfile ; re:hasContextProfile <urn:cp> .\n"
         "<urn:cp> a re:ContextProfile ; re:forContextClass paper:Mall .\n")
-    with pytest.raises(InvalidInputError, match="paper:Mall is not a class declared"):
+    with pytest.raises(InvalidInputError,
+                       match="paper:Mall, which a context profile is bound to .* not a context"):
         load_profile(profile, domain=load_domain())
     extra = tmp_path / "mall.ttl"
     extra.write_text(

@@ -29,6 +29,7 @@ PREFIXES = """
 @prefix xsd:   <http://www.w3.org/2001/XMLSchema#> .
 @prefix skos:  <http://www.w3.org/2004/02/skos/core#> .
 @prefix ex:    <http://example.org/test#> .
+@prefix legacy: <https://w3id.org/robethichor/legacy#> .
 """
 
 
@@ -106,7 +107,15 @@ CASES = [
         "grade names an unknown disposition",
         profile_with(grade("ex:g1", disposition="paper:d17")),
         profile_with(grade("ex:g1", disposition="paper:d99")),
-        "ClassConstraintComponent",
+        "OrConstraintComponent",
+        "d99",
+        focus="g1",
+    ),
+    Case(
+        "grade of the paper's JSON names a disposition the domain does not know",
+        profile_with(grade("ex:g1", disposition="paper:d17")),
+        profile_with(grade("ex:g1", disposition="legacy:d99")),
+        "OrConstraintComponent",
         "d99",
         focus="g1",
         severity="Warning",  # RobEthiChor-ROS ignores such a grade; so does the weight
@@ -241,7 +250,15 @@ CASES = [
         "unknown condition",
         assertion("re:condition paper:elderly"),
         assertion("re:condition paper:levitating"),
-        "HasValueConstraintComponent",
+        "OrConstraintComponent",
+        "levitating",
+        focus="levitating",
+    ),
+    Case(
+        "condition of the paper's JSON unknown to the domain",
+        assertion("re:condition paper:elderly"),
+        assertion("re:condition legacy:levitating"),
+        "OrConstraintComponent",
         "levitating",
         focus="levitating",
         severity="Warning",  # a status key unknown to the activation file: ROS ignores it
@@ -250,10 +267,9 @@ CASES = [
         "condition that is a disposition, not a condition",
         assertion("re:condition air:boarding_emergency"),
         assertion("re:condition paper:d1"),
-        "HasValueConstraintComponent",
+        "OrConstraintComponent",
         "d1",
         focus="d1",
-        severity="Warning",
     ),
     Case(
         "assertion without condition",
@@ -604,7 +620,7 @@ def test_ontology_is_needed_to_know_terms() -> None:
     """Without the ontology nothing is known: the disposition is reported unknown."""
     report = validate(parse(profile_with(grade("ex:g1"))))
     assert any(
-        v.constraint == "ClassConstraintComponent" and "paper:d1" in v.message
+        v.constraint == "OrConstraintComponent" and "paper:d1" in v.message
         for v in report.violations
     ), report.text()
 
@@ -613,7 +629,7 @@ def test_report_is_sorted_and_renders_text_and_json(ontology: Graph) -> None:
     data = parse(
         profile_with(grade("ex:g1", value="9"))
         + "ex:cp re:hasGrade ex:g0 .\n"
-        + grade("ex:g0", disposition="paper:d99")
+        + grade("ex:g0", disposition="legacy:d99")
         + "ex:ctx a air:Airport ; re:locatedAt ex:nowhere .\n"
     )
     first = validate(data, ontology=ontology)
@@ -630,8 +646,8 @@ def test_report_is_sorted_and_renders_text_and_json(ontology: Graph) -> None:
     # warnings after violations, by focus: the unknown disposition, the untyped location
     assert lines[1].startswith("p.ttl: [warning] http://example.org/test#ctx — ")
     assert lines[2].startswith(
-        "p.ttl: [warning] http://example.org/test#g0 — ClassConstraintComponent — ")
-    assert "paper:d99" in lines[2]
+        "p.ttl: [warning] http://example.org/test#g0 — OrConstraintComponent — ")
+    assert "legacy:d99" in lines[2]
     assert [v.focus for v in first.errors] == ["http://example.org/test#cp"]
     assert len(first.warnings) == 2
     as_json = first.as_json()
@@ -639,6 +655,7 @@ def test_report_is_sorted_and_renders_text_and_json(ontology: Graph) -> None:
     assert as_json["violations"][0]["value"] == "9"
     assert set(as_json["violations"][0]) == {
         "focus", "path", "value", "constraint", "message", "shape", "severity",
+        "focus_short", "value_short",
     }
 
 

@@ -84,12 +84,13 @@ def warning_lines(documents: Any, situations: Any = (), domain: Any = None) -> l
     lines = []
     if domain is not None:
         for v in getattr(domain, "warnings", ()):
-            lines.append(f"{domain.named_files}: {_short(v.focus)} — {v.message}")
+            focus = getattr(v, "focus_short", None) or _short(v.focus)
+            lines.append(f"{domain.named_files}: {focus} — {v.message}")
     for document in documents:
         if document is None:
             continue
         for v in getattr(document, "warnings", ()):
-            lines.append(f"{document.source}: {_short(v.focus)} — {v.message}")
+            lines.append(f"{document.source}: {v.focus_short or _short(v.focus)} — {v.message}")
     for name, situation in situations:
         if situation.active_profile is None:
             lines.append(f"no active profile for {name}: {situation.active_profile_reason}; "
@@ -151,19 +152,20 @@ def run_validate(
     check of ``--domain`` is skipped with a warning naming ``--no-reasoner``
     and the exit code comes from SHACL alone.
     """
-    from robethichor.ontology import check_files, load_domain, validate
+    from robethichor.ontology import check_domain, check_files, load_domain, names_of
 
     repeated: list[str] = []
     domain_files = _once(domain_files, "--domain", repeated) if domain_files else domain_files
     inputs = {kind: _once(paths or [], f"--{kind}", repeated) for kind, paths in inputs.items()}
     domain = configured(load_domain(domain_files or None, validate=False), shapes, free_contexts)
+    names = names_of(domain)  # the loaded files' prefixes, ``:`` included
     domain_label = ", ".join(str(p) for p in domain_files) if domain_files else "bundled ontologies"
     if not domain_files and not any(inputs.values()):
         # Nothing named: check what ships -- the bundled ontologies and examples.
         inputs["profile"], inputs["status"], inputs["context"] = _bundled_examples()
-    domain_report = validate(domain.graph, shapes=domain.shapes)
+    domain_report = check_domain(domain)  # its shapes and the closed world
     results: list[dict[str, Any]] = [
-        {"file": domain_label, **_violation(v)}
+        {"file": domain_label, **_violation(v, names)}
         for v in (*domain_report.violations, *getattr(domain, "notes", ()))
     ]
     named = [(kind, path) for kind in _KINDS for path in inputs.get(kind) or []]
@@ -171,7 +173,7 @@ def run_validate(
     documents = [(None, source) for source, _, _ in checked]
     kinds = [kind for _, kind, _ in checked]
     for source, _, found in checked:
-        results.extend({"file": source, **_violation(v)} for v in found)
+        results.extend({"file": source, **_violation(v, names)} for v in found)
     authoring, skipped = _authoring(domain_files, domain, reasoner)
     errors = [r for r in results if r["severity"] == "Violation"]
     warnings = [r for r in results if r["severity"] != "Violation"]
@@ -194,10 +196,7 @@ def run_validate(
                     "violations": errors, "warnings": warnings, "authoring": authoring,
                     "notes": notes})
     else:
-        from robethichor.ontology import names_of
-
-        _print_validation(status, errors, warnings, authoring, notes, names_of(domain),
-                          strict=strict)
+        _print_validation(status, errors, warnings, authoring, notes, strict=strict)
     if not conforms:
         raise typer.Exit(EXIT_INVALID)
 
@@ -250,31 +249,35 @@ def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
     )
 
 
-def _violation(v: Any) -> dict[str, Any]:
+def _violation(v: Any, names: Any) -> dict[str, Any]:
+    # A result the loader wrote with its document's prefixes (focus_short set)
+    # is kept as written; any other gets the domain files' prefixes here.
+    written = getattr(v, "focus_short", None) is not None
+    value_short = getattr(v, "value_short", None)
     return {
         "focus": v.focus,
         "path": v.path,
         "value": v.value,
         "constraint": v.constraint,
-        "message": v.message,
+        "message": v.message if written else names.text(v.message),
         "severity": v.severity,
+        "focus_short": v.focus_short if written else names.short(v.focus),
+        "value_short": value_short if written or v.value is None else names.short(v.value),
     }
 
 
 def _print_validation(
     files: list[dict[str, Any]], errors: list[dict[str, Any]], warnings: list[dict[str, Any]],
-    authoring: dict | None, notes: list[str], names: Any = None, *, strict: bool = False,
+    authoring: dict | None, notes: list[str], *, strict: bool = False,
 ) -> None:
     # One line per result (file: term - constraint - message), not a table:
     # long file names and IRIs stay whole, so they can be copied and grepped.
     # Violations first, then the warnings apart, then which file conforms.
-    # Terms are shortened with the prefixes of the loaded files (``names``).
+    # Terms are written with the prefixes of the loaded files (``_violation``).
     console = _console()
-    short = names.short if names is not None else _short
 
     def line(v: dict[str, Any], marker: str) -> str:
-        message = names.text(v["message"]) if names is not None else v["message"]
-        return f"{v['file']}: {marker}{short(v['focus'])} — {v['constraint']} — {message}"
+        return f"{v['file']}: {marker}{v['focus_short']} — {v['constraint']} — {v['message']}"
 
     for v in errors:
         console.print(line(v, ""), markup=False, highlight=False)

@@ -23,7 +23,7 @@ from ._catalog import (
     read_catalog,
     resolve_imports,
 )
-from ._domain import Domain, load_domain
+from ._domain import Domain, check_domain, load_domain
 from ._export import (
     legacy_active_profile,
     legacy_domain_files,
@@ -74,6 +74,7 @@ __all__ = [
     "Context",
     "Document",
     "Domain",
+    "check_domain",
     "Inference",
     "LegacyDocument",
     "Names",

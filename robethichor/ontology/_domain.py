@@ -30,14 +30,16 @@ from ._legacy import (
     legacy_sort_key,
     read_json,
 )
-from ._names import names_of
+from ._names import names_of, shortened
 from ._namespaces import OWL, RDF, RE, bind_all
 from ._parse import file_format, ontology_graph
+from ._report import ValidationReport, sort_key
 from ._sparql import prepared, scratch
 from ._validation import Shapes, load_shapes
 from ._validation import validate as shacl_validate
+from ._vocabulary import closed_world
 
-__all__ = ["Domain", "load_domain", "sign_of"]
+__all__ = ["Domain", "check_domain", "load_domain", "sign_of"]
 
 
 def sign_of(polarity: object) -> int:
@@ -413,8 +415,23 @@ def _refuse_a_user_file(graph: Graph, path: Path) -> None:
                 "--user PROFILE STATUS)", source=path)
 
 
-def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
+def check_domain(domain: Domain) -> ValidationReport:
+    """The domain's own check: its shapes, then the closed world over its own files.
+
+    Every term of a closed namespace the domain files use (the disposition
+    a condition activates, the broader class of a class, a predicate of the
+    author's namespace) must be declared by one of them (``_vocabulary``);
+    messages are written with the files' prefixes, ``:`` included.
+    """
     report = shacl_validate(domain.graph, shapes=domain.shapes)
+    results = closed_world(report.violations, [domain.graph], domain.graph)
+    results = shortened(sorted(results, key=sort_key), [], names_of(domain))
+    return ValidationReport(conforms=not any(v.severity == "Violation" for v in results),
+                            violations=tuple(results))
+
+
+def _check_domain(domain: Domain, paths: Sequence[Path]) -> None:
+    report = check_domain(domain)
     if not report.conforms:
         source = ", ".join(str(p) for p in paths)
         raise InvalidInputError(

@@ -26,13 +26,14 @@ from robethichor._limits import current_limits
 from ._domain import Domain
 from ._legacy import convert_legacy, json_kind, read_json
 from ._limits import CappedStore, check_terms
+from ._names import names_of, shortened
 from ._namespaces import OWL, RDF, RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._report import ValidationReport, Violation, sort_key
 from ._sparql import prepared, union
 from ._validation import run_pyshacl
-from ._vocabulary import undeclared_terms
+from ._vocabulary import closed_world
 
 __all__ = [
     "Assertion",
@@ -370,8 +371,10 @@ def validate_graphs(
 
     Every document is validated, on its full graph, with the domain's
     shapes (the bundled ones plus any added with ``--shapes``) and the full
-    domain as background (``_validation.run_pyshacl``); then the terms of the
-    project's own namespaces it uses must be declared (``_vocabulary``). Each result is
+    domain as background (``_validation.run_pyshacl``); then every term it
+    uses in a vocabulary position must be declared (``_vocabulary``: the closed
+    world, with "did you mean"), and messages are written with the loaded
+    files' prefixes (``_names.shortened``). Each result is
     attributed to the documents that describe its focus node, or else that
     mention it (minted IRIs carry the file, so they never collide); results
     about the domain itself are the domain's. The report is kept per content
@@ -386,10 +389,14 @@ def validate_graphs(
     key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
     report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key,
                          background=domain.digest)
-    typos = undeclared_terms(graphs, domain.graph)
-    if typos:
-        merged = tuple(sorted((*report.violations, *typos), key=sort_key))
-        report = ValidationReport(conforms=False, violations=merged)
+    merged = closed_world(report.violations, graphs, domain.graph)
+    if merged != list(report.violations):
+        report = ValidationReport(
+            conforms=not any(v.severity == "Violation" for v in merged),
+            violations=tuple(sorted(merged, key=sort_key)))
+    if report.violations:  # written with the loaded files' prefixes, the author's included
+        report = ValidationReport(conforms=report.conforms, violations=tuple(
+            shortened(report.violations, documents, names_of(domain))))
     if report.conforms or not raise_on_error:
         return report
     fallback = "domain " + ", ".join(domain.sources[1:])

@@ -2,8 +2,11 @@
 
 One home for turning IRIs into ``prefix:name`` and back. The prefixes are
 those the loaded ontology files declare (an author's ``@prefix campus:``
-included), on top of the project's own (``re:``, ``paper:``, ``air:``,
-``hos:``, ``rules:``), held in an rdflib ``NamespaceManager``. So a table
+included, and the empty prefix ``:`` for a namespace no named prefix
+covers), on top of the project's own (``_namespaces.PREFIXES``: ``re:``,
+``paper:``, ``air:``, ``hos:``, ``rules:``, ...), held in an rdflib
+``NamespaceManager``. ``Names.extended`` adds a loaded document's prefixes,
+so a message about a profile names its grades as the profile writes them. So a table
 prints ``campus:d_exam`` exactly as it prints ``air:takeElevator``, and
 ``--tasks campus:useLift`` resolves with the same table that printed it
 (``Domain.resolve_task`` expands prefixed names with ``names_of``).
@@ -17,7 +20,8 @@ from __future__ import annotations
 
 import re as _re
 import weakref
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
 
@@ -25,16 +29,14 @@ from rdflib import Graph, URIRef
 from rdflib.namespace import NamespaceManager
 
 from ._catalog import bundled_ontology_paths
-from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
+from ._namespaces import PREFIXES, RDF, RDFS, RE
 from ._parse import file_format, ontology_graph
+from ._report import Violation
 
-__all__ = ["Names", "names_of", "party_label", "project_names", "task_origins"]
+__all__ = ["Names", "names_of", "party_label", "project_names", "shortened", "task_origins"]
 
-_PROJECT = (
-    ("re", str(RE)), ("paper", str(PAPER)), ("air", str(AIR)), ("hos", str(HOS)),
-    ("rules", "https://w3id.org/robethichor/rules#"), ("rdf", str(RDF)), ("rdfs", str(RDFS)),
-    ("owl", str(OWL)), ("xsd", str(XSD)), ("skos", str(SKOS)),
-)
+# A local name that reads back as a prefixed name (no spaces, brackets, ...).
+_LOCAL = _re.compile(r"[\w.\-]*[\w\-]")
 _IRI = _re.compile(r"(?<![<\w])(?:https?|urn|file):[^\s,;()<>\"']+")
 
 
@@ -42,21 +44,32 @@ class Names:
     """Prefixes for output and input: ``short(iri)``, ``text(s)``, ``expand(curie)``."""
 
     def __init__(self, namespaces: Iterable[tuple[str, str]] = ()) -> None:
+        self._given = tuple((str(p), str(ns)) for p, ns in namespaces)
         self.manager = NamespaceManager(Graph(bind_namespaces="none"), bind_namespaces="none")
         taken: set[str] = set()
-        for prefix, namespace in (*_PROJECT, *namespaces):
-            # The first binding of a prefix or a namespace wins: the project's
-            # own prefixes cannot be redefined by a file.
-            if not prefix or prefix in taken or namespace in self._by_namespace():
+        bound: set[str] = set()
+        given = [(p, str(ns)) for p, ns in PREFIXES] + list(self._given)
+        # The first binding of a prefix or a namespace wins: the project's own
+        # prefixes cannot be redefined by a file. Named prefixes come before
+        # the empty one, so ``:`` only names a namespace nothing else names.
+        for prefix, namespace in [*(x for x in given if x[0]), *(x for x in given if not x[0])]:
+            if prefix in taken or namespace in bound or not namespace:
                 continue
             self.manager.bind(prefix, URIRef(namespace), override=False, replace=False)
             taken.add(prefix)
+            bound.add(namespace)
         self._sorted = sorted(
             ((str(ns), p) for p, ns in self.manager.namespaces()), key=lambda x: -len(x[0])
         )
 
-    def _by_namespace(self) -> set[str]:
-        return {str(ns) for _, ns in self.manager.namespaces()}
+    def extended(self, namespaces: Iterable[tuple[str, str]]) -> Names:
+        """These names with ``namespaces`` (a loaded document's) in front.
+
+        For a result about a document its own prefixes win over the domain
+        files' (its ``:`` is its own namespace), never over the project's
+        (``re:`` is always the core); the domain's fill in the rest.
+        """
+        return Names((*((str(p), str(ns)) for p, ns in namespaces), *self._given))
 
     @property
     def prefixes(self) -> Mapping[str, str]:
@@ -70,13 +83,18 @@ class Names:
         for namespace, prefix in self._sorted:
             if iri.startswith(namespace) and len(iri) > len(namespace):
                 local = iri[len(namespace):]
-                if "/" not in local and "#" not in local:
+                if "/" not in local and "#" not in local and _LOCAL.fullmatch(local):
                     return f"{prefix}:{local}"
         return iri
 
     def text(self, message: str) -> str:
         """``message`` with every IRI in it shortened (reasons and explanations)."""
-        return _IRI.sub(lambda m: self.short(m.group(0)), message)
+        def shorten(match: _re.Match) -> str:
+            iri = match.group(0)
+            tail = len(iri) - len(iri.rstrip(".:?!"))  # a sentence's end is not the IRI's
+            return self.short(iri[: len(iri) - tail]) + iri[len(iri) - tail:]
+
+        return _IRI.sub(shorten, message)
 
     def expand(self, name: str) -> str | None:
         """The IRI of ``prefix:name`` when the prefix is bound, else None."""
@@ -159,3 +177,38 @@ def party_label(user: str | None, graphs: Iterable[Graph]) -> str | None:
             english = [lab for lab in labels if getattr(lab, "language", None) in ("en", None)]
             return str(sorted(english or labels, key=str)[0])
     return None
+
+
+def shortened(violations: Iterable[Violation], documents: Sequence[tuple[Graph, str]],
+              names: Names) -> list[Violation]:
+    """``violations`` written with the prefixes of the loaded files (``museum:``, ``:``).
+
+    A result about a document's term uses ``names`` extended with that
+    document's own prefixes (the first document that describes, else
+    mentions, its focus), so a grade reads ``:g-quiet`` as its profile
+    writes it; the message gets the same names, and ``focus_short`` and
+    ``value_short`` are set. Results are otherwise unchanged.
+    """
+    violations = list(violations)
+    if not violations:
+        return violations
+    wanted = {v.focus for v in violations}
+    owner: dict[str, int] = {}
+    for position in ("subjects", "objects"):  # the document describing it, else mentioning it
+        for index, (graph, _) in enumerate(documents):
+            for node in getattr(graph, position)():
+                if str(node) in wanted:
+                    owner.setdefault(str(node), index)
+    by_document: dict[int, Names] = {}
+    out = []
+    for v in violations:
+        index = owner.get(v.focus)
+        if index is None:
+            local = names
+        elif index not in by_document:
+            local = by_document[index] = names.extended(documents[index][0].namespaces())
+        else:
+            local = by_document[index]
+        out.append(replace(v, message=local.text(v.message), focus_short=local.short(v.focus),
+                           value_short=None if v.value is None else local.short(v.value)))
+    return out

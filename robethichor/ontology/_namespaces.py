@@ -1,4 +1,10 @@
-"""The namespaces of the bundled ontologies (see docs/architecture.md)."""
+"""The namespaces of the bundled ontologies and the project's prefix table (docs/architecture.md).
+
+``PREFIXES`` is the one table of the project's own prefixes: ``bind_all``
+binds it on graphs so serialized Turtle reads well, ``_report.compact``
+writes it into messages made without a domain at hand, and ``_names.Names``
+starts from it before adding the prefixes of the loaded files.
+"""
 
 from __future__ import annotations
 
@@ -6,23 +12,42 @@ from rdflib import Namespace
 from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD
 
 __all__ = [
-    "AIR", "HOS", "LEGACY", "OWL", "PAPER", "RDF", "RDFS", "RE", "SH", "SKOS", "XSD", "bind_all",
+    "AIR", "HOS", "LEGACY", "OWL", "PAPER", "PREFIXES", "RDF", "RDFS", "RE", "RULES", "SH", "SKOS",
+    "XSD", "bind_all", "namespace_of",
 ]
 
 RE = Namespace("https://w3id.org/robethichor/core#")
 PAPER = Namespace("https://w3id.org/robethichor/paper#")
 AIR = Namespace("https://w3id.org/robethichor/airport#")
 HOS = Namespace("https://w3id.org/robethichor/hospital#")
+#: The rules' IRIs (``re:inferredBy rules:late_for_exam``).
+RULES = Namespace("https://w3id.org/robethichor/rules#")
 #: Where a RobEthiChor-ROS name the domain does not know is minted (a status key
 #: missing from the activation file, a grade for a disposition the domain does
-#: not name): outside the closed vocabulary of the project's own namespaces, so
-#: it is reported as the warning RobEthiChor-ROS compatibility asks for.
+#: not name). The leniency the paper's JSON needs is for this namespace only:
+#: the shapes warn about its terms where they refuse any other unknown term.
 LEGACY = Namespace("https://w3id.org/robethichor/legacy#")
+
+#: The project's prefixes, in the order they win: a file cannot rebind them.
+PREFIXES: tuple[tuple[str, Namespace], ...] = (
+    ("re", RE), ("paper", PAPER), ("air", AIR), ("hos", HOS), ("rules", RULES),
+    ("legacy", LEGACY), ("rdf", Namespace(str(RDF))), ("rdfs", Namespace(str(RDFS))),
+    ("owl", Namespace(str(OWL))), ("xsd", Namespace(str(XSD))), ("skos", Namespace(str(SKOS))),
+    ("sh", Namespace(str(SH))),
+)
 
 
 def bind_all(graph):  # type: ignore[no-untyped-def]
     """Bind the project's prefixes on ``graph`` so serialized Turtle reads well."""
-    for prefix, ns in (("re", RE), ("paper", PAPER), ("air", AIR), ("hos", HOS),
-                       ("legacy", LEGACY), ("skos", SKOS)):
+    for prefix, ns in PREFIXES:
         graph.bind(prefix, ns)
     return graph
+
+
+def namespace_of(iri: str) -> str:
+    """The namespace of ``iri``: up to its last ``#``, else its last ``/`` (else ``iri``)."""
+    for sep in ("#", "/"):
+        cut = iri.rfind(sep)
+        if cut >= 0 and cut < len(iri) - 1:
+            return iri[: cut + 1]
+    return iri

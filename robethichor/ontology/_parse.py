@@ -40,6 +40,7 @@ all build on it.
 from __future__ import annotations
 
 import contextlib
+import difflib
 import io
 import json
 import logging
@@ -539,9 +540,22 @@ def _errors_named(source: str | Path, fmt: str, *, what: str) -> Iterator[None]:
         raise _input_error(error, source, fmt, what) from None
 
 
+def _prefix_hint(why: str, text: str) -> str:
+    """``: did you mean museum:?`` for an unbound prefix close to one the file declares."""
+    unbound = re.match(r'Prefix "([^"]*):" not bound', why)
+    if unbound is None:
+        return ""
+    declared = re.findall(r"(?im)^\s*@?prefix\s+([\w.-]*):", text)
+    close = difflib.get_close_matches(unbound.group(1), declared, n=1, cutoff=0.6)
+    return f": did you mean {close[0]}:?" if close else ": declare it with @prefix"
+
+
 def _input_error(error: Exception, source: str | Path, fmt: str, what: str) -> InputError:
     if isinstance(error, BadSyntax):
         why = getattr(error, "_why", "") or "syntax error"
+        text = getattr(error, "_str", b"")
+        why += _prefix_hint(why, text.decode("utf-8", "replace") if isinstance(text, bytes)
+                            else str(text))
         line = getattr(error, "lines", None)
         return InputError(
             f"malformed {fmt}: {why}", source=source, line=None if line is None else line + 1

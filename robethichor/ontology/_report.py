@@ -12,27 +12,16 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from ._namespaces import AIR, HOS, LEGACY, PAPER, RDF, RDFS, RE, XSD
+from ._namespaces import PREFIXES
 
 __all__ = ["ValidationReport", "Violation", "compact", "sort_key"]
 
 _SEVERITY_ORDER = {"Violation": 0, "Warning": 1, "Info": 2}
 
-# Namespaces compacted in messages and in the readable report, longest first
-# so that no prefix swallows a longer one.
-_COMPACT = sorted(
-    (
-        (str(RE), "re:"),
-        (str(PAPER), "paper:"),
-        (str(AIR), "air:"),
-        (str(HOS), "hos:"),
-        (str(LEGACY), "legacy:"),
-        (str(XSD), "xsd:"),
-        (str(RDFS), "rdfs:"),
-        (str(RDF), "rdf:"),
-    ),
-    key=lambda pair: -len(pair[0]),
-)
+# The project's prefix table (``_namespaces.PREFIXES``), longest namespace
+# first so that no prefix swallows a longer one.
+_COMPACT = sorted(((str(ns), f"{prefix}:") for prefix, ns in PREFIXES),
+                  key=lambda pair: -len(pair[0]))
 
 
 @dataclass(frozen=True)
@@ -42,7 +31,8 @@ class Violation:
     ``constraint`` is the local name of the SHACL constraint component
     (``"DatatypeConstraintComponent"``, ``"SPARQLConstraintComponent"``, ...);
     ``message`` names the term and what was expected; ``severity`` is
-    ``"Violation"``, ``"Warning"`` or ``"Info"``.
+    ``"Violation"``, ``"Warning"`` or ``"Info"``; ``focus_short`` and
+    ``value_short`` are the two terms as messages write them.
     """
 
     focus: str
@@ -52,6 +42,10 @@ class Violation:
     message: str
     shape: str | None
     severity: str
+    #: ``focus`` and ``value`` written with the prefixes of the loaded files
+    #: (``museum:d_quiet``, ``:g-quiet``), when the loader knew them.
+    focus_short: str | None = None
+    value_short: str | None = None
 
 
 @dataclass(frozen=True)
@@ -81,7 +75,8 @@ class ValidationReport:
         lines = []
         for v in self.violations:
             marker = "" if v.severity == "Violation" else f"[{v.severity.lower()}] "
-            lines.append(f"{prefix}{marker}{compact(v.focus)} — {v.constraint} — {v.message}")
+            focus = v.focus_short or compact(v.focus)
+            lines.append(f"{prefix}{marker}{focus} — {v.constraint} — {v.message}")
         return "\n".join(lines)
 
     def as_json(self) -> dict:

@@ -1,107 +1,271 @@
-"""A closed vocabulary for the project's own namespaces, generated from the loaded ontologies.
+"""The closed world: every term of a declared namespace that a file uses must be declared.
 
-SHACL checks the shape of what a document says, but an RDF predicate nobody
-declared is simply another predicate: ``re:hasContextProfil`` (one letter
-short) validates, and the profile then has no context profile at all. In the
-namespaces robethichor owns -- ``re:``, ``paper:``, ``air:``, ``hos:`` -- every
-term is declared by an ontology, so a term there that no loaded ontology (nor
-the document itself) declares can only be a typo. This check lists them,
-each with the closest declared term of the same kind ("did you mean
-re:hasContextProfile?").
+SHACL checks the shape of what a document says, but an RDF term nobody
+declared is simply another IRI: ``museum:sensory_sensitve`` (one letter
+short) in a status would weigh 0, ``museum:d_artwrk`` in a profile would
+grade nothing, and either silently changes who wins a negotiation. So a
+term a file uses (as a predicate, or as an object: a class, a condition, a
+disposition, ...) is refused, a violation, when no loaded graph declares it
+and its namespace is closed:
+
+* a namespace the loaded ontologies declare classes or individuals in: the
+  project's ``re:``, ``paper:``, ``air:``, ``hos:`` and the author's own
+  (``museum:``); every term there is declared by an ontology, so an
+  undeclared one can only be a typo;
+* a namespace a loaded file binds a prefix to, in which no loaded graph
+  declares anything: a prefix bound to a misspelt namespace IRI, or the
+  author's terms used without their ontology (``--domain`` forgotten).
+
+Published vocabularies rdflib knows (``rdf:``, ``owl:``, ``xsd:``, ``skos:``,
+``sh:``, ``dcterms:``, ...) are not loaded, so they stay open. The one
+leniency is the namespace where the paper's JSON mints the names it does
+not know (``legacy:``): its terms are left to the shapes, which warn about
+them as RobEthiChor-ROS tolerates them; the warning gets the hint.
 
 What counts as declared is read from the graphs, never from a list kept
-here: every IRI that is the subject of a triple of the domain graph or of
-the document. What is checked is every predicate and every class position
-(the object of ``rdf:type``, ``rdfs:subClassOf``, ``re:forContextClass``,
-``re:condition``, ``re:impliesContextClass``) in those namespaces.
-Individuals, such as a disposition named by a grade, are left to SHACL,
-which reports an unknown one as a warning (RobEthiChor-ROS compatibility).
+here: every IRI that is the subject of a triple of the domain graph or of a
+document validated with it. What kind of term a position expects is read
+from the ontologies too: ``rdfs:range`` (``re:gradedDisposition`` ranges
+over ``re:Disposition``), the declared properties for a predicate, the
+declared classes for ``rdf:type``. "Did you mean ..." is the closest term of
+that kind, by edit distance over local names and labels (``rdfs:label``,
+``skos:prefLabel``) of the domain and the documents loaded with it.
+
+The shapes stay the validation: ``closed_world`` folds the hint into the
+shapes' own violation about the term (``grade ... names museum:d_artwrk,
+which is not a disposition ...; did you mean museum:d_artwork?``) and adds a
+result of its own only where no shape spoke, so each typo is reported once.
 """
 
 from __future__ import annotations
 
-import difflib
-from collections.abc import Iterable
+import re as _re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+from difflib import SequenceMatcher
 from functools import lru_cache
 
 from rdflib import Graph, URIRef
 
-from ._namespaces import AIR, HOS, OWL, PAPER, RDF, RDFS, RE
-from ._report import Violation
+from ._namespaces import LEGACY, OWL, PREFIXES, RDF, RDFS, SKOS, namespace_of
+from ._report import Violation, compact
 
-__all__ = ["CLOSED_NAMESPACES", "CONSTRAINT", "undeclared_terms"]
+__all__ = ["CONSTRAINT", "closed_world"]
 
-#: The namespaces whose every term a loaded ontology declares.
-CLOSED_NAMESPACES = (str(RE), str(PAPER), str(AIR), str(HOS))
-
-#: The ``Violation.constraint`` of this check's results.
+#: The ``Violation.constraint`` of this check's own results.
 CONSTRAINT = "ClosedVocabularyConstraint"
 
-_CLASS_POSITIONS = (RDF.type, RDFS.subClassOf, RE.forContextClass, RE.condition,
-                    RE.impliesContextClass)
+_CLASS_POSITIONS = (RDF.type, RDFS.subClassOf)
 _PROPERTY_TYPES = (RDF.Property, OWL.ObjectProperty, OWL.DatatypeProperty,
                    OWL.AnnotationProperty)
+_LABELS = (RDFS.label, SKOS.prefLabel)
+#: Suggestions are computed for this many distinct unknown terms of one run;
+#: a file of thousands of unknown terms is reported without them, quickly.
+_SUGGESTED = 32
+_CUTOFF = 0.75
 
 
-def _closed(term: object) -> bool:
-    return isinstance(term, URIRef) and str(term).startswith(CLOSED_NAMESPACES)
+@lru_cache(maxsize=1)
+def _published() -> frozenset[str]:
+    """Namespaces rdflib binds by default (W3C and other published vocabularies) and ours."""
+    graph = Graph(bind_namespaces="rdflib")
+    return frozenset({str(ns) for _, ns in graph.namespaces()}
+                     | {str(ns) for _, ns in PREFIXES})
+
+
+class _Vocabulary:
+    """The declared terms of one graph, by kind, with their labels."""
+
+    def __init__(self, graph: Graph) -> None:
+        self.graph = graph
+        subjects = {s for s in graph.subjects() if isinstance(s, URIRef)}
+        self.declared = frozenset(str(s) for s in subjects)
+        properties = {s for t in _PROPERTY_TYPES for s in graph.subjects(RDF.type, t)}
+        properties |= set(graph.subjects(RDFS.subPropertyOf))
+        classes = set(graph.subjects(RDF.type, OWL.Class)) | set(graph.subjects(RDFS.subClassOf))
+        # A namespace is the ontologies' own where they declare a class or an
+        # individual in it; declaring a property of another vocabulary (core
+        # declares skos:definition) does not make that vocabulary theirs.
+        typed = set(graph.subjects(RDF.type)) - set(graph.subjects(RDF.type, OWL.Ontology))
+        self.namespaces = frozenset(
+            namespace_of(str(s)) for s in (typed | classes) - properties if isinstance(s, URIRef)
+        ) - {str(LEGACY)}
+        self.properties = frozenset(str(s) for s in properties if isinstance(s, URIRef))
+        self.classes = frozenset(str(s) for s in classes if isinstance(s, URIRef))
+        self.labels: dict[str, list[str]] = {}
+        for predicate in _LABELS:
+            for s, label in graph.subject_objects(predicate):
+                if isinstance(s, URIRef):
+                    self.labels.setdefault(str(s), []).append(str(label))
+        self._ranges: dict[str, tuple[str, frozenset[str]] | None] = {}
+
+    def expected(self, predicate: URIRef) -> tuple[str, frozenset[str]] | None:
+        """What the objects of ``predicate`` are, by its ``rdfs:range``: (label, instances)."""
+        key = str(predicate)
+        if key not in self._ranges:
+            found = None
+            for range_ in self.graph.objects(predicate, RDFS.range):
+                if not isinstance(range_, URIRef) or range_ not in self.graph.subjects():
+                    continue  # a datatype, or a class no loaded ontology declares
+                kinds = {range_, *self.graph.transitive_subjects(RDFS.subClassOf, range_)}
+                members = {str(s) for k in kinds for s in self.graph.subjects(RDF.type, k)
+                           if isinstance(s, URIRef)}
+                if members:
+                    label = self.graph.value(range_, RDFS.label)
+                    found = (str(label) if label is not None else compact(str(range_)),
+                             frozenset(members))
+                    break
+            self._ranges[key] = found
+        return self._ranges[key]
 
 
 @lru_cache(maxsize=16)
-def _declared(domain_graph: Graph) -> tuple[frozenset[str], tuple[str, ...], tuple[str, ...]]:
-    """Declared terms of ``domain_graph``: all, properties, classes (cached per graph)."""
-    subjects = frozenset(str(s) for s in domain_graph.subjects() if _closed(s))
-    properties = {str(s) for t in _PROPERTY_TYPES for s in domain_graph.subjects(RDF.type, t)}
-    properties |= {str(s) for s in domain_graph.subjects(RDFS.subPropertyOf) if _closed(s)}
-    classes = {str(s) for s in domain_graph.subjects(RDF.type, OWL.Class)}
-    classes |= {str(s) for s in domain_graph.subjects(RDFS.subClassOf) if _closed(s)}
-    return (subjects, tuple(sorted(p for p in properties if p in subjects)),
-            tuple(sorted(c for c in classes if c in subjects)))
+def _vocabulary(graph: Graph) -> _Vocabulary:
+    return _Vocabulary(graph)
 
 
-def _short(iri: str) -> str:
-    for namespace, prefix in ((RE, "re:"), (PAPER, "paper:"), (AIR, "air:"), (HOS, "hos:")):
-        if iri.startswith(str(namespace)):
-            return prefix + iri[len(str(namespace)):]
-    return iri
+def _words(text: str) -> str:
+    """``sensorySensitive``, ``sensory_sensitive`` -> ``sensory sensitive``."""
+    text = _re.sub(r"([a-z0-9])([A-Z])", r"\1 \2", text)
+    return " ".join(_re.split(r"[\W_]+", text)).strip().lower()
 
 
-def _closest(term: str, candidates: Iterable[str]) -> str | None:
-    pool = list(candidates)
-    by_short = {_short(c): c for c in pool}
-    found = difflib.get_close_matches(_short(term), list(by_short), n=1, cutoff=0.6)
-    return by_short[found[0]] if found else None
+def _local(iri: str) -> str:
+    return iri[len(namespace_of(iri)):]
 
 
-def undeclared_terms(graphs: Iterable[Graph], domain_graph: Graph) -> list:
-    """A ``Violation`` for each undeclared term of a closed namespace that ``graphs`` use.
+def _score(words: str, namespace: str, candidate: str, labels: Sequence[str]) -> float:
+    """How close an unknown term (its local name's ``words``) is to ``candidate``."""
+    score = 0.0
+    tokens = set(words.split())
+    for text in (_local(candidate), *labels):
+        other = _words(text)
+        if other == words:
+            score = 1.0
+            break
+        matcher = SequenceMatcher(None, words, other)
+        if matcher.real_quick_ratio() >= _CUTOFF and matcher.quick_ratio() >= _CUTOFF:
+            score = max(score, matcher.ratio())
+        if text is not candidate and tokens and tokens <= set(other.split()):
+            score = max(score, 0.8)  # every word of the typo is in the label
+    if namespace_of(candidate) == namespace:
+        score += 0.05  # same namespace: the likelier of two equally close terms
+    return score
 
-    The focus of each result is the subject of a triple using the term, so
-    the result is attributed to the document that wrote it.
-    """
-    graphs = list(graphs)
-    declared, properties, classes = _declared(domain_graph)
+
+def _closest(term: str, pools: Iterable[Iterable[str]], labels: dict[str, list[str]]) -> str | None:
+    """The declared term closest to ``term``, from the first pool that has a close one."""
+    words, namespace = _words(_local(term)), namespace_of(term)
+    for pool in pools:
+        scored = [(_score(words, namespace, c, labels.get(c, ())), c) for c in pool if c != term]
+        scored = [(s, c) for s, c in scored if s >= _CUTOFF]
+        if scored:
+            return max(scored, key=lambda sc: (sc[0], -len(sc[1]), sc[1]))[1]
+    return None
+
+
+@dataclass(frozen=True)
+class _Typo:
+    #: The refusal, or None for a name minted for the paper's JSON (a hint only).
+    violation: Violation | None
+    term: str
+    #: What a shape's result about the term gets appended: the namespace
+    #: note and "did you mean", or "" when there is neither.
+    note: str
+
+
+def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
+    """Each undeclared term of a closed namespace that ``graphs`` use, once per subject."""
+    vocabulary = _vocabulary(domain_graph)
     own: set[str] = set()
+    own_labels: dict[str, list[str]] = {}
+    bound: set[str] = set()
     for graph in graphs:
-        own.update(str(s) for s in graph.subjects() if _closed(s))
-    known = declared | own
-    found: dict[tuple[str, str], Violation] = {}
+        bound.update(str(ns) for _, ns in graph.namespaces())
+        if graph is domain_graph:
+            continue
+        own.update(str(s) for s in graph.subjects() if isinstance(s, URIRef))
+        for predicate in _LABELS:
+            for s, label in graph.subject_objects(predicate):
+                own_labels.setdefault(str(s), []).append(str(label))
+    known = vocabulary.declared | own
+    labels = {**own_labels, **vocabulary.labels}
+    described = {namespace_of(t) for t in known}
+    # A prefix of a loaded file whose namespace nothing loaded declares a term in.
+    stray = bound - described - _published() - {str(LEGACY)}
+    closed = vocabulary.namespaces | stray
+    # Suggestions name declared terms, never a document's own nodes (a grade).
+    suggestible = [t for t in known if namespace_of(t) in vocabulary.namespaces]
+    found: dict[tuple[str, str], _Typo] = {}
+    guesses: dict[tuple[str, str], str | None] = {}
     for graph in graphs:
         for s, p, o in graph:
-            uses = [(p, "property")]
+            uses: list[tuple[object, str, Iterable[str]]] = [(p, "property",
+                                                               vocabulary.properties)]
             if p in _CLASS_POSITIONS:
-                uses.append((o, "class"))
-            for term, kind in uses:
-                if not _closed(term) or str(term) in known:
+                uses.append((o, "class", vocabulary.classes))
+            elif isinstance(o, URIRef):
+                kind, pool = vocabulary.expected(p) or ("term", ())
+                uses.append((o, kind, pool))
+            for term, kind, pool in uses:
+                if not isinstance(term, URIRef) or str(term) in known:
                     continue
-                pool = properties if kind == "property" else classes
-                guess = _closest(str(term), pool) or _closest(str(term), declared)
-                hint = f": did you mean {_short(guess)}?" if guess else ""
-                message = (f"{_short(str(term))} is not a {kind} declared by the loaded ontologies "
-                           f"(used by {_short(str(s))}){hint}")
-                key = (str(s), str(term))
-                found.setdefault(key, Violation(
-                    focus=str(s), path=str(p), value=str(term), constraint=CONSTRAINT,
-                    message=message, shape=None, severity="Violation",
-                ))
+                iri = str(term)
+                namespace = namespace_of(iri)
+                lenient = namespace == str(LEGACY)
+                if (namespace not in closed and not lenient) or (str(s), iri) in found:
+                    continue
+                if (iri, kind) not in guesses:
+                    guesses[(iri, kind)] = (_closest(iri, (pool, suggestible), labels)
+                                            if len(guesses) < _SUGGESTED else None)
+                guess = guesses[(iri, kind)]
+                where = "" if namespace not in stray else (
+                    f"no loaded ontology declares a term in {namespace}: is the prefix's "
+                    "namespace IRI right, and its ontology loaded (--domain)?")
+                hint = f"did you mean {guess}?" if guess else ""
+                refusal = None if lenient else _violation(s, p, iri, kind, where, hint)
+                found[(str(s), iri)] = _Typo(refusal, iri,
+                                             compact("; ".join(x for x in (where, hint) if x)))
     return list(found.values())
+
+
+def _violation(subject: object, predicate: object, term: str, kind: str, where: str,
+               hint: str) -> Violation:
+    article = "an" if kind[0] in "aeiou" else "a"
+    where = f"; {where}" if where else ""
+    hint = f": {hint}" if hint else ""
+    message = (f"{term} is not {article} {kind} declared by the loaded ontologies "
+               f"(used by {subject}{where}){hint}")
+    return Violation(focus=str(subject), path=str(predicate), value=term, constraint=CONSTRAINT,
+                     message=compact(message), shape=None, severity="Violation")
+
+
+def closed_world(results: Iterable[Violation], graphs: Sequence[Graph],
+                 domain_graph: Graph) -> list[Violation]:
+    """The shapes' ``results`` for ``graphs``, with the closed world's refusals folded in.
+
+    A shape violation about an undeclared term (its focus or its value)
+    gets the "did you mean" of that term and stands for it; a shape warning
+    about one is dropped (the refusal says more). An undeclared term no
+    shape refused gets a result of its own (``CONSTRAINT``). ``graphs`` may
+    be ``[domain_graph]``: the domain's own files are held to the same rule.
+    """
+    typos = _undeclared(list(graphs), domain_graph)
+    if not typos:
+        return list(results)
+    by_term: dict[str, _Typo] = {}
+    for typo in typos:
+        by_term.setdefault(typo.term, typo)
+    covered: set[str] = set()
+    out: list[Violation] = []
+    for v in results:
+        term = v.value if v.value in by_term else v.focus if v.focus in by_term else None
+        if term is None:
+            out.append(v)
+        elif v.severity == "Violation" or by_term[term].violation is None:
+            covered.add(term)
+            note = by_term[term].note
+            out.append(replace(v, message=f"{v.message}; {note}") if note else v)
+    out.extend(t.violation for t in typos
+               if t.violation is not None and t.term not in covered)
+    return out
