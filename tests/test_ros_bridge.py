@@ -42,6 +42,7 @@ from robethichor.ros import BridgeConfig, RosBridge, RosReasoner, load_bridge_do
 pytestmark = [pytest.mark.network, pytest.mark.slow]
 
 SIMULATION = Path(__file__).parent / "data" / "replication" / "simulation"
+BAD = Path(__file__).parent / "data" / "bad"
 PERSONAS = sorted(p.name for p in (SIMULATION / "personas").iterdir())
 NS = "/robot_a"
 STRING = "std_msgs/msg/String"
@@ -220,6 +221,58 @@ def test_a_payload_that_is_not_cdr_is_reported(graph):
     session.put(bridge.key("user_status"), b"\x00\x01\x00\x00\xff\xff\xff\x7f")
     reports.wait(lambda m: len(m) > seen, timeout=WAIT, what="a report")
     assert json.loads(reports.messages[-1])["error"] == "unreadable"
+
+
+def test_only_the_newest_message_of_a_topic_waits_behind_a_busy_worker(graph):
+    """Measured on main 1e89d72: one heavy user_status held the bridge's only worker and
+    every message behind it waited in a 256-deep queue. Now a topic keeps its newest."""
+    _, bridge, side, _ = graph
+    received, superseded = bridge.stats.received["user_status"], bridge.stats.superseded
+    statuses = [json.dumps({"injured": i % 2 == 0, "elderly": True, "pregnant": i == 19})
+                for i in range(20)]
+    with bridge._lock:  # the worker takes the first status and waits here, as on a heavy one
+        for text in statuses:
+            side.publish("user_status", text)
+        wait_until(lambda: bridge.stats.superseded - superseded >= 18, timeout=WAIT,
+                   what="the statuses published while the worker is busy")
+        assert bridge.stats.received["user_status"] == received + 1
+    wait_until(lambda: side.user_status() == statuses[-1], timeout=WAIT,
+               what="the newest status in user_status_service")
+    # Handled: the one taken before the wait and the newest; the 18 between were skipped.
+    assert bridge.stats.received["user_status"] == received + 2
+    assert bridge.stats.superseded - superseded == 18
+
+
+def test_the_issues_10000_key_status_is_refused_at_once_and_the_next_context_flows(graph):
+    _, bridge, side, _ = graph
+    reports, contexts = side.inbox["robethichor/report"], side.inbox["current_context"]
+    seen, contexts_seen = len(reports.messages), len(contexts.messages)
+    side.publish("user_status", (BAD / "status_10000_conditions.json").read_text())
+    side.publish("monitored_properties", '{"location": "hospital", "ward": "w10000"}')
+    reports.wait(lambda m: any("user_status" in r for r in m[seen:]), timeout=WAIT,
+                 what="the status's report")
+    report = json.loads(next(r for r in reports.messages[seen:] if '"user_status"' in r))
+    assert report["accepted"] is False and "10000 conditions" in report["message"]
+    assert "--max-conditions" in report["message"]
+    contexts.wait(lambda m: len(m) > contexts_seen and "w10000" in m[-1], timeout=WAIT,
+                  what="the context published after the refused status")
+
+
+def test_a_report_larger_than_the_limit_is_cut_to_it(graph, monkeypatch):
+    from robethichor.ros import _bridge
+
+    _, bridge, side, _ = graph
+    monkeypatch.setattr(_bridge, "REPORT_LIMIT", 2000)
+    reports = side.inbox["robethichor/report"]
+    seen = len(reports.messages)
+    unknown = {f"not_a_condition_{i}": True for i in range(60)}  # about 10 KB of warnings
+    side.publish("user_status", json.dumps(unknown))
+    reports.wait(lambda m: len(m) > seen, timeout=WAIT, what="the warnings' report")
+    text = reports.messages[-1]
+    assert len(text.encode()) <= 2000
+    report = json.loads(text)
+    assert report["accepted"] is True and "not_a_condition_0" in report["message"]
+    assert report["message"].endswith("[cut: the report is capped at 2000 bytes]")
 
 
 def test_humble_bridge_speaks_with_humble_key_expressions(graph):

@@ -15,18 +15,23 @@ all ``std_msgs/msg/String`` JSON except the service
 namespace, and announces each with an rmw_zenoh liveliness token, so
 ``ros2 node info`` and ``ros2 topic list`` show it as any other node.
 
-Zenoh delivers samples on its own threads; the bridge only queues them
-(a bounded queue: a flood is dropped and counted, never buffered without end)
-and one worker thread decodes, reasons and publishes, in arrival order. A
-service request is answered in Zenoh's callback from the last committed
-state, which costs a dictionary copy. Nothing is logged but topic names,
-kinds of error and counts: never a profile, a status or a report's message.
+Zenoh delivers samples on its own threads; the bridge only keeps the newest
+payload of each topic (``_Latest``, as a ROS subscription of depth 1 would),
+and one worker thread decodes, reasons and publishes them, the topic waiting
+longest first. A message superseded before the worker reached it is counted
+(``stats.superseded``) and skipped: a heavy status cannot build a backlog
+that delays the next context, and at most three payloads wait. Each upload
+is bounded by the caps of ``robethichor._limits`` (a 10,000-key status is
+refused in milliseconds, where it held the worker for 42 s), and a report is
+cut to fit the bridge's own ``MAX_PAYLOAD`` (``REPORT_LIMIT``). A service
+request is answered in Zenoh's callback from the last committed state, which
+costs a dictionary copy. Nothing is logged but topic names, kinds of error
+and counts: never a profile, a status or a report's message.
 """
 
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -56,9 +61,17 @@ from ._reasoner import (
     Report,
     RosReasoner,
 )
-from ._types import STRING, USER_STATUS_SERVICE, MalformedMessage, RosDistro, TypeSupport
+from ._types import (
+    MAX_PAYLOAD,
+    STRING,
+    USER_STATUS_SERVICE,
+    MalformedMessage,
+    RosDistro,
+    TypeSupport,
+)
 
-__all__ = ["REPORT", "SUBSCRIBED", "USER_STATUS_SERVICE_NAME", "BridgeConfig", "RosBridge"]
+__all__ = ["REPORT", "REPORT_LIMIT", "SUBSCRIBED", "USER_STATUS_SERVICE_NAME", "BridgeConfig",
+           "RosBridge"]
 
 _log = logging.getLogger(__name__)
 
@@ -66,7 +79,46 @@ REPORT = "robethichor/report"
 USER_STATUS_SERVICE_NAME = "user_status_service"
 SUBSCRIBED = (ETHIC_PROFILE, USER_STATUS, MONITORED_PROPERTIES)
 PUBLISHED = (CURRENT_CONTEXT, ACTIVE_PROFILE, REPORT)
-_QUEUE = 256
+#: Most bytes of a report's JSON: its CDR encoding (8 bytes of header and length, a NUL)
+#: stays within the ``MAX_PAYLOAD`` a reader of this bridge accepts.
+REPORT_LIMIT = MAX_PAYLOAD - 64
+
+
+class _Latest:
+    """The newest payload of each topic, the topic waiting longest first.
+
+    ``put`` replaces a payload the worker has not taken yet (and says so);
+    the topic then goes to the back, so a topic that floods never starves
+    the others. ``take`` blocks until a payload or ``close``.
+    """
+
+    def __init__(self) -> None:
+        self._items: dict[str, bytes] = {}
+        self._ready = threading.Condition()
+        self._closed = False
+
+    def put(self, topic: str, payload: bytes) -> bool:
+        """Keep ``payload`` as ``topic``'s newest; True when it replaced an untaken one."""
+        with self._ready:
+            replaced = self._items.pop(topic, None) is not None
+            self._items[topic] = payload
+            self._ready.notify()
+        return replaced
+
+    def take(self) -> tuple[str, bytes] | None:
+        """The next topic and payload to handle, or None once closed."""
+        with self._ready:
+            while not self._items and not self._closed:
+                self._ready.wait()
+            if self._closed:
+                return None
+            topic = next(iter(self._items))
+            return topic, self._items.pop(topic)
+
+    def close(self) -> None:
+        with self._ready:
+            self._closed = True
+            self._ready.notify_all()
 
 
 @dataclass(frozen=True)
@@ -97,7 +149,7 @@ class _Stats:
     received: dict[str, int] = field(default_factory=lambda: dict.fromkeys(SUBSCRIBED, 0))
     published: dict[str, int] = field(default_factory=lambda: dict.fromkeys(PUBLISHED, 0))
     reports: int = 0
-    dropped: int = 0
+    superseded: int = 0
     requests: int = 0
 
 
@@ -117,7 +169,7 @@ class RosBridge:
         self.stats = _Stats()
         self._clock = clock
         self._lock = threading.Lock()
-        self._queue: queue.Queue[tuple[str, bytes] | None] = queue.Queue(_QUEUE)
+        self._pending = _Latest()
         self._session: Any = None
         self._declared: list[Any] = []
         self._publishers: dict[str, tuple[Any, bytes]] = {}
@@ -205,7 +257,7 @@ class RosBridge:
                 pass
         self._declared.clear()
         if self._worker.is_alive():
-            self._queue.put(None)
+            self._pending.close()
             self._worker.join(5.0)
         if self._session is not None:
             self._session.close()
@@ -215,16 +267,14 @@ class RosBridge:
 
     def _receiver(self, topic: str) -> Callable[[Any], None]:
         def receive(sample: Any) -> None:
-            try:
-                self._queue.put_nowait((topic, sample.payload.to_bytes()))
-            except queue.Full:
-                self.stats.dropped += 1
+            if self._pending.put(topic, sample.payload.to_bytes()):
+                self.stats.superseded += 1
 
         return receive
 
     def _work(self) -> None:
         while True:
-            item = self._queue.get()
+            item = self._pending.take()
             if item is None:
                 return
             topic, payload = item
@@ -260,7 +310,7 @@ class RosBridge:
         else:
             _log.warning("ros-bridge: %s rejected (%s); the previous state stays in force",
                          report.topic, report.error)
-        self.publish(REPORT, report.to_json())
+        self.publish(REPORT, report.to_json(limit=REPORT_LIMIT))
 
     # -- outputs --------------------------------------------------------------------
 

@@ -123,11 +123,27 @@ class Report:
     message: str
     accepted: bool = False
 
-    def to_json(self) -> str:
+    def to_json(self, *, limit: int | None = None) -> str:
+        """The report as JSON (ASCII), its message cut so the whole is at most ``limit`` bytes.
+
+        Warnings for thousands of unknown conditions can run to megabytes,
+        more than the bridge's readers accept; the cut is marked at its end.
+        """
         body: dict[str, Any] = {"topic": self.topic, "accepted": self.accepted,
                                 "error": self.error, "message": self.message}
         if not self.accepted:
             body["kept"] = _KEPT.get(self.topic, "the previous state stays in force")
+        text = json.dumps(body)
+        if limit is None or len(text) <= limit:
+            return text
+        note = f" ... [cut: the report is capped at {limit} bytes]"
+        budget = limit - len(json.dumps({**body, "message": note}))
+        message = self.message[:max(budget, 0)]
+        while message and (size := len(json.dumps(message)) - 2) > budget:
+            # Escapes (\u00e9, \") take more than a byte: shrink in proportion, and by one
+            # character at least, so this ends.
+            message = message[:min(len(message) - 1, len(message) * budget // size)]
+        body["message"] = message + note
         return json.dumps(body)
 
 
