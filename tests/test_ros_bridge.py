@@ -230,17 +230,23 @@ def test_only_the_newest_message_of_a_topic_waits_behind_a_busy_worker(graph):
     received, superseded = bridge.stats.received["user_status"], bridge.stats.superseded
     statuses = [json.dumps({"injured": i % 2 == 0, "elderly": True, "pregnant": i == 19})
                 for i in range(20)]
-    with bridge._lock:  # the worker takes the first status and waits here, as on a heavy one
+
+    def counted() -> int:
+        return (bridge.stats.received["user_status"] - received
+                + bridge.stats.superseded - superseded)
+
+    with bridge._lock:  # the worker waits here, as behind a heavy message
         for text in statuses:
             side.publish("user_status", text)
-        wait_until(lambda: bridge.stats.superseded - superseded >= 18, timeout=WAIT,
+        # All twenty arrived: each was taken or superseded, but for the newest, pending.
+        wait_until(lambda: counted() == 19, timeout=WAIT,
                    what="the statuses published while the worker is busy")
-        assert bridge.stats.received["user_status"] == received + 1
     wait_until(lambda: side.user_status() == statuses[-1], timeout=WAIT,
                what="the newest status in user_status_service")
-    # Handled: the one taken before the wait and the newest; the 18 between were skipped.
-    assert bridge.stats.received["user_status"] == received + 2
-    assert bridge.stats.superseded - superseded == 18
+    # Handled: at most the one taken before the wait, and the newest; the others skipped.
+    assert counted() == 20
+    assert bridge.stats.received["user_status"] - received <= 2
+    assert bridge.stats.superseded - superseded >= 18
 
 
 def test_the_issues_10000_key_status_is_refused_at_once_and_the_next_context_flows(graph):
