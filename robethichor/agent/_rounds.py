@@ -139,7 +139,9 @@ class RoundRecord:
     done: Done | None = None  # sent once every pair of ours is over
     failed: set[str] = field(default_factory=set)  # pairs that could not be negotiated
     early: dict[str, NegotiationRecord] = field(default_factory=dict)
-    roster_at: float = 0.0  # monotonic: when the roster reached this robot
+    roster_at: float | None = None  # monotonic: when the roster reached this robot
+    asked_at: float = 0.0  # monotonic: the first request
+    ordered_mono: float | None = None  # monotonic: when the order reached this robot
     order: tuple[str, ...] = ()
     reasons: tuple[str, ...] = ()
     fencing: int | None = None
@@ -173,6 +175,9 @@ class RoundRecord:
             "holds": [h.to_json() for h in self.holds],
             "pairs": [_pair_json(peer, r) for peer, r in sorted(self.pairs.items())],
             "error": self.error,
+            # on the machine's monotonic clock, one for every process of one machine
+            "timing": {"requested": self.asked_at, "roster": self.roster_at,
+                       "ordered": self.ordered_mono},
         }
 
 
@@ -254,10 +259,11 @@ class ResourceRounds:
                 record = RoundRecord(id=uuid.uuid4().hex, resource=resource,
                                      tasks=tuple(tasks), requested_at=self._wall(),
                                      use_for=use_for, lessee=lessee)
+                record.asked_at = self._clock()
                 self._rounds[record.id] = record
                 self._active[resource] = record
                 self._trim()
-                self._send(record, lessee.request(self._clock()))
+                self._send(record, lessee.request(record.asked_at))
                 self._changed.notify_all()
             deadline = self._clock() + timeout
             while not record.order and record.state is not RoundState.LEFT:
@@ -373,6 +379,7 @@ class ResourceRounds:
         record.roster = tuple(roster.members)
         record.pairs, record.accepts, record.done, record.failed = {}, [], None, set()
         record.order, record.reasons, record.ordered_at = (), (), None
+        record.ordered_mono = None
         record.state = RoundState.NEGOTIATING
         record.roster_at = self._clock()
         # Each pair is opened by its earlier arrival (the roster's order); the later one
@@ -449,6 +456,7 @@ class ResourceRounds:
         record.reasons = tuple(p.reason for p in places_for(order.order, order.outcomes,
                                                              overruled))
         record.ordered_at = self._wall()
+        record.ordered_mono = self._clock()
         if record.state in (RoundState.REQUESTED, RoundState.NEGOTIATING):
             record.state = RoundState.WAITING
         self._changed.notify_all()

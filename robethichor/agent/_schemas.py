@@ -223,6 +223,9 @@ class RoundView(BaseModel):
     holds: list[HoldView]
     pairs: list[RoundPair]
     error: str | None
+    timing: dict[str, float | None] = Field(
+        default_factory=dict, description="requested, roster and ordered: when this robot "
+        "asked, got the roster and got the order (the machine's monotonic clock, seconds)")
 
 
 class NegotiationList(BaseModel):
