@@ -226,7 +226,12 @@ def negotiate_command(
         for name, (p, s) in zip(names, users, strict=True)
     ]
     payload["strategy"] = chosen.name
-    payload["contended_tasks"] = task_listing
+    short = names_of(loaded_domain).short  # the loaded files' prefixes, ``:`` included
+    for entry in payload["transcript"]:
+        for key in ("disclosed", "unknown"):
+            if entry.get(key) is not None:
+                entry[f"{key}_short"] = [short(t) for t in entry[key]]
+    payload["contended_tasks"] = [{**t, "task_short": short(t["task"])} for t in task_listing]
     payload["warnings"] = warnings
     if as_json:
         _print_json(payload)
