@@ -18,7 +18,7 @@ The paper's largest scalability case (n = 300: a profile of 300 grades, a
 status of 300 conditions) is inside them. Measured on the 2-core test
 machine, a legacy profile of 500 grades costs about 0.7 s of CPU beyond the
 command's start, one of 1,000 grades 1.5 s, one of 10,000 grades 11.7 s (15.4 s
-through the app's import): the cap refuses it in milliseconds.
+through the app's import): the cap refuses it in 0.06 s.
 
 The caps are read from the environment (``ROBETHICHOR_MAX_GRADES`` …) each
 time a document is loaded, so an operator raises them for one process and

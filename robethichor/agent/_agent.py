@@ -424,7 +424,8 @@ def party_from_json(body: bytes, *, name: str) -> Party:
         ]
         graded = GradedSet(weights=weights, tasks=frozenset(data.get("tasks", ())),
                            profile=data.get("profile"), context_class=data.get("context_class"))
-    except (ValueError, KeyError, TypeError, AttributeError) as error:
+    except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as error:
+        # OverflowError: int(Infinity), which json.loads reads
         raise InputError(f"not a party document: {error}", source="request body") from None
     return Party(name=name, graded=graded, conditions=conditions)
 

@@ -23,6 +23,7 @@ is local input to the host process, like a profile; it is never sent anywhere.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -103,9 +104,10 @@ def load_spec(path: Path | str) -> list[RobotSpec]:
         name = _name(entry.get("name"), "a robot's name", source)
         roster = entry.get("roster")
         if not isinstance(roster, dict) or name not in roster or len(roster) < 2 or not all(
-                isinstance(t, int | float) and not isinstance(t, bool) for t in roster.values()):
+                isinstance(t, int | float) and not isinstance(t, bool) and math.isfinite(t)
+                for t in roster.values()):
             raise InputError(f"robot {name}: 'roster' must map at least two robot names, its "
-                             "own included, to arrival times", source=source)
+                             "own included, to arrival times (finite numbers)", source=source)
         for member in roster:
             _name(member, f"robot {name}: a roster name", source)
         hold = entry.get("hold", 0.02)
