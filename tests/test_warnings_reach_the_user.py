@@ -245,3 +245,56 @@ def test_a_refusal_names_the_robot_that_is_not_ready():
     assert manager.provide("robot-a", ()).startswith("robot robot-b is not ready")
     with pytest.raises(RobEthiChorError, match="robot robot-b cannot negotiate yet"):
         manager.negotiate("robot-a")
+
+
+@pytest.mark.slow  # two agents on loopback
+@pytest.mark.network
+def test_the_agents_uploads_and_records_carry_the_warnings_and_refusals_name_the_robot(twice):
+    from agent_support import agent_pair
+
+    domain = ("--domain", str(twice["activations"]), "--domain", str(twice["implications"]))
+    with agent_pair(args=domain) as (a, b):
+        answer = a.expect(a.put_file("/profile", twice["p1"]))
+        assert any("lists disposition 'd1' 2 times" in w and "counts 2 times" in w
+                   for w in answer["warnings"])
+        assert any("quiet" in w for w in answer["warnings"])
+        a.expect(a.put_file("/status", twice["s1"]))
+        answer = a.expect(a.put_file("/context", twice["context"]))
+        assert answer["active"]["active"] is not None
+        assert any("2 times" in w for w in answer["warnings"])
+        # robot-b has nothing yet: its refusal names it.
+        refused = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
+        assert refused["reason"] == "refused"
+        assert refused["refusal"].startswith("robot robot-b is not ready")
+        assert "robot robot-b is not ready" in refused["explanation"]
+        for route, key in (("/profile", "p2"), ("/status", "s2"), ("/context", "context")):
+            b.expect(b.put_file(route, twice[key]))
+        record = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
+        assert record["reason"] != "refused"
+        assert any("2 times" in w for w in record["warnings"])
+        listed = a.expect(a.http().get("/negotiations"))
+        assert any("2 times" in w for r in listed["negotiations"] for w in r["warnings"])
+
+
+@pytest.mark.network
+def test_the_app_names_its_robot_when_not_ready_and_shows_the_warnings_of_what_it_saved():
+    from bounds_support import connector
+
+    with connector("noted") as served:
+        browser, csrf = served.paired()
+        try:
+            # Not ready yet: the refusal names the robot.
+            refused = browser.post("/app/negotiations", data={"csrf": csrf, "peer": "robot-b"})
+            assert refused.status_code == 422
+            assert "Before your robot (noted) can negotiate for you it needs" in refused.text
+            profile = json.dumps({"airport": {"d1": 3, "d99": 2}}).encode()
+            answer = browser.post("/app/profile/import", data={"csrf": csrf},
+                                  files={"file": ("mine.json", profile, "application/json")})
+            assert answer.status_code == 303, answer.text
+            page = browser.get(answer.headers["location"]).text
+            notices = page.split('class="notices"', 1)[1].split("</div>", 1)[0]
+            assert "Saved." in notices
+            assert "Note from the robot:" in notices and "d99" in notices
+            assert "counts for nothing" in notices
+        finally:
+            browser.close()

@@ -182,8 +182,14 @@ class Agent:
             else:
                 self.context_manager.observe(document)
         _log.info("%s accepted (%d bytes, %s)", kind, len(body), media)
-        return {"accepted": str(kind), "context": self.context_json(),
-                "active": self.active_json()}
+        active = self.active_json()
+        # Every warning reaches the uploader: the document's own, the domain's, and
+        # (once the robot can negotiate) the executed state's; each said once.
+        found = [f"{document.source}: {v.message}" for v in getattr(document, "warnings", ())]
+        found += [f"{self.domain.named_files}: {v.message}" for v in self.domain.warnings]
+        found += (active.get("active") or {}).get("warnings", [])
+        return {"accepted": str(kind), "context": self.context_json(), "active": active,
+                "warnings": list(dict.fromkeys(found))}
 
     def set_party_json(self, body: bytes) -> dict[str, Any]:
         """Experiments: install a precomputed party (see ``party_to_json``).

@@ -98,6 +98,9 @@ class NegotiationRecord:
     authenticated: bool = False
     #: "robethichor" (the authenticated transport) or "ros-compat" (RobEthiChor-ROS's protocol).
     protocol: str = "robethichor"
+    #: The warnings of the executed state negotiated with (no active profile, ...): a
+    #: record says on what it rests, as the upload's answer did.
+    warnings: tuple[str, ...] = ()
 
     def to_json(self, *, full: bool = True) -> dict[str, Any]:
         data: dict[str, Any] = {
@@ -122,6 +125,7 @@ class NegotiationRecord:
             "refusal": self.refusal,
             "authenticated": self.authenticated,
             "protocol": self.protocol,
+            "warnings": list(self.warnings),
         }
         if full:
             data["transcript"] = list(self.transcript)
@@ -283,6 +287,14 @@ class NegotiationManager:
             )
         return state.party_for(self.name, tasks)
 
+    def _warnings(self, party: Party | None) -> tuple[str, ...]:
+        """The executed state's warnings when ``party`` came from it (not an installed one)."""
+        with self._lock:
+            state, override = self._state, self._override
+        if party is None or state is None or override is not None:
+            return ()
+        return tuple(state.warnings)
+
     def check_ready(self, tasks: Iterable[str] | None = None) -> None:
         """``NotReady`` (or the task's ``InputError``) unless a party for ``tasks`` exists."""
         self._party(tasks)
@@ -428,6 +440,7 @@ class NegotiationManager:
             refusal=result.refusal,
             authenticated=result.authenticated,
             protocol=self._transport.protocol,
+            warnings=self._warnings(party),
         )
         if record.fallback:
             self.counts["fallback"] += 1

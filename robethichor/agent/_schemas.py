@@ -116,6 +116,11 @@ class UploadAnswer(BaseModel):
     accepted: str
     context: ContextView
     active: ActiveAnswer
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="every warning of the uploaded document, the domain and the executed "
+        "state (no active profile, a grade naming an unknown disposition, a disposition a "
+        "task lists twice, ...): accepted, but worth reading")
 
 
 class PlannedTask(BaseModel):
@@ -156,6 +161,9 @@ class NegotiationSummary(BaseModel):
     refusal: str | None
     authenticated: bool
     protocol: str
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="the warnings of the state this robot negotiated with (see UploadAnswer)")
 
 
 class NegotiationView(NegotiationSummary):

@@ -85,11 +85,11 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
             _move(rows, move)
         body = docs.status_document(agent.name, terms, rows)
         try:
-            await run_in_threadpool(upload, DocumentKind.STATUS, body, MediaType.TURTLE)
+            warnings = await run_in_threadpool(upload, DocumentKind.STATUS, body, MediaType.TURTLE)
         except RobEthiChorError as error:
             placed, general = refusal(kit, error, "status", lang_of(request, found))
             return status_page(request, found, rows, errors=placed, general=general, status=422)
-        return done(found, "status", "app.saved")
+        return done(found, "status", "app.saved", warnings)
 
     # -- trip -------------------------------------------------------------------------------
 
@@ -141,11 +141,12 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
         if bad:
             return trip_page(request, found, values=values, bad=bad, status=422)
         try:
-            await run_in_threadpool(upload, DocumentKind.OBSERVATIONS, body, MediaType.TURTLE)
+            warnings = await run_in_threadpool(upload, DocumentKind.OBSERVATIONS, body,
+                                               MediaType.TURTLE)
         except RobEthiChorError as error:
             _, general = refusal(kit, error, "trip", lang)
             return trip_page(request, found, values=values, general=general, status=422)
-        return done(found, "trip", "app.saved")
+        return done(found, "trip", "app.saved", warnings)
 
 
 def _move(rows: list[docs.StatusRow], move: str) -> None:

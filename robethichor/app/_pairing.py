@@ -44,7 +44,7 @@ class Session:
     created: float
     seen: float
     lang: str | None = None
-    notices: list[str] = field(default_factory=list)
+    notices: list[str | tuple[str, str]] = field(default_factory=list)  # key, or (key, text)
 
 
 class PairingStore:

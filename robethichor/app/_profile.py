@@ -160,7 +160,7 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
         grades.update({(ci, di): value for di, value in values.items()})
         body = docs.profile_document(agent.name, terms, grades)
         try:
-            await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType.TURTLE)
+            warnings = await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType.TURTLE)
         except RobEthiChorError as error:
             placed, general = refusal(kit, error, "profile", lang_of(request, found))
             elsewhere = [text for key, texts in placed.items()
@@ -168,6 +168,7 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
             return profile_page(request, found, ci, values=values, errors=placed,
                                 general=general + elsewhere, status=422)
         found.notices.append("app.saved")
+        found.notices.extend(("app.warning", w) for w in warnings)
         return RedirectResponse(f"/app/profile?c={ci}", status_code=303)
 
     @router.post("/profile/import")
@@ -185,7 +186,7 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
                                 general=[translate("profile.import.bad_type", lang)])
         body = await upload_file.read()
         try:
-            await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType(media))
+            warnings = await run_in_threadpool(upload, DocumentKind.PROFILE, body, MediaType(media))
         except RobEthiChorError as error:
             general = refusal(kit, error, "import", lang)[1]
             source = getattr(error, "source", None)
@@ -197,7 +198,7 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
                                      line=error.line, message=text) if error.line else
                            f"{Path(filename).name}: {text}"]
             return profile_page(request, found, default_place(), general=general, status=422)
-        return done(found, "profile", "app.saved")
+        return done(found, "profile", "app.saved", warnings)
 
     @router.get("/profile.ttl")
     def profile_turtle(request: Request) -> Response:

@@ -12,7 +12,7 @@ never leaves the page.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
@@ -112,7 +112,11 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         def t(key: str, **fmt: Any) -> str:
             return translate(key, lang, **fmt)
 
-        notices = list(found.notices) if found else []
+        # A notice is a catalog key, or (key, message) for a warning of the agent's
+        # (its terms said by their labels, as everywhere on screen).
+        notices = [t(n) if isinstance(n, str) else
+                   t(n[0], message=docs.plain(n[1], terms, agent.name, lang))
+                   for n in (found.notices if found else ())]
         if found:
             found.notices.clear()
         html = _env.get_template(template).render(
@@ -124,13 +128,16 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
             **values)
         return HTMLResponse(html, status_code=status)
 
-    def done(found: Session, screen: str, notice: str) -> RedirectResponse:
+    def done(found: Session, screen: str, notice: str,
+             warnings: Iterable[str] = ()) -> RedirectResponse:
         found.notices.append(notice)
+        found.notices.extend(("app.warning", w) for w in warnings)
         return RedirectResponse(f"/app/{screen}" if screen != "home" else "/app/",
                                 status_code=303)
 
-    def upload(kind: Any, body: bytes, media: Any) -> None:
-        agent.upload(kind, body, media)
+    def upload(kind: Any, body: bytes, media: Any) -> list[str]:
+        """Save through the agent; the warnings of its answer, for the next page to show."""
+        return list(agent.upload(kind, body, media).get("warnings", ()))
 
     # -- pairing ----------------------------------------------------------------------------
 
@@ -242,7 +249,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
             peers = [p for p in agent.health()["peers"] if p != agent.name]
             missing = agent.active_json()["missing"]
             # Not ready: say what is missing in the user's words, not the API's.
-            message = (translate("home.missing", lang, what=", ".join(
+            message = (translate("home.missing", lang, robot=agent.name, what=", ".join(
                 translate(f"missing.{m}", lang) for m in missing)) if missing
                 else docs.plain(error.message, terms, agent.name, lang))
             return render(request, "negotiations.html", found, screen="negotiations",
