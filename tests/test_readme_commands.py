@@ -82,6 +82,8 @@ def test_ci_runs_exactly_the_readme_test_command():
     commands = [line for line in script.splitlines()
                 if line.strip() and not line.lstrip().startswith("#")]
     assert commands[-1] == two_commands()[1]
+    # Any failing step fails the script, pytest's exit 5 ("no tests collected") included.
+    assert "set -euo pipefail" in commands
 
 
 def _copy_checkout(target: Path) -> Path:
@@ -131,5 +133,6 @@ def test_the_readme_commands_run_as_written_in_a_fresh_venv(tmp_path):
 
     validate, explain, negotiate = (_run(step, checkout, env, timeout=300) for step in tour())
     assert "conform" in validate
-    assert "boarding emergency" in explain and "inferred" in explain
+    assert "inferred by rules:boarding_emergency" in explain
+    assert "re:age = 67 (used by rules:elderly)" in explain
     assert "wins after 9 rounds" in negotiate
