@@ -35,9 +35,11 @@ mount from outside the agent layer (RobEthiApp's ``/app``) come in through
 Bodies are capped (``max_body`` bytes, 413 beyond it), checked on the
 ``Content-Length`` header and again on the bytes actually streamed, so a
 chunked upload cannot get around the cap; a body is never read before the
-token is checked, and must arrive within ``BODY_TIMEOUT`` (else 408). The
-server closes connections that send no request head within
-``HEADER_TIMEOUT`` and keeps few idle ones (``server_limits``).
+token is checked, and must arrive within ``BODY_TIMEOUT`` (else 408), on
+``/app`` too, where at most ``MAX_OPEN_APP_BODIES`` are read at once; an
+answer sent before its body was read closes the connection. The server
+closes connections that send no request head within ``HEADER_TIMEOUT`` and
+keeps few idle ones (``server_limits``).
 Handlers never log bodies; the uvicorn access log (on stderr) shows methods
 and paths only, with the values of secret query parameters (the app's pairing
 ``code``, a ``token``) replaced by ``[redacted]`` (``RedactedAccessLog``).
