@@ -272,3 +272,15 @@ def test_the_order_does_not_depend_on_the_order_proofs_arrive_in():
         poll(c, ["A", "B", "C", "D"], 1.0)
         orders.add(sent(c.tick(1.2), Order)[0].order)
     assert len(orders) == 1
+
+
+def test_a_salted_round_id_cannot_be_guessed_before_its_roster() -> None:
+    salts = iter(["9f3a0c2e", "41d2b7aa"])
+    controller = ResourceController("lift", CFG, epoch="7", salt=lambda: next(salts))
+    first = open_round(controller, ["A", "B"])
+    assert first.round == "7.1.9f3a0c2e"
+    for name in ("A", "B"):
+        controller.receive(Done("lift", first.round, name, tuple({"A", "B"} - {name})), 0.3)
+    # a proof naming the unsalted id, or another round's, matches nothing
+    controller.receive(Accept("lift", "7.1", "A", "B", 1, "A"), 0.3)
+    assert controller.dropped.get("not-this-round", 0) >= 1

@@ -202,3 +202,24 @@ def test_floods_cost_no_signature_checks_for_unknown_names_and_are_rate_limited(
     net.now = 1.0
     net.run()
     assert net.decisions("alice") and net.decisions("bob")
+
+
+def test_a_request_for_a_rounds_pair_gives_both_ends_the_losers_concession() -> None:
+    """``Request.round`` reaches the session: the HELLO names it, the ACCEPT is signed."""
+    from robethichor.negotiation import Accept
+    from robethichor.transport import open_frame, seal
+
+    net = Net(_mux("alice"), _mux("bob"))
+    bob = Party("bob", GradedSet({P + "x": 5, P + "y": 1}), (StatusCondition(P + "y", 1),))
+    net.muxes["bob"].serve(lambda peer, tasks: (bob, None, 2.0))  # alice's x outweighs bob's y
+    request = Request("bob", _party("alice"), None, 1.0, TASKS, CONFIG, "a",
+                      round=("lift", "2.1.00c0ffee"))
+    net.take("alice", net.muxes["alice"].negotiate(request, 0.0))
+    net.run()
+    (a,), (b,) = net.ended["alice"], net.ended["bob"]
+    assert a.result.round == b.result.round == ("lift", "2.1.00c0ffee")
+    assert (a.result.decision, b.result.decision) == (Decision.PROCEED, Decision.WAIT)
+    winner = a.result
+    starter = winner.me if winner.starter_is_me else winner.peer
+    accept = Accept("lift", "2.1.00c0ffee", winner.me, winner.peer, winner.rounds, starter)
+    assert open_frame(seal(accept, winner.concession), TRUST) == accept

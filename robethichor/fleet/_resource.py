@@ -17,6 +17,7 @@ signed release or by its lease ending.
 from __future__ import annotations
 
 import logging
+import secrets
 import threading
 import time
 from collections.abc import Mapping, Sequence
@@ -98,7 +99,8 @@ class ResourceNode:
         now = time.monotonic()
         self.controller = ResourceController(
             self.name, self.config, epoch=restored.epoch, fencing=restored.fencing,
-            quiet_until=now + restored.quiet if restored.quiet > 0 else None)
+            quiet_until=now + restored.quiet if restored.quiet > 0 else None,
+            salt=lambda: secrets.token_hex(4))
         try:
             self._session = zenoh.open(client_config(
                 self._connect, lease_ms=self._lease_ms, zenoh_options=self._zenoh_options))

@@ -50,6 +50,7 @@ network delays, as long as the clocks' rates differ by less than
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 from itertools import combinations
@@ -206,11 +207,17 @@ class ResourceController:
     statement about a round of an earlier run matches no round now.
     ``fencing`` is the last fencing number ever issued (restored from the
     state); ``quiet_until`` is when it may grant again after a restart.
+    ``salt`` (a caller's random source, called once per round) ends every
+    round id with something nobody can guess before the roster names it: a
+    robot then cannot obtain a peer's signed concession for a round that does
+    not exist yet (docs/fleet.md). Without it, ids are ``<epoch>.<n>``.
     """
 
     def __init__(self, name: str, config: GrantConfig | None = None, *, epoch: str = "0",
-                 fencing: int = 0, quiet_until: float | None = None) -> None:
+                 fencing: int = 0, quiet_until: float | None = None,
+                 salt: Callable[[], str] | None = None) -> None:
         self.name = name
+        self._salt = salt
         self.config = config or GrantConfig()
         self.epoch = epoch
         self.fencing = int(fencing)
@@ -290,7 +297,10 @@ class ResourceController:
             rnd = next((r for r in self.rounds if r.phase is RoundPhase.GATHERING), None)
             if rnd is None:
                 self._opened += 1
-                rnd = _Round(f"{self.epoch}.{self._opened}", RoundPhase.GATHERING, now)
+                rid = f"{self.epoch}.{self._opened}"
+                if self._salt is not None:
+                    rid = f"{rid}.{self._salt()}"
+                rnd = _Round(rid, RoundPhase.GATHERING, now)
                 self.rounds.append(rnd)
             rnd.arrivals[robot] = round(now - rnd.opened, 6)
             self.member_of[robot] = rnd

@@ -152,6 +152,7 @@ class Request:
     tasks: tuple[str, ...]
     config: SessionConfig
     token: Any = None
+    round: tuple[str, str] | None = None  # (resource, round id): the loser signs its concession
 
 
 @dataclass
@@ -301,7 +302,7 @@ class Multiplexer:
             strategy=request.strategy, arrival_time=request.arrival, nonce=self._random(32),
             config=request.config, auth=self._auth, tasks=request.tasks,
             previous=self._last_ended.get(peer, ""), peer_seen=self._seen.get(peer),
-            wall_offset=self.wall_offset, ephemeral=self._ephemeral(),
+            wall_offset=self.wall_offset, ephemeral=self._ephemeral(), round=request.round,
         )
         self._sessions[sid] = session
         self._tokens[sid] = [request.token]

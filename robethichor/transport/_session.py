@@ -124,6 +124,7 @@ from robethichor.transport._wire import (
     encode_turn,
     envelope_head,
     turn_prefix,
+    turn_proof,
     valid_name,
 )
 
@@ -226,6 +227,8 @@ class SessionResult:
     tasks: tuple[str, ...] = ()
     refusal: str | None = None
     arrivals: tuple[float, float] | None = None
+    round: tuple[str, str] | None = None
+    concession: bytes | None = None
 
 
 def commitment(nonce: bytes) -> str:
@@ -304,6 +307,7 @@ class Session:
         wall_offset: float = 0.0,
         refusal: str | None = None,
         ephemeral: bytes | None = None,
+        round: tuple[str, str] | None = None,
     ) -> None:
         if not (valid_name(me) and valid_name(peer) and valid_name(session_id)):
             raise ValueError("agent names and session ids must match [A-Za-z0-9_.-]{1,64}")
@@ -332,6 +336,12 @@ class Session:
         self._peer_seen = peer_seen
         self._wall = wall_offset
         self._refusal = refusal
+        # (resource, round id): this session is one pair of a resource's round, and its
+        # loser signs its concession (only with identities: a MAC proves nothing to a third)
+        if round is not None and not all(valid_name(n) for n in round):
+            raise ValueError(f"not a (resource, round) pair of names: {round!r}")
+        self._round = tuple(round) if round is not None and auth is not None else None
+        self._concession: bytes | None = None
         self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
         self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
         # The same two keys with the turn prefix of each direction absorbed.
@@ -441,6 +451,8 @@ class Session:
             }
             if self._eph is not None:
                 payload["e"] = _auth.ephemeral_public(self._eph).hex()
+            if self._round is not None:
+                payload["k"] = list(self._round)
             hello = self._signed(WireKind.HELLO, payload)
             self._hello_1 = _body(hello.data)
             return self._send([hello], now)
@@ -557,7 +569,7 @@ class Session:
             return []
         if self._result is not None:
             return self._after_end(kind, seq, body)
-        return self._on_turn(kind, seq, added, size, now)
+        return self._on_turn(kind, seq, added, size, now, turn_proof(body))
 
     def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
         body = encode_after(self._head, 0, kind, payload)
@@ -621,6 +633,11 @@ class Session:
             if tuple(payload["T"]) != self._tasks or (self._auth is not None) != ("e" in payload):
                 self._drop(DropReason.BAD_HANDSHAKE)
                 return []
+            if "k" in payload and self._auth is not None:
+                # The round the initiator names: its round ids are the resource's own,
+                # unguessable before its roster, and it takes a proof only from two
+                # members of that round, so naming one is no lever.
+                self._round = (payload["k"][0], payload["k"][1])
             return self._answer(env, body, now)
         if "x" not in payload:
             self._drop(DropReason.BAD_HANDSHAKE)
@@ -733,11 +750,12 @@ class Session:
 
     def _on_protocol(self, env: Envelope, now: float) -> list[Envelope]:
         payload = env.payload
+        proof = bytes.fromhex(payload["g"]) if "g" in payload else None
         return self._on_turn(env.kind, env.seq, tuple(payload.get("d", ())),
-                             payload.get("z", 0), now)
+                             payload.get("z", 0), now, proof)
 
     def _on_turn(self, kind: WireKind, seq: int, added: tuple[str, ...], size: int,
-                 now: float) -> list[Envelope]:
+                 now: float, proof: bytes | None = None) -> list[Envelope]:
         """One protocol turn from the authenticated (or ``--insecure``) peer."""
         if self._machine is None:
             self._drop(DropReason.OUT_OF_TURN)
@@ -745,6 +763,12 @@ class Session:
         if seq <= self._peer_seq:
             self._drop(DropReason.DUPLICATE)
             return []
+        if kind is WireKind.ACCEPT and self._round is not None:
+            # In a round, an acceptance counts only with the loser's signed concession:
+            # the proof this robot, the winner, forwards to the resource.
+            if proof is None or not self._concession_ok(seq - 1, proof):
+                self._drop(DropReason.INVALID)
+                return []
         msg = Message(_TO_KIND[kind], seq, added, size)
         try:
             # One check, not two: ``receive`` refuses exactly what ``expects``
@@ -758,6 +782,8 @@ class Session:
             self._drop(DropReason.INVALID)
             return []
         self._peer_seq = seq
+        if kind is WireKind.ACCEPT and self._round is not None:
+            self._concession = proof
         self._progress(now)
         out: list[Envelope] = []
         if reply is not None:
@@ -789,10 +815,13 @@ class Session:
 
     def _wrap(self, msg: Message) -> Envelope:
         kind = _TO_WIRE[msg.kind]
+        proof = b""
+        if kind is WireKind.ACCEPT and self._round is not None:
+            proof = self._concede(msg.turn - 1)
         keys = self._turn_keys
         if keys is not None:
             try:
-                body = encode_turn(msg.turn, kind, msg.size, msg.added)
+                body = encode_turn(msg.turn, kind, msg.size, msg.added, proof)
             except struct.error:
                 pass  # a field beyond the binary format's range: the JSON frame below
             else:
@@ -802,7 +831,36 @@ class Session:
                                 _TURNED + keys[0].tag(body) + body)
         if kind is WireKind.OFFER:
             return self._sealed(kind, msg.turn, {"z": msg.size, "d": list(msg.added)})
+        if proof:
+            return self._sealed(kind, msg.turn, {"z": msg.size, "g": proof.hex()})
         return self._sealed(kind, msg.turn, {"z": msg.size})
+
+    def _accept_statement(self, winner: str, loser: str, rounds: int) -> Any:
+        """The ``Accept`` the loser of this round's pair signs (robethichor.negotiation)."""
+        from robethichor.negotiation import Accept
+
+        assert self._round is not None and self._starter is not None
+        return Accept(self._round[0], self._round[1], winner=winner, loser=loser,
+                      rounds=rounds, starter=self._starter)
+
+    def _concede(self, rounds: int) -> bytes:
+        """Our signature on our concession: we are the loser, the peer the winner."""
+        from ._statements import statement_signature
+
+        assert self._auth is not None
+        accept = self._accept_statement(self._peer, self._me, rounds)
+        self._concession = statement_signature(accept, self._auth.identity)
+        return self._concession
+
+    def _concession_ok(self, rounds: int, proof: bytes) -> bool:
+        """Whether ``proof`` is the peer's signature on its concession to us."""
+        from ._statements import signed_data
+
+        assert self._auth is not None
+        if self._starter is None:
+            return False
+        accept = self._accept_statement(self._me, self._peer, rounds)
+        return self._auth.verify_peer(self._peer, proof, signed_data(accept))
 
     def _send(self, out: Sequence[Envelope], now: float) -> list[Envelope]:
         self._pending = list(out)
@@ -862,6 +920,9 @@ class Session:
             tasks=self._tasks,
             refusal=self._refusal,
             arrivals=arrivals,  # type: ignore[arg-type]
+            round=self._round,  # type: ignore[arg-type]
+            concession=self._concession if outcome in (Outcome.WINNER, Outcome.LOSER)
+            else None,
         )
         # Forget the engine (and with it every condition the peer disclosed), the
         # session keys and everything that was waiting for an answer.

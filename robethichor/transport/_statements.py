@@ -46,7 +46,7 @@ from ._auth import SIGNATURE_BYTES, Identity, TrustStore
 from ._wire import MAX_ENVELOPE_BYTES, DropReason, valid_name
 
 __all__ = ["STATEMENT_FRAME", "open_frame", "resource_alive_key", "resource_inbox",
-           "resource_outbox", "seal", "statement_body", "statement_signature"]
+           "resource_outbox", "seal", "signed_data", "statement_body", "statement_signature"]
 
 STATEMENT_FRAME = ord("G")
 _CONTEXT = b"robethichor-statement-v1\n"
@@ -80,6 +80,11 @@ def _fields(st: Statement) -> list[Any]:
 def statement_body(statement: Statement) -> bytes:
     """The statement's body bytes (what a frame carries after its signatures)."""
     return _ENCODER.encode([_KIND[type(statement)], *_fields(statement)]).encode()
+
+
+def signed_data(statement: Statement) -> bytes:
+    """The bytes every signature on ``statement`` covers (the context prefix and the body)."""
+    return _CONTEXT + statement_body(statement)
 
 
 def statement_signature(statement: Statement, identity: Identity) -> bytes:

@@ -17,7 +17,8 @@ per kind:
 
 * ``hello``  — from the initiator ``{"a": arrival, "c": commitment, "T": [task
   IRIs], "q": previous session id or "", "w": creation time (wall clock), "e":
-  ephemeral X25519 key}``; from the
+  ephemeral X25519 key, "k": [resource, round] when the session is one pair of a
+  resource's round}``; from the
   responder ``{"a": arrival, "x": nonce, "h": sha256 of the HELLO answered,
   "b": the initiator's arrival as bounded by the responder, "e": ephemeral key,
   "r": refusal reason (only when refusing)}`` (hex strings; no ``e`` in
@@ -25,7 +26,9 @@ per kind:
 * ``reveal`` — ``{"x": nonce, "b": the responder's bounded arrival}`` (the
   initiator opens its commitment and confirms the key);
 * ``offer``  — ``{"d": [added condition IRIs...], "z": size}``;
-* ``empty``, ``quit``, ``accept`` — ``{"z": size}`` or ``{}``.
+* ``empty``, ``quit``, ``accept`` — ``{"z": size}`` or ``{}``; an ``accept`` in a
+  round's session also ``"g"``: the loser's Ed25519 signature (hex) on its
+  ``Accept`` statement, the proof the resource takes (docs/fleet.md).
 
 Only what the protocol discloses crosses the wire: offered conditions, never
 profiles, grades or the graded set.
@@ -37,6 +40,7 @@ cost on the receiving robot::
 
     seq (u32) | kind (u8: 1 offer, 2 empty, 3 quit, 4 accept) | size (u32)
     | term count (u16) | term lengths (u16 each) | the terms, UTF-8
+    [| the loser's 64-byte signature: an accept in a round's session only]
 
 big-endian. It names no session, sender or receiver: the MAC binds them
 (``turn_prefix``), and the receiver fills in its own view of them. A turn
@@ -61,9 +65,11 @@ __all__ = [
     "Envelope",
     "WireKind",
     "decode",
+    "PROOF_BYTES",
     "decode_turn",
     "encode",
     "encode_turn",
+    "turn_proof",
     "encode_after",
     "encode_fields",
     "envelope_head",
@@ -267,6 +273,11 @@ def _check_payload(kind: WireKind, payload: dict[str, Any]) -> dict[str, Any] | 
         if len(set(added)) != len(added) or size < len(added):
             return None
         return {"d": list(added), "z": size}
+    if kind is WireKind.ACCEPT and "g" in payload:
+        proof = payload["g"]
+        if not (isinstance(proof, str) and _PROOF_HEX.fullmatch(proof)):
+            return None
+        return {"z": size, "g": proof}
     return {"z": size}
 
 
@@ -297,6 +308,12 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
         if created is None:
             return None
         out.update({"c": payload["c"], "T": list(tasks), "q": previous, "w": created})
+        if "k" in payload:
+            context = payload["k"]
+            if not (isinstance(context, list) and len(context) == 2
+                    and all(isinstance(n, str) and valid_name(n) for n in context)):
+                return None
+            out["k"] = list(context)
         return out
     # The responder's: nonce, hash of the HELLO it answers, the initiator's arrival
     # as bounded by what the responder observed, and a refusal reason, if any.
@@ -315,6 +332,9 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
 # -- the binary turn body (authenticated sessions) ------------------------------------
 
 _TURN_HEAD = struct.Struct(">IBIH")
+#: An Ed25519 signature: the loser's proof an ACCEPT of a round's session carries.
+PROOF_BYTES = 64
+_PROOF_HEX = re.compile(r"[0-9a-f]{128}")
 _TURN_CODES = {WireKind.OFFER: 1, WireKind.EMPTY: 2, WireKind.QUIT: 3, WireKind.ACCEPT: 4}
 _CODE_KINDS = {code: kind for kind, code in _TURN_CODES.items()}
 _TURN_TAG = b"robethichor-turn\0"
@@ -334,11 +354,25 @@ def turn_prefix(session: str, sender: str, receiver: str) -> bytes:
     return bytes(out)
 
 
-def encode_turn(seq: int, kind: WireKind, size: int, added: tuple[str, ...] | list[str]) -> bytes:
-    """The binary body of one turn; ``struct.error`` when a field does not fit."""
+def encode_turn(seq: int, kind: WireKind, size: int, added: tuple[str, ...] | list[str],
+                proof: bytes = b"") -> bytes:
+    """The binary body of one turn; ``struct.error`` when a field does not fit.
+
+    ``proof`` (an ACCEPT only) is the loser's signature on its ``Accept``.
+    """
+    if proof and (kind is not WireKind.ACCEPT or len(proof) != PROOF_BYTES):
+        raise ValueError("only an ACCEPT carries a proof, of 64 bytes")
     terms = list(map(str.encode, added))
     return b"".join((_TURN_HEAD.pack(seq, _TURN_CODES[kind], size, len(terms)),
-                     struct.pack(f">{len(terms)}H", *map(len, terms)), *terms))
+                     struct.pack(f">{len(terms)}H", *map(len, terms)), *terms, proof))
+
+
+def turn_proof(body: bytes) -> bytes | None:
+    """The loser's signature an ACCEPT turn body ends with, ``None`` if it has none."""
+    if len(body) == _TURN_HEAD.size + PROOF_BYTES \
+            and _CODE_KINDS.get(body[4]) is WireKind.ACCEPT:
+        return bytes(body[_TURN_HEAD.size:])
+    return None
 
 
 def decode_turn(body: bytes) -> tuple[WireKind, int, tuple[str, ...], int] | DropReason:
@@ -354,7 +388,8 @@ def decode_turn(body: bytes) -> tuple[WireKind, int, tuple[str, ...], int] | Dro
     if kind is None:
         return DropReason.UNKNOWN_KIND
     if kind is not WireKind.OFFER:
-        return (kind, seq, (), size) if count == 0 and len(body) == head else DropReason.MALFORMED
+        plain = len(body) == head or (kind is WireKind.ACCEPT and len(body) == head + PROOF_BYTES)
+        return (kind, seq, (), size) if count == 0 and plain else DropReason.MALFORMED
     start = head + 2 * count
     if count == 0 or len(body) < start or size < count:
         return DropReason.MALFORMED

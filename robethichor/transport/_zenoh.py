@@ -297,6 +297,7 @@ class ZenohTransport:
         timeout: float = 10.0,
         turn_timeout: float | None = None,
         tasks: Sequence[str] = (),
+        round: tuple[str, str] | None = None,
     ) -> SessionResult:
         """Negotiate with ``peer`` as initiator about ``tasks``; blocks until the session ends.
 
@@ -304,7 +305,10 @@ class ZenohTransport:
         agreement, a refusal or the first-come-first-served fallback; never
         raises on a network fault. ``arrival_time`` is when this robot reached
         the contended resource (wall-clock seconds). If a session with
-        ``peer`` is already running, this call joins it.
+        ``peer`` is already running, this call joins it. ``round``
+        ``(resource, round id)`` makes it one pair of a resource's round: the
+        loser's ACCEPT then carries its signed concession, which both ends get
+        in ``SessionResult.concession`` (docs/fleet.md).
         """
         if not valid_name(peer) or peer == self._name:
             raise ValueError(f"not a valid peer name: {peer!r}")
@@ -318,7 +322,8 @@ class ZenohTransport:
         )
         waiter = _Waiter(threading.Event())
         request = Request(peer=peer, party=party, strategy=strategy, arrival=float(arrival_time),
-                          tasks=tuple(sorted(tasks)), config=config, token=waiter)
+                          tasks=tuple(sorted(tasks)), config=config, token=waiter,
+                          round=round)
         with self._lock:
             if self._stopping:
                 raise RuntimeFailure("the transport is closed")
