@@ -210,7 +210,7 @@ def test_explain_lists_the_observed_facts_the_rules_used(capsys):
     assert any(f["predicate"].endswith("#careDepartment") and not f["used_by"] for f in facts)
     code, out, _ = _run(capsys, *args)
     assert "Observed" in out
-    assert "hos:bodyTemperature = 38.4 (used by rules:infectious_symptoms)" in out
+    assert "  user: hos:bodyTemperature = 38.4 (used by rules:infectious_symptoms)" in out
 
 
 def test_export_legacy_out_says_what_it_wrote(capsys, tmp_path):

@@ -91,9 +91,14 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
     }
     own = {c.term for c in situation.conditions}
     active = situation.active_profile
+    # A document's own nodes as that document writes them (its ``:``).
+    names = names_of(situation.domain)
+    in_context = names.extended(situation.context.graph.namespaces()).short
+    in_profile = names.extended(situation.profile.graph.namespaces()).short
     return {
         "context": {
             "iri": situation.context.iri,
+            "iri_short": in_context(situation.context.iri),
             "classes": [
                 {"class": c, "inferred_by": inferred_classes.get(c)}
                 for c in situation.context_classes
@@ -125,12 +130,13 @@ def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
         ],
         "active_profile": None if active is None else {
             "context_profile": active.context_profile,
+            "context_profile_short": in_profile(active.context_profile),
             "context_class": active.context_class,
         },
         "active_profile_reason": situation.active_profile_reason,
         "tasks": sorted(graded.tasks),
         "contended_tasks": task_listing,
-        "prefixes": dict(names_of(situation.domain).prefixes),
+        "prefixes": dict(names.prefixes),
         "graded_set": [
             {
                 "condition": term,
@@ -162,7 +168,7 @@ def _print_explanation(data: dict[str, Any]) -> None:
     _short = names.short  # the prefixes of the loaded files, the author's included
     console = _console()
     ctx = data["context"]
-    console.print(f"[bold]Context[/bold] {_short(ctx['iri'])}")
+    console.print(f"[bold]Context[/bold] {ctx.get('iri_short') or _short(ctx['iri'])}")
     for c in ctx["classes"]:
         how = f"inferred by {_short(c['inferred_by'])}" if c["inferred_by"] else "asserted"
         console.print(f"  class {_short(c['class'])} ({how})", markup=False)
@@ -170,9 +176,13 @@ def _print_explanation(data: dict[str, Any]) -> None:
         console.print(f"  {_short(prop)} = {', '.join(values)}", markup=False)
     if data["observed_facts"]:
         console.print("[bold]Observed[/bold]")
+    # The context and the user by role: their IRIs are in the lines above, and
+    # the facts read as what was observed of them.
+    roles = {data["context"]["iri"]: "context", data.get("user"): "user"}
     for fact in data["observed_facts"]:
         used = ", ".join(_short(r) for r in fact["used_by"])
-        console.print(f"  {_short(fact['subject'])} {_short(fact['predicate'])} = "
+        who = roles.get(fact["subject"]) or _short(fact["subject"])
+        console.print(f"  {who}: {_short(fact['predicate'])} = "
                       f"{fact['value']} ({'used by ' + used if used else 'no rule used it'})",
                       markup=False, highlight=False)
     table = Table(title=f"Conditions of {data.get('user_label') or _short(data['user'])}")
@@ -189,7 +199,8 @@ def _print_explanation(data: dict[str, Any]) -> None:
                       "condition weighs 0", highlight=False)
     else:
         console.print(
-            f"[bold]Active profile[/bold]: {_short(active['context_profile'])} "
+            f"[bold]Active profile[/bold]: "
+            f"{active.get('context_profile_short') or _short(active['context_profile'])} "
             f"for {_short(active['context_class'])}", highlight=False
         )
     console.print(f"  why: {names.text(data['active_profile_reason'])}", markup=False)
