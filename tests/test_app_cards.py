@@ -27,6 +27,7 @@ from app_support import (
 )
 from rdflib import Graph, URIRef
 
+from robethichor.app._asking import Dilemmas
 from robethichor.app._terms import DomainTerms
 from robethichor.ontology import RE, load_domain
 
@@ -189,6 +190,90 @@ def test_start_from_my_airport_profile_seeds_the_hospital(robot, phone):
         phone.get_by_role("button", name="Save my profile").click()
     assert _saved(phone, HOS + "Hospital") == airport
     assert _saved(phone, AIR + "Airport") == airport  # the other place kept its grades
+
+
+# -- the questionnaire --------------------------------------------------------------------
+
+DILEMMAS = Dilemmas(TERMS)
+WHO = {DILEMMAS.who(i, "en"): i for i in range(len(DILEMMAS.items))}
+
+
+def _side(text: str) -> list[int]:
+    return [WHO[w] for w in text.removeprefix("A person: ").split(" · ")]
+
+
+def _answer_as(page, truth: dict[str, int]) -> tuple[list[int], list[int], int]:
+    """Click the answer ``truth`` (disposition -> grade) gives to the dilemma on screen."""
+    grade = [truth.get(TERMS.dispositions[DILEMMAS.items[i]], 0) for i in range(len(WHO))]
+    choices = page.locator("button.choice")
+    left, right = _side(choices.nth(0).inner_text()), _side(choices.nth(2).inner_text())
+    diff = sum(grade[i] for i in left) - sum(grade[i] for i in right)
+    choice = 1 if diff > 0 else -1 if diff < 0 else 0
+    with page.expect_navigation():
+        choices.nth({1: 0, 0: 1, -1: 2}[choice]).click()
+    return left, right, choice
+
+
+def test_the_questionnaire_sorts_the_cards_from_dilemmas_and_the_draft_saves(robot, phone):
+    phone.goto(robot.url + "/app/profile")
+    _place(phone, TERMS.label(HOS + "Hospital"))
+    with phone.expect_navigation():
+        phone.get_by_role("link", name=re.compile("Rather answer a few dilemmas")).click()
+    assert phone.get_by_role("group", name="Who should go first?").count() == 1
+    _check(phone, "ask")
+    truth = _persona_a(HOS + "Hospital")
+    given = []
+    while "/app/profile/ask" in phone.url:
+        assert len(given) < 30, "more than 30 questions"
+        given.append(_answer_as(phone, truth))
+    assert "Sorted from your" in phone.locator("main").inner_text()
+    assert 1 <= len(given) <= 30
+    drafted = {}
+    for level in phone.locator("section.level").all():
+        value = level.get_attribute("data-level")
+        for text in level.locator(".what").all_inner_texts():
+            drafted[text] = int(value) if value else None
+    grade = [drafted[TERMS.description(TERMS.dispositions[i])] or 0 for i in DILEMMAS.items]
+    for left, right, choice in given:  # the draft agrees with every answer the user gave
+        diff = sum(grade[i] for i in left) - sum(grade[i] for i in right)
+        assert (diff > 0, diff == 0, diff < 0) == (choice > 0, choice == 0, choice < 0)
+    _check(phone, "profile-drafted")
+    # The user adjusts one card, then saves: the robot holds the draft with that change.
+    first = TERMS.dispositions[DILEMMAS.items[0]]
+    moved = 0 if grade[0] != 0 else 1
+    drag_card(phone, TERMS.description(first), moved)
+    with phone.expect_navigation():
+        phone.get_by_role("button", name="Save my profile").click()
+    saved = _saved(phone, HOS + "Hospital")
+    expected = {TERMS.dispositions[i]: g for i, g in zip(DILEMMAS.items, grade, strict=True)}
+    assert saved == {**expected, first: moved}
+
+
+def test_contradicting_answers_are_shown_and_can_be_answered_again(robot, phone):
+    phone.goto(robot.url + "/app/profile/ask")
+    # As if the user had said: the first before the second, the second before the third,
+    # and the third before the first.
+    cycle = "0_1_1~1_2_1~0_2_-1"
+    form = phone.locator("form.ask")
+    form.locator("input[name=answers]").evaluate("(el, v) => { el.value = v; }", cycle)
+    form.locator("input[name=question]").evaluate("el => { el.value = '3_4_0'; }")
+    with phone.expect_navigation():
+        phone.get_by_role("button", name="About equal").click()  # the fourth = the fifth
+    section = phone.locator("#contradictions")
+    assert "Some answers contradict each other" in section.inner_text()
+    assert section.locator("li").count() == 3
+    names = [DILEMMAS.who(i, "en") for i in range(3)]
+    assert f"A person: {names[2]} before A person: {names[0]}" in section.inner_text()
+    _check(phone, "ask-contradiction")
+    with phone.expect_navigation():
+        section.get_by_role("button", name=re.compile(
+            rf"Answer again: A person: {re.escape(names[2])} before")).click()
+    choices = phone.locator("button.choice").all_inner_texts()
+    assert choices[0] == f"A person: {names[0]}" and choices[2] == f"A person: {names[2]}"
+    with phone.expect_navigation():
+        phone.locator("button.choice").nth(0).click()  # now: the first before the third
+    assert phone.locator("#contradictions").count() == 0
+    assert "4 answered" in phone.locator("#ask-progress").inner_text()
 
 
 def test_heights_at_phone_size_are_reported():

@@ -23,6 +23,7 @@ from robethichor._errors import InputError, RobEthiChorError
 from robethichor.agent import DocumentKind, MediaType
 
 from . import _documents as docs
+from ._asking import install_questionnaire
 from ._catalog import translate
 from ._kit import FormKit, refusal
 from ._pairing import Session
@@ -127,14 +128,29 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
                       status=status, **more)
 
     @router.get("/profile")
-    def profile_get(request: Request, c: str = "", start: str = "") -> HTMLResponse:
+    def profile_get(request: Request, c: str = "", start: str = "", draft: str = "",
+                    answered: str = "") -> HTMLResponse:
         _, found = session_of(request)
         ci = place_of(c)
         ci = default_place() if ci is None else ci
         seed = place_of(start)
         if seed is not None and seed != ci:
             return profile_page(request, found, ci, values=saved(seed), seeded_from=seed)
+        if draft:
+            # The questionnaire's result: a draft on the cards, saved only by the user.
+            low, high = terms.scale
+            values = {di: v for di, v in enumerate(draft.split(",")[:len(terms.dispositions)])
+                      if v.lstrip("-").isdigit() and low <= int(v) <= high}
+            count = int(answered) if answered.isdigit() else 0
+            return profile_page(request, found, ci, values=values, notice=translate(
+                "ask.drafted", lang_of(request, found), count=count))
         return profile_page(request, found, ci)
+
+    def place_or_default(raw: Any) -> int:
+        ci = place_of(raw)
+        return default_place() if ci is None else ci
+
+    install_questionnaire(router, kit, place_or_default)
 
     def form_values(form: Any, ci: int) -> dict[int, str]:
         out: dict[int, str] = {}

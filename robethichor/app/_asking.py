@@ -1,0 +1,169 @@
+"""The dilemma questionnaire's screen: ask, fit, and hand the result to the card screen.
+
+Each question shows two people, each described by the domain's own labels of
+the conditions that activate the dispositions in question ("travelling with
+pets" against "elderly"), and asks who should go first at the contended
+resource, with "about equal" allowed. The answers so far travel in the form
+itself (a hidden field, checked on every post), so the robot keeps no
+questionnaire state and a user can go back and forth freely. When the
+questionnaire stops (settled, the 30-answer budget, or the user's "show my
+cards"), the fitted grades open the card screen as a draft: nothing is saved
+until the user saves the cards, through the same SHACL path as any profile.
+Answers that contradict each other (A before B, B before C, C before A) are
+shown with a way to answer each of them again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import cached_property
+from typing import Any
+from urllib.parse import urlencode
+
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+
+from ._catalog import translate
+from ._kit import FormKit
+from ._questionnaire import Answer, Model, Question, cycles, grades, next_question
+
+__all__ = ["Dilemmas", "decode_answers", "encode_answers", "install_questionnaire"]
+
+_MAX_SIDE = 12  # a person in a dilemma carries at most this many dispositions
+
+
+class Dilemmas:
+    """The questionnaire's items (dispositions a condition activates) and their words."""
+
+    def __init__(self, terms: Any) -> None:
+        self.terms = terms
+
+    @cached_property
+    def activators(self) -> dict[str, list[str]]:
+        """Disposition -> the conditions that activate it through a default contended task."""
+        domain = self.terms.domain
+        out: dict[str, set[str]] = {}
+        for task in domain.default_tasks:
+            for condition, _, disposition, _ in domain.activation_paths.get(str(task), ()):
+                out.setdefault(disposition, set()).add(condition)
+        return {d: sorted(c) for d, c in out.items()}
+
+    @cached_property
+    def items(self) -> tuple[int, ...]:
+        """Indices (in ``terms.dispositions``) of the dispositions a question can be about."""
+        return tuple(i for i, d in enumerate(self.terms.dispositions) if d in self.activators)
+
+    def model(self) -> Model:
+        return Model(len(self.items), self.terms.scale)
+
+    def who(self, item: int, lang: str) -> str:
+        """A person for whom disposition ``item`` counts, in the domain's words."""
+        disposition = self.terms.dispositions[self.items[item]]
+        labels = [self.terms.label(c, lang) for c in self.activators[disposition]]
+        return min(labels, key=lambda text: (len(text), text))
+
+    def person(self, side: Sequence[int], lang: str) -> str:
+        return translate("ask.person", lang, who=" · ".join(self.who(i, lang) for i in side))
+
+    def draft(self, answers: Sequence[Answer]) -> dict[int, int]:
+        """Disposition index -> fitted grade (items only; the others stay unsorted)."""
+        fitted = grades(self.model(), answers)
+        return {self.items[i]: g for i, g in enumerate(fitted)}
+
+
+def encode_answers(answers: Sequence[Answer]) -> str:
+    """``0.3_5_1~...``: left items, right items, choice; what the hidden field carries."""
+    return "~".join(f"{'.'.join(map(str, a.question.left))}_"
+                    f"{'.'.join(map(str, a.question.right))}_{a.choice}" for a in answers)
+
+
+def _side(text: str, n: int) -> tuple[int, ...] | None:
+    parts = text.split(".") if text else []
+    if not parts or len(parts) > _MAX_SIDE or not all(p.isdigit() and int(p) < n
+                                                        for p in parts):
+        return None
+    return tuple(sorted(int(p) for p in parts))
+
+
+def decode_answers(text: str, n: int, budget: int) -> list[Answer]:
+    """The answers of a hidden field; anything malformed or beyond the budget is dropped."""
+    out: list[Answer] = []
+    for chunk in text.split("~")[:budget] if text else []:
+        fields = chunk.split("_")
+        if len(fields) != 3 or fields[2] not in ("1", "0", "-1"):
+            continue
+        left, right = _side(fields[0], n), _side(fields[1], n)
+        if left is None or right is None or left == right:
+            continue
+        question = Question(left, right)
+        if all(a.question != question for a in out):
+            out.append(Answer(question, int(fields[2])))
+    return out
+
+
+def install_questionnaire(router: APIRouter, kit: FormKit, places: Any) -> None:
+    """Add ``/app/profile/ask`` (GET: the first question; POST: an answer) to ``router``."""
+    terms, render, session_of, checked_form, lang_of = (
+        kit.terms, kit.render, kit.session_of, kit.checked_form, kit.lang_of)
+    dilemmas = Dilemmas(terms)
+
+    def page(request: Request, found: Any, ci: int, answers: list[Answer],
+             question: Question | None) -> HTMLResponse:
+        lang = lang_of(request, found)
+        model = dilemmas.model()
+        contradictions = []
+        for loop in cycles(answers):
+            steps = []
+            for answer in loop:
+                left = dilemmas.person(answer.question.left, lang)
+                right = dilemmas.person(answer.question.right, lang)
+                key = ("ask.step.equal" if answer.choice == 0 else "ask.step.first")
+                first, then = (left, right) if answer.choice >= 0 else (right, left)
+                steps.append({"text": translate(key, lang, first=first, then=then),
+                              "index": answers.index(answer)})
+            contradictions.append(steps)
+        return render(request, "ask.html", found, screen="profile", ci=ci,
+                      place=terms.context_classes[ci], answers=encode_answers(answers),
+                      count=len(answers), budget=model.budget, question=question,
+                      left=dilemmas.person(question.left, lang) if question else "",
+                      right=dilemmas.person(question.right, lang) if question else "",
+                      contradictions=contradictions,
+                      question_code=encode_answers([Answer(question, 0)]) if question else "")
+
+    def cards(ci: int, answers: list[Answer]) -> Response:
+        draft = dilemmas.draft(answers)
+        values = ",".join(str(draft[i]) if i in draft else ""
+                          for i in range(len(terms.dispositions)))
+        query = urlencode({"c": ci, "draft": values, "answered": len(answers)})
+        return RedirectResponse(f"/app/profile?{query}", status_code=303)
+
+    @router.get("/profile/ask")
+    def ask_first(request: Request, c: str = "") -> HTMLResponse:
+        _, found = session_of(request)
+        ci = places(c)
+        return page(request, found, ci, [], next_question(dilemmas.model(), []))
+
+    @router.post("/profile/ask")
+    async def ask_next(request: Request) -> Response:
+        _, found, form = await checked_form(request)
+        ci = places(form.get("c"))
+        model = dilemmas.model()
+        n = len(dilemmas.items)
+        answers = decode_answers(str(form.get("answers") or ""), n, model.budget)
+        revise = str(form.get("revise") or "")
+        if revise.isdigit() and int(revise) < len(answers):
+            # Answer that question again: drop the old answer and ask it now.
+            question = answers.pop(int(revise)).question
+            return page(request, found, ci, answers, question)
+        choice = str(form.get("choice") or "")
+        asked = decode_answers(f"{form.get('question') or ''}", n, 1)
+        if choice in ("1", "0", "-1") and asked and len(answers) < model.budget:
+            question = asked[0].question
+            answers = [a for a in answers if a.question != question]
+            answers.append(Answer(question, int(choice)))
+        if choice == "stop":
+            return cards(ci, answers)
+        question = next_question(model, answers)
+        if question is None and not cycles(answers):
+            return cards(ci, answers)
+        return page(request, found, ci, answers, question)
