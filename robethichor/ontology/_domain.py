@@ -34,7 +34,7 @@ from ._names import names_of, shortened
 from ._namespaces import OWL, RDF, RE, bind_all
 from ._parse import file_format, ontology_graph
 from ._report import ValidationReport, sort_key
-from ._sparql import prepared, scratch
+from ._sparql import construct, scratch, select
 from ._validation import Shapes, load_shapes
 from ._validation import validate as shacl_validate
 from ._vocabulary import closed_world
@@ -105,7 +105,7 @@ class Domain:
         return f"Domain({len(self.graph)} triples from {', '.join(self.sources) or 'memory'})"
 
     def _select(self, name: str, **bindings: object):  # type: ignore[no-untyped-def]
-        return self.graph.query(prepared(name), initBindings=bindings)
+        return select(name, self.graph, bindings)  # type: ignore[arg-type]
 
     # -- terms -----------------------------------------------------------------
 
@@ -179,7 +179,7 @@ class Domain:
     def context_hierarchy(self) -> Graph:
         """The ``rdfs:subClassOf`` edges among context classes, as a small graph."""
         graph = scratch()
-        for triple in self.graph.query(prepared("context_class_hierarchy")):
+        for triple in construct("context_class_hierarchy", self.graph):
             graph.add(triple)  # type: ignore[arg-type]
         return graph
 

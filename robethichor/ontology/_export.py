@@ -42,7 +42,7 @@ from ._legacy import legacy_sort_key
 from ._loading import Profile
 from ._namespaces import RE
 from ._situation import Situation
-from ._sparql import prepared
+from ._sparql import select
 
 __all__ = [
     "ROS_ASKED_TASKS",
@@ -82,9 +82,8 @@ def legacy_active_profile(situation: Situation) -> dict[str, int]:
     if active is None:
         raise InvalidInputError(f"no active profile: {situation.active_profile_reason}")
     domain = situation.domain
-    rows = situation.profile.graph.query(
-        prepared("context_profile_grades"), initBindings={"cp": URIRef(active.context_profile)}
-    )
+    rows = select("context_profile_grades", situation.profile.graph,
+                  {"cp": URIRef(active.context_profile)})
     grades = {_name(domain, str(r.d)): int(r.value) for r in rows}
     return {k: grades[k] for k in sorted(grades, key=legacy_sort_key)}
 
@@ -110,7 +109,7 @@ def legacy_export(
     unmodified ROS robot would ever ask for it.
     """
     activations: dict[str, set[str]] = {}
-    for row in domain.graph.query(prepared("condition_activations")):
+    for row in select("condition_activations", domain.graph):
         activations.setdefault(_name(domain, str(row.cond)), set()).add(
             _name(domain, str(row.d))
         )
@@ -153,8 +152,7 @@ def legacy_export(
 
 
 def _grades(domain: Domain, profile: Profile, context_profile: object) -> dict[str, int]:
-    rows = profile.graph.query(
-        prepared("context_profile_grades"), initBindings={"cp": context_profile})
+    rows = select("context_profile_grades", profile.graph, {"cp": context_profile})
     grades = {_name(domain, str(r.d)): int(r.value) for r in rows}
     return {k: grades[k] for k in sorted(grades, key=legacy_sort_key)}
 

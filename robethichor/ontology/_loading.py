@@ -31,7 +31,7 @@ from ._namespaces import OWL, RDF, RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._report import ValidationReport, Violation, sort_key
-from ._sparql import prepared, union
+from ._sparql import select
 from ._validation import run_pyshacl
 from ._vocabulary import closed_world
 
@@ -116,9 +116,7 @@ class Status:
     def assertions(self) -> tuple[Assertion, ...]:
         """Every assertion, true and false, ordered by disclosure order (unordered last)."""
         if "assertions" not in self._cache:
-            rows = self.graph.query(
-                prepared("status_assertions"), initBindings={"status": URIRef(self.iri)}
-            )
+            rows = select("status_assertions", self.graph, {"status": URIRef(self.iri)})
             facts: dict[str, dict[str, object]] = {}
             for a, p, o in rows:
                 facts.setdefault(str(a), {}).setdefault(str(p), o)
@@ -278,9 +276,8 @@ def _what_it_is(graph: Graph, kind: str, domain: Domain | None) -> str | None:
             return what
     if any(True for _ in graph.subjects(RDF.type, OWL.Ontology)):
         return "an ontology (owl:Ontology)"
-    if kind != "context" and domain is not None and any(
-            True for _ in union([graph, domain.context_hierarchy]).query(
-                prepared("find_contexts"))):
+    if kind != "context" and domain is not None and select(
+            "find_contexts", [graph, domain.context_hierarchy]):
         return "a context"
     return None
 
@@ -293,16 +290,15 @@ def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict,  #
            warnings: tuple[Violation, ...] = ()):
     cache = {k: v for k, v in known.items() if k != "digest"}
     if kind == "profile":
-        row = _single(list(graph.query(prepared("find_profiles"))), kind, source, graph, domain)
+        row = _single(select("find_profiles", graph), kind, source, graph, domain)
         return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
                        warnings=warnings)
     if kind == "status":
-        row = _single(list(graph.query(prepared("find_statuses"))), kind, source, graph, domain)
+        row = _single(select("find_statuses", graph), kind, source, graph, domain)
         return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
                       warnings=warnings, _cache=cache)
     if kind == "context":
-        view = union([graph, domain.context_hierarchy])
-        rows = [(r[0],) for r in view.query(prepared("find_contexts"))]
+        rows = [(r[0],) for r in select("find_contexts", [graph, domain.context_hierarchy])]
         row = _single(rows, kind, source, graph, domain)
         return Context(graph=graph, iri=str(row[0]), source=source, warnings=warnings)
     return Observations(graph=graph, source=source, warnings=warnings)

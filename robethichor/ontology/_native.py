@@ -16,8 +16,8 @@ here, and only here, with version ceilings in ``pyproject.toml``:
 * ``Validator.shacl_graph`` replaced by a ``ShapesGraph`` read once per
   shapes digest (pyshacl reads every shape anew on each run otherwise).
 
-Terms cross from rdflib to oxigraph through ``native``: each rdflib term once
-(a small cache: a domain's IRIs recur in every document laid over it).
+Terms cross from rdflib to oxigraph through ``_sparql.native`` (IRIs kept:
+a domain's recur in every document laid over it).
 """
 
 from __future__ import annotations
@@ -28,48 +28,16 @@ from typing import Any
 import pyoxigraph as ox
 from pyshacl import ShapesGraph, Validator
 from pyshacl.graph_abstraction import DataGraph
-from rdflib import BNode, Graph, Literal, URIRef
-from rdflib.term import Node
+from rdflib import Graph
 
-__all__ = ["NativeStore", "ShapesGraph", "native", "native_quads", "run_pyshacl_native"]
+from ._sparql import native_triples
 
-_NAMED = ox.NamedNode
-_BLANK = ox.BlankNode
-_LITERAL = ox.Literal
-_QUAD = ox.Quad
-_IRIS: dict[URIRef, ox.NamedNode] = {}
-_MAX_IRIS = 65536
-
-
-def native(term: Node) -> Any:
-    """The oxigraph term for an rdflib IRI, blank node or literal."""
-    kind = type(term)
-    if kind is URIRef:
-        found = _IRIS.get(term)  # type: ignore[call-overload]
-        if found is None:
-            if len(_IRIS) >= _MAX_IRIS:
-                _IRIS.clear()
-            found = _IRIS[term] = _NAMED(term)  # type: ignore[index]
-        return found
-    if kind is BNode:
-        return _BLANK(term)
-    if kind is Literal or isinstance(term, Literal):
-        lang = term.language  # type: ignore[attr-defined]
-        if lang:
-            return _LITERAL(term, language=lang)
-        datatype = term.datatype  # type: ignore[attr-defined]
-        return _LITERAL(term, datatype=native(datatype) if datatype is not None else None)
-    if isinstance(term, URIRef):
-        return _NAMED(term)
-    if isinstance(term, BNode):
-        return _BLANK(term)
-    raise TypeError(f"no oxigraph form for {term!r}")
-
+__all__ = ["NativeStore", "ShapesGraph", "native_quads", "run_pyshacl_native"]
 
 def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
     """Oxigraph quads (default graph) for rdflib triples."""
-    conv = native
-    return [_QUAD(conv(s), conv(p), conv(o)) for s, p, o in triples]
+    quad = ox.Quad
+    return [quad(s, p, o) for s, p, o in native_triples(triples)]
 
 
 class NativeStore:

@@ -22,7 +22,7 @@ from __future__ import annotations
 from rdflib import Graph
 
 from ._namespaces import RDF, RE
-from ._sparql import prepared, scratch, union
+from ._sparql import scratch, select
 
 __all__ = ["as_validated"]
 
@@ -32,10 +32,9 @@ def as_validated(graph: Graph, domain_graph: Graph) -> Graph:
 
     Returns ``graph`` itself when no node needs it (nothing is copied).
     """
-    view = union([graph, domain_graph])
     bare = [
         row.node
-        for row in view.query(prepared("observation_nodes"))
+        for row in select("observation_nodes", [graph, domain_graph])
         if str(row.role) == "context"
         and (row.node, RDF.type, None) not in graph
         and (row.node, RE.locatedAt, None) not in graph

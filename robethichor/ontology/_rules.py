@@ -51,7 +51,6 @@ from urllib.parse import unquote, urlparse
 from urllib.request import url2pathname
 
 from rdflib import Graph, Literal, URIRef
-from rdflib.plugins.sparql.sparql import Query
 
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._limits import regular_file
@@ -59,7 +58,17 @@ from robethichor._resources import data_dir
 
 from ._domain import Domain
 from ._namespaces import RDF, RDFS, RE, XSD
-from ._sparql import prepared_file, scratch, union
+from ._sparql import (
+    check,
+    construct,
+    construct_parts,
+    is_variable,
+    named_iris,
+    query_text,
+    scratch,
+    template_triples,
+    union,
+)
 
 __all__ = [
     "RULES_NS",
@@ -120,8 +129,9 @@ class Rule:
         return self.path.stem
 
     @property
-    def query(self) -> Query:
-        return prepared_file(self.path)
+    def text(self) -> str:
+        """The rule's SPARQL text, read once (oxigraph parses it on each run, in microseconds)."""
+        return query_text(self.path)
 
     @property
     def concludes(self) -> tuple[tuple[str, str], ...]:
@@ -130,31 +140,36 @@ class Rule:
         A template with a variable in that place (``?ctx a ?contextClass``)
         names nothing, and such a rule always runs.
         """
-        out = []
-        for _s, p, o in self.query.algebra.template or ():
-            if isinstance(o, URIRef) and p == RE.condition:
-                out.append(("condition", str(o)))
-            elif isinstance(o, URIRef) and p == RDF.type:
-                out.append(("class", str(o)))
-        return tuple(sorted(set(out)))
+        return _concludes(self.text)
 
     @property
     def reads(self) -> frozenset[str]:
-        """The predicates the rule's WHERE clause matches (what ``explain`` says it used)."""
-        found: set[str] = set()
+        """The IRIs the rule's WHERE clause names (the predicates ``explain`` says it used).
 
-        def walk(node: object) -> None:
-            if isinstance(node, Mapping):
-                if getattr(node, "name", None) == "BGP":
-                    found.update(str(p) for _, p, _ in node["triples"] if isinstance(p, URIRef))
-                for value in node.values():
-                    walk(value)
-            elif isinstance(node, list | tuple):
-                for value in node:
-                    walk(value)
+        Read from the text (prefixed names resolved), not from a parse: a
+        class or a value the clause names is in it too, which only widens
+        what ``explain`` shows beside a fired rule by terms that are no
+        predicate of an observed value.
+        """
+        return _reads(self.text)
 
-        walk(self.query.algebra.get("p"))
-        return frozenset(found)
+
+@lru_cache(maxsize=256)
+def _concludes(text: str) -> tuple[tuple[str, str], ...]:
+    out = []
+    for _s, p, o in template_triples(text):
+        if not isinstance(o, URIRef) or is_variable(o):
+            continue
+        if p == RE.condition:
+            out.append(("condition", str(o)))
+        elif p == RDF.type:
+            out.append(("class", str(o)))
+    return tuple(sorted(set(out)))
+
+
+@lru_cache(maxsize=256)
+def _reads(text: str) -> frozenset[str]:
+    return named_iris(text, construct_parts(text)[2])
 
 
 @dataclass(frozen=True, slots=True)
@@ -216,11 +231,15 @@ def _read_rule(path: Path) -> Rule:
             raise InputError(f"rule parameter names unknown option {option!r}", source=path)
     rule = Rule(RULES_NS + path.stem, path, description, params, defaults)
     try:
-        rule.query  # noqa: B018 - prepare now so a bad rule fails at load
-    except Exception as error:
+        form = check(text)  # oxigraph parses it now, so a bad rule fails at load
+    except SyntaxError as error:
         raise InputError(f"malformed rule: {error}", source=path) from None
-    if not rule.query.algebra.name == "ConstructQuery":
+    if form != "CONSTRUCT":
         raise InputError("a rule must be a SPARQL CONSTRUCT query", source=path)
+    try:
+        rule.concludes  # noqa: B018 - read the template now, as the rule was checked
+    except SyntaxError as error:
+        raise InputError(f"malformed rule: {error}", source=path) from None
     return rule
 
 
@@ -410,7 +429,7 @@ def run_rules(
             bindings.update(rule.defaults)
             for var, option in rule.parameters.items():
                 bindings[var] = options.literal(option)
-            for s, p, o in view.query(rule.query, initBindings=bindings):
+            for s, p, o in construct(rule.path, view, bindings):
                 if p == RDF.type and s == ctx_node:
                     if (s, p, o) in view:
                         continue

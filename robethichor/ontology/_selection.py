@@ -22,7 +22,7 @@ from ._domain import Domain
 from ._loading import Profile
 from ._names import project_names
 from ._namespaces import RDF, RDFS
-from ._sparql import prepared, scratch, union
+from ._sparql import construct, scratch, select
 
 __all__ = [
     "ActiveProfile",
@@ -47,9 +47,8 @@ def _selection_graph(profile: Profile) -> Graph:
     cached = profile._cache.get("selection")
     if cached is None:
         cached = scratch()
-        for triple in profile.graph.query(
-            prepared("profile_selection"), initBindings={"profile": URIRef(profile.iri)}
-        ):
+        for triple in construct("profile_selection", profile.graph,
+                                {"profile": URIRef(profile.iri)}):
             cached.add(triple)  # type: ignore[arg-type]
         profile._cache["selection"] = cached
     return cached
@@ -87,10 +86,7 @@ def _selected(
         view.add((ctx_node, RDF.type, URIRef(cls)))
     for triple in declared:
         view.add(triple)
-    rows = view.query(
-        prepared("active_profile"),
-        initBindings={"ctx": ctx_node, "profile": URIRef(profile.iri)},
-    )
+    rows = select("active_profile", view, {"ctx": ctx_node, "profile": URIRef(profile.iri)})
     found = tuple((str(r.cp), str(r.cls)) for r in rows)  # in the query's order, as reported
     if len(kept) >= _MAX_SELECTIONS:
         kept.clear()
@@ -152,9 +148,7 @@ def _grades(profile: Profile, cp: str) -> dict[str, int]:
     key = ("grades", cp)
     cached = profile._cache.get(key)
     if cached is None:
-        rows = profile.graph.query(
-            prepared("context_profile_grades"), initBindings={"cp": URIRef(cp)}
-        )
+        rows = select("context_profile_grades", profile.graph, {"cp": URIRef(cp)})
         cached = {str(r.d): int(r.value) for r in rows}
         profile._cache[key] = cached
     return cached
@@ -208,10 +202,8 @@ def weights_by_single_query(
 ) -> dict[str, int]:
     """The same weights from one SPARQL query over domain and profile (for checking)."""
     weights = dict.fromkeys(domain.conditions, 0)
-    view = union([domain.graph, profile.graph])
-    for row in view.query(
-        prepared("condition_weights"), initBindings={"cp": URIRef(context_profile)}
-    ):
+    for row in select("condition_weights", [domain.graph, profile.graph],
+                      {"cp": URIRef(context_profile)}):
         if str(row.task) in tasks:
             weights[str(row.cond)] = weights.get(str(row.cond), 0) + int(row.value)
     return weights

@@ -29,7 +29,7 @@ from ._loading import Context, Observations, Profile, Status
 from ._namespaces import RDF, RDFS, RE
 from ._rules import Inference, RuleOptions, RuleRun, rules_for, run_rules
 from ._selection import ActiveProfile, graded_set_for, select_active_profile, unweighted
-from ._sparql import prepared, scratch, union
+from ._sparql import scratch, select
 
 __all__ = ["ObservedFact", "Situation"]
 
@@ -183,8 +183,7 @@ class Situation:
         return cache["roles"]
 
     def _roles(self, graph: Graph) -> tuple[tuple[URIRef, str], ...]:
-        view = union([graph, self.domain.graph])
-        rows = view.query(prepared("observation_nodes"))
+        rows = select("observation_nodes", [graph, self.domain.graph])
         return tuple(sorted((r.node, str(r.role)) for r in rows))
 
     @property
@@ -259,7 +258,7 @@ class Situation:
         view += self.domain.context_hierarchy
         view += ((node, RDF.type, t) for t in types)
         view += declared
-        rows = view.query(prepared("context_classes"), initBindings={"ctx": node})
+        rows = select("context_classes", view, {"ctx": node})
         return tuple(sorted({str(r.cls) for r in rows}))
 
     @property
@@ -271,10 +270,9 @@ class Situation:
     @cached_property
     def context_attributes(self) -> Mapping[str, tuple[str, ...]]:
         """Context attribute IRI -> its values (lexical forms), from context and observations."""
-        view = union([*self._data()])
         out: dict[str, list[str]] = {}
         ctx = URIRef(self.context.iri)
-        for row in view.query(prepared("context_facts"), initBindings={"ctx": ctx}):
+        for row in select("context_facts", self._data(), {"ctx": ctx}):
             out.setdefault(str(row.p), []).append(str(row.o))
         return {p: tuple(sorted(v)) for p, v in sorted(out.items())}
 

@@ -1,27 +1,67 @@
-"""Prepared SPARQL queries and rules, read once from their ``.rq`` files.
+"""The SPARQL queries and rules of ``.rq`` files, evaluated by oxigraph over rdflib graphs.
 
-Parsing a query with rdflib costs milliseconds, far more than running it on a
-small graph, so every query is prepared on first use and kept. Inputs reach a
-query only through ``initBindings``: no IRI or user string is ever pasted into
-query text.
+rdflib's evaluator is written in Python, and its parser (pyparsing) took
+10-60 ms per text: parsing the texts alone was two fifths of ``explain``'s
+CPU, paid by every command at start. Oxigraph (``pyoxigraph``, in Rust)
+parses a text in microseconds and evaluates it natively, so a text is read
+from its file once and handed to oxigraph on every call, never parsed in
+Python.
+
+The documents stay rdflib graphs (what the loaders, SHACL and the messages
+use). Each graph a query reads is copied into one process-wide oxigraph
+store once, as a named graph of its own, and a query runs over the named
+graphs of the graphs it is given (their union, as ``ReadOnlyGraphAggregate``
+gave it). A graph is copied again when its size changed (the rules' working
+graph grows between rounds), and dropped from the store when the graph is
+collected. A graph must therefore not be edited in place after a query read
+it except by adding triples, which the loaded documents, the domain and the
+working graphs all respect. Inputs reach a query only as bound values
+(``bindings``, oxigraph's substitutions): no IRI or user string is ever
+pasted into query text.
+
+Rows come back as rdflib terms in tuples named by the query's variables
+(``row.cp``, ``row[0]``), CONSTRUCT results as rdflib triples: the callers
+cannot tell the engines apart, and ``tests/test_native_queries.py`` holds
+every query and rule to rdflib's rows.
 """
 
 from __future__ import annotations
 
-from functools import cache
+import re as _re
+import threading
+import weakref
+from collections import namedtuple
+from collections.abc import Iterable, Mapping, Sequence
+from functools import cache, lru_cache
+from itertools import count
 from pathlib import Path
+from typing import Any
 
-from rdflib import Graph
+import pyoxigraph as ox
+from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.graph import ReadOnlyGraphAggregate
 from rdflib.namespace import NamespaceManager
-from rdflib.plugins.sparql import prepareQuery
-from rdflib.plugins.sparql.sparql import Query
+from rdflib.term import Node
 
 from robethichor._resources import query_path
 
 from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
-__all__ = ["INIT_NS", "prepared", "prepared_file", "scratch", "union"]
+__all__ = [
+    "INIT_NS",
+    "check",
+    "construct",
+    "construct_parts",
+    "is_variable",
+    "named_iris",
+    "native",
+    "native_triples",
+    "query_text",
+    "scratch",
+    "select",
+    "template_triples",
+    "union",
+]
 
 INIT_NS = {
     "re": RE,
@@ -32,34 +72,337 @@ INIT_NS = {
     "xsd": XSD,
     "skos": SKOS,
 }
+_PREFIXES = {prefix: str(namespace) for prefix, namespace in INIT_NS.items()}
+
+# -- terms, both ways ---------------------------------------------------------------
+
+_NAMED, _BLANK, _LITERAL = ox.NamedNode, ox.BlankNode, ox.Literal
+_IRIS: dict[str, ox.NamedNode] = {}
+_BACK: dict[str, URIRef] = {}
+_MAX_TERMS = 65536
+_STRING = str(XSD.string)
+#: rdflib blank node ids that oxigraph refuses as ids (rare), both ways.
+_ODD_BLANKS: dict[str, ox.BlankNode] = {}
+_ODD_BACK: dict[str, BNode] = {}
+
+
+def _blank(term: BNode) -> ox.BlankNode:
+    try:
+        return _BLANK(term)
+    except ValueError:
+        found = _ODD_BLANKS.get(term)
+        if found is None:
+            found = _ODD_BLANKS[term] = _BLANK()
+            _ODD_BACK[found.value] = term
+        return found
+
+
+def native(term: Node) -> Any:
+    """The oxigraph term for an rdflib IRI, blank node or literal (IRIs kept, a domain's recur)."""
+    kind = type(term)
+    if kind is URIRef:
+        found = _IRIS.get(term)  # type: ignore[call-overload]
+        if found is None:
+            if len(_IRIS) >= _MAX_TERMS:
+                _IRIS.clear()
+            found = _IRIS[term] = _NAMED(term)  # type: ignore[index]
+        return found
+    if kind is BNode:
+        return _blank(term)  # type: ignore[arg-type]
+    if kind is Literal or isinstance(term, Literal):
+        lang = term.language  # type: ignore[attr-defined]
+        if lang:
+            return _LITERAL(term, language=lang)
+        datatype = term.datatype  # type: ignore[attr-defined]
+        return _LITERAL(term, datatype=native(datatype) if datatype is not None else None)
+    if isinstance(term, URIRef):
+        return _NAMED(term)
+    if isinstance(term, BNode):
+        return _blank(term)
+    raise TypeError(f"no oxigraph form for {term!r}")
+
+
+def native_triples(triples: Iterable[tuple]) -> list[tuple]:
+    """Oxigraph ``(s, p, o)`` tuples for rdflib triples."""
+    conv = native
+    return [(conv(s), conv(p), conv(o)) for s, p, o in triples]
+
+
+def _rdflib(term: Any) -> Any:
+    """The rdflib term for an oxigraph term (``None`` stays ``None``: an unbound variable)."""
+    kind = type(term)
+    if kind is _NAMED:
+        value = term.value
+        found = _BACK.get(value)
+        if found is None:
+            if len(_BACK) >= _MAX_TERMS:
+                _BACK.clear()
+            found = _BACK[value] = URIRef(value)
+        return found
+    if kind is _LITERAL:
+        if term.language:
+            return Literal(term.value, lang=term.language)
+        datatype = term.datatype.value
+        # rdflib reads a plain literal as one without a datatype
+        return Literal(term.value, datatype=None if datatype == _STRING else URIRef(datatype))
+    if kind is _BLANK:
+        value = term.value
+        return _ODD_BACK.get(value) or BNode(value)
+    if term is None:
+        return None
+    raise TypeError(f"no rdflib form for {term!r}")
+
+
+# -- the store of the graphs queries read ---------------------------------------------
+
+
+class _Graphs:
+    """One oxigraph store holding each graph a query read as a named graph (module docstring)."""
+
+    def __init__(self) -> None:
+        self.store = ox.Store()
+        self.lock = threading.Lock()
+        self.kept: dict[int, tuple[weakref.ref, ox.NamedNode, int]] = {}
+        self.names = count()
+
+    def name_of(self, graph: Graph) -> ox.NamedNode:
+        key, size = id(graph), len(graph)
+        found = self.kept.get(key)
+        if found is not None and found[0]() is graph and found[2] == size:
+            return found[1]
+        with self.lock:
+            found = self.kept.get(key)
+            if found is not None and found[0]() is graph and found[2] == size:
+                return found[1]
+            name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
+            self.store.extend([ox.Quad(s, p, o, name) for s, p, o in native_triples(graph)])
+            if found is not None:
+                self._drop(key, found[1])
+            finalizer = weakref.finalize(graph, self._drop, key, name)
+            finalizer.atexit = False
+            self.kept[key] = (weakref.ref(graph), name, size)
+            return name
+
+    def _drop(self, key: int, name: ox.NamedNode) -> None:
+        found = self.kept.get(key)
+        if found is not None and found[1] == name:
+            del self.kept[key]
+        self.store.remove_graph(name)
+
+
+_GRAPHS = _Graphs()
+
+
+def _names(graphs: Graph | Sequence[Graph]) -> list[ox.NamedNode]:
+    parts: list[Graph] = []
+    for graph in [graphs] if isinstance(graphs, Graph) else graphs:
+        if isinstance(graph, ReadOnlyGraphAggregate):
+            parts.extend(graph.graphs)
+        else:
+            parts.append(graph)
+    return [_GRAPHS.name_of(g) for g in parts]
+
+
+# -- queries -----------------------------------------------------------------------------
 
 
 @cache
-def prepared_file(path: Path) -> Query:
-    """Prepare the query in ``path`` once (rules and queries alike)."""
-    return prepareQuery(path.read_text(encoding="utf-8"), initNs=INIT_NS)
+def _text(path: Path) -> str:
+    return path.read_text(encoding="utf-8")
 
 
-def prepared(name: str) -> Query:
-    """The prepared package query ``robethichor/ontology/queries/<name>.rq``."""
-    return prepared_file(query_path(name))
+def query_text(query: str | Path) -> str:
+    """The text of a package query (``queries/<name>.rq``) or of a ``.rq`` file, read once."""
+    return _text(query if isinstance(query, Path) else query_path(query))
 
 
-_QUIET = NamespaceManager(Graph(bind_namespaces="none"), bind_namespaces="none")
+def _run(query: str | Path, graphs: Graph | Sequence[Graph],
+         bindings: Mapping[str, Node] | None) -> Any:
+    substitutions = {ox.Variable(k): native(v) for k, v in (bindings or {}).items()}
+    return _GRAPHS.store.query(query_text(query), prefixes=_PREFIXES,
+                               default_graph=_names(graphs), substitutions=substitutions)
+
+
+@cache
+def _row_type(names: tuple[str, ...]) -> type:
+    return namedtuple("Row", names, rename=True)  # type: ignore[misc]
+
+
+def select(query: str | Path, graphs: Graph | Sequence[Graph],
+           bindings: Mapping[str, Node] | None = None) -> list[tuple]:
+    """The rows of a SELECT ``query`` over the union of ``graphs``, as rdflib terms.
+
+    ``query`` names a package query or is the path of a ``.rq`` file. Each
+    row is a tuple named by the query's variables (unbound: ``None``). A
+    variable of ``bindings`` must be projected (oxigraph substitutes only
+    those) and is left out of the rows: its value is the caller's own.
+    """
+    solutions = _run(query, graphs, bindings)
+    names = tuple(v.value for v in solutions.variables)
+    keep = [i for i, name in enumerate(names) if not bindings or name not in bindings]
+    row = _row_type(tuple(names[i] for i in keep))
+    back = _rdflib
+    if len(keep) == len(names):
+        return [row(*(back(term) for term in solution)) for solution in solutions]
+    return [row(*(back(solution[i]) for i in keep)) for solution in solutions]
+
+
+def construct(query: str | Path, graphs: Graph | Sequence[Graph],
+              bindings: Mapping[str, Node] | None = None) -> list[tuple]:
+    """The triples of a CONSTRUCT ``query`` over the union of ``graphs``, as rdflib terms.
+
+    A rule may compare against a bound option in a FILTER only (``?margin``)
+    or not mention a bound variable at all (``?ctx`` in a rule about the
+    user), and oxigraph substitutes only variables its pattern binds: the
+    bindings the text mentions are given as one ``VALUES`` row opening the
+    WHERE group instead (``_opening_values``), the only text composed here.
+    """
+    back = _rdflib
+    if not bindings:
+        return [(back(t.subject), back(t.predicate), back(t.object))
+                for t in _run(query, graphs, None)]
+    text = _opening_values(query_text(query), bindings)
+    result = _GRAPHS.store.query(text, prefixes=_PREFIXES, default_graph=_names(graphs))
+    return [(back(t.subject), back(t.predicate), back(t.object)) for t in result]
+
+
+@lru_cache(maxsize=256)
+def _values_at(text: str) -> tuple[int, frozenset[str]]:
+    """Where the WHERE group of a CONSTRUCT ``text`` opens, and the variables ``text`` names."""
+    prologue, template, where = construct_parts(text)
+    start = len(text) - len(where)
+    return (start + _masked(where).index("{") + 1,
+            frozenset(m.group(1) for m in _VARIABLE.finditer(_masked(text))))
+
+
+def _opening_values(text: str, bindings: Mapping[str, Node]) -> str:
+    """``text`` with the ``bindings`` it names as a VALUES row opening its WHERE group.
+
+    The row is written by oxigraph's own serialiser from terms it checked
+    (an IRI with a space or a ``>`` is no ``NamedNode``; a literal's quotes
+    are escaped), so no input can change what the query says. Like rdflib's
+    ``initBindings``, the values are in force in the whole group, its
+    FILTERs included.
+    """
+    at, named = _values_at(text)
+    used = [(name, value) for name, value in bindings.items() if name in named]
+    if not used:
+        return text
+    variables = " ".join(f"?{name}" for name, _ in used)
+    row = " ".join(str(native(value)) for _, value in used)
+    return f"{text[:at]} VALUES ({variables}) {{ ({row}) }} {text[at:]}"
+
+
+def check(text: str) -> str:
+    """The form of ``text`` (``"SELECT"``, ``"CONSTRUCT"``, ...); raises ``SyntaxError``."""
+    result = ox.Store().query(text, prefixes=_PREFIXES)
+    if isinstance(result, ox.QueryTriples):
+        return "CONSTRUCT"
+    if isinstance(result, ox.QueryBoolean):
+        return "ASK"
+    return "SELECT"
+
+
+# -- what a rule's text says, without a parser in Python -------------------------------
+
+#: IRIs, strings and comments: the spans whose braces, ``?`` and ``:`` are no syntax.
+_OPAQUE = _re.compile(r'<[^<>"{}|^`\\\s]*>|"""(?:.|\n)*?"""|\'\'\'(?:.|\n)*?\'\'\''
+                      r'|"(?:[^"\\\n]|\\.)*"|\'(?:[^\'\\\n]|\\.)*\'|#[^\n]*')
+_VARIABLE = _re.compile(r"[?$]([A-Za-z_][\w]*)")
+_PREFIX_DECL = _re.compile(r"PREFIX\s+([\w.-]*):\s*<([^>]*)>", _re.IGNORECASE)
+_PREFIXED = _re.compile(r"(?<![\w?$:])([A-Za-z][\w.-]*)?:((?:[\w-]|\.(?=[\w-]))*)")
+_VAR_NS = "urn:robethichor:variable:"
+
+
+def _masked(text: str) -> str:
+    """``text`` with IRIs, strings and comments blanked to spaces, each span kept in place."""
+    return _OPAQUE.sub(lambda m: " " * len(m.group()), text)
+
+
+def _braces(masked: str, start: int) -> tuple[int, int]:
+    """The first ``{ ... }`` block at or after ``start``: the offsets of its two braces."""
+    opened = masked.index("{", start)
+    depth = 0
+    for at in range(opened, len(masked)):
+        if masked[at] == "{":
+            depth += 1
+        elif masked[at] == "}":
+            depth -= 1
+            if depth == 0:
+                return opened, at
+    raise SyntaxError("unbalanced braces")
+
+
+def construct_parts(text: str) -> tuple[str, str, str]:
+    """The prologue (PREFIX lines), the template and the WHERE part of a CONSTRUCT ``text``."""
+    masked = _masked(text)
+    keyword = _re.search(r"\bCONSTRUCT\b", masked, _re.IGNORECASE)
+    if keyword is None:
+        raise SyntaxError("not a CONSTRUCT query")
+    opened, closed = _braces(masked, keyword.end())
+    if masked[keyword.end():opened].strip():
+        raise SyntaxError("a CONSTRUCT WHERE query has no template of its own")
+    return text[:keyword.start()], text[opened + 1:closed], text[closed + 1:]
+
+
+def template_triples(text: str) -> list[tuple]:
+    """The triples a CONSTRUCT ``text``'s template names, a variable as ``urn:...variable:v``.
+
+    Oxigraph reads the template (as ``CONSTRUCT { ... } WHERE {}`` with each
+    variable turned into an IRI), so what a rule concludes is known without
+    parsing the rule in Python.
+    """
+    prologue, template, _where = construct_parts(text)
+    masked = _masked(template)
+    pieces, last = [], 0
+    for match in _VARIABLE.finditer(masked):
+        pieces += [template[last:match.start()], f"<{_VAR_NS}{match.group(1)}>"]
+        last = match.end()
+    pieces.append(template[last:])
+    query = f"{prologue}CONSTRUCT {{{''.join(pieces)}}} WHERE {{}}"
+    back = _rdflib
+    return [(back(t.subject), back(t.predicate), back(t.object))
+            for t in ox.Store().query(query, prefixes=_PREFIXES)]
+
+
+def is_variable(term: Node) -> bool:
+    """Whether ``term`` (from ``template_triples``) stands for a variable of the template."""
+    return isinstance(term, URIRef) and term.startswith(_VAR_NS)
+
+
+def named_iris(text: str, part: str) -> frozenset[str]:
+    """Every IRI ``part`` (a piece of ``text``) names, prefixed names resolved with ``text``'s."""
+    prefixes = {**_PREFIXES, **dict(_PREFIX_DECL.findall(_masked_comments(text)))}
+    found = {m.group()[1:-1] for m in _OPAQUE.finditer(part) if m.group().startswith("<")}
+    for match in _PREFIXED.finditer(_masked(part)):
+        namespace = prefixes.get(match.group(1) or "")
+        if namespace is not None:
+            found.add(namespace + match.group(2))
+    return frozenset(found)
+
+
+def _masked_comments(text: str) -> str:
+    return _re.sub(r"(?m)^\s*#[^\n]*", "", text)
 
 
 def scratch() -> Graph:
     """A working graph for derived triples.
 
     rdflib binds some thirty prefixes on a new graph the first time anything
-    asks for its namespaces (every query does), which costs about 2 ms: more
-    than the queries on the hot path. Working graphs bind none.
+    asks for its namespaces, which costs about 2 ms: more than the queries on
+    the hot path. Working graphs bind none.
     """
     return Graph(bind_namespaces="none")
 
 
+_QUIET = NamespaceManager(Graph(bind_namespaces="none"), bind_namespaces="none")
+
+
 def union(graphs: list[Graph]) -> ReadOnlyGraphAggregate:
-    """A read-only view over ``graphs`` without copying them (and without prefix set-up)."""
+    """A read-only view over ``graphs`` without copying them (and without prefix set-up).
+
+    A query given the view reads its parts (``select``, ``construct``).
+    """
     view = ReadOnlyGraphAggregate(graphs)
     view.namespace_manager = _QUIET
     return view

@@ -1,0 +1,59 @@
+"""``explain`` and ``validate`` import only what they use, and parse no SPARQL in Python.
+
+Each runs as the console script runs it, in a fresh interpreter, and then
+reports which packages it imported and how many texts pyparsing (rdflib's
+SPARQL parser) was asked to parse: the plotting, web, OWL-reasoner and Zenoh
+stacks must stay out (they cost a command its start, issue 20), and every
+query, rule and SHACL-SPARQL text goes to oxigraph, which parses in Rust.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PERSONA = ROOT / "examples" / "replication" / "personas" / "A"
+#: What neither command needs, by top-level package name.
+UNUSED = {"matplotlib", "fastapi", "starlette", "uvicorn", "owlready2", "zenoh", "numpy"}
+
+_PROBE = """
+import json, sys
+import pyparsing
+parsed = []
+original = pyparsing.ParserElement.parse_string
+def counted(self, text, *args, **kwargs):
+    parsed.append(str(text)[:80])
+    return original(self, text, *args, **kwargs)
+pyparsing.ParserElement.parse_string = pyparsing.ParserElement.parseString = counted
+from robethichor.cli import main
+code = main(sys.argv[1:])
+print(json.dumps({"code": code, "parsed": parsed,
+                  "modules": sorted({m.split(".")[0] for m in sys.modules})}), file=sys.stderr)
+"""
+
+
+def _run(*args: str) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", _PROBE, *args], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=300, check=False)
+    return json.loads(done.stderr.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("args", [
+    ("explain", "--profile", str(PERSONA / "ethic_profiles.ttl"),
+     "--status", str(PERSONA / "user_status_airport.ttl"),
+     "--context", str(ROOT / "examples" / "replication" / "airport" / "context.ttl")),
+    ("validate",),
+], ids=["explain", "validate"])
+def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args):
+    found = _run(*args)
+    assert found["code"] == 0
+    assert not UNUSED & set(found["modules"]), UNUSED & set(found["modules"])
+    assert {"pyoxigraph", "pyshacl"} <= set(found["modules"])  # the engines it does use
+    assert found["parsed"] == []
