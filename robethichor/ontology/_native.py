@@ -30,14 +30,20 @@ from pyshacl import ShapesGraph, Validator
 from pyshacl.graph_abstraction import DataGraph
 from rdflib import Graph
 
-from ._sparql import native_triples
+from ._sparql import native_triples, native_triples_of
 
-__all__ = ["NativeStore", "ShapesGraph", "native_quads", "run_pyshacl_native"]
+__all__ = ["NativeStore", "ShapesGraph", "graph_quads", "native_quads", "run_pyshacl_native"]
 
 def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
     """Oxigraph quads (default graph) for rdflib triples."""
     quad = ox.Quad
     return [quad(s, p, o) for s, p, o in native_triples(triples)]
+
+
+def graph_quads(graph: Graph) -> list[ox.Quad]:
+    """Oxigraph quads (default graph) of a whole graph, converted once with its query copy."""
+    quad = ox.Quad
+    return [quad(s, p, o) for s, p, o in native_triples_of(graph)]
 
 
 class NativeStore:

@@ -56,6 +56,7 @@ __all__ = [
     "named_iris",
     "native",
     "native_triples",
+    "native_triples_of",
     "query_text",
     "scratch",
     "select",
@@ -79,6 +80,7 @@ _PREFIXES = {prefix: str(namespace) for prefix, namespace in INIT_NS.items()}
 _NAMED, _BLANK, _LITERAL = ox.NamedNode, ox.BlankNode, ox.Literal
 _IRIS: dict[str, ox.NamedNode] = {}
 _BACK: dict[str, URIRef] = {}
+_LITERALS: dict[Literal, ox.Literal] = {}
 _MAX_TERMS = 65536
 _STRING = str(XSD.string)
 #: rdflib blank node ids that oxigraph refuses as ids (rare), both ways.
@@ -110,11 +112,18 @@ def native(term: Node) -> Any:
     if kind is BNode:
         return _blank(term)  # type: ignore[arg-type]
     if kind is Literal or isinstance(term, Literal):
-        lang = term.language  # type: ignore[attr-defined]
-        if lang:
-            return _LITERAL(term, language=lang)
-        datatype = term.datatype  # type: ignore[attr-defined]
-        return _LITERAL(term, datatype=native(datatype) if datatype is not None else None)
+        # (rdflib compares literals by lexical form, datatype and language: a key as good
+        # as the literal itself, and a profile's grades repeat a handful of values)
+        found = _LITERALS.get(term)
+        if found is None:
+            if len(_LITERALS) >= _MAX_TERMS:
+                _LITERALS.clear()
+            lang = term.language  # type: ignore[attr-defined]
+            datatype = term.datatype  # type: ignore[attr-defined]
+            found = _LITERALS[term] = (
+                _LITERAL(term, language=lang) if lang else
+                _LITERAL(term, datatype=native(datatype) if datatype is not None else None))
+        return found
     if isinstance(term, URIRef):
         return _NAMED(term)
     if isinstance(term, BNode):
@@ -191,6 +200,18 @@ class _Graphs:
 
 
 _GRAPHS = _Graphs()
+
+
+def native_triples_of(graph: Graph) -> list[tuple]:
+    """Oxigraph ``(s, p, o)`` tuples of ``graph``, read back from the store queries use.
+
+    The graph is converted once for both (a domain is queried and is the
+    background of validation): reading its named graph back costs no
+    Python term conversion.
+    """
+    name = _GRAPHS.name_of(graph)
+    return [(q.subject, q.predicate, q.object)
+            for q in _GRAPHS.store.quads_for_pattern(None, None, None, name)]
 
 
 def _names(graphs: Graph | Sequence[Graph]) -> list[ox.NamedNode]:

@@ -54,7 +54,7 @@ from rdflib.term import Node
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
 
-from ._native import NativeStore, ShapesGraph, native_quads, run_pyshacl_native
+from ._native import NativeStore, ShapesGraph, graph_quads, native_quads, run_pyshacl_native
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
 
@@ -352,13 +352,16 @@ def _flag(marks: int, ontology: Graph) -> tuple:
 
 def _unmarked(graph: Graph) -> list:
     """The native quads of ``graph`` without any mark it carries: no input can hide itself."""
+    if not any(True for mark in _MARKS for _ in graph.triples((None, mark, None))):
+        return graph_quads(graph)  # converted once, shared with the queries' copy
     return native_quads(t for t in graph if t[1] not in _MARKS)
 
 
 def _checked(graphs: Sequence[Graph]) -> list:
     """``rsh:checked true`` on every subject the documents describe (the nodes to check)."""
     subjects = {s for data in graphs for s in data.subjects()}
-    return native_quads((s, RSH.checked, _TRUE) for s in subjects)
+    checked, true = RSH.checked, _TRUE  # (a namespace look-up per subject cost more)
+    return native_quads((s, checked, true) for s in subjects)
 
 
 class _Background:
