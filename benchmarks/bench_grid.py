@@ -14,7 +14,7 @@ configuration with n <= 300 dispositions: 25 configurations x 100 ordered pairs
 * ``negotiate``: the sum of the runs' timed negotiations (the paper's "seconds");
 * ``total``: wall time of the ``scalability()`` call.
 
-The target is a total under 30 s on the project's 2-core machine. The
+The target is a total of at most 6 s on the project's 2-core machine (issue 20). The
 per-configuration table mirrors the paper's table of average times (there in
 seconds per negotiation over a network; here milliseconds in memory).
 """
@@ -51,7 +51,7 @@ def main() -> None:
         print(f"  derive        {t['derive']:8.2f} s")
         print(f"  negotiate     {t['negotiate']:8.3f} s  "
               f"(mean {t['negotiate'] / len(result.runs) * 1e3:.3f} ms per negotiation)")
-        print(f"  total         {wall:8.2f} s  (target < 30 s)")
+        print(f"  total         {wall:8.2f} s  (target <= 6 s, issue 20; < 30 s before)")
     cells = {(c.dispositions, c.percent_active): c for c in result.table()}
     percents = sorted({p for _, p in cells})
     print("\nmean negotiation time per configuration (ms), rows n, columns p%:")

@@ -14,12 +14,22 @@ dispositions, statuses over the n conditions) this prints:
   profile, the conditions and the graded set — the path a robot takes when
   it moves (median and p95 of 200 runs; target < 10 ms at n = 300).
 
+Then whole processes, each beside ``python -c pass`` in the same run (the two
+in turn, the ratio pair by pair, median of 5 after a warm-up that also writes
+the bytecode an installed package has): ``robethichor explain`` on the README
+example (target <= 0.45 s, <= 35x ``python -c pass``) and ``robethichor
+validate`` with no argument (target <= 0.6 s), wall and CPU seconds.
+
 Run: ``python benchmarks/bench_reasoning.py`` (about a minute on 2 cores).
 """
 
 from __future__ import annotations
 
+import os
+import resource
+import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -103,7 +113,51 @@ def _bench(n: int) -> str | None:
         )
 
 
+ROOT = Path(__file__).resolve().parent.parent
+PERSONA = ROOT / "examples" / "replication" / "personas" / "A"
+EXPLAIN = ["explain", "--profile", str(PERSONA / "ethic_profiles.ttl"),
+           "--status", str(PERSONA / "user_status_airport.ttl"),
+           "--context", str(ROOT / "examples" / "replication" / "airport" / "context.ttl")]
+
+
+def _once(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system, the child's own) of one whole process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(argv, env=env, cwd=ROOT, capture_output=True, check=True, timeout=120)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def _processes(runs: int = 5) -> list[str]:
+    """The commands' whole-process times beside ``python -c pass``, pair by pair."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    script = shutil.which("robethichor")
+    command = [script] if script else [sys.executable, "-c",
+                                       "from robethichor.cli import run; run()"]
+    baseline = [sys.executable, "-c", "pass"]
+    rows = []
+    for name, args, target in (("explain (README example)", EXPLAIN, "<= 0.45 s, <= 35x"),
+                               ("validate (no argument)", ["validate"], "<= 0.6 s")):
+        _once(command + args, env)  # warm-up: bytecode written, files in the page cache
+        _once(baseline, env)
+        pairs = [(_once(command + args, env), _once(baseline, env)) for _ in range(runs)]
+        wall = statistics.median(a[0] for a, _ in pairs)
+        cpu = statistics.median(a[1] for a, _ in pairs)
+        base = statistics.median(b[0] for _, b in pairs)
+        ratio = statistics.median(a[0] / b[0] for a, b in pairs)
+        rows.append(f"{name:<26} wall {wall:5.2f} s  CPU {cpu:5.2f} s  "
+                    f"python -c pass {base * 1000:4.0f} ms  ratio {ratio:5.1f}x  "
+                    f"(target {target})")
+    rows.append(f"(load average {os.getloadavg()[0]:.1f} at the end)")
+    return rows
+
+
 def main() -> int:
+    for row in _processes():
+        print(row, flush=True)
     print(f"{'n':>4} {'triples':>8} {'load+validate json':>19} {'load+validate ttl':>18} "
           f"{'batch of 10':>12} {'first graded':>13} {'re-derive median':>17} {'p95':>8}")
     for n in (25, 100, 300):

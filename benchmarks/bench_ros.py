@@ -14,11 +14,13 @@ before is not validated again), *new* adds a property that changes every time
 as background: ``_validation._Background``). Beside them, in the same
 run, Zenoh's own latency: the same SDK publish answered by a plain Zenoh
 session configured as the bridge's (no reasoning), i.e. two hops through the
-router. Target: at most 10 ms from the change to the new active_profile at
-n = 300. Beside each wall-clock median, the CPU time this process spent per
-change (the bridge, the SDK's ROS side and Zenoh's threads; for the reasoner
-alone, its own thread): on a shared machine the wall clock also counts the
-time other processes held the cores.
+router. Targets at n = 300, from the change to the new active_profile: at
+most 10 ms for a revisited context, at most 2 ms for a new one (issue 20),
+each also given as a multiple of Zenoh's two hops. Beside each wall-clock
+median, the CPU time this process spent per change (the bridge, the SDK's
+ROS side and Zenoh's threads; for the reasoner alone, its own thread): on a
+shared machine the wall clock also counts the time other processes held the
+cores.
 
 Run: ``python benchmarks/bench_ros.py [--runs 200] [--bundled]`` (``--bundled``: the
 bundled airport and hospital ontologies and persona A instead).
@@ -209,9 +211,12 @@ def main() -> None:
     print(line("change -> active_profile (new)", new, cpu["new"]))
     print(line("Zenoh only (2 hops via router)", zenoh_only))
     print(line("reasoner alone (new context)", local, cpu["local"]))
-    for name, values in (("revisited", revisited), ("new", new)):
-        verdict = "met" if statistics.median(values) * 1000 <= 10 else "NOT met"
-        print(f"target <= 10 ms (median, {name} contexts): {verdict}")
+    hops = statistics.median(zenoh_only)
+    for name, values, limit in (("revisited", revisited, 10), ("new", new, 2)):
+        median = statistics.median(values)
+        verdict = "met" if median * 1000 <= limit else "NOT met"
+        print(f"target <= {limit} ms (median, {name} contexts): {verdict}; "
+              f"{median / hops:.1f}x Zenoh's two hops")
 
 
 if __name__ == "__main__":

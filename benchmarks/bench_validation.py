@@ -15,6 +15,13 @@ one warm-up load:
 Targets at n = 300: status < 80 ms, profile < 120 ms, a batch of ten no more
 than ten single loads.
 
+Then the figure of issue 20 beside its baseline, in the same run: one n = 300
+profile validated against the full shapes and the domain (``validate_graphs``,
+the loaders' path: the oxigraph store, the reused background, the closed
+vocabulary), in CPU milliseconds, against plain ``pyshacl.validate`` on
+rdflib's memory store over the same document plus the domain (no marks, no
+background; median of 3, it takes seconds). Target: <= 30 ms and >= 150x.
+
 Run: ``python benchmarks/bench_validation.py`` (under a minute on 2 cores).
 """
 
@@ -118,7 +125,56 @@ def _batch(n: int = 300, runs: int = 3) -> list[str]:
     return rows
 
 
+def _cpu_ms(fn: Callable[[], object], runs: int) -> float:
+    """Median CPU time of ``fn`` in ms (this process), each run validating afresh."""
+    from robethichor.ontology._validation import clear_report_cache
+
+    times = []
+    for _ in range(runs):
+        clear_report_cache()
+        start = time.process_time()
+        fn()
+        times.append((time.process_time() - start) * 1000)
+    return statistics.median(times)
+
+
+def _against_plain(n: int = 300) -> list[str]:
+    """One n-profile validated: robethichor's CPU beside plain pyshacl's on rdflib's store."""
+    import os
+
+    import pyshacl
+    from rdflib import Graph
+
+    from robethichor.ontology import load_domain
+    from robethichor.ontology._loading import _read, validate_graphs
+
+    with tempfile.TemporaryDirectory() as tmp:
+        domain = load_domain(trimmed_domain_files(n, Path(tmp)))
+        profile = _profiles(n)[0]
+        graph, _known = _read(profile, "profile", domain=domain, base=None)
+        validate_graphs([(graph, profile.name)], domain=domain)  # warm: shapes read, domain kept
+        ours = _cpu_ms(lambda: validate_graphs([(graph, profile.name)], domain=domain), 15)
+        shapes = domain.shapes
+
+        def plain() -> None:
+            full = Graph()
+            full += graph
+            full += domain.graph
+            pyshacl.validate(full, shacl_graph=shapes, inference="none", advanced=True,
+                             allow_warnings=True)
+
+        baseline = _cpu_ms(plain, 3)
+    load = os.getloadavg()[0]
+    return [
+        f"one n = {n} profile ({len(graph)} triples, domain {len(domain.graph)}) validated, "
+        f"CPU: {ours:.1f} ms; plain pyshacl on rdflib's store {baseline:.0f} ms; "
+        f"{baseline / ours:.0f}x faster (target <= 30 ms, >= 150x; load {load:.1f})",
+    ]
+
+
 def main() -> int:
+    for row in _against_plain():
+        print(row, flush=True)
     print(f"{'n':>4} {'status load':>17} {'of which SHACL':>14} "
           f"{'profile load':>18} {'of which SHACL':>14}")
     for n in (25, 100, 300):
