@@ -16,16 +16,14 @@ chooses them and fixes how bytes are laid out:
   travel in the signed HELLOs; HKDF-SHA256, salted with the hash of both HELLO
   bodies, turns the shared secret into one HMAC-SHA256 key per direction.
 
-Frames on the wire: ``b"S" + signature(64) + body`` for the two HELLOs (signed
-with the sender's identity); ``b"P" + tag(32) + turn`` for the four protocol
-kinds, where ``turn`` is the compact binary body of ``_wire.encode_turn`` and
-the HMAC covers ``_wire.turn_prefix(session, sender, receiver) + turn`` (the
-names are bound by the MAC, not sent: the receiver fills in its own view of
-them, so a frame moved to another session or direction never verifies);
-``b"M" + tag(32) + body`` for the REVEAL and anything else (HMAC over the JSON
-body, which names the session, sender, receiver and sequence number); and the
-bare JSON body in ``--insecure`` mode. The two MAC'd inputs cannot collide: a
-JSON body starts with ``{``, a turn prefix with ``robethichor-turn``.
+Frames on the wire are laid out by the one codec, ``_frames``: the two HELLOs
+signed with the sender's identity, the turns and the REVEAL MAC'd with the
+session key of their direction. The MAC of a binary turn covers
+``_wire.turn_prefix(session, sender, receiver) + turn`` (the names are bound
+by the MAC, not sent: the receiver fills in its own view of them, so a frame
+moved to another session or direction never verifies); the MAC of a JSON
+envelope covers its body, which names them. The two MAC'd inputs cannot
+collide: a JSON body starts with ``{``, a turn prefix with ``robethichor-turn``.
 """
 
 from __future__ import annotations
@@ -50,12 +48,12 @@ from cryptography.hazmat.primitives.kdf.hkdf import HKDF
 
 from robethichor._errors import InputError
 
+from ._frames import SIGNATURE_BYTES, TAG_BYTES, FrameKind
 from ._wire import DropReason, WireKind, decode_turn
 
 __all__ = [
-    "MAC_FRAME",
-    "SIGNED_FRAME",
-    "TURN_FRAME",
+    "SIGNATURE_BYTES",
+    "TAG_BYTES",
     "peek_turn",
     "Identity",
     "MacKey",
@@ -70,11 +68,6 @@ __all__ = [
     "public_line",
 ]
 
-SIGNED_FRAME = ord("S")
-MAC_FRAME = ord("M")
-TURN_FRAME = ord("P")
-SIGNATURE_BYTES = 64
-TAG_BYTES = 32
 _PUBLIC_PREFIX = "robethichor-ed25519"
 _KDF_INFO = b"robethichor session keys v1"
 
@@ -301,7 +294,7 @@ def peek_turn(frame: bytes) -> tuple[WireKind, int] | None:
     Turns are authenticated, not encrypted: this is what a capture on the
     network shows (tests watch a negotiation's progress with it).
     """
-    if frame[:1] != bytes([TURN_FRAME]):
+    if frame[:1] != bytes((FrameKind.TURN,)):
         return None
     opened = decode_turn(bytes(frame[1 + TAG_BYTES:]))
     return None if isinstance(opened, DropReason) else (opened[0], opened[1])

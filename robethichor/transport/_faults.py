@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any
 
+from robethichor.transport._frames import FrameKind, join_frame
 from robethichor.transport._mux import Channel, Ended, Multiplexer, Request
 from robethichor.transport._wire import Envelope, WireKind, encode
 
@@ -382,7 +383,8 @@ class FaultInjectionTransport:
             hello = Envelope(f"f{rng.randrange(10**9)}", sender, me, 0, WireKind.HELLO, {
                 "a": -1e18, "c": rng.randbytes(32).hex(), "T": [], "q": "", "w": 0.0,
                 "e": rng.randbytes(32).hex()})
-            return Channel.HELLO, "", b"S" + rng.randbytes(64) + encode(hello)
+            return Channel.HELLO, "", join_frame(FrameKind.SIGNED, rng.randbytes(64),
+                                                 encode(hello))
         # Forged: a protocol message, an answer or a HELLO in the peer's name, for a
         # session the adversary saw, with no MAC, a made-up one or a made-up signature.
         sid = rng.choice(captured)[1] if captured else "s-unknown"
@@ -400,7 +402,8 @@ class FaultInjectionTransport:
                 "a": -1e18, "x": rng.randbytes(32).hex(), "h": rng.randbytes(32).hex(),
                 "b": -1e18, "e": rng.randbytes(32).hex()})
         body = encode(env)
-        frame = rng.choice((body, b"M" + rng.randbytes(32) + body, b"S" + rng.randbytes(64) + body))
+        frame = rng.choice((body, join_frame(FrameKind.MAC, rng.randbytes(32), body),
+                            join_frame(FrameKind.SIGNED, rng.randbytes(64), body)))
         return Channel.SESSION, sid, frame
 
 

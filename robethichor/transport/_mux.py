@@ -73,6 +73,7 @@ from enum import StrEnum
 from typing import Any, NamedTuple
 
 from robethichor.transport import _auth
+from robethichor.transport._frames import FrameKind, split_frame
 from robethichor.transport._session import Session, SessionConfig, SessionResult, SessionRole
 from robethichor.transport._wire import DropReason, Envelope, WireKind, decode
 
@@ -94,6 +95,9 @@ Provider = Callable[[str, tuple[str, ...]], Any]
 
 
 _NO_DROPS = {reason.value: 0 for reason in DropReason}
+#: A HELLO inbox takes signed HELLOs only (bare ones in ``--insecure`` mode).
+_HELLO_FRAMES = frozenset({FrameKind.SIGNED})
+_INSECURE = frozenset({FrameKind.BARE})
 
 
 class Channel(StrEnum):
@@ -341,17 +345,12 @@ class Multiplexer:
 
     def _on_hello_frame(self, data: bytes, now: float) -> Out:
         max_size = self._config.max_envelope_bytes
-        if len(data) > max_size:
-            self._count(DropReason.OVERSIZED)
+        frame = split_frame(data, _HELLO_FRAMES if self._auth is not None else _INSECURE,
+                            max_size=max_size)
+        if isinstance(frame, DropReason):
+            self._count(frame)
             return Out()
-        signature = b""
-        body = bytes(data)
-        if self._auth is not None:
-            if not data or data[0] != _auth.SIGNED_FRAME:
-                self._count(DropReason.UNAUTHENTICATED)
-                return Out()
-            signature = body[1:1 + _auth.SIGNATURE_BYTES]
-            body = body[1 + _auth.SIGNATURE_BYTES:]
+        signature, body = frame.proof, frame.body
         env = decode(body, max_size=max_size)
         if isinstance(env, DropReason):
             self._count(env)

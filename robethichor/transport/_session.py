@@ -112,6 +112,7 @@ from typing import Any
 from robethichor._errors import RobEthiChorError
 from robethichor.negotiation import Decision, Kind, Message, Outcome, ProtocolError
 from robethichor.transport import _auth
+from robethichor.transport._frames import Frame, FrameKind, frame_body, join_frame, split_frame
 from robethichor.transport._wire import (
     MAX_ENVELOPE_BYTES,
     DropReason,
@@ -147,10 +148,9 @@ _PROTOCOL_KINDS = frozenset({WireKind.OFFER, WireKind.EMPTY, WireKind.QUIT, Wire
 _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
 #: Every drop counter at zero (copied per session: iterating the enum costs more).
 _NO_DROPS = {reason.value: 0 for reason in DropReason}
-_SIGNED = bytes([_auth.SIGNED_FRAME])
-_MACED = bytes([_auth.MAC_FRAME])
-_TURNED = bytes([_auth.TURN_FRAME])
-_TURN_AT = 1 + _auth.TAG_BYTES
+#: The frames a session takes: authenticated, or bare in ``--insecure`` mode.
+_SECURE = frozenset({FrameKind.SIGNED, FrameKind.MAC, FrameKind.TURN})
+_INSECURE = frozenset({FrameKind.BARE})
 
 
 class EndReason(StrEnum):
@@ -454,17 +454,22 @@ class Session:
             if self._round is not None:
                 payload["k"] = list(self._round)
             hello = self._signed(WireKind.HELLO, payload)
-            self._hello_1 = _body(hello.data)
+            self._hello_1 = frame_body(hello.data)
             return self._send([hello], now)
         return []
 
     def receive_data(self, data: bytes, now: float) -> list[Envelope]:
         """Bytes from the network: authenticated, decoded, checked, then handled."""
         out = self.tick(now)
-        if data[:1] == _TURNED and self._auth is not None:
-            reply = self._receive_turn(data, now)
+        frame = split_frame(data, _SECURE if self._auth is not None else _INSECURE,
+                            max_size=self._cfg.max_envelope_bytes)
+        if type(frame) is not Frame:
+            self._drop(frame)  # type: ignore[arg-type]
+            return out
+        if frame.kind is FrameKind.TURN:
+            reply = self._receive_turn(frame, now)
             return out + reply if out else reply
-        opened = self._open(data)
+        opened = self._open(frame)
         if type(opened) is not tuple:
             self._drop(opened)
             return out
@@ -506,57 +511,40 @@ class Session:
 
     # -- frames -----------------------------------------------------------------------
 
-    def _open(self, data: bytes) -> tuple[Envelope, bytes] | DropReason:
-        """Check the frame's signature or MAC, then decode its body."""
-        if len(data) > self._cfg.max_envelope_bytes:
-            return DropReason.OVERSIZED
-        if self._auth is None:
-            env = decode(data, max_size=self._cfg.max_envelope_bytes)
-            return env if isinstance(env, DropReason) else (env, bytes(data))
-        if not data:
-            return DropReason.MALFORMED
-        kind = data[0]
-        if kind == _auth.MAC_FRAME:
-            tag, body = data[1:1 + _auth.TAG_BYTES], bytes(data[1 + _auth.TAG_BYTES:])
-            if self._keys is None or not self._keys[1].check(body, tag):
-                return DropReason.UNAUTHENTICATED
-            env = decode(body, max_size=self._cfg.max_envelope_bytes)
-            if isinstance(env, DropReason):
-                return env
-            if env.kind is WireKind.HELLO:
-                return DropReason.BAD_HANDSHAKE
-            return env, body
-        if kind == _auth.SIGNED_FRAME:
-            signature = data[1:1 + _auth.SIGNATURE_BYTES]
-            body = bytes(data[1 + _auth.SIGNATURE_BYTES:])
-            env = decode(body, max_size=self._cfg.max_envelope_bytes)
-            if isinstance(env, DropReason):
-                return env
-            if env.kind is not WireKind.HELLO:
-                return DropReason.UNAUTHENTICATED
-            if env.sender != self._peer or env.receiver != self._me or env.session != self._sid:
-                return DropReason.THIRD_PARTY if env.session == self._sid else (
-                    DropReason.WRONG_SESSION)
-            if body in (self._hello_1, self._hello_2):
-                return env, body  # verified before: a repeat costs no signature check
-            if not self._auth.verify_peer(self._peer, signature, body):
-                return DropReason.UNAUTHENTICATED
-            return env, body
-        return DropReason.UNAUTHENTICATED
+    def _open(self, frame: Frame) -> tuple[Envelope, bytes] | DropReason:
+        """Check a JSON frame's signature or MAC, then decode its body."""
+        body = frame.body
+        if frame.kind is FrameKind.MAC and (
+                self._keys is None or not self._keys[1].check(body, frame.proof)):
+            return DropReason.UNAUTHENTICATED  # checked before any parsing
+        env = decode(body, max_size=self._cfg.max_envelope_bytes)
+        if frame.kind is FrameKind.BARE or isinstance(env, DropReason):
+            return env if isinstance(env, DropReason) else (env, body)
+        if frame.kind is FrameKind.MAC:
+            return DropReason.BAD_HANDSHAKE if env.kind is WireKind.HELLO else (env, body)
+        # A signed frame: only a HELLO is signed, and only ours to answer.
+        if env.kind is not WireKind.HELLO:
+            return DropReason.UNAUTHENTICATED
+        if env.sender != self._peer or env.receiver != self._me or env.session != self._sid:
+            return DropReason.THIRD_PARTY if env.session == self._sid else (
+                DropReason.WRONG_SESSION)
+        if body in (self._hello_1, self._hello_2):
+            return env, body  # verified before: a repeat costs no signature check
+        assert self._auth is not None
+        if not self._auth.verify_peer(self._peer, frame.proof, body):
+            return DropReason.UNAUTHENTICATED
+        return env, body
 
-    def _receive_turn(self, data: bytes, now: float) -> list[Envelope]:
+    def _receive_turn(self, frame: Frame, now: float) -> list[Envelope]:
         """A binary turn frame: MAC over our view of the names and the body, then the turn.
 
         The MAC is checked before anything is parsed; it binds the session,
         sender and receiver (``turn_prefix``), so the checks ``_handle`` makes
         on a JSON envelope's names hold here by construction.
         """
-        if len(data) > self._cfg.max_envelope_bytes:
-            self._drop(DropReason.OVERSIZED)
-            return []
         keys = self._turn_keys
-        body = bytes(data[_TURN_AT:])
-        if keys is None or not keys[1].check(body, data[1:_TURN_AT]):
+        body = frame.body
+        if keys is None or not keys[1].check(body, frame.proof):
             self._drop(DropReason.UNAUTHENTICATED)
             return []
         turn = decode_turn(body)
@@ -574,8 +562,7 @@ class Session:
     def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
         body = encode_after(self._head, 0, kind, payload)
         if self._auth is not None:
-            body_ = body
-            body = _SIGNED + self._auth.identity.sign(body_) + body_
+            body = join_frame(FrameKind.SIGNED, self._auth.identity.sign(body), body)
         return Envelope(self._sid, self._me, self._peer, 0, kind, payload, body)
 
     def _sealed(self, kind: WireKind, seq: int, payload: dict[str, Any]) -> Envelope:
@@ -583,7 +570,7 @@ class Session:
         body = encode_after(self._head, seq, kind, payload)
         if self._auth is not None:
             assert self._keys is not None
-            body = _MACED + self._keys[0].tag(body) + body
+            body = join_frame(FrameKind.MAC, self._keys[0].tag(body), body)
         return Envelope(self._sid, self._me, self._peer, seq, kind, payload, body)
 
     # -- dispatch ---------------------------------------------------------------------
@@ -683,7 +670,7 @@ class Session:
         if self._refusal is not None:
             reply["r"] = self._refusal
         answer = self._signed(WireKind.HELLO, reply)
-        self._hello_2 = _body(answer.data)
+        self._hello_2 = frame_body(answer.data)
         self._derive(payload.get("e"))
         return self._send([answer], now)
 
@@ -828,7 +815,7 @@ class Session:
                 payload = ({"z": msg.size, "d": list(msg.added)} if kind is WireKind.OFFER
                            else {"z": msg.size})
                 return Envelope(self._sid, self._me, self._peer, msg.turn, kind, payload,
-                                _TURNED + keys[0].tag(body) + body)
+                                join_frame(FrameKind.TURN, keys[0].tag(body), body))
         if kind is WireKind.OFFER:
             return self._sealed(kind, msg.turn, {"z": msg.size, "d": list(msg.added)})
         if proof:
@@ -932,10 +919,3 @@ class Session:
         self._pending = []
         self._eph = None
 
-
-def _body(frame: bytes) -> bytes:
-    """The JSON body of a frame this module built."""
-    if frame[:1] == b"{":
-        return frame
-    skip = _auth.SIGNATURE_BYTES if frame[0] == _auth.SIGNED_FRAME else _auth.TAG_BYTES
-    return frame[1 + skip:]

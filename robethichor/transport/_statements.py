@@ -6,9 +6,10 @@ by the resource's grant, so these frames are signed with the authors'
 long-term Ed25519 identities (the ones of ``robethichor identity new`` and
 the ``--trust`` folder) and anyone holding the trust folder can check them.
 
-Frame: ``b"G" + n (u8) + n signatures (64 bytes each) + body``, where the
-body is compact JSON, one list per statement (``[kind, fields...]``), and
-every signature covers ``b"robethichor-statement-v1\\n" + body``. The prefix
+Frame (laid out by the one codec, ``_frames``): ``b"G" + n (u8) + n
+signatures (64 bytes each) + body``, where the body is compact JSON, one
+list per statement (``[kind, fields...]``), and every signature covers
+``b"robethichor-statement-v1\\n" + body``. The prefix
 keeps a statement signature from ever passing for a HELLO signature (a HELLO
 body is a JSON object, so it starts with ``{``) and back. The signers and
 their order are fixed by the statement's kind
@@ -42,13 +43,15 @@ from robethichor.negotiation import (
     signers,
 )
 
-from ._auth import SIGNATURE_BYTES, Identity, TrustStore
+from ._auth import Identity, TrustStore
+from ._frames import SIGNATURE_BYTES, FrameKind, join_frame, split_frame
 from ._wire import MAX_ENVELOPE_BYTES, DropReason, valid_name
 
 __all__ = ["STATEMENT_FRAME", "open_frame", "resource_alive_key", "resource_inbox",
            "resource_outbox", "seal", "signed_data", "statement_body", "statement_signature"]
 
-STATEMENT_FRAME = ord("G")
+STATEMENT_FRAME = int(FrameKind.STATEMENT)
+_STATEMENTS = frozenset({FrameKind.STATEMENT})
 _CONTEXT = b"robethichor-statement-v1\n"
 _MAX_INT = 2**63 - 1
 _MAX_MEMBERS = 256
@@ -113,32 +116,27 @@ def seal(statement: Statement, *signatures: Identity | bytes) -> bytes:
         if len(given) != SIGNATURE_BYTES:
             raise ValueError("a signature is 64 bytes")
         parts.append(bytes(given))
-    return bytes([STATEMENT_FRAME, len(parts)]) + b"".join(parts) + body
+    return join_frame(FrameKind.STATEMENT, b"".join(parts), body)
 
 
 def open_frame(frame: bytes, trust: TrustStore, *,
                max_size: int = MAX_ENVELOPE_BYTES) -> Statement | DropReason:
     """The statement in ``frame`` if every signer it needs is trusted and signed it."""
-    if len(frame) > max_size:
-        return DropReason.OVERSIZED
-    if len(frame) < 2 or frame[0] != STATEMENT_FRAME:
-        return DropReason.MALFORMED
-    count = frame[1]
-    start = 2 + count * SIGNATURE_BYTES
-    if count == 0 or len(frame) <= start:
-        return DropReason.MALFORMED
-    body = bytes(frame[start:])
-    statement = _decode(body)
+    split = split_frame(frame, _STATEMENTS, max_size=max_size)
+    if isinstance(split, DropReason):
+        # A frame of another kind is no statement at all (not a missing proof).
+        return DropReason.MALFORMED if split is DropReason.UNAUTHENTICATED else split
+    statement = _decode(split.body)
     if statement is None:
         return DropReason.MALFORMED
     needed = signers(statement)
-    if len(needed) != count:
+    signatures = split.signatures()
+    if len(needed) != len(signatures):
         return DropReason.MALFORMED
-    data = _CONTEXT + body
-    for i, who in enumerate(needed):
+    data = _CONTEXT + split.body
+    for who, signature in zip(needed, signatures, strict=True):
         if who not in trust:
             return DropReason.UNTRUSTED
-        signature = bytes(frame[2 + i * SIGNATURE_BYTES:2 + (i + 1) * SIGNATURE_BYTES])
         if not trust.verify(who, signature, data):
             return DropReason.UNAUTHENTICATED
     return statement
