@@ -94,6 +94,52 @@ def test_a_duplicated_implication_counts_as_the_original_does_and_says_so(capsys
     assert "it counts 2 times, as in the original RobEthiChor-ROS" in duplicate
 
 
+def test_export_legacy_writes_a_disposition_as_often_as_it_counts(capsys, twice, tmp_path):
+    """The JSON reading round-trips: d1 listed twice is written twice, so the original
+    counts it as robethichor does (it was written once, silently halving its weight)."""
+    out = tmp_path / "ros"
+    code, _, _ = _run(capsys, "export", "legacy", "--domain", twice["activations"],
+                      "--domain", twice["implications"], "--out", out)
+    assert code == 0
+    assert json.loads((out / "ethical_implications.json").read_text()) == IMPLICATIONS
+
+
+MUSEUM = ROOT / "tests" / "data" / "authoring" / "museum"
+
+
+def _museum_weights(capsys, *domain) -> dict[str, int]:
+    code, out, _ = _run(capsys, "explain", "--domain", MUSEUM / "museum.ttl", *domain,
+                        "--context", MUSEUM / "context.ttl",
+                        "--profile", MUSEUM / "users/carla_profile.ttl",
+                        "--status", MUSEUM / "users/carla_status.ttl", "--json")
+    assert code == 0, out
+    return {g["condition"].rsplit("#", 1)[1]: g["weight"]
+            for g in json.loads(out)["graded_set"]}
+
+
+def test_in_turtle_a_disposition_counts_once_per_implication_node(capsys, tmp_path):
+    """The Turtle reading, as docs/semantics.md says: a second re:EthicalImplication of
+    the same disposition counts it a second time, in the weights and in the export."""
+    second = tmp_path / "second.ttl"
+    second.write_text(
+        "@prefix : <https://example.org/museum#> .\n"
+        "@prefix re: <https://w3id.org/robethichor/core#> .\n"
+        ":useGalleryLift re:hasImplication :useGalleryLift-quiet-again .\n"
+        ":useGalleryLift-quiet-again a re:EthicalImplication ; re:implicates :d_quiet ;\n"
+        "    re:polarity re:PositiveImpact .\n")
+    once = _museum_weights(capsys)
+    again = _museum_weights(capsys, "--domain", second)
+    assert again["sensory_sensitive"] == 2 * once["sensory_sensitive"] > 0
+    assert {k: v for k, v in again.items() if k != "sensory_sensitive"} == \
+        {k: v for k, v in once.items() if k != "sensory_sensitive"}
+    out = tmp_path / "ros"
+    code, _, _ = _run(capsys, "export", "legacy", "--domain", MUSEUM / "museum.ttl",
+                      "--domain", second, "--out", out)
+    assert code == 0
+    [listed] = json.loads((out / "ethical_implications.json").read_text()).values()
+    assert listed.count("d_quiet") == 2 and len(listed) == 5
+
+
 def test_negotiate_and_explain_report_the_domains_warnings(capsys, twice):
     code, _, err = _run(capsys, *_negotiate_args(twice))
     assert code == 0

@@ -209,7 +209,11 @@ class Domain:
         return self._tasks[1]
 
     def implications(self, task: str) -> tuple[tuple[URIRef, int], ...]:
-        """(disposition, sign) for each implication of ``task``, cached."""
+        """(disposition, sign) for each implication of ``task``, cached.
+
+        A disposition two implications name appears twice: the weights count
+        both, so whatever reads this (the legacy export) must too.
+        """
         key = URIRef(task)
         if key not in self._implications:
             rows = self._select("task_implications", task=key)

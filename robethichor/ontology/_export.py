@@ -124,19 +124,24 @@ def legacy_export(
                     "RobEthiChor-ROS ethical_implications.json cannot express"
                 )
             names.append(_name(domain, str(disposition)))
-        implications[_name(domain, task)] = sorted(set(names), key=legacy_sort_key)
+        # Repeated as often as it is implicated: the ROS utility sums over the
+        # list as the weights here sum over implications (docs/semantics.md).
+        implications[_name(domain, task)] = sorted(names, key=legacy_sort_key)
     warnings: list[str] = []
     if as_task is not None:
-        merged: dict[str, int] = {}
+        tasks_of: dict[str, int] = {}
+        times: dict[str, int] = {}
         for names in implications.values():
-            for name in names:
-                merged[name] = merged.get(name, 0) + 1
-        twice = sorted((n for n, k in merged.items() if k > 1), key=legacy_sort_key)
+            for name in set(names):
+                tasks_of[name] = tasks_of.get(name, 0) + 1
+                times[name] = max(times.get(name, 0), names.count(name))
+        twice = sorted((n for n, k in tasks_of.items() if k > 1), key=legacy_sort_key)
         if twice:
             warnings.append(
                 f"{', '.join(twice)} implicated by several exported tasks count once under "
                 f"{as_task!r} in the ROS utility (here once per task)")
-        implications = {as_task: sorted(merged, key=legacy_sort_key)}
+        implications = {as_task: sorted((n for n, k in times.items() for _ in range(k)),
+                                        key=legacy_sort_key)}
     asked = tuple(asked)
     for name in implications:
         if name not in asked:
