@@ -169,7 +169,7 @@ def test_the_keyboard_moves_a_card_and_the_move_saves(robot, desktop):
     assert desktop.locator(f"section.level[data-level='{start + 1}']").locator(
         ".what", has_text=text).count() == 1
     _check(desktop)
-    tab_to(desktop, "form.sorter button[type=submit]")
+    tab_to(desktop, "form.sorter button[type=submit]:not([formaction])")
     with desktop.expect_navigation():
         desktop.keyboard.press("Enter")
     assert "Saved" in desktop.locator(".notices").inner_text()

@@ -194,3 +194,18 @@ def test_the_knowledge_screen_spells_out_the_hierarchy_fallback(terms):
     (weight,) = view["weights"]
     assert weight["label"] == "elderly" and weight["weight"] == sum(
         c["value"] for c in weight["contributions"])
+
+
+def test_the_users_an_author_ships_are_found_in_both_layouts(tmp_path):
+    from robethichor.app._preview import _pairs
+
+    users = tmp_path / "users"
+    (users / "carla").mkdir(parents=True)
+    for name in ("ada_profile.ttl", "ada_status.ttl", "bo_profile.ttl",
+                 "carla/profile.ttl", "carla/status_lift.ttl"):
+        (users / name).write_text("")
+    found = [(n, p.relative_to(users).as_posix(), s.relative_to(users).as_posix())
+             for n, p, s in _pairs(users)]
+    # bo has no status: not an encounter
+    assert found == [("ada", "ada_profile.ttl", "ada_status.ttl"),
+                     ("carla", "carla/profile.ttl", "carla/status_lift.ttl")]

@@ -27,6 +27,7 @@ from ._asking import install_questionnaire
 from ._catalog import translate
 from ._kit import FormKit, refusal
 from ._pairing import Session
+from ._preview import Encounters, place_names
 from ._screens import knowledge
 
 __all__ = ["install_profile", "level_names"]
@@ -186,6 +187,41 @@ def install_profile(router: APIRouter, kit: FormKit) -> None:
         found.notices.append("app.saved")
         found.notices.extend(("app.warning", w) for w in warnings)
         return RedirectResponse(f"/app/profile?c={ci}", status_code=303)
+
+    encounters = Encounters(agent)
+
+    @router.post("/profile/preview")
+    async def profile_preview(request: Request) -> Response:
+        """"What would my robot do?": the cards as they are, negotiated in memory, unsaved."""
+        _, found, form = await checked_form(request)
+        lang = lang_of(request, found)
+        ci = place_or_default(form.get("context"))
+        values = form_values(form, ci)
+        grades: dict[tuple[int, int], str] = {
+            (other, di): value for other in range(len(classes)) if other != ci
+            for di, value in saved(other).items()}
+        grades.update({(ci, di): value for di, value in values.items()})
+        body = docs.profile_document(agent.name, terms, grades)
+        situation = knowledge(agent).situation
+        if situation is None or agent.context_manager.context is None:
+            return profile_page(request, found, ci, values=values, preview=[],
+                                preview_note=translate("preview.no_place", lang))
+        cm = agent.context_manager
+        try:
+            outcomes = await run_in_threadpool(
+                encounters.preview, body, cm.status, cm.context, cm.observations,
+                place_names(situation.context_classes))
+        except RobEthiChorError as error:
+            placed, general = refusal(kit, error, "profile", lang)
+            return profile_page(request, found, ci, values=values, errors=placed,
+                                general=general, status=422)
+        shown = [{"name": o.name, "key": o.key, "winner": o.winner, "rounds": o.rounds,
+                  "explanation": docs.plain(o.explanation, terms, agent.name, lang)}
+                 for o in outcomes]
+        note = "" if outcomes else translate("preview.nobody", lang)
+        if cm.status is None:
+            note = translate("preview.no_status", lang)
+        return profile_page(request, found, ci, values=values, preview=shown, preview_note=note)
 
     @router.post("/profile/import")
     async def profile_import(request: Request) -> Response:
