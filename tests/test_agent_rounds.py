@@ -233,7 +233,7 @@ def test_post_negotiations_with_a_resource_joins_its_round_and_release_hands_it_
 def test_post_negotiations_without_peer_or_resource_is_refused(lift_agents):
     agents, _ = lift_agents
     response = agents[0].http().post("/negotiations", json={})
-    assert response.status_code == 400
+    assert response.status_code == 422  # malformed body: a schema error
     assert "peer" in response.text and "resource" in response.text
     response = agents[0].http().post("/negotiations", json={"resource": LIFT,
                                                              "strategy": "minimal"})

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, model_validator
 
 from robethichor.ontology import ValidationReport
 
@@ -73,6 +73,15 @@ class NegotiationRequest(BaseModel):
                                   description="a round only: release the resource this many "
                                   "seconds after the grant (default: hold until released "
                                   "or the lease ends)")
+
+    @model_validator(mode="after")
+    def _names_a_counterpart(self) -> NegotiationRequest:
+        # A body with neither is malformed whatever the agent's state: a 422 like any
+        # other schema error, raised before the request reaches the Mission Controller.
+        if self.peer is None and self.resource is None:
+            raise ValueError("give a peer (a bilateral negotiation) or a resource (join "
+                             "its round)")
+        return self
 
 
 # -- views ---------------------------------------------------------------------------------
