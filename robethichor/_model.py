@@ -12,7 +12,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-__all__ = ["Contribution", "GradedSet", "StatusCondition", "local_name"]
+__all__ = [
+    "NOT_UNDERSTOOD", "Contribution", "GradedSet", "StatusCondition", "Understanding", "local_name",
+]
+
+#: The ``via`` of a term a receiver could not read in its own vocabulary (it weighs 0).
+NOT_UNDERSTOOD = "not understood"
 
 
 def local_name(iri: str) -> str:
@@ -58,6 +63,35 @@ class Contribution:
         return 0 if self.grade is None else self.sign * self.grade
 
 
+@dataclass(frozen=True, slots=True)
+class Understanding:
+    """How a receiver read a term of another vocabulary (docs/interop.md).
+
+    ``understood_as`` is the receiver's own term, ``None`` when it did not
+    understand ``offered`` (the term then weighs 0). ``via`` names the
+    relation that decided (``"sssom:exactMatch"``, ``"skos:broadMatch"``,
+    ``"owl:equivalentClass"``, ...; ``"not understood"``), ``source`` the
+    file and line that asserted it, and ``note`` why a term was not
+    understood when a mapping mentioned it. ``kind`` is ``"condition"`` or
+    ``"task"``.
+    """
+
+    offered: str
+    understood_as: str | None
+    via: str
+    source: str | None = None
+    note: str | None = None
+    kind: str = "condition"
+
+    def as_json(self) -> dict[str, str | None]:
+        out: dict[str, str | None] = {"offered": self.offered,
+                                      "understood_as": self.understood_as, "via": self.via,
+                                      "source": self.source, "kind": self.kind}
+        if self.note:
+            out["note"] = self.note
+        return out
+
+
 @dataclass(frozen=True)
 class GradedSet:
     """The weight of every status condition known to one party, under its active profile.
@@ -76,6 +110,10 @@ class GradedSet:
     context_class: str | None = None
     contributions: Mapping[str, tuple[Contribution, ...]] = field(default_factory=dict)
     labels: Mapping[str, str] = field(default_factory=dict)
+    #: Terms of other vocabularies this party reads through its mappings
+    #: (``robethichor.ontology.Translator``): each has the weight of what it is
+    #: understood as in ``weights``, and how it was understood here.
+    translations: Mapping[str, Understanding] = field(default_factory=dict)
 
     def weight(self, term: str) -> int:
         """Weight of ``term``; 0 for a condition these ontologies do not know."""

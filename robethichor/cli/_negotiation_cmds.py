@@ -20,7 +20,8 @@ from typer.core import TyperCommand
 
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
-from ._common import RulesOption, contended, domain_for, merged_observations
+from ._common import RulesOption, contended, merged_observations
+from ._interop import robot_files, robot_setups
 from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
@@ -48,7 +49,9 @@ class _PairOptionCommand(TyperCommand):
     """
 
     _PAIRS = {"--user": ("--user-status", "PROFILE STATUS"),
-              "--user-observations": ("--user-observations-file", "N FILE")}
+              "--user-observations": ("--user-observations-file", "N FILE"),
+              "--robot-domain": ("--robot-domain-file", "N FILE"),
+              "--robot-mapping": ("--robot-mapping-file", "N FILE")}
 
     def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
         rewritten: list[str] = []
@@ -124,6 +127,19 @@ def negotiate_command(
         "--domain", metavar="FILE",
         help="Domain ontology file (repeat); the paper's JSON pair disposition_activation.json "
         "+ ethical_implications.json works too. Default: the bundled ontologies.")] = [],  # noqa: B006
+    robot_domain: Annotated[list[int], typer.Option(
+        "--robot-domain", metavar="N FILE",
+        help="A domain file only robot N loads (1 = the first --user; repeat). Once given, "
+        "each robot loads the core, the shared --domain files and its own, and no bundled "
+        "domain implicitly (docs/interop.md).")] = [],  # noqa: B006
+    robot_domain_file: Annotated[list[Path], typer.Option(
+        "--robot-domain-file", hidden=True)] = [],  # noqa: B006
+    robot_mapping: Annotated[list[int], typer.Option(
+        "--robot-mapping", metavar="N FILE",
+        help="A mapping set robot N reads other vocabularies with (repeat): SSSOM TSV, or "
+        "Turtle with OWL/SKOS mapping axioms.")] = [],  # noqa: B006
+    robot_mapping_file: Annotated[list[Path], typer.Option(
+        "--robot-mapping-file", hidden=True)] = [],  # noqa: B006
     tasks: Annotated[list[str], typer.Option(
         "--tasks", metavar="TASK",
         help="Contended task, a name or an IRI (repeat). Default: the domain's default "
@@ -175,27 +191,45 @@ def negotiate_command(
     for path in (context, *domain, *(p for pair in users for p in pair), *observations,
                  *(p for _, p in own)):
         _existing(path, "input")
-    loaded_domain = configured(domain_for(domain, rules), shapes, free_contexts)
+    own_domains = robot_files(robot_domain, robot_domain_file, len(users), "--robot-domain")
+    own_mappings = robot_files(robot_mapping, robot_mapping_file, len(users),
+                               "--robot-mapping")
+    domains, translators = robot_setups(
+        domain, own_domains, own_mappings, len(users), rules=rules,
+        configure=lambda d: configured(d, shapes, free_contexts))
+    loaded_domain = domains[0]  # the requester's: it names the contended tasks
     task_iris, task_listing = contended(loaded_domain, tasks)
     if not task_listing:
         raise InvalidInputError(no_contended_task(loaded_domain))
-    loaded_context = load_context(context, domain=loaded_domain)
-    shared = [load_observations(p, domain=loaded_domain) for p in observations]
-    per_user = [(n, load_observations(p, domain=loaded_domain)) for n, p in own]
     parties: list[Party] = []
     names: list[str] = []
-    documents: list[Any] = [loaded_context, *shared, *(o for _, o in per_user)]
+    documents: list[Any] = []
     situations: list[tuple[str, Any]] = []
+    contexts: dict[int, Any] = {}
     for index, (profile_path, status_path) in enumerate(users, start=1):
-        profile = load_profile(profile_path, domain=loaded_domain)
-        status = load_status(status_path, domain=loaded_domain)
-        seen = merged_observations([*shared, *(o for n, o in per_user if n == index)])
-        situation = Situation(loaded_domain, profile=profile, status=status,
+        robot_domain_ = domains[index - 1]
+        if id(robot_domain_) not in contexts:  # each vocabulary reads the shared files once
+            loaded_context = load_context(context, domain=robot_domain_)
+            shared = [load_observations(p, domain=robot_domain_) for p in observations]
+            contexts[id(robot_domain_)] = (loaded_context, shared)
+            documents += [loaded_context, *shared]
+        loaded_context, shared = contexts[id(robot_domain_)]
+        mine = [load_observations(p, domain=robot_domain_) for n, p in own if n == index]
+        documents += mine
+        profile = load_profile(profile_path, domain=robot_domain_)
+        status = load_status(status_path, domain=robot_domain_)
+        seen = merged_observations([*shared, *mine])
+        situation = Situation(robot_domain_, profile=profile, status=status,
                               context=loaded_context, observations=seen)
         names.append(_party_name(profile_path, index, names, label=party_label(
             situation.user, [status.graph, profile.graph])))
-        parties.append(Party(name=names[-1], graded=situation.graded_set(task_iris),
-                             conditions=situation.conditions))
+        translator = translators[index - 1]
+        if translator is None:
+            graded = situation.graded_set(task_iris)
+        else:  # the receiver reads the requester's tasks, and its peers' terms, itself
+            asked = task_iris if task_iris is not None else loaded_domain.default_tasks
+            graded = translator.party_graded(situation, asked)
+        parties.append(Party(name=names[-1], graded=graded, conditions=situation.conditions))
         documents += [profile, status]
         situations.append((names[-1], situation))
     warnings = warning_lines(documents, situations, domain=loaded_domain)

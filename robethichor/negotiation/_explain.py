@@ -19,6 +19,7 @@ from robethichor._model import GradedSet, local_name
 from ._messages import Kind, Reply
 from ._party import Party
 from ._protocol import TranscriptEntry
+from ._understood import understood, understood_text
 
 __all__ = ["Explained", "explain", "ordinal"]
 
@@ -128,8 +129,11 @@ def explain(result: Explained, party1: Party, party2: Party) -> str:
     index = {names[0]: 0, names[1]: 1}
     start = f"{names[result.starter - 1]} started."
     if result.winner is not None:
-        return start + " " + _explain_agreement(transcript, parties, names, index)
-    return start + " " + _explain_no_agreement(result, transcript, parties, names, index)
+        text = start + " " + _explain_agreement(transcript, parties, names, index)
+    else:
+        text = start + " " + _explain_no_agreement(result, transcript, parties, names, index)
+    read = understood_text(understood(transcript, parties, names), parties, names)
+    return text + (" What each understood: " + read if read else "")
 
 
 def _offer_terms(transcript: Sequence[TranscriptEntry], sender: str, upto: int) -> list[str]:

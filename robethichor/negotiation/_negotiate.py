@@ -22,6 +22,7 @@ from ._messages import Kind, Message, Outcome, Reply
 from ._party import Party
 from ._protocol import REPLY_TO, Negotiator, TranscriptEntry
 from ._strategies import DeclaredStrategy, Strategy, strategy_from_name
+from ._understood import understood
 
 __all__ = ["NegotiationResult", "negotiate"]
 
@@ -73,7 +74,18 @@ class NegotiationResult:
             "outcomes": [str(o) for o in self.outcomes],
             "transcript": [entry.as_json() for entry in self.transcript],
             "explanation": self.explanation,
+            "translations": self.translations,
         }
+
+    @property
+    def translations(self) -> list[dict[str, Any]]:
+        """Each term a party read in its own vocabulary or did not understand (docs/interop.md).
+
+        ``robot`` is the receiver (1 or 2); ``understood_as`` is ``None`` for
+        a term not understood (it weighed 0).
+        """
+        found = understood(self.transcript, self.parties, self.names)
+        return [{"robot": r + 1, **u.as_json()} for r, u in found]
 
 
 def _resolve(strategy: Strategy | str | None) -> Strategy:

@@ -48,12 +48,14 @@ from ._loading import (
     load_statuses,
     validate_graphs,
 )
+from ._mapping import MappingSet, load_mappings
 from ._names import Names, names_of, party_label, task_origins
 from ._namespaces import RE, bind_all
 from ._report import ValidationReport, Violation
 from ._rules import Inference, Rule, RuleOptions, domain_with_rules, load_rules
 from ._selection import ActiveProfile, short_name
 from ._situation import Situation
+from ._translation import NOT_UNDERSTOOD, Translator
 from ._validation import load_shapes, validate
 
 
@@ -77,6 +79,8 @@ __all__ = [
     "check_domain",
     "Inference",
     "LegacyDocument",
+    "MappingSet",
+    "NOT_UNDERSTOOD",
     "Names",
     "Observations",
     "Profile",
@@ -85,6 +89,7 @@ __all__ = [
     "RuleOptions",
     "Situation",
     "Status",
+    "Translator",
     "ValidationReport",
     "Violation",
     "bind_all",
@@ -102,6 +107,7 @@ __all__ = [
     "legacy_user_status",
     "load_context",
     "load_domain",
+    "load_mappings",
     "load_observations",
     "load_profile",
     "load_profiles",

@@ -1,0 +1,72 @@
+"""Robots that do not share an ontology, from the command line (docs/interop.md).
+
+``negotiate --robot-domain N FILE`` and ``--robot-mapping N FILE`` give each
+robot its own vocabulary and its own mapping sets; ``agent --mapping FILE``
+gives an agent its mapping sets. Once any ``--robot-domain`` is given, each
+robot loads the core ontology, the shared ``--domain`` files and its own files
+(each with its imports), and no bundled domain is added implicitly: a robot's
+vocabulary is exactly what it was given. The receiver reads what it is offered
+through its own ``Translator``; the sender discloses its own terms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from robethichor._errors import InputError
+
+__all__ = ["robot_files", "robot_setups"]
+
+
+def robot_files(numbers: Sequence[int], files: Sequence[Path], k: int,
+                option: str) -> dict[int, list[Path]]:
+    """``--OPTION N FILE`` pairs as robot number -> files, N naming one of the k robots."""
+    out: dict[int, list[Path]] = {}
+    for n, path in zip(numbers, files, strict=True):
+        if not 1 <= n <= k:
+            raise InputError(f"{option} N FILE: N must be 1..{k} (the --user options, in "
+                             f"order), got {n}", term=str(n))
+        if not path.exists():
+            raise InputError("no such file", source=path)
+        if path.is_dir():
+            raise InputError("expected a file, got a directory", source=path)
+        out.setdefault(n, []).append(path)
+    return out
+
+
+def _core_only() -> list[Path]:
+    """The core ontology alone: a robot given no files speaks only the core."""
+    from robethichor._resources import data_dir
+
+    return [data_dir("ontologies") / "core.ttl"]
+
+
+def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
+                 mappings: dict[int, list[Path]], k: int, *, rules: Sequence[Path],
+                 configure: Any) -> tuple[list[Any], list[Any]]:
+    """One (domain, translator) per robot; robots given the same files share a domain.
+
+    Without any ``--robot-domain`` every robot has the one domain of
+    ``--domain`` (the bundled one by default), as before; mappings still
+    apply per robot.
+    """
+    from robethichor.ontology import Translator, load_mappings
+
+    from ._common import domain_for
+
+    loaded: dict[tuple[str, ...], Any] = {}
+    domains = []
+    for n in range(1, k + 1):
+        if own:
+            files = [*shared, *own.get(n, [])] or _core_only()
+        else:
+            files = list(shared)
+        key = tuple(str(p.resolve()) for p in files)
+        if key not in loaded:
+            loaded[key] = configure(domain_for(files, rules))
+        domains.append(loaded[key])
+    translators = [Translator(d, load_mappings(mappings.get(n, []))) if n in mappings or own
+                   else None for n, d in enumerate(domains, start=1)]
+    return domains, translators
