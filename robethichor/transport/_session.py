@@ -1,9 +1,11 @@
 """One negotiation between two agents over a hostile network, as a pure state machine.
 
-Why one module of this size: handshake, authentication, negotiation turns and
-the fallback are phases of one state machine over one state; the safety rule
-(never PROCEED without the peer's authenticated accept) is checked where every
-phase ends, which a split would scatter.
+What lives where: the phases and which input each takes are one table
+(``_phases``, consulted before any handler runs); frames are laid out by the
+one codec (``_frames``); the handshake's arithmetic (commitment, starter
+draw, bounded arrivals, first come) is ``_handshake``; configuration and
+results are plain values in ``_session_types``. The safety rule (never PROCEED
+without the peer's authenticated accept) is checked here, where every phase ends.
 
 The session wraps one :class:`~robethichor.negotiation.Negotiator` and adds what
 the network needs: an authenticated handshake, a MAC on every later message,
@@ -105,16 +107,32 @@ import hashlib
 import math
 import struct
 from collections.abc import Sequence
-from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any
 
 from robethichor._errors import RobEthiChorError
-from robethichor.negotiation import Decision, Kind, Message, Outcome, ProtocolError
+from robethichor.negotiation import (
+    Accept,
+    Decision,
+    Kind,
+    Message,
+    Negotiator,
+    Outcome,
+    Party,
+    ProtocolError,
+    Strategy,
+)
 from robethichor.transport import _auth
 from robethichor.transport._frames import Frame, FrameKind, frame_body, join_frame, split_frame
+from robethichor.transport._handshake import bound_arrival, commitment, draw_starter, first_come
+from robethichor.transport._phases import Event, Phase, step
+from robethichor.transport._session_types import (
+    EndReason,
+    SessionConfig,
+    SessionResult,
+    SessionRole,
+)
+from robethichor.transport._statements import signed_data, statement_signature
 from robethichor.transport._wire import (
-    MAX_ENVELOPE_BYTES,
     DropReason,
     Envelope,
     WireKind,
@@ -153,126 +171,17 @@ _SECURE = frozenset({FrameKind.SIGNED, FrameKind.MAC, FrameKind.TURN})
 _INSECURE = frozenset({FrameKind.BARE})
 
 
-class EndReason(StrEnum):
-    """Why a session ended."""
-
-    AGREEMENT = "agreement"
-    NO_AGREEMENT = "no-agreement"
-    TIMEOUT = "timeout"
-    DEADLINE = "deadline"
-    PEER_LOST = "peer-lost"
-    REFUSED = "refused"
-
-
-class SessionRole(StrEnum):
-    """Who sent the first HELLO."""
-
-    INITIATOR = "initiator"
-    RESPONDER = "responder"
-
-
-@dataclass(frozen=True, slots=True)
-class SessionConfig:
-    """Timing of a session, in the caller's time unit (seconds for the Zenoh adapter).
-
-    ``turn_timeout`` bounds the wait for the peer's next message,
-    ``overall_timeout`` the whole session from ``start``; ``retransmit`` is the
-    period at which an unanswered batch is re-sent (keep it well below
-    ``turn_timeout`` so that one lost message does not end the session).
-    """
-
-    turn_timeout: float = 2.0
-    overall_timeout: float = 10.0
-    retransmit: float = 0.25
-    max_envelope_bytes: int = MAX_ENVELOPE_BYTES
-
-    def __post_init__(self) -> None:
-        for name in ("turn_timeout", "overall_timeout", "retransmit"):
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"SessionConfig.{name} must be a positive number, got {value!r}")
-
-
-@dataclass(frozen=True)
-class SessionResult:
-    """How a session ended for one party.
-
-    ``outcome`` is the engine's outcome, ``None`` when the negotiation did not
-    reach its end (timeout, peer lost, refusal). ``decision`` is what the robot
-    does; ``fallback`` says it came from first-come-first-served rather than
-    from an agreement. ``first_come`` names the party FCFS favours, ``None``
-    when this side does not hold the agreed arrival pair. ``authenticated``
-    says the peer proved its identity and liveness in this session (never
-    PROCEED without it). ``tasks`` are the contended tasks both sides
-    negotiated (the initiator's); ``refusal`` the responder's reason when it
-    refused. ``dropped`` counts dropped input per :class:`DropReason` value.
-    """
-
-    session_id: str
-    me: str
-    peer: str
-    outcome: Outcome | None
-    decision: Decision
-    fallback: bool
-    reason: EndReason
-    rounds: int
-    starter_is_me: bool | None
-    transcript: tuple[Any, ...]
-    dropped: dict[str, int]
-    first_come: str | None
-    started_at: float
-    ended_at: float
-    role: SessionRole = SessionRole.INITIATOR
-    authenticated: bool = False
-    tasks: tuple[str, ...] = ()
-    refusal: str | None = None
-    arrivals: tuple[float, float] | None = None
-    round: tuple[str, str] | None = None
-    concession: bytes | None = None
-
-
-def commitment(nonce: bytes) -> str:
-    """The hex SHA-256 an initiator sends in its HELLO before revealing ``nonce``."""
-    return hashlib.sha256(nonce).hexdigest()
-
-
-def draw_starter(name_a: str, nonce_a: str, name_b: str, nonce_b: str) -> str:
-    """The starter, from both agents' names and hex nonces; symmetric in the two agents.
-
-    Ordering by name makes both sides hash the same bytes; parity of the last
-    byte picks the first or the second name.
-    """
-    (n1, x1), (n2, x2) = sorted(((name_a, nonce_a), (name_b, nonce_b)))
-    digest = hashlib.sha256(
-        b"robethichor-starter\0" + n1.encode() + b"\0" + bytes.fromhex(x1) + n2.encode()
-        + b"\0" + bytes.fromhex(x2)
-    ).digest()
-    return n1 if digest[-1] % 2 == 0 else n2
-
-
-def first_come(name_a: str, arrival_a: float, name_b: str, arrival_b: float) -> str:
-    """The agent first-come-first-served favours: earlier arrival, then smaller name."""
-    return name_a if (arrival_a, name_a) < (arrival_b, name_b) else name_b
-
-
-def bound_arrival(claimed: float, *, first_seen: float | None, received: float) -> float:
-    """A peer's claimed arrival as this robot accepts it: within ``[first_seen, received]``.
-
-    A robot cannot have arrived before it was first seen, nor after the moment
-    its claim reached us (a claim "in the future"). ``first_seen`` ``None``:
-    no observation, no lower bound.
-    """
-    value = min(claimed, received)
-    if first_seen is not None:
-        value = max(value, min(first_seen, received))
-    return value
-
-
-def _new_negotiator(party: Any, strategy: Any, starts: bool, peer: str) -> Any:
-    """The engine's state machine; imported late so the wire layer loads without it."""
-    from robethichor.negotiation import Negotiator
-
+def _new_negotiator(party: Party, strategy: Strategy | None, starts: bool,
+                    peer: str) -> Negotiator:
     return Negotiator(party, strategy=strategy, starts=starts, peer=peer)
+
+
+def _event(env: Envelope) -> Event | None:
+    """The phase table's event for a decoded envelope (``None``: a HELLO of no form)."""
+    if env.kind is WireKind.HELLO:
+        payload = env.payload
+        return Event.HELLO if "c" in payload else Event.ANSWER if "x" in payload else None
+    return Event.REVEAL if env.kind is WireKind.REVEAL else Event.TURN
 
 
 class Session:
@@ -295,8 +204,8 @@ class Session:
         me: str,
         peer: str,
         session_id: str,
-        party: Any,
-        strategy: Any = None,
+        party: Party | None,
+        strategy: Strategy | None = None,
         arrival_time: float,
         nonce: bytes,
         config: SessionConfig | None = None,
@@ -357,8 +266,10 @@ class Session:
         self._bound_me: float | None = None
         self._bound_peer: float | None = None
         self._authenticated = False
+        self._phase = Phase.IDLE
+        self._reveal: bytes | None = None  # body of the initiator's REVEAL
         self._starter: str | None = None
-        self._machine: Any = None
+        self._machine: Negotiator | None = None
         self._peer_seq = 0
         self._pending: list[Envelope] = []
         self._terminal: Envelope | None = None
@@ -400,6 +311,11 @@ class Session:
     def arrival(self) -> float:
         """The arrival time this side claims."""
         return self._arrival
+
+    @property
+    def phase(self) -> Phase:
+        """Where this side is (``_phases``): what input it takes next."""
+        return self._phase
 
     @property
     def result(self) -> SessionResult | None:
@@ -444,7 +360,9 @@ class Session:
         if self._started_at is not None:
             raise RuntimeError("session already started")
         self._started_at = self._last_progress = self._last_sent = now
+        self._phase = Phase.AWAITING_HELLO
         if self._role is SessionRole.INITIATOR:
+            self._phase = Phase.HELLO_SENT
             payload: dict[str, Any] = {
                 "a": self._arrival, "c": commitment(bytes.fromhex(self._nonce)),
                 "T": list(self._tasks), "q": self._previous, "w": now + self._wall,
@@ -552,11 +470,9 @@ class Session:
             self._drop(turn)  # type: ignore[arg-type]
             return []
         kind, seq, added, size = turn
-        if self._started_at is None:
-            self._drop(DropReason.OUT_OF_TURN)
-            return []
-        if self._result is not None:
-            return self._after_end(kind, seq, body)
+        moved = step(self._role, self._phase, Event.TURN)
+        if type(moved) is DropReason:
+            return self._refused(moved, Event.TURN, kind, seq, body)
         return self._on_turn(kind, seq, added, size, now, turn_proof(body))
 
     def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
@@ -583,18 +499,21 @@ class Session:
         if env.sender != self._peer or env.receiver != self._me:
             self._drop(DropReason.THIRD_PARTY)
             return []
-        if self._started_at is None:
-            self._drop(DropReason.OUT_OF_TURN)
+        event = _event(env)
+        if event is None:
+            self._drop(DropReason.BAD_HANDSHAKE)  # a HELLO of neither side's form
             return []
-        if self._result is not None:
-            return self._after_end(env.kind, env.seq, body)
+        moved = step(self._role, self._phase, event)
+        if type(moved) is DropReason:
+            return self._refused(moved, event, env.kind, env.seq, body)
         try:
-            if env.kind is WireKind.HELLO:
+            if event is Event.HELLO:
                 return self._on_hello(env, body, now)
-            if env.kind is WireKind.REVEAL:
-                return self._on_reveal(env, now)
-            if env.kind in _PROTOCOL_KINDS:
-                return self._on_protocol(env, now)
+            if event is Event.ANSWER:
+                return self._on_answer(env, body, now)
+            if event is Event.REVEAL:
+                return self._on_reveal(env, body, now)
+            return self._on_protocol(env, now)
         except (KeyError, TypeError, ValueError):
             # A hand-built envelope that ``decode`` would have refused; the
             # handlers check before they change anything.
@@ -608,30 +527,22 @@ class Session:
         return now + self._wall
 
     def _on_hello(self, env: Envelope, body: bytes, now: float) -> list[Envelope]:
+        """The initiator's HELLO (responder, ``AWAITING_HELLO``): answer it, or drop it."""
         payload = env.payload
-        if self._role is SessionRole.RESPONDER:
-            if "c" not in payload:
-                self._drop(DropReason.BAD_HANDSHAKE)
-                return []
-            if self._hello_1 is not None:
-                self._drop(DropReason.DUPLICATE if body == self._hello_1
-                           else DropReason.BAD_HANDSHAKE)
-                return []
-            if tuple(payload["T"]) != self._tasks or (self._auth is not None) != ("e" in payload):
-                self._drop(DropReason.BAD_HANDSHAKE)
-                return []
-            if "k" in payload and self._auth is not None:
-                # The round the initiator names: its round ids are the resource's own,
-                # unguessable before its roster, and it takes a proof only from two
-                # members of that round, so naming one is no lever.
-                self._round = (payload["k"][0], payload["k"][1])
-            return self._answer(env, body, now)
-        if "x" not in payload:
+        if tuple(payload["T"]) != self._tasks or (self._auth is not None) != ("e" in payload):
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
-        if self._hello_2 is not None:
-            self._drop(DropReason.DUPLICATE if body == self._hello_2 else DropReason.BAD_HANDSHAKE)
-            return []
+        if "k" in payload and self._auth is not None:
+            # The round the initiator names: its round ids are the resource's own,
+            # unguessable before its roster, and it takes a proof only from two
+            # members of that round, so naming one is no lever.
+            self._round = (payload["k"][0], payload["k"][1])
+        self._phase = Phase.ANSWERED
+        return self._answer(env, body, now)
+
+    def _on_answer(self, env: Envelope, body: bytes, now: float) -> list[Envelope]:
+        """The responder's HELLO (initiator, ``HELLO_SENT``): the peer is authenticated."""
+        payload = env.payload
         assert self._hello_1 is not None
         if payload["h"] != hashlib.sha256(self._hello_1).hexdigest() or (
             (self._auth is not None) != ("e" in payload)
@@ -641,6 +552,7 @@ class Session:
         self._hello_2 = body
         self._derive(payload.get("e"))
         self._authenticated = True
+        self._phase = Phase.NEGOTIATING
         self._progress(now)
         self._peer_nonce = payload["x"]
         self._bound_me = payload["b"]
@@ -687,18 +599,10 @@ class Session:
             _auth.MacKey(receive, turn_prefix(self._sid, self._peer, self._me)),
         )
 
-    def _on_reveal(self, env: Envelope, now: float) -> list[Envelope]:
-        if self._role is not SessionRole.RESPONDER:
-            self._drop(DropReason.BAD_HANDSHAKE)
-            return []
-        if self._peer_commit is None:
-            self._drop(DropReason.OUT_OF_TURN)
-            return []
+    def _on_reveal(self, env: Envelope, body: bytes, now: float) -> list[Envelope]:
+        """The initiator's REVEAL (responder, ``ANSWERED``): it opens its commitment."""
+        assert self._peer_commit is not None
         nonce = env.payload["x"]
-        if self._peer_nonce is not None:
-            same = nonce == self._peer_nonce and env.payload["b"] == self._bound_me
-            self._drop(DropReason.DUPLICATE if same else DropReason.BAD_HANDSHAKE)
-            return []
         # The initiator may only move our arrival later (its bound), never earlier.
         if commitment(bytes.fromhex(nonce)) != self._peer_commit or (
             env.payload["b"] < self._arrival
@@ -706,8 +610,10 @@ class Session:
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
         self._peer_nonce = nonce
+        self._reveal = body
         self._bound_me = env.payload["b"]
         self._authenticated = True
+        self._phase = Phase.NEGOTIATING
         self._progress(now)
         self._pending = []
         if self._refusal is not None:
@@ -722,14 +628,15 @@ class Session:
         assert self._peer_nonce is not None
         self._starter = draw_starter(self._me, self._nonce, self._peer, self._peer_nonce)
         starts = self._starter == self._me
-        self._machine = _new_negotiator(self._party, self._strategy, starts, self._peer)
+        assert self._party is not None  # only a refusing responder has none, and never gets here
+        self._machine = machine = _new_negotiator(self._party, self._strategy, starts, self._peer)
         if not starts:
             return []
         first = self._machine.start()
         out = [self._wrap(first)]
         if first.kind in _TERMINAL:
             self._terminal = out[0]
-        if getattr(self._machine, "finished", False):
+        if machine.finished:
             self._finish_from_engine(self._last_progress)
         return out
 
@@ -744,9 +651,7 @@ class Session:
     def _on_turn(self, kind: WireKind, seq: int, added: tuple[str, ...], size: int,
                  now: float, proof: bytes | None = None) -> list[Envelope]:
         """One protocol turn from the authenticated (or ``--insecure``) peer."""
-        if self._machine is None:
-            self._drop(DropReason.OUT_OF_TURN)
-            return []
+        assert self._machine is not None  # NEGOTIATING: the engine runs
         if seq <= self._peer_seq:
             self._drop(DropReason.DUPLICATE)
             return []
@@ -782,6 +687,19 @@ class Session:
             self._last_sent = now
             return out
         return self._send(out, now) if out else []
+
+    def _refused(self, reason: DropReason, event: Event, kind: WireKind, seq: int,
+                 body: bytes) -> list[Envelope]:
+        """Input the phase table refuses, counted; a repeat after the end is answered."""
+        if reason is DropReason.LATE:
+            return self._after_end(kind, seq, body)
+        if reason is DropReason.DUPLICATE:
+            taken = {Event.HELLO: self._hello_1, Event.ANSWER: self._hello_2,
+                     Event.REVEAL: self._reveal}.get(event)
+            if taken is not None and body != taken:
+                reason = DropReason.BAD_HANDSHAKE  # contradicts what this side took
+        self._drop(reason)
+        return []
 
     def _after_end(self, kind: WireKind, seq: int, body: bytes) -> list[Envelope]:
         """Input after the end: re-send our last word if the peer repeats what it answered."""
@@ -822,9 +740,8 @@ class Session:
             return self._sealed(kind, msg.turn, {"z": msg.size, "g": proof.hex()})
         return self._sealed(kind, msg.turn, {"z": msg.size})
 
-    def _accept_statement(self, winner: str, loser: str, rounds: int) -> Any:
+    def _accept_statement(self, winner: str, loser: str, rounds: int) -> Accept:
         """The ``Accept`` the loser of this round's pair signs (robethichor.negotiation)."""
-        from robethichor.negotiation import Accept
 
         assert self._round is not None and self._starter is not None
         return Accept(self._round[0], self._round[1], winner=winner, loser=loser,
@@ -832,8 +749,6 @@ class Session:
 
     def _concede(self, rounds: int) -> bytes:
         """Our signature on our concession: we are the loser, the peer the winner."""
-        from ._statements import statement_signature
-
         assert self._auth is not None
         accept = self._accept_statement(self._peer, self._me, rounds)
         self._concession = statement_signature(accept, self._auth.identity)
@@ -841,8 +756,6 @@ class Session:
 
     def _concession_ok(self, rounds: int, proof: bytes) -> bool:
         """Whether ``proof`` is the peer's signature on its concession to us."""
-        from ._statements import signed_data
-
         assert self._auth is not None
         if self._starter is None:
             return False
@@ -861,11 +774,13 @@ class Session:
         self._dropped[reason.value] += 1
 
     def _finish_from_engine(self, now: float) -> None:
+        assert self._machine is not None
         outcome = self._machine.outcome
         reason = EndReason.NO_AGREEMENT if outcome is Outcome.NO_AGREEMENT else EndReason.AGREEMENT
         self._finish(reason, now, outcome=outcome)
 
     def _finish(self, reason: EndReason, now: float, *, outcome: Outcome | None = None) -> None:
+        self._phase = Phase.ENDED
         agreed = self._authenticated and self.handshake_complete
         favoured = None
         if agreed and reason is not EndReason.REFUSED:
@@ -895,9 +810,9 @@ class Session:
             decision=decision,
             fallback=fallback,
             reason=reason,
-            rounds=int(getattr(machine, "rounds", 0)) if machine is not None else 0,
+            rounds=machine.rounds if machine is not None else 0,
             starter_is_me=None if self._starter is None else self._starter == self._me,
-            transcript=tuple(getattr(machine, "transcript", ())) if machine is not None else (),
+            transcript=machine.transcript if machine is not None else (),
             dropped=dict(self._dropped),
             first_come=favoured,
             started_at=self._started_at if self._started_at is not None else now,
