@@ -381,7 +381,7 @@ def test_the_negotiation_shows_the_cli_outcome_in_both_browsers(robots, alice, b
     mine = alice.locator("article.negotiation")
     assert mine.count() == 1
     theirs = bob.locator("article.negotiation")
-    theirs.wait_for(timeout=15000)  # the page polls: Bob's browser shows it without a reload
+    theirs.wait_for(timeout=15000)  # the page is live: Bob's browser shows it without a reload
 
     records = robot_a.expect(robot_a.http().get("/negotiations"))["negotiations"]
     nid = records[0]["id"]

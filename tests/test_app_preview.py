@@ -47,12 +47,20 @@ def _changed_profile(disposition: str, grade: int, path: Path) -> None:
     path.write_text(graph.serialize(format="turtle"), encoding="utf-8")
 
 
-def _airport_grade(graph: Graph, disposition: str) -> int:
+def _airport_grades(graph: Graph) -> dict[str, int]:
+    out = {}
     for cp in graph.subjects(RE.forContextClass, URIRef(AIR + "Airport")):
         for node in graph.objects(cp, RE.hasGrade):
-            if str(graph.value(node, RE.gradedDisposition)) == disposition:
-                return int(graph.value(node, RE.gradeValue))
-    raise AssertionError(f"persona A has no airport grade for {disposition}")
+            out[str(graph.value(node, RE.gradedDisposition))] = int(
+                graph.value(node, RE.gradeValue))
+    return out
+
+
+def _exported(page, robot) -> dict[str, int]:
+    """The airport grades the robot holds, as the app exports them to the user."""
+    response = page.request.get(robot.url + "/app/profile.ttl")
+    assert response.status == 200
+    return _airport_grades(Graph().parse(data=response.text(), format="turtle"))
 
 
 def _cli(capsys, draft: Path, persona: str) -> dict:
@@ -77,8 +85,7 @@ def robot():
 def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
         robot, tmp_path, capsys):
     elderly = next(d for d in TERMS.dispositions if d.endswith("#d3"))
-    saved_before = robot.http().get("/profile").text
-    start = _airport_grade(Graph().parse(persona_file("A", "ethic_profiles.ttl")), elderly)
+    start = _airport_grades(Graph().parse(persona_file("A", "ethic_profiles.ttl")))[elderly]
     changed = 0 if start else 5
     with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=chromium_path(),
@@ -91,6 +98,9 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
             page.goto(robot.expect(robot.http().get("/pairing"))["url"])
             with page.expect_navigation():
                 page.get_by_role("button", name="Pair this browser").click()
+            saved_before = _exported(page, robot)
+            assert saved_before == _airport_grades(Graph().parse(
+                persona_file("A", "ethic_profiles.ttl")))
             page.goto(robot.url + "/app/profile")
             assert page.locator("h2#place-h").inner_text().endswith(TERMS.label(AIR + "Airport"))
             drag_card(page, TERMS.description(elderly), changed)
@@ -111,6 +121,8 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
                 winner: e.dataset.winner, rounds: Number(e.dataset.rounds),
                 verdict: e.querySelector('.verdict').textContent,
                 explanation: e.querySelector('.explanation').textContent}))""")
+            # The preview saved nothing: the robot still holds persona A's grades.
+            assert _exported(page, robot) == saved_before
         finally:
             browser.close()
     draft = tmp_path / "draft_profile.ttl"
@@ -125,5 +137,3 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
         assert row["explanation"].strip()
         winners.add(side)
     print(f"preview: {len(rows)} encounters, outcomes {sorted(winners)}")
-    # The preview saved nothing: the robot still holds persona A's profile as uploaded.
-    assert robot.http().get("/profile").text == saved_before

@@ -206,6 +206,10 @@ class _BodyLimit:
             nonlocal size, answered, body_read
             if answered:
                 return {"type": "http.disconnect"}
+            if body_read:
+                # No body (left) to bound: a streaming answer (the app's live events)
+                # waits here for the client to leave, for as long as it stays.
+                return await receive()  # type: ignore[no-any-return]
             message = await next_message(max(deadline - loop.time(), 0.001))
             if message == "late":
                 # A body trickled in too slowly: the connection is not worth holding.

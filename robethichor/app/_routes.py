@@ -4,8 +4,9 @@ Every page needs a paired session (cookie); every state-changing request is
 a POST that carries the session's CSRF token and, when the browser sends an
 ``Origin``, comes from this origin. Saving goes through ``Agent.upload``
 (see ``_documents``), so the app and the REST API validate and reason alike.
-Pages are rendered on the server; the only script polls the negotiation
-history. Responses carry a strict Content-Security-Policy (own scripts and
+Pages are rendered on the server; the one script keeps the negotiation
+history live (server-sent events, ``_live``; polling when those fail) and
+drives the cards. Responses carry a strict Content-Security-Policy (own scripts and
 styles only), ``no-store`` and no referrer, so the pairing code in the URL
 never leaves the page.
 """
@@ -22,6 +23,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from jinja2 import Environment, FileSystemLoader, select_autoescape
+from markupsafe import Markup
 from pydantic import BaseModel, Field
 
 from robethichor._errors import RobEthiChorError
@@ -31,6 +33,7 @@ from . import _documents as docs
 from ._catalog import LANGUAGES, choose_language, translate
 from ._forms import install_forms
 from ._kit import FormKit
+from ._live import install_live, version_of
 from ._pairing import PairingStore, Session, qr_svg
 from ._profile import install_profile
 from ._screens import context_view, negotiation_view
@@ -106,7 +109,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
                                request.headers.get("accept-language"))
 
     def render(request: Request, template: str, found: Session | None, *, status: int = 200,
-               lang: str | None = None, **values: Any) -> HTMLResponse:
+               lang: str | None = None, fragment: bool = False, **values: Any) -> HTMLResponse:
         lang = lang or lang_of(request, found)
 
         def t(key: str, **fmt: Any) -> str:
@@ -114,10 +117,12 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
 
         # A notice is a catalog key, or (key, message) for a warning of the agent's
         # (its terms said by their labels, as everywhere on screen).
-        notices = [t(n) if isinstance(n, str) else
-                   t(n[0], message=docs.plain(n[1], terms, agent.name, lang))
-                   for n in (found.notices if found else ())]
-        if found:
+        # (A fragment, part of a page or of a live update, leaves them to the next page.)
+        notices = [] if fragment else [
+            t(n) if isinstance(n, str) else
+            t(n[0], message=docs.plain(n[1], terms, agent.name, lang))
+            for n in (found.notices if found else ())]
+        if found and not fragment:
             found.notices.clear()
         html = _env.get_template(template).render(
             t=t, lang=lang, languages=LANGUAGES, robot=agent.name, csrf=found.csrf if found
@@ -210,7 +215,7 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
     # -- negotiations -----------------------------------------------------------------------
 
     def history(lang: str) -> list[dict[str, Any]]:
-        """The latest negotiations, newest first (a page polled every 2 s stays small)."""
+        """The latest negotiations, newest first (a live page stays small)."""
         latest = agent.negotiation_manager.records()[-HISTORY:]
         records = [agent.negotiation(r.id) for r in latest]
         views = [negotiation_view(r, terms, lang, lambda k, **f: translate(k, lang, **f))
@@ -221,20 +226,29 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         """The robot's latest rounds at resources, newest first: order, place, holding."""
         return agent.negotiations()["rounds"][-HISTORY:][::-1]
 
+    def live_fragment(request: Request, found: Session) -> str:
+        """The history as the live region shows it (the same bytes for page, poll and event)."""
+        return bytes(render(request, "_history.html", found, fragment=True,
+                            records=history(lang_of(request, found)), rounds=rounds(),
+                            me=agent.name).body).decode()
+
+    def negotiations_page(request: Request, found: Session, **values: Any) -> HTMLResponse:
+        live = live_fragment(request, found)
+        peers = [p for p in agent.health()["peers"] if p != agent.name]
+        return render(request, "negotiations.html", found, screen="negotiations", peers=peers,
+                      live=Markup(live), live_version=version_of(live), **values)
+
     @router.get("/negotiations")
     def negotiations(request: Request) -> HTMLResponse:
         _, found = session_of(request)
-        lang = lang_of(request, found)
-        peers = [p for p in agent.health()["peers"] if p != agent.name]
-        return render(request, "negotiations.html", found, screen="negotiations",
-                      records=history(lang), rounds=rounds(), me=agent.name, peers=peers,
-                      failure="")
+        return negotiations_page(request, found, failure="")
 
     @router.get("/negotiations/live")
     def negotiations_live(request: Request) -> HTMLResponse:
         _, found = session_of(request)
-        return render(request, "_history.html", found, records=history(lang_of(request, found)),
-                      rounds=rounds(), me=agent.name)
+        return HTMLResponse(live_fragment(request, found))
+
+    install_live(router, agent, session_of, live_fragment)
 
     @router.post("/negotiations")
     async def negotiate(request: Request) -> Response:
@@ -246,15 +260,13 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
         try:
             await run_in_threadpool(lambda: agent.negotiate(peer, resource=chosen))
         except RobEthiChorError as error:
-            peers = [p for p in agent.health()["peers"] if p != agent.name]
             missing = agent.active_json()["missing"]
             # Not ready: say what is missing in the user's words, not the API's.
             message = (translate("home.missing", lang, robot=agent.name, what=", ".join(
                 translate(f"missing.{m}", lang) for m in missing)) if missing
                 else docs.plain(error.message, terms, agent.name, lang))
-            return render(request, "negotiations.html", found, screen="negotiations",
-                          records=history(lang), peers=peers, status=422,
-                          failure=translate("neg.failed", lang, message=message))
+            return negotiations_page(request, found, status=422,
+                                     failure=translate("neg.failed", lang, message=message))
         return RedirectResponse("/app/negotiations", status_code=303)
 
     # -- privacy ----------------------------------------------------------------------------

@@ -1,7 +1,8 @@
 // RobEthiApp: the one script. Without JavaScript every page still works (the card
 // screen shows one menu per card, the history is reloaded by hand); with it:
-//  * the negotiation history stays live (a server-rendered fragment, replaced only when
-//    it changed, so screen readers hear a new negotiation once through aria-live);
+//  * the negotiation history stays live: a server-rendered fragment pushed by server-sent
+//    events (polled every 2 s when the browser or the robot cannot stream), replaced only
+//    when it changed, so screen readers hear a new negotiation once through aria-live;
 //  * the cards of the profile screen move between levels by drag (pointer events, so
 //    touch works) or by the arrow keys; each card's menu stays the form's real control.
 (function () {
@@ -11,21 +12,34 @@
     var region = document.querySelector("[data-live]");
     if (!region) { return; }
     var url = region.getAttribute("data-live");
+    var events = region.getAttribute("data-events");
     var last = null;
+    function show(html) {
+      // Replaced only when it changed, so a screen reader hears a new negotiation once.
+      if (html && html !== last) {
+        if (last !== null || html.trim() !== region.innerHTML.trim()) { region.innerHTML = html; }
+        last = html;
+      }
+    }
     function poll() {
+      region.setAttribute("data-live-mode", "poll");
       fetch(url, { credentials: "same-origin", headers: { "Accept": "text/html" } })
         .then(function (response) { return response.ok ? response.text() : null; })
-        .then(function (html) {
-          if (html === null) { return; }
-          if (html !== last) {
-            if (last !== null || html.trim() !== region.innerHTML.trim()) { region.innerHTML = html; }
-            last = html;
-          }
-        })
+        .then(show)
         .catch(function () { /* the robot is busy or away: try again at the next tick */ })
         .then(function () { window.setTimeout(poll, 2000); });
     }
-    poll();
+    if (!events || typeof window.EventSource !== "function") { poll(); return; }
+    var source = new window.EventSource(events);
+    source.addEventListener("open", function () { region.setAttribute("data-live-mode", "sse"); });
+    source.addEventListener("history", function (event) {
+      region.setAttribute("data-version", event.lastEventId);
+      show(event.data);
+    });
+    source.addEventListener("error", function () {
+      // A dropped stream reconnects by itself; one that is refused (503, not paired) polls.
+      if (source.readyState === window.EventSource.CLOSED) { poll(); }
+    });
   }
 
   function sorter(form) {
