@@ -42,6 +42,7 @@ from ._mission_controller import (
     resolve_contention,
 )
 from ._negotiation_manager import NegotiationManager, NegotiationRecord, NegotiationTransport
+from ._records import AgentRecords
 from ._rounds import Hold, ResourceRounds, RoundRecord, StatementLink
 
 __all__ = [
@@ -108,6 +109,7 @@ class Agent:
         link: StatementLink | None = None,
         margin: float = 0.2,
         on_hold: Callable[[str, RoundRecord, Hold], None] | None = None,
+        records: AgentRecords | None = None,
     ) -> None:
         self.name = name
         self.domain = domain
@@ -117,6 +119,10 @@ class Agent:
         self.negotiation_manager = NegotiationManager(
             name=name, transport=transport, strategy=strategy, timeout=timeout,
         )
+        # The records file (agent --records): records survive restarts and are co-signed.
+        self.records = records
+        if records is not None:
+            self.negotiation_manager.keep_in(records)
         self.ethics_manager = EthicsManager(
             domain, name=name, negotiation=self.negotiation_manager,
             task_sets=self._mission_task_sets, require_active_profile=require_active_profile,
@@ -131,6 +137,8 @@ class Agent:
         self.rounds: ResourceRounds | None = None
         self._link = link
         if link is not None:
+            if records is not None:
+                on_hold = _journal_holds(records, on_hold)
             self.rounds = ResourceRounds(name=name, manager=self.negotiation_manager, link=link,
                                          margin=margin, pair_timeout=timeout, on_hold=on_hold)
             self.negotiation_manager.round_hook(self.rounds.claim)
@@ -145,6 +153,8 @@ class Agent:
         if self.rounds is not None:
             self.rounds.close()  # a holder stops using the resource and releases it
         self.context_manager.stop()
+        if self.records is not None:
+            self.records.close()
 
     # -- uploads ----------------------------------------------------------------------
 
@@ -339,6 +349,25 @@ class Agent:
         kept = None if self.rounds is None else self.rounds.record(negotiation_id)
         return None if kept is None else kept.to_json(self.name)
 
+    def proof(self, negotiation_id: str) -> dict[str, Any] | None:
+        """``GET /negotiations/{id}/proof``: the co-signed outcome, once both robots signed.
+
+        ``None`` when the negotiation is not known; ``{"pending": true}``
+        before the peer's signature arrived; ``{"unconfirmed": reason}`` when
+        it never will (the robots disagree, or the peer did not answer).
+        """
+        if self.negotiation_manager.record(negotiation_id) is None:
+            return None
+        if self.records is None:
+            return {"unconfirmed": "this agent keeps no records file"}
+        return self.records.proof(negotiation_id) or {"pending": True}
+
+    def forget_negotiations(self) -> dict[str, Any]:
+        """``DELETE /negotiations``: erase every record, in memory and in the records file."""
+        count = len(self.negotiation_manager.records())
+        self.negotiation_manager.forget_records()
+        return {"deleted": count}
+
     def negotiations(self) -> dict[str, Any]:
         rounds = [] if self.rounds is None else self.rounds.records()
         return {
@@ -347,6 +376,21 @@ class Agent:
             "counts": dict(self.negotiation_manager.counts),
             "dropped": self._dropped(_transport_stats(self.transport)),
         }
+
+
+def _journal_holds(records: AgentRecords, then: Callable[[str, RoundRecord, Hold], None] | None
+                   ) -> Callable[[str, RoundRecord, Hold], None]:
+    """An ``on_hold`` that also keeps each hold of a round (its grant) in the records file."""
+
+    def hold(name: str, record: RoundRecord, held: Hold) -> None:
+        try:
+            records.round(record.to_json(name), held)
+        except Exception:  # the records file must not keep the robot holding
+            _log.exception("keeping round %s in the records file failed", record.id)
+        if then is not None:
+            then(name, record, held)
+
+    return hold
 
 
 class _BoundService:

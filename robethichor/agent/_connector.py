@@ -22,6 +22,9 @@ Routes (all but ``GET /health`` need ``Authorization: Bearer <token>``):
   authenticated and in which protocol (``robethichor``, or ``ros-compat``
   under ``agent --ros-compat``), peers and drop counters by reason),
   ``GET /openapi.json`` (the OpenAPI document, behind the token too).
+* ``GET /negotiations/{id}/proof`` — the outcome statement both robots signed;
+  ``DELETE /negotiations`` — erase every record, in the records file too
+  (docs/audit.md).
 * ``PUT /party`` — only when the agent runs with ``--experiments``: a party
   computed elsewhere (graded weights and conditions), for
   ``experiment ... --transport zenoh``; checked against the agent's domain
@@ -80,7 +83,9 @@ from ._schemas import (
     NegotiationRequest,
     NegotiationView,
     PartyInstalled,
+    ProofView,
     PublicHealth,
+    RecordsDeleted,
     RoundView,
     ShaclReport,
     UploadAnswer,
@@ -568,6 +573,22 @@ def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
         if found is None:
             raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
         return found
+
+    @api.get("/negotiations/{negotiation_id}/proof", dependencies=guard,
+             summary="The outcome statement both robots signed (or why there is none yet)",
+             response_model=ProofView, response_model_exclude_none=True,
+             responses={**_ERRORS, 404: {"model": ErrorBody, "description": "no such id"}})
+    def get_proof(negotiation_id: str) -> dict[str, Any]:
+        found = agent.proof(negotiation_id)
+        if found is None:
+            raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
+        return found
+
+    @api.delete("/negotiations", dependencies=guard,
+                summary="Delete every negotiation record, in the records file too",
+                response_model=RecordsDeleted, responses=_ERRORS)
+    def delete_negotiations() -> dict[str, Any]:
+        return agent.forget_negotiations()
 
     @api.get("/context", dependencies=guard, summary="The inferred context",
              response_model=ContextView, responses=_ERRORS)

@@ -131,6 +131,28 @@ class NegotiationRecord:
             data["transcript"] = list(self.transcript)
         return data
 
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> NegotiationRecord:
+        """The record ``to_json`` wrote (the records file keeps records so: ``_records``)."""
+        action = data.get("action")
+        return cls(
+            id=str(data["id"]), peer=str(data["peer"]), role=str(data["role"]),
+            outcome=data["outcome"], decision=Decision(data["decision"]),
+            fallback=bool(data["fallback"]), reason=str(data["reason"]),
+            rounds=int(data["rounds"]), starter=data["starter"],
+            first_come=data["first_come"], tasks=tuple(data["tasks"]),
+            strategy=str(data["strategy"]), seconds=float(data["seconds"]),
+            recorded_at=float(data["recorded_at"]),
+            transcript=tuple(data.get("transcript", ())),
+            explanation=str(data["explanation"]), dropped=dict(data["dropped"]),
+            resource=data["resource"], action=None if action is None else Action(action),
+            refusal=data["refusal"], authenticated=bool(data["authenticated"]),
+            protocol=str(data["protocol"]), warnings=tuple(data.get("warnings", ())),
+        )
+
+    def with_action(self, action: Action) -> NegotiationRecord:
+        return replace(self, action=action)
+
 
 def _entry_json(entry: TranscriptEntry, *, me: str) -> dict[str, Any]:
     """A transcript entry as JSON, with the sender said as ``me``/``peer``."""
@@ -206,6 +228,18 @@ def explain_one_side(
 Listener = Callable[[NegotiationRecord], Action | None]
 
 
+class Journal(Protocol):
+    """Where records are kept beyond memory (``_records.AgentRecords``, the records file)."""
+
+    def stored(self, record: NegotiationRecord, party: Party | None) -> None: ...
+
+    def annotated(self, record: NegotiationRecord) -> None: ...
+
+    def forgot(self) -> None: ...
+
+    def restore(self, keep: int) -> list[NegotiationRecord]: ...
+
+
 class NegotiationTransport(Protocol):
     """What the manager needs of a transport (``robethichor.transport.ZenohTransport``).
 
@@ -257,6 +291,15 @@ class NegotiationManager:
         self._answering: dict[str, tuple[str | None, Party]] = {}
         self.session_dropped: dict[str, int] = {}
         self.counts = {"initiated": 0, "answered": 0, "fallback": 0}
+        self._journal: Journal | None = None
+
+    def keep_in(self, journal: Journal) -> None:
+        """Keep every record in ``journal`` too, and take back the ones it already has."""
+        restored = journal.restore(self._keep)
+        with self._lock:
+            self._journal = journal
+            for record in restored:
+                self._records[record.id] = record
 
     # -- from the Ethics Manager (execute) and the experiments --------------------------
 
@@ -459,6 +502,12 @@ class NegotiationManager:
             self._records[record.id] = record
             while len(self._records) > self._keep:
                 self._records.popitem(last=False)
+            journal = self._journal
+        if journal is not None:
+            try:
+                journal.stored(record, party)
+            except Exception:  # a full disk must not lose the negotiation's answer
+                _log.exception("keeping negotiation %s in the records file failed", record.id)
         _log.info(
             "negotiation %s with %s: %s, decision %s%s, %d rounds",
             record.id, record.peer, record.outcome or record.reason, record.decision,
@@ -471,7 +520,13 @@ class NegotiationManager:
         with self._lock:
             record = replace(self._records[negotiation_id], action=action)
             self._records[negotiation_id] = record
-            return record
+            journal = self._journal
+        if journal is not None:
+            try:
+                journal.annotated(record)
+            except Exception:
+                _log.exception("keeping the action of %s failed", negotiation_id)
+        return record
 
     def record(self, negotiation_id: str) -> NegotiationRecord | None:
         with self._lock:
@@ -482,9 +537,15 @@ class NegotiationManager:
             return list(self._records.values())
 
     def forget_records(self) -> None:
-        """Drop every stored negotiation ("delete everything"); the counters stay."""
+        """Drop every stored negotiation ("delete everything"), in the records file too.
+
+        The counters stay.
+        """
         with self._lock:
             self._records.clear()
+            journal = self._journal
+        if journal is not None:
+            journal.forgot()
 
 
 def _refusal(error: RobEthiChorError, name: str) -> str:

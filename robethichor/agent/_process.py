@@ -36,6 +36,7 @@ import uvicorn
 import uvicorn.config
 
 from robethichor._errors import InputError
+from robethichor.audit import MEMORY, RecordStore
 from robethichor.negotiation import strategy_from_name
 from robethichor.ontology import Domain, domain_with_rules, load_domain
 from robethichor.transport import (
@@ -49,6 +50,7 @@ from robethichor.transport import (
 from ._agent import Agent, AgentTransport
 from ._connector import DEFAULT_MAX_BODY, Mount, RedactedAccessLog, create_app, server_limits
 from ._grant_link import ZenohStatementLink
+from ._records import AgentRecords
 
 __all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
 
@@ -87,6 +89,10 @@ class AgentConfig:
     ros_compat: bool = False
     #: --margin: how long before a grant's lease ends the robot stops using the resource
     margin: float = 0.2
+    #: --records FILE: the records file (default: beside the identity, ``records_path``)
+    records: Path | None = None
+    #: --keep-records DAYS: the retention period (None: keep every record)
+    keep_records: float | None = None
 
 
 #: Opens the agent's transport from its configuration and loaded domain, in place of the
@@ -177,6 +183,34 @@ def load_identity(config: AgentConfig) -> tuple[Identity | None, TrustStore | No
     return identity, trust
 
 
+def records_path(config: AgentConfig) -> Path | None:
+    """Where the agent keeps its records: ``--records``, else its state folder.
+
+    The state folder is the one holding the robot's identity (``NAME.key``,
+    written 0700 by ``robethichor identity new``): the records go to
+    ``NAME.records.sqlite`` beside it. An agent without an identity and
+    without ``--records`` keeps them in memory only (``None``), and says so.
+    """
+    if config.records is not None:
+        return config.records
+    if config.identity is not None:
+        return config.identity.parent / f"{config.name}.records.sqlite"
+    return None
+
+
+def open_records(config: AgentConfig, identity: Identity | None, trust: TrustStore | None,
+                 transport: Any, domain: Domain) -> AgentRecords:
+    """The agent's records file, and co-signing over ``transport`` when it has an identity."""
+    path = records_path(config)
+    store = RecordStore(MEMORY if path is None else path, robot=config.name,
+                        sign=None if identity is None else identity.sign,
+                        keep_days=config.keep_records)
+    cosign = identity is not None and trust is not None and not config.ros_compat
+    return AgentRecords(store, name=config.name, ontologies=domain.ontology_versions,
+                        transport=transport if cosign else None,
+                        identity=identity if cosign else None, trust=trust)
+
+
 def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     """What the operator must hear at start: insecure mode, exposed secrets."""
     found = []
@@ -197,6 +231,12 @@ def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:
     if config.identity is not None and readable_by_others(config.identity):
         found.append(f"the identity {config.identity} is readable by other users "
                      "(chmod 600 it)")
+    records = records_path(config)
+    if records is None:
+        found.append("no --records FILE and no identity: negotiation records are kept in "
+                     "memory only and are lost at a restart")
+    elif readable_by_others(records):
+        found.append(f"the records file {records} is readable by other users (chmod 600 it)")
     return found
 
 
@@ -301,6 +341,11 @@ def run_agent(
     link = None if identity is None or trust is None or open_transport is not None \
         else ZenohStatementLink(transport, identity, trust)  # type: ignore[arg-type]
     try:
+        records = open_records(config, identity, trust, transport, domain)
+    except BaseException:
+        transport.close()
+        raise
+    try:
         agent = Agent(
             name=config.name,
             domain=domain,
@@ -311,8 +356,10 @@ def run_agent(
             require_active_profile=config.require_active_profile,
             link=link,
             margin=config.margin,
+            records=records,
         )
     except BaseException:
+        records.close()
         transport.close()
         raise
     try:

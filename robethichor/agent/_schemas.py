@@ -31,6 +31,8 @@ __all__ = [
     "NegotiationSummary",
     "NegotiationView",
     "PartyInstalled",
+    "ProofView",
+    "RecordsDeleted",
     "PlaceView",
     "PlannedTask",
     "HoldView",
@@ -271,6 +273,27 @@ class Health(PublicHealth):
     peers: list[str]
     holding: list[str] = Field(default_factory=list,
                                description="the resources this robot holds now")
+
+
+class ProofView(BaseModel):
+    """``GET /negotiations/{id}/proof``: the outcome statement both robots signed.
+
+    ``statement`` and ``signatures`` (robot -> hex Ed25519 signature over
+    ``robethichor-outcome-v1`` + the statement's canonical JSON) once both
+    signed; ``pending`` before the peer's signature arrived; ``unconfirmed``
+    with the reason when it never will (docs/audit.md).
+    """
+
+    statement: dict[str, Any] | None = None
+    signatures: dict[str, str] | None = None
+    pending: bool | None = None
+    unconfirmed: str | None = None
+
+
+class RecordsDeleted(BaseModel):
+    """``DELETE /negotiations``: every record erased (memory, records file, its WAL)."""
+
+    deleted: int
 
 
 class PartyInstalled(BaseModel):

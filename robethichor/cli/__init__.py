@@ -90,6 +90,7 @@ _ros_cmds.register(app)
 _identity_cmds.register(app)
 importlib.import_module(f"{__name__}._fleet_cmds").register(app)  # router, fleet (issue 12)
 importlib.import_module(f"{__name__}._resource_cmds").register(app)  # resource (issue 17)
+importlib.import_module(f"{__name__}._audit_cmds").register(app)  # audit (issue 23)
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:

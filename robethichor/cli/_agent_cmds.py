@@ -106,6 +106,15 @@ def agent_command(
     namespace: NamespaceOption = "/robethichor",
     domain_id: DomainIdOption = None,
     ros_distro: RosDistroOption = "humble",
+    records: Annotated[Path | None, typer.Option(
+        "--records", metavar="FILE", help="the SQLite file of this robot's negotiation "
+        "records, hash-chained and signed, kept across restarts (mode 0600; default: "
+        "NAME.records.sqlite beside --identity; without an identity, memory only; "
+        "check it with `robethichor audit verify`)")] = None,
+    keep_records: Annotated[float | None, typer.Option(
+        "--keep-records", metavar="DAYS", min=0.001, help="delete records "
+        "older than DAYS from the old end, leaving a signed checkpoint (default: keep "
+        "all)")] = None,
 ) -> None:
     """Run one robot's RobEthiChor agent: REST connector + negotiation over Zenoh."""
     # Imported here: ``robethichor --help`` need not load the agent, the app or Zenoh.
@@ -156,6 +165,8 @@ def agent_command(
         trust=trust,
         insecure=insecure,
         ros_compat=ros_compat,
+        records=records,
+        keep_records=keep_records,
     )
     # RobEthiApp rides on the connector: /app, GET /pairing, and a pairing QR code at start.
     code = run_agent(config, mounts=[include_app], announce=announce_pairing,

@@ -107,6 +107,17 @@ class Domain:
     def _select(self, name: str, **bindings: object):  # type: ignore[no-untyped-def]
         return select(name, self.graph, bindings)  # type: ignore[arg-type]
 
+    @cached_property
+    def ontology_versions(self) -> tuple[str, ...]:
+        """The loaded ontologies, each as its ``owl:versionIRI`` or else its own IRI, sorted.
+
+        What a robot states of its vocabulary in a co-signed outcome: two
+        robots that weighed the same offer under different versions can say so.
+        """
+        found = {str(row.version if row.version is not None else row.ontology)
+                 for row in self._select("ontology_versions")}
+        return tuple(sorted(found))
+
     # -- terms -----------------------------------------------------------------
 
     @cached_property

@@ -1,0 +1,157 @@
+"""The agent's records file: every negotiation kept, chained, signed and co-signed.
+
+The Negotiation Manager hands each finished negotiation here (``stored``);
+this module appends it to the robot's ``RecordStore`` (``agent --records``)
+with the audit part of the record: a random salt the robot keeps, the
+digest of the turns both robots saw, and salted digests of its own
+disclosures and of the party it negotiated with (the profile's weights and
+the status's conditions: versions by digest, never content). Then, for an
+authenticated session, it starts the co-signing exchange
+(``robethichor.audit.Cosigner``) and appends the co-signed outcome when the
+peer's signature arrives, or why it did not.
+
+Privacy: a record names a condition only where the Negotiation Manager's
+record already does, that is only the ones this robot disclosed (the
+transcript keeps no peer term); the outcome statement names none.
+
+On start the last records come back from the file (``restore``), so
+``GET /negotiations`` after a restart shows what was negotiated before it.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+from robethichor.audit import (
+    Cosigner,
+    Half,
+    Proof,
+    RecordStore,
+    new_salt,
+    own_disclosures,
+    salted,
+    skeleton_digest,
+)
+from robethichor.negotiation import Party
+from robethichor.transport import Identity, TrustStore
+
+from ._mission_controller import Action
+from ._negotiation_manager import PEER_UNREACHABLE, NegotiationRecord
+
+__all__ = ["AgentRecords"]
+
+_log = logging.getLogger(__name__)
+
+
+class AgentRecords:
+    """One agent's journal of negotiations over its ``RecordStore`` (see the module docstring).
+
+    ``ontologies`` are the IRIs (``owl:versionIRI`` where the ontology has
+    one) of the ontologies the robot loaded, stated in every outcome. With
+    ``transport``, ``identity`` and ``trust`` the robot co-signs outcomes
+    with its peers; without them (an agent run ``--insecure``) it only keeps
+    its own, unsigned, chain.
+    """
+
+    def __init__(self, store: RecordStore, *, name: str, ontologies: Sequence[str] = (),
+                 transport: Any = None, identity: Identity | None = None,
+                 trust: TrustStore | None = None, give_up: float = 30.0) -> None:
+        self.store = store
+        self.name = name
+        self.ontologies = tuple(ontologies)
+        self.cosigner: Cosigner | None = None
+        if transport is not None and identity is not None and trust is not None:
+            self.cosigner = Cosigner(transport, identity, trust, on_proof=self._proof,
+                                     on_failure=self._unconfirmed, give_up=give_up)
+            self.cosigner.start()
+
+    def close(self) -> None:
+        if self.cosigner is not None:
+            self.cosigner.close()
+        self.store.close()
+
+    # -- from the Negotiation Manager -------------------------------------------------
+
+    def stored(self, record: NegotiationRecord, party: Party | None) -> None:
+        """Append ``record`` with its audit part; start co-signing an authenticated one."""
+        salt = new_salt()
+        own = own_disclosures(record.transcript)
+        audit: dict[str, Any] = {
+            "salt": salt,
+            "skeleton": skeleton_digest(record.transcript),
+            "disclosures": salted(salt, own),
+            "ontologies": list(self.ontologies),
+        }
+        if party is not None:
+            audit["profile"] = salted(salt, sorted(party.graded.weights.items()))
+            audit["status"] = salted(salt, [[c.term, c.order, c.disclosable]
+                                            for c in party.conditions])
+        self.store.append("negotiation", {"record": record.to_json(), "audit": audit},
+                          session=record.id)
+        if self.cosigner is None or not record.authenticated \
+                or record.reason == PEER_UNREACHABLE or record.protocol != "robethichor":
+            return
+        self.cosigner.offer(Half(
+            session=record.id, robot=self.name, peer=record.peer, role=record.role,
+            outcome=record.outcome, decision=str(record.decision), rounds=record.rounds,
+            tasks=tuple(record.tasks), ontologies=self.ontologies,
+            skeleton=audit["skeleton"], disclosures=audit["disclosures"]))
+
+    def annotated(self, record: NegotiationRecord) -> None:
+        """The Mission Controller's action on a stored record, as a record of its own."""
+        if record.action is not None:
+            self.store.append("action", {"action": str(record.action)}, session=record.id)
+
+    def round(self, round_json: dict[str, Any], hold: Any) -> None:
+        """A hold of a k-party round began or ended: the round (order, reasons, pairs) and
+        the resource's grant it rests on (fencing number, interval), as the robot saw them.
+
+        The pairs' own co-signed outcomes are kept as for any negotiation (each pair is
+        a bilateral session).
+        """
+        self.store.append("round", {"round": round_json, "hold": hold.to_json()},
+                          session=str(round_json.get("id")))
+
+    def forgot(self) -> None:
+        """"Delete everything": the records file is emptied for real (``RecordStore.purge``)."""
+        self.store.purge()
+
+    def restore(self, keep: int) -> list[NegotiationRecord]:
+        """The last ``keep`` negotiations of the file, with their actions, oldest first."""
+        found: dict[str, NegotiationRecord] = {}
+        for link in self.store.links(kind="negotiation", last=keep):
+            try:
+                found[str(link.session)] = NegotiationRecord.from_json(link.data()["record"])
+            except (ValueError, KeyError, TypeError):
+                _log.warning("records file %s: record %d is not a negotiation record",
+                             self.store.path, link.seq)
+        for link in self.store.links(kind="action"):
+            if link.session in found:
+                try:
+                    action = Action(link.data()["action"])
+                except (ValueError, KeyError):
+                    continue
+                found[link.session] = found[link.session].with_action(action)
+        return list(found.values())
+
+    # -- co-signing -------------------------------------------------------------------
+
+    def _proof(self, session: str, proof: Proof, parts: dict[str, Any]) -> None:
+        # the same body in both robots' files: the proof and the digest's parts
+        self.store.append("outcome", {"proof": proof.to_json(), "parts": parts},
+                          session=session)
+
+    def _unconfirmed(self, session: str, reason: str) -> None:
+        _log.info("negotiation %s: the outcome is not co-signed (%s)", session, reason)
+        self.store.append("unconfirmed", {"reason": reason}, session=session)
+
+    def proof(self, session: str) -> dict[str, Any] | None:
+        """The co-signed outcome of ``session`` (``GET /negotiations/{id}/proof``)."""
+        for link in reversed(self.store.links(session=session)):
+            if link.kind == "outcome":
+                return dict(link.data()["proof"])
+            if link.kind == "unconfirmed":
+                return {"unconfirmed": link.data().get("reason")}
+        return None

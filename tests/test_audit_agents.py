@@ -1,0 +1,206 @@
+"""Records that last and outcomes both robots sign: real agents, real Zenoh on 127.0.0.1, HTTP.
+
+* Agreement: a stream of negotiations between two agents with seeded random
+  parties (``PUT /party``); for each, both robots' ``GET .../proof`` are the
+  same bytes, both signatures verify, and the winner they state is the one the
+  in-memory engine finds with the starter the handshake drew
+  (``benchmarks/bench_audit.py`` runs 100 and more).
+* Privacy: a robot's records file names only conditions it disclosed; the
+  co-signed statements name none; the PROV export passes the SHACL shape
+  ``shapes/audit/prov.ttl`` and carries no condition.
+* Restart: an agent killed with SIGKILL during a stream of negotiations comes
+  back with every negotiation it had answered, and ``audit verify`` passes.
+* Delete everything (``DELETE /negotiations``) leaves no session id in the
+  records file, its WAL or its free pages.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+from agent_support import GRID_DOMAIN_ARGS, PAPER, install_party, wait_for
+from pyshacl import validate
+from rdflib import Graph
+
+from robethichor._model import GradedSet, StatusCondition
+from robethichor._resources import data_dir
+from robethichor.agent import AgentProcess, spawn_pair
+from robethichor.audit import Proof, canonical, read_file
+from robethichor.negotiation import Party, negotiate
+from robethichor.transport import TrustStore
+
+ARGS = ("--log-level", "warning", "--experiments", *GRID_DOMAIN_ARGS)
+PROV_SHAPE = data_dir("shapes") / "audit" / "prov.ttl"
+
+
+def random_parties(rng: random.Random) -> tuple[Party, Party]:
+    """Alice holds conditions s1..s10, Bob s11..s20; each weighs all twenty at random."""
+    terms = [f"{PAPER}s{i}" for i in range(1, 21)]
+    parties = []
+    for name, own in (("alice", terms[:10]), ("bob", terms[10:])):
+        held = rng.sample(own, rng.randint(1, 10))
+        weights = {t: rng.randint(-3, 3) for t in terms}
+        conditions = [StatusCondition(term=t, order=i + 1) for i, t in enumerate(held)]
+        parties.append(Party(name=name, graded=GradedSet(weights=weights),
+                             conditions=conditions))
+    return parties[0], parties[1]
+
+
+def records_file(agent: AgentProcess) -> Path:
+    return agent.identity.parent / f"{agent.name}.records.sqlite"
+
+
+def proof(agent: AgentProcess, session: str) -> dict:
+    def signed() -> dict | None:
+        answer = agent.http().get(f"/negotiations/{session}/proof").json()
+        return answer if "statement" in answer else None
+
+    return wait_for(signed, timeout=20, what=f"{agent.name}'s proof of {session}")
+
+
+def audit(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "robethichor", "audit", *argv],
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=60)
+    try:
+        yield alice, bob
+    finally:
+        alice.stop()
+        bob.stop()
+
+
+def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair) -> None:
+    alice, bob = pair
+    trust = TrustStore.load(alice.trust)
+    rng = random.Random(23)
+    winners = set()
+    for _ in range(12):
+        party_a, party_b = random_parties(rng)
+        install_party(alice, party_a)
+        install_party(bob, party_b)
+        record = alice.expect(alice.http().post("/negotiations", json={"peer": "bob"}))
+        mine, theirs = proof(alice, record["id"]), proof(bob, record["id"])
+        assert canonical(mine) == canonical(theirs)  # the same bytes on both robots
+        signed = Proof.from_json(mine)
+        assert signed.problems(trust) == []
+        memory = negotiate(party_a, party_b, starter=1 if record["starter"] == "alice" else 2)
+        expected = None if memory.winner is None else ("alice", "bob")[memory.winner - 1]
+        assert signed.statement["winner"] == expected, record
+        assert signed.statement["rounds"] == memory.rounds == record["rounds"]
+        assert signed.statement["decision"]["alice"] == record["decision"]
+        winners.add(expected)
+    assert len(winners) >= 2  # the stream had winners and losers (or no agreement) both
+    # In both files the outcome records' bodies are byte-identical.
+    bodies = [{link.session: link.body for link in read_file(records_file(agent))[1]
+               if link.kind == "outcome"} for agent in pair]
+    assert bodies[0] == bodies[1] and len(bodies[0]) == 12
+    for agent in pair:
+        checked = audit("verify", str(records_file(agent)), "--trust", str(agent.trust))
+        assert checked.returncode == 0, checked.stderr
+        assert "12 co-signed outcome(s)" in checked.stdout
+
+
+def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(pair,
+                                                                                tmp_path) -> None:
+    alice, bob = pair
+    if not alice.http().get("/negotiations").json()["negotiations"]:
+        pytest.skip("needs the negotiations of the agreement test")
+    robot, links = read_file(records_file(alice))
+    text = "".join(link.body for link in links)
+    bobs = {f"{PAPER}s{i}" for i in range(11, 21)}
+    assert not any(f'"{term}"' in text for term in bobs)  # never a condition only Bob held
+    for link in links:
+        if link.kind == "outcome":
+            assert PAPER not in json.dumps(link.data()["proof"]["statement"]).replace(
+                f"{PAPER}t", "")  # the statement names tasks, never a condition
+    turtle = audit("export", str(records_file(alice)), "--as", "prov")
+    assert turtle.returncode == 0, turtle.stderr
+    assert f"{PAPER}s" not in turtle.stdout
+    graph = Graph().parse(data=turtle.stdout, format="turtle")
+    conforms, _, report = validate(graph, shacl_graph=Graph().parse(PROV_SHAPE))
+    assert conforms, report
+    jsonld = audit("export", str(records_file(alice)), "--as", "prov", "--format", "json-ld",
+                   "--out", str(tmp_path / "prov.jsonld"))
+    assert jsonld.returncode == 0, jsonld.stderr
+    again = Graph().parse(tmp_path / "prov.jsonld", format="json-ld")
+    assert len(again) == len(graph)
+
+
+def test_delete_everything_erases_the_records_file(pair) -> None:
+    alice, _ = pair
+    ids = [r["id"] for r in alice.http().get("/negotiations").json()["negotiations"]]
+    if not ids:
+        ids = [alice.expect(alice.http().post("/negotiations", json={"peer": "bob"}))["id"]]
+        proof(alice, ids[0])
+    answer = alice.expect(alice.http().delete("/negotiations"))
+    assert answer["deleted"] == len(ids)
+    assert alice.http().get("/negotiations").json()["negotiations"] == []
+    raw = b"".join(p.read_bytes() for p in records_file(alice).parent.glob("alice.records*"))
+    assert not any(session.encode() in raw for session in ids)
+    assert alice.http().get(f"/negotiations/{ids[0]}/proof").status_code == 404
+
+
+def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
+    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=60)
+    again = None
+    try:
+        rng = random.Random(7)
+        for agent, party in zip((alice, bob), random_parties(rng), strict=True):
+            install_party(agent, party)
+        answered: list[str] = []
+        stop = threading.Event()
+
+        def stream() -> None:
+            client = bob.http()
+            while not stop.is_set():
+                try:
+                    answer = client.post("/negotiations", json={"peer": "alice"})
+                except Exception:
+                    return
+                if answer.status_code == 200 and answer.json().get("reason") != \
+                        "peer-unreachable":
+                    answered.append(answer.json()["id"])
+
+        runner = threading.Thread(target=stream)
+        runner.start()
+        try:
+            wait_for(lambda: len(answered) >= 6, timeout=60, what="six negotiations")
+            os.kill(alice.pid, signal.SIGKILL)  # the responder dies mid-stream
+            alice.process.wait(timeout=10)
+            stop.set()
+        finally:
+            stop.set()
+            runner.join(timeout=60)
+        # Everything Bob heard answered, Alice (the responder) had stored before answering.
+        committed = {link.session for link in read_file(records_file(alice))[1]
+                     if link.kind == "negotiation"}
+        heard = set(answered)
+        again = AgentProcess("alice", connect=[bob.endpoint], args=ARGS, ready_timeout=60,
+                             identity=alice.identity, trust=alice.trust)
+        back = {r["id"] for r in again.http().get("/negotiations").json()["negotiations"]}
+        assert committed <= back and len(committed) >= 6
+        assert heard - committed <= {answered[-1]}  # at most the one in flight at the kill
+        checked = audit("verify", str(records_file(alice)), "--trust", str(alice.trust))
+        assert checked.returncode == 0, checked.stderr + checked.stdout
+        # The restarted robot negotiates on, on the same chain.
+        install_party(again, random_parties(rng)[0])
+        record = again.expect(again.http().post("/negotiations", json={"peer": "bob"}))
+        proof(again, record["id"])
+        checked = audit("verify", str(records_file(alice)), "--trust", str(alice.trust))
+        assert checked.returncode == 0, checked.stderr + checked.stdout
+    finally:
+        for agent in (again, bob, alice):
+            if agent is not None:
+                agent.stop()
