@@ -110,6 +110,7 @@ class Agent:
         margin: float = 0.2,
         on_hold: Callable[[str, RoundRecord, Hold], None] | None = None,
         records: AgentRecords | None = None,
+        translator: ontology.Translator | None = None,
     ) -> None:
         self.name = name
         self.domain = domain
@@ -126,6 +127,7 @@ class Agent:
         self.ethics_manager = EthicsManager(
             domain, name=name, negotiation=self.negotiation_manager,
             task_sets=self._mission_task_sets, require_active_profile=require_active_profile,
+            translator=translator,
         )
         self.context_manager = EthicalContextManager(
             infer=infer_context(domain, name=name, profile=lambda: self.ethics_manager.profile)

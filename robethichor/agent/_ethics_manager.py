@@ -40,6 +40,7 @@ from robethichor.ontology import (
     Profile,
     Situation,
     Status,
+    Translator,
 )
 
 from ._context_manager import ContextChange, InferredContext, frozen_strings
@@ -125,6 +126,8 @@ class ActiveState:
     version: int
     prepared: dict[frozenset[str], Party] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    #: How this robot reads a peer's terms and tasks (``agent --mapping``); None: only its own.
+    translator: Translator | None = None
 
     def party_for(self, name: str, tasks: Iterable[str] | None) -> Party:
         """The party for ``tasks`` (None or empty: the default contended tasks).
@@ -138,7 +141,8 @@ class ActiveState:
             return self.party
         found = self.prepared.get(wanted)
         if found is None:
-            found = self.prepared[wanted] = _party(name, self.situation, wanted)
+            found = self.prepared[wanted] = _party(name, self.situation, wanted,
+                                                   self.translator)
         return found
 
     def prepare(self, name: str, task_sets: Iterable[Iterable[str]]) -> None:
@@ -160,8 +164,17 @@ class ActiveState:
         }
 
 
-def _party(name: str, situation: Situation, tasks: frozenset[str] | None) -> Party:
-    graded = situation.graded_set(tasks=tasks)
+def _party(name: str, situation: Situation, tasks: frozenset[str] | None,
+           translator: Translator | None = None) -> Party:
+    """The party for ``tasks``; with a translator, ``tasks`` (a peer's) are read first.
+
+    A translator also adds the peer terms its mappings name to the graded
+    set, so an offer in another vocabulary is weighed on arrival by look-up.
+    """
+    if translator is None:
+        graded = situation.graded_set(tasks=tasks)
+    else:
+        graded = translator.party_graded(situation, tasks)
     return Party(name=name, graded=graded, conditions=situation.conditions)
 
 
@@ -192,8 +205,10 @@ class EthicsManager:
         negotiation: PartyExecutor,
         task_sets: Callable[[], Iterable[Iterable[str]]] = lambda: (),
         require_active_profile: bool = False,
+        translator: Translator | None = None,
     ) -> None:
         self._domain = domain
+        self._translator = translator
         self._require_active = require_active_profile
         self._name = name
         self._negotiation = negotiation
@@ -256,9 +271,9 @@ class EthicsManager:
         for document in (profile, change.status, change.context, change.observations):
             for v in getattr(document, "warnings", ()) or ():
                 warnings.append(f"{document.source}: {v.message}")
-        party = _party(self._name, situation, None)
+        party = _party(self._name, situation, None, self._translator)
         state = ActiveState(situation, active, party.graded, party, self._version + 1,
-                            warnings=tuple(warnings))
+                            warnings=tuple(warnings), translator=self._translator)
         state.prepare(self._name, self._task_sets())
         return state
 

@@ -316,8 +316,12 @@ def spawn_pair(
     ready_timeout: float = 30.0,
     insecure: bool = False,
     program: Sequence[str] = PROGRAM,
+    second_args: Sequence[str] | None = None,
 ) -> tuple[AgentProcess, AgentProcess]:
     """Two agents on loopback, the second connected to the first over Zenoh.
+
+    ``second_args`` (default: ``args``) lets the second robot differ, such as
+    robots that speak different vocabularies (docs/interop.md).
 
     Both start at once (the first one's endpoint is chosen before it starts);
     returns when both are ready and see each other's liveliness. Unless
@@ -339,7 +343,8 @@ def spawn_pair(
         if keys_folder is not None:
             first._also_remove.append(keys_folder)
             keys_folder = None
-        second = AgentProcess(names[1], connect=[first.endpoint], args=args,
+        second = AgentProcess(names[1], connect=[first.endpoint],
+                              args=args if second_args is None else second_args,
                               ready_timeout=None, identity=keys.get(names[1]), trust=trust,
                               insecure=insecure, program=program)
         first.wait_ready(ready_timeout)

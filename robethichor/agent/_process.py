@@ -38,7 +38,7 @@ import uvicorn.config
 from robethichor._errors import InputError
 from robethichor.audit import MEMORY, RecordStore
 from robethichor.negotiation import strategy_from_name
-from robethichor.ontology import Domain, domain_with_rules, load_domain
+from robethichor.ontology import Domain, Translator, domain_with_rules, load_domain, load_mappings
 from robethichor.transport import (
     Identity,
     SessionConfig,
@@ -74,6 +74,8 @@ class AgentConfig:
     domain: tuple[Path, ...] = ()
     rules: tuple[Path, ...] = ()  # --rules DIR: the domain's own rule folders
     shapes: tuple[Path, ...] = ()  # --shapes FILE: added to the bundled shapes
+    #: --mapping FILE: mapping sets the robot reads other vocabularies with (docs/interop.md)
+    mappings: tuple[Path, ...] = ()
     require_active_profile: bool = False  # refuse (422) a change leaving no active profile
     timeout: float = 10.0
     strategy: str = "declared"
@@ -330,6 +332,9 @@ def run_agent(
     domain = load_domain(list(config.domain) or None, shapes=config.shapes)
     if config.rules:
         domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
+    translator = None
+    if config.mappings:  # read now: an unreadable mapping set stops the start (exit 2)
+        translator = Translator(domain, load_mappings(config.mappings))
     if config.ros_compat and open_transport is None:
         raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
                          "`robethichor agent`)")
@@ -357,6 +362,7 @@ def run_agent(
             link=link,
             margin=config.margin,
             records=records,
+            translator=translator,
         )
     except BaseException:
         records.close()

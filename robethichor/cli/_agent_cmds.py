@@ -70,6 +70,10 @@ def agent_command(
     shapes: Annotated[list[Path] | None, typer.Option(
         "--shapes", metavar="FILE", help="a SHACL shapes file added to the bundled shapes "
         "(repeatable): every upload is validated with both")] = None,
+    mapping: Annotated[list[Path] | None, typer.Option(
+        "--mapping", metavar="FILE", help="a mapping set (SSSOM TSV, or Turtle with OWL/SKOS "
+        "mapping axioms; repeatable) this robot reads a peer's terms and tasks of other "
+        "vocabularies with (docs/interop.md)")] = None,
     require_active_profile: Annotated[bool, typer.Option(
         "--require-active-profile", help="refuse (422) an upload that leaves no active "
         "context profile; by default it is accepted with a warning (every weight 0)")] = False,
@@ -154,6 +158,7 @@ def agent_command(
         domain=tuple(domain or ()),
         rules=tuple(rules or ()),
         shapes=tuple(shapes or ()),
+        mappings=tuple(mapping or ()),
         require_active_profile=require_active_profile,
         timeout=timeout,
         strategy=strategy,

@@ -17,7 +17,7 @@ from typing import Any
 
 from robethichor._errors import InputError
 
-__all__ = ["robot_files", "robot_setups"]
+__all__ = ["check_mapping_files", "robot_files", "robot_setups"]
 
 
 def robot_files(numbers: Sequence[int], files: Sequence[Path], k: int,
@@ -70,3 +70,45 @@ def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
     translators = [Translator(d, load_mappings(mappings.get(n, []))) if n in mappings or own
                    else None for n, d in enumerate(domains, start=1)]
     return domains, translators
+
+
+def check_mapping_files(domain: Sequence[Path] | None, files: Sequence[Path], *,
+                        as_json: bool, strict: bool) -> None:
+    """``validate --mapping``: report each problem with its file and line; exit 1 on errors.
+
+    Exit 0 when no error is found (warnings printed), 1 with errors (or with
+    warnings and ``--strict``), 2 when a file cannot be read.
+    """
+    import json
+
+    import typer
+
+    from robethichor._errors import EXIT_INVALID
+    from robethichor.ontology import check_mappings, load_mappings
+
+    from ._common import console, domain_for
+
+    for path in files:
+        if not path.exists():
+            raise InputError("no such file", source=path)
+    loaded = domain_for(list(domain or []))
+    mappings = load_mappings(files)
+    problems = check_mappings(loaded, mappings)
+    errors = [p for p in problems if p.severity == "error"]
+    warnings = [p for p in problems if p.severity != "error"]
+    if as_json:
+        typer.echo(json.dumps({"mappings": [str(f) for f in files], "rows": len(mappings.rows),
+                               "conforms": not errors,
+                               "errors": [p.as_json() for p in errors],
+                               "warnings": [p.as_json() for p in warnings]}, indent=2))
+    else:
+        out = console()
+        for p in problems:
+            out.print(f"{p.where}: {p.severity} ({p.kind}): {p.message}", markup=False,
+                      highlight=False)
+        verdict = "does not conform" if errors else "conforms"
+        out.print(f"{', '.join(str(f) for f in files)}: {len(mappings.rows)} mapping(s), "
+                  f"{len(errors)} error(s), {len(warnings)} warning(s): {verdict}",
+                  markup=False, highlight=False)
+    if errors or (strict and warnings):
+        raise typer.Exit(EXIT_INVALID)

@@ -373,6 +373,11 @@ def register(app: typer.Typer) -> None:
         strict: Annotated[bool, typer.Option(
             "--strict", help="Exit 1 on warnings too (what RobEthiChor-ROS tolerates).")] = False,
         free_contexts: FreeContextsOption = False,
+        mapping: Annotated[list[Path] | None, typer.Option(
+            "--mapping", metavar="FILE",
+            help="Check a mapping set (SSSOM TSV or Turtle; repeat) against the --domain "
+            "files (default: the bundled ontologies): missing classes, unknown terms, "
+            "cycles, conflicting exact matches (docs/interop.md).")] = None,
     ) -> None:
         """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
 
@@ -384,7 +389,13 @@ def register(app: typer.Typer) -> None:
         Exit 0 when everything conforms, 1 with a report (file, term,
         constraint, message) when not (or on a warning with --strict), 2 when
         a file cannot be read, 3 when --reasoner is given and Java is missing.
+        With --mapping, only the mapping sets are checked, against --domain.
         """
+        if mapping:
+            from ._interop import check_mapping_files
+
+            check_mapping_files(domain, mapping, as_json=as_json, strict=strict)
+            return
         inputs = {"profile": profile or [], "status": status or [], "context": context or [],
                   "observations": observations or []}
         run_validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,

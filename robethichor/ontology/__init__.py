@@ -49,6 +49,7 @@ from ._loading import (
     validate_graphs,
 )
 from ._mapping import MappingSet, load_mappings
+from ._mapping_check import MappingProblem, check_mappings
 from ._names import Names, names_of, party_label, task_origins
 from ._namespaces import RE, bind_all
 from ._report import ValidationReport, Violation
@@ -79,6 +80,7 @@ __all__ = [
     "check_domain",
     "Inference",
     "LegacyDocument",
+    "MappingProblem",
     "MappingSet",
     "NOT_UNDERSTOOD",
     "Names",
@@ -97,6 +99,7 @@ __all__ = [
     "catalog_beside",
     "check_consistency",
     "check_files",
+    "check_mappings",
     "convert_legacy",
     "java_available",
     "domain_with_rules",

@@ -1,0 +1,54 @@
+"""Two agent processes of different vocabularies negotiate over Zenoh (agent --mapping).
+
+Ada's robot runs the hospital module 1.0, Ben's 2.0 (examples/interop/);
+both read the other's terms through hospital-v1-v2.ttl. As with
+``robethichor negotiate`` (tests/test_interop.py), Ben's robot reads Ada's
+fracture and 'after anaesthesia' in its own terms and Ada wins, whoever the
+handshake draws to start.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from agent_support import peer_record
+
+from robethichor.agent import spawn_pair
+
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, seconds
+
+INTEROP = Path(__file__).resolve().parent.parent / "examples" / "interop"
+USERS = INTEROP / "users"
+HOS = "https://w3id.org/robethichor/hospital#"
+
+
+def _args(version: str, mapped: bool) -> list[str]:
+    args = ["--log-level", "warning", "--domain", str(INTEROP / f"hospital-{version}.ttl")]
+    return args + (["--mapping", str(INTEROP / "hospital-v1-v2.ttl")] if mapped else [])
+
+
+def _configure(agent, user: str, status: str) -> None:  # noqa: ANN001
+    agent.expect(agent.put_file("/profile", USERS / f"{user}-profile.ttl"))
+    agent.expect(agent.put_file("/status", USERS / status))
+    agent.expect(agent.put_file("/context", INTEROP / "context-hospital.ttl"))
+
+
+@pytest.mark.parametrize("mapped", [True, False])
+def test_agents_of_two_versions_read_each_other_through_the_mapping(mapped: bool) -> None:
+    a, b = spawn_pair(("ada-robot", "ben-robot"), args=_args("v1", mapped),
+                      second_args=_args("v2", mapped), ready_timeout=40)
+    try:
+        _configure(a, "ada", "ada-v1.ttl")
+        _configure(b, "ben", "ben-v2.ttl")
+        mine = a.expect(a.http().post("/negotiations", json={
+            "peer": "ben-robot", "tasks": [HOS + "traverseCorridor", HOS + "accompanyToRoom"]}))
+        theirs = peer_record(b, mine["id"])
+    finally:
+        a.stop()
+        b.stop()
+    if mapped:
+        assert (mine["decision"], theirs["decision"]) == ("proceed", "wait")
+        assert mine["fallback"] is False and mine["rounds"] in (3, 4)
+    else:  # nothing either reads weighs anything: first come, first served
+        assert mine["fallback"] is True and mine["rounds"] == 6
