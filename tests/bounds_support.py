@@ -28,6 +28,7 @@ class Served:
     url: str
     port: int
     agent: Any
+    app: Any = None  # the connector (create_app's answer), for its open-body count
 
     def api(self) -> httpx.Client:
         return httpx.Client(base_url=self.url, timeout=30,
@@ -66,7 +67,7 @@ def connector(name: str = "bounds", **config: Any) -> Iterator[Served]:
             assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
             time.sleep(0.01)
         port = server.servers[0].sockets[0].getsockname()[1]
-        yield Served(f"http://127.0.0.1:{port}", port, agent)
+        yield Served(f"http://127.0.0.1:{port}", port, agent, app)
     finally:
         server.should_exit = True
         thread.join(10)

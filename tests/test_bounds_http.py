@@ -95,6 +95,36 @@ def test_a_flood_of_slow_app_bodies_is_capped_and_health_and_pairing_still_work(
                 sock.close()
 
 
+def test_a_client_that_hangs_up_mid_body_leaves_no_traceback_in_the_log():
+    """Seen in the flood test: each slow /app body whose client hung up logged
+    'Exception in ASGI application' with starlette's ClientDisconnect traceback."""
+    import logging
+
+    from agent_support import wait_for
+
+    records: list[logging.LogRecord] = []
+    handler = logging.Handler(logging.WARNING)
+    handler.emit = records.append  # type: ignore[method-assign]
+    logger = logging.getLogger("uvicorn.error")
+    try:
+        with connector() as served:
+            logger.addHandler(handler)  # after uvicorn's Config, which resets its loggers
+            for _ in range(3):
+                sock = _slow(served.port, "/app/pair")
+                wait_for(lambda: served.app.open_app_bodies, timeout=15,
+                         what="the body being read")
+                sock.close()
+                wait_for(lambda: not served.app.open_app_bodies, timeout=15,
+                         what="the hung-up body let go")
+                # One more round trip through the server's loop: the hung-up request's
+                # task has finished (and would have logged) before this is answered.
+                with served.api() as api:
+                    assert api.get("/health").status_code == 200
+    finally:
+        logger.removeHandler(handler)
+    assert [r.getMessage() for r in records] == []
+
+
 @pytest.mark.slow  # a real agent process
 def test_pairing_codes_are_redacted_in_the_access_log():
     with single_agent("robot-log", args=("--log-level", "info")) as agent:

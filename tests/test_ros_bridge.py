@@ -227,26 +227,32 @@ def test_only_the_newest_message_of_a_topic_waits_behind_a_busy_worker(graph):
     """Measured on main 1e89d72: one heavy user_status held the bridge's only worker and
     every message behind it waited in a 256-deep queue. Now a topic keeps its newest."""
     _, bridge, side, _ = graph
-    received, superseded = bridge.stats.received["user_status"], bridge.stats.superseded
+    received = bridge.stats.received["user_status"]
+    superseded = bridge.stats.superseded["user_status"]
     statuses = [json.dumps({"injured": i % 2 == 0, "elderly": True, "pregnant": i == 19})
                 for i in range(20)]
 
     def counted() -> int:
         return (bridge.stats.received["user_status"] - received
-                + bridge.stats.superseded - superseded)
+                + bridge.stats.superseded["user_status"] - superseded)
 
     with bridge._lock:  # the worker waits here, as behind a heavy message
         for text in statuses:
             side.publish("user_status", text)
-        # All twenty arrived: each was taken or superseded, but for the newest, pending.
-        wait_until(lambda: counted() == 19, timeout=WAIT,
+        # All twenty arrived: each was taken (the worker, idle, may take one, which
+        # may be the newest) or superseded, but for the newest if it is pending.
+        def arrived() -> bool:
+            pending = "user_status" in bridge._pending._items
+            return counted() + pending == 20
+
+        wait_until(arrived, timeout=WAIT,
                    what="the statuses published while the worker is busy")
     wait_until(lambda: side.user_status() == statuses[-1], timeout=WAIT,
                what="the newest status in user_status_service")
     # Handled: at most the one taken before the wait, and the newest; the others skipped.
     assert counted() == 20
     assert bridge.stats.received["user_status"] - received <= 2
-    assert bridge.stats.superseded - superseded >= 18
+    assert bridge.stats.superseded["user_status"] - superseded >= 18
 
 
 def test_the_issues_10000_key_status_is_refused_at_once_and_the_next_context_flows(graph):

@@ -64,6 +64,7 @@ from fastapi.responses import JSONResponse
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
@@ -256,6 +257,11 @@ class _BodyLimit:
 
         try:
             await self.app(scope, counted, guarded)
+        except ClientDisconnect:
+            # The client hung up mid-body: nobody to answer, and nothing for the
+            # operator either (uvicorn would log a traceback per hang-up, which a
+            # flood of slow bodies turns into a flood of tracebacks).
+            return
         except Exception:
             if not answered:
                 raise  # a disconnected route may complain; anything else is real

@@ -149,7 +149,9 @@ class _Stats:
     received: dict[str, int] = field(default_factory=lambda: dict.fromkeys(SUBSCRIBED, 0))
     published: dict[str, int] = field(default_factory=lambda: dict.fromkeys(PUBLISHED, 0))
     reports: int = 0
-    superseded: int = 0
+    #: Per topic, like ``received``: a probe on one topic must not look like a
+    #: superseded message of another.
+    superseded: dict[str, int] = field(default_factory=lambda: dict.fromkeys(SUBSCRIBED, 0))
     requests: int = 0
 
 
@@ -268,7 +270,7 @@ class RosBridge:
     def _receiver(self, topic: str) -> Callable[[Any], None]:
         def receive(sample: Any) -> None:
             if self._pending.put(topic, sample.payload.to_bytes()):
-                self.stats.superseded += 1
+                self.stats.superseded[topic] += 1
 
         return receive
 
