@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from ._admission import Admission, Limits
 from ._auth import (
     Identity,
     SessionAuth,
@@ -33,19 +34,13 @@ from ._auth import (
     readable_by_others,
 )
 from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, SimulationReport
-from ._mux import Channel, Ended, Limits, Multiplexer, Out, Request, Send
-from ._session import (
-    Decision,
-    EndReason,
-    Session,
-    SessionConfig,
-    SessionResult,
-    SessionRole,
-    bound_arrival,
-    commitment,
-    draw_starter,
-    first_come,
-)
+from ._frames import Frame, FrameKind, join_frame, split_frame
+from ._handshake import bound_arrival, commitment, draw_starter, first_come
+from ._mux import Multiplexer
+from ._mux_types import Answer, Channel, Ended, Out, Provider, Request, Send
+from ._phases import Event, Phase
+from ._session import Decision, Session
+from ._session_types import EndReason, SessionConfig, SessionResult, SessionRole
 from ._statements import (
     STATEMENT_FRAME,
     open_frame,
@@ -67,7 +62,7 @@ from ._wire import (
 )
 
 if TYPE_CHECKING:
-    from ._zenoh import Provider, ZenohTransport, zenoh_config
+    from ._zenoh import ZenohTransport, zenoh_config
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
@@ -80,6 +75,14 @@ __all__ = [
     "statement_body",
     "statement_signature",
     "Adversary",
+    "Admission",
+    "Answer",
+    "Event",
+    "Frame",
+    "FrameKind",
+    "Phase",
+    "join_frame",
+    "split_frame",
     "Channel",
     "Ended",
     "Identity",
@@ -118,7 +121,7 @@ __all__ = [
     "zenoh_config",
 ]
 
-_LAZY = {"Provider", "ZenohTransport", "zenoh_config"}
+_LAZY = {"ZenohTransport", "zenoh_config"}
 
 
 def __getattr__(name: str) -> Any:

@@ -30,7 +30,9 @@ from enum import StrEnum
 from typing import Any
 
 from robethichor.transport._frames import FrameKind, join_frame
-from robethichor.transport._mux import Channel, Ended, Multiplexer, Request
+from robethichor.transport._mux import Multiplexer
+from robethichor.transport._mux_types import Channel, Ended, Request
+from robethichor.transport._session_types import SessionResult
 from robethichor.transport._wire import Envelope, WireKind, encode
 
 __all__ = ["Adversary", "FaultInjectionTransport", "FaultPlan", "Side", "SimulationReport"]
@@ -163,7 +165,7 @@ class SimulationReport:
     """
 
     ended: dict[Side, list[Ended]]
-    requests: dict[Side, list[tuple[Any, float]]]
+    requests: dict[Side, list[tuple[object, float]]]
     sent: int = 0
     lost: int = 0
     delivered: int = 0
@@ -173,7 +175,7 @@ class SimulationReport:
     end_time: float = 0.0
     events: int = 0
 
-    def results(self, side: Side) -> list[Any]:
+    def results(self, side: Side) -> list[SessionResult]:
         return [e.result for e in self.ended[side]]
 
 

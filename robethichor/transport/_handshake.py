@@ -1,9 +1,56 @@
-"""The handshake's arithmetic: commitments, the starter's draw, bounded arrivals, FCFS.
+"""The handshake, and its arithmetic: commitments, the starter's draw, bounded arrivals.
 
-Pure functions both ends compute alike (docs in ``_session``: "Handshake" and
-"Arrival times, bounded"). Kept apart from the state machine so that a
-resource, a test or a simulation computes the same draw and the same
-first-come order without a session.
+Pure functions both ends compute alike, kept apart from the state machine
+(``_session``) so that a resource, a test or a simulation computes the same
+draw and the same first-come order without a session. Which message each
+side takes in which phase is the table in ``_phases``.
+
+Handshake
+---------
+Three messages, in the spirit of a signed Diffie-Hellman (SIGMA / Noise XX
+with static keys known in advance):
+
+1. I -> R ``HELLO(arrival_I, commit = sha256(nonce_I), tasks, previous, e_I)``,
+   signed with I's Ed25519 identity;
+2. R -> I ``HELLO(arrival_R, nonce_R, h = sha256(HELLO_1), bound_I, e_R)``,
+   signed with R's identity (``r = reason`` added when R refuses);
+3. I -> R ``REVEAL(nonce_I, bound_R)``, MAC'd with the new session key.
+
+Both sides derive ``HKDF(X25519(e_I, e_R), salt = sha256(HELLO_1 || HELLO_2))``,
+one HMAC key per direction; every later message is MAC'd over its body, which
+names the session, sender, receiver and sequence number (the REVEAL, as JSON),
+or over ``turn_prefix(session, sender, receiver)`` and a binary turn body that
+holds the sequence number (the turns: names bound by the MAC, not sent). The initiator knows
+the responder is live and genuine on message 2 (signed over the hash of a
+HELLO with a fresh commitment and key); the responder knows it of the
+initiator on message 3, the first message only the holder of ``e_I`` can
+MAC. A captured or replayed HELLO therefore never completes: the replaying
+party cannot produce message 3. Until its peer has proved itself this way, a
+session is *unauthenticated*: it never decides PROCEED, and the multiplexer
+never reports it to the Mission Controller.
+
+The starter is the parity of ``sha256(name_1, nonce_1, name_2, nonce_2)``
+with the two agents ordered by name. I committed before seeing ``nonce_R``
+and R chose ``nonce_R`` without seeing ``nonce_I``, so neither can steer it.
+If I starts, its first offer travels with the REVEAL; if R starts, R sends it
+on the REVEAL. A turn is one message; the counter-offer is the rejection.
+
+One task set: the initiator's contended tasks travel in message 1, which it
+signs; the responder negotiates about exactly those (its multiplexer asks the
+robot for a party for them) or refuses with a reason, in message 2. A refusal
+is confirmed by the REVEAL like any handshake, so both sides end REFUSED with
+the same reason and the same tasks.
+
+Arrival times, bounded
+----------------------
+A claimed arrival time never wins the fallback by itself. Each side bounds
+the other's claim by what it observed: never earlier than when it first saw
+the peer (``peer_seen``, e.g. its liveliness token, or the robot's own
+perception), never later than the moment the claim arrived (no arrival in the
+future). The wall clock is ``now + wall_offset``. R bounds I's claim and sends
+the bound in message 2; I bounds R's claim and sends it in message 3. Both then
+use the same pair ``(bound_I, bound_R)``: they agree even though each bounded
+with its own observations.
 """
 
 from __future__ import annotations

@@ -1,8 +1,11 @@
 """All of one agent's sessions, as a pure state machine: who talks to whom, and when.
 
-Why one module of this size: the numbered rules below decide together whether
-a frame may touch a session (replay, flood, crossing, deferral); kept in one
-place they can be read, and tested, as one table.
+Why these rules live together: they decide jointly whether a frame may touch
+a session (crossing, deferral, one established session per peer), so they
+are read, and tested, as one set. What a HELLO may cost before any session
+exists (trust, signature budget, per-peer rate, freshness, replayed ids) is
+the pure filter in ``_admission``; the values crossing this module's border
+are in ``_mux_types``.
 
 The :class:`Multiplexer` holds every session of one agent and takes every
 decision that is not about a single session: which HELLO opens a session,
@@ -51,13 +54,12 @@ Hence both robots end up reporting one session per contention: a robot never
 receives "wait" from its own session and "proceed" from its answer to the
 peer for the same contention.
 
-Flood and replay control, before any session is touched: a HELLO from a name
-the trust store does not know is dropped (``untrusted``) at the cost of one
-dict look-up; signature checks are bounded by a global token bucket,
-verified HELLOs by one bucket per peer (``rate-limited``); a session id seen
-before, or a HELLO created more than ``freshness`` seconds away from our
-clock, is a ``replay``; data for an unknown session id is dropped
-(``unknown-session``). A pending responder whose REVEAL never comes ends
+Flood and replay control, before any session is touched: a HELLO must be
+signed, addressed to us and of the initiator's form; a retransmission of a
+HELLO we hold goes to its session; any other passes ``Admission.admit``
+(``replay``, ``untrusted``, ``rate-limited``, ``unauthenticated``); data for
+an unknown session id is dropped (``unknown-session``, or ``late`` for one
+that is closed). A pending responder whose REVEAL never comes ends
 silently (counted ``unconfirmed``): it never reaches the Mission Controller and
 never evicts a genuine record.
 """
@@ -68,134 +70,29 @@ import os
 import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from enum import StrEnum
-from typing import Any, NamedTuple
 
+from robethichor.negotiation import Party, Strategy
 from robethichor.transport import _auth
+from robethichor.transport._admission import Admission, Limits
 from robethichor.transport._frames import FrameKind, split_frame
-from robethichor.transport._session import Session, SessionConfig, SessionResult, SessionRole
+from robethichor.transport._mux_types import (
+    Channel,
+    Ended,
+    Out,
+    Provider,
+    Request,
+    Send,
+)
+from robethichor.transport._session import Session
+from robethichor.transport._session_types import SessionConfig, SessionRole
 from robethichor.transport._wire import DropReason, Envelope, WireKind, decode
 
-__all__ = [
-    "Channel",
-    "Ended",
-    "Limits",
-    "Multiplexer",
-    "Out",
-    "Provider",
-    "Request",
-    "Send",
-    "TokenBucket",
-]
-
-#: Given the peer and the initiator's tasks: ``(party, strategy, arrival)``, or a
-#: refusal reason (``str``), or ``None`` (refused: not ready).
-Provider = Callable[[str, tuple[str, ...]], Any]
-
+__all__ = ["Multiplexer"]
 
 _NO_DROPS = {reason.value: 0 for reason in DropReason}
 #: A HELLO inbox takes signed HELLOs only (bare ones in ``--insecure`` mode).
 _HELLO_FRAMES = frozenset({FrameKind.SIGNED})
 _INSECURE = frozenset({FrameKind.BARE})
-
-
-class Channel(StrEnum):
-    """Where a frame travels: an agent's HELLO inbox, or one session's key."""
-
-    HELLO = "hello"
-    SESSION = "session"
-
-
-class Send(NamedTuple):
-    """One frame to publish to ``peer`` (on its HELLO inbox or on session ``sid``).
-
-    A named tuple (as immutable as a frozen dataclass, several times cheaper
-    to build): one is made for every message an agent sends.
-    """
-
-    channel: Channel
-    peer: str
-    sid: str
-    data: bytes
-
-
-@dataclass(frozen=True)
-class Ended:
-    """A session that ended and is reported: to ``tokens`` (callers of ``negotiate``),
-    or, with no tokens, as an answered negotiation (``answered``)."""
-
-    result: SessionResult
-    tokens: tuple[Any, ...]
-
-    @property
-    def answered(self) -> bool:
-        return not self.tokens
-
-
-@dataclass
-class Out:
-    """What one event produced."""
-
-    sends: list[Send] = field(default_factory=list)
-    ended: list[Ended] = field(default_factory=list)
-
-    def extend(self, other: Out) -> None:
-        self.sends += other.sends
-        self.ended += other.ended
-
-
-@dataclass(frozen=True)
-class Request:
-    """One ``negotiate`` call: our side of the session, and an opaque caller token."""
-
-    peer: str
-    party: Any
-    strategy: Any
-    arrival: float
-    tasks: tuple[str, ...]
-    config: SessionConfig
-    token: Any = None
-    round: tuple[str, str] | None = None  # (resource, round id): the loser signs its concession
-
-
-@dataclass
-class TokenBucket:
-    """``rate`` events per second on average, ``burst`` at once (pure: ``now`` given)."""
-
-    rate: float
-    burst: float
-    level: float = -1.0
-    at: float = 0.0
-
-    def take(self, now: float) -> bool:
-        if self.level < 0:
-            self.level, self.at = self.burst, now
-        self.level = min(self.burst, self.level + (now - self.at) * self.rate)
-        self.at = now
-        if self.level >= 1.0:
-            self.level -= 1.0
-            return True
-        return False
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Bounds against floods (see the module docstring)."""
-
-    verify_rate: float = 500.0
-    verify_burst: float = 200.0
-    #: Verified HELLOs per peer: far above what robots need (the experiments run
-    #: about a hundred negotiations a second back to back), far below the check budget.
-    peer_rate: float = 200.0
-    peer_burst: float = 100.0
-    pending_per_peer: int = 4
-    pending_total: int = 64
-    deferred_per_peer: int = 4
-    linger: float = 2.0
-    #: How far a HELLO's creation time may be from our clock (seconds).
-    freshness: float = 60.0
-    closed_memory: int = 10_000
 
 
 class Multiplexer:
@@ -225,24 +122,26 @@ class Multiplexer:
         self._limits = limits or Limits()
         self._random = random
         self._new_id = new_id
-        self.wall_offset = wall_offset
+        self._admission = Admission(auth, self._limits, wall_offset=wall_offset)
         self._provider: Provider | None = None
         self._sessions: dict[str, Session] = {}
-        self._tokens: dict[str, list[Any]] = {}
+        self._tokens: dict[str, list[object]] = {}
         self._own: dict[str, Session] = {}
         self._established: dict[str, Session] = {}
         self._pending: dict[str, dict[str, Session]] = {}
         self._ended: OrderedDict[str, tuple[Session, float]] = OrderedDict()
-        self._closed: OrderedDict[str, None] = OrderedDict()
         self._last_ended: dict[str, str] = {}
         self._deferred: dict[str, list[Envelope]] = {}
         self._seen: dict[str, float] = {}
-        self._verify = TokenBucket(self._limits.verify_rate, self._limits.verify_burst)
-        self._per_peer: dict[str, TokenBucket] = {}
         self._dropped: dict[str, int] = dict(_NO_DROPS)
         self._dropped.update({"refused": 0, "unconfirmed": 0})
 
     # -- configuration and state ------------------------------------------------------
+
+    @property
+    def wall_offset(self) -> float:
+        """Seconds from ``now`` to the wall clock (arrival bounds, HELLO freshness)."""
+        return self._admission.wall_offset
 
     @property
     def authenticated(self) -> bool:
@@ -275,7 +174,7 @@ class Multiplexer:
 
     def knows(self, peer: str) -> bool:
         """Whether ``peer`` may negotiate with us at all (in the trust store, or insecure)."""
-        return self._auth is None or peer in self._auth.trust
+        return self._admission.knows(peer)
 
     def peer_seen(self, peer: str, wall: float) -> None:
         """The first moment (wall clock) this robot saw ``peer``: its arrival's lower bound.
@@ -319,7 +218,8 @@ class Multiplexer:
             return self._on_hello_frame(data, now)
         session = self._lookup(key_sid)
         if session is None:
-            self._count(DropReason.LATE if key_sid in self._closed else DropReason.UNKNOWN_SESSION)
+            self._count(DropReason.LATE if self._admission.closed(key_sid)
+                        else DropReason.UNKNOWN_SESSION)
             return Out()
         return self._feed(session, data, now)
 
@@ -368,32 +268,9 @@ class Multiplexer:
                 self._count(DropReason.THIRD_PARTY)
                 return Out()
             return self._feed(known, bytes(data), now)
-        if env.session in self._closed:
-            self._count(DropReason.REPLAY)
-            return Out()
-        if self._auth is not None:
-            if env.sender not in self._auth.trust:
-                self._count(DropReason.UNTRUSTED)
-                return Out()
-            if not self._verify.take(now):
-                self._count(DropReason.RATE_LIMITED)
-                return Out()
-            if not self._auth.trust.verify(env.sender, signature, body):
-                self._count(DropReason.UNAUTHENTICATED)
-                return Out()
-        bucket = self._per_peer.get(env.sender)
-        if bucket is None:
-            if len(self._per_peer) > 4 * self._limits.closed_memory:
-                self._per_peer.clear()
-            bucket = self._per_peer[env.sender] = TokenBucket(
-                self._limits.peer_rate, self._limits.peer_burst)
-        if not bucket.take(now):
-            self._count(DropReason.RATE_LIMITED)
-            return Out()
-        if abs(env.payload["w"] - (now + self.wall_offset)) > self._limits.freshness:
-            # Older than any genuine retransmission: a capture replayed after we
-            # forgot its id (a restart), or a clock far off.
-            self._count(DropReason.REPLAY)
+        refused = self._admission.admit(env, signature, body, now)
+        if refused is not None:
+            self._count(refused)
             return Out()
         # Verified: from now on this id is never answered twice.
         env = Envelope(env.session, env.sender, env.receiver, env.seq, env.kind, env.payload,
@@ -444,7 +321,7 @@ class Multiplexer:
 
     def _answer(
         self, peer: str, tasks: tuple[str, ...], own: Session | None
-    ) -> tuple[Any, Any, float, str | None, SessionConfig] | None:
+    ) -> tuple[Party | None, Strategy | None, float, str | None, SessionConfig] | None:
         """Our side for a responder session: the robot's party for ``tasks``, or a refusal."""
         provider = self._provider
         if provider is None:
@@ -578,9 +455,7 @@ class Multiplexer:
         return session
 
     def _remember_closed(self, sid: str) -> None:
-        self._closed[sid] = None
-        while len(self._closed) > self._limits.closed_memory:
-            self._closed.popitem(last=False)
+        self._admission.close(sid)
 
     def _absorb(self, dropped: dict[str, int]) -> None:
         for reason, count in dropped.items():

@@ -4,8 +4,9 @@ What lives where: the phases and which input each takes are one table
 (``_phases``, consulted before any handler runs); frames are laid out by the
 one codec (``_frames``); the handshake's arithmetic (commitment, starter
 draw, bounded arrivals, first come) is ``_handshake``; configuration and
-results are plain values in ``_session_types``. The safety rule (never PROCEED
-without the peer's authenticated accept) is checked here, where every phase ends.
+results are plain values in ``_session_types``; keys and frames of one
+session are its ``_channel.SecureChannel``; what the robot does at the end is
+``_decision.decide``.
 
 The session wraps one :class:`~robethichor.negotiation.Negotiator` and adds what
 the network needs: an authenticated handshake, a MAC on every later message,
@@ -16,52 +17,9 @@ the caller's ``now``) and returns the envelopes to send, each carrying its
 frame in ``Envelope.data``. The multiplexer (``_mux``), the Zenoh adapter and
 the fault-injection transport drive the same code.
 
-Handshake
----------
-Three messages, in the spirit of a signed Diffie-Hellman (SIGMA / Noise XX
-with static keys known in advance):
-
-1. I -> R ``HELLO(arrival_I, commit = sha256(nonce_I), tasks, previous, e_I)``,
-   signed with I's Ed25519 identity;
-2. R -> I ``HELLO(arrival_R, nonce_R, h = sha256(HELLO_1), bound_I, e_R)``,
-   signed with R's identity (``r = reason`` added when R refuses);
-3. I -> R ``REVEAL(nonce_I, bound_R)``, MAC'd with the new session key.
-
-Both sides derive ``HKDF(X25519(e_I, e_R), salt = sha256(HELLO_1 || HELLO_2))``,
-one HMAC key per direction; every later message is MAC'd over its body, which
-names the session, sender, receiver and sequence number (the REVEAL, as JSON),
-or over ``turn_prefix(session, sender, receiver)`` and a binary turn body that
-holds the sequence number (the turns: names bound by the MAC, not sent). The initiator knows
-the responder is live and genuine on message 2 (signed over the hash of a
-HELLO with a fresh commitment and key); the responder knows it of the
-initiator on message 3, the first message only the holder of ``e_I`` can
-MAC. A captured or replayed HELLO therefore never completes: the replaying
-party cannot produce message 3. Until its peer has proved itself this way, a
-session is *unauthenticated*: it never decides PROCEED, and the multiplexer
-never reports it to the Mission Controller.
-
-The starter is the parity of ``sha256(name_1, nonce_1, name_2, nonce_2)``
-with the two agents ordered by name. I committed before seeing ``nonce_R``
-and R chose ``nonce_R`` without seeing ``nonce_I``, so neither can steer it.
-If I starts, its first offer travels with the REVEAL; if R starts, R sends it
-on the REVEAL. A turn is one message; the counter-offer is the rejection.
-
-One task set: the initiator's contended tasks travel in message 1, which it
-signs; the responder negotiates about exactly those (its multiplexer asks the
-robot for a party for them) or refuses with a reason, in message 2. A refusal
-is confirmed by the REVEAL like any handshake, so both sides end REFUSED with
-the same reason and the same tasks.
-
-Arrival times, bounded
-----------------------
-A claimed arrival time never wins the fallback by itself. Each side bounds
-the other's claim by what it observed: never earlier than when it first saw
-the peer (``peer_seen``, e.g. its liveliness token, or the robot's own
-perception), never later than the moment the claim arrived (no arrival in the
-future). The wall clock is ``now + wall_offset``. R bounds I's claim and sends
-the bound in message 2; I bounds R's claim and sends it in message 3. Both then
-use the same pair ``(bound_I, bound_R)``: they agree even though each bounded
-with its own observations.
+Handshake and arrival bounds: three messages (signed HELLO, signed answer,
+MAC'd REVEAL), a committed starter draw, and each side's bound on the other's
+claimed arrival; described in ``_handshake``, where their arithmetic is.
 
 Retransmission and bad input
 ----------------------------
@@ -73,25 +31,11 @@ signature or MAC), out-of-turn, duplicate, late and contradicting messages are
 dropped and counted per :class:`~robethichor.transport._wire.DropReason`; none
 changes the state or counts as progress.
 
-Safety: at most one party proceeds
-----------------------------------
-A party's :class:`Decision` is PROCEED in exactly two cases, and only once its
-peer is authenticated:
-
-(a) it is WINNER, which the engine only declares on *receiving* ACCEPT;
-(b) it ended without agreement (QUIT, a timeout, the peer's liveliness lost),
-    holds the agreed arrival pair, and first-come-first-served favours it:
-    ``(bound_me, me) < (bound_peer, peer)``.
-
-A party that *sends* ACCEPT is LOSER and ends: it never times out into (b).
-Suppose both A and B proceed. Both by (a): each received an ACCEPT, which only
-the peer can MAC, so each sent one and is LOSER — contradiction. A by (a), B by
-(b): B sent ACCEPT and decided WAIT — contradiction. Both by (b): both hold the
-same pair (the initiator fixes it on message 2, the responder adopts it on
-message 3, and a message contradicting an earlier one is dropped), so the
-strict order favours exactly one — contradiction. No timing assumption is
-used; a forged, replayed or mutated message fails its MAC or signature and is
-dropped like a lost one. With no fault, both follow the engine to its end.
+Safety: at most one party proceeds. The rule, and why it holds without any
+timing assumption, is ``_decision.decide`` (a pure function of how the
+session ended); this module only guarantees its inputs: an ACCEPT counts
+only when the peer's MAC holds, and a message contradicting an earlier one
+is dropped, so both sides hold the same arrival pair.
 
 Bounded time: every entry point first checks the deadlines, so a session ends
 at the latest ``overall_timeout`` after ``start``, whatever the peer does.
@@ -104,8 +48,6 @@ stay only while it lingers to answer repeats (they open nothing else).
 from __future__ import annotations
 
 import hashlib
-import math
-import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -121,51 +63,31 @@ from robethichor.negotiation import (
     ProtocolError,
     Strategy,
 )
-from robethichor.transport import _auth
-from robethichor.transport._frames import Frame, FrameKind, frame_body, join_frame, split_frame
-from robethichor.transport._handshake import bound_arrival, commitment, draw_starter, first_come
+from robethichor.transport._decision import decide
+from robethichor.transport._frames import Frame, FrameKind, frame_body, split_frame
+from robethichor.transport._handshake import bound_arrival, commitment, draw_starter
 from robethichor.transport._phases import Event, Phase, step
+from robethichor.transport._session_state import SessionState
 from robethichor.transport._session_types import (
     EndReason,
-    SessionConfig,
     SessionResult,
     SessionRole,
 )
-from robethichor.transport._statements import signed_data, statement_signature
 from robethichor.transport._wire import (
     DropReason,
     Envelope,
     WireKind,
-    decode,
     decode_turn,
     encode,
-    encode_after,
-    encode_turn,
-    envelope_head,
-    turn_prefix,
     turn_proof,
-    valid_name,
 )
 
-__all__ = [
-    "Decision",
-    "EndReason",
-    "Session",
-    "SessionConfig",
-    "SessionResult",
-    "SessionRole",
-    "bound_arrival",
-    "commitment",
-    "draw_starter",
-    "first_come",
-]
+__all__ = ["Decision", "Session"]  # Decision: the engine's, re-exported for the results
 
 _TO_KIND = {WireKind(kind.value): kind for kind in Kind}
 _TO_WIRE = {kind: wire for wire, kind in _TO_KIND.items()}
 _PROTOCOL_KINDS = frozenset({WireKind.OFFER, WireKind.EMPTY, WireKind.QUIT, WireKind.ACCEPT})
 _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
-#: Every drop counter at zero (copied per session: iterating the enum costs more).
-_NO_DROPS = {reason.value: 0 for reason in DropReason}
 #: The frames a session takes: authenticated, or bare in ``--insecure`` mode.
 _SECURE = frozenset({FrameKind.SIGNED, FrameKind.MAC, FrameKind.TURN})
 _INSECURE = frozenset({FrameKind.BARE})
@@ -184,7 +106,7 @@ def _event(env: Envelope) -> Event | None:
     return Event.REVEAL if env.kind is WireKind.REVEAL else Event.TURN
 
 
-class Session:
+class Session(SessionState):
     """One side of one negotiation session (see the module docstring for the protocol).
 
     Create it with :meth:`initiator` or :meth:`responder`, call :meth:`start`,
@@ -197,84 +119,6 @@ class Session:
     initiator's tasks, or with ``refusal`` (a reason) and no party.
     """
 
-    def __init__(
-        self,
-        *,
-        role: SessionRole,
-        me: str,
-        peer: str,
-        session_id: str,
-        party: Party | None,
-        strategy: Strategy | None = None,
-        arrival_time: float,
-        nonce: bytes,
-        config: SessionConfig | None = None,
-        auth: _auth.SessionAuth | None = None,
-        tasks: Sequence[str] = (),
-        previous: str = "",
-        peer_seen: float | None = None,
-        wall_offset: float = 0.0,
-        refusal: str | None = None,
-        ephemeral: bytes | None = None,
-        round: tuple[str, str] | None = None,
-    ) -> None:
-        if not (valid_name(me) and valid_name(peer) and valid_name(session_id)):
-            raise ValueError("agent names and session ids must match [A-Za-z0-9_.-]{1,64}")
-        if me == peer:
-            raise ValueError(f"an agent cannot negotiate with itself ({me!r})")
-        if len(nonce) != 32:
-            raise ValueError("the nonce must be 32 random bytes")
-        arrival = float(arrival_time)
-        if not math.isfinite(arrival):
-            raise ValueError(f"arrival_time must be finite, got {arrival_time!r}")
-        self._role = role
-        self._me = me
-        self._peer = peer
-        self._sid = session_id
-        head = envelope_head(session_id, me, peer)
-        assert head is not None  # the names were checked above
-        self._head = head
-        self._party = party
-        self._strategy = strategy
-        self._arrival = arrival
-        self._nonce = nonce.hex()
-        self._cfg = config or SessionConfig()
-        self._auth = auth
-        self._tasks = tuple(sorted(tasks))
-        self._previous = previous
-        self._peer_seen = peer_seen
-        self._wall = wall_offset
-        self._refusal = refusal
-        # (resource, round id): this session is one pair of a resource's round, and its
-        # loser signs its concession (only with identities: a MAC proves nothing to a third)
-        if round is not None and not all(valid_name(n) for n in round):
-            raise ValueError(f"not a (resource, round) pair of names: {round!r}")
-        self._round = tuple(round) if round is not None and auth is not None else None
-        self._concession: bytes | None = None
-        self._eph = _auth.ephemeral_key(ephemeral) if auth is not None else None
-        self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
-        # The same two keys with the turn prefix of each direction absorbed.
-        self._turn_keys: tuple[_auth.MacKey, _auth.MacKey] | None = None
-        self._dropped: dict[str, int] = dict(_NO_DROPS)
-        self._started_at: float | None = None
-        self._last_progress = 0.0
-        self._last_sent = 0.0
-        self._hello_1: bytes | None = None  # body of the initiator's HELLO
-        self._hello_2: bytes | None = None  # body of the responder's HELLO
-        self._peer_commit: str | None = None
-        self._peer_nonce: str | None = None
-        self._bound_me: float | None = None
-        self._bound_peer: float | None = None
-        self._authenticated = False
-        self._phase = Phase.IDLE
-        self._reveal: bytes | None = None  # body of the initiator's REVEAL
-        self._starter: str | None = None
-        self._machine: Negotiator | None = None
-        self._peer_seq = 0
-        self._pending: list[Envelope] = []
-        self._terminal: Envelope | None = None
-        self._result: SessionResult | None = None
-
     @classmethod
     def initiator(cls, **kwargs: Any) -> Session:
         """The side that asks for the negotiation (sends the first HELLO)."""
@@ -284,74 +128,6 @@ class Session:
     def responder(cls, **kwargs: Any) -> Session:
         """The side that answers a HELLO (create it when the HELLO arrives, then ``start``)."""
         return cls(role=SessionRole.RESPONDER, **kwargs)
-
-    # -- read-only state --------------------------------------------------------------
-
-    @property
-    def session_id(self) -> str:
-        return self._sid
-
-    @property
-    def me(self) -> str:
-        return self._me
-
-    @property
-    def peer(self) -> str:
-        return self._peer
-
-    @property
-    def role(self) -> SessionRole:
-        return self._role
-
-    @property
-    def tasks(self) -> tuple[str, ...]:
-        return self._tasks
-
-    @property
-    def arrival(self) -> float:
-        """The arrival time this side claims."""
-        return self._arrival
-
-    @property
-    def phase(self) -> Phase:
-        """Where this side is (``_phases``): what input it takes next."""
-        return self._phase
-
-    @property
-    def result(self) -> SessionResult | None:
-        """The end of the session for this side; ``None`` while it runs."""
-        return self._result
-
-    @property
-    def finished(self) -> bool:
-        return self._result is not None
-
-    @property
-    def dropped(self) -> dict[str, int]:
-        """Dropped input so far, per :class:`DropReason` value (a copy)."""
-        return dict(self._dropped)
-
-    @property
-    def authenticated(self) -> bool:
-        """Whether the peer has proved itself in this session (see the module docstring)."""
-        return self._authenticated
-
-    @property
-    def handshake_complete(self) -> bool:
-        """Whether this side holds the agreed arrival pair (the FCFS fallback is possible)."""
-        return self._bound_me is not None and self._bound_peer is not None
-
-    def next_deadline(self) -> float | None:
-        """When :meth:`tick` must be called next; ``None`` once ended."""
-        if self._result is not None or self._started_at is None:
-            return None
-        deadline = min(
-            self._started_at + self._cfg.overall_timeout,
-            self._last_progress + self._cfg.turn_timeout,
-        )
-        if self._pending:
-            deadline = min(deadline, self._last_sent + self._cfg.retransmit)
-        return deadline
 
     # -- events -----------------------------------------------------------------------
 
@@ -367,11 +143,12 @@ class Session:
                 "a": self._arrival, "c": commitment(bytes.fromhex(self._nonce)),
                 "T": list(self._tasks), "q": self._previous, "w": now + self._wall,
             }
-            if self._eph is not None:
-                payload["e"] = _auth.ephemeral_public(self._eph).hex()
+            ephemeral = self._channel.ephemeral_public()
+            if ephemeral is not None:
+                payload["e"] = ephemeral
             if self._round is not None:
                 payload["k"] = list(self._round)
-            hello = self._signed(WireKind.HELLO, payload)
+            hello = self._channel.signed(WireKind.HELLO, payload)
             self._hello_1 = frame_body(hello.data)
             return self._send([hello], now)
         return []
@@ -387,7 +164,7 @@ class Session:
         if frame.kind is FrameKind.TURN:
             reply = self._receive_turn(frame, now)
             return out + reply if out else reply
-        opened = self._open(frame)
+        opened = self._channel.open(frame, (self._hello_1, self._hello_2))
         if type(opened) is not tuple:
             self._drop(opened)
             return out
@@ -429,30 +206,6 @@ class Session:
 
     # -- frames -----------------------------------------------------------------------
 
-    def _open(self, frame: Frame) -> tuple[Envelope, bytes] | DropReason:
-        """Check a JSON frame's signature or MAC, then decode its body."""
-        body = frame.body
-        if frame.kind is FrameKind.MAC and (
-                self._keys is None or not self._keys[1].check(body, frame.proof)):
-            return DropReason.UNAUTHENTICATED  # checked before any parsing
-        env = decode(body, max_size=self._cfg.max_envelope_bytes)
-        if frame.kind is FrameKind.BARE or isinstance(env, DropReason):
-            return env if isinstance(env, DropReason) else (env, body)
-        if frame.kind is FrameKind.MAC:
-            return DropReason.BAD_HANDSHAKE if env.kind is WireKind.HELLO else (env, body)
-        # A signed frame: only a HELLO is signed, and only ours to answer.
-        if env.kind is not WireKind.HELLO:
-            return DropReason.UNAUTHENTICATED
-        if env.sender != self._peer or env.receiver != self._me or env.session != self._sid:
-            return DropReason.THIRD_PARTY if env.session == self._sid else (
-                DropReason.WRONG_SESSION)
-        if body in (self._hello_1, self._hello_2):
-            return env, body  # verified before: a repeat costs no signature check
-        assert self._auth is not None
-        if not self._auth.verify_peer(self._peer, frame.proof, body):
-            return DropReason.UNAUTHENTICATED
-        return env, body
-
     def _receive_turn(self, frame: Frame, now: float) -> list[Envelope]:
         """A binary turn frame: MAC over our view of the names and the body, then the turn.
 
@@ -460,9 +213,8 @@ class Session:
         sender and receiver (``turn_prefix``), so the checks ``_handle`` makes
         on a JSON envelope's names hold here by construction.
         """
-        keys = self._turn_keys
         body = frame.body
-        if keys is None or not keys[1].check(body, frame.proof):
+        if not self._channel.turn_ok(frame):
             self._drop(DropReason.UNAUTHENTICATED)
             return []
         turn = decode_turn(body)
@@ -474,20 +226,6 @@ class Session:
         if type(moved) is DropReason:
             return self._refused(moved, Event.TURN, kind, seq, body)
         return self._on_turn(kind, seq, added, size, now, turn_proof(body))
-
-    def _signed(self, kind: WireKind, payload: dict[str, Any]) -> Envelope:
-        body = encode_after(self._head, 0, kind, payload)
-        if self._auth is not None:
-            body = join_frame(FrameKind.SIGNED, self._auth.identity.sign(body), body)
-        return Envelope(self._sid, self._me, self._peer, 0, kind, payload, body)
-
-    def _sealed(self, kind: WireKind, seq: int, payload: dict[str, Any]) -> Envelope:
-        """Our envelope with its frame: the body, MAC'd with our direction's key."""
-        body = encode_after(self._head, seq, kind, payload)
-        if self._auth is not None:
-            assert self._keys is not None
-            body = join_frame(FrameKind.MAC, self._keys[0].tag(body), body)
-        return Envelope(self._sid, self._me, self._peer, seq, kind, payload, body)
 
     # -- dispatch ---------------------------------------------------------------------
 
@@ -550,7 +288,7 @@ class Session:
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
         self._hello_2 = body
-        self._derive(payload.get("e"))
+        self._channel.derive(payload.get("e"), self._hello_1, body)
         self._authenticated = True
         self._phase = Phase.NEGOTIATING
         self._progress(now)
@@ -558,7 +296,7 @@ class Session:
         self._bound_me = payload["b"]
         self._bound_peer = bound_arrival(payload["a"], first_seen=self._peer_seen,
                                          received=self._received_wall(now))
-        reveal = self._sealed(WireKind.REVEAL, 0, {"x": self._nonce, "b": self._bound_peer})
+        reveal = self._channel.sealed(WireKind.REVEAL, 0, {"x": self._nonce, "b": self._bound_peer})
         if "r" in payload:
             self._refusal = payload["r"]
             self._terminal = reveal
@@ -577,27 +315,15 @@ class Session:
         self._progress(now)
         reply: dict[str, Any] = {"a": self._arrival, "x": self._nonce,
                                  "h": hashlib.sha256(body).hexdigest(), "b": self._bound_peer}
-        if self._eph is not None:
-            reply["e"] = _auth.ephemeral_public(self._eph).hex()
+        ephemeral = self._channel.ephemeral_public()
+        if ephemeral is not None:
+            reply["e"] = ephemeral
         if self._refusal is not None:
             reply["r"] = self._refusal
-        answer = self._signed(WireKind.HELLO, reply)
+        answer = self._channel.signed(WireKind.HELLO, reply)
         self._hello_2 = frame_body(answer.data)
-        self._derive(payload.get("e"))
+        self._channel.derive(payload.get("e"), body, self._hello_2)
         return self._send([answer], now)
-
-    def _derive(self, peer_ephemeral: str | None) -> None:
-        if self._eph is None or peer_ephemeral is None:
-            return
-        assert self._hello_1 is not None and self._hello_2 is not None
-        transcript = hashlib.sha256(self._hello_1 + self._hello_2).digest()
-        i2r, r2i = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral), transcript)
-        send, receive = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
-        self._keys = (_auth.MacKey(send), _auth.MacKey(receive))
-        self._turn_keys = (
-            _auth.MacKey(send, turn_prefix(self._sid, self._me, self._peer)),
-            _auth.MacKey(receive, turn_prefix(self._sid, self._peer, self._me)),
-        )
 
     def _on_reveal(self, env: Envelope, body: bytes, now: float) -> list[Envelope]:
         """The initiator's REVEAL (responder, ``ANSWERED``): it opens its commitment."""
@@ -723,22 +449,7 @@ class Session:
         proof = b""
         if kind is WireKind.ACCEPT and self._round is not None:
             proof = self._concede(msg.turn - 1)
-        keys = self._turn_keys
-        if keys is not None:
-            try:
-                body = encode_turn(msg.turn, kind, msg.size, msg.added, proof)
-            except struct.error:
-                pass  # a field beyond the binary format's range: the JSON frame below
-            else:
-                payload = ({"z": msg.size, "d": list(msg.added)} if kind is WireKind.OFFER
-                           else {"z": msg.size})
-                return Envelope(self._sid, self._me, self._peer, msg.turn, kind, payload,
-                                join_frame(FrameKind.TURN, keys[0].tag(body), body))
-        if kind is WireKind.OFFER:
-            return self._sealed(kind, msg.turn, {"z": msg.size, "d": list(msg.added)})
-        if proof:
-            return self._sealed(kind, msg.turn, {"z": msg.size, "g": proof.hex()})
-        return self._sealed(kind, msg.turn, {"z": msg.size})
+        return self._channel.turn(kind, msg.turn, msg.size, msg.added, proof)
 
     def _accept_statement(self, winner: str, loser: str, rounds: int) -> Accept:
         """The ``Accept`` the loser of this round's pair signs (robethichor.negotiation)."""
@@ -749,18 +460,16 @@ class Session:
 
     def _concede(self, rounds: int) -> bytes:
         """Our signature on our concession: we are the loser, the peer the winner."""
-        assert self._auth is not None
-        accept = self._accept_statement(self._peer, self._me, rounds)
-        self._concession = statement_signature(accept, self._auth.identity)
+        self._concession = self._channel.concede(
+            self._accept_statement(self._peer, self._me, rounds))
         return self._concession
 
     def _concession_ok(self, rounds: int, proof: bytes) -> bool:
         """Whether ``proof`` is the peer's signature on its concession to us."""
-        assert self._auth is not None
         if self._starter is None:
             return False
-        accept = self._accept_statement(self._me, self._peer, rounds)
-        return self._auth.verify_peer(self._peer, proof, signed_data(accept))
+        return self._channel.concession_ok(
+            self._accept_statement(self._me, self._peer, rounds), proof)
 
     def _send(self, out: Sequence[Envelope], now: float) -> list[Envelope]:
         self._pending = list(out)
@@ -782,19 +491,10 @@ class Session:
     def _finish(self, reason: EndReason, now: float, *, outcome: Outcome | None = None) -> None:
         self._phase = Phase.ENDED
         agreed = self._authenticated and self.handshake_complete
-        favoured = None
-        if agreed and reason is not EndReason.REFUSED:
-            assert self._bound_me is not None and self._bound_peer is not None
-            favoured = first_come(self._me, self._bound_me, self._peer, self._bound_peer)
-        if outcome is Outcome.WINNER and self._authenticated:
-            decision, fallback = Decision.PROCEED, False
-        elif outcome is Outcome.LOSER:
-            decision, fallback = Decision.WAIT, False
-        elif reason is EndReason.REFUSED:
-            decision, fallback = Decision.WAIT, False
-        else:
-            fallback = True
-            decision = Decision.PROCEED if favoured == self._me else Decision.WAIT
+        bounds = (self._bound_me, self._bound_peer) if agreed else None
+        decision, fallback, favoured = decide(
+            me=self._me, peer=self._peer, outcome=outcome, reason=reason,
+            authenticated=self._authenticated, bounds=bounds)  # type: ignore[arg-type]
         machine = self._machine
         if machine is not None and outcome is None:
             machine.abort()  # the engine drops the peer's terms now
@@ -832,5 +532,5 @@ class Session:
         self._party = None
         self._strategy = None
         self._pending = []
-        self._eph = None
+        self._channel.forget_ephemeral()
 

@@ -54,9 +54,11 @@ from typing import Any
 import zenoh
 
 from robethichor._errors import InputError, RuntimeFailure
+from robethichor.negotiation import Party, Strategy
 from robethichor.transport._auth import Identity, SessionAuth, TrustStore
-from robethichor.transport._mux import Channel, Multiplexer, Out, Provider, Request
-from robethichor.transport._session import SessionConfig, SessionResult
+from robethichor.transport._mux import Multiplexer
+from robethichor.transport._mux_types import Channel, Out, Provider, Request
+from robethichor.transport._session_types import SessionConfig, SessionResult
 from robethichor.transport._wire import valid_name
 
 __all__ = ["Provider", "ZenohTransport", "zenoh_config"]
@@ -291,8 +293,8 @@ class ZenohTransport:
         self,
         peer: str,
         *,
-        party: Any,
-        strategy: Any = None,
+        party: Party,
+        strategy: Strategy | None = None,
         arrival_time: float,
         timeout: float = 10.0,
         turn_timeout: float | None = None,

@@ -1,0 +1,105 @@
+"""Admission of HELLOs (robethichor.transport._admission), as the pure filter it is.
+
+No network and no session: signed HELLO envelopes built here, a clock
+reading passed in, and each rule shown to refuse with its own reason, in
+its order, and to let the genuine HELLO through once the cause is gone.
+"""
+
+from __future__ import annotations
+
+from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
+
+from robethichor.transport import (
+    Admission,
+    DropReason,
+    Envelope,
+    Identity,
+    Limits,
+    SessionAuth,
+    TrustStore,
+    WireKind,
+    encode,
+)
+
+KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob", "carol", "mallory")}
+TRUST = TrustStore({n: [KEYS[n].public_key()] for n in ("alice", "bob", "carol")})
+BOB = SessionAuth(Identity("bob", KEYS["bob"]), TRUST)
+WALL = 1000.0  # the wall clock at now = 0
+
+
+def _hello(sender: str = "alice", sid: str = "s1", *, created: float = WALL,
+           key: str | None = None) -> tuple[Envelope, bytes, bytes]:
+    env = Envelope(sid, sender, "bob", 0, WireKind.HELLO, {
+        "a": 1.0, "c": "0" * 64, "T": [], "q": "", "w": created, "e": "1" * 64})
+    body = encode(env)
+    return env, KEYS[key or sender].sign(body), body
+
+
+def _admission(**limits: float) -> Admission:
+    return Admission(BOB, Limits(**limits), wall_offset=WALL)
+
+
+def test_a_genuine_fresh_hello_is_admitted():
+    assert _admission().admit(*_hello(), 0.0) is None
+
+
+def test_an_unknown_sender_is_untrusted_before_any_signature_check():
+    gate = _admission(verify_rate=1.0, verify_burst=1.0)
+    for i in range(100):
+        env, _, body = _hello("alice", f"g{i}")
+        ghost = Envelope(env.session, f"ghost{i}", "bob", 0, WireKind.HELLO, env.payload)
+        assert gate.admit(ghost, bytes(64), body, 0.0) is DropReason.UNTRUSTED
+    # ... so the one-check budget is still there for the genuine HELLO.
+    assert gate.admit(*_hello(), 0.0) is None
+
+
+def test_a_signature_by_another_key_is_unauthenticated():
+    assert _admission().admit(*_hello("alice", key="mallory"), 0.0) is DropReason.UNAUTHENTICATED
+    assert _admission().admit(*_hello("alice", key="carol"), 0.0) is DropReason.UNAUTHENTICATED
+
+
+def test_the_signature_budget_is_global_and_refills_with_time():
+    gate = _admission(verify_rate=2.0, verify_burst=3.0)
+    results = [gate.admit(*_hello("alice", f"s{i}", key="mallory"), 0.0) for i in range(5)]
+    assert results == [DropReason.UNAUTHENTICATED] * 3 + [DropReason.RATE_LIMITED] * 2
+    # Spent on forgeries: a genuine HELLO from carol also waits ...
+    assert gate.admit(*_hello("carol", "c1"), 0.0) is DropReason.RATE_LIMITED
+    # ... until the bucket refills (2 per second).
+    assert gate.admit(*_hello("carol", "c2"), 0.5) is None
+
+
+def test_one_trusted_peer_cannot_spend_every_other_peers_budget():
+    gate = _admission(peer_rate=1.0, peer_burst=2.0)
+    results = [gate.admit(*_hello("alice", f"a{i}"), 0.0) for i in range(4)]
+    assert results == [None, None, DropReason.RATE_LIMITED, DropReason.RATE_LIMITED]
+    assert gate.admit(*_hello("carol", "c1"), 0.0) is None
+    assert gate.admit(*_hello("alice", "a9"), 1.0) is None
+
+
+def test_a_hello_far_from_our_clock_is_a_replay_either_way():
+    gate = _admission(freshness=60.0)
+    assert gate.admit(*_hello(sid="old", created=WALL - 61.0), 0.0) is DropReason.REPLAY
+    assert gate.admit(*_hello(sid="new", created=WALL + 61.0), 0.0) is DropReason.REPLAY
+    assert gate.admit(*_hello(sid="ok", created=WALL - 59.0), 0.0) is None
+    # The same HELLO later in our clock: now too old.
+    assert gate.admit(*_hello(sid="ok2", created=WALL), 61.0) is DropReason.REPLAY
+
+
+def test_a_closed_session_id_is_a_replay_and_the_memory_is_bounded():
+    gate = _admission(closed_memory=3)
+    gate.close("s1")
+    assert gate.closed("s1")
+    assert gate.admit(*_hello(sid="s1"), 0.0) is DropReason.REPLAY
+    for sid in ("s2", "s3", "s4"):
+        gate.close(sid)
+    assert not gate.closed("s1") and gate.closed("s4")  # the oldest went first
+    assert gate.admit(*_hello(sid="s1"), 0.0) is None
+
+
+def test_insecure_admission_verifies_nobody_but_still_limits_and_checks_freshness():
+    gate = Admission(None, Limits(peer_rate=1.0, peer_burst=1.0), wall_offset=WALL)
+    env, _, body = _hello()
+    assert gate.knows("nobody-we-know")
+    assert gate.admit(env, b"", body, 0.0) is None
+    assert gate.admit(*_hello(sid="s2"), 0.0) is DropReason.RATE_LIMITED
+    assert gate.admit(*_hello(sid="s3", created=0.0), 5.0) is DropReason.REPLAY
