@@ -209,3 +209,13 @@ def test_the_users_an_author_ships_are_found_in_both_layouts(tmp_path):
     # bo has no status: not an encounter
     assert found == [("ada", "ada_profile.ttl", "ada_status.ttl"),
                      ("carla", "carla/profile.ttl", "carla/status_lift.ttl")]
+
+
+def test_ontology_words_come_in_the_users_language_else_in_english(terms):
+    elderly = "https://w3id.org/robethichor/paper#elderly"
+    d3 = "https://w3id.org/robethichor/paper#d3"
+    assert terms.label(elderly, "it") == "anziano"
+    assert terms.label(elderly, "en") == "elderly"
+    assert terms.label(elderly, "fr") == "elderly"  # a language the ontology lacks
+    assert terms.description(d3, "it") == "Dare la precedenza agli anziani"
+    assert terms.definition(elderly, "it").startswith("L'utente")

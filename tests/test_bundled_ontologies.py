@@ -118,6 +118,29 @@ def test_every_declared_term_has_label_and_definition(name: str) -> None:
     assert missing == []
 
 
+@pytest.mark.parametrize("name", ONTOLOGY_FILES)
+def test_every_label_definition_and_description_is_in_english_and_italian(name: str) -> None:
+    """One of each per language: the app picks by the user's language (issue 22)."""
+    graph = Graph().parse(data_dir("ontologies") / f"{name}.ttl", format="turtle")
+    problems = []
+    for predicate in (RDFS.label, SKOS.definition, RE.description):
+        for term in set(graph.subjects(predicate, None)):
+            langs = sorted(str(v.language) for v in graph.objects(term, predicate))
+            if langs != ["en", "it"]:
+                problems.append(f"{term} {predicate}: {langs}")
+    assert problems == []
+
+
+def test_the_domains_tables_stay_english_beside_the_italian_labels() -> None:
+    """The CLI, exports and explanations read the domain's tables: English, never at random."""
+    from robethichor.ontology import load_domain
+
+    domain = load_domain()
+    assert domain.dispositions[str(PAPER.d3)] == ("d3: precedence to elderly",
+                                                  "Give precedence to the elderly")
+    assert domain.labels[str(PAPER.pregnant)] == "pregnant"
+
+
 @pytest.mark.parametrize(
     ("name", "imports"),
     [("core", set()), ("paper", {"core"}), ("replication", {"paper"}), ("airport", {"paper"}),

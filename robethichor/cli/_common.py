@@ -209,7 +209,7 @@ def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] 
     contended: named on the command line, or a default contended task of
     that file. Prefixed names use the prefixes of the loaded files.
     """
-    from robethichor.ontology import task_origins
+    from robethichor.ontology import english_text, task_origins
 
     names = list(tasks or ())
     iris = frozenset(domain.resolve_task(t) for t in names) if names else None
@@ -218,8 +218,8 @@ def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] 
     why = "named with --tasks" if iris is not None else "default contended task"
     lines = []
     for task in chosen:
-        label = domain.graph.value(_ref(task), _ref(_LABEL))
-        lines.append({"task": task, "label": "" if label is None else str(label),
+        label = english_text(domain.graph.objects(_ref(task), _ref(_LABEL)))
+        lines.append({"task": task, "label": label or "",
                       "from": _display_path(origins.get(task, "domain")), "why": why})
     return iris, lines
 

@@ -51,7 +51,7 @@ from ._loading import (
 from ._mapping import MappingSet, load_mappings
 from ._mapping_check import MappingProblem, check_mappings
 from ._names import Names, names_of, party_label, task_origins
-from ._namespaces import RE, bind_all
+from ._namespaces import RE, bind_all, english_text
 from ._report import ValidationReport, Violation
 from ._rules import Inference, Rule, RuleOptions, domain_with_rules, load_rules
 from ._selection import ActiveProfile, short_name
@@ -101,6 +101,7 @@ __all__ = [
     "check_files",
     "check_mappings",
     "convert_legacy",
+    "english_text",
     "java_available",
     "domain_with_rules",
     "legacy_active_profile",

@@ -31,7 +31,7 @@ from ._legacy import (
     read_json,
 )
 from ._names import names_of, shortened
-from ._namespaces import OWL, RDF, RE, bind_all
+from ._namespaces import OWL, RDF, RE, bind_all, english_text
 from ._parse import file_format, ontology_graph
 from ._report import ValidationReport, sort_key
 from ._sparql import construct, scratch, select
@@ -122,12 +122,10 @@ class Domain:
 
     @cached_property
     def _conditions(self) -> tuple[tuple[str, ...], dict[str, str]]:
-        labels: dict[str, str] = {}
+        found: dict[str, list[object]] = {}
         for row in self._select("domain_conditions"):
-            term = str(row.cond)
-            if row.label is not None and (term not in labels or row.label.language == "en"):
-                labels[term] = str(row.label)
-            labels.setdefault(term, "")
+            found.setdefault(str(row.cond), []).append(row.label)
+        labels = {term: english_text(values) or "" for term, values in found.items()}
         terms = tuple(sorted(labels, key=_iri_sort_key))
         return terms, {t: lab for t, lab in labels.items() if lab}
 
@@ -201,12 +199,13 @@ class Domain:
 
     @cached_property
     def _tasks(self) -> tuple[dict[str, str], frozenset[str]]:
-        labels: dict[str, str] = {}
+        found: dict[str, list[object]] = {}
         default: set[str] = set()
         for row in self._select("tasks"):
-            labels[str(row.task)] = str(row.label) if row.label is not None else ""
+            found.setdefault(str(row.task), []).append(row.label)
             if row.default is not None and row.default.toPython() is True:
                 default.add(str(row.task))
+        labels = {task: english_text(values) or "" for task, values in found.items()}
         return labels, frozenset(default)
 
     @property
@@ -250,10 +249,13 @@ class Domain:
     @cached_property
     def dispositions(self) -> Mapping[str, tuple[str, str]]:
         """Disposition IRI -> (label, description)."""
-        out: dict[str, tuple[str, str]] = {}
+        labels: dict[str, list[object]] = {}
+        descriptions: dict[str, list[object]] = {}
         for row in self._select("dispositions"):
-            out.setdefault(str(row.d), (str(row.label or ""), str(row.description or "")))
-        return out
+            labels.setdefault(str(row.d), []).append(row.label)
+            descriptions.setdefault(str(row.d), []).append(row.description)
+        return {d: (english_text(labels[d]) or "", english_text(descriptions[d]) or "")
+                for d in labels}
 
     def resolve_task(self, name: str) -> str:
         """A task given on a command line: a full IRI, ``prefix:local``, a local or legacy name."""

@@ -29,7 +29,7 @@ from rdflib import Graph, URIRef
 from rdflib.namespace import NamespaceManager
 
 from ._catalog import bundled_ontology_paths
-from ._namespaces import PREFIXES, RDF, RDFS, RE
+from ._namespaces import PREFIXES, RDF, RDFS, RE, english_text
 from ._parse import file_format, ontology_graph
 from ._report import Violation
 
@@ -172,10 +172,9 @@ def party_label(user: str | None, graphs: Iterable[Graph]) -> str | None:
         return None
     node = URIRef(user)
     for graph in graphs:
-        labels = list(graph.objects(node, RDFS.label))
-        if labels:
-            english = [lab for lab in labels if getattr(lab, "language", None) in ("en", None)]
-            return str(sorted(english or labels, key=str)[0])
+        label = english_text(graph.objects(node, RDFS.label))
+        if label is not None:
+            return label
     return None
 
 

@@ -8,12 +8,14 @@ starts from it before adding the prefixes of the loaded files.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from rdflib import Namespace
 from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD
 
 __all__ = [
     "AIR", "HOS", "LEGACY", "OWL", "PAPER", "PREFIXES", "RDF", "RDFS", "RE", "RULES", "SH", "SKOS",
-    "XSD", "bind_all", "namespace_of",
+    "XSD", "bind_all", "english_text", "namespace_of",
 ]
 
 RE = Namespace("https://w3id.org/robethichor/core#")
@@ -51,3 +53,19 @@ def namespace_of(iri: str) -> str:
         if cut >= 0 and cut < len(iri) - 1:
             return iri[: cut + 1]
     return iri
+
+
+def english_text(values: Iterable[object]) -> str | None:
+    """The English one of a term's texts (labels, definitions), else an untagged, else any.
+
+    The bundled ontologies say every label and definition in English and
+    Italian; the CLI, the exports and the explanations speak English, so
+    they pick that one, and never one at random (rdflib's ``Graph.value``
+    would). The companion app picks by the user's language itself.
+    """
+    texts = [v for v in values if v is not None]
+    for wanted in ("en", None):
+        found = sorted(str(v) for v in texts if getattr(v, "language", None) == wanted)
+        if found:
+            return found[0]
+    return min((str(v) for v in texts), default=None)

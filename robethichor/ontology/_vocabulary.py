@@ -47,7 +47,7 @@ from functools import lru_cache
 
 from rdflib import Graph, URIRef
 
-from ._namespaces import LEGACY, OWL, PREFIXES, RDF, RDFS, SKOS, namespace_of
+from ._namespaces import LEGACY, OWL, PREFIXES, RDF, RDFS, SKOS, english_text, namespace_of
 from ._report import Violation, compact
 
 __all__ = ["CONSTRAINT", "closed_world"]
@@ -111,8 +111,8 @@ class _Vocabulary:
                 members = {str(s) for k in kinds for s in self.graph.subjects(RDF.type, k)
                            if isinstance(s, URIRef)}
                 if members:
-                    label = self.graph.value(range_, RDFS.label)
-                    found = (str(label) if label is not None else compact(str(range_)),
+                    label = english_text(self.graph.objects(range_, RDFS.label))
+                    found = (label if label is not None else compact(str(range_)),
                              frozenset(members))
                     break
             self._ranges[key] = found
