@@ -81,3 +81,22 @@ def test_warnings_and_negotiate_json_use_the_domain_files_prefixes(capsys, tmp_p
     assert ":idle — status condition :idle" in err
     assert ":useGalleryLift (default contended task" in out
     assert "https://example.org/museum#" not in out + err
+
+
+def test_explain_writes_the_context_and_the_active_profile_as_their_files_do(capsys):
+    """The airport context and Alice's profile each bind ``:`` to their own namespace:
+    explain writes their nodes with it, in JSON (``*_short``) and in text."""
+    personas = ROOT / "examples" / "replication" / "personas" / "A"
+    args = ["explain", "--context", ROOT / "examples/replication/airport/context.ttl",
+            "--profile", personas / "ethic_profiles.ttl",
+            "--status", personas / "user_status_airport.ttl"]
+    code, out, _ = _run(capsys, *args, "--json")
+    assert code == 0
+    payload = json.loads(out)
+    assert payload["context"]["iri"].endswith("/replication/airport#context")
+    assert payload["context"]["iri_short"] == ":context"
+    assert payload["active_profile"]["context_profile"].endswith("/personas/A#airport")
+    assert payload["active_profile"]["context_profile_short"] == ":airport"
+    code, out, _ = _run(capsys, *args)
+    assert code == 0
+    assert "Context :context\n" in out and "Active profile: :airport for air:Airport" in out

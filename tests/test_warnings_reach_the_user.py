@@ -94,6 +94,15 @@ def test_a_duplicated_implication_counts_as_the_original_does_and_says_so(capsys
     assert "it counts 2 times, as in the original RobEthiChor-ROS" in duplicate
 
 
+def test_one_round_reads_as_one_round(capsys, twice):
+    """The issue quoted 'Carla wins after 1 rounds'."""
+    original, _ = _as_the_original(twice)
+    assert original.rounds == 1
+    code, out, _ = _run(capsys, *_negotiate_args(twice))
+    assert code == 0
+    assert "wins after 1 round\n" in out and "1 rounds" not in out
+
+
 def test_export_legacy_writes_a_disposition_as_often_as_it_counts(capsys, twice, tmp_path):
     """The JSON reading round-trips: d1 listed twice is written twice, so the original
     counts it as robethichor does (it was written once, silently halving its weight)."""

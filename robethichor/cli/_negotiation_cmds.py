@@ -321,7 +321,8 @@ def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
         outcome = f"{names[payload['winner'] - 1]} wins"
     else:
         outcome = "no agreement"
-    console.print(f"[bold]{outcome}[/bold] after {payload['rounds']} rounds")
+    rounds = payload["rounds"]
+    console.print(f"[bold]{outcome}[/bold] after {rounds} round{'' if rounds == 1 else 's'}")
     console.print(payload["explanation"])
 
 
