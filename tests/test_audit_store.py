@@ -411,3 +411,43 @@ def test_the_prov_shape_refuses_an_outcome_missing_a_signature(tmp_path, keys) -
     graph.remove(signature)
     conforms, _, text = validate(graph, shacl_graph=shape)
     assert not conforms and "both robots' signatures" in text
+
+
+def test_the_apps_delete_everything_erases_the_records_file(tmp_path, keys) -> None:
+    """The app's button (``purge``) and a restart: the agent's own records file, in process."""
+    from agent_support import NoNetwork
+
+    from robethichor.agent import Agent
+    from robethichor.agent._negotiation_manager import NegotiationRecord
+    from robethichor.agent._records import AgentRecords
+    from robethichor.app._pairing import PairingStore
+    from robethichor.app._routes import purge
+    from robethichor.ontology import load_domain
+
+    path = tmp_path / "alice.records.sqlite"
+    domain = load_domain()
+
+    def agent() -> Agent:
+        store = RecordStore(path, robot="alice", sign=keys[0]["alice"].sign)
+        return Agent(name="alice", domain=domain, transport=NoNetwork(),
+                     records=AgentRecords(store, name="alice"))
+
+    first = agent()
+    record = NegotiationRecord.from_json({
+        "id": "session-to-forget", "peer": "bob", "role": "initiator", "outcome": "winner",
+        "decision": "proceed", "fallback": False, "reason": "agreement", "rounds": 1,
+        "starter": "alice", "first_come": "alice", "tasks": ["urn:t"], "strategy": "declared",
+        "seconds": 0.1, "recorded_at": 1.0, "explanation": "x", "dropped": {},
+        "resource": None, "action": None, "refusal": None, "authenticated": True,
+        "protocol": "robethichor",
+        "transcript": [{"turn": 1, "sender": "alice", "from": "me", "kind": "offer",
+                        "offer_size": 1, "disclosed": ["urn:c:private-condition"]}]})
+    first.records.stored(record, None)
+    first.close()
+    second = agent()  # a restart: the record is back
+    assert second.negotiation("session-to-forget")["peer"] == "bob"
+    purge(second, PairingStore())
+    assert second.negotiations()["negotiations"] == []
+    raw = b"".join(p.read_bytes() for p in tmp_path.glob("alice.records.sqlite*"))
+    assert b"session-to-forget" not in raw and b"private-condition" not in raw
+    second.close()

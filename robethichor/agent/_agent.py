@@ -140,7 +140,7 @@ class Agent:
         self._link = link
         if link is not None:
             if records is not None:
-                on_hold = _journal_holds(records, on_hold)
+                on_hold = _journal_holds(records, on_hold, getattr(link, "grant_frame", None))
             self.rounds = ResourceRounds(name=name, manager=self.negotiation_manager, link=link,
                                          margin=margin, pair_timeout=timeout, on_hold=on_hold)
             self.negotiation_manager.round_hook(self.rounds.claim)
@@ -380,13 +380,16 @@ class Agent:
         }
 
 
-def _journal_holds(records: AgentRecords, then: Callable[[str, RoundRecord, Hold], None] | None
+def _journal_holds(records: AgentRecords, then: Callable[[str, RoundRecord, Hold], None] | None,
+                   grant: Callable[[str, int], bytes | None] | None,
                    ) -> Callable[[str, RoundRecord, Hold], None]:
-    """An ``on_hold`` that also keeps each hold of a round (its grant) in the records file."""
+    """An ``on_hold`` that also keeps each hold of a round, with the resource's signed grant,
+    in the records file."""
 
     def hold(name: str, record: RoundRecord, held: Hold) -> None:
         try:
-            records.round(record.to_json(name), held)
+            frame = None if grant is None else grant(record.resource, held.fencing)
+            records.round(record.to_json(name), held, frame)
         except Exception:  # the records file must not keep the robot holding
             _log.exception("keeping round %s in the records file failed", record.id)
         if then is not None:

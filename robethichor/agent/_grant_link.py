@@ -19,10 +19,11 @@ from __future__ import annotations
 
 import logging
 import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from typing import Protocol
 
-from robethichor.negotiation import Statement, signers
+from robethichor.negotiation import Grant, Statement, signers
 from robethichor.transport import (
     DropReason,
     Identity,
@@ -56,6 +57,13 @@ class ZenohStatementLink:
         self._trust = trust
         self._lock = threading.Lock()
         self.dropped: dict[str, int] = {}
+        # the last grants' signed frames, so the records file keeps the resource's own word
+        self._grants: OrderedDict[tuple[str, int], bytes] = OrderedDict()
+
+    def grant_frame(self, resource: str, fencing: int) -> bytes | None:
+        """The frame of ``resource``'s grant with ``fencing``, as it arrived (signed)."""
+        with self._lock:
+            return self._grants.get((resource, fencing))
 
     def send(self, resource: str, statement: Statement) -> None:
         frame = seal(statement, self._identity)
@@ -69,6 +77,11 @@ class ZenohStatementLink:
             elif statement.resource != resource or signers(statement) != (resource,):
                 reason = "not-the-resource"  # a robot's statement is never the resource's word
             else:
+                if isinstance(statement, Grant) and statement.holder == self._identity.name:
+                    with self._lock:
+                        self._grants[(resource, statement.fencing)] = bytes(frame)
+                        while len(self._grants) > 64:
+                            self._grants.popitem(last=False)
                 callback(statement)
                 return
             with self._lock:

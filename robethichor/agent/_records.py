@@ -104,15 +104,17 @@ class AgentRecords:
         if record.action is not None:
             self.store.append("action", {"action": str(record.action)}, session=record.id)
 
-    def round(self, round_json: dict[str, Any], hold: Any) -> None:
+    def round(self, round_json: dict[str, Any], hold: Any, grant: bytes | None = None) -> None:
         """A hold of a k-party round began or ended: the round (order, reasons, pairs) and
         the resource's grant it rests on (fencing number, interval), as the robot saw them.
 
         The pairs' own co-signed outcomes are kept as for any negotiation (each pair is
         a bilateral session).
         """
-        self.store.append("round", {"round": round_json, "hold": hold.to_json()},
-                          session=str(round_json.get("id")))
+        body: dict[str, Any] = {"round": round_json, "hold": hold.to_json()}
+        if grant is not None:
+            body["grant"] = grant.hex()  # the resource's signed frame: anyone can check it
+        self.store.append("round", body, session=str(round_json.get("id")))
 
     def forgot(self) -> None:
         """"Delete everything": the records file is emptied for real (``RecordStore.purge``)."""

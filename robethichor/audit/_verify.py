@@ -14,6 +14,8 @@ first (the first broken link) and exits 1. What it checks, per record:
   transcript digest is made of the parts kept beside it, and this robot's own
   record of that negotiation (its salt, its disclosures, its turns) gives
   this robot's part: the robot's own view checks against what both signed;
+* a round's hold carries the resource's grant, signed by the resource, to this
+  robot, with the hold's fencing number;
 * a chain that does not start at record 1 is covered by a checkpoint naming
   the last deleted record and its hash (retention deletes from the old end).
 
@@ -29,7 +31,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from robethichor._errors import InputError
-from robethichor.transport import TrustStore
+from robethichor.negotiation import Grant
+from robethichor.transport import TrustStore, open_frame
 
 from ._chain import GENESIS, Link, link_hash, signed_bytes
 from ._outcome import Proof, own_disclosures, salted, skeleton_digest, transcript_digest
@@ -113,6 +116,8 @@ def verify(path: Path, trust: TrustStore) -> Verdict:
                 checkpoints[data["through"]] = data["hash"]
             else:
                 problems.append(Problem(link.seq, "a checkpoint without through/hash"))
+        elif link.kind == "round" and "grant" in data:
+            problems.extend(Problem(link.seq, what) for what in _check_grant(robot, data, trust))
         elif link.kind == "negotiation" and link.session is not None:
             negotiations[link.session] = data
         elif link.kind == "outcome":
@@ -174,6 +179,20 @@ def _check_outcome(robot: str, link: Link, data: dict, trust: TrustStore) -> lis
     if made != proof.statement.get("transcript"):
         found.append("the outcome's transcript digest is not made of the parts beside it")
     return found
+
+
+def _check_grant(robot: str, data: dict, trust: TrustStore) -> list[str]:
+    """A round's hold rests on a grant the resource signed, to this robot, with its fencing."""
+    try:
+        statement = open_frame(bytes.fromhex(data["grant"]), trust)
+        fencing = data["hold"]["fencing"]
+    except (KeyError, TypeError, ValueError):
+        return ["a round record with an unreadable grant"]
+    if not isinstance(statement, Grant):
+        return [f"the resource's grant does not verify ({statement})"]
+    if statement.holder != robot or statement.fencing != fencing:
+        return ["the grant is not this hold's (holder or fencing number differs)"]
+    return []
 
 
 def _check_own(robot: str, negotiation: dict, outcome: dict) -> list[str]:
