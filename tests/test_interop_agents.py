@@ -44,9 +44,18 @@ def test_agents_of_two_versions_read_each_other_through_the_mapping(mapped: bool
         mine = a.expect(a.http().post("/negotiations", json={
             "peer": "ben-robot", "tasks": [HOS + "traverseCorridor", HOS + "accompanyToRoom"]}))
         theirs = peer_record(b, mine["id"])
+        health = a.expect(a.http().get("/health"))
     finally:
         a.stop()
         b.stop()
+    # Each record names the ontologies both robots named in their signed handshakes.
+    v1 = {"ontology": "https://example.org/interop/hospital",
+          "version": "https://example.org/interop/hospital/1.0"}
+    v2 = {**v1, "version": "https://example.org/interop/hospital/2.0"}
+    assert v1 in mine["ontologies"] and v2 in mine["peer_ontologies"]
+    assert v2 in theirs["ontologies"] and v1 in theirs["peer_ontologies"]
+    assert v2 not in mine["ontologies"]
+    assert health["ontologies"] == mine["ontologies"]  # /health, with the token
     if mapped:
         assert (mine["decision"], theirs["decision"]) == ("proceed", "wait")
         assert mine["fallback"] is False and mine["rounds"] in (3, 4)

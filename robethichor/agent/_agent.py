@@ -117,6 +117,12 @@ class Agent:
         self.transport = transport
         self.experiments = experiments
         self.mission: MissionController = mission or ScenarioController()
+        #: What this robot speaks: its loaded ontologies and their versions, named in
+        #: every signed HELLO and shown by /health (docs/interop.md).
+        self.vocabulary = domain.ontologies
+        set_vocabulary = getattr(transport, "set_vocabulary", None)
+        if callable(set_vocabulary):
+            set_vocabulary(self.vocabulary)
         self.negotiation_manager = NegotiationManager(
             name=name, transport=transport, strategy=strategy, timeout=timeout,
         )
@@ -251,6 +257,7 @@ class Agent:
             "dropped": self._dropped(stats),
             "peers": stats["peers"],
             "holding": [] if self.rounds is None else self.rounds.holding(),
+            "ontologies": [{"ontology": o, "version": v or None} for o, v in self.vocabulary],
         }
 
     def _dropped(self, stats: dict[str, Any]) -> dict[str, int]:

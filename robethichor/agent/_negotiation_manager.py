@@ -101,6 +101,9 @@ class NegotiationRecord:
     #: The warnings of the executed state negotiated with (no active profile, ...): a
     #: record says on what it rests, as the upload's answer did.
     warnings: tuple[str, ...] = ()
+    #: (ontology, version) pairs this robot and the peer named in their signed HELLOs.
+    ontologies: tuple[tuple[str, str], ...] = ()
+    peer_ontologies: tuple[tuple[str, str], ...] = ()
 
     def to_json(self, *, full: bool = True) -> dict[str, Any]:
         data: dict[str, Any] = {
@@ -126,6 +129,8 @@ class NegotiationRecord:
             "authenticated": self.authenticated,
             "protocol": self.protocol,
             "warnings": list(self.warnings),
+            "ontologies": _ontologies_json(self.ontologies),
+            "peer_ontologies": _ontologies_json(self.peer_ontologies),
         }
         if full:
             data["transcript"] = list(self.transcript)
@@ -148,10 +153,21 @@ class NegotiationRecord:
             resource=data["resource"], action=None if action is None else Action(action),
             refusal=data["refusal"], authenticated=bool(data["authenticated"]),
             protocol=str(data["protocol"]), warnings=tuple(data.get("warnings", ())),
+            ontologies=_ontologies_of(data.get("ontologies", ())),
+            peer_ontologies=_ontologies_of(data.get("peer_ontologies", ())),
         )
 
     def with_action(self, action: Action) -> NegotiationRecord:
         return replace(self, action=action)
+
+
+def _ontologies_json(pairs: tuple[tuple[str, str], ...]) -> list[dict[str, str | None]]:
+    return [{"ontology": o, "version": v or None} for o, v in pairs]
+
+
+def _ontologies_of(items: Any) -> tuple[tuple[str, str], ...]:
+    """What ``_ontologies_json`` wrote (a record from before it holds none)."""
+    return tuple((str(i["ontology"]), str(i.get("version") or "")) for i in items)
 
 
 def _entry_json(entry: TranscriptEntry, *, me: str) -> dict[str, Any]:
@@ -484,6 +500,9 @@ class NegotiationManager:
             authenticated=result.authenticated,
             protocol=self._transport.protocol,
             warnings=self._warnings(party),
+            # The signed HELLOs' vocabularies (a ros-compat result names none).
+            ontologies=tuple(getattr(result, "vocabulary", ())),
+            peer_ontologies=tuple(getattr(result, "peer_vocabulary", ())),
         )
         if record.fallback:
             self.counts["fallback"] += 1

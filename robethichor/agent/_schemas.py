@@ -30,6 +30,7 @@ __all__ = [
     "NegotiationRequest",
     "NegotiationSummary",
     "NegotiationView",
+    "OntologyVersion",
     "PartyInstalled",
     "ProofView",
     "RecordsDeleted",
@@ -175,6 +176,11 @@ class NegotiationSummary(BaseModel):
     warnings: list[str] = Field(
         default_factory=list,
         description="the warnings of the state this robot negotiated with (see UploadAnswer)")
+    ontologies: list[OntologyVersion] = Field(
+        default_factory=list, description="the ontologies this robot spoke in it")
+    peer_ontologies: list[OntologyVersion] = Field(
+        default_factory=list, description="the ontologies the peer named in its signed "
+        "handshake (empty when it named none)")
 
 
 class NegotiationView(NegotiationSummary):
@@ -254,6 +260,13 @@ class NegotiationList(BaseModel):
     dropped: dict[str, int]
 
 
+class OntologyVersion(BaseModel):
+    """One ontology a robot speaks and its ``owl:versionIRI`` (``None``: it declares none)."""
+
+    ontology: str
+    version: str | None = None
+
+
 class PublicHealth(BaseModel):
     """``GET /health`` without the token: alive, nothing else."""
 
@@ -273,6 +286,9 @@ class Health(PublicHealth):
     peers: list[str]
     holding: list[str] = Field(default_factory=list,
                                description="the resources this robot holds now")
+    ontologies: list[OntologyVersion] = Field(
+        default_factory=list, description="the ontologies this robot speaks, with their "
+        "versions, as its signed handshakes name them (docs/interop.md)")
 
 
 class ProofView(BaseModel):

@@ -114,9 +114,7 @@ class Domain:
         What a robot states of its vocabulary in a co-signed outcome: two
         robots that weighed the same offer under different versions can say so.
         """
-        found = {str(row.version if row.version is not None else row.ontology)
-                 for row in self._select("ontology_versions")}
-        return tuple(sorted(found))
+        return tuple(sorted({version or ontology for ontology, version in self.ontologies}))
 
     # -- terms -----------------------------------------------------------------
 
@@ -148,6 +146,19 @@ class Domain:
             if str(row.broader) in known:
                 out.setdefault(str(row.cond), {str(row.cond)}).add(str(row.broader))
         return {c: frozenset(s) for c, s in out.items()}
+
+    @cached_property
+    def ontologies(self) -> tuple[tuple[str, str], ...]:
+        """(ontology IRI, version IRI or "") of every loaded ontology, sorted.
+
+        What a robot names in its signed handshake and its records
+        (docs/interop.md): which vocabularies, in which versions, met.
+        """
+        found: dict[str, str] = {}
+        for row in self._select("ontology_versions"):
+            version = "" if row.version is None else str(row.version)
+            found[str(row.ontology)] = max(found.get(str(row.ontology), ""), version)
+        return tuple(sorted(found.items()))
 
     @cached_property
     def _legacy(self) -> dict[tuple[str, str], URIRef]:

@@ -123,6 +123,8 @@ class Multiplexer:
         self._random = random
         self._new_id = new_id
         self._admission = Admission(auth, self._limits, wall_offset=wall_offset)
+        #: (ontology, version) pairs every HELLO of ours names (docs/interop.md).
+        self.vocabulary: tuple[tuple[str, str], ...] = ()
         self._provider: Provider | None = None
         self._sessions: dict[str, Session] = {}
         self._tokens: dict[str, list[object]] = {}
@@ -206,6 +208,7 @@ class Multiplexer:
             config=request.config, auth=self._auth, tasks=request.tasks,
             previous=self._last_ended.get(peer, ""), peer_seen=self._seen.get(peer),
             wall_offset=self.wall_offset, ephemeral=self._ephemeral(), round=request.round,
+            vocabulary=self.vocabulary,
         )
         self._sessions[sid] = session
         self._tokens[sid] = [request.token]
@@ -313,6 +316,7 @@ class Multiplexer:
             arrival_time=arrival, nonce=self._random(32), config=config, auth=self._auth,
             tasks=tuple(hello.payload["T"]), peer_seen=self._seen.get(peer),
             wall_offset=self.wall_offset, refusal=refusal, ephemeral=self._ephemeral(),
+            vocabulary=self.vocabulary,
         )
         self._sessions[hello.session] = session
         pending[hello.session] = session

@@ -148,6 +148,8 @@ class Session(SessionState):
                 payload["e"] = ephemeral
             if self._round is not None:
                 payload["k"] = list(self._round)
+            if self._vocabulary:
+                payload["o"] = [list(pair) for pair in self._vocabulary]
             hello = self._channel.signed(WireKind.HELLO, payload)
             self._hello_1 = frame_body(hello.data)
             return self._send([hello], now)
@@ -275,6 +277,7 @@ class Session(SessionState):
             # unguessable before its roster, and it takes a proof only from two
             # members of that round, so naming one is no lever.
             self._round = (payload["k"][0], payload["k"][1])
+        self._peer_vocabulary = tuple((i, v) for i, v in payload.get("o", ()))
         self._phase = Phase.ANSWERED
         return self._answer(env, body, now)
 
@@ -288,6 +291,7 @@ class Session(SessionState):
             self._drop(DropReason.BAD_HANDSHAKE)
             return []
         self._hello_2 = body
+        self._peer_vocabulary = tuple((i, v) for i, v in payload.get("o", ()))
         self._channel.derive(payload.get("e"), self._hello_1, body)
         self._authenticated = True
         self._phase = Phase.NEGOTIATING
@@ -320,6 +324,8 @@ class Session(SessionState):
             reply["e"] = ephemeral
         if self._refusal is not None:
             reply["r"] = self._refusal
+        if self._vocabulary:
+            reply["o"] = [list(pair) for pair in self._vocabulary]
         answer = self._channel.signed(WireKind.HELLO, reply)
         self._hello_2 = frame_body(answer.data)
         self._channel.derive(payload.get("e"), body, self._hello_2)
@@ -525,6 +531,8 @@ class Session(SessionState):
             round=self._round,  # type: ignore[arg-type]
             concession=self._concession if outcome in (Outcome.WINNER, Outcome.LOSER)
             else None,
+            vocabulary=self._vocabulary,
+            peer_vocabulary=self._peer_vocabulary,
         )
         # Forget the engine (and with it every condition the peer disclosed), the
         # session keys and everything that was waiting for an answer.

@@ -54,6 +54,7 @@ class SessionState:
         refusal: str | None = None,
         ephemeral: bytes | None = None,
         round: tuple[str, str] | None = None,
+        vocabulary: Sequence[tuple[str, str]] = (),
     ) -> None:
         if not (valid_name(me) and valid_name(peer) and valid_name(session_id)):
             raise ValueError("agent names and session ids must match [A-Za-z0-9_.-]{1,64}")
@@ -79,6 +80,9 @@ class SessionState:
         self._peer_seen = peer_seen
         self._wall = wall_offset
         self._refusal = refusal
+        # The ontologies each side speaks, signed in its HELLO (docs/interop.md).
+        self._vocabulary = tuple((str(i), str(v)) for i, v in vocabulary)
+        self._peer_vocabulary: tuple[tuple[str, str], ...] = ()
         # (resource, round id): this session is one pair of a resource's round, and its
         # loser signs its concession (only with identities: a MAC proves nothing to a third)
         if round is not None and not all(valid_name(n) for n in round):

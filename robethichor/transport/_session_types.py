@@ -94,3 +94,7 @@ class SessionResult:
     arrivals: tuple[float, float] | None = None
     round: tuple[str, str] | None = None
     concession: bytes | None = None
+    #: (ontology IRI, version IRI) pairs this robot and its peer named in their signed
+    #: HELLOs: which vocabularies met (docs/interop.md); empty when a side named none.
+    vocabulary: tuple[tuple[str, str], ...] = ()
+    peer_vocabulary: tuple[tuple[str, str], ...] = ()

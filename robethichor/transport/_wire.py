@@ -90,6 +90,8 @@ _MAX_TERM = 2048
 _MAX_REASON = 300
 #: Most contended tasks one negotiation may name.
 MAX_TASKS = 64
+#: How many (ontology, version) pairs a HELLO may name (docs/interop.md).
+MAX_ONTOLOGIES = 64
 
 
 _ENCODER = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False)
@@ -293,6 +295,11 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
     has_c, has_x = "c" in payload, "x" in payload
     if has_c == has_x:
         return None
+    if "o" in payload:  # either side: the ontologies (and versions) it speaks
+        vocabulary = _vocabulary(payload["o"])
+        if vocabulary is None:
+            return None
+        out["o"] = vocabulary
     if has_c:
         # The initiator's: commitment, contended tasks, the session it ended last with us.
         tasks, previous = payload["T"], payload["q"]
@@ -326,6 +333,24 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
         if not isinstance(reason, str) or not 0 < len(reason) <= _MAX_REASON:
             return None
         out["r"] = reason
+    return out
+
+
+def _vocabulary(value: Any) -> list[list[str]] | None:
+    """``[[ontology IRI, version IRI or ""], ...]``: at most ``MAX_ONTOLOGIES``, each once."""
+    if not isinstance(value, list) or len(value) > MAX_ONTOLOGIES:
+        return None
+    out = []
+    for pair in value:
+        if not (isinstance(pair, list) and len(pair) == 2 and all(isinstance(t, str)
+                                                                 for t in pair)):
+            return None
+        iri, version = pair
+        if not 0 < len(iri) <= _MAX_TERM or len(version) > _MAX_TERM:
+            return None
+        out.append([iri, version])
+    if len({iri for iri, _ in out}) != len(out):
+        return None
     return out
 
 

@@ -264,6 +264,11 @@ class ZenohTransport:
         """Whether sessions are authenticated (False only with ``insecure=True``)."""
         return self._mux.authenticated
 
+    def set_vocabulary(self, vocabulary: tuple[tuple[str, str], ...]) -> None:
+        """The (ontology, version) pairs every HELLO names from now on (docs/interop.md)."""
+        with self._lock:
+            self._mux.vocabulary = tuple(vocabulary)
+
     @property
     def dropped(self) -> dict[str, int]:
         """Messages dropped before reaching a session (unknown session, bad HELLO, ...)."""
