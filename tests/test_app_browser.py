@@ -128,8 +128,9 @@ def _screen(page, name: str | None, robot) -> None:
 
 def _fieldset(page, iri: str):
     label = LABELS[iri]
-    return page.locator("fieldset.cond").filter(
-        has=page.locator("legend", has_text=re.compile(rf"^{re.escape(label)}\b")))
+    # Its own legend: a broader condition's fieldset encloses its narrower ones.
+    return page.locator("fieldset.cond > legend").filter(
+        has_text=re.compile(rf"^{re.escape(label)}\b")).locator("xpath=..")
 
 
 def _submit(page, button) -> None:

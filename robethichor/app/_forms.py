@@ -10,6 +10,8 @@ share with the other screens (sessions, CSRF, rendering) comes in a
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
@@ -24,6 +26,7 @@ from ._catalog import translate
 from ._kit import FormKit, refusal
 from ._pairing import Session
 from ._screens import knowledge, rule_label
+from ._terms import Node
 
 __all__ = ["install_forms"]
 
@@ -61,8 +64,9 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
         ordered = sorted((r for r in rows if r.holds and not r.refused),
                          key=lambda r: (r.order if r.order is not None else 10**6, r.index))
         return render(request, "status.html", found, screen="status", nodes=terms.conditions,
-                      rows=rows, ordered=ordered, inferred=inferred, errors=errors or {},
-                      general=general or [], status=status)
+                      groups=condition_groups(terms.conditions), rows=rows, ordered=ordered,
+                      inferred=inferred, errors=errors or {}, general=general or [],
+                      status=status)
 
     @router.get("/status")
     def status_get(request: Request) -> HTMLResponse:
@@ -147,6 +151,22 @@ def install_forms(router: APIRouter, kit: FormKit) -> None:
             _, general = refusal(kit, error, "trip", lang)
             return trip_page(request, found, values=values, general=general, status=422)
         return done(found, "trip", "app.saved", warnings)
+
+
+def condition_groups(nodes: tuple[Node, ...]) -> list[dict[str, Any]]:
+    """The conditions as a tree by their class hierarchy: each broader one holds its narrower.
+
+    ``DomainTerms.conditions`` lists them depth first with each one's
+    direct broader condition, so one pass nests them.
+    """
+    by_iri: dict[str, dict[str, Any]] = {}
+    roots: list[dict[str, Any]] = []
+    for index, node in enumerate(nodes):
+        group: dict[str, Any] = {"index": index, "children": []}
+        parent = by_iri.get(node.parent) if node.parent else None
+        (parent["children"] if parent is not None else roots).append(group)
+        by_iri.setdefault(node.iri, group)
+    return roots
 
 
 def _move(rows: list[docs.StatusRow], move: str) -> None:

@@ -4,7 +4,9 @@
 //    events (polled every 2 s when the browser or the robot cannot stream), replaced only
 //    when it changed, so screen readers hear a new negotiation once through aria-live;
 //  * the cards of the profile screen move between levels by drag (pointer events, so
-//    touch works) or by the arrow keys; each card's menu stays the form's real control.
+//    touch works) or by the arrow keys; each card's menu stays the form's real control;
+//  * the disclosure order of the status screen is reordered the same two ways (its
+//    up/down buttons, which submit, are what works without JavaScript).
 (function () {
   "use strict";
 
@@ -100,6 +102,85 @@
     });
   }
 
+  // The disclosure order: each condition's hidden o-<index> field holds its position;
+  // moving an item by drag or by the arrow keys renumbers them, and "Save" sends them.
+  function order(list) {
+    var live = document.getElementById("order-live");
+    var at = list.getAttribute("data-at");
+    list.classList.add("enhanced");
+
+    function items() { return Array.prototype.slice.call(list.children); }
+    function renumber(moved) {
+      var all = items();
+      all.forEach(function (li, k) {
+        var where = at.replace("{pos}", k + 1).replace("{total}", all.length);
+        li.querySelector(".pos").textContent = (k + 1) + ".";
+        li.querySelector("input[type=hidden]").value = String(k + 1);
+        li.querySelector(".where").textContent = ", " + where;
+        // The buttons (the single-pointer way, which submits) follow the new order too.
+        var up = li.querySelector("button[value^='up:']");
+        var down = li.querySelector("button[value^='down:']");
+        if (up) { up.disabled = k === 0; }
+        if (down) { down.disabled = k === all.length - 1; }
+        if (li === moved) { live.textContent = li.querySelector(".what").textContent + ", " + where; }
+      });
+    }
+    function moveTo(li, to) {
+      var all = items();
+      var from = all.indexOf(li);
+      to = Math.max(0, Math.min(all.length - 1, to));
+      if (to === from) { return; }
+      if (to > from) { list.insertBefore(li, all[to].nextSibling); }
+      else { list.insertBefore(li, all[to]); }
+      renumber(li);
+      li.querySelector(".handle").focus();
+    }
+    items().forEach(function (li) {
+      var handle = li.querySelector(".handle");
+      handle.hidden = false;
+      handle.addEventListener("keydown", function (event) {
+        var here = items().indexOf(li);
+        var to;
+        if (event.key === "ArrowUp" || event.key === "ArrowLeft") { to = here - 1; }
+        else if (event.key === "ArrowDown" || event.key === "ArrowRight") { to = here + 1; }
+        else if (event.key === "Home") { to = 0; }
+        else if (event.key === "End") { to = items().length - 1; }
+        else { return; }
+        event.preventDefault();
+        moveTo(li, to);
+      });
+      var over = null;
+      function mark(target) {
+        if (over) { over.classList.remove("over"); }
+        over = target;
+        if (over) { over.classList.add("over"); }
+      }
+      function target(event) {
+        var hit = document.elementFromPoint(event.clientX, event.clientY);
+        var found = hit ? hit.closest("li") : null;
+        return found && found.parentNode === list ? found : null;
+      }
+      handle.addEventListener("pointerdown", function (event) {
+        if (event.button !== 0) { return; }
+        handle.setPointerCapture(event.pointerId);
+        li.classList.add("dragging");
+      });
+      handle.addEventListener("pointermove", function (event) {
+        if (li.classList.contains("dragging")) { mark(target(event)); }
+      });
+      function end(event, drop) {
+        if (!li.classList.contains("dragging")) { return; }
+        li.classList.remove("dragging");
+        mark(null);
+        var onto = drop ? target(event) : null;
+        if (onto && onto !== li) { moveTo(li, items().indexOf(onto)); }
+      }
+      handle.addEventListener("pointerup", function (event) { end(event, true); });
+      handle.addEventListener("pointercancel", function (event) { end(event, false); });
+    });
+  }
+
   history();
   Array.prototype.forEach.call(document.querySelectorAll("[data-sorter]"), sorter);
+  Array.prototype.forEach.call(document.querySelectorAll("[data-order]"), order);
 }());
