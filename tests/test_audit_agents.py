@@ -12,6 +12,8 @@
   back with every negotiation it had answered, and ``audit verify`` passes.
 * Delete everything (``DELETE /negotiations``) leaves no session id in the
   records file, its WAL or its free pages.
+* ``--keep-records DAYS`` deletes old records at start, from the old end,
+  leaving a signed checkpoint that ``audit verify`` accepts.
 """
 
 from __future__ import annotations
@@ -19,10 +21,12 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -33,9 +37,10 @@ from rdflib import Graph
 from robethichor._model import GradedSet, StatusCondition
 from robethichor._resources import data_dir
 from robethichor.agent import AgentProcess, spawn_pair
-from robethichor.audit import Proof, canonical, read_file
+from robethichor.agent._pair import throwaway_identities
+from robethichor.audit import Proof, RecordStore, canonical, read_file
 from robethichor.negotiation import Party, negotiate
-from robethichor.transport import TrustStore
+from robethichor.transport import Identity, TrustStore
 
 ARGS = ("--log-level", "warning", "--experiments", *GRID_DOMAIN_ARGS)
 PROV_SHAPE = data_dir("shapes") / "audit" / "prov.ttl"
@@ -110,6 +115,7 @@ def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair) 
         checked = audit("verify", str(records_file(agent)), "--trust", str(agent.trust))
         assert checked.returncode == 0, checked.stderr
         assert "12 co-signed outcome(s)" in checked.stdout
+        assert records_file(agent).stat().st_mode & 0o777 == 0o600
 
 
 def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(pair,
@@ -204,3 +210,33 @@ def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
         for agent in (again, bob, alice):
             if agent is not None:
                 agent.stop()
+
+
+def test_keep_records_deletes_old_records_at_start_and_leaves_a_checkpoint(tmp_path) -> None:
+    """``--records FILE --keep-records DAYS`` on a file with records 10 days old."""
+    trust, keys = throwaway_identities(["alice"])
+    try:
+        identity = Identity.load(keys["alice"], name="alice")
+        path = tmp_path / "kept" / "alice.sqlite"
+        old = RecordStore(path, robot="alice", sign=identity.sign,
+                          clock=lambda: time.time() - 10 * 86400)
+        for i in range(3):
+            old.append("action", {"action": "wait"}, session=f"old-{i}")
+        old.close()
+        RecordStore(path, robot="alice", sign=identity.sign).append(
+            "action", {"action": "proceed"}, session="young")
+        agent = AgentProcess("alice", identity=keys["alice"], trust=trust,
+                             args=["--log-level", "warning", "--records", str(path),
+                                   "--keep-records", "7"], ready_timeout=60)
+        try:
+            links = read_file(path)[1]
+            assert [(link.kind, link.session) for link in links] == [
+                ("action", "young"), ("checkpoint", None)]
+            assert links[1].data()["deleted"] == 3
+            checked = audit("verify", str(path), "--trust", str(trust))
+            assert checked.returncode == 0, checked.stderr
+            assert "1 checkpoint(s)" in checked.stdout
+        finally:
+            agent.stop()
+    finally:
+        shutil.rmtree(trust.parent, ignore_errors=True)

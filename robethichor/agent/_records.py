@@ -20,6 +20,7 @@ On start the last records come back from the file (``restore``), so
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from collections.abc import Sequence
 from typing import Any
@@ -29,6 +30,7 @@ from robethichor.audit import (
     Half,
     Proof,
     RecordStore,
+    canonical,
     new_salt,
     own_disclosures,
     salted,
@@ -62,6 +64,7 @@ class AgentRecords:
         self.name = name
         self.ontologies = tuple(ontologies)
         self.cosigner: Cosigner | None = None
+        self._party: tuple[Party, bytes, bytes] | None = None
         if transport is not None and identity is not None and trust is not None:
             self.cosigner = Cosigner(transport, identity, trust, on_proof=self._proof,
                                      on_failure=self._unconfirmed, give_up=give_up)
@@ -85,11 +88,9 @@ class AgentRecords:
             "ontologies": list(self.ontologies),
         }
         if party is not None:
-            audit["profile"] = salted(salt, sorted(party.graded.weights.items()))
-            audit["status"] = salted(salt, [[c.term, c.order, c.disclosable]
-                                            for c in party.conditions])
+            audit["profile"], audit["status"] = self._party_digests(party, salt)
         self.store.append("negotiation", {"record": record.to_json(), "audit": audit},
-                          session=record.id)
+                          session=record.id, sort=False)
         if self.cosigner is None or not record.authenticated \
                 or record.reason == PEER_UNREACHABLE or record.protocol != "robethichor":
             return
@@ -98,6 +99,23 @@ class AgentRecords:
             outcome=record.outcome, decision=str(record.decision), rounds=record.rounds,
             tasks=tuple(record.tasks), ontologies=self.ontologies,
             skeleton=audit["skeleton"], disclosures=audit["disclosures"]))
+
+    def _party_digests(self, party: Party, salt: str) -> tuple[str, str]:
+        """Salted digests of the party's weights (the profile) and conditions (the status).
+
+        The party's canonical texts are kept for the party in force (the same
+        object from one negotiation to the next until the Ethics Manager
+        executes again): with 400 weights they cost a millisecond to write.
+        """
+        cached = self._party
+        if cached is None or cached[0] is not party:
+            weights = canonical(sorted(party.graded.weights.items())).encode()
+            conditions = canonical([[c.term, c.order, c.disclosable]
+                                    for c in party.conditions]).encode()
+            cached = self._party = (party, weights, conditions)
+        pepper = bytes.fromhex(salt)
+        return (hashlib.sha256(pepper + cached[1]).hexdigest(),
+                hashlib.sha256(pepper + cached[2]).hexdigest())
 
     def annotated(self, record: NegotiationRecord) -> None:
         """The Mission Controller's action on a stored record, as a record of its own."""

@@ -53,8 +53,13 @@ class Link:
 
 def link_hash(robot: str, seq: int, kind: str, session: str | None, recorded_at: float,
               prev: str, body: str) -> str:
-    """The hex SHA-256 of one record: every column but its own hash and signature."""
-    text = canonical([robot, seq, kind, session, recorded_at, prev, body])
+    """The hex SHA-256 of one record: every column but its own hash and signature.
+
+    The body enters by its own SHA-256, so a large body is hashed once as it
+    is rather than escaped into the header's JSON first.
+    """
+    content = hashlib.sha256(body.encode()).hexdigest()
+    text = canonical([robot, seq, kind, session, recorded_at, prev, content])
     return hashlib.sha256(_CONTEXT + text.encode()).hexdigest()
 
 

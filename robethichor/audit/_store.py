@@ -24,6 +24,7 @@ left still verifies and a deletion anywhere else does not.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import sqlite3
 import threading
@@ -37,6 +38,8 @@ from robethichor._errors import InputError
 from ._chain import GENESIS, Link, canonical, link_hash, signed_bytes
 
 __all__ = ["MIGRATIONS", "MEMORY", "RecordStore"]
+
+_FAST = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan=False)
 
 #: The path of a store kept in memory only (an agent without an identity and ``--records``).
 MEMORY = ":memory:"
@@ -96,9 +99,16 @@ class RecordStore:
 
     # -- writing ---------------------------------------------------------------------
 
-    def append(self, kind: str, body: dict[str, Any], *, session: str | None = None) -> Link:
-        """Add one record at the chain's end, hashed and signed, in one transaction."""
-        text = canonical(body)
+    def append(self, kind: str, body: dict[str, Any], *, session: str | None = None,
+               sort: bool = True) -> Link:
+        """Add one record at the chain's end, hashed and signed, in one transaction.
+
+        The hash covers the body's text as stored, so the text need not be
+        canonical to verify; ``sort=False`` skips sorting the keys (a large
+        record whose bytes no other robot must reproduce: a third of the cost
+        of keeping an n = 100 negotiation).
+        """
+        text = canonical(body) if sort else _FAST.encode(body)
         with self._lock, self._transaction():
             link = self._append(kind, text, session)
         if self.keep_days is not None and self._clock() - self._last_expiry > 60:
