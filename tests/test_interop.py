@@ -144,3 +144,40 @@ def test_robot_numbers_are_checked(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["negotiate", *_hospital(1, mapped=False)[:-2], "--robot-domain", "1"])
     assert code == 2
     assert "--robot-domain takes two values: --robot-domain N FILE" in capsys.readouterr().err
+
+
+def test_an_alignment_the_receivers_own_ontology_asserts(tmp_path: Path) -> None:
+    # No mapping file: hospital 2.0 itself says its bone fracture is 1.0's fracture.
+    from robethichor.ontology import Translator, load_domain
+
+    text = (INTEROP / "hospital-v2.ttl").read_text(encoding="utf-8")
+    text = text.replace("@prefix hx2:", f"@prefix hx1:   <{HX1}> .\n@prefix hx2:", 1)
+    text = text.replace("hx2:bone_fracture a owl:Class ;",
+                        "hx2:bone_fracture a owl:Class ;\n    owl:equivalentClass hx1:fracture ;")
+    (tmp_path / "v2.ttl").write_text(text, encoding="utf-8")
+    line = text.splitlines().index("    owl:equivalentClass hx1:fracture ;") + 1
+    read = Translator(load_domain([tmp_path / "v2.ttl"])).understand(HX1 + "fracture")
+    assert read is not None
+    assert (read.understood_as, read.via) == (HX2 + "bone_fracture", "owl:equivalentClass")
+    assert read.source == f"{tmp_path / 'v2.ttl'}:{line}"
+    # ... and reads nothing else of 1.0
+    assert Translator(load_domain([tmp_path / "v2.ttl"])).understand(
+        HX1 + "post_surgery").understood_as is None
+
+
+def test_a_new_version_ships_its_mapping_by_importing_it(tmp_path: Path) -> None:
+    # hospital 2.0 imports the mapping from 1.0 (a relative import loads the file beside
+    # it): a 2.0 robot reads 1.0's terms with no mapping set of its own.
+    from robethichor.ontology import Translator, load_domain
+
+    (tmp_path / "hospital-v1-v2.ttl").write_bytes(HOSPITAL_MAP.read_bytes())
+    text = (INTEROP / "hospital-v2.ttl").read_text(encoding="utf-8").replace(
+        "owl:imports <https://w3id.org/robethichor/hospital> ;",
+        "owl:imports <https://w3id.org/robethichor/hospital>, <hospital-v1-v2.ttl> ;")
+    (tmp_path / "hospital-v2.ttl").write_text(text, encoding="utf-8")
+    translator = Translator(load_domain([tmp_path / "hospital-v2.ttl"]))
+    fracture = translator.understand(HX1 + "fracture")
+    assert fracture is not None and fracture.understood_as == HX2 + "bone_fracture"
+    assert fracture.source == f"{tmp_path / 'hospital-v1-v2.ttl'}:17"
+    merged = translator.understand(HX1 + "post_surgery")
+    assert merged is not None and merged.understood_as == HX2 + "recovering"

@@ -44,6 +44,9 @@ from ._sparql import select
 
 __all__ = ["NOT_UNDERSTOOD", "Translator"]
 
+#: How many translated graded sets a translator keeps (the same one is asked for often).
+_KEPT = 64
+
 _EXACT = frozenset({str(OWL.equivalentClass), str(OWL.sameAs), str(SKOS.exactMatch)})
 _UP_FORWARD = frozenset({str(RDFS.subClassOf), str(SKOS.broadMatch)})  # subject ⊑ object
 _UP_BACKWARD = frozenset({str(SKOS.narrowMatch)})  # object ⊑ subject
@@ -252,7 +255,6 @@ class Translator:
         if kept is not None and kept[0] is graded:
             return kept[1]
         if not self._conditions:
-            self._graded[id(graded)] = (graded, graded)
             return graded
         weights = dict(graded.weights)
         contributions = dict(graded.contributions)
@@ -271,6 +273,8 @@ class Translator:
             labels[term] = f"{local_name(term)} (read as {graded.label(target)})"
         result = replace(graded, weights=weights, contributions=contributions, labels=labels,
                          translations=translations)
+        if len(self._graded) >= _KEPT:  # an agent derives one per context change: bounded
+            self._graded.clear()
         self._graded[id(graded)] = (graded, result)
         return result
 
