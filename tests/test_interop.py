@@ -73,6 +73,9 @@ def test_hospital_v1_against_v2_with_the_mapping(capsys: pytest.CaptureFixture[s
     assert recovering["robot"] == 1 and recovering["understood_as"] is None
     assert recovering["via"] == "not understood"
     assert "broader than after anaesthesia, after surgery" in recovering["note"]
+    fracture = next(t for t in ben_starts["translations"] if t["offered"] == HX1 + "fracture")
+    assert (fracture["offered_short"], fracture["understood_as_short"]) == \
+        ("hx1:fracture", "hx2:bone_fracture")  # each robot's files' prefixes
     text = ben_starts["explanation"]
     assert "Ben read Ada's fracture as bone fracture (skos:exactMatch" in text
     assert "Ada did not understand Ben's recovering" in text

@@ -17,7 +17,7 @@ from typing import Any
 
 from robethichor._errors import InputError
 
-__all__ = ["check_mapping_files", "robot_files", "robot_setups"]
+__all__ = ["check_mapping_files", "robot_files", "robot_names", "robot_setups"]
 
 
 def robot_files(numbers: Sequence[int], files: Sequence[Path], k: int,
@@ -70,6 +70,17 @@ def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
     translators = [Translator(d, load_mappings(mappings.get(n, []))) if n in mappings or own
                    else None for n, d in enumerate(domains, start=1)]
     return domains, translators
+
+
+def robot_names(domains: Sequence[Any]) -> Any:
+    """The prefixes of every robot's files, robot 1's first: a transcript names both sides."""
+    from robethichor.ontology import names_of
+
+    names = names_of(domains[-1])
+    for domain in reversed(domains[:-1]):
+        if domain is not domains[-1]:
+            names = names.extended(names_of(domain).prefixes.items())
+    return names
 
 
 def check_mapping_files(domain: Sequence[Path] | None, files: Sequence[Path], *,

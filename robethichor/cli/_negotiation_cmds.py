@@ -21,7 +21,7 @@ from typer.core import TyperCommand
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
 from ._common import RulesOption, contended, merged_observations
-from ._interop import robot_files, robot_setups
+from ._interop import robot_files, robot_names, robot_setups
 from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
@@ -260,17 +260,22 @@ def negotiate_command(
         for name, (p, s) in zip(names, users, strict=True)
     ]
     payload["strategy"] = chosen.name
-    short = names_of(loaded_domain).short  # the loaded files' prefixes, ``:`` included
+    every = robot_names(domains)  # every robot's files' prefixes, ``:`` included
+    short = every.short
     for entry in payload["transcript"]:
         for key in ("disclosed", "unknown"):
             if entry.get(key) is not None:
                 entry[f"{key}_short"] = [short(t) for t in entry[key]]
     payload["contended_tasks"] = [{**t, "task_short": short(t["task"])} for t in task_listing]
+    for item in payload.get("translations", ()):
+        item["offered_short"] = short(item["offered"])
+        item["understood_as_short"] = None if item["understood_as"] is None \
+            else short(item["understood_as"])
     payload["warnings"] = warnings
     if as_json:
         _print_json(payload)
     else:
-        _show_negotiation(payload, names_of(loaded_domain))
+        _show_negotiation(payload, every)
     if require_active_profile and missing:
         raise typer.Exit(EXIT_INVALID)
 
