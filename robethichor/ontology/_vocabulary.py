@@ -20,7 +20,9 @@ Published vocabularies rdflib knows (``rdf:``, ``owl:``, ``xsd:``, ``skos:``,
 ``sh:``, ``dcterms:``, ...) are not loaded, so they stay open. The one
 leniency is the namespace where the paper's JSON mints the names it does
 not know (``legacy:``): its terms are left to the shapes, which warn about
-them as RobEthiChor-ROS tolerates them; the warning gets the hint.
+them as RobEthiChor-ROS tolerates them; the warning gets the hint. A term
+written as a full IRI in a namespace no file binds is left to the shapes
+too (open), but where a shape refuses it the refusal gets the hint.
 
 What counts as declared is read from the graphs, never from a list kept
 here: every IRI that is the subject of a triple of the domain graph or of a
@@ -212,7 +214,12 @@ def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
                     continue
                 iri = str(term)
                 namespace = namespace_of(iri)
-                lenient = namespace == str(LEGACY)
+                # Outside the closed world (a full IRI of a namespace no file binds),
+                # a term is left to the shapes; where they refuse it, the refusal
+                # still gets the hint (<https://elsewhere.org/x#school_group> ->
+                # museum:school_group).
+                lenient = namespace == str(LEGACY) or (
+                    namespace not in closed and namespace not in _published())
                 if (namespace not in closed and not lenient) or (str(s), iri) in found:
                     continue
                 if (iri, kind) not in guesses:
