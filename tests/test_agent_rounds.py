@@ -100,6 +100,20 @@ def test_robots_at_a_resource_learn_one_order_the_multilateral_one_and_hold_in_t
     assert [holder for _, holder, _ in resource.grants] == expected
 
 
+def test_a_robot_alone_at_the_resource_learns_its_order_of_one_and_holds():
+    """A round of one has no roster: the order alone puts the robot in it (it waited forever)."""
+    visits = {"A": (Visit(LIFT, use_for=0.05),)}
+    with keys([robot("A"), LIFT]) as (trust, found), router() as endpoint, \
+            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.2) as resource, \
+            hosted(["A"], endpoint, trust, found, visits) as host:
+        (answer,) = host.run(timeout=20)[robot("A")]
+    assert answer["state"] == "done", answer
+    assert answer["order"] == [robot("A")] and answer["place"] == 1
+    assert [m["name"] for m in answer["roster"]] == [robot("A")]
+    assert len(answer["holds"]) == 1 and answer["holds"][0]["ended"] == "used"
+    assert [holder for _, holder, _ in resource.grants] == [robot("A")]
+
+
 def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
     """A robot with a trusted key, and a key-less peer, speak as the resource: all dropped."""
     with keys([robot("A"), robot("B"), LIFT]) as (trust, found), router() as endpoint, \

@@ -75,6 +75,8 @@ def test_fleet_refuses_bad_input_with_a_clear_message(tmp_path, capsys):
     endpoint = ["--connect", "tcp/127.0.0.1:9"]
     assert main(["fleet", str(tmp_path / "none.json"), *endpoint]) == 2
     assert "no such fleet spec file" in capsys.readouterr().err
+    assert main(["fleet", str(tmp_path / "none.json"), *endpoint, "--events"]) == 2
+    assert "give --out" in capsys.readouterr().err
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
     assert main(["fleet", str(bad), *endpoint]) == 2

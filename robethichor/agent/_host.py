@@ -12,7 +12,8 @@ this way; a robot on its own machine runs ``robethichor agent``.
 
 Every hold is reported as it starts and as it ends (``on_hold``), on the
 machine's monotonic clock, so whoever watches several host processes sees
-every robot's holding intervals on one clock.
+every robot's holding intervals on one clock; every order as a robot learns it
+(``on_order``).
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ class HostedRobot:
 
 
 HoldObserver = Callable[[str, RoundRecord, Hold], None]
+OrderObserver = Callable[[str, RoundRecord], None]
 
 
 class AgentHost:
@@ -88,6 +90,7 @@ class AgentHost:
         timeout: float = 10.0,
         margin: float = 0.2,
         on_hold: HoldObserver | None = None,
+        on_order: OrderObserver | None = None,
         zenoh_options: Mapping[str, Any] | None = None,
     ) -> None:
         self.robots = list(robots)
@@ -106,6 +109,8 @@ class AgentHost:
                               timeout=timeout, margin=margin, on_hold=on_hold,
                               link=ZenohStatementLink(transport, robot.identity, trust))
                 self.agents[robot.name] = agent
+                if agent.rounds is not None:
+                    agent.rounds.on_order = on_order
                 manager = agent.negotiation_manager
                 transport.serve(manager.provide, on_result=manager.answered)
         except BaseException:

@@ -221,6 +221,8 @@ class ResourceRounds:
         self.poll = poll
         self.pair_timeout = pair_timeout
         self._on_hold = on_hold
+        #: called with (robot name, record) as the robot learns an order (a watcher's hook)
+        self.on_order: Callable[[str, RoundRecord], None] | None = None
         self._clock = clock
         self._wall = wall
         self._lock = threading.RLock()
@@ -448,9 +450,21 @@ class ResourceRounds:
         self._send(record, record.done)
 
     def _on_order(self, record: RoundRecord, order: Order) -> None:
-        if order.round != record.round or record.order:
-            return
         members = [name for name, _ in order.members]
+        if order.round != record.round:
+            # The resource put us in a later round: it passed us over (a request of ours
+            # came late under load, or a grant's lease ran out before it reached us) and
+            # our next request joined a new one. A round of one has no roster, and a lost
+            # roster is not sent again once the order is known: the order alone says we
+            # are in it. Until our turn, a later round replaces the one we waited in.
+            if self.name not in members or record.state not in (
+                    RoundState.REQUESTED, RoundState.NEGOTIATING, RoundState.WAITING):
+                return
+            record.round, record.roster = order.round, tuple(order.members)
+            record.pairs, record.accepts, record.done, record.failed = {}, [], None, set()
+            record.order = ()
+        elif record.order:
+            return
         _, overruled = rank(members, order.arrivals, order.outcomes)
         record.order = tuple(order.order)
         record.reasons = tuple(p.reason for p in places_for(order.order, order.outcomes,
@@ -460,6 +474,11 @@ class ResourceRounds:
         if record.state in (RoundState.REQUESTED, RoundState.NEGOTIATING):
             record.state = RoundState.WAITING
         self._changed.notify_all()
+        if self.on_order is not None:
+            try:
+                self.on_order(self.name, record)
+            except Exception:  # an observer's bug must not stop the round
+                _log.exception("order observer failed")
 
     def _on_grant(self, record: RoundRecord, grant: Grant) -> None:
         if grant.holder != self.name or record.state not in (

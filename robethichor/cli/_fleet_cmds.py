@@ -87,9 +87,16 @@ def router_command(
     acl: Annotated[Path | None, typer.Option(
         "--acl", metavar="FILE.json",
         help="Access-control block to enforce (robethichor fleet-acl writes one).")] = None,
+    zenoh_config: Annotated[Path | None, typer.Option(
+        "--zenoh-config", metavar="FILE",
+        help="A JSON object of extra Zenoh configuration paths to values, e.g. this "
+        "router's fixed \"id\" (fleet-acl --router-id) and the user/password it logs in "
+        "to the routers it connects to with.")] = None,
 ) -> None:
     """Run a Zenoh router for a fleet until Ctrl-C or SIGTERM (exit 0)."""
     from robethichor.fleet import open_router
+
+    from ._resource_cmds import zenoh_options_file
 
     if not listen:
         raise InputError("give at least one --listen endpoint, e.g. tcp/127.0.0.1:7447",
@@ -109,9 +116,11 @@ def router_command(
         except (OSError, UnicodeDecodeError, ValueError):
             raise InputError("--acl must name a JSON access-control block with 'rules'",
                              source=acl) from None
+    options = zenoh_options_file(zenoh_config)
     try:
         router = open_router(listen, connect=connect, lease_ms=lease_ms, access_control=access,
-                             users_file=str(users.resolve()) if users is not None else None)
+                             users_file=str(users.resolve()) if users is not None else None,
+                             zenoh_options=options)
     except Exception as error:  # zenoh reports a bad or busy endpoint as ZError
         raise RuntimeFailure(f"cannot start the router: {error}") from None
     stop = threading.Event()
@@ -140,6 +149,11 @@ def fleet_command(
         "--start-on-stdin", help="Once every robot is configured, print 'fleet ready' on "
         "stderr and wait for a line on stdin before the visits start (several hosts "
         "start together).")] = False,
+    events: Annotated[bool, typer.Option(
+        "--events", help="Print one JSON line on stdout as each robot learns its order and "
+        "as each hold starts and ends (monotonic clock of this machine), so a watcher "
+        "has every holding interval even if this process is killed; give --out for the "
+        "result.")] = False,
 ) -> None:
     """Host the spec's agents in this process, play their visits; print their rounds."""
     import sys
@@ -152,12 +166,16 @@ def fleet_command(
     _endpoints(connect, "--connect")
     if not 0 < timeout <= 3600:
         raise InputError(f"--timeout must be in (0, 3600] seconds, got {timeout}")
+    if events and out is None:
+        raise InputError("--events prints on stdout: give --out for the result",
+                         term="--events")
     fleet = load_fleet_spec(spec)
     domain = load_domain(list(fleet.domain) or None)
     before = _rss_kib()
     began = time.monotonic()
     host = AgentHost(fleet.robots, domain=domain, trust=fleet.trust, connect=connect,
-                     timeout=min(10.0, timeout))
+                     timeout=min(10.0, timeout), on_hold=_print_hold if events else None,
+                     on_order=_print_order if events else None)
     try:
         host.configure()
         opened = _rss_kib()
@@ -181,6 +199,28 @@ def fleet_command(
         typer.echo(text)
 
 
+_PRINTING = threading.Lock()
+
+
+def _event(data: dict[str, Any]) -> None:
+    with _PRINTING:  # one whole line per event, whichever robot's thread prints it
+        print(json.dumps(data), flush=True)
+
+
+def _print_hold(robot: str, record: Any, hold: Any) -> None:
+    """``--events``: a hold as it starts (no ``end``) and as it ends."""
+    _event({"event": "hold", "robot": robot, "resource": record.resource,
+            "round": record.round, **hold.to_json()})
+
+
+def _print_order(robot: str, record: Any) -> None:
+    """``--events``: the order this robot learnt, with the roster it was computed for."""
+    _event({"event": "order", "robot": robot, "resource": record.resource,
+            "round": record.round, "roster": [name for name, _ in record.roster],
+            "order": list(record.order), "reasons": list(record.reasons),
+            "unfinished": sorted(record.failed), "at": record.ordered_mono})
+
+
 def _spec_resources(path: Path) -> dict[str, set[str]]:
     """Each robot of a fleet spec and the resources it visits (for ``fleet-acl``)."""
     try:
@@ -202,12 +242,16 @@ def _spec_resources(path: Path) -> dict[str, set[str]]:
 def fleet_acl_command(
     spec: Annotated[Path, typer.Argument(metavar="SPEC.json", show_default=False,
                                          help="The fleet's robots (as for robethichor fleet).")],
+    router_id: Annotated[list[str], typer.Option(
+        "--router-id", metavar="ZID",
+        help="Zenoh id of a router of the mesh (repeat): links between routers carry "
+        "everything (docs/fleet.md).")] = [],  # noqa: B006
 ) -> None:
     """Print the routers' access-control block: each robot may use only its own keys."""
     from robethichor.fleet import fleet_acl
 
     try:
-        block = fleet_acl(_spec_resources(spec))
+        block = fleet_acl(_spec_resources(spec), routers=router_id)
     except ValueError as error:
         raise InputError(str(error), source=spec) from None
     typer.echo(json.dumps(block, indent=2))

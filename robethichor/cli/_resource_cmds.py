@@ -23,7 +23,7 @@ from robethichor._errors import InputError
 __all__ = ["register"]
 
 
-def _zenoh_options(path: Path | None) -> dict[str, Any] | None:
+def zenoh_options_file(path: Path | None) -> dict[str, Any] | None:
     """``--zenoh-config``: a JSON object of Zenoh configuration paths to values."""
     if path is None:
         return None
@@ -66,6 +66,10 @@ def resource_command(
     lease: Annotated[float, typer.Option(
         "--lease", metavar="S",
         help="How long a grant lasts unless released (the holder stops earlier).")] = 2.0,
+    decide: Annotated[float, typer.Option(
+        "--decide", metavar="S",
+        help="How long after the roster the order waits for the pairs' proofs; an "
+        "unproven pair is then first come (longer on a loaded machine).")] = 5.0,
     state: Annotated[Path | None, typer.Option(
         "--state", metavar="FILE",
         help="SQLite file of the grant state: after a restart it waits only for the "
@@ -89,7 +93,8 @@ def resource_command(
             raise InputError(f"--connect takes a Zenoh endpoint such as tcp/127.0.0.1:7447, "
                              f"got {value!r}", term=value)
     config = GrantConfig(window=_seconds(window, "--window", 0, 60),
-                         lease=_seconds(lease, "--lease", 0, 3600))
+                         lease=_seconds(lease, "--lease", 0, 3600),
+                         decide=_seconds(decide, "--decide", 0, 3600))
     key = Identity.load(identity, name=name)
     store = TrustStore.load(trust)
     own = store.keys(name)
@@ -99,7 +104,7 @@ def resource_command(
     if state is not None and state.exists() and not state.is_file():
         raise InputError("the state file is not a file", source=state)
     node = ResourceNode(name, key, store, connect, config=config, state=state,
-                        zenoh_options=_zenoh_options(zenoh_config))
+                        zenoh_options=zenoh_options_file(zenoh_config))
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
     node.start()

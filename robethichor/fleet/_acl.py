@@ -14,7 +14,11 @@ denied. For robot N, allowed to use resources R:
 * listening only to what is addressed to N or to everyone at R
   (``robethichor/agents/N/hello``, ``robethichor/neg/*/N``,
   ``robethichor/resource/<R>/out`` and ``.../out/N``), and watching, never
-  declaring, the others' liveliness.
+  declaring, the others' liveliness;
+* learning of the subscribers on the keys it may put on: a Zenoh client's
+  declared publisher sends only where it knows a subscriber, so a robot that
+  is not told of its peer's subscription loses every session turn after the
+  HELLO.
 
 A resource R may put only on ``robethichor/resource/R/out/**``, listen only to
 ``robethichor/resource/R/in/*`` and declare only its own token.
@@ -25,6 +29,17 @@ any rule of the subject allows it, so a broad "watch" rule that also listed
 ``liveliness_token`` would cancel the narrow one (the forged-presence attack
 of issue 17). Presence decides nothing anyway (docs/fleet.md): a grant needs
 the resource's signature, an outcome the loser's.
+
+Routers of a mesh (``robethichor router --connect``) forward everyone's
+traffic to each other, so a link between two routers is allowed everything:
+each router filters its own clients, and a message a client may not send never
+leaves its first router. Zenoh names the far end of a link by the user name it
+logged in with only on the side that accepted the link, so router links are
+recognised by the routers' Zenoh ids (``routers``; each router's ``id`` is
+fixed in its configuration). A client that claims a router's id is then
+treated as a router: the ids are configuration, not secrets, so where that
+matters link the routers over TLS and name their certificates instead
+(docs/zenoh-security.md).
 
 The keys of the older liveliness-admitted rounds (``robethichor/fleet/...``)
 are covered the same way while that runtime exists.
@@ -66,6 +81,9 @@ def _robot_rules(name: str, resources: list[str]) -> list[dict[str, Any]]:
         _rule(f"{name}:watch", "ingress", list(_TOKEN_WATCH), watched),
         _rule(f"{name}:see", "egress", ["liveliness_token", "reply"], watched),
         _rule(f"{name}:deliver", "egress", ["put"], heard),
+        # who listens where N may put: a Zenoh client's declared publisher sends only
+        # to subscribers it has been told of, so without this its session turns vanish
+        _rule(f"{name}:matching", "egress", ["declare_subscriber"], said),
     ]
 
 
@@ -76,17 +94,36 @@ def _resource_rules(name: str) -> list[dict[str, Any]]:
         _rule(f"{name}:subscribe", "ingress", ["declare_subscriber"], [f"{base}/in/*"]),
         _rule(f"{name}:token", "ingress", ["liveliness_token"], [f"{base}/alive/{name}"]),
         _rule(f"{name}:deliver", "egress", ["put"], [f"{base}/in/*"]),
+        _rule(f"{name}:matching", "egress", ["declare_subscriber"],
+              [f"{base}/out", f"{base}/out/*"]),
     ]
 
 
+_ROUTER_MESSAGES = ["put", "delete", "declare_subscriber", "query", "declare_queryable",
+                    "reply", "liveliness_token", "declare_liveliness_subscriber",
+                    "liveliness_query"]
+
+
+def _router_rules() -> list[dict[str, Any]]:
+    return [{"id": "routers:forward", "permission": "allow", "flows": ["ingress", "egress"],
+             "messages": list(_ROUTER_MESSAGES), "key_exprs": ["**"]}]
+
+
 def fleet_acl(robots: Mapping[str, Iterable[str]],
-              resources: Iterable[str] | None = None) -> dict[str, Any]:
+              resources: Iterable[str] | None = None,
+              routers: Iterable[str] = ()) -> dict[str, Any]:
     """The ``access_control`` block for ``robots`` (name -> the resources it may use).
 
     ``resources`` are the names the resources' controllers authenticate with
     (``robethichor resource --name``); by default every resource a robot uses.
-    A name may not be both a robot's and a resource's.
+    A name may not be both a robot's and a resource's. ``routers`` are the
+    Zenoh ids of the mesh's routers: links between them carry everything.
     """
+    zids = sorted(set(routers))
+    for zid in zids:
+        if not (1 <= len(zid) <= 32 and all(c in "0123456789abcdef" for c in zid)):
+            raise ValueError(f"a router's Zenoh id is 1 to 32 lower-case hex digits, "
+                             f"got {zid!r}")
     used = {name: sorted(set(robots[name])) for name in robots}
     controllers = sorted(set(resources) if resources is not None
                          else {r for rs in used.values() for r in rs})
@@ -101,5 +138,9 @@ def fleet_acl(robots: Mapping[str, Iterable[str]],
         rules += own
         subjects.append({"id": name, "usernames": [name]})
         policies.append({"rules": [rule["id"] for rule in own], "subjects": [name]})
+    if zids:
+        rules += _router_rules()
+        subjects.append({"id": "mesh:routers", "zids": zids})
+        policies.append({"rules": ["routers:forward"], "subjects": ["mesh:routers"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
