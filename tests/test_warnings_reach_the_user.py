@@ -160,6 +160,12 @@ def test_negotiate_and_explain_report_the_domains_warnings(capsys, twice):
     assert code == 0
     warnings = json.loads(out)["warnings"]
     assert any("2 times" in w for w in warnings) and any("quiet" in w for w in warnings)
+    code, out, err = _run(capsys, "explain", "--domain", twice["activations"],
+                          "--domain", twice["implications"], "--context", twice["context"],
+                          "--profile", twice["p1"], "--status", twice["s1"])
+    assert code == 0 and "Graded set" in out
+    lines = [line for line in err.splitlines() if line.startswith("warning: ")]
+    assert [line.removeprefix("warning: ") for line in lines] == warnings
 
 
 @pytest.mark.slow  # seconds: ten personas in one context
@@ -176,6 +182,11 @@ def test_the_experiments_report_the_domains_warnings(capsys, tmp_path):
                           "--json")
     assert code == 0
     assert any("2 times" in w for w in json.loads(out)["warnings"])
+    assert "2 times" in err
+    code, out, err = _run(capsys, "experiment", "multilateral", root, "--context", "airport",
+                          "--parties", "3", "--sample", "1", "--draws", "0", "--json")
+    assert code == 0
+    assert any("2 times" in w for w in json.loads(out)["warnings"])  # was silent
     assert "2 times" in err
 
 

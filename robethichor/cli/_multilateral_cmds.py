@@ -18,6 +18,8 @@ import typer
 
 from robethichor._errors import InputError
 
+from ._validation_cmds import print_warnings
+
 __all__ = ["FIRST_CHOICES", "multilateral_command", "register_experiment",
            "show_multilateral"]
 
@@ -116,6 +118,7 @@ def multilateral_command(
         raise InputError("--plot must name a .png file in an existing directory", source=plot)
     result = multilateral(directory, parties=parties or [3], contexts=context or None,
                           sample=sample, draws=draws, seed=seed, strategy=strategy)
+    print_warnings(list(result.warnings))  # stderr; also "warnings" with --json
     if plot is not None:
         plot_multilateral(result, plot)
     if as_json:

@@ -35,7 +35,13 @@ from robethichor.negotiation import negotiate_multilateral
 from robethichor.ontology import load_domain
 
 from ._layout import find_simulation
-from ._replicate import Progress, _context_parties, default_replication_dir, load_many
+from ._replicate import (
+    Progress,
+    _context_parties,
+    default_replication_dir,
+    domain_warnings,
+    load_many,
+)
 
 __all__ = ["MultilateralResultSet", "MultilateralRun", "multilateral"]
 
@@ -71,6 +77,9 @@ class MultilateralResultSet:
     assignments: tuple[str, ...]
     sampled: bool
     timings: dict[str, float] = field(default_factory=dict)
+    #: Loud notes, as the bilateral experiments have them: the domain's warnings (a
+    #: task listing a disposition twice), a persona with no active profile, SHACL warnings.
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> list[dict[str, Any]]:
         cells: dict[tuple[str, int], list[MultilateralRun]] = {}
@@ -97,7 +106,7 @@ class MultilateralResultSet:
     def as_json(self) -> dict[str, Any]:
         return {"assignments": list(self.assignments), "sampled": self.sampled,
                 "summary": self.summary(), "runs": [r.as_json() for r in self.runs],
-                "timings": self.timings}
+                "timings": self.timings, "warnings": list(self.warnings)}
 
 
 def _subsets(names: Sequence[str], k: int, sample: int | None,
@@ -150,11 +159,12 @@ def multilateral(
     domain = load_domain(list(layout.domain) if layout.domain is not None else None)
     profiles = dict(zip(names, load_many("profile", [p.profile for p in layout.personas],
                                          domain=domain), strict=True))
+    notes: list[str] = domain_warnings(domain)
     runs: list[MultilateralRun] = []
     done = 0
     timings = {"load": time.perf_counter() - started, "negotiate": 0.0}
     for context in wanted:
-        loaded, _ = _context_parties(layout, context, domain, profiles)
+        loaded, _ = _context_parties(layout, context, domain, profiles, notes)
         for k in ks:
             for members in plan[k]:
                 group = [loaded[m] for m in members]
@@ -180,7 +190,8 @@ def multilateral(
                 if progress is not None:
                     progress(done, total, f"{context}: k = {k}")
     timings["total"] = time.perf_counter() - started
-    return MultilateralResultSet(tuple(runs), assignments, sample is not None, timings)
+    return MultilateralResultSet(tuple(runs), assignments, sample is not None, timings,
+                                 tuple(dict.fromkeys(notes)))
 
 
 def plot_multilateral(result: MultilateralResultSet, path: Path | str) -> Path:
