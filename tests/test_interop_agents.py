@@ -61,3 +61,35 @@ def test_agents_of_two_versions_read_each_other_through_the_mapping(mapped: bool
         assert mine["fallback"] is False and mine["rounds"] in (3, 4)
     else:  # nothing either reads weighs anything: first come, first served
         assert mine["fallback"] is True and mine["rounds"] == 6
+
+
+def test_a_vendor_robot_and_a_robethichor_robot_through_sssom() -> None:
+    # Carla's Acme robot asks about its own task, acme:liftRide; Dan's robot (the bundled
+    # domain) reads it as take the elevator through the SSSOM file, and Carla's 'senior
+    # passenger' as elderly: Carla wins, whoever starts.
+    acme = ["--log-level", "warning", "--domain", str(INTEROP / "acme-airport.ttl")]
+    robethichor = ["--log-level", "warning", "--mapping",
+                   str(INTEROP / "acme-robethichor.sssom.tsv")]
+    a, b = spawn_pair(("carla-robot", "dan-robot"), args=acme, second_args=robethichor,
+                      ready_timeout=40)
+    try:
+        for agent, user, status in ((a, "carla", "carla-acme.ttl"), (b, "dan", "dan-airport.ttl")):
+            agent.expect(agent.put_file("/profile", USERS / f"{user}-profile.ttl"))
+            agent.expect(agent.put_file("/status", USERS / status))
+            agent.expect(agent.put_file("/context", INTEROP / "context-airport.ttl"))
+        mine = a.expect(a.http().post("/negotiations", json={
+            "peer": "dan-robot", "tasks": ["https://example.org/acme/airport#liftRide"]}))
+        theirs = peer_record(b, mine["id"])
+    finally:
+        a.stop()
+        b.stop()
+    assert (mine["decision"], theirs["decision"]) == ("proceed", "wait")
+    assert mine["fallback"] is False and mine["rounds"] in (1, 2)
+    (task,) = theirs["translations"]
+    assert (task["offered"], task["understood_as"], task["via"]) == (
+        "https://example.org/acme/airport#liftRide",
+        "https://w3id.org/robethichor/airport#takeElevator", "sssom:exactMatch")
+    assert task["source"].endswith("acme-robethichor.sssom.tsv:16")
+    assert "read the contended task liftRide as takeElevator (sssom:exactMatch" \
+        in theirs["explanation"]
+    assert mine["translations"] == []

@@ -34,7 +34,13 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from robethichor._errors import InputError, RobEthiChorError
-from robethichor.negotiation import Party, Strategy, TranscriptEntry, strategy_from_name
+from robethichor.negotiation import (
+    Party,
+    Strategy,
+    TranscriptEntry,
+    strategy_from_name,
+    understood_text,
+)
 from robethichor.transport import SessionResult, valid_name
 
 from ._ethics_manager import ActiveState
@@ -101,6 +107,8 @@ class NegotiationRecord:
     #: The warnings of the executed state negotiated with (no active profile, ...): a
     #: record says on what it rests, as the upload's answer did.
     warnings: tuple[str, ...] = ()
+    #: How this robot read the contended tasks of another vocabulary (docs/interop.md).
+    translations: tuple[dict[str, Any], ...] = ()
     #: (ontology, version) pairs this robot and the peer named in their signed HELLOs.
     ontologies: tuple[tuple[str, str], ...] = ()
     peer_ontologies: tuple[tuple[str, str], ...] = ()
@@ -129,6 +137,7 @@ class NegotiationRecord:
             "authenticated": self.authenticated,
             "protocol": self.protocol,
             "warnings": list(self.warnings),
+            "translations": [dict(t) for t in self.translations],
             "ontologies": _ontologies_json(self.ontologies),
             "peer_ontologies": _ontologies_json(self.peer_ontologies),
         }
@@ -153,6 +162,7 @@ class NegotiationRecord:
             resource=data["resource"], action=None if action is None else Action(action),
             refusal=data["refusal"], authenticated=bool(data["authenticated"]),
             protocol=str(data["protocol"]), warnings=tuple(data.get("warnings", ())),
+            translations=tuple(dict(t) for t in data.get("translations", ())),
             ontologies=_ontologies_of(data.get("ontologies", ())),
             peer_ontologies=_ontologies_of(data.get("peer_ontologies", ())),
         )
@@ -471,6 +481,12 @@ class NegotiationManager:
             labels=labels,
             refusal=result.refusal,
         )
+        # How this robot read the contended tasks of another vocabulary (agent --mapping):
+        # the tasks are the record's anyway; the peer's offered terms stay out of it.
+        read = [] if party is None else [
+            u for u in party.graded.translations.values() if u.kind == "task"]
+        if read:
+            explanation += " " + understood_text([(0, u) for u in read], [party], [self.name])
         starter = None
         if result.starter_is_me is not None:
             starter = self.name if result.starter_is_me else result.peer
@@ -501,6 +517,7 @@ class NegotiationManager:
             protocol=self._transport.protocol,
             warnings=self._warnings(party),
             # The signed HELLOs' vocabularies (a ros-compat result names none).
+            translations=tuple(u.as_json() for u in read),
             ontologies=tuple(getattr(result, "vocabulary", ())),
             peer_ontologies=tuple(getattr(result, "peer_vocabulary", ())),
         )

@@ -176,6 +176,9 @@ class NegotiationSummary(BaseModel):
     warnings: list[str] = Field(
         default_factory=list,
         description="the warnings of the state this robot negotiated with (see UploadAnswer)")
+    translations: list[dict[str, Any]] = Field(
+        default_factory=list, description="how this robot read the contended tasks of "
+        "another vocabulary: {offered, understood_as, via, source, kind} (docs/interop.md)")
     ontologies: list[OntologyVersion] = Field(
         default_factory=list, description="the ontologies this robot spoke in it")
     peer_ontologies: list[OntologyVersion] = Field(

@@ -93,6 +93,7 @@ from ._strategies import (
     plan_for,
     strategy_from_name,
 )
+from ._understood import understood_text
 
 __all__ = [
     "BROADCAST",
@@ -161,4 +162,5 @@ __all__ = [
     "run_pair",
     "simulate_queue",
     "strategy_from_name",
+    "understood_text",
 ]
