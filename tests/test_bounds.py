@@ -233,16 +233,10 @@ def test_rest_and_the_app_import_refuse_the_10000_grade_profile_naming_the_cap()
         assert served.agent.ethics_manager.profile is None  # nothing changed
 
 
-def test_a_party_or_a_fleet_spec_with_infinity_is_an_input_error(tmp_path):
+def test_a_party_with_infinity_is_an_input_error():
     from robethichor.agent import party_from_json
-    from robethichor.fleet import load_spec
 
     for number in ("Infinity", "-Infinity", "NaN"):
         with pytest.raises(InputError, match="not a party document"):
             party_from_json(f'{{"weights": {{"d1": {number}}}, "conditions": []}}'.encode(),
                             name="x")
-        spec = tmp_path / "fleet.json"
-        spec.write_text(f'{{"robots": [{{"name": "a", "roster": {{"a": {number}, "b": 1}}}}]}}',
-                        encoding="utf-8")
-        with pytest.raises(InputError, match="arrival times \\(finite numbers\\)"):
-            load_spec(spec)

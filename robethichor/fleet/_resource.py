@@ -166,7 +166,7 @@ class ResourceNode:
                 at = self.controller.next_event()
                 self._wake.wait(timeout=0.5 if at is None else min(0.5, max(0.0, at - now)))
 
-    def _apply(self, effects: list[Any]) -> None:
+    def _apply(self, effects: Sequence[Send | Persist]) -> None:
         for effect in effects:
             if isinstance(effect, Persist):
                 self._store.write(effect.fencing, effect.holder, effect.remaining)

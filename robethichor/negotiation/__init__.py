@@ -17,10 +17,6 @@
 * ``negotiate_multilateral`` — k >= 2 local parties: every pair runs the
   bilateral protocol and tiered ranked pairs (``rank``) combines the outcomes
   into one order of access (docs/multilateral.md);
-* ``QueueMember`` — one robot's pure state machine for a k-party round over
-  an unreliable network (pairwise negotiations, reports, hand-over with
-  release messages and liveliness); ``simulate_queue`` / ``QueueFaultPlan``
-  run k of them on a hostile simulated network;
 * ``ResourceController`` — the resource's pure controller: it fixes each
   round's roster, takes the losers' signed concessions, ranks the order and
   grants one holder at a time with a lease and a fencing number; ``Lessee``
@@ -60,16 +56,6 @@ from ._multilateral import (
 from ._negotiate import NegotiationResult, negotiate
 from ._party import Party
 from ._protocol import Negotiator, ProtocolError, TranscriptEntry
-from ._queue import (
-    BROADCAST,
-    QueueConfig,
-    QueueKind,
-    QueueMember,
-    QueueMessage,
-    decode_queue,
-    encode_queue,
-)
-from ._queue_faults import QueueFaultPlan, QueueRunReport, simulate_queue
 from ._statements import (
     Accept,
     Agreement,
@@ -96,7 +82,6 @@ from ._strategies import (
 from ._understood import understood_text
 
 __all__ = [
-    "BROADCAST",
     "GRANT_TRANSITIONS",
     "ROUND_TRANSITIONS",
     "Accept",
@@ -137,20 +122,12 @@ __all__ = [
     "PairOutcome",
     "Party",
     "Place",
-    "QueueConfig",
-    "QueueFaultPlan",
-    "QueueKind",
-    "QueueMember",
-    "QueueMessage",
-    "QueueRunReport",
     "ProtocolError",
     "Reply",
     "Role",
     "Strategy",
     "Tamper",
     "TranscriptEntry",
-    "decode_queue",
-    "encode_queue",
     "explain",
     "negotiate",
     "negotiate_multilateral",
@@ -160,7 +137,6 @@ __all__ = [
     "rank",
     "run_channel",
     "run_pair",
-    "simulate_queue",
     "strategy_from_name",
     "understood_text",
 ]
