@@ -40,6 +40,8 @@ from ._wire import (
 
 __all__ = ["SecureChannel"]
 
+_TURN = FrameKind.TURN  # on every turn sent: a global, not an enum attribute
+
 
 class SecureChannel:
     """The keys and frames of session ``sid`` from ``me`` to ``peer`` (names checked by
@@ -122,7 +124,7 @@ class SecureChannel:
                 payload = ({"z": size, "d": list(added)} if kind is WireKind.OFFER
                            else {"z": size})
                 return Envelope(self._sid, self._me, self._peer, seq, kind, payload,
-                                join_frame(FrameKind.TURN, keys[0].tag(body), body))
+                                join_frame(_TURN, keys[0].tag(body), body))
         if kind is WireKind.OFFER:
             return self.sealed(kind, seq, {"z": size, "d": list(added)})
         if proof:

@@ -63,6 +63,15 @@ class FrameKind(IntEnum):
 _PROOF = {FrameKind.SIGNED: SIGNATURE_BYTES, FrameKind.MAC: TAG_BYTES,
           FrameKind.TURN: TAG_BYTES, FrameKind.BARE: 0}
 _KINDS = {int(kind): kind for kind in FrameKind if kind is not FrameKind.BARE}
+# Every frame a robot receives goes through ``split_frame``: module constants and
+# one look-up per frame (an enum attribute costs ten times a global).
+_BARE, _STATEMENT = FrameKind.BARE, FrameKind.STATEMENT
+_LAYOUT = {int(kind): (kind, 1 + _PROOF[kind]) for kind in _KINDS.values()
+           if kind is not FrameKind.STATEMENT}
+_OVERSIZED, _MALFORMED = DropReason.OVERSIZED, DropReason.MALFORMED
+_UNAUTHENTICATED = DropReason.UNAUTHENTICATED
+_HEAD = {kind: bytes((kind,)) for kind in _PROOF}
+_tuple = tuple.__new__
 
 
 class Frame(NamedTuple):
@@ -80,14 +89,15 @@ class Frame(NamedTuple):
 
 def join_frame(kind: FrameKind, proof: bytes, body: bytes) -> bytes:
     """The frame of ``body`` with ``proof``; ``ValueError`` when the proof does not fit."""
-    if kind is FrameKind.STATEMENT:
+    size = _PROOF.get(kind)
+    if size is None:  # a statement: its signature count is part of the layout
         count, rest = divmod(len(proof), SIGNATURE_BYTES)
         if rest or not 0 < count < 256:
             raise ValueError("a statement carries 1 to 255 signatures of 64 bytes")
         return bytes((kind, count)) + proof + body
-    if len(proof) != _PROOF[kind]:
-        raise ValueError(f"a {kind.name} frame carries {_PROOF[kind]} proof bytes")
-    return body if kind is FrameKind.BARE else bytes((kind,)) + proof + body
+    if len(proof) != size:
+        raise ValueError(f"a {kind.name} frame carries {size} proof bytes")
+    return body if kind is _BARE else _HEAD[kind] + proof + body
 
 
 def split_frame(data: bytes, accept: Collection[FrameKind], *,
@@ -98,24 +108,26 @@ def split_frame(data: bytes, accept: Collection[FrameKind], *,
     body (a kind byte in front of JSON makes it malformed JSON, not a frame).
     """
     if len(data) > max_size:
-        return DropReason.OVERSIZED
-    if FrameKind.BARE in accept:
-        return Frame(FrameKind.BARE, b"", bytes(data))
+        return _OVERSIZED
+    if _BARE in accept:
+        return _tuple(Frame, (_BARE, b"", bytes(data)))
     if not data:
-        return DropReason.MALFORMED
-    kind = _KINDS.get(data[0])
-    if kind is None or kind not in accept:
-        return DropReason.UNAUTHENTICATED
-    if kind is FrameKind.STATEMENT:
+        return _MALFORMED
+    layout = _LAYOUT.get(data[0])
+    if layout is None:
+        if data[0] != _STATEMENT or _STATEMENT not in accept:
+            return _UNAUTHENTICATED
         count = data[1] if len(data) > 1 else 0
         start = 2 + count * SIGNATURE_BYTES
         if count == 0 or len(data) <= start:
-            return DropReason.MALFORMED
-        return Frame(kind, bytes(data[2:start]), bytes(data[start:]))
-    start = 1 + _PROOF[kind]
+            return _MALFORMED
+        return _tuple(Frame, (_STATEMENT, bytes(data[2:start]), bytes(data[start:])))
+    kind, start = layout
+    if kind not in accept:
+        return _UNAUTHENTICATED
     if len(data) <= start:
-        return DropReason.UNAUTHENTICATED
-    return Frame(kind, bytes(data[1:start]), bytes(data[start:]))
+        return _UNAUTHENTICATED
+    return _tuple(Frame, (kind, bytes(data[1:start]), bytes(data[start:])))
 
 
 def frame_body(data: bytes) -> bytes:

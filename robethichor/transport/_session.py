@@ -91,6 +91,8 @@ _TERMINAL = frozenset({Kind.ACCEPT, Kind.QUIT})
 #: The frames a session takes: authenticated, or bare in ``--insecure`` mode.
 _SECURE = frozenset({FrameKind.SIGNED, FrameKind.MAC, FrameKind.TURN})
 _INSECURE = frozenset({FrameKind.BARE})
+# Looked up on every message: an enum attribute costs ten times a global.
+_TURN_FRAME, _TURN = FrameKind.TURN, Event.TURN
 
 
 def _new_negotiator(party: Party, strategy: Strategy | None, starts: bool,
@@ -163,7 +165,7 @@ class Session(SessionState):
         if type(frame) is not Frame:
             self._drop(frame)  # type: ignore[arg-type]
             return out
-        if frame.kind is FrameKind.TURN:
+        if frame.kind is _TURN_FRAME:
             reply = self._receive_turn(frame, now)
             return out + reply if out else reply
         opened = self._channel.open(frame, (self._hello_1, self._hello_2))
@@ -224,9 +226,9 @@ class Session(SessionState):
             self._drop(turn)  # type: ignore[arg-type]
             return []
         kind, seq, added, size = turn
-        moved = step(self._role, self._phase, Event.TURN)
+        moved = step(self._role, self._phase, _TURN)
         if type(moved) is DropReason:
-            return self._refused(moved, Event.TURN, kind, seq, body)
+            return self._refused(moved, _TURN, kind, seq, body)
         return self._on_turn(kind, seq, added, size, now, turn_proof(body))
 
     # -- dispatch ---------------------------------------------------------------------
