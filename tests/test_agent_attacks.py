@@ -233,7 +233,9 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
     to_b = [(k, d) for k, d in attacker.captured if k.endswith("/robot-b")
             or k == "robethichor/agents/robot-b/hello"]
     assert any(k.endswith("/hello") for k, _ in to_b)
-    # Robot B restarts as itself (same key, same trust folder): it remembers no session.
+    # Robot B restarts as itself (same key, same trust folder): it remembers no session,
+    # only its records (restored from its records file, docs/audit.md).
+    recorded = b.expect(b.http().get("/negotiations"))["negotiations"]
     b.stop()
     again = AgentProcess("robot-b", connect=[a.endpoint],
                          args=["--log-level", "warning", "--experiments", "--timeout", "10"],
@@ -272,7 +274,8 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
             raise AssertionError(f"{error}; robot B's drops: {seen}") from None
         health = again.expect(again.http().get("/health"))
         assert health["dropped"]["unauthenticated"] >= 1
-        assert again.expect(again.http().get("/negotiations"))["negotiations"] == []
+        # Nothing new recorded, and the genuine record of that session id unchanged.
+        assert again.expect(again.http().get("/negotiations"))["negotiations"] == recorded
         # The genuine robots still negotiate.
         after = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
         _check_genuine(a, again, after, mine, theirs)
