@@ -94,6 +94,19 @@ def test_a_duplicated_implication_counts_as_the_original_does_and_says_so(capsys
     assert "it counts 2 times, as in the original RobEthiChor-ROS" in duplicate
 
 
+def test_a_k_party_negotiation_reports_the_warnings_in_its_json_too(capsys, twice):
+    """Three --user: the JSON had no "warnings" (nor "contended_tasks") at all."""
+    third = ["--user", twice["p2"], twice["s1"]]
+    code, out, err = _run(capsys, *_negotiate_args(twice)[:-2], *third, "--json")
+    assert code == 0
+    payload = json.loads(out)
+    assert len(payload["order"]) == 3
+    assert any("lists disposition 'd1' 2 times" in w for w in payload["warnings"])
+    assert any("quiet" in w for w in payload["warnings"])
+    assert [t["task_short"] for t in payload["contended_tasks"]] == ["paper:t1"]
+    assert "2 times" in err
+
+
 def test_one_round_reads_as_one_round(capsys, twice):
     """The issue quoted 'Carla wins after 1 rounds'."""
     original, _ = _as_the_original(twice)

@@ -35,8 +35,13 @@ def show_multilateral(
     strategy: Any,
     seed: int | None,
     as_json: bool,
+    extra: dict[str, Any] | None = None,
 ) -> None:
-    """Order ``parties`` (arrival = the order of ``--user``) and print the order and why."""
+    """Order ``parties`` (arrival = the order of ``--user``) and print the order and why.
+
+    ``extra`` joins the JSON object: the contended tasks and the warnings, as
+    a bilateral ``negotiate --json`` has them.
+    """
     from robethichor.negotiation import negotiate_multilateral
 
     if first not in FIRST_CHOICES:
@@ -48,6 +53,7 @@ def show_multilateral(
     payload["users"] = [{"name": name, "profile": str(p), "status": str(s)}
                         for name, (p, s) in zip(result.names, users, strict=True)]
     payload["strategy"] = strategy.name
+    payload.update(extra or {})
     if as_json:
         typer.echo(json.dumps(payload, indent=2))
         return

@@ -243,8 +243,12 @@ def negotiate_command(
         if not as_json:  # every negotiation says what it is about and where that comes from
             for line in task_lines(task_listing, names_of(loaded_domain)):
                 console().print(line, markup=False, highlight=False)
+        short = names_of(loaded_domain).short
         show_multilateral(parties, users, first=first, strategy=chosen, seed=seed,
-                          as_json=as_json)
+                          as_json=as_json, extra={
+                              "contended_tasks": [{**t, "task_short": short(t["task"])}
+                                                  for t in task_listing],
+                              "warnings": warnings})
         if require_active_profile and missing:
             raise typer.Exit(EXIT_INVALID)
         return
