@@ -17,7 +17,10 @@ from typing import Any
 
 from robethichor._errors import InputError
 
-__all__ = ["check_mapping_files", "robot_files", "robot_names", "robot_setups"]
+__all__ = [
+    "RobotDocuments", "check_mapping_files", "graded_for", "robot_files", "robot_names",
+    "robot_setups",
+]
 
 
 def robot_files(numbers: Sequence[int], files: Sequence[Path], k: int,
@@ -70,6 +73,55 @@ def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
     translators = [Translator(d, load_mappings(mappings.get(n, []))) if n in mappings or own
                    else None for n, d in enumerate(domains, start=1)]
     return domains, translators
+
+
+class RobotDocuments:
+    """Each robot's reading of the shared files and of its user's, with its own domain.
+
+    The context and the shared observations are read once per vocabulary
+    (robots given the same files share a domain); ``documents`` collects
+    every loaded document, for the warnings.
+    """
+
+    def __init__(self, context: Path, observations: Sequence[Path],
+                 own: Sequence[tuple[int, Path]]) -> None:
+        self.context = context
+        self.observations = list(observations)
+        self.own = list(own)
+        self.documents: list[Any] = []
+        self._shared: dict[int, tuple[Any, list[Any]]] = {}
+
+    def situation(self, index: int, domain: Any, profile_path: Path, status_path: Path) -> Any:
+        """Robot ``index``'s situation: its user's files and the shared ones, in its vocabulary."""
+        from robethichor.ontology import (
+            Situation,
+            load_context,
+            load_observations,
+            load_profile,
+            load_status,
+        )
+
+        from ._common import merged_observations
+
+        if id(domain) not in self._shared:
+            context = load_context(self.context, domain=domain)
+            shared = [load_observations(p, domain=domain) for p in self.observations]
+            self._shared[id(domain)] = (context, shared)
+            self.documents += [context, *shared]
+        context, shared = self._shared[id(domain)]
+        mine = [load_observations(p, domain=domain) for n, p in self.own if n == index]
+        profile = load_profile(profile_path, domain=domain)
+        status = load_status(status_path, domain=domain)
+        self.documents += [*mine, profile, status]
+        return Situation(domain, profile=profile, status=status, context=context,
+                         observations=merged_observations([*shared, *mine]))
+
+
+def graded_for(translator: Any, situation: Any, tasks: Any, default: Any) -> Any:
+    """The robot's graded set; with a translator, the requester's tasks and terms read first."""
+    if translator is None:
+        return situation.graded_set(tasks)
+    return translator.party_graded(situation, tasks if tasks is not None else default)
 
 
 def robot_names(domains: Sequence[Any]) -> Any:

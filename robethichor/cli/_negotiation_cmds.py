@@ -20,8 +20,8 @@ from typer.core import TyperCommand
 
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
-from ._common import RulesOption, contended, merged_observations
-from ._interop import robot_files, robot_names, robot_setups
+from ._common import RulesOption, contended
+from ._interop import RobotDocuments, graded_for, robot_files, robot_names, robot_setups
 from ._validation_cmds import (
     FreeContextsOption,
     RequireActiveOption,
@@ -171,11 +171,6 @@ def negotiate_command(
     """
     from robethichor.negotiation import Party, negotiate, strategy_from_name
     from robethichor.ontology import (
-        Situation,
-        load_context,
-        load_observations,
-        load_profile,
-        load_status,
         names_of,
         party_label,
     )
@@ -203,35 +198,17 @@ def negotiate_command(
         raise InvalidInputError(no_contended_task(loaded_domain))
     parties: list[Party] = []
     names: list[str] = []
-    documents: list[Any] = []
     situations: list[tuple[str, Any]] = []
-    contexts: dict[int, Any] = {}
+    reader = RobotDocuments(context, observations, own)
     for index, (profile_path, status_path) in enumerate(users, start=1):
-        robot_domain_ = domains[index - 1]
-        if id(robot_domain_) not in contexts:  # each vocabulary reads the shared files once
-            loaded_context = load_context(context, domain=robot_domain_)
-            shared = [load_observations(p, domain=robot_domain_) for p in observations]
-            contexts[id(robot_domain_)] = (loaded_context, shared)
-            documents += [loaded_context, *shared]
-        loaded_context, shared = contexts[id(robot_domain_)]
-        mine = [load_observations(p, domain=robot_domain_) for n, p in own if n == index]
-        documents += mine
-        profile = load_profile(profile_path, domain=robot_domain_)
-        status = load_status(status_path, domain=robot_domain_)
-        seen = merged_observations([*shared, *mine])
-        situation = Situation(robot_domain_, profile=profile, status=status,
-                              context=loaded_context, observations=seen)
+        situation = reader.situation(index, domains[index - 1], profile_path, status_path)
         names.append(_party_name(profile_path, index, names, label=party_label(
-            situation.user, [status.graph, profile.graph])))
-        translator = translators[index - 1]
-        if translator is None:
-            graded = situation.graded_set(task_iris)
-        else:  # the receiver reads the requester's tasks, and its peers' terms, itself
-            asked = task_iris if task_iris is not None else loaded_domain.default_tasks
-            graded = translator.party_graded(situation, asked)
+            situation.user, [situation.status.graph, situation.profile.graph])))
+        graded = graded_for(translators[index - 1], situation, task_iris,
+                            loaded_domain.default_tasks)
         parties.append(Party(name=names[-1], graded=graded, conditions=situation.conditions))
-        documents += [profile, status]
         situations.append((names[-1], situation))
+    documents = reader.documents
     warnings = warning_lines(documents, situations, domain=loaded_domain)
     missing = any(s.active_profile is None for _, s in situations)
     if not as_json or len(parties) > 2:
