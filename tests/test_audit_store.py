@@ -451,3 +451,35 @@ def test_the_apps_delete_everything_erases_the_records_file(tmp_path, keys) -> N
     raw = b"".join(p.read_bytes() for p in tmp_path.glob("alice.records.sqlite*"))
     assert b"session-to-forget" not in raw and b"private-condition" not in raw
     second.close()
+
+
+def test_every_field_of_the_outcome_statement_is_bound_by_the_peers_signature(tmp_path,
+                                                                             keys) -> None:
+    """Change any one field of a co-signed statement and re-sign everything a robot can:
+    its chain, its own signature on the statement. The peer's signature still fails."""
+    identities, trust_dir = keys
+    trust = TrustStore.load(trust_dir)
+    original = filled(tmp_path / "r.sqlite", keys, Clock())
+    links = original.links()
+    statement = next(link for link in links if link.kind == "outcome").data()["proof"][
+        "statement"]
+    for field in sorted(statement):
+        rebuilt = RecordStore(tmp_path / f"{field}.sqlite", robot="alice",
+                              sign=identities["alice"].sign, clock=Clock())
+        for link in links:
+            data = link.data()
+            if link.kind == "outcome":
+                changed = data["proof"]["statement"]
+                value = changed[field]
+                changed[field] = ({**value, "x": 1} if isinstance(value, dict) else
+                                  [*value, "x"] if isinstance(value, list) else
+                                  value + 1 if isinstance(value, int) else
+                                  "bob" if value is None else value + "x")
+                data["proof"]["signatures"]["alice"] = Proof.signature(
+                    changed, identities["alice"]).hex()
+                seq = len(rebuilt) + 1
+            rebuilt.append(link.kind, data, session=link.session)
+        verdict = verify(tmp_path / f"{field}.sqlite", trust)
+        named = [p.what for p in verdict.problems if p.seq == seq]
+        assert named and ("bob's signature on the outcome does not verify" in named
+                          or field in ("initiator", "responder")), (field, verdict.problems)

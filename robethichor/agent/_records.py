@@ -31,8 +31,10 @@ from robethichor.audit import (
     Proof,
     RecordStore,
     canonical,
+    compact_turns,
     new_salt,
     own_disclosures,
+    record_transcript,
     salted,
     skeleton_digest,
 )
@@ -89,7 +91,9 @@ class AgentRecords:
         }
         if party is not None:
             audit["profile"], audit["status"] = self._party_digests(party, salt)
-        self.store.append("negotiation", {"record": record.to_json(), "audit": audit},
+        kept = record.to_json(full=False)
+        kept["turns"] = compact_turns(record.transcript)
+        self.store.append("negotiation", {"record": kept, "audit": audit},
                           session=record.id, sort=False)
         if self.cosigner is None or not record.authenticated \
                 or record.reason == PEER_UNREACHABLE or record.protocol != "robethichor":
@@ -143,11 +147,13 @@ class AgentRecords:
         found: dict[str, NegotiationRecord] = {}
         for link in self.store.links(kind="negotiation", last=keep):
             try:
-                found[str(link.session)] = NegotiationRecord.from_json(link.data()["record"])
+                data = dict(link.data()["record"])
+                data["transcript"] = record_transcript(data)
+                found[str(link.session)] = NegotiationRecord.from_json(data)
             except (ValueError, KeyError, TypeError):
                 _log.warning("records file %s: record %d is not a negotiation record",
                              self.store.path, link.seq)
-        for link in self.store.links(kind="action"):
+        for link in self.store.links(kind="action", last=keep):
             if link.session in found:
                 try:
                     action = Action(link.data()["action"])

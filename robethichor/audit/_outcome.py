@@ -34,8 +34,9 @@ from robethichor.transport import Identity, TrustStore, valid_name
 
 from ._chain import canonical
 
-__all__ = ["Half", "Mismatch", "Proof", "build", "new_salt", "own_disclosures", "parts",
-           "salted", "skeleton_digest", "transcript_digest"]
+__all__ = ["Half", "Mismatch", "Proof", "build", "compact_turns", "expand_turns", "new_salt",
+           "own_disclosures", "parts", "record_transcript", "salted", "skeleton_digest",
+           "transcript_digest"]
 
 _STATEMENT = b"robethichor-outcome-v1\n"
 _HALF = b"robethichor-outcome-half-v1\n"
@@ -56,6 +57,33 @@ def skeleton_digest(transcript: Sequence[Mapping[str, Any]]) -> str:
     turns = [[e.get("turn"), e.get("sender"), e.get("kind"), e.get("offer_size")]
              for e in transcript]
     return hashlib.sha256(canonical(["robethichor-skeleton-v1", turns]).encode()).hexdigest()
+
+
+def compact_turns(transcript: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """A transcript as columns: the keys once, then one list of values per turn.
+
+    How a records file keeps a robot's transcript: an n = 100 negotiation has
+    202 turns of nine keys each, and writing the keys once halves the record
+    and the time to write it. A turn whose keys differ stays a JSON object.
+    """
+    keys: list[str] = list(transcript[0]) if transcript else []
+    rows: list[Any] = [[entry[k] for k in keys] if list(entry) == keys else dict(entry)
+                       for entry in transcript]
+    return {"keys": keys, "rows": rows}
+
+
+def expand_turns(columns: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The transcript ``compact_turns`` wrote, as the records ``GET /negotiations/{id}`` shows."""
+    keys = list(columns.get("keys", ()))
+    return [dict(zip(keys, row, strict=True)) if isinstance(row, list) else dict(row)
+            for row in columns.get("rows", ())]
+
+
+def record_transcript(record: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The transcript of a stored negotiation record (``turns``, or a plain ``transcript``)."""
+    if "turns" in record:
+        return expand_turns(record["turns"])
+    return list(record.get("transcript", ()))
 
 
 def own_disclosures(transcript: Sequence[Mapping[str, Any]]) -> list[list[Any]]:

@@ -35,7 +35,14 @@ from robethichor.negotiation import Grant
 from robethichor.transport import TrustStore, open_frame
 
 from ._chain import GENESIS, Link, link_hash, signed_bytes
-from ._outcome import Proof, own_disclosures, salted, skeleton_digest, transcript_digest
+from ._outcome import (
+    Proof,
+    own_disclosures,
+    record_transcript,
+    salted,
+    skeleton_digest,
+    transcript_digest,
+)
 from ._store import MIGRATIONS
 
 __all__ = ["Problem", "Verdict", "read_file", "verify"]
@@ -200,7 +207,7 @@ def _check_own(robot: str, negotiation: dict, outcome: dict) -> list[str]:
     try:
         audit, record = negotiation["audit"], negotiation["record"]
         parts = outcome["parts"]
-        transcript = record.get("transcript", ())
+        transcript = record_transcript(record)
         mine = salted(audit["salt"], own_disclosures(transcript))
         agree = (mine == audit["disclosures"] == parts["disclosures"][robot]
                  and skeleton_digest(transcript) == audit["skeleton"] == parts["skeleton"])

@@ -154,12 +154,14 @@ def _summary(seq: int, body: dict[str, Any], cosigned: bool) -> dict[str, Any]:
 
 
 def _full(item: dict[str, Any]) -> str:
+    from robethichor.audit import record_transcript
+
     body, kind = item["body"], item["kind"]
     head = f"#{item['seq']} {kind}"
     if kind == "negotiation":
         record = body.get("record", {})
         mine = [f"turn {e.get('turn')}: {', '.join(e.get('disclosed', ())) or 'nothing'}"
-                for e in record.get("transcript", ())
+                for e in record_transcript(record)
                 if e.get("from") == "me" and e.get("kind") == "offer"]
         return "\n".join([
             f"{head}: {record.get('role')} with {record.get('peer')}, "
