@@ -153,6 +153,25 @@ def test_fifos_as_domain_rules_status_and_context_are_refused(tmp_path, capsys):
         assert "named pipe (FIFO)" in text, (args, text)
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs named pipes")
+def test_a_fifo_or_device_as_rules_or_shapes_is_named_not_ignored(tmp_path, capsys):
+    """Seen by f18: ``--rules FIFO`` was silently ignored (a folder with no .rq files)
+    and ``--shapes FIFO`` said "no such shapes file" of a file that exists."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    explain = ("explain", "--profile", PROFILE_A,
+               "--status", SIM / "personas" / "A" / "user_status_airport.json",
+               "--context", SIM / "airport" / "context.json")
+    for option, path, what in (("--rules", fifo, "named pipe (FIFO)"),
+                               ("--rules", "/dev/null", "character device"),
+                               ("--shapes", fifo, "named pipe (FIFO)"),
+                               ("--shapes", "/dev/zero", "character device"),
+                               ("--shapes", tmp_path, "got a folder")):
+        code, text = _cli(capsys, *explain, option, path)
+        assert code == 2, (option, path, text)
+        assert what in text and "Traceback" not in text, (option, path, text)
+
+
 # -- caps on the terms of one upload ------------------------------------------------------
 
 

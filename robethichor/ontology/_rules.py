@@ -253,6 +253,8 @@ def _load_rules(folder: Path) -> tuple[Rule, ...]:
 def _rule_folder(path: Path, what: str) -> Path:
     if not path.exists():
         raise InputError(f"no such {what}", source=path)
+    if not path.is_dir():
+        regular_file(path)  # a FIFO or a device is neither a folder nor a rule: never ignored
     if path.is_file() and path.suffix != ".rq":
         raise InputError(f"a rule file must end in .rq ({what})", source=path)
     return path.resolve()

@@ -52,6 +52,7 @@ from rdflib.paths import Path as RdfPath
 from rdflib.term import Node
 
 from robethichor._errors import InputError
+from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
 from ._native import NativeStore, ShapesGraph, graph_quads, native_quads, run_pyshacl_native
@@ -191,8 +192,11 @@ def load_shapes(extra: Iterable[str | Path] = ()) -> Shapes:
         return _bundled_shapes()
     stamps = []
     for path in paths:
-        if not path.is_file():
+        if not path.exists():
             raise InputError("no such shapes file", source=path)
+        if path.is_dir():
+            raise InputError("expected a shapes file (.ttl), got a folder", source=path)
+        regular_file(path)  # a FIFO is not "missing": say what it is
         info = path.stat()
         stamps.append((info.st_mtime_ns, info.st_size))
     return _shapes_with(paths, tuple(stamps))
