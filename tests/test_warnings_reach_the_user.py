@@ -300,6 +300,19 @@ def test_export_legacy_out_says_what_it_wrote(capsys, tmp_path):
         assert str(tmp_path / "ros" / name) in out and (tmp_path / "ros" / name).is_file()
 
 
+def test_import_out_and_output_say_what_they_wrote(capsys, twice, tmp_path):
+    """Like export legacy --out, import --out DIR printed nothing on success."""
+    out = tmp_path / "ttl"
+    code, text, _ = _run(capsys, "import", twice["p1"], twice["s1"], "--out", out)
+    assert code == 0
+    assert f"wrote 2 files to {out}:" in text
+    for name in ("p1.ttl", "s1.ttl"):
+        assert f"  {out / name}" in text and (out / name).is_file()
+    one = tmp_path / "one.ttl"
+    code, text, _ = _run(capsys, "import", twice["p1"], twice["s1"], "-o", one)
+    assert code == 0 and f"wrote {one} (2 input files)" in text and one.is_file()
+
+
 @pytest.mark.parametrize(("command", "expected"), [
     (["router"], "tcp/0.0.0.0:7447 (repeat; at least one). [required]"),
     (["negotiate"], "k users"),

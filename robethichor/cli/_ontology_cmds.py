@@ -308,6 +308,8 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
         for _, graph in outputs:
             merged += graph
         _write(out_file, merged)
+        # Say what was written, as export legacy does: a silent success reads as nothing.
+        typer.echo(f"wrote {out_file} ({len(outputs)} input file{'s' * (len(outputs) > 1)})")
     elif out_dir is not None:
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
@@ -316,6 +318,9 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
                 from None
         for (_, graph), target in zip(outputs, targets, strict=True):
             _write(target, graph)
+        typer.echo(f"wrote {len(targets)} file{'s' * (len(targets) > 1)} to {out_dir}:")
+        for target in targets:
+            typer.echo(f"  {target}")
     else:
         typer.echo(outputs[0][1].serialize(format="turtle"))
 
