@@ -30,9 +30,10 @@ from pyshacl import ShapesGraph, Validator
 from pyshacl.graph_abstraction import DataGraph
 from rdflib import Graph
 
-from ._sparql import native_triples, native_triples_of
+from ._sparql import native_quads_of, native_triples
 
-__all__ = ["NativeStore", "ShapesGraph", "graph_quads", "native_quads", "run_pyshacl_native"]
+__all__ = ["NativeStore", "ShapesGraph", "graph_quads", "native_quads", "run_pyshacl_native",
+           "subject_marks"]
 
 def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
     """Oxigraph quads (default graph) for rdflib triples."""
@@ -42,8 +43,18 @@ def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
 
 def graph_quads(graph: Graph) -> list[ox.Quad]:
     """Oxigraph quads (default graph) of a whole graph, converted once with its query copy."""
-    quad = ox.Quad
-    return [quad(s, p, o) for s, p, o in native_triples_of(graph)]
+    return native_quads_of(graph)
+
+
+def subject_marks(quads: Iterable[ox.Quad], predicate: object, value: object) -> list[ox.Quad]:
+    """``(s, predicate, value)`` for every distinct subject of ``quads``, natively.
+
+    Read from the quads already converted, so marking a document's subjects
+    converts no rdflib term again.
+    """
+    [mark] = native_quads([(predicate, predicate, value)])
+    quad, p, o = ox.Quad, mark.predicate, mark.object
+    return [quad(s, p, o) for s in {q.subject for q in quads}]
 
 
 class NativeStore:

@@ -56,7 +56,7 @@ __all__ = [
     "named_iris",
     "native",
     "native_triples",
-    "native_triples_of",
+    "native_quads_of",
     "query_text",
     "scratch",
     "select",
@@ -202,15 +202,16 @@ class _Graphs:
 _GRAPHS = _Graphs()
 
 
-def native_triples_of(graph: Graph) -> list[tuple]:
-    """Oxigraph ``(s, p, o)`` tuples of ``graph``, read back from the store queries use.
+def native_quads_of(graph: Graph) -> list[ox.Quad]:
+    """Oxigraph quads (default graph) of ``graph``, read back from the store queries use.
 
     The graph is converted once for both (a domain is queried and is the
     background of validation): reading its named graph back costs no
     Python term conversion.
     """
     name = _GRAPHS.name_of(graph)
-    return [(q.subject, q.predicate, q.object)
+    quad = ox.Quad
+    return [quad(q.subject, q.predicate, q.object)
             for q in _GRAPHS.store.quads_for_pattern(None, None, None, name)]
 
 

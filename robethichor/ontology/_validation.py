@@ -55,7 +55,14 @@ from robethichor._errors import InputError
 from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
-from ._native import NativeStore, ShapesGraph, graph_quads, native_quads, run_pyshacl_native
+from ._native import (
+    NativeStore,
+    ShapesGraph,
+    graph_quads,
+    native_quads,
+    run_pyshacl_native,
+    subject_marks,
+)
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
 
@@ -261,10 +268,10 @@ def run_pyshacl(
         store = NativeStore()
         if ontology is not None:
             store.extend(_unmarked(ontology))
-        for data in graphs:
-            store.extend(_unmarked(data))
+        documents = [q for data in graphs for q in _unmarked(data)]
+        store.extend(documents)
         if ontology is not None:
-            marks = _checked(graphs)
+            marks = _checked(documents)
             store.extend([*marks, *native_quads([_flag(len(marks), ontology)])])
         results = _pyshacl(store, shapes)
     violations = tuple(sorted(_violations(results), key=sort_key))
@@ -361,11 +368,9 @@ def _unmarked(graph: Graph) -> list:
     return native_quads(t for t in graph if t[1] not in _MARKS)
 
 
-def _checked(graphs: Sequence[Graph]) -> list:
-    """``rsh:checked true`` on every subject the documents describe (the nodes to check)."""
-    subjects = {s for data in graphs for s in data.subjects()}
-    checked, true = RSH.checked, _TRUE  # (a namespace look-up per subject cost more)
-    return native_quads((s, checked, true) for s in subjects)
+def _checked(documents: Iterable) -> list:
+    """``rsh:checked true`` on every subject the documents' native quads describe."""
+    return subject_marks(documents, RSH.checked, _TRUE)
 
 
 class _Background:
@@ -392,9 +397,9 @@ class _Background:
         with self.lock:
             added: set = set()
             try:
-                for data in graphs:
-                    added.update(q for q in _unmarked(data) if q not in store)
-                added.update(_checked(graphs))
+                documents = [q for data in graphs for q in _unmarked(data)]
+                added.update(q for q in documents if q not in store)
+                added.update(_checked(documents))
                 store.extend(list(added))
                 return _pyshacl(store, shapes)
             finally:
