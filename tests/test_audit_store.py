@@ -483,3 +483,33 @@ def test_every_field_of_the_outcome_statement_is_bound_by_the_peers_signature(tm
         named = [p.what for p in verdict.problems if p.seq == seq]
         assert named and ("bob's signature on the outcome does not verify" in named
                           or field in ("initiator", "responder")), (field, verdict.problems)
+
+
+def test_another_trusted_robot_cannot_preempt_the_peers_half(tmp_path, keys) -> None:
+    """Carol, trusted, saw the session id go by and sends her half first: it is not used."""
+    identities, trust_dir = keys
+    key, public = new_identity("carol", tmp_path / "keys" / "carol")
+    shutil.copy(public, trust_dir / public.name)
+    carol = Identity.load(key, name="carol")
+    trust = TrustStore.load(trust_dir)
+    bus = Bus()
+    bus.subscribe("robethichor/audit/bob/*", lambda data: None)
+    bus.subscribe("robethichor/audit/carol/*", lambda data: None)
+    got: list[Proof] = []
+    alice = Cosigner(bus, identities["alice"], trust, on_proof=lambda s, p, parts: got.append(p),
+                     on_failure=lambda s, r: None, resend=60)
+    alice.start()
+    try:
+        a, b = halves()
+        forged = Half(**{**b.to_json(), "robot": "carol", "tasks": tuple(b.tasks),
+                         "ontologies": tuple(b.ontologies)})
+        alice.receive(b"H" + forged.sign(carol) + forged.body())  # before alice's own half
+        alice.offer(a)
+        alice.receive(b"H" + forged.sign(carol) + forged.body())  # and after it
+        alice.receive(b"H" + b.sign(identities["bob"]) + b.body())
+        bobs = Proof.signature(build(a, b), identities["bob"])
+        alice.receive(b"C" + bobs + b'{"session":"s1","robot":"bob"}')
+    finally:
+        alice.close()
+    assert len(got) == 1 and set(got[0].signatures) == {"alice", "bob"}
+    assert alice.dropped == {"not-the-peer": 1}

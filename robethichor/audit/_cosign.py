@@ -61,6 +61,9 @@ class _Pending:
     mine: Half | None = None
     my_frame: bytes = b""
     theirs: Half | None = None
+    # halves that came before ours, by sender: only our peer's is used (another trusted
+    # robot that saw the session id cannot pre-empt it)
+    early: dict[str, Half] = field(default_factory=dict)
     statement: dict[str, Any] | None = None
     my_signature: bytes = b""
     sig_frame: bytes = b""
@@ -119,6 +122,8 @@ class Cosigner:
         with self._lock:
             entry = self._entry(half.session)
             entry.mine, entry.my_frame = half, frame
+            entry.theirs = entry.early.pop(half.peer, entry.theirs)
+            entry.early.clear()
             entry.sent = self._clock()
             sends, events = self._advance(half.session, entry)
         self._put(half.peer, frame)
@@ -161,6 +166,15 @@ class Cosigner:
                     self._drop_locked("overflow")
                     return
                 entry = self._entry(half.session)
+                if entry.mine is None:
+                    if half.robot not in entry.early and len(entry.early) >= 4:
+                        self._drop_locked("overflow")
+                        return
+                    entry.early[half.robot] = half
+                    return
+                if half.robot != entry.mine.peer:
+                    self._drop_locked("not-the-peer")
+                    return
                 if entry.theirs is not None and entry.theirs != half:
                     self._drop_locked("conflicting")
                     return
