@@ -19,6 +19,7 @@ from robethichor.agent import Agent
 from robethichor.ontology import ActiveProfile, Context, Profile, Situation
 
 from ._documents import profile_grades
+from ._interop import interop_view
 from ._terms import DomainTerms
 
 __all__ = ["Knowledge", "knowledge", "negotiation_view", "rule_label"]
@@ -210,4 +211,5 @@ def negotiation_view(record: dict[str, Any], terms: DomainTerms, lang: str, t: A
         "explanation": record.get("explanation", ""),
         "disclosed": disclosed,
         "recorded_at": record.get("recorded_at") or 0,
+        "interop": interop_view(record, terms, lang, t),
     }
