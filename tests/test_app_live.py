@@ -129,3 +129,52 @@ def test_the_event_stream_needs_a_paired_session(robots):
     answer = robot_b.http().get("/app/negotiations/events")
     assert answer.status_code == 401
     assert "text/event-stream" not in answer.headers.get("content-type", "")
+
+
+# -- the stream on an in-process connector (real uvicorn, no browser) -----------------------
+
+
+def _first_event(lines_of) -> list[str]:
+    """The lines of the stream's first event (up to its blank line).
+
+    ``lines_of`` is the stream's one line iterator: dropping an httpx iterator
+    closes its response, so the test keeps reading the same one.
+    """
+    lines: list[str] = []
+    for line in lines_of:
+        if not line and lines:
+            return lines
+        if line:
+            lines.append(line)
+    raise AssertionError(f"the stream ended before its first event: {lines}")
+
+
+def test_a_stream_outlives_the_body_deadline_and_too_many_streams_poll(monkeypatch):
+    import httpx
+    from bounds_support import connector
+
+    from robethichor.agent import _connector
+    from robethichor.app import _live
+
+    monkeypatch.setattr(_connector, "BODY_TIMEOUT", 0.5)
+    monkeypatch.setattr(_live, "MAX_STREAMS", 2)
+    with connector("live") as served:
+        browser, _ = served.paired()
+        patient = httpx.Timeout(30, read=2.5)
+        try:
+            with browser.stream("GET", "/app/negotiations/events", timeout=patient) as first, \
+                    browser.stream("GET", "/app/negotiations/events", timeout=patient) as second:
+                assert first.headers["content-type"].startswith("text/event-stream")
+                first_lines, second_lines = first.iter_lines(), second.iter_lines()
+                lines = _first_event(first_lines)
+                assert "event: history" in lines and any(x.startswith("retry:") for x in lines)
+                _first_event(second_lines)
+                # A third stream on the same robot is refused: its page polls instead.
+                assert browser.get("/app/negotiations/events").status_code == 503
+                # Five body deadlines later the stream is still open: a read waits, and
+                # times out, instead of finding the response ended.
+                with pytest.raises(httpx.ReadTimeout):
+                    for _ in first_lines:
+                        pass
+        finally:
+            browser.close()
