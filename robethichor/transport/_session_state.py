@@ -1,9 +1,10 @@
 """What one session holds, and what can be read of it: fields, checks, deadlines.
 
-Why apart from the transitions (``_session.Session``, a subclass): the
-session's state is long to list and its queries are many, while what changes
-it is one protocol; h11 keeps its connection state and its event handling
-apart for the same reason. Nothing here changes a field after ``__init__``.
+Why apart from the transitions (``_session_turns`` and ``_session``, its
+subclasses): the session's state is long to list and its queries are many,
+while what changes it is one protocol; h11 keeps its connection state and
+its event handling apart for the same reason. Nothing here changes a field
+after ``__init__``.
 """
 
 from __future__ import annotations
