@@ -4,11 +4,18 @@
   retransmission, dropped-input counters, timeouts and the first-come-first-
   served fallback that never lets both robots proceed); ``SessionResult``,
   ``Decision``, ``EndReason``, ``SessionConfig``;
+* ``Phase`` / ``Event`` — the session's phases and the input it takes in each
+  (one table, ``_phases.step``: the next phase or the named ``DropReason``);
+* ``Frame`` / ``FrameKind`` / ``split_frame`` / ``join_frame`` — the one frame
+  codec of HELLOs, MAC'd envelopes, binary turns and signed statements;
 * ``Envelope`` / ``encode`` / ``decode`` / ``DropReason`` — the byte format;
   ``peek_turn`` — what a keyless observer reads in a binary turn frame;
   ``valid_name`` — what may be an agent name (it is spliced into key expressions);
 * ``Multiplexer`` — all of one agent's sessions as a pure state machine (which
-  HELLO opens a session, crossed HELLOs, deferral, replay and flood control);
+  HELLO opens a session, crossed HELLOs, deferral); ``Admission`` / ``Limits`` —
+  the pure filter in front of it (replayed ids, trust, rate buckets, freshness);
+  ``Request`` / ``Provider`` / ``Answer`` / ``Send`` / ``Out`` / ``Ended`` — what
+  crosses its border;
 * ``Identity`` / ``TrustStore`` / ``SessionAuth`` — robot keys and the trust
   folder that authenticate every session;
 * ``seal`` / ``open_frame`` — signed statements (requests, concessions,
