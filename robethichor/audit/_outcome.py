@@ -25,6 +25,7 @@ skeleton, who won) build no statement: ``build`` names the difference.
 from __future__ import annotations
 
 import hashlib
+import operator
 import secrets
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -52,10 +53,16 @@ def salted(salt: str, data: Any) -> str:
     return hashlib.sha256(bytes.fromhex(salt) + canonical(data).encode()).hexdigest()
 
 
+_SKELETON = operator.itemgetter("turn", "sender", "kind", "offer_size")
+
+
 def skeleton_digest(transcript: Sequence[Mapping[str, Any]]) -> str:
     """The digest of the turns both robots saw: number, sender, kind, offer size."""
-    turns = [[e.get("turn"), e.get("sender"), e.get("kind"), e.get("offer_size")]
-             for e in transcript]
+    try:
+        turns: list[Any] = list(map(_SKELETON, transcript))  # in C: 202 turns at n = 100
+    except (KeyError, TypeError):
+        turns = [[e.get("turn"), e.get("sender"), e.get("kind"), e.get("offer_size")]
+                 for e in transcript]
     return hashlib.sha256(canonical(["robethichor-skeleton-v1", turns]).encode()).hexdigest()
 
 
@@ -67,6 +74,11 @@ def compact_turns(transcript: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     and the time to write it. A turn whose keys differ stays a JSON object.
     """
     keys: list[str] = list(transcript[0]) if transcript else []
+    if len(keys) > 1 and all(len(entry) == len(keys) for entry in transcript):
+        try:
+            return {"keys": keys, "rows": list(map(operator.itemgetter(*keys), transcript))}
+        except KeyError:
+            pass  # some turn has other keys: each turn on its own below
     rows: list[Any] = [[entry[k] for k in keys] if list(entry) == keys else dict(entry)
                        for entry in transcript]
     return {"keys": keys, "rows": rows}
