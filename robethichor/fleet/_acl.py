@@ -11,6 +11,9 @@ denied. For robot N, allowed to use resources R:
 * its bilateral sessions: HELLOs to any agent and session messages to any
   agent (``robethichor/agents/*/hello``, ``robethichor/neg/*/*``; the key
   names the addressee, and the session MACs, not the ACL, say who spoke);
+* the co-signing of outcomes after a session (docs/audit.md): putting only as the
+  sender N (``robethichor/audit/*/N``), hearing only what is addressed to N
+  (``robethichor/audit/N/*``);
 * listening only to what is addressed to N or to everyone at R
   (``robethichor/agents/N/hello``, ``robethichor/neg/*/N``,
   ``robethichor/resource/<R>/out`` and ``.../out/N``), and watching, never
@@ -69,9 +72,11 @@ def _robot_rules(name: str, resources: list[str]) -> list[dict[str, Any]]:
     watched = ["robethichor/alive/*", *(f"{r}/alive/*" for r in res),
                *(f"{o}/alive/**" for o in old)]
     heard = [f"robethichor/agents/{name}/hello", f"robethichor/neg/*/{name}",
+             f"robethichor/audit/{name}/*",
              *(f"{r}/out" for r in res), *(f"{r}/out/{name}" for r in res),
              *(f"{o}/to/{name}" for o in old), *(f"{o}/all" for o in old)]
     said = ["robethichor/agents/*/hello", "robethichor/neg/*/*",
+            f"robethichor/audit/*/{name}",
             *(f"{r}/in/{name}" for r in res),
             *(f"{o}/to/*" for o in old), *(f"{o}/all" for o in old)]
     return [
