@@ -7,8 +7,9 @@ mapping; Carla's Acme robot asks Dan's (the bundled airport, with Acme's
 SSSOM file) about Acme's own lift task. Each user's phone (390x844) must
 name both robots' versions in plain words, and Dan's the task his robot read
 in its own terms, with the mapping's file and line, in English and in
-Italian; every page axe-clean. The sentences are written out here, so the
-test fails if the screen says anything else.
+Italian, and each screen what its own robot speaks; every page axe-clean.
+The sentences are written out here, so the test fails if the screen says
+anything else.
 """
 
 from __future__ import annotations
@@ -90,6 +91,15 @@ def test_both_robots_name_the_hospital_versions_each_speaks(browser):
                 ["ben-robot speaks hospital 2.0, your robot 1.0."], [])
             assert _shown(ben_page, mine["id"]) == (
                 ["ada-robot parla hospital 1.0, il tuo robot 2.0."], [])
+            # What each robot speaks itself (/health's ontologies), by the ontologies' labels.
+            assert ada_page.locator(".own-vocabulary").inner_text() == (
+                "Your robot speaks: interop example: hospital conditions, version 1.0, "
+                "RobEthiChor core ontology 0.1.0, RobEthiChor hospital domain 0.1.0, "
+                "RobEthiChor paper domain module 0.1.0.")
+            assert ben_page.locator(".own-vocabulary").inner_text() == (
+                "Il tuo robot parla: interop example: hospital conditions, version 2.0, "
+                "ontologia di base di RobEthiChor 0.1.0, dominio ospedale di RobEthiChor 0.1.0, "
+                "modulo di dominio dell'articolo RobEthiChor 0.1.0.")
             ada_page.locator(f"article[data-id='{mine['id']}'] .interop summary").click()
             assert "https://example.org/interop/hospital/2.0" in ada_page.locator(
                 f"article[data-id='{mine['id']}'] .interop dl").inner_text()

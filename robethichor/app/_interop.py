@@ -21,7 +21,7 @@ from robethichor._model import NOT_UNDERSTOOD
 
 from ._terms import DomainTerms
 
-__all__ = ["interop_view"]
+__all__ = ["interop_view", "own_vocabulary"]
 
 #: The relations of an exact reading (docs/interop.md, step 2); any other reading is narrower.
 _EXACT = ("exactMatch", "equivalentClass", "sameAs")
@@ -120,3 +120,17 @@ def interop_view(record: dict[str, Any], terms: DomainTerms, lang: str, t: Calla
         "mine": _all(record.get("ontologies", ())),
         "theirs": _all(record.get("peer_ontologies", ())),
     }
+
+
+def own_vocabulary(ontologies: Iterable[dict[str, Any]], terms: DomainTerms, lang: str
+                   ) -> list[str]:
+    """What this robot speaks (``/health``'s ``ontologies``), by the ontologies' own labels."""
+    iris = [o["ontology"] for o in ontologies]
+    names = _names(iris)
+    out = []
+    for o in ontologies:
+        label = terms.label(o["ontology"], lang)
+        name = names[o["ontology"]] if label == _local(o["ontology"]) else label
+        version = _version(o["ontology"], o.get("version"))
+        out.append(name if not version or version in name else f"{name} {version}")
+    return out

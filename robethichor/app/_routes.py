@@ -32,6 +32,7 @@ from robethichor.agent import Agent
 from . import _documents as docs
 from ._catalog import LANGUAGES, choose_language, translate
 from ._forms import install_forms
+from ._interop import own_vocabulary
 from ._kit import FormKit
 from ._live import install_live, version_of
 from ._pairing import PairingStore, Session, qr_svg
@@ -234,8 +235,11 @@ def install(api: FastAPI, agent: Agent, *, guard: list[Any], store: PairingStore
 
     def negotiations_page(request: Request, found: Session, **values: Any) -> HTMLResponse:
         live = live_fragment(request, found)
-        peers = [p for p in agent.health()["peers"] if p != agent.name]
+        health = agent.health()
+        peers = [p for p in health["peers"] if p != agent.name]
+        speaks = own_vocabulary(health["ontologies"], terms, lang_of(request, found))
         return render(request, "negotiations.html", found, screen="negotiations", peers=peers,
+                      speaks=speaks,
                       live=Markup(live), live_version=version_of(live), **values)
 
     @router.get("/negotiations")
