@@ -62,6 +62,7 @@ class Verdict:
     robot: str | None
     records: int = 0
     outcomes: int = 0
+    unconfirmed: int = 0
     checkpoints: int = 0
     problems: list[Problem] = field(default_factory=list)
 
@@ -123,6 +124,8 @@ def verify(path: Path, trust: TrustStore) -> Verdict:
                 checkpoints[data["through"]] = data["hash"]
             else:
                 problems.append(Problem(link.seq, "a checkpoint without through/hash"))
+        elif link.kind == "unconfirmed":
+            verdict.unconfirmed += 1
         elif link.kind == "round" and "grant" in data:
             problems.extend(Problem(link.seq, what) for what in _check_grant(robot, data, trust))
         elif link.kind == "negotiation" and link.session is not None:

@@ -59,11 +59,14 @@ def verify_command(
         typer.echo(json.dumps({"file": str(file), "robot": verdict.robot, "ok": verdict.ok,
                                "records": verdict.records, "outcomes": verdict.outcomes,
                                "checkpoints": verdict.checkpoints,
+                               "unconfirmed": verdict.unconfirmed,
                                "problems": [str(p) for p in verdict.problems]}))
     elif verdict.ok:
         typer.echo(f"{file}: {verdict.robot}'s {verdict.records} records verify: every "
                    f"signature, every link, {verdict.checkpoints} checkpoint(s) and "
-                   f"{verdict.outcomes} co-signed outcome(s)")
+                   f"{verdict.outcomes} co-signed outcome(s)"
+                   + (f"; {verdict.unconfirmed} negotiation(s) the peer did not co-sign"
+                      if verdict.unconfirmed else ""))
     else:
         more = len(verdict.problems) - 1
         typer.echo(f"{file}: {verdict.problems[0]}"
