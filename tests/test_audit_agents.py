@@ -42,6 +42,8 @@ from robethichor.audit import Proof, RecordStore, canonical, read_file
 from robethichor.negotiation import Party, negotiate
 from robethichor.transport import Identity, TrustStore
 
+pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, minutes
+
 ARGS = ("--log-level", "warning", "--experiments", *GRID_DOMAIN_ARGS)
 PROV_SHAPE = data_dir("shapes") / "audit" / "prov.ttl"
 

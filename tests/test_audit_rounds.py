@@ -23,7 +23,8 @@ from robethichor.agent import AgentProcess
 from robethichor.audit import RecordStore, read_file
 from robethichor.transport import Identity
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+pytestmark = [pytest.mark.network, pytest.mark.slow,
+              pytest.mark.filterwarnings("ignore::DeprecationWarning")]
 
 LIFT = "lift"
 
