@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from agent_support import peer_record
-from app_support import PHONE, chromium_path, serious_violations
+from app_support import PHONE, SCREENSHOTS, chromium_path, serious_violations
 
 from robethichor.agent import spawn_pair
 
@@ -139,6 +139,9 @@ def test_the_vendor_task_dans_robot_read_is_said_in_english_and_in_italian(brows
             try:
                 assert _shown(page, mine["id"]) == expected
                 assert serious_violations(page) == []
+                SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+                page.screenshot(path=str(SCREENSHOTS / f"negotiations-interop-{locale[:2]}.png"),
+                                full_page=True)
             finally:
                 context.close()
         # Carla's robot read nothing (Dan's robot named the task in Carla's words back).
