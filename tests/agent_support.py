@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import socket
 import sys
 import time
@@ -26,6 +27,13 @@ REPLICATION = data_dir("examples") / "replication"
 PERSONAS = REPLICATION / "personas"
 PAPER = "https://w3id.org/robethichor/paper#"
 SLOW_AGENT = Path(__file__).with_name("slow_agent.py")
+
+#: The suite's one bound on waiting for a started process to become ready (an agent's
+#: readiness line and its peers, a router, a fleet, the demo's agents). Generous on
+#: purpose: it fails only when something is stuck, never because the machine is busy
+#: (an agent took ~39 s to start on 2 cores at load 20-25). The failure names the
+#: process and ends with its stderr. ``ROBETHICHOR_TEST_READY_S`` overrides it.
+READY_S = float(os.environ.get("ROBETHICHOR_TEST_READY_S", "120"))
 
 OBSERVED_AT_GATE = b"""
 @prefix re:  <https://w3id.org/robethichor/core#> .
@@ -64,7 +72,7 @@ def agent_pair(
     long over every message received (see that file).
     """
     program = PROGRAM if not turn_delay else (sys.executable, str(SLOW_AGENT), str(turn_delay))
-    first, second = spawn_pair(names, args=["--log-level", "warning", *args], ready_timeout=40,
+    first, second = spawn_pair(names, args=["--log-level", "warning", *args], ready_timeout=READY_S,
                                program=program)
     try:
         yield first, second
@@ -75,7 +83,7 @@ def agent_pair(
 
 @contextlib.contextmanager
 def single_agent(name: str = "solo", *, args: tuple[str, ...] = ()) -> Iterator[AgentProcess]:
-    agent = AgentProcess(name, args=["--log-level", "warning", *args], ready_timeout=40)
+    agent = AgentProcess(name, args=["--log-level", "warning", *args], ready_timeout=READY_S)
     try:
         yield agent
     finally:

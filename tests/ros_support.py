@@ -15,12 +15,13 @@ import contextlib
 import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
-from agent_support import free_port, wait_for
+from agent_support import READY_S, free_port, wait_for
 
 ROUTER_SCRIPT = """
 import sys, zenoh
@@ -42,22 +43,31 @@ USER_STATUS_SERVICE = "robethichor_interfaces/srv/UserStatusService"
 
 
 @contextlib.contextmanager
-def zenoh_router(timeout: float = 20.0) -> Iterator[int]:
-    """A Zenoh router on 127.0.0.1 for the ``with`` block; yields its port."""
+def zenoh_router(timeout: float = READY_S) -> Iterator[int]:
+    """A Zenoh router on 127.0.0.1 for the ``with`` block; yields its port.
+
+    Its first line on stdout says it listens; if that does not come within the
+    suite's ready bound, the error ends with what it wrote on stderr.
+    """
     port = free_port()
+    errors = tempfile.TemporaryFile()  # noqa: SIM115 - closed in finally
     process = subprocess.Popen(
         [sys.executable, "-c", ROUTER_SCRIPT % port],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=errors, text=True,
         env={**os.environ, "RUST_LOG": "error"},
     )
     try:
         ready = threading.Event()
         threading.Thread(target=lambda: (process.stdout.readline(), ready.set()),
                          daemon=True).start()
-        if not ready.wait(timeout):
-            raise RuntimeError("the Zenoh router did not start")
+        if not ready.wait(timeout) or process.poll() is not None:
+            errors.seek(0)
+            tail = errors.read()[-2000:].decode("utf-8", "replace")
+            raise RuntimeError(f"the Zenoh router did not start in {timeout:.0f} s "
+                               f"(exit code {process.poll()}); its stderr ends with:\n{tail}")
         yield port
     finally:
+        errors.close()
         with contextlib.suppress(Exception):
             process.stdin.close()
         try:

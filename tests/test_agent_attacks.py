@@ -29,7 +29,7 @@ from typing import Any
 
 import pytest
 import zenoh
-from agent_support import agent_pair, install_party, wait_for
+from agent_support import READY_S, agent_pair, install_party, wait_for
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
@@ -239,9 +239,9 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
     b.stop()
     again = AgentProcess("robot-b", connect=[a.endpoint],
                          args=["--log-level", "warning", "--experiments", "--timeout", "10"],
-                         identity=b.identity, trust=b.trust, ready_timeout=40)
+                         identity=b.identity, trust=b.trust, ready_timeout=READY_S)
     try:
-        wait_peers(a, again)
+        wait_peers(a, again, timeout=READY_S)
         install_party(again, theirs)
         attacker.wait_reachable("robot-b")  # else the replays may have no route yet
         hellos = [(k, d) for k, d in to_b if k.endswith("/hello")]

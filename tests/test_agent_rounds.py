@@ -19,7 +19,7 @@ from pathlib import Path
 import httpx
 import pytest
 import zenoh
-from agent_support import AgentProcess, configure, wait_for
+from agent_support import READY_S, AgentProcess, configure, wait_for
 from rounds_support import (
     LIFT,
     keys,
@@ -178,7 +178,7 @@ def lift_agents():
                                            trust=trust, ready_timeout=None,
                                            args=["--log-level", "warning"]))
             for agent, letter in zip(agents, letters, strict=True):
-                agent.wait_ready(60)
+                agent.wait_ready(READY_S)
                 configure(agent, letter, "airport")
             yield agents, resource
         finally:

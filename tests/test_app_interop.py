@@ -17,7 +17,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from agent_support import peer_record
+from agent_support import READY_S, peer_record
 from app_support import PHONE, SCREENSHOTS, chromium_path, serious_violations
 
 from robethichor.agent import spawn_pair
@@ -76,7 +76,7 @@ def test_both_robots_name_the_hospital_versions_each_speaks(browser):
     a, b = spawn_pair(("ada-robot", "ben-robot"),
                       args=[*args, "--domain", str(INTEROP / "hospital-v1.ttl")],
                       second_args=[*args, "--domain", str(INTEROP / "hospital-v2.ttl")],
-                      ready_timeout=40)
+                      ready_timeout=READY_S)
     try:
         _configure(a, "ada", "ada-v1.ttl", "context-hospital.ttl")
         _configure(b, "ben", "ben-v2.ttl", "context-hospital.ttl")
@@ -117,7 +117,7 @@ def test_the_vendor_task_dans_robot_read_is_said_in_english_and_in_italian(brows
     acme = ["--log-level", "warning", "--domain", str(INTEROP / "acme-airport.ttl")]
     ours = ["--log-level", "warning", "--mapping", str(INTEROP / "acme-robethichor.sssom.tsv")]
     a, b = spawn_pair(("carla-robot", "dan-robot"), args=acme, second_args=ours,
-                      ready_timeout=40)
+                      ready_timeout=READY_S)
     try:
         _configure(a, "carla", "carla-acme.ttl", "context-airport.ttl")
         _configure(b, "dan", "dan-airport.ttl", "context-airport.ttl")

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 import pytest
-from agent_support import GRID_DOMAIN_ARGS, PAPER, install_party, wait_for
+from agent_support import GRID_DOMAIN_ARGS, PAPER, READY_S, install_party, wait_for
 from pyshacl import validate
 from rdflib import Graph
 
@@ -80,7 +80,7 @@ def audit(*argv: str) -> subprocess.CompletedProcess[str]:
 
 @pytest.fixture(scope="module")
 def pair():
-    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=60)
+    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=READY_S)
     try:
         yield alice, bob
     finally:
@@ -161,7 +161,7 @@ def test_delete_everything_erases_the_records_file(pair) -> None:
 
 
 def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
-    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=60)
+    alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=READY_S)
     again = None
     try:
         rng = random.Random(7)
@@ -195,7 +195,7 @@ def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
         committed = {link.session for link in read_file(records_file(alice))[1]
                      if link.kind == "negotiation"}
         heard = set(answered)
-        again = AgentProcess("alice", connect=[bob.endpoint], args=ARGS, ready_timeout=60,
+        again = AgentProcess("alice", connect=[bob.endpoint], args=ARGS, ready_timeout=READY_S,
                              identity=alice.identity, trust=alice.trust)
         back = {r["id"] for r in again.http().get("/negotiations").json()["negotiations"]}
         assert committed <= back and len(committed) >= 6
@@ -229,7 +229,7 @@ def test_keep_records_deletes_old_records_at_start_and_leaves_a_checkpoint(tmp_p
             "action", {"action": "proceed"}, session="young")
         agent = AgentProcess("alice", identity=keys["alice"], trust=trust,
                              args=["--log-level", "warning", "--records", str(path),
-                                   "--keep-records", "7"], ready_timeout=60)
+                                   "--keep-records", "7"], ready_timeout=READY_S)
         try:
             links = read_file(path)[1]
             assert [(link.kind, link.session) for link in links] == [

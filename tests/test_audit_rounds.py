@@ -16,7 +16,7 @@ import sys
 import threading
 
 import pytest
-from agent_support import configure, wait_for
+from agent_support import READY_S, configure, wait_for
 from rounds_support import keys, loopback_resource, robot, router
 
 from robethichor.agent import AgentProcess
@@ -44,7 +44,7 @@ def test_a_round_keeps_the_pairs_cosigned_outcome_and_the_resources_grant(tmp_pa
                   for name in names]
         try:
             for agent, letter in zip(agents, letters, strict=True):
-                agent.wait_ready(60)
+                agent.wait_ready(READY_S)
                 configure(agent, letter, "airport")
             answers: dict[str, dict] = {}
 

@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from agent_support import READY_S
 from paper_personas import persona
 
 from robethichor.negotiation import negotiate
@@ -119,7 +120,7 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     agents: set[int] = set()
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + READY_S
         while time.monotonic() < deadline and demo.poll() is None:
             agents |= _children(demo.pid)
             if moment == "starting" and agents:
@@ -127,7 +128,7 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
             if len(agents) >= 2:
                 break
             time.sleep(0.02)
-        assert agents, "the demo did not start its agents"
+        assert agents, f"the demo did not start its agents in {READY_S:.0f} s"
         if moment == "negotiating":
             time.sleep(1.5)
         demo.send_signal(signal.SIGINT)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from agent_support import READY_S
 from rounds_support import (
     LIFT,
     Fleet,
@@ -47,7 +48,7 @@ def test_two_fleet_processes_host_agents_that_share_one_round_one_holder_at_a_ti
                 fleets.append(Fleet(spec, [endpoint], timeout=60,
                                     out=tmp_path / f"out{host}.json"))
             for fleet in fleets:
-                fleet.wait_ready(120)
+                fleet.wait_ready(READY_S)
             for fleet in fleets:
                 fleet.go()
             results = [fleet.result(90) for fleet in fleets]

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+from agent_support import READY_S
 
 from robethichor._errors import InputError
 from robethichor.agent import AgentConfig, AgentProcess
@@ -95,7 +96,7 @@ def test_an_agent_needs_an_identity_or_an_explicit_insecure(tmp_path: Path) -> N
 @pytest.mark.network
 def test_insecure_is_announced_and_shown_in_health() -> None:
     agent = AgentProcess("robot-open", args=["--log-level", "warning"], insecure=True,
-                         ready_timeout=40)
+                         ready_timeout=READY_S)
     try:
         health = agent.expect(agent.http().get("/health"))
         assert health["authenticated"] is False

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from agent_support import peer_record
+from agent_support import READY_S, peer_record
 
 from robethichor.agent import spawn_pair
 
@@ -37,7 +37,7 @@ def _configure(agent, user: str, status: str) -> None:  # noqa: ANN001
 @pytest.mark.parametrize("mapped", [True, False])
 def test_agents_of_two_versions_read_each_other_through_the_mapping(mapped: bool) -> None:
     a, b = spawn_pair(("ada-robot", "ben-robot"), args=_args("v1", mapped),
-                      second_args=_args("v2", mapped), ready_timeout=40)
+                      second_args=_args("v2", mapped), ready_timeout=READY_S)
     try:
         _configure(a, "ada", "ada-v1.ttl")
         _configure(b, "ben", "ben-v2.ttl")
@@ -71,7 +71,7 @@ def test_a_vendor_robot_and_a_robethichor_robot_through_sssom() -> None:
     robethichor = ["--log-level", "warning", "--mapping",
                    str(INTEROP / "acme-robethichor.sssom.tsv")]
     a, b = spawn_pair(("carla-robot", "dan-robot"), args=acme, second_args=robethichor,
-                      ready_timeout=40)
+                      ready_timeout=READY_S)
     try:
         for agent, user, status in ((a, "carla", "carla-acme.ttl"), (b, "dan", "dan-airport.ttl")):
             agent.expect(agent.put_file("/profile", USERS / f"{user}-profile.ttl"))

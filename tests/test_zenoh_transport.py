@@ -20,7 +20,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 import zenoh
-from agent_support import free_port
+from agent_support import READY_S, free_port
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
@@ -90,8 +90,8 @@ def bob(endpoint: str, alice: ZenohTransport) -> Iterator[ZenohTransport]:
     transport = ZenohTransport.open(name="bob", connect=[endpoint], identity=_identity("bob"),
                                     trust=TRUST)
     try:
-        assert alice.wait_for_peer("bob", timeout=5.0)
-        assert transport.wait_for_peer("alice", timeout=5.0)
+        assert alice.wait_for_peer("bob", timeout=READY_S)
+        assert transport.wait_for_peer("alice", timeout=READY_S)
         yield transport
     finally:
         transport.close()
@@ -204,7 +204,7 @@ def test_bad_messages_are_dropped_counted_and_change_nothing(
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     z, inbox = _raw_peer(endpoint, "bob")
     try:
-        assert alice.wait_for_peer("bob", timeout=5.0)
+        assert alice.wait_for_peer("bob", timeout=READY_S)
         with ThreadPoolExecutor(1) as pool:
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=1.0,
                                  timeout=8.0)
@@ -258,7 +258,7 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
     z, inbox = _raw_peer(endpoint, "bob")
     closed = False
     try:
-        assert alice.wait_for_peer("bob", timeout=5.0)
+        assert alice.wait_for_peer("bob", timeout=READY_S)
         # Bob arrived after alice first saw him (so his claim stands); alice a second
         # before or after him.
         time.sleep(0.1)
@@ -394,7 +394,7 @@ def test_a_lost_hello_is_retransmitted_by_the_timer(alice: ZenohTransport, endpo
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     z, inbox = _raw_peer(endpoint, "bob")
     try:
-        assert alice.wait_for_peer("bob", timeout=5.0)
+        assert alice.wait_for_peer("bob", timeout=READY_S)
         with ThreadPoolExecutor(1) as pool:
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=1.0,
                                  timeout=8.0)
@@ -445,7 +445,7 @@ def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
     open_bob = ZenohTransport.open(name="bob", connect=[endpoint, carol_at], insecure=True)
     try:
         assert not open_bob.authenticated and alice.authenticated
-        assert open_bob.wait_for_peer("carol", timeout=5.0)
+        assert open_bob.wait_for_peer("carol", timeout=READY_S)
         carol_results: queue.Queue[SessionResult] = queue.Queue()
         open_carol.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=carol_results.put)
         result = open_bob.negotiate("carol", party=mine, arrival_time=1.0, timeout=8.0)
@@ -453,7 +453,7 @@ def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
         assert carol_results.get(timeout=5.0).session_id == result.session_id
         # The authenticated alice drops bob's bare HELLO: bob never gets an answer.
         alice.serve(lambda peer, tasks: (theirs, None, 2.0))
-        assert open_bob.wait_for_peer("alice", timeout=5.0)
+        assert open_bob.wait_for_peer("alice", timeout=READY_S)
         refused = open_bob.negotiate("alice", party=mine, arrival_time=1.0, timeout=1.0)
         assert refused.decision is Decision.WAIT and not refused.authenticated
         assert alice.dropped["unauthenticated"] >= 1

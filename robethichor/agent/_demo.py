@@ -153,8 +153,10 @@ def run_demo(*, timeout: float = 90.0, json_output: bool = False) -> int:
     names = tuple(USERS)
     if not json_output:
         print("starting two agents on 127.0.0.1 ...", file=sys.stderr)
+    # --timeout bounds the whole demo, so starting the agents may take what is left of it
+    # (on a busy machine an agent can take 40 s to be ready; a fixed 30 s cap failed there).
     first, second = spawn_pair(names, args=["--log-level", "warning", "--timeout", "10"],
-                               ready_timeout=max(5.0, min(30.0, timeout)))
+                               ready_timeout=max(5.0, deadline - time.monotonic()))
     try:
         reports = play_demo({first.name: first, second.name: second}, deadline=deadline)
     finally:

@@ -203,7 +203,7 @@ class AgentProcess:
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise RuntimeFailure(f"agent {self.name} not ready after {timeout:.0f} s"
+                raise RuntimeFailure(f"agent {self.name} not ready after {timeout:g} s"
                                      f"{self._tail()}")
             try:
                 line = lines.get(timeout=min(left, 0.5))
@@ -371,4 +371,5 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
         ):
             return
         time.sleep(0.05)
-    raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s")
+    raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s"
+                         f"\n{a.name}{a._tail()}\n{b.name}{b._tail()}")
