@@ -107,7 +107,7 @@ CASES = [
         "grade names an unknown disposition",
         profile_with(grade("ex:g1", disposition="paper:d17")),
         profile_with(grade("ex:g1", disposition="paper:d99")),
-        "ClassConstraintComponent",
+        "OrConstraintComponent",
         "d99",
         focus="g1",
     ),
@@ -620,7 +620,7 @@ def test_ontology_is_needed_to_know_terms() -> None:
     """Without the ontology nothing is known: the disposition is reported unknown."""
     report = validate(parse(profile_with(grade("ex:g1"))))
     assert any(
-        v.constraint == "ClassConstraintComponent" and "paper:d1" in v.message
+        v.constraint == "OrConstraintComponent" and "paper:d1" in v.message
         for v in report.violations
     ), report.text()
 
