@@ -83,6 +83,17 @@ class Attacker:
             return any(reply.ok is not None for reply in replies)
         wait_for(seen, timeout=timeout, what=f"the attacker to see {agent}'s token")
 
+    def wait_captured(self, turns: int) -> None:
+        """Until at least ``turns`` session frames are recorded.
+
+        They reach the attacker on Zenoh's own threads, independently of the HTTP
+        answer that said the negotiation ended, so the test waits for them.
+        """
+        def enough() -> bool:
+            with self._lock:
+                return sum(k.startswith("robethichor/neg/") for k, _ in self.captured) >= turns
+        wait_for(enough, timeout=30, what=f"the attacker to record {turns} session frames")
+
     def close(self) -> None:
         self._sub.undeclare()
         self.z.close()
@@ -152,7 +163,7 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
     # 1. A genuine negotiation, captured.
     first = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
     _check_genuine(a, b, first, mine, theirs)
-    time.sleep(0.3)
+    attacker.wait_captured(first["rounds"])
     attacker.recording = False
     captured = list(attacker.captured)
     assert any(k.startswith("robethichor/agents/") for k, _ in captured)
@@ -191,7 +202,11 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
         for sid in sorted(attacker.sessions):  # the sessions that started meanwhile too
             for key, data in _forgeries(sid, rng):
                 attacker.put(key, data)
-        time.sleep(0.5)
+        # One more genuine negotiation ends after the last forgery went out (or the
+        # worker has its 80), so the forgeries met live sessions.
+        done = len(records)
+        wait_for(lambda: len(records) > done or not worker.is_alive(), timeout=60,
+                 what="a genuine negotiation after the forgeries")
     finally:
         stop.set()
         worker.join(60)
@@ -228,7 +243,7 @@ def test_a_handshake_replayed_after_a_restart_never_completes(attacked):
     install_party(b, theirs)
     first = a.expect(a.http().post("/negotiations", json={"peer": "robot-b"}))
     _check_genuine(a, b, first, mine, theirs)
-    time.sleep(0.3)
+    attacker.wait_captured(first["rounds"])
     attacker.recording = False
     to_b = [(k, d) for k, d in attacker.captured if k.endswith("/robot-b")
             or k == "robethichor/agents/robot-b/hello"]

@@ -30,14 +30,15 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
+import zenoh
 import zenoh_ros2_sdk as sdk
+from agent_support import READY_S
 from fastapi.testclient import TestClient
 from ros_negotiation_peer import RosPeer
 from ros_support import STRING_DEFINITION, close_sdk_session, wait_until, zenoh_router
@@ -97,6 +98,33 @@ class RosRobot:
                                            namespace="/robassistant_2", **common)
         self.implications = read(SIMULATION / "ethical_implications.json")
         self.activations = read(SIMULATION / "disposition_activation.json")
+        # The ROS graph's tokens as they reach this robot's own session: see ``hears``.
+        self._tokens: set[str] = set()
+        self._tokens_lock = threading.Lock()
+        self._watch = self.subscriber.session_mgr.session.liveliness().declare_subscriber(
+            "@ros2_lv/**", self._on_token, history=True)
+
+    def _on_token(self, sample: Any) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            with self._tokens_lock:
+                self._tokens.add(str(sample.key_expr))
+
+    def hears(self, namespace: str) -> bool:
+        """Whether a node of ``namespace`` subscribing the topic is known to this robot's session.
+
+        The node declares its subscriber before its token, and the router forwards
+        declarations in order: once the token is here, what this robot publishes reaches
+        that node (Zenoh drops a put that matches no subscriber it knows of, so the dice
+        would be lost). ``@ros2_lv/<domain>/<zid>/<node>/<entity>/MS/<enclave>/<namespace>/...``.
+        """
+        mangled = namespace.replace("/", "%")
+        with self._tokens_lock:
+            return any(parts[5] == "MS" and parts[7] == mangled and "negotiation_msgs" in key
+                       for key in self._tokens if len(parts := key.split("/")) > 8)
+
+    def wait_hears(self, namespace: str) -> None:
+        wait_until(lambda: self.hears(namespace), timeout=READY_S,
+                   what=f"the ROS robot's session to know {namespace}'s subscription")
 
     def configure(self, persona: str, context: str) -> RosPeer:
         folder = SIMULATION / "personas" / persona
@@ -118,6 +146,7 @@ class RosRobot:
         return thread, out
 
     def close(self) -> None:
+        self._watch.undeclare()
         self.subscriber.close()
         self.publisher.close()
 
@@ -180,7 +209,7 @@ def ours(graph) -> Iterator[Ours]:
         # Discovery and routes through the router, before any negotiation counts.
         wait_until(lambda: node_seen(port, "/robethichor_1"), timeout=WAIT,
                    what="our node in the SDK's discovery")
-        time.sleep(0.5)
+        robot.wait_hears("/robethichor_1")
         yield side
     finally:
         side.close()
@@ -241,7 +270,7 @@ def test_a_ros_robot_that_starts_first_is_answered_when_a_contention_is_pending(
         assert side.client.post("/goal", json={"goal": "reach-gate"}).status_code == 200
         wait_until(lambda: node_seen(port, "/robethichor_3"), timeout=WAIT,
                    what="the node in the SDK's discovery")
-        time.sleep(0.5)
+        robot.wait_hears("/robethichor_3")
         robot.configure("B", "airport")
         side.dice = 1  # the ROS robot (100000) starts
         thread, theirs = robot.negotiate(100_000)
@@ -267,7 +296,7 @@ def test_without_a_pending_contention_the_dice_waits_for_the_next_negotiation(gr
         side.configure("A", "hospital")
         wait_until(lambda: node_seen(port, "/robethichor_2"), timeout=WAIT,
                    what="the second node in the SDK's discovery")
-        time.sleep(0.5)
+        robot.wait_hears("/robethichor_2")
         robot.configure("C", "hospital")
         side.dice = 1
         thread, theirs = robot.negotiate(100_000)
@@ -307,7 +336,7 @@ def agent_process(port: int) -> Iterator[tuple[dict, Path, Callable[[], str]]]:
     reader = threading.Thread(target=lambda: lines.append(process.stdout.readline()), daemon=True)
     reader.start()
     try:
-        reader.join(40)
+        reader.join(READY_S)
         assert lines and lines[0], f"no readiness line: {log.read_text()[-2000:]}"
         yield json.loads(lines[0]), token, lambda: log.read_text(errors="replace")
     finally:
@@ -342,7 +371,7 @@ def test_the_agent_process_warns_shows_the_mode_and_negotiates(graph):
                                   ).status_code == 200
             wait_until(lambda: node_seen(port, "/compat"), timeout=WAIT,
                        what="the process's node in the SDK's discovery")
-            time.sleep(0.5)
+            robot.wait_hears("/compat")
             robot.configure("B", "airport")
             # The process draws its dice at random in 1..100000: the ROS robot's 100000
             # makes it the receiver (unless it draws 100000 too, one chance in 100000).

@@ -367,8 +367,13 @@ def test_crossed_negotiations_end_in_one_session_every_time(
                                           {Outcome.NO_AGREEMENT})
         assert {a.decision, b.decision} == {Decision.PROCEED, Decision.WAIT}
     assert crossed >= 15
-    time.sleep(0.3)
-    assert answered.empty()  # every session had a caller: nothing decided on its own
+    # Every session had a caller: nothing decided on its own. A last session that alice
+    # alone opens is the event to wait for: bob reports it, and a session of the loop
+    # that bob had decided on its own would have been reported before it.
+    last = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
+    report = answered.get(timeout=READY_S)
+    assert report.session_id == last.session_id, report
+    assert answered.empty()
 
 
 def test_back_to_back_negotiations_need_no_retransmission(
