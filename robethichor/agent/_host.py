@@ -102,7 +102,10 @@ class AgentHost:
                 transport = ZenohTransport.open(
                     name=robot.name, connect=list(connect), identity=robot.identity,
                     trust=trust, zenoh_options=options,
-                    config=SessionConfig(turn_timeout=min(2.0, timeout), overall_timeout=timeout,
+                    # dozens of robots share a few cores: a turn may wait seconds for
+                    # a CPU, and a pair that times out is only first come
+                    config=SessionConfig(turn_timeout=min(10.0, timeout / 2),
+                                         overall_timeout=timeout,
                                          retransmit=min(0.25, timeout / 8)))
                 self._transports.append(transport)
                 agent = Agent(name=robot.name, domain=domain, transport=transport,

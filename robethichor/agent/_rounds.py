@@ -193,13 +193,20 @@ class ResourceRounds:
 
     ``manager`` runs the pairwise sessions; ``link`` carries the statements.
     ``margin`` (seconds) is how long before the lease ends the robot stops;
-    ``poll`` how often a waiting robot asks again; ``pair_timeout`` bounds
+    ``poll`` how often a waiting robot asks again: four times within the
+    resource's ``stale`` second, and no more, since every request costs the
+    resource a signature check and an answer (at 0.1 s, thirty robots and five
+    resources on two loaded cores answered so late that no robot held within a
+    minute: tests/test_fleet_mesh.py); ``pair_timeout`` bounds
     each pairwise negotiation; ``repeat`` how often concessions are sent again
     until the order comes (a resource that restarted has lost them).
     """
 
     repeat = 1.0
-    answer_wait = 2.0
+    #: how long the later arrival waits for the earlier one's session before it opens the
+    #: pair itself: two sessions of one pair crossing cost both a turn timeout, so long
+    #: enough for a loaded host to get its HELLO out (a dead peer is decide's business)
+    answer_wait = 8.0
 
     def __init__(
         self,
@@ -208,7 +215,7 @@ class ResourceRounds:
         manager: NegotiationManager,
         link: StatementLink,
         margin: float = 0.2,
-        poll: float = 0.1,
+        poll: float = 0.25,
         pair_timeout: float = 10.0,
         on_hold: Callable[[str, RoundRecord, Hold], None] | None = None,
         clock: Callable[[], float] = time.monotonic,

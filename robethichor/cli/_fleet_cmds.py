@@ -173,8 +173,10 @@ def fleet_command(
     domain = load_domain(list(fleet.domain) or None)
     before = _rss_kib()
     began = time.monotonic()
+    # A pair's session may take this long: dozens of robots share the host's cores,
+    # and a session cut short ends without agreement, so only first come.
     host = AgentHost(fleet.robots, domain=domain, trust=fleet.trust, connect=connect,
-                     timeout=min(10.0, timeout), on_hold=_print_hold if events else None,
+                     timeout=min(30.0, timeout), on_hold=_print_hold if events else None,
                      on_order=_print_order if events else None)
     try:
         host.configure()
