@@ -18,7 +18,9 @@ Then whole processes, each beside ``python -c pass`` in the same run (the two
 in turn, the ratio pair by pair, median of 5 after a warm-up that also writes
 the bytecode an installed package has): ``robethichor explain`` on the README
 example (target <= 0.45 s, <= 35x ``python -c pass``) and ``robethichor
-validate`` with no argument (target <= 0.6 s), wall and CPU seconds.
+validate`` with no argument (target <= 0.6 s), wall and CPU seconds, each
+also as a ratio (on a loaded machine the wall clock counts the time other
+processes held the cores; the CPU ratio does not).
 
 Run: ``python benchmarks/bench_reasoning.py`` (about a minute on 2 cores).
 """
@@ -147,10 +149,12 @@ def _processes(runs: int = 5) -> list[str]:
         wall = statistics.median(a[0] for a, _ in pairs)
         cpu = statistics.median(a[1] for a, _ in pairs)
         base = statistics.median(b[0] for _, b in pairs)
+        base_cpu = statistics.median(b[1] for _, b in pairs)
         ratio = statistics.median(a[0] / b[0] for a, b in pairs)
+        cpu_ratio = statistics.median(a[1] / max(b[1], 1e-3) for a, b in pairs)
         rows.append(f"{name:<26} wall {wall:5.2f} s  CPU {cpu:5.2f} s  "
-                    f"python -c pass {base * 1000:4.0f} ms  ratio {ratio:5.1f}x  "
-                    f"(target {target})")
+                    f"python -c pass {base * 1000:4.0f} ms (CPU {base_cpu * 1000:3.0f} ms)  "
+                    f"ratio {ratio:5.1f}x wall, {cpu_ratio:5.1f}x CPU  (target {target})")
     rows.append(f"(load average {os.getloadavg()[0]:.1f} at the end)")
     return rows
 
