@@ -12,7 +12,9 @@ import contextlib
 import json
 import os
 import socket
+import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -113,6 +115,35 @@ def wait_for(predicate: Callable[[], Any], *, timeout: float, what: str,
         if time.monotonic() > deadline:
             raise AssertionError(f"timed out after {timeout} s waiting for {what}")
         time.sleep(every)
+
+
+def first_line(process: subprocess.Popen, *, what: str, timeout: float = READY_S) -> str:
+    """The first line ``process`` prints on stdout (its readiness line), within ``timeout``.
+
+    When none comes (stuck, or it exited), the process is killed and the error
+    ends with its stderr, when that is a pipe, so the failure says why instead
+    of a bare timeout (or a ``readline`` that never returns).
+    """
+    assert process.stdout is not None
+    lines: list[Any] = []
+    reader = threading.Thread(target=lambda: lines.append(process.stdout.readline()),
+                              daemon=True)
+    reader.start()
+    reader.join(timeout)
+    if lines and lines[0]:
+        return lines[0]
+    state = "exited without a line" if lines else f"printed nothing in {timeout:g} s"
+    process.kill()
+    process.wait(10)
+    errors: list[Any] = []
+    if process.stderr is not None:
+        tail = threading.Thread(target=lambda: errors.append(process.stderr.read()), daemon=True)
+        tail.start()
+        tail.join(5)
+    text = errors[0] if errors else ""
+    text = text.decode("utf-8", "replace") if isinstance(text, bytes) else text
+    raise AssertionError(f"{what} {state} (exit code {process.returncode}); "
+                         f"its stderr ends with:\n{text[-2000:]}")
 
 
 class NoNetwork:

@@ -18,7 +18,7 @@ from typing import Any
 
 import httpx
 import uvicorn
-from agent_support import NoNetwork
+from agent_support import READY_S, NoNetwork
 
 TOKEN = "b" * 32
 
@@ -62,7 +62,7 @@ def connector(name: str = "bounds", **config: Any) -> Iterator[Served]:
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
-        deadline = time.monotonic() + 30
+        deadline = time.monotonic() + READY_S
         while not server.started:
             assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
             time.sleep(0.01)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from agent_support import free_port
+from agent_support import first_line, free_port
 
 from robethichor._resources import data_dir
 
@@ -48,7 +48,7 @@ def test_unreachable_peer_rules_option_and_clean_stdout(tmp_path: Path) -> None:
         env={**os.environ, "TMPDIR": str(tmp_path)},
     )
     try:
-        ready = json.loads(process.stdout.readline())  # the agent prints it within seconds
+        ready = json.loads(first_line(process, what="the agent"))
         assert ready["event"] == "ready"
         headers = {"Authorization": f"Bearer {token}"}
         with httpx.Client(base_url=ready["http"], headers=headers, timeout=30) as client:

@@ -24,6 +24,7 @@ import pytest
 from agent_support import (
     OBSERVED_AT_GATE,
     OBSERVED_IN_WARD,
+    first_line,
     persona_file,
     post_observations,
     single_agent,
@@ -262,10 +263,10 @@ def test_without_a_token_file_a_private_random_token_is_generated():
     process = subprocess.Popen(
         [sys.executable, "-m", "robethichor", "agent", "--name", "robot-gen", "--insecure",
          "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{free_port()}"],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,  # a few lines: no drain
     )
     try:
-        line = _first_line(process, timeout=40)
+        line = first_line(process, what="the agent")
         ready = json.loads(line)
         token_file = Path(ready["token_file"])
         assert stat.S_IMODE(token_file.stat().st_mode) == 0o600
@@ -284,15 +285,6 @@ def test_without_a_token_file_a_private_random_token_is_generated():
             process.wait(timeout=10)
     assert process.returncode == 0  # SIGTERM is a clean stop
     shutil.rmtree(token_file.parent, ignore_errors=True)
-
-
-def _first_line(process: subprocess.Popen, *, timeout: float) -> str:
-    box: list[str] = []
-    reader = threading.Thread(target=lambda: box.append(process.stdout.readline()), daemon=True)
-    reader.start()
-    reader.join(timeout)
-    assert box and box[0], "the agent printed no readiness line"
-    return box[0]
 
 
 class _ListSource:

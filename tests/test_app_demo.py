@@ -12,6 +12,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+from agent_support import READY_S
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
@@ -25,7 +26,7 @@ def test_demo_app_prints_two_working_pairing_urls_and_stops_on_ctrl_c():
         urls: dict[str, str] = {}
         fresh: dict[str, tuple[str, str]] = {}
         printed = []
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + READY_S
         assert process.stdout is not None
         while len(fresh) < 2 and time.monotonic() < deadline:
             line = process.stdout.readline()

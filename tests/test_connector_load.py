@@ -26,7 +26,7 @@ from typing import Any
 
 import pytest
 import uvicorn
-from agent_support import single_agent
+from agent_support import READY_S, single_agent
 
 from robethichor.agent import _connector
 
@@ -102,7 +102,7 @@ def _server(monkeypatch: pytest.MonkeyPatch, *, header: float, body: float) -> I
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()
     try:
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + READY_S
         while not server.started:
             assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
             time.sleep(0.01)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from agent_support import free_port
+from agent_support import first_line, free_port
 
 from robethichor.fleet import ResourceNode, client_config, fleet_acl
 from robethichor.negotiation import GrantConfig, Request
@@ -96,7 +96,7 @@ def test_a_forged_liveliness_token_is_invisible_on_a_real_router(tmp_path: Path)
               "robethichor/fleet/lift/alive/r1/0123456789abcdef/A/open"]
     node = None
     try:
-        assert "router listening" in (router.stdout.readline() if router.stdout else "")
+        assert "router listening" in first_line(router, what="the router")
         b, c = client("B"), client("C")
         # B's forged tokens exist before C looks (history) and after (live declarations)
         for key in forged[:2]:

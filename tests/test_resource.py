@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
-from agent_support import free_port
+from agent_support import first_line, free_port
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from robethichor.fleet import ResourceNode, client_config, open_router
@@ -254,7 +254,7 @@ def _cli(site: dict, state: Path | None) -> subprocess.Popen:
         args += ["--state", str(state)]
     process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    line = process.stdout.readline() if process.stdout else ""
+    line = first_line(process, what=f"resource {LIFT}")
     assert line.startswith(f"resource {LIFT} ready"), (line, process.stderr.read())
     return process
 

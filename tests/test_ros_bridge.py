@@ -25,6 +25,7 @@ from pathlib import Path
 
 import pytest
 import zenoh_ros2_sdk as sdk
+from agent_support import first_line
 from ros_support import (
     EMPTY_REQUEST,
     STRING_DEFINITION,
@@ -313,16 +314,6 @@ def _start(args: list[str]) -> subprocess.Popen:
                             env={**os.environ, "RUST_LOG": "error"})
 
 
-def _first_line(process: subprocess.Popen, timeout: float = 40.0) -> str:
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.append(process.stdout.readline()),
-                              daemon=True)
-    reader.start()
-    reader.join(timeout)
-    assert lines and lines[0], "no readiness line"
-    return lines[0]
-
-
 def _stop(process: subprocess.Popen) -> int | None:
     if process.poll() is None:
         process.send_signal(signal.SIGTERM)
@@ -342,11 +333,11 @@ def test_the_command_joins_the_graph_through_a_fleet_router_and_stops_cleanly(gr
                      "--connect", f"tcp/127.0.0.1:{port}"])
     bridge = None
     try:
-        assert "router listening" in _first_line(router)
+        assert "router listening" in first_line(router, what="the router")
         bridge = _start(["ros-bridge", "--router", f"tcp/127.0.0.1:{fleet_port}",
                          "--namespace", "/robot_c", "--ros-distro", "jazzy",
                          "--log-level", "warning"])
-        ready = json.loads(_first_line(bridge))
+        ready = json.loads(first_line(bridge, what="the bridge"))
         assert ready["ready"] is True and ready["node"] == "/robot_c/robethichor_reasoner"
         assert ready["active_profile"].startswith("0/robot_c/active_profile/")
 
