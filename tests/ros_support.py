@@ -104,6 +104,46 @@ class Inbox:
                 self._cond.wait(left)
 
 
+class GraphTokens:
+    """The ROS graph's liveliness tokens as they reach one Zenoh session (the SDK's).
+
+    A node declares its subscriber before its token, and the router forwards
+    declarations in order: once a node's subscription token is here, a message
+    this session publishes on that topic reaches the node. Zenoh drops a put that
+    matches no subscriber it knows of, so waiting for discovery alone (or a fixed
+    sleep) could lose the first message. Token keys are
+    ``@ros2_lv/<domain>/<zid>/<node>/<entity>/<kind>/<enclave>/<namespace>/...``.
+    """
+
+    def __init__(self, session: Any) -> None:
+        import zenoh
+
+        self._kind_put = zenoh.SampleKind.PUT
+        self._keys: set[str] = set()
+        self._lock = threading.Lock()
+        self._sub = session.liveliness().declare_subscriber("@ros2_lv/**", self._on,
+                                                             history=True)
+
+    def _on(self, sample: Any) -> None:
+        if sample.kind == self._kind_put:
+            with self._lock:
+                self._keys.add(str(sample.key_expr))
+
+    def subscribed(self, namespace: str, topic: str) -> bool:
+        """Whether a node of ``namespace`` subscribing ``topic`` is known here."""
+        mangled_ns, mangled_topic = namespace.replace("/", "%"), topic.replace("/", "%")
+        with self._lock:
+            return any(parts[5] == "MS" and parts[7] == mangled_ns and parts[9] == mangled_topic
+                       for key in self._keys if len(parts := key.split("/")) > 9)
+
+    def wait_subscribed(self, namespace: str, topic: str) -> None:
+        wait_for(lambda: self.subscribed(namespace, topic), timeout=READY_S,
+                 what=f"this session to know {namespace}'s subscription of {topic}")
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
 def wait_until(predicate: Callable[[], Any], *, timeout: float, what: str,
                every: float = 0.05) -> Any:
     return wait_for(predicate, timeout=timeout, what=what, every=every)

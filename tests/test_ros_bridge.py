@@ -31,6 +31,7 @@ from ros_support import (
     STRING_DEFINITION,
     USER_STATUS_RESPONSE,
     USER_STATUS_SERVICE,
+    GraphTokens,
     Inbox,
     close_sdk_session,
     free_port,
@@ -373,7 +374,6 @@ def test_mixed_fleet_negotiation_over_negotiation_msgs(graph):
     Both must end as the published EQ1 runs of that pair.
     """
     import csv
-    import time
 
     from ros_negotiation_peer import RosPeer
 
@@ -400,11 +400,12 @@ def test_mixed_fleet_negotiation_over_negotiation_msgs(graph):
                                         node_name="negotiation_manager_node", **common)
         publisher = sdk.ROS2Publisher("/negotiation_msgs", STRING,
                                       node_name="negotiation_manager_node", **common)
+        tokens = GraphTokens(subscriber.session_mgr.session)
         try:
             wait_until(lambda: "/negotiation_msgs" in dict(
                 sdk.get_topic_names_and_types(router_port=port, timeout=1.0)),
                 timeout=WAIT, what="/negotiation_msgs in discovery")
-            time.sleep(0.5)
+            tokens.wait_subscribed("/robot_a", "/negotiation_msgs")  # our node hears the peer
             for context, our_dice, peer_dice in (("airport", 2, 1), ("hospital", 1, 2)):
                 folder = SIMULATION / "personas"
                 situation = Situation(
@@ -441,5 +442,6 @@ def test_mixed_fleet_negotiation_over_negotiation_msgs(graph):
                 assert (ours.outcome.value, ours.rounds) in published[context, "A", "B"]
                 assert theirs and theirs[0] in published[context, "B", "A"]
         finally:
+            tokens.close()
             subscriber.close()
             publisher.close()

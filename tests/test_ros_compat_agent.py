@@ -36,12 +36,17 @@ from typing import Any
 
 import httpx
 import pytest
-import zenoh
 import zenoh_ros2_sdk as sdk
 from agent_support import READY_S
 from fastapi.testclient import TestClient
 from ros_negotiation_peer import RosPeer
-from ros_support import STRING_DEFINITION, close_sdk_session, wait_until, zenoh_router
+from ros_support import (
+    STRING_DEFINITION,
+    GraphTokens,
+    close_sdk_session,
+    wait_until,
+    zenoh_router,
+)
 
 from robethichor.agent import Agent, create_app
 from robethichor.ontology import load_domain
@@ -98,33 +103,12 @@ class RosRobot:
                                            namespace="/robassistant_2", **common)
         self.implications = read(SIMULATION / "ethical_implications.json")
         self.activations = read(SIMULATION / "disposition_activation.json")
-        # The ROS graph's tokens as they reach this robot's own session: see ``hears``.
-        self._tokens: set[str] = set()
-        self._tokens_lock = threading.Lock()
-        self._watch = self.subscriber.session_mgr.session.liveliness().declare_subscriber(
-            "@ros2_lv/**", self._on_token, history=True)
-
-    def _on_token(self, sample: Any) -> None:
-        if sample.kind == zenoh.SampleKind.PUT:
-            with self._tokens_lock:
-                self._tokens.add(str(sample.key_expr))
-
-    def hears(self, namespace: str) -> bool:
-        """Whether a node of ``namespace`` subscribing the topic is known to this robot's session.
-
-        The node declares its subscriber before its token, and the router forwards
-        declarations in order: once the token is here, what this robot publishes reaches
-        that node (Zenoh drops a put that matches no subscriber it knows of, so the dice
-        would be lost). ``@ros2_lv/<domain>/<zid>/<node>/<entity>/MS/<enclave>/<namespace>/...``.
-        """
-        mangled = namespace.replace("/", "%")
-        with self._tokens_lock:
-            return any(parts[5] == "MS" and parts[7] == mangled and "negotiation_msgs" in key
-                       for key in self._tokens if len(parts := key.split("/")) > 8)
+        # The graph's tokens as they reach this robot's own session (the SDK's).
+        self.tokens = GraphTokens(self.subscriber.session_mgr.session)
 
     def wait_hears(self, namespace: str) -> None:
-        wait_until(lambda: self.hears(namespace), timeout=READY_S,
-                   what=f"the ROS robot's session to know {namespace}'s subscription")
+        """Until what this robot publishes on the topic reaches the node of ``namespace``."""
+        self.tokens.wait_subscribed(namespace, "/negotiation_msgs")
 
     def configure(self, persona: str, context: str) -> RosPeer:
         folder = SIMULATION / "personas" / persona
@@ -146,7 +130,7 @@ class RosRobot:
         return thread, out
 
     def close(self) -> None:
-        self._watch.undeclare()
+        self.tokens.close()
         self.subscriber.close()
         self.publisher.close()
 
