@@ -10,6 +10,10 @@ The suite runs on two pytest-xdist workers, one test file per worker at a time
 first, so the long ones (the 10,000-run fault tests, the published grid, the
 browser story) run side by side at the start rather than one alone at the end.
 Only the order of whole files changes: a file's own tests keep theirs.
+
+Waiting for a started process (an agent, a router, a fleet, a server thread) has
+one bound, ``agent_support.READY_S`` (120 s, ``ROBETHICHOR_TEST_READY_S``
+overrides it), so a busy machine slows the suite down but never fails it.
 """
 
 from __future__ import annotations

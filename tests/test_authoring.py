@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from agent_support import READY_S
 from rdflib import Graph
 
 from robethichor._errors import InputError, RuntimeFailure
@@ -82,6 +83,7 @@ def test_run_time_modules_do_not_import_owlready2() -> None:
         "print('owlready2' in sys.modules)\n"
     )
     result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True,
+        timeout=READY_S,
     )
     assert result.stdout.strip() == "False"
