@@ -160,7 +160,8 @@ class NoNetwork:
         raise AssertionError("these tests do not negotiate")
 
 
-def peer_record(agent: AgentProcess, negotiation_id: str, *, timeout: float = 15) -> dict:
+def peer_record(agent: AgentProcess, negotiation_id: str, *, timeout: float = READY_S,
+                ) -> dict:
     """The record ``agent`` keeps of ``negotiation_id`` (it appears when its session ends)."""
 
     def found() -> dict | None:

@@ -142,7 +142,7 @@ def test_peer_killed_mid_negotiation_leaves_the_survivor_with_the_fallback(slow_
     assert b.expect(b.http().get("/health"))["dropped"]["refused"] >= 1
     _install(a, b)
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
-    wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
+    wait_for(lambda: watcher.max_turn() >= 10, timeout=TIMEOUT, what="turn 10")
     os.kill(b.pid, signal.SIGKILL)
     thread.join(TIMEOUT + 20)
     assert not thread.is_alive() and box["status"] == 200
@@ -164,7 +164,7 @@ def test_frozen_peer_leaves_the_survivor_with_the_fallback_and_never_both_procee
     # then freezes mid-negotiation. A, the survivor, must wait.
     earlier = time.time() - 0.5
     thread, box = _negotiate_in_background(b, peer="robot-a", timeout=TIMEOUT, arrival=earlier)
-    wait_for(lambda: watcher.max_turn() >= 10, timeout=15, what="turn 10")
+    wait_for(lambda: watcher.max_turn() >= 10, timeout=TIMEOUT, what="turn 10")
     os.kill(b.pid, signal.SIGSTOP)
     try:
         sid = watcher.session_id()
@@ -188,7 +188,7 @@ def test_intruder_and_replayed_messages_are_dropped_without_changing_the_outcome
     a, b, watcher = slow_pair
     _install(a, b)
     thread, box = _negotiate_in_background(a, peer="robot-b", timeout=TIMEOUT)
-    wait_for(lambda: watcher.max_turn() >= 6, timeout=15, what="turn 6")
+    wait_for(lambda: watcher.max_turn() >= 6, timeout=TIMEOUT, what="turn 6")
     sid = watcher.session_id()
     assert sid is not None
     key = f"robethichor/neg/{sid}/robot-a"

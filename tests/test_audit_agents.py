@@ -70,7 +70,7 @@ def proof(agent: AgentProcess, session: str) -> dict:
         answer = agent.http().get(f"/negotiations/{session}/proof").json()
         return answer if "statement" in answer else None
 
-    return wait_for(signed, timeout=20, what=f"{agent.name}'s proof of {session}")
+    return wait_for(signed, timeout=READY_S, what=f"{agent.name}'s proof of {session}")
 
 
 def audit(*argv: str) -> subprocess.CompletedProcess[str]:
