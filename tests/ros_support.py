@@ -63,7 +63,7 @@ def zenoh_router(timeout: float = READY_S) -> Iterator[int]:
         if not ready.wait(timeout) or process.poll() is not None:
             errors.seek(0)
             tail = errors.read()[-2000:].decode("utf-8", "replace")
-            raise RuntimeError(f"the Zenoh router did not start in {timeout:.0f} s "
+            raise RuntimeError(f"the Zenoh router did not start in {timeout:g} s "
                                f"(exit code {process.poll()}); its stderr ends with:\n{tail}")
         yield port
     finally:

@@ -128,7 +128,7 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
             if len(agents) >= 2:
                 break
             time.sleep(0.02)
-        assert agents, f"the demo did not start its agents in {READY_S:.0f} s"
+        assert agents, f"the demo did not start its agents in {READY_S:g} s"
         if moment == "negotiating":
             time.sleep(1.5)
         demo.send_signal(signal.SIGINT)
