@@ -124,7 +124,10 @@ def _explain(situation: Situation) -> None:
 
 @pytest.mark.slow  # rdflib's evaluator beside every call
 def test_the_bundled_domain_personas_and_observations_give_rdflibs_rows(recorder):
-    domain = load_domain()
+    # A domain of its own, not the process-wide bundled one: the situation's per-domain
+    # answers (``_DomainAnswers``) would otherwise hold rows that earlier tests in this
+    # worker asked for, and the recorder would never see those queries run.
+    domain = load_domain(_domain.bundled_ontology_paths()[1:], validate=False)
     contexts = {place: load_context(EXAMPLES / "replication" / place / "context.ttl",
                                     domain=domain) for place in ("airport", "hospital")}
     for persona in "ABC":
