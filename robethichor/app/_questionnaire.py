@@ -34,10 +34,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
+from typing import TYPE_CHECKING
 
-import numpy as np
-from scipy.optimize import Bounds, LinearConstraint, milp, minimize
-from scipy.special import expit
+if TYPE_CHECKING:  # imported where a model is solved: every agent mounts the app (issue 20)
+    import numpy as np
 
 __all__ = [
     "BUDGET",
@@ -77,6 +77,7 @@ class Question:
     right: tuple[int, ...]
 
     def vector(self, n: int) -> np.ndarray:
+        import numpy as np
         out = np.zeros(n)
         for i in self.left:
             out[i] += 1
@@ -109,6 +110,7 @@ class Model:
     _pool: list[Question] = field(default_factory=list, init=False, repr=False, compare=False)
 
     def mean(self) -> np.ndarray:
+        import numpy as np
         low, high = self.scale
         if self.prior is not None:
             return np.clip(np.asarray(self.prior, float), low, high)
@@ -128,6 +130,8 @@ class Model:
 
 def _objective(g: np.ndarray, rows: np.ndarray, choices: np.ndarray, mean: np.ndarray
                ) -> tuple[float, np.ndarray]:
+    import numpy as np
+    from scipy.special import expit
     prior = ((g - mean) ** 2).sum() / (2 * _PRIOR_SD**2)
     grad = (g - mean) / _PRIOR_SD**2
     if len(rows):
@@ -148,6 +152,9 @@ def _objective(g: np.ndarray, rows: np.ndarray, choices: np.ndarray, mean: np.nd
 
 def fit(model: Model, answers: Sequence[Answer]) -> tuple[np.ndarray, np.ndarray]:
     """The MAP grades (continuous, within the scale) and their Laplace covariance."""
+    import numpy as np
+    from scipy.optimize import minimize
+    from scipy.special import expit
     low, high = model.scale
     mean = model.mean()
     rows = np.array([a.question.vector(model.n) for a in answers]).reshape(len(answers), model.n)
@@ -172,6 +179,8 @@ def fit(model: Model, answers: Sequence[Answer]) -> tuple[np.ndarray, np.ndarray
 
 def predicted(question: Question, g: np.ndarray, cov: np.ndarray) -> tuple[float, float, float]:
     """P(left first), P(about equal), P(right first) under the fitted model."""
+    import numpy as np
+    from scipy.special import expit
     row = question.vector(len(g))
     mu = float(row @ g)
     spread = float(np.sqrt(row @ cov @ row + _TAU**2))
@@ -181,6 +190,7 @@ def predicted(question: Question, g: np.ndarray, cov: np.ndarray) -> tuple[float
 
 
 def _entropy(p: tuple[float, float, float]) -> float:
+    import numpy as np
     return -sum(x * np.log(x) for x in p if x > 0)
 
 
@@ -212,6 +222,8 @@ def grades(model: Model, answers: Sequence[Answer]) -> tuple[int, ...]:
     integer profile agrees (contradictory answers, or more strict steps than
     the scale has levels) the fit is rounded.
     """
+    import numpy as np
+    from scipy.optimize import Bounds, LinearConstraint, milp
     low, high = model.scale
     g, _ = fit(model, answers)
     rounded = tuple(int(x) for x in np.clip(np.rint(g), low, high))
