@@ -23,16 +23,17 @@ a domain's recur in every document laid over it).
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyoxigraph as ox
-from pyshacl import ShapesGraph, Validator
-from pyshacl.graph_abstraction import DataGraph
 from rdflib import Graph
+
+if TYPE_CHECKING:  # imported where a run starts: an agent validates only on upload (issue 20)
+    from pyshacl import ShapesGraph
 
 from ._sparql import native_quads_of, native_triples
 
-__all__ = ["NativeStore", "ShapesGraph", "graph_quads", "native_quads", "run_pyshacl_native",
+__all__ = ["NativeStore", "graph_quads", "harvest", "native_quads", "run_pyshacl_native",
            "subject_marks"]
 
 def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
@@ -82,9 +83,19 @@ class NativeStore:
         return set(self.store)
 
 
+def harvest(shapes: Graph) -> ShapesGraph:
+    """pyshacl's reading of ``shapes``, made once and handed to every run over them."""
+    from pyshacl import ShapesGraph
+
+    return ShapesGraph(shapes)
+
+
 def run_pyshacl_native(data: NativeStore, shapes: Graph, harvested: ShapesGraph | None,
                        options: Mapping[str, Any]) -> Graph:
     """pyshacl over ``data`` with ``shapes`` (read once as ``harvested`` when given): the report."""
+    from pyshacl import Validator
+    from pyshacl.graph_abstraction import DataGraph
+
     validator = Validator(DataGraph.from_oxigraph_store(data.store), shacl_graph=shapes,
                           options=dict(options))
     if harvested is not None:

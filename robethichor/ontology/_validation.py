@@ -44,7 +44,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, TypeVar
 
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import RDF, SH
@@ -57,14 +57,17 @@ from robethichor._resources import data_dir
 
 from ._native import (
     NativeStore,
-    ShapesGraph,
     graph_quads,
+    harvest,
     native_quads,
     run_pyshacl_native,
     subject_marks,
 )
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
+
+if TYPE_CHECKING:
+    from pyshacl import ShapesGraph
 
 _Source = TypeVar("_Source")
 _Made = TypeVar("_Made")
@@ -327,7 +330,7 @@ class _Kept(Generic[_Source, _Made]):
             return found[1]
 
 
-_HARVESTED: _Kept[Graph, ShapesGraph] = _Kept(ShapesGraph)
+_HARVESTED: _Kept[Graph, ShapesGraph] = _Kept(harvest)
 
 
 def _harvested(shapes: Graph) -> ShapesGraph | None:
