@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import queue
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -67,20 +69,46 @@ class AgentRecords:
         self.ontologies = tuple(ontologies)
         self.cosigner: Cosigner | None = None
         self._party: tuple[Party, bytes, bytes] | None = None
+        self._offers: queue.SimpleQueue[Half | None] = queue.SimpleQueue()
+        self._offering: threading.Thread | None = None
         if transport is not None and identity is not None and trust is not None:
             self.cosigner = Cosigner(transport, identity, trust, on_proof=self._proof,
                                      on_failure=self._unconfirmed, give_up=give_up)
             self.cosigner.start()
+            self._offering = threading.Thread(target=self._offer_loop, name="cosign-offer",
+                                              daemon=True)
+            self._offering.start()
 
     def close(self) -> None:
+        if self._offering is not None:
+            self._offers.put(None)
+            self._offering.join(timeout=2)
         if self.cosigner is not None:
             self.cosigner.close()
         self.store.close()
 
+    def _offer_loop(self) -> None:
+        """Start co-signing off the negotiation's path (see ``stored``)."""
+        assert self.cosigner is not None
+        while (half := self._offers.get()) is not None:
+            try:
+                self.cosigner.offer(half)
+            except Exception:  # one session's failure must not stop the others' co-signing
+                _log.exception("co-signing negotiation %s failed", half.session)
+
     # -- from the Negotiation Manager -------------------------------------------------
 
     def stored(self, record: NegotiationRecord, party: Party | None) -> None:
-        """Append ``record`` with its audit part; start co-signing an authenticated one."""
+        """Append ``record`` with its audit part; start co-signing an authenticated one.
+
+        The record is committed here, before the negotiation's answer (a
+        ``kill -9`` after the answer loses nothing), but the co-signing
+        exchange is only queued: signing the half, sending it and, when the
+        peer's half is already in, building, signing and storing the
+        statement took 1.6 ms of the initiator's answer at n = 100. Until it
+        is done ``GET /negotiations/{id}/proof`` says ``pending``, as it does
+        while the peer's signature is on its way.
+        """
         salt = new_salt()
         own = own_disclosures(record.transcript)
         audit: dict[str, Any] = {
@@ -98,7 +126,7 @@ class AgentRecords:
         if self.cosigner is None or not record.authenticated \
                 or record.reason == PEER_UNREACHABLE or record.protocol != "robethichor":
             return
-        self.cosigner.offer(Half(
+        self._offers.put(Half(
             session=record.id, robot=self.name, peer=record.peer, role=record.role,
             outcome=record.outcome, decision=str(record.decision), rounds=record.rounds,
             tasks=tuple(record.tasks), ontologies=self.ontologies,
