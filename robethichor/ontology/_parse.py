@@ -32,9 +32,12 @@ to be loaded.
 
 Ontology files, read many times per process (every load of a domain, the
 prefixes of its files, the imports they follow), are parsed once per
-modification (``ontology_graph``). This module imports nothing else of
-``robethichor.ontology``: the catalog, the validator and the domain loader
-all build on it.
+modification (``ontology_graph``). Turtle is read by oxigraph's parser (Rust,
+several times faster than rdflib's, issue 20); a file it refuses is read again by
+rdflib's, whose errors this module turns into messages, so a bad file's message and
+a lenient reading rdflib allows stay as they were. This module imports nothing else
+of ``robethichor.ontology`` but the term conversion of ``_sparql``: the catalog,
+the validator and the domain loader all build on it.
 """
 
 from __future__ import annotations
@@ -57,12 +60,15 @@ from urllib.parse import quote
 from xml.sax.handler import ContentHandler
 
 import defusedxml
+import pyoxigraph as ox
 from defusedxml.expatreader import create_parser
 from rdflib import Graph, Literal
 from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from robethichor._errors import InputError
 from robethichor._limits import regular_file
+
+from ._sparql import rdflib_triples
 
 __all__ = [
     "DOCUMENT_FORMATS",
@@ -457,8 +463,33 @@ def _parse_into(graph: Graph, data: bytes | str, fmt: str, *, source: str | Path
     if fmt == "json-ld":
         text = _offline_jsonld(text, source)
     with _errors_named(source, fmt, what=what):
-        graph.parse(data=text, format=fmt, publicID=public)
+        if not (fmt == "turtle" and _native_turtle(graph, text, public)):
+            graph.parse(data=text, format=fmt, publicID=public)
     _ill_typed(graph, source)
+
+
+def _native_turtle(graph: Graph, text: str, public: str) -> bool:
+    """Read Turtle ``text`` into ``graph`` with oxigraph's parser; False if it refuses it.
+
+    Every triple is read before the first is added, so a refused file (or one with a
+    literal its datatype cannot read) leaves ``graph`` as it was for rdflib to read and
+    name the error; the prefixes are bound as rdflib's Turtle parser binds them. Nesting
+    is no error here (rdflib's parser recursed and gave up at a few hundred levels): a
+    deep document is bounded by the triple cap like any other.
+    """
+    parser = ox.parse(text, ox.RdfFormat.TURTLE, base_iri=public, rename_blank_nodes=True)
+    try:
+        triples = rdflib_triples(parser)
+    except (SyntaxError, ValueError):
+        return False
+    if any(type(o) is Literal and o.ill_typed for _s, _p, o in triples):
+        return False  # rdflib names it (a too long integer, a bad date) as it always has
+    add = graph.add
+    for triple in triples:
+        add(triple)
+    for prefix, namespace in parser.prefixes.items():
+        graph.bind(prefix, namespace)
+    return True
 
 
 _XSD = "http://www.w3.org/2001/XMLSchema#"

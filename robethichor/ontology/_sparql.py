@@ -58,6 +58,7 @@ __all__ = [
     "native_triples",
     "native_quads_of",
     "query_text",
+    "rdflib_triples",
     "scratch",
     "select",
     "template_triples",
@@ -135,6 +136,12 @@ def native_triples(triples: Iterable[tuple]) -> list[tuple]:
     """Oxigraph ``(s, p, o)`` tuples for rdflib triples."""
     conv = native
     return [(conv(s), conv(p), conv(o)) for s, p, o in triples]
+
+
+def rdflib_triples(triples: Iterable[Any]) -> list[tuple]:
+    """rdflib ``(s, p, o)`` tuples for oxigraph triples or quads (their graph left out)."""
+    conv = _rdflib
+    return [(conv(t.subject), conv(t.predicate), conv(t.object)) for t in triples]
 
 
 def _rdflib(term: Any) -> Any:
