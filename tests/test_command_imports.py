@@ -57,3 +57,21 @@ def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args
     assert not UNUSED & set(found["modules"]), UNUSED & set(found["modules"])
     assert {"pyoxigraph", "pyshacl"} <= set(found["modules"])  # the engines it does use
     assert found["parsed"] == []
+
+
+def test_the_agent_and_app_modules_load_no_solver_and_no_shacl_engine():
+    """What every agent start imports leaves the questionnaire's solver and pyshacl out.
+
+    ``robethichor agent`` mounts the companion app and loads the ontology package at
+    every start, but solves a questionnaire only when one is opened and validates only
+    when a document is uploaded: numpy/scipy (~1.2 s) and pyshacl (~0.35 s) wait until then.
+    """
+    probe = ("import json, sys\n"
+             "import robethichor.agent, robethichor.app, robethichor.ontology\n"
+             "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          cwd=ROOT, env=env, timeout=300, check=True)
+    loaded = set(json.loads(done.stdout.strip().splitlines()[-1]))
+    assert not {"numpy", "scipy", "pyshacl"} & loaded, {"numpy", "scipy", "pyshacl"} & loaded
+    assert "rdflib" in loaded  # the probe did load the ontology package
