@@ -42,7 +42,7 @@ result of its own only where no shape spoke, so each typo is reported once.
 from __future__ import annotations
 
 import re as _re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from difflib import SequenceMatcher
 from functools import lru_cache
@@ -171,9 +171,15 @@ class _Typo:
     #: The refusal, or None for a name minted for the paper's JSON (a hint only).
     violation: Violation | None
     term: str
-    #: What a shape's result about the term gets appended: the namespace
-    #: note and "did you mean", or "" when there is neither.
-    note: str
+    #: What a shape's result about the term gets appended: the namespace note and
+    #: "did you mean", or "" when there is neither. A lenient term's is made only
+    #: when a shape's result names the term: the bundled domain has a dozen such
+    #: names, and guessing each costs a pass over the vocabulary (issue 20).
+    make_note: Callable[[], str]
+
+    @property
+    def note(self) -> str:
+        return self.make_note()
 
 
 def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
@@ -222,17 +228,22 @@ def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
                     namespace not in closed and namespace not in _published())
                 if (namespace not in closed and not lenient) or (str(s), iri) in found:
                     continue
-                if (iri, kind) not in guesses:
-                    guesses[(iri, kind)] = (_closest(iri, (pool, suggestible), labels)
-                                            if len(guesses) < _SUGGESTED else None)
-                guess = guesses[(iri, kind)]
                 where = "" if namespace not in stray else (
                     f"no loaded ontology declares a term in {namespace}: is the prefix's "
                     "namespace IRI right, and its ontology loaded (--domain)?")
-                hint = f"did you mean {guess}?" if guess else ""
-                refusal = None if lenient else _violation(s, p, iri, kind, where, hint)
-                found[(str(s), iri)] = _Typo(refusal, iri,
-                                             compact("; ".join(x for x in (where, hint) if x)))
+
+                def hint(iri: str = iri, kind: str = kind, pool: Iterable[str] = pool) -> str:
+                    if (iri, kind) not in guesses:
+                        guesses[(iri, kind)] = (_closest(iri, (pool, suggestible), labels)
+                                                if len(guesses) < _SUGGESTED else None)
+                    guess = guesses[(iri, kind)]
+                    return f"did you mean {guess}?" if guess else ""
+
+                def note(where: str = where, hint: Callable[[], str] = hint) -> str:
+                    return compact("; ".join(x for x in (where, hint()) if x))
+
+                refusal = None if lenient else _violation(s, p, iri, kind, where, hint())
+                found[(str(s), iri)] = _Typo(refusal, iri, note)
     return list(found.values())
 
 
