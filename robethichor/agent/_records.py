@@ -24,6 +24,7 @@ import hashlib
 import logging
 import queue
 import threading
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -63,13 +64,16 @@ class AgentRecords:
 
     def __init__(self, store: RecordStore, *, name: str, ontologies: Sequence[str] = (),
                  transport: Any = None, identity: Identity | None = None,
-                 trust: TrustStore | None = None, give_up: float = 30.0) -> None:
+                 trust: TrustStore | None = None, give_up: float = 30.0,
+                 offer_after: float = 0.03) -> None:
         self.store = store
         self.name = name
         self.ontologies = tuple(ontologies)
         self.cosigner: Cosigner | None = None
         self._party: tuple[Party, bytes, bytes] | None = None
-        self._offers: queue.SimpleQueue[Half | None] = queue.SimpleQueue()
+        self._offers: queue.SimpleQueue[tuple[float, Half] | None] = queue.SimpleQueue()
+        self._offer_after = offer_after
+        self._closing = threading.Event()
         self._offering: threading.Thread | None = None
         if transport is not None and identity is not None and trust is not None:
             self.cosigner = Cosigner(transport, identity, trust, on_proof=self._proof,
@@ -81,6 +85,7 @@ class AgentRecords:
 
     def close(self) -> None:
         if self._offering is not None:
+            self._closing.set()
             self._offers.put(None)
             self._offering.join(timeout=2)
         if self.cosigner is not None:
@@ -88,9 +93,11 @@ class AgentRecords:
         self.store.close()
 
     def _offer_loop(self) -> None:
-        """Start co-signing off the negotiation's path (see ``stored``)."""
+        """Start co-signing ``offer_after`` seconds after each session's end (see ``stored``)."""
         assert self.cosigner is not None
-        while (half := self._offers.get()) is not None:
+        while (queued := self._offers.get()) is not None:
+            ended, half = queued
+            self._closing.wait(max(0.0, ended + self._offer_after - time.monotonic()))
             try:
                 self.cosigner.offer(half)
             except Exception:  # one session's failure must not stop the others' co-signing
@@ -105,9 +112,16 @@ class AgentRecords:
         ``kill -9`` after the answer loses nothing), but the co-signing
         exchange is only queued: signing the half, sending it and, when the
         peer's half is already in, building, signing and storing the
-        statement took 1.6 ms of the initiator's answer at n = 100. Until it
-        is done ``GET /negotiations/{id}/proof`` says ``pending``, as it does
-        while the peer's signature is on its way.
+        statement took 1.6 ms of the initiator's answer at n = 100. It starts
+        ``offer_after`` seconds (30 ms) after the session's end, once the
+        answer is out: a thread that signs and verifies while the answer is
+        being serialised takes the GIL from it (up to the 5 ms switch
+        interval each time), and starting at once cost more than the work
+        itself (bench_audit, load 2-3: x 1.08-1.11 at once, x 1.00-1.02 after
+        30 ms, x 1.05-1.07 inline). 30 ms is far inside the exchange's 1 s
+        resend and 30 s give-up. Until it is done
+        ``GET /negotiations/{id}/proof`` says ``pending``, as it does while
+        the peer's signature is on its way.
         """
         salt = new_salt()
         own = own_disclosures(record.transcript)
@@ -126,11 +140,11 @@ class AgentRecords:
         if self.cosigner is None or not record.authenticated \
                 or record.reason == PEER_UNREACHABLE or record.protocol != "robethichor":
             return
-        self._offers.put(Half(
+        self._offers.put((time.monotonic(), Half(
             session=record.id, robot=self.name, peer=record.peer, role=record.role,
             outcome=record.outcome, decision=str(record.decision), rounds=record.rounds,
             tasks=tuple(record.tasks), ontologies=self.ontologies,
-            skeleton=audit["skeleton"], disclosures=audit["disclosures"]))
+            skeleton=audit["skeleton"], disclosures=audit["disclosures"])))
 
     def _party_digests(self, party: Party, salt: str) -> tuple[str, str]:
         """Salted digests of the party's weights (the profile) and conditions (the status).
