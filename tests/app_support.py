@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,33 @@ SCREENSHOTS = Path(os.environ.get("ROBETHICHOR_SCREENSHOTS")
 
 def chromium_path() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@contextmanager
+def launched_chromium() -> Iterator[Any]:
+    """Debian's Chromium under playwright, closed however the block ends."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=chromium_path(),
+                                             args=["--no-sandbox"])
+        try:
+            yield browser
+        finally:
+            browser.close()
+
+
+def paired_page(browser: Any, robot: Any, *, timeout_ms: int = 20000,
+                **options: Any) -> tuple[Any, Any]:
+    """A new browser context (``options`` as playwright's ``new_context``) paired with
+    ``robot`` through its one-time pairing link, as a user's phone would be."""
+    context = browser.new_context(**options)
+    context.set_default_timeout(timeout_ms)
+    page = context.new_page()
+    page.goto(robot.expect(robot.http().get("/pairing"))["url"])
+    with page.expect_navigation():
+        page.get_by_role("button", name="Pair this browser").click()
+    return context, page
 
 
 def serious_violations(page: Any) -> list[str]:

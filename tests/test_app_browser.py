@@ -37,6 +37,7 @@ from app_support import (
     SCREENSHOTS,
     chromium_path,
     drag_card,
+    launched_chromium,
     serious_violations,
     tab_to,
     wait_until,
@@ -78,13 +79,8 @@ def robots():
 
 @pytest.fixture(scope="module")
 def browser():
-    with sync_api.sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=chromium_path(),
-                                              args=["--no-sandbox"])
-        try:
-            yield launched
-        finally:
-            launched.close()
+    with launched_chromium() as launched:
+        yield launched
 
 
 @pytest.fixture(scope="module")

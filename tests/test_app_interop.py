@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 from agent_support import READY_S, peer_record
-from app_support import PHONE, SCREENSHOTS, chromium_path, serious_violations
+from app_support import PHONE, SCREENSHOTS, chromium_path, launched_chromium, serious_violations
 
 from robethichor.agent import spawn_pair
 
@@ -36,13 +36,8 @@ HOS = "https://w3id.org/robethichor/hospital#"
 
 @pytest.fixture(scope="module")
 def browser():
-    with sync_api.sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=chromium_path(),
-                                              args=["--no-sandbox"])
-        try:
-            yield launched
-        finally:
-            launched.close()
+    with launched_chromium() as launched:
+        yield launched
 
 
 def _configure(agent, user: str, status: str, context: str) -> None:  # noqa: ANN001

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import pytest
 from agent_support import REPLICATION, persona_file, single_agent
-from app_support import PHONE, SCREENSHOTS, chromium_path, serious_violations
+from app_support import PHONE, SCREENSHOTS, chromium_path, launched_chromium, serious_violations
 from rdflib import RDFS, SKOS, Graph, Literal, URIRef
 
 from robethichor._resources import data_dir
@@ -50,20 +50,15 @@ def robot():
 
 @pytest.fixture(scope="module")
 def phone(robot):
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium_path(),
-                                             args=["--no-sandbox"])
-        try:
-            context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
-                                          locale="it-IT")
-            context.set_default_timeout(20000)
-            page = context.new_page()
-            page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-            with page.expect_navigation():
-                page.locator("form[action='/app/pair'] button[type=submit]").click()
-            yield page
-        finally:
-            browser.close()
+    with launched_chromium() as browser:
+        context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
+                                      locale="it-IT")
+        context.set_default_timeout(20000)
+        page = context.new_page()
+        page.goto(robot.expect(robot.http().get("/pairing"))["url"])
+        with page.expect_navigation():  # the button's label is Italian here
+            page.locator("form[action='/app/pair'] button[type=submit]").click()
+        yield page
 
 
 def _check(page, name: str) -> str:

@@ -16,7 +16,7 @@ import time
 
 import pytest
 from agent_support import agent_pair, configure
-from app_support import PHONE, chromium_path, serious_violations
+from app_support import PHONE, chromium_path, launched_chromium, serious_violations
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
@@ -46,13 +46,8 @@ def robots():
 
 @pytest.fixture(scope="module")
 def browser():
-    with sync_api.sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=chromium_path(),
-                                              args=["--no-sandbox"])
-        try:
-            yield launched
-        finally:
-            launched.close()
+    with launched_chromium() as launched:
+        yield launched
 
 
 def _bob_page(browser, robot_b, *, init_script: str | None = None):

@@ -17,7 +17,15 @@ from pathlib import Path
 
 import pytest
 from agent_support import PERSONAS, REPLICATION, persona_file, single_agent
-from app_support import PHONE, SCREENSHOTS, chromium_path, drag_card, serious_violations
+from app_support import (
+    PHONE,
+    SCREENSHOTS,
+    chromium_path,
+    drag_card,
+    launched_chromium,
+    paired_page,
+    serious_violations,
+)
 from rdflib import Graph, Literal, URIRef
 from rdflib.namespace import XSD
 
@@ -87,44 +95,34 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
     elderly = next(d for d in TERMS.dispositions if d.endswith("#d3"))
     start = _airport_grades(Graph().parse(persona_file("A", "ethic_profiles.ttl")))[elderly]
     changed = 0 if start else 5
-    with sync_api.sync_playwright() as playwright:
-        browser = playwright.chromium.launch(executable_path=chromium_path(),
-                                             args=["--no-sandbox"])
-        try:
-            context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
-                                          locale="en-GB")
-            context.set_default_timeout(20000)
-            page = context.new_page()
-            page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-            with page.expect_navigation():
-                page.get_by_role("button", name="Pair this browser").click()
-            saved_before = _exported(page, robot)
-            assert saved_before == _airport_grades(Graph().parse(
-                persona_file("A", "ethic_profiles.ttl")))
-            page.goto(robot.url + "/app/profile")
-            assert page.locator("h2#place-h").inner_text().endswith(TERMS.label(AIR + "Airport"))
-            drag_card(page, TERMS.description(elderly), changed)
-            with page.expect_navigation():
-                page.get_by_role("button", name="What would my robot do?").click()
-            shown = page.locator("#preview li.encounter")
-            assert shown.count() == len([p for p in PERSONAS.iterdir() if p.is_dir()])
-            # The draft is still on the cards, ready to save.
-            assert page.locator(f"section.level[data-level='{changed}']").locator(
-                ".what", has_text=TERMS.description(elderly)).count() == 1
-            found = serious_violations(page)
-            assert not found, found
-            assert "https://w3id.org" not in page.locator("main").inner_text()
-            SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(SCREENSHOTS / "preview.png"), full_page=True)
-            rows = shown.evaluate_all("""els => els.map(e => ({
-                name: e.querySelector('h3').textContent, key: e.dataset.encounter,
-                winner: e.dataset.winner, rounds: Number(e.dataset.rounds),
-                verdict: e.querySelector('.verdict').textContent,
-                explanation: e.querySelector('.explanation').textContent}))""")
-            # The preview saved nothing: the robot still holds persona A's grades.
-            assert _exported(page, robot) == saved_before
-        finally:
-            browser.close()
+    with launched_chromium() as browser:
+        _context, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True,
+                                     has_touch=True, locale="en-GB")
+        saved_before = _exported(page, robot)
+        assert saved_before == _airport_grades(Graph().parse(
+            persona_file("A", "ethic_profiles.ttl")))
+        page.goto(robot.url + "/app/profile")
+        assert page.locator("h2#place-h").inner_text().endswith(TERMS.label(AIR + "Airport"))
+        drag_card(page, TERMS.description(elderly), changed)
+        with page.expect_navigation():
+            page.get_by_role("button", name="What would my robot do?").click()
+        shown = page.locator("#preview li.encounter")
+        assert shown.count() == len([p for p in PERSONAS.iterdir() if p.is_dir()])
+        # The draft is still on the cards, ready to save.
+        assert page.locator(f"section.level[data-level='{changed}']").locator(
+            ".what", has_text=TERMS.description(elderly)).count() == 1
+        found = serious_violations(page)
+        assert not found, found
+        assert "https://w3id.org" not in page.locator("main").inner_text()
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOTS / "preview.png"), full_page=True)
+        rows = shown.evaluate_all("""els => els.map(e => ({
+            name: e.querySelector('h3').textContent, key: e.dataset.encounter,
+            winner: e.dataset.winner, rounds: Number(e.dataset.rounds),
+            verdict: e.querySelector('.verdict').textContent,
+            explanation: e.querySelector('.explanation').textContent}))""")
+        # The preview saved nothing: the robot still holds persona A's grades.
+        assert _exported(page, robot) == saved_before
     draft = tmp_path / "draft_profile.ttl"
     _changed_profile(elderly, changed, draft)
     winners = set()

@@ -21,7 +21,9 @@ from app_support import (
     PHONE,
     SCREENSHOTS,
     chromium_path,
+    launched_chromium,
     page_height,
+    paired_page,
     serious_violations,
     tab_to,
 )
@@ -72,23 +74,12 @@ def robot():
 
 @pytest.fixture(scope="module")
 def browser():
-    with sync_api.sync_playwright() as playwright:
-        launched = playwright.chromium.launch(executable_path=chromium_path(),
-                                              args=["--no-sandbox"])
-        try:
-            yield launched
-        finally:
-            launched.close()
+    with launched_chromium() as launched:
+        yield launched
 
 
 def _paired(browser, robot, **options):
-    context = browser.new_context(**options)
-    context.set_default_timeout(20000)
-    page = context.new_page()
-    page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-    with page.expect_navigation():
-        page.get_by_role("button", name="Pair this browser").click()
-    return context, page
+    return paired_page(browser, robot, timeout_ms=20000, **options)
 
 
 def _order(page) -> list[str]:
