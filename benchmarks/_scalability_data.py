@@ -28,3 +28,24 @@ def trimmed_domain_files(n: int, folder: Path) -> list[Path]:
     a.write_text(json.dumps(cut_a))
     i.write_text(json.dumps(cut_i))
     return [a, i]
+
+
+PAPER = "https://w3id.org/robethichor/paper#"  # the JSON domain's keys map to paper:
+
+
+def scalability_party(n: int, user: int, percent: int):  # noqa: ANN201 - a negotiation Party
+    """User ``user`` of the published grid at n conditions with ``percent`` % of them true,
+    as the engine's ``Party``: each condition weighs the sum of the grades of the
+    dispositions it activates, disclosed in the status file's order."""
+    from robethichor import GradedSet, StatusCondition
+    from robethichor.negotiation import Party
+
+    activation = json.loads((SCALABILITY / "disposition_activation.json").read_text())
+    grades = json.loads((SCALABILITY / str(n) / "profiles" / f"ethic_profiles_{n}-{user}.json")
+                        .read_text())["sim"]
+    status = json.loads((SCALABILITY / str(n) / "statuses" / str(percent)
+                         / f"user_status_{n}_{percent}-{user}.json").read_text())
+    weights = {PAPER + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
+    conditions = [StatusCondition(PAPER + c, i)
+                  for i, (c, v) in enumerate(status.items(), 1) if v]
+    return Party(f"u{user}", GradedSet(weights), conditions)

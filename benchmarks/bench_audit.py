@@ -27,7 +27,6 @@ starter the handshake drew.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import random
 import sqlite3
@@ -35,6 +34,8 @@ import statistics
 import sys
 import time
 from pathlib import Path
+
+from _scalability_data import scalability_party
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "replication" / "scalability"
@@ -52,20 +53,6 @@ def _records_off_agent() -> None:
     _process.open_records = lambda *args, **kwargs: None  # type: ignore[assignment]
     sys.argv = ["robethichor", *sys.argv[2:]]
     run()
-
-
-def _user(n: int, user: int, percent: int):
-    from robethichor import GradedSet, StatusCondition
-    from robethichor.negotiation import Party
-
-    activation = json.loads((DATA / "disposition_activation.json").read_text())
-    grades = json.loads((DATA / str(n) / "profiles" / f"ethic_profiles_{n}-{user}.json")
-                        .read_text())["sim"]
-    status = json.loads((DATA / str(n) / "statuses" / str(percent)
-                         / f"user_status_{n}_{percent}-{user}.json").read_text())
-    weights = {IRI + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
-    conditions = [StatusCondition(IRI + c, i) for i, (c, v) in enumerate(status.items(), 1) if v]
-    return Party(f"u{user}", GradedSet(weights), conditions)
 
 
 def _cpu(pid: int) -> float:
@@ -129,8 +116,8 @@ def main() -> int:
     off = spawn_pair(("carol", "dave"), args=common, ready_timeout=90, program=off_program)
     try:
         for first, second in (on, off):
-            _install(first, _user(100, 1, 100))
-            _install(second, _user(100, 2, 100))
+            _install(first, scalability_party(100, 1, 100))
+            _install(second, scalability_party(100, 2, 100))
         times: dict[str, list[float]] = {"records": [], "no records": []}
         last: dict[str, str] = {}
         cpu_before = {name: sum(_cpu(a.pid) for a in pair)

@@ -39,25 +39,12 @@ import threading
 import time
 from pathlib import Path
 
+from _scalability_data import scalability_party
+
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "replication" / "scalability"
-IRI = "https://w3id.org/robethichor/paper#"  # the JSON domain's keys map to paper:
 DOMAIN = [DATA / "disposition_activation.json", DATA / "ethical_implications.json"]
 RESOURCE = "bench-lift"
-
-
-def _user(n: int, user: int, percent: int):
-    from robethichor import GradedSet, StatusCondition
-    from robethichor.negotiation import Party
-
-    activation = json.loads((DATA / "disposition_activation.json").read_text())
-    grades = json.loads((DATA / str(n) / "profiles" / f"ethic_profiles_{n}-{user}.json")
-                        .read_text())["sim"]
-    status = json.loads((DATA / str(n) / "statuses" / str(percent)
-                         / f"user_status_{n}_{percent}-{user}.json").read_text())
-    weights = {IRI + c: sum(grades.get(d, 0) for d in ds) for c, ds in activation.items()}
-    conditions = [StatusCondition(IRI + c, i) for i, (c, v) in enumerate(status.items(), 1) if v]
-    return Party(f"u{user}", GradedSet(weights), conditions)
 
 
 def _free_port() -> int:
@@ -94,7 +81,7 @@ def host(args: argparse.Namespace) -> int:
                      trust=TrustStore.load(keys / "trust"), connect=[args.connect], timeout=30.0)
     try:
         for name in names:
-            user = _user(100, int(name.split("-")[1]), 100)
+            user = scalability_party(100, int(name.split("-")[1]), 100)
             party = Party(name, user.graded, user.conditions)
             host.agents[name].set_party_json(party_to_json(party))
         print(json.dumps({"ready": names}), flush=True)
@@ -189,7 +176,7 @@ def main() -> int:
     from robethichor.transport import Identity, TrustStore, new_identity
 
     names = [f"u-{i}" for i in range(1, 11)]
-    parties = {n: _user(100, int(n.split("-")[1]), 100) for n in names}
+    parties = {n: scalability_party(100, int(n.split("-")[1]), 100) for n in names}
     keys = Path(tempfile.mkdtemp(prefix="bench-fleet-"))
     (keys / "trust").mkdir()
     for name in [*names, RESOURCE]:
