@@ -39,7 +39,8 @@ from pathlib import Path
 
 from ._errors import InputError
 
-__all__ = ["ENVIRONMENT", "OPTION", "Limits", "current_limits", "over_cap", "regular_file"]
+__all__ = ["ENVIRONMENT", "MAX_INPUT_BYTES", "OPTION", "Limits", "current_limits", "over_cap",
+           "read_bounded", "regular_file"]
 
 #: The environment variable that raises (or lowers) each cap.
 ENVIRONMENT = {"grades": "ROBETHICHOR_MAX_GRADES",
@@ -112,3 +113,33 @@ def regular_file(path: Path | str, *, mode: int | None = None) -> None:
     what = _kind_of(mode)
     if what is not None:
         raise InputError(f"expected a regular file, got {what}", source=path)
+
+
+#: The most bytes any loader reads from one input (16 MiB: the largest
+#: bundled scalability domain is a few hundred KiB, a profile a few dozen).
+MAX_INPUT_BYTES = 16 * 1024 * 1024
+
+
+def read_bounded(path: Path, *, limit: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of ``path``, reading at most ``limit`` + 1; an ``InputError`` beyond.
+
+    A directory, a missing file or an unreadable one is an ``InputError``
+    naming it; so is anything but a regular file (``regular_file``): a named
+    pipe, a device, a socket, refused before it is opened. The file is opened
+    without blocking, so one swapped for a FIFO after the check still cannot
+    hang the read.
+    """
+    path = Path(path)
+    regular_file(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as stream:
+            regular_file(path, mode=os.fstat(stream.fileno()).st_mode)
+            data = stream.read(limit + 1)
+    except OSError as error:
+        raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
+    if len(data) > limit:
+        raise InputError(f"larger than {limit} bytes, the limit for one input", source=path)
+    if not data.strip():
+        raise InputError("the file is empty", source=path)
+    return data

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from robethichor._errors import InputError
-from robethichor.transport import zenoh_config
+from robethichor.transport import zenoh_config, zenoh_options_file
 
 
 def test_an_unknown_zenoh_key_is_an_input_error_naming_it() -> None:
@@ -23,6 +24,36 @@ def test_an_unknown_zenoh_key_is_an_input_error_naming_it() -> None:
 def test_a_known_zenoh_key_is_applied() -> None:
     config = zenoh_config(zenoh_options={"transport/link/tx/lease": 2500})
     assert "2500" in config.get_json("transport/link/tx/lease")
+
+
+@pytest.mark.parametrize("content, message", [
+    (b'["transport/link/tx/lease"]', "JSON object"),
+    (b'{"transport/link/tx/lease": ', "not JSON"),
+    (b'\xff\xfe{}', "not UTF-8"),
+    (b"", "empty"),
+])
+def test_the_options_file_is_refused_naming_it(tmp_path: Path, content: bytes,
+                                               message: str) -> None:
+    options = tmp_path / "zenoh.json"
+    options.write_bytes(content)
+    with pytest.raises(InputError) as caught:
+        zenoh_options_file(options)
+    assert message in str(caught.value) and str(caught.value.source) == str(options)
+
+
+def test_a_fifo_as_the_options_file_is_refused_at_once(tmp_path: Path) -> None:
+    fifo = tmp_path / "zenoh.json"
+    os.mkfifo(fifo)  # no writer: an open() would block forever
+    with pytest.raises(InputError) as caught:
+        zenoh_options_file(fifo)
+    assert "FIFO" in str(caught.value)
+
+
+def test_the_options_file_gives_its_object(tmp_path: Path) -> None:
+    options = tmp_path / "zenoh.json"
+    options.write_text('{"transport/link/tx/lease": 2500}')
+    assert zenoh_options_file(options) == {"transport/link/tx/lease": 2500}
+    assert zenoh_options_file(None) is None
 
 
 @pytest.mark.network

@@ -45,6 +45,7 @@ from robethichor.transport import (
     TrustStore,
     ZenohTransport,
     readable_by_others,
+    zenoh_options_file,
 )
 
 from ._agent import Agent, AgentTransport
@@ -137,22 +138,6 @@ def read_token(path: Path | None, *, name: str) -> tuple[str, Path]:
 
 
 # -- the process ------------------------------------------------------------------------
-
-
-def _zenoh_options(path: Path | None) -> dict[str, Any] | None:
-    """``--zenoh-config``: a JSON object of Zenoh configuration paths to values."""
-    if path is None:
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise InputError(f"cannot read the Zenoh options: {error.strerror}", source=path) from None
-    except ValueError as error:
-        raise InputError(f"not JSON: {error}", source=path) from None
-    if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
-        raise InputError("expected a JSON object of Zenoh configuration paths to values",
-                         source=path)
-    return data
 
 
 def load_identity(config: AgentConfig) -> tuple[Identity | None, TrustStore | None]:
@@ -251,7 +236,7 @@ def _open_transport(config: AgentConfig, identity: Identity | None = None,
         config=SessionConfig(turn_timeout=min(2.0, config.timeout),
                              overall_timeout=config.timeout,
                              retransmit=min(0.25, config.timeout / 8)),
-        zenoh_options=_zenoh_options(config.zenoh_config),
+        zenoh_options=zenoh_options_file(config.zenoh_config),
         identity=identity,
         trust=trust,
         insecure=config.insecure,

@@ -95,8 +95,7 @@ def router_command(
 ) -> None:
     """Run a Zenoh router for a fleet until Ctrl-C or SIGTERM (exit 0)."""
     from robethichor.fleet import open_router
-
-    from ._resource_cmds import zenoh_options_file
+    from robethichor.transport import zenoh_options_file
 
     if not listen:
         raise InputError("give at least one --listen endpoint, e.g. tcp/127.0.0.1:7447",

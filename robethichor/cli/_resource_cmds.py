@@ -10,33 +10,16 @@ one line once it listens, so a script can wait for it.
 
 from __future__ import annotations
 
-import json
 import signal
 import threading
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from robethichor._errors import InputError
 
 __all__ = ["register"]
-
-
-def zenoh_options_file(path: Path | None) -> dict[str, Any] | None:
-    """``--zenoh-config``: a JSON object of Zenoh configuration paths to values."""
-    if path is None:
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise InputError(f"cannot read the Zenoh options: {error.strerror}", source=path) from None
-    except (UnicodeDecodeError, ValueError) as error:
-        raise InputError(f"not JSON: {error}", source=path) from None
-    if not isinstance(data, dict):
-        raise InputError("expected a JSON object of Zenoh configuration paths to values",
-                         source=path)
-    return data
 
 
 def _seconds(value: float, option: str, low: float, high: float) -> float:
@@ -82,7 +65,7 @@ def resource_command(
     """Run a resource's controller: rosters, k-party orders, one grant at a time."""
     from robethichor.fleet import ResourceNode
     from robethichor.negotiation import GrantConfig
-    from robethichor.transport import Identity, TrustStore, valid_name
+    from robethichor.transport import Identity, TrustStore, valid_name, zenoh_options_file
 
     if not valid_name(name):
         raise InputError(f"not a resource name: {name!r} ([A-Za-z0-9_.-]{{1,64}})", term=name)

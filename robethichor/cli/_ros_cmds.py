@@ -42,18 +42,6 @@ def _domain_id(value: int | None) -> int:
         raise InputError(f"ROS_DOMAIN_ID is {text!r}; expected a number", term=text) from None
 
 
-def _zenoh_options(path: Path | None) -> dict | None:
-    if path is None:
-        return None
-    from robethichor.ontology import read_json
-
-    data = read_json(path)
-    if not isinstance(data, dict):
-        raise InputError("expected a JSON object of Zenoh configuration paths to values",
-                         source=path)
-    return data
-
-
 # -- the options ``agent --ros-compat`` shares (one definition each) --------------------
 
 RouterOption = Annotated[list[str] | None, typer.Option(
@@ -73,6 +61,7 @@ def bridge_config(*, router: list[str] | None, namespace: str, domain_id: int | 
                   zenoh_config: Path | None) -> Any:
     """The ``BridgeConfig`` of the shared options, checked (``InputError`` when bad)."""
     from robethichor.ros import BridgeConfig, RosDistro
+    from robethichor.transport import zenoh_options_file
 
     if not router:
         raise InputError("--router is required: the Zenoh endpoint of the robot's router")
@@ -82,7 +71,7 @@ def bridge_config(*, router: list[str] | None, namespace: str, domain_id: int | 
     return BridgeConfig(
         router=tuple(router), namespace=namespace, node_name=node_name,
         domain_id=_domain_id(domain_id), distro=RosDistro(ros_distro),
-        listen=tuple(listen or ()), zenoh_options=_zenoh_options(zenoh_config),
+        listen=tuple(listen or ()), zenoh_options=zenoh_options_file(zenoh_config),
     )
 
 

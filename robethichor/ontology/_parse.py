@@ -48,7 +48,6 @@ import io
 import json
 import logging
 import math
-import os
 import re
 import warnings
 import xml.sax
@@ -66,7 +65,7 @@ from rdflib import Graph, Literal
 from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from robethichor._errors import InputError
-from robethichor._limits import regular_file
+from robethichor._limits import MAX_INPUT_BYTES, read_bounded, regular_file
 
 from ._sparql import rdflib_triples
 
@@ -92,10 +91,6 @@ RDF_FORMATS = {".ttl": "turtle", ".jsonld": "json-ld", ".nt": "nt", ".rdf": "xml
 
 #: What ``Document.format`` may be: the RDF formats and the paper's JSON.
 DOCUMENT_FORMATS = frozenset(RDF_FORMATS.values()) | {"json"}
-
-#: The most bytes any loader reads from one input (16 MiB: the largest
-#: bundled scalability domain is a few hundred KiB, a profile a few dozen).
-MAX_INPUT_BYTES = 16 * 1024 * 1024
 
 #: The deepest nesting of a JSON or JSON-LD document (a profile needs 3).
 MAX_DEPTH = 64
@@ -164,31 +159,6 @@ class Document:
             raise ValueError(f"unknown document format {self.format!r}; expected one of {known}")
         if not isinstance(self.data, bytes | str):
             raise TypeError(f"document data must be bytes or str, not {type(self.data).__name__}")
-
-
-def read_bounded(path: Path, *, limit: int = MAX_INPUT_BYTES) -> bytes:
-    """The bytes of ``path``, reading at most ``limit`` + 1; an ``InputError`` beyond.
-
-    A directory, a missing file or an unreadable one is an ``InputError``
-    naming it; so is anything but a regular file (``regular_file``): a named
-    pipe, a device, a socket, refused before it is opened. The file is opened
-    without blocking, so one swapped for a FIFO after the check still cannot
-    hang the read.
-    """
-    path = Path(path)
-    regular_file(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-        with os.fdopen(fd, "rb") as stream:
-            regular_file(path, mode=os.fstat(stream.fileno()).st_mode)
-            data = stream.read(limit + 1)
-    except OSError as error:
-        raise InputError(f"cannot read file: {error.strerror or error}", source=path) from None
-    if len(data) > limit:
-        raise InputError(f"larger than {limit} bytes, the limit for one input", source=path)
-    if not data.strip():
-        raise InputError("the file is empty", source=path)
-    return data
 
 
 def _text(data: bytes | str, source: str | Path, what: str) -> str:

@@ -69,7 +69,7 @@ from ._wire import (
 )
 
 if TYPE_CHECKING:
-    from ._zenoh import ZenohTransport, zenoh_config
+    from ._zenoh import ZenohTransport, zenoh_config, zenoh_options_file
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
@@ -126,9 +126,10 @@ __all__ = [
     "first_come",
     "peek_turn",
     "zenoh_config",
+    "zenoh_options_file",
 ]
 
-_LAZY = {"ZenohTransport", "zenoh_config"}
+_LAZY = {"ZenohTransport", "zenoh_config", "zenoh_options_file"}
 
 
 def __getattr__(name: str) -> Any:

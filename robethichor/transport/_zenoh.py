@@ -49,11 +49,13 @@ import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import zenoh
 
 from robethichor._errors import InputError, RuntimeFailure
+from robethichor._limits import read_bounded
 from robethichor.negotiation import Party, Strategy
 from robethichor.transport._auth import Identity, SessionAuth, TrustStore
 from robethichor.transport._mux import Multiplexer
@@ -61,7 +63,7 @@ from robethichor.transport._mux_types import Channel, Out, Provider, Request
 from robethichor.transport._session_types import SessionConfig, SessionResult
 from robethichor.transport._wire import valid_name
 
-__all__ = ["Provider", "ZenohTransport", "zenoh_config"]
+__all__ = ["Provider", "ZenohTransport", "zenoh_config", "zenoh_options_file"]
 
 _log = logging.getLogger(__name__)
 
@@ -92,6 +94,29 @@ def session_key(session_id: str, agent: str) -> str:
 
 def alive_key(agent: str) -> str:
     return f"{_PREFIX}/alive/{agent}"
+
+
+def zenoh_options_file(path: Path | None) -> dict[str, Any] | None:
+    """``--zenoh-config FILE``: a JSON object of Zenoh configuration paths to values.
+
+    The one reader of that file for the agent, the resource, the fleet, the router and
+    the ROS bridge: read bounded (no FIFO or device can hang it), and anything but an
+    object keyed by strings is an ``InputError`` naming the file.
+    """
+    if path is None:
+        return None
+    raw = read_bounded(path)
+    try:
+        data = json.loads(raw.decode("utf-8-sig"))
+    except UnicodeDecodeError as error:
+        raise InputError(f"cannot read the Zenoh options: not UTF-8 ({error.reason})",
+                         source=path) from None
+    except ValueError as error:
+        raise InputError(f"not JSON: {error}", source=path) from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
+        raise InputError("expected a JSON object of Zenoh configuration paths to values",
+                         source=path)
+    return data
 
 
 def zenoh_config(
