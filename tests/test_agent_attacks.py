@@ -25,6 +25,7 @@ import json
 import random
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import pytest
@@ -143,14 +144,25 @@ def _forgeries(sid: str, rng: random.Random) -> list[tuple[str, bytes]]:
     return out
 
 
-def _flood(attacker: Attacker, rng: random.Random) -> None:
-    for i in range(FLOOD):
+def _flood(attacker: Attacker, rng: random.Random, enough: Callable[[], bool],
+           limit: float = 120.0) -> None:
+    """At least ``FLOOD`` HELLOs, and on until ``enough()`` holds (bounded by ``limit``).
+
+    Keeping on until ``enough()`` makes the flood overlap genuine negotiations however
+    slow the machine is: a flood of fixed length can end before a loaded machine
+    completes two of them, and then says nothing about negotiating under a flood.
+    """
+    deadline = time.monotonic() + limit
+    i = 0
+    while i < FLOOD or not enough():
+        assert time.monotonic() < deadline, "no genuine negotiation completed under the flood"
         receiver = ("robot-a", "robot-b")[i % 2]
         sender = ("robot-b", "robot-a")[i % 2] if i % 5 == 0 else f"ghost-{i}"
         hello = json.dumps({"v": 1, "s": f"flood{i}", "f": sender, "t": receiver, "n": 0,
                             "k": "hello", "p": {"a": -1e18, "c": "22" * 32, "T": [], "q": "",
                                                 "w": time.time(), "e": "33" * 32}}).encode()
         attacker.put(f"robethichor/agents/{receiver}/hello", b"S" + rng.randbytes(64) + hello)
+        i += 1
 
 
 def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
@@ -197,7 +209,7 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
             for key, data in _forgeries(sid, rng):
                 attacker.put(key, data)
         began = time.monotonic()
-        _flood(attacker, rng)
+        _flood(attacker, rng, lambda: sum(t > began for t in during) >= 2)
         flood_ended = time.monotonic()
         for sid in sorted(attacker.sessions):  # the sessions that started meanwhile too
             for key, data in _forgeries(sid, rng):
@@ -212,7 +224,7 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
         worker.join(60)
     assert not errors, errors
     # Genuine negotiations completed while the flood was on.
-    assert sum(began < t <= flood_ended + 0.1 for t in during) >= 2, (during, began, flood_ended)
+    assert sum(began < t <= flood_ended for t in during) >= 2, (during, began, flood_ended)
 
     # One more after the attack: the agents still negotiate normally.
     records.append(a.expect(a.http().post("/negotiations", json={"peer": "robot-b"})))
