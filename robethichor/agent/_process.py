@@ -293,8 +293,9 @@ def run_agent(
 ) -> int:
     """Run one agent until SIGINT/SIGTERM; return the exit code.
 
-    Configures logging for this process only (it is the entry point), on
-    stderr; ``out`` receives the readiness line (stdout by default).
+    Logging is the caller's to configure (the CLI does, on stderr, at
+    ``--log-level``); ``config.log_level`` sets uvicorn's own loggers only.
+    ``out`` receives the readiness line (stdout by default).
     ``mounts`` add routes to the connector and ``announce`` writes the
     operator's text once the server listens (the CLI passes RobEthiApp's).
     ``open_transport`` replaces the authenticated Zenoh transport; it is
@@ -303,11 +304,6 @@ def run_agent(
     """
     _Server = _server_class()
 
-    logging.basicConfig(
-        level=getattr(logging, config.log_level.upper(), logging.INFO),
-        stream=sys.stderr,
-        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
-    )
     emit = out or (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
     identity, trust = load_identity(config)

@@ -24,6 +24,8 @@ when every robot was served once, one at a time, 3 otherwise.
 
 from __future__ import annotations
 
+import logging
+import sys
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -173,6 +175,9 @@ def agent_command(
         records=records,
         keep_records=keep_records,
     )
+    # The process's logging is configured here, at its entry point, never in the library.
+    logging.basicConfig(level=log_level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     # RobEthiApp rides on the connector: /app, GET /pairing, and a pairing QR code at start.
     code = run_agent(config, mounts=[include_app], announce=announce_pairing,
                      open_transport=open_transport)
