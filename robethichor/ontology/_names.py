@@ -24,6 +24,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import replace
 from functools import lru_cache
 from pathlib import Path
+from typing import Protocol
 
 from rdflib import Graph, URIRef
 from rdflib.namespace import NamespaceManager
@@ -89,7 +90,7 @@ class Names:
 
     def text(self, message: str) -> str:
         """``message`` with every IRI in it shortened (reasons and explanations)."""
-        def shorten(match: _re.Match) -> str:
+        def shorten(match: _re.Match[str]) -> str:
             iri = match.group(0)
             tail = len(iri) - len(iri.rstrip(".:?!"))  # a sentence's end is not the IRI's
             return self.short(iri[: len(iri) - tail]) + iri[len(iri) - tail:]
@@ -105,7 +106,23 @@ class Names:
         return None if namespace is None else namespace + local
 
 
-_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+class LoadedDomain(Protocol):
+    """What ``names_of`` and ``task_origins`` read of a ``Domain``.
+
+    ``_domain`` imports this module (its ``resolve_task`` expands prefixed
+    names here), so this side names the three attributes it reads instead
+    of importing ``Domain`` back.
+    """
+
+    @property
+    def graph(self) -> Graph: ...
+    @property
+    def sources(self) -> tuple[str, ...]: ...
+    @property
+    def tasks(self) -> frozenset[str]: ...
+
+
+_CACHE: weakref.WeakKeyDictionary[LoadedDomain, Names] = weakref.WeakKeyDictionary()
 
 
 @lru_cache(maxsize=1)
@@ -123,32 +140,27 @@ def _source_graph(path: Path) -> Graph | None:
         return None
 
 
-def _sources(domain) -> list[Path]:  # type: ignore[no-untyped-def]
-    paths = [Path(s) for s in getattr(domain, "sources", ())]
+def _sources(domain: LoadedDomain) -> list[Path]:
+    paths = [Path(s) for s in domain.sources]
     return [*paths, *(p for p in bundled_ontology_paths() if p not in paths)]
 
 
-def names_of(domain) -> Names:  # type: ignore[no-untyped-def]
+def names_of(domain: LoadedDomain) -> Names:
     """The names of ``domain``: the project's prefixes, then those of its files (cached)."""
-    try:
-        return _CACHE[domain]
-    except (KeyError, TypeError):
-        pass
+    found_names = _CACHE.get(domain)
+    if found_names is not None:
+        return found_names
     found: list[tuple[str, str]] = []
     for path in _sources(domain):
         graph = _source_graph(path)
         if graph is not None:
             found.extend((p, str(ns)) for p, ns in graph.namespaces())
     found.extend((p, str(ns)) for p, ns in domain.graph.namespaces())
-    names = Names(found)
-    try:
-        _CACHE[domain] = names
-    except TypeError:
-        pass
+    names = _CACHE[domain] = Names(found)
     return names
 
 
-def task_origins(domain) -> dict[str, str]:  # type: ignore[no-untyped-def]
+def task_origins(domain: LoadedDomain) -> dict[str, str]:
     """Task IRI -> the file that declares it (or ``"domain"`` when no file does, e.g. JSON)."""
     out: dict[str, str] = {}
     tasks = domain.tasks
@@ -159,10 +171,10 @@ def task_origins(domain) -> dict[str, str]:  # type: ignore[no-untyped-def]
         for task in graph.subjects(RDF.type, RE.Task):
             if str(task) in tasks:
                 out.setdefault(str(task), str(path))
-    for path in getattr(domain, "sources", ()):
-        if str(path).endswith(".json"):
-            for task in tasks:
-                out.setdefault(task, str(path))
+    for source in domain.sources:
+        if source.endswith(".json"):
+            for name in tasks:
+                out.setdefault(name, source)
     return {task: out.get(task, "domain") for task in sorted(tasks)}
 
 
@@ -193,21 +205,21 @@ def shortened(violations: Iterable[Violation], documents: Sequence[tuple[Graph, 
         return violations
     wanted = {v.focus for v in violations}
     owner: dict[str, int] = {}
-    for position in ("subjects", "objects"):  # the document describing it, else mentioning it
+    for describing in (True, False):  # the document describing it, else mentioning it
         for index, (graph, _) in enumerate(documents):
-            for node in getattr(graph, position)():
+            for node in graph.subjects() if describing else graph.objects():
                 if str(node) in wanted:
                     owner.setdefault(str(node), index)
     by_document: dict[int, Names] = {}
     out = []
     for v in violations:
-        index = owner.get(v.focus)
-        if index is None:
+        at = owner.get(v.focus)
+        if at is None:
             local = names
-        elif index not in by_document:
-            local = by_document[index] = names.extended(documents[index][0].namespaces())
+        elif at not in by_document:
+            local = by_document[at] = names.extended(documents[at][0].namespaces())
         else:
-            local = by_document[index]
+            local = by_document[at]
         out.append(replace(v, message=local.text(v.message), focus_short=local.short(v.focus),
                            value_short=None if v.value is None else local.short(v.value)))
     return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from rdflib import Namespace
+from rdflib import Graph, Namespace
 from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD
 
 __all__ = [
@@ -39,7 +39,7 @@ PREFIXES: tuple[tuple[str, Namespace], ...] = (
 )
 
 
-def bind_all(graph):  # type: ignore[no-untyped-def]
+def bind_all(graph: Graph) -> Graph:
     """Bind the project's prefixes on ``graph`` so serialized Turtle reads well."""
     for prefix, ns in PREFIXES:
         graph.bind(prefix, ns)

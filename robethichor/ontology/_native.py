@@ -23,20 +23,25 @@ a domain's recur in every document laid over it).
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, cast
 
 import pyoxigraph as ox
 from rdflib import Graph
+from rdflib.term import Node
 
 if TYPE_CHECKING:  # imported where a run starts: an agent validates only on upload (issue 20)
     from pyshacl import ShapesGraph
 
-from ._sparql import native_quads_of, native_triples
+from ._sparql import Triple, native_quads_of, native_triples
 
-__all__ = ["NativeStore", "graph_quads", "harvest", "native_quads", "run_pyshacl_native",
-           "subject_marks"]
+__all__ = ["NativeQuad", "NativeStore", "graph_quads", "harvest", "native_quads",
+           "run_pyshacl_native", "subject_marks"]
 
-def native_quads(triples: Iterable[tuple]) -> list[ox.Quad]:
+#: An oxigraph quad, as the validating store holds them (callers never import pyoxigraph).
+NativeQuad = ox.Quad
+
+
+def native_quads(triples: Iterable[Triple]) -> list[ox.Quad]:
     """Oxigraph quads (default graph) for rdflib triples."""
     quad = ox.Quad
     return [quad(s, p, o) for s, p, o in native_triples(triples)]
@@ -47,7 +52,7 @@ def graph_quads(graph: Graph) -> list[ox.Quad]:
     return native_quads_of(graph)
 
 
-def subject_marks(quads: Iterable[ox.Quad], predicate: object, value: object) -> list[ox.Quad]:
+def subject_marks(quads: Iterable[ox.Quad], predicate: Node, value: Node) -> list[ox.Quad]:
     """``(s, predicate, value)`` for every distinct subject of ``quads``, natively.
 
     Read from the quads already converted, so marking a document's subjects
@@ -91,7 +96,7 @@ def harvest(shapes: Graph) -> ShapesGraph:
 
 
 def run_pyshacl_native(data: NativeStore, shapes: Graph, harvested: ShapesGraph | None,
-                       options: Mapping[str, Any]) -> Graph:
+                       options: Mapping[str, object]) -> Graph:
     """pyshacl over ``data`` with ``shapes`` (read once as ``harvested`` when given): the report."""
     from pyshacl import Validator
     from pyshacl.graph_abstraction import DataGraph
@@ -100,5 +105,5 @@ def run_pyshacl_native(data: NativeStore, shapes: Graph, harvested: ShapesGraph 
                           options=dict(options))
     if harvested is not None:
         validator.shacl_graph = harvested  # the same shapes, already read
-    _conforms, results, _text = validator.run()
-    return results
+    _conforms, results, _text = validator.run()  # type: ignore[no-untyped-call]  # unannotated
+    return cast(Graph, results)  # pyshacl's report graph (its third value is the text)

@@ -31,16 +31,17 @@ import re as _re
 import threading
 import weakref
 from collections import namedtuple
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from functools import cache, lru_cache
 from itertools import count
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, cast
 
 import pyoxigraph as ox
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.graph import ReadOnlyGraphAggregate
 from rdflib.namespace import NamespaceManager
+from rdflib.paths import Path as RdfPath
 from rdflib.term import Node
 
 from robethichor._resources import query_path
@@ -57,6 +58,11 @@ __all__ = [
     "native",
     "native_triples",
     "native_quads_of",
+    "PathPattern",
+    "Quad",
+    "Row",
+    "Triple",
+    "TriplePattern",
     "query_text",
     "rdflib_triples",
     "scratch",
@@ -64,6 +70,29 @@ __all__ = [
     "template_triples",
     "union",
 ]
+
+#: An rdflib triple as the queries give and take them.
+Triple = tuple[Node, Node, Node]
+#: A triple pattern (``None`` a wildcard), as rdflib's ``remove`` takes it.
+TriplePattern = tuple[Node | None, Node | None, Node | None]
+#: A triple pattern whose predicate may be a property path, as rdflib's ``triples`` takes it.
+PathPattern = tuple[Node | None, Node | RdfPath | None, Node | None]
+#: A triple with the graph it is in (rdflib's ``addN``).
+Quad = tuple[Node, Node, Node, Graph]
+
+
+class Row(Protocol):
+    """A row of ``select``: rdflib terms named by the query's variables (``row.cp``, ``row[0]``).
+
+    The columns are the query text's, unknown to the type checker, and a
+    column is an IRI, a literal, a blank node or ``None`` (unbound) as the
+    query says: the callers, who know their query, say which.
+    """
+
+    def __getattr__(self, name: str) -> Any: ...  # Any: a column named by the .rq text
+    def __getitem__(self, index: int) -> Any: ...  # Any: a column named by the .rq text
+    def __iter__(self) -> Iterator[Any]: ...  # Any: the columns, as the .rq text binds them
+    def __len__(self) -> int: ...
 
 INIT_NS = {
     "re": RE,
@@ -100,31 +129,32 @@ def _blank(term: BNode) -> ox.BlankNode:
         return found
 
 
-def native(term: Node) -> Any:
+def native(term: Node) -> Any:  # Any: an ox.NamedNode, BlankNode or Literal, as ``term`` is
     """The oxigraph term for an rdflib IRI, blank node or literal (IRIs kept, a domain's recur)."""
     kind = type(term)
     if kind is URIRef:
-        found = _IRIS.get(term)  # type: ignore[call-overload]
+        iri = cast(URIRef, term)
+        found = _IRIS.get(iri)
         if found is None:
             if len(_IRIS) >= _MAX_TERMS:
                 _IRIS.clear()
-            found = _IRIS[term] = _NAMED(term)  # type: ignore[index]
+            found = _IRIS[iri] = _NAMED(iri)
         return found
     if kind is BNode:
-        return _blank(term)  # type: ignore[arg-type]
-    if kind is Literal or isinstance(term, Literal):
+        return _blank(cast(BNode, term))
+    if isinstance(term, Literal):
         # (rdflib compares literals by lexical form, datatype and language: a key as good
         # as the literal itself, and a profile's grades repeat a handful of values)
-        found = _LITERALS.get(term)
-        if found is None:
+        literal = _LITERALS.get(term)
+        if literal is None:
             if len(_LITERALS) >= _MAX_TERMS:
                 _LITERALS.clear()
-            lang = term.language  # type: ignore[attr-defined]
-            datatype = term.datatype  # type: ignore[attr-defined]
-            found = _LITERALS[term] = (
+            lang = term.language
+            datatype = term.datatype
+            literal = _LITERALS[term] = (
                 _LITERAL(term, language=lang) if lang else
                 _LITERAL(term, datatype=native(datatype) if datatype is not None else None))
-        return found
+        return literal
     if isinstance(term, URIRef):
         return _NAMED(term)
     if isinstance(term, BNode):
@@ -132,19 +162,19 @@ def native(term: Node) -> Any:
     raise TypeError(f"no oxigraph form for {term!r}")
 
 
-def native_triples(triples: Iterable[tuple]) -> list[tuple]:
+def native_triples(triples: Iterable[Triple]) -> list[tuple[Any, Any, Any]]:  # Any: native()
     """Oxigraph ``(s, p, o)`` tuples for rdflib triples."""
     conv = native
     return [(conv(s), conv(p), conv(o)) for s, p, o in triples]
 
 
-def rdflib_triples(triples: Iterable[Any]) -> list[tuple]:
+def rdflib_triples(triples: Iterable[ox.Triple | ox.Quad]) -> list[Triple]:
     """rdflib ``(s, p, o)`` tuples for oxigraph triples or quads (their graph left out)."""
     conv = _rdflib
     return [(conv(t.subject), conv(t.predicate), conv(t.object)) for t in triples]
 
 
-def _rdflib(term: Any) -> Any:
+def _rdflib(term: Any) -> Any:  # Any: an oxigraph term in, its rdflib term (or None) out
     """The rdflib term for an oxigraph term (``None`` stays ``None``: an unbound variable)."""
     kind = type(term)
     if kind is _NAMED:
@@ -178,7 +208,7 @@ class _Graphs:
     def __init__(self) -> None:
         self.store = ox.Store()
         self.lock = threading.Lock()
-        self.kept: dict[int, tuple[weakref.ref, ox.NamedNode, int]] = {}
+        self.kept: dict[int, tuple[weakref.ref[Graph], ox.NamedNode, int]] = {}
         self.names = count()
 
     def name_of(self, graph: Graph) -> ox.NamedNode:
@@ -222,8 +252,9 @@ def native_quads_of(graph: Graph) -> list[ox.Quad]:
             for q in _GRAPHS.store.quads_for_pattern(None, None, None, name)]
 
 
-def _names(graphs: Graph | Sequence[Graph]) -> list[ox.NamedNode]:
+def _names(graphs: Graph | Sequence[Graph]) -> list[ox.NamedNode | ox.BlankNode | ox.DefaultGraph]:
     parts: list[Graph] = []
+    # (a list of the union type: Store.query's default_graph is invariant in its items)
     for graph in [graphs] if isinstance(graphs, Graph) else graphs:
         if isinstance(graph, ReadOnlyGraphAggregate):
             parts.extend(graph.graphs)
@@ -245,20 +276,23 @@ def query_text(query: str | Path) -> str:
     return _text(query if isinstance(query, Path) else query_path(query))
 
 
+_Result = ox.QuerySolutions | ox.QueryBoolean | ox.QueryTriples
+
+
 def _run(query: str | Path, graphs: Graph | Sequence[Graph],
-         bindings: Mapping[str, Node] | None) -> Any:
+         bindings: Mapping[str, Node] | None) -> _Result:
     substitutions = {ox.Variable(k): native(v) for k, v in (bindings or {}).items()}
     return _GRAPHS.store.query(query_text(query), prefixes=_PREFIXES,
                                default_graph=_names(graphs), substitutions=substitutions)
 
 
 @cache
-def _row_type(names: tuple[str, ...]) -> type:
-    return namedtuple("Row", names, rename=True)  # type: ignore[misc]
+def _row_type(names: tuple[str, ...]) -> Callable[..., Row]:
+    return cast("Callable[..., Row]", namedtuple("Row", names, rename=True))
 
 
 def select(query: str | Path, graphs: Graph | Sequence[Graph],
-           bindings: Mapping[str, Node] | None = None) -> list[tuple]:
+           bindings: Mapping[str, Node] | None = None) -> list[Row]:
     """The rows of a SELECT ``query`` over the union of ``graphs``, as rdflib terms.
 
     ``query`` names a package query or is the path of a ``.rq`` file. Each
@@ -267,6 +301,8 @@ def select(query: str | Path, graphs: Graph | Sequence[Graph],
     those) and is left out of the rows: its value is the caller's own.
     """
     solutions = _run(query, graphs, bindings)
+    if not isinstance(solutions, ox.QuerySolutions):
+        raise TypeError(f"{query} is no SELECT query")
     names = tuple(v.value for v in solutions.variables)
     keep = [i for i, name in enumerate(names) if not bindings or name not in bindings]
     row = _row_type(tuple(names[i] for i in keep))
@@ -277,7 +313,7 @@ def select(query: str | Path, graphs: Graph | Sequence[Graph],
 
 
 def construct(query: str | Path, graphs: Graph | Sequence[Graph],
-              bindings: Mapping[str, Node] | None = None) -> list[tuple]:
+              bindings: Mapping[str, Node] | None = None) -> list[Triple]:
     """The triples of a CONSTRUCT ``query`` over the union of ``graphs``, as rdflib terms.
 
     A rule may compare against a bound option in a FILTER only (``?margin``)
@@ -286,12 +322,14 @@ def construct(query: str | Path, graphs: Graph | Sequence[Graph],
     bindings the text mentions are given as one ``VALUES`` row opening the
     WHERE group instead (``_opening_values``), the only text composed here.
     """
-    back = _rdflib
     if not bindings:
-        return [(back(t.subject), back(t.predicate), back(t.object))
-                for t in _run(query, graphs, None)]
-    text = _opening_values(query_text(query), bindings)
-    result = _GRAPHS.store.query(text, prefixes=_PREFIXES, default_graph=_names(graphs))
+        result = _run(query, graphs, None)
+    else:
+        text = _opening_values(query_text(query), bindings)
+        result = _GRAPHS.store.query(text, prefixes=_PREFIXES, default_graph=_names(graphs))
+    if not isinstance(result, ox.QueryTriples):
+        raise TypeError(f"{query} is no CONSTRUCT query")
+    back = _rdflib
     return [(back(t.subject), back(t.predicate), back(t.object)) for t in result]
 
 
@@ -374,7 +412,7 @@ def construct_parts(text: str) -> tuple[str, str, str]:
     return text[:keyword.start()], text[opened + 1:closed], text[closed + 1:]
 
 
-def template_triples(text: str) -> list[tuple]:
+def template_triples(text: str) -> list[Triple]:
     """The triples a CONSTRUCT ``text``'s template names, a variable as ``urn:...variable:v``.
 
     Oxigraph reads the template (as ``CONSTRUCT { ... } WHERE {}`` with each
@@ -389,9 +427,10 @@ def template_triples(text: str) -> list[tuple]:
         last = match.end()
     pieces.append(template[last:])
     query = f"{prologue}CONSTRUCT {{{''.join(pieces)}}} WHERE {{}}"
+    result = ox.Store().query(query, prefixes=_PREFIXES)
+    assert isinstance(result, ox.QueryTriples)  # a CONSTRUCT text, composed just above
     back = _rdflib
-    return [(back(t.subject), back(t.predicate), back(t.object))
-            for t in ox.Store().query(query, prefixes=_PREFIXES)]
+    return [(back(t.subject), back(t.predicate), back(t.object)) for t in result]
 
 
 def is_variable(term: Node) -> bool:

@@ -40,11 +40,12 @@ from __future__ import annotations
 import hashlib
 import re
 import threading
+import typing
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Generic, TypeVar
+from typing import TYPE_CHECKING, Generic, Self, TypeVar, cast
 
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import RDF, SH
@@ -56,6 +57,7 @@ from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
 from ._native import (
+    NativeQuad,
     NativeStore,
     graph_quads,
     harvest,
@@ -65,6 +67,7 @@ from ._native import (
 )
 from ._parse import parse_rdf, read_bounded
 from ._report import ValidationReport, Violation, compact, sort_key
+from ._sparql import PathPattern, Quad, Triple, TriplePattern
 
 if TYPE_CHECKING:
     from pyshacl import ShapesGraph
@@ -92,19 +95,22 @@ class _KeptAnswers(Graph):
     so no kept answer may outlive it.
     """
 
-    def __init__(self, bind_namespaces: str = "rdflib") -> None:
-        super().__init__(bind_namespaces=bind_namespaces)  # type: ignore[arg-type]
-        self._kept: dict = {}
+    def __init__(self, bind_namespaces: typing.Literal["core", "rdflib", "none"] = "rdflib"
+                 ) -> None:
+        super().__init__(bind_namespaces=bind_namespaces)
+        # a pattern's triples, or a (subject, predicate) pair's objects
+        self._kept: dict[tuple[Node | RdfPath | None, ...],
+                         tuple[Node, ...] | tuple[Triple, ...]] = {}
 
-    def add(self, triple):  # type: ignore[no-untyped-def,override]
+    def add(self, triple: Triple) -> Self:
         self._kept.clear()
         return super().add(triple)
 
-    def addN(self, quads):  # type: ignore[no-untyped-def,override]  # noqa: N802 (rdflib's name)
+    def addN(self, quads: Iterable[Quad]) -> Self:  # noqa: N802 (rdflib's name)
         self._kept.clear()
         return super().addN(quads)
 
-    def remove(self, triple):  # type: ignore[no-untyped-def,override]
+    def remove(self, triple: TriplePattern) -> Self:
         self._kept.clear()
         return super().remove(triple)
 
@@ -136,26 +142,31 @@ class Shapes(_KeptAnswers):
     def __init__(self) -> None:
         super().__init__(bind_namespaces="core")
 
-    def triples(self, triple):  # type: ignore[no-untyped-def,override]
+    # (rdflib declares generators; these give an iterator over the kept answer, and nothing
+    # sends into either)
+    def triples(  # type: ignore[override]  # an iterator, not a generator (above)
+        self, triple: PathPattern
+    ) -> Iterator[Triple | tuple[Node, RdfPath, Node]]:
         if isinstance(triple[1], RdfPath):
             return super().triples(triple)
         key = tuple(triple)
         found = self._kept.get(key)
         if found is None:
-            found = self._kept[key] = tuple(super().triples(triple))
-        return iter(found)
+            found = self._kept[key] = tuple(cast(Iterator[Triple], super().triples(triple)))
+        return iter(cast(tuple[Triple, ...], found))
 
-    def objects(  # type: ignore[no-untyped-def,override]
-        self, subject=None, predicate=None, unique=False
-    ):
-        if unique or isinstance(predicate, RdfPath):
+    def objects(  # type: ignore[override]  # an iterator, not a generator (above)
+        self, subject: Node | list[Node] | None = None, predicate: Node | RdfPath | None = None,
+        unique: bool = False,
+    ) -> Iterator[Node]:
+        if unique or isinstance(predicate, RdfPath) or isinstance(subject, list):
             return super().objects(subject, predicate, unique)
         key = (subject, predicate)  # a pair: never equal to a triple pattern
         found = self._kept.get(key)
         if found is None:
             found = self._kept[key] = tuple(
                 o for _, _, o in self.triples((subject, predicate, None)))
-        return iter(found)
+        return iter(cast(tuple[Node, ...], found))
 
 
 def _read_shapes(paths: Sequence[Path]) -> Shapes:
@@ -235,7 +246,7 @@ def validate(
                        shapes=load_shapes() if shapes is None else shapes)
 
 
-_REPORTS: dict[tuple, ValidationReport] = {}
+_REPORTS: dict[tuple[str, ...], ValidationReport] = {}
 _MAX_REPORTS = 512
 
 
@@ -249,7 +260,7 @@ def run_pyshacl(
     *,
     ontology: Graph | None,
     shapes: Graph,
-    key: tuple | None = None,
+    key: tuple[str, ...] | None = None,
     background: str | None = None,
 ) -> ValidationReport:
     """pyshacl over ``graphs`` + ``ontology`` (the ontology's own nodes as background).
@@ -352,7 +363,7 @@ def _has_rules(shapes: Graph) -> bool:
 _MARKS = (RSH.background, RSH.checked)
 
 
-def _flag(marks: int, ontology: Graph) -> tuple:
+def _flag(marks: int, ontology: Graph) -> Triple:
     """The background flag: the same focus nodes either way, ``M`` names a starting point.
 
     Few marks (a robot's context over a large domain): from the marks; more
@@ -364,14 +375,14 @@ def _flag(marks: int, ontology: Graph) -> tuple:
     return (RSH.data, RSH.background, start)
 
 
-def _unmarked(graph: Graph) -> list:
+def _unmarked(graph: Graph) -> list[NativeQuad]:
     """The native quads of ``graph`` without any mark it carries: no input can hide itself."""
     if not any(True for mark in _MARKS for _ in graph.triples((None, mark, None))):
         return graph_quads(graph)  # converted once, shared with the queries' copy
     return native_quads(t for t in graph if t[1] not in _MARKS)
 
 
-def _checked(documents: Iterable) -> list:
+def _checked(documents: Iterable[NativeQuad]) -> list[NativeQuad]:
     """``rsh:checked true`` on every subject the documents' native quads describe."""
     return subject_marks(documents, RSH.checked, _TRUE)
 
@@ -398,7 +409,7 @@ class _Background:
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
         store = self.store
         with self.lock:
-            added: set = set()
+            added: set[NativeQuad] = set()
             try:
                 documents = [q for data in graphs for q in _unmarked(data)]
                 added.update(q for q in documents if q not in store)
