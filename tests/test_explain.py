@@ -7,8 +7,14 @@ from paper_personas import PAPER, persona
 
 from robethichor import Contribution, GradedSet, StatusCondition
 from robethichor._model import local_name
-from robethichor.agent._negotiation_manager import explain_one_side
-from robethichor.negotiation import Decision, Party, explain, negotiate, ordinal
+from robethichor.negotiation import (
+    Decision,
+    Party,
+    explain,
+    explain_one_side,
+    negotiate,
+    ordinal,
+)
 
 
 def test_agreement_names_the_offer_and_adds_up_the_receivers_weights():
@@ -97,25 +103,18 @@ def test_ordinal(n, word):
     assert ordinal(n) == word
 
 
-def _own_record(machine) -> list[dict]:
-    """A machine's own transcript as the robot keeps it (sender said as me/peer)."""
-    name = machine.party.name
-    return [entry.as_json() | {"from": "me" if entry.sender == name else "peer"}
-            for entry in machine.transcript]
-
-
 def test_one_sided_explanations_use_only_the_partys_own_record():
     # The one one-sided explanation (what a robot over the network says) is written from
-    # the machine's own record: its own disclosures in full, only sizes of the peer's.
+    # the machine's own transcript: its own disclosures in full, only sizes of the peer's.
     a, b = persona("A", "hospital"), persona("B", "hospital")
     result = negotiate(a, b, starter=2)
     m_a, m_b = result._machines
     common = {"reason": "agreement", "rounds": result.rounds, "first_come": None}
     winner_text = explain_one_side(me="A", peer="B", outcome="winner",
-                                   decision=Decision.PROCEED, transcript=_own_record(m_a),
+                                   decision=Decision.PROCEED, transcript=m_a.transcript,
                                    labels=a.graded.label, **common)
     loser_text = explain_one_side(me="B", peer="A", outcome="loser",
-                                  decision=Decision.WAIT, transcript=_own_record(m_b),
+                                  decision=Decision.WAIT, transcript=m_b.transcript,
                                   labels=b.graded.label, **common)
     accepted = result.transcript[-1]
     assert f"B accepted our offer at turn {accepted.turn}" in winner_text

@@ -38,6 +38,7 @@ from robethichor.negotiation import (
     Party,
     Strategy,
     TranscriptEntry,
+    explain_one_side,
     strategy_from_name,
     understood_text,
 )
@@ -46,7 +47,7 @@ from robethichor.transport import SessionResult, valid_name
 from ._ethics_manager import ActiveState
 from ._mission_controller import Action, Contention, Decision
 
-__all__ = ["NegotiationManager", "NegotiationRecord", "NotReady", "explain_one_side"]
+__all__ = ["NegotiationManager", "NegotiationRecord", "NotReady"]
 
 _log = logging.getLogger(__name__)
 
@@ -188,67 +189,6 @@ def _entry_json(entry: TranscriptEntry, *, me: str) -> dict[str, Any]:
         data["disclosed"] = []  # the engine never keeps them; make sure nothing slips through
         data["unknown"] = []
     return data
-
-
-def explain_one_side(
-    *,
-    me: str,
-    peer: str,
-    outcome: str | None,
-    decision: Decision,
-    reason: str,
-    rounds: int,
-    first_come: str | None,
-    transcript: Sequence[dict[str, Any]],
-    labels: Callable[[str], str],
-    refusal: str | None = None,
-) -> str:
-    """Why the negotiation ended as it did, from this robot's own record only."""
-    received = [e for e in transcript if e["from"] == "peer" and e.get("kind") == "offer"]
-    mine = [e for e in transcript if e["from"] == "me" and e.get("kind") == "offer"]
-    disclosed = [labels(t) for e in mine for t in e.get("disclosed", ())]
-    if outcome == "winner":
-        last = mine[-1] if mine else None
-        where = f" at turn {last['turn']}" if last else ""
-        what = ", ".join(disclosed) if disclosed else "nothing"
-        return (
-            f"{peer} accepted our offer{where} (we disclosed: {what}): our user's conditions "
-            f"outweighed {peer}'s full status under {peer}'s profile. We go first."
-        )
-    if outcome == "loser":
-        accepted = next((e for e in reversed(received) if e.get("decision") == "accept"),
-                        received[-1] if received else None)
-        if accepted is None:
-            return f"We accepted {peer}'s offer: {peer} goes first."
-        return (
-            f"At turn {accepted['turn']} {peer}'s offer of {accepted['offer_size']} condition(s) "
-            f"had utility {accepted['utility']} > 0 under our active profile (it outweighs our "
-            f"user's full status), so we accepted: {peer} goes first."
-        )
-    best = max((e["utility"] for e in received if e.get("utility") is not None), default=None)
-    if reason == "refused":
-        return f"The negotiation was refused ({refusal or 'no reason given'}): we wait."
-    if outcome == "no-agreement":
-        head = (
-            f"No agreement after {rounds} rounds: no offer outweighed the receiver's full status"
-            + (f" (the best of {peer}'s offers had utility {best} for us)" if best is not None
-               else "")
-            + "."
-        )
-    else:
-        head = f"The negotiation did not finish ({reason} after {rounds} rounds)."
-    if first_come is None:
-        tail = (
-            f" {peer}'s arrival time is unknown, so the fallback lets us wait "
-            "(never both robots proceed)."
-        )
-    else:
-        who = "we" if first_come == me else peer
-        tail = (
-            f" Hard-ethics fallback, first come first served: {who} arrived first, "
-            f"so we {'proceed' if decision is Decision.PROCEED else 'wait'}."
-        )
-    return head + tail
 
 
 Listener = Callable[[NegotiationRecord], Action | None]
@@ -477,7 +417,7 @@ class NegotiationManager:
             reason=reason,
             rounds=result.rounds,
             first_come=result.first_come,
-            transcript=transcript,
+            transcript=result.transcript,
             labels=labels,
             refusal=result.refusal,
         )

@@ -12,8 +12,8 @@
   transport and agent layers use too;
 * ``negotiate`` — two local parties in one call, with an in-memory transport,
   returning a ``NegotiationResult`` with transcript and explanation
-  (``explain``); a robot's one-sided explanation, written from its own
-  record, is the Negotiation Manager's (``robethichor.agent``);
+  (``explain``); ``explain_one_side`` — a robot's one-sided explanation,
+  written from its own transcript (the Negotiation Manager's records);
 * ``negotiate_multilateral`` — k >= 2 local parties: every pair runs the
   bilateral protocol and tiered ranked pairs (``rank``) combines the outcomes
   into one order of access (docs/multilateral.md);
@@ -27,7 +27,7 @@
   transport itself, reusable by fault-injection tests.
 """
 
-from ._explain import explain, ordinal
+from ._explain import explain, explain_one_side, ordinal
 from ._grants import (
     GRANT_TRANSITIONS,
     ROUND_TRANSITIONS,
@@ -129,6 +129,7 @@ __all__ = [
     "Tamper",
     "TranscriptEntry",
     "explain",
+    "explain_one_side",
     "negotiate",
     "negotiate_multilateral",
     "ordinal",

@@ -1,5 +1,8 @@
 """Plain-language explanations of how a negotiation ended.
 
+``explain`` sees both parties (a local ``negotiate``); ``explain_one_side``
+is what one robot over the network can say, from its own transcript only.
+
 An explanation names the offer that settled it and adds up the receiver's
 weights in its own words: "B accepted A's third offer: in B's profile for
 Airport, injured (3) + pregnant (3) + elderly (3) = 9 exceeds B's own 7". The
@@ -11,17 +14,17 @@ conditions: it only says how many counted in that party's own status.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from robethichor._model import GradedSet, local_name
 
-from ._messages import Kind, Reply
+from ._messages import Decision, Kind, Outcome, Reply
 from ._party import Party
 from ._protocol import TranscriptEntry
 from ._understood import understood, understood_text
 
-__all__ = ["Explained", "explain", "ordinal"]
+__all__ = ["Explained", "explain", "explain_one_side", "ordinal"]
 
 
 class Explained(Protocol):
@@ -214,3 +217,71 @@ def _explain_no_agreement(
             parts.append("Both ran out of offers.")
     parts.append(FALLBACK[0].upper() + FALLBACK[1:] + ".")
     return " ".join(parts)
+
+
+def explain_one_side(
+    *,
+    me: str,
+    peer: str,
+    outcome: Outcome | str | None,
+    decision: Decision,
+    reason: str,
+    rounds: int,
+    first_come: str | None,
+    transcript: Sequence[TranscriptEntry],
+    labels: Callable[[str], str],
+    refusal: str | None = None,
+) -> str:
+    """Why a negotiation ended as it did, from one robot's own transcript only.
+
+    A robot over the network never sees the peer's profile nor, once the
+    session ended, the peer's disclosures: it says what it disclosed itself
+    (in its own ``labels``), the sizes and its own utilities of the peer's
+    offers, and the fallback's reason when there was no agreement.
+    """
+    received = [e for e in transcript if e.sender != me and e.kind is Kind.OFFER]
+    mine = [e for e in transcript if e.sender == me and e.kind is Kind.OFFER]
+    if outcome == Outcome.WINNER:
+        disclosed = [labels(t) for e in mine for t in e.disclosed]
+        where = f" at turn {mine[-1].turn}" if mine else ""
+        what = ", ".join(disclosed) if disclosed else "nothing"
+        return (
+            f"{peer} accepted our offer{where} (we disclosed: {what}): our user's conditions "
+            f"outweighed {peer}'s full status under {peer}'s profile. We go first."
+        )
+    if outcome == Outcome.LOSER:
+        accepted = next((e for e in reversed(received) if e.decision == Reply.ACCEPT),
+                        received[-1] if received else None)
+        if accepted is None:
+            return f"We accepted {peer}'s offer: {peer} goes first."
+        return (
+            f"At turn {accepted.turn} {peer}'s offer of {accepted.offer_size} condition(s) "
+            f"had utility {accepted.utility} > 0 under our active profile (it outweighs our "
+            f"user's full status), so we accepted: {peer} goes first."
+        )
+    if reason == "refused":
+        return f"The negotiation was refused ({refusal or 'no reason given'}): we wait."
+    return _one_side_without_agreement(me, peer, outcome, decision, reason, rounds,
+                                       first_come, received)
+
+
+def _one_side_without_agreement(me: str, peer: str, outcome: Outcome | str | None,
+                                decision: Decision, reason: str, rounds: int,
+                                first_come: str | None,
+                                received: Sequence[TranscriptEntry]) -> str:
+    best = max((e.utility for e in received if e.utility is not None), default=None)
+    if outcome == Outcome.NO_AGREEMENT:
+        head = (
+            f"No agreement after {rounds} rounds: no offer outweighed the receiver's full status"
+            + (f" (the best of {peer}'s offers had utility {best} for us)" if best is not None
+               else "")
+            + "."
+        )
+    else:
+        head = f"The negotiation did not finish ({reason} after {rounds} rounds)."
+    if first_come is None:
+        return head + (f" {peer}'s arrival time is unknown, so the fallback lets us wait "
+                       "(never both robots proceed).")
+    who = "we" if first_come == me else peer
+    return head + (f" Hard-ethics fallback, first come first served: {who} arrived first, "
+                   f"so we {'proceed' if decision is Decision.PROCEED else 'wait'}.")
