@@ -99,13 +99,13 @@ def _free_port() -> int:
 
 def _eq1() -> dict[str, dict[str, Party]]:
     from robethichor.experiments import find_simulation
-    from robethichor.experiments._replicate import _context_parties, load_many
-    from robethichor.ontology import load_domain
+    from robethichor.experiments._replicate import _context_parties
+    from robethichor.ontology import load_domain, load_profiles
 
     layout = find_simulation(DATA / "simulation")
     domain = load_domain(list(layout.domain) if layout.domain is not None else None)
     profiles = dict(zip(layout.persona_names(),
-                        load_many("profile", [p.profile for p in layout.personas], domain=domain),
+                        load_profiles([p.profile for p in layout.personas], domain=domain),
                         strict=True))
     return {name: _context_parties(layout, name, domain, profiles)[0]
             for name in sorted(layout.contexts)}
@@ -113,16 +113,21 @@ def _eq1() -> dict[str, dict[str, Party]]:
 
 def _scalability(n: int, p: int) -> dict[int, Party]:
     from robethichor.experiments import find_scalability
-    from robethichor.experiments._replicate import load_many
-    from robethichor.ontology import Situation, load_context, load_domain
+    from robethichor.ontology import (
+        Situation,
+        load_context,
+        load_domain,
+        load_profiles,
+        load_statuses,
+    )
 
     layout = find_scalability(DATA / "scalability", dispositions=[n], percents=[p])
     (config,) = layout.configs
     domain = load_domain(list(layout.domain) if layout.domain is not None else None)
     context = load_context(layout.context, domain=domain)
     users = sorted(config.users)
-    profiles = load_many("profile", [config.profiles[i] for i in users], domain=domain)
-    statuses = load_many("status", [config.statuses[i] for i in users], domain=domain)
+    profiles = load_profiles([config.profiles[i] for i in users], domain=domain)
+    statuses = load_statuses([config.statuses[i] for i in users], domain=domain)
     parties = {}
     for i, profile, status in zip(users, profiles, statuses, strict=True):
         situation = Situation(domain, profile=profile, status=status, context=context)

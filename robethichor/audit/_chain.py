@@ -28,7 +28,7 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"), ensure_ascii=False, allow_nan
                             sort_keys=True)
 
 
-def canonical(data: Any) -> str:
+def canonical(data: object) -> str:
     """The one text of ``data`` that hashes and signatures cover (sorted keys, compact)."""
     return _ENCODER.encode(data)
 
@@ -47,8 +47,9 @@ class Link:
     signature: str | None
 
     def data(self) -> dict[str, Any]:
-        """The body as JSON."""
-        return json.loads(self.body)
+        """The body as JSON (always an object: ``AuditStore.append`` writes one)."""
+        data: dict[str, Any] = json.loads(self.body)
+        return data
 
 
 def link_hash(robot: str, seq: int, kind: str, session: str | None, recorded_at: float,

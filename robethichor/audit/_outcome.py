@@ -48,7 +48,7 @@ def new_salt() -> str:
     return secrets.token_hex(16)
 
 
-def salted(salt: str, data: Any) -> str:
+def salted(salt: str, data: object) -> str:
     """The hex SHA-256 of ``salt`` and ``data``'s canonical JSON."""
     return hashlib.sha256(bytes.fromhex(salt) + canonical(data).encode()).hexdigest()
 
@@ -132,7 +132,7 @@ class Half:
                 "disclosures": self.disclosures}
 
     @classmethod
-    def from_json(cls, data: Any) -> Half:
+    def from_json(cls, data: object) -> Half:
         """A half from the wire; ``ValueError`` for anything malformed."""
         if not isinstance(data, dict):
             raise ValueError("not an object")
@@ -247,7 +247,7 @@ class Proof:
         return canonical(self.to_json())
 
     @classmethod
-    def from_json(cls, data: Any) -> Proof:
+    def from_json(cls, data: object) -> Proof:
         if not isinstance(data, dict) or not isinstance(data.get("statement"), dict) \
                 or not isinstance(data.get("signatures"), dict):
             raise ValueError("not a proof")

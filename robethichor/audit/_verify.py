@@ -29,6 +29,7 @@ from __future__ import annotations
 import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from robethichor._errors import InputError
 from robethichor.negotiation import Grant
@@ -102,7 +103,7 @@ def verify(path: Path, trust: TrustStore) -> Verdict:
     if robot not in trust:
         problems.append(Problem(None, f"robot {robot} is not in the trust folder"))
     checkpoints: dict[int, str] = {}
-    negotiations: dict[str, dict] = {}
+    negotiations: dict[str, dict[str, Any]] = {}
     previous: Link | None = None
     for link in links:
         problems.extend(Problem(link.seq, what) for what in _check_link(robot, link, trust))
@@ -171,7 +172,7 @@ def _check_link(robot: str, link: Link, trust: TrustStore) -> list[str]:
     return found
 
 
-def _check_outcome(robot: str, link: Link, data: dict, trust: TrustStore) -> list[str]:
+def _check_outcome(robot: str, link: Link, data: dict[str, Any], trust: TrustStore) -> list[str]:
     try:
         proof = Proof.from_json(data.get("proof"))
     except ValueError:
@@ -182,6 +183,8 @@ def _check_outcome(robot: str, link: Link, data: dict, trust: TrustStore) -> lis
     if proof.statement.get("session") != link.session:
         found.append("the outcome's session is not the record's")
     parts = data.get("parts")
+    if not isinstance(parts, dict):
+        return [*found, "an outcome record without the parts of its transcript digest"]
     try:
         made = transcript_digest(parts["skeleton"], parts["disclosures"])
     except (KeyError, TypeError, ValueError):
@@ -191,7 +194,7 @@ def _check_outcome(robot: str, link: Link, data: dict, trust: TrustStore) -> lis
     return found
 
 
-def _check_grant(robot: str, data: dict, trust: TrustStore) -> list[str]:
+def _check_grant(robot: str, data: dict[str, Any], trust: TrustStore) -> list[str]:
     """A round's hold rests on a grant the resource signed, to this robot, with its fencing."""
     try:
         statement = open_frame(bytes.fromhex(data["grant"]), trust)
@@ -205,7 +208,7 @@ def _check_grant(robot: str, data: dict, trust: TrustStore) -> list[str]:
     return []
 
 
-def _check_own(robot: str, negotiation: dict, outcome: dict) -> list[str]:
+def _check_own(robot: str, negotiation: dict[str, Any], outcome: dict[str, Any]) -> list[str]:
     """Whether the robot's own record gives its part of the co-signed transcript digest."""
     try:
         audit, record = negotiation["audit"], negotiation["record"]

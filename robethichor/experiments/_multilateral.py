@@ -32,7 +32,7 @@ from typing import Any
 
 from robethichor._errors import InputError
 from robethichor.negotiation import negotiate_multilateral
-from robethichor.ontology import load_domain
+from robethichor.ontology import load_domain, load_profiles
 
 from ._layout import find_simulation
 from ._replicate import (
@@ -40,7 +40,6 @@ from ._replicate import (
     _context_parties,
     default_replication_dir,
     domain_warnings,
-    load_many,
 )
 
 __all__ = ["MultilateralResultSet", "MultilateralRun", "multilateral"]
@@ -157,8 +156,8 @@ def multilateral(
     if progress is not None:
         progress(0, total, "loading ontologies")
     domain = load_domain(list(layout.domain) if layout.domain is not None else None)
-    profiles = dict(zip(names, load_many("profile", [p.profile for p in layout.personas],
-                                         domain=domain), strict=True))
+    profiles = dict(zip(names, load_profiles([p.profile for p in layout.personas],
+                                             domain=domain), strict=True))
     notes: list[str] = domain_warnings(domain)
     runs: list[MultilateralRun] = []
     done = 0

@@ -14,7 +14,7 @@ robot derives it at the context change.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from itertools import combinations
 from pathlib import Path
@@ -23,7 +23,15 @@ from typing import Any
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
 from robethichor.negotiation import Party
-from robethichor.ontology import Situation, load_context, load_domain
+from robethichor.ontology import (
+    Domain,
+    Profile,
+    Situation,
+    load_context,
+    load_domain,
+    load_profiles,
+    load_statuses,
+)
 
 from ._layout import SimulationLayout, find_simulation
 from ._runner import MemoryRunner, Runner
@@ -33,7 +41,6 @@ __all__ = [
     "ReplicationResult",
     "ReplicationRun",
     "default_replication_dir",
-    "load_many",
     "replicate",
 ]
 
@@ -46,38 +53,13 @@ def default_replication_dir() -> Path:
     return data_dir("examples") / "replication"
 
 
-def load_many(kind: str, paths: Sequence[Path], *, domain: Any) -> list[Any]:
-    """Load ``paths`` as profiles or statuses with one SHACL run when the ontology offers it.
-
-    Validation dominates loading time; validating fifty files as one data graph
-    costs about as much as validating one, so the batch loaders are used
-    whenever ``robethichor.ontology`` has them.
-    """
-    from robethichor import ontology
-
-    if not paths:
-        return []
-    plural = {"profile": "profiles", "status": "statuses"}.get(kind, f"{kind}s")
-    batch = getattr(ontology, f"load_{plural}", None)
-    if batch is not None:
-        loaded = batch(list(paths), domain=domain)
-        if isinstance(loaded, dict):
-            return [loaded[path] for path in paths]
-        loaded = list(loaded)
-        if len(loaded) != len(paths):  # pragma: no cover - a broken loader, not user input
-            raise RuntimeError(f"load_{plural} returned {len(loaded)} items for {len(paths)} files")
-        return loaded
-    single = getattr(ontology, f"load_{kind}")
-    return [single(path, domain=domain) for path in paths]
-
-
-def domain_warnings(domain: Any) -> list[str]:
+def domain_warnings(domain: Domain) -> list[str]:
     """The domain files' warnings (a condition activating nothing, a task listing a
     disposition twice), which every experiment reports as ``validate`` does."""
     return [f"{domain.named_files}: {v.message}" for v in getattr(domain, "warnings", ())]
 
 
-def situation_warnings(who: str, where: str, situation: Any) -> list[str]:
+def situation_warnings(who: str, where: str, situation: Situation) -> list[str]:
     """What an experiment reports loudly about one user: no active profile, SHACL warnings."""
     found = []
     if situation.active_profile is None:
@@ -199,7 +181,7 @@ def replicate(
                          shapes=tuple(shapes))
     profiles = dict(zip(
         layout.persona_names(),
-        load_many("profile", [p.profile for p in layout.personas], domain=domain),
+        load_profiles([p.profile for p in layout.personas], domain=domain),
         strict=True,
     ))
     load_seconds = time.perf_counter() - started
@@ -237,7 +219,7 @@ def replicate(
 
 
 def _context_parties(
-    layout: SimulationLayout, context_name: str, domain: Any, profiles: dict[str, Any],
+    layout: SimulationLayout, context_name: str, domain: Domain, profiles: dict[str, Profile],
     notes: list[str] | None = None,
 ) -> tuple[dict[str, Party], dict[str, float]]:
     """Load one context and every persona's status in it, and derive their parties."""
@@ -251,9 +233,7 @@ def _context_parties(
             source=persona.profile.parent,
         )
     context = load_context(layout.contexts[context_name], domain=domain)
-    statuses = load_many(
-        "status", [p.statuses[context_name] for p in layout.personas], domain=domain
-    )
+    statuses = load_statuses([p.statuses[context_name] for p in layout.personas], domain=domain)
     loaded = time.perf_counter()
     parties: dict[str, Party] = {}
     for persona, status in zip(layout.personas, statuses, strict=True):

@@ -49,7 +49,6 @@ class MemoryRunner:
     """
 
     def __init__(self, *, strategy: str = "declared", seed: int | None = None) -> None:
-        self.strategy_name = strategy
         self._strategy = strategy_from_name(strategy)
         self._rng = random.Random(seed)
 

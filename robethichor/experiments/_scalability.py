@@ -18,10 +18,16 @@ from statistics import fmean
 from typing import Any
 
 from robethichor.negotiation import Party
-from robethichor.ontology import Situation, load_context, load_domain
+from robethichor.ontology import (
+    Situation,
+    load_context,
+    load_domain,
+    load_profiles,
+    load_statuses,
+)
 
 from ._layout import find_scalability
-from ._replicate import Progress, domain_warnings, load_many, situation_warnings
+from ._replicate import Progress, domain_warnings, situation_warnings
 from ._runner import MemoryRunner, Runner
 
 __all__ = ["ConfigSummary", "ScalabilityResult", "ScalabilityRun", "scalability"]
@@ -153,10 +159,10 @@ def scalability(
     context = load_context(layout.context, domain=domain)
     notes: list[str] = domain_warnings(domain)
     profile_paths = sorted({path for config in layout.configs for path in config.profiles.values()})
-    profiles = dict(zip(profile_paths, load_many("profile", profile_paths, domain=domain),
+    profiles = dict(zip(profile_paths, load_profiles(profile_paths, domain=domain),
                         strict=True))
     status_paths = [path for config in layout.configs for path in config.statuses.values()]
-    statuses = dict(zip(status_paths, load_many("status", status_paths, domain=domain),
+    statuses = dict(zip(status_paths, load_statuses(status_paths, domain=domain),
                         strict=True))
     loaded = time.perf_counter()
     if progress is not None:

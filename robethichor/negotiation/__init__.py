@@ -2,7 +2,8 @@
 
 * ``Party`` — one side: its name, its ``GradedSet`` and its true conditions;
 * ``Strategy`` / ``strategy_from_name`` — how offers are built (declared,
-  minimal, maximal, batch:K, deadline:R);
+  minimal, maximal, batch:K, deadline:R); ``resolve_strategy`` and
+  ``DEFAULT_STRATEGY`` (declared), the one meaning of "no strategy given";
 * ``Negotiator`` — one party's state machine: ``start``, ``receive``,
   ``expects``, ``abort``; no I/O, threads, clock or randomness inside; it
   raises ``ProtocolError`` for a message it does not expect;
@@ -69,6 +70,7 @@ from ._statements import (
     signers,
 )
 from ._strategies import (
+    DEFAULT_STRATEGY,
     STRATEGY_NAMES,
     BatchStrategy,
     DeadlineStrategy,
@@ -77,6 +79,7 @@ from ._strategies import (
     MinimalStrategy,
     Strategy,
     plan_for,
+    resolve_strategy,
     strategy_from_name,
 )
 from ._understood import understood_text
@@ -103,6 +106,7 @@ __all__ = [
     "decide_pairs",
     "places_for",
     "signers",
+    "DEFAULT_STRATEGY",
     "STARTER_RULES",
     "STRATEGY_NAMES",
     "Basis",
@@ -136,6 +140,7 @@ __all__ = [
     "pair_bound",
     "plan_for",
     "rank",
+    "resolve_strategy",
     "run_channel",
     "run_pair",
     "strategy_from_name",

@@ -479,7 +479,3 @@ class Lessee:
         if held is None:
             return None
         return Release(self.resource, self.robot, held.fencing, self.seq)
-
-    def expired(self, now: float) -> bool:
-        """The lease ran out while the robot still held it (it must stop; ask again)."""
-        return self.until is not None and now >= self.until

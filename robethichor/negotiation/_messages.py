@@ -111,13 +111,17 @@ class Message(NamedTuple):
                 + ", ".join(k.value for k in Kind),
                 term=str(data["kind"]),
             ) from None
-        turn = data.get("turn")
-        size = data.get("size", 0)
+        turn = _count(data, "turn", None)
+        size = _count(data, "size", 0)
         added = data.get("added", [])
-        for name, value in (("turn", turn), ("size", size)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-                raise InputError(f"message field {name!r} must be a non-negative integer, "
-                                 f"got {value!r}")
         if not isinstance(added, list | tuple) or not all(isinstance(t, str) for t in added):
             raise InputError(f"message field 'added' must be a list of strings, got {added!r}")
         return cls(kind, turn, tuple(added), size)
+
+
+def _count(data: Mapping[str, Any], name: str, default: int | None) -> int:
+    """Field ``name`` of a peer's message as a non-negative integer (a bool is no count)."""
+    value = data.get(name, default)
+    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+        raise InputError(f"message field {name!r} must be a non-negative integer, got {value!r}")
+    return value

@@ -190,10 +190,9 @@ def pair_bound(a: Party, b: Party, strategy: Strategy | str | None = None) -> in
     The whole k-party negotiation therefore ends within the sum of this bound
     over its k(k-1)/2 pairs, and ``rank`` adds no turn.
     """
-    from ._negotiate import _resolve
-    from ._strategies import plan_for
+    from ._strategies import plan_for, resolve_strategy
 
-    chosen = _resolve(strategy)
+    chosen = resolve_strategy(strategy)
     return 2 * max(len(plan_for(chosen, a)), len(plan_for(chosen, b))) + 2
 
 

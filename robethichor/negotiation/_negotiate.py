@@ -20,13 +20,11 @@ from ._explain import explain
 from ._memory import run_pair
 from ._messages import Kind, Message, Outcome, Reply
 from ._party import Party
-from ._protocol import REPLY_TO, Negotiator, TranscriptEntry
-from ._strategies import DeclaredStrategy, Strategy, strategy_from_name
+from ._protocol import REPLY_TO, Negotiator, Received, TranscriptEntry
+from ._strategies import Strategy, resolve_strategy
 from ._understood import understood
 
 __all__ = ["NegotiationResult", "negotiate"]
-
-_DEFAULT = DeclaredStrategy()
 
 
 @dataclass(frozen=True)
@@ -88,16 +86,6 @@ class NegotiationResult:
         return [{"robot": r + 1, **u.as_json()} for r, u in found]
 
 
-def _resolve(strategy: Strategy | str | None) -> Strategy:
-    if strategy is None:
-        return _DEFAULT
-    if isinstance(strategy, str):
-        return strategy_from_name(strategy)
-    if isinstance(strategy, Strategy):
-        return strategy
-    raise InputError(f"not a strategy: {strategy!r}")
-
-
 def negotiate(
     party1: Party,
     party2: Party,
@@ -119,9 +107,9 @@ def negotiate(
     if strategies is not None:
         if len(strategies) != 2:
             raise InputError(f"strategies must hold two strategies, got {len(strategies)}")
-        s1, s2 = _resolve(strategies[0]), _resolve(strategies[1])
+        s1, s2 = resolve_strategy(strategies[0]), resolve_strategy(strategies[1])
     else:
-        s1 = s2 = _resolve(strategy)
+        s1 = s2 = resolve_strategy(strategy)
     if starter is None:
         starter = (rng if rng is not None else random.Random()).choice((1, 2))
     elif starter not in (1, 2) or isinstance(starter, bool):
@@ -156,16 +144,18 @@ def merge_transcript(
     ``Message``, the receiver's stripped record), so they line up index by
     index.
     """
-    log1, log2 = machines[0]._log, machines[1]._log
+    log1, log2 = machines[0].log, machines[1].log
     known = (machines[1].party.graded.weights, machines[0].party.graded.weights)
     last = min(len(log1), len(log2)) - 1
     entries = []
     for i in range(last + 1):
-        item1 = log1[i]
-        if type(item1) is Message:
-            s, message, record = 0, item1, log2[i]
+        item1, item2 = log1[i], log2[i]
+        if isinstance(item1, Message) and isinstance(item2, Received):
+            s, message, record = 0, item1, item2
+        elif isinstance(item2, Message) and isinstance(item1, Received):
+            s, message, record = 1, item2, item1
         else:
-            s, message, record = 1, log2[i], item1
+            raise AssertionError(f"the two logs do not line up at turn {i + 1}")
         if message.kind is Kind.ACCEPT:
             break
         decision = REPLY_TO[log1[i + 1].kind] if i < last else Reply.NONE

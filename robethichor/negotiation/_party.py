@@ -14,10 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from operator import attrgetter
-from typing import Any
+from typing import TYPE_CHECKING
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
+
+if TYPE_CHECKING:  # _strategies imports Party: the annotation only, no import cycle at run time
+    from ._strategies import Plan, Strategy
 
 __all__ = ["Party"]
 
@@ -35,7 +38,7 @@ class Party:
     graded: GradedSet
     conditions: Sequence[StatusCondition]
     # Memo of strategy -> offer plan, filled by robethichor.negotiation._strategies.
-    _plans: dict[Any, tuple[tuple[tuple[str, ...], ...], tuple[int, ...]]] = field(
+    _plans: dict[Strategy, tuple[Plan, tuple[int, ...]]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 

@@ -41,6 +41,7 @@ its utility and its decision.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from enum import StrEnum
 from typing import Any, NamedTuple
 
@@ -48,15 +49,14 @@ from robethichor._errors import RuntimeFailure
 
 from ._messages import Kind, Message, Outcome, Reply, Role
 from ._party import Party
-from ._strategies import DeclaredStrategy, Strategy, planned, strategy_from_name
+from ._strategies import Strategy, planned, resolve_strategy
 
 __all__ = ["TRANSITIONS", "Negotiator", "ProtocolError", "State", "TranscriptEntry"]
 
-_DEFAULT_STRATEGY = DeclaredStrategy()
 # A kind as it may arrive: the member itself, or its value from a transport that decoded a
 # plain string (a StrEnum member hashes and compares as its value, so one look-up does both;
 # the members are the keys, so the usual case is found by identity).
-_KIND_OF: dict[Any, Kind] = {kind: kind for kind in Kind}
+_KIND_OF: dict[str, Kind] = {kind: kind for kind in Kind}
 
 REPLY_TO: dict[Kind, Reply] = {
     Kind.OFFER: Reply.COUNTER_OFFER,
@@ -232,10 +232,7 @@ class Negotiator:
         starts: bool,
         peer: str = "peer",
     ) -> None:
-        if strategy is None:
-            strategy = _DEFAULT_STRATEGY
-        elif isinstance(strategy, str):
-            strategy = strategy_from_name(strategy)
+        strategy = resolve_strategy(strategy)
         self._party = party
         self._strategy = strategy
         self._peer = peer
@@ -297,6 +294,12 @@ class Negotiator:
         return len(self._log)
 
     @property
+    def log(self) -> Sequence[Message | Received]:
+        """One item per message in turn order: its own ``Message`` sent, or the ``Received``
+        record of the peer's (a live view, for ``merge_transcript``; never the peer's terms)."""
+        return self._log
+
+    @property
     def turn(self) -> int:
         """The number of the next message in the exchange (to receive or to send)."""
         return self._turn
@@ -314,10 +317,6 @@ class Negotiator:
         return len(self._plan)
 
     @property
-    def sent_offers(self) -> int:
-        return self._sent
-
-    @property
     def transcript(self) -> tuple[TranscriptEntry, ...]:
         """This party's own record: its disclosures in full, received ones stripped."""
         log = self._log
@@ -331,7 +330,7 @@ class Negotiator:
         for item, decision in zip(log, decisions, strict=True):
             if item.kind is _ACCEPT:
                 continue  # not a turn
-            if type(item) is Message:
+            if isinstance(item, Message):
                 entries.append(TranscriptEntry(item.turn, me, item.kind, item.added, item.size,
                                                None, decision))
             else:

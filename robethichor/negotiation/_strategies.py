@@ -33,6 +33,7 @@ from ._party import Party
 
 __all__ = [
     "BatchStrategy",
+    "DEFAULT_STRATEGY",
     "DeadlineStrategy",
     "DeclaredStrategy",
     "MaximalStrategy",
@@ -41,6 +42,7 @@ __all__ = [
     "Strategy",
     "plan_for",
     "planned",
+    "resolve_strategy",
     "strategy_from_name",
 ]
 
@@ -188,7 +190,22 @@ _SIMPLE: dict[str, Strategy] = {
 }
 
 
-def strategy_from_name(name: str) -> Strategy:
+DEFAULT_STRATEGY: Strategy = _SIMPLE["declared"]
+"""The strategy a party uses when none is named: ``declared`` reproduces the published runs."""
+
+
+def resolve_strategy(strategy: Strategy | str | None) -> Strategy:
+    """``strategy`` itself, the strategy it names, or ``DEFAULT_STRATEGY`` for ``None``.
+
+    The one place that decides what "no strategy given" means, for the in-memory
+    ``negotiate``, the ``Negotiator`` and every layer above them.
+    """
+    if strategy is None:
+        return DEFAULT_STRATEGY
+    return strategy_from_name(strategy)
+
+
+def strategy_from_name(name: Strategy | str) -> Strategy:
     """The strategy called ``name``: declared | minimal | maximal | batch:K | deadline:R.
 
     Case and surrounding spaces do not matter; a ``Strategy`` is returned as it
@@ -197,7 +214,7 @@ def strategy_from_name(name: str) -> Strategy:
     if isinstance(name, Strategy):
         return name
     if not isinstance(name, str):
-        raise InputError(f"strategy name must be a string, got {name!r}")
+        raise InputError(f"not a strategy: {name!r} (a Strategy or a strategy name)")
     key = name.strip().lower()
     if key in _SIMPLE:
         return _SIMPLE[key]

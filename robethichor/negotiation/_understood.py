@@ -52,10 +52,10 @@ def understood(transcript: Sequence[TranscriptEntry], parties: Sequence[Party | 
         if party is None:
             continue
         for term in entry.disclosed:
-            u = _received(party.graded, term)
-            if u is not None and (r, term) not in seen:
+            found = _received(party.graded, term)
+            if found is not None and (r, term) not in seen:
                 seen.add((r, term))
-                out.append((r, u))
+                out.append((r, found))
     return out
 
 

@@ -33,7 +33,11 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # annotations only: the wire protocol itself needs neither at run time
+    from robethichor.negotiation import Party
+    from robethichor.ontology import Domain
 
 __all__ = [
     "NEGOTIATION_TOPIC",
@@ -277,7 +281,7 @@ class RosCompatNegotiator:
         return [self._message("decision", "reject"), *self._sender(now)]
 
 
-def compat_negotiator(party: Any, domain: Any, *, engine_id: str,
+def compat_negotiator(party: Party, domain: Domain, *, engine_id: str,
                       tasks: Sequence[str] = ("t1",)) -> RosCompatNegotiator:
     """A negotiator for ``party`` (a ``robethichor.negotiation.Party``), in RobEthiChor-ROS names.
 

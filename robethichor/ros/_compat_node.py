@@ -38,8 +38,9 @@ from typing import Any
 
 from robethichor._errors import RuntimeFailure
 from robethichor._model import local_name
-from robethichor.negotiation import Decision, Kind, Outcome, TranscriptEntry
-from robethichor.transport import EndReason, SessionResult, SessionRole
+from robethichor.negotiation import Decision, Kind, Outcome, Party, Strategy, TranscriptEntry
+from robethichor.ontology import Domain
+from robethichor.transport import EndReason, Provider, SessionResult, SessionRole
 
 from ._bridge import BridgeConfig
 from ._compat import (
@@ -247,7 +248,7 @@ class RosCompatTransport:
     protocol = PROTOCOL
     authenticated = False
 
-    def __init__(self, config: BridgeConfig, *, name: str, domain: Any,
+    def __init__(self, config: BridgeConfig, *, name: str, domain: Domain,
                  dice: Callable[[], int] | None = None,
                  turn_timeout: float | None = None) -> None:
         self.name = name
@@ -255,7 +256,7 @@ class RosCompatTransport:
         self.node = RosCompatNode(config)
         self._dice = dice
         self._turn_timeout = turn_timeout
-        self._provider: Callable[..., Any] | None = None
+        self._provider: Provider | None = None
         self._on_result: Callable[[SessionResult], None] | None = None
         self._pending: Callable[[str], bool] | None = None
         self._closed = False
@@ -289,7 +290,7 @@ class RosCompatTransport:
 
     # -- negotiating --------------------------------------------------------------
 
-    def _negotiator(self, party: Any, tasks: Sequence[str]) -> RosCompatNegotiator:
+    def _negotiator(self, party: Party, tasks: Sequence[str]) -> RosCompatNegotiator:
         names = [self.domain.legacy_name(t) or local_name(t) for t in sorted(tasks)]
         negotiator = compat_negotiator(party, self.domain, engine_id=str(uuid.uuid4()),
                                        tasks=names or ("t1",))
@@ -297,13 +298,13 @@ class RosCompatTransport:
             negotiator.turn_timeout = self._turn_timeout
         return negotiator
 
-    def negotiate(self, peer: str, *, party: Any, strategy: Any = None,
+    def negotiate(self, peer: str, *, party: Party, strategy: Strategy | str | None = None,
                   arrival_time: float = 0.0, timeout: float = 60.0,
                   tasks: Sequence[str] = ()) -> SessionResult:
         """One negotiation as initiator (``POST /negotiations``), bounded by ``timeout``."""
         return self._run(peer, party, tasks, timeout=timeout, role=SessionRole.INITIATOR)
 
-    def _run(self, peer: str, party: Any, tasks: Sequence[str], *, timeout: float,
+    def _run(self, peer: str, party: Party, tasks: Sequence[str], *, timeout: float,
              role: SessionRole, expect: str | None = None) -> SessionResult:
         tasks = tuple(sorted(tasks or party.graded.tasks))
         negotiator = self._negotiator(party, tasks)
@@ -317,7 +318,7 @@ class RosCompatTransport:
         return self._session(peer, result, role, tasks, party, wall, ended)
 
     def _session(self, peer: str, result: CompatResult | None, role: SessionRole,
-                 tasks: tuple[str, ...], party: Any, started: float, ended: float,
+                 tasks: tuple[str, ...], party: Party, started: float, ended: float,
                  refusal: str | None = None) -> SessionResult:
         """A ``SessionResult`` as the agent records it: unauthenticated, protocol ros-compat.
 
@@ -346,7 +347,7 @@ class RosCompatTransport:
             authenticated=False, tasks=tasks, refusal=refusal,
         )
 
-    def _transcript(self, result: CompatResult, party: Any,
+    def _transcript(self, result: CompatResult, party: Party,
                     peer: str) -> tuple[TranscriptEntry, ...]:
         """Our offers in full (terms back to IRIs), the peer's by size and our utility only."""
         terms = {self.domain.legacy_name(c.term) or local_name(c.term): c.term
@@ -368,7 +369,7 @@ class RosCompatTransport:
 
     # -- answering ----------------------------------------------------------------
 
-    def serve(self, provider: Callable[..., Any], *,
+    def serve(self, provider: Provider, *,
               on_result: Callable[[SessionResult], None] | None = None,
               pending: Callable[[str], bool] | None = None, timeout: float = 60.0) -> None:
         """Take part when a ROS robot's dice appears while idle and ``pending(peer)`` is true.
@@ -396,8 +397,8 @@ class RosCompatTransport:
         if provider is None or self.node.kept_dice != engine:
             return
         provided = provider(peer, ())
-        if isinstance(provided, str):
-            _log.info("ros-compat: not answering %s: %s", peer, provided)
+        if provided is None or isinstance(provided, str):
+            _log.info("ros-compat: not answering %s: %s", peer, provided or "not ready")
             return
         party = provided[0]
         result = self._run(peer, party, tuple(sorted(party.graded.tasks)),

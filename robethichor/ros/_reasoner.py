@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import json
 from collections import OrderedDict
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -58,12 +58,14 @@ from robethichor._model import local_name
 from robethichor._resources import data_dir
 from robethichor.ontology import (
     RE,
+    Context,
     Document,
     Domain,
     Observations,
     Profile,
     RuleOptions,
     Situation,
+    Status,
     legacy_active_profile,
     load_context,
     load_domain,
@@ -147,9 +149,9 @@ class Report:
         return json.dumps(body)
 
 
-def _warned(topic: str, outcome: Outcome, document: Any) -> Outcome:
+def _warned(topic: str, outcome: Outcome, document: Profile | Status | Context) -> Outcome:
     """``outcome`` with a ``warning`` report when ``document`` loaded with warnings."""
-    warnings = getattr(document, "warnings", ())
+    warnings = document.warnings
     if not warnings or outcome.report is not None:
         return outcome
     text = "; ".join(sorted({w.message for w in warnings}))
@@ -175,9 +177,9 @@ class _State:
     profile_raw: Mapping[str, Any] | None = None
     profile: Profile | None = None
     status_raw: Mapping[str, Any] | None = None
-    status: Any = None
+    status: Status | None = None
     context_raw: Mapping[str, Any] | None = None
-    context: Any = None
+    context: Context | None = None
     situation: Situation | None = None
     active: str | None = None  # the active_profile text in force
 
@@ -198,7 +200,7 @@ class RosReasoner:
         # Validated contexts by their JSON text (the same text is the same graph and
         # the same report), and the active_profile text per context profile of the
         # profile in force (grades change only with the profile).
-        self._contexts: OrderedDict[str, Any] = OrderedDict()
+        self._contexts: OrderedDict[str, Context] = OrderedDict()
         self._texts: dict[str, str] = {}
         self._texts_of: Profile | None = None
         self._now: datetime | None = None
@@ -243,7 +245,7 @@ class RosReasoner:
         """Merge a monitor's properties; ``now`` is when they were received (timezone-aware)."""
         return self._guard(MONITORED_PROPERTIES, lambda: self._monitored(text, now))
 
-    def _guard(self, topic: str, step: Any) -> Outcome:
+    def _guard(self, topic: str, step: Callable[[], Outcome]) -> Outcome:
         try:
             return step()
         except InputError as error:
@@ -300,7 +302,7 @@ class RosReasoner:
                                context_changed=changed or old.context is None, now=clock)
         return _warned(MONITORED_PROPERTIES, outcome, context)
 
-    def _context(self, text: str) -> Any:
+    def _context(self, text: str) -> Context:
         found = self._contexts.get(text)
         if found is None:
             found = load_context(

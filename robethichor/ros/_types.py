@@ -189,13 +189,13 @@ class TypeSupport:
 
     # -- CDR ----------------------------------------------------------------------
 
-    def encode(self, ros_type: str, **fields: Any) -> bytes:
+    def encode(self, ros_type: str, **fields: Any) -> bytes:  # Any: rosbags types at run time
         """CDR (little endian, with its 4-byte encapsulation header) of a ``ros_type`` message."""
         self.register(ros_type)
         message = self._store.types[ros_type](**fields)
         return bytes(self._store.serialize_cdr(message, ros_type))
 
-    def decode(self, ros_type: str, payload: bytes) -> Any:
+    def decode(self, ros_type: str, payload: bytes) -> Any:  # Any: rosbags makes the class
         """The ``ros_type`` message in ``payload``; ``MalformedMessage`` if it is not one."""
         self.register(ros_type)
         if len(payload) > MAX_PAYLOAD:
