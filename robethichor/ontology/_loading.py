@@ -14,9 +14,10 @@ from.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Hashable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, NotRequired, TypedDict, TypeVar, cast
 
 from rdflib import Graph, Literal, URIRef
 
@@ -31,7 +32,7 @@ from ._namespaces import OWL, RDF, RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._report import ValidationReport, Violation, sort_key
-from ._sparql import select
+from ._sparql import Row, select
 from ._validation import run_pyshacl
 from ._vocabulary import closed_world
 
@@ -60,7 +61,7 @@ def _flag(node: object) -> bool:
     """A boolean that defaults to true when absent (re:holds, re:disclosable)."""
     if node is None:
         return True
-    value = node.toPython() if hasattr(node, "toPython") else node
+    value = node.toPython() if isinstance(node, Literal) else node
     return value is not False and str(value).lower() not in {"false", "0"}
 
 
@@ -98,7 +99,8 @@ class Profile:
     user: str | None
     source: str
     warnings: tuple[Violation, ...] = ()
-    _cache: dict = field(default_factory=dict, repr=False)
+    # Any: a memo other modules fill (selections, grades, weights), each reading its own key
+    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -110,7 +112,8 @@ class Status:
     user: str | None
     source: str
     warnings: tuple[Violation, ...] = ()
-    _cache: dict = field(default_factory=dict, repr=False)
+    # Any: a memo (the assertions, read once), each reader knowing its own key
+    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
 
     @property
     def assertions(self) -> tuple[Assertion, ...]:
@@ -135,7 +138,7 @@ class Status:
                     )
                 )
             self._cache["assertions"] = _sorted(found)
-        return self._cache["assertions"]
+        return cast(tuple[Assertion, ...], self._cache["assertions"])
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,7 +158,8 @@ class Observations:
     graph: Graph
     source: str
     warnings: tuple[Violation, ...] = ()
-    _cache: dict = field(default_factory=dict, repr=False)
+    # Any: a memo the situation fills (node roles, aligned graphs), each read by its own key
+    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
 
 
 #: What a loader reads: a file (by path) or an in-memory document.
@@ -171,9 +175,16 @@ def _source(item: Path | Document) -> str:
     return item.source if isinstance(item, Document) else str(item)
 
 
+class _Known(TypedDict):
+    """What ``_read`` already knows of a document: its digest, a JSON status's assertions."""
+
+    digest: str
+    assertions: NotRequired[tuple[Assertion, ...]]
+
+
 def _read(
     item: Path | Document, kind: str, *, domain: Domain, base: str | None
-) -> tuple[Graph, dict]:
+) -> tuple[Graph, _Known]:
     """Parse or convert ``item``; returns the graph and what is already known of it.
 
     ``known["digest"]`` identifies what was read (kind, format, base, name and
@@ -182,9 +193,10 @@ def _read(
     (unless ``base`` is given), so two documents with different sources never
     share a node.
     """
-    memory = isinstance(item, Document)
-    fmt = item.format if memory else file_format(item)
-    raw = item.data if memory else read_bounded(item)
+    if isinstance(item, Document):
+        fmt, raw = item.format, item.data
+    else:
+        fmt, raw = file_format(item), read_bounded(item)
     if isinstance(raw, str):
         raw = raw.encode("utf-8", "surrogatepass")
     digest = hashlib.sha256(
@@ -195,17 +207,17 @@ def _read(
         # Parsed into a store that stops at the triples cap: a huge file costs no more.
         store = CappedStore(limits.triples, _source(item))
         graph = bind_all(Graph(store=store))
-        if memory:
+        if isinstance(item, Document):
             parse_document(item, base=base, into=graph)
         else:
             parse_bytes(raw, fmt, source=item, public=item.resolve().as_uri(), into=graph)
         store.cap = None
         check_terms(kind, graph, _source(item), limits)
         return graph, {"digest": digest}
-    path: Path | str = item.source if memory else item
+    path: Path | str = item.source if isinstance(item, Document) else item
     if kind == "observations":
         raise InputError("observations must be Turtle or JSON-LD", source=path)
-    text = document_text(item) if memory else _utf8(raw, path)
+    text = document_text(item) if isinstance(item, Document) else _utf8(raw, path)
     data = read_json(path, text=text)
     try:
         found = "status" if data == {} and kind == "status" else json_kind(data, path)
@@ -248,8 +260,8 @@ _NODES = {
 }
 
 
-def _single(rows: Sequence[tuple], kind: str, source: str, graph: Graph | None = None,
-            domain: Domain | None = None) -> tuple:
+def _single(rows: Sequence[Row], kind: str, source: str, graph: Graph | None = None,
+            domain: Domain | None = None) -> Row:
     """The one node of ``kind`` in ``rows``, or an error saying what was found instead.
 
     None found: the error says what the file is when it is another kind of
@@ -286,9 +298,15 @@ def _opt(node: object) -> str | None:
     return None if node is None else str(node)
 
 
-def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict,  # type: ignore[no-untyped-def]
-           warnings: tuple[Violation, ...] = ()):
-    cache = {k: v for k, v in known.items() if k != "digest"}
+_Loaded = Profile | Status | Context | Observations
+_Kind = TypeVar("_Kind", Profile, Status, Context, Observations)
+
+
+def _build(kind: str, graph: Graph, source: str, domain: Domain, known: _Known,
+           warnings: tuple[Violation, ...] = ()) -> _Loaded:
+    cache: dict[Hashable, Any] = {}  # Any: as Status._cache
+    if "assertions" in known:
+        cache["assertions"] = known["assertions"]
     if kind == "profile":
         row = _single(select("find_profiles", graph), kind, source, graph, domain)
         return Profile(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
@@ -298,14 +316,25 @@ def _build(kind: str, graph: Graph, source: str, domain: Domain, known: dict,  #
         return Status(graph=graph, iri=str(row[0]), user=_opt(row[1]), source=source,
                       warnings=warnings, _cache=cache)
     if kind == "context":
-        rows = [(r[0],) for r in select("find_contexts", [graph, domain.context_hierarchy])]
-        row = _single(rows, kind, source, graph, domain)
+        row = _single(select("find_contexts", [graph, domain.context_hierarchy]), kind, source,
+                      graph, domain)
         return Context(graph=graph, iri=str(row[0]), source=source, warnings=warnings)
     return Observations(graph=graph, source=source, warnings=warnings)
 
 
-def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | None,
-               validate: bool) -> list:
+def _load_many(kind: type[_Kind], paths: Iterable[Input], domain: Domain, base: str | None,
+               validate: bool) -> list[_Kind]:
+    """Read, validate in one run and build documents of ``kind`` (the loaders below)."""
+    found = _load_kind(_KINDS[kind], paths, domain, base, validate)
+    return [item for item in found if isinstance(item, kind)]
+
+
+_KINDS: dict[type[_Loaded], str] = {
+    Profile: "profile", Status: "status", Context: "context", Observations: "observations"}
+
+
+def _load_kind(kind: str, paths: Iterable[Input], domain: Domain, base: str | None,
+               validate: bool) -> list[_Loaded]:
     items = [_input(p) for p in paths]
     read = [_read(p, kind, domain=domain, base=base) for p in items]
     sources = [_source(p) for p in items]
@@ -324,7 +353,9 @@ def _load_many(kind: str, paths: Iterable[Input], domain: Domain, base: str | No
     ]
 
 
-def owners_of(documents: Sequence[tuple[Graph, str]]) -> tuple[dict[str, list[str]], dict]:
+def owners_of(
+    documents: Sequence[tuple[Graph, str]],
+) -> tuple[dict[str, list[str]], dict[str, list[str]]]:
     """Focus term -> the sources that describe it (subject), and -> those that mention it.
 
     A violation belongs to the documents that describe its focus node; a
@@ -343,9 +374,9 @@ def owners_of(documents: Sequence[tuple[Graph, str]]) -> tuple[dict[str, list[st
 
 
 def attribute(report: ValidationReport, documents: Sequence[tuple[Graph, str]],
-              fallback: str) -> dict[str, list]:
+              fallback: str) -> dict[str, list[Violation]]:
     """Source -> its results, in report order (``fallback`` names the domain's own)."""
-    by_source: dict[str, list] = {source: [] for _, source in documents}
+    by_source: dict[str, list[Violation]] = {source: [] for _, source in documents}
     if not report.violations:
         return by_source
     described, mentioned = owners_of(documents)
@@ -433,7 +464,7 @@ def check_files(
         if kind == "observations":  # the context's class may come from the context
             graph = as_validated(graph, domain.graph)
         documents.append((graph, _source(item)))
-    found: dict[str, list] = {}
+    found: dict[str, list[Violation]] = {}
     if documents:
         report = validate_graphs(documents, domain=domain, raise_on_error=False,
                                  digests=[k["digest"] for _, k in loaded])
@@ -463,7 +494,7 @@ def load_profile(
     its relative IRIs). Without it they derive from the file or the
     document's ``source``.
     """
-    return _load_many("profile", [path], domain, base, validate)[0]
+    return _load_many(Profile, [path], domain, base, validate)[0]
 
 
 def load_status(
@@ -473,7 +504,7 @@ def load_status(
 
     ``path`` and ``base`` as for ``load_profile``.
     """
-    return _load_many("status", [path], domain, base, validate)[0]
+    return _load_many(Status, [path], domain, base, validate)[0]
 
 
 def load_context(
@@ -483,7 +514,7 @@ def load_context(
 
     ``path`` and ``base`` as for ``load_profile``.
     """
-    return _load_many("context", [path], domain, base, validate)[0]
+    return _load_many(Context, [path], domain, base, validate)[0]
 
 
 def load_observations(
@@ -494,18 +525,18 @@ def load_observations(
     ``path`` is a file or an in-memory ``Document``; for a document, ``base``
     (else its ``source``) decides what its relative IRIs resolve to.
     """
-    return _load_many("observations", [path], domain, base, validate)[0]
+    return _load_many(Observations, [path], domain, base, validate)[0]
 
 
 def load_profiles(
     paths: Iterable[Input], *, domain: Domain, validate: bool = True
 ) -> list[Profile]:
     """Load many profiles with one SHACL run (violations name their file or source)."""
-    return _load_many("profile", paths, domain, None, validate)
+    return _load_many(Profile, paths, domain, None, validate)
 
 
 def load_statuses(
     paths: Iterable[Input], *, domain: Domain, validate: bool = True
 ) -> list[Status]:
     """Load many statuses with one SHACL run (violations name their file or source)."""
-    return _load_many("status", paths, domain, None, validate)
+    return _load_many(Status, paths, domain, None, validate)
