@@ -164,10 +164,11 @@ def read_catalog(path: str | Path) -> Catalog:
     return Catalog(ontologies=entries, sources=tuple(sources))
 
 
-def _parse_catalog_xml(path: Path):  # type: ignore[no-untyped-def]
+def _parse_catalog_xml(path: Path) -> ET.Element:
     data = read_bounded(path)
     try:
-        return SafeET.fromstring(data, forbid_dtd=True)
+        root: ET.Element = SafeET.fromstring(data, forbid_dtd=True)  # defusedxml: untyped
+        return root
     except defusedxml.DefusedXmlException as error:
         raise InputError(f"catalog refused: {error}", source=path) from None
     except ET.ParseError as error:
@@ -175,7 +176,8 @@ def _parse_catalog_xml(path: Path):  # type: ignore[no-untyped-def]
         raise InputError(f"malformed XML catalog: {error}", source=path, line=line) from None
 
 
-def _walk_catalog(element, base: str, entries: dict[str, Path], pending: list[Path]) -> None:  # type: ignore[no-untyped-def]
+def _walk_catalog(element: ET.Element, base: str, entries: dict[str, Path],
+                  pending: list[Path]) -> None:
     base = urljoin(base, element.get(_XML_BASE, ""))
     for child in element:
         tag = child.tag.split("}", 1)[-1] if isinstance(child.tag, str) else ""

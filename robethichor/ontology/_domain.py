@@ -17,6 +17,7 @@ from functools import cached_property, lru_cache
 from pathlib import Path
 
 from rdflib import Graph, URIRef
+from rdflib.term import Node
 
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._limits import regular_file
@@ -33,8 +34,8 @@ from ._legacy import (
 from ._names import names_of, shortened
 from ._namespaces import OWL, RDF, RE, bind_all, english_text
 from ._parse import file_format, ontology_graph
-from ._report import ValidationReport, sort_key
-from ._sparql import construct, scratch, select
+from ._report import ValidationReport, Violation, sort_key
+from ._sparql import Row, construct, scratch, select
 from ._validation import Shapes, load_shapes
 from ._validation import validate as shacl_validate
 from ._vocabulary import closed_world
@@ -63,10 +64,10 @@ class Domain:
         #: Identifies this domain's content in the report cache (the graph is read-only).
         self.digest = uuid.uuid4().hex
         #: Warnings about the domain files that SHACL cannot see (a JSON list entry twice).
-        self.notes: tuple = ()
+        self.notes: tuple[Violation, ...] = ()
         #: The SHACL warnings of the domain files (kept by ``load_domain``'s check), so
         #: every command that loads the domain can report them, not only ``validate``.
-        self.shacl_warnings: tuple = ()
+        self.shacl_warnings: tuple[Violation, ...] = ()
         #: The files the warnings are about, as the user named them (for messages).
         self.named_files = "the bundled ontologies"
         #: Whether a legacy JSON context name the domain does not know mints a
@@ -75,7 +76,7 @@ class Domain:
         self._implications: dict[URIRef, tuple[tuple[URIRef, int], ...]] = {}
 
     @property
-    def warnings(self) -> tuple:
+    def warnings(self) -> tuple[Violation, ...]:
         """Every warning about the domain files: SHACL's (``sh:Warning``), then ``notes``."""
         return tuple(self.shacl_warnings) + tuple(self.notes)
 
@@ -104,8 +105,8 @@ class Domain:
     def __repr__(self) -> str:
         return f"Domain({len(self.graph)} triples from {', '.join(self.sources) or 'memory'})"
 
-    def _select(self, name: str, **bindings: object):  # type: ignore[no-untyped-def]
-        return select(name, self.graph, bindings)  # type: ignore[arg-type]
+    def _select(self, name: str, **bindings: Node) -> list[Row]:
+        return select(name, self.graph, bindings)
 
     @cached_property
     def ontology_versions(self) -> tuple[str, ...]:
@@ -200,7 +201,7 @@ class Domain:
         """The ``rdfs:subClassOf`` edges among context classes, as a small graph."""
         graph = scratch()
         for triple in construct("context_class_hierarchy", self.graph):
-            graph.add(triple)  # type: ignore[arg-type]
+            graph.add(triple)
         return graph
 
     @cached_property
@@ -307,9 +308,14 @@ class _NoNames:
 
     def __init__(self, domain: Domain | None) -> None:
         self._domain = domain
+        #: Domain files declare no contexts; the converters never ask (LegacyNames).
+        self.free_context_names = True
 
     def legacy_term(self, kind: str, name: str) -> URIRef | None:
         return None if self._domain is None else self._domain.legacy_term(kind, name)
+
+    def legacy_names(self, kind: str) -> tuple[str, ...]:
+        return () if self._domain is None else self._domain.legacy_names(kind)
 
     def attribute_range(self, prop: URIRef) -> URIRef | None:
         return None
@@ -374,16 +380,17 @@ def load_domain(
     imported = [p for p in resolve_imports(rdf_paths) if p != core.resolve()]
     for path in imported:
         graph += ontology_graph(path)
-    notes: list = []
+    notes: list[Violation] = []
     if json_paths:
         names = _NoNames(Domain(graph) if len(graph) > len(ontology_graph(core)) else None)
         for path in json_paths:
             data = read_json(path)
             kind = json_kind(data, path)
+            assert isinstance(data, Mapping)  # json_kind refuses anything but an object
             if kind == "activations":
-                activations_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
+                activations_to_rdf(graph, data, path, domain=names)
             elif kind == "implications":
-                notes += implications_to_rdf(graph, data, path, domain=names)  # type: ignore[arg-type]
+                notes += implications_to_rdf(graph, data, path, domain=names)
             else:
                 raise InputError(
                     f"a domain file must be disposition activations or ethical implications, "

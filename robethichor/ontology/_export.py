@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 from rdflib import URIRef
 from rdflib.namespace import RDFS
+from rdflib.term import Node
 
 from robethichor._errors import InvalidInputError
 from robethichor._model import local_name
@@ -156,7 +157,7 @@ def legacy_export(
     return LegacyExport(activation_json, implications, tuple(warnings))
 
 
-def _grades(domain: Domain, profile: Profile, context_profile: object) -> dict[str, int]:
+def _grades(domain: Domain, profile: Profile, context_profile: Node) -> dict[str, int]:
     rows = select("context_profile_grades", profile.graph, {"cp": context_profile})
     grades = {_name(domain, str(r.d)): int(r.value) for r in rows}
     return {k: grades[k] for k in sorted(grades, key=legacy_sort_key)}
@@ -214,7 +215,7 @@ def legacy_user_status(situation: Situation) -> tuple[dict[str, bool], tuple[str
         name = _name(domain, assertion.condition)
         if not assertion.holds and name not in out:
             out[name] = False
-    warnings = ()
+    warnings: tuple[str, ...] = ()
     if private:
         warnings = (f"private condition(s) {', '.join(private)} left out of user_status.json: "
                     "a RobEthiChor-ROS robot has no private conditions and would disclose them "

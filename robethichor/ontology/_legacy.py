@@ -52,10 +52,15 @@ class LegacyNames(Protocol):
     """What the converters need from a domain: terms by their ``re:legacyName``.
 
     ``free_context_names`` says whether a context name the domain does not
-    know mints a new context class (RobEthiChor-ROS behaviour) or is an error.
+    know mints a new context class (RobEthiChor-ROS behaviour) or is an error;
+    ``legacy_names`` lists the names of a kind the domain knows (for the message).
     """
 
+    free_context_names: bool
+
     def legacy_term(self, kind: str, name: str) -> URIRef | None: ...
+
+    def legacy_names(self, kind: str) -> tuple[str, ...]: ...
 
     def attribute_range(self, prop: URIRef) -> URIRef | None: ...
 
@@ -189,9 +194,7 @@ def _claim(graph: Graph, term: URIRef, key: str, kind: str, path: Path | str) ->
 
 
 def _known_contexts(domain: LegacyNames) -> str:
-    names = getattr(domain, "legacy_names", None)
-    found = sorted(names("context")) if callable(names) else []
-    return ", ".join(found) or "none"
+    return ", ".join(sorted(domain.legacy_names("context"))) or "none"
 
 
 def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path | str) -> URIRef:
@@ -199,7 +202,7 @@ def _mint_context_class(graph: Graph, name: str, domain: LegacyNames, path: Path
     known = domain.legacy_term("context", name)
     if known is not None:
         return known
-    if not getattr(domain, "free_context_names", True):
+    if not domain.free_context_names:
         raise InputError(
             f"context {name!r} is not a context of the loaded ontologies (known: "
             f"{_known_contexts(domain)}); to mint a new context class for it, as "
@@ -477,7 +480,7 @@ class LegacyDocument(NamedTuple):
     kind: str
     graph: Graph
     rows: tuple[tuple[str, str, bool, int | None], ...] = ()
-    notes: tuple = ()
+    notes: tuple[Violation, ...] = ()
 
 
 def convert_legacy(
@@ -507,7 +510,7 @@ def convert_legacy(
     file = Path(path)
     if found == "activations":
         activations_to_rdf(graph, data, file, domain=domain)
-        notes: list = []
+        notes: list[Violation] = []
     else:
         notes = implications_to_rdf(graph, data, file, domain=domain)
     domain_to_rdf(graph)

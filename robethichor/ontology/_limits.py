@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from rdflib import Graph, Literal, URIRef
 from rdflib.plugins.stores.memory import Memory
+from rdflib.term import Node
 
 from robethichor._limits import Limits, current_limits, over_cap
 
@@ -34,7 +35,7 @@ class CappedStore(Memory):
         self.source = source
         self.count = 0
 
-    def add(self, triple, context, quoted=False):  # type: ignore[no-untyped-def]  # noqa: ANN001
+    def add(self, triple: tuple[Node, Node, Node], context: Graph, quoted: bool = False) -> None:
         if self.cap is not None:
             self.count += 1
             if self.count > self.cap:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -141,7 +141,7 @@ def _read_rdf(path: Path, mappings: MappingSet) -> None:
                              _line_of(lines, spelled(s), spelled(o))))
 
 
-def _spellings(graph: Graph):  # type: ignore[no-untyped-def]
+def _spellings(graph: Graph) -> Callable[[URIRef], tuple[str, ...]]:
     """A function giving the ways a file may write an IRI: ``<iri>`` and ``prefix:local``."""
     namespaces = [(p, str(ns)) for p, ns in graph.namespaces()]
 

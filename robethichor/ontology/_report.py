@@ -79,7 +79,8 @@ class ValidationReport:
             lines.append(f"{prefix}{marker}{focus} — {v.constraint} — {v.message}")
         return "\n".join(lines)
 
-    def as_json(self) -> dict:
+    # object: JSON values (bools, strings, None, lists of dicts), read by json.dumps only
+    def as_json(self) -> dict[str, object]:
         """A JSON-ready object: ``{"conforms": bool, "violations": [{...}, ...]}``."""
         return {"conforms": self.conforms, "violations": [asdict(v) for v in self.violations]}
 
@@ -91,7 +92,7 @@ def compact(text: str) -> str:
     return text
 
 
-def sort_key(v: Violation) -> tuple:
+def sort_key(v: Violation) -> tuple[int, str, str, str, str, str]:
     """Severity, focus term, constraint, path, value, message: two runs print the same report."""
     return (
         _SEVERITY_ORDER.get(v.severity, 3),

@@ -51,6 +51,7 @@ from urllib.parse import unquote, urlparse
 from urllib.request import url2pathname
 
 from rdflib import Graph, Literal, URIRef
+from rdflib.term import Node
 
 from robethichor._errors import InputError, InvalidInputError
 from robethichor._limits import regular_file
@@ -312,7 +313,7 @@ def declared_rule_paths(domain_graph: Graph) -> tuple[Path, ...]:
     return tuple(out)
 
 
-def domain_with_rules(domain, folders: Iterable[str | Path]):  # type: ignore[no-untyped-def]
+def domain_with_rules(domain: Domain, folders: Iterable[str | Path]) -> Domain:
     """``domain`` plus a ``re:rules`` declaration for each of ``folders`` (``--rules DIR``).
 
     The rules then travel with the domain to every situation made from it
@@ -343,17 +344,18 @@ def _known(domain_graph: Graph, kind: str, term: str) -> bool:
     return node == top or top in domain_graph.transitive_objects(node, RDFS.subClassOf)
 
 
-_PLANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_PLANS: weakref.WeakKeyDictionary[Graph, dict[RuleOptions, tuple[Rule, ...]]] = (
+    weakref.WeakKeyDictionary())
 
 
-def rules_for(domain, options: RuleOptions | None) -> tuple[Rule, ...]:  # type: ignore[no-untyped-def]
+def rules_for(domain: Domain | Graph, options: RuleOptions | None) -> tuple[Rule, ...]:
     """The rules that run for ``domain`` (a ``Domain`` or its graph) with ``options``.
 
     The bundled rules whose conclusions the domain knows, then the rules
     the domain declares and the ``extra_rules`` of ``options``; cached per
     domain graph and options.
     """
-    graph = getattr(domain, "graph", domain)
+    graph = domain.graph if isinstance(domain, Domain) else domain
     key = options or RuleOptions()
     try:
         plans = _PLANS.setdefault(graph, {})
@@ -415,7 +417,7 @@ def run_rules(
     inferred = scratch()
     view = union([*data, inferred])
     ctx_node, status_node = URIRef(ctx), URIRef(status)
-    base: dict[str, object] = {"ctx": ctx_node, "status": status_node}
+    base: dict[str, Node] = {"ctx": ctx_node, "status": status_node}
     # Without a known user, bind a node that matches nothing rather than
     # letting ?user range over every subject.
     base["user"] = URIRef(user) if user is not None else URIRef("urn:robethichor:no-user")

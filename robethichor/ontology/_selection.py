@@ -10,7 +10,7 @@ context profiles and the context's classes).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Hashable, Iterable
 from dataclasses import dataclass
 
 from rdflib import Graph, URIRef
@@ -22,7 +22,7 @@ from ._domain import Domain
 from ._loading import Profile
 from ._names import project_names
 from ._namespaces import RDF, RDFS
-from ._sparql import construct, scratch, select
+from ._sparql import Triple, construct, scratch, select
 
 __all__ = [
     "ActiveProfile",
@@ -44,12 +44,12 @@ class ActiveProfile:
 
 
 def _selection_graph(profile: Profile) -> Graph:
-    cached = profile._cache.get("selection")
+    cached: Graph | None = profile._cache.get("selection")
     if cached is None:
         cached = scratch()
         for triple in construct("profile_selection", profile.graph,
                                 {"profile": URIRef(profile.iri)}):
-            cached.add(triple)  # type: ignore[arg-type]
+            cached.add(triple)
         profile._cache["selection"] = cached
     return cached
 
@@ -59,7 +59,7 @@ _MAX_SELECTIONS = 256
 
 
 def _selected(
-    domain: Domain, profile: Profile, classes: tuple[str, ...], declared: frozenset
+    domain: Domain, profile: Profile, classes: tuple[str, ...], declared: frozenset[Triple]
 ) -> tuple[tuple[str, str], ...]:
     """The (context profile, class) rows of ``active_profile.rq``, kept on the profile.
 
@@ -71,7 +71,7 @@ def _selected(
     a monitor reports costs a look-up. The context node is a fixed stand-in
     for that reason.
     """
-    kept = profile._cache.setdefault("selections", {})
+    kept: dict[Hashable, tuple[tuple[str, str], ...]] = profile._cache.setdefault("selections", {})
     key = (domain.digest, classes, declared)
     found = kept.get(key)
     if found is not None:
@@ -146,7 +146,7 @@ def select_active_profile(
 
 def _grades(profile: Profile, cp: str) -> dict[str, int]:
     key = ("grades", cp)
-    cached = profile._cache.get(key)
+    cached: dict[str, int] | None = profile._cache.get(key)
     if cached is None:
         rows = select("context_profile_grades", profile.graph, {"cp": URIRef(cp)})
         cached = {str(r.d): int(r.value) for r in rows}
@@ -169,7 +169,7 @@ def graded_set_for(
     single-query form, which the tests check this against).
     """
     key = ("graded", active.context_profile, tasks)
-    cached = profile._cache.get(key)
+    cached: GradedSet | None = profile._cache.get(key)
     if cached is not None:
         return cached
     grades = _grades(profile, active.context_profile)

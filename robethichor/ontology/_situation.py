@@ -16,10 +16,11 @@ from collections import OrderedDict
 from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TypeVar
+from typing import TypedDict, TypeVar, cast
 from weakref import WeakKeyDictionary
 
 from rdflib import Graph, Literal, URIRef
+from rdflib.term import Node
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
@@ -29,7 +30,7 @@ from ._loading import Context, Observations, Profile, Status
 from ._namespaces import RDF, RDFS, RE
 from ._rules import Inference, RuleOptions, RuleRun, rules_for, run_rules
 from ._selection import ActiveProfile, graded_set_for, select_active_profile, unweighted
-from ._sparql import scratch, select
+from ._sparql import Triple, scratch, select
 
 __all__ = ["ObservedFact", "Situation"]
 
@@ -53,14 +54,16 @@ class _DomainAnswers:
     def __init__(self, size: int = 256) -> None:
         self._size = size
         self._lock = threading.Lock()
-        self._domains: WeakKeyDictionary[Domain, OrderedDict] = WeakKeyDictionary()
+        # object: each key's answer is the type its ``make`` returned, read back by that key
+        self._domains: WeakKeyDictionary[Domain, OrderedDict[Hashable, object]] = (
+            WeakKeyDictionary())
 
     def get(self, domain: Domain, key: Hashable, make: Callable[[], _Answer]) -> _Answer:
         with self._lock:
             kept = self._domains.setdefault(domain, OrderedDict())
             if key in kept:
                 kept.move_to_end(key)
-                return kept[key]
+                return cast(_Answer, kept[key])  # stored by make() under this key
         found = make()
         with self._lock:
             kept[key] = found
@@ -84,6 +87,16 @@ class ObservedFact:
     predicate: str
     value: str
     used_by: tuple[str, ...]
+
+
+class _Parts(TypedDict):
+    """A situation's documents and options, as ``Situation`` takes them (``with_*``)."""
+
+    profile: Profile
+    status: Status | None
+    context: Context
+    observations: Observations | None
+    rule_options: RuleOptions
 
 
 class Situation:
@@ -129,28 +142,34 @@ class Situation:
             f"context={self.context.source!r})"
         )
 
-    def _replace(self, **changes: object) -> Situation:
-        args: dict[str, object] = {
+    def _parts(self) -> _Parts:
+        return {
             "profile": self.profile,
             "status": self.status if self.status.iri != _NO_STATUS else None,
             "context": self.context,
             "observations": self.observations,
             "rule_options": self.rule_options,
         }
-        args.update(changes)
-        return Situation(self.domain, **args)  # type: ignore[arg-type]
 
     def with_profile(self, profile: Profile) -> Situation:
-        return self._replace(profile=profile)
+        parts = self._parts()
+        parts["profile"] = profile
+        return Situation(self.domain, **parts)
 
     def with_status(self, status: Status | None) -> Situation:
-        return self._replace(status=status)
+        parts = self._parts()
+        parts["status"] = status
+        return Situation(self.domain, **parts)
 
     def with_context(self, context: Context) -> Situation:
-        return self._replace(context=context)
+        parts = self._parts()
+        parts["context"] = context
+        return Situation(self.domain, **parts)
 
     def with_observations(self, observations: Observations | None) -> Situation:
-        return self._replace(observations=observations)
+        parts = self._parts()
+        parts["observations"] = observations
+        return Situation(self.domain, **parts)
 
     # -- who and where ---------------------------------------------------------
 
@@ -169,7 +188,8 @@ class Situation:
         if self.observations is None:
             return ()
         cache = self.observations._cache
-        if "roles" not in cache:
+        roles: tuple[tuple[URIRef, str], ...] | None = cache.get("roles")
+        if roles is None:
             graph = self.observations.graph
             # A literal only ever fills an unprojected ?value of observation_nodes.rq
             # (a type, a location, an attribute's value), never a node or a class:
@@ -178,9 +198,9 @@ class Situation:
             shape = frozenset(
                 (s, p, None if isinstance(o, Literal) else o) for s, p, o in graph
             )
-            cache["roles"] = _ANSWERS.get(self.domain, ("roles", shape),
-                                          lambda: self._roles(graph))
-        return cache["roles"]
+            roles = cache["roles"] = _ANSWERS.get(self.domain, ("roles", shape),
+                                                  lambda: self._roles(graph))
+        return roles
 
     def _roles(self, graph: Graph) -> tuple[tuple[URIRef, str], ...]:
         rows = select("observation_nodes", [graph, self.domain.graph])
@@ -199,8 +219,9 @@ class Situation:
         user = self.user
         key = ("aligned", self.context.iri, user)
         cache = self.observations._cache
-        if key in cache:
-            return cache[key]
+        kept: Graph | None = cache.get(key)
+        if kept is not None:
+            return kept
         rename: dict[URIRef, URIRef] = {}
         for node, role in self._observation_roles:
             if role == "context":
@@ -209,7 +230,8 @@ class Situation:
                 rename.setdefault(node, URIRef(user))
         aligned = scratch()
         for s, p, o in self.observations.graph:
-            aligned.add((rename.get(s, s), p, rename.get(o, o)))  # type: ignore[arg-type]
+            aligned.add((rename.get(s, s) if isinstance(s, URIRef) else s, p,
+                         rename.get(o, o) if isinstance(o, URIRef) else o))
         cache[key] = aligned
         return aligned
 
@@ -252,7 +274,7 @@ class Situation:
         return _ANSWERS.get(self.domain, ("asserted", types, declared),
                             lambda: self._asserted(types, declared))
 
-    def _asserted(self, types: frozenset, declared: frozenset) -> tuple[str, ...]:
+    def _asserted(self, types: frozenset[Node], declared: frozenset[Triple]) -> tuple[str, ...]:
         node = URIRef("urn:robethichor:situation:context")  # the answer is the same for any node
         view = scratch()  # a handful of triples: cheaper than a view over several graphs
         view += self.domain.context_hierarchy
@@ -330,10 +352,10 @@ class Situation:
             if inference.predicate != str(RE.condition) or inference.object in seen:
                 continue
             seen.add(inference.object)
-            order = inferred.value(URIRef(inference.subject), RE.disclosureOrder)
-            out.append(
-                StatusCondition(inference.object, int(order), True, inference.rule)  # type: ignore[arg-type]
-            )
+            stated = inferred.value(URIRef(inference.subject), RE.disclosureOrder)
+            if not isinstance(stated, Literal):  # run_rules states one for every condition
+                raise TypeError(f"rule {inference.rule} inferred no re:disclosureOrder")
+            out.append(StatusCondition(inference.object, int(stated), True, inference.rule))
         return tuple(sorted(out, key=lambda c: (c.order, c.term)))
 
     # -- profile and weights ---------------------------------------------------

@@ -32,6 +32,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from functools import cached_property
+from typing import Protocol
 
 from rdflib import URIRef
 
@@ -50,6 +51,12 @@ _KEPT = 64
 _EXACT = frozenset({str(OWL.equivalentClass), str(OWL.sameAs), str(SKOS.exactMatch)})
 _UP_FORWARD = frozenset({str(RDFS.subClassOf), str(SKOS.broadMatch)})  # subject ⊑ object
 _UP_BACKWARD = frozenset({str(SKOS.narrowMatch)})  # object ⊑ subject
+
+
+class Graded(Protocol):
+    """What ``party_graded`` reads of a situation (``Situation`` sits above this module)."""
+
+    def graded_set(self, tasks: Iterable[str] | None = None) -> GradedSet: ...
 
 
 @dataclass(frozen=True)
@@ -292,7 +299,7 @@ class Translator:
                 own.add(understood.understood_as)
         return frozenset(own), tuple(read)
 
-    def party_graded(self, situation, tasks: Iterable[str] | None) -> GradedSet:  # type: ignore[no-untyped-def]
+    def party_graded(self, situation: Graded, tasks: Iterable[str] | None) -> GradedSet:
         """``situation``'s graded set for a peer's contended ``tasks``, read here.
 
         The tasks are read first (a task not understood contends nothing for

@@ -48,6 +48,7 @@ from difflib import SequenceMatcher
 from functools import lru_cache
 
 from rdflib import Graph, URIRef
+from rdflib.term import Node
 
 from ._namespaces import LEGACY, OWL, PREFIXES, RDF, RDFS, SKOS, english_text, namespace_of
 from ._report import Violation, compact
@@ -101,7 +102,7 @@ class _Vocabulary:
                     self.labels.setdefault(str(s), []).append(str(label))
         self._ranges: dict[str, tuple[str, frozenset[str]] | None] = {}
 
-    def expected(self, predicate: URIRef) -> tuple[str, frozenset[str]] | None:
+    def expected(self, predicate: Node) -> tuple[str, frozenset[str]] | None:
         """What the objects of ``predicate`` are, by its ``rdfs:range``: (label, instances)."""
         key = str(predicate)
         if key not in self._ranges:
@@ -208,12 +209,12 @@ def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
     guesses: dict[tuple[str, str], str | None] = {}
     for graph in graphs:
         for s, p, o in graph:
-            uses: list[tuple[object, str, Iterable[str]]] = [(p, "property",
+            uses: list[tuple[object, str, frozenset[str]]] = [(p, "property",
                                                                vocabulary.properties)]
             if p in _CLASS_POSITIONS:
                 uses.append((o, "class", vocabulary.classes))
             elif isinstance(o, URIRef):
-                kind, pool = vocabulary.expected(p) or ("term", ())
+                kind, pool = vocabulary.expected(p) or ("term", frozenset())
                 uses.append((o, kind, pool))
             for term, kind, pool in uses:
                 if not isinstance(term, URIRef) or str(term) in known:
