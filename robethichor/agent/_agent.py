@@ -78,8 +78,11 @@ class DocumentKind(StrEnum):
 class AgentTransport(NegotiationTransport, Protocol):
     """What the agent reads of its transport besides negotiating (``ZenohTransport``)."""
 
-    authenticated: bool
-    dropped: Mapping[str, int]
+    @property
+    def authenticated(self) -> bool: ...
+
+    @property
+    def dropped(self) -> Mapping[str, int]: ...
 
     def alive_peers(self) -> Iterable[str]: ...
 
@@ -171,6 +174,7 @@ class Agent:
         upload = ontology.Document(body, format=_FORMAT[media], source="request body")
         # One base per agent and kind: the same IRIs for the paper's JSON on every upload.
         base = f"urn:robethichor:agent:{self.name}:{kind}"
+        document: _Document
         if kind is DocumentKind.PROFILE:
             document = ontology.load_profile(upload, domain=self.domain, base=base)
         elif kind is DocumentKind.STATUS:
@@ -191,11 +195,12 @@ class Agent:
         """
         document = self._load(kind, body, media)
         with self._upload_lock:
-            if kind is DocumentKind.PROFILE:
+            # The loaded type follows the kind (``_load``): the type says which to apply.
+            if isinstance(document, ontology.Profile):
                 self.ethics_manager.set_profile(document)
-            elif kind is DocumentKind.STATUS:
+            elif isinstance(document, ontology.Status):
                 self.context_manager.set_status(document)
-            elif kind is DocumentKind.CONTEXT:
+            elif isinstance(document, ontology.Context):
                 self.context_manager.set_context(document)
             else:
                 self.context_manager.observe(document)
@@ -203,7 +208,7 @@ class Agent:
         active = self.active_json()
         # Every warning reaches the uploader: the document's own, the domain's, and
         # (once the robot can negotiate) the executed state's; each said once.
-        found = [f"{document.source}: {v.message}" for v in getattr(document, "warnings", ())]
+        found = [f"{document.source}: {v.message}" for v in document.warnings]
         found += [f"{self.domain.named_files}: {v.message}" for v in self.domain.warnings]
         found += (active.get("active") or {}).get("warnings", [])
         return {"accepted": str(kind), "context": self.context_json(), "active": active,

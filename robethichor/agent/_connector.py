@@ -302,7 +302,7 @@ def server_limits() -> dict[str, Any]:
     }
 
 
-class _GuardedH11(H11Protocol):  # type: ignore[misc]
+class _GuardedH11(H11Protocol):
     """uvicorn's h11 protocol with a header-read deadline and idle-connection eviction.
 
     Eviction runs a moment later than the connection, never at once: a real

@@ -20,7 +20,7 @@ import logging
 import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from enum import StrEnum
+from enum import Enum, StrEnum
 from typing import Any, Protocol
 
 from robethichor.ontology import Context, Observations, Status
@@ -100,6 +100,12 @@ class SensorSource(Protocol):
 Infer = Callable[[Status | None, Context | None, Observations | None], InferredContext]
 
 
+class _Keep(Enum):
+    """``_update``'s "leave this document as it is" (``None`` means: drop it)."""
+
+    KEEP = 0
+
+
 @dataclass
 class _State:
     status: Status | None = None
@@ -173,21 +179,19 @@ class EthicalContextManager:
 
     # -- analyze and publish ----------------------------------------------------
 
-    _KEEP = object()
-
     def _update(
         self,
         kind: ChangeKind,
         *,
-        status: object = _KEEP,
-        context: object = _KEEP,
-        observations: object = _KEEP,
+        status: Status | None | _Keep = _Keep.KEEP,
+        context: Context | None | _Keep = _Keep.KEEP,
+        observations: Observations | None | _Keep = _Keep.KEEP,
     ) -> ContextChange | None:
         with self._lock:
             old = self._state
-            new_status = old.status if status is self._KEEP else status
-            new_context = old.context if context is self._KEEP else context
-            new_obs = old.observations if observations is self._KEEP else observations
+            new_status = old.status if isinstance(status, _Keep) else status
+            new_context = old.context if isinstance(context, _Keep) else context
+            new_obs = old.observations if isinstance(observations, _Keep) else observations
             inferred = self._infer(new_status, new_context, new_obs)
             changed = inferred != old.inferred or kind is ChangeKind.STATUS or old.version == 0
             candidate = _State(new_status, new_context, new_obs, inferred, old.version)

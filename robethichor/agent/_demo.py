@@ -125,7 +125,8 @@ def _peer_record(agent: AgentProcess, negotiation_id: str, deadline: float) -> d
     while True:
         response = agent.http().get(f"/negotiations/{negotiation_id}")
         if response.status_code == 200:
-            return response.json()
+            record: dict[str, Any] = response.json()
+            return record
         if time.monotonic() > deadline:
             raise RuntimeFailure(f"{agent.name} has no record of negotiation {negotiation_id}")
         time.sleep(0.05)
@@ -150,7 +151,7 @@ def print_human(reports: list[dict[str, Any]]) -> None:
 def run_demo(*, timeout: float = 90.0, json_output: bool = False) -> int:
     """Start two agents, play both scenarios, stop the agents; 0 when safe, 3 otherwise."""
     deadline = time.monotonic() + timeout
-    names = tuple(USERS)
+    names = ("robot-a", "robot-b")  # the two USERS
     if not json_output:
         print("starting two agents on 127.0.0.1 ...", file=sys.stderr)
     # --timeout bounds the whole demo, so starting the agents may take what is left of it

@@ -268,8 +268,9 @@ class EthicsManager:
         # disposition twice): every upload's answer says what validate would.
         for v in getattr(self._domain, "warnings", ()):
             warnings.append(f"{self._domain.named_files}: {v.message}")
-        for document in (profile, change.status, change.context, change.observations):
-            for v in getattr(document, "warnings", ()) or ():
+        documents = (profile, change.status, change.context, change.observations)
+        for document in (d for d in documents if d is not None):
+            for v in document.warnings:
                 warnings.append(f"{document.source}: {v.message}")
         party = _party(self._name, situation, None, self._translator)
         state = ActiveState(situation, active, party.graded, party, self._version + 1,

@@ -190,8 +190,9 @@ class AgentProcess:
 
     def _wait_ready(self, timeout: float) -> None:
         lines: queue.Queue[bytes] = queue.Queue()
-        stdout = self.process.stdout
-        assert stdout is not None
+        process = self._running()
+        stdout = process.stdout
+        assert stdout is not None  # Popen(stdout=PIPE) in _launch
 
         def pump() -> None:
             for line in stdout:
@@ -210,9 +211,9 @@ class AgentProcess:
             except queue.Empty:
                 continue
             if not line:
-                self.process.wait(timeout=5)
+                process.wait(timeout=5)
                 raise RuntimeFailure(
-                    f"agent {self.name} exited with code {self.process.returncode} before it "
+                    f"agent {self.name} exited with code {process.returncode} before it "
                     f"was ready{self._tail()}"
                 )
             try:
@@ -235,12 +236,17 @@ class AgentProcess:
             return ""
         return f"; its log ends with:\n{text[-size:]}" if text else ""
 
+    def _running(self) -> subprocess.Popen[bytes]:
+        if self.process is None:
+            raise RuntimeFailure(f"agent {self.name} was never started")
+        return self.process
+
     @property
     def pid(self) -> int:
-        return self.process.pid
+        return self._running().pid
 
     def alive(self) -> bool:
-        return self.process.poll() is None
+        return self.process is not None and self.process.poll() is None
 
     # -- HTTP -----------------------------------------------------------------------------
 
@@ -273,7 +279,8 @@ class AgentProcess:
                 f"agent {self.name}: {response.request.method} {response.request.url.path} "
                 f"answered {response.status_code}: {response.text[:2000]}{tail}"
             )
-        return response.json()
+        body: dict[str, Any] = response.json()
+        return body
 
     # -- stopping -------------------------------------------------------------------------
 
@@ -334,7 +341,7 @@ def spawn_pair(
     try:
         with interrupts_deferred():
             if insecure:
-                trust, keys = None, {}
+                trust, keys = None, dict[str, Path]()
             else:
                 trust, keys = throwaway_identities(names)
                 keys_folder = trust.parent

@@ -30,7 +30,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import uvicorn
 import uvicorn.config
@@ -41,7 +41,9 @@ from robethichor.negotiation import strategy_from_name
 from robethichor.ontology import Domain, Translator, domain_with_rules, load_domain, load_mappings
 from robethichor.transport import (
     Identity,
+    Provider,
     SessionConfig,
+    SessionResult,
     TrustStore,
     ZenohTransport,
     readable_by_others,
@@ -98,9 +100,26 @@ class AgentConfig:
     keep_records: float | None = None
 
 
+class ServedTransport(AgentTransport, Protocol):
+    """What the process does with its transport besides the agent: serve it and close it."""
+
+    def serve(self, provider: Provider, *,
+              on_result: Callable[[SessionResult], None] | None = None) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class PendingTransport(ServedTransport, Protocol):
+    """A transport whose answers wait for a pending contention (RobEthiChor-ROS's)."""
+
+    def serve(self, provider: Provider, *,
+              on_result: Callable[[SessionResult], None] | None = None,
+              pending: Callable[[str], bool] | None = None, timeout: float = 60.0) -> None: ...
+
+
 #: Opens the agent's transport from its configuration and loaded domain, in place of the
 #: authenticated Zenoh transport (the CLI passes RobEthiChor-ROS's for --ros-compat).
-OpenTransport = Callable[[AgentConfig, Domain], AgentTransport]
+OpenTransport = Callable[[AgentConfig, Domain], PendingTransport]
 
 
 def parse_http(text: str) -> tuple[str, int]:
@@ -319,13 +338,16 @@ def run_agent(
     if config.ros_compat and open_transport is None:
         raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
                          "`robethichor agent`)")
+    injected: PendingTransport | None = None
+    zenoh: ZenohTransport | None = None
+    transport: ServedTransport
     if open_transport is not None:
-        transport = open_transport(config, domain)
+        transport = injected = open_transport(config, domain)
     else:
-        transport = _open_transport(config, identity, trust)
+        transport = zenoh = _open_transport(config, identity, trust)
     # Rounds at resources need signed statements: only with an identity.
-    link = None if identity is None or trust is None or open_transport is not None \
-        else ZenohStatementLink(transport, identity, trust)  # type: ignore[arg-type]
+    link = None if identity is None or trust is None or zenoh is None \
+        else ZenohStatementLink(zenoh, identity, trust)
     try:
         records = open_records(config, identity, trust, transport, domain)
     except BaseException:
@@ -351,9 +373,9 @@ def run_agent(
         raise
     try:
         manager = agent.negotiation_manager
-        if config.ros_compat:
+        if config.ros_compat and injected is not None:
             # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
-            transport.serve(manager.provide, on_result=manager.answered,
+            injected.serve(manager.provide, on_result=manager.answered,
                             pending=manager.pending, timeout=config.timeout)
         else:
             transport.serve(manager.provide, on_result=manager.answered)

@@ -558,7 +558,8 @@ class ResourceRounds:
                         continue
                     if lessee.due(now):
                         self._send(record, lessee.request(now))
-                    said = [*record.accepts, *([record.done] if record.done else [])]
+                    said: list[Statement] = [*record.accepts,
+                                             *([record.done] if record.done else [])]
                     if said and not record.order and now - record.accepts_sent >= self.repeat:
                         record.accepts_sent = now
                         for statement in said:  # lost, or a restarted resource
