@@ -32,6 +32,7 @@ from rounds_support import (
 )
 
 from robethichor.agent import AgentHost, DocumentKind, HostedRobot, Visit
+from robethichor.audit import read_file, verify
 from robethichor.fleet import client_config
 from robethichor.negotiation import Grant, Order, Roster
 from robethichor.ontology import load_domain
@@ -112,6 +113,39 @@ def test_a_robot_alone_at_the_resource_learns_its_order_of_one_and_holds():
     assert [m["name"] for m in answer["roster"]] == [robot("A")]
     assert len(answer["holds"]) == 1 and answer["holds"][0]["ended"] == "used"
     assert [holder for _, holder, _ in resource.grants] == [robot("A")]
+
+
+def test_hosted_robots_keep_their_records_as_standalone_agents_do(tmp_path):
+    """With a state folder every hosted robot keeps a records file: its pairwise
+    negotiation, co-signed with its peer, and its hold with the resource's grant,
+    which ``audit verify`` checks against the trust folder."""
+    letters = ["A", "B"]
+    names = [robot(x) for x in letters]
+    state = tmp_path / "state"
+    visits = {x: (Visit(LIFT, at=0.05 * i, use_for=0.05),) for i, x in enumerate(letters)}
+    with keys([*names, LIFT]) as (trust, found), router() as endpoint, \
+            loopback_resource(LIFT, found[LIFT], trust, endpoint, window=0.6), \
+            hosted(letters, endpoint, trust, found, visits, state=state) as host:
+        rounds = host.run(timeout=40)
+        assert all(rounds[name][0]["state"] == "done" for name in names), rounds
+        for name in names:
+            records = host.agents[name].records
+            assert records is not None
+            wait_for(lambda r=records: r.store.links(kind="outcome"), timeout=30,
+                     what=f"{name}'s co-signed outcome")
+        paths = {name: host.records_path(name) for name in names}
+        store = TrustStore.load(trust)
+    for name, path in paths.items():
+        assert path == state / f"{name}.records.sqlite" and path.is_file()
+        robot_name, links = read_file(path)
+        assert robot_name == name
+        kinds = [link.kind for link in links]
+        assert "negotiation" in kinds and "outcome" in kinds, kinds
+        holds = [link.data() for link in links if link.kind == "round"]
+        assert holds and all("grant" in body for body in holds)
+        verdict = verify(path, store)
+        assert verdict.ok, verdict.problems
+        assert verdict.outcomes >= 1
 
 
 def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():

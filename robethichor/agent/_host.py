@@ -10,6 +10,13 @@ moments, join a resource's round and use the resource for a while
 (``Visit``). A fleet test or a simulation runs dozens of robots on one machine
 this way; a robot on its own machine runs ``robethichor agent``.
 
+With a state folder (``state``; ``robethichor fleet`` passes its spec's) each
+hosted robot keeps its records as a standalone agent does: an SQLite records
+file, ``NAME.records.sqlite`` in that folder, its negotiations chained,
+signed with the robot's key and co-signed with its peers, and each hold with
+the resource's grant (``GET /negotiations/{id}/proof`` of a standalone agent
+reads the same file).
+
 Every hold is reported as it starts and as it ends (``on_hold``), on the
 machine's monotonic clock, so whoever watches several host processes sees
 every robot's holding intervals on one clock; every order as a robot learns it
@@ -35,11 +42,13 @@ from robethichor.transport import (
     SessionConfig,
     TrustStore,
     ZenohTransport,
+    readable_by_others,
     valid_name,
 )
 
 from ._agent import Agent, DocumentKind, MediaType
 from ._grant_link import ZenohStatementLink
+from ._records import AgentRecords, records_at
 from ._rounds import Hold, RoundRecord, RoundState
 
 __all__ = ["AgentHost", "FleetSpec", "HostedRobot", "Visit", "load_fleet_spec"]
@@ -78,7 +87,11 @@ OrderObserver = Callable[[str, RoundRecord], None]
 
 
 class AgentHost:
-    """Hosted robots, each a full ``Agent`` on its own authenticated Zenoh session."""
+    """Hosted robots, each a full ``Agent`` on its own authenticated Zenoh session.
+
+    ``state`` is the host's state folder (made 0700 if missing): each robot keeps its
+    records there (``records_path``); ``None`` keeps none (a benchmark's hosts).
+    """
 
     def __init__(
         self,
@@ -92,8 +105,12 @@ class AgentHost:
         on_hold: HoldObserver | None = None,
         on_order: OrderObserver | None = None,
         zenoh_options: Mapping[str, Any] | None = None,
+        state: Path | None = None,
     ) -> None:
         self.robots = list(robots)
+        self.state = state
+        if state is not None:
+            state.mkdir(mode=0o700, parents=True, exist_ok=True)
         self.agents: dict[str, Agent] = {}
         self._transports: list[ZenohTransport] = []
         try:
@@ -108,9 +125,16 @@ class AgentHost:
                                          overall_timeout=timeout,
                                          retransmit=min(0.25, timeout / 8)))
                 self._transports.append(transport)
-                agent = Agent(name=robot.name, domain=domain, transport=transport,
-                              timeout=timeout, margin=margin, on_hold=on_hold,
-                              link=ZenohStatementLink(transport, robot.identity, trust))
+                records = self._records(robot, domain, trust, transport)
+                try:
+                    agent = Agent(name=robot.name, domain=domain, transport=transport,
+                                  timeout=timeout, margin=margin, on_hold=on_hold,
+                                  link=ZenohStatementLink(transport, robot.identity, trust),
+                                  records=records)
+                except BaseException:
+                    if records is not None:
+                        records.close()
+                    raise
                 self.agents[robot.name] = agent
                 if agent.rounds is not None:
                     agent.rounds.on_order = on_order
@@ -119,6 +143,21 @@ class AgentHost:
         except BaseException:
             self.close()
             raise
+
+    def records_path(self, name: str) -> Path | None:
+        """Where robot ``name`` keeps its records (``None``: the host has no state folder)."""
+        return None if self.state is None else self.state / f"{name}.records.sqlite"
+
+    def _records(self, robot: HostedRobot, domain: Domain, trust: TrustStore,
+                 transport: ZenohTransport) -> AgentRecords | None:
+        path = self.records_path(robot.name)
+        if path is None:
+            return None
+        records = records_at(path, name=robot.name, ontologies=domain.ontology_versions,
+                             identity=robot.identity, trust=trust, transport=transport)
+        if readable_by_others(path):
+            _log.warning("the records file %s is readable by other users (chmod 600 it)", path)
+        return records
 
     def configure(self) -> None:
         """Upload every robot's documents (validated as ``PUT /profile`` etc. would)."""
@@ -197,6 +236,8 @@ class FleetSpec:
     robots: tuple[HostedRobot, ...]
     trust: TrustStore
     domain: tuple[Path, ...] = ()
+    #: where each robot keeps its records (``AgentHost``'s ``state``)
+    state: Path | None = None
 
 
 _KINDS = (("profile", DocumentKind.PROFILE), ("status", DocumentKind.STATUS),
@@ -254,7 +295,7 @@ def load_fleet_spec(path: Path | str) -> FleetSpec:
 
     One JSON object, paths relative to the file::
 
-        {"trust": "trust/", "domain": ["my-domain.ttl"],
+        {"trust": "trust/", "domain": ["my-domain.ttl"], "state": "state/",
          "robots": [{"name": "robot-a", "identity": "keys/robot-a.key",
                      "profile": "a/profile.ttl", "status": "a/status.ttl",
                      "context": "site/context.ttl",
@@ -264,8 +305,10 @@ def load_fleet_spec(path: Path | str) -> FleetSpec:
     Each robot is an ordinary agent: its documents are uploaded as the
     companion app would (profile, status, context, observations), validated
     the same way; a visit joins the resource's round ``at`` seconds after the
-    start and uses it ``use_for`` seconds from its grant. The file is local
-    input, like a profile: it is never sent anywhere.
+    start and uses it ``use_for`` seconds from its grant. Each robot keeps its
+    records in ``state`` (default: the spec's own folder), ``NAME.records.sqlite``,
+    as a standalone agent keeps them beside its key. The file is local input,
+    like a profile: it is never sent anywhere.
     """
     source = Path(path)
     if not source.is_file():
@@ -286,9 +329,14 @@ def load_fleet_spec(path: Path | str) -> FleetSpec:
     domain = data.get("domain", [])
     if not isinstance(domain, list):
         raise InputError("'domain' must list ontology files", source=source)
+    state = data.get("state", ".")
+    if not isinstance(state, str) or not state or (base / state).is_file():
+        raise InputError("'state' must name the folder where the robots keep their records",
+                         source=source)
     hosted = tuple(_robot(entry, base, source) for entry in robots)
     names = [r.name for r in hosted]
     if len(set(names)) != len(names):
         raise InputError("two robots of the spec have one name", source=source)
     return FleetSpec(robots=hosted, trust=TrustStore.load(base / trust_dir),
-                     domain=tuple(_file(base, d, "'domain'", source) for d in domain))
+                     domain=tuple(_file(base, d, "'domain'", source) for d in domain),
+                     state=base / state)

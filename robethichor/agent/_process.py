@@ -36,7 +36,6 @@ import uvicorn
 import uvicorn.config
 
 from robethichor._errors import InputError
-from robethichor.audit import MEMORY, RecordStore
 from robethichor.negotiation import strategy_from_name
 from robethichor.ontology import Domain, Translator, domain_with_rules, load_domain, load_mappings
 from robethichor.transport import (
@@ -53,7 +52,7 @@ from robethichor.transport import (
 from ._agent import Agent, AgentTransport
 from ._connector import DEFAULT_MAX_BODY, Mount, RedactedAccessLog, create_app, server_limits
 from ._grant_link import ZenohStatementLink
-from ._records import AgentRecords
+from ._records import AgentRecords, records_at
 
 __all__ = ["AgentConfig", "Announce", "parse_http", "read_token", "run_agent"]
 
@@ -207,14 +206,10 @@ def records_path(config: AgentConfig) -> Path | None:
 def open_records(config: AgentConfig, identity: Identity | None, trust: TrustStore | None,
                  transport: Any, domain: Domain) -> AgentRecords:
     """The agent's records file, and co-signing over ``transport`` when it has an identity."""
-    path = records_path(config)
-    store = RecordStore(MEMORY if path is None else path, robot=config.name,
-                        sign=None if identity is None else identity.sign,
-                        keep_days=config.keep_records)
-    cosign = identity is not None and trust is not None and not config.ros_compat
-    return AgentRecords(store, name=config.name, ontologies=domain.ontology_versions,
-                        transport=transport if cosign else None,
-                        identity=identity if cosign else None, trust=trust)
+    return records_at(records_path(config), name=config.name,
+                      ontologies=domain.ontology_versions, identity=identity, trust=trust,
+                      transport=None if config.ros_compat else transport,
+                      keep_days=config.keep_records)
 
 
 def startup_warnings(config: AgentConfig, token_file: Path) -> list[str]:

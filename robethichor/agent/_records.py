@@ -26,9 +26,11 @@ import queue
 import threading
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from robethichor.audit import (
+    MEMORY,
     Cosigner,
     Half,
     Proof,
@@ -46,8 +48,9 @@ from robethichor.transport import Identity, TrustStore
 
 from ._mission_controller import Action
 from ._negotiation_manager import PEER_UNREACHABLE, NegotiationRecord
+from ._rounds import Hold
 
-__all__ = ["AgentRecords"]
+__all__ = ["AgentRecords", "records_at"]
 
 _log = logging.getLogger(__name__)
 
@@ -63,6 +66,8 @@ class AgentRecords:
     """
 
     def __init__(self, store: RecordStore, *, name: str, ontologies: Sequence[str] = (),
+                 # Any: audit's PutSubscribe (put/subscribe on the robot's Zenoh session),
+                 # which the audit package does not export
                  transport: Any = None, identity: Identity | None = None,
                  trust: TrustStore | None = None, give_up: float = 30.0,
                  offer_after: float = 0.03) -> None:
@@ -168,7 +173,7 @@ class AgentRecords:
         if record.action is not None:
             self.store.append("action", {"action": str(record.action)}, session=record.id)
 
-    def round(self, round_json: dict[str, Any], hold: Any, grant: bytes | None = None) -> None:
+    def round(self, round_json: dict[str, Any], hold: Hold, grant: bytes | None = None) -> None:
         """A hold of a k-party round began or ended: the round (order, reasons, pairs) and
         the resource's grant it rests on (fencing number, interval), as the robot saw them.
 
@@ -223,3 +228,20 @@ class AgentRecords:
             if link.kind == "unconfirmed":
                 return {"unconfirmed": link.data().get("reason")}
         return None
+
+
+def records_at(path: Path | None, *, name: str, ontologies: Sequence[str],
+                 identity: Identity | None, trust: TrustStore | None, transport: Any,
+                 keep_days: float | None = None) -> AgentRecords:
+    """A robot's records at ``path`` (SQLite; ``None``: in memory), signed with its identity.
+
+    With an identity, a trust store and a ``transport`` (Any: as ``AgentRecords``) the
+    robot co-signs its outcomes with its peers; a standalone agent (``robethichor agent``)
+    and each robot of an ``AgentHost`` open their records here, so both keep the same.
+    """
+    store = RecordStore(MEMORY if path is None else path, robot=name,
+                        sign=None if identity is None else identity.sign, keep_days=keep_days)
+    cosign = identity is not None and trust is not None and transport is not None
+    return AgentRecords(store, name=name, ontologies=ontologies,
+                        transport=transport if cosign else None,
+                        identity=identity if cosign else None, trust=trust)

@@ -176,7 +176,7 @@ def fleet_command(
     # and a session cut short ends without agreement, so only first come.
     host = AgentHost(fleet.robots, domain=domain, trust=fleet.trust, connect=connect,
                      timeout=min(30.0, timeout), on_hold=_print_hold if events else None,
-                     on_order=_print_order if events else None)
+                     on_order=_print_order if events else None, state=fleet.state)
     try:
         host.configure()
         opened = _rss_kib()
