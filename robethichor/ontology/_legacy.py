@@ -23,9 +23,10 @@ from rdflib import Graph, Literal, Namespace, URIRef
 
 from robethichor._errors import InputError
 
+from ._json import load_json
 from ._limits import check_legacy
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
-from ._parse import load_json, read_bounded
+from ._parse import read_bounded
 from ._report import Violation
 
 __all__ = [
@@ -74,7 +75,7 @@ def read_json(path: Path | str, *, text: str | None = None) -> object:
 
     The file is read with the loaders' size limit; duplicate keys, integers
     beyond 4,300 digits and nesting deeper than ``MAX_DEPTH`` are errors
-    (``_parse.load_json``): the ROS files are hand-edited and a repeated
+    (``_json.load_json``): the ROS files are hand-edited and a repeated
     condition would lose data.
     """
     if text is None:

@@ -15,7 +15,7 @@ Whatever the format, a loader reads the named input and nothing else:
   entity -- except the plain namespace entities Protégé and the OWL API
   write (``<!ENTITY owl "http://...#">``), expanded as text within the size
   limit. Turtle and N-Triples have no way to include anything.
-* **Depth and numbers.** JSON nested deeper than ``MAX_DEPTH`` levels and
+* **Depth and numbers.** JSON nested deeper than ``_json.MAX_DEPTH`` levels and
   integers longer than Python's 4,300-digit conversion limit are refused by
   name; a parser that still runs out of stack is reported as too deeply
   nested. Time is bounded by these: with no I/O beyond the bounded read and
@@ -36,8 +36,8 @@ modification (``ontology_graph``). Turtle is read by oxigraph's parser (Rust,
 several times faster than rdflib's, issue 20); a file it refuses is read again by
 rdflib's, whose errors this module turns into messages, so a bad file's message and
 a lenient reading rdflib allows stay as they were. This module imports nothing else
-of ``robethichor.ontology`` but the term conversion of ``_sparql``: the catalog,
-the validator and the domain loader all build on it.
+of ``robethichor.ontology`` but the term conversion of ``_sparql`` and the strict JSON
+reader of ``_json``: the catalog, the validator and the domain loader all build on it.
 """
 
 from __future__ import annotations
@@ -47,7 +47,6 @@ import difflib
 import io
 import json
 import logging
-import math
 import re
 import warnings
 import xml.sax
@@ -67,11 +66,11 @@ from rdflib.plugins.parsers.notation3 import BadSyntax
 from robethichor._errors import InputError
 from robethichor._limits import MAX_INPUT_BYTES, read_bounded, regular_file
 
+from ._json import load_json
 from ._sparql import rdflib_triples
 
 __all__ = [
     "DOCUMENT_FORMATS",
-    "MAX_DEPTH",
     "MAX_INPUT_BYTES",
     "RDF_FORMATS",
     "Document",
@@ -79,7 +78,6 @@ __all__ = [
     "bundled_contexts",
     "document_text",
     "file_format",
-    "load_json",
     "ontology_graph",
     "parse_bytes",
     "parse_document",
@@ -91,12 +89,6 @@ RDF_FORMATS = {".ttl": "turtle", ".jsonld": "json-ld", ".nt": "nt", ".rdf": "xml
 
 #: What ``Document.format`` may be: the RDF formats and the paper's JSON.
 DOCUMENT_FORMATS = frozenset(RDF_FORMATS.values()) | {"json"}
-
-#: The deepest nesting of a JSON or JSON-LD document (a profile needs 3).
-MAX_DEPTH = 64
-
-#: Python refuses to convert longer digit strings to int (sys.int_info).
-_MAX_DIGITS = 4300
 
 #: Relative IRIs of an in-memory document resolve under this (rdflib needs a
 #: hierarchical base; without one it would use the working directory).
@@ -203,97 +195,6 @@ def file_format(path: Path) -> str:
     if head.startswith("<?xml") or head.startswith("<rdf:RDF"):
         return "xml"
     return "turtle"
-
-
-# -- JSON ---------------------------------------------------------------------------
-
-
-class _DuplicateKey(ValueError):
-    def __init__(self, key: str) -> None:
-        super().__init__(key)
-        self.key = key
-
-
-class _HugeInteger(ValueError):
-    def __init__(self, digits: int) -> None:
-        super().__init__(digits)
-        self.digits = digits
-
-
-class _NotFinite(ValueError):
-    def __init__(self, text: str) -> None:
-        super().__init__(text)
-        self.text = text
-
-
-def _no_constant(text: str) -> float:
-    """``NaN``, ``Infinity``, ``-Infinity``: Python reads them; JSON has no such number."""
-    raise _NotFinite(text)
-
-
-def _finite_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):  # 1e400 reads as inf
-        raise _NotFinite(text)
-    return value
-
-
-def _no_duplicates(pairs: list[tuple[str, object]]) -> dict[str, object]:
-    seen: dict[str, object] = {}
-    for key, value in pairs:
-        if key in seen:
-            raise _DuplicateKey(key)
-        seen[key] = value
-    return seen
-
-
-def _bounded_int(text: str) -> int:
-    if len(text.lstrip("-")) > _MAX_DIGITS:
-        raise _HugeInteger(len(text.lstrip("-")))
-    return int(text)
-
-
-def _depth(value: object, source: str | Path) -> None:
-    """Refuse nesting deeper than ``MAX_DEPTH`` (iteratively: no recursion to exhaust)."""
-    stack = [(value, 1)]
-    while stack:
-        node, depth = stack.pop()
-        if depth > MAX_DEPTH:
-            raise InputError(f"nested deeper than {MAX_DEPTH} levels", source=source)
-        if isinstance(node, dict):
-            stack.extend((v, depth + 1) for v in node.values())
-        elif isinstance(node, list):
-            stack.extend((v, depth + 1) for v in node)
-
-
-def load_json(text: str, source: str | Path) -> object:
-    """Parse JSON ``text`` named ``source``: duplicate keys, huge integers, numbers that are
-    not finite (``NaN``, ``Infinity``, ``1e400``) and deep nesting refused.
-
-    Duplicate keys are an error rather than silently keeping the last value:
-    the ROS files are hand-edited and a repeated condition would lose data.
-    """
-    try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_bounded_int,
-                          parse_float=_finite_float, parse_constant=_no_constant)
-    except _NotFinite as number:
-        shown = number.text if len(number.text) <= 40 else number.text[:40] + "..."
-        raise InputError(f"{shown} is not a finite number (JSON numbers must be finite)",
-                         source=source, term=shown) from None
-    except _DuplicateKey as dup:
-        raise InputError(f"key {dup.key!r} appears twice", source=source, term=dup.key) from None
-    except _HugeInteger as huge:
-        raise InputError(f"an integer of {huge.digits} digits (at most {_MAX_DIGITS})",
-                         source=source) from None
-    except json.JSONDecodeError as error:
-        raise InputError(
-            f"malformed JSON: {error.msg} (column {error.colno})", source=source,
-            line=error.lineno,
-        ) from None
-    except RecursionError:
-        raise InputError(f"nested deeper than {MAX_DEPTH} levels", source=source) from None
-    _depth(data, source)
-    return data
 
 
 def _offline_jsonld(text: str, source: str | Path) -> str:
