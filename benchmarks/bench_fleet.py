@@ -163,6 +163,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=20)
     parser.add_argument("--hosts", type=int, default=2)
+    parser.add_argument("--ks", default="3,5,10", help="the k to measure, comma-separated")
     parser.add_argument("--host", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--names", help=argparse.SUPPRESS)
     parser.add_argument("--keys", help=argparse.SUPPRESS)
@@ -206,7 +207,7 @@ def main() -> int:
               f"{statistics.median(bilateral) * 1e3:.1f} ms, p99 "
               f"{_pct(bilateral, 0.99) * 1e3:.1f} ms")
         print(f"{'k':>3} {'pairs':>5} {'in memory':>10} {'agreed p50':>11} {'agreed p99':>11}")
-        for k in (3, 5, 10):
+        for k in [int(k) for k in args.ks.split(",") if k]:
             members = [n for i, n in enumerate(names) if i < k]
             memory = []
             for _ in range(5):
