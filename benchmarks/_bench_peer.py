@@ -25,7 +25,7 @@ import zenoh
 from robethichor.agent import party_from_json as decode_party
 from robethichor.agent import party_to_json as encode_party
 from robethichor.negotiation import Party, strategy_from_name
-from robethichor.transport import Identity, TrustStore, ZenohTransport
+from robethichor.transport import Answer, Identity, Refusal, TrustStore, ZenohTransport
 
 PING = "robethichor/bench/ping"
 PONG = "robethichor/bench/pong"
@@ -60,13 +60,13 @@ def main(argv: list[str] | None = None) -> int:
     lock = threading.Lock()
     position = [0]
 
-    def provide(peer: str, tasks: tuple[str, ...]) -> tuple[Any, Any, float] | None:
+    def provide(peer: str, tasks: tuple[str, ...]) -> Answer | Refusal:
         with lock:
             if position[0] >= len(parties):
-                return None
+                return Refusal("no more parties")
             party, arrival = parties[position[0]]
             position[0] += 1
-        return party, strategy, arrival
+        return Answer(party, strategy, arrival)
 
     options = {}
     for item in args.zenoh_option:

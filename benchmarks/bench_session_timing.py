@@ -33,7 +33,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from robethichor import GradedSet, StatusCondition
 from robethichor.negotiation import Decision, Party
-from robethichor.transport import Identity, SessionConfig, TrustStore, ZenohTransport
+from robethichor.transport import Answer, Identity, SessionConfig, TrustStore, ZenohTransport
 
 
 def _free_port() -> int:
@@ -67,7 +67,7 @@ def main() -> None:
                                                                              timeout=5.0)):
             raise SystemExit("the two transports did not see each other within 5 s")
         mine, theirs = _party("a"), _party("b")
-        bob.serve(lambda peer, tasks: (theirs, None, 2.0))
+        bob.serve(lambda peer, tasks: Answer(theirs, None, 2.0))
         times = []
         for _ in range(args.runs):
             began = time.monotonic()

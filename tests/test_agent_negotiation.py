@@ -16,7 +16,7 @@ import pytest
 import zenoh
 from agent_support import agent_pair, configure, peer_record, wait_for
 
-from robethichor.transport import zenoh_config
+from robethichor.transport import Refusal, zenoh_config
 
 pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes, Zenoh, seconds
 
@@ -173,6 +173,7 @@ def test_a_task_the_responder_does_not_know_is_refused_with_the_task_named():
     manager = NegotiationManager(name="robot-b", transport=None)
     manager.update(State())
     answer = manager.provide("robot-a", ("https://example.org/t#fly",))
-    assert answer == "unknown task https://example.org/t#fly"
+    assert answer == Refusal("unknown task https://example.org/t#fly")
     manager.update(None)
-    assert "not ready" in manager.provide("robot-a", ())
+    refusal = manager.provide("robot-a", ())
+    assert isinstance(refusal, Refusal) and "not ready" in refusal.reason

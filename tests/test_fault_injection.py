@@ -29,6 +29,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Outcome, Party, negotiate
 from robethichor.transport import (
+    Answer,
     Decision,
     EndReason,
     FaultInjectionTransport,
@@ -69,7 +70,7 @@ def _agent(name: str, rng: random.Random, seed: int, party: Party, arrival: floa
         # replayed now is within the HELLO freshness window, as after a quick restart.
         wall_offset=1000.0 + 200.0 * (seed - (seed % 4 == 1)),
     )
-    mux.serve(lambda peer, tasks: (party, None, arrival))
+    mux.serve(lambda peer, tasks: Answer(party, None, arrival))
     return mux
 
 

@@ -16,6 +16,7 @@ from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from robethichor._model import GradedSet, StatusCondition
 from robethichor.negotiation import Party
 from robethichor.transport import (
+    Answer,
     Channel,
     Decision,
     Identity,
@@ -49,7 +50,7 @@ def _mux(name: str, *, limits: Limits | None = None, seed: int = 0) -> Multiplex
                       config=CONFIG, limits=limits, random=rng.randbytes,
                       new_id=lambda: f"{name}-{seed}-{next(ids)}", wall_offset=1000.0)
     arrival = {"alice": 1.0, "bob": 2.0}[name]
-    mux.serve(lambda peer, tasks: (_party(name), None, arrival))
+    mux.serve(lambda peer, tasks: Answer(_party(name), None, arrival))
     return mux
 
 
@@ -211,7 +212,8 @@ def test_a_request_for_a_rounds_pair_gives_both_ends_the_losers_concession() -> 
 
     net = Net(_mux("alice"), _mux("bob"))
     bob = Party("bob", GradedSet({P + "x": 5, P + "y": 1}), (StatusCondition(P + "y", 1),))
-    net.muxes["bob"].serve(lambda peer, tasks: (bob, None, 2.0))  # alice's x outweighs bob's y
+    # alice's x outweighs bob's y
+    net.muxes["bob"].serve(lambda peer, tasks: Answer(bob, None, 2.0))
     request = Request("bob", _party("alice"), None, 1.0, TASKS, CONFIG, "a",
                       round=("lift", "2.1.00c0ffee"))
     net.take("alice", net.muxes["alice"].negotiate(request, 0.0))

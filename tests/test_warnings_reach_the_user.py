@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from robethichor.cli import main
+from robethichor.transport import Refusal
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -334,7 +335,8 @@ def test_a_refusal_names_the_robot_that_is_not_ready():
     from robethichor.agent import NegotiationManager
 
     manager = NegotiationManager(name="robot-b", transport=None)
-    assert manager.provide("robot-a", ()).startswith("robot robot-b is not ready")
+    refusal = manager.provide("robot-a", ())
+    assert isinstance(refusal, Refusal) and refusal.reason.startswith("robot robot-b is not ready")
     with pytest.raises(RobEthiChorError, match="robot robot-b cannot negotiate yet"):
         manager.negotiate("robot-a")
 

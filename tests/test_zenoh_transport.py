@@ -26,10 +26,12 @@ from paper_personas import PAPER, persona
 
 from robethichor.negotiation import Outcome, Party, negotiate
 from robethichor.transport import (
+    Answer,
     Decision,
     EndReason,
     Envelope,
     Identity,
+    Refusal,
     Session,
     SessionAuth,
     SessionConfig,
@@ -106,7 +108,8 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
 ) -> None:
     mine, theirs = persona(a, context), persona(b, context)
     delivered: queue.Queue[SessionResult] = queue.Queue()
-    bob.serve(lambda peer, tasks: (theirs, None, 2.0) if peer == "alice" else None,
+    bob.serve(lambda peer, tasks: Answer(theirs, None, 2.0) if peer == "alice"
+              else Refusal("not alice"),
               on_result=delivered.put)
     # Each robot's perception saw the other before either claims to have arrived, so
     # both claims stand (without this, each claim is raised to the moment the other
@@ -304,7 +307,7 @@ def test_nobody_answers_so_the_initiator_waits(alice: ZenohTransport) -> None:
 def test_a_refused_hello_is_counted_and_the_initiator_waits(
     alice: ZenohTransport, bob: ZenohTransport
 ) -> None:
-    bob.serve(lambda peer, tasks: None)
+    bob.serve(lambda peer, tasks: Refusal("the robot is not ready to negotiate"))
     result = alice.negotiate("bob", party=persona("A", "airport"), arrival_time=0.0,
                              timeout=1.0)
     assert result.decision is Decision.WAIT and result.reason is EndReason.REFUSED
@@ -328,8 +331,8 @@ def test_crossed_negotiations_end_in_one_session_every_time(
     """
     mine, theirs = persona("A", "hospital"), persona("B", "hospital")
     answered: queue.Queue[SessionResult] = queue.Queue()
-    alice.serve(lambda peer, tasks: (mine, None, 1.0), on_result=answered.put)
-    bob.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=answered.put)
+    alice.serve(lambda peer, tasks: Answer(mine, None, 1.0), on_result=answered.put)
+    bob.serve(lambda peer, tasks: Answer(theirs, None, 2.0), on_result=answered.put)
     crossed = 0
     for _ in range(30):
         results: dict[str, SessionResult] = {}
@@ -381,7 +384,7 @@ def test_back_to_back_negotiations_need_no_retransmission(
 ) -> None:
     """A new HELLO can overtake the previous session's last message; it must wait, not be lost."""
     mine, theirs = persona("A", "airport"), persona("B", "airport")
-    bob.serve(lambda peer, tasks: (theirs, None, 2.0))
+    bob.serve(lambda peer, tasks: Answer(theirs, None, 2.0))
     ids = set()
     for _ in range(200):
         result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
@@ -430,7 +433,7 @@ def test_an_arrival_claimed_before_the_other_robot_first_saw_it_does_not_win(
     bob_arrived = now - 0.2  # after alice first saw bob (the fixture, > 0.3 s ago)
     bob.saw("alice", now)
     delivered: queue.Queue[SessionResult] = queue.Queue()
-    bob.serve(lambda peer, tasks: (theirs, None, bob_arrived), on_result=delivered.put)
+    bob.serve(lambda peer, tasks: Answer(theirs, None, bob_arrived), on_result=delivered.put)
     result = alice.negotiate("bob", party=mine, arrival_time=now - 3600, timeout=8.0)
     other = delivered.get(timeout=5.0)
     assert result.outcome is other.outcome is Outcome.NO_AGREEMENT
@@ -452,12 +455,12 @@ def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
         assert not open_bob.authenticated and alice.authenticated
         assert open_bob.wait_for_peer("carol", timeout=READY_S)
         carol_results: queue.Queue[SessionResult] = queue.Queue()
-        open_carol.serve(lambda peer, tasks: (theirs, None, 2.0), on_result=carol_results.put)
+        open_carol.serve(lambda peer, tasks: Answer(theirs, None, 2.0), on_result=carol_results.put)
         result = open_bob.negotiate("carol", party=mine, arrival_time=1.0, timeout=8.0)
         assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)
         assert carol_results.get(timeout=5.0).session_id == result.session_id
         # The authenticated alice drops bob's bare HELLO: bob never gets an answer.
-        alice.serve(lambda peer, tasks: (theirs, None, 2.0))
+        alice.serve(lambda peer, tasks: Answer(theirs, None, 2.0))
         assert open_bob.wait_for_peer("alice", timeout=READY_S)
         refused = open_bob.negotiate("alice", party=mine, arrival_time=1.0, timeout=1.0)
         assert refused.decision is Decision.WAIT and not refused.authenticated

@@ -42,7 +42,7 @@ from robethichor.negotiation import (
     strategy_from_name,
     understood_text,
 )
-from robethichor.transport import SessionResult, valid_name
+from robethichor.transport import Answer, Refusal, SessionResult, valid_name
 
 from ._ethics_manager import ActiveState
 from ._mission_controller import Action, Contention, Decision
@@ -355,12 +355,11 @@ class NegotiationManager:
 
     # -- the responder's side ---------------------------------------------------------
 
-    def provide(self, peer: str,
-                tasks: Sequence[str] = ()) -> tuple[Party, Strategy, float] | str:
+    def provide(self, peer: str, tasks: Sequence[str] = ()) -> Answer | Refusal:
         """What the transport needs to answer ``peer`` about ``tasks``: party, strategy, arrival.
 
         ``tasks`` are the initiator's, and this robot negotiates about exactly
-        those: a refusal reason (a string) when it cannot, because it is not
+        those: a ``Refusal`` (with its reason) when it cannot, because it is not
         ready or a task is not in its domain. The initiator then records the
         same refusal and waits; neither robot proceeds on it.
         """
@@ -371,10 +370,10 @@ class NegotiationManager:
             party = self._party(tuple(tasks) or None)
         except RobEthiChorError as error:
             _log.info("refused to negotiate with %s: %s", peer, type(error).__name__)
-            return _refusal(error, self.name)
+            return Refusal(_refusal(error, self.name))
         self._answering[peer] = (contention.resource, party)
         arrival = contention.arrival
-        return party, self._strategy, self._clock() if arrival is None else arrival
+        return Answer(party, self._strategy, self._clock() if arrival is None else arrival)
 
     def pending(self, peer: str) -> bool:
         """Whether our Mission Controller has a contended resource pending (a ros-compat answer).

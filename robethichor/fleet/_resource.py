@@ -20,9 +20,8 @@ import logging
 import secrets
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import zenoh
 
@@ -38,7 +37,11 @@ from robethichor.transport import (
     DropReason,
     Identity,
     TrustStore,
+    ZenohEntity,
+    ZenohOptions,
+    close_zenoh,
     open_frame,
+    put_options,
     resource_alive_key,
     resource_inbox,
     resource_outbox,
@@ -51,11 +54,8 @@ from ._state import GrantStore
 __all__ = ["ResourceNode"]
 
 _log = logging.getLogger(__name__)
-_PUT: dict[str, Any] = {
-    "priority": zenoh.Priority.INTERACTIVE_HIGH,
-    "congestion_control": zenoh.CongestionControl.BLOCK,
-    "express": True,
-}
+#: Statements travel as the agents' messages do (``transport.put_options``).
+_PRIORITY, _CONGESTION = put_options()
 
 
 class ResourceNode:
@@ -68,7 +68,7 @@ class ResourceNode:
 
     def __init__(self, name: str, identity: Identity, trust: TrustStore,
                  connect: Sequence[str], *, config: GrantConfig | None = None,
-                 state: Path | None = None, zenoh_options: Mapping[str, Any] | None = None,
+                 state: Path | None = None, zenoh_options: ZenohOptions | None = None,
                  lease_ms: int = 1000) -> None:
         if identity.name != name:
             raise ValueError(f"the identity is {identity.name!r}, not {name!r}")
@@ -83,8 +83,8 @@ class ResourceNode:
         self._lock = threading.Lock()
         self._wake = threading.Condition(self._lock)
         self._stopping = False
-        self._session: Any = None
-        self._entities: list[Any] = []
+        self._session: zenoh.Session | None = None
+        self._entities: list[ZenohEntity] = []
         self._thread = threading.Thread(target=self._run, name=f"robethichor-resource-{name}",
                                         daemon=True)
         self.controller: ResourceController | None = None
@@ -124,12 +124,7 @@ class ResourceNode:
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
         if self._session is not None:
-            try:
-                for entity in self._entities:
-                    entity.undeclare()
-            except zenoh.ZError:
-                pass
-            self._session.close()
+            close_zenoh(self._session, self._entities)
         self._store.close()
 
     def __enter__(self) -> ResourceNode:
@@ -140,7 +135,7 @@ class ResourceNode:
 
     # -- inputs ------------------------------------------------------------------------
 
-    def _on_sample(self, sample: Any) -> None:
+    def _on_sample(self, sample: zenoh.Sample) -> None:
         statement = open_frame(sample.payload.to_bytes(), self._trust)
         with self._lock:
             if self._stopping or self.controller is None:
@@ -175,4 +170,6 @@ class ResourceNode:
                 if isinstance(st, Grant) and (not self.grants or self.grants[-1][0] != st.fencing):
                     self.grants.append((st.fencing, st.holder, time.monotonic()))
                 key = resource_outbox(self.name, effect.to)
-                self._session.put(key, seal(st, self._identity), **_PUT)
+                assert self._session is not None  # statements only arrive once it is open
+                self._session.put(key, seal(st, self._identity), priority=_PRIORITY,
+                                  congestion_control=_CONGESTION, express=True)

@@ -40,7 +40,7 @@ from robethichor._errors import RuntimeFailure
 from robethichor._model import local_name
 from robethichor.negotiation import Decision, Kind, Outcome, Party, Strategy, TranscriptEntry
 from robethichor.ontology import Domain
-from robethichor.transport import EndReason, Provider, SessionResult, SessionRole
+from robethichor.transport import Answer, EndReason, Provider, SessionResult, SessionRole
 
 from ._bridge import BridgeConfig
 from ._compat import (
@@ -374,8 +374,8 @@ class RosCompatTransport:
               pending: Callable[[str], bool] | None = None, timeout: float = 60.0) -> None:
         """Take part when a ROS robot's dice appears while idle and ``pending(peer)`` is true.
 
-        ``provider(peer, tasks)`` supplies our side or a refusal (a string:
-        then the dice stays kept for the next ``negotiate``, as the ROS
+        ``provider(peer, tasks)`` supplies our side (an ``Answer``) or a ``Refusal``
+        (then the dice stays kept for the next ``negotiate``, as the ROS
         engine keeps it); ``pending`` is the Mission Controller's "a
         contention is pending" (without it, any time the provider agrees).
         The answer runs on a thread of its own; ``on_result`` gets its result.
@@ -397,10 +397,10 @@ class RosCompatTransport:
         if provider is None or self.node.kept_dice != engine:
             return
         provided = provider(peer, ())
-        if provided is None or isinstance(provided, str):
-            _log.info("ros-compat: not answering %s: %s", peer, provided or "not ready")
+        if not isinstance(provided, Answer):
+            _log.info("ros-compat: not answering %s: %s", peer, provided.reason)
             return
-        party = provided[0]
+        party = provided.party
         result = self._run(peer, party, tuple(sorted(party.graded.tasks)),
                            timeout=self._serve_timeout, role=SessionRole.RESPONDER,
                            expect=engine)

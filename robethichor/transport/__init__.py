@@ -14,7 +14,7 @@
 * ``Multiplexer`` — all of one agent's sessions as a pure state machine (which
   HELLO opens a session, crossed HELLOs, deferral); ``Admission`` / ``Limits`` —
   the pure filter in front of it (replayed ids, trust, rate buckets, freshness);
-  ``Request`` / ``Provider`` / ``Answer`` / ``Send`` / ``Out`` / ``Ended`` — what
+  ``Request`` / ``Provider`` / ``Answer`` / ``Refusal`` / ``Send`` / ``Out`` / ``Ended`` — what
   crosses its border;
 * ``Identity`` / ``TrustStore`` / ``SessionAuth`` — robot keys and the trust
   folder that authenticate every session;
@@ -23,13 +23,15 @@
   check, the frames of the resource's rounds;
 * ``FaultInjectionTransport`` / ``FaultPlan`` / ``Adversary`` — two agents on a
   simulated, hostile network with a simulated clock and a keyless attacker, for tests;
-* ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer
-  (imported on first use, so the pure layer loads without ``zenoh``).
+* ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer;
+  ``zenoh_config`` — the one Zenoh configuration builder (agents, clients,
+  routers), ``zenoh_options_file`` — the one reader of ``--zenoh-config``
+  (all imported on first use, so the pure layer loads without ``zenoh``).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from ._admission import Admission, Limits
 from ._auth import (
@@ -44,7 +46,7 @@ from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, Simula
 from ._frames import Frame, FrameKind, join_frame, split_frame
 from ._handshake import bound_arrival, commitment, draw_starter, first_come
 from ._mux import Multiplexer
-from ._mux_types import Answer, Channel, Ended, Out, Provider, Request, Send
+from ._mux_types import Answer, Channel, Ended, Out, Provider, Refusal, Request, Send
 from ._phases import Event, Phase
 from ._session import Decision, Session
 from ._session_types import EndReason, SessionConfig, SessionResult, SessionRole
@@ -69,7 +71,16 @@ from ._wire import (
 )
 
 if TYPE_CHECKING:
-    from ._zenoh import ZenohTransport, zenoh_config, zenoh_options_file
+    from ._zenoh import ZenohTransport
+    from ._zenoh_config import (
+        JsonValue,
+        ZenohEntity,
+        ZenohOptions,
+        close_zenoh,
+        put_options,
+        zenoh_config,
+        zenoh_options_file,
+    )
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",
@@ -93,6 +104,7 @@ __all__ = [
     "Channel",
     "Ended",
     "Identity",
+    "JsonValue",
     "Limits",
     "Multiplexer",
     "Out",
@@ -111,6 +123,7 @@ __all__ = [
     "FaultInjectionTransport",
     "FaultPlan",
     "Provider",
+    "Refusal",
     "Session",
     "SessionConfig",
     "SessionResult",
@@ -118,23 +131,31 @@ __all__ = [
     "Side",
     "SimulationReport",
     "WireKind",
+    "ZenohEntity",
+    "ZenohOptions",
     "ZenohTransport",
+    "close_zenoh",
     "commitment",
     "decode",
     "draw_starter",
     "encode",
     "first_come",
     "peek_turn",
+    "put_options",
     "zenoh_config",
     "zenoh_options_file",
 ]
 
-_LAZY = {"ZenohTransport", "zenoh_config", "zenoh_options_file"}
+_LAZY = {"ZenohTransport": "_zenoh", "zenoh_config": "_zenoh_config",
+         "zenoh_options_file": "_zenoh_config", "JsonValue": "_zenoh_config",
+         "ZenohOptions": "_zenoh_config", "put_options": "_zenoh_config",
+         "ZenohEntity": "_zenoh_config", "close_zenoh": "_zenoh_config"}
 
 
-def __getattr__(name: str) -> Any:
+def __getattr__(name: str) -> object:
+    """The Zenoh parts on first use (``import zenoh`` is slow and the pure layer needs none)."""
     if name in _LAZY:
-        from . import _zenoh
+        import importlib
 
-        return getattr(_zenoh, name)
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

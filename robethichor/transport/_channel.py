@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import struct
-from typing import Any
+from typing import Any  # JSON payloads as json.loads gives them, checked in _wire
 
 from robethichor.negotiation import Accept
 

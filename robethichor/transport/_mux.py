@@ -71,15 +71,16 @@ import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 
-from robethichor.negotiation import Party, Strategy
 from robethichor.transport import _auth
 from robethichor.transport._admission import Admission, Limits
 from robethichor.transport._frames import FrameKind, split_frame
 from robethichor.transport._mux_types import (
+    Answer,
     Channel,
     Ended,
     Out,
     Provider,
+    Refusal,
     Request,
     Send,
 )
@@ -307,14 +308,19 @@ class Multiplexer:
         ):
             self._count(DropReason.BUSY)
             return Out()
-        answer = self._answer(peer, tuple(hello.payload["T"]), own)
+        answer = self._answer(peer, tuple(hello.payload["T"]))
         if answer is None:
             return Out()
-        party, strategy, arrival, refusal, config = answer
+        if isinstance(answer, Answer):
+            # With a session of our own for the same contention, the same robot's claim.
+            party, strategy, refusal = answer.party, answer.strategy, None
+            arrival = own.arrival if own is not None else answer.arrival
+        else:
+            party, strategy, refusal, arrival = None, None, answer.reason, 0.0
         session = Session.responder(
             me=self.name, peer=peer, session_id=hello.session, party=party, strategy=strategy,
-            arrival_time=arrival, nonce=self._random(32), config=config, auth=self._auth,
-            tasks=tuple(hello.payload["T"]), peer_seen=self._seen.get(peer),
+            arrival_time=arrival, nonce=self._random(32), config=self._responder_config,
+            auth=self._auth, tasks=tuple(hello.payload["T"]), peer_seen=self._seen.get(peer),
             wall_offset=self.wall_offset, refusal=refusal, ephemeral=self._ephemeral(),
             vocabulary=self.vocabulary,
         )
@@ -323,10 +329,11 @@ class Multiplexer:
         out = session.start(now) + session.receive_data(hello.data, now)
         return self._after(session, out, now)
 
-    def _answer(
-        self, peer: str, tasks: tuple[str, ...], own: Session | None
-    ) -> tuple[Party | None, Strategy | None, float, str | None, SessionConfig] | None:
-        """Our side for a responder session: the robot's party for ``tasks``, or a refusal."""
+    def _answer(self, peer: str, tasks: tuple[str, ...]) -> Answer | Refusal | None:
+        """Our side for a responder session: the robot's answer or refusal for ``tasks``.
+
+        ``None``: nobody serves (no session at all, counted ``refused``).
+        """
         provider = self._provider
         if provider is None:
             self._count("refused")
@@ -334,16 +341,13 @@ class Multiplexer:
         try:
             answer = provider(peer, tasks)
         except Exception as error:  # a robot's bug is a refusal, not a crash
-            answer = f"the robot failed to prepare the negotiation ({type(error).__name__})"
-        if answer is None:
-            answer = "the robot is not ready to negotiate"
-        if isinstance(answer, str):
+            answer = Refusal(
+                f"the robot failed to prepare the negotiation ({type(error).__name__})")
+        if not isinstance(answer, Answer | Refusal):
+            answer = Refusal("the robot failed to prepare the negotiation (no answer)")
+        if isinstance(answer, Refusal):
             self._count("refused")
-            return None, None, 0.0, answer, self._responder_config
-        party, strategy, arrival = answer
-        if own is not None:
-            arrival = own.arrival  # the same robot's claim for the same contention
-        return party, strategy, float(arrival), None, self._responder_config
+        return answer
 
     def _feed(self, session: Session, data: bytes, now: float) -> Out:
         """A frame for a known session; drops by an ended (lingering) one count here,

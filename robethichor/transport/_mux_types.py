@@ -16,13 +16,31 @@ from robethichor.negotiation import Party, Strategy
 
 from ._session_types import SessionConfig, SessionResult
 
-__all__ = ["Answer", "Channel", "Ended", "Out", "Provider", "Request", "Send"]
+__all__ = ["Answer", "Channel", "Ended", "Out", "Provider", "Refusal", "Request", "Send"]
 
-#: The robot's side for a responder session: ``(party, strategy, arrival)``, or a
-#: refusal reason (``str``), or ``None`` (refused: not ready).
-Answer = tuple[Party, Strategy | None, float] | str | None
-#: Given the peer and the initiator's tasks, the robot's ``Answer``.
-Provider = Callable[[str, tuple[str, ...]], Answer]
+
+@dataclass(frozen=True, slots=True)
+class Answer:
+    """The robot's side for a responder session: its party for the initiator's tasks,
+    its strategy (``None``: the engine's default) and its arrival (wall-clock seconds)."""
+
+    party: Party
+    strategy: Strategy | None
+    arrival: float
+
+
+@dataclass(frozen=True, slots=True)
+class Refusal:
+    """The robot does not negotiate this time; ``reason`` goes to the initiator.
+
+    Short and free of profile content: it travels in the signed answer.
+    """
+
+    reason: str
+
+
+#: Given the peer and the initiator's tasks, the robot's ``Answer`` or ``Refusal``.
+Provider = Callable[[str, tuple[str, ...]], Answer | Refusal]
 
 
 class Channel(StrEnum):

@@ -51,19 +51,16 @@ stay only while it lingers to answer repeats (they open nothing else).
 from __future__ import annotations
 
 import hashlib
-from typing import Any
+from collections.abc import Sequence
+from typing import Any  # JSON payloads as json.loads gives them, checked in _wire
 
-from robethichor.negotiation import (
-    Decision,
-)
+from robethichor.negotiation import Decision, Party, Strategy
+from robethichor.transport._auth import SessionAuth
 from robethichor.transport._frames import Frame, FrameKind, frame_body, split_frame
 from robethichor.transport._handshake import bound_arrival, commitment
 from robethichor.transport._phases import Event, Phase, step
 from robethichor.transport._session_turns import SessionTurns
-from robethichor.transport._session_types import (
-    EndReason,
-    SessionRole,
-)
+from robethichor.transport._session_types import EndReason, SessionConfig, SessionRole
 from robethichor.transport._wire import (
     DropReason,
     Envelope,
@@ -104,14 +101,67 @@ class Session(SessionTurns):
     """
 
     @classmethod
-    def initiator(cls, **kwargs: Any) -> Session:
-        """The side that asks for the negotiation (sends the first HELLO)."""
-        return cls(role=SessionRole.INITIATOR, **kwargs)
+    def initiator(
+        cls,
+        *,
+        me: str,
+        peer: str,
+        session_id: str,
+        party: Party,
+        strategy: Strategy | None = None,
+        arrival_time: float,
+        nonce: bytes,
+        config: SessionConfig | None = None,
+        auth: SessionAuth | None = None,
+        tasks: Sequence[str] = (),
+        previous: str = "",
+        peer_seen: float | None = None,
+        wall_offset: float = 0.0,
+        ephemeral: bytes | None = None,
+        round: tuple[str, str] | None = None,
+        vocabulary: Sequence[tuple[str, str]] = (),
+    ) -> Session:
+        """The side that asks for the negotiation (sends the first HELLO).
+
+        ``previous`` names the session this robot last ended with ``peer``;
+        ``round`` ``(resource, round id)`` makes the loser sign its concession.
+        """
+        return cls(role=SessionRole.INITIATOR, me=me, peer=peer, session_id=session_id,
+                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
+                   config=config, auth=auth, tasks=tasks, previous=previous,
+                   peer_seen=peer_seen, wall_offset=wall_offset, ephemeral=ephemeral,
+                   round=round, vocabulary=vocabulary)
 
     @classmethod
-    def responder(cls, **kwargs: Any) -> Session:
-        """The side that answers a HELLO (create it when the HELLO arrives, then ``start``)."""
-        return cls(role=SessionRole.RESPONDER, **kwargs)
+    def responder(
+        cls,
+        *,
+        me: str,
+        peer: str,
+        session_id: str,
+        party: Party | None,
+        strategy: Strategy | None = None,
+        arrival_time: float,
+        nonce: bytes,
+        config: SessionConfig | None = None,
+        auth: SessionAuth | None = None,
+        tasks: Sequence[str] = (),
+        peer_seen: float | None = None,
+        wall_offset: float = 0.0,
+        refusal: str | None = None,
+        ephemeral: bytes | None = None,
+        vocabulary: Sequence[tuple[str, str]] = (),
+    ) -> Session:
+        """The side that answers a HELLO (create it when the HELLO arrives, then ``start``).
+
+        With ``refusal`` (a reason) and no ``party`` it answers only to refuse;
+        the round, if any, is the one the initiator's HELLO names.
+        """
+        return cls(role=SessionRole.RESPONDER, me=me, peer=peer, session_id=session_id,
+                   party=party, strategy=strategy, arrival_time=arrival_time, nonce=nonce,
+                   config=config, auth=auth, tasks=tasks, peer_seen=peer_seen,
+                   wall_offset=wall_offset, refusal=refusal, ephemeral=ephemeral,
+                   vocabulary=vocabulary)
 
     # -- events -----------------------------------------------------------------------
 
@@ -144,14 +194,14 @@ class Session(SessionTurns):
         out = self.tick(now)
         frame = split_frame(data, _SECURE if self._auth is not None else _INSECURE,
                             max_size=self._cfg.max_envelope_bytes)
-        if type(frame) is not Frame:
-            self._drop(frame)  # type: ignore[arg-type]
+        if isinstance(frame, DropReason):
+            self._drop(frame)
             return out
         if frame.kind is _TURN_FRAME:
             reply = self._receive_turn(frame, now)
             return out + reply if out else reply
         opened = self._channel.open(frame, (self._hello_1, self._hello_2))
-        if type(opened) is not tuple:
+        if isinstance(opened, DropReason):
             self._drop(opened)
             return out
         return out + self._handle(opened, now) if out else self._handle(opened, now)
@@ -204,8 +254,8 @@ class Session(SessionTurns):
             self._drop(DropReason.UNAUTHENTICATED)
             return []
         turn = decode_turn(body)
-        if type(turn) is not tuple:
-            self._drop(turn)  # type: ignore[arg-type]
+        if isinstance(turn, DropReason):
+            self._drop(turn)
             return []
         kind, seq, added, size = turn
         moved = step(self._role, self._phase, _TURN)

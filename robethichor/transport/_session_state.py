@@ -88,7 +88,8 @@ class SessionState:
         # loser signs its concession (only with identities: a MAC proves nothing to a third)
         if round is not None and not all(valid_name(n) for n in round):
             raise ValueError(f"not a (resource, round) pair of names: {round!r}")
-        self._round = tuple(round) if round is not None and auth is not None else None
+        self._round: tuple[str, str] | None = (
+            (round[0], round[1]) if round is not None and auth is not None else None)
         self._concession: bytes | None = None
         self._channel = SecureChannel(role=role, me=me, peer=peer, sid=session_id, auth=auth,
                                       ephemeral=ephemeral,

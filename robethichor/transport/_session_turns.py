@@ -170,18 +170,21 @@ class SessionTurns(SessionState):
 
     def _finish(self, reason: EndReason, now: float, *, outcome: Outcome | None = None) -> None:
         self._phase = Phase.ENDED
+        me, peer = self._bound_me, self._bound_peer
         agreed = self._authenticated and self.handshake_complete
-        bounds = (self._bound_me, self._bound_peer) if agreed else None
+        bounds = (me, peer) if agreed and me is not None and peer is not None else None
         decision, fallback, favoured = decide(
             me=self._me, peer=self._peer, outcome=outcome, reason=reason,
-            authenticated=self._authenticated, bounds=bounds)  # type: ignore[arg-type]
+            authenticated=self._authenticated, bounds=bounds)
         machine = self._machine
         if machine is not None and outcome is None:
             machine.abort()  # the engine drops the peer's terms now
-        if self._role is SessionRole.INITIATOR:
-            arrivals = None if not agreed else (self._bound_me, self._bound_peer)
+        if bounds is None:
+            arrivals = None
+        elif self._role is SessionRole.INITIATOR:
+            arrivals = bounds
         else:
-            arrivals = None if not agreed else (self._bound_peer, self._bound_me)
+            arrivals = (bounds[1], bounds[0])
         self._result = SessionResult(
             session_id=self._sid,
             me=self._me,
@@ -201,8 +204,8 @@ class SessionTurns(SessionState):
             authenticated=self._authenticated,
             tasks=self._tasks,
             refusal=self._refusal,
-            arrivals=arrivals,  # type: ignore[arg-type]
-            round=self._round,  # type: ignore[arg-type]
+            arrivals=arrivals,
+            round=self._round,
             concession=self._concession if outcome in (Outcome.WINNER, Outcome.LOSER)
             else None,
             vocabulary=self._vocabulary,

@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any  # JSON payloads as json.loads gives them, checked in _wire
 
 from robethichor.negotiation import (
     Accept,

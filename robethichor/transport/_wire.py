@@ -56,7 +56,7 @@ import re
 import struct
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import Any  # JSON payloads as json.loads gives them, checked in _wire
 
 __all__ = [
     "MAX_ENVELOPE_BYTES",

@@ -41,124 +41,46 @@ top. Nothing is logged but session ids, agent names, counts and outcomes.
 from __future__ import annotations
 
 import functools
-import json
 import logging
 import queue
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import zenoh
 
-from robethichor._errors import InputError, RuntimeFailure
-from robethichor._limits import read_bounded
+from robethichor._errors import RuntimeFailure
 from robethichor.negotiation import Party, Strategy
 from robethichor.transport._auth import Identity, SessionAuth, TrustStore
 from robethichor.transport._mux import Multiplexer
 from robethichor.transport._mux_types import Channel, Out, Provider, Request
 from robethichor.transport._session_types import SessionConfig, SessionResult
 from robethichor.transport._wire import valid_name
+from robethichor.transport._zenoh_config import (
+    ZenohEntity,
+    ZenohOptions,
+    alive_key,
+    close_zenoh,
+    hello_key,
+    put_options,
+    session_key,
+    undeclare,
+    zenoh_config,
+    zenoh_options_file,
+)
 
-__all__ = ["Provider", "ZenohTransport", "zenoh_config", "zenoh_options_file"]
+__all__ = ["Provider", "ZenohTransport", "zenoh_config", "zenoh_options_file"]  # the last two:
+# re-exported from _zenoh_config, where the one configuration builder is
 
 _log = logging.getLogger(__name__)
 
 
-_PREFIX = "robethichor"
-#: Largest message Zenoh reassembles for us (a memory bound against a hostile peer).
-_MAX_ZENOH_MESSAGE = 1 << 20
-#: How every message is sent. BLOCK rather than the default DROP: a turn is worth
-#: a short wait for queue space rather than a silent drop and a re-send one
-#: retransmission period later; the queue only stays full on a dead link, which
-#: the lease closes within about a second. Express: no batching delay.
 #: Declared session publishers kept (the oldest is undeclared beyond this).
 _MAX_PUBLISHERS = 64
-_PUT_OPTIONS: dict[str, Any] = {
-    "priority": zenoh.Priority.INTERACTIVE_HIGH,
-    "congestion_control": zenoh.CongestionControl.BLOCK,
-    "express": True,
-}
-
-
-def hello_key(agent: str) -> str:
-    return f"{_PREFIX}/agents/{agent}/hello"
-
-
-def session_key(session_id: str, agent: str) -> str:
-    return f"{_PREFIX}/neg/{session_id}/{agent}"
-
-
-def alive_key(agent: str) -> str:
-    return f"{_PREFIX}/alive/{agent}"
-
-
-def zenoh_options_file(path: Path | None) -> dict[str, Any] | None:
-    """``--zenoh-config FILE``: a JSON object of Zenoh configuration paths to values.
-
-    The one reader of that file for the agent, the resource, the fleet, the router and
-    the ROS bridge: read bounded (no FIFO or device can hang it), and anything but an
-    object keyed by strings is an ``InputError`` naming the file.
-    """
-    if path is None:
-        return None
-    raw = read_bounded(path)
-    try:
-        data = json.loads(raw.decode("utf-8-sig"))
-    except UnicodeDecodeError as error:
-        raise InputError(f"cannot read the Zenoh options: not UTF-8 ({error.reason})",
-                         source=path) from None
-    except ValueError as error:
-        raise InputError(f"not JSON: {error}", source=path) from None
-    if not isinstance(data, dict) or not all(isinstance(k, str) for k in data):
-        raise InputError("expected a JSON object of Zenoh configuration paths to values",
-                         source=path)
-    return data
-
-
-def zenoh_config(
-    *,
-    listen: Iterable[str] = (),
-    connect: Iterable[str] = (),
-    multicast_scouting: bool = False,
-    lease_ms: int = 1000,
-    keep_alive: int = 4,
-    zenoh_options: Mapping[str, Any] | None = None,
-) -> zenoh.Config:
-    """A peer-mode Zenoh configuration from explicit endpoints.
-
-    Multicast scouting is off unless asked for: agents find each other through
-    the endpoints they are given, not by broadcasting on every network they
-    join. ``lease_ms`` is the link lease (``transport/link/tx/lease``) and
-    ``keep_alive`` the keep-alives per lease: a peer that stops answering is
-    declared gone after one lease. Zenoh's reassembly limit
-    (``transport/link/rx/max_message_size``) is lowered to 1 MiB.
-    ``zenoh_options`` maps more configuration paths (e.g.
-    ``"transport/link/tls/root_ca_certificate"``) to JSON values; they are
-    applied last, so they can override any of the above.
-    """
-    config = zenoh.Config()
-    config.insert_json5("mode", json.dumps("peer"))
-    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
-    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    config.insert_json5("scouting/multicast/enabled", json.dumps(bool(multicast_scouting)))
-    config.insert_json5("transport/link/tx/lease", json.dumps(int(lease_ms)))
-    config.insert_json5("transport/link/tx/keep_alive", json.dumps(int(keep_alive)))
-    # Zenoh would reassemble messages of up to 1 GiB before we see them; no
-    # session message comes near 1 MiB (the session layer caps them at 64 KiB).
-    config.insert_json5("transport/link/rx/max_message_size", json.dumps(_MAX_ZENOH_MESSAGE))
-    for path, value in (zenoh_options or {}).items():
-        try:
-            config.insert_json5(path, json.dumps(value))
-        except zenoh.ZError as error:
-            # Zenoh's message ends with the Rust source location; the key is what matters.
-            reason = str(error).split(" at /", 1)[0]
-            raise InputError(f"Zenoh refuses the configuration key {path!r}: {reason}",
-                             term=path) from None
-    return config
+#: How every message is sent (``_zenoh_config.put_options``): no silent drop, no batching.
+_PRIORITY, _CONGESTION = put_options()
 
 
 @dataclass(eq=False)
@@ -191,7 +113,7 @@ class ZenohTransport:
         self._cond = threading.Condition(self._lock)
         self._mux = Multiplexer(name=name, auth=auth, config=config,
                                 wall_offset=time.time() - time.monotonic())
-        self._publishers: OrderedDict[str, Any] = OrderedDict()
+        self._publishers: OrderedDict[str, zenoh.Publisher] = OrderedDict()
         self._sid_from, self._sid_to = len(session_key("", "")) - 1, -len(name) - 1
         self._timer_at: float | None = None
         self._rearm = False
@@ -201,8 +123,8 @@ class ZenohTransport:
         self._results: queue.Queue[SessionResult | None] = queue.Queue()
         self._stopping = False
         self._waiters: set[_Waiter] = set()
-        self._subscribers: list[Any] = []
-        self._token: Any = None
+        self._subscribers: list[zenoh.Subscriber[None]] = []
+        self._token: zenoh.LivelinessToken | None = None
         self._driver = threading.Thread(target=self._run, name=f"robethichor-timer-{name}",
                                         daemon=True)
         self._notifier = threading.Thread(target=self._notify_results,
@@ -218,7 +140,7 @@ class ZenohTransport:
         config: SessionConfig | None = None,
         lease: float = 1.0,
         multicast_scouting: bool = False,
-        zenoh_options: Mapping[str, Any] | None = None,
+        zenoh_options: ZenohOptions | None = None,
         identity: Identity | None = None,
         trust: TrustStore | None = None,
         insecure: bool = False,
@@ -400,15 +322,9 @@ class ZenohTransport:
         self._driver.join(timeout=5.0)
         self._results.put(None)
         self._notifier.join(timeout=5.0)
-        try:
-            if self._token is not None:
-                self._token.undeclare()
-            for entity in [*self._subscribers, *self._publishers.values()]:
-                entity.undeclare()
-        except zenoh.ZError:
-            pass
+        token: list[ZenohEntity] = [self._token] if self._token is not None else []
+        close_zenoh(self._z, [*token, *self._subscribers, *self._publishers.values()])
         self._publishers.clear()
-        self._z.close()
 
     def __enter__(self) -> ZenohTransport:
         return self
@@ -429,7 +345,7 @@ class ZenohTransport:
 
         The callback runs on a Zenoh thread; an exception in it is logged, never raised.
         """
-        def deliver(sample: Any) -> None:
+        def deliver(sample: zenoh.Sample) -> None:
             if self._stopping:
                 return
             try:
@@ -442,7 +358,7 @@ class ZenohTransport:
 
     # -- Zenoh callbacks (Zenoh threads) -----------------------------------------------
 
-    def _on_sample(self, channel: Channel, sid: str | None, sample: Any) -> None:
+    def _on_sample(self, channel: Channel, sid: str | None, sample: zenoh.Sample) -> None:
         data = sample.payload.to_bytes()
         if sid is None:
             # The subscription is ``robethichor/neg/*/<me>``: the session id is the
@@ -457,7 +373,7 @@ class ZenohTransport:
                 _log.exception("robethichor transport %s: a message failed", self._name)
             self._wake()
 
-    def _on_liveliness(self, sample: Any) -> None:
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
         agent = str(sample.key_expr).rsplit("/", 1)[-1]
         alive = sample.kind == zenoh.SampleKind.PUT
         with self._lock:
@@ -510,7 +426,8 @@ class ZenohTransport:
         for send in out.sends:
             try:
                 if send.channel is Channel.HELLO:
-                    self._z.put(hello_key(send.peer), send.data, **_PUT_OPTIONS)
+                    self._z.put(hello_key(send.peer), send.data, priority=_PRIORITY,
+                               congestion_control=_CONGESTION, express=True)
                     continue
                 key = session_key(send.sid, send.peer)
                 publisher = self._publishers.get(key)
@@ -520,19 +437,20 @@ class ZenohTransport:
                     # One declared publisher per session: a put through it costs
                     # about half of a put by key, on every turn.
                     publisher = self._publishers[key] = self._z.declare_publisher(
-                        key, **_PUT_OPTIONS)
+                        key, priority=_PRIORITY, congestion_control=_CONGESTION,
+                        express=True)
                     while len(self._publishers) > _MAX_PUBLISHERS:
-                        _, old = self._publishers.popitem(last=False)
-                        old.undeclare()
+                        undeclare(self._publishers.popitem(last=False)[1])
                 publisher.put(send.data)
             except zenoh.ZError:
                 pass  # the session re-sends; a closed network ends in the fallback
         for ended in out.ended:
             result = ended.result
             for waiter in ended.tokens:
-                waiter.result = result
-                waiter.done.set()
-                self._waiters.discard(waiter)
+                if isinstance(waiter, _Waiter):  # the multiplexer's tokens are opaque to it
+                    waiter.result = result
+                    waiter.done.set()
+                    self._waiters.discard(waiter)
             if ended.answered and self._on_result is not None:
                 # Nobody to tell: no wake-up of the result thread, at the moment
                 # the next negotiation's HELLO tends to arrive.
