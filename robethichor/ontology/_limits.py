@@ -7,10 +7,11 @@ See ``robethichor._limits`` for the caps, their defaults and how to raise them.
 from __future__ import annotations
 
 from rdflib import Graph, Literal, URIRef
-from rdflib.plugins.stores.memory import Memory
 from rdflib.term import Node
 
 from robethichor._limits import Limits, current_limits, over_cap
+
+from ._engines import MemoryStore
 
 __all__ = ["CappedStore", "check_legacy", "check_terms"]
 
@@ -22,7 +23,7 @@ _ANNOTATIONS = frozenset(URIRef(i) for i in (
     _RE + "legacyName", _RE + "description", "http://www.w3.org/2004/02/skos/core#definition"))
 
 
-class CappedStore(Memory):
+class CappedStore(MemoryStore):
     """rdflib's memory store that refuses more than ``cap`` triples while ``cap`` is set.
 
     A document is parsed into it, so a 16 MiB file of junk stops after the cap

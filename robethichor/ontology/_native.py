@@ -1,4 +1,4 @@
-"""The native SPARQL engine (pyoxigraph) and pySHACL's internals, behind one door.
+"""The native SPARQL engine (pyoxigraph) under pySHACL: the store it validates in place.
 
 pyshacl stays the SHACL engine of record; what changes is the graph it walks.
 Its SPARQL constraints and targets used to run in rdflib's evaluator, written
@@ -8,13 +8,10 @@ store, parsing each text in Rust in microseconds, and evaluates SHACL Core on
 the same store. Every verdict stays pyshacl's (``tests/test_shapes_truth.py``
 holds each bundled example and persona to plain pyshacl on rdflib's store).
 
-The few places this depends on more than a library's documented surface are
-here, and only here, with version ceilings in ``pyproject.toml``:
-
-* ``pyshacl.graph_abstraction.DataGraph.from_oxigraph_store`` (pyshacl 0.40's
-  data graph over an oxigraph store);
-* ``Validator.shacl_graph`` replaced by a ``ShapesGraph`` read once per
-  shapes digest (pyshacl reads every shape anew on each run otherwise).
+The pyshacl internals this relies on (its data graph over an oxigraph store,
+shapes read once per digest) are in ``_engines``, the one door to the
+libraries' internals, with version ceilings in ``pyproject.toml`` and a
+contract test; ``harvest`` and ``run_pyshacl_native`` hand on to it.
 
 Terms cross from rdflib to oxigraph through ``_sparql.native`` (IRIs kept:
 a domain's recur in every document laid over it).
@@ -23,7 +20,7 @@ a domain's recur in every document laid over it).
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import pyoxigraph as ox
 from rdflib import Graph
@@ -32,6 +29,7 @@ from rdflib.term import Node
 if TYPE_CHECKING:  # imported where a run starts: an agent validates only on upload (issue 20)
     from pyshacl import ShapesGraph
 
+from ._engines import read_shapes, validate_store
 from ._sparql import Triple, native_quads_of, native_triples
 
 __all__ = ["NativeQuad", "NativeStore", "graph_quads", "harvest", "native_quads",
@@ -90,20 +88,10 @@ class NativeStore:
 
 def harvest(shapes: Graph) -> ShapesGraph:
     """pyshacl's reading of ``shapes``, made once and handed to every run over them."""
-    from pyshacl import ShapesGraph
-
-    return ShapesGraph(shapes)
+    return read_shapes(shapes)
 
 
 def run_pyshacl_native(data: NativeStore, shapes: Graph, harvested: ShapesGraph | None,
                        options: Mapping[str, object]) -> Graph:
     """pyshacl over ``data`` with ``shapes`` (read once as ``harvested`` when given): the report."""
-    from pyshacl import Validator
-    from pyshacl.graph_abstraction import DataGraph
-
-    validator = Validator(DataGraph.from_oxigraph_store(data.store), shacl_graph=shapes,
-                          options=dict(options))
-    if harvested is not None:
-        validator.shacl_graph = harvested  # the same shapes, already read
-    _conforms, results, _text = validator.run()  # type: ignore[no-untyped-call]  # unannotated
-    return cast(Graph, results)  # pyshacl's report graph (its third value is the text)
+    return validate_store(data.store, shapes, harvested, options)

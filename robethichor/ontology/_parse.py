@@ -61,11 +61,17 @@ import defusedxml
 import pyoxigraph as ox
 from defusedxml.expatreader import create_parser
 from rdflib import Graph, Literal
-from rdflib.plugins.parsers.notation3 import BadSyntax
 
 from robethichor._errors import InputError
 from robethichor._limits import MAX_INPUT_BYTES, read_bounded, regular_file
 
+from ._engines import (
+    ILL_TYPED_LOGGER,
+    ILL_TYPED_MESSAGE,
+    UNBOUND_PREFIX,
+    WEIRD_BOOLEAN,
+    syntax_problem,
+)
 from ._json import load_json
 from ._sparql import rdflib_triples
 
@@ -111,12 +117,11 @@ class _IllTypedLiterals(logging.Filter):
     """
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return not str(record.msg).startswith("Failed to convert Literal lexical form")
+        return not str(record.msg).startswith(ILL_TYPED_MESSAGE)
 
 
-logging.getLogger("rdflib.term").addFilter(_IllTypedLiterals())
-warnings.filterwarnings("ignore", message="Parsing weird boolean", category=UserWarning,
-                        module="rdflib")
+logging.getLogger(ILL_TYPED_LOGGER).addFilter(_IllTypedLiterals())
+warnings.filterwarnings("ignore", message=WEIRD_BOOLEAN, category=UserWarning, module="rdflib")
 
 
 class RefusedReference(InputError):
@@ -444,7 +449,7 @@ def _errors_named(source: str | Path, fmt: str, *, what: str) -> Iterator[None]:
 
 def _prefix_hint(why: str, text: str) -> str:
     """``: did you mean museum:?`` for an unbound prefix close to one the file declares."""
-    unbound = re.match(r'Prefix "([^"]*):" not bound', why)
+    unbound = UNBOUND_PREFIX.match(why)
     if unbound is None:
         return ""
     declared = re.findall(r"(?im)^\s*@?prefix\s+([\w.-]*):", text)
@@ -453,15 +458,10 @@ def _prefix_hint(why: str, text: str) -> str:
 
 
 def _input_error(error: Exception, source: str | Path, fmt: str, what: str) -> InputError:
-    if isinstance(error, BadSyntax):
-        why = getattr(error, "_why", "") or "syntax error"
-        text = getattr(error, "_str", b"")
-        why += _prefix_hint(why, text.decode("utf-8", "replace") if isinstance(text, bytes)
-                            else str(text))
-        line = getattr(error, "lines", None)
-        return InputError(
-            f"malformed {fmt}: {why}", source=source, line=None if line is None else line + 1
-        )
+    problem = syntax_problem(error)
+    if problem is not None:
+        why = problem.why + _prefix_hint(problem.why, problem.text)
+        return InputError(f"malformed {fmt}: {why}", source=source, line=problem.line)
     if isinstance(error, json.JSONDecodeError):
         return InputError(f"malformed JSON-LD: {error.msg}", source=source, line=error.lineno)
     if isinstance(error, OSError | UnicodeDecodeError):

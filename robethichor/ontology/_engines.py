@@ -1,0 +1,121 @@
+"""The libraries' internals the ontology package relies on, behind one door (issue 19).
+
+rdflib and pyshacl are used through their documented surface everywhere
+else. The few places that rely on more -- a private attribute, a log
+message's wording, a class deep inside a package -- are here, and only here,
+so an upgrade is checked in one file: ``tests/test_engines_contract.py``
+holds each of them to what this module relies on, and ``pyproject.toml``
+caps both libraries below the next version that could change them.
+
+rdflib (``<8``):
+
+* ``notation3.BadSyntax`` carries the reason, the text and the 0-based line
+  only in private attributes (``_why``, ``_str``, ``lines``): ``syntax_problem``
+  reads them, so a Turtle error names ``file:line``; an unbound prefix is
+  told by the reason's wording (``UNBOUND_PREFIX``), so ``_parse`` can
+  suggest the declared prefix it is close to;
+* an ill-typed literal (``"1e400"^^xsd:integer``) is logged on the
+  ``rdflib.term`` logger with a traceback, and a boolean such as ``"maybe"``
+  warns (``UserWarning``): ``ILL_TYPED_LOGGER``, ``ILL_TYPED_MESSAGE`` and
+  ``WEIRD_BOOLEAN`` name the record and the warning ``_parse`` silences (it
+  refuses such literals itself, by name);
+* the memory store (``plugins.stores.memory.Memory``), which every parser
+  fills through ``Store.add`` one triple at a time (``addN`` too, by
+  default): ``MemoryStore`` is the base of ``_limits.CappedStore``, which
+  stops a parse at the triples cap.
+
+pyshacl (``<0.41``):
+
+* ``graph_abstraction.DataGraph.from_oxigraph_store`` (pyshacl 0.40's data
+  graph over an oxigraph store, so SPARQL constraints run natively);
+* ``Validator.shacl_graph`` replaced by a ``ShapesGraph`` read once per
+  shapes digest (pyshacl reads every shape anew on each run otherwise).
+
+pyshacl is imported where a run starts or shapes are read, never when
+``robethichor.ontology`` loads: an agent validates only when a document is
+uploaded (issue 20). This module imports nothing of ``robethichor``.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
+
+import pyoxigraph as ox
+from rdflib import Graph
+from rdflib.plugins.parsers.notation3 import BadSyntax
+from rdflib.plugins.stores.memory import Memory
+
+if TYPE_CHECKING:
+    from pyshacl import ShapesGraph
+
+__all__ = [
+    "ILL_TYPED_LOGGER",
+    "ILL_TYPED_MESSAGE",
+    "WEIRD_BOOLEAN",
+    "MemoryStore",
+    "UNBOUND_PREFIX",
+    "SyntaxProblem",
+    "read_shapes",
+    "syntax_problem",
+    "validate_store",
+]
+
+#: The logger rdflib reports an ill-typed literal on, and how that record starts.
+ILL_TYPED_LOGGER = "rdflib.term"
+ILL_TYPED_MESSAGE = "Failed to convert Literal lexical form"
+#: How the ``UserWarning`` rdflib gives for an xsd:boolean it cannot read starts.
+WEIRD_BOOLEAN = "Parsing weird boolean"
+
+#: How the reason of a ``BadSyntax`` for an undeclared prefix reads (group 1: the prefix).
+UNBOUND_PREFIX = re.compile(r'Prefix "([^"]*):" not bound')
+
+#: rdflib's memory store; ``Graph.add`` and ``Graph.addN`` reach its ``add`` per triple.
+MemoryStore = Memory
+
+
+@dataclass(frozen=True, slots=True)
+class SyntaxProblem:
+    """What rdflib's Turtle parser said: the reason, the text it read, the 1-based line."""
+
+    why: str
+    text: str
+    line: int | None
+
+
+def syntax_problem(error: Exception) -> SyntaxProblem | None:
+    """The reason, text and line of a Turtle/N3 ``BadSyntax``; None for any other error."""
+    if not isinstance(error, BadSyntax):
+        return None
+    why = getattr(error, "_why", "") or "syntax error"
+    raw = getattr(error, "_str", b"")
+    text = raw.decode("utf-8", "replace") if isinstance(raw, bytes) else str(raw)
+    line = getattr(error, "lines", None)
+    return SyntaxProblem(str(why), text, line + 1 if isinstance(line, int) else None)
+
+
+def read_shapes(shapes: Graph) -> ShapesGraph:
+    """pyshacl's reading of ``shapes`` (its ``ShapesGraph``), to hand to many runs."""
+    from pyshacl import ShapesGraph
+
+    return ShapesGraph(shapes)
+
+
+def validate_store(store: ox.Store, shapes: Graph, harvested: ShapesGraph | None,
+                   options: Mapping[str, object]) -> Graph:
+    """pyshacl over the oxigraph ``store`` with ``shapes`` (read once as ``harvested``).
+
+    Returns pyshacl's report graph. The store is validated in place: shapes
+    with rules write into it.
+    """
+    from pyshacl import Validator
+    from pyshacl.graph_abstraction import DataGraph
+
+    validator = Validator(DataGraph.from_oxigraph_store(store), shacl_graph=shapes,
+                          options=dict(options))
+    if harvested is not None:
+        validator.shacl_graph = harvested  # the same shapes, already read
+    _conforms, results, _text = validator.run()  # type: ignore[no-untyped-call]  # unannotated
+    return cast(Graph, results)  # pyshacl's report graph (its third value is the text)
