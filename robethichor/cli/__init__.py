@@ -17,7 +17,7 @@ import importlib
 import os
 import sys
 from functools import cache
-from typing import Annotated, Any
+from typing import Annotated, Any, Protocol, cast
 
 import typer
 
@@ -52,7 +52,7 @@ def _version(value: bool) -> None:
         raise typer.Exit(0)
 
 
-def _cap_option(name: str, what: str) -> Any:
+def _cap_option(name: str, what: str) -> Any:  # Any: what typer.Option declares
     """A cap of ``robethichor._limits``; see docs/cli.md, "Limits"."""
     return typer.Option(
         f"--max-{name}", metavar="N", min=1, show_default=False,
@@ -114,7 +114,7 @@ def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
 
 
 @cache
-def _command() -> Any:
+def _command() -> Any:  # Any: typer's own click copy or click itself (_click_exceptions)
     """The click command of ``app`` with the shared help and metavars filled in."""
     from ._common import polish
 
@@ -135,7 +135,20 @@ def main(argv: list[str] | None = None) -> int:
                 os.environ[variable] = value
 
 
-def _main(argv: list[str] | None, exit_types: Any, click_errors: Any, abort_types: Any) -> int:
+class _ClickError(Protocol):
+    """What the shell reads of click's ``Exit`` and ``ClickException`` (either click copy)."""
+
+    exit_code: int
+
+    def show(self) -> None: ...
+
+
+_Types = tuple[type[BaseException], ...]
+
+
+def _main(argv: list[str] | None, exit_types: _Types, click_errors: _Types,
+          abort_types: _Types) -> int:
+    interrupted: _Types = (*abort_types, KeyboardInterrupt)
     try:
         # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
         # for Ctrl-C) instead of raising it.
@@ -144,12 +157,12 @@ def _main(argv: list[str] | None, exit_types: Any, click_errors: Any, abort_type
         typer.echo(f"error: {error.message}", err=True)
         return error.exit_code
     except exit_types as done:
-        return done.exit_code  # type: ignore[attr-defined]
+        return cast(_ClickError, done).exit_code
     except click_errors as error:
-        error.show()  # type: ignore[attr-defined]
-        code = error.exit_code  # type: ignore[attr-defined]
-        return EXIT_UNREADABLE if code == 2 else code
-    except (*abort_types, KeyboardInterrupt):
+        shown = cast(_ClickError, error)
+        shown.show()
+        return EXIT_UNREADABLE if shown.exit_code == 2 else shown.exit_code
+    except interrupted:
         typer.echo("aborted", err=True)
         return 130
     if isinstance(code, int) and not isinstance(code, bool):

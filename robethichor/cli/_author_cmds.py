@@ -26,6 +26,8 @@ import typer
 
 from robethichor._errors import InputError
 
+from ._options import JsonOption
+
 __all__ = ["register"]
 
 _SKELETON = "skeleton"
@@ -40,7 +42,7 @@ def _kinds() -> dict[str, Path]:
 
 
 def paths_command(
-    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    as_json: JsonOption = False,
 ) -> None:
     """Print where the bundled ontologies, shapes, rules and examples are."""
     found = {kind: str(path) for kind, path in _kinds().items()}

@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Annotated, Any, get_args
+from typing import TYPE_CHECKING, Any, get_args
 
-import typer
+if TYPE_CHECKING:
+    from rich.console import Console
 
 __all__ = [
-    "RulesOption",
     "console",
     "contended",
     "domain_for",
@@ -37,17 +37,10 @@ __all__ = [
     "task_lines",
 ]
 
-#: ``--rules DIR`` (repeatable), for every command that reasons.
-RulesOption = Annotated[list[Path], typer.Option(
-    "--rules", metavar="DIR",
-    help="A folder of the domain's own rules (.rq files; repeat). They run with the bundled "
-    "rules, which run only when the terms they conclude are loaded. A domain ontology can "
-    "also declare its rules itself (re:rules <rules/>).")]
-
 _WIDE = 100_000
 
 
-def console(*, stderr: bool = False) -> Any:
+def console(*, stderr: bool = False) -> Console:
     """A rich console: the terminal's width, or no wrapping at all when piped.
 
     No emoji codes: an IRI such as ``urn:x:c1`` must print as written, not

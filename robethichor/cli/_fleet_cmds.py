@@ -68,7 +68,7 @@ def loopback_site(resource: str, key: Path, trust: Path, window: float) -> Itera
         with node:
             yield endpoint
     finally:
-        router.close()
+        router.close()  # type: ignore[no-untyped-call]  # zenoh's stub: close() unannotated
 
 
 def router_command(
@@ -132,7 +132,7 @@ def router_command(
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
-        router.close()
+        router.close()  # type: ignore[no-untyped-call]  # zenoh's stub: close() unannotated
 
 
 def fleet_command(

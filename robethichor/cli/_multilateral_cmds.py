@@ -18,9 +18,10 @@ import typer
 
 from robethichor._errors import InputError
 
+from ._options import JsonOption
 from ._validation_cmds import print_warnings
 
-__all__ = ["FIRST_CHOICES", "multilateral_command", "register_experiment",
+__all__ = ["FIRST_CHOICES", "multilateral_command", "register_multilateral",
            "show_multilateral"]
 
 #: ``--first`` for k >= 3: the earlier arrival of each pair starts, the later, or a fair draw.
@@ -113,7 +114,7 @@ def multilateral_command(
     plot: Annotated[Path | None, typer.Option(
         "--plot", metavar="FILE.png",
         help="Write stability, cycles, disclosures and time over k to FILE.png.")] = None,
-    as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
+    as_json: JsonOption = False,
 ) -> None:
     """Order every k-subset of personas (or a seeded sample): stability, cycles, cost, time."""
     from robethichor.experiments import multilateral, plot_multilateral
@@ -153,6 +154,6 @@ def multilateral_command(
         console.print(f"plot written to {plot}")
 
 
-def register_experiment(experiment: typer.Typer) -> None:
+def register_multilateral(experiment: typer.Typer) -> None:
     """Add ``multilateral`` to the ``experiment`` group."""
     experiment.command("multilateral")(multilateral_command)

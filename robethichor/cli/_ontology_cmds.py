@@ -16,17 +16,21 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from robethichor._errors import EXIT_INVALID, InputError, InvalidInputError
 
-from ._common import RulesOption
-from ._validation_cmds import (
+from ._options import (
+    FilesOption,
     FreeContextsOption,
+    JsonOption,
     RequireActiveOption,
+    RulesOption,
     ShapesOption,
+)
+from ._validation_cmds import (
     _console,
     configured,
     no_contended_task,
@@ -35,9 +39,10 @@ from ._validation_cmds import (
     warning_lines,
 )
 
-__all__ = ["register"]
+if TYPE_CHECKING:
+    from robethichor.ontology import Situation
 
-_Files = Annotated[list[Path] | None, typer.Option(show_default=False)]
+__all__ = ["register"]
 
 
 def _echo_json(payload: dict[str, Any]) -> None:
@@ -56,7 +61,7 @@ def _situation(
     rules: list[Path] | None = None,
     shapes: list[Path] | None = None,
     free_contexts: bool = False,
-):  # type: ignore[no-untyped-def]
+) -> Situation:
     from robethichor.ontology import (
         Situation,
         load_context,
@@ -339,170 +344,127 @@ def _write(target: Path, graph: Any) -> None:
         raise InputError(f"cannot write: {error.strerror or error}", source=target) from None
 
 
-# -- export legacy --------------------------------------------------------------
-
-
-# (export legacy lives in _export_cmds: the active profile, the domain files, the
-# profile and status as the ROS connector takes them, --as-task.)
-
-
-def _write_text(target: Path, text: str) -> None:
-    try:
-        target.write_text(text, encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot write: {error}", source=target) from None
-
-
 # -- registration ---------------------------------------------------------------
+
+
+def validate_command(
+    domain: FilesOption = None,
+    profile: FilesOption = None,
+    status: FilesOption = None,
+    context: FilesOption = None,
+    observations: FilesOption = None,
+    as_json: JsonOption = False,
+    reasoner: Annotated[
+        bool | None, typer.Option(
+            "--reasoner/--no-reasoner",
+            help="With --domain, also run the OWL reasoner (HermiT, needs Java). Default: "
+            "run it when Java is there, else skip it with a warning; --reasoner fails "
+            "without Java (exit 3).", show_default=False)
+    ] = None,
+    shapes: ShapesOption = [],  # noqa: B006
+    strict: Annotated[bool, typer.Option(
+        "--strict", help="Exit 1 on warnings too (what RobEthiChor-ROS tolerates).")] = False,
+    free_contexts: FreeContextsOption = False,
+    mapping: Annotated[list[Path] | None, typer.Option(
+        "--mapping", metavar="FILE",
+        help="Check a mapping set (SSSOM TSV or Turtle; repeat) against the --domain "
+        "files (default: the bundled ontologies): missing classes, unknown terms, "
+        "cycles, conflicting exact matches (docs/interop.md).")] = None,
+) -> None:
+    """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
+
+    With no option at all, checks the bundled ontologies and the bundled
+    examples (the ten replication personas and their contexts). Lists
+    every violation, then the warnings apart, then which files conform
+    and which do not.
+
+    Exit 0 when everything conforms, 1 with a report (file, term,
+    constraint, message) when not (or on a warning with --strict), 2 when
+    a file cannot be read, 3 when --reasoner is given and Java is missing.
+    With --mapping, only the mapping sets are checked, against --domain.
+    """
+    if mapping:
+        from ._interop import check_mapping_files
+
+        check_mapping_files(domain, mapping, as_json=as_json, strict=strict)
+        return
+    inputs = {"profile": profile or [], "status": status or [], "context": context or [],
+              "observations": observations or []}
+    run_validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,
+                 strict=strict, free_contexts=free_contexts)
+
+
+def explain_command(
+    profile: Annotated[Path, typer.Option(help="Ethical profile (.ttl, .jsonld, .json).")],
+    context: Annotated[Path, typer.Option(help="Context (.ttl, .jsonld, context.json).")],
+    status: Annotated[Path | None, typer.Option(help="User status.")] = None,
+    observations: Annotated[Path | None, typer.Option(help="Observations (.ttl).")] = None,
+    tasks: Annotated[
+        list[str] | None,
+        typer.Option("--tasks", "--task", help="Contended task (IRI, prefix:name or name)."),
+    ] = None,
+    domain: FilesOption = None,
+    as_json: JsonOption = False,
+    rules: RulesOption = [],  # noqa: B006
+    shapes: ShapesOption = [],  # noqa: B006
+    free_contexts: FreeContextsOption = False,
+    require_active_profile: RequireActiveOption = False,
+) -> None:
+    """Show what the robot infers: context, conditions, active profile and graded set.
+
+    SHACL warnings of the files and a missing active profile are
+    reported as warnings (on stderr, and as "warnings" with --json);
+    --require-active-profile makes a missing one exit 1.
+    """
+    situation = _situation(domain, profile, status, context, observations, rules,
+                           shapes, free_contexts)
+    data = _explanation(situation, tasks)
+    warnings = warning_lines(
+        (situation.profile, situation.status, situation.context, situation.observations),
+        [(situation.profile.source, situation)], domain=situation.domain,
+    )
+    if not data["contended_tasks"]:
+        warnings.append(no_contended_task(situation.domain))
+    data["warnings"] = warnings
+    if as_json:
+        _echo_json(data)
+    else:
+        _print_explanation(data)
+        print_warnings(warnings)
+    if require_active_profile and situation.active_profile is None:
+        raise typer.Exit(EXIT_INVALID)
+
+
+def import_command(
+    files: Annotated[list[Path], typer.Argument(help="RobEthiChor-ROS JSON files.")],
+    out: Annotated[Path | None, typer.Option("--out", help="Write <stem>.ttl here.")] = None,
+    output: Annotated[
+        Path | None, typer.Option("-o", "--output", help="One Turtle file.")
+    ] = None,
+    domain: FilesOption = None,
+    base: Annotated[str | None, typer.Option(help="Base IRI for minted nodes.")] = None,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Overwrite existing output files (an input file never).")] = False,
+    shapes: ShapesOption = [],  # noqa: B006
+    free_contexts: FreeContextsOption = False,
+) -> None:
+    """Convert RobEthiChor-ROS JSON files to validated Turtle.
+
+    Nothing is written until every input converted and validated. An
+    existing output is kept unless --force; two inputs with the same name
+    get their folder's name in front; writing over an input is refused.
+    """
+    _import(files, out, output, domain, base, force=force, shapes=shapes,
+            free_contexts=free_contexts)
 
 
 def register(app: typer.Typer) -> None:
     """Add ``validate``, ``explain``, ``import`` and ``export legacy`` to ``app``."""
+    from ._export_cmds import export_legacy_command
 
-    @app.command("validate")
-    def validate_cmd(
-        domain: _Files = None,
-        profile: _Files = None,
-        status: _Files = None,
-        context: _Files = None,
-        observations: _Files = None,
-        as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
-        reasoner: Annotated[
-            bool | None, typer.Option(
-                "--reasoner/--no-reasoner",
-                help="With --domain, also run the OWL reasoner (HermiT, needs Java). Default: "
-                "run it when Java is there, else skip it with a warning; --reasoner fails "
-                "without Java (exit 3).", show_default=False)
-        ] = None,
-        shapes: ShapesOption = [],  # noqa: B006
-        strict: Annotated[bool, typer.Option(
-            "--strict", help="Exit 1 on warnings too (what RobEthiChor-ROS tolerates).")] = False,
-        free_contexts: FreeContextsOption = False,
-        mapping: Annotated[list[Path] | None, typer.Option(
-            "--mapping", metavar="FILE",
-            help="Check a mapping set (SSSOM TSV or Turtle; repeat) against the --domain "
-            "files (default: the bundled ontologies): missing classes, unknown terms, "
-            "cycles, conflicting exact matches (docs/interop.md).")] = None,
-    ) -> None:
-        """Check ontologies, profiles, statuses, contexts, observations (SHACL; OWL: --domain).
-
-        With no option at all, checks the bundled ontologies and the bundled
-        examples (the ten replication personas and their contexts). Lists
-        every violation, then the warnings apart, then which files conform
-        and which do not.
-
-        Exit 0 when everything conforms, 1 with a report (file, term,
-        constraint, message) when not (or on a warning with --strict), 2 when
-        a file cannot be read, 3 when --reasoner is given and Java is missing.
-        With --mapping, only the mapping sets are checked, against --domain.
-        """
-        if mapping:
-            from ._interop import check_mapping_files
-
-            check_mapping_files(domain, mapping, as_json=as_json, strict=strict)
-            return
-        inputs = {"profile": profile or [], "status": status or [], "context": context or [],
-                  "observations": observations or []}
-        run_validate(domain, inputs, as_json=as_json, reasoner=reasoner, shapes=shapes,
-                  strict=strict, free_contexts=free_contexts)
-
-    @app.command("explain")
-    def explain_cmd(
-        profile: Annotated[Path, typer.Option(help="Ethical profile (.ttl, .jsonld, .json).")],
-        context: Annotated[Path, typer.Option(help="Context (.ttl, .jsonld, context.json).")],
-        status: Annotated[Path | None, typer.Option(help="User status.")] = None,
-        observations: Annotated[Path | None, typer.Option(help="Observations (.ttl).")] = None,
-        tasks: Annotated[
-            list[str] | None,
-            typer.Option("--tasks", "--task", help="Contended task (IRI, prefix:name or name)."),
-        ] = None,
-        domain: _Files = None,
-        as_json: Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")] = False,
-        rules: RulesOption = [],  # noqa: B006
-        shapes: ShapesOption = [],  # noqa: B006
-        free_contexts: FreeContextsOption = False,
-        require_active_profile: RequireActiveOption = False,
-    ) -> None:
-        """Show what the robot infers: context, conditions, active profile and graded set.
-
-        SHACL warnings of the files and a missing active profile are
-        reported as warnings (on stderr, and as "warnings" with --json);
-        --require-active-profile makes a missing one exit 1.
-        """
-        situation = _situation(domain, profile, status, context, observations, rules,
-                               shapes, free_contexts)
-        data = _explanation(situation, tasks)
-        warnings = warning_lines(
-            (situation.profile, situation.status, situation.context, situation.observations),
-            [(situation.profile.source, situation)], domain=situation.domain,
-        )
-        if not data["contended_tasks"]:
-            warnings.append(no_contended_task(situation.domain))
-        data["warnings"] = warnings
-        if as_json:
-            _echo_json(data)
-        else:
-            _print_explanation(data)
-            print_warnings(warnings)
-        if require_active_profile and situation.active_profile is None:
-            raise typer.Exit(EXIT_INVALID)
-
-    @app.command("import")
-    def import_cmd(
-        files: Annotated[list[Path], typer.Argument(help="RobEthiChor-ROS JSON files.")],
-        out: Annotated[Path | None, typer.Option("--out", help="Write <stem>.ttl here.")] = None,
-        output: Annotated[
-            Path | None, typer.Option("-o", "--output", help="One Turtle file.")
-        ] = None,
-        domain: _Files = None,
-        base: Annotated[str | None, typer.Option(help="Base IRI for minted nodes.")] = None,
-        force: Annotated[bool, typer.Option(
-            "--force", help="Overwrite existing output files (an input file never).")] = False,
-        shapes: ShapesOption = [],  # noqa: B006
-        free_contexts: FreeContextsOption = False,
-    ) -> None:
-        """Convert RobEthiChor-ROS JSON files to validated Turtle.
-
-        Nothing is written until every input converted and validated. An
-        existing output is kept unless --force; two inputs with the same name
-        get their folder's name in front; writing over an input is refused.
-        """
-        _import(files, out, output, domain, base, force=force, shapes=shapes,
-                free_contexts=free_contexts)
-
+    app.command("validate")(validate_command)
+    app.command("explain")(explain_command)
+    app.command("import")(import_command)
     export = typer.Typer(help="Export to other formats.", no_args_is_help=True)
     app.add_typer(export, name="export")
-
-    @export.command("legacy")
-    def export_legacy_cmd(
-        domain: _Files = None,
-        profile: Annotated[Path | None, typer.Option(help="Profile to export.")] = None,
-        status: Annotated[Path | None, typer.Option(help="User status.")] = None,
-        context: Annotated[Path | None, typer.Option(help="Context.")] = None,
-        observations: Annotated[Path | None, typer.Option(help="Observations.")] = None,
-        output: Annotated[
-            Path | None, typer.Option("-o", "--output", help="Active profile JSON file.")
-        ] = None,
-        out: Annotated[
-            Path | None, typer.Option("--out", help="Folder for the domain's two JSON files.")
-        ] = None,
-        tasks: Annotated[
-            list[str] | None, typer.Option("--tasks", "--task", help="Tasks to export.")
-        ] = None,
-        as_task: Annotated[str | None, typer.Option(
-            "--as-task", help="Export the contended tasks under this one name: t1 for an "
-            "unmodified RobEthiChor-ROS robot, whose mission controller asks only for t1.")
-        ] = None,
-        rules: RulesOption = [],  # noqa: B006
-    ) -> None:
-        """The RobEthiChor-ROS JSON: active profile, domain files, profile and status uploads.
-
-        With --out DIR: disposition_activation.json, ethical_implications.json,
-        and with --profile ethic_profiles.json (the ROS connector's POST /profile
-        body), with --status user_status.json (its POST /status body).
-        """
-        from ._export_cmds import export_legacy
-
-        export_legacy(domain_files=domain, profile=profile, status=status, context=context,
-                      observations=observations, out_file=output, out_dir=out, tasks=tasks,
-                      as_task=as_task, rules=rules)
+    export.command("legacy")(export_legacy_command)

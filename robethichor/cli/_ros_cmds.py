@@ -15,14 +15,18 @@ import os
 import signal
 import threading
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from robethichor._errors import InputError
 
-__all__ = ["DomainIdOption", "NamespaceOption", "RosDistroOption", "RouterOption",
-           "bridge_config", "register"]
+from ._options import DomainIdOption, NamespaceOption, RosDistroOption, RouterOption
+
+if TYPE_CHECKING:
+    from robethichor.ros import BridgeConfig
+
+__all__ = ["bridge_config", "register"]
 
 
 def register(app: typer.Typer) -> None:
@@ -42,23 +46,9 @@ def _domain_id(value: int | None) -> int:
         raise InputError(f"ROS_DOMAIN_ID is {text!r}; expected a number", term=text) from None
 
 
-# -- the options ``agent --ros-compat`` shares (one definition each) --------------------
-
-RouterOption = Annotated[list[str] | None, typer.Option(
-    "--router", help="Zenoh endpoint of the robot's router, e.g. tcp/192.0.2.7:7447 "
-    "(repeatable)")]
-NamespaceOption = Annotated[str, typer.Option(
-    "--namespace", metavar="NAMESPACE",
-    help="the robot's ROS namespace (the RobEthiChor launch file's ns)")]
-DomainIdOption = Annotated[int | None, typer.Option(
-    "--domain-id", min=0, max=232, help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")]
-RosDistroOption = Annotated[str, typer.Option(
-    "--ros-distro", help="humble (type hash placeholder) or jazzy (RIHS01 type hashes)")]
-
-
 def bridge_config(*, router: list[str] | None, namespace: str, domain_id: int | None,
                   ros_distro: str, node_name: str, listen: list[str] | None,
-                  zenoh_config: Path | None) -> Any:
+                  zenoh_config: Path | None) -> BridgeConfig:
     """The ``BridgeConfig`` of the shared options, checked (``InputError`` when bad)."""
     from robethichor.ros import BridgeConfig, RosDistro
     from robethichor.transport import zenoh_options_file

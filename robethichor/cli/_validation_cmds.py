@@ -1,10 +1,9 @@
-"""``validate``, and the options every validating command shares.
+"""``validate``, and what every validating command shares besides its options.
 
-``--shapes FILE`` (added shapes), ``--free-contexts`` (the paper's JSON may
-name contexts no ontology knows) and ``--require-active-profile`` are
-declared once here, with ``configured`` (the domain a command validates
-with) and the warnings every command prints on stderr apart from its
-output. ``validate`` itself lists every SHACL result, the warnings apart,
+The options (``--shapes FILE``, ``--free-contexts``, ``--require-active-profile``)
+are declared in ``_options``; here are ``configured`` (the domain a command
+validates with, from those options) and the warnings every command prints on
+stderr apart from its output. ``validate`` itself lists every SHACL result, the warnings apart,
 then which files conform and which do not (see ``_validate``).
 """
 
@@ -12,16 +11,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
 from robethichor._errors import EXIT_INVALID
 
+if TYPE_CHECKING:
+    from rich.console import Console
+
 __all__ = [
-    "FreeContextsOption",
-    "RequireActiveOption",
-    "ShapesOption",
     "configured",
     "no_contended_task",
     "print_warnings",
@@ -34,7 +33,7 @@ def _echo_json(payload: dict[str, Any]) -> None:
     typer.echo(json.dumps(payload, indent=2, ensure_ascii=False))
 
 
-def _console():  # type: ignore[no-untyped-def]
+def _console() -> Console:
     from ._common import console
 
     return console()
@@ -44,26 +43,6 @@ def _short(iri: str | None) -> str:
     from robethichor.ontology import short_name
 
     return "" if iri is None else short_name(iri)
-
-
-# -- options shared with negotiate and the experiments ----------------------------------
-
-#: ``--shapes FILE`` (repeatable), on every command that validates.
-ShapesOption = Annotated[list[Path], typer.Option(
-    "--shapes", metavar="FILE",
-    help="A SHACL shapes file (Turtle) added to the bundled shapes (repeat): every file is "
-    "validated with both, e.g. a hospital's rule that every profile grades d1.")]
-#: ``--free-contexts``: the paper's JSON may name contexts no ontology knows.
-FreeContextsOption = Annotated[bool, typer.Option(
-    "--free-contexts",
-    help="Let a context name of the paper's JSON that no loaded ontology knows mint a new "
-    "context class, as RobEthiChor-ROS does (default: an error listing the known names; "
-    "a domain given as the paper's JSON pair always allows it).")]
-#: ``--require-active-profile``: no active profile is an error, not a warning.
-RequireActiveOption = Annotated[bool, typer.Option(
-    "--require-active-profile",
-    help="Exit 1 when a user has no active context profile (by default a warning: every "
-    "condition then weighs 0).")]
 
 
 def configured(domain: Any, shapes: list[Path] | None, free_contexts: bool) -> Any:
@@ -124,7 +103,7 @@ def print_warnings(lines: list[str]) -> None:
         err.print(f"warning: {line}", markup=False, highlight=False)
 
 
-def _console_err():  # type: ignore[no-untyped-def]
+def _console_err() -> Console:
     from ._common import console
 
     return console(stderr=True)
@@ -133,6 +112,7 @@ def _console_err():  # type: ignore[no-untyped-def]
 # -- validate -------------------------------------------------------------------
 
 _KINDS = ("profile", "status", "context", "observations")
+
 
 def run_validate(
     domain_files: list[Path] | None,
@@ -219,7 +199,7 @@ def _once(paths: list[Path], option: str, repeated: list[str]) -> list[Path]:
 
 
 def _authoring(domain_files: list[Path] | None, domain: Any,
-               reasoner: bool | None) -> tuple[dict | None, str | None]:
+               reasoner: bool | None) -> tuple[dict[str, Any] | None, str | None]:
     """The OWL check of ``--domain`` (HermiT): run, or skipped with the reason."""
     if not domain_files or reasoner is False:
         return None, None
@@ -268,7 +248,7 @@ def _violation(v: Any, names: Any) -> dict[str, Any]:
 
 def _print_validation(
     files: list[dict[str, Any]], errors: list[dict[str, Any]], warnings: list[dict[str, Any]],
-    authoring: dict | None, notes: list[str], *, strict: bool = False,
+    authoring: dict[str, Any] | None, notes: list[str], *, strict: bool = False,
 ) -> None:
     # One line per result (file: term - constraint - message), not a table:
     # long file names and IRIs stay whole, so they can be copied and grepped.

@@ -15,6 +15,8 @@ they import.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ._catalog import (
     CATALOG_FILE,
     Catalog,
@@ -58,6 +60,9 @@ from ._selection import ActiveProfile, short_name
 from ._situation import Situation
 from ._translation import NOT_UNDERSTOOD, Translator
 from ._validation import load_shapes, validate
+
+if TYPE_CHECKING:  # loaded lazily by __getattr__ below; typed for the callers here
+    from ._authoring import AuthoringReport, check_consistency, java_available
 
 
 def __getattr__(name: str) -> object:
