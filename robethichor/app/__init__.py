@@ -72,7 +72,8 @@ def pairing_for(agent: Agent) -> PairingStore:
     return store
 
 
-def include_app(api: FastAPI, agent: Agent, guard: list[Any]) -> None:
+def include_app(api: FastAPI, agent: Agent,
+                guard: list[Any]) -> None:  # Any: FastAPI's Depends markers
     """Add ``/app`` and the operator's ``GET /pairing`` (behind ``guard``) to the connector.
 
     A ``robethichor.agent.Mount``: ``create_app(agent, ..., mounts=[include_app])``.

@@ -20,14 +20,16 @@ from functools import cached_property
 from typing import Any
 from urllib.parse import urlencode
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from ._catalog import translate
-from ._kit import FormKit
+from ._kit import Paired, PairedDep, PostedDep
+from ._profile import place_or_default
 from ._questionnaire import Answer, Model, Question, cycles, grades, next_question
+from ._terms import DomainTerms
 
-__all__ = ["Dilemmas", "decode_answers", "encode_answers", "install_questionnaire"]
+__all__ = ["Dilemmas", "decode_answers", "encode_answers", "router"]
 
 _MAX_SIDE = 12  # a person in a dilemma carries at most this many dispositions
 
@@ -35,7 +37,7 @@ _MAX_SIDE = 12  # a person in a dilemma carries at most this many dispositions
 class Dilemmas:
     """The questionnaire's items (dispositions a condition activates) and their words."""
 
-    def __init__(self, terms: Any) -> None:
+    def __init__(self, terms: DomainTerms) -> None:
         self.terms = terms
 
     @cached_property
@@ -101,69 +103,78 @@ def decode_answers(text: str, n: int, budget: int) -> list[Answer]:
     return out
 
 
-def install_questionnaire(router: APIRouter, kit: FormKit, places: Any) -> None:
-    """Add ``/app/profile/ask`` (GET: the first question; POST: an answer) to ``router``."""
-    terms, render, session_of, checked_form, lang_of = (
-        kit.terms, kit.render, kit.session_of, kit.checked_form, kit.lang_of)
-    dilemmas = Dilemmas(terms)
+def _contradictions(dilemmas: Dilemmas, answers: list[Answer], lang: str
+                    ) -> list[list[dict[str, Any]]]:  # Any: template values
+    """Each cycle of the answers (A before B, B before C, C before A), step by step."""
+    out = []
+    for loop in cycles(answers):
+        steps = []
+        for answer in loop:
+            left = dilemmas.person(answer.question.left, lang)
+            right = dilemmas.person(answer.question.right, lang)
+            key = ("ask.step.equal" if answer.choice == 0 else "ask.step.first")
+            first, then = (left, right) if answer.choice >= 0 else (right, left)
+            steps.append({"text": translate(key, lang, first=first, then=then),
+                          "index": answers.index(answer)})
+        out.append(steps)
+    return out
 
-    def page(request: Request, found: Any, ci: int, answers: list[Answer],
-             question: Question | None) -> HTMLResponse:
-        lang = lang_of(request, found)
-        model = dilemmas.model()
-        contradictions = []
-        for loop in cycles(answers):
-            steps = []
-            for answer in loop:
-                left = dilemmas.person(answer.question.left, lang)
-                right = dilemmas.person(answer.question.right, lang)
-                key = ("ask.step.equal" if answer.choice == 0 else "ask.step.first")
-                first, then = (left, right) if answer.choice >= 0 else (right, left)
-                steps.append({"text": translate(key, lang, first=first, then=then),
-                              "index": answers.index(answer)})
-            contradictions.append(steps)
-        return render(request, "ask.html", found, screen="profile", ci=ci,
-                      place=terms.context_classes[ci], answers=encode_answers(answers),
-                      count=len(answers), budget=model.budget, question=question,
-                      left=dilemmas.person(question.left, lang) if question else "",
-                      right=dilemmas.person(question.right, lang) if question else "",
-                      contradictions=contradictions,
-                      question_code=encode_answers([Answer(question, 0)]) if question else "")
 
-    def cards(ci: int, answers: list[Answer]) -> Response:
-        draft = dilemmas.draft(answers)
-        values = ",".join(str(draft[i]) if i in draft else ""
-                          for i in range(len(terms.dispositions)))
-        query = urlencode({"c": ci, "draft": values, "answered": len(answers)})
-        return RedirectResponse(f"/app/profile?{query}", status_code=303)
+def _page(user: Paired, ci: int, answers: list[Answer],
+          question: Question | None) -> HTMLResponse:
+    """The question (or none left), the answers so far and their contradictions."""
+    dilemmas, lang = user.kit.dilemmas, user.lang
+    return user.render(
+        "ask.html", screen="profile", ci=ci, place=user.kit.terms.context_classes[ci],
+        answers=encode_answers(answers), count=len(answers),
+        budget=dilemmas.model().budget, question=question,
+        left=dilemmas.person(question.left, lang) if question else "",
+        right=dilemmas.person(question.right, lang) if question else "",
+        contradictions=_contradictions(dilemmas, answers, lang),
+        question_code=encode_answers([Answer(question, 0)]) if question else "")
 
-    @router.get("/profile/ask")
-    def ask_first(request: Request, c: str = "") -> HTMLResponse:
-        _, found = session_of(request)
-        ci = places(c)
-        return page(request, found, ci, [], next_question(dilemmas.model(), []))
 
-    @router.post("/profile/ask")
-    async def ask_next(request: Request) -> Response:
-        _, found, form = await checked_form(request)
-        ci = places(form.get("c"))
-        model = dilemmas.model()
-        n = len(dilemmas.items)
-        answers = decode_answers(str(form.get("answers") or ""), n, model.budget)
-        revise = str(form.get("revise") or "")
-        if revise.isdigit() and int(revise) < len(answers):
-            # Answer that question again: drop the old answer and ask it now.
-            question = answers.pop(int(revise)).question
-            return page(request, found, ci, answers, question)
-        choice = str(form.get("choice") or "")
-        asked = decode_answers(f"{form.get('question') or ''}", n, 1)
-        if choice in ("1", "0", "-1") and asked and len(answers) < model.budget:
-            question = asked[0].question
-            answers = [a for a in answers if a.question != question]
-            answers.append(Answer(question, int(choice)))
-        if choice == "stop":
-            return cards(ci, answers)
-        question = next_question(model, answers)
-        if question is None and not cycles(answers):
-            return cards(ci, answers)
-        return page(request, found, ci, answers, question)
+def _cards(user: Paired, ci: int, answers: list[Answer]) -> Response:
+    """The fitted grades as a draft on the card screen of place ``ci`` (nothing saved)."""
+    draft = user.kit.dilemmas.draft(answers)
+    values = ",".join(str(draft[i]) if i in draft else ""
+                      for i in range(len(user.kit.terms.dispositions)))
+    query = urlencode({"c": ci, "draft": values, "answered": len(answers)})
+    return RedirectResponse(f"/app/profile?{query}", status_code=303)
+
+
+router = APIRouter()
+
+
+@router.get("/profile/ask")
+def ask_first(user: PairedDep, c: str = "") -> HTMLResponse:
+    """The questionnaire's first question for place ``c``."""
+    ci = place_or_default(user.kit, c)
+    return _page(user, ci, [], next_question(user.kit.dilemmas.model(), []))
+
+
+@router.post("/profile/ask")
+async def ask_next(user: PostedDep) -> Response:
+    """An answer (or "answer again", or "show my cards"): the next question, or the cards."""
+    form, dilemmas = user.form, user.kit.dilemmas
+    ci = place_or_default(user.kit, form.get("c"))
+    model = dilemmas.model()
+    n = len(dilemmas.items)
+    answers = decode_answers(str(form.get("answers") or ""), n, model.budget)
+    revise = str(form.get("revise") or "")
+    if revise.isdigit() and int(revise) < len(answers):
+        # Answer that question again: drop the old answer and ask it now.
+        again = answers.pop(int(revise)).question
+        return _page(user, ci, answers, again)
+    choice = str(form.get("choice") or "")
+    asked = decode_answers(f"{form.get('question') or ''}", n, 1)
+    if choice in ("1", "0", "-1") and asked and len(answers) < model.budget:
+        question = asked[0].question
+        answers = [a for a in answers if a.question != question]
+        answers.append(Answer(question, int(choice)))
+    if choice == "stop":
+        return _cards(user, ci, answers)
+    following = next_question(model, answers)
+    if following is None and not cycles(answers):
+        return _cards(user, ci, answers)
+    return _page(user, ci, answers, following)

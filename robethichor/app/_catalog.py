@@ -23,7 +23,8 @@ DEFAULT_LANGUAGE = "en"
 def catalog() -> dict[str, dict[str, str]]:
     """Message key -> language -> text."""
     path = Path(__file__).with_name("catalog.json")
-    return json.loads(path.read_text(encoding="utf-8"))
+    loaded: dict[str, dict[str, str]] = json.loads(path.read_text(encoding="utf-8"))
+    return loaded
 
 
 def translate(key: str, lang: str, /, **values: object) -> str:

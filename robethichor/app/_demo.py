@@ -24,6 +24,7 @@ __all__ = ["run_app_demo"]
 
 USERS = {"robot-a": "Alice", "robot-b": "Bob"}
 PERSONAS = {"robot-a": "A", "robot-b": "B"}
+_PAIR = ("robot-a", "robot-b")  # the order of USERS: the two agents spawn_pair starts
 
 
 def _print(line: str) -> None:
@@ -34,10 +35,10 @@ def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
                  out: Callable[[str], None] = _print) -> int:
     """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
     print("starting two agents with their apps on 127.0.0.1 ...", file=sys.stderr)
-    agents = spawn_pair(tuple(USERS), args=["--log-level", "warning", "--timeout", "10"],
+    agents = spawn_pair(_PAIR, args=["--log-level", "warning", "--timeout", "10"],
                         ready_timeout=ready_timeout)
     stop = threading.Event()
-    previous: dict[int, Any] = {}
+    previous: dict[signal.Signals, Any] = {}  # Any: signal.signal's handler union
     try:
         for sig in (signal.SIGINT, signal.SIGTERM):
             if threading.current_thread() is threading.main_thread():

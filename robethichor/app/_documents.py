@@ -193,8 +193,9 @@ def observations_document(agent_name: str, attributes: Sequence[Attribute],
         try:
             if kind == "datetime-local":
                 literal = Literal(_local_time(raw).isoformat(), datatype=XSD.dateTime)
-            elif kind == "number":
-                literal = Literal(raw, datatype=URIRef(attribute.range))
+            elif kind == "number":  # a number's range is numeric (``input_type``)
+                literal = Literal(raw, datatype=URIRef(attribute.range) if attribute.range
+                                  else None)
                 if literal.value is None or isinstance(literal.value, str):
                     raise ValueError(raw)
             elif attribute.range:

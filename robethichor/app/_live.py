@@ -21,17 +21,25 @@ import asyncio
 import hashlib
 import threading
 import time
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator
 from typing import Any
 
 from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import Response
+from fastapi.responses import HTMLResponse, Response
 from sse_starlette import EventSourceResponse
 
-from robethichor.agent import Agent
+from robethichor.agent import Agent, NegotiationRecord
 
-__all__ = ["Changes", "install_live", "version_of"]
+from ._catalog import translate
+from ._kit import Kit, KitDep, NotPaired, PairedDep
+from ._pairing import Session
+from ._screens import negotiation_view
+
+__all__ = ["HISTORY", "Changes", "live_fragment", "router", "version_of"]
+
+#: How many negotiations the history shows (the robot keeps more; the API lists them all).
+HISTORY = 50
 
 #: Seconds between re-renders when nothing was announced (rounds at a resource).
 TICK = 2.0
@@ -57,7 +65,7 @@ class Changes:
         self.open = 0
         agent.negotiation_manager.on_record(self.recorded)
 
-    def recorded(self, record: Any) -> None:
+    def recorded(self, record: NegotiationRecord) -> None:
         """A Negotiation Manager listener: wake every stream (no action on the record)."""
         with self._lock:
             self.last_id = record.id
@@ -84,46 +92,76 @@ class Changes:
             time.sleep(0.005)
 
 
-def install_live(router: APIRouter, agent: Agent, session_of: Callable[[Request], Any],
-                 fragment: Callable[[Request, Any], str]) -> None:
-    """Add ``GET /app/negotiations/events`` to the app's ``router``."""
-    changes = Changes(agent)
+def history(kit: Kit, lang: str) -> list[dict[str, Any]]:  # Any: a view is template values
+    """The latest negotiations, newest first (a live page stays small)."""
+    agent = kit.agent
+    latest = agent.negotiation_manager.records()[-HISTORY:]
+    records = [agent.negotiation(r.id) for r in latest]
+    views = [negotiation_view(r, kit.terms, lang, lambda k, **f: translate(k, lang, **f))
+             for r in records if r is not None]
+    return sorted(views, key=lambda v: -v["recorded_at"])
 
-    @router.get("/negotiations/events")
-    async def negotiation_events(request: Request, since: str = "") -> Response:
-        session_of(request)  # not paired: the 401 page, and the browser polls instead
-        if changes.open >= MAX_STREAMS:
-            return Response(status_code=503, headers={"Retry-After": "5"})
 
-        async def stream() -> AsyncIterator[dict[str, Any]]:
-            last = request.headers.get("last-event-id") or since
-            changes.open += 1
-            first = True
+def rounds(kit: Kit) -> list[dict[str, Any]]:  # Any: the agent's JSON of a round
+    """The robot's latest rounds at resources, newest first: order, place, holding."""
+    latest: list[dict[str, Any]] = kit.agent.negotiations()["rounds"][-HISTORY:]
+    return latest[::-1]
+
+
+def live_fragment(kit: Kit, request: Request, found: Session) -> str:
+    """The history as the live region shows it (the same bytes for page, poll and event)."""
+    return bytes(kit.render(request, "_history.html", found, fragment=True,
+                            records=history(kit, kit.lang_of(request, found)),
+                            rounds=rounds(kit), me=kit.agent.name).body).decode()
+
+
+router = APIRouter()
+
+
+@router.get("/negotiations/live")
+def negotiations_live(user: PairedDep) -> HTMLResponse:
+    """The history fragment, for a page that polls (no ``EventSource``, or 503)."""
+    return HTMLResponse(live_fragment(user.kit, user.request, user.session))
+
+
+@router.get("/negotiations/events")
+async def negotiation_events(request: Request, kit: KitDep, since: str = "") -> Response:
+    """The history as server-sent events: one whenever it changes."""
+    kit.session_of(request)  # not paired: the 401 page, and the browser polls instead
+    if kit.changes.open >= MAX_STREAMS:
+        return Response(status_code=503, headers={"Retry-After": "5"})
+    return EventSourceResponse(_stream(kit, request, since), ping=15)
+
+
+async def _stream(kit: Kit, request: Request, since: str) -> AsyncIterator[dict[str, Any]]:
+    """The events of one stream, while its session lasts (``Any``: sse-starlette's fields)."""
+    changes = kit.changes
+    last = request.headers.get("last-event-id") or since
+    changes.open += 1
+    first = True
+    try:
+        while True:
             try:
-                while True:
-                    try:
-                        _, found = session_of(request)
-                    except Exception:  # noqa: BLE001 - the session ended: so does the stream
-                        return
-                    waiter = changes.subscribe()
-                    try:
-                        await run_in_threadpool(changes.stored)
-                        html = await run_in_threadpool(fragment, request, found)
-                        version = version_of(html)
-                        if version != last or first:
-                            event: dict[str, Any] = {"event": "history", "id": version,
-                                                     "data": html if version != last else ""}
-                            if first:
-                                event["retry"] = RETRY_MS
-                            yield event
-                            last, first = version, False
-                        try:
-                            await asyncio.wait_for(waiter[1].wait(), timeout=TICK)
-                        except TimeoutError:
-                            pass
-                    finally:
-                        changes.unsubscribe(waiter)
+                _, found = kit.session_of(request)
+            except NotPaired:  # the session ended: so does the stream
+                return
+            waiter = changes.subscribe()
+            try:
+                await run_in_threadpool(changes.stored)
+                html = await run_in_threadpool(live_fragment, kit, request, found)
+                version = version_of(html)
+                if version != last or first:
+                    event: dict[str, Any] = {"event": "history", "id": version,
+                                             "data": html if version != last else ""}
+                    if first:
+                        event["retry"] = RETRY_MS
+                    yield event
+                    last, first = version, False
+                try:
+                    await asyncio.wait_for(waiter[1].wait(), timeout=TICK)
+                except TimeoutError:
+                    pass
             finally:
-                changes.open -= 1
-
-        return EventSourceResponse(stream(), ping=15)
+                changes.unsubscribe(waiter)
+    finally:
+        changes.open -= 1

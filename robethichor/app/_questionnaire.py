@@ -113,7 +113,8 @@ class Model:
         import numpy as np
         low, high = self.scale
         if self.prior is not None:
-            return np.clip(np.asarray(self.prior, float), low, high)
+            clipped: np.ndarray = np.clip(np.asarray(self.prior, float), low, high)
+            return clipped
         return np.full(self.n, (low + high) / 2)
 
     def pool(self) -> list[Question]:

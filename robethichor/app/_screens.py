@@ -9,6 +9,7 @@ so the screens can show what the rules infer before a profile exists.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -60,7 +61,7 @@ def knowledge(agent: Agent) -> Knowledge:
     return Knowledge(situation, None, None, None)
 
 
-def rule_label(terms: DomainTerms, rule: str | None, t: Any) -> str:
+def rule_label(terms: DomainTerms, rule: str | None, t: Callable[..., str]) -> str:
     """A rule's name for people: the catalogue's, else its file name made readable."""
     if not rule:
         return ""
@@ -71,7 +72,8 @@ def rule_label(terms: DomainTerms, rule: str | None, t: Any) -> str:
         return name.replace("_", " ")
 
 
-def context_view(agent: Agent, terms: DomainTerms, lang: str, t: Any) -> dict[str, Any]:
+def context_view(agent: Agent, terms: DomainTerms, lang: str,
+                 t: Callable[..., str]) -> dict[str, Any]:
     """The "what the robot knows" screen."""
     known = knowledge(agent)
     situation = known.situation
@@ -145,7 +147,7 @@ def _chain_up(terms: DomainTerms, start: set[str], chosen: str) -> list[str]:
     return chain
 
 
-def _weights(situation: Any, graded: Any, terms: DomainTerms, lang: str, t: Any
+def _weights(situation: Any, graded: Any, terms: DomainTerms, lang: str, t: Callable[..., str]
              ) -> list[dict[str, Any]]:
     """One entry per true condition: weight, contributions and bar geometry for the chart."""
     if graded is None:
@@ -175,7 +177,8 @@ def _weights(situation: Any, graded: Any, terms: DomainTerms, lang: str, t: Any
     return rows
 
 
-def negotiation_view(record: dict[str, Any], terms: DomainTerms, lang: str, t: Any
+def negotiation_view(record: dict[str, Any], terms: DomainTerms, lang: str,
+                     t: Callable[..., str]
                      ) -> dict[str, Any]:
     """One negotiation as the user sees it: only what our robot disclosed, never the peer's."""
     disclosed: list[str] = []
