@@ -188,6 +188,26 @@ def test_a_member_gone_silent_is_skipped_when_its_turn_comes():
     assert sent(out, Grant)[0].holder == "C"
 
 
+def test_a_member_whose_heartbeats_lag_but_signed_its_done_is_not_skipped():
+    """Under load a robot's requests can lag behind its negotiations: its own Done in
+    the round says it is there, so the first in the order is granted, not skipped."""
+    c = ResourceController("lift", CFG)
+    roster = open_round(c, ["A", "B", "C"])  # requests at 0.00-0.02, then none
+    c.receive(Done("lift", roster.round, "B", ("A", "C")), 1.10)
+    c.receive(Done("lift", roster.round, "A", ("B", "C")), 1.15)
+    out = c.receive(Done("lift", roster.round, "C", ("A", "B")), 1.18)
+    assert sent(out, Order)[0].order == ("A", "B", "C")  # first come: no concession
+    assert [g.holder for g in sent(out, Grant)] == ["A"]  # A's last request: 1.18 s ago
+    # The same round decided at its deadline without A's Done: A is gone, B is served.
+    skipped = ResourceController("lift", CFG)
+    roster = open_round(skipped, ["A", "B", "C"])
+    skipped.receive(Done("lift", roster.round, "B", ("A", "C")), 1.10)
+    skipped.receive(Done("lift", roster.round, "C", ("A", "B")), 1.12)
+    out = skipped.tick(0.2 + CFG.decide)
+    assert sent(out, Order)[0].order == ("A", "B", "C")
+    assert [g.holder for g in sent(out, Grant)] == ["B"]
+
+
 def test_replayed_and_duplicate_requests_are_ignored():
     c = ResourceController("lift", CFG)
     c.receive(Request("lift", "A", 5), 0.0)

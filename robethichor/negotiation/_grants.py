@@ -34,8 +34,11 @@ A round:
    order, one holder at a time: a ``Grant`` with a lease and a fencing number
    one above the last one ever issued. A ``Release`` of that fencing number,
    or the lease running out on the resource's clock, passes it on. A member
-   whose last request is older than ``stale`` when its turn comes has gone:
-   it is skipped (and joins a later round if it asks again).
+   whose last signed word (a request, or its own ``Done`` or concession in
+   the round) is older than ``stale`` when its turn comes has gone: it is
+   skipped (and joins a later round if it asks again). Its ``Done`` counts:
+   under load its heartbeats can lag behind its negotiations, and a robot
+   that has just signed that its pairs are over is not gone.
 
 **Never two unexpired grants.** A grant is issued only in phase ``FREE``,
 which is entered only by a release of the current grant, by its expiry on
@@ -243,9 +246,9 @@ class ResourceController:
         if isinstance(statement, Request):
             out += self._on_request(statement, now)
         elif isinstance(statement, Accept | Agreement):
-            out += self._on_proof(statement)
+            out += self._on_proof(statement, now)
         elif isinstance(statement, Done):
-            out += self._on_done(statement)
+            out += self._on_done(statement, now)
         elif isinstance(statement, Release):
             out += self._on_release(statement, now)
         else:  # rosters, orders and grants are the resource's own words
@@ -315,7 +318,7 @@ class ResourceController:
                 out.append(Send(self.grant, robot))
         return out
 
-    def _on_proof(self, proof: Accept | Agreement) -> list[Effect]:
+    def _on_proof(self, proof: Accept | Agreement, now: float) -> list[Effect]:
         rnd = self.member_of.get(proof.winner)
         if rnd is None or rnd.id != proof.round or self.member_of.get(proof.loser) is not rnd:
             return self._drop("not-this-round")
@@ -327,16 +330,22 @@ class ResourceController:
         pair = frozenset((proof.winner, proof.loser))
         rnd.proofs.setdefault(pair, set()).add(
             (proof.winner, proof.loser, int(proof.rounds), proof.starter))
+        self._heard(proof.loser, now)  # its own signed concession
         return []
 
-    def _on_done(self, done: Done) -> list[Effect]:
+    def _on_done(self, done: Done, now: float) -> list[Effect]:
         rnd = self.member_of.get(done.robot)
         if rnd is None or rnd.id != done.round:
             return self._drop("not-this-round")
         if rnd.phase is not RoundPhase.NEGOTIATING:
             return self._drop("late-proof")
         rnd.done[done.robot] = frozenset(done.peers)
+        self._heard(done.robot, now)
         return []
+
+    def _heard(self, robot: str, now: float) -> None:
+        """A statement ``robot`` signed itself, for its round: it is still there."""
+        self.heard[robot] = max(self.heard.get(robot, now), now)
 
     def _on_release(self, release: Release, now: float) -> list[Effect]:
         robot = release.robot
