@@ -2,7 +2,7 @@
 
     python benchmarks/bench_session_timing.py [--runs N]
 
-The wall-clock bounds that used to sit in tests/test_zenoh_transport.py live
+The wall-clock bounds that used to sit in tests/transport/test_zenoh_transport.py live
 here, printed as figures beside the bound the test used to assert (timing
 depends on the machine's load; tests check only what happened):
 

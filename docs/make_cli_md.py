@@ -1,7 +1,7 @@
 """Regenerate the generated parts of docs/cli.md from the commands' own ``--help``.
 
 Run ``python3 docs/make_cli_md.py`` from the checkout after adding or changing a
-command or an option; ``tests/test_cli_docs.py`` fails until docs/cli.md matches.
+command or an option; ``tests/cli/test_cli_docs.py`` fails until docs/cli.md matches.
 
 The page has one section per command. In each, the block between
 ``<!-- BEGIN generated: robethichor CMD -->`` and ``<!-- END generated: robethichor

@@ -197,7 +197,7 @@ class ResourceRounds:
     resource's ``stale`` second, and no more, since every request costs the
     resource a signature check and an answer (at 0.1 s, thirty robots and five
     resources on two loaded cores answered so late that no robot held within a
-    minute: tests/test_fleet_mesh.py); ``pair_timeout`` bounds
+    minute: tests/fleet/test_fleet_mesh.py); ``pair_timeout`` bounds
     each pairwise negotiation; ``repeat`` how often concessions are sent again
     until the order comes (a resource that restarted has lost them).
     """

@@ -16,7 +16,7 @@ engine weighs an offer by the *sum* of the grades its conditions activate
 conditions, answers may be ties, and the grades must land on the domain's
 own integer scale rather than on a log scale with no origin. For one
 disposition against another and no ties the two models order the items
-alike (``tests/test_app_questionnaire.py`` checks this against ``choix``).
+alike (``tests/app/test_app_questionnaire.py`` checks this against ``choix``).
 
 The fit is the maximum a posteriori grades under a Gaussian prior (the mean
 of the domain's encounter users when the app has them, else the middle of

@@ -3,7 +3,7 @@
 rdflib and pyshacl are used through their documented surface everywhere
 else. The few places that rely on more -- a private attribute, a log
 message's wording, a class deep inside a package -- are here, and only here,
-so an upgrade is checked in one file: ``tests/test_engines_contract.py``
+so an upgrade is checked in one file: ``tests/ontology/test_engines_contract.py``
 holds each of them to what this module relies on, and ``pyproject.toml``
 caps both libraries below the next version that could change them.
 

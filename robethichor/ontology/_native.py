@@ -5,7 +5,7 @@ Its SPARQL constraints and targets used to run in rdflib's evaluator, written
 in Python (two thirds of a profile's validation: hundreds of milliseconds at
 n = 300); pyshacl runs them on oxigraph when the data graph is an oxigraph
 store, parsing each text in Rust in microseconds, and evaluates SHACL Core on
-the same store. Every verdict stays pyshacl's (``tests/test_shapes_truth.py``
+the same store. Every verdict stays pyshacl's (``tests/ontology/test_shapes_truth.py``
 holds each bundled example and persona to plain pyshacl on rdflib's store).
 
 The pyshacl internals this relies on (its data graph over an oxigraph store,

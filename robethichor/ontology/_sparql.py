@@ -21,7 +21,7 @@ pasted into query text.
 
 Rows come back as rdflib terms in tuples named by the query's variables
 (``row.cp``, ``row[0]``), CONSTRUCT results as rdflib triples: the callers
-cannot tell the engines apart, and ``tests/test_native_queries.py`` holds
+cannot tell the engines apart, and ``tests/ontology/test_native_queries.py`` holds
 every query and rule to rdflib's rows.
 """
 

@@ -5,7 +5,7 @@ session exists (a dict look-up, a signature check, memory for a session id)
 is decided here, from the HELLO, the trust folder, the clock reading the
 caller passes and this object's own counters. It does no I/O, reads no clock
 and touches no session, so its rules are tested alone
-(tests/test_admission.py) and the multiplexer's rules about sessions
+(tests/transport/test_admission.py) and the multiplexer's rules about sessions
 (crossing, deferral, one established session per peer) stay about sessions.
 
 The checks, cheapest first, each with the reason the caller counts:

@@ -4,7 +4,7 @@ Why a table: a session's safety rests on refusing input that does not belong
 to its phase (a REVEAL before the HELLO it opens, a turn before the peer is
 authenticated, anything after the end). Written as ``if`` chains spread over
 the handlers, those refusals could only be checked by reading every handler;
-as one table they are data a test enumerates (tests/test_phases.py), and the
+as one table they are data a test enumerates (tests/transport/test_phases.py), and the
 session's dispatch is one look-up (``step``) before any handler runs.
 
 Phases (``Phase``), per role (``SessionRole``)::
