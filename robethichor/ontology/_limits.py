@@ -6,21 +6,20 @@ See ``robethichor._limits`` for the caps, their defaults and how to raise them.
 
 from __future__ import annotations
 
-from rdflib import Graph, Literal, URIRef
+from rdflib import Graph, Literal
 from rdflib.term import Node
 
 from robethichor._limits import Limits, current_limits, over_cap
 
 from ._engines import MemoryStore
+from ._namespaces import RDFS, RE, SKOS
 
 __all__ = ["CappedStore", "check_legacy", "check_terms"]
 
-_RE = "https://w3id.org/robethichor/core#"
-_GRADE, _ASSERTION = URIRef(_RE + "hasGrade"), URIRef(_RE + "hasAssertion")
+_GRADE, _ASSERTION = RE.hasGrade, RE.hasAssertion
 #: Literals that name or describe a term rather than give a value.
-_ANNOTATIONS = frozenset(URIRef(i) for i in (
-    "http://www.w3.org/2000/01/rdf-schema#label", "http://www.w3.org/2000/01/rdf-schema#comment",
-    _RE + "legacyName", _RE + "description", "http://www.w3.org/2004/02/skos/core#definition"))
+_ANNOTATIONS = frozenset((RDFS.label, RDFS.comment, RE.legacyName, RE.description,
+                          SKOS.definition))
 
 
 class CappedStore(MemoryStore):

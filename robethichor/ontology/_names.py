@@ -78,7 +78,13 @@ class Names:
         return {p: str(ns) for p, ns in self.manager.namespaces()}
 
     def short(self, iri: str | None) -> str:
-        """``campus:d_exam`` for a term of a bound namespace, the IRI otherwise."""
+        """``campus:d_exam`` for a term of a bound namespace, the IRI otherwise.
+
+        Not rdflib's ``NamespaceManager.curie``: that one keeps every IRI and
+        every namespace it is asked about in the manager, which lives as long as
+        the domain, and messages name a fresh document IRI each time; and it
+        writes a namespace's own IRI as ``prefix:``, which reads back as nothing.
+        """
         if iri is None:
             return ""
         for namespace, prefix in self._sorted:
@@ -98,12 +104,14 @@ class Names:
         return _IRI.sub(shorten, message)
 
     def expand(self, name: str) -> str | None:
-        """The IRI of ``prefix:name`` when the prefix is bound, else None."""
-        if ":" not in name or name.startswith(("http:", "https:", "urn:", "file:")):
+        """The IRI of ``prefix:name`` when the prefix is bound, else None (rdflib's
+        ``expand_curie``; an IRI such as ``https://...`` is no prefixed name)."""
+        if name.startswith(("http:", "https:", "urn:", "file:")):
             return None
-        prefix, local = name.split(":", 1)
-        namespace = self.prefixes.get(prefix)
-        return None if namespace is None else namespace + local
+        try:
+            return str(self.manager.expand_curie(name))
+        except ValueError:  # no colon, or a prefix no file binds
+            return None
 
 
 class LoadedDomain(Protocol):

@@ -1,5 +1,8 @@
 """The namespaces of the bundled ontologies and the project's prefix table (docs/architecture.md).
 
+The one vocabulary module: ``RE`` is the core ontology as an rdflib
+``DefinedNamespace`` (closed: an undeclared term fails where it is written),
+the others are open ``Namespace`` values (terms are minted in them).
 ``PREFIXES`` is the one table of the project's own prefixes: ``bind_all``
 binds it on graphs so serialized Turtle reads well, ``_report.compact``
 writes it into messages made without a domain at hand, and ``_names.Names``
@@ -10,15 +13,78 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from rdflib import Graph, Namespace
-from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD
+from rdflib import Graph, Namespace, URIRef
+from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD, DefinedNamespace
 
 __all__ = [
     "AIR", "HOS", "LEGACY", "OWL", "PAPER", "PREFIXES", "RDF", "RDFS", "RE", "RULES", "SH", "SKOS",
     "XSD", "bind_all", "english_text", "namespace_of",
 ]
 
-RE = Namespace("https://w3id.org/robethichor/core#")
+
+class RE(DefinedNamespace):
+    """The core vocabulary (``ontologies/core.ttl``), term by term.
+
+    A closed namespace: a misspelt term (``RE.hasGrades``) fails where it is
+    written instead of minting an IRI no file declares, and mypy sees every
+    term. ``tests/test_bundled_ontologies.py`` holds this list to exactly
+    the terms ``core.ttl`` declares, so it cannot drift from the ontology.
+    """
+
+    _NS = Namespace("https://w3id.org/robethichor/core#")
+    _fail = True
+
+    # classes
+    ConditionAssertion: URIRef
+    Context: URIRef
+    ContextProfile: URIRef
+    Disposition: URIRef
+    EthicalImplication: URIRef
+    EthicalProfile: URIRef
+    Grade: URIRef
+    GradeScale: URIRef
+    HealthcareFacility: URIRef
+    Location: URIRef
+    NegativeImpact: URIRef
+    Polarity: URIRef
+    PositiveImpact: URIRef
+    PublicSpace: URIRef
+    Rule: URIRef
+    StatusCondition: URIRef
+    Task: URIRef
+    TransportHub: URIRef
+    User: URIRef
+    UserStatus: URIRef
+    # properties
+    activates: URIRef
+    age: URIRef
+    condition: URIRef
+    contextAttribute: URIRef
+    description: URIRef
+    disclosable: URIRef
+    disclosureOrder: URIRef
+    forContextClass: URIRef
+    gradeValue: URIRef
+    gradedDisposition: URIRef
+    hasAssertion: URIRef
+    hasContextProfile: URIRef
+    hasGrade: URIRef
+    hasImplication: URIRef
+    holds: URIRef
+    implicates: URIRef
+    impliesContextClass: URIRef
+    inferredBy: URIRef
+    isDefaultContendedTask: URIRef
+    legacyName: URIRef
+    locatedAt: URIRef
+    maxGrade: URIRef
+    minGrade: URIRef
+    observedAt: URIRef
+    polarity: URIRef
+    profileOf: URIRef
+    rules: URIRef
+    statusOf: URIRef
+
 PAPER = Namespace("https://w3id.org/robethichor/paper#")
 AIR = Namespace("https://w3id.org/robethichor/airport#")
 HOS = Namespace("https://w3id.org/robethichor/hospital#")
@@ -32,7 +98,7 @@ LEGACY = Namespace("https://w3id.org/robethichor/legacy#")
 
 #: The project's prefixes, in the order they win: a file cannot rebind them.
 PREFIXES: tuple[tuple[str, Namespace], ...] = (
-    ("re", RE), ("paper", PAPER), ("air", AIR), ("hos", HOS), ("rules", RULES),
+    ("re", Namespace(str(RE))), ("paper", PAPER), ("air", AIR), ("hos", HOS), ("rules", RULES),
     ("legacy", LEGACY), ("rdf", Namespace(str(RDF))), ("rdfs", Namespace(str(RDFS))),
     ("owl", Namespace(str(OWL))), ("xsd", Namespace(str(XSD))), ("skos", Namespace(str(SKOS))),
     ("sh", Namespace(str(SH))),

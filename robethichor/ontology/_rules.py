@@ -58,7 +58,7 @@ from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
 from ._domain import Domain
-from ._namespaces import RDF, RDFS, RE, XSD
+from ._namespaces import RDF, RDFS, RE, RULES, XSD
 from ._sparql import (
     check,
     construct,
@@ -84,7 +84,7 @@ __all__ = [
     "run_rules",
 ]
 
-RULES_NS = "https://w3id.org/robethichor/rules#"
+RULES_NS = str(RULES)  # the rules' namespace (``_namespaces.RULES``), as a string
 _MAX_ROUNDS = 20
 
 

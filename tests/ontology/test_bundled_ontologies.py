@@ -38,6 +38,20 @@ def load_json(path: Path) -> dict:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+def test_the_core_namespace_lists_exactly_the_terms_core_ttl_declares():
+    core = Graph().parse(data_dir("ontologies") / "core.ttl", format="turtle")
+    declared = {str(s) for s in core.subjects()
+                if isinstance(s, URIRef) and str(s).startswith(str(RE)) and str(s) != str(RE)}
+    listed = {str(RE[name]) for name in RE.__annotations__ if not name.startswith("_")}
+    assert listed == declared, (f"only in RE: {sorted(listed - declared)}; "
+                                f"only in core.ttl: {sorted(declared - listed)}")
+
+
+def test_a_misspelt_core_term_fails_where_it_is_written():
+    with pytest.raises(AttributeError, match="hasGrades"):
+        RE.hasGrades  # noqa: B018
+
+
 def persona_ns(persona: str) -> str:
     return f"https://w3id.org/robethichor/examples/personas/{persona}#"
 
