@@ -21,8 +21,6 @@
 * ``seal`` / ``open_frame`` — signed statements (requests, concessions,
   rosters, orders, grants, releases) that any holder of the trust folder can
   check, the frames of the resource's rounds;
-* ``FaultInjectionTransport`` / ``FaultPlan`` / ``Adversary`` — two agents on a
-  simulated, hostile network with a simulated clock and a keyless attacker, for tests;
 * ``ZenohTransport`` — the sessions over Eclipse Zenoh, peer to peer;
   ``zenoh_config`` — the one Zenoh configuration builder (agents, clients,
   routers), ``zenoh_options_file`` — the one reader of ``--zenoh-config``
@@ -42,7 +40,6 @@ from ._auth import (
     peek_turn,
     readable_by_others,
 )
-from ._faults import Adversary, FaultInjectionTransport, FaultPlan, Side, SimulationReport
 from ._frames import Frame, FrameKind, join_frame, split_frame
 from ._handshake import bound_arrival, commitment, draw_starter, first_come
 from ._mux import Multiplexer
@@ -92,7 +89,6 @@ __all__ = [
     "seal",
     "statement_body",
     "statement_signature",
-    "Adversary",
     "Admission",
     "Answer",
     "Event",
@@ -120,16 +116,12 @@ __all__ = [
     "DropReason",
     "EndReason",
     "Envelope",
-    "FaultInjectionTransport",
-    "FaultPlan",
     "Provider",
     "Refusal",
     "Session",
     "SessionConfig",
     "SessionResult",
     "SessionRole",
-    "Side",
-    "SimulationReport",
     "WireKind",
     "ZenohEntity",
     "ZenohOptions",

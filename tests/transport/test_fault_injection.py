@@ -32,16 +32,14 @@ from robethichor.transport import (
     Answer,
     Decision,
     EndReason,
-    FaultInjectionTransport,
-    FaultPlan,
     Identity,
     Multiplexer,
     Request,
     SessionAuth,
     SessionConfig,
-    Side,
     TrustStore,
 )
+from tests.fault_sim import FaultInjectionTransport, FaultPlan, Side
 
 RUNS = 10_000
 POOL = [f"https://w3id.org/robethichor/paper#c{i}" for i in range(14)]

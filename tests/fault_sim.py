@@ -1,10 +1,14 @@
 """A fault-injection transport: two agents, one simulated network, one simulated clock.
 
+Test support (moved out of the library, issue 19): it drives the public
+``robethichor.transport`` API only (``Multiplexer``, frames, envelopes), so it
+needs no internals; ``tests/test_fault_injection.py`` runs it.
+
 The session layer claims that no fault on the wire and no message an attacker
 can make lets both robots take the contended resource, and that each robot
 decides within a bounded time. Claims like that are only believable after many
 adversarial runs, and real networks are too slow and too polite for that, so
-this module runs both agents' :class:`~robethichor.transport._mux.Multiplexer`
+this module runs both agents' :class:`~robethichor.transport.Multiplexer`
 in-process on a discrete-event clock and a seeded RNG. Every frame can be
 dropped, duplicated, delayed, reordered or corrupted; one agent can crash at a
 random point (liveliness then tells the survivor after a lease) or freeze for
@@ -27,13 +31,21 @@ import heapq
 import random
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import TypeAlias
 
-from robethichor.transport._frames import FrameKind, join_frame
-from robethichor.transport._mux import Multiplexer
-from robethichor.transport._mux_types import Channel, Ended, Request
-from robethichor.transport._session_types import SessionResult
-from robethichor.transport._wire import Envelope, WireKind, encode
+from robethichor.transport import (
+    Channel,
+    Ended,
+    Envelope,
+    FrameKind,
+    Multiplexer,
+    Out,
+    Request,
+    SessionResult,
+    WireKind,
+    encode,
+    join_frame,
+)
 
 __all__ = ["Adversary", "FaultInjectionTransport", "FaultPlan", "Side", "SimulationReport"]
 
@@ -208,162 +220,7 @@ class FaultInjectionTransport:
         ``requests[INITIATOR]`` starts at 0; ``requests[RESPONDER]``, if given,
         at ``plan.both_at`` (a simultaneous start when that is about 0).
         """
-        plan, rng = self._plan, self._rng
-        names = {side: mux.name for side, mux in agents.items()}
-        side_of = {name: side for side, name in names.items()}
-        report = SimulationReport(ended={s: [] for s in agents}, requests={s: [] for s in agents})
-        heap: list[tuple[float, int, int, Side, Any]] = []
-        counter = 0
-        in_flight = 0
-        handled = {side: 0 for side in agents}
-        crashed: set[Side] = set()
-        frozen_backlog: list[tuple[int, Side, Any]] = []
-        tick_at: dict[Side, float] = {}
-
-        heappush = heapq.heappush
-
-        def push(at: float, what: int, side: Side, data: Any = None) -> None:
-            nonlocal counter, in_flight
-            counter += 1
-            in_flight += what == _DELIVER or what == _ATTACK
-            heappush(heap, (at, counter, what, side, data))
-
-        def other(side: Side) -> Side:
-            return Side.RESPONDER if side is Side.INITIATOR else Side.INITIATOR
-
-        cut_from, cut_to = plan.cut if plan.cut is not None else (0.0, 0.0)
-
-        def in_cut(at: float) -> bool:
-            return cut_from <= at < cut_to
-
-        # The plan's numbers, read once: ``transmit`` runs for every frame of every
-        # run. ``lo + span * random()`` is what ``rng.uniform(lo, hi)`` computes, so
-        # the same seed still draws the same numbers.
-        random_ = rng.random
-        drop, duplicate, corrupt, reorder = plan.drop, plan.duplicate, plan.corrupt, plan.reorder
-        delay_lo, delay_span = plan.delay[0], plan.delay[1] - plan.delay[0]
-        reorder_delay = plan.reorder_delay
-        capture = self._capture
-
-        def transmit(side: Side, out: Any, now: float) -> None:
-            for send in out.sends:
-                peer = send.peer
-                target = side_of.get(peer)
-                report.sent += 1
-                frame = (send.channel, send.sid, send.data)
-                captured = capture.get(peer)
-                if captured is None:
-                    captured = capture[peer] = []
-                captured.append(frame)
-                if target is None or random_() < drop or in_cut(now):
-                    report.lost += 1
-                    continue
-                copies = 2 if random_() < duplicate else 1
-                for _ in range(copies):
-                    if random_() < corrupt:
-                        message = (frame[0], frame[1], _corrupt(frame[2], rng))
-                        report.lost += 1
-                    else:
-                        message = frame  # the same tuple: the receiver never changes it
-                    at = now + (delay_lo + delay_span * random_())
-                    if random_() < reorder:
-                        at += reorder_delay * random_()
-                    push(at, _DELIVER, target, message)
-            if out.ended:
-                report.ended[side].extend(out.ended)
-            schedule_tick(side)
-
-        def schedule_tick(side: Side) -> None:
-            deadline = agents[side].next_deadline()
-            if deadline is not None and deadline < tick_at.get(side, float("inf")):
-                tick_at[side] = deadline
-                push(deadline, _TICK, side)
-
-        def frozen(side: Side, at: float) -> bool:
-            return plan.hang is side and plan.hang_at <= at < plan.hang_at + plan.hang_for
-
-        # Junk and the adversary's frames, at random times (built when they fire,
-        # from what has been captured by then).
-        for side in agents:
-            for _ in range(plan.junk):
-                push(rng.uniform(0, horizon / 2), _DELIVER, side,
-                     _junk(rng, names[side], names[other(side)]))
-        attack = plan.adversary
-        for kind, count in (("replay", attack.replay), ("mutate", attack.mutate),
-                            ("forge", attack.forge), ("flood", attack.flood)):
-            for _ in range(count):
-                push(rng.uniform(0, horizon / 3), _ATTACK, rng.choice(list(agents)), kind)
-
-        if plan.cut is not None and plan.lease is not None:
-            if plan.cut[1] - plan.cut[0] > plan.lease:
-                for side in agents:
-                    push(plan.cut[0] + plan.lease, _LOST, side)
-        if plan.hang is not None and plan.lease is not None and plan.hang_for > plan.lease:
-            push(plan.hang_at + plan.lease, _LOST, other(plan.hang))
-
-        push(0.0, _START, Side.INITIATOR, requests[Side.INITIATOR])
-        starts = 1
-        if Side.RESPONDER in requests:
-            push(plan.both_at or 0.0, _START, Side.RESPONDER, requests[Side.RESPONDER])
-            starts += 1
-        now = 0.0
-        while heap:
-            at, _, what, side, data = heapq.heappop(heap)
-            in_flight -= what in (_DELIVER, _ATTACK)
-            if at > horizon:
-                break
-            now = at
-            report.events += 1
-            if what == _TICK and tick_at.get(side) == at:
-                del tick_at[side]
-            if what == _ATTACK:
-                frame = self._attack(data, side, names)
-                if frame is None or in_cut(now):
-                    continue
-                report.injected += 1
-                what, data = _DELIVER, frame
-            if side in crashed:
-                continue
-            if frozen(side, now):
-                frozen_backlog.append((what, side, data))
-                if len(frozen_backlog) == 1:
-                    push(plan.hang_at + plan.hang_for, _TICK, side)
-                continue
-            batch = [(what, side, data)]
-            if frozen_backlog and side is plan.hang:
-                batch = frozen_backlog + batch
-                rng.shuffle(batch)
-                frozen_backlog = []
-            for what_, side_, data_ in batch:
-                if side_ in crashed:
-                    break
-                if plan.crash is side_ and what_ != _TICK and handled[side_] >= plan.crash_after:
-                    crashed.add(side_)
-                    report.crashed, report.crashed_at = side_, now
-                    if plan.lease is not None:
-                        push(now + plan.lease, _LOST, other(side_))
-                    break
-                mux = agents[side_]
-                if what_ == _DELIVER:
-                    handled[side_] += 1
-                    report.delivered += 1
-                    channel, sid, frame = data_
-                    transmit(side_, mux.receive(channel, sid, frame, now), now)
-                elif what_ == _START:
-                    starts -= 1
-                    handled[side_] += 1
-                    report.requests[side_].append((data_.token, now))
-                    transmit(side_, mux.negotiate(data_, now), now)
-                elif what_ == _TICK:
-                    transmit(side_, mux.tick(now), now)
-                else:
-                    transmit(side_, mux.peer_lost(names[other(side_)], now), now)
-            if not in_flight and not starts and all(
-                k in crashed or agents[k].idle for k in agents
-            ):
-                break
-        report.end_time = now
-        return report
+        return _Simulation(self, agents, horizon).run(requests)
 
     def _attack(self, kind: str, towards: Side,
                 names: dict[Side, str]) -> tuple[Channel, str, bytes] | None:
@@ -435,3 +292,209 @@ def _junk(rng: random.Random, me: str, peer: str) -> tuple[Channel, str, bytes]:
             me.encode() + b'","n":1,"k":"surrender","p":{}}'
         )
     return Channel.HELLO, "", b"x" * 70_000
+
+#: What one simulated event carries: a frame, a request, an attack's kind, or nothing.
+_Data: TypeAlias = "tuple[Channel, str, bytes] | Request | str | None"
+#: One pending event: (time, tie-break counter, kind, receiving side, data).
+_Event: TypeAlias = "tuple[float, int, int, Side, _Data]"
+
+
+class _Simulation:
+    """One run's state: the event heap, the clock, and what each side has been through.
+
+    Why a class: the event loop, the network (``transmit``) and the faults share
+    this state; as closures in one function they made a 168-line ``run``.
+    The order of the RNG draws is the old function's, so a seed still gives
+    the same run.
+    """
+
+    def __init__(self, owner: FaultInjectionTransport, agents: dict[Side, Multiplexer],
+                 horizon: float) -> None:
+        self.owner, self.agents, self.horizon = owner, agents, horizon
+        self.plan, self.rng = owner._plan, owner._rng
+        self.names = {side: mux.name for side, mux in agents.items()}
+        self.side_of = {name: side for side, name in self.names.items()}
+        self.report = SimulationReport(ended={s: [] for s in agents},
+                                       requests={s: [] for s in agents})
+        self.heap: list[_Event] = []
+        self.counter = 0
+        self.in_flight = 0
+        self.handled = {side: 0 for side in agents}
+        self.crashed: set[Side] = set()
+        self.frozen_backlog: list[tuple[int, Side, _Data]] = []
+        self.tick_at: dict[Side, float] = {}
+        self.starts = 0
+        plan = self.plan
+        self.cut_from, self.cut_to = plan.cut if plan.cut is not None else (0.0, 0.0)
+        # The plan's numbers, read once: ``transmit`` runs for every frame of every
+        # run. ``lo + span * random()`` is what ``rng.uniform(lo, hi)`` computes, so
+        # the same seed still draws the same numbers.
+        self.random = self.rng.random
+        self.delay_lo, self.delay_span = plan.delay[0], plan.delay[1] - plan.delay[0]
+
+    def push(self, at: float, what: int, side: Side, data: _Data = None) -> None:
+        self.counter += 1
+        self.in_flight += what == _DELIVER or what == _ATTACK
+        heapq.heappush(self.heap, (at, self.counter, what, side, data))
+
+    @staticmethod
+    def other(side: Side) -> Side:
+        return Side.RESPONDER if side is Side.INITIATOR else Side.INITIATOR
+
+    def in_cut(self, at: float) -> bool:
+        return self.cut_from <= at < self.cut_to
+
+    def frozen(self, side: Side, at: float) -> bool:
+        plan = self.plan
+        return plan.hang is side and plan.hang_at <= at < plan.hang_at + plan.hang_for
+
+    # -- the network --------------------------------------------------------------------
+
+    def transmit(self, side: Side, out: Out, now: float) -> None:
+        """What ``side`` sent, through the faults: lost, duplicated, corrupted, delayed."""
+        plan, report, random_ = self.plan, self.report, self.random
+        capture = self.owner._capture
+        for send in out.sends:
+            peer = send.peer
+            target = self.side_of.get(peer)
+            report.sent += 1
+            frame = (send.channel, send.sid, send.data)
+            captured = capture.get(peer)
+            if captured is None:
+                captured = capture[peer] = []
+            captured.append(frame)
+            if target is None or random_() < plan.drop or self.in_cut(now):
+                report.lost += 1
+                continue
+            copies = 2 if random_() < plan.duplicate else 1
+            for _ in range(copies):
+                if random_() < plan.corrupt:
+                    message = (frame[0], frame[1], _corrupt(frame[2], self.rng))
+                    report.lost += 1
+                else:
+                    message = frame  # the same tuple: the receiver never changes it
+                at = now + (self.delay_lo + self.delay_span * random_())
+                if random_() < plan.reorder:
+                    at += plan.reorder_delay * random_()
+                self.push(at, _DELIVER, target, message)
+        if out.ended:
+            report.ended[side].extend(out.ended)
+        self.schedule_tick(side)
+
+    def schedule_tick(self, side: Side) -> None:
+        deadline = self.agents[side].next_deadline()
+        if deadline is not None and deadline < self.tick_at.get(side, float("inf")):
+            self.tick_at[side] = deadline
+            self.push(deadline, _TICK, side)
+
+    # -- the run ------------------------------------------------------------------------
+
+    def seed_events(self, requests: dict[Side, Request]) -> None:
+        """Junk, the adversary's frames, the liveliness losses and the starts."""
+        plan, rng, horizon = self.plan, self.rng, self.horizon
+        # Junk and the adversary's frames, at random times (built when they fire,
+        # from what has been captured by then).
+        for side in self.agents:
+            for _ in range(plan.junk):
+                self.push(rng.uniform(0, horizon / 2), _DELIVER, side,
+                          _junk(rng, self.names[side], self.names[self.other(side)]))
+        attack = plan.adversary
+        for kind, count in (("replay", attack.replay), ("mutate", attack.mutate),
+                            ("forge", attack.forge), ("flood", attack.flood)):
+            for _ in range(count):
+                self.push(rng.uniform(0, horizon / 3), _ATTACK, rng.choice(list(self.agents)),
+                          kind)
+        if plan.cut is not None and plan.lease is not None:
+            if plan.cut[1] - plan.cut[0] > plan.lease:
+                for side in self.agents:
+                    self.push(plan.cut[0] + plan.lease, _LOST, side)
+        if plan.hang is not None and plan.lease is not None and plan.hang_for > plan.lease:
+            self.push(plan.hang_at + plan.lease, _LOST, self.other(plan.hang))
+        self.push(0.0, _START, Side.INITIATOR, requests[Side.INITIATOR])
+        self.starts = 1
+        if Side.RESPONDER in requests:
+            self.push(plan.both_at or 0.0, _START, Side.RESPONDER, requests[Side.RESPONDER])
+            self.starts += 1
+
+    def run(self, requests: dict[Side, Request]) -> SimulationReport:
+        self.seed_events(requests)
+        now = 0.0
+        while self.heap:
+            at, _, what, side, data = heapq.heappop(self.heap)
+            self.in_flight -= what in (_DELIVER, _ATTACK)
+            if at > self.horizon:
+                break
+            now = at
+            self.report.events += 1
+            if self.step(what, side, data, now) and self.quiet():
+                break
+        self.report.end_time = now
+        return self.report
+
+    def quiet(self) -> bool:
+        """Nothing in flight, nothing to start, every live side idle: the run is over."""
+        return not self.in_flight and not self.starts and all(
+            k in self.crashed or self.agents[k].idle for k in self.agents)
+
+    def step(self, what: int, side: Side, data: _Data, now: float) -> bool:
+        """One popped event: an attack becomes a frame; a frozen side keeps it for later.
+
+        ``False``: nothing reached a multiplexer (then the run cannot have just ended).
+        """
+        plan = self.plan
+        if what == _TICK and self.tick_at.get(side) == now:
+            del self.tick_at[side]
+        if what == _ATTACK:
+            assert isinstance(data, str)
+            frame = self.owner._attack(data, side, self.names)
+            if frame is None or self.in_cut(now):
+                return False
+            self.report.injected += 1
+            what, data = _DELIVER, frame
+        if side in self.crashed:
+            return False
+        if self.frozen(side, now):
+            self.frozen_backlog.append((what, side, data))
+            if len(self.frozen_backlog) == 1:
+                self.push(plan.hang_at + plan.hang_for, _TICK, side)
+            return False
+        batch = [(what, side, data)]
+        if self.frozen_backlog and side is plan.hang:
+            batch = self.frozen_backlog + batch
+            self.rng.shuffle(batch)
+            self.frozen_backlog = []
+        for what_, side_, data_ in batch:
+            if side_ in self.crashed or self.crash_now(what_, side_, now):
+                break
+            self.handle(what_, side_, data_, now)
+        return True
+
+    def crash_now(self, what: int, side: Side, now: float) -> bool:
+        plan = self.plan
+        if plan.crash is side and what != _TICK and self.handled[side] >= plan.crash_after:
+            self.crashed.add(side)
+            self.report.crashed, self.report.crashed_at = side, now
+            if plan.lease is not None:
+                self.push(now + plan.lease, _LOST, self.other(side))
+            return True
+        return False
+
+    def handle(self, what: int, side: Side, data: _Data, now: float) -> None:
+        """One event reaches ``side``'s multiplexer; what it sends goes on the network."""
+        mux = self.agents[side]
+        if what == _DELIVER:
+            assert isinstance(data, tuple)
+            self.handled[side] += 1
+            self.report.delivered += 1
+            channel, sid, frame = data
+            self.transmit(side, mux.receive(channel, sid, frame, now), now)
+        elif what == _START:
+            assert isinstance(data, Request)
+            self.starts -= 1
+            self.handled[side] += 1
+            self.report.requests[side].append((data.token, now))
+            self.transmit(side, mux.negotiate(data, now), now)
+        elif what == _TICK:
+            self.transmit(side, mux.tick(now), now)
+        else:
+            self.transmit(side, mux.peer_lost(self.names[self.other(side)], now), now)
