@@ -20,7 +20,8 @@ the bytecode an installed package has): ``robethichor explain`` on the README
 example (target <= 0.45 s, <= 35x ``python -c pass``) and ``robethichor
 validate`` with no argument (target <= 0.6 s), wall and CPU seconds, each
 also as a ratio (on a loaded machine the wall clock counts the time other
-processes held the cores; the CPU ratio does not).
+processes held the cores; the CPU ratio does not); each on a first run (no
+report kept) and on the same bytes again (pyshacl's verdicts kept on disk).
 
 Run: ``python benchmarks/bench_reasoning.py`` (about a minute on 2 cores).
 """
@@ -134,29 +135,47 @@ def _once(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
 
 
 def _processes(runs: int = 5) -> list[str]:
-    """The commands' whole-process times beside ``python -c pass``, pair by pair."""
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    """The commands' whole-process times beside ``python -c pass``, pair by pair.
+
+    Each command twice: "first run", with an empty report folder (every file validated
+    by pyshacl, as on a first use), and "same bytes again", with the folder an earlier
+    run of the same command filled (pyshacl's kept verdicts, ``_kept_reports``).
+    """
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHONDONTWRITEBYTECODE", "ROBETHICHOR_NO_CACHE")}
     script = shutil.which("robethichor")
     command = [script] if script else [sys.executable, "-c",
                                        "from robethichor.cli import run; run()"]
     baseline = [sys.executable, "-c", "pass"]
     rows = []
-    for name, args, target in (("explain (README example)", EXPLAIN, "<= 0.45 s, <= 35x"),
-                               ("validate (no argument)", ["validate"], "<= 0.6 s")):
-        _once(command + args, env)  # warm-up: bytecode written, files in the page cache
-        _once(baseline, env)
-        pairs = [(_once(command + args, env), _once(baseline, env)) for _ in range(runs)]
-        wall = statistics.median(a[0] for a, _ in pairs)
-        cpu = statistics.median(a[1] for a, _ in pairs)
-        base = statistics.median(b[0] for _, b in pairs)
-        base_cpu = statistics.median(b[1] for _, b in pairs)
-        ratio = statistics.median(a[0] / b[0] for a, b in pairs)
-        cpu_ratio = statistics.median(a[1] / max(b[1], 1e-3) for a, b in pairs)
-        rows.append(f"{name:<26} wall {wall:5.2f} s  CPU {cpu:5.2f} s  "
-                    f"python -c pass {base * 1000:4.0f} ms (CPU {base_cpu * 1000:3.0f} ms)  "
-                    f"ratio {ratio:5.1f}x wall, {cpu_ratio:5.1f}x CPU  (target {target})")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, args, target in (("explain (README example)", EXPLAIN, "<= 0.45 s, <= 35x"),
+                                   ("validate (no argument)", ["validate"], "<= 0.6 s")):
+            kept = {**env, "ROBETHICHOR_CACHE_DIR": str(Path(tmp) / name.split()[0])}
+            _once(command + args, kept)  # warm-up: bytecode written, reports kept, page cache
+            _once(baseline, env)
+            for when, fresh in (("first run", True), ("same bytes again", False)):
+                pairs = []
+                for k in range(runs):
+                    run_env = {**env, "ROBETHICHOR_CACHE_DIR": str(Path(tmp) / f"{when}{k}")} \
+                        if fresh else kept
+                    pairs.append((_once(command + args, run_env), _once(baseline, env)))
+                rows.append(_row(f"{name}, {when}", pairs, target))
     rows.append(f"(load average {os.getloadavg()[0]:.1f} at the end)")
     return rows
+
+
+def _row(name: str, pairs: list[tuple[tuple[float, float], tuple[float, float]]],
+         target: str) -> str:
+    wall = statistics.median(a[0] for a, _ in pairs)
+    cpu = statistics.median(a[1] for a, _ in pairs)
+    base = statistics.median(b[0] for _, b in pairs)
+    base_cpu = statistics.median(b[1] for _, b in pairs)
+    ratio = statistics.median(a[0] / b[0] for a, b in pairs)
+    cpu_ratio = statistics.median(a[1] / max(b[1], 1e-3) for a, b in pairs)
+    return (f"{name:<44} wall {wall:5.2f} s  CPU {cpu:5.2f} s  "
+            f"python -c pass {base * 1000:4.0f} ms (CPU {base_cpu * 1000:3.0f} ms)  "
+            f"ratio {ratio:5.1f}x wall, {cpu_ratio:5.1f}x CPU  (target {target})")
 
 
 def main() -> int:

@@ -68,20 +68,22 @@ def _situation(
         load_observations,
         load_profile,
         load_status,
+        reports_kept_on_disk,
     )
 
     from ._common import domain_for
 
-    domain = configured(domain_for(domain_files, rules), shapes, free_contexts)
-    return Situation(
-        domain,
-        profile=load_profile(profile, domain=domain),
-        status=None if status is None else load_status(status, domain=domain),
-        context=load_context(context, domain=domain),
-        observations=None if observations is None else load_observations(
-            observations, domain=domain
-        ),
-    )
+    with reports_kept_on_disk():  # the same bytes again: pyshacl's kept verdict (issue 20)
+        domain = configured(domain_for(domain_files, rules), shapes, free_contexts)
+        return Situation(
+            domain,
+            profile=load_profile(profile, domain=domain),
+            status=None if status is None else load_status(status, domain=domain),
+            context=load_context(context, domain=domain),
+            observations=None if observations is None else load_observations(
+                observations, domain=domain
+            ),
+        )
 
 
 def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:

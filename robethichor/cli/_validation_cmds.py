@@ -132,7 +132,13 @@ def run_validate(
     check of ``--domain`` is skipped with a warning naming ``--no-reasoner``
     and the exit code comes from SHACL alone.
     """
-    from robethichor.ontology import check_domain, check_files, load_domain, names_of
+    from robethichor.ontology import (
+        check_domain,
+        check_files,
+        load_domain,
+        names_of,
+        reports_kept_on_disk,
+    )
 
     repeated: list[str] = []
     domain_files = _once(domain_files, "--domain", repeated) if domain_files else domain_files
@@ -143,13 +149,14 @@ def run_validate(
     if not domain_files and not any(inputs.values()):
         # Nothing named: check what ships -- the bundled ontologies and examples.
         inputs["profile"], inputs["status"], inputs["context"] = _bundled_examples()
-    domain_report = check_domain(domain)  # its shapes and the closed world
+    with reports_kept_on_disk():  # the same bytes again: pyshacl's kept verdict (issue 20)
+        domain_report = check_domain(domain)  # its shapes and the closed world
+        checked = check_files(
+            [(kind, path) for kind in _KINDS for path in inputs.get(kind) or []], domain=domain)
     results: list[dict[str, Any]] = [
         {"file": domain_label, **_violation(v, names)}
         for v in (*domain_report.violations, *getattr(domain, "notes", ()))
     ]
-    named = [(kind, path) for kind in _KINDS for path in inputs.get(kind) or []]
-    checked = check_files(named, domain=domain)
     documents = [(None, source) for source, _, _ in checked]
     kinds = [kind for _, kind, _ in checked]
     for source, _, found in checked:

@@ -33,6 +33,7 @@ from ._export import (
     legacy_profiles,
     legacy_user_status,
 )
+from ._kept_reports import keep_reports_on_disk, reports_kept_on_disk
 from ._legacy import LegacyDocument, convert_legacy, read_json
 from ._loading import (
     Assertion,
@@ -108,6 +109,7 @@ __all__ = [
     "convert_legacy",
     "english_text",
     "java_available",
+    "keep_reports_on_disk",
     "domain_with_rules",
     "legacy_active_profile",
     "legacy_domain_files",
@@ -128,6 +130,7 @@ __all__ = [
     "party_label",
     "read_catalog",
     "read_json",
+    "reports_kept_on_disk",
     "resolve_imports",
     "short_name",
     "task_origins",

@@ -11,6 +11,7 @@ per process.
 
 from __future__ import annotations
 
+import hashlib
 import uuid
 from collections.abc import Iterable, Mapping, Sequence
 from functools import cached_property, lru_cache
@@ -33,7 +34,7 @@ from ._legacy import (
 )
 from ._names import names_of, shortened
 from ._namespaces import OWL, RDF, RE, bind_all, english_text
-from ._parse import file_format, ontology_graph
+from ._parse import file_format, ontology_graph, read_bounded
 from ._report import ValidationReport, Violation, sort_key
 from ._sparql import Row, construct, scratch, select
 from ._validation import Shapes, load_shapes
@@ -56,13 +57,17 @@ class Domain:
     """
 
     def __init__(
-        self, graph: Graph, *, sources: Sequence[str] = (), shapes: Iterable[str | Path] = ()
+        self, graph: Graph, *, sources: Sequence[str] = (), shapes: Iterable[str | Path] = (),
+        digest: str | None = None,
     ) -> None:
         self.graph = graph
         self.sources = tuple(sources)
         self.shape_files = tuple(Path(p) for p in shapes)
-        #: Identifies this domain's content in the report cache (the graph is read-only).
-        self.digest = uuid.uuid4().hex
+        #: Identifies this domain's content in the report cache (the graph is read-only):
+        #: the loaders give the digest of the files' bytes, else it is unique to the object.
+        self.digest = digest or uuid.uuid4().hex
+        #: Whether ``digest`` names the files' content, so reports may outlive the process.
+        self.digest_is_content = digest is not None
         #: Warnings about the domain files that SHACL cannot see (a JSON list entry twice).
         self.notes: tuple[Violation, ...] = ()
         #: The SHACL warnings of the domain files (kept by ``load_domain``'s check), so
@@ -327,7 +332,21 @@ def _bundled_domain() -> Domain:
     graph = bind_all(scratch())
     for path in paths:
         graph += ontology_graph(path)
-    return Domain(graph, sources=[str(p) for p in paths])
+    return Domain(graph, sources=[str(p) for p in paths], digest=_files_digest(paths))
+
+
+def _files_digest(paths: Sequence[Path]) -> str:
+    """The content digest of a domain read from ``paths``, in that order (issue 20).
+
+    Each file's place counts with its bytes: relative IRIs and the nodes minted for
+    a JSON domain file derive from where the file is.
+    """
+    digest = hashlib.sha256(b"domain\0")
+    for path in paths:
+        digest.update(str(path.resolve()).encode("utf-8", "surrogatepass") + b"\0")
+        digest.update(read_bounded(path))
+        digest.update(b"\0")
+    return digest.hexdigest()
 
 
 def load_domain(
@@ -398,8 +417,9 @@ def load_domain(
                     source=path,
                 )
         domain_to_rdf(graph)
-    domain = Domain(graph, sources=[str(core), *(str(p) for p in paths),
-                                    *(str(p) for p in imported)], shapes=shapes)
+    read = [core, *paths, *imported]
+    domain = Domain(graph, sources=[str(p) for p in read], shapes=shapes,
+                    digest=_files_digest(read))
     domain.notes = tuple(notes)
     domain.named_files = ", ".join(str(p) for p in paths)
     # The ROS format cannot declare contexts: a JSON-only domain takes context
@@ -458,7 +478,9 @@ def check_domain(domain: Domain) -> ValidationReport:
     author's namespace) must be declared by one of them (``_vocabulary``);
     messages are written with the files' prefixes, ``:`` included.
     """
-    report = shacl_validate(domain.graph, shapes=domain.shapes)
+    shapes = domain.shapes
+    report = shacl_validate(domain.graph, shapes=shapes, persist=domain.digest_is_content,
+                            key=("domain", domain.digest, shapes.digest))
     results = closed_world(report.violations, [domain.graph], domain.graph)
     results = shortened(sorted(results, key=sort_key), [], names_of(domain))
     return ValidationReport(conforms=not any(v.severity == "Violation" for v in results),

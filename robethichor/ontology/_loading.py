@@ -415,7 +415,7 @@ def validate_graphs(
     shapes = domain.shapes
     key = None if digests is None else ("documents", domain.digest, shapes.digest, *digests)
     report = run_pyshacl(graphs, ontology=domain.graph, shapes=shapes, key=key,
-                         background=domain.digest)
+                         background=domain.digest, persist=domain.digest_is_content)
     merged = closed_world(report.violations, graphs, domain.graph)
     if merged != list(report.violations):
         report = ValidationReport(

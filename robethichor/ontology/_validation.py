@@ -56,6 +56,7 @@ from robethichor._errors import InputError
 from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
+from ._kept_reports import keep_report, kept_report
 from ._native import (
     NativeQuad,
     NativeStore,
@@ -228,6 +229,8 @@ def validate(
     *,
     ontology: Graph | None = None,
     shapes: Graph | None = None,
+    key: tuple[str, ...] | None = None,
+    persist: bool = False,
 ) -> ValidationReport:
     """Validate ``data`` (profiles, statuses, contexts, domains, any mix) against ``shapes``.
 
@@ -241,9 +244,11 @@ def validate(
     seconds. To validate a domain, pass it as ``data``. ``shapes`` defaults to
     the bundled shapes. Results are sorted by severity, focus term,
     constraint, path, value and message, so two runs print the same report.
+    ``key`` and ``persist`` are ``run_pyshacl``'s.
     """
     return run_pyshacl([data], ontology=ontology,
-                       shapes=load_shapes() if shapes is None else shapes)
+                       shapes=load_shapes() if shapes is None else shapes, key=key,
+                       persist=persist)
 
 
 _REPORTS: dict[tuple[str, ...], ValidationReport] = {}
@@ -262,6 +267,7 @@ def run_pyshacl(
     shapes: Graph,
     key: tuple[str, ...] | None = None,
     background: str | None = None,
+    persist: bool = False,
 ) -> ValidationReport:
     """pyshacl over ``graphs`` + ``ontology`` (the ontology's own nodes as background).
 
@@ -271,10 +277,18 @@ def run_pyshacl(
     identifies the content of ``ontology`` (a loaded domain's digest; the
     graph must then stay unchanged): the ontology with its marks is put in a
     native store once (``_Background``) and each run lays the documents over
-    it, instead of copying a 300-condition domain per run.
+    it, instead of copying a 300-condition domain per run. ``persist`` says
+    that ``key`` names content alone (no object's identity): the report may
+    then be kept on disk for later processes (``_kept_reports``, when the
+    process asked for it), and one kept there is given without a run.
     """
     if key is not None and key in _REPORTS:
         return _REPORTS[key]
+    if persist and key is not None:
+        kept = kept_report(key)
+        if kept is not None:
+            _remember(key, kept)
+            return kept
     if ontology is not None and background is not None and not _has_rules(shapes):
         results = _background(background, ontology).validate(graphs, shapes)
     else:
@@ -292,10 +306,16 @@ def run_pyshacl(
     conforms = not any(v.severity == "Violation" for v in violations)
     report = ValidationReport(conforms=conforms, violations=violations)
     if key is not None:
-        if len(_REPORTS) >= _MAX_REPORTS:
-            _REPORTS.pop(next(iter(_REPORTS)))
-        _REPORTS[key] = report
+        _remember(key, report)
+        if persist:
+            keep_report(key, report)
     return report
+
+
+def _remember(key: tuple[str, ...], report: ValidationReport) -> None:
+    if len(_REPORTS) >= _MAX_REPORTS:
+        _REPORTS.pop(next(iter(_REPORTS)))
+    _REPORTS[key] = report
 
 
 #: pyshacl's options for every run: no inference (the shapes walk ``rdfs:subClassOf*``

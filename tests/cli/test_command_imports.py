@@ -1,5 +1,8 @@
 """``explain`` and ``validate`` import only what they use, and parse no SPARQL in Python.
 
+Run again on the same bytes, they take pyshacl's verdict kept from the first run
+(``_kept_reports``) and do not start pyshacl at all.
+
 Each runs as the console script runs it, in a fresh interpreter, and then
 reports which packages it imported and how many texts pyparsing (rdflib's
 SPARQL parser) was asked to parse: the plotting, web, OWL-reasoner and Zenoh
@@ -38,11 +41,12 @@ print(json.dumps({"code": code, "parsed": parsed,
 """
 
 
-def _run(*args: str) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+def _run(*args: str, cache: Path) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "ROBETHICHOR_CACHE_DIR": str(cache)}
+    env.pop("ROBETHICHOR_NO_CACHE", None)
     done = subprocess.run([sys.executable, "-c", _PROBE, *args], capture_output=True,
                           text=True, cwd=ROOT, env=env, timeout=300, check=False)
-    return json.loads(done.stderr.strip().splitlines()[-1])
+    return {**json.loads(done.stderr.strip().splitlines()[-1]), "stdout": done.stdout}
 
 
 @pytest.mark.parametrize("args", [
@@ -51,12 +55,17 @@ def _run(*args: str) -> dict:
      "--context", str(ROOT / "examples" / "replication" / "airport" / "context.ttl")),
     ("validate",),
 ], ids=["explain", "validate"])
-def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args):
-    found = _run(*args)
+def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args, tmp_path):
+    found = _run(*args, cache=tmp_path)
     assert found["code"] == 0
     assert not UNUSED & set(found["modules"]), UNUSED & set(found["modules"])
     assert {"pyoxigraph", "pyshacl"} <= set(found["modules"])  # the engines it does use
     assert found["parsed"] == []
+    # The same bytes again, in a new process: pyshacl's kept verdict, no pyshacl start.
+    again = _run(*args, cache=tmp_path)
+    assert (again["code"], again["stdout"]) == (found["code"], found["stdout"])
+    assert "pyshacl" not in again["modules"]
+    assert again["parsed"] == []
 
 
 def test_the_agent_and_app_modules_load_no_solver_and_no_shacl_engine():
