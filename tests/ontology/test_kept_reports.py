@@ -17,7 +17,7 @@ import pytest
 from robethichor.ontology import _kept_reports, _validation, check_files, load_domain
 from robethichor.ontology._validation import clear_report_cache
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "tests" / "data" / "bad"
 PERSONA = ROOT / "examples" / "replication" / "personas" / "A"
 
