@@ -5,9 +5,9 @@ under Zenoh's user/password authentication; a TLS certificate's common name
 works the same way with ``cert_common_names``). Everything not allowed is
 denied. For robot N, allowed to use resources R:
 
-* **under its own name only**: liveliness tokens (``robethichor/alive/N``,
-  ``robethichor/resource/<R>/alive/N``), replies, and its statements to a
-  resource (``robethichor/resource/<R>/in/N``);
+* **under its own name only**: its liveliness token (``robethichor/alive/N``,
+  the one an agent declares), replies, and its statements to a resource
+  (``robethichor/resource/<R>/in/N``);
 * its bilateral sessions: HELLOs to any agent and session messages to any
   agent (``robethichor/agents/*/hello``, ``robethichor/neg/*/*``; the key
   names the addressee, and the session MACs, not the ACL, say who spoke);
@@ -17,7 +17,7 @@ denied. For robot N, allowed to use resources R:
 * listening only to what is addressed to N or to everyone at R
   (``robethichor/agents/N/hello``, ``robethichor/neg/*/N``,
   ``robethichor/resource/<R>/out`` and ``.../out/N``), and watching, never
-  declaring, the others' liveliness;
+  declaring, the others' liveliness and the resources' (``.../<R>/alive/*``);
 * learning of the subscribers on the keys it may put on: a Zenoh client's
   declared publisher sends only where it knows a subscriber, so a robot that
   is not told of its peer's subscription loses every session turn after the
@@ -44,41 +44,40 @@ treated as a router: the ids are configuration, not secrets, so where that
 matters link the routers over TLS and name their certificates instead
 (docs/zenoh-security.md).
 
-The keys of the older liveliness-admitted rounds (``robethichor/fleet/...``)
-are covered the same way while that runtime exists.
+Nothing else: the keys of the older liveliness-admitted rounds
+(``robethichor/fleet/...``) and a robot's token at a resource
+(``robethichor/resource/<R>/alive/N``) went with that runtime; no part of
+the current design declares them, so no robot may (issue 17).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from typing import Any
+
+from robethichor.transport import JsonValue
 
 __all__ = ["fleet_acl"]
+
+#: One rule, subject or policy of Zenoh's ``access_control`` block (JSON).
+_Entry = dict[str, JsonValue]
 
 _TOKEN_WATCH = ["declare_liveliness_subscriber", "liveliness_query"]
 
 
-def _rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
-    return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages,
-            "key_exprs": keys}
+def _rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> _Entry:
+    return {"id": rule_id, "permission": "allow", "flows": [flow],
+            "messages": list[JsonValue](messages), "key_exprs": list[JsonValue](keys)}
 
 
-def _robot_rules(name: str, resources: list[str]) -> list[dict[str, Any]]:
+def _robot_rules(name: str, resources: list[str]) -> list[_Entry]:
     res = [f"robethichor/resource/{r}" for r in resources]
-    old = [f"robethichor/fleet/{r}" for r in resources]
-    own_tokens = [f"robethichor/alive/{name}", *(f"{r}/alive/{name}" for r in res),
-                  *(f"{o}/alive/*/*/{name}" for o in old),
-                  *(f"{o}/alive/*/*/{name}/*" for o in old)]
-    watched = ["robethichor/alive/*", *(f"{r}/alive/*" for r in res),
-               *(f"{o}/alive/**" for o in old)]
+    own_tokens = [f"robethichor/alive/{name}"]
+    watched = ["robethichor/alive/*", *(f"{r}/alive/*" for r in res)]
     heard = [f"robethichor/agents/{name}/hello", f"robethichor/neg/*/{name}",
              f"robethichor/audit/{name}/*",
-             *(f"{r}/out" for r in res), *(f"{r}/out/{name}" for r in res),
-             *(f"{o}/to/{name}" for o in old), *(f"{o}/all" for o in old)]
+             *(f"{r}/out" for r in res), *(f"{r}/out/{name}" for r in res)]
     said = ["robethichor/agents/*/hello", "robethichor/neg/*/*",
-            f"robethichor/audit/*/{name}",
-            *(f"{r}/in/{name}" for r in res),
-            *(f"{o}/to/*" for o in old), *(f"{o}/all" for o in old)]
+            f"robethichor/audit/*/{name}", *(f"{r}/in/{name}" for r in res)]
     return [
         _rule(f"{name}:put", "ingress", ["put"], said),
         _rule(f"{name}:subscribe", "ingress", ["declare_subscriber"], heard),
@@ -92,7 +91,7 @@ def _robot_rules(name: str, resources: list[str]) -> list[dict[str, Any]]:
     ]
 
 
-def _resource_rules(name: str) -> list[dict[str, Any]]:
+def _resource_rules(name: str) -> list[_Entry]:
     base = f"robethichor/resource/{name}"
     return [
         _rule(f"{name}:put", "ingress", ["put"], [f"{base}/out", f"{base}/out/*"]),
@@ -109,14 +108,14 @@ _ROUTER_MESSAGES = ["put", "delete", "declare_subscriber", "query", "declare_que
                     "liveliness_query"]
 
 
-def _router_rules() -> list[dict[str, Any]]:
+def _router_rules() -> list[_Entry]:
     return [{"id": "routers:forward", "permission": "allow", "flows": ["ingress", "egress"],
-             "messages": list(_ROUTER_MESSAGES), "key_exprs": ["**"]}]
+             "messages": list[JsonValue](_ROUTER_MESSAGES), "key_exprs": ["**"]}]
 
 
 def fleet_acl(robots: Mapping[str, Iterable[str]],
               resources: Iterable[str] | None = None,
-              routers: Iterable[str] = ()) -> dict[str, Any]:
+              routers: Iterable[str] = ()) -> dict[str, JsonValue]:
     """The ``access_control`` block for ``robots`` (name -> the resources it may use).
 
     ``resources`` are the names the resources' controllers authenticate with
@@ -135,9 +134,9 @@ def fleet_acl(robots: Mapping[str, Iterable[str]],
     clash = set(used) & set(controllers)
     if clash:
         raise ValueError(f"robot and resource names overlap: {', '.join(sorted(clash))}")
-    rules: list[dict[str, Any]] = []
-    subjects: list[dict[str, Any]] = []
-    policies: list[dict[str, Any]] = []
+    rules: list[JsonValue] = []
+    subjects: list[JsonValue] = []
+    policies: list[JsonValue] = []
     for name, own in [*((n, _robot_rules(n, used[n])) for n in sorted(used)),
                       *((n, _resource_rules(n)) for n in controllers)]:
         rules += own
@@ -145,7 +144,7 @@ def fleet_acl(robots: Mapping[str, Iterable[str]],
         policies.append({"rules": [rule["id"] for rule in own], "subjects": [name]})
     if zids:
         rules += _router_rules()
-        subjects.append({"id": "mesh:routers", "zids": zids})
+        subjects.append({"id": "mesh:routers", "zids": list[JsonValue](zids)})
         policies.append({"rules": ["routers:forward"], "subjects": ["mesh:routers"]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}

@@ -5,8 +5,10 @@ block ``fleet_acl`` writes; robots and the lift's controller are Zenoh clients
 with valid credentials. Robot B is the attacker: it holds valid router
 credentials and tries to appear as A (liveliness tokens in A's name, at the
 agents' keys, at the resource and at the older rounds' keys) and to speak to
-the lift as A. Nobody sees any of it, while B's own token and requests get
-through (so the test is not passing on a dead network).
+the lift as A. Nobody sees any of it, nor the tokens B declares in its own
+name at keys the design no longer uses (the resource's presence keys, the
+older rounds' keys), while B's own agent token and requests get through (so
+the test is not passing on a dead network).
 """
 
 from __future__ import annotations
@@ -55,6 +57,11 @@ def test_the_acl_lets_each_robot_use_only_its_own_keys() -> None:
                     and "ingress" in rule["flows"]:
                 inboxes = [k for k in rule["key_exprs"] if "/in/" in k]
                 assert inboxes == [f"robethichor/resource/lift/in/{name}"], rule
+        # the one token a robot declares is its agent's (none at the resource, none of
+        # the older rounds' keys, which no part of the design uses any more)
+        assert robot_rules[f"{name}:token"]["key_exprs"] == [f"robethichor/alive/{name}"]
+    assert not [k for r in acl["rules"] for k in r["key_exprs"]
+                if k.startswith("robethichor/fleet/")]
     with pytest.raises(ValueError, match="overlap"):
         fleet_acl({"lift": ["lift"]})
 
@@ -93,7 +100,9 @@ def test_a_forged_liveliness_token_is_invisible_on_a_real_router(tmp_path: Path)
 
     forged = ["robethichor/alive/A", resource_alive_key("lift", "A"),
               resource_alive_key("lift", "lift"),
-              "robethichor/fleet/lift/alive/r1/0123456789abcdef/A/open"]
+              "robethichor/fleet/lift/alive/r1/0123456789abcdef/A/open",
+              # in B's own name, but at keys no part of the design declares (stale rules)
+              resource_alive_key("lift", "B"), "robethichor/fleet/lift/alive/r1/0123456789abcdef/B"]
     node = None
     try:
         assert "router listening" in first_line(router, what="the router")
@@ -106,8 +115,7 @@ def test_a_forged_liveliness_token_is_invisible_on_a_real_router(tmp_path: Path)
             entities.append(c.liveliness().declare_subscriber(key, saw, history=True))
         for key in forged[2:]:
             entities.append(b.liveliness().declare_token(key))
-        own = ["robethichor/alive/B", resource_alive_key("lift", "B"),
-               "robethichor/fleet/lift/alive/r1/0123456789abcdef/B"]
+        own = ["robethichor/alive/B"]
         for key in own:  # declared after the forged ones, on the same link
             entities.append(b.liveliness().declare_token(key))
         for key in own:

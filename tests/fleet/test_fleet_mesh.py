@@ -399,10 +399,22 @@ def test_a_mesh_of_routers_five_lifts_thirty_agents_survives_kills_and_forgeries
                     _session(endpoints[0], "eve") as outsider:
                 kept = _forge(mallory, insider, tokens)
                 kept += _forge(outsider, eve, tokens)
-                own = resource_alive_key(LIFTS[0], ROBOTS[0])  # bot-00 visits lift-1
-                kept.append(mallory.liveliness().declare_token(own))  # after the forged
-                site.wait(lambda: {own, alive_key(ROBOTS[10])} <= seen,  # the real ones
-                          "the insider's own token and an agent's, seen", timeout=30)
+                # After the forged ones, on the same link: mallory's own watch sees an
+                # agent's real token, so its link is up and the router has handled the
+                # forgeries before (a robot's only token is its agent's, which the real
+                # bot-00 holds, so mallory's control is a watch, not a token).
+                mallory_saw: set[str] = set()
+
+                def mallory_sees(sample: zenoh.Sample) -> None:
+                    with site.changed:
+                        mallory_saw.add(str(sample.key_expr))
+                        site.changed.notify_all()
+
+                kept.append(mallory.liveliness().declare_subscriber(
+                    alive_key("*"), mallory_sees, history=True))
+                site.wait(lambda: alive_key(ROBOTS[10]) in seen & mallory_saw,
+                          "an agent's real token, seen by the watcher and by the insider",
+                          timeout=30)
                 replies = {str(r.ok.key_expr) for key in watched
                            for r in watcher.liveliness().get(key, timeout=5)
                            if r.ok is not None}
