@@ -14,13 +14,16 @@ import json
 import re
 from collections.abc import Mapping, Sequence
 from datetime import datetime
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rdflib import RDF, XSD, Graph, Literal, URIRef
 
 from robethichor.ontology import RE
 
 from ._terms import Attribute, DomainTerms, natural_key
+
+if TYPE_CHECKING:
+    from robethichor.ontology import Observations, Profile, Violation
 
 __all__ = [
     "TOKEN",
@@ -54,7 +57,7 @@ def _turtle(graph: Graph) -> bytes:
 # -- the profile --------------------------------------------------------------------------
 
 
-def profile_grades(profile: Any) -> dict[tuple[str, str], int]:
+def profile_grades(profile: Profile | None) -> dict[tuple[str, str], int]:
     """``(context class, disposition) -> grade`` of a loaded profile (empty for none)."""
     if profile is None:
         return {}
@@ -68,7 +71,7 @@ def profile_grades(profile: Any) -> dict[tuple[str, str], int]:
             disposition = graph.value(grade, RE.gradedDisposition)
             value = graph.value(grade, RE.gradeValue)
             if disposition is not None and value is not None:
-                out[(str(cls), str(disposition))] = int(value)
+                out[(str(cls), str(disposition))] = int(str(value))  # as written
     return out
 
 
@@ -106,7 +109,7 @@ def profile_document(agent_name: str, terms: DomainTerms,
     return _turtle(graph)
 
 
-def profile_json(profile: Any, terms: DomainTerms) -> str:
+def profile_json(profile: Profile, terms: DomainTerms) -> str:
     """The profile as the paper's ``ethic_profiles.json``: context name -> disposition -> grade."""
     domain = terms.domain
     out: dict[str, dict[str, int]] = {}
@@ -209,7 +212,8 @@ def observations_document(agent_name: str, attributes: Sequence[Attribute],
     return _turtle(graph), bad
 
 
-def trip_values(observations: Any, attributes: Sequence[Attribute]) -> dict[int, str]:
+def trip_values(observations: Observations | None,
+                attributes: Sequence[Attribute]) -> dict[int, str]:
     """The trip form's values from the robot's current observations (for redisplay)."""
     if observations is None:
         return {}
@@ -219,10 +223,12 @@ def trip_values(observations: Any, attributes: Sequence[Attribute]) -> dict[int,
         value = next(iter(graph.objects(None, URIRef(attribute.iri))), None)
         if value is None:
             continue
+        # Only a literal has a Python value besides its text (an IRI's is its text).
+        python = value.toPython() if isinstance(value, Literal) else str(value)
         if attribute.input_type == "checkbox":
-            out[index] = "on" if value.toPython() is True else ""
+            out[index] = "on" if python is True else ""
         elif attribute.input_type == "datetime-local":
-            moment = value.toPython()
+            moment = python
             out[index] = (moment.astimezone().strftime("%Y-%m-%dT%H:%M")
                           if isinstance(moment, datetime) else str(value))
         else:
@@ -233,10 +239,11 @@ def trip_values(observations: Any, attributes: Sequence[Attribute]) -> dict[int,
 # -- violations ---------------------------------------------------------------------------
 
 
-def violations_of(error: Exception) -> list[Any]:
+def violations_of(error: Exception) -> list[Violation]:
     """The SHACL violations an upload was refused with (none for a parse error)."""
-    report = getattr(error, "report", None)
-    return [v for v in getattr(report, "violations", ()) if v.severity == "Violation"]
+    report = getattr(error, "report", None)  # only an InvalidInputError carries a report
+    found: list[Violation] = getattr(report, "violations", [])
+    return [v for v in found if v.severity == "Violation"]
 
 
 def control_of(focus: str, agent_name: str, kind: str) -> str | None:

@@ -17,9 +17,10 @@ from __future__ import annotations
 
 import re
 import threading
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from robethichor._resources import data_dir
 from robethichor.agent import Agent
@@ -31,6 +32,9 @@ from robethichor.ontology import (
     load_status,
     party_label,
 )
+
+if TYPE_CHECKING:
+    from robethichor.ontology import Context, Observations, Profile, Status
 
 __all__ = ["Encounter", "Encounters", "Outcome", "place_names"]
 
@@ -58,7 +62,7 @@ class Outcome:
     explanation: str
 
 
-def place_names(context_classes: Any) -> set[str]:
+def place_names(context_classes: Iterable[str]) -> set[str]:
     """The robot's context classes by lowercased local name ("airport"), as personas name files."""
     return {re.split(r"[#/]", str(iri))[-1].lower() for iri in context_classes}
 
@@ -83,7 +87,7 @@ class Encounters:
 
     def __init__(self, agent: Agent) -> None:
         self.agent = agent
-        self._loaded: dict[tuple[Path, Path], tuple[Any, Any] | None] = {}
+        self._loaded: dict[tuple[Path, Path], tuple[Profile, Status] | None] = {}
         self._lock = threading.Lock()
 
     def candidates(self, context_names: set[str]) -> list[Encounter]:
@@ -106,7 +110,7 @@ class Encounters:
                 found += [Encounter(n, p, s) for n, p, s in _pairs(users)]
         return found[:LIMIT]
 
-    def _load(self, encounter: Encounter) -> tuple[Any, Any] | None:
+    def _load(self, encounter: Encounter) -> tuple[Profile, Status] | None:
         key = (encounter.profile, encounter.status)
         with self._lock:
             if key not in self._loaded:
@@ -120,7 +124,7 @@ class Encounters:
                     self._loaded[key] = (profile, status)
             return self._loaded[key]
 
-    def parties(self, context: Any, context_names: set[str]) -> list[tuple[str, Party]]:
+    def parties(self, context: Context, context_names: set[str]) -> list[tuple[str, Party]]:
         """Each encounter (key, party) in the robot's context (the engine's default tasks)."""
         out = []
         for encounter in self.candidates(context_names):
@@ -135,7 +139,8 @@ class Encounters:
                         Party(label, situation.graded_set(), situation.conditions)))
         return out
 
-    def preview(self, draft: bytes, status: Any, context: Any, observations: Any,
+    def preview(self, draft: bytes, status: Status | None, context: Context,
+                observations: Observations | None,
                 context_names: set[str]) -> list[Outcome]:
         """The draft profile (Turtle) against every encounter; raises if the draft is invalid."""
         domain = self.agent.domain

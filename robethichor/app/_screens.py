@@ -147,14 +147,14 @@ def _chain_up(terms: DomainTerms, start: set[str], chosen: str) -> list[str]:
     return chain
 
 
-def _weights(situation: Any, graded: Any, terms: DomainTerms, lang: str, t: Callable[..., str]
-             ) -> list[dict[str, Any]]:
+def _weights(situation: Situation, graded: GradedSet | None, terms: DomainTerms, lang: str,
+             t: Callable[..., str]) -> list[dict[str, Any]]:  # Any: template values
     """One entry per true condition: weight, contributions and bar geometry for the chart."""
     if graded is None:
         return []
-    rows = []
+    rows: list[dict[str, Any]] = []
     for condition in situation.conditions:
-        contributions = []
+        contributions: list[dict[str, Any]] = []
         for c in graded.contributions.get(condition.term, ()):
             name = terms.label(c.disposition, lang)
             text = (t("knows.contribution.na", disposition=name) if c.grade is None

@@ -13,11 +13,14 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING
 
 from rdflib import RDF, RDFS, SKOS, XSD, Literal, URIRef
 
 from robethichor.ontology import RE
+
+if TYPE_CHECKING:
+    from robethichor.ontology import Domain
 
 __all__ = ["Attribute", "DomainTerms", "Node", "natural_key"]
 
@@ -65,7 +68,7 @@ class Attribute:
 class DomainTerms:
     """Labels, definitions and hierarchies of one domain, per language, cached."""
 
-    def __init__(self, domain: Any) -> None:
+    def __init__(self, domain: Domain) -> None:
         self.domain = domain
         self.graph = domain.graph
 
@@ -103,8 +106,8 @@ class DomainTerms:
             low = self.graph.value(scale, RE.minGrade)
             high = self.graph.value(scale, RE.maxGrade)
             if low is not None and high is not None:
-                lows.append(int(low))
-                highs.append(int(high))
+                lows.append(int(str(low)))  # a node is a str: int() reads it as written
+                highs.append(int(str(high)))
         return (min(lows), max(highs)) if lows else (0, 5)
 
     @cached_property

@@ -26,7 +26,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, get_args
 
 if TYPE_CHECKING:
+    from rdflib import URIRef
     from rich.console import Console
+
+    from robethichor.ontology import Domain, Names, Observations
+
+#: A click object (parameter, command, context): typer's own click copy or click itself
+#: (``cli._click_exceptions``), so no one type names both.
+_Click = Any
 
 __all__ = [
     "console",
@@ -79,7 +86,7 @@ _METAVARS = {
 }
 
 
-def _metavar(param: Any) -> str | None:
+def _metavar(param: _Click) -> str | None:
     if getattr(param, "is_flag", False) or getattr(param, "count", False):
         return ""
     name = param.name or ""
@@ -99,7 +106,7 @@ def _metavar(param: Any) -> str | None:
     return "TEXT"
 
 
-def polish(command: Any) -> Any:
+def polish(command: _Click) -> _Click:
     """Fill in missing help and metavars on ``command`` and its subcommands, in place."""
     for param in getattr(command, "params", ()):
         if getattr(param, "hidden", False):
@@ -117,7 +124,7 @@ def polish(command: Any) -> Any:
         _finite_only(param)
     original = command.get_help_option
 
-    def help_option(ctx: Any) -> Any:  # --help is a flag: no "<bool>" beside it
+    def help_option(ctx: _Click) -> _Click:  # --help is a flag: no "<bool>" beside it
         option = original(ctx)
         if option is not None:
             option.metavar = ""
@@ -129,7 +136,7 @@ def polish(command: Any) -> Any:
     return command
 
 
-def _finite_only(param: Any) -> None:
+def _finite_only(param: _Click) -> None:
     """A float option refuses ``nan``, ``inf`` and ``-inf`` (exit 2), before its range.
 
     ``float()`` reads them, and a range check then says "less than or equal
@@ -141,7 +148,7 @@ def _finite_only(param: Any) -> None:
         return
     original = param.process_value
 
-    def process_value(ctx: Any, value: Any) -> Any:
+    def process_value(ctx: _Click, value: Any) -> Any:  # Any: any option's value
         for item in value if isinstance(value, list | tuple) else (value,):
             try:
                 number = float(item)
@@ -154,7 +161,7 @@ def _finite_only(param: Any) -> None:
     param.process_value = process_value
 
 
-def _plain_argument(param: Any) -> None:
+def _plain_argument(param: _Click) -> None:
     """``FILE...`` for a repeated argument: not typer's ``{FILE}...`` and ``<list[Path]>``."""
     shown = (param.metavar or param.name or "").upper() + ("..." if param.nargs != 1 else "")
     shown = shown if param.required else f"[{shown}]"
@@ -166,7 +173,7 @@ def _plain_argument(param: Any) -> None:
 # -- domains, rules and tasks -------------------------------------------------------
 
 
-def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None) -> Any:
+def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None) -> Domain:
     """The domain of ``--domain`` files (None or empty: the bundled one) with ``--rules``."""
     from robethichor.ontology import domain_with_rules, load_domain
 
@@ -174,7 +181,7 @@ def domain_for(files: Sequence[Path] | None, rules: Sequence[Path] | None = None
     return domain_with_rules(domain, rules or ())
 
 
-def merged_observations(loaded: Sequence[Any]) -> Any:
+def merged_observations(loaded: Sequence[Observations]) -> Observations | None:
     """The loaded observations ``loaded`` as one (None for none): their triples together.
 
     Each file's context and user nodes are identified with the situation's
@@ -194,8 +201,8 @@ def merged_observations(loaded: Sequence[Any]) -> Any:
                         warnings=tuple(w for o in loaded for w in o.warnings))
 
 
-def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] | None,
-                                                                   list[dict[str, str]]]:
+def contended(domain: Domain, tasks: Iterable[str] | None) -> tuple[frozenset[str] | None,
+                                                                      list[dict[str, str]]]:
     """``(task IRIs or None for the defaults, one line per contended task)``.
 
     Each line says the task, its label, the file it comes from and why it is
@@ -217,7 +224,7 @@ def contended(domain: Any, tasks: Iterable[str] | None) -> tuple[frozenset[str] 
     return iris, lines
 
 
-def task_lines(lines: list[dict[str, str]], names: Any) -> list[str]:
+def task_lines(lines: list[dict[str, str]], names: Names) -> list[str]:
     """Human lines for ``contended``'s listing."""
     if not lines:
         return ["contended tasks: none (every condition weighs 0)"]
@@ -237,7 +244,7 @@ def _display_path(path: str) -> str:
     return f"the bundled {relative}"
 
 
-def _ref(iri: str) -> Any:
+def _ref(iri: str) -> URIRef:
     from rdflib import URIRef
 
     return URIRef(iri)

@@ -31,7 +31,10 @@ from ._options import (
 from ._validation_cmds import print_warnings
 
 if TYPE_CHECKING:
-    from robethichor.experiments import ConfigSummary, Runner, ScalabilityResult
+    from robethichor.experiments import ConfigSummary, ReplicationResult, Runner, ScalabilityResult
+
+    #: What a progress bar is told: runs done, runs in all, what runs now.
+    _Update = Callable[[int, int, str], None]
 
 __all__ = ["register_experiment"]
 
@@ -53,7 +56,7 @@ def register_experiment(app: typer.Typer) -> None:
 
 
 @contextlib.contextmanager
-def _progress(enabled: bool) -> Iterator[Any]:
+def _progress(enabled: bool) -> Iterator[_Update | None]:
     """A rich progress bar on stderr, or a no-op when stderr is not a terminal."""
     from rich.console import Console
     from rich.progress import (
@@ -161,7 +164,7 @@ def replicate_command(
         raise typer.Exit(EXIT_INVALID)
 
 
-def _show_replication(results: Sequence[Any], plot: Path | None) -> None:
+def _show_replication(results: Sequence[ReplicationResult], plot: Path | None) -> None:
     from rich.table import Table
 
     from ._common import console as _console

@@ -18,11 +18,14 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from robethichor._errors import InputError, RuntimeFailure
+
+if TYPE_CHECKING:
+    from robethichor.agent import Hold, RoundRecord
 
 __all__ = ["loopback_site", "register"]
 
@@ -208,13 +211,13 @@ def _event(data: dict[str, Any]) -> None:
         print(json.dumps(data), flush=True)
 
 
-def _print_hold(robot: str, record: Any, hold: Any) -> None:
+def _print_hold(robot: str, record: RoundRecord, hold: Hold) -> None:
     """``--events``: a hold as it starts (no ``end``) and as it ends."""
     _event({"event": "hold", "robot": robot, "resource": record.resource,
             "round": record.round, **hold.to_json()})
 
 
-def _print_order(robot: str, record: Any) -> None:
+def _print_order(robot: str, record: RoundRecord) -> None:
     """``--events``: the order this robot learnt, with the roster it was computed for."""
     _event({"event": "order", "robot": robot, "resource": record.resource,
             "round": record.round, "roster": [name for name, _ in record.roster],

@@ -11,11 +11,24 @@ through its own ``Translator``; the sender discloses its own terms.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from robethichor._errors import InputError
+
+if TYPE_CHECKING:
+    from robethichor._model import GradedSet
+    from robethichor.ontology import (
+        Context,
+        Domain,
+        Names,
+        Observations,
+        Profile,
+        Situation,
+        Status,
+        Translator,
+    )
 
 __all__ = [
     "RobotDocuments", "check_mapping_files", "graded_for", "robot_files", "robot_names",
@@ -48,7 +61,8 @@ def _core_only() -> list[Path]:
 
 def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
                  mappings: dict[int, list[Path]], k: int, *, rules: Sequence[Path],
-                 configure: Any) -> tuple[list[Any], list[Any]]:
+                 configure: Callable[[Domain], Domain]
+                 ) -> tuple[list[Domain], list[Translator | None]]:
     """One (domain, translator) per robot; robots given the same files share a domain.
 
     Without any ``--robot-domain`` every robot has the one domain of
@@ -59,8 +73,8 @@ def robot_setups(shared: Sequence[Path], own: dict[int, list[Path]],
 
     from ._common import domain_for
 
-    loaded: dict[tuple[str, ...], Any] = {}
-    domains = []
+    loaded: dict[tuple[str, ...], Domain] = {}
+    domains: list[Domain] = []
     for n in range(1, k + 1):
         if own:
             files = [*shared, *own.get(n, [])] or _core_only()
@@ -88,10 +102,11 @@ class RobotDocuments:
         self.context = context
         self.observations = list(observations)
         self.own = list(own)
-        self.documents: list[Any] = []
-        self._shared: dict[int, tuple[Any, list[Any]]] = {}
+        self.documents: list[Profile | Status | Context | Observations] = []
+        self._shared: dict[int, tuple[Context, list[Observations]]] = {}
 
-    def situation(self, index: int, domain: Any, profile_path: Path, status_path: Path) -> Any:
+    def situation(self, index: int, domain: Domain, profile_path: Path,
+                  status_path: Path) -> Situation:
         """Robot ``index``'s situation: its user's files and the shared ones, in its vocabulary."""
         from robethichor.ontology import (
             Situation,
@@ -117,14 +132,15 @@ class RobotDocuments:
                          observations=merged_observations([*shared, *mine]))
 
 
-def graded_for(translator: Any, situation: Any, tasks: Any, default: Any) -> Any:
+def graded_for(translator: Translator | None, situation: Situation,
+               tasks: frozenset[str] | None, default: frozenset[str]) -> GradedSet:
     """The robot's graded set; with a translator, the requester's tasks and terms read first."""
     if translator is None:
         return situation.graded_set(tasks)
     return translator.party_graded(situation, tasks if tasks is not None else default)
 
 
-def robot_names(domains: Sequence[Any]) -> Any:
+def robot_names(domains: Sequence[Domain]) -> Names:
     """The prefixes of every robot's files, robot 1's first: a transcript names both sides."""
     from robethichor.ontology import names_of
 

@@ -12,7 +12,7 @@ import json
 import random
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -20,6 +20,9 @@ from robethichor._errors import InputError
 
 from ._options import JsonOption
 from ._validation_cmds import print_warnings
+
+if TYPE_CHECKING:
+    from robethichor.negotiation import Party, Strategy
 
 __all__ = ["FIRST_CHOICES", "multilateral_command", "register_multilateral",
            "show_multilateral"]
@@ -29,14 +32,14 @@ FIRST_CHOICES = ("first", "last", "random")
 
 
 def show_multilateral(
-    parties: Sequence[Any],
+    parties: Sequence[Party],
     users: Sequence[tuple[Path, Path]],
     *,
     first: str,
-    strategy: Any,
+    strategy: Strategy,
     seed: int | None,
     as_json: bool,
-    extra: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,  # Any: JSON values
 ) -> None:
     """Order ``parties`` (arrival = the order of ``--user``) and print the order and why.
 

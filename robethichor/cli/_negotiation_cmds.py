@@ -34,7 +34,7 @@ from ._validation_cmds import configured, no_contended_task, print_warnings, war
 
 if TYPE_CHECKING:
     from robethichor.negotiation import Party, Strategy
-    from robethichor.ontology import Domain, Situation
+    from robethichor.ontology import Domain, Names, Situation, Translator
 
 __all__ = ["register"]
 
@@ -57,7 +57,7 @@ class _PairOptionCommand(TyperCommand):
               "--robot-domain": ("--robot-domain-file", "N FILE"),
               "--robot-mapping": ("--robot-mapping-file", "N FILE")}
 
-    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:
+    def parse_args(self, ctx: Any, args: list[str]) -> list[str]:  # Any: a click Context
         rewritten: list[str] = []
         k = 0
         while k < len(args):
@@ -217,7 +217,7 @@ class _Parties:
 
     @classmethod
     def load(cls, reader: RobotDocuments, users: Sequence[tuple[Path, Path]],
-             domains: list[Domain], translators: Sequence[Any],
+             domains: list[Domain], translators: Sequence[Translator | None],
              tasks: Sequence[str]) -> _Parties:
         """Each user's situation read by their own robot; exit 1 when nothing is contended."""
         from robethichor.negotiation import Party
@@ -304,7 +304,7 @@ def _own_observations(numbers: list[int], files: list[Path], k: int) -> list[tup
     return list(zip(numbers, files, strict=True))
 
 
-def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
+def _show_negotiation(payload: dict[str, Any], names: Names | None = None) -> None:
     from rich.table import Table
 
     from robethichor._model import local_name
@@ -313,13 +313,13 @@ def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
     from ._common import task_lines
 
     console = _console()
+    short = local_name if names is None else names.short  # the prefixes of the loaded files
     if names is not None:
-        local_name = names.short  # noqa: F811 - the prefixes of the loaded files
         for line in task_lines(payload.get("contended_tasks", []), names):
             console.print(line, markup=False, highlight=False)
-    names = [u["name"] for u in payload["users"]]
-    table = Table(title=f"{names[0]} vs {names[1]} ({payload['strategy']}), "
-                  f"{names[payload['starter'] - 1]} starts")
+    users = [u["name"] for u in payload["users"]]
+    table = Table(title=f"{users[0]} vs {users[1]} ({payload['strategy']}), "
+                  f"{users[payload['starter'] - 1]} starts")
     table.add_column("turn", justify="right")
     table.add_column("sender")
     table.add_column("kind")
@@ -328,17 +328,17 @@ def _show_negotiation(payload: dict[str, Any], names: Any = None) -> None:
     table.add_column("U", justify="right")
     table.add_column("receiver's decision", overflow="fold")
     for entry in payload["transcript"]:
-        disclosed = ", ".join(local_name(t) for t in entry.get("disclosed", []))
+        disclosed = ", ".join(short(t) for t in entry.get("disclosed", []))
         unknown = entry.get("unknown") or []
         if unknown:
-            disclosed += " (unknown to receiver: " + ", ".join(local_name(t) for t in unknown) + ")"
+            disclosed += " (unknown to receiver: " + ", ".join(short(t) for t in unknown) + ")"
         utility = entry.get("utility")
         table.add_row(str(entry.get("turn", "")), str(entry.get("sender", "")),
                       str(entry.get("kind", "")), disclosed, str(entry.get("offer_size", "")),
                       "" if utility is None else str(utility), str(entry.get("decision", "")))
     console.print(table)
     if payload["agreement"]:
-        outcome = f"{names[payload['winner'] - 1]} wins"
+        outcome = f"{users[payload['winner'] - 1]} wins"
     else:
         outcome = "no agreement"
     rounds = payload["rounds"]

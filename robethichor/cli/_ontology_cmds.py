@@ -40,6 +40,8 @@ from ._validation_cmds import (
 )
 
 if TYPE_CHECKING:
+    from rdflib import Graph
+
     from robethichor.ontology import Situation
 
 __all__ = ["register"]
@@ -86,7 +88,7 @@ def _situation(
         )
 
 
-def _explanation(situation: Any, tasks: list[str] | None) -> dict[str, Any]:
+def _explanation(situation: Situation, tasks: list[str] | None) -> dict[str, Any]:  # JSON
     from robethichor.ontology import names_of, party_label
 
     from ._common import contended
@@ -332,7 +334,7 @@ def _import(files: list[Path], out_dir: Path | None, out_file: Path | None,
         typer.echo(outputs[0][1].serialize(format="turtle"))
 
 
-def _write(target: Path, graph: Any) -> None:
+def _write(target: Path, graph: Graph) -> None:
     """Write ``graph`` as Turtle to ``target`` through a temporary file (never half a file)."""
     import os
     import tempfile

@@ -18,7 +18,23 @@ import typer
 from robethichor._errors import EXIT_INVALID
 
 if TYPE_CHECKING:
+    from collections.abc import Iterable
+
     from rich.console import Console
+
+    from robethichor.ontology import (
+        Context,
+        Domain,
+        Names,
+        Observations,
+        Profile,
+        Situation,
+        Status,
+        Violation,
+    )
+
+    #: A loaded document, or None for one a command was not given.
+    _Loaded = Profile | Status | Context | Observations | None
 
 __all__ = [
     "configured",
@@ -45,14 +61,16 @@ def _short(iri: str | None) -> str:
     return "" if iri is None else short_name(iri)
 
 
-def configured(domain: Any, shapes: list[Path] | None, free_contexts: bool) -> Any:
+def configured(domain: Domain, shapes: list[Path] | None, free_contexts: bool) -> Domain:
     """``domain`` validating with the added ``shapes`` (and free context names if asked)."""
     if not shapes and not free_contexts:
         return domain
     return domain.with_shapes(shapes or (), free_context_names=True if free_contexts else None)
 
 
-def warning_lines(documents: Any, situations: Any = (), domain: Any = None) -> list[str]:
+def warning_lines(documents: Iterable[_Loaded],
+                  situations: Iterable[tuple[str, Situation]] = (),
+                  domain: Domain | None = None) -> list[str]:
     """One line per warning of the loaded files and per missing active profile.
 
     ``domain``'s warnings come first: its SHACL warnings (a condition that
@@ -62,13 +80,13 @@ def warning_lines(documents: Any, situations: Any = (), domain: Any = None) -> l
     """
     lines = []
     if domain is not None:
-        for v in getattr(domain, "warnings", ()):
-            focus = getattr(v, "focus_short", None) or _short(v.focus)
+        for v in domain.warnings:
+            focus = v.focus_short or _short(v.focus)
             lines.append(f"{domain.named_files}: {focus} — {v.message}")
     for document in documents:
         if document is None:
             continue
-        for v in getattr(document, "warnings", ()):
+        for v in document.warnings:
             lines.append(f"{document.source}: {v.focus_short or _short(v.focus)} — {v.message}")
     for name, situation in situations:
         if situation.active_profile is None:
@@ -77,7 +95,7 @@ def warning_lines(documents: Any, situations: Any = (), domain: Any = None) -> l
     return lines
 
 
-def no_contended_task(domain: Any) -> str:
+def no_contended_task(domain: Domain) -> str:
     """What to say when no task is contended: every condition would weigh 0.
 
     ``negotiate`` refuses to run (exit 1: a negotiation in which nothing
@@ -205,7 +223,7 @@ def _once(paths: list[Path], option: str, repeated: list[str]) -> list[Path]:
     return list(kept.values())
 
 
-def _authoring(domain_files: list[Path] | None, domain: Any,
+def _authoring(domain_files: list[Path] | None, domain: Domain,
                reasoner: bool | None) -> tuple[dict[str, Any] | None, str | None]:
     """The OWL check of ``--domain`` (HermiT): run, or skipped with the reason."""
     if not domain_files or reasoner is False:
@@ -236,7 +254,7 @@ def _bundled_examples() -> tuple[list[Path], list[Path], list[Path]]:
     )
 
 
-def _violation(v: Any, names: Any) -> dict[str, Any]:
+def _violation(v: Violation, names: Names) -> dict[str, Any]:  # Any: JSON values
     # A result the loader wrote with its document's prefixes (focus_short set)
     # is kept as written; any other gets the domain files' prefixes here.
     written = getattr(v, "focus_short", None) is not None
