@@ -86,6 +86,11 @@ class Assertion:
     inferred_by: str | None
 
 
+#: A document's memo: other modules fill it (selections, grades, weights, node roles),
+#: each reading back its own key with the type it stored.
+Memo = dict[Hashable, Any]  # Any: each key's value is the type its one writer stores
+
+
 @dataclass(frozen=True, eq=False)
 class Profile:
     """A loaded ethical profile: its graph, its ``re:EthicalProfile`` node and its file.
@@ -99,8 +104,7 @@ class Profile:
     user: str | None
     source: str
     warnings: tuple[Violation, ...] = ()
-    # Any: a memo other modules fill (selections, grades, weights), each reading its own key
-    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
+    _cache: Memo = field(default_factory=dict, repr=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,8 +116,7 @@ class Status:
     user: str | None
     source: str
     warnings: tuple[Violation, ...] = ()
-    # Any: a memo (the assertions, read once), each reader knowing its own key
-    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
+    _cache: Memo = field(default_factory=dict, repr=False)
 
     @property
     def assertions(self) -> tuple[Assertion, ...]:
@@ -158,8 +161,7 @@ class Observations:
     graph: Graph
     source: str
     warnings: tuple[Violation, ...] = ()
-    # Any: a memo the situation fills (node roles, aligned graphs), each read by its own key
-    _cache: dict[Hashable, Any] = field(default_factory=dict, repr=False)
+    _cache: Memo = field(default_factory=dict, repr=False)
 
 
 #: What a loader reads: a file (by path) or an in-memory document.
@@ -304,7 +306,7 @@ _Kind = TypeVar("_Kind", Profile, Status, Context, Observations)
 
 def _build(kind: str, graph: Graph, source: str, domain: Domain, known: _Known,
            warnings: tuple[Violation, ...] = ()) -> _Loaded:
-    cache: dict[Hashable, Any] = {}  # Any: as Status._cache
+    cache: Memo = {}
     if "assertions" in known:
         cache["assertions"] = known["assertions"]
     if kind == "profile":

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-from rdflib import Graph, Namespace, URIRef
+from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.namespace import OWL, RDF, RDFS, SH, SKOS, XSD, DefinedNamespace
 
 __all__ = [
@@ -27,7 +27,7 @@ class RE(DefinedNamespace):
 
     A closed namespace: a misspelt term (``RE.hasGrades``) fails where it is
     written instead of minting an IRI no file declares, and mypy sees every
-    term. ``tests/test_bundled_ontologies.py`` holds this list to exactly
+    term. ``tests/ontology/test_bundled_ontologies.py`` holds this list to exactly
     the terms ``core.ttl`` declares, so it cannot drift from the ontology.
     """
 
@@ -131,7 +131,8 @@ def english_text(values: Iterable[object]) -> str | None:
     """
     texts = [v for v in values if v is not None]
     for wanted in ("en", None):
-        found = sorted(str(v) for v in texts if getattr(v, "language", None) == wanted)
+        found = sorted(str(v) for v in texts
+                       if (v.language if isinstance(v, Literal) else None) == wanted)
         if found:
             return found[0]
     return min((str(v) for v in texts), default=None)

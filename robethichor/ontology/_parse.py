@@ -379,7 +379,7 @@ def _ill_typed(graph: Graph, source: str | Path) -> None:
     error names the file, the term and the value instead.
     """
     for subject, predicate, value in graph:
-        if isinstance(value, Literal) and getattr(value, "ill_typed", False):
+        if isinstance(value, Literal) and value.ill_typed:
             datatype = str(value.datatype).replace(_XSD, "xsd:")
             lexical = str(value) if len(str(value)) <= 40 else str(value)[:40] + "..."
             what = (f"{lexical!r} is not a valid {datatype}" if datatype != "xsd:boolean"
