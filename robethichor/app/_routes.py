@@ -60,7 +60,7 @@ class PairingAnswer(BaseModel):
 
 
 def pairing(request: Request, response: Response, kit: KitDep) -> PairingAnswer:
-    """The operator's ``GET /pairing`` (behind the connector's bearer token)."""
+    """A fresh pairing code for the operator to show (the route is behind the bearer token)."""
     code, ttl = kit.store.new_code()
     url = pairing_url(str(request.base_url), code)
     response.headers["Cache-Control"] = "no-store"
