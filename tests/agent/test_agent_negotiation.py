@@ -83,9 +83,11 @@ def test_records_are_redacted_of_the_peer_conditions(pair):
     text_a, text_b = json.dumps(mine), json.dumps(theirs)
     assert not any(term in text_b for term in disclosed_by_a)
     assert not any(term in text_a for term in disclosed_by_b)
-    for entry in mine["transcript"]:
-        if entry["from"] == "peer":
-            assert entry["disclosed"] == [] and entry["offer_size"] >= 0
+    # Of B's turns A keeps the size of each offer (B's own record says the same), never
+    # its terms (the text check above; the connector blanks the fields as well).
+    sizes_b = {e["turn"]: e["offer_size"] for e in theirs["transcript"] if e["from"] == "me"}
+    kept = {e["turn"]: e["offer_size"] for e in mine["transcript"] if e["from"] == "peer"}
+    assert kept == sizes_b and any(kept.values())
     # A's own view still shows the utility it computed for B's offers.
     assert any(e["utility"] is not None for e in mine["transcript"] if e["from"] == "peer")
 

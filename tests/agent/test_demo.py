@@ -20,6 +20,8 @@ import pytest
 from agent_support import READY_S
 from paper_personas import persona
 
+from robethichor._errors import InputError
+from robethichor.audit import read_file
 from robethichor.negotiation import negotiate
 
 ROBOTS = {"robot-a": "A", "robot-b": "B"}  # Alice's robot and Bob's, as the demo pairs them
@@ -105,6 +107,18 @@ def _gone(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] == "Z"  # a zombie has exited
 
 
+def _negotiated(scratch: Path) -> bool:
+    """Whether a demo robot's records file (beside its throwaway key) holds a negotiation."""
+    for path in scratch.glob("robethichor-keys-*/**/*.records.sqlite"):
+        try:
+            _, links = read_file(path)
+        except InputError:  # being created, or already removed as the demo ends
+            continue
+        if any(link.kind == "negotiation" for link in links):
+            return True
+    return False
+
+
 @pytest.mark.parametrize("moment", ["starting", "agents-up", "negotiating"])
 @pytest.mark.network
 @pytest.mark.slow
@@ -130,7 +144,13 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
             time.sleep(0.02)
         assert agents, f"the demo did not start its agents in {READY_S:g} s"
         if moment == "negotiating":
-            time.sleep(1.5)
+            # The first scenario's negotiation is in a robot's records file: the demo is
+            # playing its scenarios (the second still to come), not starting its agents.
+            deadline = time.monotonic() + READY_S
+            while not _negotiated(scratch):
+                assert demo.poll() is None, "the demo ended before it could be interrupted"
+                assert time.monotonic() < deadline, f"no negotiation in {READY_S:g} s"
+                time.sleep(0.05)
         demo.send_signal(signal.SIGINT)
         demo.wait(timeout=30)
         assert demo.returncode == 130

@@ -30,7 +30,14 @@ import time
 from pathlib import Path
 
 import pytest
-from agent_support import GRID_DOMAIN_ARGS, PAPER, READY_S, install_party, wait_for
+from agent_support import (
+    GRID_DOMAIN_ARGS,
+    PAPER,
+    READY_S,
+    install_party,
+    peer_record,
+    wait_for,
+)
 from pyshacl import validate
 from rdflib import Graph
 
@@ -123,12 +130,23 @@ def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair) 
 def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(pair,
                                                                                 tmp_path) -> None:
     alice, bob = pair
-    if not alice.http().get("/negotiations").json()["negotiations"]:
-        pytest.skip("needs the negotiations of the agreement test")
+    # Negotiations of its own (the module's others may have run or not), in which Bob
+    # disclosed conditions to Alice: the check below then has something to miss.
+    rng = random.Random(5)
+    told_alice: set[str] = set()
+    for _ in range(3):
+        party_a, party_b = random_parties(rng)
+        install_party(alice, party_a)
+        install_party(bob, party_b)
+        record = alice.expect(alice.http().post("/negotiations", json={"peer": "bob"}))
+        proof(alice, record["id"])
+        theirs = peer_record(bob, record["id"])
+        told_alice |= {t for e in theirs["transcript"] if e["from"] == "me"
+                       for t in e["disclosed"]}
+    assert told_alice, "Bob disclosed nothing in three negotiations: nothing to check"
     robot, links = read_file(records_file(alice))
     text = "".join(link.body for link in links)
-    bobs = {f"{PAPER}s{i}" for i in range(11, 21)}
-    assert not any(f'"{term}"' in text for term in bobs)  # never a condition only Bob held
+    assert not any(f'"{term}"' in text for term in told_alice)  # never a condition Bob told
     for link in links:
         if link.kind == "outcome":
             assert PAPER not in json.dumps(link.data()["proof"]["statement"]).replace(

@@ -262,10 +262,10 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
     closed = False
     try:
         assert alice.wait_for_peer("bob", timeout=READY_S)
-        # Bob arrived after alice first saw him (so his claim stands); alice a second
-        # before or after him.
-        time.sleep(0.1)
+        # Bob arrived after alice first saw him (so his claim stands: her perception
+        # saw him a second before it); alice a second before or after him.
         bob_arrival = time.time()
+        alice.saw("bob", bob_arrival - 1.0)
         arrival = bob_arrival + offset
         with ThreadPoolExecutor(1) as pool:
             future = pool.submit(alice.negotiate, "bob", party=mine, arrival_time=arrival,
@@ -428,9 +428,9 @@ def test_an_arrival_claimed_before_the_other_robot_first_saw_it_does_not_win(
     only now, after bob himself arrived (alice saw bob's robot earlier, on the network).
     A vs B at the airport reach no agreement: the fallback must favour bob."""
     mine, theirs = persona("A", "airport"), persona("B", "airport")
-    time.sleep(0.3)
     now = time.time()
-    bob_arrived = now - 0.2  # after alice first saw bob (the fixture, > 0.3 s ago)
+    alice.saw("bob", now - 1.0)  # alice's perception saw bob's robot a second ago
+    bob_arrived = now - 0.2  # after alice first saw bob: his claim stands
     bob.saw("alice", now)
     delivered: queue.Queue[SessionResult] = queue.Queue()
     bob.serve(lambda peer, tasks: Answer(theirs, None, bob_arrived), on_result=delivered.put)
