@@ -45,3 +45,15 @@ def test_the_support_modules_are_on_the_path_pyproject_names() -> None:
     support = sorted(p.stem for p in TESTS.glob("*.py") if not p.name.startswith("test_"))
     assert "agent_support" in support and "conftest" in support
     assert not list(TESTS.rglob("__init__.py")), "tests/ is not a package: files import by basename"
+
+
+#: A test file longer than this holds several stories: split it by what it tests.
+#: (The library's limits, 550 lines a module and 80 a function, are reported by
+#: .ci/house until every owner has split theirs.)
+TEST_FILE_LINES = 800
+
+
+def test_no_test_file_is_over_800_lines() -> None:
+    long = {str(p.relative_to(TESTS)): n for p in _test_files()
+            if (n := len(p.read_text(encoding="utf-8").splitlines())) > TEST_FILE_LINES}
+    assert long == {}
