@@ -9,7 +9,6 @@ leaves one running.
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import socket
 import subprocess
@@ -195,9 +194,3 @@ def synthetic_party(name: str, count: int, *, first: int = 1, weight: int = 0) -
 def install_party(agent: AgentProcess, party: Party) -> None:
     agent.expect(agent.http().put("/party", content=party_to_json(party),
                                   headers={"Content-Type": "application/json"}))
-
-
-def record_terms(record: dict) -> set[str]:
-    """Every string in a record that looks like a condition term (for redaction checks)."""
-    text = json.dumps(record)
-    return {word.strip('",') for word in text.split() if PAPER in word}

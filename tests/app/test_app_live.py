@@ -20,7 +20,7 @@ from app_support import PHONE, chromium_path, launched_chromium, serious_violati
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 if chromium_path() is None:
     pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
                 allow_module_level=True)

@@ -34,7 +34,7 @@ from robethichor.ontology import load_domain
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-sync_api = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 if chromium_path() is None:
     pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
                 allow_module_level=True)

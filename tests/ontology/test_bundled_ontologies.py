@@ -23,7 +23,6 @@ EXAMPLES = data_dir("examples") / "replication"
 ONTOLOGY_FILES = ("core", "paper", "replication", "airport", "hospital")
 PERSONAS = sorted(p.name for p in (REPLICATION / "personas").iterdir())
 CONTEXT_CLASS = {"airport": AIR.Airport, "hospital": HOS.Hospital}
-OUR_NAMESPACES = (str(RE), str(PAPER), str(AIR), str(HOS))
 
 
 @pytest.fixture(scope="module")

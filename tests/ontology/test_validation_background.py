@@ -157,7 +157,7 @@ def test_both_starting_points_of_the_flag_give_the_same_report(case, ontology: G
     reports = {}
     for start in (RSH.fromMarks, RSH.fromDomain):
         monkeypatch.setattr(_validation, "_flag",
-                            lambda marks, onto, start=start: (RSH.data, RSH.background, start))
+                            lambda marks, _onto, start=start: (RSH.data, RSH.background, start))
         reports[start] = [run_pyshacl([parse(t)], ontology=ontology, shapes=shapes)
                           for t in (case.good, case.bad)]
     assert reports[RSH.fromMarks] == reports[RSH.fromDomain]

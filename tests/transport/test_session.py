@@ -201,7 +201,7 @@ def test_forged_replayed_and_mutated_frames_are_unauthenticated_and_change_nothi
     ini, res, offer = _mid_negotiation()
     before = _state(res)
     body = encode(offer)
-    other_ini, other_res, other_offer = _mid_negotiation(seed_shift=1)
+    _, _, other_offer = _mid_negotiation(seed_shift=1)
     flipped = bytearray(offer.data)
     flipped[-3] ^= 1
     frames = [

@@ -1,0 +1,52 @@
+"""Names vulture cannot see used, each with who uses it (pyproject's [tool.vulture]).
+
+Vulture only parses this file. Two parts: names a framework or a caller outside
+the code reads (kept for good), and dead code found on 2026-12-22 and reported
+to the package's owner (remove the code, then its line here).
+"""
+
+from vulture.whitelist_utils import Whitelist
+
+_ = Whitelist()
+
+# -- used by a framework --------------------------------------------------------------
+# pydantic response and request models: the fields are the JSON the connector sends.
+_.unchanged_observations  # agent/_schemas.py
+_.uptime  # agent/_schemas.py
+_.deleted  # agent/_schemas.py
+_.svg  # app/_routes.py PairingAnswer
+_.expires_in  # app/_routes.py PairingAnswer
+# dataclass fields: parsed values kept whole, read by callers and tests' reprs.
+_.passenger  # app/_bcbp.py BoardingPass
+_.booking  # app/_bcbp.py BoardingPass
+_.compartment  # app/_bcbp.py BoardingPass
+_.rushing_margin  # ontology/_rules.py RuleOptions (passed to the rules by field)
+_.boarding_margin  # ontology/_rules.py
+_.elderly_age  # ontology/_rules.py
+_.fever_celsius  # ontology/_rules.py
+# Attributes set on third-party objects, which read them.
+_.width  # cli/_common.py: rich Console
+_.display_type_rich  # cli/_common.py: typer's parameter
+# Arguments that exist for the cache key (functools.lru_cache).
+_.mtime_ns  # ontology/_parse.py _parsed
+# Module __getattr__ (PEP 562): lazy names of robethichor.ontology and .transport.
+_.__getattr__
+# An enum member of the ROS graph's kinds, named for completeness of the table.
+_.CLIENT  # ros/_graph.py
+# A term of the closed core namespace (rdflib DefinedNamespace), declared, not read.
+_.PublicSpace  # ontology/_namespaces.py RE
+# Public API documented in docs/architecture.md.
+_.with_status  # ontology/_situation.py Situation
+
+# -- dead code reported to the owners (2026-12-22) ------------------------------------
+_._ms  # benchmarks/bench_zenoh.py (t17)
+_.known_goals  # agent/_mission_controller.py (a19)
+_.note_arrival  # agent/_mission_controller.py (a19)
+_._strategy_name  # agent/_negotiation_manager.py (a19)
+_.redraws  # agent/_pair_runner.py (a19)
+_.capture_signals  # agent/_process.py (a19)
+_.resolve_context  # ontology/_catalog.py (o19)
+_.keyed  # transport/_channel.py (t17)
+_.crashed_at  # tests/fault_sim.py (t17: FaultInjectionTransport moved there)
+_._rearm  # transport/_zenoh.py (t17)
+_.publish_raw  # transport/_zenoh.py (t17)
