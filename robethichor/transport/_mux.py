@@ -138,6 +138,9 @@ class Multiplexer:
         self._seen: dict[str, float] = {}
         self._dropped: dict[str, int] = dict(_NO_DROPS)
         self._dropped.update({"refused": 0, "unconfirmed": 0})
+        #: Sessions an event touched since the last deadline query; kept only once a
+        #: driver asks ``touched_deadline`` (a harness that never does keeps nothing).
+        self._touched: dict[str, Session] | None = None
 
     # -- configuration and state ------------------------------------------------------
 
@@ -170,7 +173,29 @@ class Multiplexer:
         return not self._sessions and not self._ended
 
     def next_deadline(self) -> float | None:
+        """The earliest moment ``tick`` has something to do (every session looked at)."""
+        if self._touched:
+            self._touched.clear()
         deadlines = [d for s in self._sessions.values() if (d := s.next_deadline()) is not None]
+        if self._ended:
+            deadlines.append(next(iter(self._ended.values()))[1])
+        return min(deadlines) if deadlines else None
+
+    def touched_deadline(self) -> float | None:
+        """The earliest deadline of the sessions events touched since the last call.
+
+        Why: only those sessions' deadlines can have moved since ``next_deadline``
+        (an untouched session's did not), so a driver that keeps the earliest
+        deadline it knows need not look at every session after every message; with
+        nine sessions at once (a robot in a round of ten) that scan was the
+        costliest part of a turn after the engine's.
+        """
+        touched = self._touched
+        if touched is None:
+            self._touched = {}
+            return self.next_deadline()
+        deadlines = [d for s in touched.values() if (d := s.next_deadline()) is not None]
+        touched.clear()
         if self._ended:
             deadlines.append(next(iter(self._ended.values()))[1])
         return min(deadlines) if deadlines else None
@@ -365,6 +390,9 @@ class Multiplexer:
 
     def _after(self, session: Session, envs: Sequence[Envelope], now: float) -> Out:
         """Publish ``envs``, apply rule 3 when ``session`` got established, report its end."""
+        touched = self._touched
+        if touched is not None:
+            touched[session.session_id] = session
         peer = session.peer
         if self._established.get(peer) is session and not session.finished:
             # The common case, a turn of a running session: nothing to decide.

@@ -400,9 +400,11 @@ class ZenohTransport:
         """Wake the timer if the multiplexer now needs a tick earlier than it planned.
 
         Most turns push deadlines later, and a needless wake-up costs a context
-        switch and the GIL on every message.
+        switch and the GIL on every message. Only the sessions the event touched
+        can have moved (``Multiplexer.touched_deadline``); the timer itself looks
+        at all of them when it wakes.
         """
-        deadline = self._mux.next_deadline()
+        deadline = self._mux.touched_deadline()
         if deadline is not None and (self._timer_at is None or deadline < self._timer_at):
             self._cond.notify()
 

@@ -225,3 +225,28 @@ def test_a_request_for_a_rounds_pair_gives_both_ends_the_losers_concession() -> 
     starter = winner.me if winner.starter_is_me else winner.peer
     accept = Accept("lift", "2.1.00c0ffee", winner.me, winner.peer, winner.rounds, starter)
     assert open_frame(seal(accept, winner.concession), TRUST) == accept
+
+
+def test_touched_deadline_covers_every_session_whose_deadline_moved() -> None:
+    """A driver keeps the earliest deadline it knows and, after each event, lowers it by
+    ``touched_deadline`` only: that must cover every session the event moved or made
+    (crossed HELLOs make and drop sessions on both sides), or its timer would be late."""
+    net = Net(_mux("alice"), _mux("bob"))
+    for mux in net.muxes.values():
+        mux.touched_deadline()  # the driver starts asking: from now on events are tracked
+    _both_start(net)
+    for mux in net.muxes.values():
+        mux.touched_deadline()
+    events = 0
+    while net.queue:
+        send = net.queue[0]
+        mux = net.muxes[send.peer]
+        before = {s.session_id: s.next_deadline() for s in mux.running()}
+        net.deliver(send)
+        events += 1
+        moved = [d for s in mux.running()
+                 if (d := s.next_deadline()) is not None and before.get(s.session_id) != d]
+        touched = mux.touched_deadline()
+        if moved:
+            assert touched is not None and touched <= min(moved), (events, touched, moved)
+    assert events >= 5 and net.decisions("alice") and net.decisions("bob")
