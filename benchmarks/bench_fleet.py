@@ -18,7 +18,10 @@ Ed25519-signed and checked, every pair negotiates on the MAC'd bilateral
 session, every message goes client -> router -> client. The robots are spread
 over ``--hosts`` processes (``robethichor fleet``-like hosts started by this
 script) so that one interpreter lock does not serialise them all. Orders are
-checked against the in-memory order for the roster's arrival order.
+checked against the in-memory order for the roster's arrival order. Under
+load a host's robots can reach the resource after its roster window closed;
+the resource then rightly makes two rounds of them: both orders are checked,
+the round is run again and the line says how many were split.
 
     python benchmarks/bench_fleet.py [--rounds 20] [--hosts 2]
 """
@@ -215,12 +218,20 @@ def main() -> int:
                 negotiate_multilateral([parties[n] for n in members], starters="first")
                 memory.append(time.perf_counter() - began)
             subset = {n: parties[n] for n in members}
-            agreed = []
-            for _ in range(args.rounds):
-                seconds, _order = _round_subset(hosts, subset)
+            agreed: list[float] = []
+            split = 0
+            while len(agreed) < args.rounds:
+                seconds = _round_subset(hosts, subset)
+                if seconds is None:
+                    split += 1
+                    if split > args.rounds:
+                        raise SystemExit(f"k = {k}: {split} rounds split by the window")
+                    continue
                 agreed.append(seconds)
+            note = f"  ({split} split by the window, run again)" if split else ""
             print(f"{k:>3} {k * (k - 1) // 2:>5} {statistics.median(memory) * 1e3:>8.1f}ms"
-                  f" {statistics.median(agreed) * 1e3:>9.1f}ms {_pct(agreed, 0.99) * 1e3:>9.1f}ms")
+                  f" {statistics.median(agreed) * 1e3:>9.1f}ms {_pct(agreed, 0.99) * 1e3:>9.1f}ms"
+                  f"{note}")
     finally:
         for h in hosts:
             h.close()
@@ -232,8 +243,14 @@ def main() -> int:
     return 0
 
 
-def _round_subset(hosts: list[_Host], subset: dict) -> tuple[float, list[str]]:
-    """One round of exactly the robots in ``subset`` (each host brings its own of them)."""
+def _round_subset(hosts: list[_Host], subset: dict) -> float | None:
+    """One round of exactly the robots in ``subset`` (each host brings its own of them).
+
+    The seconds from the first roster to the last robot's order, or ``None`` when
+    the robots' requests did not all reach the resource within its window: the
+    resource then rightly made more than one round of them (seen under load, when
+    a host's threads start late). Every round's order is checked either way.
+    """
     from robethichor.negotiation import Party, negotiate_multilateral
 
     counts = [sum(1 for n in h.names if n in subset) for h in hosts]
@@ -245,15 +262,22 @@ def _round_subset(hosts: list[_Host], subset: dict) -> tuple[float, list[str]]:
     if len(answers) != k or any(a["state"] != "done" for a in answers):
         raise SystemExit(f"k = {k}: not every robot was served: "
                          f"{[(a.get('state'), a.get('error')) for a in answers]}")
-    roster = answers[0]["roster"]
-    expected = negotiate_multilateral(
-        [Party(m["name"], subset[m["name"]].graded, subset[m["name"]].conditions)
-         for m in roster], arrivals=[m["arrival"] for m in roster], starters="first").order
-    orders = {tuple(a["order"]) for a in answers}
-    if orders != {tuple(expected)}:
-        raise SystemExit(f"k = {k}: orders {orders} != in memory {expected}")
+    rounds: dict[str, list[dict]] = {}
+    for answer in answers:
+        rounds.setdefault(answer["round"], []).append(answer)
+    for members in rounds.values():
+        roster = members[0]["roster"]
+        expected = negotiate_multilateral(
+            [Party(m["name"], subset[m["name"]].graded, subset[m["name"]].conditions)
+             for m in roster], arrivals=[m["arrival"] for m in roster], starters="first").order
+        orders = {tuple(a["order"]) for a in members}
+        if orders != {tuple(expected)} or {a["name"] for a in roster} != {
+                m["order"][m["place"] - 1] for m in members}:
+            raise SystemExit(f"k = {k}: orders {orders} != in memory {expected}")
+    if len(rounds) > 1:
+        return None
     start = min(a["timing"]["roster"] for a in answers)
-    return max(a["timing"]["ordered"] for a in answers) - start, list(expected)
+    return max(a["timing"]["ordered"] for a in answers) - start
 
 
 if __name__ == "__main__":

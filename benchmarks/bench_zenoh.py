@@ -277,7 +277,7 @@ def _identities(folder: Path) -> dict[str, Path]:
     return keys
 
 
-def main() -> int:
+def _arguments() -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=2, help="runs per EQ1 pair")
     parser.add_argument("--pings", type=int, default=5,
@@ -287,24 +287,18 @@ def main() -> int:
     parser.add_argument("--low-latency", action="store_true",
                         help="Zenoh's low-latency unicast mode on every session (see above)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    args = parser.parse_args()
-    from robethichor.transport import Identity, TrustStore
+    return parser.parse_args()
 
-    began = time.perf_counter()
-    try:
-        eq1, big = _eq1(), _scalability(100, 100)
-        source = "robethichor.ontology (SHACL, SPARQL)"
-    except Exception as error:  # the ontology path is optional for this benchmark
-        eq1, big = _eq1_json(), _scalability_json(100, 100)
-        source = f"local JSON reader (ontology path failed: {type(error).__name__})"
-    loaded = time.perf_counter() - began
 
+def _scenarios(eq1: dict[str, dict[str, Party]], big: dict[int, Party], repeat: int,
+               ) -> tuple[list[tuple[str, Party, Party]], list[tuple[str, Party, Party]]]:
+    """Every run (warm-up, EQ1 pairs, the n = 100 pairs), and the flooded airport pairs."""
     runs: list[tuple[str, Party, Party]] = []
     warm_x, warm_y = next(iter(eq1.values()))["A"], next(iter(eq1.values()))["B"]
     runs += [("warm-up", warm_x, warm_y)] * 10
     for context, parties in eq1.items():
         for x, y in combinations(sorted(parties), 2):
-            runs += [(f"EQ1 {context}", parties[x], parties[y])] * args.repeat
+            runs += [(f"EQ1 {context}", parties[x], parties[y])] * repeat
     for i in sorted(big):
         for j in sorted(big):
             runs.append(("n=100 p=100%", big[i], big[j]))
@@ -313,10 +307,15 @@ def main() -> int:
     airport = eq1.get("airport") or next(iter(eq1.values()))
     flooded = [("EQ1 airport, flood", airport[x], airport[y])
                for x, y in combinations(sorted(airport), 2)]
-    runs += flooded
+    return runs + flooded, flooded
 
-    port = _free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+
+def _against_peer(args: argparse.Namespace, runs: list[tuple[str, Party, Party]],
+                  flooded: list[tuple[str, Party, Party]]) -> tuple[dict[str, list], float]:
+    """Run every scenario against a responder process; the figures and the flood's rate."""
+    from robethichor.transport import Identity, TrustStore
+
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
     with tempfile.TemporaryDirectory() as tmp:
         spec = Path(tmp) / "scenarios.json"
         spec.write_text(json.dumps({"scenarios": [
@@ -347,18 +346,7 @@ def main() -> int:
                                             insecure=args.insecure,
                                             zenoh_options=options or None)
             try:
-                if not transport.wait_for_peer("bench-peer", timeout=10.0):
-                    raise RuntimeError("the responder is not reachable")
-                pinger = _Pinger(transport._z)
-                try:
-                    figures = _measure(transport, runs[:-len(flooded)], pinger, args.pings)
-                    flood = _Flood(endpoint, options)
-                    try:
-                        figures.update(_measure(transport, flooded, pinger, args.pings))
-                    finally:
-                        flood_rate = flood.stop()
-                finally:
-                    pinger.close()
+                return _measure_all(transport, runs, flooded, endpoint, options, args.pings)
             finally:
                 transport.close()
         finally:
@@ -370,19 +358,39 @@ def main() -> int:
                 child.kill()
                 child.wait()
 
+
+def _measure_all(transport: ZenohTransport, runs: list[tuple[str, Party, Party]],
+                 flooded: list[tuple[str, Party, Party]], endpoint: str,
+                 options: dict[str, Any], pings: int) -> tuple[dict[str, list], float]:
+    if not transport.wait_for_peer("bench-peer", timeout=10.0):
+        raise RuntimeError("the responder is not reachable")
+    pinger = _Pinger(transport._z)
+    try:
+        figures = _measure(transport, runs[:-len(flooded)], pinger, pings)
+        flood = _Flood(endpoint, options)
+        try:
+            figures.update(_measure(transport, flooded, pinger, pings))
+        finally:
+            flood_rate = flood.stop()
+    finally:
+        pinger.close()
+    return figures, flood_rate
+
+
+def _report(args: argparse.Namespace, figures: dict[str, list], flood_rate: float,
+            loaded: float, source: str) -> dict[str, Any]:
     # Zenoh's latency beside each scenario, and over the whole run (the flood's
     # pings excepted: they measure a loaded peer, not Zenoh).
     pings = [p for name, rows in figures.items() if "flood" not in name
              for r in rows for p in r["pings"]]
     one_way = statistics.median(pings)
     costs = _auth_costs()
-    report_flood = {"hellos_per_second": round(flood_rate)}
     report: dict[str, Any] = {
         "setup_seconds": round(loaded, 2),
         "graded_sets_from": source,
         "authenticated": not args.insecure,
         "zenoh_low_latency": args.low_latency,
-        "flood": report_flood,
+        "flood": {"hellos_per_second": round(flood_rate)},
         "auth_cost_us": {
             **costs,
             "per_message": costs["mac_us"] + costs["mac_check_us"],
@@ -410,11 +418,13 @@ def main() -> int:
             "initiator_cpu_median_ms": statistics.median(r["cpu"] for r in rows) * 1000,
             "mismatches": sum(not r["matches"] for r in rows),
         }
-    if args.json:
-        print(json.dumps(report, indent=2))
-        return 0
+    return report
+
+
+def _print_report(report: dict[str, Any], args: argparse.Namespace) -> None:
+    source, loaded = report["graded_sets_from"], report["setup_seconds"]
     print(f"graded sets from {source} in {loaded:.1f} s; "
-          f"responder in a separate process on {endpoint}; sessions "
+          f"responder in a separate process on loopback; sessions "
           f"{'NOT authenticated (--insecure)' if args.insecure else 'authenticated'}; Zenoh "
           f"{'low-latency unicast, no QoS (--low-latency)' if args.low_latency else 'defaults'}")
     cost = report["auth_cost_us"]
@@ -423,11 +433,12 @@ def main() -> int:
           f"HMAC tag {cost['mac_us']:.2f} us, check {cost['mac_check_us']:.2f} us")
     print(f"  per message {cost['per_message']:.2f} us (tag + check); per handshake and side "
           f"{cost['per_handshake_per_side']:.0f} us (2 signatures, 2 checks, 1 exchange)")
-    print(f"flood during 'EQ1 airport, flood': {report_flood['hellos_per_second']} HELLOs/s "
+    print(f"flood during 'EQ1 airport, flood': {report['flood']['hellos_per_second']} HELLOs/s "
           "from made-up names at the responder")
-    print(f"Zenoh one-way latency (ping-pong / 2, {len(pings)} samples taken between the "
-          f"negotiations): median {one_way * 1000:.3f} ms, "
-          f"p99 {_percentile(pings, 0.99) * 1000:.3f} ms")
+    zenoh_ms = report["zenoh_one_way_ms"]
+    print(f"Zenoh one-way latency (ping-pong / 2, {zenoh_ms['samples']} samples taken between "
+          f"the negotiations): median {zenoh_ms['median']:.3f} ms, "
+          f"p99 {zenoh_ms['p99']:.3f} ms")
     print(f"{'scenario':16} {'runs':>5} {'median ms':>9} {'p99 ms':>8} {'max ms':>8} "
           f"{'rounds':>6} {'hops':>5} {'ms/hop':>7} {'zenoh ms':>8} {'hop/zenoh':>9} "
           f"{'cpu ms':>6} {'mismatch':>8}")
@@ -442,6 +453,25 @@ def main() -> int:
         print(f"n=100 p=100%: median {big_run['median_ms']:.1f} ms (target <= 50 ms; the paper: "
               f"6250 ms); per hop {big_run['per_hop_over_zenoh']:.2f} x Zenoh one-way "
               f"(target <= 2.5)")
+
+
+def main() -> int:
+    args = _arguments()
+    began = time.perf_counter()
+    try:
+        eq1, big = _eq1(), _scalability(100, 100)
+        source = "robethichor.ontology (SHACL, SPARQL)"
+    except Exception as error:  # the ontology path is optional for this benchmark
+        eq1, big = _eq1_json(), _scalability_json(100, 100)
+        source = f"local JSON reader (ontology path failed: {type(error).__name__})"
+    loaded = time.perf_counter() - began
+    runs, flooded = _scenarios(eq1, big, args.repeat)
+    figures, flood_rate = _against_peer(args, runs, flooded)
+    report = _report(args, figures, flood_rate, loaded, source)
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        _print_report(report, args)
     return 0 if all(s["mismatches"] == 0 for s in report["scenarios"].values()) else 1
 
 
