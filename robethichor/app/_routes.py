@@ -1,6 +1,11 @@
-"""The app's routes under ``/app``, and ``GET /pairing`` for the operator.
+"""The app installed on a connector: its routes under ``/app``, and ``GET /pairing``.
 
-Every page needs a paired session (cookie); every state-changing request is
+The routes themselves are module-level functions of the ``APIRouter``
+modules (``_session_routes``, ``_pages``, ``_profile``, ``_asking``,
+``_forms``, ``_live``), the same for every robot; ``install`` keeps the
+robot's ``Kit`` in the connector's ``app.state``, where their dependencies
+(``_kit``) find it, and adds the routers, the static files, the 401/403
+pages and the headers. Every page needs a paired session (cookie); every state-changing request is
 a POST that carries the session's CSRF token and, when the browser sends an
 ``Origin``, comes from this origin. Saving goes through ``Agent.upload``
 (see ``_documents``), so the app and the REST API validate and reason alike.
