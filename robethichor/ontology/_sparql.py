@@ -212,22 +212,35 @@ class _Graphs:
         self.names = count()
 
     def name_of(self, graph: Graph) -> ox.NamedNode:
-        key, size = id(graph), len(graph)
+        key = id(graph)
         found = self.kept.get(key)
-        if found is not None and found[0]() is graph and found[2] == size:
+        if found is not None and self._current(found, graph):
             return found[1]
         with self.lock:
             found = self.kept.get(key)
-            if found is not None and found[0]() is graph and found[2] == size:
+            if found is not None and self._current(found, graph):
                 return found[1]
             name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
-            self.store.extend([ox.Quad(s, p, o, name) for s, p, o in native_triples(graph)])
+            triples = native_triples(graph)
+            # (the size that tells a later call whether the graph changed, counted from the
+            # triples just read: rdflib's memory stores count a graph by walking it)
+            size = len(triples)
+            self.store.extend([ox.Quad(s, p, o, name) for s, p, o in triples])
             if found is not None:
                 self._drop(key, found[1])
             finalizer = weakref.finalize(graph, self._drop, key, name)
             finalizer.atexit = False
             self.kept[key] = (weakref.ref(graph), name, size)
             return name
+
+    @staticmethod
+    def _current(found: tuple[weakref.ref[Graph], ox.NamedNode, int], graph: Graph) -> bool:
+        """Whether ``found`` holds this very ``graph``, unchanged since it was copied.
+
+        A graph seen for the first time is not counted at all (a memory store counts
+        by walking every triple).
+        """
+        return found[0]() is graph and found[2] == len(graph)
 
     def _drop(self, key: int, name: ox.NamedNode) -> None:
         found = self.kept.get(key)
