@@ -46,7 +46,7 @@ class Link:
     hash: str
     signature: str | None
 
-    def data(self) -> dict[str, Any]:
+    def data(self) -> dict[str, Any]:  # Any: json.loads of the body; read by record kind
         """The body as JSON (always an object: ``AuditStore.append`` writes one)."""
         data: dict[str, Any] = json.loads(self.body)
         return data

@@ -29,6 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from robethichor._json import JsonObject
 from robethichor.transport import Identity, TrustStore
 
 from ._outcome import Half, Mismatch, Proof, build, parts
@@ -81,7 +82,7 @@ class Cosigner:
     """
 
     def __init__(self, transport: PutSubscribe, identity: Identity, trust: TrustStore, *,
-                 on_proof: Callable[[str, Proof, dict[str, Any]], None],
+                 on_proof: Callable[[str, Proof, JsonObject], None],
                  on_failure: Callable[[str, str], None],
                  resend: float = 1.0, give_up: float = 30.0,
                  clock: Callable[[], float] = time.monotonic) -> None:

@@ -31,6 +31,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from robethichor._json import JsonObject, JsonOut
 from robethichor.transport import Identity, TrustStore, valid_name
 
 from ._chain import canonical
@@ -56,7 +57,7 @@ def salted(salt: str, data: object) -> str:
 _SKELETON = operator.itemgetter("turn", "sender", "kind", "offer_size")
 
 
-def skeleton_digest(transcript: Sequence[Mapping[str, Any]]) -> str:
+def skeleton_digest(transcript: Sequence[Mapping[str, JsonOut]]) -> str:
     """The digest of the turns both robots saw: number, sender, kind, offer size."""
     try:
         turns: list[Any] = list(map(_SKELETON, transcript))  # in C: 202 turns at n = 100
@@ -66,7 +67,7 @@ def skeleton_digest(transcript: Sequence[Mapping[str, Any]]) -> str:
     return hashlib.sha256(canonical(["robethichor-skeleton-v1", turns]).encode()).hexdigest()
 
 
-def compact_turns(transcript: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def compact_turns(transcript: Sequence[Mapping[str, JsonOut]]) -> JsonObject:
     """A transcript as columns: the keys once, then one list of values per turn.
 
     How a records file keeps a robot's transcript: an n = 100 negotiation has
@@ -84,21 +85,21 @@ def compact_turns(transcript: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return {"keys": keys, "rows": rows}
 
 
-def expand_turns(columns: Mapping[str, Any]) -> list[dict[str, Any]]:
+def expand_turns(columns: Mapping[str, Any]) -> list[dict[str, Any]]:  # Any: a record read
     """The transcript ``compact_turns`` wrote, as the records ``GET /negotiations/{id}`` shows."""
     keys = list(columns.get("keys", ()))
     return [dict(zip(keys, row, strict=True)) if isinstance(row, list) else dict(row)
             for row in columns.get("rows", ())]
 
 
-def record_transcript(record: Mapping[str, Any]) -> list[dict[str, Any]]:
+def record_transcript(record: Mapping[str, Any]) -> list[dict[str, Any]]:  # Any: as expand_turns
     """The transcript of a stored negotiation record (``turns``, or a plain ``transcript``)."""
     if "turns" in record:
         return expand_turns(record["turns"])
     return list(record.get("transcript", ()))
 
 
-def own_disclosures(transcript: Sequence[Mapping[str, Any]]) -> list[list[Any]]:
+def own_disclosures(transcript: Sequence[Mapping[str, Any]]) -> list[list[Any]]:  # Any: as above
     """A robot's own offers in a record's transcript: turn and the terms it added."""
     return [[e.get("turn"), list(e.get("disclosed", ()))] for e in transcript
             if e.get("from") == "me" and e.get("kind") == "offer"]
@@ -124,7 +125,7 @@ class Half:
     skeleton: str
     disclosures: str
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         return {"session": self.session, "robot": self.robot, "peer": self.peer,
                 "role": self.role, "outcome": self.outcome, "decision": self.decision,
                 "rounds": self.rounds, "tasks": list(self.tasks),
@@ -168,7 +169,7 @@ class Half:
         return trust.verify(self.robot, signature, _HALF + self.body())
 
 
-def parts(mine: Half, theirs: Half) -> dict[str, Any]:
+def parts(mine: Half, theirs: Half) -> JsonObject:
     """What the transcript digest is made of: the skeleton and each robot's disclosure digest.
 
     Both robots hold both halves, so both keep these same parts beside the
@@ -188,7 +189,7 @@ def transcript_digest(skeleton: str, disclosures: Mapping[str, str]) -> str:
 _WINNER = {("winner", "loser"): 0, ("loser", "winner"): 1}
 
 
-def build(mine: Half, theirs: Half) -> dict[str, Any]:
+def build(mine: Half, theirs: Half) -> JsonObject:
     """The outcome statement of two agreeing halves; ``Mismatch`` names what differs."""
     if (mine.session, mine.robot, mine.peer) != (theirs.session, theirs.peer, theirs.robot):
         raise Mismatch("the halves are not of one session between these two robots")
@@ -205,7 +206,8 @@ def build(mine: Half, theirs: Half) -> dict[str, Any]:
         winner = None
     else:
         raise Mismatch(f"the robots disagree on the outcome ({pair[0]} against {pair[1]})")
-    transcript = transcript_digest(first.skeleton, parts(first, second)["disclosures"])
+    transcript = transcript_digest(
+        first.skeleton, {first.robot: first.disclosures, second.robot: second.disclosures})
     return {
         "statement": "robethichor-outcome-v1",
         "session": first.session,
@@ -225,21 +227,21 @@ def build(mine: Half, theirs: Half) -> dict[str, Any]:
 class Proof:
     """An outcome statement and the two robots' signatures on its canonical bytes."""
 
-    statement: dict[str, Any]
+    statement: JsonObject
     signatures: dict[str, str]
 
     @staticmethod
-    def signed_bytes(statement: Mapping[str, Any]) -> bytes:
+    def signed_bytes(statement: Mapping[str, JsonOut]) -> bytes:
         return _STATEMENT + canonical(dict(statement)).encode()
 
     @staticmethod
-    def signature(statement: Mapping[str, Any], identity: Identity) -> bytes:
+    def signature(statement: Mapping[str, JsonOut], identity: Identity) -> bytes:
         return identity.sign(Proof.signed_bytes(statement))
 
     def robots(self) -> tuple[str, str]:
         return str(self.statement.get("initiator")), str(self.statement.get("responder"))
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         return {"statement": self.statement, "signatures": dict(self.signatures)}
 
     def text(self) -> str:

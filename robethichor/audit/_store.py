@@ -29,11 +29,11 @@ import os
 import sqlite3
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
 
 from robethichor._errors import InputError
+from robethichor._json import JsonOut
 
 from ._chain import GENESIS, Link, canonical, link_hash, signed_bytes
 
@@ -99,7 +99,7 @@ class RecordStore:
 
     # -- writing ---------------------------------------------------------------------
 
-    def append(self, kind: str, body: dict[str, Any], *, session: str | None = None,
+    def append(self, kind: str, body: Mapping[str, JsonOut], *, session: str | None = None,
                sort: bool = True) -> Link:
         """Add one record at the chain's end, hashed and signed, in one transaction.
 

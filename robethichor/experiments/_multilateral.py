@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from robethichor._errors import InputError
+from robethichor._json import JsonObject
 from robethichor.negotiation import negotiate_multilateral
 from robethichor.ontology import load_domain, load_profiles
 
@@ -61,7 +62,7 @@ class MultilateralRun:
     def stable(self) -> bool:
         return len(set(self.orders)) == 1
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {"context": self.context, "members": list(self.members),
                 "orders": [list(o) for o in self.orders], "stable": self.stable,
                 "cyclic": self.cyclic, "disclosures": self.disclosures,
@@ -80,7 +81,7 @@ class MultilateralResultSet:
     #: task listing a disposition twice), a persona with no active profile, SHACL warnings.
     warnings: tuple[str, ...] = ()
 
-    def summary(self) -> list[dict[str, Any]]:
+    def summary(self) -> list[dict[str, Any]]:  # Any: rows the CLI's tables index by key
         cells: dict[tuple[str, int], list[MultilateralRun]] = {}
         for run in self.runs:
             cells.setdefault((run.context, len(run.members)), []).append(run)
@@ -102,7 +103,7 @@ class MultilateralResultSet:
             })
         return out
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {"assignments": list(self.assignments), "sampled": self.sampled,
                 "summary": self.summary(), "runs": [r.as_json() for r in self.runs],
                 "timings": self.timings, "warnings": list(self.warnings)}

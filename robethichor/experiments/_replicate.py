@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from robethichor._errors import InputError
+from robethichor._json import JsonObject
 from robethichor._resources import data_dir
 from robethichor.negotiation import Party
 from robethichor.ontology import (
@@ -81,7 +82,7 @@ class ReplicationRun:
     rounds: int
     seconds: float
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "users": list(self.users),
             "starter": self.starter,
@@ -121,7 +122,7 @@ class ReplicationResult:
         """Pairs whose runs did not all end the same way: the starter decided."""
         return tuple(p for p in self.pairs() if len(set(self.winners(*p))) > 1)
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> dict[str, Any]:  # Any: read by key by the CLI and the app
         pairs = self.pairs()
         agreements = self.agreement_pairs()
         return {
@@ -135,7 +136,7 @@ class ReplicationResult:
             "starter_dependent_pairs": [list(p) for p in self.starter_dependent_pairs()],
         }
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "context": self.context,
             "personas": list(self.personas),

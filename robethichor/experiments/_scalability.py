@@ -15,8 +15,8 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from statistics import fmean
-from typing import Any
 
+from robethichor._json import JsonObject
 from robethichor.negotiation import Party
 from robethichor.ontology import (
     Situation,
@@ -50,7 +50,7 @@ class ScalabilityRun:
     rounds: int
     seconds: float
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "dispositions": self.dispositions,
             "percent_active": self.percent_active,
@@ -75,7 +75,7 @@ class ConfigSummary:
     mean_seconds: float
     max_seconds: float
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "dispositions": self.dispositions,
             "percent_active": self.percent_active,
@@ -118,7 +118,7 @@ class ScalabilityResult:
             for (n, p), runs in sorted(cells.items())
         )
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "runs": [run.as_json() for run in self.runs],
             "table": [cell.as_json() for cell in self.table()],

@@ -14,9 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from enum import StrEnum
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from robethichor._errors import InputError
+from robethichor._json import JsonObject
 
 __all__ = ["Decision", "Kind", "Message", "Outcome", "Reply", "Role"]
 
@@ -88,13 +89,13 @@ class Message(NamedTuple):
     added: tuple[str, ...] = ()
     size: int = 0
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         """A JSON-ready dict, for transports (``from_json`` reads it back)."""
         return {"kind": str(self.kind), "turn": self.turn, "added": list(self.added),
                 "size": self.size}
 
     @classmethod
-    def from_json(cls, data: Mapping[str, Any]) -> Message:
+    def from_json(cls, data: object) -> Message:
         """Read a message from ``as_json`` output, checking every field's type.
 
         Raises ``InputError`` naming the bad field: a peer's bytes are input.
@@ -119,7 +120,7 @@ class Message(NamedTuple):
         return cls(kind, turn, tuple(added), size)
 
 
-def _count(data: Mapping[str, Any], name: str, default: int | None) -> int:
+def _count(data: Mapping[str, object], name: str, default: int | None) -> int:
     """Field ``name`` of a peer's message as a non-negative integer (a bool is no count)."""
     value = data.get(name, default)
     if not isinstance(value, int) or isinstance(value, bool) or value < 0:

@@ -48,9 +48,9 @@ from dataclasses import dataclass
 from enum import StrEnum
 from functools import cached_property
 from itertools import combinations
-from typing import Any
 
 from robethichor._errors import InputError
+from robethichor._json import JsonObject
 
 from ._explain import ordinal
 from ._messages import Kind
@@ -95,7 +95,7 @@ class PairOutcome:
     rounds: int
     starter: str
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {"first": self.first, "second": self.second, "basis": str(self.basis),
                 "rounds": self.rounds, "starter": self.starter}
 
@@ -108,7 +108,7 @@ class Place:
     name: str
     reason: str
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {"position": self.position, "name": self.name, "reason": self.reason}
 
 
@@ -247,7 +247,7 @@ class MultilateralResult:
             lines.append(f"{self.names[i]} vs {self.names[j]}: {result.explanation}")
         return "\n".join(lines)
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "policy": self.policy,
             "parties": list(self.names),

@@ -15,6 +15,7 @@ from functools import cached_property
 from typing import Any
 
 from robethichor._errors import InputError
+from robethichor._json import JsonObject
 
 from ._explain import explain
 from ._memory import run_pair
@@ -61,7 +62,7 @@ class NegotiationResult:
         m1, m2 = self._machines
         return explain(self, m1.party, m2.party)
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> dict[str, Any]:  # Any: its callers (CLI, app) index it by key
         return {
             "agreement": self.agreement,
             "winner": self.winner,
@@ -76,7 +77,7 @@ class NegotiationResult:
         }
 
     @property
-    def translations(self) -> list[dict[str, Any]]:
+    def translations(self) -> list[JsonObject]:
         """Each term a party read in its own vocabulary or did not understand (docs/interop.md).
 
         ``robot`` is the receiver (1 or 2); ``understood_as`` is ``None`` for

@@ -43,9 +43,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from enum import StrEnum
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from robethichor._errors import RuntimeFailure
+from robethichor._json import JsonObject
 
 from ._messages import Kind, Message, Outcome, Reply, Role
 from ._party import Party
@@ -178,7 +179,7 @@ class TranscriptEntry(NamedTuple):
     decision: str
     unknown: tuple[str, ...] = ()
 
-    def as_json(self) -> dict[str, Any]:
+    def as_json(self) -> JsonObject:
         return {
             "turn": self.turn,
             "sender": self.sender,

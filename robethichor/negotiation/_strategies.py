@@ -169,7 +169,7 @@ class DeadlineStrategy(Strategy):
                              term=str(self.rounds))
 
     @property
-    def deadline(self) -> int:  # type: ignore[override]
+    def deadline(self) -> int:  # type: ignore[override]  # a read-only property over the base field
         return self.rounds
 
     @property

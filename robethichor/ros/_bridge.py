@@ -34,12 +34,13 @@ from __future__ import annotations
 import logging
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
 from robethichor._errors import RuntimeFailure
+from robethichor.transport import ZenohOptions
 
 from ._graph import (
     Attachment,
@@ -131,7 +132,7 @@ class BridgeConfig:
     domain_id: int = 0
     distro: RosDistro = RosDistro.HUMBLE
     listen: tuple[str, ...] = ()
-    zenoh_options: Mapping[str, Any] | None = None
+    zenoh_options: ZenohOptions | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "namespace", valid_namespace(self.namespace))

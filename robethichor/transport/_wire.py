@@ -143,7 +143,7 @@ class Envelope:
     receiver: str
     seq: int
     kind: WireKind
-    payload: dict[str, Any] = field(default_factory=dict)
+    payload: dict[str, Any] = field(default_factory=dict)  # Any: a peer's JSON, checked
     #: The bytes that carried (or will carry) it: signed, MAC'd or bare. Not
     #: part of equality, so a decoded envelope equals the one that was sent.
     data: bytes = field(default=b"", compare=False, repr=False)
