@@ -56,41 +56,14 @@ import json
 import logging
 import re
 from collections.abc import Callable, Sequence
-from typing import Annotated, Any
+from typing import Any
 
-from fastapi import Depends, FastAPI, HTTPException, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
-from pydantic import BaseModel
-from starlette.exceptions import HTTPException as StarletteHTTPException
+from fastapi import Depends, FastAPI
 from starlette.requests import ClientDisconnect
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from robethichor._errors import InputError, InvalidInputError, RobEthiChorError
-from robethichor.ontology import ValidationReport
-
-from ._agent import Agent, DocumentKind, MediaType
-from ._schemas import (
-    ActiveAnswer,
-    ContextView,
-    ErrorBody,
-    GoalAnswer,
-    GoalRequest,
-    Health,
-    InputErrorBody,
-    InvalidBody,
-    NegotiationList,
-    NegotiationRequest,
-    NegotiationView,
-    PartyInstalled,
-    ProofView,
-    PublicHealth,
-    RecordsDeleted,
-    RoundView,
-    ShaclReport,
-    UploadAnswer,
-)
+from . import _routes
+from ._agent import Agent
 
 __all__ = ["DEFAULT_MAX_BODY", "Mount", "RedactedAccessLog", "create_app", "server_limits"]
 
@@ -101,10 +74,6 @@ DEFAULT_MAX_BODY = 1024 * 1024
 #: ``guard`` is the dependency list that demands the bearer token. The CLI
 #: passes RobEthiApp's ``include_app``; the agent layer does not know the app.
 Mount = Callable[[FastAPI, Agent, list[Any]], None]
-
-
-_BEARER = HTTPBearer(auto_error=False, description="the agent's token (see --token-file)")
-_Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_BEARER)]
 
 
 class _BodyLimit:
@@ -181,90 +150,101 @@ class _BodyLimit:
 
     async def _serve(self, scope: dict[str, Any], receive: Any, send: Any, *, has_body: bool,
                      evicted: asyncio.Event | None, read: Callable[[], object]) -> None:
-        size = 0
-        limit = self.limit
-        answered = False
-        started = False
-        body_read = not has_body
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + BODY_TIMEOUT
-
-        async def next_message(left: float) -> dict[str, Any] | str:
-            """The next ASGI message, or why none came: "late" or "evicted"."""
-            if evicted is None:
-                try:
-                    return await asyncio.wait_for(receive(), timeout=left)  # type: ignore[no-any-return]
-                except TimeoutError:
-                    return "late"
-            if evicted.is_set():
-                return "evicted"
-            receiving = asyncio.ensure_future(receive())
-            cut = asyncio.ensure_future(evicted.wait())
-            done, _ = await asyncio.wait({receiving, cut}, timeout=left,
-                                         return_when=asyncio.FIRST_COMPLETED)
-            cut.cancel()
-            if receiving in done:
-                return receiving.result()  # type: ignore[no-any-return]
-            receiving.cancel()
-            return "evicted" if cut in done else "late"
-
-        async def counted() -> dict[str, Any]:
-            nonlocal size, answered, body_read
-            if answered:
-                return {"type": "http.disconnect"}
-            if body_read:
-                # No body (left) to bound: a streaming answer (the app's live events)
-                # waits here for the client to leave, for as long as it stays.
-                return await receive()  # type: ignore[no-any-return]
-            message = await next_message(max(deadline - loop.time(), 0.001))
-            if message == "late":
-                # A body trickled in too slowly: the connection is not worth holding.
-                if not started:
-                    await _plain(send, 408, f"request body not received within "
-                                 f"{BODY_TIMEOUT:.0f} s")
-                answered = True
-                return {"type": "http.disconnect"}
-            if message == "evicted":
-                if not started:
-                    await _plain(send, 503, "too many request bodies in flight; try again")
-                answered = True
-                return {"type": "http.disconnect"}
-            assert isinstance(message, dict)
-            if message.get("type") == "http.request":
-                size += len(message.get("body", b""))
-                if not message.get("more_body", False):
-                    body_read = True
-                    read()  # no longer an open body: its slot is free
-                if size > limit:
-                    # Answer 413 ourselves and tell the route the client is gone.
-                    if not started:
-                        await _too_large(send, limit)
-                    answered = True
-                    return {"type": "http.disconnect"}
-            return message
-
-        async def guarded(message: dict[str, Any]) -> None:
-            nonlocal started
-            if answered:
-                return  # the 413 is out; the route's late answer goes nowhere
-            if message.get("type") == "http.response.start" and not body_read:
-                # Answered before the body was read: close, or the rest of the body
-                # could trickle in for ever on a kept-alive connection.
-                message = {**message, "headers": [*message.get("headers", ()),
-                                                  (b"connection", b"close")]}
-            started = True
-            await send(message)
-
+        exchange = _Exchange(receive, send, limit=self.limit, has_body=has_body,
+                             evicted=evicted, read=read)
         try:
-            await self.app(scope, counted, guarded)
+            await self.app(scope, exchange.counted, exchange.guarded)
         except ClientDisconnect:
             # The client hung up mid-body: nobody to answer, and nothing for the
             # operator either (uvicorn would log a traceback per hang-up, which a
             # flood of slow bodies turns into a flood of tracebacks).
             return
         except Exception:
-            if not answered:
+            if not exchange.answered:
                 raise  # a disconnected route may complain; anything else is real
+
+
+class _Exchange:
+    """One request through ``_BodyLimit``: its body counted and timed, its answer guarded.
+
+    ``counted`` is the route's ``receive`` and ``guarded`` its ``send``. Once
+    the middleware answered itself (413, 408, 503), the route is told the
+    client left and its late answer goes nowhere.
+    """
+
+    def __init__(self, receive: Any, send: Any, *, limit: int, has_body: bool,
+                 evicted: asyncio.Event | None, read: Callable[[], object]) -> None:
+        self._receive, self._send, self._limit = receive, send, limit
+        self._evicted, self._read = evicted, read
+        self.size = 0
+        self.answered = False
+        self.started = False
+        self.body_read = not has_body
+        self._loop = asyncio.get_running_loop()
+        self._deadline = self._loop.time() + BODY_TIMEOUT
+
+    async def _next_message(self, left: float) -> dict[str, Any] | str:
+        """The next ASGI message, or why none came: "late" or "evicted"."""
+        evicted = self._evicted
+        if evicted is None:
+            try:
+                return await asyncio.wait_for(self._receive(), timeout=left)  # type: ignore[no-any-return]  # ASGI's receive is untyped
+            except TimeoutError:
+                return "late"
+        if evicted.is_set():
+            return "evicted"
+        receiving = asyncio.ensure_future(self._receive())
+        cut = asyncio.ensure_future(evicted.wait())
+        done, _ = await asyncio.wait({receiving, cut}, timeout=left,
+                                     return_when=asyncio.FIRST_COMPLETED)
+        cut.cancel()
+        if receiving in done:
+            return receiving.result()  # type: ignore[no-any-return]  # ASGI's receive is untyped
+        receiving.cancel()
+        return "evicted" if cut in done else "late"
+
+    async def _answer(self, status: int, text: str) -> dict[str, Any]:
+        """Answer ``status`` ourselves (unless the route started) and cut the route off."""
+        if not self.started:
+            await _plain(self._send, status, text)
+        self.answered = True
+        return {"type": "http.disconnect"}
+
+    async def counted(self) -> dict[str, Any]:
+        if self.answered:
+            return {"type": "http.disconnect"}
+        if self.body_read:
+            # No body (left) to bound: a streaming answer (the app's live events)
+            # waits here for the client to leave, for as long as it stays.
+            return await self._receive()  # type: ignore[no-any-return]  # ASGI's receive is untyped
+        message = await self._next_message(max(self._deadline - self._loop.time(), 0.001))
+        if message == "late":
+            # A body trickled in too slowly: the connection is not worth holding.
+            return await self._answer(408, f"request body not received within "
+                                      f"{BODY_TIMEOUT:.0f} s")
+        if message == "evicted":
+            return await self._answer(503, "too many request bodies in flight; try again")
+        assert isinstance(message, dict)  # the two strings are handled above
+        if message.get("type") == "http.request":
+            self.size += len(message.get("body", b""))
+            if not message.get("more_body", False):
+                self.body_read = True
+                self._read()  # no longer an open body: its slot is free
+            if self.size > self._limit:
+                # Answer 413 ourselves and tell the route the client is gone.
+                return await self._answer(413, f"request body larger than {self._limit} bytes")
+        return message
+
+    async def guarded(self, message: dict[str, Any]) -> None:
+        if self.answered:
+            return  # the 413 is out; the route's late answer goes nowhere
+        if message.get("type") == "http.response.start" and not self.body_read:
+            # Answered before the body was read: close, or the rest of the body
+            # could trickle in for ever on a kept-alive connection.
+            message = {**message, "headers": [*message.get("headers", ()),
+                                              (b"connection", b"close")]}
+        self.started = True
+        await self._send(message)
 
 
 #: Routes that authenticate with something else than the bearer token (the app's
@@ -387,245 +367,36 @@ async def _too_large(send: Any, limit: int) -> None:
     await _plain(send, 413, f"request body larger than {limit} bytes")
 
 
-def _media_type(request: Request) -> MediaType:
-    raw = request.headers.get("content-type", "")
-    base = raw.split(";", 1)[0].strip().lower()
-    try:
-        return MediaType(base)
-    except ValueError:
-        accepted = ", ".join(m.value for m in MediaType)
-        raise HTTPException(
-            status_code=415, detail=f"unsupported media type {base!r}: use one of {accepted}"
-        ) from None
-
-
-def _error_response(error: RobEthiChorError) -> JSONResponse:
-    if isinstance(error, InvalidInputError):
-        # Every SHACL failure carries its ValidationReport; another rule broken has none.
-        report = error.report if isinstance(error.report, ValidationReport) else None
-        body: BaseModel = InvalidBody(error=error.message,
-                                      report=None if report is None else ShaclReport.of(report))
-        return JSONResponse(status_code=422, content=body.model_dump())
-    if isinstance(error, InputError):
-        body = InputErrorBody(error=error.message, source=error.source, line=error.line,
-                              term=error.term)
-        # 400, or what the error says (422 for a document naming another one to load)
-        return JSONResponse(status_code=getattr(error, "http_status", 400),
-                            content=body.model_dump())
-    status = getattr(error, "http_status", 503)
-    return JSONResponse(status_code=status, content=ErrorBody(error=error.message).model_dump())
-
-
-#: What the routes answer besides their own model, for the OpenAPI document.
-_ERRORS: dict[int | str, dict[str, Any]] = {
-    401: {"model": ErrorBody, "description": "missing or wrong bearer token"},
-    409: {"model": ErrorBody, "description": "the robot cannot negotiate yet"},
-}
-_UPLOAD_ERRORS: dict[int | str, dict[str, Any]] = {
-    **_ERRORS,
-    400: {"model": InputErrorBody, "description": "the document cannot be read"},
-    413: {"model": ErrorBody, "description": "the body is larger than --max-body"},
-    415: {"model": ErrorBody, "description": "not text/turtle, application/ld+json or "
-          "application/json"},
-    422: {"model": InvalidBody, "description": "the document does not conform (the SHACL "
-          "report); nothing changed"},
-}
-
-
-async def _body(request: Request) -> bytes:
-    """The request body, read on the event loop (the route itself runs in the threadpool)."""
-    return await request.body()
-
-
-_Body = Annotated[bytes, Depends(_body)]
-_Media = Annotated[MediaType, Depends(_media_type)]
-
-
 def create_app(agent: Agent, *, token: str, max_body: int = DEFAULT_MAX_BODY,
-               mounts: Sequence[Mount] = ()) -> Any:
+               mounts: Sequence[Mount] = ()) -> _BodyLimit:
     """The connector ASGI app for ``agent``, guarded by ``token``, bodies up to ``max_body``.
 
-    Each of ``mounts`` adds its routes (the companion app's ``/app``) to the API.
+    The routes are ``_routes``' routers; the agent and the token go into the
+    application's state, where their dependencies read them. Each of
+    ``mounts`` adds its routes (the companion app's ``/app``) to the API.
     """
     if not token:
         raise ValueError("the connector needs a non-empty bearer token")
     expected = token.encode()
-
-    def authorized(credentials: _Credentials) -> None:
-        given = b"" if credentials is None else credentials.credentials.encode()
-        # Compare in constant time; a missing token is compared too (no early exit).
-        ok = hmac.compare_digest(given, expected)
-        if credentials is None or credentials.scheme.lower() != "bearer" or not ok:
-            raise HTTPException(
-                status_code=401,
-                detail="missing or wrong bearer token",
-                headers={"WWW-Authenticate": "Bearer"},
-            )
-
     api = FastAPI(
         title=f"robethichor agent {agent.name}",
         version=agent.version,
         description="RobEthiChor connector: profile, status, context, goal and negotiations "
         "of one robot. Profiles and statuses stay on the robot.",
-        # Served below behind the token like every route but /health; no browser UI,
-        # which could not send the token when it fetches the document.
+        # Served behind the token like every route but /health (``_routes``); no browser
+        # UI, which could not send the token when it fetches the document.
         openapi_url=None,
         docs_url=None,
         redoc_url=None,
     )
-    guard = [Depends(authorized)]
-
-    @api.get("/openapi.json", dependencies=guard, include_in_schema=False)
-    async def openapi_document() -> dict[str, Any]:
-        return api.openapi()
-
-    @api.exception_handler(RobEthiChorError)
-    async def _robethichor_error(_: Request, error: RobEthiChorError) -> JSONResponse:
-        return _error_response(error)
-
-    @api.exception_handler(StarletteHTTPException)
-    async def _http_error(_: Request, error: StarletteHTTPException) -> JSONResponse:
-        # The same body as every other error (``ErrorBody``); "detail" stays for FastAPI clients.
-        text = str(error.detail)
-        return JSONResponse(status_code=error.status_code, headers=error.headers,
-                            content=ErrorBody(error=text, detail=text).model_dump())
-
-    @api.exception_handler(RequestValidationError)
-    async def _invalid_request(_: Request, error: RequestValidationError) -> JSONResponse:
-        # FastAPI's own answer echoes each "input", and fails (500) on a NaN it cannot
-        # write as JSON: answer the place and the reason only.
-        detail = [{"loc": list(e.get("loc", ())), "msg": str(e.get("msg", "")),
-                   "type": str(e.get("type", ""))} for e in error.errors()]
-        text = "; ".join(f"{'.'.join(str(p) for p in d['loc'])}: {d['msg']}" for d in detail)
-        return JSONResponse(status_code=422, content={"error": text, "detail": detail})
-
-    def _upload(kind: DocumentKind, media: MediaType, body: bytes) -> dict[str, Any]:
-        if not body.strip():
-            raise HTTPException(status_code=400, detail=f"empty {kind} document")
-        return agent.upload(kind, body, media)
-
-    # Plain ``def`` routes: FastAPI runs them in its threadpool, where loading, SHACL
-    # validation and negotiating may block; only reading the body (``_body``) is async.
-
-    @api.put("/profile", dependencies=guard, summary="Upload the user's ethical profile",
-             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
-    def put_profile(media: _Media, body: _Body) -> dict[str, Any]:
-        return _upload(DocumentKind.PROFILE, media, body)
-
-    @api.put("/status", dependencies=guard, summary="Upload the user's current status",
-             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
-    def put_status(media: _Media, body: _Body) -> dict[str, Any]:
-        return _upload(DocumentKind.STATUS, media, body)
-
-    @api.put("/context", dependencies=guard, summary="Declare the robot's context",
-             response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
-    def put_context(media: _Media, body: _Body) -> dict[str, Any]:
-        return _upload(DocumentKind.CONTEXT, media, body)
-
-    @api.post("/observations", dependencies=guard, summary="Report observations of the context",
-              response_model=UploadAnswer, responses=_UPLOAD_ERRORS)
-    def post_observations(media: _Media, body: _Body) -> dict[str, Any]:
-        return _upload(DocumentKind.OBSERVATIONS, media, body)
-
-    @api.post("/goal", dependencies=guard, summary="Select the robot's goal",
-              response_model=GoalAnswer, responses=_ERRORS)
-    def post_goal(goal: GoalRequest) -> dict[str, Any]:
-        return agent.set_goal(goal.goal, goal.parameters)
-
-    @api.post("/negotiations", dependencies=guard, summary="Negotiate a contended resource "
-              "with a peer, or join a resource's round",
-              response_model=NegotiationView | RoundView,
-              responses={**_ERRORS,
-                         400: {"model": InputErrorBody, "description": "a bad peer, task or "
-                               "strategy"},
-                         504: {"model": NegotiationView, "description": "the peer never "
-                               "answered: the record, with \"reason\": \"peer-unreachable\" "
-                               "(the robot waits)"}})
-    def post_negotiation(request: NegotiationRequest) -> Any:
-        fields = request.model_dump()
-        task = fields.pop("task")
-        if task is not None:  # {"resource": ..., "task": ...}: one task
-            fields["tasks"] = [*(fields["tasks"] or []), task]
-        record = agent.negotiate(**fields)
-        if record.get("reason") == "peer-unreachable":  # no negotiation took place
-            return JSONResponse(status_code=504,
-                                content=NegotiationView.model_validate(record).model_dump())
-        if record.get("kind") == "round" and record.get("state") == "left":
-            # no order in time (the resource is down or unreachable): the robot waits
-            return JSONResponse(status_code=504,
-                                content=RoundView.model_validate(record).model_dump())
-        return record
-
-    @api.post("/resources/{name}/release", dependencies=guard,
-              summary="Stop using a resource and hand it on (or leave its round)",
-              response_model=RoundView,
-              responses={**_ERRORS, 400: {"model": InputErrorBody,
-                                          "description": "the robot is in no round there"}})
-    def release_resource(name: str) -> dict[str, Any]:
-        return agent.release(name)
-
-    @api.get("/negotiations", dependencies=guard, summary="Stored negotiations and drop counters",
-             response_model=NegotiationList, responses=_ERRORS)
-    def list_negotiations() -> dict[str, Any]:
-        return agent.negotiations()
-
-    @api.get("/negotiations/{negotiation_id}", dependencies=guard,
-             summary="One negotiation: outcome, redacted transcript, explanation; or one "
-             "round at a resource",
-             response_model=NegotiationView | RoundView,
-             responses={**_ERRORS, 404: {"model": ErrorBody, "description": "no such id"}})
-    def get_negotiation(negotiation_id: str) -> dict[str, Any]:
-        found = agent.negotiation(negotiation_id)
-        if found is None:
-            raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
-        return found
-
-    @api.get("/negotiations/{negotiation_id}/proof", dependencies=guard,
-             summary="The outcome statement both robots signed (or why there is none yet)",
-             response_model=ProofView, response_model_exclude_none=True,
-             responses={**_ERRORS, 404: {"model": ErrorBody, "description": "no such id"}})
-    def get_proof(negotiation_id: str) -> dict[str, Any]:
-        found = agent.proof(negotiation_id)
-        if found is None:
-            raise HTTPException(status_code=404, detail=f"no negotiation {negotiation_id!r}")
-        return found
-
-    @api.delete("/negotiations", dependencies=guard,
-                summary="Delete every negotiation record, in the records file too",
-                response_model=RecordsDeleted, responses=_ERRORS)
-    def delete_negotiations() -> dict[str, Any]:
-        return agent.forget_negotiations()
-
-    @api.get("/context", dependencies=guard, summary="The inferred context",
-             response_model=ContextView, responses=_ERRORS)
-    def get_context() -> dict[str, Any]:
-        return agent.context_json()
-
-    @api.get("/profile/active", dependencies=guard, summary="The active context profile",
-             response_model=ActiveAnswer, responses=_ERRORS)
-    def get_active() -> dict[str, Any]:
-        return agent.active_json()
-
-    @api.get("/health", summary="Liveness; with the token also readiness, peers and drop "
-             "counters", response_model=Health | PublicHealth)
-    def get_health(credentials: _Credentials) -> dict[str, Any]:
-        # Without the token: alive, nothing else (no peer names, no counters).
-        given = b"" if credentials is None else credentials.credentials.encode()
-        if credentials is None or not hmac.compare_digest(given, expected):
-            return {"status": "ok"}
-        return agent.health()
-
+    api.state.agent = agent
+    api.state.token = expected
+    _routes.install_error_handlers(api)
+    api.include_router(_routes.guarded)
+    api.include_router(_routes.public)
     if agent.experiments:
-
-        @api.put("/party", dependencies=guard,
-                 summary="Experiments only: install a precomputed party",
-                 response_model=PartyInstalled, responses=_UPLOAD_ERRORS)
-        def put_party(media: _Media, body: _Body) -> dict[str, Any]:
-            if media is not MediaType.JSON:
-                raise HTTPException(status_code=415, detail="a party is application/json")
-            return agent.set_party_json(body)
-
+        api.include_router(_routes.experiments)
+    guard = [Depends(_routes.require_token)]
     for mount in mounts:  # e.g. RobEthiApp on the same origin: /app and GET /pairing
         mount(api, agent, guard)
-
     return _BodyLimit(api, limit=max_body, token=expected)
