@@ -69,7 +69,8 @@ from ._negotiation_manager import (
 from ._pair import PROGRAM, AgentProcess, free_port, spawn_pair, wait_peers
 from ._pair_runner import PairRunner, pair_runner
 from ._process import AgentConfig, Announce, parse_http, run_agent
-from ._rounds import Hold, ResourceRounds, RoundRecord, RoundState, StatementLink
+from ._round_records import Hold, RoundRecord, RoundState, StatementLink
+from ._rounds import ResourceRounds
 
 __all__ = [
     "FleetSpec",

@@ -43,7 +43,8 @@ from ._mission_controller import (
 )
 from ._negotiation_manager import NegotiationManager, NegotiationRecord, NegotiationTransport
 from ._records import AgentRecords
-from ._rounds import Hold, ResourceRounds, RoundRecord, StatementLink
+from ._round_records import Hold, RoundRecord, StatementLink
+from ._rounds import ResourceRounds
 
 __all__ = [
     "Agent",

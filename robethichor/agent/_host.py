@@ -49,7 +49,7 @@ from robethichor.transport import (
 from ._agent import Agent, DocumentKind, MediaType
 from ._grant_link import ZenohStatementLink
 from ._records import AgentRecords, records_at
-from ._rounds import Hold, RoundRecord, RoundState
+from ._round_records import Hold, RoundRecord, RoundState
 
 __all__ = ["AgentHost", "FleetSpec", "HostedRobot", "Visit", "load_fleet_spec"]
 

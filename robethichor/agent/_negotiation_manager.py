@@ -403,6 +403,15 @@ class NegotiationManager:
         seconds: float | None,
         resource: str | None,
     ) -> NegotiationRecord:
+        """Record a finished session: its record, the listeners' action, the journal."""
+        record = self._record_of(result, party=party, role=role, strategy=strategy,
+                                 seconds=seconds, resource=resource)
+        return self._keep_record(record, party)
+
+    def _record_of(self, result: SessionResult, *, party: Party | None, role: str,
+                   strategy: Strategy, seconds: float | None,
+                   resource: str | None) -> NegotiationRecord:
+        """The redacted record of ``result``, with its one-sided explanation."""
         transcript = tuple(_entry_json(e, me=self.name) for e in result.transcript)
         outcome = None if result.outcome is None else str(result.outcome)
         decision = Decision(str(result.decision))
@@ -432,7 +441,7 @@ class NegotiationManager:
         tasks = tuple(result.tasks)
         if not tasks and party is not None:
             tasks = tuple(sorted(party.graded.tasks))
-        record = NegotiationRecord(
+        return NegotiationRecord(
             id=result.session_id,
             peer=result.peer,
             role=role,
@@ -460,11 +469,14 @@ class NegotiationManager:
             ontologies=tuple(getattr(result, "vocabulary", ())),
             peer_ontologies=tuple(getattr(result, "peer_vocabulary", ())),
         )
+
+    def _keep_record(self, record: NegotiationRecord, party: Party | None) -> NegotiationRecord:
+        """Count, act on (unless a round claims it), store and journal ``record``."""
         if record.fallback:
             self.counts["fallback"] += 1
         for reason, count in record.dropped.items():
             self.session_dropped[reason] = self.session_dropped.get(reason, 0) + count
-        claimed = role == "responder" and self._claim(record)
+        claimed = record.role == "responder" and self._claim(record)
         for listener in () if claimed else self._listeners:
             try:
                 action = listener(record)

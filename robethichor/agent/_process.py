@@ -27,7 +27,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -257,7 +257,7 @@ def _open_transport(config: AgentConfig, identity: Identity | None = None,
     )
 
 
-def _server_class() -> type:
+def _server_class() -> type[uvicorn.Server]:
     class Server(uvicorn.Server):
         """uvicorn's server, except that a SIGINT/SIGTERM is a clean stop (exit 0).
 
@@ -316,20 +316,13 @@ def run_agent(
     required with ``config.ros_compat`` (the agent package does not import
     ``robethichor.ros``: the CLI, above both, injects its transport).
     """
-    _Server = _server_class()
-
-    emit = out or (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
+    emit = out or _print_line
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
     identity, trust = load_identity(config)
     token, token_file = read_token(config.token_file, name=config.name)
     for warning in startup_warnings(config, token_file):
         _log.warning("%s", warning)
-    domain = load_domain(list(config.domain) or None, shapes=config.shapes)
-    if config.rules:
-        domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
-    translator = None
-    if config.mappings:  # read now: an unreadable mapping set stops the start (exit 2)
-        translator = Translator(domain, load_mappings(config.mappings))
+    domain, translator = _domain_of(config)
     if config.ros_compat and open_transport is None:
         raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
                          "`robethichor agent`)")
@@ -340,16 +333,57 @@ def run_agent(
         transport = injected = open_transport(config, domain)
     else:
         transport = zenoh = _open_transport(config, identity, trust)
-    # Rounds at resources need signed statements: only with an identity.
-    link = None if identity is None or trust is None or zenoh is None \
-        else ZenohStatementLink(zenoh, identity, trust)
     try:
-        records = open_records(config, identity, trust, transport, domain)
+        agent = _agent_of(config, domain, translator, transport, zenoh, identity, trust)
     except BaseException:
         transport.close()
         raise
     try:
-        agent = Agent(
+        manager = agent.negotiation_manager
+        if config.ros_compat and injected is not None:
+            # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
+            injected.serve(manager.provide, on_result=manager.answered,
+                           pending=manager.pending, timeout=config.timeout)
+        else:
+            transport.serve(manager.provide, on_result=manager.answered)
+        app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
+        return _serve_http(config, app, _Ready(config, agent, transport.protocol, token_file,
+                                               emit, announce))
+    finally:
+        agent.close()
+        try:
+            transport.close()
+        except Exception:  # closing is best effort once we are leaving
+            _log.exception("closing the transport failed")
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _print_line(line: str) -> None:
+    sys.stdout.write(line + "\n")
+    sys.stdout.flush()
+
+
+def _domain_of(config: AgentConfig) -> tuple[Domain, Translator | None]:
+    """The robot's domain (``--domain``, ``--rules``, ``--shapes``) and its mapping sets."""
+    domain = load_domain(list(config.domain) or None, shapes=config.shapes)
+    if config.rules:
+        domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
+    translator = None
+    if config.mappings:  # read now: an unreadable mapping set stops the start (exit 2)
+        translator = Translator(domain, load_mappings(config.mappings))
+    return domain, translator
+
+
+def _agent_of(config: AgentConfig, domain: Domain, translator: Translator | None,
+              transport: ServedTransport, zenoh: ZenohTransport | None,
+              identity: Identity | None, trust: TrustStore | None) -> Agent:
+    """The ``Agent`` over ``transport``, with its records file and, on Zenoh with an
+    identity, its statement link to resources (rounds need signed statements)."""
+    link = None if identity is None or trust is None or zenoh is None \
+        else ZenohStatementLink(zenoh, identity, trust)
+    records = open_records(config, identity, trust, transport, domain)
+    try:
+        return Agent(
             name=config.name,
             domain=domain,
             transport=transport,
@@ -364,63 +398,59 @@ def run_agent(
         )
     except BaseException:
         records.close()
-        transport.close()
         raise
-    try:
-        manager = agent.negotiation_manager
-        if config.ros_compat and injected is not None:
-            # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
-            injected.serve(manager.provide, on_result=manager.answered,
-                            pending=manager.pending, timeout=config.timeout)
-        else:
-            transport.serve(manager.provide, on_result=manager.answered)
-        app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
-        server = _Server(
-            uvicorn.Config(
-                app,
-                host=config.http_host,
-                port=config.http_port,
-                log_level=config.log_level,
-                access_log=True,
-                log_config=_uvicorn_logging(),
-                lifespan="off",
-                timeout_graceful_shutdown=3,
-                **server_limits(),
-            )
+
+
+class _Ready:
+    """Once the server listens: the readiness line on ``emit``, the operator's text on stderr."""
+
+    def __init__(self, config: AgentConfig, agent: Agent, protocol: str, token_file: Path,
+                 emit: Callable[[str], None], announce: Announce | None) -> None:
+        self.config, self.agent, self.protocol = config, agent, protocol
+        self.token_file, self.emit, self.announce = token_file, emit, announce
+
+    def __call__(self, server: uvicorn.Server) -> None:
+        while not server.started and not server.should_exit:
+            time.sleep(0.01)
+        if not server.started:
+            return
+        sockets = [s for srv in server.servers for s in srv.sockets]
+        host, port = sockets[0].getsockname()[:2]
+        shown = f"[{host}]" if ":" in host else host
+        config = self.config
+        self.emit(json.dumps({
+            "event": "ready",
+            "name": config.name,
+            "http": f"http://{shown}:{port}",
+            "zenoh": {"listen": list(config.listen), "connect": list(config.connect)},
+            "protocol": self.protocol,
+            "token_file": str(self.token_file),
+            "pid": os.getpid(),
+        }))
+        if self.announce is not None:
+            # stderr: stdout carries the one readiness line scripts parse.
+            sys.stderr.write(self.announce(self.agent, f"http://{shown}:{port}") + "\n")
+            sys.stderr.flush()
+
+
+def _serve_http(config: AgentConfig, app: Callable[..., Awaitable[None]], ready: _Ready) -> int:
+    """Serve the connector until a signal: 0, or 3 when the HTTP port cannot be bound."""
+    server = _server_class()(
+        uvicorn.Config(
+            app,
+            host=config.http_host,
+            port=config.http_port,
+            log_level=config.log_level,
+            access_log=True,
+            log_config=_uvicorn_logging(),
+            lifespan="off",
+            timeout_graceful_shutdown=3,
+            **server_limits(),
         )
-
-        def ready() -> None:
-            while not server.started and not server.should_exit:
-                time.sleep(0.01)
-            if not server.started:
-                return
-            sockets = [s for srv in server.servers for s in srv.sockets]
-            host, port = sockets[0].getsockname()[:2]
-            shown = f"[{host}]" if ":" in host else host
-            emit(json.dumps({
-                "event": "ready",
-                "name": config.name,
-                "http": f"http://{shown}:{port}",
-                "zenoh": {"listen": list(config.listen), "connect": list(config.connect)},
-                "protocol": transport.protocol,
-                "token_file": str(token_file),
-                "pid": os.getpid(),
-            }))
-            if announce is not None:
-                # stderr: stdout carries the one readiness line scripts parse.
-                sys.stderr.write(announce(agent, f"http://{shown}:{port}") + "\n")
-                sys.stderr.flush()
-
-        threading.Thread(target=ready, name="announce", daemon=True).start()
-        try:
-            server.run()
-        except SystemExit:  # uvicorn exits when it cannot bind the HTTP port
-            return 3
-        return 0 if server.started else 3
-    finally:
-        agent.close()
-        try:
-            transport.close()
-        except Exception:  # closing is best effort once we are leaving
-            _log.exception("closing the transport failed")
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
+    )
+    threading.Thread(target=ready, args=(server,), name="announce", daemon=True).start()
+    try:
+        server.run()
+    except SystemExit:  # uvicorn exits when it cannot bind the HTTP port
+        return 3
+    return 0 if server.started else 3

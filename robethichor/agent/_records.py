@@ -48,7 +48,7 @@ from robethichor.transport import Identity, TrustStore
 
 from ._mission_controller import Action
 from ._negotiation_manager import PEER_UNREACHABLE, NegotiationRecord
-from ._rounds import Hold
+from ._round_records import Hold
 
 __all__ = ["AgentRecords", "records_at"]
 
