@@ -14,9 +14,9 @@
 * ``create_app`` — the FastAPI connector (``Mount``: a hook adding routes, such
   as RobEthiApp's, which the CLI injects); ``AgentConfig``, ``run_agent``,
   ``parse_http`` — the process behind ``robethichor agent``;
-* ``AgentProcess``, ``spawn_pair``, ``pair_runner`` — agents as subprocesses on
-  loopback, for the demo, the tests and ``experiment ... --transport zenoh``
-  (the CLI hands ``pair_runner`` to the experiments, which do not import agents);
+* ``AgentProcess``, ``spawn_pair`` — the client of ``robethichor agent``
+  processes on loopback, for the demo, the app's demo, the tests and the CLI's
+  ``experiment ... --transport zenoh`` (its pair runner, ``cli/_pair_runner``);
 * ``run_demo`` — ``robethichor demo``;
 * ``ResourceRounds`` — the robot's side of k-party rounds at a resource (its
   requests, pairwise negotiations, signed concessions, grants and holds;
@@ -67,7 +67,6 @@ from ._negotiation_manager import (
     NotReady,
 )
 from ._pair import PROGRAM, AgentProcess, free_port, spawn_pair, wait_peers
-from ._pair_runner import PairRunner, pair_runner
 from ._process import AgentConfig, Announce, parse_http, run_agent
 from ._round_records import Hold, RoundRecord, RoundState, StatementLink
 from ._rounds import ResourceRounds
@@ -115,7 +114,6 @@ __all__ = [
     "NegotiationService",
     "NegotiationTransport",
     "NotReady",
-    "PairRunner",
     "PartyExecutor",
     "ScenarioController",
     "SensorSource",
@@ -123,7 +121,6 @@ __all__ = [
     "create_app",
     "free_port",
     "infer_context",
-    "pair_runner",
     "parse_http",
     "party_from_json",
     "party_to_json",

@@ -5,7 +5,7 @@ commands, so ``robethichor --help`` and the other command groups stay quick.
 JSON goes to stdout as one object; progress bars go to stderr, so
 ``--json`` output can be piped while a long experiment shows its progress.
 ``--transport zenoh`` runs each negotiation between two agents started as
-subprocesses (``robethichor.agent.pair_runner``), which the experiments
+subprocesses (``_pair_runner``, over ``robethichor.agent``), which the experiments
 themselves never import.
 """
 
@@ -89,10 +89,9 @@ def _runner(transport: str, strategy: str,
 
     factory: Callable[..., Runner] | None = None
     if transport == "zenoh":  # agents as subprocesses; the experiments do not import them
-        from robethichor.agent import pair_runner
+        from ._pair_runner import pair_runner
 
-        # PairRunner answers PairOutcome, RunOutcome's twin in the agent (a19 merges them).
-        factory = pair_runner  # type: ignore[assignment]  # PairOutcome is not RunOutcome yet
+        factory = pair_runner
     runner = runner_for_transport(transport, strategy=strategy, pair_runner=factory,
                                   domain=domain)
     if hasattr(runner, "__enter__") and hasattr(runner, "__exit__"):

@@ -73,7 +73,7 @@ def runner_for_transport(
     ``zenoh`` asks ``pair_runner(strategy=..., seed=...)`` for a runner (it may
     also be a context manager, entered by the caller). The experiments sit
     beside the agent layer, not above it: the caller (the CLI) passes
-    ``robethichor.agent.pair_runner``; without one, this says so instead of
+    ``robethichor.cli._pair_runner.pair_runner``; without one, this says so instead of
     failing deep in an experiment. ``domain`` is the experiment's domain files
     (``None``: the bundled ontologies): the agents load it and check every
     party they are given against it.

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-import robethichor.agent
+import robethichor.cli._pair_runner
 from robethichor._errors import EXIT_UNREADABLE, InputError
 from robethichor._resources import data_dir
 from robethichor.cli import main
@@ -241,14 +241,14 @@ def test_replicate_command_bad_input(capsys: pytest.CaptureFixture[str], tmp_pat
 
 
 def test_replicate_command_zenoh_runs_the_agents_pair_runner(capsys, monkeypatch) -> None:
-    # The CLI injects the agent layer's pair runner (the experiments do not import agents).
+    # The CLI injects its pair runner over agents (the experiments do not import agents).
     asked = {}
 
     def pair_runner(**options):
         asked.update(options)
         raise InputError("no agents in this test", term="zenoh")
 
-    monkeypatch.setattr(robethichor.agent, "pair_runner", pair_runner)
+    monkeypatch.setattr(robethichor.cli._pair_runner, "pair_runner", pair_runner)
     code, out, err = _run(capsys, ["experiment", "replicate", "--transport", "zenoh",
                                    "--strategy", "batch:2"])
     assert code == 2 and "no agents in this test" in err and out == ""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from robethichor.agent import pair_runner
+from robethichor.cli._pair_runner import pair_runner
 from robethichor.experiments import (
     MemoryRunner,
     find_scalability,

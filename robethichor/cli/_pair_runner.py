@@ -1,6 +1,9 @@
 """The ``Runner`` of ``experiment replicate|scalability --transport zenoh``: two agents.
 
-``pair_runner`` builds on ``_pair``'s agent processes:
+The harness where the experiments meet the agents, so it sits in the CLI, above
+both (the experiments do not import agents, nor the agents the experiments):
+each run is an ``experiments.RunOutcome``, the one type of a run's outcome,
+measured on two ``robethichor agent`` processes (``agent.AgentProcess``):
 
 * each run installs the two parties on the two agents (``PUT /party``; an
   agent started with ``--experiments`` accepts a precomputed party, since the
@@ -20,29 +23,16 @@ import atexit
 import threading
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
 
 from robethichor._errors import RuntimeFailure
+from robethichor.agent import AgentProcess, party_to_json, spawn_pair
+from robethichor.experiments import RunOutcome
+from robethichor.negotiation import Party
 
-from ._agent import party_to_json
-from ._pair import AgentProcess, spawn_pair
-
-__all__ = ["MAX_DRAWS", "PairOutcome", "PairRunner", "pair_runner"]
+__all__ = ["MAX_DRAWS", "PairRunner", "pair_runner"]
 
 #: Attempts before a run gives up getting the requested starter (2**-40 odds).
 MAX_DRAWS = 40
-
-
-class PairOutcome(NamedTuple):
-    """One run over Zenoh: winner 1 or 2 (``None``: no agreement), rounds, seconds.
-
-    The same fields as ``robethichor.experiments.RunOutcome``, defined here because
-    the agent layer and the experiments do not import each other (the CLI joins them).
-    """
-
-    winner: int | None
-    rounds: int
-    seconds: float
 
 
 class PairRunner:
@@ -70,7 +60,7 @@ class PairRunner:
         self._pair: tuple[AgentProcess, AgentProcess] | None = None
         self._booting: threading.Thread | None = None
         self._boot_error: BaseException | None = None
-        self._installed: list[Any] = [None, None]
+        self._installed: list[Party | None] = [None, None]
         self.redraws = 0
         atexit.register(self.close)
 
@@ -108,14 +98,14 @@ class PairRunner:
             self._installed = [None, None]
         return self._pair
 
-    def _install(self, index: int, agent: AgentProcess, party: Any) -> None:
+    def _install(self, index: int, agent: AgentProcess, party: Party) -> None:
         if self._installed[index] is party:
             return
         agent.expect(agent.http().put("/party", content=party_to_json(party),
                                       headers={"Content-Type": "application/json"}))
         self._installed[index] = party
 
-    def __call__(self, party_x: Any, party_y: Any, starter: int) -> PairOutcome:
+    def __call__(self, party_x: Party, party_y: Party, starter: int) -> RunOutcome:
         if starter not in (1, 2):
             raise ValueError(f"starter must be 1 or 2, got {starter!r}")
         if self._booting is not None:
@@ -139,7 +129,7 @@ class PairRunner:
                 self.redraws += 1
                 continue
             winner = {"winner": 1, "loser": 2}.get(record["outcome"])
-            return PairOutcome(winner, int(record["rounds"]), float(record["seconds"]))
+            return RunOutcome(winner, int(record["rounds"]), float(record["seconds"]))
         raise RuntimeFailure(f"the handshake never drew {wanted} as starter in {MAX_DRAWS} tries")
 
 
