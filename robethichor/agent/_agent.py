@@ -23,7 +23,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from enum import StrEnum
-from typing import Any, Protocol
+from typing import Protocol
 
 from robethichor import ontology
 from robethichor._errors import InputError, InvalidInputError
@@ -32,6 +32,7 @@ from robethichor.negotiation import Party
 
 from ._context_manager import EthicalContextManager
 from ._ethics_manager import ActiveState, EthicsManager, infer_context
+from ._json import JsonObject
 from ._mission_controller import (
     Action,
     Contention,
@@ -187,7 +188,7 @@ class Agent:
         # Later messages (an ambiguous active profile, say) name the upload.
         return dataclasses.replace(document, source=f"the uploaded {kind}")
 
-    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> dict[str, Any]:
+    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> JsonObject:
         """Load, validate and apply one document; on any error nothing changes.
 
         Loading and validating happen before the lock is taken (they read
@@ -215,7 +216,7 @@ class Agent:
         return {"accepted": str(kind), "context": self.context_json(), "active": active,
                 "warnings": list(dict.fromkeys(found))}
 
-    def set_party_json(self, body: bytes) -> dict[str, Any]:
+    def set_party_json(self, body: bytes) -> JsonObject:
         """Experiments: install a precomputed party (see ``party_to_json``).
 
         The party is checked against this agent's domain first (``check_party``),
@@ -229,14 +230,14 @@ class Agent:
 
     # -- views ------------------------------------------------------------------------
 
-    def context_json(self) -> dict[str, Any]:
+    def context_json(self) -> JsonObject:
         data = self.context_manager.inferred.to_json()
         data["version"] = self.context_manager.version
         data["has"] = self.context_manager.has()
         data["unchanged_observations"] = self.context_manager.unchanged
         return data
 
-    def active_json(self) -> dict[str, Any]:
+    def active_json(self) -> JsonObject:
         active: ActiveState | None = self.ethics_manager.active
         if active is None:
             has = self.context_manager.has()
@@ -248,7 +249,7 @@ class Agent:
             return {"active": None, "missing": missing}
         return {"active": active.to_json(), "missing": []}
 
-    def health(self) -> dict[str, Any]:
+    def health(self) -> JsonObject:
         """The authenticated view of ``GET /health`` (the public one says only "ok")."""
         stats = _transport_stats(self.transport)
         return {
@@ -266,7 +267,7 @@ class Agent:
             "ontologies": [{"ontology": o, "version": v or None} for o, v in self.vocabulary],
         }
 
-    def _dropped(self, stats: dict[str, Any]) -> dict[str, int]:
+    def _dropped(self, stats: JsonObject) -> dict[str, int]:
         """Every dropped message: before any session (transport) and inside sessions."""
         total: dict[str, int] = {}
         for source in (stats["dropped"], self.negotiation_manager.session_dropped):
@@ -281,7 +282,7 @@ class Agent:
 
     # -- mission and negotiation ------------------------------------------------------
 
-    def set_goal(self, goal: str, parameters: dict[str, str]) -> dict[str, Any]:
+    def set_goal(self, goal: str, parameters: dict[str, str]) -> JsonObject:
         tasks = self.mission.plan(Goal(goal, dict(parameters)))
         self.ethics_manager.prepare()
         return {
@@ -303,7 +304,7 @@ class Agent:
         arrival: float | None = None,
         timeout: float | None = None,
         use_for: float | None = None,
-    ) -> dict[str, Any]:
+    ) -> JsonObject:
         """``POST /negotiations``: with a peer, the Mission Controller resolves the contention
         with it (the paper's bilateral protocol); with a resource and no peer, the robot
         joins that resource's k-party round (``join``)."""
@@ -335,7 +336,7 @@ class Agent:
         return self.rounds
 
     def join(self, resource: str, *, tasks: Sequence[str] | None = None,
-             timeout: float | None = None, use_for: float | None = None) -> dict[str, Any]:
+             timeout: float | None = None, use_for: float | None = None) -> JsonObject:
         """Join ``resource``'s round; the answer once the order is known (or the timeout).
 
         The Ethics Manager's party must be ready, as for a bilateral negotiation,
@@ -348,7 +349,7 @@ class Agent:
         record = rounds.join(resource, tasks=tuple(tasks or ()), timeout=limit, use_for=use_for)
         return record.to_json(self.name)
 
-    def release(self, resource: str) -> dict[str, Any]:
+    def release(self, resource: str) -> JsonObject:
         """``POST /resources/{name}/release``: stop using it and hand it on."""
         return self._rounds().release(resource).to_json(self.name)
 
@@ -357,14 +358,14 @@ class Agent:
             return None
         return self.mission.on_outcome(Decision(str(record.decision)), resource=record.resource)
 
-    def negotiation(self, negotiation_id: str) -> dict[str, Any] | None:
+    def negotiation(self, negotiation_id: str) -> JsonObject | None:
         found = self.negotiation_manager.record(negotiation_id)
         if found is not None:
             return found.to_json()
         kept = None if self.rounds is None else self.rounds.record(negotiation_id)
         return None if kept is None else kept.to_json(self.name)
 
-    def proof(self, negotiation_id: str) -> dict[str, Any] | None:
+    def proof(self, negotiation_id: str) -> JsonObject | None:
         """``GET /negotiations/{id}/proof``: the co-signed outcome, once both robots signed.
 
         ``None`` when the negotiation is not known; ``{"pending": true}``
@@ -377,13 +378,13 @@ class Agent:
             return {"unconfirmed": "this agent keeps no records file"}
         return self.records.proof(negotiation_id) or {"pending": True}
 
-    def forget_negotiations(self) -> dict[str, Any]:
+    def forget_negotiations(self) -> JsonObject:
         """``DELETE /negotiations``: erase every record, in memory and in the records file."""
         count = len(self.negotiation_manager.records())
         self.negotiation_manager.forget_records()
         return {"deleted": count}
 
-    def negotiations(self) -> dict[str, Any]:
+    def negotiations(self) -> JsonObject:
         rounds = [] if self.rounds is None else self.rounds.records()
         return {
             "negotiations": [r.to_json(full=False) for r in self.negotiation_manager.records()],
@@ -427,7 +428,7 @@ class _BoundService:
                                        strategy=self._strategy, timeout=self._timeout)
 
 
-def _transport_stats(transport: AgentTransport) -> dict[str, Any]:
+def _transport_stats(transport: AgentTransport) -> JsonObject:
     """Transport-level drop counters and the peers whose liveliness is seen."""
     return {"dropped": dict(transport.dropped), "peers": sorted(transport.alive_peers())}
 

@@ -60,6 +60,7 @@ from typing import Any
 
 from fastapi import Depends, FastAPI
 from starlette.requests import ClientDisconnect
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
 from . import _routes
@@ -73,6 +74,7 @@ DEFAULT_MAX_BODY = 1024 * 1024
 #: A hook that adds routes to the connector: ``mount(api, agent, guard)``, where
 #: ``guard`` is the dependency list that demands the bearer token. The CLI
 #: passes RobEthiApp's ``include_app``; the agent layer does not know the app.
+#: (Any: what FastAPI's ``Depends()`` returns is typed so.)
 Mount = Callable[[FastAPI, Agent, list[Any]], None]
 
 
@@ -95,13 +97,13 @@ class _BodyLimit:
     real client out for long.
     """
 
-    def __init__(self, app: Any, *, limit: int, token: bytes) -> None:
+    def __init__(self, app: ASGIApp, *, limit: int, token: bytes) -> None:
         self.app = app
         self.limit = limit
         self.token = token
         self.open_app_bodies: dict[object, asyncio.Event] = {}  # oldest first
 
-    async def __call__(self, scope: dict[str, Any], receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -148,7 +150,7 @@ class _BodyLimit:
         self.open_app_bodies[key] = event
         return event
 
-    async def _serve(self, scope: dict[str, Any], receive: Any, send: Any, *, has_body: bool,
+    async def _serve(self, scope: Scope, receive: Receive, send: Send, *, has_body: bool,
                      evicted: asyncio.Event | None, read: Callable[[], object]) -> None:
         exchange = _Exchange(receive, send, limit=self.limit, has_body=has_body,
                              evicted=evicted, read=read)
@@ -172,7 +174,7 @@ class _Exchange:
     client left and its late answer goes nowhere.
     """
 
-    def __init__(self, receive: Any, send: Any, *, limit: int, has_body: bool,
+    def __init__(self, receive: Receive, send: Send, *, limit: int, has_body: bool,
                  evicted: asyncio.Event | None, read: Callable[[], object]) -> None:
         self._receive, self._send, self._limit = receive, send, limit
         self._evicted, self._read = evicted, read
@@ -183,12 +185,12 @@ class _Exchange:
         self._loop = asyncio.get_running_loop()
         self._deadline = self._loop.time() + BODY_TIMEOUT
 
-    async def _next_message(self, left: float) -> dict[str, Any] | str:
+    async def _next_message(self, left: float) -> Message | str:
         """The next ASGI message, or why none came: "late" or "evicted"."""
         evicted = self._evicted
         if evicted is None:
             try:
-                return await asyncio.wait_for(self._receive(), timeout=left)  # type: ignore[no-any-return]  # ASGI's receive is untyped
+                return await asyncio.wait_for(self._receive(), timeout=left)
             except TimeoutError:
                 return "late"
         if evicted.is_set():
@@ -199,24 +201,24 @@ class _Exchange:
                                      return_when=asyncio.FIRST_COMPLETED)
         cut.cancel()
         if receiving in done:
-            return receiving.result()  # type: ignore[no-any-return]  # ASGI's receive is untyped
+            return receiving.result()
         receiving.cancel()
         return "evicted" if cut in done else "late"
 
-    async def _answer(self, status: int, text: str) -> dict[str, Any]:
+    async def _answer(self, status: int, text: str) -> Message:
         """Answer ``status`` ourselves (unless the route started) and cut the route off."""
         if not self.started:
             await _plain(self._send, status, text)
         self.answered = True
         return {"type": "http.disconnect"}
 
-    async def counted(self) -> dict[str, Any]:
+    async def counted(self) -> Message:
         if self.answered:
             return {"type": "http.disconnect"}
         if self.body_read:
             # No body (left) to bound: a streaming answer (the app's live events)
             # waits here for the client to leave, for as long as it stays.
-            return await self._receive()  # type: ignore[no-any-return]  # ASGI's receive is untyped
+            return await self._receive()
         message = await self._next_message(max(self._deadline - self._loop.time(), 0.001))
         if message == "late":
             # A body trickled in too slowly: the connection is not worth holding.
@@ -235,7 +237,7 @@ class _Exchange:
                 return await self._answer(413, f"request body larger than {self._limit} bytes")
         return message
 
-    async def guarded(self, message: dict[str, Any]) -> None:
+    async def guarded(self, message: Message) -> None:
         if self.answered:
             return  # the 413 is out; the route's late answer goes nowhere
         if message.get("type") == "http.response.start" and not self.body_read:
@@ -261,7 +263,7 @@ MAX_CONNECTIONS = 512
 MAX_OPEN_APP_BODIES = 64
 
 
-def server_limits() -> dict[str, Any]:
+def server_limits() -> dict[str, Any]:  # Any: uvicorn.Config's keyword values
     """uvicorn settings that keep the connector reachable under a connection flood.
 
     * a connection must send a complete request head within ``HEADER_TIMEOUT``
@@ -290,10 +292,11 @@ class _GuardedH11(H11Protocol):
     read before the sweep, so it is never mistaken for an idle flood.
     """
 
-    idle: dict[Any, float] = {}
+    idle: dict[_GuardedH11, float] = {}
     sweeping = False
 
-    def connection_made(self, transport: Any) -> None:
+    # as uvicorn's own: asyncio.Protocol declares a BaseTransport
+    def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         _GuardedH11.idle[self] = self.loop.time()
         if len(_GuardedH11.idle) > MAX_CONNECTIONS and not _GuardedH11.sweeping:
@@ -302,7 +305,7 @@ class _GuardedH11(H11Protocol):
         self._head_deadline = self.loop.call_later(HEADER_TIMEOUT, self._head_late)
 
     @staticmethod
-    def sweep(loop: Any) -> None:
+    def sweep(loop: asyncio.AbstractEventLoop) -> None:
         """Close the oldest idle connections beyond the cap (each had its grace)."""
         _GuardedH11.sweeping = False
         while len(_GuardedH11.idle) > MAX_CONNECTIONS:
@@ -349,7 +352,7 @@ class RedactedAccessLog(logging.Filter):
         return True
 
 
-async def _plain(send: Any, status: int, text: str,
+async def _plain(send: Send, status: int, text: str,
                  headers: list[tuple[bytes, bytes]] | None = None) -> None:
     body = json.dumps({"error": text, "detail": text}).encode()
     await send(
@@ -363,7 +366,7 @@ async def _plain(send: Any, status: int, text: str,
     await send({"type": "http.response.body", "body": body})
 
 
-async def _too_large(send: Any, limit: int) -> None:
+async def _too_large(send: Send, limit: int) -> None:
     await _plain(send, 413, f"request body larger than {limit} bytes")
 
 

@@ -21,9 +21,11 @@ import threading
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from enum import Enum, StrEnum
-from typing import Any, Protocol
+from typing import Protocol
 
 from robethichor.ontology import Context, Observations, Status
+
+from ._json import JsonObject
 
 __all__ = [
     "ChangeKind",
@@ -58,7 +60,7 @@ class InferredContext:
     attributes: frozenset[tuple[str, str]] = frozenset()
     inferred: frozenset[str] = frozenset()
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> JsonObject:
         return {
             "classes": sorted(self.classes),
             "attributes": {p: v for p, v in sorted(self.attributes)},

@@ -48,6 +48,7 @@ from robethichor.transport import (
 
 from ._agent import Agent, DocumentKind, MediaType
 from ._grant_link import ZenohStatementLink
+from ._json import JsonObject
 from ._records import AgentRecords, records_at
 from ._round_records import Hold, RoundRecord, RoundState
 
@@ -79,7 +80,7 @@ class HostedRobot:
     identity: Identity
     documents: tuple[tuple[DocumentKind, Path], ...]
     visits: tuple[Visit, ...] = ()
-    zenoh: Mapping[str, Any] = field(default_factory=dict)
+    zenoh: Mapping[str, Any] = field(default_factory=dict)  # Any: Zenoh configuration values
 
 
 HoldObserver = Callable[[str, RoundRecord, Hold], None]
@@ -104,7 +105,7 @@ class AgentHost:
         margin: float = 0.2,
         on_hold: HoldObserver | None = None,
         on_order: OrderObserver | None = None,
-        zenoh_options: Mapping[str, Any] | None = None,
+        zenoh_options: Mapping[str, Any] | None = None,  # Any: as HostedRobot.zenoh
         state: Path | None = None,
     ) -> None:
         self.robots = list(robots)
@@ -166,7 +167,7 @@ class AgentHost:
             for kind, path in robot.documents:
                 agent.upload(kind, path.read_bytes(), _MEDIA.get(path.suffix, MediaType.TURTLE))
 
-    def run(self, *, timeout: float) -> dict[str, list[dict[str, Any]]]:
+    def run(self, *, timeout: float) -> dict[str, list[JsonObject]]:
         """Play every robot's visits; return each robot's rounds once all are over.
 
         A visit joins the round (``Agent.join``) at its moment and then uses the
@@ -175,7 +176,7 @@ class AgentHost:
         """
         began = time.monotonic()
         deadline = began + timeout
-        rounds: dict[str, list[dict[str, Any]]] = {r.name: [] for r in self.robots}
+        rounds: dict[str, list[JsonObject]] = {r.name: [] for r in self.robots}
         lock = threading.Lock()
 
         def visit(robot: HostedRobot, plan: Visit) -> None:
@@ -244,7 +245,7 @@ _KINDS = (("profile", DocumentKind.PROFILE), ("status", DocumentKind.STATUS),
           ("context", DocumentKind.CONTEXT), ("observations", DocumentKind.OBSERVATIONS))
 
 
-def _seconds(value: Any, what: str, source: Path, *, low: float = 0.0) -> float:
+def _seconds(value: object, what: str, source: Path, *, low: float = 0.0) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) \
             or not math.isfinite(value) or not low <= value <= 3600:
         raise InputError(f"{what} must be seconds in [{low:g}, 3600], got {value!r}",
@@ -252,7 +253,7 @@ def _seconds(value: Any, what: str, source: Path, *, low: float = 0.0) -> float:
     return float(value)
 
 
-def _file(base: Path, value: Any, what: str, source: Path) -> Path:
+def _file(base: Path, value: object, what: str, source: Path) -> Path:
     if not isinstance(value, str) or not value:
         raise InputError(f"{what} must be a file name", source=source)
     path = base / value
@@ -261,7 +262,7 @@ def _file(base: Path, value: Any, what: str, source: Path) -> Path:
     return path
 
 
-def _robot(entry: Any, base: Path, source: Path) -> HostedRobot:
+def _robot(entry: object, base: Path, source: Path) -> HostedRobot:
     if not isinstance(entry, dict):
         raise InputError("every robot must be a JSON object", source=source)
     name = entry.get("name")

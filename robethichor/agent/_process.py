@@ -27,13 +27,14 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Awaitable, Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import uvicorn
 import uvicorn.config
+from starlette.types import ASGIApp
 
 from robethichor._errors import InputError
 from robethichor.negotiation import strategy_from_name
@@ -433,7 +434,7 @@ class _Ready:
             sys.stderr.flush()
 
 
-def _serve_http(config: AgentConfig, app: Callable[..., Awaitable[None]], ready: _Ready) -> int:
+def _serve_http(config: AgentConfig, app: ASGIApp, ready: _Ready) -> int:
     """Serve the connector until a signal: 0, or 3 when the HTTP port cannot be bound."""
     server = _server_class()(
         uvicorn.Config(
