@@ -14,16 +14,16 @@
 * ``create_app`` — the FastAPI connector (``Mount``: a hook adding routes, such
   as RobEthiApp's, which the CLI injects); ``AgentConfig``, ``run_agent``,
   ``parse_http`` — the process behind ``robethichor agent``;
-* ``AgentProcess``, ``spawn_pair`` — the client of ``robethichor agent``
-  processes on loopback, for the demo, the app's demo, the tests and the CLI's
-  ``experiment ... --transport zenoh`` (its pair runner, ``cli/_pair_runner``);
-* ``run_demo`` — ``robethichor demo``;
+* ``AgentProcess``, ``spawn_pair``, ``load_persona`` — the client of
+  ``robethichor agent`` processes on loopback, for the CLI's demos and its
+  ``experiment ... --transport zenoh`` (``cli/_demo``, ``cli/_pair_runner``),
+  the app's demo and the tests;
 * ``ResourceRounds`` — the robot's side of k-party rounds at a resource (its
   requests, pairwise negotiations, signed concessions, grants and holds;
   ``RoundRecord``, ``RoundState``, ``Hold``), over a ``StatementLink``
   (``ZenohStatementLink``: signed statements on the agent's own Zenoh session);
-* ``AgentHost`` — several agents in one process (``robethichor fleet``, the
-  demo); ``robots_demo``/``run_robots_demo`` — ``robethichor demo --robots K``.
+* ``AgentHost`` — several agents in one process (``robethichor fleet``, and
+  ``robethichor demo --robots K``, ``cli/_demo_robots``).
 """
 
 from ._agent import (
@@ -44,8 +44,6 @@ from ._context_manager import (
     InferredContext,
     SensorSource,
 )
-from ._demo import load_persona, run_demo
-from ._demo_robots import LIFT, robots_demo, run_robots_demo
 from ._ethics_manager import ActiveState, EthicsManager, PartyExecutor, infer_context
 from ._grant_link import ZenohStatementLink
 from ._host import AgentHost, FleetSpec, HostedRobot, Visit, load_fleet_spec
@@ -66,7 +64,16 @@ from ._negotiation_manager import (
     NegotiationTransport,
     NotReady,
 )
-from ._pair import PROGRAM, AgentProcess, free_port, spawn_pair, wait_peers
+from ._pair import (
+    PROGRAM,
+    AgentProcess,
+    free_port,
+    interrupts_deferred,
+    load_persona,
+    spawn_pair,
+    throwaway_identities,
+    wait_peers,
+)
 from ._process import AgentConfig, Announce, parse_http, run_agent
 from ._round_records import Hold, RoundRecord, RoundState, StatementLink
 from ._rounds import ResourceRounds
@@ -74,9 +81,6 @@ from ._rounds import ResourceRounds
 __all__ = [
     "FleetSpec",
     "load_fleet_spec",
-    "LIFT",
-    "robots_demo",
-    "run_robots_demo",
     "ZenohStatementLink",
     "AgentHost",
     "HostedRobot",
@@ -127,7 +131,8 @@ __all__ = [
     "resolve_contention",
     "run_agent",
     "load_persona",
-    "run_demo",
+    "interrupts_deferred",
+    "throwaway_identities",
     "spawn_pair",
     "wait_peers",
 ]

@@ -10,8 +10,11 @@ goes with the agents).
 Ctrl-C: creating an agent (its folder and its process) and stopping it are
 done with SIGINT deferred, and an agent that fails half-way through its start
 is stopped before the error propagates, so an interrupt at any moment leaves
-neither a process nor a folder behind. The demo, the tests and
-the Zenoh experiments (``_pair_runner``) use them.
+neither a process nor a folder behind. The CLI's demo and Zenoh experiments
+(``cli/_demo``, ``cli/_pair_runner``), the app's demo and the tests use them:
+this is the client of the agent's own process (``_process``), so it ships with
+the agent. ``load_persona`` gives a running robot a bundled persona, as the
+companion app would.
 """
 
 from __future__ import annotations
@@ -36,9 +39,13 @@ from typing import Any
 import httpx
 
 from robethichor._errors import RuntimeFailure
+from robethichor._resources import data_dir
 from robethichor.transport import new_identity
 
-__all__ = ["PROGRAM", "AgentProcess", "free_port", "spawn_pair", "wait_peers"]
+__all__ = [
+    "PROGRAM", "AgentProcess", "free_port", "interrupts_deferred", "load_persona", "spawn_pair",
+    "throwaway_identities", "wait_peers",
+]
 
 
 
@@ -380,3 +387,17 @@ def wait_peers(a: AgentProcess, b: AgentProcess, *, timeout: float = 10.0) -> No
         time.sleep(0.05)
     raise RuntimeFailure(f"agents {a.name} and {b.name} did not see each other in {timeout} s"
                          f"\n{a.name}{a._tail()}\n{b.name}{b._tail()}")
+
+
+def load_persona(agent: AgentProcess, persona: str, context: str) -> None:
+    """Give a running robot a bundled persona's profile and status, and a context.
+
+    ``persona`` is a replication persona (``A`` is Alice, ``B`` Bob) and
+    ``context`` a scenario folder (``airport``, ``hospital``): what ``demo
+    --app`` starts the two robots with, so "Negotiate now" works at once.
+    """
+    replication = data_dir("examples") / "replication"
+    folder = replication / "personas" / persona
+    agent.expect(agent.put_file("/profile", folder / "ethic_profiles.ttl"))
+    agent.expect(agent.put_file("/status", folder / f"user_status_{context}.ttl"))
+    agent.expect(agent.put_file("/context", replication / context / "context.ttl"))

@@ -18,7 +18,7 @@ configures them over HTTP with the bundled Alice and Bob and plays the
 airport (elevator) and hospital (corridor) scenarios over Zenoh. Exit codes:
 0 when both scenarios ran and the two robots never both proceeded, 3 otherwise.
 ``demo --robots K`` runs K agents in this process and one ``lift`` resource's
-controller behind a router on loopback (``agent.run_robots_demo``): exit 0
+controller behind a router on loopback (``_demo_robots``): exit 0
 when every robot was served once, one at a time, 3 otherwise.
 """
 
@@ -220,14 +220,13 @@ def demo_command(
         "the order with a reason per place and who held the lift when")] = None,
 ) -> None:
     """Two robots, Alice's and Bob's, negotiate the airport elevator and the hospital corridor."""
-    from robethichor.agent import run_demo
+    from ._demo import run_demo
 
     if robots is not None:
         if app:
             raise InputError("--robots and --app are two different demos: give one",
                              term="--robots")
-        from robethichor.agent import run_robots_demo
-
+        from ._demo_robots import run_robots_demo
         from ._fleet_cmds import loopback_site
 
         code = run_robots_demo(robots, infrastructure=loopback_site, timeout=timeout,

@@ -169,7 +169,7 @@ def test_ctrl_c_stops_the_demo_and_its_agents(tmp_path, moment):
 
 
 def test_human_output_puts_each_robots_figures_in_its_own_row(capsys):
-    from robethichor.agent._demo import print_human
+    from robethichor.cli._demo import print_human
 
     # A report shaped as play_demo builds it, with the engine's own hospital figures.
     expected = _expected("hospital", "robot-a")

@@ -14,7 +14,7 @@ Zenoh. Expected, with the replication data:
   service corridor.
 
 Everything is bounded by ``timeout``; the agents are stopped on exit, on
-error and on Ctrl-C, whenever it comes (see ``_pair``). Each run makes two
+error and on Ctrl-C, whenever it comes (see ``robethichor.agent.AgentProcess``). Each run makes two
 throwaway identities that trust each other, so the negotiations are
 authenticated with no setup.
 """
@@ -33,10 +33,9 @@ from rich.table import Table
 
 from robethichor._errors import RuntimeFailure
 from robethichor._resources import data_dir
+from robethichor.agent import AgentProcess, interrupts_deferred, spawn_pair
 
-from ._pair import AgentProcess, interrupts_deferred, spawn_pair
-
-__all__ = ["SCENARIOS", "load_persona", "play_demo", "print_human", "run_demo"]
+__all__ = ["SCENARIOS", "play_demo", "print_human", "run_demo"]
 
 USERS = {"robot-a": ("Alice", "A"), "robot-b": ("Bob", "B")}
 
@@ -58,19 +57,6 @@ def _configure(agent: AgentProcess, persona: str, context: str, goal: str) -> No
     agent.expect(agent.put_file("/status", folder / f"user_status_{context}.ttl"))
     agent.expect(agent.put_file("/context", base / context / "context.ttl"))
     agent.expect(agent.http().post("/goal", json={"goal": goal}))
-
-
-def load_persona(agent: AgentProcess, persona: str, context: str) -> None:
-    """Give a running robot a bundled persona's profile and status, and a context.
-
-    ``persona`` is a replication persona (``A`` is Alice, ``B`` Bob) and
-    ``context`` a scenario folder (``airport``, ``hospital``): what ``demo
-    --app`` starts the two robots with, so "Negotiate now" works at once.
-    """
-    folder = _replication() / "personas" / persona
-    agent.expect(agent.put_file("/profile", folder / "ethic_profiles.ttl"))
-    agent.expect(agent.put_file("/status", folder / f"user_status_{context}.ttl"))
-    agent.expect(agent.put_file("/context", _replication() / context / "context.ttl"))
 
 
 def play_demo(agents: dict[str, AgentProcess], *, deadline: float) -> list[dict[str, Any]]:

@@ -2,8 +2,8 @@
 
 K agents (the bundled personas A, B, C, ... at the airport, each an ordinary
 ``Agent`` hosted in this process, ``_host``) and one resource, ``lift``, its
-own controller (``robethichor resource``'s, started by the caller: the agent
-layer does not import the fleet layer, so the CLI injects it), all on
+own controller (``robethichor resource``'s, started by ``infrastructure``:
+the demo command passes ``_fleet_cmds.loopback_site``), all on
 loopback behind one router. The robots arrive together, in alphabetical
 order, a few milliseconds apart: each sends its signed request, the lift fixes
 the roster, every pair negotiates over its authenticated bilateral session,
@@ -33,12 +33,9 @@ from typing import Any
 
 from robethichor._errors import InputError, RuntimeFailure
 from robethichor._resources import data_dir
+from robethichor.agent import AgentHost, DocumentKind, HostedRobot, Visit, throwaway_identities
 from robethichor.ontology import load_domain
 from robethichor.transport import Identity, TrustStore
-
-from ._agent import DocumentKind
-from ._host import AgentHost, HostedRobot, Visit
-from ._pair import throwaway_identities
 
 __all__ = ["LIFT", "Infrastructure", "robots_demo", "run_robots_demo"]
 
