@@ -260,8 +260,11 @@ def _round_subset(hosts: list[_Host], subset: dict) -> float | None:
     answers = [a for h, c in zip(hosts, counts, strict=True) if c for a in h.read()]
     k = len(subset)
     if len(answers) != k or any(a["state"] != "done" for a in answers):
-        raise SystemExit(f"k = {k}: not every robot was served: "
-                         f"{[(a.get('state'), a.get('error')) for a in answers]}")
+        unserved = [{key: a.get(key) for key in ("state", "error", "round", "roster",
+                                                  "order", "timing")}
+                    for a in answers if a["state"] != "done"]
+        raise SystemExit(f"k = {k}: not every robot was served: {unserved}; rounds of the "
+                         f"others: {sorted({a['round'] for a in answers if a['state'] == 'done'})}")
     rounds: dict[str, list[dict]] = {}
     for answer in answers:
         rounds.setdefault(answer["round"], []).append(answer)
