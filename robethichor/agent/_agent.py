@@ -32,7 +32,7 @@ from robethichor.negotiation import Party
 
 from ._context_manager import EthicalContextManager
 from ._ethics_manager import ActiveState, EthicsManager, infer_context
-from ._json import JsonObject
+from ._json import JsonView
 from ._mission_controller import (
     Action,
     Contention,
@@ -188,7 +188,7 @@ class Agent:
         # Later messages (an ambiguous active profile, say) name the upload.
         return dataclasses.replace(document, source=f"the uploaded {kind}")
 
-    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> JsonObject:
+    def upload(self, kind: DocumentKind, body: bytes, media: MediaType) -> JsonView:
         """Load, validate and apply one document; on any error nothing changes.
 
         Loading and validating happen before the lock is taken (they read
@@ -216,7 +216,7 @@ class Agent:
         return {"accepted": str(kind), "context": self.context_json(), "active": active,
                 "warnings": list(dict.fromkeys(found))}
 
-    def set_party_json(self, body: bytes) -> JsonObject:
+    def set_party_json(self, body: bytes) -> JsonView:
         """Experiments: install a precomputed party (see ``party_to_json``).
 
         The party is checked against this agent's domain first (``check_party``),
@@ -230,14 +230,14 @@ class Agent:
 
     # -- views ------------------------------------------------------------------------
 
-    def context_json(self) -> JsonObject:
+    def context_json(self) -> JsonView:
         data = self.context_manager.inferred.to_json()
         data["version"] = self.context_manager.version
         data["has"] = self.context_manager.has()
         data["unchanged_observations"] = self.context_manager.unchanged
         return data
 
-    def active_json(self) -> JsonObject:
+    def active_json(self) -> JsonView:
         active: ActiveState | None = self.ethics_manager.active
         if active is None:
             has = self.context_manager.has()
@@ -249,7 +249,7 @@ class Agent:
             return {"active": None, "missing": missing}
         return {"active": active.to_json(), "missing": []}
 
-    def health(self) -> JsonObject:
+    def health(self) -> JsonView:
         """The authenticated view of ``GET /health`` (the public one says only "ok")."""
         stats = _transport_stats(self.transport)
         return {
@@ -267,7 +267,7 @@ class Agent:
             "ontologies": [{"ontology": o, "version": v or None} for o, v in self.vocabulary],
         }
 
-    def _dropped(self, stats: JsonObject) -> dict[str, int]:
+    def _dropped(self, stats: JsonView) -> dict[str, int]:
         """Every dropped message: before any session (transport) and inside sessions."""
         total: dict[str, int] = {}
         for source in (stats["dropped"], self.negotiation_manager.session_dropped):
@@ -282,7 +282,7 @@ class Agent:
 
     # -- mission and negotiation ------------------------------------------------------
 
-    def set_goal(self, goal: str, parameters: dict[str, str]) -> JsonObject:
+    def set_goal(self, goal: str, parameters: dict[str, str]) -> JsonView:
         tasks = self.mission.plan(Goal(goal, dict(parameters)))
         self.ethics_manager.prepare()
         return {
@@ -304,7 +304,7 @@ class Agent:
         arrival: float | None = None,
         timeout: float | None = None,
         use_for: float | None = None,
-    ) -> JsonObject:
+    ) -> JsonView:
         """``POST /negotiations``: with a peer, the Mission Controller resolves the contention
         with it (the paper's bilateral protocol); with a resource and no peer, the robot
         joins that resource's k-party round (``join``)."""
@@ -336,7 +336,7 @@ class Agent:
         return self.rounds
 
     def join(self, resource: str, *, tasks: Sequence[str] | None = None,
-             timeout: float | None = None, use_for: float | None = None) -> JsonObject:
+             timeout: float | None = None, use_for: float | None = None) -> JsonView:
         """Join ``resource``'s round; the answer once the order is known (or the timeout).
 
         The Ethics Manager's party must be ready, as for a bilateral negotiation,
@@ -349,7 +349,7 @@ class Agent:
         record = rounds.join(resource, tasks=tuple(tasks or ()), timeout=limit, use_for=use_for)
         return record.to_json(self.name)
 
-    def release(self, resource: str) -> JsonObject:
+    def release(self, resource: str) -> JsonView:
         """``POST /resources/{name}/release``: stop using it and hand it on."""
         return self._rounds().release(resource).to_json(self.name)
 
@@ -358,14 +358,14 @@ class Agent:
             return None
         return self.mission.on_outcome(Decision(str(record.decision)), resource=record.resource)
 
-    def negotiation(self, negotiation_id: str) -> JsonObject | None:
+    def negotiation(self, negotiation_id: str) -> JsonView | None:
         found = self.negotiation_manager.record(negotiation_id)
         if found is not None:
             return found.to_json()
         kept = None if self.rounds is None else self.rounds.record(negotiation_id)
         return None if kept is None else kept.to_json(self.name)
 
-    def proof(self, negotiation_id: str) -> JsonObject | None:
+    def proof(self, negotiation_id: str) -> JsonView | None:
         """``GET /negotiations/{id}/proof``: the co-signed outcome, once both robots signed.
 
         ``None`` when the negotiation is not known; ``{"pending": true}``
@@ -378,13 +378,13 @@ class Agent:
             return {"unconfirmed": "this agent keeps no records file"}
         return self.records.proof(negotiation_id) or {"pending": True}
 
-    def forget_negotiations(self) -> JsonObject:
+    def forget_negotiations(self) -> JsonView:
         """``DELETE /negotiations``: erase every record, in memory and in the records file."""
         count = len(self.negotiation_manager.records())
         self.negotiation_manager.forget_records()
         return {"deleted": count}
 
-    def negotiations(self) -> JsonObject:
+    def negotiations(self) -> JsonView:
         rounds = [] if self.rounds is None else self.rounds.records()
         return {
             "negotiations": [r.to_json(full=False) for r in self.negotiation_manager.records()],
@@ -428,7 +428,7 @@ class _BoundService:
                                        strategy=self._strategy, timeout=self._timeout)
 
 
-def _transport_stats(transport: AgentTransport) -> JsonObject:
+def _transport_stats(transport: AgentTransport) -> JsonView:
     """Transport-level drop counters and the peers whose liveliness is seen."""
     return {"dropped": dict(transport.dropped), "peers": sorted(transport.alive_peers())}
 

@@ -25,7 +25,7 @@ from typing import Protocol
 
 from robethichor.ontology import Context, Observations, Status
 
-from ._json import JsonObject
+from ._json import JsonView
 
 __all__ = [
     "ChangeKind",
@@ -60,7 +60,7 @@ class InferredContext:
     attributes: frozenset[tuple[str, str]] = frozenset()
     inferred: frozenset[str] = frozenset()
 
-    def to_json(self) -> JsonObject:
+    def to_json(self) -> JsonView:
         return {
             "classes": sorted(self.classes),
             "attributes": {p: v for p, v in sorted(self.attributes)},

@@ -48,7 +48,7 @@ from robethichor.transport import (
 
 from ._agent import Agent, DocumentKind, MediaType
 from ._grant_link import ZenohStatementLink
-from ._json import JsonObject
+from ._json import JsonView
 from ._records import AgentRecords, records_at
 from ._round_records import Hold, RoundRecord, RoundState
 
@@ -167,7 +167,7 @@ class AgentHost:
             for kind, path in robot.documents:
                 agent.upload(kind, path.read_bytes(), _MEDIA.get(path.suffix, MediaType.TURTLE))
 
-    def run(self, *, timeout: float) -> dict[str, list[JsonObject]]:
+    def run(self, *, timeout: float) -> dict[str, list[JsonView]]:
         """Play every robot's visits; return each robot's rounds once all are over.
 
         A visit joins the round (``Agent.join``) at its moment and then uses the
@@ -176,7 +176,7 @@ class AgentHost:
         """
         began = time.monotonic()
         deadline = began + timeout
-        rounds: dict[str, list[JsonObject]] = {r.name: [] for r in self.robots}
+        rounds: dict[str, list[JsonView]] = {r.name: [] for r in self.robots}
         lock = threading.Lock()
 
         def visit(robot: HostedRobot, plan: Visit) -> None:

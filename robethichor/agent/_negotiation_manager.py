@@ -45,7 +45,7 @@ from robethichor.negotiation import (
 from robethichor.transport import Answer, Refusal, SessionResult, valid_name
 
 from ._ethics_manager import ActiveState
-from ._json import JsonObject
+from ._json import JsonView
 from ._mission_controller import Action, Contention, Decision
 
 __all__ = ["NegotiationManager", "NegotiationRecord", "NotReady"]
@@ -97,7 +97,7 @@ class NegotiationRecord:
     strategy: str
     seconds: float
     recorded_at: float
-    transcript: tuple[JsonObject, ...]
+    transcript: tuple[JsonView, ...]
     explanation: str
     dropped: dict[str, int] = field(default_factory=dict)
     resource: str | None = None
@@ -110,13 +110,13 @@ class NegotiationRecord:
     #: record says on what it rests, as the upload's answer did.
     warnings: tuple[str, ...] = ()
     #: How this robot read the contended tasks of another vocabulary (docs/interop.md).
-    translations: tuple[JsonObject, ...] = ()
+    translations: tuple[JsonView, ...] = ()
     #: (ontology, version) pairs this robot and the peer named in their signed HELLOs.
     ontologies: tuple[tuple[str, str], ...] = ()
     peer_ontologies: tuple[tuple[str, str], ...] = ()
 
-    def to_json(self, *, full: bool = True) -> JsonObject:
-        data: JsonObject = {
+    def to_json(self, *, full: bool = True) -> JsonView:
+        data: JsonView = {
             "id": self.id,
             "peer": self.peer,
             "role": self.role,
@@ -148,7 +148,7 @@ class NegotiationRecord:
         return data
 
     @classmethod
-    def from_json(cls, data: JsonObject) -> NegotiationRecord:
+    def from_json(cls, data: JsonView) -> NegotiationRecord:
         """The record ``to_json`` wrote (the records file keeps records so: ``_records``)."""
         action = data.get("action")
         return cls(
@@ -177,12 +177,12 @@ def _ontologies_json(pairs: tuple[tuple[str, str], ...]) -> list[dict[str, str |
     return [{"ontology": o, "version": v or None} for o, v in pairs]
 
 
-def _ontologies_of(items: list[JsonObject]) -> tuple[tuple[str, str], ...]:
+def _ontologies_of(items: list[JsonView]) -> tuple[tuple[str, str], ...]:
     """What ``_ontologies_json`` wrote (a record from before it holds none)."""
     return tuple((str(i["ontology"]), str(i.get("version") or "")) for i in items)
 
 
-def _entry_json(entry: TranscriptEntry, *, me: str) -> JsonObject:
+def _entry_json(entry: TranscriptEntry, *, me: str) -> JsonView:
     """A transcript entry as JSON, with the sender said as ``me``/``peer``."""
     data = entry.as_json()
     data["from"] = "me" if data.get("sender") == me else "peer"

@@ -46,7 +46,7 @@ from robethichor.audit import (
 from robethichor.negotiation import Party
 from robethichor.transport import Identity, TrustStore
 
-from ._json import JsonObject
+from ._json import JsonView
 from ._mission_controller import Action
 from ._negotiation_manager import PEER_UNREACHABLE, NegotiationRecord
 from ._round_records import Hold
@@ -131,7 +131,7 @@ class AgentRecords:
         """
         salt = new_salt()
         own = own_disclosures(record.transcript)
-        audit: JsonObject = {
+        audit: JsonView = {
             "salt": salt,
             "skeleton": skeleton_digest(record.transcript),
             "disclosures": salted(salt, own),
@@ -174,14 +174,14 @@ class AgentRecords:
         if record.action is not None:
             self.store.append("action", {"action": str(record.action)}, session=record.id)
 
-    def round(self, round_json: JsonObject, hold: Hold, grant: bytes | None = None) -> None:
+    def round(self, round_json: JsonView, hold: Hold, grant: bytes | None = None) -> None:
         """A hold of a k-party round began or ended: the round (order, reasons, pairs) and
         the resource's grant it rests on (fencing number, interval), as the robot saw them.
 
         The pairs' own co-signed outcomes are kept as for any negotiation (each pair is
         a bilateral session).
         """
-        body: JsonObject = {"round": round_json, "hold": hold.to_json()}
+        body: JsonView = {"round": round_json, "hold": hold.to_json()}
         if grant is not None:
             body["grant"] = grant.hex()  # the resource's signed frame: anyone can check it
         self.store.append("round", body, session=str(round_json.get("id")))
@@ -212,7 +212,7 @@ class AgentRecords:
 
     # -- co-signing -------------------------------------------------------------------
 
-    def _proof(self, session: str, proof: Proof, parts: JsonObject) -> None:
+    def _proof(self, session: str, proof: Proof, parts: JsonView) -> None:
         # the same body in both robots' files: the proof and the digest's parts
         self.store.append("outcome", {"proof": proof.to_json(), "parts": parts},
                           session=session)
@@ -221,7 +221,7 @@ class AgentRecords:
         _log.info("negotiation %s: the outcome is not co-signed (%s)", session, reason)
         self.store.append("unconfirmed", {"reason": reason}, session=session)
 
-    def proof(self, session: str) -> JsonObject | None:
+    def proof(self, session: str) -> JsonView | None:
         """The co-signed outcome of ``session`` (``GET /negotiations/{id}/proof``)."""
         for link in reversed(self.store.links(session=session)):
             if link.kind == "outcome":

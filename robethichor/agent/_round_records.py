@@ -16,7 +16,7 @@ from typing import Protocol
 
 from robethichor.negotiation import Accept, Done, Lessee, Statement
 
-from ._json import JsonObject
+from ._json import JsonView
 from ._negotiation_manager import NegotiationRecord
 
 __all__ = ["Hold", "RoundRecord", "RoundState", "StatementLink"]
@@ -62,7 +62,7 @@ class Hold:
     end_wall: float | None = None
     ended: str | None = None  # released, used, lease, closed
 
-    def to_json(self) -> JsonObject:
+    def to_json(self) -> JsonView:
         return {"fencing": self.fencing, "start": self.start, "end": self.end,
                 "start_wall": self.start_wall, "end_wall": self.end_wall,
                 "stop_by": self.stop_by, "ended": self.ended}
@@ -100,7 +100,7 @@ class RoundRecord:
     def members(self) -> tuple[str, ...]:
         return tuple(name for name, _ in self.roster)
 
-    def to_json(self, me: str) -> JsonObject:
+    def to_json(self, me: str) -> JsonView:
         place = self.order.index(me) + 1 if me in self.order else None
         places = [{"position": i, "name": name, "reason": reason}
                   for i, (name, reason) in enumerate(zip(self.order, self.reasons, strict=False),
@@ -129,7 +129,7 @@ class RoundRecord:
         }
 
 
-def _pair_json(peer: str, record: NegotiationRecord) -> JsonObject:
+def _pair_json(peer: str, record: NegotiationRecord) -> JsonView:
     """One pairwise negotiation of the round, as the robot shows it to its user."""
     return {"peer": peer, "id": record.id, "outcome": record.outcome, "reason": record.reason,
             "rounds": record.rounds, "starter": record.starter,
