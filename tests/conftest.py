@@ -14,15 +14,48 @@ Only the order of whole files changes: a file's own tests keep theirs.
 Waiting for a started process (an agent, a router, a fleet, a server thread) has
 one bound, ``agent_support.READY_S`` (120 s, ``ROBETHICHOR_TEST_READY_S``
 overrides it), so a busy machine slows the suite down but never fails it.
+
+``validate`` and ``explain`` keep validation reports in the user's cache folder
+(robethichor/ontology/_kept_reports.py). The suite must not write into a home
+folder nor read reports a previous run left there, so each worker points
+``ROBETHICHOR_CACHE_DIR`` (inherited by every command the tests start) at a
+folder of its own, removed at the end; tests of the cache set their own.
 """
 
 from __future__ import annotations
+
+import os
+import shutil
+import tempfile
 
 import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("robethichor", suppress_health_check=[HealthCheck.too_slow])
 settings.load_profile("robethichor")
+
+_CACHE_DIR = "ROBETHICHOR_CACHE_DIR"
+_cache_key = pytest.StashKey[tuple[str, str | None]]()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    folder = tempfile.mkdtemp(prefix="robethichor-test-cache-")
+    config.stash[_cache_key] = (folder, os.environ.get(_CACHE_DIR))
+    os.environ[_CACHE_DIR] = folder
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    folder, before = config.stash.get(_cache_key, (None, None))
+    if folder is None:
+        return
+    if before is None:
+        os.environ.pop(_CACHE_DIR, None)
+    else:
+        os.environ[_CACHE_DIR] = before
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
