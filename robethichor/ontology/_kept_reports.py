@@ -27,6 +27,7 @@ folder that cannot be written is simply not used.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import hashlib
 import importlib.util
 import json
@@ -48,12 +49,15 @@ _FORMAT = "robethichor-report-1"
 #: Files kept at most; beyond, the least recently written go (checked now and then).
 _MOST = 4096
 
-_folder: Path | None = None
+#: Where this context keeps reports (None: not on disk). A context variable, not a module
+#: global: a command's choice stays within its own thread or task and ends with its block.
+_folder: contextvars.ContextVar[Path | None] = contextvars.ContextVar(
+    "robethichor_reports_folder", default=None)
 
 
 def reports_folder() -> Path | None:
     """Where reports are kept in this process (None: not kept on disk)."""
-    return _folder
+    return _folder.get()
 
 
 def keep_reports_on_disk(folder: Path | None = None, *, enabled: bool = True) -> Path | None:
@@ -62,9 +66,8 @@ def keep_reports_on_disk(folder: Path | None = None, *, enabled: bool = True) ->
     ``enabled=False`` stops keeping them. ``ROBETHICHOR_NO_CACHE`` set to anything but
     ``""`` or ``0`` wins over both. Returns the folder in use, or None.
     """
-    global _folder
     if not enabled or os.environ.get("ROBETHICHOR_NO_CACHE", "") not in ("", "0"):
-        _folder = None
+        _folder.set(None)
         return None
     if folder is None:
         named = os.environ.get("ROBETHICHOR_CACHE_DIR")
@@ -73,8 +76,9 @@ def keep_reports_on_disk(folder: Path | None = None, *, enabled: bool = True) ->
         else:
             base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
             folder = Path(base) / "robethichor"
-    _folder = folder / "reports"
-    return _folder
+    kept = folder / "reports"
+    _folder.set(kept)
+    return kept
 
 
 @contextlib.contextmanager
@@ -84,12 +88,11 @@ def reports_kept_on_disk(folder: Path | None = None) -> Iterator[Path | None]:
     A command keeps them while it validates; whatever runs after it in the same
     process (a test, an embedding program) is as it was.
     """
-    global _folder
-    before = _folder
+    before = _folder.set(_folder.get())
     try:
         yield keep_reports_on_disk(folder)
     finally:
-        _folder = before
+        _folder.reset(before)
 
 
 def _stat_line(path: str) -> str:
@@ -117,10 +120,11 @@ def _code_stamp() -> str:
 
 
 def _file(key: Sequence[str]) -> Path | None:
-    if _folder is None:
+    folder = _folder.get()
+    if folder is None:
         return None
     text = "\0".join((_code_stamp(), *key))
-    return _folder / (hashlib.sha256(text.encode()).hexdigest()[:40] + ".json")
+    return folder / (hashlib.sha256(text.encode()).hexdigest()[:40] + ".json")
 
 
 def kept_report(key: Sequence[str]) -> ValidationReport | None:
