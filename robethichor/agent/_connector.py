@@ -74,8 +74,7 @@ DEFAULT_MAX_BODY = 1024 * 1024
 #: A hook that adds routes to the connector: ``mount(api, agent, guard)``, where
 #: ``guard`` is the dependency list that demands the bearer token. The CLI
 #: passes RobEthiApp's ``include_app``; the agent layer does not know the app.
-#: (Any: what FastAPI's ``Depends()`` returns is typed so.)
-Mount = Callable[[FastAPI, Agent, list[Any]], None]
+Mount = Callable[[FastAPI, Agent, list[Any]], None]  # Any: as FastAPI's Depends() returns
 
 
 class _BodyLimit:
@@ -295,8 +294,8 @@ class _GuardedH11(H11Protocol):
     idle: dict[_GuardedH11, float] = {}
     sweeping = False
 
-    # as uvicorn's own: asyncio.Protocol declares a BaseTransport
-    def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+    def connection_made(  # type: ignore[override]  # as uvicorn's: Protocol says BaseTransport
+            self, transport: asyncio.Transport) -> None:
         super().connection_made(transport)
         _GuardedH11.idle[self] = self.loop.time()
         if len(_GuardedH11.idle) > MAX_CONNECTIONS and not _GuardedH11.sweeping:

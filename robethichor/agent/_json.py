@@ -15,6 +15,5 @@ from typing import Any, TypeAlias
 
 __all__ = ["JsonView"]
 
-#: A view's JSON object. Any: a JSON value may be of any of JSON's types, and the
-#: callers index into it; each answer's fields are typed by its model in ``_schemas``.
-JsonView: TypeAlias = dict[str, Any]
+#: A view's JSON object; each answer's fields are typed by its model in ``_schemas``.
+JsonView: TypeAlias = dict[str, Any]  # Any: JSON values of any type, which the callers index

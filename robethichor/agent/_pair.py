@@ -278,7 +278,8 @@ class AgentProcess:
         except OSError:
             return ""
 
-    def expect(self, response: httpx.Response, status: int = 200) -> dict[str, Any]:
+    def expect(self, response: httpx.Response, status: int = 200,
+               ) -> dict[str, Any]:  # Any: response.json(), which its callers index by key
         """The JSON body of ``response``; ``RuntimeFailure`` when its status is not ``status``."""
         if response.status_code != status:
             tail = self._tail() if response.status_code >= 500 else ""
