@@ -221,7 +221,14 @@ def main() -> int:
             agreed: list[float] = []
             split = 0
             while len(agreed) < args.rounds:
-                seconds = _round_subset(hosts, subset)
+                try:
+                    seconds = _round_subset(hosts, subset)
+                except SystemExit:
+                    controller = node.controller
+                    print(f"the resource: dropped {node.dropped}, "
+                          f"{controller.dropped if controller else None}; last grants "
+                          f"{node.grants[-12:]}", file=sys.stderr)
+                    raise
                 if seconds is None:
                     split += 1
                     if split > args.rounds:
@@ -261,7 +268,7 @@ def _round_subset(hosts: list[_Host], subset: dict) -> float | None:
     k = len(subset)
     if len(answers) != k or any(a["state"] != "done" for a in answers):
         unserved = [{key: a.get(key) for key in ("state", "error", "round", "roster",
-                                                  "order", "timing")}
+                                                  "order", "timing", "holds")}
                     for a in answers if a["state"] != "done"]
         raise SystemExit(f"k = {k}: not every robot was served: {unserved}; rounds of the "
                          f"others: {sorted({a['round'] for a in answers if a['state'] == 'done'})}")
