@@ -30,10 +30,9 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from robethichor._errors import InputError
 from robethichor.ontology import Domain
@@ -41,6 +40,7 @@ from robethichor.transport import (
     Identity,
     SessionConfig,
     TrustStore,
+    ZenohOptions,
     ZenohTransport,
     readable_by_others,
     valid_name,
@@ -80,7 +80,7 @@ class HostedRobot:
     identity: Identity
     documents: tuple[tuple[DocumentKind, Path], ...]
     visits: tuple[Visit, ...] = ()
-    zenoh: Mapping[str, Any] = field(default_factory=dict)  # Any: Zenoh configuration values
+    zenoh: ZenohOptions = field(default_factory=dict)
 
 
 HoldObserver = Callable[[str, RoundRecord, Hold], None]
@@ -105,7 +105,7 @@ class AgentHost:
         margin: float = 0.2,
         on_hold: HoldObserver | None = None,
         on_order: OrderObserver | None = None,
-        zenoh_options: Mapping[str, Any] | None = None,  # Any: as HostedRobot.zenoh
+        zenoh_options: ZenohOptions | None = None,
         state: Path | None = None,
     ) -> None:
         self.robots = list(robots)
