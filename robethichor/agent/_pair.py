@@ -120,7 +120,7 @@ class AgentProcess:
         *,
         connect: Sequence[str] = (),
         args: Sequence[str] = (),
-        ready_timeout: float | None = 30.0,
+        ready_timeout: float | None = 120.0,
         workdir: Path | None = None,
         keep_files: bool = False,
         identity: Path | None = None,
@@ -328,7 +328,7 @@ def spawn_pair(
     names: tuple[str, str] = ("robot-a", "robot-b"),
     *,
     args: Sequence[str] = (),
-    ready_timeout: float = 30.0,
+    ready_timeout: float = 120.0,
     insecure: bool = False,
     program: Sequence[str] = PROGRAM,
     second_args: Sequence[str] | None = None,
@@ -341,7 +341,10 @@ def spawn_pair(
     Both start at once (the first one's endpoint is chosen before it starts);
     returns when both are ready and see each other's liveliness. Unless
     ``insecure``, each gets a throwaway identity and trusts the other's; the
-    keys' folder is removed when the first agent stops.
+    keys' folder is removed when the first agent stops. ``ready_timeout`` bounds the
+    wait for a hung start, not a slow one: an agent loading a domain took about 10 s
+    on a 2-core machine at load 10-17, and 30 s failed the experiments' Zenoh runner
+    there, so the default is 120 s.
     """
     first: AgentProcess | None = None
     second: AgentProcess | None = None

@@ -31,7 +31,7 @@ def _print(line: str) -> None:
     print(line, flush=True)  # a pipe (a script, a test) sees each URL at once
 
 
-def run_app_demo(*, hold: float | None = None, ready_timeout: float = 30.0,
+def run_app_demo(*, hold: float | None = None, ready_timeout: float = 120.0,
                  out: Callable[[str], None] = _print) -> int:
     """Start both agents, print their pairing URLs, serve until Ctrl-C (or ``hold`` s); 0."""
     print("starting two agents with their apps on 127.0.0.1 ...", file=sys.stderr)

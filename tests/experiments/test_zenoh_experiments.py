@@ -28,8 +28,11 @@ pytestmark = [pytest.mark.network, pytest.mark.slow]  # agent processes over Zen
 SCALABILITY = Path(__file__).parent.parent / "data" / "replication" / "scalability"
 
 
-def _experiments(*commands: tuple[str, ...], timeout: float = 150) -> list[dict]:
-    """Run the commands at the same time; their JSON outputs, in order."""
+def _experiments(*commands: tuple[str, ...], timeout: float = 600) -> list[dict]:
+    """Run the commands at the same time; their JSON outputs, in order.
+
+    ``timeout`` bounds a hang; the agents' own start is bounded at 120 s (spawn_pair).
+    """
     processes = [
         subprocess.Popen([sys.executable, "-m", "robethichor", "experiment", *args, "--json"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
