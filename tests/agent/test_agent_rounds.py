@@ -12,6 +12,7 @@ intervals; a release hands the resource on; nothing forged makes a robot hold.
 from __future__ import annotations
 
 import contextlib
+import json
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,7 +32,8 @@ from rounds_support import (
     router,
 )
 
-from robethichor.agent import AgentHost, DocumentKind, HostedRobot, Visit
+from robethichor._errors import InputError
+from robethichor.agent import AgentHost, DocumentKind, HostedRobot, Visit, load_fleet_spec
 from robethichor.audit import read_file, verify
 from robethichor.fleet import client_config
 from robethichor.negotiation import Grant, Order, Roster
@@ -146,6 +148,23 @@ def test_hosted_robots_keep_their_records_as_standalone_agents_do(tmp_path):
         verdict = verify(path, store)
         assert verdict.ok, verdict.problems
         assert verdict.outcomes >= 1
+
+
+def test_a_fleet_spec_says_where_its_robots_keep_their_records(tmp_path):
+    """``robethichor fleet``'s state folder: the spec's "state", by default its own folder;
+    a file there is refused with a message naming the key."""
+    with keys([robot("A")]) as (trust, found):
+        spec = tmp_path / "fleet.json"
+        entry = {"trust": str(trust),
+                 "robots": [{"name": robot("A"), "identity": str(found[robot("A")])}]}
+        spec.write_text(json.dumps(entry))
+        assert load_fleet_spec(spec).state == tmp_path
+        spec.write_text(json.dumps({**entry, "state": "records"}))
+        assert load_fleet_spec(spec).state == tmp_path / "records"
+        (tmp_path / "taken").write_text("not a folder")
+        spec.write_text(json.dumps({**entry, "state": "taken"}))
+        with pytest.raises(InputError, match="'state'"):
+            load_fleet_spec(spec)
 
 
 def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
