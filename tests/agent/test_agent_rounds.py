@@ -40,7 +40,8 @@ from robethichor.negotiation import Grant, Order, Roster
 from robethichor.ontology import load_domain
 from robethichor.transport import Identity, TrustStore, new_identity, seal
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+pytestmark = [pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+              pytest.mark.network, pytest.mark.slow]  # routers, hosts and agent processes
 
 
 def documents(letter: str):

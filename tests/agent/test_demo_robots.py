@@ -28,6 +28,7 @@ def negotiate_order(letters: str) -> list[str]:
     return [name.split()[1] for name in json.loads(done.stdout)["order"]]  # "persona A (...)"
 
 
+@pytest.mark.slow  # robethichor demo --robots 4 starts its hosts and a router
 def test_demo_robots_json_is_the_negotiate_order_one_holder_at_a_time():
     done = run("demo", "--robots", "4", "--json")
     assert done.returncode == 0, done.stderr
@@ -42,6 +43,7 @@ def test_demo_robots_json_is_the_negotiate_order_one_holder_at_a_time():
     assert set(report["rounds_per_pair"]) == {"A-B", "A-C", "A-D", "B-C", "B-D", "C-D"}
 
 
+@pytest.mark.slow
 def test_demo_robots_prints_the_order_with_a_reason_per_place_and_the_holds():
     done = run("demo", "--robots", "2")
     assert done.returncode == 0, done.stderr

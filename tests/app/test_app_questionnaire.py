@@ -54,6 +54,7 @@ def test_consistent_answers_recover_the_order_of_the_grades(truth):
     assert not cycles(answers)
 
 
+@pytest.mark.slow  # each example runs a whole questionnaire (fits after every answer)
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(n=st.integers(min_value=2, max_value=17), seed=st.integers(0, 10**6),
        budget=st.integers(min_value=1, max_value=BUDGET))

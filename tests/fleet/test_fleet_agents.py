@@ -31,6 +31,7 @@ from rounds_support import (
 pytestmark = pytest.mark.network
 
 
+@pytest.mark.slow  # two fleet processes and a router
 def test_two_fleet_processes_host_agents_that_share_one_round_one_holder_at_a_time(tmp_path):
     letters = "ABCDEF"
     names = [robot(x) for x in letters]

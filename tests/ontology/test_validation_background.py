@@ -63,6 +63,7 @@ def test_every_shape_example_gets_the_same_report_over_the_reused_background(
         assert _snapshot(base) == before, "the run left quads in the background store"
 
 
+@pytest.mark.slow  # four pyshacl runs for each refused shape example
 def test_each_run_over_the_reused_background_answers_for_its_own_documents(
     ontology: Graph,
 ) -> None:
@@ -119,6 +120,7 @@ def test_a_document_cannot_mark_itself_as_background(ontology: Graph) -> None:
         assert any("nothing" in v.message for v in report.errors), report.text()
 
 
+@pytest.mark.slow
 def test_a_bad_context_is_refused_through_the_bridge_path_at_n_300(tmp_path: Path) -> None:
     sys.path.insert(0, str(ROOT / "benchmarks"))
     try:
