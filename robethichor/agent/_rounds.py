@@ -251,6 +251,8 @@ class ResourceRounds:
                 return
             record = self._active.get(getattr(statement, "resource", ""))
             if record is None:
+                if isinstance(statement, Order):
+                    self._late_order(statement)
                 return  # not a round of ours (late, or we left)
             if isinstance(statement, Grant):
                 self._on_grant(record, statement)
@@ -370,6 +372,21 @@ class ResourceRounds:
                 self.on_order(self.name, record)
             except Exception:  # an observer's bug must not stop the round
                 _log.exception("order observer failed")
+
+    def _late_order(self, order: Order) -> None:
+        """The order of a round this robot has already finished, arriving after its grant.
+
+        The order is broadcast, a grant sent to its holder: Zenoh delivers the two on
+        different subscriptions, so the first in the order can get, use and release
+        its grant before the order reaches it (seen under load). The record still
+        learns the order it was served in, and ``join`` returns with it; nothing
+        else changes (the round is over for this robot).
+        """
+        for record in reversed(self._rounds.values()):
+            if record.resource == order.resource and record.round == order.round:
+                if not record.order and self.name in (n for n, _ in order.members):
+                    self._on_order(record, order)
+                return
 
     def _on_grant(self, record: RoundRecord, grant: Grant) -> None:
         if grant.holder != self.name or record.state not in (

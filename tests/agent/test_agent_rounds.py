@@ -306,3 +306,47 @@ def test_post_negotiations_without_peer_or_resource_is_refused(lift_agents):
     response = agents[0].http().post("/negotiations", json={"resource": LIFT,
                                                              "strategy": "minimal"})
     assert response.status_code == 400
+
+
+def test_an_order_that_arrives_after_the_robots_grant_still_reaches_its_record():
+    """The order is broadcast and a grant sent to its holder, on two Zenoh
+    subscriptions: the first robot in the order can get, use and release its grant
+    before the order reaches it (bench_fleet's k = 10 under load, where the robot then
+    waited 60 s for an order and left). The late order must still be its round's."""
+    from robethichor.agent import NegotiationManager, ResourceRounds
+    from robethichor.negotiation import Request, decide_pairs
+
+    sent: list = []
+    heard: list = []
+
+    class Link:
+        def send(self, resource, statement):
+            sent.append(statement)
+
+        def listen(self, resource, callback):
+            heard.append(callback)
+
+    rounds = ResourceRounds(name="A", manager=NegotiationManager(name="A", transport=None),
+                            link=Link(), poll=0.05)
+    answer: list = []
+    try:
+        joining = threading.Thread(target=lambda: answer.append(
+            rounds.join("lift", timeout=10.0, use_for=0.001)))
+        joining.start()
+        wait_for(lambda: any(isinstance(s, Request) for s in sent), timeout=5.0,
+                 what="A's request")
+        request = next(s for s in sent if isinstance(s, Request))
+        (deliver,) = heard
+        members = (("A", 0.0), ("B", 0.01))
+        deliver(Roster("lift", "1.1", members, 5.0))  # B is unreachable: first come
+        deliver(Grant("lift", "1.1", "A", 1, request.seq, 2.0))  # the grant first
+        wait_for(lambda: rounds.records()[0].state.value == "done", timeout=5.0,
+                 what="A's use and release")
+        outcomes = decide_pairs(dict(members), {})
+        deliver(Order("lift", "1.1", members, outcomes, ("A", "B")))  # then the order
+        joining.join(5.0)
+        assert not joining.is_alive(), "join still waits for an order it was sent"
+        (record,) = answer
+        assert record.order == ("A", "B") and record.state.value == "done"
+    finally:
+        rounds.close()
