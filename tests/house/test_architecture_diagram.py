@@ -105,7 +105,7 @@ def test_the_table_is_the_imports_the_code_has() -> None:
     differences = {pkg: {"page only": sorted(table[pkg] - code[pkg]),
                          "code only": sorted(code[pkg] - table[pkg])}
                    for pkg in PACKAGES if table[pkg] != code[pkg]}
-    assert differences == {}
+    assert differences == {}, "change docs/architecture.md's table with the imports"
 
 
 def test_every_arrow_of_the_table_keeps_to_the_contracts() -> None:
@@ -121,4 +121,6 @@ def test_every_arrow_of_the_table_keeps_to_the_contracts() -> None:
 
 @pytest.mark.parametrize(("package", "contract"), [("agent", "Agent:"), ("ontology", "Ontology:")])
 def test_the_module_rows_are_the_packages_contract(package: str, contract: str) -> None:
-    assert _module_rows(package) == _layers(_contract(contract))
+    assert _module_rows(package) == _layers(_contract(contract)), (
+        f"docs/architecture.md's block of {package}'s module rows differs from pyproject's "
+        f"{contract!r} contract: change the page with the contract")
