@@ -48,8 +48,8 @@ def test_the_support_modules_are_on_the_path_pyproject_names() -> None:
 
 
 #: A test file longer than this holds several stories: split it by what it tests.
-#: (The library's limits, 550 lines a module and 80 a function, are reported by
-#: .ci/house until every owner has split theirs.)
+#: (.ci/house, which .ci/run runs, checks this limit too, with the library's: 550
+#: lines a module and 80 a function.)
 TEST_FILE_LINES = 800
 
 
