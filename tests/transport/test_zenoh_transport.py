@@ -117,7 +117,7 @@ def test_a_negotiation_over_zenoh_equals_the_in_memory_one(
     alice.saw("bob", 0.5)
     bob.saw("alice", 0.5)
     result = alice.negotiate("bob", party=mine, arrival_time=1.0, timeout=8.0)
-    other = delivered.get(timeout=5.0)
+    other = delivered.get(timeout=READY_S)
     assert result.arrivals == other.arrivals == (1.0, 2.0)
 
     reference = negotiate(mine, theirs, starter=1 if result.starter_is_me else 2)
@@ -184,7 +184,7 @@ def _play_responder(
 
 def _hello_from(inbox: queue.Queue[tuple[str, bytes]]) -> Envelope:
     while True:
-        key, data = inbox.get(timeout=5.0)
+        key, data = inbox.get(timeout=READY_S)
         env = _open(data)
         if key.endswith("/hello") and isinstance(env, Envelope):
             return env
@@ -278,7 +278,7 @@ def test_a_peer_that_closes_mid_negotiation_leaves_the_fallback(
             # Wait for the REVEAL: the handshake is complete on both sides, then die
             # without answering (bob's liveliness token goes with its session).
             while session.result is None:
-                _, data = inbox.get(timeout=5.0)
+                _, data = inbox.get(timeout=READY_S)
                 env = _open(data)
                 if isinstance(env, Envelope) and env.kind is WireKind.REVEAL:
                     break
@@ -355,8 +355,8 @@ def test_crossed_negotiations_end_in_one_session_every_time(
         if a.session_id != b.session_id:
             # Not crossed: each call's session was answered by the other robot, and the
             # late robot's answer to the first session ended before its own call began.
-            reports = {r.session_id: r for r in (answered.get(timeout=5.0),
-                                                 answered.get(timeout=5.0))}
+            reports = {r.session_id: r for r in (answered.get(timeout=READY_S),
+                                                 answered.get(timeout=READY_S))}
             assert set(reports) == {a.session_id, b.session_id}
             for call in (a, b):
                 report = reports[call.session_id]
@@ -435,7 +435,7 @@ def test_an_arrival_claimed_before_the_other_robot_first_saw_it_does_not_win(
     delivered: queue.Queue[SessionResult] = queue.Queue()
     bob.serve(lambda peer, tasks: Answer(theirs, None, bob_arrived), on_result=delivered.put)
     result = alice.negotiate("bob", party=mine, arrival_time=now - 3600, timeout=8.0)
-    other = delivered.get(timeout=5.0)
+    other = delivered.get(timeout=READY_S)
     assert result.outcome is other.outcome is Outcome.NO_AGREEMENT
     assert result.arrivals == other.arrivals
     claimed_alice, bounded_bob = result.arrivals
@@ -458,7 +458,7 @@ def test_insecure_agents_negotiate_but_a_secure_one_never_answers_them(
         open_carol.serve(lambda peer, tasks: Answer(theirs, None, 2.0), on_result=carol_results.put)
         result = open_bob.negotiate("carol", party=mine, arrival_time=1.0, timeout=8.0)
         assert result.reason in (EndReason.AGREEMENT, EndReason.NO_AGREEMENT)
-        assert carol_results.get(timeout=5.0).session_id == result.session_id
+        assert carol_results.get(timeout=READY_S).session_id == result.session_id
         # The authenticated alice drops bob's bare HELLO: bob never gets an answer.
         alice.serve(lambda peer, tasks: Answer(theirs, None, 2.0))
         assert open_bob.wait_for_peer("alice", timeout=READY_S)
