@@ -29,6 +29,8 @@ _.width  # cli/_common.py: rich Console
 _.display_type_rich  # cli/_common.py: typer's parameter
 # Arguments that exist for the cache key (functools.lru_cache).
 _.mtime_ns  # ontology/_parse.py _parsed
+# A uvicorn.Server method overridden (uvicorn calls it while serving).
+_.capture_signals  # agent/_process.py Server
 # Module __getattr__ (PEP 562): lazy names of robethichor.ontology and .transport.
 _.__getattr__
 # An enum member of the ROS graph's kinds, named for completeness of the table.
@@ -40,12 +42,6 @@ _.with_status  # ontology/_situation.py Situation
 
 # -- dead code reported to the owners (2026-12-22) ------------------------------------
 _._ms  # benchmarks/bench_zenoh.py (t17)
-_.known_goals  # agent/_mission_controller.py (a19)
-_.note_arrival  # agent/_mission_controller.py (a19)
-_._strategy_name  # agent/_negotiation_manager.py (a19)
-_.redraws  # agent/_pair_runner.py (a19)
-_.capture_signals  # agent/_process.py (a19)
-_.resolve_context  # ontology/_catalog.py (o19)
 _.keyed  # transport/_channel.py (t17)
 _.crashed_at  # tests/fault_sim.py (t17: FaultInjectionTransport moved there)
 _._rearm  # transport/_zenoh.py (t17)

@@ -16,7 +16,6 @@ hospital, from small built-in mission specifications.
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -176,7 +175,6 @@ class ScenarioController:
         self._lock = threading.Lock()
         self._goal: Goal | None = None
         self._tasks: tuple[MissionTask, ...] = ()
-        self._arrivals: dict[str, float] = {}
 
     @property
     def goal(self) -> Goal | None:
@@ -185,9 +183,6 @@ class ScenarioController:
     @property
     def tasks(self) -> tuple[MissionTask, ...]:
         return self._tasks
-
-    def known_goals(self) -> tuple[str, ...]:
-        return tuple(self._goals)
 
     def plan(self, goal: Goal) -> Sequence[MissionTask]:
         try:
@@ -216,16 +211,14 @@ class ScenarioController:
             return task.ethical_tasks
         return None
 
-    def note_arrival(self, peer: str, when: float | None = None) -> float:
-        """Record when this robot reached the resource it contends with ``peer``."""
-        moment = time.time() if when is None else when
-        with self._lock:
-            self._arrivals[peer] = moment
-        return moment
-
     def arrival(self, peer: str) -> float | None:
-        with self._lock:
-            return self._arrivals.get(peer)
+        """None: the scenarios keep no arrival clock of their own.
+
+        The arrival a request carries (``Contention.arrival``, from ``POST
+        /negotiations``) is used instead, else the negotiation service's own
+        time; a controller that tracks its robot's position returns it here.
+        """
+        return None
 
     def contention_with(self, peer: str) -> Contention:
         task = self._task_for(None)

@@ -241,7 +241,6 @@ class NegotiationManager:
     ) -> None:
         self.name = name
         self._transport = transport
-        self._strategy_name = strategy
         self._strategy = strategy_from_name(strategy)
         self._timeout = timeout
         self._clock = clock

@@ -61,7 +61,6 @@ class PairRunner:
         self._booting: threading.Thread | None = None
         self._boot_error: BaseException | None = None
         self._installed: list[Party | None] = [None, None]
-        self.redraws = 0
         atexit.register(self.close)
 
     def __enter__(self) -> PairRunner:
@@ -126,7 +125,6 @@ class PairRunner:
                     f"zenoh run did not finish: {record['reason']} after {record['rounds']} rounds"
                 )
             if record["starter"] != wanted:
-                self.redraws += 1
                 continue
             winner = {"winner": 1, "loser": 2}.get(record["outcome"])
             return RunOutcome(winner, int(record["rounds"]), float(record["seconds"]))

@@ -85,10 +85,6 @@ class Catalog:
         """The local file that stands for ontology ``iri``, or None."""
         return self.ontologies.get(_key(str(iri)))
 
-    def resolve_context(self, iri: str) -> Path | None:
-        """The bundled file that stands for JSON-LD context ``iri``, or None."""
-        return self.contexts.get(str(iri))
-
     def merged(self, front: Catalog) -> Catalog:
         """This catalog with ``front``'s entries taking precedence."""
         return Catalog(
