@@ -1,7 +1,7 @@
 """The app's words: one catalogue (``catalog.json``) with every string in every language.
 
 Templates never hold prose: they call ``t(key, **values)``. A language is
-added by adding its code to every entry (``tests/test_app_catalog.py``
+added by adding its code to every entry (``tests/app/test_app_units.py``
 checks that no entry misses one). Ontology labels come from the ontology in
 the requested language when it has one, else in English.
 """

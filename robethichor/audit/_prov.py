@@ -12,8 +12,8 @@ third party check both signatures. Conditions never appear: the export reads
 only the audit part of each record and the outcome statements.
 
 ``shapes/audit/prov.ttl`` is the SHACL shape of this structure
-(``tests/test_audit_prov.py`` validates every export with it). The ``aud:``
-terms are few and are declared once, in that shape file's namespace.
+(``tests/audit/test_audit_agents.py`` and ``test_audit_store.py`` validate
+exports with it). The ``aud:`` terms are few and are declared once, in that shape file's namespace.
 """
 
 from __future__ import annotations
