@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import re as _re
 from collections.abc import Mapping
+from functools import lru_cache
 from pathlib import Path
 from typing import NamedTuple, Protocol
 from urllib.parse import quote
@@ -28,6 +29,7 @@ from ._limits import check_legacy
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 from ._parse import read_bounded
 from ._report import Violation
+from ._sparql import Triple, adopt
 
 __all__ = [
     "JSON_KINDS",
@@ -145,6 +147,29 @@ def _document_graph() -> Graph:
     return bind_all(Graph(store="SimpleMemory"))
 
 
+_BOOLEANS = {True: Literal(True), False: Literal(False)}
+
+
+@lru_cache(maxsize=1024)
+def _integer(value: int) -> Literal:
+    """``value`` as an ``xsd:integer`` literal, made once: grades and orders repeat a few values."""
+    return Literal(value, datatype=XSD.integer)
+
+
+def _filled(graph: Graph, triples: list[Triple]) -> Graph:
+    """``graph`` with ``triples`` added in bulk, its query copy made from the same list.
+
+    A profile or status is built as a list and copied once into each store
+    (rdflib's and the query store's), never walked back out of rdflib's
+    (issue 20: "JSON converts straight into the store"). Triples the graph
+    already holds (a context class minted for a free name) are copied too.
+    """
+    triples = [*graph, *triples]
+    graph.addN((s, p, o, graph) for s, p, o in triples)
+    adopt(graph, triples)
+    return graph
+
+
 def _base(path: Path | str, base: str | None) -> str:
     """The namespace of minted nodes: ``base``, else the file's URI or the document's name."""
     if base is not None:
@@ -239,9 +264,10 @@ def profile_to_rdf(
     ns = _base(path, base)
     graph = _document_graph()
     profile, user = URIRef(ns + "profile"), URIRef(ns + "user")
-    graph.add((profile, RDF.type, RE.EthicalProfile))
-    graph.add((profile, RE.profileOf, user))
-    graph.add((user, RDF.type, RE.User))
+    a, has_grade, graded, grade_value = RDF.type, RE.hasGrade, RE.gradedDisposition, RE.gradeValue
+    grade_class = RE.Grade
+    triples: list[Triple] = [(profile, a, RE.EthicalProfile), (profile, RE.profileOf, user),
+                             (user, a, RE.User)]
     for ctx_name, grades in data.items():
         if not isinstance(grades, dict):
             raise InputError(
@@ -250,10 +276,10 @@ def profile_to_rdf(
                 term=ctx_name,
             )
         cls = _mint_context_class(graph, ctx_name, domain, path)
-        cp = URIRef(f"{ns}cp-{_slug(ctx_name)}")
-        graph.add((profile, RE.hasContextProfile, cp))
-        graph.add((cp, RDF.type, RE.ContextProfile))
-        graph.add((cp, RE.forContextClass, cls))
+        cp_name = f"{ns}cp-{_slug(ctx_name)}"
+        cp = URIRef(cp_name)
+        triples += ((profile, RE.hasContextProfile, cp), (cp, a, RE.ContextProfile),
+                    (cp, RE.forContextClass, cls))
         for d_key, value in grades.items():
             if value in NO_GRADE:
                 continue
@@ -264,13 +290,11 @@ def profile_to_rdf(
                     source=path,
                     term=f"{ctx_name}.{d_key}",
                 )
-            grade = URIRef(f"{ns}cp-{_slug(ctx_name)}-{_slug(d_key)}")
-            graph.add((cp, RE.hasGrade, grade))
-            graph.add((grade, RDF.type, RE.Grade))
-            graph.add((grade, RE.gradedDisposition,
-                       _term("disposition", d_key, domain, path, LEGACY)))
-            graph.add((grade, RE.gradeValue, Literal(value, datatype=XSD.integer)))
-    return graph, profile, user
+            grade = URIRef(f"{cp_name}-{_slug(d_key)}")
+            triples += ((cp, has_grade, grade), (grade, a, grade_class),
+                        (grade, graded, _term("disposition", d_key, domain, path, LEGACY)),
+                        (grade, grade_value, _integer(value)))
+    return _filled(graph, triples), profile, user
 
 
 def status_to_rdf(
@@ -290,9 +314,10 @@ def status_to_rdf(
     ns = _base(path, base)
     graph = _document_graph()
     status, user = URIRef(ns + "status"), URIRef(ns + "user")
-    graph.add((status, RDF.type, RE.UserStatus))
-    graph.add((status, RE.statusOf, user))
-    graph.add((user, RDF.type, RE.User))
+    a, has_assertion, condition, holds = RDF.type, RE.hasAssertion, RE.condition, RE.holds
+    assertion_class, disclosed = RE.ConditionAssertion, RE.disclosureOrder
+    triples: list[Triple] = [(status, a, RE.UserStatus), (status, RE.statusOf, user),
+                             (user, a, RE.User)]
     order = 0
     assertions: list[tuple[str, str, bool, int | None]] = []
     for key, value in data.items():
@@ -302,17 +327,16 @@ def status_to_rdf(
                 source=path,
                 term=key,
             )
-        assertion = URIRef(f"{ns}a-{_slug(key)}")
-        graph.add((status, RE.hasAssertion, assertion))
-        graph.add((assertion, RDF.type, RE.ConditionAssertion))
+        name = f"{ns}a-{_slug(key)}"
+        assertion = URIRef(name)
         cond = _term("condition", key, domain, path, LEGACY)
-        graph.add((assertion, RE.condition, cond))
-        graph.add((assertion, RE.holds, Literal(value)))
+        triples += ((status, has_assertion, assertion), (assertion, a, assertion_class),
+                    (assertion, condition, cond), (assertion, holds, _BOOLEANS[value]))
         if value:
             order += 1
-            graph.add((assertion, RE.disclosureOrder, Literal(order, datatype=XSD.integer)))
-        assertions.append((str(assertion), str(cond), value, order if value else None))
-    return graph, status, user, assertions
+            triples.append((assertion, disclosed, _integer(order)))
+        assertions.append((name, str(cond), value, order if value else None))
+    return _filled(graph, triples), status, user, assertions
 
 
 def _literal(value: object, rng: URIRef | None, key: str, path: Path | str) -> Literal:

@@ -50,6 +50,7 @@ from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
 __all__ = [
     "INIT_NS",
+    "adopt",
     "check",
     "construct",
     "construct_parts",
@@ -233,6 +234,24 @@ class _Graphs:
             self.kept[key] = (weakref.ref(graph), name, size)
             return name
 
+    def adopt(self, graph: Graph, triples: Sequence[Triple]) -> None:
+        """Copy ``graph`` from ``triples``, its very triples, without walking the graph.
+
+        A converter that built the list to fill ``graph`` hands it on: walking an
+        rdflib store costs more than converting the terms (issue 20).
+        """
+        key = id(graph)
+        with self.lock:
+            name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
+            quad = ox.Quad
+            self.store.extend([quad(s, p, o, name) for s, p, o in native_triples(triples)])
+            found = self.kept.get(key)
+            if found is not None:
+                self._drop(key, found[1])
+            finalizer = weakref.finalize(graph, self._drop, key, name)
+            finalizer.atexit = False
+            self.kept[key] = (weakref.ref(graph), name, len(triples))
+
     @staticmethod
     def _current(found: tuple[weakref.ref[Graph], ox.NamedNode, int], graph: Graph) -> bool:
         """Whether ``found`` holds this very ``graph``, unchanged since it was copied.
@@ -250,6 +269,15 @@ class _Graphs:
 
 
 _GRAPHS = _Graphs()
+
+
+def adopt(graph: Graph, triples: Sequence[Triple]) -> None:
+    """Give the query store ``graph``'s copy from ``triples``: the graph's triples, once each.
+
+    Should the list and the graph differ in size, the graph is copied again at its
+    first query (the size check), so a wrong list costs time, never a wrong answer.
+    """
+    _GRAPHS.adopt(graph, triples)
 
 
 def native_quads_of(graph: Graph) -> list[ox.Quad]:

@@ -42,7 +42,8 @@ result of its own only where no shape spoke, so each typo is reported once.
 from __future__ import annotations
 
 import re as _re
-from collections.abc import Callable, Iterable, Sequence
+from collections import ChainMap
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from difflib import SequenceMatcher
 from functools import lru_cache
@@ -101,6 +102,10 @@ class _Vocabulary:
                 if isinstance(s, URIRef):
                     self.labels.setdefault(str(s), []).append(str(label))
         self._ranges: dict[str, tuple[str, frozenset[str]] | None] = {}
+        # The domain's side of every document run, made once (issue 20: a domain is
+        # kept, never walked again per document).
+        self.described = frozenset(namespace_of(t) for t in self.declared)
+        self.suggestible = [t for t in self.declared if namespace_of(t) in self.namespaces]
 
     def expected(self, predicate: Node) -> tuple[str, frozenset[str]] | None:
         """What the objects of ``predicate`` are, by its ``rdfs:range``: (label, instances)."""
@@ -156,7 +161,8 @@ def _score(words: str, namespace: str, candidate: str, labels: Sequence[str]) ->
     return score
 
 
-def _closest(term: str, pools: Iterable[Iterable[str]], labels: dict[str, list[str]]) -> str | None:
+def _closest(term: str, pools: Iterable[Iterable[str]],
+             labels: Mapping[str, list[str]]) -> str | None:
     """The declared term closest to ``term``, from the first pool that has a close one."""
     words, namespace = _words(_local(term)), namespace_of(term)
     for pool in pools:
@@ -198,13 +204,15 @@ def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
             for s, label in graph.subject_objects(predicate):
                 own_labels.setdefault(str(s), []).append(str(label))
     known = vocabulary.declared | own
-    labels = {**own_labels, **vocabulary.labels}
-    described = {namespace_of(t) for t in known}
+    mine = own - vocabulary.declared
+    labels = ChainMap(vocabulary.labels, own_labels)  # the domain's label wins, as before
+    described = vocabulary.described | {namespace_of(t) for t in mine}
     # A prefix of a loaded file whose namespace nothing loaded declares a term in.
     stray = bound - described - _published() - {str(LEGACY)}
     closed = vocabulary.namespaces | stray
     # Suggestions name declared terms, never a document's own nodes (a grade).
-    suggestible = [t for t in known if namespace_of(t) in vocabulary.namespaces]
+    suggestible = vocabulary.suggestible + [t for t in mine
+                                            if namespace_of(t) in vocabulary.namespaces]
     found: dict[tuple[str, str], _Typo] = {}
     guesses: dict[tuple[str, str], str | None] = {}
     for graph in graphs:
