@@ -118,6 +118,11 @@ def main() -> None:
     from robethichor.transport import zenoh_config
 
     n = args.n
+    # A profile of two n = 300 contexts holds 600 grades, beyond the default cap of 500
+    # per upload (robethichor._limits): the operator of this robot raises it, as
+    # --max-grades would. Left at 500, the profile was refused ("ethic_profile
+    # rejected (unreadable)") and the figures measured a robot with no profile.
+    os.environ["ROBETHICHOR_MAX_GRADES"] = str(max(500, 2 * n))
     if args.bundled:
         persona = SCALABILITY.parent / "simulation" / "personas" / "A"
         domain = load_bridge_domain()
@@ -177,6 +182,9 @@ def main() -> None:
 
                 for i in range(10):  # warm-up: both contexts validated and prepared once
                     change({"location": locations[i % 2]}, expected[locations[i % 2]])
+                if bridge.stats.reports:  # a refused upload is reported; none may be
+                    raise SystemExit(f"the bridge reported {bridge.stats.reports} refused or "
+                                     "warned uploads during the warm-up")
                 revisited = [change({"location": locations[i % 2]}, expected[locations[i % 2]],
                                     "revisited") for i in range(args.runs)]
                 new = [change({"location": locations[i % 2], "reading": i},
