@@ -1,8 +1,8 @@
 """Names vulture cannot see used, each with who uses it (pyproject's [tool.vulture]).
 
-Vulture only parses this file. Two parts: names a framework or a caller outside
-the code reads (kept for good), and dead code found on 2026-12-22 and reported
-to the package's owner (remove the code, then its line here).
+Vulture only parses this file: names a framework or a caller outside the code
+reads. Dead code is removed, never listed here (the dead code found on
+2026-12-22 was removed the same day).
 """
 
 from vulture.whitelist_utils import Whitelist
@@ -40,9 +40,3 @@ _.PublicSpace  # ontology/_namespaces.py RE
 # Public API documented in docs/architecture.md.
 _.with_status  # ontology/_situation.py Situation
 
-# -- dead code reported to the owners (2026-12-22) ------------------------------------
-_._ms  # benchmarks/bench_zenoh.py (t17)
-_.keyed  # transport/_channel.py (t17)
-_.crashed_at  # tests/fault_sim.py (t17: FaultInjectionTransport moved there)
-_._rearm  # transport/_zenoh.py (t17)
-_.publish_raw  # transport/_zenoh.py (t17)

@@ -186,10 +186,6 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[index]
 
 
-def _ms(seconds: float) -> str:
-    return f"{seconds * 1000:8.2f}"
-
-
 class _Pinger:
     """Zenoh's own one-way latency (round trip / 2) between this process and the peer.
 

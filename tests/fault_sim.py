@@ -183,7 +183,6 @@ class SimulationReport:
     delivered: int = 0
     injected: int = 0
     crashed: Side | None = None
-    crashed_at: float | None = None
     end_time: float = 0.0
     events: int = 0
 
@@ -473,7 +472,7 @@ class _Simulation:
         plan = self.plan
         if plan.crash is side and what != _TICK and self.handled[side] >= plan.crash_after:
             self.crashed.add(side)
-            self.report.crashed, self.report.crashed_at = side, now
+            self.report.crashed = side
             if plan.lease is not None:
                 self.push(now + plan.lease, _LOST, self.other(side))
             return True

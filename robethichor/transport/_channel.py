@@ -68,11 +68,6 @@ class SecureChannel:
     def secure(self) -> bool:
         return self._auth is not None
 
-    @property
-    def keyed(self) -> bool:
-        """Whether the session keys exist (both HELLOs known, or ``--insecure``)."""
-        return self._auth is None or self._keys is not None
-
     def ephemeral_public(self) -> str | None:
         """Our ephemeral X25519 key for our HELLO, hex (``None``: ``--insecure``)."""
         return None if self._eph is None else _auth.ephemeral_public(self._eph).hex()

@@ -116,7 +116,6 @@ class ZenohTransport:
         self._publishers: OrderedDict[str, zenoh.Publisher] = OrderedDict()
         self._sid_from, self._sid_to = len(session_key("", "")) - 1, -len(name) - 1
         self._timer_at: float | None = None
-        self._rearm = False
         self._alive: set[str] = set()
         self._alive_cond = threading.Condition()
         self._on_result: Callable[[SessionResult], None] | None = None
@@ -331,10 +330,6 @@ class ZenohTransport:
 
     def __exit__(self, *_: object) -> None:
         self.close()
-
-    def publish_raw(self, key: str, data: bytes) -> None:
-        """Put raw bytes on ``key`` (tests and diagnostics: inject what a bad peer would)."""
-        self._z.put(key, data)
 
     def put(self, key: str, data: bytes) -> None:
         """Put ``data`` (a sealed statement, say) on ``key`` through this agent's session."""
