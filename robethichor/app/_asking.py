@@ -16,7 +16,6 @@ shown with a way to answer each of them again.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import cached_property
 from typing import Any
 from urllib.parse import urlencode
 
@@ -24,53 +23,14 @@ from fastapi import APIRouter
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 
 from ._catalog import translate
+from ._dilemmas import Dilemmas
 from ._kit import Paired, PairedDep, PostedDep
 from ._profile import place_or_default
-from ._questionnaire import Answer, Model, Question, cycles, grades, next_question
-from ._terms import DomainTerms
+from ._questionnaire import Answer, Question, cycles, next_question
 
-__all__ = ["Dilemmas", "decode_answers", "encode_answers", "router"]
+__all__ = ["decode_answers", "encode_answers", "router"]
 
 _MAX_SIDE = 12  # a person in a dilemma carries at most this many dispositions
-
-
-class Dilemmas:
-    """The questionnaire's items (dispositions a condition activates) and their words."""
-
-    def __init__(self, terms: DomainTerms) -> None:
-        self.terms = terms
-
-    @cached_property
-    def activators(self) -> dict[str, list[str]]:
-        """Disposition -> the conditions that activate it through a default contended task."""
-        domain = self.terms.domain
-        out: dict[str, set[str]] = {}
-        for task in domain.default_tasks:
-            for condition, _, disposition, _ in domain.activation_paths.get(str(task), ()):
-                out.setdefault(disposition, set()).add(condition)
-        return {d: sorted(c) for d, c in out.items()}
-
-    @cached_property
-    def items(self) -> tuple[int, ...]:
-        """Indices (in ``terms.dispositions``) of the dispositions a question can be about."""
-        return tuple(i for i, d in enumerate(self.terms.dispositions) if d in self.activators)
-
-    def model(self) -> Model:
-        return Model(len(self.items), self.terms.scale)
-
-    def who(self, item: int, lang: str) -> str:
-        """A person for whom disposition ``item`` counts, in the domain's words."""
-        disposition = self.terms.dispositions[self.items[item]]
-        labels = [self.terms.label(c, lang) for c in self.activators[disposition]]
-        return min(labels, key=lambda text: (len(text), text))
-
-    def person(self, side: Sequence[int], lang: str) -> str:
-        return translate("ask.person", lang, who=" · ".join(self.who(i, lang) for i in side))
-
-    def draft(self, answers: Sequence[Answer]) -> dict[int, int]:
-        """Disposition index -> fitted grade (items only; the others stay unsorted)."""
-        fitted = grades(self.model(), answers)
-        return {self.items[i]: g for i, g in enumerate(fitted)}
 
 
 def encode_answers(answers: Sequence[Answer]) -> str:

@@ -33,12 +33,12 @@ from robethichor.agent import Agent, DocumentKind, MediaType
 
 from . import _documents as docs
 from ._catalog import LANGUAGES, choose_language, translate
+from ._changes import Changes
+from ._dilemmas import Dilemmas
 from ._pairing import PairingStore, Session
 from ._terms import DomainTerms
 
 if TYPE_CHECKING:  # built by ``install``; only their types are needed here
-    from ._asking import Dilemmas
-    from ._live import Changes
     from ._preview import Encounters
 
 __all__ = [

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import asyncio
 import hashlib
-import threading
-import time
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -29,14 +27,12 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import HTMLResponse, Response
 from sse_starlette import EventSourceResponse
 
-from robethichor.agent import Agent, NegotiationRecord
-
 from ._catalog import translate
 from ._kit import Kit, KitDep, NotPaired, PairedDep
 from ._pairing import Session
 from ._screens import negotiation_view
 
-__all__ = ["HISTORY", "Changes", "live_fragment", "router", "version_of"]
+__all__ = ["HISTORY", "live_fragment", "router", "version_of"]
 
 #: How many negotiations the history shows (the robot keeps more; the API lists them all).
 HISTORY = 50
@@ -52,44 +48,6 @@ RETRY_MS = 1000
 def version_of(fragment: str) -> str:
     """The id of a history fragment: a short digest of its bytes."""
     return hashlib.sha256(fragment.encode()).hexdigest()[:16]
-
-
-class Changes:
-    """Wakes the open streams of one agent when it records a negotiation (from any thread)."""
-
-    def __init__(self, agent: Agent) -> None:
-        self.agent = agent
-        self._lock = threading.Lock()
-        self._waiting: set[tuple[asyncio.AbstractEventLoop, asyncio.Event]] = set()
-        self.last_id: str | None = None
-        self.open = 0
-        agent.negotiation_manager.on_record(self.recorded)
-
-    def recorded(self, record: NegotiationRecord) -> None:
-        """A Negotiation Manager listener: wake every stream (no action on the record)."""
-        with self._lock:
-            self.last_id = record.id
-            waiting = list(self._waiting)
-        for loop, event in waiting:
-            loop.call_soon_threadsafe(event.set)
-
-    def subscribe(self) -> tuple[asyncio.AbstractEventLoop, asyncio.Event]:
-        waiter = (asyncio.get_running_loop(), asyncio.Event())
-        with self._lock:
-            self._waiting.add(waiter)
-        return waiter
-
-    def unsubscribe(self, waiter: tuple[asyncio.AbstractEventLoop, asyncio.Event]) -> None:
-        with self._lock:
-            self._waiting.discard(waiter)
-
-    def stored(self, timeout: float = 1.0) -> None:
-        """Wait until the last announced record is stored (listeners run just before that)."""
-        wanted = self.last_id
-        deadline = time.monotonic() + timeout
-        while (wanted is not None and self.agent.negotiation_manager.record(wanted) is None
-               and time.monotonic() < deadline):
-            time.sleep(0.005)
 
 
 def history(kit: Kit, lang: str) -> list[dict[str, Any]]:  # Any: a view is template values

@@ -30,9 +30,9 @@ from pydantic import BaseModel, Field
 from robethichor.agent import Agent
 
 from . import _asking, _forms, _live, _pages, _profile, _session_routes
-from ._asking import Dilemmas
+from ._changes import Changes
+from ._dilemmas import Dilemmas
 from ._kit import STATE_KEY, Kit, KitDep, NotPaired, Refused, kit_of
-from ._live import Changes
 from ._pages import purge
 from ._pairing import PairingStore, qr_svg
 from ._preview import Encounters

@@ -10,17 +10,18 @@ negotiation then costs dictionary look-ups only.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from operator import attrgetter
-from typing import TYPE_CHECKING
 
 from robethichor._errors import InputError
 from robethichor._model import GradedSet, StatusCondition
 
-if TYPE_CHECKING:  # _strategies imports Party: the annotation only, no import cycle at run time
-    from ._strategies import Plan, Strategy
+#: An offer plan: the increments a party discloses, in order (each a tuple of IRIs).
+#: Here, beside the party that caches its plans, so ``_strategies`` imports this
+#: module and never the other way round.
+Plan = tuple[tuple[str, ...], ...]
 
 __all__ = ["Party"]
 
@@ -37,8 +38,9 @@ class Party:
     name: str
     graded: GradedSet
     conditions: Sequence[StatusCondition]
-    # Memo of strategy -> offer plan, filled by robethichor.negotiation._strategies.
-    _plans: dict[Strategy, tuple[Plan, tuple[int, ...]]] = field(
+    # Memo of strategy -> offer plan, filled by robethichor.negotiation._strategies
+    # (keyed by the strategy object, which this module need not know the type of).
+    _plans: dict[Hashable, tuple[Plan, tuple[int, ...]]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 from robethichor._errors import InputError
 
-from ._party import Party
+from ._party import Party, Plan
 
 __all__ = [
     "BatchStrategy",
@@ -45,8 +45,6 @@ __all__ = [
     "resolve_strategy",
     "strategy_from_name",
 ]
-
-Plan = tuple[tuple[str, ...], ...]
 
 STRATEGY_NAMES = ("declared", "minimal", "maximal", "batch:K", "deadline:R")
 

@@ -29,7 +29,7 @@ from app_support import (
 )
 from rdflib import Graph, URIRef
 
-from robethichor.app._asking import Dilemmas
+from robethichor.app._dilemmas import Dilemmas
 from robethichor.app._terms import DomainTerms
 from robethichor.ontology import RE, load_domain
 
