@@ -5,6 +5,15 @@ function; this module assembles them and turns every ``RobEthiChorError`` into
 its message on stderr and its documented exit code (see ``robethichor._errors``),
 so a user's mistake never ends in a traceback.
 
+A command's start builds only that command (issue 20): ``main`` reads which
+command ``argv`` names and imports and registers just the module holding it
+(``_COMMANDS``), so ``explain`` neither imports the agent's or the fleet's
+command modules nor has typer resolve their options. Anything else (no
+command, ``--help`` or ``--version`` at the top, an unknown name, shell
+completion) gets the whole tree, so the top-level help and click's "No such
+command" read as before. The typer app is therefore no module attribute any
+more: ``_app()`` builds it, ``_command()`` gives its click command.
+
 The shell also owns what every command shares (``_common``): ``--version``,
 shell completion as typer provides it (``--install-completion``,
 ``--show-completion``), help and metavars on every option, and output that
@@ -24,24 +33,24 @@ import typer
 from robethichor._errors import EXIT_UNREADABLE, RobEthiChorError
 from robethichor._limits import ENVIRONMENT, Limits
 
-from . import (
-    _agent_cmds,
-    _author_cmds,
-    _identity_cmds,
-    _negotiation_cmds,
-    _ontology_cmds,
-    _ros_cmds,
-)
+__all__ = ["main", "run"]
 
-__all__ = ["app", "main", "run"]
-
-app = typer.Typer(
-    name="robethichor",
-    help="Context-aware, ethics-based negotiation between autonomous robots.",
-    no_args_is_help=True,
-    add_completion=True,
-    pretty_exceptions_enable=False,
-)
+#: Each top-level command by the module that registers it, modules in the order they
+#: register (``tests/cli/test_command_imports.py`` checks the table against the modules).
+_COMMANDS: dict[str, str] = {
+    "validate": "_ontology_cmds", "explain": "_ontology_cmds", "import": "_ontology_cmds",
+    "export": "_ontology_cmds",
+    "negotiate": "_negotiation_cmds", "experiment": "_negotiation_cmds",
+    "agent": "_agent_cmds", "demo": "_agent_cmds",
+    "init": "_author_cmds", "paths": "_author_cmds",
+    "ros-bridge": "_ros_cmds",
+    "identity": "_identity_cmds",
+    "router": "_fleet_cmds", "fleet": "_fleet_cmds", "fleet-acl": "_fleet_cmds",  # issue 12
+    "resource": "_resource_cmds",  # issue 17
+    "audit": "_audit_cmds",  # issue 23
+}
+#: The top-level options that take a value (the caps of ``_root``).
+_VALUED = tuple(f"--max-{name}" for name in ENVIRONMENT)
 
 
 def _version(value: bool) -> None:
@@ -60,7 +69,6 @@ def _cap_option(name: str, what: str) -> Any:  # Any: what typer.Option declares
         f"{ENVIRONMENT[name]}).")
 
 
-@app.callback()
 def _root(
     version: Annotated[bool, typer.Option(
         "--version", callback=_version, is_eager=True,
@@ -83,26 +91,55 @@ def _root(
             os.environ[ENVIRONMENT[name]] = str(value)
 
 
-for _module in (_ontology_cmds, _negotiation_cmds, _agent_cmds):
-    _module.register(app)
-_author_cmds.register(app)
-_ros_cmds.register(app)
-_identity_cmds.register(app)
-importlib.import_module(f"{__name__}._fleet_cmds").register(app)  # router, fleet (issue 12)
-importlib.import_module(f"{__name__}._resource_cmds").register(app)  # resource (issue 17)
-importlib.import_module(f"{__name__}._audit_cmds").register(app)  # audit (issue 23)
+@cache
+def _app(only: str | None = None) -> typer.Typer:
+    """The ``robethichor`` typer app: every command, or only those of module ``only``."""
+    built = typer.Typer(
+        name="robethichor",
+        help="Context-aware, ethics-based negotiation between autonomous robots.",
+        no_args_is_help=True,
+        add_completion=True,
+        pretty_exceptions_enable=False,
+    )
+    built.callback()(_root)
+    for module in dict.fromkeys(_COMMANDS.values()):
+        if only in (None, module):
+            importlib.import_module(f"{__name__}.{module}").register(built)
+    return built
+
+
+def _selected(argv: list[str]) -> str | None:
+    """The module of the command ``argv`` runs, or None when the whole tree must answer.
+
+    The top-level caps (``--max-grades N`` ...) may come before the command; any other
+    top-level option (``--help``, ``--version``, completion, a mistake) and an unknown
+    command name are the whole tree's to answer.
+    """
+    if any(variable.startswith("_ROBETHICHOR_COMPLETE") for variable in os.environ):
+        return None
+    words = iter(argv)
+    for word in words:
+        if word.startswith(_VALUED):
+            if "=" not in word:
+                next(words, None)
+            continue
+        return None if word.startswith("-") else _COMMANDS.get(word)
+    return None
 
 
 def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
     """The exception classes typer may raise: ``(exits, usage errors, aborts)``.
 
     Recent typer releases ship their own copy of click (``typer._click``) while older
-    ones use click itself; a usage error must become exit 2 with either.
+    ones use click itself (and so have imported it); a usage error must become exit 2
+    with either. Importing click only to name its errors would cost every start ~10 ms.
     """
     exits: list[type[BaseException]] = [typer.Exit]
     errors: list[type[BaseException]] = []
     aborts: list[type[BaseException]] = [typer.Abort]
     for name in ("typer._click.exceptions", "click.exceptions"):
+        if name.startswith("click") and "click" not in sys.modules:
+            continue  # typer runs on its own copy: click is not loaded, nothing raises its errors
         try:
             module = importlib.import_module(name)
         except ImportError:
@@ -114,11 +151,11 @@ def _click_exceptions() -> tuple[tuple[type[BaseException], ...], ...]:
 
 
 @cache
-def _command() -> Any:  # Any: typer's own click copy or click itself (_click_exceptions)
-    """The click command of ``app`` with the shared help and metavars filled in."""
+def _command(only: str | None = None) -> Any:  # Any: typer's click copy or click itself
+    """The click command of ``_app(only)`` with the shared help and metavars filled in."""
     from ._common import polish
 
-    return polish(typer.main.get_command(app))
+    return polish(typer.main.get_command(_app(only)))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -152,7 +189,8 @@ def _main(argv: list[str] | None, exit_types: _Types, click_errors: _Types,
     try:
         # Outside standalone mode typer *returns* the code of ``typer.Exit`` (and 130
         # for Ctrl-C) instead of raising it.
-        code = _command().main(args=argv, standalone_mode=False, prog_name="robethichor")
+        only = _selected(sys.argv[1:] if argv is None else argv)
+        code = _command(only).main(args=argv, standalone_mode=False, prog_name="robethichor")
     except RobEthiChorError as error:
         typer.echo(f"error: {error.message}", err=True)
         return error.exit_code

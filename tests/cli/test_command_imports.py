@@ -37,8 +37,17 @@ pyparsing.ParserElement.parse_string = pyparsing.ParserElement.parseString = cou
 from robethichor.cli import main
 code = main(sys.argv[1:])
 print(json.dumps({"code": code, "parsed": parsed,
-                  "modules": sorted({m.split(".")[0] for m in sys.modules})}), file=sys.stderr)
+                  "modules": sorted({m.split(".")[0] for m in sys.modules}),
+                  "cli": sorted(m for m in sys.modules if m.startswith("robethichor.cli."))}),
+      file=sys.stderr)
 """
+
+
+def cli_commands() -> dict[str, str]:
+    """``cli._COMMANDS``: each command by the module that registers it."""
+    from robethichor import cli
+
+    return cli._COMMANDS
 
 
 def _run(*args: str, cache: Path) -> dict:
@@ -61,11 +70,54 @@ def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args
     assert not UNUSED & set(found["modules"]), UNUSED & set(found["modules"])
     assert {"pyoxigraph", "pyshacl"} <= set(found["modules"])  # the engines it does use
     assert found["parsed"] == []
+    # Only the module holding the command is built (``cli._COMMANDS``), not the agent's,
+    # the fleet's or the others' command modules.
+    others = {f"robethichor.cli.{m}" for m in cli_commands().values()} - {
+        "robethichor.cli._ontology_cmds"}
+    assert not others & set(found["cli"]), others & set(found["cli"])
+    assert "click" not in found["modules"]  # typer 0.29 runs on its own copy of click
     # The same bytes again, in a new process: pyshacl's kept verdict, no pyshacl start.
     again = _run(*args, cache=tmp_path)
     assert (again["code"], again["stdout"]) == (found["code"], found["stdout"])
     assert "pyshacl" not in again["modules"]
     assert again["parsed"] == []
+
+
+def test_the_command_table_names_every_command_where_its_module_registers_it():
+    """``cli._COMMANDS`` (what a start builds for a command) is what each module registers.
+
+    A command missing from the table, or filed under the wrong module, would make its
+    start build the whole tree, or fail with "No such command".
+    """
+    import importlib
+
+    import typer
+
+    from robethichor import cli
+
+    registered = {}
+    for module in dict.fromkeys(cli._COMMANDS.values()):
+        alone = typer.Typer()
+        alone.callback()(lambda: None)
+        importlib.import_module(f"robethichor.cli.{module}").register(alone)
+        registered.update(dict.fromkeys(typer.main.get_command(alone).commands, module))
+    assert registered == cli._COMMANDS
+    assert set(cli._command().commands) == set(cli._COMMANDS)
+
+
+@pytest.mark.parametrize(("argv", "built"), [
+    (["explain", "--help"], "_ontology_cmds"),
+    (["--max-grades", "3", "agent", "x"], "_agent_cmds"),
+    (["--max-triples=9", "fleet-acl"], "_fleet_cmds"),
+    (["--help", "explain"], None),
+    (["--version"], None),
+    (["no-such-command"], None),
+    ([], None),
+])
+def test_a_start_builds_only_the_module_of_the_command_it_names(argv, built):
+    from robethichor import cli
+
+    assert cli._selected(argv) == built
 
 
 def test_the_agent_and_app_modules_load_no_solver_and_no_shacl_engine():
