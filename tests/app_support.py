@@ -15,6 +15,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import pytest
 from agent_support import wait_for
 
 PHONE = {"width": 390, "height": 844}
@@ -28,6 +29,18 @@ SCREENSHOTS = Path(os.environ.get("ROBETHICHOR_SCREENSHOTS")
 
 def chromium_path() -> str | None:
     return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def require_chromium() -> None:
+    """Skip the calling test module without playwright or Debian's Chromium.
+
+    Called at a browser test module's top; the README's test command installs
+    both, so in .ci/run nothing is skipped (the fresh-venv test checks that).
+    """
+    pytest.importorskip("playwright.sync_api")
+    if chromium_path() is None:
+        pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
+                    allow_module_level=True)
 
 
 @contextmanager

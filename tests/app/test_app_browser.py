@@ -35,9 +35,9 @@ from app_support import (
     DESKTOP,
     PHONE,
     SCREENSHOTS,
-    chromium_path,
     drag_card,
     launched_chromium,
+    require_chromium,
     serious_violations,
     tab_to,
     wait_until,
@@ -48,10 +48,7 @@ from robethichor.ontology import load_domain
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 PAPER = "https://w3id.org/robethichor/paper#"
 AIR = "https://w3id.org/robethichor/airport#"

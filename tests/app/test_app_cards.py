@@ -19,11 +19,11 @@ from app_support import (
     PHONE,
     SCREENSHOTS,
     card_handle,
-    chromium_path,
     drag_card,
     launched_chromium,
     page_height,
     paired_page,
+    require_chromium,
     serious_violations,
     tab_to,
 )
@@ -35,10 +35,7 @@ from robethichor.ontology import RE, load_domain
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 AIR = "https://w3id.org/robethichor/airport#"
 HOS = "https://w3id.org/robethichor/hospital#"

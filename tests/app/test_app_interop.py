@@ -18,16 +18,19 @@ from pathlib import Path
 
 import pytest
 from agent_support import READY_S, peer_record
-from app_support import PHONE, SCREENSHOTS, chromium_path, launched_chromium, serious_violations
+from app_support import (
+    PHONE,
+    SCREENSHOTS,
+    launched_chromium,
+    require_chromium,
+    serious_violations,
+)
 
 from robethichor.agent import spawn_pair
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 INTEROP = Path(__file__).resolve().parents[2] / "examples" / "interop"
 USERS = INTEROP / "users"

@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import pytest
 from agent_support import REPLICATION, persona_file, single_agent
-from app_support import PHONE, SCREENSHOTS, chromium_path, launched_chromium, serious_violations
+from app_support import (
+    PHONE,
+    SCREENSHOTS,
+    launched_chromium,
+    require_chromium,
+    serious_violations,
+)
 from rdflib import RDFS, SKOS, Graph, Literal, URIRef
 
 from robethichor._resources import data_dir
@@ -21,10 +27,7 @@ from robethichor.ontology import RE
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 PAPER = "https://w3id.org/robethichor/paper#"
 AIR = "https://w3id.org/robethichor/airport#"

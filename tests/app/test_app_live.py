@@ -16,14 +16,16 @@ import time
 
 import pytest
 from agent_support import agent_pair, configure
-from app_support import PHONE, chromium_path, launched_chromium, serious_violations
+from app_support import (
+    PHONE,
+    launched_chromium,
+    require_chromium,
+    serious_violations,
+)
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 #: How long the test waits for the page to change: generous, never a timing assert.
 PATIENCE_MS = 20000

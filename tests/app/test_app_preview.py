@@ -20,10 +20,10 @@ from agent_support import PERSONAS, REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
     SCREENSHOTS,
-    chromium_path,
     drag_card,
     launched_chromium,
     paired_page,
+    require_chromium,
     serious_violations,
 )
 from rdflib import Graph, Literal, URIRef
@@ -35,10 +35,7 @@ from robethichor.ontology import RE, load_domain
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 AIR = "https://w3id.org/robethichor/airport#"
 TERMS = DomainTerms(load_domain())

@@ -20,10 +20,10 @@ from app_support import (
     DESKTOP,
     PHONE,
     SCREENSHOTS,
-    chromium_path,
     launched_chromium,
     page_height,
     paired_page,
+    require_chromium,
     serious_violations,
     tab_to,
 )
@@ -34,10 +34,7 @@ from robethichor.ontology import load_domain
 
 pytestmark = [pytest.mark.slow, pytest.mark.network]
 
-pytest.importorskip("playwright.sync_api")
-if chromium_path() is None:
-    pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)",
-                allow_module_level=True)
+require_chromium()
 
 PAPER = "https://w3id.org/robethichor/paper#"
 TERMS = DomainTerms(load_domain())
