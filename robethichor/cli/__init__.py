@@ -211,5 +211,26 @@ def _main(argv: list[str] | None, exit_types: _Types, click_errors: _Types,
 
 
 def run() -> None:
-    """Console-script entry point: exit with ``main()``'s code."""
-    sys.exit(main())
+    """Console-script entry point: exit with ``main()``'s code.
+
+    A command that opened Zenoh sessions (agent, fleet, resource, router, ros-bridge)
+    has closed them and everything it owns by the time ``main()`` returns, but a
+    Zenoh thread may still be delivering a late sample into Python. If CPython 3.11
+    is finalizing then, the thread that takes the GIL is ended with a forced unwind
+    through Zenoh's Rust frames, which aborts the process ("FATAL: exception not
+    rethrown", exit -6): seen once in CI from ``robethichor fleet`` after its work
+    and output were done. Such a process leaves without finalizing: its output is
+    flushed and its log handlers closed first, so nothing written is lost.
+    """
+    code = main()
+    if "zenoh" in sys.modules:
+        import logging
+
+        logging.shutdown()
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a reader that went away, a closed stream
+                pass
+        os._exit(code)
+    sys.exit(code)
