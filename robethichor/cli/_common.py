@@ -20,6 +20,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -94,7 +95,7 @@ def _metavar(param: _Click) -> str | None:
         return _METAVARS[name]
     bare = getattr(param, "bare_type", None)
     kind = bare() if callable(bare) else getattr(getattr(param, "type", None), "name", "")
-    kind = kind.removeprefix("list[").removesuffix("]").lower()
+    kind = kind.removeprefix("list[").removesuffix("]").lower().removesuffix(" range")
     if kind in ("path", "file") or name.endswith("file"):
         return "FILE"
     if kind in ("int", "integer"):
@@ -136,15 +137,29 @@ def polish(command: _Click) -> _Click:
     return command
 
 
+def is_float_option(param: _Click) -> bool:
+    """Whether ``param`` is an option read as a float (or a list of them).
+
+    typer 0.29 keeps the annotation on ``type_descriptor``; earlier releases
+    hand the option a click ``FLOAT`` or ``FloatRange`` type ("float",
+    "float range").
+    """
+    if param.param_type_name != "option":
+        return False
+    descriptor = getattr(param, "type_descriptor", None)
+    if descriptor is not None:
+        annotation = getattr(descriptor, "validation_annotation", None)
+        return float in (annotation, *get_args(annotation))
+    return getattr(getattr(param, "type", None), "name", "") in ("float", "float range")
+
+
 def _finite_only(param: _Click) -> None:
     """A float option refuses ``nan``, ``inf`` and ``-inf`` (exit 2), before its range.
 
     ``float()`` reads them, and a range check then says "less than or equal
     to 600" of a NaN; an option without a range would pass them on.
     """
-    descriptor = getattr(param, "type_descriptor", None)
-    annotation = getattr(descriptor, "validation_annotation", None)
-    if float not in (annotation, *get_args(annotation)):
+    if not is_float_option(param):
         return
     original = param.process_value
 
@@ -165,9 +180,16 @@ def _plain_argument(param: _Click) -> None:
     """``FILE...`` for a repeated argument: not typer's ``{FILE}...`` and ``<list[Path]>``."""
     shown = (param.metavar or param.name or "").upper() + ("..." if param.nargs != 1 else "")
     shown = shown if param.required else f"[{shown}]"
-    param.display_type_rich = lambda ctx: None
-    if hasattr(param, "_usage_display_name"):
+    param.display_type_rich = lambda ctx: None  # typer 0.29
+    if hasattr(param, "type"):  # typer <= 0.28 shows ``<path>`` beside it otherwise
+        kind = copy.copy(param.type)
+        kind.get_metavar = lambda param, ctx: ""
+        param.type = kind
+    if hasattr(param, "_usage_display_name"):  # typer 0.29
         param._usage_display_name = lambda: shown
+    else:  # typer <= 0.28 writes ``{FILE}`` in the usage line, without the "..."
+        named = param.metavar or (param.name or "").upper()
+        param.make_metavar = lambda ctx, usage=False: shown if usage else named
 
 
 # -- domains, rules and tasks -------------------------------------------------------

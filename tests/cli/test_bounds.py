@@ -68,11 +68,10 @@ def test_non_finite_numbers_in_post_negotiations_are_422_naming_the_field():
 
 
 def _float_options(command, path=()):
+    from robethichor.cli._common import is_float_option
+
     for param in getattr(command, "params", ()):
-        annotation = getattr(getattr(param, "type_descriptor", None), "validation_annotation",
-                             None)
-        if param.param_type_name == "option" and float in (annotation,
-                                                           *getattr(annotation, "__args__", ())):
+        if is_float_option(param):
             yield (*path, param.opts[0])
     for name, sub in getattr(command, "commands", {}).items():
         yield from _float_options(sub, (*path, name))

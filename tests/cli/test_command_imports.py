@@ -22,8 +22,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PERSONA = ROOT / "examples" / "replication" / "personas" / "A"
-#: What neither command needs, by top-level package name.
-UNUSED = {"matplotlib", "fastapi", "starlette", "uvicorn", "owlready2", "zenoh", "numpy"}
+#: What neither command needs, by top-level package name. pydantic: typer 0.29
+#: coerces every option through a pydantic adapter (pyproject pins typer below it).
+UNUSED = {"matplotlib", "fastapi", "starlette", "uvicorn", "owlready2", "zenoh", "numpy",
+          "pydantic"}
 
 _PROBE = """
 import json, sys
@@ -75,7 +77,7 @@ def test_the_command_imports_no_unused_stack_and_parses_no_sparql_in_python(args
     others = {f"robethichor.cli.{m}" for m in cli_commands().values()} - {
         "robethichor.cli._ontology_cmds"}
     assert not others & set(found["cli"]), others & set(found["cli"])
-    assert "click" not in found["modules"]  # typer 0.29 runs on its own copy of click
+    assert "click" not in found["modules"]  # typer (0.26 on) runs on its own copy of click
     # The same bytes again, in a new process: pyshacl's kept verdict, no pyshacl start.
     again = _run(*args, cache=tmp_path)
     assert (again["code"], again["stdout"]) == (found["code"], found["stdout"])
