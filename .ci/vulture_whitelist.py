@@ -27,6 +27,8 @@ _.fever_celsius  # ontology/_rules.py
 # Attributes set on third-party objects, which read them.
 _.width  # cli/_common.py: rich Console
 _.display_type_rich  # cli/_common.py: typer's parameter
+_.get_metavar  # cli/_common.py: the click type's, called by typer <= 0.28's help
+_.make_metavar  # cli/_common.py: typer <= 0.28's argument, called for its usage line
 # Arguments that exist for the cache key (functools.lru_cache).
 _.mtime_ns  # ontology/_parse.py _parsed
 # A uvicorn.Server method overridden (uvicorn calls it while serving).
