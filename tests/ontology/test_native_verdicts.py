@@ -8,6 +8,16 @@ and service examples, the self-negotiation fork's JSON domain, and the
 replication's JSON domains), each through robethichor's run (oxigraph
 store, reused background, marks) and through ``pyshacl.validate`` over the
 document plus the domain on rdflib's memory store, with no marks.
+
+Plain pyshacl's verdicts are recorded (``tests/oracle_support.py``,
+``tests/data/oracle/test_native_verdicts.json``), keyed by a digest of the
+graphs it is given and of the pyshacl and rdflib versions: every document
+is compared with its record, and one whose content, domain or shapes
+changed (or after an upgrade) is validated by plain pyshacl live. The
+``slow`` sample test runs plain pyshacl live on two recorded documents each
+run (rotating by day) and requires the record. Plain pyshacl on every
+document, as before: ``ROBETHICHOR_ORACLE=live``; rewriting the record:
+``ROBETHICHOR_ORACLE=refresh`` (docs/testing.md).
 """
 
 from __future__ import annotations
@@ -15,10 +25,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pyshacl
 import pytest
+from oracle_support import Oracle
 from rdflib import Graph
-from rdflib.namespace import RDF, SH
 
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
@@ -37,44 +46,11 @@ SCALE = ROOT / "tests" / "data" / "replication" / "scalability"
 PAPER_TTL = data_dir("ontologies") / "paper.ttl"
 
 
-def _plain(data: Graph, ontology: Graph, shapes: Graph) -> set[tuple[str, str, str]]:
-    full = Graph()
-    full += data
-    full += ontology
-    _, results, _ = pyshacl.validate(full, shacl_graph=shapes, inference="none",
-                                     advanced=True, allow_warnings=True)
-    return {(str(results.value(r, SH.focusNode)),
-             str(results.value(r, SH.sourceConstraintComponent)).rsplit("#", 1)[-1],
-             str(results.value(r, SH.resultSeverity)).rsplit("#", 1)[-1])
-            for r in results.subjects(RDF.type, SH.ValidationResult)}
-
-
 def _ours(data: Graph, domain) -> set[tuple[str, str, str]]:  # noqa: ANN001 (a Domain)
     report = run_pyshacl([data], ontology=domain.graph, shapes=domain.shapes,
                          background=domain.digest)
     return {(v.focus, v.constraint, v.severity) for v in report.violations
             if v.constraint != CLOSED}
-
-
-@pytest.fixture(scope="module")
-def bundled():
-    return load_domain()
-
-
-@pytest.mark.slow  # seconds of plain pyshacl
-def test_every_corpus_file_that_reaches_shacl_gets_plain_pyshacls_verdict(bundled):
-    compared, refused = 0, 0
-    for name in CORPUS:
-        kind = name.split("_", 1)[0]
-        try:
-            data, _known = _read(BAD / name, kind, domain=bundled, base=None)
-        except InputError:
-            continue  # refused before SHACL (parse, bounds, JSON shape)
-        ours = _ours(data, bundled)
-        assert ours == _plain(data, bundled.graph, bundled.shapes), name
-        compared += 1
-        refused += any(severity == "Violation" for _, _, severity in ours)
-    assert compared >= 20 and refused >= 10, (compared, refused)
 
 
 def _documents(*patterns: tuple[Path, str]) -> list[tuple[Path, str]]:
@@ -108,12 +84,73 @@ HELD_OUT = {
 }
 
 
-@pytest.mark.slow  # seconds of plain pyshacl
+#: Every document the module validates, by the name its record goes under:
+#: (domain, path, kind); "bundled" is the bundled domain.
+DOCUMENTS = {f"bad/{name}": ("bundled", BAD / name, name.split("_", 1)[0]) for name in CORPUS}
+DOCUMENTS |= {f"{domain}/{path.relative_to(ROOT)}": (domain, path, kind)
+              for domain, (_, found) in HELD_OUT.items() for path, kind in found}
+
+
+@pytest.fixture(scope="module")
+def domains() -> dict:
+    """Each domain loaded once for the module (the bundled one and the held-out ones)."""
+    return {"bundled": load_domain(), **{name: load_domain(files)
+                                         for name, (files, _) in HELD_OUT.items()}}
+
+
+@pytest.fixture(scope="module")
+def inputs(domains) -> dict[str, tuple[Graph, object]]:
+    """(data graph, domain) of every document that reaches SHACL, read once."""
+    read = {}
+    for name, (domain, path, kind) in DOCUMENTS.items():
+        try:
+            read[name] = (_read(path, kind, domain=domains[domain], base=None)[0],
+                          domains[domain])
+        except InputError:
+            continue  # refused before SHACL (parse, bounds, JSON shape)
+    return read
+
+
+@pytest.fixture(scope="module")
+def oracle(inputs):
+    oracle = Oracle("test_native_verdicts", list(inputs), sample_size=2)
+    yield oracle
+    oracle.close()
+
+
+def _compare(name: str, inputs, oracle: Oracle) -> set[tuple[str, str, str]]:  # noqa: ANN001
+    assert name in inputs, f"{name} was refused before SHACL"
+    data, domain = inputs[name]
+    ours = _ours(data, domain)
+    plain = oracle.verdict(name, data, domain.graph, domain.shapes)
+    assert ours == plain, (f"{name}\nnative only: {sorted(ours - plain)}\n"
+                           f"plain pyshacl only: {sorted(plain - ours)}")
+    return ours
+
+
+def test_every_corpus_file_that_reaches_shacl_gets_plain_pyshacls_verdict(inputs, oracle):
+    compared, refused = 0, 0
+    for name in sorted(n for n in inputs if n.startswith("bad/")):
+        ours = _compare(name, inputs, oracle)
+        compared += 1
+        refused += any(severity == "Violation" for _, _, severity in ours)
+    assert compared >= 20 and refused >= 10, (compared, refused)
+
+
 @pytest.mark.parametrize("name", sorted(HELD_OUT))
-def test_every_document_of_a_held_out_domain_gets_plain_pyshacls_verdict(name):
-    files, documents = HELD_OUT[name]
-    domain = load_domain(files)
+def test_every_document_of_a_held_out_domain_gets_plain_pyshacls_verdict(name, inputs,
+                                                                         oracle):
+    documents = HELD_OUT[name][1]
     assert len(documents) >= 3, documents
-    for path, kind in documents:
-        data, _known = _read(path, kind, domain=domain, base=None)
-        assert _ours(data, domain) == _plain(data, domain.graph, domain.shapes), path
+    for path, _kind in documents:
+        _compare(f"{name}/{path.relative_to(ROOT)}", inputs, oracle)
+
+
+@pytest.mark.slow  # plain pyshacl, live, on the sample (2 to 13 s a document)
+def test_the_recorded_verdicts_are_plain_pyshacls_on_a_rotating_sample(inputs, oracle):
+    sample = oracle.sample()
+    assert len(sample) == 2, sample
+    checked = oracle.check_sample((name, inputs[name][0], inputs[name][1].graph,
+                                   inputs[name][1].shapes) for name in sample)
+    if not checked:  # validated live by their own tests, against nothing recorded
+        pytest.skip(f"no current record for {sample}")
