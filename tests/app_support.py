@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -20,11 +19,12 @@ from agent_support import wait_for
 
 PHONE = {"width": 390, "height": 844}
 DESKTOP = {"width": 1280, "height": 800}
-#: Where the browser tests write their screenshots: the system's temporary folder, so a
-#: test run leaves the checkout as it found it (PNG bytes differ from run to run);
-#: ``ROBETHICHOR_SCREENSHOTS=docs/app`` refreshes the phone screenshots of docs/overview.md.
-SCREENSHOTS = Path(os.environ.get("ROBETHICHOR_SCREENSHOTS")
-                   or Path(tempfile.gettempdir()) / "robethichor-screens")
+#: Where the browser tests write their screenshots, only when asked:
+#: ``ROBETHICHOR_SCREENSHOTS=docs/app`` refreshes the phone screenshots of docs/overview.md
+#: and docs/app.md. A plain run takes none: no test asserts anything of a picture, a
+#: full-page one costs a quarter of a second on a busy machine, and the checkout stays as
+#: it was (PNG bytes differ from run to run).
+SCREENSHOTS = os.environ.get("ROBETHICHOR_SCREENSHOTS") or None
 
 
 def chromium_path() -> str | None:
@@ -83,13 +83,49 @@ def serious_violations(page: Any) -> list[str]:
     return found
 
 
+#: How many Tab stops ``el`` lies ahead of the focused element: 0 when ``el`` has the
+#: focus, -1 when that cannot be told (the focus on no element, so Chromium's starting
+#: point is unknown; ``el`` behind the focus; a positive ``tabindex``). One stop per
+#: radio group (its checked radio, else its first), as Chromium moves.
+_STOPS_AHEAD = """el => {
+  if (el === document.activeElement) return 0;
+  const radio = e => e.matches('input[type=radio]') && e.name;
+  const stops = [...document.querySelectorAll(
+      'a[href], button, input, select, textarea, summary, [tabindex]')].filter(e => {
+    if (e.matches(':disabled, input[type=hidden], [tabindex^="-"]') || e.closest('[inert]'))
+      return false;
+    if (getComputedStyle(e).visibility !== 'visible' || !e.getClientRects().length) return false;
+    if (!radio(e)) return true;
+    const group = [...document.getElementsByName(e.name)].filter(
+      r => radio(r) && r.form === e.form);
+    return e === (group.find(r => r.checked) || group[0]);
+  });
+  if (stops.some(e => Number(e.getAttribute('tabindex')) > 0)) return -1;
+  const from = stops.indexOf(document.activeElement), at = stops.indexOf(el);
+  return from < 0 || at <= from ? -1 : at - from;
+}"""
+
+
 def tab_to(page: Any, selector: str, *, limit: int = 400) -> None:
-    """Press Tab until the element matching ``selector`` has the focus (keyboard only)."""
+    """Press Tab until the element matching ``selector`` has the focus (keyboard only).
+
+    Only real Tab presses move the focus, and only the focus on the element ends
+    the walk. Between two looks at the focus the walk presses Tab as many times,
+    less one, as the page's tab stops say the element lies ahead (``_STOPS_AHEAD``),
+    instead of looking after every press: a look costs a round trip to the browser
+    too. Where the stops cannot tell, or told wrong, it looks after every press.
+    """
     target = page.locator(selector)
-    for _ in range(limit):
-        page.keyboard.press("Tab")
-        if target.evaluate("el => el === document.activeElement"):
+    presses = 0
+    while presses < limit:
+        ahead = target.evaluate(_STOPS_AHEAD)
+        if ahead == 0:
             return
+        for _ in range(min(max(1, ahead - 1), limit - presses)):
+            page.keyboard.press("Tab")
+            presses += 1
+    if target.evaluate("el => el === document.activeElement"):
+        return
     raise AssertionError(f"{selector} never got the focus after {limit} Tab presses")
 
 
@@ -107,6 +143,15 @@ def drag_card(page: Any, text: str, grade: int | None) -> None:
     """Drag the card ``text`` onto the level ``grade`` (``None``: back to "not sorted")."""
     level = page.locator(f"section.level[data-level='{'' if grade is None else grade}'] h3")
     card_handle(page, text).drag_to(level)
+
+
+def screenshot(page: Any, name: str) -> None:
+    """The whole page as ``<name>.png`` in ``$ROBETHICHOR_SCREENSHOTS``; nothing when unset."""
+    if SCREENSHOTS is None:
+        return
+    folder = Path(SCREENSHOTS)
+    folder.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(folder / f"{name}.png"), full_page=True)
 
 
 def page_height(page: Any) -> int:

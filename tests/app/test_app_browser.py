@@ -9,9 +9,9 @@ inputs (the CLI runs in the test on the profiles exported from the app).
 Then the refusals: a reused and an expired pairing code, an out-of-scale
 grade, a form without its CSRF token, a session on the wrong robot; and
 "delete everything", checked through the operator's API. axe-core runs on
-every screen (no serious or critical violation); the phone screenshots go
-to a temporary folder, or to ``$ROBETHICHOR_SCREENSHOTS`` (``docs/app`` refreshes
-the README's).
+every screen (no serious or critical violation); the phone screenshots are
+taken only with ``$ROBETHICHOR_SCREENSHOTS`` set (``docs/app`` refreshes the
+docs' ones).
 
 The tests of this module share the two robots and the two browsers and run
 in order, as one story.
@@ -34,10 +34,10 @@ from agent_support import REPLICATION, agent_pair, persona_file
 from app_support import (
     DESKTOP,
     PHONE,
-    SCREENSHOTS,
     drag_card,
     launched_chromium,
     require_chromium,
+    screenshot,
     serious_violations,
     tab_to,
     wait_until,
@@ -106,7 +106,8 @@ def _pairing(robot) -> dict:
 
 
 def _screen(page, name: str | None, robot) -> None:
-    """axe on the current page (0 serious/critical), no operator token, no IRI; a screenshot."""
+    """axe on the current page (0 serious/critical), no operator token, no IRI; a screenshot
+    (when asked for, see ``app_support.SCREENSHOTS``)."""
     found = serious_violations(page)
     assert not found, f"{page.url}: {found}"
     html = page.content()
@@ -115,8 +116,7 @@ def _screen(page, name: str | None, robot) -> None:
     assert "https://w3id.org" not in visible and "urn:robethichor" not in visible, page.url
     assert not re.search(r"\b(re|paper|air|hos|xsd):[A-Za-z]", visible), page.url
     if name is not None:
-        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)
+        screenshot(page, name)
 
 
 def _fieldset(page, iri: str):
@@ -150,8 +150,9 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
     log = robot_a.log_text()
     assert "RobEthiApp: pair a phone with robot-a within" in log
     assert f"{robot_a.url}/app/pair?code=" in log and "\u2588" in log
-    late = _pairing(robot_a)["url"]  # left unused until it expires, at the end
-    issued = time.monotonic()
+    # Left unused until it expires: the story's last step tries it, past its lifetime by
+    # then (its steps take longer than CODE_TTL), so nothing waits for it to expire.
+    STATE["late_code"] = (_pairing(robot_a)["url"], time.monotonic())
     shown = _pairing(robot_a)["url"]  # opened (which does not use it up) for axe and a picture
     pairing = _pairing(robot_a)
     assert pairing["svg"].lstrip().startswith("<svg") and pairing["expires_in"] == CODE_TTL
@@ -175,11 +176,6 @@ def test_pairing_opens_a_strict_httponly_session_and_a_code_works_once(robots, b
         _screen(page, "pair-refused", robot_a)
         page.goto(shown)
         _screen(page, "pair", robot_a)
-        time.sleep(max(0.0, issued + CODE_TTL + 0.5 - time.monotonic()))
-        response = page.goto(late)  # a code past its lifetime
-        assert response.status == 400
-        assert not page.get_by_role("button", name="Pair this browser").count()
-        assert cookie_name("robot-a") not in {c["name"] for c in other.cookies()}
     finally:
         other.close()
 
@@ -510,6 +506,24 @@ def test_a_session_cannot_read_or_change_another_robots_user(robots, alice):
     after = robot_b.expect(robot_b.http().get("/context"))
     assert after["version"] == before["version"]
     alice.context.clear_cookies(name=cookie_name("robot-b"))
+
+
+def test_a_pairing_code_past_its_lifetime_is_refused(robots, browser):
+    robot_a, _ = robots
+    late, issued = STATE["late_code"]
+    # Waits only if the story ran faster than the code's lifetime (it never has). Before
+    # "delete everything", so that cannot be why the code is refused.
+    time.sleep(max(0.0, issued + CODE_TTL + 0.5 - time.monotonic()))
+    other = browser.new_context(viewport=PHONE)
+    try:
+        page = other.new_page()
+        response = page.goto(late)
+        assert response.status == 400
+        assert "already used or it expired" in page.locator("main").inner_text()
+        assert not page.get_by_role("button", name="Pair this browser").count()
+        assert cookie_name("robot-a") not in {c["name"] for c in other.cookies()}
+    finally:
+        other.close()
 
 
 # -- 5. privacy -----------------------------------------------------------------------------

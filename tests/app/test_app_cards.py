@@ -17,13 +17,13 @@ from agent_support import REPLICATION, persona_file, single_agent
 from app_support import (
     DESKTOP,
     PHONE,
-    SCREENSHOTS,
     card_handle,
     drag_card,
     launched_chromium,
     page_height,
     paired_page,
     require_chromium,
+    screenshot,
     serious_violations,
     tab_to,
 )
@@ -106,8 +106,7 @@ def _check(page, name: str | None = None) -> None:
     visible = page.locator("body").inner_text()
     assert "https://w3id.org" not in visible
     if name:
-        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)
+        screenshot(page, name)
         HEIGHTS[name] = page_height(page)
 
 

@@ -20,9 +20,9 @@ import pytest
 from agent_support import READY_S, peer_record
 from app_support import (
     PHONE,
-    SCREENSHOTS,
     launched_chromium,
     require_chromium,
+    screenshot,
     serious_violations,
 )
 
@@ -137,9 +137,7 @@ def test_the_vendor_task_dans_robot_read_is_said_in_english_and_in_italian(brows
             try:
                 assert _shown(page, mine["id"]) == expected
                 assert serious_violations(page) == []
-                SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-                page.screenshot(path=str(SCREENSHOTS / f"negotiations-interop-{locale[:2]}.png"),
-                                full_page=True)
+                screenshot(page, f"negotiations-interop-{locale[:2]}")
             finally:
                 context.close()
         # Carla's robot read nothing (Dan's robot named the task in Carla's words back).

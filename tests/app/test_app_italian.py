@@ -15,9 +15,9 @@ import pytest
 from agent_support import REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
-    SCREENSHOTS,
     launched_chromium,
     require_chromium,
+    screenshot,
     serious_violations,
 )
 from rdflib import RDFS, SKOS, Graph, Literal, URIRef
@@ -68,8 +68,7 @@ def _check(page, name: str) -> str:
     assert page.locator("html").get_attribute("lang") == "it"
     found = serious_violations(page)
     assert not found, f"{page.url}: {found}"
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)
+    screenshot(page, name)
     return page.locator("main").inner_text()
 
 

@@ -19,11 +19,11 @@ import pytest
 from agent_support import PERSONAS, REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
-    SCREENSHOTS,
     drag_card,
     launched_chromium,
     paired_page,
     require_chromium,
+    screenshot,
     serious_violations,
 )
 from rdflib import Graph, Literal, URIRef
@@ -111,8 +111,7 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
         found = serious_violations(page)
         assert not found, found
         assert "https://w3id.org" not in page.locator("main").inner_text()
-        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOTS / "preview.png"), full_page=True)
+        screenshot(page, "preview")
         rows = shown.evaluate_all("""els => els.map(e => ({
             name: e.querySelector('h3').textContent, key: e.dataset.encounter,
             winner: e.dataset.winner, rounds: Number(e.dataset.rounds),

@@ -19,11 +19,11 @@ from agent_support import REPLICATION, single_agent
 from app_support import (
     DESKTOP,
     PHONE,
-    SCREENSHOTS,
     launched_chromium,
     page_height,
     paired_page,
     require_chromium,
+    screenshot,
     serious_violations,
     tab_to,
 )
@@ -93,8 +93,7 @@ def _check(page, name: str | None = None) -> None:
     found = serious_violations(page)
     assert not found, f"{page.url}: {found}"
     if name:
-        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-        page.screenshot(path=str(SCREENSHOTS / f"{name}.png"), full_page=True)
+        screenshot(page, name)
 
 
 def _save(page) -> None:
