@@ -61,10 +61,11 @@ def test_the_harness_catches_a_broken_controller_lessee_or_signature_check(
         monkeypatch.setattr(grant_sim, "MARGIN", 0.0)
     else:
         monkeypatch.setattr(Sim, "authentic", lambda self, statement, by: True)
-    failed = 0
+    failed = None  # the first of 400 seeds that fails: one is all the test needs
     for seed in range(400):
         try:
             Sim(seed).run()
         except Violation:
-            failed += 1
-    assert failed > 0
+            failed = seed
+            break
+    assert failed is not None
