@@ -38,7 +38,14 @@ from starlette.types import ASGIApp
 
 from robethichor._errors import InputError
 from robethichor.negotiation import strategy_from_name
-from robethichor.ontology import Domain, Translator, domain_with_rules, load_domain, load_mappings
+from robethichor.ontology import (
+    Domain,
+    Translator,
+    domain_with_rules,
+    load_domain,
+    load_mappings,
+    reports_kept_on_disk,
+)
 from robethichor.transport import (
     Identity,
     Provider,
@@ -365,10 +372,17 @@ def _print_line(line: str) -> None:
 
 
 def _domain_of(config: AgentConfig) -> tuple[Domain, Translator | None]:
-    """The robot's domain (``--domain``, ``--rules``, ``--shapes``) and its mapping sets."""
-    domain = load_domain(list(config.domain) or None, shapes=config.shapes)
-    if config.rules:
-        domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
+    """The robot's domain (``--domain``, ``--rules``, ``--shapes``) and its mapping sets.
+
+    The domain's own check is kept on disk, as ``validate`` keeps its reports: the
+    operator's domain files are the same bytes at every start, and a 400-condition
+    domain's pyshacl run took seconds of each start (issue 19). What peers and users
+    upload later is validated afresh, never kept.
+    """
+    with reports_kept_on_disk():
+        domain = load_domain(list(config.domain) or None, shapes=config.shapes)
+        if config.rules:
+            domain = domain_with_rules(domain, config.rules).with_shapes(config.shapes)
     translator = None
     if config.mappings:  # read now: an unreadable mapping set stops the start (exit 2)
         translator = Translator(domain, load_mappings(config.mappings))

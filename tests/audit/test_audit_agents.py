@@ -24,7 +24,6 @@ import random
 import shutil
 import signal
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -80,9 +79,15 @@ def proof(agent: AgentProcess, session: str) -> dict:
     return wait_for(signed, timeout=READY_S, what=f"{agent.name}'s proof of {session}")
 
 
-def audit(*argv: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "robethichor", "audit", *argv],
-                          capture_output=True, text=True, timeout=120)
+def audit(capsys: pytest.CaptureFixture[str], *argv: str) -> subprocess.CompletedProcess[str]:
+    """``robethichor audit ARGV``, the command's own code in this process (no interpreter
+    to start: the agents' files are what is checked, not the command's process)."""
+    from robethichor.cli import main  # here: collecting the module need not import the CLI
+
+    capsys.readouterr()
+    code = main(["audit", *argv])
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(["audit", *argv], code, captured.out, captured.err)
 
 
 @pytest.fixture(scope="module")
@@ -95,7 +100,7 @@ def pair():
         bob.stop()
 
 
-def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair) -> None:
+def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair, capsys) -> None:
     alice, bob = pair
     trust = TrustStore.load(alice.trust)
     rng = random.Random(23)
@@ -121,14 +126,14 @@ def test_both_robots_keep_the_same_cosigned_outcome_and_the_engine_agrees(pair) 
                if link.kind == "outcome"} for agent in pair]
     assert bodies[0] == bodies[1] and len(bodies[0]) == 12
     for agent in pair:
-        checked = audit("verify", str(records_file(agent)), "--trust", str(agent.trust))
+        checked = audit(capsys, "verify", str(records_file(agent)), "--trust", str(agent.trust))
         assert checked.returncode == 0, checked.stderr
         assert "12 co-signed outcome(s)" in checked.stdout
         assert records_file(agent).stat().st_mode & 0o777 == 0o600
 
 
-def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(pair,
-                                                                                tmp_path) -> None:
+def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(
+        pair, tmp_path, capsys) -> None:
     alice, bob = pair
     # Negotiations of its own (the module's others may have run or not), in which Bob
     # disclosed conditions to Alice: the check below then has something to miss.
@@ -151,14 +156,14 @@ def test_records_name_only_own_disclosures_and_the_export_passes_the_prov_shape(
         if link.kind == "outcome":
             assert PAPER not in json.dumps(link.data()["proof"]["statement"]).replace(
                 f"{PAPER}t", "")  # the statement names tasks, never a condition
-    turtle = audit("export", str(records_file(alice)), "--as", "prov")
+    turtle = audit(capsys, "export", str(records_file(alice)), "--as", "prov")
     assert turtle.returncode == 0, turtle.stderr
     assert f"{PAPER}s" not in turtle.stdout
     graph = Graph().parse(data=turtle.stdout, format="turtle")
     conforms, _, report = validate(graph, shacl_graph=Graph().parse(PROV_SHAPE))
     assert conforms, report
-    jsonld = audit("export", str(records_file(alice)), "--as", "prov", "--format", "json-ld",
-                   "--out", str(tmp_path / "prov.jsonld"))
+    jsonld = audit(capsys, "export", str(records_file(alice)), "--as", "prov",
+                   "--format", "json-ld", "--out", str(tmp_path / "prov.jsonld"))
     assert jsonld.returncode == 0, jsonld.stderr
     again = Graph().parse(tmp_path / "prov.jsonld", format="json-ld")
     assert len(again) == len(graph)
@@ -178,7 +183,7 @@ def test_delete_everything_erases_the_records_file(pair) -> None:
     assert alice.http().get(f"/negotiations/{ids[0]}/proof").status_code == 404
 
 
-def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
+def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path, capsys) -> None:
     alice, bob = spawn_pair(("alice", "bob"), args=ARGS, ready_timeout=READY_S)
     again = None
     try:
@@ -218,13 +223,13 @@ def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
         back = {r["id"] for r in again.http().get("/negotiations").json()["negotiations"]}
         assert committed <= back and len(committed) >= 6
         assert heard - committed <= {answered[-1]}  # at most the one in flight at the kill
-        checked = audit("verify", str(records_file(alice)), "--trust", str(alice.trust))
+        checked = audit(capsys, "verify", str(records_file(alice)), "--trust", str(alice.trust))
         assert checked.returncode == 0, checked.stderr + checked.stdout
         # The restarted robot negotiates on, on the same chain.
         install_party(again, random_parties(rng)[0])
         record = again.expect(again.http().post("/negotiations", json={"peer": "bob"}))
         proof(again, record["id"])
-        checked = audit("verify", str(records_file(alice)), "--trust", str(alice.trust))
+        checked = audit(capsys, "verify", str(records_file(alice)), "--trust", str(alice.trust))
         assert checked.returncode == 0, checked.stderr + checked.stdout
     finally:
         for agent in (again, bob, alice):
@@ -232,7 +237,8 @@ def test_kill_9_during_a_stream_loses_no_committed_record(tmp_path) -> None:
                 agent.stop()
 
 
-def test_keep_records_deletes_old_records_at_start_and_leaves_a_checkpoint(tmp_path) -> None:
+def test_keep_records_deletes_old_records_at_start_and_leaves_a_checkpoint(tmp_path,
+                                                                          capsys) -> None:
     """``--records FILE --keep-records DAYS`` on a file with records 10 days old."""
     trust, keys = throwaway_identities(["alice"])
     try:
@@ -253,7 +259,7 @@ def test_keep_records_deletes_old_records_at_start_and_leaves_a_checkpoint(tmp_p
             assert [(link.kind, link.session) for link in links] == [
                 ("action", "young"), ("checkpoint", None)]
             assert links[1].data()["deleted"] == 3
-            checked = audit("verify", str(path), "--trust", str(trust))
+            checked = audit(capsys, "verify", str(path), "--trust", str(trust))
             assert checked.returncode == 0, checked.stderr
             assert "1 checkpoint(s)" in checked.stdout
         finally:
