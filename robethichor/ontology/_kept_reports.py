@@ -17,11 +17,11 @@ real pyshacl run. Only a process that asks for it keeps reports
 (``keep_reports_on_disk``, or within ``reports_kept_on_disk``): the ``validate`` and
 ``explain`` commands do while they validate, an agent does for its domain's check at
 start (the operator's files); what peers and users upload to a running agent, and
-the library by default, are not kept. The folder is ``$ROBETHICHOR_CACHE_DIR``, else ``$XDG_CACHE_HOME/robethichor``
-(``~/.cache/robethichor``); ``ROBETHICHOR_NO_CACHE=1`` turns it off. Its files are as
-trusted as the user's own installation (whoever may write them may write
-site-packages too). A file that cannot be read or does not parse is a miss, and a
-folder that cannot be written is simply not used.
+the library by default, are not kept. The folder is ``$ROBETHICHOR_CACHE_DIR``, else
+``$XDG_CACHE_HOME/robethichor`` (``~/.cache/robethichor``); ``ROBETHICHOR_NO_CACHE=1``
+turns it off. Its files are as trusted as the user's own installation (whoever may
+write them may write site-packages too). A file that cannot be read or does not parse
+is a miss, and a folder that cannot be written is simply not used.
 """
 
 from __future__ import annotations
