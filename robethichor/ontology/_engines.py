@@ -22,7 +22,12 @@ rdflib (``<8``):
 * the memory store (``plugins.stores.memory.Memory``), which every parser
   fills through ``Store.add`` one triple at a time (``addN`` too, by
   default): ``MemoryStore`` is the base of ``_limits.CappedStore``, which
-  stops a parse at the triples cap.
+  stops a parse at the triples cap;
+* every write to a graph reaches its store's ``add`` or ``remove``
+  (``addN``, ``+=``, ``set`` and the parsers included): ``CountedStore``,
+  the context-free memory store (``SimpleMemory``) stamped by each write,
+  tells the query store (``_sparql``) that a graph changed without counting
+  it (rdflib's memory stores count by walking every triple).
 
 pyshacl (``<0.41``):
 
@@ -41,17 +46,20 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass
+from itertools import count
 from typing import TYPE_CHECKING, cast
 
 import pyoxigraph as ox
 from rdflib import Graph
 from rdflib.plugins.parsers.notation3 import BadSyntax
-from rdflib.plugins.stores.memory import Memory
+from rdflib.plugins.stores.memory import Memory, SimpleMemory
+from rdflib.term import Node
 
 if TYPE_CHECKING:
     from pyshacl import ShapesGraph
 
 __all__ = [
+    "CountedStore",
     "ILL_TYPED_LOGGER",
     "ILL_TYPED_MESSAGE",
     "WEIRD_BOOLEAN",
@@ -61,6 +69,7 @@ __all__ = [
     "read_shapes",
     "syntax_problem",
     "validate_store",
+    "version_of",
 ]
 
 #: The logger rdflib reports an ill-typed literal on, and how that record starts.
@@ -74,6 +83,43 @@ UNBOUND_PREFIX = re.compile(r'Prefix "([^"]*):" not bound')
 
 #: rdflib's memory store; ``Graph.add`` and ``Graph.addN`` reach its ``add`` per triple.
 MemoryStore = Memory
+
+#: A stamp every write to a ``CountedStore`` takes (``next`` on a count is atomic in CPython).
+_WRITES = count()
+
+
+class CountedStore(SimpleMemory):
+    """rdflib's context-free memory store, stamped afresh by every write.
+
+    The query store asks, before each query, whether a graph changed since
+    it was copied. rdflib's memory stores answer ``len`` by walking every
+    triple (a 1,200-triple status per query of a robot's context update,
+    issue 20); a graph on this store answers by its ``version`` instead,
+    which every ``add`` and ``remove`` (``addN``, ``+=``, ``parse`` and
+    ``set`` all reach them) replaces, after writing, with a value never
+    used before: a copy stamped before it read the triples can never match
+    a write made after.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.version = next(_WRITES)
+
+    def add(self, triple: tuple[Node, Node, Node], context: Graph,
+            quoted: bool = False) -> None:
+        super().add(triple, context, quoted)
+        self.version = next(_WRITES)
+
+    def remove(self, triple_pattern: tuple[Node | None, Node | None, Node | None],
+               context: Graph | None = None) -> None:
+        super().remove(triple_pattern, context)
+        self.version = next(_WRITES)
+
+
+def version_of(graph: Graph) -> int | None:
+    """The version of ``graph``'s store when it is a ``CountedStore`` (None for any other)."""
+    store = graph.store
+    return store.version if isinstance(store, CountedStore) else None
 
 
 @dataclass(frozen=True, slots=True)

@@ -24,6 +24,7 @@ from rdflib import Graph, Literal, Namespace, URIRef
 
 from robethichor._errors import InputError
 
+from ._engines import CountedStore
 from ._json import load_json
 from ._limits import check_legacy
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
@@ -138,13 +139,17 @@ def json_kind(data: object, path: Path | str) -> str:
 
 
 def _document_graph() -> Graph:
-    """The graph a converted document gets: rdflib's context-free store.
+    """The graph a converted document gets: rdflib's context-free store, with versions.
 
     A document's own graph never needs named graphs, and the context-free
     store adds and finds triples in about half the time: at n = 300 a status
-    is 1,800 triples, and the scalability grid converts 250 of them.
+    is 1,800 triples, and the scalability grid converts 250 of them. Its
+    version tells the query store a change without counting the triples
+    (``_engines.CountedStore``). Only the core prefixes and the project's are
+    bound, not rdflib's thirty defaults (0.6 ms per document; a document
+    uses none of them).
     """
-    return bind_all(Graph(store="SimpleMemory"))
+    return bind_all(Graph(store=CountedStore(), bind_namespaces="core"))
 
 
 _BOOLEANS = {True: Literal(True), False: Literal(False)}

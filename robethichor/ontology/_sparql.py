@@ -11,11 +11,13 @@ The documents stay rdflib graphs (what the loaders, SHACL and the messages
 use). Each graph a query reads is copied into one process-wide oxigraph
 store once, as a named graph of its own, and a query runs over the named
 graphs of the graphs it is given (their union, as ``ReadOnlyGraphAggregate``
-gave it). A graph is copied again when its size changed (the rules' working
-graph grows between rounds), and dropped from the store when the graph is
-collected. A graph must therefore not be edited in place after a query read
-it except by adding triples, which the loaded documents, the domain and the
-working graphs all respect. Inputs reach a query only as bound values
+gave it). A graph is copied again when it changed (the rules' working graph
+grows between rounds), and dropped from the store when the graph is
+collected. A graph on a ``CountedStore`` (the converted documents) tells a
+change by its store's version, stamped by every write; any other by its size,
+so such a graph must not be edited in place after a query read it except by
+adding triples, which the loaded documents, the domain and the working graphs
+all respect. Inputs reach a query only as bound values
 (``bindings``, oxigraph's substitutions): no IRI or user string is ever
 pasted into query text.
 
@@ -46,6 +48,7 @@ from rdflib.term import Node
 
 from robethichor._resources import query_path
 
+from ._engines import version_of
 from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
 __all__ = [
@@ -203,35 +206,65 @@ def _rdflib(term: Any) -> Any:  # Any: an oxigraph term in, its rdflib term (or 
 # -- the store of the graphs queries read ---------------------------------------------
 
 
+#: What tells a later query whether a copied graph changed: ``(1, version)`` for a graph
+#: on a ``CountedStore``, ``(0, size)`` for any other (or for a list handed to ``adopt``,
+#: until its size was checked once).
+_Stamp = tuple[int, int]
+_Entry = tuple["weakref.ref[Graph]", ox.NamedNode, _Stamp]
+
+
+def _current(found: _Entry, graph: Graph) -> _Stamp | None:
+    """The stamp of ``found`` if it holds this very ``graph`` unchanged since copied, else None.
+
+    A graph on a ``CountedStore`` answers by its version; any other by its
+    size (a memory store counts by walking every triple). A copy made from a
+    list (``adopt``) is checked by size once: the answer is then a new stamp,
+    the version, for the caller to keep.
+    """
+    if found[0]() is not graph:
+        return None
+    kind, value = found[2]
+    version = version_of(graph)  # read before the size: a write in between changes it
+    if kind:
+        return found[2] if version == value else None
+    if value != len(graph):
+        return None
+    return found[2] if version is None else (1, version)
+
+
 class _Graphs:
     """One oxigraph store holding each graph a query read as a named graph (module docstring)."""
 
     def __init__(self) -> None:
         self.store = ox.Store()
         self.lock = threading.Lock()
-        self.kept: dict[int, tuple[weakref.ref[Graph], ox.NamedNode, int]] = {}
+        self.kept: dict[int, _Entry] = {}
         self.names = count()
 
     def name_of(self, graph: Graph) -> ox.NamedNode:
         key = id(graph)
         found = self.kept.get(key)
-        if found is not None and self._current(found, graph):
+        if found is not None and _current(found, graph) is found[2]:
             return found[1]
         with self.lock:
             found = self.kept.get(key)
-            if found is not None and self._current(found, graph):
+            stamp = None if found is None else _current(found, graph)
+            if found is not None and stamp is not None:
+                if stamp is not found[2]:  # checked by size once: by version from now on
+                    self.kept[key] = (found[0], found[1], stamp)
                 return found[1]
             name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
+            version = version_of(graph)  # read before the triples: a later write changes it
             triples = native_triples(graph)
-            # (the size that tells a later call whether the graph changed, counted from the
-            # triples just read: rdflib's memory stores count a graph by walking it)
-            size = len(triples)
+            # (else the size, counted from the triples just read: rdflib's memory stores
+            # count a graph by walking it)
+            stamp = (0, len(triples)) if version is None else (1, version)
             self.store.extend([ox.Quad(s, p, o, name) for s, p, o in triples])
             if found is not None:
                 self._drop(key, found[1])
             finalizer = weakref.finalize(graph, self._drop, key, name)
             finalizer.atexit = False
-            self.kept[key] = (weakref.ref(graph), name, size)
+            self.kept[key] = (weakref.ref(graph), name, stamp)
             return name
 
     def adopt(self, graph: Graph, triples: Sequence[Triple]) -> None:
@@ -242,6 +275,7 @@ class _Graphs:
         """
         key = id(graph)
         with self.lock:
+            stamp = (0, len(triples))  # checked against the graph once, at its first query
             name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
             quad = ox.Quad
             self.store.extend([quad(s, p, o, name) for s, p, o in native_triples(triples)])
@@ -250,16 +284,7 @@ class _Graphs:
                 self._drop(key, found[1])
             finalizer = weakref.finalize(graph, self._drop, key, name)
             finalizer.atexit = False
-            self.kept[key] = (weakref.ref(graph), name, len(triples))
-
-    @staticmethod
-    def _current(found: tuple[weakref.ref[Graph], ox.NamedNode, int], graph: Graph) -> bool:
-        """Whether ``found`` holds this very ``graph``, unchanged since it was copied.
-
-        A graph seen for the first time is not counted at all (a memory store counts
-        by walking every triple).
-        """
-        return found[0]() is graph and found[2] == len(graph)
+            self.kept[key] = (weakref.ref(graph), name, stamp)
 
     def _drop(self, key: int, name: ox.NamedNode) -> None:
         found = self.kept.get(key)

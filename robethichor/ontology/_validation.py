@@ -417,18 +417,33 @@ class _Background:
     nothing of a document outlives its run. pyshacl runs with no inference
     and no rules, so it writes nothing into the store; the lock keeps two
     runs from overlaying each other.
+
+    Oxigraph's in-memory store keeps a removed quad in its indexes (its
+    versions serve readers that started before the removal): after a few
+    thousand contexts a robot's target queries ran three to five times
+    slower, and the store grew without end. Once the quads removed since it
+    was built outnumber a quarter of the background's own (at least
+    1,024, ``_worn``), the store is built afresh from the background's
+    quads, kept for that (some 15 ms at n = 300, once per few hundred small
+    runs or after each batch).
     """
 
     def __init__(self, ontology: Graph) -> None:
         self.ontology = ontology
-        self.store = NativeStore()
-        self.store.extend(_unmarked(ontology))
-        self.store.extend(native_quads([(RSH.data, RSH.background, RSH.fromMarks)]))
+        self.quads = [*_unmarked(ontology),
+                      *native_quads([(RSH.data, RSH.background, RSH.fromMarks)])]
+        self.store = self._built()
+        self.removed = 0
         self.lock = threading.Lock()
 
+    def _built(self) -> NativeStore:
+        store = NativeStore()
+        store.extend(self.quads)
+        return store
+
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
-        store = self.store
         with self.lock:
+            store = self.store
             added: set[NativeQuad] = set()
             try:
                 documents = [q for data in graphs for q in _unmarked(data)]
@@ -438,6 +453,14 @@ class _Background:
                 return _pyshacl(store, shapes)
             finally:
                 store.remove(added)
+                self.removed += len(added)
+                if _worn(self.removed, len(self.quads)):
+                    self.store, self.removed = self._built(), 0
+
+
+def _worn(removed: int, size: int) -> bool:
+    """Whether a background store of ``size`` quads is rebuilt after ``removed`` removals."""
+    return removed > max(1024, size // 4)
 
 
 _BACKGROUNDS: _Kept[Graph, _Background] = _Kept(_Background)

@@ -123,6 +123,32 @@ def test_add_n_reaches_the_memory_store_add():
     assert store.adds == 4
 
 
+def test_every_write_to_a_counted_graph_changes_its_version():
+    """``CountedStore``: parse, add, addN, ``+=``, set, remove and ``-=`` each stamp anew."""
+    graph = Graph(store=_engines.CountedStore(), bind_namespaces="none")
+    seen = [_engines.version_of(graph)]
+
+    def wrote() -> bool:
+        seen.append(_engines.version_of(graph))
+        return seen[-1] not in seen[:-1]
+
+    graph.parse(data="@prefix ex: <http://e/> .\nex:a ex:b ex:c .", format="turtle")
+    assert wrote()
+    graph.add((EX.s, EX.p, EX.o))
+    assert wrote()
+    graph.addN([(EX.s, EX.p, EX.o2, graph)])
+    assert wrote()
+    graph += [(EX.s, EX.p, EX.o3)]
+    assert wrote()
+    graph.set((EX.s, EX.p, EX.only))
+    assert wrote()
+    graph.remove((EX.s, None, None))
+    assert wrote()
+    graph -= [(URIRef("http://e/a"), URIRef("http://e/b"), URIRef("http://e/c"))]
+    assert wrote() and len(graph) == 0
+    assert _engines.version_of(Graph()) is None  # any other store: counted by size
+
+
 def _store(triples: list[tuple[URIRef, URIRef, object]]) -> ox.Store:
     graph = Graph()
     for triple in triples:

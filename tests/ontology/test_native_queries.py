@@ -198,3 +198,42 @@ def test_a_rule_is_read_without_a_python_parser():
     assert {air + "boardingTime", air + "gateChanged",
             "https://w3id.org/robethichor/core#observedAt"} <= rules["boarding_emergency"].reads
     assert air + "boarding_emergency" not in rules["boarding_emergency"].reads  # the template's
+
+
+def test_a_counted_graph_edited_after_a_query_is_answered_anew():
+    """A graph on a ``CountedStore`` tells a change by its version, never by its size.
+
+    One triple swapped for another (the size unchanged) must change the answer, and
+    so must an addition; a graph whose store was filled from a list (``adopt``) is
+    answered from that copy while unchanged and anew after a write.
+    """
+    from rdflib import Graph, URIRef
+
+    from robethichor.ontology._engines import CountedStore
+
+    ex = "urn:test:counted:"
+    text = f"SELECT ?o WHERE {{ <{ex}s> <{ex}p> ?o }}"
+    graph = Graph(store=CountedStore(), bind_namespaces="none")
+    first = (URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "a"))
+    graph.add(first)
+
+    def answer() -> set[str]:
+        rows = _sparql._GRAPHS.store.query(text, default_graph=_sparql._names(graph))
+        return {row[0].value for row in rows}
+
+    assert answer() == {ex + "a"}
+    graph.remove(first)
+    graph.add((URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "b")))
+    assert answer() == {ex + "b"}  # same size, other triple
+    graph += [(URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "c"))]
+    assert answer() == {ex + "b", ex + "c"}
+
+    adopted = Graph(store=CountedStore(), bind_namespaces="none")
+    triples = [(URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "d"))]
+    adopted.addN((s, p, o, adopted) for s, p, o in triples)
+    _sparql.adopt(adopted, triples)
+    graph = adopted
+    assert answer() == {ex + "d"}
+    assert answer() == {ex + "d"}  # checked by size once, by version from then on
+    adopted.set((URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "e")))
+    assert answer() == {ex + "e"}

@@ -164,3 +164,30 @@ def test_both_starting_points_of_the_flag_give_the_same_report(case, ontology: G
                           for t in (case.good, case.bad)]
     assert reports[RSH.fromMarks] == reports[RSH.fromDomain]
     assert not reports[RSH.fromDomain][1].conforms or case.severity != "Violation"
+
+
+def test_a_background_built_afresh_after_many_runs_gives_the_same_reports(
+    ontology: Graph, monkeypatch
+) -> None:
+    """Oxigraph keeps removed quads: the background is rebuilt past a threshold, same reports.
+
+    With the threshold at one quad every run rebuilds; each report still equals
+    the copying path's, and the store the next run uses holds exactly the
+    domain's quads and the flag (no document, no mark, nothing removed kept).
+    """
+    from robethichor.ontology import _validation
+
+    monkeypatch.setattr(_validation, "_worn", lambda removed, size: removed > 0)
+    shapes = load_shapes()
+    digest = f"test-rebuild-{id(ontology)}"
+    background = _background(digest, ontology)
+    before = _snapshot(background.store)
+    stores = {id(background.store)}
+    for case in [c for c in CASES if c.severity == "Violation"][:3]:
+        for text in (case.bad, case.good, case.bad):
+            data = parse(text)
+            reused = run_pyshacl([data], ontology=ontology, shapes=shapes, background=digest)
+            assert reused == run_pyshacl([data], ontology=ontology, shapes=shapes), case.name
+            assert _snapshot(background.store) == before, case.name
+            stores.add(id(background.store))
+    assert len(stores) > 1, "the store was never built afresh"
