@@ -419,13 +419,14 @@ class _Background:
     runs from overlaying each other.
 
     Oxigraph's in-memory store keeps a removed quad in its indexes (its
-    versions serve readers that started before the removal): after a few
-    thousand contexts a robot's target queries ran three to five times
-    slower, and the store grew without end. Once the quads removed since it
-    was built outnumber a quarter of the background's own (at least
+    versions serve readers that started before the removal): with some
+    thousands of distinct quads removed, the target queries ran two to five
+    times slower, and the store grew without end. Once the distinct quads
+    removed since it was built outnumber the background's own (at least
     1,024, ``_worn``), the store is built afresh from the background's
-    quads, kept for that (some 15 ms at n = 300, once per few hundred small
-    runs or after each batch).
+    quads, kept for that (some 15 ms at n = 300: after each batch of the
+    grid, once per thousands of a robot's contexts, never for the same
+    document validated again, whose quads come back as they were).
     """
 
     def __init__(self, ontology: Graph) -> None:
@@ -433,7 +434,7 @@ class _Background:
         self.quads = [*_unmarked(ontology),
                       *native_quads([(RSH.data, RSH.background, RSH.fromMarks)])]
         self.store = self._built()
-        self.removed = 0
+        self.removed: set[NativeQuad] = set()  # distinct quads removed since it was built
         self.lock = threading.Lock()
 
     def _built(self) -> NativeStore:
@@ -453,14 +454,16 @@ class _Background:
                 return _pyshacl(store, shapes)
             finally:
                 store.remove(added)
-                self.removed += len(added)
-                if _worn(self.removed, len(self.quads)):
-                    self.store, self.removed = self._built(), 0
+                self.removed |= added
+                if _worn(len(self.removed), len(self.quads)):
+                    self.store, self.removed = self._built(), set()
 
 
 def _worn(removed: int, size: int) -> bool:
-    """Whether a background store of ``size`` quads is rebuilt after ``removed`` removals."""
-    return removed > max(1024, size // 4)
+    """Whether a background store of ``size`` quads is rebuilt once ``removed`` distinct
+    quads were removed from it: when they outnumber its own (at least 1,024), so the
+    rebuild costs at most about what adding and removing them did."""
+    return removed > max(1024, size)
 
 
 _BACKGROUNDS: _Kept[Graph, _Background] = _Kept(_Background)
