@@ -249,7 +249,16 @@ def test_experiment_multilateral_reports_stability_cycles_disclosures_and_time(
         if not run["stable"]:
             assert {"A", "I"} <= set(run["members"])
     assert plot.stat().st_size > 0
-    assert main([*argv[:-1]]) == 0  # the same run as a table is reproducible (seeded)
+    # the same run again, as a table (no plot: drawn above): seeded, so the same figures
+    assert main([a for a in argv[:-1] if a not in ("--plot", str(plot))]) == 0
+    table = {int(cells[1]): cells for line in capsys.readouterr().out.splitlines()
+             if (cells := [c.strip() for c in line.split("│")[1:-1]]) and cells[0] == "hospital"}
+    assert set(table) == {3, 4}
+    for k, row in rows.items():
+        assert table[k][3:8] == [f"{row['stable_rate']:.1%}", f"{row['cyclic_rate']:.1%}",
+                                 f"{row['mean_disclosures_per_party']:.1f}",
+                                 str(row["max_disclosures_per_party"]),
+                                 f"{row['mean_rounds']:.1f}"], (k, table[k], row)
 
 
 def test_experiment_multilateral_rejects_an_impossible_k(capsys) -> None:
