@@ -27,7 +27,7 @@ is a pure function of what it is given, so it is recorded in
 
 The verdict tests compare the native verdict with ``Oracle.verdict`` for
 every document. A module's ``slow`` sample test also runs plain pyshacl live
-on a few recorded documents each run and requires the record
+on a few of the recorded documents each run and requires the record
 (``check_sample``), so the recording itself is checked continuously: which
 documents is fixed by a seed, the UTC day unless ``ROBETHICHOR_ORACLE_SEED``
 says otherwise, rotating through a fixed shuffle of the module's documents so
@@ -148,8 +148,9 @@ def seed() -> int:
 class Oracle:
     """One test module's recorded verdicts (``tests/data/oracle/<name>.json``).
 
-    ``documents`` names every document the module asks about (the sample is
-    drawn from them, so it is known before any test runs).
+    ``documents`` names every document the module may ask about (the sample
+    is drawn from those of them the file records, so it is known before any
+    test runs).
     """
 
     def __init__(self, name: str, documents: Sequence[str], *, folder: Path = FOLDER,
@@ -220,8 +221,15 @@ class Oracle:
         return results
 
     def sample(self, chosen: int | None = None) -> list[str]:
-        """The documents checked live this run: a window of a fixed shuffle, by seed."""
-        order = sorted(self.documents, key=lambda n: hashlib.sha256(n.encode()).hexdigest())
+        """The documents checked live this run: a window of a fixed shuffle, by seed.
+
+        Drawn from the recorded documents (those that reached SHACL when the
+        record was made); none without a record.
+        """
+        order = sorted((n for n in self.documents if n in self.recorded),
+                       key=lambda n: hashlib.sha256(n.encode()).hexdigest())
+        if not order:
+            return []
         size = max(1, min(self.sample_size, len(order)))
         windows = -(-len(order) // size)
         start = ((seed() if chosen is None else chosen) % windows) * size

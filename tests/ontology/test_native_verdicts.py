@@ -31,7 +31,7 @@ from rdflib import Graph
 
 from robethichor._errors import InputError
 from robethichor._resources import data_dir
-from robethichor.ontology import load_domain
+from robethichor.ontology import Domain, load_domain
 from robethichor.ontology._loading import _read
 from robethichor.ontology._validation import run_pyshacl
 from robethichor.ontology._vocabulary import CONSTRAINT as CLOSED
@@ -91,36 +91,47 @@ DOCUMENTS |= {f"{domain}/{path.relative_to(ROOT)}": (domain, path, kind)
               for domain, (_, found) in HELD_OUT.items() for path, kind in found}
 
 
-@pytest.fixture(scope="module")
-def domains() -> dict:
-    """Each domain loaded once for the module (the bundled one and the held-out ones)."""
-    return {"bundled": load_domain(), **{name: load_domain(files)
-                                         for name, (files, _) in HELD_OUT.items()}}
+class _Inputs:
+    """(data graph, domain) of each document, read once, each domain loaded when first needed.
+
+    (The scalability domain alone takes seconds to load: the fast part does not.)
+    """
+
+    def __init__(self) -> None:
+        self.domains: dict[str, Domain] = {}
+        self.read: dict[str, tuple[Graph, Domain] | None] = {}
+
+    def domain(self, name: str) -> Domain:
+        if name not in self.domains:
+            self.domains[name] = load_domain(None if name == "bundled" else HELD_OUT[name][0])
+        return self.domains[name]
+
+    def __call__(self, name: str) -> tuple[Graph, Domain] | None:
+        """None for a document refused before SHACL (parse, bounds, JSON shape)."""
+        if name not in self.read:
+            domain_name, path, kind = DOCUMENTS[name]
+            domain = self.domain(domain_name)
+            try:
+                self.read[name] = (_read(path, kind, domain=domain, base=None)[0], domain)
+            except InputError:
+                self.read[name] = None
+        return self.read[name]
 
 
 @pytest.fixture(scope="module")
-def inputs(domains) -> dict[str, tuple[Graph, object]]:
-    """(data graph, domain) of every document that reaches SHACL, read once."""
-    read = {}
-    for name, (domain, path, kind) in DOCUMENTS.items():
-        try:
-            read[name] = (_read(path, kind, domain=domains[domain], base=None)[0],
-                          domains[domain])
-        except InputError:
-            continue  # refused before SHACL (parse, bounds, JSON shape)
-    return read
+def inputs() -> _Inputs:
+    return _Inputs()
 
 
 @pytest.fixture(scope="module")
-def oracle(inputs):
-    oracle = Oracle("test_native_verdicts", list(inputs), sample_size=2)
+def oracle():
+    oracle = Oracle("test_native_verdicts", list(DOCUMENTS), sample_size=2)
     yield oracle
     oracle.close()
 
 
-def _compare(name: str, inputs, oracle: Oracle) -> set[tuple[str, str, str]]:  # noqa: ANN001
-    assert name in inputs, f"{name} was refused before SHACL"
-    data, domain = inputs[name]
+def _compare(name: str, found: tuple[Graph, Domain], oracle: Oracle) -> set[tuple[str, str, str]]:
+    data, domain = found
     ours = _ours(data, domain)
     plain = oracle.verdict(name, data, domain.graph, domain.shapes)
     assert ours == plain, (f"{name}\nnative only: {sorted(ours - plain)}\n"
@@ -130,27 +141,35 @@ def _compare(name: str, inputs, oracle: Oracle) -> set[tuple[str, str, str]]:  #
 
 def test_every_corpus_file_that_reaches_shacl_gets_plain_pyshacls_verdict(inputs, oracle):
     compared, refused = 0, 0
-    for name in sorted(n for n in inputs if n.startswith("bad/")):
-        ours = _compare(name, inputs, oracle)
+    for name in sorted(n for n in DOCUMENTS if n.startswith("bad/")):
+        found = inputs(name)
+        if found is None:
+            continue
+        ours = _compare(name, found, oracle)
         compared += 1
         refused += any(severity == "Violation" for _, _, severity in ours)
     assert compared >= 20 and refused >= 10, (compared, refused)
 
 
-@pytest.mark.parametrize("name", sorted(HELD_OUT))
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "scalability"
+                                  else n for n in sorted(HELD_OUT)])  # (its domain: 3 s)
 def test_every_document_of_a_held_out_domain_gets_plain_pyshacls_verdict(name, inputs,
                                                                          oracle):
     documents = HELD_OUT[name][1]
     assert len(documents) >= 3, documents
     for path, _kind in documents:
-        _compare(f"{name}/{path.relative_to(ROOT)}", inputs, oracle)
+        document = f"{name}/{path.relative_to(ROOT)}"
+        found = inputs(document)
+        assert found is not None, f"{document} was refused before SHACL"
+        _compare(document, found, oracle)
 
 
 @pytest.mark.slow  # plain pyshacl, live, on the sample (2 to 13 s a document)
 def test_the_recorded_verdicts_are_plain_pyshacls_on_a_rotating_sample(inputs, oracle):
     sample = oracle.sample()
     assert len(sample) == 2, sample
-    checked = oracle.check_sample((name, inputs[name][0], inputs[name][1].graph,
-                                   inputs[name][1].shapes) for name in sample)
+    found = [(name, pair) for name in sample if (pair := inputs(name)) is not None]
+    checked = oracle.check_sample((name, data, domain.graph, domain.shapes)
+                                  for name, (data, domain) in found)
     if not checked:  # validated live by their own tests, against nothing recorded
         pytest.skip(f"no current record for {sample}")

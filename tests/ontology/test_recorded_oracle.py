@@ -112,7 +112,9 @@ def test_the_live_mode_checks_every_current_record(tmp_path, monkeypatch):
 
 def test_the_sample_rotates_through_every_document(monkeypatch):
     names = [f"d{i}" for i in range(7)]
-    oracle = Oracle("unit-rotation", names, sample_size=2)
+    oracle = Oracle("unit-rotation", [*names, "unrecorded"], sample_size=2)
+    assert oracle.sample(0) == []  # drawn from recorded documents only
+    oracle.recorded = {name: {"key": "k", "results": []} for name in names}
     samples = [oracle.sample(seed) for seed in range(4)]
     assert all(len(s) <= 2 for s in samples) and sorted(sum(samples, [])) == names
     assert oracle.sample(4) == samples[0]  # a seed repeats its sample
