@@ -30,10 +30,15 @@ def router_config(listen: Iterable[str], *, connect: Iterable[str] = (), lease_m
     ``users_file`` is Zenoh's user/password dictionary (``user:password`` per
     line): clients must then authenticate; ``access_control`` is an ACL block
     such as ``fleet_acl`` makes.
+
+    ``scouting/delay`` is 0: Zenoh's default holds a router's open for 0.5 s of
+    scouting, and with multicast off and no gossip autoconnect for routers
+    there is nothing to find (its ``connect`` links come up on their own, with
+    retries); ``zenoh_options`` may set it back.
     """
     return zenoh_config(mode="router", listen=listen, connect=connect, lease_ms=lease_ms,
-                        zenoh_options=zenoh_options, access_control=access_control,
-                        users_file=users_file)
+                        zenoh_options={"scouting/delay": 0, **(zenoh_options or {})},
+                        access_control=access_control, users_file=users_file)
 
 
 def client_config(connect: Iterable[str], *, lease_ms: int = 1000,

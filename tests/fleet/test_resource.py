@@ -26,6 +26,7 @@ from robethichor.fleet import ResourceNode, client_config, open_router
 from robethichor.negotiation import (
     Accept,
     Basis,
+    Done,
     Grant,
     GrantConfig,
     Lessee,
@@ -171,9 +172,21 @@ def site(tmp_path: Path):
 
 
 def _node(site: dict, **kwargs: object) -> ResourceNode:
+    """The controller in this process, with a fresh state file: it grants at once (without
+    one it would first wait a whole lease, which the kill -9 test below is about)."""
     config = kwargs.pop("config", GrantConfig(window=0.3, decide=3.0, lease=1.5, stale=1.0))
     return ResourceNode(LIFT, site["id"][LIFT], TrustStore.load(site["trust"]),
-                        [site["endpoint"]], config=config, **kwargs)
+                        [site["endpoint"]], config=config,
+                        state=site["keys"] / f"{LIFT}.sqlite", **kwargs)
+
+
+def _done(roster: Roster, *robots: Robot) -> None:
+    """Each robot says its pairs in the round are over, as an agent does once its
+    sessions end: the round is decided now, not at its deadline (``decide``)."""
+    members = [name for name, _ in roster.members]
+    for robot in robots:
+        robot.send(Done(LIFT, roster.round, robot.name,
+                        tuple(n for n in members if n != robot.name)))
 
 
 def _wait_subscribed(node: ResourceNode, robot: Robot) -> None:
@@ -195,6 +208,7 @@ def test_a_round_of_three_is_ordered_by_proven_concessions_and_first_come(site) 
         roster = b.wait(Roster)
         assert {n for n, _ in roster.members} == {"A", "B", "C"}
         b.send(Accept(LIFT, roster.round, winner="C", loser="B", rounds=3, starter="B"))
+        _done(roster, a, b, c)  # after B's ACCEPT, on the same key: it arrives first
         orders = [r.wait(Order) for r in (a, b, c)]
         for robot in (a, b, c):
             robot.wait_holds(1)
@@ -233,6 +247,7 @@ def test_forged_and_replayed_statements_decide_nothing(site) -> None:
         fake = Grant(LIFT, roster.round, "B", 2**62, b.lessee.seq, 60.0)
         b.session.put(resource_outbox(LIFT, "B"), seal(fake, Identity(LIFT, b_key)))
         a.session.put(resource_inbox(LIFT, "A"), replay)
+        _done(roster, a, b)  # each after its own robot's forgeries and replay, on its key
         order = a.wait(Order)
         a.wait_holds(1)
         b.wait_holds(1)
