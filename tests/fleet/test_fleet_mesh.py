@@ -242,12 +242,17 @@ def _persona(letter: str) -> dict[str, str]:
             "context": str(REPLICATION / "airport" / "context.ttl")}
 
 
-def _spec(folder: Path, host: int, trust: Path, found: dict[str, Path]) -> Path:
+def _spec(folder: Path, host: int, trust: Path, found: dict[str, Path],
+          incarnation: int = 0, late: float = 0.0) -> Path:
+    """A fleet process's robots. A restart ``late`` seconds after the first ``go`` keeps
+    the site's schedule: robots whose arrival is past come at once, the others when
+    they were due (not a whole second wave later, which only made the run longer)."""
     robots = [{"name": name, "identity": str(found[name]), **_persona(letter_of(i)),
-               "visits": [{"resource": lift_of(i), "at": arrival_of(i), "use_for": 1.0}],
+               "visits": [{"resource": lift_of(i), "at": max(0.0, arrival_of(i) - late),
+                           "use_for": 1.0}],
                "zenoh": credentials(name)}
               for i, name in enumerate(ROBOTS) if host_of(i) == host]
-    path = folder / f"fleet-{host}.json"
+    path = folder / f"fleet-{host}.{incarnation}.json"
     path.write_text(json.dumps({"trust": str(trust), "robots": robots}))
     return path
 
@@ -353,9 +358,9 @@ def test_a_mesh_of_routers_five_lifts_thirty_agents_survives_kills_and_forgeries
 
         lifts = [resource(n) for n in range(len(LIFTS))]
 
-        def fleet(host: int, incarnation: int = 0) -> Process:
+        def fleet(host: int, incarnation: int = 0, late: float = 0.0) -> Process:
             return site.start(f"fleet-{host}.{incarnation}", [
-                "fleet", str(_spec(tmp_path, host, trust, found)),
+                "fleet", str(_spec(tmp_path, host, trust, found, incarnation, late)),
                 "--connect", endpoints[host % 3], "--timeout", "120", "--events",
                 "--out", str(tmp_path / f"out-{host}.{incarnation}.json"),
                 "--start-on-stdin"], stdin=True)
@@ -365,6 +370,7 @@ def test_a_mesh_of_routers_five_lifts_thirty_agents_survives_kills_and_forgeries
             site.wait_line(process, "ready", timeout=120)
         for process in fleets:
             process.send("go")
+        went = time.monotonic()
 
         def events(kind: str) -> list[tuple[Process, dict]]:
             return [(p, e) for p in site.processes if p.name.startswith("fleet")
@@ -448,10 +454,8 @@ def test_a_mesh_of_routers_five_lifts_thirty_agents_survives_kills_and_forgeries
                          timeout=60)
         fleets[2].kill9()
         site.mark(f"killed fleet-2 while {held['robot']} held {held['resource']}")
-        fleets.append(fleet(2, 1))
-        site.wait_line(fleets[-1], "ready", timeout=120)
-        fleets[-1].send("go")
-        site.mark("fleet-2 restarted")
+        fleets.append(fleet(2, 1, time.monotonic() - went))  # ready and go below: the lift
+        # is killed while it starts
 
         # -- kill -9 a lift's controller while a robot holds it and others wait --------
         def unserved(lift: str) -> set[str]:
@@ -470,6 +474,9 @@ def test_a_mesh_of_routers_five_lifts_thirty_agents_survives_kills_and_forgeries
         lifts[target].kill9()
         site.mark(f"killed {busy['resource']} while {busy['robot']} held it")
         lifts.append(resource(target))
+        site.wait_line(fleets[-1], "ready", timeout=120)
+        fleets[-1].send("go")
+        site.mark("fleet-2 restarted")
         site.wait_line(lifts[-1], "ready", timeout=60)
         site.mark(f"{busy['resource']} restarted")
 
