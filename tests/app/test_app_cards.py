@@ -193,7 +193,8 @@ def _answer_as(page, truth: dict[str, int]) -> tuple[list[int], list[int], int]:
     """Click the answer ``truth`` (disposition -> grade) gives to the dilemma on screen."""
     grade = [truth.get(TERMS.dispositions[DILEMMAS.items[i]], 0) for i in range(len(WHO))]
     choices = page.locator("button.choice")
-    left, right = _side(choices.nth(0).inner_text()), _side(choices.nth(2).inner_text())
+    shown = choices.all_inner_texts()  # one look at the loaded page, not one a button
+    left, right = _side(shown[0]), _side(shown[2])
     diff = sum(grade[i] for i in left) - sum(grade[i] for i in right)
     choice = 1 if diff > 0 else -1 if diff < 0 else 0
     with page.expect_navigation():
