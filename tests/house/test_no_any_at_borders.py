@@ -35,7 +35,8 @@ import io
 import re
 import tokenize
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cache, cached_property
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -51,9 +52,18 @@ TYPE_IGNORE_WELL_FORMED = re.compile(
 class Module:
     name: str
     path: Path
+    source: str
     tree: ast.Module
     is_package: bool
-    comments: dict[int, list[str]]
+    #: Every ``from ... import`` anywhere in the module, and each ``<name>.<attr>`` it
+    #: reads, by ``name``: one walk over the tree at load instead of one per import.
+    imports: list[ast.ImportFrom] = field(default_factory=list)
+    attributes: dict[str, list[str]] = field(default_factory=dict)
+
+    @cached_property
+    def comments(self) -> dict[int, list[str]]:
+        """Tokenized only when asked (a file with an ``Any`` found): tokenize is slow."""
+        return _comments(self.source)
 
     @property
     def package(self) -> str:
@@ -93,9 +103,20 @@ def load_modules(library: Path) -> dict[str, Module]:
         if is_package:
             parts.pop()
         source = path.read_text(encoding="utf-8")
-        modules[".".join(parts)] = Module(".".join(parts), path, ast.parse(source),
-                                          is_package, _comments(source))
+        module = Module(".".join(parts), path, source, ast.parse(source), is_package)
+        for node in ast.walk(module.tree):
+            if isinstance(node, ast.ImportFrom):
+                module.imports.append(node)
+            elif isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+                module.attributes.setdefault(node.value.id, []).append(node.attr)
+        modules[module.name] = module
     return modules
+
+
+@cache
+def the_library() -> dict[str, Module]:
+    """``robethichor/`` loaded once for the three tests that read it."""
+    return load_modules(LIBRARY)
 
 
 def _absolute(module: Module, node: ast.ImportFrom) -> str:
@@ -260,9 +281,7 @@ def _all_names(module: Module) -> list[str]:
 def _border_imports(module: Module, modules: dict[str, Module]
                     ) -> Iterator[tuple[Module, str]]:
     """(the module a name is imported from, the name) for each import from another package."""
-    for node in ast.walk(module.tree):
-        if not isinstance(node, ast.ImportFrom):
-            continue
+    for node in module.imports:
         target = _absolute(module, node)
         source = modules.get(target)
         if source is None or source.package == module.package:
@@ -279,15 +298,12 @@ def _attribute_uses(module: Module, bound: str, target: Module) -> Iterator[tupl
     """``bound.<name>`` in ``module``, where ``bound`` is the module ``target`` imported whole."""
     if target.package == module.package:
         return
-    for node in ast.walk(module.tree):
-        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                and node.value.id == bound):
-            yield target, node.attr
+    for attr in module.attributes.get(bound, []):
+        yield target, attr
 
 
-def unexplained_any(library: Path) -> list[Finding]:
-    """Each ``Any`` at the border of ``library``'s packages with no ``# Any: <why>`` on its line."""
-    modules = load_modules(library)
+def unexplained_any(modules: dict[str, Module]) -> list[Finding]:
+    """Each ``Any`` at the border of library ``modules`` without ``# Any: <why>`` on its line."""
     reader = Reader(modules)
     for module in modules.values():
         if module.is_package:
@@ -301,28 +317,34 @@ def unexplained_any(library: Path) -> list[Finding]:
                   key=lambda f: (str(f.path), f.line))
 
 
-def bad_type_ignores(library: Path) -> list[str]:
-    """Each ``# type: ignore`` under ``library`` without ``[code]`` and a ``# reason`` after it."""
+def bad_type_ignores(modules: dict[str, Module]) -> list[str]:
+    """Each ``# type: ignore`` in ``modules`` without ``[code]`` and a ``# reason`` after it.
+
+    A module whose text never matches ``type: ignore`` has no such comment, so only
+    the others are tokenized.
+    """
     bad = []
-    for path in sorted(library.rglob("*.py")):
-        for line, found in _comments(path.read_text(encoding="utf-8")).items():
+    for module in sorted(modules.values(), key=lambda m: m.path):
+        if not TYPE_IGNORE.search(module.source):
+            continue
+        for line, found in module.comments.items():
             for comment in found:
                 if TYPE_IGNORE.search(comment) and not TYPE_IGNORE_WELL_FORMED.search(comment):
-                    bad.append(f"{path}:{line}: {comment}")
+                    bad.append(f"{module.path}:{line}: {comment}")
     return bad
 
 
 # -- the library -------------------------------------------------------------------------
 
 def test_every_any_at_a_package_border_says_why() -> None:
-    found = [str(f).replace(str(ROOT) + "/", "") for f in unexplained_any(LIBRARY)]
+    found = [str(f).replace(str(ROOT) + "/", "") for f in unexplained_any(the_library())]
     assert found == [], f"{len(found)} Any at the border without '# Any: <why>':\n" + "\n".join(
         found)
 
 
 def test_the_checker_finds_every_exported_name() -> None:
     """A re-export form the resolver did not follow would hide its ``Any`` from the check."""
-    modules = load_modules(LIBRARY)
+    modules = the_library()
     reader = Reader(modules)
     lost = [f"{m.name}.{name}" for m in modules.values() if m.is_package
             for name in _all_names(m) if reader.resolve(m, name) is None]
@@ -331,18 +353,18 @@ def test_the_checker_finds_every_exported_name() -> None:
 
 
 def test_every_type_ignore_has_a_code_and_a_reason() -> None:
-    found = [b.replace(str(ROOT) + "/", "") for b in bad_type_ignores(LIBRARY)]
+    found = [b.replace(str(ROOT) + "/", "") for b in bad_type_ignores(the_library())]
     assert found == [], "\n".join(found)
 
 
 # -- the checkers can fail: small synthetic libraries ----------------------------------------
 
-def _library(tmp_path: Path, files: dict[str, str]) -> Path:
+def _library(tmp_path: Path, files: dict[str, str]) -> dict[str, Module]:
     for name, text in files.items():
         path = tmp_path / "lib" / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
-    return tmp_path / "lib"
+    return load_modules(tmp_path / "lib")
 
 
 SYNTHETIC = {
