@@ -20,13 +20,24 @@ overrides it), so a busy machine slows the suite down but never fails it.
 folder nor read reports a previous run left there, so each worker points
 ``ROBETHICHOR_CACHE_DIR`` (inherited by every command the tests start) at a
 folder of its own, removed at the end; tests of the cache set their own.
+
+The fast part (``-m "not slow"``) does not import a test file whose module-level
+``pytestmark`` carries ``slow``: every test in it would be deselected anyway, and
+each worker would still pay its assertion rewriting and its imports (agent
+processes' helpers, playwright, Zenoh; about a quarter of what collection costs).
+Only that exact expression is handled; any other ``-m`` collects every file.
 """
 
 from __future__ import annotations
 
+import ast
+import io
 import os
+import re
 import shutil
 import tempfile
+import tokenize
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -55,7 +66,38 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     shutil.rmtree(folder, ignore_errors=True)
 
 
+_FAST_PART = "not slow"
+_PYTESTMARK = re.compile(r"^pytestmark\s*=", re.MULTILINE)
 
+
+def _module_is_slow(path: Path) -> bool:
+    """Whether the module-level ``pytestmark`` of ``path`` names ``pytest.mark.slow``.
+
+    Reads only that one statement (tokenize finds where it ends), not the whole
+    module: parsing every test file would cost a good part of what skipping saves.
+    """
+    text = path.read_text(encoding="utf-8")
+    found = _PYTESTMARK.search(text)
+    if found is None:
+        return False
+    rest = text[found.start():]
+    tokens = tokenize.generate_tokens(io.StringIO(rest).readline)
+    try:
+        end = next(t.end for t in tokens if t.type in (tokenize.NEWLINE, tokenize.ENDMARKER))
+        statement = ast.parse("".join(rest.splitlines(keepends=True)[:end[0]]))
+    except (SyntaxError, tokenize.TokenError, StopIteration):
+        return False  # collected as usual, so pytest reports what is wrong
+    return any(isinstance(node, ast.Attribute) and node.attr == "slow"
+               and isinstance(node.value, ast.Attribute) and node.value.attr == "mark"
+               and isinstance(node.value.value, ast.Name) and node.value.value.id == "pytest"
+               for node in ast.walk(statement))
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    if (" ".join(config.option.markexpr.split()) != _FAST_PART or collection_path.suffix != ".py"
+            or not collection_path.name.startswith("test_")):
+        return None
+    return True if _module_is_slow(collection_path) else None
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
