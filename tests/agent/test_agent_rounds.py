@@ -176,8 +176,8 @@ def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
         rounds = agent.rounds
         assert rounds is not None
         joined: dict = {}
-        waiting = threading.Thread(target=lambda: joined.update(
-            agent.join(LIFT, timeout=3.0)), daemon=True)
+        waiting = threading.Thread(target=lambda: joined.update(  # left below, by release
+            agent.join(LIFT, timeout=READY_S)), daemon=True)
         waiting.start()
         insider = Identity.load(found[robot("B")], name=robot("B"))
         stranger_dir = trust.parent / "stranger"
@@ -199,6 +199,11 @@ def test_forged_rosters_orders_and_grants_never_make_a_robot_hold():
                 forged = bytearray(seal(statement, stranger))
                 forged[2:66] = insider.sign(b"robethichor-statement-v1\n" + bytes(forged[66:]))
                 session.put(f"robethichor/resource/{LIFT}/out/{me}", bytes(forged))
+            # Every forgery reached the robot while it waited in its round, and was dropped.
+            wait_for(lambda: sum(agent.statements_dropped().values()) >= 9, timeout=READY_S,
+                     what="the nine forged statements")
+            assert rounds.holding() == []
+            rounds.release(LIFT)  # it leaves its round before its turn
             waiting.join(15)
         finally:
             session.close()
