@@ -12,7 +12,6 @@ changed (re-signing its whole chain) fails it.
 from __future__ import annotations
 
 import subprocess
-import sys
 import threading
 
 import pytest
@@ -29,12 +28,20 @@ pytestmark = [pytest.mark.network, pytest.mark.slow,
 LIFT = "lift"
 
 
-def verify(path, trust) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "robethichor", "audit", "verify", str(path),
-                           "--trust", str(trust)], capture_output=True, text=True, timeout=120)
+def verify(capsys: pytest.CaptureFixture[str], path, trust) -> subprocess.CompletedProcess[str]:
+    """``robethichor audit verify``, the command's own code in this process (the records
+    files are what is checked, not the command's process: no interpreter to start)."""
+    from robethichor.cli import main  # here: collecting the module need not import the CLI
+
+    argv = ["audit", "verify", str(path), "--trust", str(trust)]
+    capsys.readouterr()
+    code = main(argv)
+    captured = capsys.readouterr()
+    return subprocess.CompletedProcess(argv, code, captured.out, captured.err)
 
 
-def test_a_round_keeps_the_pairs_cosigned_outcome_and_the_resources_grant(tmp_path) -> None:
+def test_a_round_keeps_the_pairs_cosigned_outcome_and_the_resources_grant(tmp_path,
+                                                                         capsys) -> None:
     letters = ["A", "B"]
     names = [robot(x) for x in letters]
     with keys([*names, LIFT]) as (trust, found), router() as endpoint, \
@@ -72,7 +79,7 @@ def test_a_round_keeps_the_pairs_cosigned_outcome_and_the_resources_grant(tmp_pa
             for name in names:
                 wait_for(lambda n=name: "outcome" in kinds(n) and kinds(n).count("round") >= 2,
                          timeout=30, what=f"{name}'s co-signed pair and its holds")
-                checked = verify(files[name], trust)
+                checked = verify(capsys, files[name], trust)
                 assert checked.returncode == 0, checked.stderr + checked.stdout
             pair = [{link.session: link.body for link in read_file(files[n])[1]
                      if link.kind == "outcome"} for n in names]
@@ -96,6 +103,6 @@ def test_a_round_keeps_the_pairs_cosigned_outcome_and_the_resources_grant(tmp_pa
                 changed = link.seq
             rebuilt.append(link.kind, data, session=link.session)
         rebuilt.close()
-        checked = verify(tmp_path / "rebuilt.sqlite", trust)
+        checked = verify(capsys, tmp_path / "rebuilt.sqlite", trust)
         assert checked.returncode == 1
         assert f"record {changed}: the resource's grant does not verify" in checked.stderr
