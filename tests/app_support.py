@@ -58,16 +58,29 @@ def launched_chromium() -> Iterator[Any]:
 
 
 def paired_page(browser: Any, robot: Any, *, timeout_ms: int = 20000,
-                **options: Any) -> tuple[Any, Any]:
+                init_script: str | None = None, **options: Any) -> tuple[Any, Any]:
     """A new browser context (``options`` as playwright's ``new_context``) paired with
-    ``robot`` through its one-time pairing link, as a user's phone would be."""
+    ``robot`` through a one-time pairing code, and a blank page of it.
+
+    The context redeems the code with its own request (``context.request``, whose
+    cookie jar is the context's), the one-field post the pairing page's button sends,
+    instead of loading that page and clicking: test_app_browser.py walks the pairing
+    page (by pointer and by keyboard, axe on it); the other modules need only the
+    session, and the page load and navigation cost a second on a busy machine.
+    The post carries the ``Accept-Language`` the context's pages send (playwright
+    makes Chromium send the ``locale`` as it is), from which pairing sets the
+    session's language. ``init_script`` runs in every document the page then opens.
+    """
     context = browser.new_context(**options)
     context.set_default_timeout(timeout_ms)
-    page = context.new_page()
-    page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-    with page.expect_navigation():
-        page.get_by_role("button", name="Pair this browser").click()
-    return context, page
+    if init_script:
+        context.add_init_script(init_script)
+    base, code = robot.expect(robot.http().get("/pairing"))["url"].split("/app/pair?code=")
+    language = {"Accept-Language": options["locale"]} if "locale" in options else {}
+    answer = context.request.post(base + "/app/pair", form={"code": code}, headers=language,
+                                  max_redirects=0)
+    assert answer.status == 303, (answer.status, answer.text()[:300])
+    return context, context.new_page()
 
 
 def serious_violations(page: Any) -> list[str]:

@@ -21,6 +21,7 @@ from agent_support import READY_S, peer_record
 from app_support import (
     PHONE,
     launched_chromium,
+    paired_page,
     require_chromium,
     screenshot,
     serious_violations,
@@ -51,13 +52,8 @@ def _configure(agent, user: str, status: str, context: str) -> None:  # noqa: AN
 
 def _negotiations(browser, robot, locale: str):  # noqa: ANN001, ANN202
     """A phone paired with ``robot`` in ``locale``, on the negotiations screen."""
-    context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
-                                  locale=locale)
-    context.set_default_timeout(20000)
-    page = context.new_page()
-    page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-    with page.expect_navigation():
-        page.locator("form button[type=submit]").first.click()
+    context, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True,
+                                has_touch=True, locale=locale)
     page.goto(robot.url + "/app/negotiations")
     return context, page
 

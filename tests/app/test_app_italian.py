@@ -16,6 +16,7 @@ from agent_support import REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
     launched_chromium,
+    paired_page,
     require_chromium,
     screenshot,
     serious_violations,
@@ -54,13 +55,8 @@ def robot():
 @pytest.fixture(scope="module")
 def phone(robot):
     with launched_chromium() as browser:
-        context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
-                                      locale="it-IT")
-        context.set_default_timeout(20000)
-        page = context.new_page()
-        page.goto(robot.expect(robot.http().get("/pairing"))["url"])
-        with page.expect_navigation():  # the button's label is Italian here
-            page.locator("form[action='/app/pair'] button[type=submit]").click()
+        _, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True, has_touch=True,
+                              locale="it-IT")
         yield page
 
 

@@ -19,6 +19,7 @@ from agent_support import agent_pair, configure
 from app_support import (
     PHONE,
     launched_chromium,
+    paired_page,
     require_chromium,
     serious_violations,
 )
@@ -53,16 +54,8 @@ def browser():
 
 
 def _bob_page(browser, robot_b, *, init_script: str | None = None):
-    context = browser.new_context(viewport=PHONE, is_mobile=True, has_touch=True,
-                                  locale="en-GB")
-    context.set_default_timeout(20000)
-    if init_script:
-        context.add_init_script(init_script)
-    page = context.new_page()
-    page.goto(robot_b.expect(robot_b.http().get("/pairing"))["url"])
-    with page.expect_navigation():
-        page.get_by_role("button", name="Pair this browser").click()
-    return context, page
+    return paired_page(browser, robot_b, init_script=init_script, viewport=PHONE,
+                       is_mobile=True, has_touch=True, locale="en-GB")
 
 
 def _negotiate(robot_a) -> tuple[float, float, str]:
