@@ -44,7 +44,7 @@ uploaded (issue 20). This module imports nothing of ``robethichor``.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from itertools import count
 from typing import TYPE_CHECKING, cast
@@ -109,6 +109,15 @@ class CountedStore(SimpleMemory):
             quoted: bool = False) -> None:
         super().add(triple, context, quoted)
         self.version = next(_WRITES)
+
+    def addN(self, quads: Iterable[tuple[Node, Node, Node, Graph]]) -> None:  # noqa: N802
+        """Every quad through the memory store's own ``add`` (no frame of ours per triple)."""
+        add = super().add
+        try:
+            for s, p, o, c in quads:
+                add((s, p, o), c)
+        finally:
+            self.version = next(_WRITES)
 
     def remove(self, triple_pattern: tuple[Node | None, Node | None, Node | None],
                context: Graph | None = None) -> None:
