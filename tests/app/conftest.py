@@ -1,4 +1,4 @@
-"""Settings for the app's tests: one BLAS thread for the questionnaire's fits.
+"""Settings for the app's tests: one BLAS thread for the questionnaire's fits, one Chromium.
 
 The questionnaire fits its answers with scipy's L-BFGS-B
 (robethichor/app/_questionnaire.py), a problem of about 17 variables that
@@ -7,14 +7,71 @@ machine its threads then wait for each other: a 30-answer questionnaire
 took 7.5 s of fits instead of 1.2 s with one thread (load 8), and
 test_app_questionnaire.py 16 s instead of 5.5 s. It is the same fit, and
 what the tests assert of it (orders, budgets, drafts) does not depend on
-the thread count. The variable is set here, before
-this folder's tests import numpy and before they start their agents (which
-run the fits of the questionnaire's screen and inherit it); a value the
-caller set is kept.
+the thread count. The variable is set here, before this folder's tests
+import numpy and before they start their agents (which run the fits of the
+questionnaire's screen and inherit it); a value the caller set is kept.
+
+The browser tests' ``browser`` is one Debian Chromium for as many of this
+folder's modules as a worker runs one after another: launching it costs a
+second or more each time, and every test opens its own contexts (cookies,
+storage, viewport, locale), which is what keeps tests apart. It is closed
+before the first test that does not use it in another module, because
+playwright's sync API keeps an event loop running on the thread while it is
+open and ``asyncio.run`` refuses to start beside it; also when the session
+ends, and a browser that has gone away is launched again.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+from typing import Any
+
+import pytest
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+class _SharedChromium:
+    """A launched Chromium kept between modules, closed on request."""
+
+    def __init__(self) -> None:
+        self._stack: contextlib.ExitStack | None = None
+        self._browser: Any = None
+
+    def get(self) -> Any:
+        if self._browser is not None and not self._browser.is_connected():
+            self.close()
+        if self._browser is None:
+            from app_support import launched_chromium
+
+            stack = contextlib.ExitStack()
+            self._browser = stack.enter_context(launched_chromium())
+            self._stack = stack
+        return self._browser
+
+    def close(self) -> None:
+        stack, self._stack, self._browser = self._stack, None, None
+        if stack is not None:
+            stack.close()
+
+
+_CHROMIUM = _SharedChromium()
+
+
+@pytest.fixture(scope="module")
+def browser() -> Any:
+    """Debian's Chromium under playwright, shared with the next modules that use one."""
+    return _CHROMIUM.get()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None) -> Any:
+    yield  # the item's fixtures are torn down, its module's too when nextitem is elsewhere
+    if nextitem is None or (nextitem.path != item.path
+                            and "browser" not in getattr(nextitem, "fixturenames", ())):
+        _CHROMIUM.close()
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    _CHROMIUM.close()

@@ -35,7 +35,6 @@ from app_support import (
     DESKTOP,
     PHONE,
     drag_card,
-    launched_chromium,
     require_chromium,
     screenshot,
     serious_violations,
@@ -72,12 +71,6 @@ def robots():
             os.environ.pop("ROBETHICHOR_PAIRING_TTL", None)
         else:
             os.environ["ROBETHICHOR_PAIRING_TTL"] = previous
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as launched:
-        yield launched
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,6 @@ from app_support import (
     PHONE,
     card_handle,
     drag_card,
-    launched_chromium,
     page_height,
     paired_page,
     require_chromium,
@@ -69,12 +68,6 @@ def robot():
     with single_agent("robot-c") as agent:
         agent.expect(agent.put_file("/context", REPLICATION / "airport" / "context.ttl"))
         yield agent
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as launched:
-        yield launched
 
 
 def _paired(browser, robot, **options):

@@ -20,7 +20,6 @@ import pytest
 from agent_support import READY_S, peer_record
 from app_support import (
     PHONE,
-    launched_chromium,
     paired_page,
     require_chromium,
     screenshot,
@@ -36,12 +35,6 @@ require_chromium()
 INTEROP = Path(__file__).resolve().parents[2] / "examples" / "interop"
 USERS = INTEROP / "users"
 HOS = "https://w3id.org/robethichor/hospital#"
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as launched:
-        yield launched
 
 
 def _configure(agent, user: str, status: str, context: str) -> None:  # noqa: ANN001

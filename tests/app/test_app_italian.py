@@ -15,7 +15,6 @@ import pytest
 from agent_support import REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
-    launched_chromium,
     paired_page,
     require_chromium,
     screenshot,
@@ -53,11 +52,13 @@ def robot():
 
 
 @pytest.fixture(scope="module")
-def phone(robot):
-    with launched_chromium() as browser:
-        _, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True, has_touch=True,
-                              locale="it-IT")
+def phone(browser, robot):
+    context, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True,
+                                has_touch=True, locale="it-IT")
+    try:
         yield page
+    finally:
+        context.close()
 
 
 def _check(page, name: str) -> str:

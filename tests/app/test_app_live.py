@@ -18,7 +18,6 @@ import pytest
 from agent_support import agent_pair, configure
 from app_support import (
     PHONE,
-    launched_chromium,
     paired_page,
     require_chromium,
     serious_violations,
@@ -45,12 +44,6 @@ def robots():
         configure(a, "A", "airport")
         configure(b, "B", "airport")
         yield a, b
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as launched:
-        yield launched
 
 
 def _bob_page(browser, robot_b, *, init_script: str | None = None):

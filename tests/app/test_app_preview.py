@@ -20,7 +20,6 @@ from agent_support import PERSONAS, REPLICATION, persona_file, single_agent
 from app_support import (
     PHONE,
     drag_card,
-    launched_chromium,
     paired_page,
     require_chromium,
     screenshot,
@@ -88,13 +87,13 @@ def robot():
 
 
 def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
-        robot, tmp_path, capsys):
+        robot, browser, tmp_path, capsys):
     elderly = next(d for d in TERMS.dispositions if d.endswith("#d3"))
     start = _airport_grades(Graph().parse(persona_file("A", "ethic_profiles.ttl")))[elderly]
     changed = 0 if start else 5
-    with launched_chromium() as browser:
-        _context, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True,
-                                     has_touch=True, locale="en-GB")
+    context, page = paired_page(browser, robot, viewport=PHONE, is_mobile=True,
+                                has_touch=True, locale="en-GB")
+    try:
         saved_before = _exported(page, robot)
         assert saved_before == _airport_grades(Graph().parse(
             persona_file("A", "ethic_profiles.ttl")))
@@ -119,6 +118,8 @@ def test_the_preview_shows_what_robethichor_negotiate_decides_and_saves_nothing(
             explanation: e.querySelector('.explanation').textContent}))""")
         # The preview saved nothing: the robot still holds persona A's grades.
         assert _exported(page, robot) == saved_before
+    finally:
+        context.close()
     draft = tmp_path / "draft_profile.ttl"
     _changed_profile(elderly, changed, draft)
     winners = set()

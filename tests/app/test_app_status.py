@@ -19,7 +19,6 @@ from agent_support import REPLICATION, single_agent
 from app_support import (
     DESKTOP,
     PHONE,
-    launched_chromium,
     page_height,
     paired_page,
     require_chromium,
@@ -67,12 +66,6 @@ def robot():
         agent.expect(agent.http().put("/status", content=STATUS.encode(),
                                       headers={"Content-Type": "text/turtle"}))
         yield agent
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with launched_chromium() as launched:
-        yield launched
 
 
 def _paired(browser, robot, **options):
