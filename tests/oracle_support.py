@@ -9,8 +9,9 @@ is a pure function of what it is given, so it is recorded in
 ``tests/data/oracle/<module>.json``, one entry per document:
 
 * the entry's ``key`` is a SHA-256 over exactly what determines the verdict:
-  the canonical digest (``rdflib.compare``, blank nodes included) of the data
-  graph, of the ontology graph and of the shapes graph pyshacl is given, the
+  the content digest (``graph_digest``: sorted N-Triples, or rdflib's
+  canonical form when there are blank nodes) of the data graph, of the
+  ontology graph and of the shapes graph pyshacl is given, the
   installed pyshacl and rdflib versions and pyshacl's options. A changed
   document, converter, ontology or shape, or an upgraded pyshacl or rdflib,
   is a new key, and a document whose key is not the recorded one is
@@ -61,7 +62,7 @@ from rdflib.compare import to_isomorphic
 from rdflib.namespace import RDF, SH
 from rdflib.term import Node
 
-__all__ = ["MODE_VAR", "SEED_VAR", "Oracle", "plain_pyshacl"]
+__all__ = ["MODE_VAR", "SEED_VAR", "Oracle", "graph_digest", "plain_pyshacl"]
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDER = ROOT / "tests" / "data" / "oracle"
@@ -70,7 +71,7 @@ SEED_VAR = "ROBETHICHOR_ORACLE_SEED"
 #: The one way the tests run plain pyshacl (part of every key).
 OPTIONS = {"inference": "none", "advanced": True, "allow_warnings": True}
 #: The file's format; a change of it is a change of every key.
-FORMAT = "robethichor-plain-pyshacl-1"
+FORMAT = "robethichor-plain-pyshacl-2"
 
 Result = tuple[str, str, str]
 _CHECKOUT = ((ROOT.as_uri(), "urn:checkout"), (str(ROOT), "@checkout@"))
@@ -98,12 +99,21 @@ def _term(term: Node) -> Node:
     return term
 
 
-def _portable_graph(graph: Graph) -> Graph:
-    """``graph`` with the checkout's folder written as a token (see above)."""
+def graph_digest(graph: Graph) -> str:
+    """The content digest of ``graph``, the checkout's folder written as a token (see above).
+
+    A graph without blank nodes is digested as its sorted set of N-Triples
+    lines (exact, and some fifty times cheaper); one with blank nodes by
+    rdflib's canonical form (``rdflib.compare``), equal for isomorphic graphs.
+    """
+    triples = [(_term(s), _term(p), _term(o)) for s, p, o in graph]
+    if not any(isinstance(term, BNode) for triple in triples for term in triple):
+        lines = sorted({" ".join(term.n3() for term in triple) for triple in triples})
+        return "ground " + hashlib.sha256("\n".join(lines).encode()).hexdigest()
     moved = Graph()
-    for s, p, o in graph:
-        moved.add((_term(s), _term(p), _term(o)))
-    return moved
+    for triple in triples:
+        moved.add(triple)
+    return f"canonical {to_isomorphic(moved).graph_digest():x}"
 
 
 def _short(term: object) -> str:
@@ -174,7 +184,7 @@ class Oracle:
         kept = self._digests.get(id(graph))
         if kept is not None and kept[0] is graph:
             return kept[1]
-        digest = f"{to_isomorphic(_portable_graph(graph)).graph_digest():x}"
+        digest = graph_digest(graph)
         if keep:  # a domain's graphs are asked about again and again, and never change
             self._digests[id(graph)] = (graph, digest)
         return digest

@@ -6,7 +6,8 @@ what it promises, on a two-line shape: a current record is used without a
 pyshacl run; a changed shape, document or pyshacl/rdflib version is a new
 key and is validated live, never answered from the record; a false record
 fails the sample check (naming the seed) and the ``live`` mode; the sample
-rotates through every document; a blank-node focus is never recorded; and a
+rotates through every document; a blank-node focus is never recorded; a
+graph's digest tells its blank-node structure but not its labels; and a
 record does not depend on the folder of the clone.
 """
 
@@ -16,7 +17,7 @@ import json
 
 import oracle_support
 import pytest
-from oracle_support import MODE_VAR, SEED_VAR, Oracle
+from oracle_support import MODE_VAR, SEED_VAR, Oracle, graph_digest
 from rdflib import Graph
 
 PREFIXES = ("@prefix sh: <http://www.w3.org/ns/shacl#> .\n"
@@ -147,3 +148,12 @@ def test_a_record_does_not_depend_on_the_clones_folder(tmp_path, monkeypatch):
     found = moved.verdict("doc", document("file:///elsewhere/clone"), EMPTY, _shapes())
     assert found == {("file:///elsewhere/clone/x.json#a", *MIN_COUNT[1:])}
     assert moved.live == []
+
+
+def test_the_digest_tells_blank_node_structure_not_labels():
+    one = _graph("ex:a ex:p [ ex:q 1 ] , [ ex:q 2 ] .")
+    again = _graph("ex:a ex:p [ ex:q 2 ] , [ ex:q 1 ] .")  # new labels, same graph
+    other = _graph("ex:a ex:p [ ex:q 1 , 2 ] , [ ex:q 2 ] .")
+    assert graph_digest(one) == graph_digest(again) != graph_digest(other)
+    assert graph_digest(_graph(DATA)) != graph_digest(_graph(DATA + " ex:a ex:p 1 ."))
+    assert graph_digest(_graph('ex:a ex:p "1" .')) != graph_digest(_graph("ex:a ex:p 1 ."))
