@@ -244,7 +244,8 @@ class _Graphs:
     def name_of(self, graph: Graph) -> ox.NamedNode:
         key = id(graph)
         found = self.kept.get(key)
-        if found is not None and _current(found, graph) is found[2]:
+        # (a size stamp is checked under the lock only, where it is replaced: one walk)
+        if found is not None and found[2][0] and _current(found, graph) is found[2]:
             return found[1]
         with self.lock:
             found = self.kept.get(key)
