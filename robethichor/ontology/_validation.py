@@ -424,9 +424,8 @@ class _Background:
     times slower, and the store grew without end. Once the distinct quads
     removed since it was built outnumber the background's own (at least
     1,024, ``_worn``), the store is built afresh from the background's
-    quads, kept for that (some 15 ms at n = 300: after each batch of the
-    grid, once per thousands of a robot's contexts, never for the same
-    document validated again, whose quads come back as they were).
+    quads, kept for that (15 ms at n = 300: after each batch of the grid,
+    once per thousands of a robot's contexts, never for one document again).
     """
 
     def __init__(self, ontology: Graph) -> None:
@@ -444,10 +443,12 @@ class _Background:
 
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
         with self.lock:
+            documents = [q for data in graphs for q in _unmarked(data)]
+            if _worn(len(self.removed) + len(documents), len(self.quads)):
+                return self._validate_then_rebuild(documents, shapes)
             store = self.store
             added: set[NativeQuad] = set()
             try:
-                documents = [q for data in graphs for q in _unmarked(data)]
                 added.update(q for q in documents if q not in store)
                 added.update(_checked(documents))
                 store.extend(list(added))
@@ -457,6 +458,17 @@ class _Background:
                 self.removed |= added
                 if _worn(len(self.removed), len(self.quads)):
                     self.store, self.removed = self._built(), set()
+
+    def _validate_then_rebuild(self, documents: list[NativeQuad], shapes: Graph) -> Graph:
+        """A batch that wears the store out anyway: laid over it, then the store built afresh
+        (a finally), so the grid's 60,000 status quads are never looked up or removed."""
+        store = self.store
+        try:
+            store.extend(documents)
+            store.extend(_checked(documents))
+            return _pyshacl(store, shapes)
+        finally:
+            self.store, self.removed = self._built(), set()
 
 
 def _worn(removed: int, size: int) -> bool:
