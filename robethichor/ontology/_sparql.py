@@ -167,9 +167,23 @@ def native(term: Node) -> Any:  # Any: an ox.NamedNode, BlankNode or Literal, as
 
 
 def native_triples(triples: Iterable[Triple]) -> list[tuple[Any, Any, Any]]:  # Any: native()
-    """Oxigraph ``(s, p, o)`` tuples for rdflib triples."""
-    conv = native
-    return [(conv(s), conv(p), conv(o)) for s, p, o in triples]
+    """Oxigraph ``(s, p, o)`` tuples for rdflib triples (each term converted once per call:
+    a document names a few hundred terms in thousands of triples)."""
+    seen: dict[Node, Any] = {}  # Any: native()'s
+    get, conv = seen.get, native
+    out = []
+    for s, p, o in triples:
+        a = get(s)
+        if a is None:
+            a = seen[s] = conv(s)
+        b = get(p)
+        if b is None:
+            b = seen[p] = conv(p)
+        c = get(o)
+        if c is None:
+            c = seen[o] = conv(o)
+        out.append((a, b, c))
+    return out
 
 
 def rdflib_triples(triples: Iterable[ox.Triple | ox.Quad]) -> list[Triple]:
@@ -205,7 +219,6 @@ def _rdflib(term: Any) -> Any:  # Any: an oxigraph term in, its rdflib term (or 
 
 # -- the store of the graphs queries read ---------------------------------------------
 
-
 #: What tells a later query whether a copied graph changed: ``(1, version)`` for a graph
 #: on a ``CountedStore``, ``(0, size)`` for any other (or for a list handed to ``adopt``,
 #: until its size was checked once).
@@ -216,10 +229,9 @@ _Entry = tuple["weakref.ref[Graph]", ox.NamedNode, _Stamp]
 def _current(found: _Entry, graph: Graph) -> _Stamp | None:
     """The stamp of ``found`` if it holds this very ``graph`` unchanged since copied, else None.
 
-    A graph on a ``CountedStore`` answers by its version; any other by its
-    size (a memory store counts by walking every triple). A copy made from a
-    list (``adopt``) is checked by size once: the answer is then a new stamp,
-    the version, for the caller to keep.
+    A graph on a ``CountedStore`` answers by its version, any other by its size
+    (a memory store counts by walking). A copy made from a list (``adopt``) is
+    checked by size once: the answer is then the version, for the caller to keep.
     """
     if found[0]() is not graph:
         return None
@@ -256,9 +268,7 @@ class _Graphs:
                 return found[1]
             name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
             version = version_of(graph)  # read before the triples: a later write changes it
-            triples = native_triples(graph)
-            # (else the size, counted from the triples just read: rdflib's memory stores
-            # count a graph by walking it)
+            triples = native_triples(graph)  # (else the size, from the triples just read)
             stamp = (0, len(triples)) if version is None else (1, version)
             self.store.extend([ox.Quad(s, p, o, name) for s, p, o in triples])
             if found is not None:
@@ -269,11 +279,8 @@ class _Graphs:
             return name
 
     def adopt(self, graph: Graph, triples: Sequence[Triple]) -> None:
-        """Copy ``graph`` from ``triples``, its very triples, without walking the graph.
-
-        A converter that built the list to fill ``graph`` hands it on: walking an
-        rdflib store costs more than converting the terms (issue 20).
-        """
+        """Copy ``graph`` from ``triples``, its very triples, without walking the graph (a
+        converter that built the list to fill ``graph`` hands it on, issue 20)."""
         key = id(graph)
         with self.lock:
             stamp = (0, len(triples))  # checked against the graph once, at its first query
