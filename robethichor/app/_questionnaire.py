@@ -31,6 +31,8 @@ the questionnaire also asks about what the robot will actually decide.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
@@ -38,6 +40,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # imported where a model is solved: every agent mounts the app (issue 20)
     import numpy as np
+    from threadpoolctl import ThreadpoolController
 
 __all__ = [
     "BUDGET",
@@ -151,6 +154,27 @@ def _objective(g: np.ndarray, rows: np.ndarray, choices: np.ndarray, mean: np.nd
     return float(prior), grad
 
 
+@functools.cache
+def _blas() -> ThreadpoolController:
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()  # finds the loaded BLAS libraries once, not per answer
+
+
+def _one_blas_thread() -> contextlib.AbstractContextManager[object]:
+    """BLAS on one thread while a fit runs.
+
+    A fit is a few dozen variables: OpenBLAS splitting its small products over
+    the cores costs more than it saves, and on a robot whose cores are busy
+    with other work a 30-answer questionnaire took 7.5 s of fits instead of
+    1.2 s (load 8). Limited per call, not by an environment variable set at
+    import, so the rest of the process keeps its own setting.
+    """
+    limited: contextlib.AbstractContextManager[object] = _blas().limit(limits=1,
+                                                                        user_api="blas")
+    return limited
+
+
 def fit(model: Model, answers: Sequence[Answer]) -> tuple[np.ndarray, np.ndarray]:
     """The MAP grades (continuous, within the scale) and their Laplace covariance."""
     import numpy as np
@@ -160,8 +184,9 @@ def fit(model: Model, answers: Sequence[Answer]) -> tuple[np.ndarray, np.ndarray
     mean = model.mean()
     rows = np.array([a.question.vector(model.n) for a in answers]).reshape(len(answers), model.n)
     choices = np.array([a.choice for a in answers], dtype=float)
-    result = minimize(_objective, mean.copy(), args=(rows, choices, mean), jac=True,
-                      method="L-BFGS-B", bounds=[(low, high)] * model.n)
+    with _one_blas_thread():
+        result = minimize(_objective, mean.copy(), args=(rows, choices, mean), jac=True,
+                          method="L-BFGS-B", bounds=[(low, high)] * model.n)
     g = result.x
     # Laplace: the prior's precision plus each answer's curvature at the fit.
     precision = np.eye(model.n) / _PRIOR_SD**2

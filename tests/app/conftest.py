@@ -1,15 +1,8 @@
-"""Settings for the app's tests: one BLAS thread for the questionnaire's fits, one Chromium.
+"""Settings for the app's tests: one Chromium.
 
-The questionnaire fits its answers with scipy's L-BFGS-B
-(robethichor/app/_questionnaire.py), a problem of about 17 variables that
-OpenBLAS by default splits over every core. On the suite's busy 2-core
-machine its threads then wait for each other: a 30-answer questionnaire
-took 7.5 s of fits instead of 1.2 s with one thread (load 8), and
-test_app_questionnaire.py 16 s instead of 5.5 s. It is the same fit, and
-what the tests assert of it (orders, budgets, drafts) does not depend on
-the thread count. The variable is set here, before this folder's tests
-import numpy and before they start their agents (which run the fits of the
-questionnaire's screen and inherit it); a value the caller set is kept.
+The questionnaire's fits run BLAS on one thread by themselves
+(robethichor/app/_questionnaire.py, ``_one_blas_thread``): the tests and the
+agents they start no longer need ``OPENBLAS_NUM_THREADS`` set for them.
 
 The browser tests' ``browser`` is one Debian Chromium for as many of this
 folder's modules as a worker runs one after another: launching it costs a
@@ -24,12 +17,9 @@ ends, and a browser that has gone away is launched again.
 from __future__ import annotations
 
 import contextlib
-import os
 from typing import Any
 
 import pytest
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 class _SharedChromium:

@@ -110,3 +110,24 @@ def test_the_fit_orders_items_as_choix_bradley_terry_does():
     theirs = choix.opt_pairwise(len(truth), data, alpha=0.01)
     ours, _ = fit(Model(len(truth), (0, 5)), answers)
     assert list(np.argsort(theirs)) == list(np.argsort(ours)) == list(np.argsort(truth))
+
+
+def test_a_fit_runs_blas_on_one_thread_and_leaves_the_process_setting_as_it_was():
+    import numpy as np  # loads the BLAS library the fit uses
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from robethichor.app._questionnaire import _one_blas_thread
+
+    def blas_threads() -> list[int]:
+        return [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+
+    np.ones((4, 4)) @ np.ones((4, 4))
+    assert blas_threads(), "numpy loaded no BLAS library threadpoolctl can see"
+    with threadpool_limits(limits=3, user_api="blas"):  # the process's own setting, > 1
+        before = blas_threads()
+        assert set(before) == {3}
+        with _one_blas_thread():
+            inside = blas_threads()
+        after = blas_threads()
+    assert inside == [1] * len(before)
+    assert after == before
