@@ -311,9 +311,9 @@ def unexplained_any(modules: dict[str, Module]) -> list[Finding]:
                 reader.read(reader.resolve(module, name), name)
         for source, name in _border_imports(module, modules):
             reader.read(reader.resolve(source, name), name)
-    comments = {m.path: m.comments for m in modules.values()}
-    return sorted((f for f in reader.findings.values()
-                   if not any(ANY_REASON.search(c) for c in comments[f.path].get(f.line, []))),
+    by_path = {m.path: m for m in modules.values()}  # comments: only files with a finding
+    return sorted((f for f in reader.findings.values() if not any(
+                       ANY_REASON.search(c) for c in by_path[f.path].comments.get(f.line, []))),
                   key=lambda f: (str(f.path), f.line))
 
 
