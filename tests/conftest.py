@@ -5,9 +5,8 @@ time; on a loaded 2-core CI machine it can fail a correct property test, so it
 is suppressed. Each property test sets its own example count and has no
 per-example deadline.
 
-The suite runs on pytest-xdist workers (``-n auto``: two a core for the whole
-suite, one a core for the fast part, ``pytest_xdist_auto_num_workers`` below),
-one test file per worker at a time (``--dist loadfile`` in pyproject). Files
+The suite runs on two pytest-xdist workers, one test file per worker at a time
+(``--dist loadfile`` in pyproject; docs/testing.md, "Time", says why two). Files
 with ``slow`` tests are handed out first, so the long ones (the 10,000-run fault
 tests, the published grid, the browser story) run side by side at the start
 rather than one alone at the end.
@@ -94,25 +93,6 @@ def _module_is_slow(path: Path) -> bool:
                and isinstance(node.value, ast.Attribute) and node.value.attr == "mark"
                and isinstance(node.value.value, ast.Name) and node.value.value.id == "pytest"
                for node in ast.walk(statement))
-
-
-def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
-    """``-n auto`` (pyproject's addopts): two workers a core, one for the fast part.
-
-    Measured on the 2-core machine, quiet, one after another (13:30-13:45 UTC):
-    the whole suite used 1.1 of the 2 cores with two workers (407 s wall, 464 s
-    CPU), because most of its time waits on the agents, routers, browsers and
-    pip it starts; four workers took 297 s for the same CPU, six 312 s. The fast
-    part is CPU-bound, and each worker collects it again: 40 s with two workers,
-    47 s with four. ``PYTEST_XDIST_AUTO_NUM_WORKERS`` or an explicit ``-n N``
-    still decide when given.
-    """
-    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
-        return None  # xdist reads it
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    cores = max(cores or 1, 1)
-    fast_part = " ".join(config.option.markexpr.split()) == _FAST_PART
-    return cores if fast_part else 2 * cores
 
 
 def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
