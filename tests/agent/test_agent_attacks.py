@@ -30,7 +30,7 @@ from typing import Any
 
 import pytest
 import zenoh
-from agent_support import READY_S, agent_pair, install_party, wait_for
+from agent_support import READY_S, agent_pair, install_party, peer_record, wait_for
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 from paper_personas import PAPER, persona
 
@@ -112,7 +112,7 @@ def attacked():
 
 def _check_genuine(a, b, record: dict, mine, theirs) -> None:
     """Both records of one negotiation: the in-memory outcome, exactly one proceeds."""
-    other = b.expect(b.http().get(f"/negotiations/{record['id']}"))
+    other = peer_record(b, record["id"])  # B records when its own session ends
     reference = negotiate(mine, theirs, starter=1 if record["starter"] == a.name else 2)
     outcomes = {1: ("winner", "loser"), 2: ("loser", "winner"),
                 None: ("no-agreement", "no-agreement")}[reference.winner]
