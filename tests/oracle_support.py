@@ -56,6 +56,7 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import pyshacl
+import pytest
 import rdflib
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.compare import to_isomorphic
@@ -244,6 +245,17 @@ class Oracle:
         windows = -(-len(order) // size)
         start = ((seed() if chosen is None else chosen) % windows) * size
         return order[start:start + size]
+
+    def sample_or_skip(self) -> list[str]:
+        """``sample()`` for a module's sample test, which skips when it has nothing to do:
+        in ``live``/``refresh`` mode (every document is validated live by its own
+        test) or with nothing recorded."""
+        if self.mode != "record":
+            pytest.skip(f"{self.mode}: every document is validated live by its own test")
+        sample = self.sample()
+        if not sample:
+            pytest.skip(f"nothing recorded in {self.path}: validated live by their own tests")
+        return sample
 
     def check_sample(self, inputs: Iterator[tuple[str, Graph, Graph, Graph]]) -> int:
         """Run plain pyshacl live on each sampled document and require its record.

@@ -166,11 +166,7 @@ def test_every_document_of_a_held_out_domain_gets_plain_pyshacls_verdict(name, i
 
 @pytest.mark.slow  # plain pyshacl, live, on the sample (2 to 13 s a document)
 def test_the_recorded_verdicts_are_plain_pyshacls_on_a_rotating_sample(inputs, oracle):
-    if oracle.mode != "record":
-        pytest.skip(f"{oracle.mode}: every document is validated live by its own test")
-    sample = oracle.sample()
-    if not sample:
-        pytest.skip(f"nothing recorded in {oracle.path}: validated live by their own tests")
+    sample = oracle.sample_or_skip()
     assert len(sample) == 2, sample
     found = [(name, pair) for name in sample if (pair := inputs(name)) is not None]
     checked = oracle.check_sample((name, data, domain.graph, domain.shapes)

@@ -138,11 +138,7 @@ def test_added_shapes_change_the_verdict_exactly_as_pyshacl(case, oracle):
 
 @pytest.mark.slow  # plain pyshacl, live, on the sample (3 to 13 s)
 def test_the_recorded_verdicts_are_plain_pyshacls_on_a_rotating_sample(domain, oracle):
-    if oracle.mode != "record":
-        pytest.skip(f"{oracle.mode}: every document is validated live by its own test")
-    sample = oracle.sample()
-    if not sample:
-        pytest.skip(f"nothing recorded in {oracle.path}: validated live by their own tests")
+    sample = oracle.sample_or_skip()
     assert len(sample) == 1, sample
 
     def inputs(name: str) -> tuple[str, Graph, Graph, Graph]:
