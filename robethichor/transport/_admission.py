@@ -14,7 +14,8 @@ The checks, cheapest first, each with the reason the caller counts:
 2. a sender the trust folder does not know is ``untrusted``: one dict look-up,
    so a flood of made-up names costs no cryptography;
 3. the global signature budget (``verify_rate`` per second, ``verify_burst``
-   at once) is spent: ``rate-limited``;
+   at once) is spent: ``rate-limited``. A HELLO whose *ticket* holds skips
+   this check (below);
 4. the signature does not verify with one of the sender's keys:
    ``unauthenticated``;
 5. the sender's own budget of verified HELLOs (``peer_rate``, ``peer_burst``)
@@ -22,6 +23,23 @@ The checks, cheapest first, each with the reason the caller counts:
 6. the HELLO's creation time is more than ``freshness`` seconds from our wall
    clock: a ``replay`` of a capture older than any retransmission (after a
    restart forgot its id), or a clock far off.
+
+Tickets: why a peer we know is not held back by a flood in its name. A keyless
+attacker cannot sign, but it can send HELLOs in a trusted robot's name with
+made-up signatures faster than the budget of rule 3 refills; each is then
+refused before its check, and so is the genuine robot's HELLO, with the
+probability the flood sets. So two robots that completed a session (both
+reached an outcome) keep its third HKDF key, the *ticket*
+(``_auth.derive_keys``), in memory; the initiator's next HELLO to that peer
+carries an HMAC of its body under it (a ``T`` frame, ``_frames``). A tag that
+holds proves the sender is the peer (only the two robots know the key): the
+HELLO skips the global budget, not the signature check, the per-peer budget
+or the freshness. A tag that does not hold costs one HMAC and the HELLO goes
+the ordinary way. The verifier keeps the peer's last two tickets, since its
+peer may not have seen their last session end; a restart forgets them all
+(the first HELLO after it is an ordinary one). A robot that never met a peer
+has no ticket for it: a first contact under such a flood still waits on the
+budget (docs/zenoh-security.md).
 
 In ``--insecure`` mode (no ``SessionAuth``) 2-4 are skipped: nobody is verified.
 The closed-id memory holds at most ``closed_memory`` ids (the oldest go first);
@@ -34,7 +52,8 @@ from __future__ import annotations
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from ._auth import SessionAuth
+from ._auth import MacKey, SessionAuth
+from ._frames import SIGNATURE_BYTES, FrameKind, join_frame
 from ._wire import DropReason, Envelope
 
 __all__ = ["Admission", "Limits", "TokenBucket"]
@@ -94,6 +113,8 @@ class Admission:
         self._closed: OrderedDict[str, None] = OrderedDict()
         self._verify = TokenBucket(self.limits.verify_rate, self.limits.verify_burst)
         self._per_peer: dict[str, TokenBucket] = {}
+        #: peer -> its last two tickets, newest first (one MacKey each: keyed once).
+        self._tickets: dict[str, tuple[MacKey, ...]] = {}
 
     def knows(self, peer: str) -> bool:
         """Whether ``peer`` may negotiate with us at all (trusted, or ``--insecure``)."""
@@ -109,9 +130,32 @@ class Admission:
         while len(self._closed) > self.limits.closed_memory:
             self._closed.popitem(last=False)
 
+    def remember_ticket(self, peer: str, key: bytes) -> None:
+        """Keep ``key`` as ``peer``'s newest ticket (a session with it reached its outcome)."""
+        if self._auth is None or peer not in self._auth.trust:
+            return
+        kept = self._tickets.get(peer, ())
+        self._tickets[peer] = (MacKey(key), *kept[:1])
+
+    def ticketed(self, peer: str, frame: bytes) -> bytes:
+        """Our signed HELLO ``frame`` to ``peer``, with the ticket tag if we hold one."""
+        kept = self._tickets.get(peer)
+        if not kept or frame[:1] != b"S":
+            return frame
+        signature, body = frame[1:1 + SIGNATURE_BYTES], frame[1 + SIGNATURE_BYTES:]
+        return join_frame(FrameKind.TICKET, kept[0].tag(body) + signature, body)
+
+    def _ticket_holds(self, sender: str, body: bytes, tag: bytes | None) -> bool:
+        if tag is None:
+            return False
+        return any(key.check(body, tag) for key in self._tickets.get(sender, ()))
+
     def admit(self, hello: Envelope, signature: bytes, body: bytes,
-              now: float) -> DropReason | None:
-        """``None`` if ``hello`` (signed ``signature`` over ``body``) may open a session."""
+              now: float, *, tag: bytes | None = None) -> DropReason | None:
+        """``None`` if ``hello`` (signed ``signature`` over ``body``) may open a session.
+
+        ``tag``: the ticket tag of a ``T`` frame (``None`` for an ``S`` frame).
+        """
         sender = hello.sender
         if hello.session in self._closed:
             return DropReason.REPLAY
@@ -119,7 +163,7 @@ class Admission:
         if auth is not None:
             if sender not in auth.trust:
                 return DropReason.UNTRUSTED
-            if not self._verify.take(now):
+            if not self._ticket_holds(sender, body, tag) and not self._verify.take(now):
                 return DropReason.RATE_LIMITED
             if not auth.trust.verify(sender, signature, body):
                 return DropReason.UNAUTHENTICATED

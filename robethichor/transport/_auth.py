@@ -14,7 +14,9 @@ chooses them and fixes how bytes are laid out:
   not share a key;
 * a session's keys come from an ephemeral X25519 exchange whose public halves
   travel in the signed HELLOs; HKDF-SHA256, salted with the hash of both HELLO
-  bodies, turns the shared secret into one HMAC-SHA256 key per direction.
+  bodies, turns the shared secret into one HMAC-SHA256 key per direction, and
+  a third, the *ticket* the next HELLO between the two robots carries
+  (``_admission``).
 
 Frames on the wire are laid out by the one codec, ``_frames``: the two HELLOs
 signed with the sender's identity, the turns and the REVEAL MAC'd with the
@@ -238,16 +240,18 @@ def ephemeral_public(key: X25519PrivateKey) -> bytes:
 
 def derive_keys(
     key: X25519PrivateKey, peer_public: bytes, transcript: bytes
-) -> tuple[bytes, bytes]:
-    """``(initiator->responder, responder->initiator)`` MAC keys for one session.
+) -> tuple[bytes, bytes, bytes]:
+    """``(initiator->responder, responder->initiator, ticket)`` keys for one session.
 
     ``transcript`` is the SHA-256 of both HELLO bodies: the keys exist only for
     this exchange, so a MAC from another session (an old capture, a replay after
-    a restart) never verifies.
+    a restart) never verifies. The ticket key is the HKDF output's third block
+    (the first two are the same whatever the length asked for), used only on the
+    robots' next HELLO (``_admission``), never on this session's frames.
     """
     shared = key.exchange(X25519PublicKey.from_public_bytes(peer_public))
-    okm = HKDF(algorithm=hashes.SHA256(), length=64, salt=transcript, info=_KDF_INFO).derive(shared)
-    return okm[:32], okm[32:]
+    okm = HKDF(algorithm=hashes.SHA256(), length=96, salt=transcript, info=_KDF_INFO).derive(shared)
+    return okm[:32], okm[32:64], okm[64:]
 
 
 class MacKey:

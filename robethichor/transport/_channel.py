@@ -48,7 +48,7 @@ class SecureChannel:
     the caller); ``ephemeral`` seeds the X25519 key in simulations."""
 
     __slots__ = ("_auth", "_eph", "_head", "_keys", "_max", "_me", "_peer", "_role", "_sid",
-                 "_turn_keys")
+                 "_ticket", "_turn_keys")
 
     def __init__(self, *, role: SessionRole, me: str, peer: str, sid: str,
                  auth: _auth.SessionAuth | None, ephemeral: bytes | None,
@@ -63,6 +63,7 @@ class SecureChannel:
         self._keys: tuple[_auth.MacKey, _auth.MacKey] | None = None  # (send, receive)
         # The same two keys with the turn prefix of each direction absorbed.
         self._turn_keys: tuple[_auth.MacKey, _auth.MacKey] | None = None
+        self._ticket: bytes | None = None
 
     @property
     def secure(self) -> bool:
@@ -77,13 +78,19 @@ class SecureChannel:
         if self._eph is None or peer_ephemeral is None:
             return
         transcript = hashlib.sha256(hello_1 + hello_2).digest()
-        i2r, r2i = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral), transcript)
+        i2r, r2i, self._ticket = _auth.derive_keys(self._eph, bytes.fromhex(peer_ephemeral),
+                                                   transcript)
         send, receive = (i2r, r2i) if self._role is SessionRole.INITIATOR else (r2i, i2r)
         self._keys = (_auth.MacKey(send), _auth.MacKey(receive))
         self._turn_keys = (
             _auth.MacKey(send, turn_prefix(self._sid, self._me, self._peer)),
             _auth.MacKey(receive, turn_prefix(self._sid, self._peer, self._me)),
         )
+
+    @property
+    def ticket(self) -> bytes | None:
+        """The ticket key this session's exchange gave (``None`` before it, or insecure)."""
+        return self._ticket
 
     def forget_ephemeral(self) -> None:
         """Drop the ephemeral key at the end (the MAC keys open nothing else)."""

@@ -11,6 +11,10 @@ Kinds:
 
 * ``S`` — ``b"S" + signature(64) + body``: a HELLO, signed with the sender's
   Ed25519 identity (the body is JSON, so it starts with ``{``);
+* ``T`` — ``b"T" + tag(32) + signature(64) + body``: a signed HELLO that also
+  carries a *ticket* tag, an HMAC under a key the two robots derived in their
+  last completed session (``_admission``: it lets a known peer's HELLO past
+  the signature budget a keyless flood spends; ``proof`` is tag + signature);
 * ``M`` — ``b"M" + tag(32) + body``: a JSON envelope MAC'd with the session
   key of its direction (the REVEAL, a turn too large for the binary body);
 * ``P`` — ``b"P" + tag(32) + turn``: a binary turn body (``_wire.encode_turn``),
@@ -54,13 +58,15 @@ class FrameKind(IntEnum):
 
     BARE = 0
     SIGNED = ord("S")
+    TICKET = ord("T")
     MAC = ord("M")
     TURN = ord("P")
     STATEMENT = ord("G")
 
 
 #: Proof bytes after the kind byte, for the kinds with a fixed proof.
-_PROOF = {FrameKind.SIGNED: SIGNATURE_BYTES, FrameKind.MAC: TAG_BYTES,
+_PROOF = {FrameKind.SIGNED: SIGNATURE_BYTES, FrameKind.TICKET: TAG_BYTES + SIGNATURE_BYTES,
+          FrameKind.MAC: TAG_BYTES,
           FrameKind.TURN: TAG_BYTES, FrameKind.BARE: 0}
 _KINDS = {int(kind): kind for kind in FrameKind if kind is not FrameKind.BARE}
 # Every frame a robot receives goes through ``split_frame``: module constants and

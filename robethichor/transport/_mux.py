@@ -73,7 +73,7 @@ from collections.abc import Callable, Sequence
 
 from robethichor.transport import _auth
 from robethichor.transport._admission import Admission, Limits
-from robethichor.transport._frames import FrameKind, split_frame
+from robethichor.transport._frames import TAG_BYTES, FrameKind, join_frame, split_frame
 from robethichor.transport._mux_types import (
     Answer,
     Channel,
@@ -92,7 +92,7 @@ __all__ = ["Multiplexer"]
 
 _NO_DROPS = {reason.value: 0 for reason in DropReason}
 #: A HELLO inbox takes signed HELLOs only (bare ones in ``--insecure`` mode).
-_HELLO_FRAMES = frozenset({FrameKind.SIGNED})
+_HELLO_FRAMES = frozenset({FrameKind.SIGNED, FrameKind.TICKET})
 _INSECURE = frozenset({FrameKind.BARE})
 
 
@@ -279,7 +279,11 @@ class Multiplexer:
         if isinstance(frame, DropReason):
             self._count(frame)
             return Out()
-        signature, body = frame.proof, frame.body
+        signature, body, tag = frame.proof, frame.body, None
+        if frame.kind is FrameKind.TICKET:
+            # The session sees the plain signed HELLO; admission alone reads the ticket.
+            tag, signature = signature[:TAG_BYTES], signature[TAG_BYTES:]
+            data = join_frame(FrameKind.SIGNED, signature, body)
         env = decode(body, max_size=max_size)
         if isinstance(env, DropReason):
             self._count(env)
@@ -297,7 +301,7 @@ class Multiplexer:
                 self._count(DropReason.THIRD_PARTY)
                 return Out()
             return self._feed(known, bytes(data), now)
-        refused = self._admission.admit(env, signature, body, now)
+        refused = self._admission.admit(env, signature, body, now, tag=tag)
         if refused is not None:
             self._count(refused)
             return Out()
@@ -467,6 +471,9 @@ class Multiplexer:
         if was_established:
             del self._established[peer]
             self._last_ended[peer] = sid
+        ticket = session.ticket
+        if ticket is not None and result.authenticated and result.outcome is not None:
+            self._admission.remember_ticket(peer, ticket)  # both sides proved themselves
         # Stay reachable for a while to re-send our ACCEPT, QUIT or REVEAL if it was lost.
         self._ended[sid] = (session, now + self._limits.linger)
         if result.authenticated or tokens:
@@ -480,9 +487,10 @@ class Multiplexer:
                 out.extend(self._on_hello(hello, now))
 
     def _send(self, session: Session, env: Envelope) -> Send:
-        first = env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR
-        return Send(Channel.HELLO if first else Channel.SESSION, env.receiver, env.session,
-                    env.data)
+        if env.kind is WireKind.HELLO and session.role is SessionRole.INITIATOR:
+            return Send(Channel.HELLO, env.receiver, env.session,
+                        self._admission.ticketed(env.receiver, env.data))
+        return Send(Channel.SESSION, env.receiver, env.session, env.data)
 
     def _lookup(self, sid: str) -> Session | None:
         session = self._sessions.get(sid)

@@ -166,6 +166,11 @@ class SessionState:
         return self._authenticated
 
     @property
+    def ticket(self) -> bytes | None:
+        """The key of the ticket our next HELLO to this peer may carry (``_admission``)."""
+        return self._channel.ticket
+
+    @property
     def handshake_complete(self) -> bool:
         """Whether this side holds the agreed arrival pair (the FCFS fallback is possible)."""
         return self._bound_me is not None and self._bound_peer is not None

@@ -209,7 +209,9 @@ def test_a_keyless_attacker_never_makes_both_robots_proceed(attacked):
             for key, data in _forgeries(sid, rng):
                 attacker.put(key, data)
         began = time.monotonic()
-        _flood(attacker, rng, lambda: sum(t > began for t in during) >= 2)
+        # Until two genuine negotiations completed under it, or the worker failed
+        # (then its error, not the flood's bound, is what the test reports).
+        _flood(attacker, rng, lambda: bool(errors) or sum(t > began for t in during) >= 2)
         flood_ended = time.monotonic()
         for sid in sorted(attacker.sessions):  # the sessions that started meanwhile too
             for key, data in _forgeries(sid, rng):

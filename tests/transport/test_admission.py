@@ -7,18 +7,23 @@ its order, and to let the genuine HELLO through once the cause is gone.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey
 
 from robethichor.transport import (
     Admission,
     DropReason,
     Envelope,
+    FrameKind,
     Identity,
     Limits,
     SessionAuth,
     TrustStore,
     WireKind,
     encode,
+    split_frame,
 )
 
 KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob", "carol", "mallory")}
@@ -103,3 +108,79 @@ def test_insecure_admission_verifies_nobody_but_still_limits_and_checks_freshnes
     assert gate.admit(env, b"", body, 0.0) is None
     assert gate.admit(*_hello(sid="s2"), 0.0) is DropReason.RATE_LIMITED
     assert gate.admit(*_hello(sid="s3", created=0.0), 5.0) is DropReason.REPLAY
+
+
+def _spent(gate: Admission) -> None:
+    """Spend the global signature budget on HELLOs in alice's name signed by mallory."""
+    for i in range(10):
+        gate.admit(*_hello("alice", f"forged{i}", key="mallory"), 0.0)
+    assert gate.admit(*_hello("alice", "probe"), 0.0) is DropReason.RATE_LIMITED
+
+
+def _tag(key: bytes, body: bytes) -> bytes:
+    """The ticket tag as the wire format defines it: HMAC-SHA256 of the HELLO body."""
+    return hmac.new(key, body, hashlib.sha256).digest()
+
+
+def test_a_hello_whose_ticket_holds_skips_the_spent_budget_not_the_signature():
+    gate = _admission(verify_rate=1.0, verify_burst=2.0)
+    gate.remember_ticket("alice", b"k" * 32)
+    _spent(gate)
+    env, signature, body = _hello("alice", "t1")
+    assert gate.admit(env, signature, body, 0.0, tag=_tag(b"k" * 32, body)) is None
+    # The ticket is not a signature: a ticketed HELLO signed by another key is refused ...
+    env, signature, body = _hello("alice", "t2", key="mallory")
+    assert gate.admit(env, signature, body, 0.0,
+                      tag=_tag(b"k" * 32, body)) is DropReason.UNAUTHENTICATED
+    # ... and a replayed one is a replay (the id is closed by the caller once used).
+    gate.close("t1")
+    env, signature, body = _hello("alice", "t1")
+    assert gate.admit(env, signature, body, 0.0, tag=_tag(b"k" * 32, body)) is DropReason.REPLAY
+
+
+def test_a_tag_that_does_not_hold_goes_the_ordinary_way():
+    gate = _admission(verify_rate=1.0, verify_burst=2.0)
+    gate.remember_ticket("alice", b"k" * 32)
+    gate.remember_ticket("carol", b"c" * 32)
+    _spent(gate)
+    env, signature, body = _hello("alice", "t1")
+    for tag in (bytes(32), _tag(b"c" * 32, body),  # made up; carol's ticket, not alice's
+                _tag(b"k" * 32, body + b" ")):     # over other bytes
+        assert gate.admit(env, signature, body, 0.0, tag=tag) is DropReason.RATE_LIMITED
+    # Once the budget refills, the same HELLO passes on its signature alone.
+    assert gate.admit(env, signature, body, 1.0, tag=bytes(32)) is None
+
+
+def test_the_last_two_tickets_of_a_peer_hold_an_older_one_does_not():
+    gate = _admission(verify_rate=1.0, verify_burst=2.0)
+    for key in (b"1" * 32, b"2" * 32, b"3" * 32):
+        gate.remember_ticket("alice", key)
+    _spent(gate)
+    results = []
+    for i, key in enumerate((b"3" * 32, b"2" * 32, b"1" * 32)):
+        env, signature, body = _hello("alice", f"t{i}")
+        results.append(gate.admit(env, signature, body, 0.0, tag=_tag(key, body)))
+    assert results == [None, None, DropReason.RATE_LIMITED]
+
+
+def test_tickets_are_kept_for_trusted_peers_only_and_never_in_insecure_mode():
+    gate = _admission()
+    gate.remember_ticket("ghost", b"g" * 32)
+    _, signature, body = _hello()
+    frame = b"S" + signature + body
+    assert gate.ticketed("ghost", frame) == frame
+    insecure = Admission(None, Limits(), wall_offset=WALL)
+    insecure.remember_ticket("alice", b"k" * 32)
+    assert insecure.ticketed("alice", body) == body
+
+
+def test_a_held_ticket_turns_our_signed_hello_into_a_ticket_frame_of_the_same_body():
+    gate = _admission()
+    _, signature, body = _hello()
+    frame = b"S" + signature + body
+    assert gate.ticketed("alice", frame) == frame  # no ticket yet: unchanged
+    gate.remember_ticket("alice", b"k" * 32)
+    ticketed = gate.ticketed("alice", frame)
+    split = split_frame(ticketed, {FrameKind.TICKET})
+    assert not isinstance(split, DropReason)
+    assert split.body == body and split.proof == _tag(b"k" * 32, body) + signature

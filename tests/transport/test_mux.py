@@ -250,3 +250,60 @@ def test_touched_deadline_covers_every_session_whose_deadline_moved() -> None:
         if moved:
             assert touched is not None and touched <= min(moved), (events, touched, moved)
     assert events >= 5 and net.decisions("alice") and net.decisions("bob")
+
+
+SLOW = Limits(verify_rate=1.0, verify_burst=5.0)  # a token a second: tests move time on
+
+
+def _flood_in_alices_name(net: Net, body: bytes, sid: str) -> None:
+    """Forged HELLOs in alice's name until bob's budget is spent, then a genuine S frame."""
+    bob = net.muxes["bob"]
+    for i in range(10):
+        forged = body.replace(sid.encode(), f"forged{i}".encode())
+        bob.receive(Channel.HELLO, "", b"S" + bytes(64) + forged, net.now)
+    probe = body.replace(sid.encode(), b"probe")  # alice's own, signed: still refused
+    before = bob.dropped["rate-limited"]
+    bob.receive(Channel.HELLO, "", b"S" + KEYS["alice"].sign(probe) + probe, net.now)
+    assert bob.dropped["rate-limited"] == before + 1 and not bob.running()
+
+
+def test_after_one_session_a_peers_ticket_gets_its_hello_past_a_spent_budget() -> None:
+    alice, bob = _mux("alice"), _mux("bob", limits=SLOW)
+    net = Net(alice, bob)
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a"), net.now))
+    (first,) = net.queue
+    assert first.data[:1] == b"S"  # a first contact: no ticket yet
+    net.run()
+    assert len(net.ended["alice"]) == len(net.ended["bob"]) == 1
+    _flood_in_alices_name(net, first.data[65:], first.sid)
+    # Alice's next HELLO carries the ticket of their session and gets in at once.
+    limited = bob.dropped["rate-limited"]
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a2"), net.now))
+    (hello,) = net.queue
+    assert hello.channel is Channel.HELLO and hello.data[:1] == b"T"
+    net.run()
+    assert bob.dropped["rate-limited"] == limited
+    assert len(net.ended["alice"]) == len(net.ended["bob"]) == 2
+    assert net.ended["bob"][1].result.authenticated
+    assert sorted(net.decisions("bob")[1:] + net.decisions("alice")[1:]) == [
+        Decision.PROCEED, Decision.WAIT]
+
+
+def test_a_restarted_robot_knows_no_ticket_and_the_budget_decides_again() -> None:
+    alice, bob = _mux("alice"), _mux("bob", limits=SLOW)
+    net = Net(alice, bob)
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a"), net.now))
+    net.run()
+    bob = _mux("bob", limits=SLOW, seed=1)  # bob restarts: a fresh multiplexer
+    net.muxes["bob"], net.ended["bob"] = bob, []
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a2"), net.now))
+    (hello,) = net.queue
+    assert hello.data[:1] == b"T"  # alice still holds the ticket of their last session
+    _flood_in_alices_name(net, hello.data[97:], hello.sid)
+    limited = bob.dropped["rate-limited"]
+    net.run()  # bob knows no ticket: the tag holds nothing, the spent budget refuses
+    assert bob.dropped["rate-limited"] == limited + 1 and not net.ended["bob"]
+    net.now += 1.0  # a token more: the HELLO, re-sent, passes on its signature
+    net.take("alice", alice.tick(net.now))
+    net.run()
+    assert len(net.ended["bob"]) == 1 and net.ended["bob"][0].result.authenticated
