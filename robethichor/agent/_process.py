@@ -22,6 +22,7 @@ import json
 import logging
 import os
 import secrets
+import shutil
 import signal
 import sys
 import tempfile
@@ -161,6 +162,23 @@ def read_token(path: Path | None, *, name: str) -> tuple[str, Path]:
     with os.fdopen(fd, "w", encoding="utf-8") as out:
         out.write(token + "\n")
     return token, file
+
+
+@contextlib.contextmanager
+def _bearer_token(config: AgentConfig) -> Iterator[tuple[str, Path]]:
+    """The agent's token while it runs; a token this agent made dies with it.
+
+    A generated token's private folder is removed when the agent exits, however
+    it exits: a stopped robot's bearer token has nothing left to open, and
+    ``/tmp`` should not collect one folder per run. A ``--token-file`` is the
+    operator's and stays.
+    """
+    token, path = read_token(config.token_file, name=config.name)
+    try:
+        yield token, path
+    finally:
+        if config.token_file is None:
+            shutil.rmtree(path.parent, ignore_errors=True)
 
 
 # -- the process ------------------------------------------------------------------------
@@ -327,43 +345,43 @@ def run_agent(
     emit = out or _print_line
     strategy_from_name(config.strategy)  # a bad name fails before anything opens
     identity, trust = load_identity(config)
-    token, token_file = read_token(config.token_file, name=config.name)
-    for warning in startup_warnings(config, token_file):
-        _log.warning("%s", warning)
-    domain, translator = _domain_of(config)
-    if config.ros_compat and open_transport is None:
-        raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
-                         "`robethichor agent`)")
-    injected: PendingTransport | None = None
-    zenoh: ZenohTransport | None = None
-    transport: ServedTransport
-    if open_transport is not None:
-        transport = injected = open_transport(config, domain)
-    else:
-        transport = zenoh = _open_transport(config, identity, trust)
-    try:
-        agent = _agent_of(config, domain, translator, transport, zenoh, identity, trust)
-    except BaseException:
-        transport.close()
-        raise
-    try:
-        manager = agent.negotiation_manager
-        if config.ros_compat and injected is not None:
-            # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
-            injected.serve(manager.provide, on_result=manager.answered,
-                           pending=manager.pending, timeout=config.timeout)
+    with _bearer_token(config) as (token, token_file):
+        for warning in startup_warnings(config, token_file):
+            _log.warning("%s", warning)
+        domain, translator = _domain_of(config)
+        if config.ros_compat and open_transport is None:
+            raise InputError("--ros-compat needs the RobEthiChor-ROS transport (run it through "
+                             "`robethichor agent`)")
+        injected: PendingTransport | None = None
+        zenoh: ZenohTransport | None = None
+        transport: ServedTransport
+        if open_transport is not None:
+            transport = injected = open_transport(config, domain)
         else:
-            transport.serve(manager.provide, on_result=manager.answered)
-        app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
-        return _serve_http(config, app, _Ready(config, agent, transport.protocol, token_file,
-                                               emit, announce))
-    finally:
-        agent.close()
+            transport = zenoh = _open_transport(config, identity, trust)
         try:
+            agent = _agent_of(config, domain, translator, transport, zenoh, identity, trust)
+        except BaseException:
             transport.close()
-        except Exception:  # closing is best effort once we are leaving
-            _log.exception("closing the transport failed")
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
+            raise
+        try:
+            manager = agent.negotiation_manager
+            if config.ros_compat and injected is not None:
+                # A ROS robot's dice is answered only while a contention is pending (docs/ros.md).
+                injected.serve(manager.provide, on_result=manager.answered,
+                               pending=manager.pending, timeout=config.timeout)
+            else:
+                transport.serve(manager.provide, on_result=manager.answered)
+            app = create_app(agent, token=token, max_body=config.max_body, mounts=mounts)
+            return _serve_http(config, app, _Ready(config, agent, transport.protocol, token_file,
+                                                   emit, announce))
+        finally:
+            agent.close()
+            try:
+                transport.close()
+            except Exception:  # closing is best effort once we are leaving
+                _log.exception("closing the transport failed")
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _print_line(line: str) -> None:

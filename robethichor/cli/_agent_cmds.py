@@ -59,7 +59,8 @@ _Connect = Annotated[list[str] | None, typer.Option(
     "--connect", help="Zenoh endpoint of a peer to connect to (repeatable)")]
 _TokenFile = Annotated[Path | None, typer.Option(
     "--token-file", help="file holding the bearer token; without it a random token is "
-    "written to a new private file whose path the readiness line shows")]
+    "written to a new private file whose path the readiness line shows, removed when "
+    "the agent exits")]
 _Domain = Annotated[list[Path] | None, typer.Option(
     "--domain", help="domain ontology or the paper's JSON domain files (repeatable; "
     "default: the bundled core, paper, airport and hospital ontologies)")]

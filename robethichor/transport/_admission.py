@@ -15,7 +15,7 @@ The checks, cheapest first, each with the reason the caller counts:
    so a flood of made-up names costs no cryptography;
 3. the global signature budget (``verify_rate`` per second, ``verify_burst``
    at once) is spent: ``rate-limited``. A HELLO whose *ticket* holds skips
-   this check (below);
+   this check and takes rule 5's before its signature check (below);
 4. the signature does not verify with one of the sender's keys:
    ``unauthenticated``;
 5. the sender's own budget of verified HELLOs (``peer_rate``, ``peer_burst``)
@@ -34,12 +34,13 @@ reached an outcome) keep its third HKDF key, the *ticket*
 carries an HMAC of its body under it (a ``T`` frame, ``_frames``). A tag that
 holds proves the sender is the peer (only the two robots know the key): the
 HELLO skips the global budget, not the signature check, the per-peer budget
-or the freshness. A tag that does not hold costs one HMAC and the HELLO goes
-the ordinary way. The verifier keeps the peer's last two tickets, since its
-peer may not have seen their last session end; a restart forgets them all
-(the first HELLO after it is an ordinary one). A robot that never met a peer
-has no ticket for it: a first contact under such a flood still waits on the
-budget (docs/zenoh-security.md).
+(taken first, so a trusted robot sending ticketed HELLOs costs at most its own
+budget of checks) or the freshness. A tag that does not hold costs one HMAC
+and the HELLO goes the ordinary way. The verifier keeps the peer's last two
+tickets, since its peer may not have seen their last session end; a restart
+forgets them all (the first HELLO after it is an ordinary one). A robot that
+never met a peer has no ticket for it: a first contact under such a flood
+still waits on the budget (docs/zenoh-security.md).
 
 In ``--insecure`` mode (no ``SessionAuth``) 2-4 are skipped: nobody is verified.
 The closed-id memory holds at most ``closed_memory`` ids (the oldest go first);
@@ -150,6 +151,15 @@ class Admission:
             return False
         return any(key.check(body, tag) for key in self._tickets.get(sender, ()))
 
+    def _peer_budget(self, sender: str) -> TokenBucket:
+        bucket = self._per_peer.get(sender)
+        if bucket is None:
+            if len(self._per_peer) > 4 * self.limits.closed_memory:
+                self._per_peer.clear()
+            bucket = self._per_peer[sender] = TokenBucket(self.limits.peer_rate,
+                                                          self.limits.peer_burst)
+        return bucket
+
     def admit(self, hello: Envelope, signature: bytes, body: bytes,
               now: float, *, tag: bytes | None = None) -> DropReason | None:
         """``None`` if ``hello`` (signed ``signature`` over ``body``) may open a session.
@@ -160,21 +170,25 @@ class Admission:
         if hello.session in self._closed:
             return DropReason.REPLAY
         auth = self._auth
-        if auth is not None:
-            if sender not in auth.trust:
-                return DropReason.UNTRUSTED
-            if not self._ticket_holds(sender, body, tag) and not self._verify.take(now):
+        if auth is None:
+            if not self._peer_budget(sender).take(now):
+                return DropReason.RATE_LIMITED
+        elif sender not in auth.trust:
+            return DropReason.UNTRUSTED
+        elif self._ticket_holds(sender, body, tag):
+            # The peer itself: its own budget bounds its signature checks, so a trusted
+            # robot flooding ticketed HELLOs costs no more checks than its budget.
+            if not self._peer_budget(sender).take(now):
                 return DropReason.RATE_LIMITED
             if not auth.trust.verify(sender, signature, body):
                 return DropReason.UNAUTHENTICATED
-        bucket = self._per_peer.get(sender)
-        if bucket is None:
-            if len(self._per_peer) > 4 * self.limits.closed_memory:
-                self._per_peer.clear()
-            bucket = self._per_peer[sender] = TokenBucket(self.limits.peer_rate,
-                                                          self.limits.peer_burst)
-        if not bucket.take(now):
-            return DropReason.RATE_LIMITED
+        else:
+            if not self._verify.take(now):
+                return DropReason.RATE_LIMITED
+            if not auth.trust.verify(sender, signature, body):
+                return DropReason.UNAUTHENTICATED
+            if not self._peer_budget(sender).take(now):
+                return DropReason.RATE_LIMITED
         if abs(hello.payload["w"] - (now + self.wall_offset)) > self.limits.freshness:
             return DropReason.REPLAY
         return None

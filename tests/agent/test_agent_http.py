@@ -259,7 +259,7 @@ def test_busy_http_port_exits_3(agent):
     assert busy.returncode == 3, (busy.returncode, busy.stderr[-2000:])
 
 
-def test_without_a_token_file_a_private_random_token_is_generated():
+def test_without_a_token_file_a_private_random_token_is_generated_and_removed_at_exit():
     process = subprocess.Popen(
         [sys.executable, "-m", "robethichor", "agent", "--name", "robot-gen", "--insecure",
          "--http", "127.0.0.1:0", "--listen", f"tcp/127.0.0.1:{free_port()}"],
@@ -284,7 +284,9 @@ def test_without_a_token_file_a_private_random_token_is_generated():
             process.kill()
             process.wait(timeout=10)
     assert process.returncode == 0  # SIGTERM is a clean stop
+    removed = not token_file.parent.exists()  # the token this agent made died with it
     shutil.rmtree(token_file.parent, ignore_errors=True)
+    assert removed, token_file.parent
 
 
 class _ListSource:

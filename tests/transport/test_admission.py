@@ -184,3 +184,15 @@ def test_a_held_ticket_turns_our_signed_hello_into_a_ticket_frame_of_the_same_bo
     split = split_frame(ticketed, {FrameKind.TICKET})
     assert not isinstance(split, DropReason)
     assert split.body == body and split.proof == _tag(b"k" * 32, body) + signature
+
+
+def test_a_trusted_robot_flooding_ticketed_hellos_costs_at_most_its_own_budget_of_checks():
+    gate = _admission(peer_rate=1.0, peer_burst=2.0)
+    gate.remember_ticket("alice", b"k" * 32)
+    results = []
+    for i in range(4):  # tags that hold, signatures that do not
+        env, signature, body = _hello("alice", f"t{i}", key="mallory")
+        results.append(gate.admit(env, signature, body, 0.0, tag=_tag(b"k" * 32, body)))
+    # Two checks (the budget), then refused before any check: rate-limited, not unauthenticated.
+    assert results == [DropReason.UNAUTHENTICATED] * 2 + [DropReason.RATE_LIMITED] * 2
+    assert gate.admit(*_hello("carol", "c1"), 0.0) is None  # nobody else's budget was touched
