@@ -35,6 +35,19 @@ _EXAMPLE_BASES = {"campus": "https://example.org/campus"}
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]{0,39}$")
 
 
+def _reserved_prefixes() -> tuple[str, ...]:
+    """The project's own prefixes (``re``, ``paper``, ``owl`` ...), which win over a file's.
+
+    A domain named ``re`` would bind ``re:`` to its own namespace beside the
+    core's, and the skeleton would not validate as written.
+    """
+    from rdflib import Graph
+
+    from robethichor.ontology import bind_all
+
+    return tuple(sorted(p for p, _ in bind_all(Graph(bind_namespaces="none")).namespaces()))
+
+
 def _kinds() -> dict[str, Path]:
     from robethichor._resources import data_dir
 
@@ -104,7 +117,8 @@ def init_command(
         help="Folder to write the new domain to (created; must be empty if it exists).")],
     name: Annotated[str | None, typer.Option(
         "--name", metavar="NAME",
-        help="The domain's name: its prefix and file name (letters, digits, _). Default: "
+        help="The domain's name: its prefix and file name (letters, digits, _; not one of "
+        "robethichor's own prefixes, such as re or paper). Default: "
         "DIR's name (with --example: the example's).", show_default=False)] = None,
     namespace: Annotated[str | None, typer.Option(
         "--namespace", metavar="IRI",
@@ -133,6 +147,12 @@ def init_command(
     if not _NAME.match(name):
         raise InputError("--name must be a letter followed by letters, digits or _ "
                          f"(at most 40), got {name!r}", term=name)
+    reserved = _reserved_prefixes()
+    if name in reserved:
+        raise InputError(
+            f"--name {name!r} is one of robethichor's own prefixes ({', '.join(reserved)}), "
+            "which a domain's files cannot rebind: its terms would not be its own; choose "
+            "another name with --name NAME", term=name)
     if namespace is None:
         namespace = f"https://example.org/{name}#"
     if not re.match(r"^https?://[^\s<>\"{}|\\^`]+[#/]$", namespace):

@@ -204,6 +204,20 @@ def test_init_writes_a_skeleton_of_its_own_that_validates_and_negotiates_at_once
     assert "--name NAME" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv", [
+    ["--name", "re"], ["--name", "owl"], ["--name", "paper"],
+    ["--example", "campus", "--name", "paper"], []])
+def test_init_refuses_a_name_that_is_one_of_the_project_s_own_prefixes(tmp_path, capsys, argv):
+    # A domain named re would bind re: to its own namespace beside the core's:
+    # the skeleton it wrote did not validate (re:Context became undeclared).
+    target = tmp_path / "re"
+    assert main(["init", str(target), *argv]) == 2
+    err = capsys.readouterr().err
+    named = argv[argv.index("--name") + 1] if "--name" in argv else "re"
+    assert f"--name {named!r} is one of robethichor's own prefixes" in err
+    assert "Traceback" not in err and not target.exists()
+
+
 def test_init_example_campus_writes_the_campus_example(tmp_path, capsys):
     target = tmp_path / "campus"
     assert main(["init", str(target), "--example", "campus"]) == 0
