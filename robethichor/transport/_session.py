@@ -179,7 +179,7 @@ class Session(SessionTurns):
             }
             ephemeral = self._channel.ephemeral_public()
             if ephemeral is not None:
-                payload["e"] = ephemeral
+                payload["e"], payload["tk"] = ephemeral, 1
             if self._round is not None:
                 payload["k"] = list(self._round)
             if self._vocabulary:
@@ -312,6 +312,7 @@ class Session(SessionTurns):
             # members of that round, so naming one is no lever.
             self._round = (payload["k"][0], payload["k"][1])
         self._peer_vocabulary = tuple((i, v) for i, v in payload.get("o", ()))
+        self._peer_tickets = "tk" in payload
         self._phase = Phase.ANSWERED
         return self._answer(env, body, now)
 
@@ -326,6 +327,7 @@ class Session(SessionTurns):
             return []
         self._hello_2 = body
         self._peer_vocabulary = tuple((i, v) for i, v in payload.get("o", ()))
+        self._peer_tickets = "tk" in payload
         self._channel.derive(payload.get("e"), self._hello_1, body)
         self._authenticated = True
         self._phase = Phase.NEGOTIATING
@@ -355,7 +357,7 @@ class Session(SessionTurns):
                                  "h": hashlib.sha256(body).hexdigest(), "b": self._bound_peer}
         ephemeral = self._channel.ephemeral_public()
         if ephemeral is not None:
-            reply["e"] = ephemeral
+            reply["e"], reply["tk"] = ephemeral, 1
         if self._refusal is not None:
             reply["r"] = self._refusal
         if self._vocabulary:

@@ -84,6 +84,8 @@ class SessionState:
         # The ontologies each side speaks, signed in its HELLO (docs/interop.md).
         self._vocabulary = tuple((str(i), str(v)) for i, v in vocabulary)
         self._peer_vocabulary: tuple[tuple[str, str], ...] = ()
+        #: Whether the peer's signed HELLO said it takes ticket frames (``"tk": 1``).
+        self._peer_tickets = False
         # (resource, round id): this session is one pair of a resource's round, and its
         # loser signs its concession (only with identities: a MAC proves nothing to a third)
         if round is not None and not all(valid_name(n) for n in round):
@@ -167,8 +169,12 @@ class SessionState:
 
     @property
     def ticket(self) -> bytes | None:
-        """The key of the ticket our next HELLO to this peer may carry (``_admission``)."""
-        return self._channel.ticket
+        """The key of the ticket our next HELLO to this peer may carry (``_admission``).
+
+        ``None`` unless the peer's signed HELLO said it takes ticket frames: a robot
+        of an earlier release drops a ``T`` frame, and would never answer again.
+        """
+        return self._channel.ticket if self._peer_tickets else None
 
     @property
     def handshake_complete(self) -> bool:

@@ -22,7 +22,9 @@ per kind:
   responder ``{"a": arrival, "x": nonce, "h": sha256 of the HELLO answered,
   "b": the initiator's arrival as bounded by the responder, "e": ephemeral key,
   "r": refusal reason (only when refusing)}`` (hex strings; no ``e`` in
-  ``--insecure`` mode);
+  ``--insecure`` mode); either side adds ``"tk": 1`` when it takes the ticket
+  frames of ``_admission`` (a robot of an earlier release does not, and is
+  never sent one);
 * ``reveal`` — ``{"x": nonce, "b": the responder's bounded arrival}`` (the
   initiator opens its commitment and confirms the key);
 * ``offer``  — ``{"d": [added condition IRIs...], "z": size}``;
@@ -295,6 +297,8 @@ def _check_hello(payload: dict[str, Any]) -> dict[str, Any] | None:
     has_c, has_x = "c" in payload, "x" in payload
     if has_c == has_x:
         return None
+    if payload.get("tk") == 1:  # either side: it takes ticket frames (``_admission``)
+        out["tk"] = 1
     if "o" in payload:  # either side: the ontologies (and versions) it speaks
         vocabulary = _vocabulary(payload["o"])
         if vocabulary is None:

@@ -29,6 +29,7 @@ from robethichor.transport import (
     SessionConfig,
     TrustStore,
 )
+from robethichor.transport._channel import SecureChannel
 
 P = "https://w3id.org/robethichor/paper#"
 KEYS = {name: Ed25519PrivateKey.generate() for name in ("alice", "bob")}
@@ -307,3 +308,27 @@ def test_a_restarted_robot_knows_no_ticket_and_the_budget_decides_again() -> Non
     net.take("alice", alice.tick(net.now))
     net.run()
     assert len(net.ended["bob"]) == 1 and net.ended["bob"][0].result.authenticated
+
+
+def test_a_peer_whose_hello_does_not_take_tickets_is_never_sent_one(monkeypatch) -> None:
+    """A robot of an earlier release drops ``T`` frames: its peer keeps to ``S`` frames."""
+    signed = SecureChannel.signed
+
+    def as_an_earlier_release(channel, kind, payload):  # bob signs HELLOs without "tk"
+        if channel._me == "bob":
+            payload = {k: v for k, v in payload.items() if k != "tk"}
+        return signed(channel, kind, payload)
+
+    monkeypatch.setattr(SecureChannel, "signed", as_an_earlier_release)
+    alice, bob = _mux("alice"), _mux("bob")
+    net = Net(alice, bob)
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a"), net.now))
+    (first,) = net.queue
+    assert b'"tk":1' in first.data  # alice says she takes tickets ...
+    net.run()
+    assert len(net.ended["alice"]) == 1 and net.ended["alice"][0].result.authenticated
+    net.take("alice", alice.negotiate(_request("alice", "bob", "a2"), net.now))
+    (hello,) = net.queue
+    assert hello.data[:1] == b"S"  # ... bob did not: her next HELLO carries none
+    net.run()
+    assert len(net.ended["bob"]) == 2

@@ -128,11 +128,11 @@ def test_the_starter_draw_is_symmetric_and_fair() -> None:
 def test_the_initiator_commits_before_it_sees_the_responder_nonce() -> None:
     ini, res = _pair(seed=3)
     (hello,) = ini.start(0.0)
-    assert set(hello.payload) == {"a", "c", "T", "q", "w", "e"}  # commitment, no nonce
+    assert set(hello.payload) == {"a", "c", "T", "q", "w", "e", "tk"}  # commitment, no nonce
     assert hello.payload["T"] == list(TASKS)
     res.start(0.0)
     (answer,) = res.receive(hello, 0.01)
-    assert set(answer.payload) == {"a", "x", "h", "b", "e"}
+    assert set(answer.payload) == {"a", "x", "h", "b", "e", "tk"}
     assert answer.payload["h"] == hashlib.sha256(hello.data[65:]).hexdigest()
     reveal = ini.receive(answer, 0.02)[0]
     assert reveal.kind is WireKind.REVEAL
