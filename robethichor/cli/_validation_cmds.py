@@ -89,10 +89,32 @@ def warning_lines(documents: Iterable[_Loaded],
         for v in document.warnings:
             lines.append(f"{document.source}: {v.focus_short or _short(v.focus)} — {v.message}")
     for name, situation in situations:
+        mismatch = _two_users(situation)
+        if mismatch:
+            lines.append(mismatch)
         if situation.active_profile is None:
             lines.append(f"no active profile for {name}: {situation.active_profile_reason}; "
                          "every condition weighs 0")
     return lines
+
+
+def _two_users(situation: Situation) -> str | None:
+    """What to say when the profile and the status name two different users, else None.
+
+    ``--user PROFILE STATUS`` with one user's profile and another's status
+    (a slip of the command line) negotiates for neither of them. Only users
+    named in a namespace of their own are compared: the paper's JSON and a
+    relative IRI name the user after the file (``file:...#user``), so two files
+    of one user differ there.
+    """
+    profile, status = situation.profile, situation.status
+    users = (profile.user, status.user)
+    if None in users or users[0] == users[1] or any(
+            str(u).startswith("file:") for u in users):
+        return None
+    return (f"{profile.source} is the profile of {_short(profile.user)}, but "
+            f"{status.source} is the status of {_short(status.user)}: two different users "
+            "(re:profileOf, re:statusOf); give each user's own profile and status")
 
 
 def no_contended_task(domain: Domain) -> str:

@@ -162,3 +162,31 @@ def test_non_conforming_profile_exits_1_naming_the_file(
     assert code == 1
     assert str(bad) in err
     assert "Traceback" not in err
+
+
+def test_one_user_s_profile_with_another_s_status_is_said(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    # --user PROFILE STATUS with Alice's profile and Bob's status negotiated for
+    # neither of them, without a word.
+    personas = Path(__file__).parent.parent.parent / "examples" / "replication" / "personas"
+    context = ["--context", str(personas.parent / "airport" / "context.ttl")]
+    alice, bob = (personas / "A" / "ethic_profiles.ttl", personas / "B" / "ethic_profiles.ttl")
+    mixed = ["negotiate", "--json", *context,
+             "--user", str(alice), str(personas / "B" / "user_status_airport.ttl"),
+             "--user", str(bob), str(personas / "A" / "user_status_airport.ttl")]
+    code, out, err = _run(capsys, mixed)
+    assert code == 0, err
+    said = [w for w in json.loads(out)["warnings"] if "two different users" in w]
+    assert len(said) == 2, out
+    assert said[0].startswith(f"{alice} is the profile of ") and "A#user" in said[0]
+    assert "B#user" in said[0] and "user_status_airport.ttl is the status of" in said[0]
+    code, out, err = _run(capsys, [a for a in mixed if a != "--json"])
+    assert code == 0 and err.count("two different users") == 2, err
+    # Each user's own pair says nothing of the kind; nor does the paper's JSON,
+    # which names every file's user after the file.
+    own = ["negotiate", "--json", *context,
+           "--user", str(alice), str(personas / "A" / "user_status_airport.ttl"),
+           "--user", str(bob), str(personas / "B" / "user_status_airport.ttl")]
+    for argv in (own, [*_argv("A", "B"), "--json"]):
+        code, out, err = _run(capsys, argv)
+        assert code == 0 and "two different users" not in out + err, out + err
