@@ -97,6 +97,7 @@ def export_legacy(
     if out_dir is not None:
         warnings = _write_folder(out_dir, domain, situation, tasks=tasks, as_task=as_task,
                                  with_profile=profile is not None,
+                                 with_status=status is not None,
                                  with_context=context is not None)
     for warning in warnings:
         typer.echo(f"warning: {warning}", err=True)
@@ -156,7 +157,7 @@ def _situation(domain: Domain, profile: Path | None, status: Path | None,
 
 def _write_folder(out_dir: Path, domain: Domain, situation: Situation | None, *,
                   tasks: list[str] | None, as_task: str | None, with_profile: bool,
-                  with_context: bool) -> list[str]:
+                  with_status: bool, with_context: bool) -> list[str]:
     """``--out DIR``: the domain's two files and the uploads; says what it wrote; warnings."""
     from robethichor.ontology import (
         legacy_active_profile,
@@ -183,7 +184,7 @@ def _write_folder(out_dir: Path, domain: Domain, situation: Situation | None, *,
                                situation=situation if with_context else None), written)
         if with_context:
             _write(out_dir / "active_profile.json", legacy_active_profile(situation), written)
-    if situation is not None and situation.status is not None:
+    if situation is not None and with_status:  # a situation always has a status, maybe empty
         user_status, status_warnings = legacy_user_status(situation)
         warnings.extend(status_warnings)
         _write(out_dir / "user_status.json", user_status, written)

@@ -189,6 +189,21 @@ def test_export_legacy_active_profile_and_domain(capsys, tmp_path):
     assert activations["injured"] == ["d1"]
 
 
+def test_export_legacy_writes_user_status_json_only_for_a_status(capsys, tmp_path):
+    # With --profile alone it wrote an empty user_status.json ({}), which a ROS
+    # connector would take as a user with no condition at all.
+    profile = ["--profile", ALICE / "ethic_profiles.ttl"]
+    code, out, err = _run(capsys, "export", "legacy", *profile, "--out", tmp_path / "p")
+    assert code == 0, err
+    assert sorted(p.name for p in (tmp_path / "p").iterdir()) == [
+        "disposition_activation.json", "ethic_profiles.json", "ethical_implications.json"]
+    assert "wrote 3 files" in out
+    code, out, err = _run(capsys, "export", "legacy", *profile, "--status",
+                          ALICE / "user_status_airport.ttl", "--out", tmp_path / "s")
+    assert code == 0, err
+    assert json.loads((tmp_path / "s" / "user_status.json").read_text())
+
+
 def test_export_legacy_needs_something_to_export(capsys):
     code, _, err = _run(capsys, "export", "legacy")
     assert code == 2 and "--profile" in err
