@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 _Click = Any
 
 __all__ = [
+    "check_targets",
     "console",
     "contended",
     "domain_for",
@@ -190,6 +191,27 @@ def _plain_argument(param: _Click) -> None:
     else:  # typer <= 0.28 writes ``{FILE}`` in the usage line, without the "..."
         named = param.metavar or (param.name or "").upper()
         param.make_metavar = lambda ctx, usage=False: shown if usage else named
+
+
+# -- files a command writes ----------------------------------------------------------
+
+
+def check_targets(targets: Iterable[Path], inputs: Iterable[Path], *, force: bool) -> None:
+    """Refuse, before anything is written, a target that is an input, a folder, or exists.
+
+    An existing file is overwritten only with ``--force``; an input never, so a
+    command pointed at its own folder cannot replace what it read.
+    """
+    from robethichor._errors import InputError
+
+    read = {p.resolve() for p in inputs}
+    for target in dict.fromkeys(targets):
+        if target.resolve() in read:
+            raise InputError("refusing to write over an input file", source=target)
+        if target.is_dir():
+            raise InputError("is a folder, not a file", source=target)
+        if target.exists() and not force:
+            raise InputError("exists; pass --force to overwrite it", source=target)
 
 
 # -- domains, rules and tasks -------------------------------------------------------

@@ -57,30 +57,38 @@ def export_legacy_command(
         "unmodified RobEthiChor-ROS robot, whose mission controller asks only for t1.")
     ] = None,
     rules: RulesOption = [],  # noqa: B006
+    force: Annotated[bool, typer.Option(
+        "--force", help="Overwrite existing output files (an input file never).")] = False,
 ) -> None:
     """The RobEthiChor-ROS JSON: active profile, domain files, profile and status uploads.
 
     With --out DIR: disposition_activation.json, ethical_implications.json,
     and with --profile ethic_profiles.json (the ROS connector's POST /profile
-    body), with --status user_status.json (its POST /status body).
+    body), with --status user_status.json (its POST /status body). An
+    existing file is kept unless --force; an input is never written over.
     """
     export_legacy(domain_files=domain, profile=profile, status=status, context=context,
                   observations=observations, out_file=output, out_dir=out, tasks=tasks,
-                  as_task=as_task, rules=rules)
+                  as_task=as_task, rules=rules, force=force)
 
 
 def export_legacy(
     *, domain_files: list[Path] | None, profile: Path | None, status: Path | None,
     context: Path | None, observations: Path | None, out_file: Path | None,
     out_dir: Path | None, tasks: list[str] | None, as_task: str | None = None,
-    rules: list[Path] | None = None,
+    rules: list[Path] | None = None, force: bool = False,
 ) -> None:
     """Write what the options ask for (see the module docstring); warnings to stderr."""
     from robethichor.ontology import legacy_active_profile
 
-    from ._common import domain_for
+    from ._common import check_targets, domain_for
 
     _check_options(profile, status, context, out_file, out_dir, as_task)
+    inputs = [p for p in (*(domain_files or ()), profile, status, context, observations, *(
+        rules or ())) if p is not None]
+    check_targets(_targets(out_file, out_dir, profile=profile is not None,
+                           status=status is not None, context=context is not None),
+                  inputs, force=force)
     domain = domain_for(domain_files, rules)
     situation = None
     if profile is not None or status is not None:
@@ -101,6 +109,18 @@ def export_legacy(
                                  with_context=context is not None)
     for warning in warnings:
         typer.echo(f"warning: {warning}", err=True)
+
+
+def _targets(out_file: Path | None, out_dir: Path | None, *, profile: bool, status: bool,
+             context: bool) -> list[Path]:
+    """Every file the options will write (``_write_folder`` writes the same ones)."""
+    targets = [out_file] if out_file is not None and profile and context else []
+    if out_dir is not None:
+        written = {"disposition_activation.json": True, "ethical_implications.json": True,
+                   "ethic_profiles.json": profile, "active_profile.json": profile and context,
+                   "user_status.json": status}
+        targets += [out_dir / name for name, wanted in written.items() if wanted]
+    return targets
 
 
 def _check_options(profile: Path | None, status: Path | None, context: Path | None,

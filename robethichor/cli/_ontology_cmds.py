@@ -260,14 +260,9 @@ def _import_targets(files: list[Path], out_dir: Path | None, out_file: Path | No
         targets = [out_dir / f"{n}.ttl" for n in names]
     else:
         return []
-    inputs = {p.resolve() for p in files}
-    for target in dict.fromkeys(targets):
-        if target.resolve() in inputs:
-            raise InputError("refusing to write over an input file", source=target)
-        if target.exists() and not force:
-            raise InputError("exists; pass --force to overwrite it", source=target)
-        if target.exists() and target.is_dir():
-            raise InputError("is a folder, not a file", source=target)
+    from ._common import check_targets
+
+    check_targets(targets, files, force=force)
     return targets
 
 

@@ -204,6 +204,35 @@ def test_export_legacy_writes_user_status_json_only_for_a_status(capsys, tmp_pat
     assert json.loads((tmp_path / "s" / "user_status.json").read_text())
 
 
+def test_export_legacy_never_overwrites_without_force_nor_an_input(capsys, tmp_path):
+    # It wrote over whatever the folder held, a ROS robot's own edited files
+    # included, and over its own inputs; import already refused both.
+    out = tmp_path / "ros"
+    out.mkdir()
+    mine = out / "ethic_profiles.json"
+    mine.write_text('{"airport": {"d1": 5}}\n')
+    export = ["export", "legacy", "--profile", ALICE / "ethic_profiles.ttl",
+              "--status", ALICE / "user_status_airport.ttl", "--out", out]
+    code, _, err = _run(capsys, *export)
+    assert code == 2 and f"{mine}: exists; pass --force to overwrite it" in err, err
+    assert mine.read_text() == '{"airport": {"d1": 5}}\n'
+    assert sorted(p.name for p in out.iterdir()) == ["ethic_profiles.json"]  # nothing written
+    code, _, err = _run(capsys, *export, "--force")
+    assert code == 0, err
+    assert json.loads(mine.read_text())["airport"] != {"d1": 5}
+    # The files it wrote are the paper's JSON: read back as inputs, never written over.
+    again = ["export", "legacy", "--domain", out / "disposition_activation.json",
+             "--domain", out / "ethical_implications.json", "--profile", mine,
+             "--out", out, "--force"]
+    code, _, err = _run(capsys, *again)
+    assert code == 2 and "refusing to write over an input file" in err, err
+    active = tmp_path / "active.json"
+    active.write_text("{}\n")
+    code, _, err = _run(capsys, "export", "legacy", "--profile", ALICE / "ethic_profiles.ttl",
+                        "--context", EXAMPLES / "airport" / "context.ttl", "-o", active)
+    assert code == 2 and "exists; pass --force" in err and active.read_text() == "{}\n"
+
+
 def test_export_legacy_needs_something_to_export(capsys):
     code, _, err = _run(capsys, "export", "legacy")
     assert code == 2 and "--profile" in err
