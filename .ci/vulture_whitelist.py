@@ -33,6 +33,8 @@ _.make_metavar  # cli/_common.py: typer <= 0.28's argument, called for its usage
 _.mtime_ns  # ontology/_parse.py _parsed
 # A uvicorn.Server method overridden (uvicorn calls it while serving).
 _.capture_signals  # agent/_process.py Server
+# A rich.Console method overridden (rich calls it when stdout's reader went away).
+_.on_broken_pipe  # cli/_common.py console()
 # Module __getattr__ (PEP 562): lazy names of robethichor.ontology and .transport.
 _.__getattr__
 # An enum member of the ROS graph's kinds, named for completeness of the table.

@@ -9,6 +9,9 @@ Exit codes (documented in the README and used by every command):
   a value of the wrong type), or the command line itself is wrong;
 * 3 — a runtime failure outside the user's data (network, peer, timeout).
 
+The shell (``robethichor.cli``) adds 130 for Ctrl-C and 141 when stdout's reader
+went away; neither says anything about the input.
+
 Every message carries the offending value: the file, the line when known, and
 the term, so that nobody has to read a traceback to find their mistake.
 """

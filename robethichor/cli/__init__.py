@@ -22,6 +22,7 @@ does not wrap in the middle of a value when piped.
 
 from __future__ import annotations
 
+import errno
 import importlib
 import os
 import sys
@@ -49,6 +50,8 @@ _COMMANDS: dict[str, str] = {
     "resource": "_resource_cmds",  # issue 17
     "audit": "_audit_cmds",  # issue 23
 }
+#: The exit code when stdout's reader went away (128 + SIGPIPE, as a shell reports it).
+EXIT_BROKEN_PIPE = 141
 #: The top-level options that take a value (the caps of ``_root``).
 _VALUED = tuple(f"--max-{name}" for name in ENVIRONMENT)
 
@@ -203,11 +206,35 @@ def _main(argv: list[str] | None, exit_types: _Types, click_errors: _Types,
     except interrupted:
         typer.echo("aborted", err=True)
         return 130
+    except BrokenPipeError:
+        return _reader_gone()
+    except SystemExit as done:
+        # click answers a write to a closed pipe with sys.exit(1), even outside
+        # standalone mode: the reader went away, the input was not found wanting.
+        if isinstance(done.__context__, OSError) and done.__context__.errno == errno.EPIPE:
+            return _reader_gone()
+        raise
     if isinstance(code, int) and not isinstance(code, bool):
         if code == 130:
             typer.echo("aborted", err=True)
         return code
     return 0
+
+
+def _reader_gone() -> int:
+    """Stdout's reader went away (``robethichor validate | head -1``): exit 141, quietly.
+
+    141 is what a shell reports for a command ended by SIGPIPE (128 + 13), so a
+    script tells it from 1, "does not conform", which rich's own handling gave.
+    Stdout is pointed at /dev/null so the interpreter's last flush cannot fail again.
+    """
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # no file descriptor (a test's captured stdout)
+        pass
+    return EXIT_BROKEN_PIPE
 
 
 def run() -> None:

@@ -21,6 +21,7 @@
 from __future__ import annotations
 
 import copy
+import errno
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -57,7 +58,13 @@ def console(*, stderr: bool = False) -> Console:
     """
     from rich.console import Console
 
-    out = Console(soft_wrap=True, stderr=stderr, emoji=False)
+    class _Piped(Console):
+        def on_broken_pipe(self) -> None:
+            # rich's own answer is SystemExit(1), the code of "does not conform": raise
+            # what a plain write raises, which the shell's main() turns into exit 141.
+            raise BrokenPipeError(errno.EPIPE, "Broken pipe")
+
+    out = _Piped(soft_wrap=True, stderr=stderr, emoji=False)
     if not out.is_terminal:
         out.width = _WIDE
     return out
