@@ -27,7 +27,12 @@ rdflib (``<8``):
   (``addN``, ``+=``, ``set`` and the parsers included): ``CountedStore``,
   the context-free memory store (``SimpleMemory``) stamped by each write,
   tells the query store (``_sparql``) that a graph changed without counting
-  it (rdflib's memory stores count by walking every triple).
+  it (rdflib's memory stores count by walking every triple);
+* every read of a graph reaches its store's ``triples``, ``triples_choices``,
+  ``__len__``, ``contexts``, ``query`` or ``update`` (``Graph.__iter__``,
+  ``__contains__``, ``subjects``, the serializers and SPARQL included):
+  ``PendingStore`` keeps a converted document's triples as a list and fills
+  rdflib's indexes from it at the first such call, or at the first write.
 
 pyshacl (``<0.41``):
 
@@ -44,10 +49,11 @@ uploaded (issue 20). This module imports nothing of ``robethichor``.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Mapping
+import threading
+from collections.abc import Generator, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from itertools import count
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import pyoxigraph as ox
 from rdflib import Graph
@@ -60,10 +66,12 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CountedStore",
+    "PendingStore",
     "ILL_TYPED_LOGGER",
     "ILL_TYPED_MESSAGE",
     "WEIRD_BOOLEAN",
     "MemoryStore",
+    "pending_triples",
     "UNBOUND_PREFIX",
     "SyntaxProblem",
     "read_shapes",
@@ -123,6 +131,100 @@ class CountedStore(SimpleMemory):
                context: Graph | None = None) -> None:
         super().remove(triple_pattern, context)
         self.version = next(_WRITES)
+
+
+_Triple = tuple[Node, Node, Node]
+
+
+class PendingStore(CountedStore):
+    """A converted document's store: its triples held as a list until rdflib needs them.
+
+    The paper's JSON is converted into a list of triples, and what a load
+    does with a document -- its copy for the queries, its SHACL run, the
+    closed world's pass, the caps -- reads that list (``pending_triples``),
+    so rdflib's three indexes (two fifths of converting a 1,800-triple
+    status, issue 20) are filled only when something reads or writes the
+    graph through rdflib, once, from the list. ``defer`` is a write (a new
+    version); filling the indexes is none: the content stays what it was.
+    """
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._pending: list[_Triple] | None = None
+        self._fill = threading.Lock()
+        #: What other modules derive from the pending list (its N-Triples text), theirs to key.
+        self.derived: dict[str, object] = {}
+
+    def defer(self, triples: Iterable[_Triple]) -> None:
+        """Hold ``triples`` (with those already added) as the graph's content, once each."""
+        self._filled()
+        held = dict.fromkeys(t for t, _ in SimpleMemory.triples(self, (None, None, None)))
+        SimpleMemory.remove(self, (None, None, None))  # (a dict's keys: distinct, as the store's)
+        held.update(dict.fromkeys((s, p, o) for s, p, o in triples))
+        self._pending = list(held)
+        self.derived = {}
+        self.version = next(_WRITES)
+
+    def pending(self) -> list[_Triple] | None:
+        """Every triple, distinct, while rdflib's indexes are unfilled (None once filled)."""
+        return self._pending
+
+    def _filled(self) -> None:
+        if self._pending is None:
+            return
+        with self._fill:
+            pending = self._pending
+            if pending is not None:
+                add = SimpleMemory.add
+                for triple in pending:
+                    add(self, triple, None)  # type: ignore[arg-type]  # context-free store
+                self.derived = {}
+                self._pending = None
+
+    def add(self, triple: _Triple, context: Graph, quoted: bool = False) -> None:
+        self._filled()
+        super().add(triple, context, quoted)
+
+    def addN(self, quads: Iterable[tuple[Node, Node, Node, Graph]]) -> None:  # noqa: N802
+        self._filled()
+        super().addN(quads)
+
+    def remove(self, triple_pattern: tuple[Node | None, Node | None, Node | None],
+               context: Graph | None = None) -> None:
+        self._filled()
+        super().remove(triple_pattern, context)
+
+    def triples(self, triple_pattern: Any, context: Any = None) -> Iterator[Any]:  # noqa: D102
+        self._filled()  # (Any: rdflib's own signature, patterns with paths included)
+        return super().triples(triple_pattern, context)
+
+    def triples_choices(self, triple: Any, context: Any = None
+                        ) -> Generator[Any, None, None]:  # noqa: D102
+        self._filled()
+        yield from super().triples_choices(triple, context)
+
+    def __len__(self, context: Graph | None = None) -> int:
+        if self._pending is not None:
+            return len(self._pending)
+        return super().__len__(context)
+
+    def contexts(self, triple: Any = None) -> Generator[Any, None, None]:  # noqa: D102
+        self._filled()
+        yield from super().contexts(triple)
+
+    def query(self, *args: Any, **kwargs: Any) -> Any:  # noqa: D102
+        self._filled()
+        return super().query(*args, **kwargs)
+
+    def update(self, *args: Any, **kwargs: Any) -> Any:  # noqa: D102
+        self._filled()
+        return super().update(*args, **kwargs)
+
+
+def pending_triples(graph: Graph) -> list[_Triple] | None:
+    """A converted document's distinct triples, while rdflib has not read them (else None)."""
+    store = graph.store
+    return store.pending() if isinstance(store, PendingStore) else None
 
 
 def version_of(graph: Graph) -> int | None:

@@ -17,20 +17,20 @@ import re as _re
 from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
-from typing import NamedTuple, Protocol
+from typing import NamedTuple, Protocol, cast
 from urllib.parse import quote
 
 from rdflib import Graph, Literal, Namespace, URIRef
 
 from robethichor._errors import InputError
 
-from ._engines import CountedStore
+from ._engines import PendingStore
 from ._json import load_json
 from ._limits import check_legacy
 from ._namespaces import LEGACY, OWL, PAPER, RDF, RDFS, RE, SKOS, XSD, bind_all
 from ._parse import read_bounded
 from ._report import Violation
-from ._sparql import Triple, adopt
+from ._sparql import Triple
 
 __all__ = [
     "JSON_KINDS",
@@ -139,17 +139,18 @@ def json_kind(data: object, path: Path | str) -> str:
 
 
 def _document_graph() -> Graph:
-    """The graph a converted document gets: rdflib's context-free store, with versions.
+    """The graph a converted document gets: rdflib's context-free store, filled on demand.
 
     A document's own graph never needs named graphs, and the context-free
-    store adds and finds triples in about half the time: at n = 300 a status
-    is 1,800 triples, and the scalability grid converts 250 of them. Its
-    version tells the query store a change without counting the triples
-    (``_engines.CountedStore``). Only the core prefixes and the project's are
-    bound, not rdflib's thirty defaults (0.6 ms per document; a document
-    uses none of them).
+    store adds and finds triples in about half the time; a profile's or
+    status's triples are held as a list (``_engines.PendingStore``) that the
+    query store, the SHACL run and the load's checks read, so the store is
+    filled only when rdflib itself reads the graph. Its version tells the
+    query store a change without counting the triples. Only the core
+    prefixes and the project's are bound, not rdflib's thirty defaults (0.6
+    ms per document; a document uses none of them).
     """
-    return bind_all(Graph(store=CountedStore(), bind_namespaces="core"))
+    return bind_all(Graph(store=PendingStore(), bind_namespaces="core"))
 
 
 _BOOLEANS = {True: Literal(True), False: Literal(False)}
@@ -162,16 +163,14 @@ def _integer(value: int) -> Literal:
 
 
 def _filled(graph: Graph, triples: list[Triple]) -> Graph:
-    """``graph`` with ``triples`` added in bulk, its query copy made from the same list.
+    """``graph`` holding ``triples`` (and the few it holds already) as its pending list.
 
-    A profile or status is built as a list and copied once into each store
-    (rdflib's and the query store's), never walked back out of rdflib's
-    (issue 20: "JSON converts straight into the store"). Triples the graph
-    already holds (a context class minted for a free name) are copied too.
+    A profile or status is built as a list that every later step reads
+    (issue 20: "JSON converts straight into the store"): the query store and
+    the validating store load its N-Triples text, and rdflib's indexes are
+    filled only when something reads the graph through rdflib.
     """
-    triples = [*graph, *triples]
-    graph.addN((s, p, o, graph) for s, p, o in triples)
-    adopt(graph, triples)
+    cast(PendingStore, graph.store).defer(triples)
     return graph
 
 

@@ -11,7 +11,7 @@ from rdflib.term import Node
 
 from robethichor._limits import Limits, current_limits, over_cap
 
-from ._engines import MemoryStore
+from ._engines import MemoryStore, pending_triples
 from ._namespaces import RDFS, RE, SKOS
 
 __all__ = ["CappedStore", "check_legacy", "check_terms"]
@@ -63,12 +63,15 @@ def _check(kind: str, count: int, size: int | None, source: object, limits: Limi
 def check_terms(kind: str, graph: Graph, source: object, limits: Limits | None = None) -> None:
     """Refuse an RDF document of ``kind`` holding more terms than the caps (exit 2, 400)."""
     limits = limits or current_limits()
-    if kind == "profile":
-        count = sum(1 for _ in graph.triples((None, _GRADE, None)))
-    elif kind == "status":
-        count = sum(1 for _ in graph.triples((None, _ASSERTION, None)))
+    pending = pending_triples(graph)  # a converted document: its list, rdflib's store unfilled
+    if kind in ("profile", "status"):
+        counted = _GRADE if kind == "profile" else _ASSERTION
+        only = frozenset((counted,))  # (a set's look-up: no rdflib ``__eq__`` per triple)
+        count = (sum(1 for _ in graph.triples((None, counted, None))) if pending is None
+                 else sum(1 for _, p, _ in pending if p in only))
     else:
-        count = sum(1 for _, p, o in graph if isinstance(o, Literal) and p not in _ANNOTATIONS)
+        count = sum(1 for _, p, o in (graph if pending is None else pending)
+                    if isinstance(o, Literal) and p not in _ANNOTATIONS)
     _check(kind, count, len(graph), source, limits)
 
 

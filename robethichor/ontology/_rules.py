@@ -50,6 +50,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlparse
 from urllib.request import url2pathname
 
+import pyoxigraph as ox
 from rdflib import Graph, Literal, URIRef
 from rdflib.term import Node
 
@@ -60,14 +61,17 @@ from robethichor._resources import data_dir
 from ._domain import Domain
 from ._namespaces import RDF, RDFS, RE, RULES, XSD
 from ._sparql import (
+    INIT_NS,
+    OPAQUE,
+    VARIABLE,
+    Triple,
+    blank_spans,
     check,
     construct,
     construct_parts,
-    is_variable,
-    named_iris,
     query_text,
+    rdflib_triples,
     scratch,
-    template_triples,
     union,
 )
 
@@ -155,11 +159,59 @@ class Rule:
         return _reads(self.text)
 
 
+# -- what a rule's text says, without a parser in Python (spans: ``_sparql``) --------
+
+_PREFIXES = {prefix: str(namespace) for prefix, namespace in INIT_NS.items()}
+_PREFIX_DECL = _re.compile(r"PREFIX\s+([\w.-]*):\s*<([^>]*)>", _re.IGNORECASE)
+_PREFIXED = _re.compile(r"(?<![\w?$:])([A-Za-z][\w.-]*)?:((?:[\w-]|\.(?=[\w-]))*)")
+_VAR_NS = "urn:robethichor:variable:"
+
+
+def _template_triples(text: str) -> list[Triple]:
+    """The triples a CONSTRUCT ``text``'s template names, a variable as ``urn:...variable:v``.
+
+    Oxigraph reads the template (as ``CONSTRUCT { ... } WHERE {}`` with each
+    variable turned into an IRI), so what a rule concludes is known without
+    parsing the rule in Python.
+    """
+    prologue, template, _where = construct_parts(text)
+    masked = blank_spans(template)
+    pieces, last = [], 0
+    for match in VARIABLE.finditer(masked):
+        pieces += [template[last:match.start()], f"<{_VAR_NS}{match.group(1)}>"]
+        last = match.end()
+    pieces.append(template[last:])
+    query = f"{prologue}CONSTRUCT {{{''.join(pieces)}}} WHERE {{}}"
+    result = ox.Store().query(query, prefixes=_PREFIXES)
+    assert isinstance(result, ox.QueryTriples)  # a CONSTRUCT text, composed just above
+    return rdflib_triples(result)
+
+
+def _is_variable(term: Node) -> bool:
+    """Whether ``term`` (from ``_template_triples``) stands for a variable of the template."""
+    return isinstance(term, URIRef) and term.startswith(_VAR_NS)
+
+
+def _named_iris(text: str, part: str) -> frozenset[str]:
+    """Every IRI ``part`` (a piece of ``text``) names, prefixed names resolved with ``text``'s."""
+    prefixes = {**_PREFIXES, **dict(_PREFIX_DECL.findall(_masked_comments(text)))}
+    found = {m.group()[1:-1] for m in OPAQUE.finditer(part) if m.group().startswith("<")}
+    for match in _PREFIXED.finditer(blank_spans(part)):
+        namespace = prefixes.get(match.group(1) or "")
+        if namespace is not None:
+            found.add(namespace + match.group(2))
+    return frozenset(found)
+
+
+def _masked_comments(text: str) -> str:
+    return _re.sub(r"(?m)^\s*#[^\n]*", "", text)
+
+
 @lru_cache(maxsize=256)
 def _concludes(text: str) -> tuple[tuple[str, str], ...]:
     out = []
-    for _s, p, o in template_triples(text):
-        if not isinstance(o, URIRef) or is_variable(o):
+    for _s, p, o in _template_triples(text):
+        if not isinstance(o, URIRef) or _is_variable(o):
             continue
         if p == RE.condition:
             out.append(("condition", str(o)))
@@ -170,7 +222,7 @@ def _concludes(text: str) -> tuple[tuple[str, str], ...]:
 
 @lru_cache(maxsize=256)
 def _reads(text: str) -> frozenset[str]:
-    return named_iris(text, construct_parts(text)[2])
+    return _named_iris(text, construct_parts(text)[2])
 
 
 @dataclass(frozen=True, slots=True)

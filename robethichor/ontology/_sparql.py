@@ -13,8 +13,10 @@ store once, as a named graph of its own, and a query runs over the named
 graphs of the graphs it is given (their union, as ``ReadOnlyGraphAggregate``
 gave it). A graph is copied again when it changed (the rules' working graph
 grows between rounds), and dropped from the store when the graph is
-collected. A graph on a ``CountedStore`` (the converted documents) tells a
-change by its store's version, stamped by every write; any other by its size,
+collected. A converted document (the paper's JSON, on a ``PendingStore``) is
+copied from its N-Triples text, parsed in Rust, not term by term. A graph on a
+``CountedStore`` tells a change by its store's version, stamped by every
+write; any other by its size,
 so such a graph must not be edited in place after a query read it except by
 adding triples, which the loaded documents, the domain and the working graphs
 all respect. Inputs reach a query only as bound values
@@ -48,17 +50,18 @@ from rdflib.term import Node
 
 from robethichor._resources import query_path
 
-from ._engines import version_of
+from ._engines import PendingStore, pending_triples, version_of
 from ._namespaces import OWL, PAPER, RDF, RDFS, RE, SKOS, XSD
 
 __all__ = [
     "INIT_NS",
-    "adopt",
     "check",
     "construct",
+    "OPAQUE",
+    "VARIABLE",
     "construct_parts",
-    "is_variable",
-    "named_iris",
+    "blank_spans",
+    "pending_text",
     "native",
     "native_triples",
     "native_quads_of",
@@ -71,7 +74,6 @@ __all__ = [
     "rdflib_triples",
     "scratch",
     "select",
-    "template_triples",
     "union",
 ]
 
@@ -186,6 +188,48 @@ def native_triples(triples: Iterable[Triple]) -> list[tuple[Any, Any, Any]]:  # 
     return out
 
 
+#: An IRI written as it is in N-Triples: no character the syntax escapes or ends an IRI on.
+_PLAIN_IRI = _re.compile(r'[^<>"{}|^`\\\x00-\x20]*')
+_NTRIPLES = ox.RdfFormat.N_TRIPLES
+
+
+def _written(term: Node) -> str | None:
+    """``term`` in N-Triples, as oxigraph writes it; None for a blank node (labels not kept)."""
+    if type(term) is URIRef and _PLAIN_IRI.fullmatch(term):
+        return f"<{term}>"  # (the loader checks the IRI, as ``NamedNode`` would)
+    return None if isinstance(term, BNode) else str(native(term))
+
+
+def pending_text(graph: Graph) -> str | None:
+    """A converted document's triples as N-Triples (``PendingStore``), written once; else None.
+
+    None too when a term has no plain form (a blank node): such a graph is
+    converted term by term. Each distinct term object is written once.
+    """
+    triples = pending_triples(graph)
+    if triples is None:
+        return None
+    derived = cast(PendingStore, graph.store).derived
+    found = derived.get("ntriples")
+    if found is None:
+        seen: dict[int, str | None] = {}
+        lines = []
+        for triple in triples:
+            parts = []
+            for term in triple:
+                key = id(term)  # (the list holds every term: no id is reused meanwhile)
+                text = seen[key] if key in seen else seen.setdefault(key, _written(term))
+                parts.append(text)
+            if None in parts:
+                found = ""
+                break
+            lines.append(f"{parts[0]} {parts[1]} {parts[2]} .\n")
+        else:
+            found = "".join(lines)
+        derived["ntriples"] = found
+    return cast(str, found) or None
+
+
 def rdflib_triples(triples: Iterable[ox.Triple | ox.Quad]) -> list[Triple]:
     """rdflib ``(s, p, o)`` tuples for oxigraph triples or quads (their graph left out)."""
     conv = _rdflib
@@ -268,9 +312,10 @@ class _Graphs:
                 return found[1]
             name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
             version = version_of(graph)  # read before the triples: a later write changes it
-            triples = native_triples(graph)  # (else the size, from the triples just read)
+            if version is None or not self._loaded(graph, name):
+                triples = native_triples(graph)  # (else the size, from the triples just read)
+                self.store.extend([ox.Quad(s, p, o, name) for s, p, o in triples])
             stamp = (0, len(triples)) if version is None else (1, version)
-            self.store.extend([ox.Quad(s, p, o, name) for s, p, o in triples])
             if found is not None:
                 self._drop(key, found[1])
             finalizer = weakref.finalize(graph, self._drop, key, name)
@@ -278,21 +323,16 @@ class _Graphs:
             self.kept[key] = (weakref.ref(graph), name, stamp)
             return name
 
-    def adopt(self, graph: Graph, triples: Sequence[Triple]) -> None:
-        """Copy ``graph`` from ``triples``, its very triples, without walking the graph (a
-        converter that built the list to fill ``graph`` hands it on, issue 20)."""
-        key = id(graph)
-        with self.lock:
-            stamp = (0, len(triples))  # checked against the graph once, at its first query
-            name = _NAMED(f"urn:robethichor:graph:{next(self.names)}")
-            quad = ox.Quad
-            self.store.extend([quad(s, p, o, name) for s, p, o in native_triples(triples)])
-            found = self.kept.get(key)
-            if found is not None:
-                self._drop(key, found[1])
-            finalizer = weakref.finalize(graph, self._drop, key, name)
-            finalizer.atexit = False
-            self.kept[key] = (weakref.ref(graph), name, stamp)
+    def _loaded(self, graph: Graph, name: ox.NamedNode) -> bool:
+        """Whether a converted document's N-Triples text (``pending_text``) filled ``name``."""
+        text = pending_text(graph)
+        if text is None:
+            return False
+        try:
+            self.store.load(text, format=_NTRIPLES, to_graph=name)  # all or nothing
+        except SyntaxError:  # an IRI oxigraph refuses: converted term by term, which says so
+            return False
+        return True
 
     def _drop(self, key: int, name: ox.NamedNode) -> None:
         found = self.kept.get(key)
@@ -302,15 +342,6 @@ class _Graphs:
 
 
 _GRAPHS = _Graphs()
-
-
-def adopt(graph: Graph, triples: Sequence[Triple]) -> None:
-    """Give the query store ``graph``'s copy from ``triples``: the graph's triples, once each.
-
-    Should the list and the graph differ in size, the graph is copied again at its
-    first query (the size check), so a wrong list costs time, never a wrong answer.
-    """
-    _GRAPHS.adopt(graph, triples)
 
 
 def native_quads_of(graph: Graph) -> list[ox.Quad]:
@@ -412,8 +443,8 @@ def _values_at(text: str) -> tuple[int, frozenset[str]]:
     """Where the WHERE group of a CONSTRUCT ``text`` opens, and the variables ``text`` names."""
     prologue, template, where = construct_parts(text)
     start = len(text) - len(where)
-    return (start + _masked(where).index("{") + 1,
-            frozenset(m.group(1) for m in _VARIABLE.finditer(_masked(text))))
+    return (start + blank_spans(where).index("{") + 1,
+            frozenset(m.group(1) for m in VARIABLE.finditer(blank_spans(text))))
 
 
 def _opening_values(text: str, bindings: Mapping[str, Node]) -> str:
@@ -447,17 +478,14 @@ def check(text: str) -> str:
 # -- what a rule's text says, without a parser in Python -------------------------------
 
 #: IRIs, strings and comments: the spans whose braces, ``?`` and ``:`` are no syntax.
-_OPAQUE = _re.compile(r'<[^<>"{}|^`\\\s]*>|"""(?:.|\n)*?"""|\'\'\'(?:.|\n)*?\'\'\''
+OPAQUE = _re.compile(r'<[^<>"{}|^`\\\s]*>|"""(?:.|\n)*?"""|\'\'\'(?:.|\n)*?\'\'\''
                       r'|"(?:[^"\\\n]|\\.)*"|\'(?:[^\'\\\n]|\\.)*\'|#[^\n]*')
-_VARIABLE = _re.compile(r"[?$]([A-Za-z_][\w]*)")
-_PREFIX_DECL = _re.compile(r"PREFIX\s+([\w.-]*):\s*<([^>]*)>", _re.IGNORECASE)
-_PREFIXED = _re.compile(r"(?<![\w?$:])([A-Za-z][\w.-]*)?:((?:[\w-]|\.(?=[\w-]))*)")
-_VAR_NS = "urn:robethichor:variable:"
+VARIABLE = _re.compile(r"[?$]([A-Za-z_][\w]*)")
 
 
-def _masked(text: str) -> str:
+def blank_spans(text: str) -> str:
     """``text`` with IRIs, strings and comments blanked to spaces, each span kept in place."""
-    return _OPAQUE.sub(lambda m: " " * len(m.group()), text)
+    return OPAQUE.sub(lambda m: " " * len(m.group()), text)
 
 
 def _braces(masked: str, start: int) -> tuple[int, int]:
@@ -476,7 +504,7 @@ def _braces(masked: str, start: int) -> tuple[int, int]:
 
 def construct_parts(text: str) -> tuple[str, str, str]:
     """The prologue (PREFIX lines), the template and the WHERE part of a CONSTRUCT ``text``."""
-    masked = _masked(text)
+    masked = blank_spans(text)
     keyword = _re.search(r"\bCONSTRUCT\b", masked, _re.IGNORECASE)
     if keyword is None:
         raise SyntaxError("not a CONSTRUCT query")
@@ -484,47 +512,6 @@ def construct_parts(text: str) -> tuple[str, str, str]:
     if masked[keyword.end():opened].strip():
         raise SyntaxError("a CONSTRUCT WHERE query has no template of its own")
     return text[:keyword.start()], text[opened + 1:closed], text[closed + 1:]
-
-
-def template_triples(text: str) -> list[Triple]:
-    """The triples a CONSTRUCT ``text``'s template names, a variable as ``urn:...variable:v``.
-
-    Oxigraph reads the template (as ``CONSTRUCT { ... } WHERE {}`` with each
-    variable turned into an IRI), so what a rule concludes is known without
-    parsing the rule in Python.
-    """
-    prologue, template, _where = construct_parts(text)
-    masked = _masked(template)
-    pieces, last = [], 0
-    for match in _VARIABLE.finditer(masked):
-        pieces += [template[last:match.start()], f"<{_VAR_NS}{match.group(1)}>"]
-        last = match.end()
-    pieces.append(template[last:])
-    query = f"{prologue}CONSTRUCT {{{''.join(pieces)}}} WHERE {{}}"
-    result = ox.Store().query(query, prefixes=_PREFIXES)
-    assert isinstance(result, ox.QueryTriples)  # a CONSTRUCT text, composed just above
-    back = _rdflib
-    return [(back(t.subject), back(t.predicate), back(t.object)) for t in result]
-
-
-def is_variable(term: Node) -> bool:
-    """Whether ``term`` (from ``template_triples``) stands for a variable of the template."""
-    return isinstance(term, URIRef) and term.startswith(_VAR_NS)
-
-
-def named_iris(text: str, part: str) -> frozenset[str]:
-    """Every IRI ``part`` (a piece of ``text``) names, prefixed names resolved with ``text``'s."""
-    prefixes = {**_PREFIXES, **dict(_PREFIX_DECL.findall(_masked_comments(text)))}
-    found = {m.group()[1:-1] for m in _OPAQUE.finditer(part) if m.group().startswith("<")}
-    for match in _PREFIXED.finditer(_masked(part)):
-        namespace = prefixes.get(match.group(1) or "")
-        if namespace is not None:
-            found.add(namespace + match.group(2))
-    return frozenset(found)
-
-
-def _masked_comments(text: str) -> str:
-    return _re.sub(r"(?m)^\s*#[^\n]*", "", text)
 
 
 def scratch() -> Graph:

@@ -38,7 +38,6 @@ key is chosen against the others; kept together, that can be read in one place.
 from __future__ import annotations
 
 import hashlib
-import re
 import threading
 import typing
 from collections import OrderedDict
@@ -47,8 +46,8 @@ from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Generic, Self, TypeVar, cast
 
-from rdflib import Graph, Literal, Namespace, URIRef
-from rdflib.namespace import RDF, SH
+from rdflib import Graph, Literal, Namespace
+from rdflib.namespace import SH
 from rdflib.paths import Path as RdfPath
 from rdflib.term import Node
 
@@ -56,6 +55,7 @@ from robethichor._errors import InputError
 from robethichor._limits import regular_file
 from robethichor._resources import data_dir
 
+from ._engines import pending_triples
 from ._kept_reports import keep_report, kept_report
 from ._native import (
     NativeQuad,
@@ -63,12 +63,13 @@ from ._native import (
     graph_quads,
     harvest,
     native_quads,
+    report_violations,
     run_pyshacl_native,
     subject_marks,
 )
 from ._parse import parse_rdf, read_bounded
-from ._report import ValidationReport, Violation, compact, sort_key
-from ._sparql import PathPattern, Quad, Triple, TriplePattern
+from ._report import ValidationReport, sort_key
+from ._sparql import PathPattern, Quad, Triple, TriplePattern, pending_text
 
 if TYPE_CHECKING:
     from pyshacl import ShapesGraph
@@ -81,11 +82,6 @@ __all__ = ["Shapes", "load_shapes", "run_pyshacl", "validate"]
 RSH = Namespace("https://w3id.org/robethichor/shapes#")
 _TRUE = Literal(True)
 
-_COUNT_WORDS = {
-    "MaxCountConstraintComponent": "more than one value",
-    "MinCountConstraintComponent": "no value",
-}
-_PLACEHOLDER = re.compile(r"\{[?$](this|value|path)\}")
 
 
 class _KeptAnswers(Graph):
@@ -296,13 +292,11 @@ def run_pyshacl(
         store = NativeStore()
         if ontology is not None:
             store.extend(_unmarked(ontology))
-        documents = [q for data in graphs for q in _unmarked(data)]
-        store.extend(documents)
+        marks = _laid(store, graphs, marked=ontology is not None)
         if ontology is not None:
-            marks = _checked(documents)
-            store.extend([*marks, *native_quads([_flag(len(marks), ontology)])])
+            store.extend(native_quads([_flag(len(marks), ontology)]))
         results = _pyshacl(store, shapes)
-    violations = tuple(sorted(_violations(results), key=sort_key))
+    violations = tuple(sorted(report_violations(results), key=sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
     report = ValidationReport(conforms=conforms, violations=violations)
     if key is not None:
@@ -397,9 +391,43 @@ def _flag(marks: int, ontology: Graph) -> Triple:
 
 def _unmarked(graph: Graph) -> list[NativeQuad]:
     """The native quads of ``graph`` without any mark it carries: no input can hide itself."""
-    if not any(True for mark in _MARKS for _ in graph.triples((None, mark, None))):
+    if not _has_marks(graph):
         return graph_quads(graph)  # converted once, shared with the queries' copy
     return native_quads(t for t in graph if t[1] not in _MARKS)
+
+
+def _has_marks(graph: Graph) -> bool:
+    pending = pending_triples(graph)  # a converted document: its list, not rdflib's indexes
+    if pending is not None:
+        marks = frozenset(_MARKS)
+        return any(p in marks for _, p, _ in pending)
+    return any(True for mark in _MARKS for _ in graph.triples((None, mark, None)))
+
+
+def _laid(store: NativeStore, graphs: Sequence[Graph], *, marked: bool = True
+          ) -> list[NativeQuad]:
+    """``graphs`` added to ``store``, with their marks unless not ``marked``: the marks.
+
+    A converted document (``_engines.PendingStore``) is loaded from its N-Triples
+    text, in Rust, its subjects marked from its list; any other as native quads.
+    Either way the store gets the same quads.
+    """
+    documents: list[NativeQuad] = []
+    subjects: dict[Node, None] = {}
+    for graph in graphs:
+        pending = None if _has_marks(graph) else pending_triples(graph)
+        text = None if pending is None else pending_text(graph)
+        if pending is not None and text is not None and store.load(text):
+            subjects.update(dict.fromkeys(s for s, _, _ in pending))
+        else:
+            documents.extend(_unmarked(graph))
+    store.extend(documents)
+    if not marked:
+        return []
+    loaded = native_quads((s, RSH.checked, _TRUE) for s in subjects)
+    marks = list(dict.fromkeys([*loaded, *_checked(documents)]))
+    store.extend(marks)
+    return marks
 
 
 def _checked(documents: Iterable[NativeQuad]) -> list[NativeQuad]:
@@ -443,9 +471,12 @@ class _Background:
 
     def validate(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
         with self.lock:
+            size = sum(len(p) for g in graphs if (p := pending_triples(g)) is not None)
+            if _worn(len(self.removed) + size, len(self.quads)):
+                return self._validate_then_rebuild(graphs, shapes)
             documents = [q for data in graphs for q in _unmarked(data)]
             if _worn(len(self.removed) + len(documents), len(self.quads)):
-                return self._validate_then_rebuild(documents, shapes)
+                return self._validate_then_rebuild(graphs, shapes)
             store = self.store
             added: set[NativeQuad] = set()
             try:
@@ -459,13 +490,12 @@ class _Background:
                 if _worn(len(self.removed), len(self.quads)):
                     self.store, self.removed = self._built(), set()
 
-    def _validate_then_rebuild(self, documents: list[NativeQuad], shapes: Graph) -> Graph:
+    def _validate_then_rebuild(self, graphs: Sequence[Graph], shapes: Graph) -> Graph:
         """A batch that wears the store out anyway: laid over it, then the store built afresh
         (a finally), so the grid's 60,000 status quads are never looked up or removed."""
         store = self.store
         try:
-            store.extend(documents)
-            store.extend(_checked(documents))
+            _laid(store, graphs)
             return _pyshacl(store, shapes)
         finally:
             self.store, self.removed = self._built(), set()
@@ -483,67 +513,3 @@ _BACKGROUNDS: _Kept[Graph, _Background] = _Kept(_Background)
 
 def _background(digest: str, ontology: Graph) -> _Background:
     return _BACKGROUNDS.get(digest, ontology)
-
-
-def _violations(results: Graph) -> list[Violation]:
-    found: set[Violation] = set()
-    for result in results.subjects(RDF.type, SH.ValidationResult):
-        focus = results.value(result, SH.focusNode)
-        path = results.value(result, SH.resultPath)
-        value = results.value(result, SH.value)
-        component = results.value(result, SH.sourceConstraintComponent)
-        shape = results.value(result, SH.sourceShape)
-        severity = results.value(result, SH.resultSeverity)
-        messages = sorted(str(m) for m in results.objects(result, SH.resultMessage))
-        focus_text = _term(focus) or ""
-        path_text = _term(path) if isinstance(path, URIRef) else None
-        value_text = _term(value)
-        constraint = _local(component) if component is not None else ""
-        message = "; ".join(messages) or f"{focus_text} does not conform to {_term(shape)}"
-        message = _fill(
-            message, this=focus_text, value=value, path=path_text, constraint=constraint
-        )
-        found.add(
-            Violation(
-                focus=focus_text,
-                path=path_text,
-                value=value_text,
-                constraint=constraint,
-                message=message,
-                shape=str(shape) if isinstance(shape, URIRef) else None,
-                severity=_local(severity) if severity is not None else "Violation",
-            )
-        )
-    return list(found)
-
-
-def _fill(
-    message: str, *, this: str, value: Node | None, path: str | None, constraint: str
-) -> str:
-    """Substitute ``{$this}``/``{$value}``/``{$path}`` (pyshacl does so only for SPARQL results).
-
-    A literal value is shown quoted, as the user wrote it; a count constraint
-    has no value node, so ``{$value}`` says what was counted instead.
-    """
-    if value is None:
-        shown = _COUNT_WORDS.get(constraint, "no value")
-    elif isinstance(value, Literal):
-        shown = f'"{value}"'
-    else:
-        shown = str(value)
-    values = {"this": this, "value": shown, "path": path or ""}
-    filled = _PLACEHOLDER.sub(lambda m: values[m.group(1)], message)
-    return compact(filled)
-
-
-def _term(node: Node | None) -> str | None:
-    """An IRI as written, a literal by its lexical form (what a user typed)."""
-    return None if node is None else str(node)
-
-
-def _local(node: Node) -> str:
-    text = str(node)
-    for sep in ("#", "/"):
-        if sep in text:
-            return text.rsplit(sep, 1)[1]
-    return text

@@ -51,6 +51,7 @@ from functools import lru_cache
 from rdflib import Graph, URIRef
 from rdflib.term import Node
 
+from ._engines import pending_triples
 from ._namespaces import LEGACY, OWL, PREFIXES, RDF, RDFS, SKOS, english_text, namespace_of
 from ._report import Violation, compact
 
@@ -189,27 +190,55 @@ class _Typo:
         return self.make_note()
 
 
+def _refusable(lists: Iterable[list[tuple[Node, Node, Node]]], known: frozenset[str],
+               closed: frozenset[str]) -> bool:
+    """Whether triples use a term the loop of ``_undeclared`` would report (it reads a
+    predicate, and an object that is an IRI): an undeclared one not left open."""
+    terms: set[Node] = set()
+    for triples in lists:
+        terms.update(p for _, p, _ in triples)
+        terms.update(o for _, _, o in triples if isinstance(o, URIRef))
+    for term in terms:
+        if not isinstance(term, URIRef) or str(term) in known:
+            continue
+        namespace = namespace_of(str(term))
+        if namespace in closed or namespace == str(LEGACY) or namespace not in _published():
+            return True
+    return False
+
+
 def _undeclared(graphs: Sequence[Graph], domain_graph: Graph) -> list[_Typo]:
-    """Each undeclared term of a closed namespace that ``graphs`` use, once per subject."""
+    """Each undeclared term of a closed namespace that ``graphs`` use, once per subject.
+
+    Converted documents (``_engines.PendingStore``) are read from their lists:
+    when none uses a term that could be reported, rdflib's indexes stay unfilled.
+    """
     vocabulary = _vocabulary(domain_graph)
+    lists = [None if g is domain_graph else pending_triples(g) for g in graphs]
     own: set[str] = set()
-    own_labels: dict[str, list[str]] = {}
     bound: set[str] = set()
-    for graph in graphs:
+    for graph, triples in zip(graphs, lists, strict=True):
         bound.update(str(ns) for _, ns in graph.namespaces())
         if graph is domain_graph:
             continue
-        own.update(str(s) for s in graph.subjects() if isinstance(s, URIRef))
-        for predicate in _LABELS:
-            for s, label in graph.subject_objects(predicate):
-                own_labels.setdefault(str(s), []).append(str(label))
+        subjects = graph.subjects() if triples is None else {s for s, _, _ in triples}
+        own.update(str(s) for s in subjects if isinstance(s, URIRef))
     known = vocabulary.declared | own
     mine = own - vocabulary.declared
-    labels = ChainMap(vocabulary.labels, own_labels)  # the domain's label wins, as before
     described = vocabulary.described | {namespace_of(t) for t in mine}
     # A prefix of a loaded file whose namespace nothing loaded declares a term in.
     stray = bound - described - _published() - {str(LEGACY)}
     closed = vocabulary.namespaces | stray
+    pending = [t for t in lists if t is not None]
+    if len(pending) == len(graphs) and not _refusable(pending, known, closed):
+        return []
+    own_labels: dict[str, list[str]] = {}
+    for graph in graphs:
+        if graph is not domain_graph:
+            for predicate in _LABELS:
+                for s, label in graph.subject_objects(predicate):
+                    own_labels.setdefault(str(s), []).append(str(label))
+    labels = ChainMap(vocabulary.labels, own_labels)  # the domain's label wins, as before
     # Suggestions name declared terms, never a document's own nodes (a grade).
     suggestible = vocabulary.suggestible + [t for t in mine
                                             if namespace_of(t) in vocabulary.namespaces]

@@ -149,6 +149,53 @@ def test_every_write_to_a_counted_graph_changes_its_version():
     assert _engines.version_of(Graph()) is None  # any other store: counted by size
 
 
+_READS = {
+    "iter": lambda g: sorted(g),
+    "len": len,
+    "contains": lambda g: (EX.s, EX.p, Literal(1)) in g,
+    "subjects": lambda g: sorted(g.subjects()),
+    "objects": lambda g: sorted(g.objects(EX.s, EX.p)),
+    "triples": lambda g: sorted(g.triples((None, EX.q, None))),
+    "choices": lambda g: sorted(g.triples_choices((EX.s, [EX.p, EX.q], None))),
+    "value": lambda g: g.value(EX.t, EX.q),
+    "sparql": lambda g: sorted(tuple(row) for row in g.query("SELECT ?s ?o WHERE { ?s ?p ?o }")),
+    "serialize": lambda g: sorted(g.serialize(format="nt").splitlines()),
+}
+
+
+def _pending(held: list[tuple[URIRef, URIRef, object]]) -> Graph:
+    graph = Graph(store=_engines.PendingStore(), bind_namespaces="none")
+    graph.add((EX.t, EX.q, EX.o))  # already in the store: held with the list
+    graph.store.defer(held)
+    return graph
+
+
+@pytest.mark.parametrize("read", sorted(_READS))
+def test_every_read_of_a_pending_graph_answers_as_a_filled_graph(read):
+    """``PendingStore``: each way rdflib reads a graph reaches a method it fills rdflib's
+    indexes in first, so no read ever sees the list's triples missing."""
+    held = [(EX.s, EX.p, Literal(1)), (EX.s, EX.p, Literal(2)), (EX.s, EX.q, EX.o),
+            (EX.s, EX.p, Literal(1))]  # once each, as rdflib's store holds them
+    plain = Graph(bind_namespaces="none")
+    for triple in [(EX.t, EX.q, EX.o), *held]:
+        plain.add(triple)
+    graph = _pending(held)
+    assert graph.store.pending() is not None and len(graph) == 4  # counted from the list
+    assert _READS[read](graph) == _READS[read](plain)
+
+
+def test_every_write_to_a_pending_graph_fills_it_first():
+    """A write after ``defer`` keeps the list's triples and stamps a new version."""
+    for write in (lambda g: g.add((EX.s, EX.p, EX.new)), lambda g: g.remove((EX.t, None, None)),
+                  lambda g: g.addN([(EX.s, EX.p, EX.new, g)]),
+                  lambda g: g.set((EX.t, EX.q, EX.new))):
+        graph = _pending([(EX.s, EX.p, Literal(1))])
+        before = _engines.version_of(graph)
+        write(graph)
+        assert graph.store.pending() is None and _engines.version_of(graph) != before
+        assert (EX.s, EX.p, Literal(1)) in graph
+
+
 def _store(triples: list[tuple[URIRef, URIRef, object]]) -> ox.Store:
     graph = Graph()
     for triple in triples:

@@ -204,12 +204,13 @@ def test_a_counted_graph_edited_after_a_query_is_answered_anew():
     """A graph on a ``CountedStore`` tells a change by its version, never by its size.
 
     One triple swapped for another (the size unchanged) must change the answer, and
-    so must an addition; a graph whose store was filled from a list (``adopt``) is
-    answered from that copy while unchanged and anew after a write.
+    so must an addition. A converted document's graph (``PendingStore``) is copied
+    from its N-Triples text without filling rdflib's indexes, answered from that
+    copy while unchanged and anew after a write.
     """
     from rdflib import Graph, URIRef
 
-    from robethichor.ontology._engines import CountedStore
+    from robethichor.ontology._engines import CountedStore, PendingStore
 
     ex = "urn:test:counted:"
     text = f"SELECT ?o WHERE {{ <{ex}s> <{ex}p> ?o }}"
@@ -228,12 +229,12 @@ def test_a_counted_graph_edited_after_a_query_is_answered_anew():
     graph += [(URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "c"))]
     assert answer() == {ex + "b", ex + "c"}
 
-    adopted = Graph(store=CountedStore(), bind_namespaces="none")
-    triples = [(URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "d"))]
-    adopted.addN((s, p, o, adopted) for s, p, o in triples)
-    _sparql.adopt(adopted, triples)
-    graph = adopted
+    pending = Graph(store=PendingStore(), bind_namespaces="none")
+    pending.store.defer([(URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "d"))])
+    graph = pending
+    assert answer() == {ex + "d"}  # from its N-Triples text
+    assert pending.store.pending() is not None  # rdflib's indexes still unfilled
     assert answer() == {ex + "d"}
-    assert answer() == {ex + "d"}  # checked by size once, by version from then on
-    adopted.set((URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "e")))
+    pending.set((URIRef(ex + "s"), URIRef(ex + "p"), URIRef(ex + "e")))
+    assert pending.store.pending() is None
     assert answer() == {ex + "e"}

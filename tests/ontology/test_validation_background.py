@@ -191,3 +191,49 @@ def test_a_background_built_afresh_after_many_runs_gives_the_same_reports(
             assert _snapshot(background.store) == before, case.name
             stores.add(id(background.store))
     assert len(stores) > 1, "the store was never built afresh"
+
+
+@pytest.mark.parametrize("worn", [False, True], ids=["laid-and-removed", "batch-rebuilt"])
+def test_converted_json_laid_from_its_text_gets_the_report_of_its_triples(worn, monkeypatch):
+    """A converted JSON document is laid over the background from its N-Triples text
+    (``PendingStore``, rdflib's indexes unfilled): each report equals plain pyshacl's
+    copying path over an ordinary graph holding the same triples, a refused grade and an
+    unknown condition included, whether the run lays and removes the documents or wears the
+    store out and rebuilds it; the store is left as it was, laying them gives the very
+    quads (and ``rsh:checked`` marks) of their triples, and the lists stay unfilled."""
+    from robethichor.ontology import _validation, load_domain
+    from robethichor.ontology._engines import pending_triples
+    from robethichor.ontology._legacy import convert_legacy
+
+    if worn:
+        monkeypatch.setattr(_validation, "_worn", lambda removed, size: removed >= 0)
+    grid = ROOT / "tests" / "data" / "replication" / "scalability"
+    domain = load_domain([grid / "disposition_activation.json", grid / "ethical_implications.json"])
+    profile = json.loads((grid / "25" / "profiles" / "ethic_profiles_25-1.json").read_text())
+    status = json.loads((grid / "25" / "statuses" / "10" / "user_status_25_10-1.json").read_text())
+    documents = [
+        ("profile", profile, "good-profile"), ("status", status, "good-status"),
+        ("profile", {"sim": {**profile["sim"], "d2": 9}}, "grade-off-the-scale"),
+        ("status", {**status, "no_such_condition": True}, "unknown-condition")]
+    graphs = [convert_legacy(data, name, domain=domain, kind=kind).graph
+              for kind, data, name in documents]
+    plain = []
+    for graph in graphs:
+        copy = Graph()
+        for triple in pending_triples(graph) or ():
+            copy.add(triple)
+        plain.append(copy)
+    shapes = domain.shapes
+    background = _background(domain.digest, domain.graph)
+    before = _snapshot(background.store)
+    clear_report_cache()
+    for batch, copies in ((graphs[:1], plain[:1]), (graphs, plain), (graphs[2:3], plain[2:3])):
+        laid = run_pyshacl(batch, ontology=domain.graph, shapes=shapes, background=domain.digest)
+        assert laid == run_pyshacl(copies, ontology=domain.graph, shapes=shapes)
+        assert _snapshot(_background(domain.digest, domain.graph).store) == before
+    assert not laid.conforms
+    from_text, from_terms = _validation.NativeStore(), _validation.NativeStore()
+    marks = _validation._laid(from_text, graphs)
+    assert len(marks) == len(_validation._laid(from_terms, plain)) > 0
+    assert from_text.quads() == from_terms.quads()  # the same quads, marks included
+    assert all(pending_triples(graph) is not None for graph in graphs)
