@@ -39,7 +39,7 @@ from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from functools import cache, lru_cache
 from itertools import count
 from pathlib import Path
-from typing import Any, Protocol, cast
+from typing import Any, NamedTuple, Protocol, cast
 
 import pyoxigraph as ox
 from rdflib import BNode, Graph, Literal, URIRef
@@ -70,6 +70,7 @@ __all__ = [
     "Row",
     "Triple",
     "TriplePattern",
+    "Written",
     "query_text",
     "rdflib_triples",
     "scratch",
@@ -193,41 +194,53 @@ _PLAIN_IRI = _re.compile(r'[^<>"{}|^`\\\x00-\x20]*')
 _NTRIPLES = ox.RdfFormat.N_TRIPLES
 
 
-def _written(term: Node) -> str | None:
-    """``term`` in N-Triples, as oxigraph writes it; None for a blank node (labels not kept)."""
+def _written(term: Node) -> str:
+    """``term`` in N-Triples, as oxigraph writes it; "" for a blank node (labels not kept)."""
     if type(term) is URIRef and _PLAIN_IRI.fullmatch(term):
         return f"<{term}>"  # (the loader checks the IRI, as ``NamedNode`` would)
-    return None if isinstance(term, BNode) else str(native(term))
+    return "" if isinstance(term, BNode) else str(native(term))
 
 
-def pending_text(graph: Graph) -> str | None:
+class Written(NamedTuple):
+    """A converted document in N-Triples: its text, and its distinct subjects as written."""
+
+    text: str
+    subjects: tuple[str, ...]
+
+
+def pending_text(graph: Graph) -> Written | None:
     """A converted document's triples as N-Triples (``PendingStore``), written once; else None.
 
     None too when a term has no plain form (a blank node): such a graph is
-    converted term by term. Each distinct term object is written once.
-    """
+    converted term by term."""
     triples = pending_triples(graph)
     if triples is None:
         return None
     derived = cast(PendingStore, graph.store).derived
     found = derived.get("ntriples")
     if found is None:
-        seen: dict[int, str | None] = {}
-        lines = []
-        for triple in triples:
-            parts = []
-            for term in triple:
-                key = id(term)  # (the list holds every term: no id is reused meanwhile)
-                text = seen[key] if key in seen else seen.setdefault(key, _written(term))
-                parts.append(text)
-            if None in parts:
-                found = ""
-                break
-            lines.append(f"{parts[0]} {parts[1]} {parts[2]} .\n")
-        else:
-            found = "".join(lines)
-        derived["ntriples"] = found
-    return cast(str, found) or None
+        found = derived["ntriples"] = _write(triples) or False
+    return cast(Written, found) or None
+
+
+def _write(triples: Sequence[Triple]) -> Written | None:
+    seen: dict[int, str] = {}  # by id: the list holds every term, so no id is reused meanwhile
+    get, lines, subjects = seen.get, [], []
+    for s, p, o in triples:
+        a = get(id(s))
+        if a is None:
+            a = seen[id(s)] = _written(s)
+        b = get(id(p))
+        if b is None:
+            b = seen[id(p)] = _written(p)
+        c = get(id(o))
+        if c is None:
+            c = seen[id(o)] = _written(o)
+        lines.append(f"{a} {b} {c} .\n")
+        subjects.append(a)
+    if "" in seen.values():
+        return None
+    return Written("".join(lines), tuple(dict.fromkeys(subjects)))
 
 
 def rdflib_triples(triples: Iterable[ox.Triple | ox.Quad]) -> list[Triple]:
@@ -329,7 +342,7 @@ class _Graphs:
         if text is None:
             return False
         try:
-            self.store.load(text, format=_NTRIPLES, to_graph=name)  # all or nothing
+            self.store.load(text.text, format=_NTRIPLES, to_graph=name)  # all or nothing
         except SyntaxError:  # an IRI oxigraph refuses: converted term by term, which says so
             return False
         return True

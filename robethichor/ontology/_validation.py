@@ -294,7 +294,7 @@ def run_pyshacl(
             store.extend(_unmarked(ontology))
         marks = _laid(store, graphs, marked=ontology is not None)
         if ontology is not None:
-            store.extend(native_quads([_flag(len(marks), ontology)]))
+            store.extend(native_quads([_flag(marks, ontology)]))
         results = _pyshacl(store, shapes)
     violations = tuple(sorted(report_violations(results), key=sort_key))
     conforms = not any(v.severity == "Violation" for v in violations)
@@ -404,30 +404,31 @@ def _has_marks(graph: Graph) -> bool:
     return any(True for mark in _MARKS for _ in graph.triples((None, mark, None)))
 
 
-def _laid(store: NativeStore, graphs: Sequence[Graph], *, marked: bool = True
-          ) -> list[NativeQuad]:
-    """``graphs`` added to ``store``, with their marks unless not ``marked``: the marks.
+def _laid(store: NativeStore, graphs: Sequence[Graph], *, marked: bool = True) -> int:
+    """``graphs`` added to ``store``, with their marks unless not ``marked``: how many marks.
 
     A converted document (``_engines.PendingStore``) is loaded from its N-Triples
-    text, in Rust, its subjects marked from its list; any other as native quads.
+    text, in Rust, and so are its subjects' marks; any other as native quads.
     Either way the store gets the same quads.
     """
     documents: list[NativeQuad] = []
-    subjects: dict[Node, None] = {}
+    subjects: dict[str, None] = {}
     for graph in graphs:
-        pending = None if _has_marks(graph) else pending_triples(graph)
-        text = None if pending is None else pending_text(graph)
-        if pending is not None and text is not None and store.load(text):
-            subjects.update(dict.fromkeys(s for s, _, _ in pending))
+        written = None if _has_marks(graph) else pending_text(graph)
+        if written is not None and store.load(written.text):
+            subjects.update(dict.fromkeys(written.subjects))
         else:
             documents.extend(_unmarked(graph))
     store.extend(documents)
     if not marked:
-        return []
-    loaded = native_quads((s, RSH.checked, _TRUE) for s in subjects)
-    marks = list(dict.fromkeys([*loaded, *_checked(documents)]))
+        return 0
+    marks = _checked(documents)
     store.extend(marks)
-    return marks
+    if subjects:
+        [mark] = native_quads([(RSH.checked, RSH.checked, _TRUE)])
+        tail = f" {mark.predicate} {mark.object} .\n"
+        store.load("".join(subject + tail for subject in subjects))  # (loaded above: valid)
+    return len(subjects.keys() | {str(mark.subject) for mark in marks})
 
 
 def _checked(documents: Iterable[NativeQuad]) -> list[NativeQuad]:

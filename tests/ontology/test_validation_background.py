@@ -234,6 +234,6 @@ def test_converted_json_laid_from_its_text_gets_the_report_of_its_triples(worn, 
     assert not laid.conforms
     from_text, from_terms = _validation.NativeStore(), _validation.NativeStore()
     marks = _validation._laid(from_text, graphs)
-    assert len(marks) == len(_validation._laid(from_terms, plain)) > 0
+    assert marks == _validation._laid(from_terms, plain) > 0
     assert from_text.quads() == from_terms.quads()  # the same quads, marks included
     assert all(pending_triples(graph) is not None for graph in graphs)
