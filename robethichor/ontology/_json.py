@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 from robethichor._errors import InputError
 
-__all__ = ["MAX_DEPTH", "load_json"]
+__all__ = ["MAX_DEPTH", "load_json", "other_format_hint"]
 
 #: The deepest nesting of a JSON or JSON-LD document (a profile needs 3).
 MAX_DEPTH = 64
@@ -82,6 +83,25 @@ def _depth(value: object, source: str | Path) -> None:
             stack.extend((v, depth + 1) for v in node)
 
 
+def other_format_hint(text: str, *, expected: str) -> str:
+    """``: the file holds JSON ...`` when a document is plainly of another format, else "".
+
+    The commonest unreadable file is one in the wrong format for its name
+    (JSON saved as .ttl, Turtle as .jsonld): the parser's complaint about its
+    first character does not say so.
+    """
+    # Leading comment lines are Turtle's (JSON has none): skip them to the first statement.
+    start = re.sub(r"\A(?:[\ufeff \t\r\n]*#[^\n]*(?:\n|\Z))*", "", text).lstrip("\ufeff \t\r\n")
+    # A JSON list opens with [{, [", [[ or a number; Turtle's [ opens a blank node.
+    if expected != "JSON" and re.match(r'\{|\[\s*[{\["\d-]', start):
+        return (": the file holds JSON (JSON-LD is read from a .jsonld file, the paper's "
+                "JSON from a .json file)")
+    if expected != "Turtle" and re.match(r"(?i)(@prefix|@base|prefix\s|base\s|<(?![?!]|rdf:))",
+                                          start):
+        return ": the file holds Turtle (read from a .ttl file)"
+    return ""
+
+
 def load_json(text: str, source: str | Path) -> object:
     """Parse JSON ``text`` named ``source``: duplicate keys, huge integers, numbers that are
     not finite (``NaN``, ``Infinity``, ``1e400``) and deep nesting refused.
@@ -102,8 +122,9 @@ def load_json(text: str, source: str | Path) -> object:
         raise InputError(f"an integer of {huge.digits} digits (at most {_MAX_DIGITS})",
                          source=source) from None
     except json.JSONDecodeError as error:
+        hint = other_format_hint(error.doc, expected="JSON")
         raise InputError(
-            f"malformed JSON: {error.msg} (column {error.colno})", source=source,
+            f"malformed JSON: {error.msg} (column {error.colno}){hint}", source=source,
             line=error.lineno,
         ) from None
     except RecursionError:

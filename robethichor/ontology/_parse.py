@@ -72,7 +72,7 @@ from ._engines import (
     WEIRD_BOOLEAN,
     syntax_problem,
 )
-from ._json import load_json
+from ._json import load_json, other_format_hint
 from ._sparql import rdflib_triples
 
 __all__ = [
@@ -461,9 +461,13 @@ def _input_error(error: Exception, source: str | Path, fmt: str, what: str) -> I
     problem = syntax_problem(error)
     if problem is not None:
         why = problem.why + _prefix_hint(problem.why, problem.text)
+        if fmt == "turtle":
+            why += other_format_hint(problem.text, expected="Turtle")
         return InputError(f"malformed {fmt}: {why}", source=source, line=problem.line)
     if isinstance(error, json.JSONDecodeError):
-        return InputError(f"malformed JSON-LD: {error.msg}", source=source, line=error.lineno)
+        hint = other_format_hint(error.doc, expected="JSON")
+        return InputError(f"malformed JSON-LD: {error.msg}{hint}", source=source,
+                          line=error.lineno)
     if isinstance(error, OSError | UnicodeDecodeError):
         return InputError(f"cannot read {what}: {error}", source=source)
     text = str(error)

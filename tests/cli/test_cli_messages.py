@@ -95,3 +95,25 @@ def test_the_same_file_given_twice_is_checked_and_listed_once(capsys):
     payload = json.loads(out)
     assert [f["file"] for f in payload["files"]] == ["bundled ontologies", str(PROFILE)]
     assert payload["notes"] == [f"{PROFILE} was given 2 times as --profile: checked once"]
+
+
+def test_a_file_in_another_format_than_its_name_says_which(capsys, tmp_path):
+    # JSON saved as .ttl and Turtle saved as .jsonld or .json were "malformed
+    # turtle: expected directive or statement" and "malformed JSON: Expecting
+    # value", which never said what was wrong.
+    turtle = PROFILE.read_text(encoding="utf-8")  # opens with comment lines
+    assert turtle.startswith("#")
+    json_as_ttl = tmp_path / "profile.ttl"
+    json_as_ttl.write_text(json.dumps({"airport": {"d1": 5}}), encoding="utf-8")
+    cases = [(json_as_ttl, "the file holds JSON (JSON-LD is read from a .jsonld file")]
+    for name in ("profile.jsonld", "ethic_profiles.json"):
+        (tmp_path / name).write_text(turtle, encoding="utf-8")
+        cases.append((tmp_path / name, "the file holds Turtle (read from a .ttl file)"))
+    for path, hint in cases:
+        code, _, err = _run(capsys, "validate", "--profile", path)
+        assert code == 2 and err.startswith(f"error: {path}:1: malformed ") and hint in err, err
+    # A real syntax error in a file of the right format gets no such hint.
+    broken = tmp_path / "broken.ttl"
+    broken.write_text(turtle + "\n:oops re:gradeValue\n")
+    code, _, err = _run(capsys, "validate", "--profile", broken)
+    assert code == 2 and "malformed turtle" in err and "the file holds" not in err, err
