@@ -11,7 +11,7 @@ while further genuine negotiations run, it:
   HELLOs in either robot's name claiming to have arrived at 1e18 or -1e18
   (the attack that used to make both robots proceed by first come first served);
 * floods 20,000 HELLOs (made-up names, and the robots' own names with forged
-  signatures) at both agents.
+  signatures, half of those as ticket frames with made-up tags) at both agents.
 
 In every negotiation exactly one robot proceeds, both records equal the
 in-memory ``negotiate()`` for the starter the handshake drew, every genuine
@@ -161,7 +161,9 @@ def _flood(attacker: Attacker, rng: random.Random, enough: Callable[[], bool],
         hello = json.dumps({"v": 1, "s": f"flood{i}", "f": sender, "t": receiver, "n": 0,
                             "k": "hello", "p": {"a": -1e18, "c": "22" * 32, "T": [], "q": "",
                                                 "w": time.time(), "e": "33" * 32}}).encode()
-        attacker.put(f"robethichor/agents/{receiver}/hello", b"S" + rng.randbytes(64) + hello)
+        # Every other forgery in a robot's name is a ticket frame with a made-up tag.
+        proof = (b"T" + rng.randbytes(96)) if i % 10 == 0 else (b"S" + rng.randbytes(64))
+        attacker.put(f"robethichor/agents/{receiver}/hello", proof + hello)
         i += 1
 
 
