@@ -27,7 +27,7 @@ from robethichor._limits import current_limits
 from ._domain import Domain
 from ._legacy import convert_legacy, json_kind, read_json
 from ._limits import CappedStore, check_terms
-from ._names import names_of, shortened
+from ._names import names_of, shortened, typed_otherwise
 from ._namespaces import OWL, RDF, RE, bind_all
 from ._observations import as_validated
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
@@ -275,7 +275,7 @@ def _single(rows: Sequence[Row], kind: str, source: str, graph: Graph | None = N
         instead = _what_it_is(graph, kind, domain) if graph is not None else None
         tail = f": this file holds {instead}, not a {kind}" if instead else ""
         if not instead and kind == "context" and graph is not None:
-            tail = _typed_otherwise(graph)
+            tail = typed_otherwise(graph)
         raise InvalidInputError(f"{source}: no {one} found{tail}")
     if len(nodes) > 1:
         names = ", ".join(sorted(str(n) for n in nodes))
@@ -296,24 +296,6 @@ def _what_it_is(graph: Graph, kind: str, domain: Domain | None) -> str | None:
             "find_contexts", [graph, domain.context_hierarchy]):
         return "a context"
     return None
-
-
-def _typed_otherwise(graph: Graph) -> str:
-    """A context file's typed nodes, none of a context class: name them and their types.
-
-    A misspelt class is the closed world's to report; this is the declared class
-    that is no context class (a condition, or a class its author forgot to put
-    under re:Context), which otherwise left "no context found" unexplained.
-    """
-    manager = graph.namespace_manager
-    typed = sorted({(s.n3(manager), o.n3(manager)) for s, o in graph.subject_objects(RDF.type)
-                    if isinstance(s, URIRef) and isinstance(o, URIRef)})
-    if not typed:
-        return ""
-    named = ", ".join(f"{s} a {o}" for s, o in typed[:3]) + (", ..." if len(typed) > 3 else "")
-    classes = ", ".join(sorted({o for _, o in typed[:3]}))
-    return (f": {named}, but no loaded ontology makes {classes} a context class (expected "
-            "a subclass of re:Context; is the domain given with --domain?)")
 
 
 def _opt(node: object) -> str | None:

@@ -34,7 +34,8 @@ from ._namespaces import PREFIXES, RDF, RDFS, RE, english_text
 from ._parse import file_format, ontology_graph
 from ._report import Violation
 
-__all__ = ["Names", "names_of", "party_label", "project_names", "shortened", "task_origins"]
+__all__ = ["Names", "names_of", "party_label", "project_names", "shortened", "task_origins",
+           "typed_otherwise"]
 
 # A local name that reads back as a prefixed name (no spaces, brackets, ...).
 _LOCAL = _re.compile(r"[\w.\-]*[\w\-]")
@@ -231,3 +232,21 @@ def shortened(violations: Iterable[Violation], documents: Sequence[tuple[Graph, 
         out.append(replace(v, message=local.text(v.message), focus_short=local.short(v.focus),
                            value_short=None if v.value is None else local.short(v.value)))
     return out
+
+
+def typed_otherwise(graph: Graph) -> str:
+    """A context file's typed nodes, none of a context class, by their names (``_loading``).
+
+    A misspelt class is the closed world's to report; this is the declared class
+    that is no context class (a condition, or a class its author forgot to put
+    under re:Context), which otherwise left "no context found" unexplained.
+    """
+    manager = graph.namespace_manager
+    typed = sorted({(s.n3(manager), o.n3(manager)) for s, o in graph.subject_objects(RDF.type)
+                    if isinstance(s, URIRef) and isinstance(o, URIRef)})
+    if not typed:
+        return ""
+    named = ", ".join(f"{s} a {o}" for s, o in typed[:3]) + (", ..." if len(typed) > 3 else "")
+    classes = ", ".join(sorted({o for _, o in typed[:3]}))
+    return (f": {named}, but no loaded ontology makes {classes} a context class (expected "
+            "a subclass of re:Context; is the domain given with --domain?)")
