@@ -29,7 +29,7 @@ from ._legacy import convert_legacy, json_kind, read_json
 from ._limits import CappedStore, check_terms
 from ._names import names_of, shortened, typed_otherwise
 from ._namespaces import OWL, RDF, RE, bind_all
-from ._observations import as_validated
+from ._observations import as_validated, one_user
 from ._parse import Document, document_text, file_format, parse_bytes, parse_document, read_bounded
 from ._report import ValidationReport, Violation, sort_key
 from ._sparql import Row, select
@@ -323,6 +323,7 @@ def _build(kind: str, graph: Graph, source: str, domain: Domain, known: _Known,
         row = _single(select("find_contexts", [graph, domain.context_hierarchy]), kind, source,
                       graph, domain)
         return Context(graph=graph, iri=str(row[0]), source=source, warnings=warnings)
+    one_user(graph, domain.graph, source)
     return Observations(graph=graph, source=source, warnings=warnings)
 
 
@@ -476,14 +477,13 @@ def check_files(
     out = []
     for (kind, _item), (graph, source), (_, known) in zip(read, documents, loaded, strict=True):
         results = list(found.get(source, ()))
-        if kind != "observations":
-            try:
-                _build(kind, graph, source, domain, known)
-            except InvalidInputError as error:
-                results.append(Violation(
-                    focus=source, path=None, value=None, constraint="DocumentKind",
-                    message=f"given as {kind}, but {error.message.split(': ', 1)[-1]}",
-                    shape=None, severity="Violation"))
+        try:  # every kind: no document of it, two of it, two users in observations
+            _build(kind, graph, source, domain, known)
+        except InvalidInputError as error:
+            results.append(Violation(
+                focus=source, path=None, value=None, constraint="DocumentKind",
+                message=f"given as {kind}, but {error.message.split(': ', 1)[-1]}",
+                shape=None, severity="Violation"))
         out.append((source, kind, tuple(results)))
     return out
 

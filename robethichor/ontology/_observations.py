@@ -15,16 +15,21 @@ context node with no type and no location is validated as a plain
 instead of failing with "has no known context class". A node that does say
 something -- a type, a location -- is validated as it stands, so a misspelt
 class or location is still reported.
+
+It describes one user: two user nodes would both be taken as the situation's
+user (``one_user``).
 """
 
 from __future__ import annotations
 
-from rdflib import Graph
+from rdflib import Graph, URIRef
+
+from robethichor._errors import InvalidInputError
 
 from ._namespaces import RDF, RE
 from ._sparql import scratch, select
 
-__all__ = ["as_validated"]
+__all__ = ["as_validated", "one_user"]
 
 
 def as_validated(graph: Graph, domain_graph: Graph) -> Graph:
@@ -46,3 +51,22 @@ def as_validated(graph: Graph, domain_graph: Graph) -> Graph:
     for node in bare:
         out.add((node, RDF.type, RE.Context))
     return out
+
+
+def one_user(graph: Graph, domain_graph: Graph, source: str) -> None:
+    """Refuse observations that describe two users or more: each would be taken as the user.
+
+    Every user node of an observations file is identified with the situation's
+    user, so ``:dana re:age 30`` and ``:eli re:age 80`` in one file gave Dana both
+    ages (and Eli too, when the file was shared).
+    """
+    users = sorted({row.node for row in select("observation_nodes", [graph, domain_graph])
+                    if str(row.role) == "user"}, key=str)
+    if len(users) > 1:
+        manager = graph.namespace_manager
+        names = ", ".join(u.n3(manager) if isinstance(u, URIRef) else "a blank node"
+                          for u in users)
+        raise InvalidInputError(
+            f"{source}: found {len(users)} users ({names}), expected at most one: an "
+            "observations file describes one user, the one it is given to (negotiate: "
+            "--user-observations N FILE for each user's own)")

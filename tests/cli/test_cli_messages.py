@@ -117,3 +117,31 @@ def test_a_file_in_another_format_than_its_name_says_which(capsys, tmp_path):
     broken.write_text(turtle + "\n:oops re:gradeValue\n")
     code, _, err = _run(capsys, "validate", "--profile", broken)
     assert code == 2 and "malformed turtle" in err and "the file holds" not in err, err
+
+
+def test_observations_of_two_users_are_refused_naming_both(capsys, tmp_path):
+    # Every user node of an observations file is taken as the situation's user:
+    # Dana got both ages, and with a shared file Eli did too.
+    from robethichor._resources import data_dir
+
+    campus = data_dir("examples") / "campus"
+    two = tmp_path / "two.ttl"
+    two.write_text("@prefix : <https://example.org/campus/situation#> .\n"
+                   "@prefix re: <https://w3id.org/robethichor/core#> .\n"
+                   ":dana a re:User ; re:age 30 .\n:eli a re:User ; re:age 80 .\n")
+    said = f"{two}: found 2 users (:dana, :eli), expected at most one"
+    domain = ["--domain", campus / "campus.ttl"]
+    code, out, _ = _run(capsys, "validate", "--no-reasoner", *domain, "--observations", two)
+    assert code == 1 and "given as observations, but found 2 users (:dana, :eli)" in out, out
+    users = ["--user", campus / "users" / "dana_profile.ttl", campus / "users" / "dana_status.ttl",
+             "--user", campus / "users" / "eli_profile.ttl", campus / "users" / "eli_status.ttl"]
+    code, out, err = _run(capsys, "negotiate", *domain, "--context", campus / "context.ttl",
+                          *users, "--observations", two)
+    assert code == 1 and said in err and "wins" not in out, err
+    code, _, err = _run(capsys, "explain", *domain, "--context", campus / "context.ttl",
+                        "--profile", campus / "users" / "dana_profile.ttl", "--observations", two)
+    assert code == 1 and said in err, err
+    # One user (and the context) per file, as the campus example writes it, conforms.
+    code, out, _ = _run(capsys, "validate", "--no-reasoner", *domain, "--observations",
+                        campus / "observations.ttl")
+    assert code == 0, out
