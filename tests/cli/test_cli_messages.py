@@ -145,3 +145,27 @@ def test_observations_of_two_users_are_refused_naming_both(capsys, tmp_path):
     code, out, _ = _run(capsys, "validate", "--no-reasoner", *domain, "--observations",
                         campus / "observations.ttl")
     assert code == 0, out
+
+
+def test_a_user_property_s_value_must_fit_its_range(capsys, tmp_path):
+    # re:age "sixty" (or a domain's minutesLeft "five") conformed, and the rule
+    # comparing it was silently false: the condition was never inferred.
+    def observed(value: str) -> Path:
+        path = tmp_path / f"obs{len(list(tmp_path.iterdir()))}.ttl"
+        path.write_text("@prefix : <https://example.org/x#> .\n"
+                        "@prefix re: <https://w3id.org/robethichor/core#> .\n"
+                        f":u a re:User ; re:age {value} .\n")
+        return path
+
+    for value in ('"sixty"', '"70"@en', "70.5", "-3"):
+        path = observed(value)
+        code, out, _ = _run(capsys, "validate", "--observations", path)
+        shown = value.split("@")[0].strip('"')
+        assert code == 1 and f':u has re:age "{shown}": expected a value of datatype ' \
+            "xsd:nonNegativeInteger, the declared rdfs:range of re:age" in out, out
+        code, _, err = _run(capsys, "explain", "--profile", PROFILE, "--status", STATUS,
+                            "--context", CONTEXT, "--observations", path)
+        assert code == 1 and "re:age" in err, err
+    for value in ("67", "0", '"67"^^<http://www.w3.org/2001/XMLSchema#nonNegativeInteger>'):
+        code, out, _ = _run(capsys, "validate", "--observations", observed(value))
+        assert code == 0, out
