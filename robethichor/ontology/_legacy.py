@@ -13,6 +13,7 @@ reasoner feed an unmodified ROS robot.
 
 from __future__ import annotations
 
+import json
 import re as _re
 from collections.abc import Mapping
 from functools import lru_cache
@@ -126,7 +127,8 @@ def json_kind(data: object, path: Path | str) -> str:
         for key, value in data.items():
             if not isinstance(value, bool):
                 raise InputError(
-                    f"status condition {key!r} has value {value!r}; expected true or false",
+                    f"status condition {key!r} has value {json.dumps(value)}; "
+                    "expected true or false",
                     source=path,
                     term=key,
                 )
@@ -289,7 +291,7 @@ def profile_to_rdf(
                 continue
             if isinstance(value, bool) or not isinstance(value, int):
                 raise InputError(
-                    f"grade of {d_key!r} in context {ctx_name!r} is {value!r}; "
+                    f"grade of {d_key!r} in context {ctx_name!r} is {json.dumps(value)}; "
                     "expected a non-negative integer",
                     source=path,
                     term=f"{ctx_name}.{d_key}",
@@ -327,7 +329,8 @@ def status_to_rdf(
     for key, value in data.items():
         if not isinstance(value, bool):
             raise InputError(
-                f"status condition {key!r} has value {value!r}; expected true or false",
+                f"status condition {key!r} has value {json.dumps(value)}; "
+                "expected true or false",
                 source=path,
                 term=key,
             )

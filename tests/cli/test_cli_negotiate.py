@@ -190,3 +190,21 @@ def test_one_user_s_profile_with_another_s_status_is_said(
     for argv in (own, [*_argv("A", "B"), "--json"]):
         code, out, err = _run(capsys, argv)
         assert code == 0 and "two different users" not in out + err, out + err
+
+
+def test_a_bad_value_in_the_paper_s_json_is_shown_as_json(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    # The messages showed Python's reprs of JSON values: True, None, 'yes'.
+    profile = json.loads((SIMULATION / "personas" / "A" / "ethic_profiles.json").read_text())
+    profile["airport"]["d1"] = True
+    (tmp_path / "ethic_profiles.json").write_text(json.dumps(profile))
+    status = tmp_path / "user_status_airport.json"
+    status.write_text('{"injured": true, "lost": null}')
+    code, _, err = _run(capsys, ["validate", *DOMAIN, "--profile",
+                                 str(tmp_path / "ethic_profiles.json")])
+    assert code == 2 and "grade of 'd1' in context 'airport' is true;" in err, err
+    code, _, err = _run(capsys, ["validate", *DOMAIN, "--status", str(status)])
+    assert code == 2 and "status condition 'lost' has value null;" in err, err
+    status.write_text('{"injured": true, "lost": "yes"}')
+    code, _, err = _run(capsys, ["validate", *DOMAIN, "--status", str(status)])
+    assert code == 2 and "status condition 'lost' has value \"yes\";" in err, err
