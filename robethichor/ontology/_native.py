@@ -74,9 +74,10 @@ class NativeStore:
         self.store.extend(quads)
 
     def load(self, text: str) -> bool:
-        """Add N-Triples ``text``, all or nothing: False (nothing added) if oxigraph refuses it."""
+        """Add N-Triples ``text`` of checked terms (``_sparql.pending_text``), all or nothing:
+        False (nothing added) if oxigraph refuses it."""
         try:
-            self.store.load(text, format=ox.RdfFormat.N_TRIPLES)
+            self.store.load(text, format=ox.RdfFormat.N_TRIPLES, lenient=True)
         except SyntaxError:
             return False
         return True

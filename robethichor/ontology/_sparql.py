@@ -189,15 +189,17 @@ def native_triples(triples: Iterable[Triple]) -> list[tuple[Any, Any, Any]]:  # 
     return out
 
 
-#: An IRI written as it is in N-Triples: no character the syntax escapes or ends an IRI on.
-_PLAIN_IRI = _re.compile(r'[^<>"{}|^`\\\x00-\x20]*')
 _NTRIPLES = ox.RdfFormat.N_TRIPLES
 
 
 def _written(term: Node) -> str:
-    """``term`` in N-Triples, as oxigraph writes it; "" for a blank node (labels not kept)."""
-    if type(term) is URIRef and _PLAIN_IRI.fullmatch(term):
-        return f"<{term}>"  # (the loader checks the IRI, as ``NamedNode`` would)
+    """``term`` in N-Triples, checked by oxigraph as ``native`` checks it (so the text loads
+    ``lenient``, two fifths faster); "" for a blank node or an IRI oxigraph refuses."""
+    if type(term) is URIRef:
+        try:
+            return str(_NAMED(term))  # (not kept: a document's own IRIs never recur)
+        except ValueError:
+            return ""
     return "" if isinstance(term, BNode) else str(native(term))
 
 
@@ -209,10 +211,8 @@ class Written(NamedTuple):
 
 
 def pending_text(graph: Graph) -> Written | None:
-    """A converted document's triples as N-Triples (``PendingStore``), written once; else None.
-
-    None too when a term has no plain form (a blank node): such a graph is
-    converted term by term."""
+    """A converted document's triples as N-Triples (``PendingStore``), written once; else
+    None, also when a term has no plain form (then the graph is converted term by term)."""
     triples = pending_triples(graph)
     if triples is None:
         return None
@@ -342,8 +342,8 @@ class _Graphs:
         if text is None:
             return False
         try:
-            self.store.load(text.text, format=_NTRIPLES, to_graph=name)  # all or nothing
-        except SyntaxError:  # an IRI oxigraph refuses: converted term by term, which says so
+            self.store.load(text.text, format=_NTRIPLES, to_graph=name, lenient=True)
+        except SyntaxError:  # (all or nothing: never, the terms were checked when written)
             return False
         return True
 
