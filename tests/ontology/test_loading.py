@@ -246,7 +246,7 @@ def test_a_status_value_yes_is_unreadable(domain, tmp_path):
     with pytest.raises(InputError) as caught:
         load_status(bad, domain=domain)
     assert caught.value.term == "elderly"
-    assert "'yes'" in str(caught.value) and str(bad) in str(caught.value)
+    assert 'has value "yes"' in str(caught.value) and str(bad) in str(caught.value)
 
 
 def test_an_unknown_condition_is_a_warning(domain, tmp_path):
