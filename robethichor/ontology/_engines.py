@@ -160,7 +160,7 @@ class PendingStore(CountedStore):
         self._filled()
         held = dict.fromkeys(t for t, _ in SimpleMemory.triples(self, (None, None, None)))
         SimpleMemory.remove(self, (None, None, None))  # (a dict's keys: distinct, as the store's)
-        held.update(dict.fromkeys((s, p, o) for s, p, o in triples))
+        held.update(dict.fromkeys(triples))
         self._pending = list(held)
         self.derived = {}
         self.version = next(_WRITES)
