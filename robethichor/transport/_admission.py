@@ -54,10 +54,12 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 from ._auth import MacKey, SessionAuth
-from ._frames import SIGNATURE_BYTES, FrameKind, join_frame
+from ._frames import FrameKind, join_frame, split_frame
 from ._wire import DropReason, Envelope
 
 __all__ = ["Admission", "Limits", "TokenBucket"]
+
+_SIGNED = frozenset({FrameKind.SIGNED})
 
 
 @dataclass
@@ -141,10 +143,12 @@ class Admission:
     def ticketed(self, peer: str, frame: bytes) -> bytes:
         """Our signed HELLO ``frame`` to ``peer``, with the ticket tag if we hold one."""
         kept = self._tickets.get(peer)
-        if not kept or frame[:1] != b"S":
+        if not kept:
             return frame
-        signature, body = frame[1:1 + SIGNATURE_BYTES], frame[1 + SIGNATURE_BYTES:]
-        return join_frame(FrameKind.TICKET, kept[0].tag(body) + signature, body)
+        signed = split_frame(frame, _SIGNED)
+        if isinstance(signed, DropReason):  # not a signed HELLO (--insecure): as it is
+            return frame
+        return join_frame(FrameKind.TICKET, kept[0].tag(signed.body) + signed.proof, signed.body)
 
     def _ticket_holds(self, sender: str, body: bytes, tag: bytes | None) -> bool:
         if tag is None:
